@@ -1,0 +1,28 @@
+"""Error types for bad input: each names the file and line where known, and what was expected."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class InputError(ValueError):
+    """Bad input. ``str()`` gives ``file:line: reason``; the parts are attributes."""
+
+    def __init__(self, message: str, source: str | Path | None = None, line: int | None = None):
+        self.source = None if source is None else str(source)
+        self.line = line
+        self.reason = message
+        where = ""
+        if self.source is not None:
+            where = self.source + (f":{line}" if line is not None else "") + ": "
+        elif line is not None:
+            where = f"line {line}: "
+        super().__init__(where + message)
+
+
+class GeometryError(InputError):
+    """A geometry file or geometry object that cannot be used."""
+
+
+class DamageError(InputError):
+    """A damage description that does not fit the lattice."""

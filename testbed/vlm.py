@@ -1,0 +1,328 @@
+"""The vortex-lattice solver (paper Sec. III.A): influence matrix, circulation, forces.
+
+Everything that depends only on the geometry is built once in :class:`VLMSystem`: the
+normal-wash influence matrix C (paper Eq. 9), the induced-velocity matrices at the bound
+vortices (for Kutta–Joukowski forces), the right-hand-side basis and the Trefftz-plane
+matrices. The boundary condition (paper Eq. 8, AVL's form)
+
+    Σ_n C_mn Γ_n = −(n_m + Σ_k δ_k ∂n_m/∂δ_k) · (V∞ + (r_m − r_ref) × Ω)
+
+is linear in the *unknown vector* z = [U, δ_1 U, …, δ_K U], U = (V∞, Ω/V) in the geometry
+frame per unit speed, so a solved :class:`CirculationBasis` G (Γ = G z) turns a new flight
+condition into an O(N) product. Removing panels (damage) keeps every influence coefficient:
+the damaged system is the principal sub-matrix on the kept panels (SPEC §5).
+
+Units: circulations are per unit airspeed (metres), forces and moments are returned as
+coefficients; :meth:`AeroCoefficients.dimensional` scales them with q = ½ρV².
+
+Frames (SPEC §3): the lattice lives in the geometry frame (x aft, y right, z up); results
+are reported in body axes (x forward, y right, z down), lift and drag in stability/wind
+axes, about the reference point.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.linalg as sla
+
+from testbed.biot_savart import core_radius_squared, horseshoe_velocities, normalwash_matrix
+from testbed.errors import GeometryError, InputError
+from testbed.lattice import Lattice
+
+# geometry frame (x aft, y right, z up) -> body frame (x fwd, y right, z down)
+GEOM_TO_BODY = np.diag([-1.0, 1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class FlightCondition:
+    """A steady flight condition for the VLM, SI/radians.
+
+    alpha, beta: angle of attack and sideslip (rad; beta > 0 wind from the right).
+    pb2v, qc2v, rb2v: non-dimensional rates (p b/2V, q c/2V, r b/2V) in ``rate_axes``:
+    "body" (SPEC §3, default) or "stability" (AVL's default, the body rates rotated by α).
+    controls: control-variable values in degrees by name (gain × value = deflection).
+    """
+
+    alpha: float = 0.0
+    beta: float = 0.0
+    pb2v: float = 0.0
+    qc2v: float = 0.0
+    rb2v: float = 0.0
+    controls: Mapping[str, float] = field(default_factory=dict)
+    rate_axes: str = "body"
+
+    def body_rates_nondim(self) -> tuple[float, float, float]:
+        """(p̂, q̂, r̂) in body axes."""
+        p, q, r = self.pb2v, self.qc2v, self.rb2v
+        if self.rate_axes == "body":
+            return p, q, r
+        if self.rate_axes == "stability":
+            ca, sa = np.cos(self.alpha), np.sin(self.alpha)
+            return p * ca - r * sa, q, p * sa + r * ca
+        raise InputError(f"rate_axes = {self.rate_axes!r}: expected 'body' or 'stability'")
+
+
+def freestream_direction(alpha: float, beta: float) -> np.ndarray:
+    """Unit velocity of the air relative to the aircraft, geometry frame (as AVL's VINF)."""
+    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    return np.array([ca * cb, -sb, sa * cb])
+
+
+@dataclass(frozen=True)
+class AeroCoefficients:
+    """Force and moment coefficients of one solution (SPEC §3, §4.3).
+
+    Body axes (x fwd, y right, z down) about the reference point: CX, CY, CZ, Cl, Cm, Cn
+    (moments / (q S b), (q S c), (q S b)). CL: lift along the stability z axis (normal to the
+    freestream, in the plane of symmetry, α only); CD: drag along the freestream; CS: side
+    force along the wind y axis (right). CDi_trefftz, CL_trefftz, CY_trefftz: far-field values
+    (AVL's Trefftz plane normal to x); e_span: span efficiency from them.
+    """
+
+    CX: float
+    CY: float
+    CZ: float
+    Cl: float
+    Cm: float
+    Cn: float
+    CL: float
+    CD: float
+    CS: float
+    Cl_stab: float
+    Cn_stab: float
+    CDi_trefftz: float
+    CL_trefftz: float
+    CY_trefftz: float
+    e_span: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {k: float(v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class CirculationBasis:
+    """Γ = G z for every flight condition on one (possibly damaged) configuration.
+
+    keep: boolean mask of panels that carry circulation; G: (N, nz) with zero rows on removed
+    panels; WG: (3, N, nz) induced velocity at the bound-vortex points, per unit z.
+    """
+
+    keep: np.ndarray
+    G: np.ndarray
+    WG: np.ndarray
+    method: str = "full"
+
+
+class VLMSystem:
+    """Geometry-only VLM data for one lattice, built once and reused for every solve.
+
+    core: vortex core model, "avl" (AVL 3.3x: tiny core within a component, 0.25 chord
+    between components) or "none" (singular filaments).
+    """
+
+    def __init__(self, lattice: Lattice, core: str = "avl"):
+        self.lattice = lattice
+        ref = lattice.geometry.reference
+        self.sref, self.cref, self.bref = ref.area, ref.chord, ref.span
+        self.ref_point = np.asarray(ref.point, dtype=float)
+        self.beta_pg = float(np.sqrt(1.0 - ref.mach**2))
+        self.n = lattice.n_panels
+        self.n_controls = len(lattice.controls)
+        self.nz = 6 * (1 + self.n_controls)
+        if core == "avl":
+            rc2 = core_radius_squared(
+                lattice.component, lattice.component, lattice.width, lattice.chord
+            )
+        elif core == "none":
+            rc2 = 0.0
+        else:
+            raise InputError(f"core = {core!r}: expected 'avl' or 'none'")
+        self.core = core
+        la = lattice
+        self.aic = normalwash_matrix(la.rc, la.normal, la.ra, la.rb, rc2, self.beta_pg)
+        self.wv = horseshoe_velocities(
+            la.rv, la.ra, la.rb, rc2, self.beta_pg, skip_bound_diagonal=True
+        )
+        self.bound = la.rb - la.ra
+        self.arm = la.rv - self.ref_point
+        self.rhs = self._rhs_basis()
+        self._full: CirculationBasis | None = None
+
+    # -- right-hand side --------------------------------------------------------------
+    def _rhs_basis(self) -> np.ndarray:
+        """B (N, nz): RHS = B z. Columns: −n·e_j for V∞ components, −(n × r)·e_j for Ω/V,
+        then the same with ∂n/∂δ_k for each control k."""
+        la = self.lattice
+        r = la.rc - self.ref_point
+        blocks = [la.normal] + [c.dnormal for c in la.controls]
+        cols = []
+        for nv in blocks:
+            cols.append(-nv)
+            cols.append(-np.cross(nv, r))
+        return np.concatenate(cols, axis=1)
+
+    def unknowns(self, fc: FlightCondition) -> np.ndarray:
+        """z = [U, δ_1 U, …] for a flight condition (U per unit speed, geometry frame)."""
+        v = freestream_direction(fc.alpha, fc.beta)
+        p, q, r = fc.body_rates_nondim()
+        w = np.array([-2.0 * p / self.bref, 2.0 * q / self.cref, -2.0 * r / self.bref])
+        u = np.concatenate([v, w])
+        deltas = np.zeros(self.n_controls)
+        for name, value in fc.controls.items():
+            deltas[self.lattice.control_index(name)] = np.radians(value)
+        return np.concatenate([u, np.outer(deltas, u).ravel()])
+
+    # -- circulation ------------------------------------------------------------------
+    def keep_mask(self, removed: np.ndarray | None) -> np.ndarray:
+        """Boolean mask of kept panels from 0-based removed indices; checks the input."""
+        keep = np.ones(self.n, dtype=bool)
+        if removed is None or len(removed) == 0:
+            return keep
+        removed = np.asarray(removed)
+        if removed.min() < 0 or removed.max() >= self.n:
+            raise InputError(f"panel index out of range 1..{self.n}")
+        keep[removed] = False
+        if not keep.any():
+            raise GeometryError("every panel removed: no lifting surface left")
+        return keep
+
+    def solve_full(self, keep: np.ndarray | None = None) -> CirculationBasis:
+        """Fresh LU solve of the (damaged) system on the kept panels: the reference method."""
+        if keep is None or keep.all():
+            if self._full is None:
+                self._full = self._basis_from_solve(np.ones(self.n, dtype=bool))
+            return self._full
+        return self._basis_from_solve(keep)
+
+    def _basis_from_solve(self, keep: np.ndarray) -> CirculationBasis:
+        idx = np.flatnonzero(keep)
+        a = self.aic[np.ix_(idx, idx)]
+        lu = sla.lu_factor(a, check_finite=False)
+        g = np.zeros((self.n, self.nz))
+        g[idx] = sla.lu_solve(lu, self.rhs[idx], check_finite=False)
+        return self.basis_from_G(keep, g, "full")
+
+    def basis_from_G(self, keep: np.ndarray, g: np.ndarray, method: str) -> CirculationBasis:
+        """Wrap a circulation basis, precomputing the induced velocities it causes."""
+        idx = np.flatnonzero(keep)
+        wg = np.einsum("kij,jz->kiz", self.wv[:, :, idx], g[idx])
+        return CirculationBasis(keep, g, wg, method)
+
+    # -- forces -----------------------------------------------------------------------
+    def coefficients(
+        self, basis: CirculationBasis, fc: FlightCondition, gamma: np.ndarray | None = None
+    ) -> AeroCoefficients:
+        """Force and moment coefficients for a flight condition on a solved configuration.
+
+        gamma (per unit speed) overrides the basis' circulation, e.g. a filter's estimate;
+        its induced velocities are then computed directly.
+        """
+        z = self.unknowns(fc)
+        if gamma is None:
+            gamma = basis.G @ z
+            vind = basis.WG @ z
+        else:
+            gamma = np.where(basis.keep, gamma, 0.0)
+            vind = np.einsum("kij,j->ki", self.wv, gamma)
+        return self._coefficients(gamma, vind.T, z[:3], z[3:6], fc)
+
+    def panel_forces(
+        self, gamma: np.ndarray, vind: np.ndarray, v: np.ndarray, w: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Forces / q, geometry frame, as AVL's SFFORC: Kutta–Joukowski on each bound vortex
+        (velocity = freestream + rotation + induced) → (N, 3), and on the two on-surface
+        trailing-leg pieces (freestream + rotation only) → (N, 2, 3), with their arms about
+        the reference point (N, 2, 3)."""
+        la = self.lattice
+        vel = v + np.cross(self.arm, w) + vind
+        fb = 2.0 * gamma[:, None] * np.cross(vel, self.bound)
+        leg_arm = la.leg_mid - self.ref_point
+        vleg = v + np.cross(leg_arm, w)
+        fl = 2.0 * gamma[:, None, None] * np.cross(vleg, la.leg_vec)
+        return fb, fl, leg_arm
+
+    def _coefficients(
+        self,
+        gamma: np.ndarray,
+        vind: np.ndarray,
+        v: np.ndarray,
+        w: np.ndarray,
+        fc: FlightCondition,
+    ) -> AeroCoefficients:
+        fb, fl, leg_arm = self.panel_forces(gamma, vind, v, w)
+        force = fb.sum(axis=0) + fl.sum(axis=(0, 1))
+        moment = np.cross(self.arm, fb).sum(axis=0) + np.cross(leg_arm, fl).sum(axis=(0, 1))
+        cf = force / self.sref
+        cm = moment / self.sref / np.array([self.bref, self.cref, self.bref])
+        cfb = GEOM_TO_BODY @ cf
+        cmb = GEOM_TO_BODY @ cm
+        ca, sa = np.cos(fc.alpha), np.sin(fc.alpha)
+        lift_dir = np.array([-sa, 0.0, ca])
+        drag_dir = v / np.linalg.norm(v)
+        side_dir = np.cross(lift_dir, drag_dir)
+        tp = self.trefftz(gamma)
+        cl_stab = cmb[0] * ca + cmb[2] * sa
+        cn_stab = cmb[2] * ca - cmb[0] * sa
+        return AeroCoefficients(
+            CX=cfb[0],
+            CY=cfb[1],
+            CZ=cfb[2],
+            Cl=cmb[0],
+            Cm=cmb[1],
+            Cn=cmb[2],
+            CL=float(cf @ lift_dir),
+            CD=float(cf @ drag_dir),
+            CS=float(cf @ side_dir),
+            Cl_stab=cl_stab,
+            Cn_stab=cn_stab,
+            **tp,
+        )
+
+    # -- Trefftz plane ----------------------------------------------------------------
+    @cached_property
+    def _trefftz_geometry(self) -> tuple[np.ndarray, ...]:
+        """Per strip: trailing-vortex points (y, z) at A and B, field point, and the 2-D
+        velocity matrices (vy, vz per unit strip circulation), plane normal to x (AVL)."""
+        la = self.lattice
+        n_s = la.n_strips_total
+        first = np.zeros(n_s, dtype=int)
+        first[la.strip[::-1]] = np.arange(la.n_panels)[::-1]
+        a = la.ra[first][:, 1:]
+        b = la.rb[first][:, 1:]
+        c = la.rc[first][:, 1:]
+        d1 = c[:, None, :] - a[None, :, :]
+        d2 = c[:, None, :] - b[None, :, :]
+        r1 = (d1**2).sum(-1)
+        r2 = (d2**2).sum(-1)
+        hpi = 1.0 / (2.0 * np.pi)
+        vy = hpi * (d1[..., 1] / r1 - d2[..., 1] / r2)
+        vz = hpi * (-d1[..., 0] / r1 + d2[..., 0] / r2)
+        return a, b, vy, vz
+
+    def trefftz(self, gamma: np.ndarray) -> dict[str, float]:
+        """Far-field CL, CY, induced drag CDi and span efficiency from strip circulations.
+
+        AVL's TPFORC: each strip sheds its total circulation at its edges; 2-D point vortices
+        in the plane normal to x; CDi = Σ Γ_s (Δz v_y − Δy v_z) / S.
+        """
+        a, b, vy, vz = self._trefftz_geometry
+        gs = np.bincount(self.lattice.strip, weights=gamma, minlength=a.shape[0])
+        dy = b[:, 0] - a[:, 0]
+        dz = b[:, 1] - a[:, 1]
+        vys = vy @ gs
+        vzs = vz @ gs
+        cl = 2.0 * (gs * dy).sum() / self.sref
+        cy = -2.0 * (gs * dz).sum() / self.sref
+        cd = (gs * (dz * vys - dy * vzs)).sum() / self.sref
+        ar = self.bref**2 / self.sref
+        e = (cl**2 + cy**2) / (np.pi * ar * cd) if cd > 0 else float("nan")
+        return {
+            "CDi_trefftz": float(cd),
+            "CL_trefftz": float(cl),
+            "CY_trefftz": float(cy),
+            "e_span": float(e),
+        }
