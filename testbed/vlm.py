@@ -198,10 +198,22 @@ class VLMSystem:
             return self._full
         return self._basis_from_solve(keep)
 
+    @cached_property
+    def lu(self) -> tuple[np.ndarray, np.ndarray]:
+        """LU factors of the undamaged influence matrix."""
+        return sla.lu_factor(self.aic, check_finite=False)
+
+    @cached_property
+    def inverse(self) -> np.ndarray:
+        """Undamaged inverse M = C⁻¹ (for the exact damage update; built on first use)."""
+        return sla.lu_solve(self.lu, np.eye(self.n), check_finite=False)
+
     def _basis_from_solve(self, keep: np.ndarray) -> CirculationBasis:
         idx = np.flatnonzero(keep)
-        a = self.aic[np.ix_(idx, idx)]
-        lu = sla.lu_factor(a, check_finite=False)
+        if keep.all():
+            lu = self.lu
+        else:
+            lu = sla.lu_factor(self.aic[np.ix_(idx, idx)], check_finite=False)
         g = np.zeros((self.n, self.nz))
         g[idx] = sla.lu_solve(lu, self.rhs[idx], check_finite=False)
         return self.basis_from_G(keep, g, "full")

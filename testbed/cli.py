@@ -1,0 +1,229 @@
+"""Command-line interface: ``testbed aero``, ``testbed panels`` (SPEC §4.3).
+
+Angles are degrees on the command line; everything inside is SI and radians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from testbed.errors import InputError
+from testbed.geometry import load_geometry
+from testbed.lattice import build_lattice
+from testbed.panelset import format_panel_list, parse_panel_list
+from testbed.vlm import FlightCondition, VLMSystem
+
+METHODS = ("full", "dvlm", "exact")
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return v
+
+
+def _angle(text: str) -> float:
+    v = _finite(text)
+    if not -90.0 <= v <= 90.0:
+        raise argparse.ArgumentTypeError(f"{text} deg is outside -90..90 deg")
+    return v
+
+
+def _control(text: str) -> tuple[str, float]:
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=DEG, e.g. aileron=5")
+    name, value = text.split("=", 1)
+    if not name:
+        raise argparse.ArgumentTypeError(f"{text!r}: empty control name")
+    return name, _angle(value)
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text} is negative")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="testbed",
+        description="Impaired-aircraft aerodynamics: vortex lattice, differential VLM, "
+        "EKF damage estimation and a JSBSim six-DOF testbed.",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+
+    a = sub.add_parser("aero", help="one steady VLM solution (like AVL's OPER x)")
+    a.add_argument("geometry", help="geometry file (.toml or .avl)")
+    a.add_argument("--alpha", type=_angle, default=0.0, help="angle of attack, deg")
+    a.add_argument("--beta", type=_angle, default=0.0, help="sideslip, deg (+ wind from right)")
+    a.add_argument("--pb2v", type=_finite, default=0.0, help="roll rate p b/2V")
+    a.add_argument("--qc2v", type=_finite, default=0.0, help="pitch rate q c/2V")
+    a.add_argument("--rb2v", type=_finite, default=0.0, help="yaw rate r b/2V")
+    a.add_argument(
+        "--rate-axes",
+        choices=("body", "stability"),
+        default="body",
+        help="axes of the rates (body: SPEC default; stability: AVL's default)",
+    )
+    a.add_argument(
+        "--control",
+        type=_control,
+        action="append",
+        default=[],
+        metavar="NAME=DEG",
+        help="control variable value, deg (repeatable)",
+    )
+    a.add_argument("--remove-panels", metavar="LIST", help="damage: panel ids, e.g. 153,157-159")
+    a.add_argument("--method", choices=METHODS, default="full", help="damaged-solution method")
+    a.add_argument("--rings", type=_nonneg_int, default=1, help="DVLM neighbourhood rings k")
+    a.add_argument("--sweeps", type=_nonneg_int, default=0, help="DVLM smoothing sweeps")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+
+    q = sub.add_parser("panels", help="list the lattice's panels (SPEC §4.1 numbering)")
+    q.add_argument("geometry", help="geometry file (.toml or .avl)")
+    q.add_argument("--json", action="store_true", help="print a JSON list")
+    return p
+
+
+def cmd_aero(args: argparse.Namespace) -> int:
+    geom = load_geometry(args.geometry)
+    lattice = build_lattice(geom)
+    for name, _ in args.control:
+        lattice.control_index(name)
+    system = VLMSystem(lattice)
+    removed = np.array([], dtype=int)
+    if args.remove_panels is not None:
+        removed = parse_panel_list(args.remove_panels, lattice.n_panels, "--remove-panels") - 1
+    keep = system.keep_mask(removed)
+    fc = FlightCondition(
+        alpha=math.radians(args.alpha),
+        beta=math.radians(args.beta),
+        pb2v=args.pb2v,
+        qc2v=args.qc2v,
+        rb2v=args.rb2v,
+        controls=dict(args.control),
+        rate_axes=args.rate_axes,
+    )
+    from testbed.dvlm import damaged_basis
+
+    basis = damaged_basis(system, keep, args.method, rings=args.rings, sweeps=args.sweeps)
+    coeffs = system.coefficients(basis, fc).as_dict()
+    out = {
+        **coeffs,
+        "n_panels": lattice.n_panels,
+        "n_removed": int(removed.size),
+        "removed": format_panel_list(removed + 1) if removed.size else "",
+        "method": args.method,
+        "alpha_deg": args.alpha,
+        "beta_deg": args.beta,
+        "pb2v": args.pb2v,
+        "qc2v": args.qc2v,
+        "rb2v": args.rb2v,
+        "rate_axes": args.rate_axes,
+        "controls_deg": dict(args.control),
+        "Sref": system.sref,
+        "Cref": system.cref,
+        "Bref": system.bref,
+        "ref_point": list(system.ref_point),
+        "geometry": str(args.geometry),
+    }
+    if args.method == "dvlm":
+        out["rings"] = args.rings
+        out["sweeps"] = args.sweeps
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{geom.title}  ({args.geometry})")
+    print(
+        f"  panels {lattice.n_panels}, removed {removed.size}"
+        + (f" [{out['removed']}]" if removed.size else "")
+        + f", method {args.method}"
+    )
+    print(
+        f"  alpha {args.alpha:g} deg, beta {args.beta:g} deg, pb/2V {args.pb2v:g}, "
+        f"qc/2V {args.qc2v:g}, rb/2V {args.rb2v:g} ({args.rate_axes} axes)"
+    )
+    if args.control:
+        print("  controls " + ", ".join(f"{n} {v:g} deg" for n, v in args.control))
+    print(f"  Sref {system.sref:g} m^2, Cref {system.cref:g} m, Bref {system.bref:g} m")
+    rows = [
+        ("CL", "lift, stability axes"),
+        ("CD", "induced drag along the freestream (near field)"),
+        ("CDi_trefftz", "induced drag, Trefftz plane"),
+        ("e_span", "span efficiency (Trefftz)"),
+        ("CY", "side force, body y (right)"),
+        ("CS", "side force, wind y"),
+        ("CX", "body x force (forward)"),
+        ("CZ", "body z force (down)"),
+        ("Cl", "rolling moment, body (right wing down)"),
+        ("Cm", "pitching moment (nose up)"),
+        ("Cn", "yawing moment, body (nose right)"),
+        ("Cl_stab", "rolling moment, stability axes"),
+        ("Cn_stab", "yawing moment, stability axes"),
+    ]
+    for key, text in rows:
+        print(f"  {key:<12s} {coeffs[key]: .6f}   {text}")
+    return 0
+
+
+def cmd_panels(args: argparse.Namespace) -> int:
+    geom = load_geometry(args.geometry)
+    la = build_lattice(geom)
+    names = la.surface_names
+    rows = [
+        {
+            "id": int(i + 1),
+            "surface": names[la.surface[i]],
+            "strip": int(la.strip_in_surface[i]),
+            "chord_index": int(la.chord_index[i]),
+            "side": "image" if la.image[i] else "original",
+            "centroid": [float(v) for v in la.centroid[i]],
+            "area": float(la.area[i]),
+        }
+        for i in range(la.n_panels)
+    ]
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    print(f"{geom.title}: {la.n_panels} panels")
+    print(
+        f"{'id':>5} {'surface':<12} {'strip':>5} {'chord':>5} {'x':>9} {'y':>9} {'z':>9} {'area':>9}"
+    )
+    for r in rows:
+        x, y, z = r["centroid"]
+        print(
+            f"{r['id']:>5} {r['surface'][:12]:<12} {r['strip']:>5} {r['chord_index']:>5} "
+            f"{x:9.4f} {y:9.4f} {z:9.4f} {r['area']:9.5f}"
+        )
+    return 0
+
+
+COMMANDS = {"aero": cmd_aero, "panels": cmd_panels}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except InputError as exc:
+        print(f"testbed {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

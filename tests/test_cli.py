@@ -1,0 +1,99 @@
+"""``testbed aero`` and ``testbed panels`` as a user runs them (SPEC §4.3)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import AIRCRAFT
+
+from testbed.cli import main
+
+WING = str(AIRCRAFT / "paper-wing.avl")
+
+
+def run(capsys, *args):
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_aero_json_has_contract_keys(capsys):
+    code, out, _ = run(capsys, "aero", WING, "--alpha", "6", "--json")
+    assert code == 0
+    d = json.loads(out)
+    for k in ("CL", "CD", "CY", "Cl", "Cm", "Cn", "CDi_trefftz", "n_panels", "n_removed", "method"):
+        assert k in d
+    assert d["n_panels"] == 200 and d["n_removed"] == 0 and d["method"] == "full"
+    assert 0.4 < d["CL"] < 0.55
+
+
+def test_aero_remove_panels_and_methods_agree(capsys):
+    res = {}
+    for m in ("full", "exact", "dvlm"):
+        code, out, _ = run(
+            capsys,
+            "aero",
+            WING,
+            "--alpha",
+            "6",
+            "--remove-panels",
+            "186-200",
+            "--method",
+            m,
+            "--rings",
+            "2",
+            "--json",
+        )
+        assert code == 0
+        res[m] = json.loads(out)
+        assert res[m]["n_removed"] == 15 and res[m]["method"] == m
+    assert res["exact"]["CL"] == pytest.approx(res["full"]["CL"], rel=1e-10)
+    assert res["dvlm"]["CL"] != res["full"]["CL"]
+
+
+def test_aero_table_output(capsys):
+    code, out, _ = run(capsys, "aero", WING, "--alpha", "4", "--beta", "2")
+    assert code == 0 and "CL" in out and "Cn" in out and "CDi_trefftz" in out
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--remove-panels", "0-3"], "outside 1..200"),
+        (["--remove-panels", "5-2"], "backwards"),
+        (["--remove-panels", "12,x"], "'x'"),
+        (["--remove-panels", "1-200"], "every panel"),
+        (["--control", "flap=3"], "unknown control 'flap'"),
+    ],
+)
+def test_aero_bad_input_is_a_clear_error(capsys, args, words):
+    code, out, err = run(capsys, "aero", WING, *args)
+    assert code == 2 and out == ""
+    assert words in err
+
+
+@pytest.mark.parametrize("args", [["--alpha", "95"], ["--beta", "nan"], ["--pb2v", "inf"]])
+def test_aero_bad_numbers_rejected_by_parser(capsys, args):
+    with pytest.raises(SystemExit) as e:
+        main(["aero", WING, *args])
+    assert e.value.code == 2
+
+
+def test_panels_json_lists_every_panel(capsys):
+    code, out, _ = run(capsys, "panels", WING, "--json")
+    rows = json.loads(out)
+    assert code == 0 and len(rows) == 200
+    r = rows[152]
+    assert r["id"] == 153 and r["strip"] == 31 and r["chord_index"] == 3
+    assert r["surface"] == "Wing" and r["area"] > 0 and len(r["centroid"]) == 3
+
+
+def test_module_entry_point_runs():
+    out = subprocess.run(
+        [sys.executable, "-m", "testbed", "aero", WING, "--alpha", "6", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert json.loads(out)["n_panels"] == 200

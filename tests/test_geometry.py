@@ -1,0 +1,177 @@
+"""Geometry readers, panel numbering (SPEC §4.1) and bad-input errors."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import AIRCRAFT
+
+from testbed.errors import GeometryError
+from testbed.geometry import load_geometry
+from testbed.lattice import build_lattice, chordwise_spacing, spanwise_spacing
+
+
+@pytest.fixture(scope="module")
+def lattices():
+    return [build_lattice(load_geometry(AIRCRAFT / f"paper-wing.{ext}")) for ext in ("toml", "avl")]
+
+
+def test_avl_and_toml_readers_give_identical_lattices(lattices):
+    a, b = lattices
+    for name in ("ra", "rb", "rv", "rc", "normal", "corners", "area", "strip", "chord_index"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.geometry.reference == b.geometry.reference
+
+
+def test_paper_wing_dimensions(lattices):
+    la = lattices[0]
+    ref = la.geometry.reference
+    assert la.n_panels == 200
+    # planform area from the panels = trapezoid area b/2 (cr + ct) = 108.8054 m²
+    assert la.area.sum() == pytest.approx(14.44 * (5.796 + 1.739), rel=1e-12)
+    lam = 1.739 / 5.796
+    mac = 2 / 3 * 5.796 * (1 + lam + lam**2) / (1 + lam)
+    assert ref.chord == pytest.approx(mac, abs=1e-6)
+    # quarter-chord sweep 25°: tip quarter chord vs root quarter chord
+    x_qc_tip = 7.747733 + 1.739 / 4
+    assert math.degrees(math.atan((x_qc_tip - 5.796 / 4) / 14.44)) == pytest.approx(25, abs=1e-5)
+
+
+def test_panel_numbering_follows_spec(lattices):
+    la = lattices[0]
+    y = la.centroid[:, 1]
+    # left tip → right tip strip by strip, 5 chordwise panels LE → TE within a strip
+    assert np.all(y[:100] < 0) and np.all(y[100:] > 0)
+    strip_y = y.reshape(40, 5)[:, 0]
+    assert np.all(np.diff(strip_y) > 0)
+    x = la.centroid[:, 0].reshape(40, 5)
+    assert np.all(np.diff(x, axis=1) > 0)
+    # panel 101 is the right root's leading-edge panel, 200 the right tip's trailing edge
+    assert la.strip_in_surface[100] == 21 and la.chord_index[100] == 1
+    np.testing.assert_allclose(la.corners[199, :, 1], [13.718, 14.44, 14.44, 13.718], atol=1e-12)
+    assert la.chord_index[199] == 5
+    # paper case 1: ids 186-200 are the 3 outermost right strips
+    assert set(la.strip_in_surface[185:200]) == {38, 39, 40}
+
+
+def test_equal_spacing_is_quarter_three_quarter_rule():
+    e, v, c = chordwise_spacing(4, 0.0)
+    np.testing.assert_allclose(e, [0, 0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_allclose(v, e[:-1] + 0.25 * 0.25)
+    np.testing.assert_allclose(c, e[:-1] + 0.75 * 0.25)
+    edges, cp = spanwise_spacing(4, 0.0)
+    np.testing.assert_allclose(edges, [0, 0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_allclose(cp, [0.125, 0.375, 0.625, 0.875])
+
+
+def test_cosine_spacing_bunches_at_both_ends():
+    edges, cp = spanwise_spacing(10, 1.0)
+    d = np.diff(edges)
+    assert d[0] < d[4] and d[-1] < d[5]
+    np.testing.assert_allclose(d, d[::-1], atol=1e-14)
+    assert np.all((edges[:-1] < cp) & (cp < edges[1:]))
+    e, v, c = chordwise_spacing(6, 1.0)
+    assert np.all((e[:-1] < v) & (v < c) & (c < e[1:]))
+
+
+def write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+AVL_HEAD = "t\n0.0\n0 0 0\n1 1 2\n0 0 0\n"
+
+
+def test_avl_unknown_keyword_names_file_and_line(tmp_path):
+    p = write(tmp_path, "w.avl", AVL_HEAD + "SURFACE\nW\n2 0\nFOOBAR\n")
+    with pytest.raises(GeometryError) as e:
+        load_geometry(p)
+    assert e.value.line == 9 and "FOOBAR" in str(e.value) and str(p) in str(e.value)
+
+
+@pytest.mark.parametrize(
+    ("body", "line", "words"),
+    [
+        ("SURFACE\nW\n2 0\nSECTION\n0 0 0 x 0 4 0\n", 10, "not a number"),
+        ("SURFACE\nW\n2 0\nSECTION\n0 0 0 1 nan 4 0\n", 10, "not finite"),
+        ("SURFACE\nW\n2 0\nSECTION\n0 0 0 1 0 4 0\nAFILE\nx.dat\n", 11, "AFILE"),
+        ("SURFACE\nW\n2 0\nSECTION\n0 0 0 1 0 4 0\nNACA\n23012\n", 12, "4 digits"),
+        ("SURFACE\nW\n2 0\nSECTION\n0 0 0 -1 0 4 0\n", 10, "chord"),
+        ("SURFACE\nW\n2 0\nSECTION\n0 0 0 1 0 4\n", 10, "Sspace"),
+        ("SURFACE\nW\n2 0\nNOWAKE\n", 9, "NOWAKE"),
+    ],
+)
+def test_avl_malformed_lines(tmp_path, body, line, words):
+    with pytest.raises(GeometryError) as e:
+        load_geometry(write(tmp_path, "w.avl", AVL_HEAD + body))
+    assert e.value.line == line, str(e.value)
+    assert words in str(e.value)
+
+
+def test_avl_symmetry_flags_refused(tmp_path):
+    with pytest.raises(GeometryError, match="iYsym"):
+        load_geometry(write(tmp_path, "w.avl", "t\n0\n1 0 0\n1 1 1\n0 0 0\n"))
+
+
+def test_avl_single_section_surface_refused(tmp_path):
+    p = write(tmp_path, "w.avl", AVL_HEAD + "SURFACE\nW\n2 0\nSECTION\n0 0 0 1 0 4 0\n")
+    with pytest.raises(GeometryError, match="at least 2"):
+        load_geometry(p)
+
+
+TOML = """title = "w"
+[reference]
+area_m2 = 2.0
+chord_m = 1.0
+span_m = 2.0
+[[surface]]
+name = "W"
+chordwise = { panels = 2 }
+[[surface.section]]
+le_m = [0.0, 0.0, 0.0]
+chord_m = 1.0
+spanwise = { panels = 3 }
+[[surface.section]]
+le_m = [0.0, 1.0, 0.0]
+chord_m = 1.0
+"""
+
+
+def test_toml_minimal_reads(tmp_path):
+    la = build_lattice(load_geometry(write(tmp_path, "w.toml", TOML)))
+    assert la.n_panels == 6
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "line", "words"),
+    [
+        ("chord_m = 1.0\nspan_m", "chord_m = 1.0\nspam = 3\nspan_m", 5, "unknown key 'spam'"),
+        ('name = "W"', "name = 3", 7, "expected str"),
+        ("panels = 3", "panels = 0", 12, "expected >= 1"),
+        ("[0.0, 1.0, 0.0]", "[0.0, 1.0]", 14, "three finite numbers"),
+        ("area_m2 = 2.0", "area_m2 = nan", 3, "finite"),
+        ("chord_m = 1.0\nspanwise", "chord_m = -1.0\nspanwise", 9, "chord"),
+        ("{ panels = 3 }", '{ panels = 3, spacing = "wavy" }', 12, "spacing"),
+    ],
+)
+def test_toml_errors_name_the_line(tmp_path, old, new, line, words):
+    text = TOML.replace(old, new, 1)
+    assert text != TOML
+    with pytest.raises(GeometryError) as e:
+        load_geometry(write(tmp_path, "w.toml", text))
+    assert e.value.line == line, str(e.value)
+    assert words in str(e.value)
+
+
+def test_toml_syntax_error_has_line(tmp_path):
+    with pytest.raises(GeometryError) as e:
+        load_geometry(write(tmp_path, "w.toml", TOML + "oops = = 1\n"))
+    assert e.value.line == 16
+
+
+def test_missing_file_and_unknown_extension(tmp_path):
+    with pytest.raises(GeometryError, match="not found"):
+        load_geometry(tmp_path / "nope.avl")
+    with pytest.raises(GeometryError, match="extension"):
+        load_geometry(write(tmp_path, "w.xml", "x"))

@@ -1,0 +1,127 @@
+"""The VLM against analytic results and textbook examples, and its symmetry properties."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import elliptic_wing, straight_wing
+
+from testbed.lattice import build_lattice
+from testbed.vlm import FlightCondition, VLMSystem
+
+
+def cl_alpha(geom, alpha_deg=1.0):
+    s = VLMSystem(build_lattice(geom))
+    a = math.radians(alpha_deg)
+    return s.coefficients(s.solve_full(), FlightCondition(alpha=a)).CL / a
+
+
+def test_bertin_example_four_by_one():
+    # Bertin, Aerodynamics for Engineers, VLM example: AR 5, 45° swept untapered wing,
+    # 4 spanwise x 1 chordwise horseshoes per semispan: CL_alpha = 0.0601 /deg = 3.443 /rad.
+    # 0.1 %: the book's four-digit rounding.
+    got = cl_alpha(straight_wing(5.0, 1.0, 45.0, 4, 1))
+    assert got == pytest.approx(3.443, rel=1e-3)
+
+
+def test_bertin_wing_refined_converges_near_3_2():
+    # Bertin: refining the lattice converges to about 3.2 /rad; successive refinements
+    # must approach monotonically and the finest must lie within 1 % of 3.2.
+    vals = [cl_alpha(straight_wing(5.0, 1.0, 45.0, 4 * k, k)) for k in (1, 2, 4, 8)]
+    assert all(d < 0 for d in np.diff(vals))
+    assert vals[-1] == pytest.approx(3.2, rel=1e-2)
+
+
+def test_elliptic_wing_induced_drag_is_cl2_over_pi_ar():
+    # Prandtl: an elliptic load gives CDi = CL²/(π AR), e = 1. With 20 sections x 4 cosine
+    # strips per semispan the discretisation error is ~0.1 %; allow 0.5 %.
+    geom = elliptic_wing(20, 4)
+    s = VLMSystem(build_lattice(geom))
+    c = s.coefficients(s.solve_full(), FlightCondition(alpha=math.radians(4)))
+    ar = geom.reference.span**2 / geom.reference.area
+    assert c.CDi_trefftz == pytest.approx(c.CL_trefftz**2 / (math.pi * ar), rel=5e-3)
+    assert c.e_span == pytest.approx(1.0, abs=5e-3)
+
+
+def test_symmetric_wing_has_no_lateral_loads(paper_wing):
+    c = paper_wing.coefficients(paper_wing.solve_full(), FlightCondition(alpha=0.1))
+    for v in (c.CY, c.Cl, c.Cn, c.CS, c.CY_trefftz):
+        assert abs(v) < 1e-12
+
+
+def test_lift_linear_in_alpha_at_small_angles(paper_wing):
+    b = paper_wing.solve_full()
+    cl = [paper_wing.coefficients(b, FlightCondition(alpha=math.radians(a))).CL for a in (0, 1, 2)]
+    assert abs(cl[0]) < 1e-14
+    # CL ∝ sin α up to O(α²) terms from the induced x-velocity: 0.1 % at 2°
+    assert cl[2] == pytest.approx(2 * cl[1], rel=1e-3)
+
+
+def test_mirrored_damage_flips_lateral_signs(paper_wing):
+    s = paper_wing
+    fc = FlightCondition(alpha=math.radians(5))
+    right = s.coefficients(s.solve_full(s.keep_mask(np.arange(185, 200))), fc)
+    left = s.coefficients(s.solve_full(s.keep_mask(np.arange(0, 15))), fc)
+    assert right.CL == pytest.approx(left.CL, rel=1e-12)
+    assert right.CD == pytest.approx(left.CD, rel=1e-12)
+    assert right.Cm == pytest.approx(left.Cm, rel=1e-12)
+    for k in ("CY", "Cl", "Cn"):
+        a, b = getattr(right, k), getattr(left, k)
+        assert a == pytest.approx(-b, rel=1e-10)
+        assert abs(a) > 1e-6
+    # losing the right tip at positive lift rolls the aircraft right (right wing down)
+    assert right.Cl > 0
+
+
+def test_removing_panels_lowers_lift(paper_wing):
+    s = paper_wing
+    fc = FlightCondition(alpha=math.radians(6))
+    clean = s.coefficients(s.solve_full(), fc).CL
+    for removed in (np.arange(185, 200), np.array([152, 156, 157, 158, 161, 162, 163, 167])):
+        assert s.coefficients(s.solve_full(s.keep_mask(removed)), fc).CL < clean
+
+
+def test_rate_damping_signs(paper_wing):
+    s = paper_wing
+    b = s.solve_full()
+    base = s.coefficients(b, FlightCondition(alpha=math.radians(4)))
+    roll = s.coefficients(b, FlightCondition(alpha=math.radians(4), pb2v=0.05))
+    pitch = s.coefficients(b, FlightCondition(alpha=math.radians(4), qc2v=0.05))
+    yaw = s.coefficients(b, FlightCondition(alpha=math.radians(4), rb2v=0.05))
+    assert roll.Cl < 0  # roll damping: right wing going down sees more lift
+    assert pitch.CL > base.CL  # nose-up rate raises the incidence of panels aft of the ref
+    assert pitch.Cm < base.Cm  # pitch damping about the MAC quarter chord
+    assert yaw.Cl > 0  # yaw to the right speeds up the left wing: rolls right
+    # A yaw rate moves the air in the plane of a flat planar wing: no normal-wash, so the
+    # circulation, hence the x and y forces and Cn, are unchanged (Γ linear, KJ exact).
+    assert yaw.Cn == pytest.approx(base.Cn, abs=1e-14)
+    np.testing.assert_allclose(
+        b.G @ s.unknowns(FlightCondition(alpha=math.radians(4), rb2v=0.05)),
+        b.G @ s.unknowns(FlightCondition(alpha=math.radians(4))),
+        atol=1e-15,
+    )
+
+
+def test_sideslip_on_swept_wing_gives_stable_dihedral_effect(paper_wing):
+    s = paper_wing
+    c = s.coefficients(s.solve_full(), FlightCondition(alpha=math.radians(5), beta=0.05))
+    assert c.Cl < 0  # Cl_beta < 0: sweep's effective dihedral
+
+
+def test_rates_in_stability_axes_match_rotated_body_rates(paper_wing):
+    s = paper_wing
+    b = s.solve_full()
+    a = math.radians(8)
+    st = s.coefficients(b, FlightCondition(alpha=a, pb2v=0.03, rb2v=-0.01, rate_axes="stability"))
+    p = 0.03 * math.cos(a) + 0.01 * math.sin(a)
+    r = 0.03 * math.sin(a) - 0.01 * math.cos(a)
+    bo = s.coefficients(b, FlightCondition(alpha=a, pb2v=p, rb2v=r))
+    assert st.Cl == pytest.approx(bo.Cl, rel=1e-12)
+    assert st.Cn == pytest.approx(bo.Cn, rel=1e-12)
+
+
+def test_trefftz_lift_matches_near_field_on_planar_wing(paper_wing):
+    # Kutta–Joukowski in the near and far field: same lift to the lattice's x-velocity
+    # effects (measured 0.2 %); 0.5 % bound.
+    c = paper_wing.coefficients(paper_wing.solve_full(), FlightCondition(alpha=math.radians(6)))
+    assert c.CL_trefftz == pytest.approx(c.CL, rel=5e-3)
