@@ -200,9 +200,8 @@ def cmd_panels(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=1))
         return 0
     print(f"{geom.title}: {la.n_panels} panels")
-    print(
-        f"{'id':>5} {'surface':<12} {'strip':>5} {'chord':>5} {'x':>9} {'y':>9} {'z':>9} {'area':>9}"
-    )
+    head = ("id", "surface", "strip", "chord", "x", "y", "z", "area")
+    print("{:>5} {:<12} {:>5} {:>5} {:>9} {:>9} {:>9} {:>9}".format(*head))
     for r in rows:
         x, y, z = r["centroid"]
         print(
