@@ -1,12 +1,12 @@
-"""Induced velocities of horseshoe vortices (Biot–Savart), vectorised, per unit circulation.
+"""Induced velocities of horseshoe vortices (Biot–Savart), per unit circulation.
 
 A horseshoe vortex n is the bound segment A_n → B_n plus two trailing legs parallel to the
 +x axis of the geometry frame (x aft), from +∞ into A_n and from B_n out to +∞ (Katz &
 Plotkin, *Low-Speed Aerodynamics*, §10.4.5 and §12.3). With that orientation a positive
 circulation on a segment running towards +y makes lift (+z) in a flow towards +x.
 
-The formulas are AVL's VORVELC, including its optional finite core r_c (a Rankine-like
-regularisation; r_c = 0 gives the classical singular filaments):
+The formulas are AVL's VORVELC, including its finite core r_c (a regularisation; r_c = 0
+gives the classical singular filaments):
 
 * bound segment, r1 = A − P, r2 = B − P::
 
@@ -21,121 +21,155 @@ Prandtl–Glauert compressibility (as in AVL): x distances are divided by β = �
 x-velocity by β. A point exactly on a filament's line gets zero from that filament, the value
 of its symmetric principal part.
 
-Work is done in row blocks so that the temporaries stay in cache; memory is O(block·N).
+The pair loops are compiled with numba (parallel over receiving points): this kernel is the
+cost of every fresh solve, and plain numpy spends ~150 ns per pair on temporaries.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
+import numba as nb
 import numpy as np
 
-_FOUR_PI = 4.0 * np.pi
-_BLOCK = 64
+_INV_FOUR_PI = 1.0 / (4.0 * math.pi)
 
 
-def _block(
-    p: np.ndarray,
-    ra: np.ndarray,
-    rb: np.ndarray,
-    rc2: np.ndarray | float,
-    beta: float,
-    skip_bound: np.ndarray | None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Velocity components (u, v, w), each (m, n), at points p (m, 3) of unit horseshoes."""
-    inv_b = 1.0 / beta
-    # r1 = A - P, r2 = B - P (x stretched by 1/beta)
-    ax = (ra[None, :, 0] - p[:, None, 0]) * inv_b
-    ay = ra[None, :, 1] - p[:, None, 1]
-    az = ra[None, :, 2] - p[:, None, 2]
-    bx = (rb[None, :, 0] - p[:, None, 0]) * inv_b
-    by = rb[None, :, 1] - p[:, None, 1]
-    bz = rb[None, :, 2] - p[:, None, 2]
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _pair(px, py, pz, qax, qay, qaz, qbx, qby, qbz, rc2, inv_beta, bound):  # pragma: no cover
+    """(u, v, w) at P from the unit horseshoe with bound ends Qa, Qb (branch-free, so that
+    the loop over vortices vectorises; bound = 0.0 drops the bound segment)."""
+    ax = (qax - px) * inv_beta
+    ay = qay - py
+    az = qaz - pz
+    bx = (qbx - px) * inv_beta
+    by = qby - py
+    bz = qbz - pz
     asq = ax * ax + ay * ay + az * az
     bsq = bx * bx + by * by + bz * bz
     adb = ax * bx + ay * by + az * bz
     cx = ay * bz - az * by
     cy = az * bx - ax * bz
     cz = ax * by - ay * bx
-    csq = cx * cx + cy * cy + cz * cz
-    if np.isscalar(rc2) and rc2 == 0.0:
-        an = np.sqrt(asq)
-        bn = np.sqrt(bsq)
-        num = (bsq - adb) / bn + (asq - adb) / an
-        den = csq
-    else:
-        an = np.sqrt(asq)
-        bn = np.sqrt(bsq)
-        num = (bsq - adb) / np.sqrt(bsq + rc2) + (asq - adb) / np.sqrt(asq + rc2)
-        lsq = (ax - bx) ** 2 + (ay - by) ** 2 + (az - bz) ** 2
-        den = csq + lsq * rc2
-    tiny = 1e-24 * asq * bsq
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(den > tiny, num / np.where(den > tiny, den, 1.0), 0.0)
-    if skip_bound is not None:
-        t[skip_bound] = 0.0
+    lx, ly, lz = ax - bx, ay - by, az - bz
+    den = cx * cx + cy * cy + cz * cz + (lx * lx + ly * ly + lz * lz) * rc2
+    num = (bsq - adb) / math.sqrt(bsq + rc2) + (asq - adb) / math.sqrt(asq + rc2)
+    ok = den > 1e-24 * asq * bsq
+    t = bound * (num / den if ok else 0.0)
     u = cx * t
     v = cy * t
     w = cz * t
-    # Trailing legs: out of B (+1), into A (-1, i.e. minus the leg out of A).
-    # With d = P - Q = -(Q - P): d_y = -by etc.
-    for qy, qz, qn, qx, sign in ((by, bz, bn, bx, 1.0), (ay, az, an, ax, -1.0)):
-        rho2 = qy * qy + qz * qz
-        den = rho2 + rc2
-        ok = den > 1e-24 * qn * qn
-        with np.errstate(divide="ignore", invalid="ignore"):
-            g = np.where(ok, sign * (1.0 - qx / qn) / np.where(ok, den, 1.0), 0.0)
-        # x̂ × d = (0, -d_z, d_y) = (0, qz, -qy)
-        v += g * qz
-        w -= g * qy
-    u *= inv_b / _FOUR_PI
-    v /= _FOUR_PI
-    w /= _FOUR_PI
-    return u, v, w
+    # leg out of B (+1): x̂ × d = (0, qz, -qy) with Q - P = (bx, by, bz)
+    den = by * by + bz * bz + rc2
+    ok = den > 1e-24 * bsq
+    g = (1.0 - bx / math.sqrt(bsq)) / den if ok else 0.0
+    v += g * bz
+    w -= g * by
+    # leg into A (-1)
+    den = ay * ay + az * az + rc2
+    ok = den > 1e-24 * asq
+    g = (1.0 - ax / math.sqrt(asq)) / den if ok else 0.0
+    v -= g * az
+    w += g * ay
+    return u * inv_beta * _INV_FOUR_PI, v * _INV_FOUR_PI, w * _INV_FOUR_PI
 
 
-def core_radius_squared(
-    receiver_component: np.ndarray,
-    source_component: np.ndarray,
-    source_width: np.ndarray,
-    source_chord: np.ndarray,
-    same: float = 1e-4,
-    other_chord: float = 0.25,
-    other_width: float = 0.5,
-) -> np.ndarray:
-    """AVL's vortex core r_c² (m, n): tiny (``same`` × strip width) between panels of the
-    same component, max(``other_chord`` × chord, ``other_width`` × width) between components
-    (AVL 3.3x defaults: VRCORE = 0.25)."""
-    rc_same = same * source_width
-    rc_other = np.maximum(other_chord * source_chord, other_width * source_width)
-    rc = np.where(receiver_component[:, None] == source_component[None, :], rc_same, rc_other)
-    return rc * rc
+@nb.njit(cache=True, error_model="numpy")
+def _velocities(p, ra, rb, comp_p, comp_v, rc2_same, rc2_other, inv_beta, skip_diag, out):
+    m = p.shape[0]
+    n = ra.shape[0]
+    for i in range(m):
+        px, py, pz = p[i, 0], p[i, 1], p[i, 2]
+        for j in range(n):
+            rc2 = rc2_same[j] if comp_p[i] == comp_v[j] else rc2_other[j]
+            u, v, w = _pair(
+                px, py, pz, ra[j, 0], ra[j, 1], ra[j, 2], rb[j, 0], rb[j, 1], rb[j, 2],
+                rc2, inv_beta, 0.0 if (skip_diag and i == j) else 1.0,
+            )  # fmt: skip
+            out[0, i, j] = u
+            out[1, i, j] = v
+            out[2, i, j] = w
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _normalwash(p, nrm, ra, rb, comp_p, comp_v, rc2_same, rc2_other, inv_beta, out):
+    m = p.shape[0]
+    n = ra.shape[0]
+    for i in range(m):
+        px, py, pz = p[i, 0], p[i, 1], p[i, 2]
+        nx, ny, nz = nrm[i, 0], nrm[i, 1], nrm[i, 2]
+        for j in range(n):
+            rc2 = rc2_same[j] if comp_p[i] == comp_v[j] else rc2_other[j]
+            u, v, w = _pair(
+                px, py, pz, ra[j, 0], ra[j, 1], ra[j, 2], rb[j, 0], rb[j, 1], rb[j, 2],
+                rc2, inv_beta, 1.0,
+            )  # fmt: skip
+            out[i, j] = u * nx + v * ny + w * nz
+
+
+@dataclass(frozen=True)
+class Cores:
+    """Vortex-core radii for a set of receiving points and vortices.
+
+    AVL's rule (3.3x defaults): between a point and a vortex of the same component
+    r_c = 1e-4 × the vortex's strip width; between components r_c = max(0.25 × chord,
+    0.5 × width) of the vortex's strip. ``none`` gives singular filaments.
+    """
+
+    component_points: np.ndarray
+    component_vortices: np.ndarray
+    same_sq: np.ndarray
+    other_sq: np.ndarray
+
+    @classmethod
+    def avl(
+        cls,
+        component_points: np.ndarray,
+        component_vortices: np.ndarray,
+        width: np.ndarray,
+        chord: np.ndarray,
+    ) -> Cores:
+        other = np.maximum(0.25 * chord, 0.5 * width)
+        return cls(
+            np.ascontiguousarray(component_points, dtype=np.int64),
+            np.ascontiguousarray(component_vortices, dtype=np.int64),
+            (1e-4 * width) ** 2,
+            other**2,
+        )
+
+    @classmethod
+    def none(cls, n_points: int, n_vortices: int) -> Cores:
+        z = np.zeros(n_vortices)
+        return cls(np.zeros(n_points, np.int64), np.zeros(n_vortices, np.int64), z, z)
+
+
+def _f64(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 def horseshoe_velocities(
     points: np.ndarray,
     ra: np.ndarray,
     rb: np.ndarray,
-    rc2: np.ndarray | float = 0.0,
+    cores: Cores | None = None,
     beta: float = 1.0,
     skip_bound_diagonal: bool = False,
 ) -> np.ndarray:
     """Induced velocity (3, m, n) at each point from each unit-strength horseshoe vortex.
 
     points: (m, 3); ra, rb: (n, 3) bound-segment ends; geometry frame, metres; result in
-    m/s per m²/s of circulation, stacked as u, v, w. rc2: squared core radius, scalar or
-    (m, n). skip_bound_diagonal: points[i] lies on vortex i's own bound segment (force
-    evaluation at the bound vortex), whose self-induction is left out, as in AVL.
+    m/s per m²/s of circulation, stacked as u, v, w. skip_bound_diagonal: points[i] lies on
+    vortex i's own bound segment (forces at the bound vortex), whose self-induction is left
+    out, as in AVL.
     """
     m, n = points.shape[0], ra.shape[0]
+    c = cores or Cores.none(m, n)
     out = np.empty((3, m, n))
-    for i in range(0, m, _BLOCK):
-        j = slice(i, min(i + _BLOCK, m))
-        r = rc2 if np.isscalar(rc2) else rc2[j]
-        skip = None
-        if skip_bound_diagonal:
-            rows = np.arange(j.start, j.stop)
-            skip = (rows - i, rows)
-        u, v, w = _block(points[j], ra, rb, r, beta, skip)
-        out[0, j], out[1, j], out[2, j] = u, v, w
+    _velocities(
+        _f64(points), _f64(ra), _f64(rb), c.component_points, c.component_vortices,
+        c.same_sq, c.other_sq, 1.0 / beta, skip_bound_diagonal, out,
+    )  # fmt: skip
     return out
 
 
@@ -144,17 +178,16 @@ def normalwash_matrix(
     normals: np.ndarray,
     ra: np.ndarray,
     rb: np.ndarray,
-    rc2: np.ndarray | float = 0.0,
+    cores: Cores | None = None,
     beta: float = 1.0,
 ) -> np.ndarray:
     """Aerodynamic influence matrix C (m, n): velocity along normals[i] at points[i] from unit
     vortex j (paper Eq. 6–9)."""
     m, n = points.shape[0], ra.shape[0]
+    c = cores or Cores.none(m, n)
     out = np.empty((m, n))
-    for i in range(0, m, _BLOCK):
-        j = slice(i, min(i + _BLOCK, m))
-        r = rc2 if np.isscalar(rc2) else rc2[j]
-        u, v, w = _block(points[j], ra, rb, r, beta, None)
-        nrm = normals[j]
-        out[j] = u * nrm[:, 0:1] + v * nrm[:, 1:2] + w * nrm[:, 2:3]
+    _normalwash(
+        _f64(points), _f64(normals), _f64(ra), _f64(rb), c.component_points,
+        c.component_vortices, c.same_sq, c.other_sq, 1.0 / beta, out,
+    )  # fmt: skip
     return out

@@ -31,6 +31,7 @@ import numpy as np
 
 from testbed.errors import GeometryError
 from testbed.geometry import ControlDef, Geometry, Section, Surface, naca4_camber_slope
+from testbed.vectors import cross
 
 
 def spanwise_spacing(n: int, space: float) -> tuple[np.ndarray, np.ndarray]:
@@ -401,7 +402,7 @@ def _panels(
     eb = d / np.linalg.norm(d, axis=-1, keepdims=True)
     th = s.theta
     ec = np.stack([np.cos(th), -np.sin(th) * es_y, -np.sin(th) * es_z], axis=-1)
-    normal = np.cross(ec, eb)
+    normal = cross(ec, eb)
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
     # trailing-leg pieces on the surface: TE of edge A → A (runs forward), B → TE of edge B
     te_a = s.le_a[:, 0] + s.chord_a
@@ -414,8 +415,8 @@ def _panels(
     leg_mid[..., 1, 0] = 0.5 * (rb[..., 0] + te_b[:, None])
     # panel area and centroid from two triangles
     c0, c1, c2, c3 = (corners[:, :, k] for k in range(4))
-    t1 = 0.5 * np.linalg.norm(np.cross(c1 - c0, c2 - c0), axis=-1)
-    t2 = 0.5 * np.linalg.norm(np.cross(c2 - c0, c3 - c0), axis=-1)
+    t1 = 0.5 * np.linalg.norm(cross(c1 - c0, c2 - c0), axis=-1)
+    t2 = 0.5 * np.linalg.norm(cross(c2 - c0, c3 - c0), axis=-1)
     area = t1 + t2
     centroid = (t1[..., None] * (c0 + c1 + c2) + t2[..., None] * (c0 + c2 + c3)) / (
         3.0 * area[..., None]
@@ -423,7 +424,7 @@ def _panels(
     dnormal = {}
     for name in names:
         h = np.broadcast_to(s.ctrl_hinge[name][:, None, :], normal.shape)
-        dnormal[name] = (s.ctrl_coef[name][..., None] * np.cross(h, normal)).reshape(n, 3)
+        dnormal[name] = (s.ctrl_coef[name][..., None] * cross(h, normal)).reshape(n, 3)
     return {
         "ra": ra.reshape(n, 3),
         "rb": rb.reshape(n, 3),

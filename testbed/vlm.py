@@ -29,9 +29,10 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 
-from testbed.biot_savart import core_radius_squared, horseshoe_velocities, normalwash_matrix
+from testbed.biot_savart import Cores, horseshoe_velocities, normalwash_matrix
 from testbed.errors import GeometryError, InputError
 from testbed.lattice import Lattice
+from testbed.vectors import cross, cross_columns
 
 # geometry frame (x aft, y right, z up) -> body frame (x fwd, y right, z down)
 GEOM_TO_BODY = np.diag([-1.0, 1.0, -1.0])
@@ -108,12 +109,18 @@ class CirculationBasis:
     """Γ = G z for every flight condition on one (possibly damaged) configuration.
 
     keep: boolean mask of panels that carry circulation; G: (N, nz) with zero rows on removed
-    panels; WG: (3, N, nz) induced velocity at the bound-vortex points, per unit z.
+    panels; WG: (3, N, nz) induced velocity at the bound-vortex points per unit z.
+    Q: (7, nz, nz) quadratic forms, zᵀ Q_k z = force / (q Sref) (k = 0..2, geometry frame),
+    moment / (q Sref) (k = 3..5) and Trefftz CDi (k = 6); L: (2, nz) linear Trefftz CL, CY.
+    Forces are bilinear in Γ and the velocities, both linear in z, so a new flight condition
+    costs O(nz²), independent of the panel count.
     """
 
     keep: np.ndarray
     G: np.ndarray
     WG: np.ndarray
+    Q: np.ndarray
+    L: np.ndarray
     method: str = "full"
 
 
@@ -134,18 +141,16 @@ class VLMSystem:
         self.n_controls = len(lattice.controls)
         self.nz = 6 * (1 + self.n_controls)
         if core == "avl":
-            rc2 = core_radius_squared(
-                lattice.component, lattice.component, lattice.width, lattice.chord
-            )
+            cores = Cores.avl(lattice.component, lattice.component, lattice.width, lattice.chord)
         elif core == "none":
-            rc2 = 0.0
+            cores = Cores.none(self.n, self.n)
         else:
             raise InputError(f"core = {core!r}: expected 'avl' or 'none'")
         self.core = core
         la = lattice
-        self.aic = normalwash_matrix(la.rc, la.normal, la.ra, la.rb, rc2, self.beta_pg)
+        self.aic = normalwash_matrix(la.rc, la.normal, la.ra, la.rb, cores, self.beta_pg)
         self.wv = horseshoe_velocities(
-            la.rv, la.ra, la.rb, rc2, self.beta_pg, skip_bound_diagonal=True
+            la.rv, la.ra, la.rb, cores, self.beta_pg, skip_bound_diagonal=True
         )
         self.bound = la.rb - la.ra
         self.arm = la.rv - self.ref_point
@@ -162,7 +167,7 @@ class VLMSystem:
         cols = []
         for nv in blocks:
             cols.append(-nv)
-            cols.append(-np.cross(nv, r))
+            cols.append(-cross(nv, r))
         return np.concatenate(cols, axis=1)
 
     def unknowns(self, fc: FlightCondition) -> np.ndarray:
@@ -219,10 +224,47 @@ class VLMSystem:
         return self.basis_from_G(keep, g, "full")
 
     def basis_from_G(self, keep: np.ndarray, g: np.ndarray, method: str) -> CirculationBasis:
-        """Wrap a circulation basis, precomputing the induced velocities it causes."""
-        idx = np.flatnonzero(keep)
-        wg = np.einsum("kij,jz->kiz", self.wv[:, :, idx], g[idx])
-        return CirculationBasis(keep, g, wg, method)
+        """Wrap a circulation basis: induced velocities and the force quadratic forms."""
+        n = self.n
+        if keep.all():
+            wg = (self.wv.reshape(3 * n, n) @ g).reshape(3, n, -1)
+        else:
+            idx = np.flatnonzero(keep)
+            wg = (self.wv[:, :, idx].reshape(3 * n, idx.size) @ g[idx]).reshape(3, n, -1)
+        q, lin = self._quadratic_forms(g, wg)
+        return CirculationBasis(keep, g, wg, q, lin, method)
+
+    def _quadratic_forms(self, g: np.ndarray, wg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Q, L of :class:`CirculationBasis` (same force model as :meth:`panel_forces`)."""
+        la = self.lattice
+        n, nz = self.n, self.nz
+        sel_v = np.zeros((3, nz))
+        sel_v[:, 0:3] = np.eye(3)
+        sel_w = np.zeros((3, nz))
+        sel_w[:, 3:6] = np.eye(3)
+        # velocity at the bound vortex: E_n z = V + arm × W + WG_n z  -> (N, 3, nz)
+        e = sel_v + cross_columns(self.arm, np.broadcast_to(sel_w, (n, 3, nz)))
+        e += wg.transpose(1, 0, 2)
+        # force per unit Γ: vel × l = -(l × vel)
+        p_f = -cross_columns(self.bound, e)
+        p_m = cross_columns(self.arm, p_f)
+        leg_arm = la.leg_mid - self.ref_point
+        e_leg = sel_v + cross_columns(leg_arm, np.broadcast_to(sel_w, (n, 2, 3, nz)))
+        p_leg = -cross_columns(la.leg_vec, e_leg)
+        p_f += p_leg.sum(axis=1)
+        p_m += cross_columns(leg_arm, p_leg).sum(axis=1)
+        q = np.empty((7, nz, nz))
+        q[0:3] = 2.0 * np.einsum("nz,nkw->kzw", g, p_f) / self.sref
+        q[3:6] = 2.0 * np.einsum("nz,nkw->kzw", g, p_m) / self.sref
+        q[3:6] /= np.array([self.bref, self.cref, self.bref])[:, None, None]
+        a, b, vy, vz = self._trefftz_geometry
+        gs = np.zeros((a.shape[0], nz))
+        np.add.at(gs, la.strip, g)
+        dy = b[:, 0] - a[:, 0]
+        dz = b[:, 1] - a[:, 1]
+        q[6] = (gs.T @ (dz[:, None] * (vy @ gs) - dy[:, None] * (vz @ gs))) / self.sref
+        lin = np.stack([2.0 * dy @ gs, -2.0 * dz @ gs]) / self.sref
+        return q, lin
 
     # -- forces -----------------------------------------------------------------------
     def coefficients(
@@ -230,17 +272,26 @@ class VLMSystem:
     ) -> AeroCoefficients:
         """Force and moment coefficients for a flight condition on a solved configuration.
 
-        gamma (per unit speed) overrides the basis' circulation, e.g. a filter's estimate;
-        its induced velocities are then computed directly.
+        With the basis alone this is the O(nz²) quadratic-form evaluation. gamma (per unit
+        speed) overrides the basis' circulation — e.g. a filter's estimate — and the loads
+        are then summed panel by panel (:meth:`panel_forces`).
         """
         z = self.unknowns(fc)
         if gamma is None:
-            gamma = basis.G @ z
-            vind = basis.WG @ z
-        else:
-            gamma = np.where(basis.keep, gamma, 0.0)
-            vind = np.einsum("kij,j->ki", self.wv, gamma)
-        return self._coefficients(gamma, vind.T, z[:3], z[3:6], fc)
+            qz = basis.Q @ z
+            vals = qz @ z
+            lin = basis.L @ z
+            cf, cm = vals[0:3], vals[3:6]
+            tp = {"CDi_trefftz": vals[6], "CL_trefftz": lin[0], "CY_trefftz": lin[1]}
+            return self._assemble(cf, cm, tp, fc)
+        gamma = np.where(basis.keep, gamma, 0.0)
+        vind = (self.wv.reshape(3 * self.n, self.n) @ gamma).reshape(3, self.n).T
+        fb, fl, leg_arm = self.panel_forces(gamma, vind, z[:3], z[3:6])
+        force = fb.sum(axis=0) + fl.sum(axis=(0, 1))
+        moment = cross(self.arm, fb).sum(axis=0) + cross(leg_arm, fl).sum(axis=(0, 1))
+        cf = force / self.sref
+        cm = moment / self.sref / np.array([self.bref, self.cref, self.bref])
+        return self._assemble(cf, cm, self.trefftz(gamma), fc)
 
     def panel_forces(
         self, gamma: np.ndarray, vind: np.ndarray, v: np.ndarray, w: np.ndarray
@@ -250,48 +301,101 @@ class VLMSystem:
         trailing-leg pieces (freestream + rotation only) → (N, 2, 3), with their arms about
         the reference point (N, 2, 3)."""
         la = self.lattice
-        vel = v + np.cross(self.arm, w) + vind
-        fb = 2.0 * gamma[:, None] * np.cross(vel, self.bound)
+        vel = v + cross(self.arm, w) + vind
+        fb = 2.0 * gamma[:, None] * cross(vel, self.bound)
         leg_arm = la.leg_mid - self.ref_point
-        vleg = v + np.cross(leg_arm, w)
-        fl = 2.0 * gamma[:, None, None] * np.cross(vleg, la.leg_vec)
+        vleg = v + cross(leg_arm, w)
+        fl = 2.0 * gamma[:, None, None] * cross(vleg, la.leg_vec)
         return fb, fl, leg_arm
 
-    def _coefficients(
+    def coefficient_gradient(
         self,
-        gamma: np.ndarray,
-        vind: np.ndarray,
-        v: np.ndarray,
-        w: np.ndarray,
+        basis: CirculationBasis,
         fc: FlightCondition,
+        panels: np.ndarray,
+        gamma: np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Analytic ∂(coefficient)/∂Γ_j for the 0-based ``panels`` j (Γ per unit speed, m).
+
+        The loads are quadratic in Γ: ∂F/∂Γ_j = 2(v_j × l_j) + 2 Σ_n Γ_n (W_nj × l_n) + the
+        trailing-leg pieces, v_j the local velocity at bound vortex j; moments likewise with
+        the arms. Keys as :class:`AeroCoefficients` for CX…Cn, CL, CD, CS; each (len(panels),).
+        Used for the filters' Jacobians (paper Eq. 21, B block).
+        """
+        z = self.unknowns(fc)
+        v, w = z[:3], z[3:6]
+        if gamma is None:
+            gamma = basis.G @ z
+        gamma = np.where(basis.keep, gamma, 0.0)
+        la = self.lattice
+        vind = (self.wv.reshape(3 * self.n, self.n) @ gamma).reshape(3, self.n).T
+        j = np.asarray(panels)
+        vel = v + cross(self.arm[j], w) + vind[j]
+        own = 2.0 * cross(vel, self.bound[j])  # (k, 3)
+        wj = self.wv[:, :, j].transpose(1, 2, 0)  # (N, k, 3): velocity at n from vortex j
+        ind = 2.0 * gamma[:, None, None] * cross(wj, self.bound[:, None, :])  # (N, k, 3)
+        leg_arm = la.leg_mid[j] - self.ref_point
+        legs = 2.0 * cross(v + cross(leg_arm, w), la.leg_vec[j])  # (k, 2, 3)
+        d_force = own + ind.sum(axis=0) + legs.sum(axis=1)
+        d_moment = (
+            cross(self.arm[j], own)
+            + cross(self.arm[:, None, :], ind).sum(axis=0)
+            + cross(leg_arm, legs).sum(axis=1)
+        )
+        cf = d_force / self.sref
+        cm = d_moment / self.sref / np.array([self.bref, self.cref, self.bref])
+        lift_dir, drag_dir, side_dir = self._wind_axes(fc)
+        cfb = cf @ GEOM_TO_BODY.T
+        cmb = cm @ GEOM_TO_BODY.T
+        return {
+            "CX": cfb[:, 0],
+            "CY": cfb[:, 1],
+            "CZ": cfb[:, 2],
+            "Cl": cmb[:, 0],
+            "Cm": cmb[:, 1],
+            "Cn": cmb[:, 2],
+            "CL": cf @ lift_dir,
+            "CD": cf @ drag_dir,
+            "CS": cf @ side_dir,
+        }
+
+    @staticmethod
+    def _wind_axes(fc: FlightCondition) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Lift (stability z, up), drag (freestream) and side (wind y, right) unit vectors in
+        the geometry frame (SPEC §3)."""
+        ca, sa = np.cos(fc.alpha), np.sin(fc.alpha)
+        lift_dir = np.array([-sa, 0.0, ca])
+        drag_dir = freestream_direction(fc.alpha, fc.beta)
+        return lift_dir, drag_dir, cross(lift_dir, drag_dir)
+
+    def _assemble(
+        self, cf: np.ndarray, cm: np.ndarray, tp: dict[str, float], fc: FlightCondition
     ) -> AeroCoefficients:
-        fb, fl, leg_arm = self.panel_forces(gamma, vind, v, w)
-        force = fb.sum(axis=0) + fl.sum(axis=(0, 1))
-        moment = np.cross(self.arm, fb).sum(axis=0) + np.cross(leg_arm, fl).sum(axis=(0, 1))
-        cf = force / self.sref
-        cm = moment / self.sref / np.array([self.bref, self.cref, self.bref])
+        """Coefficients in the reported axes from geometry-frame force/moment coefficients."""
         cfb = GEOM_TO_BODY @ cf
         cmb = GEOM_TO_BODY @ cm
         ca, sa = np.cos(fc.alpha), np.sin(fc.alpha)
-        lift_dir = np.array([-sa, 0.0, ca])
-        drag_dir = v / np.linalg.norm(v)
-        side_dir = np.cross(lift_dir, drag_dir)
-        tp = self.trefftz(gamma)
-        cl_stab = cmb[0] * ca + cmb[2] * sa
-        cn_stab = cmb[2] * ca - cmb[0] * sa
+        lift_dir, drag_dir, side_dir = self._wind_axes(fc)
+        cl, cd_ff = float(tp["CL_trefftz"]), float(tp["CDi_trefftz"])
+        cy = float(tp["CY_trefftz"])
+        ar = self.bref**2 / self.sref
+        e = (cl**2 + cy**2) / (np.pi * ar * cd_ff) if cd_ff > 0 else float("nan")
         return AeroCoefficients(
-            CX=cfb[0],
-            CY=cfb[1],
-            CZ=cfb[2],
-            Cl=cmb[0],
-            Cm=cmb[1],
-            Cn=cmb[2],
+            CX=float(cfb[0]),
+            CY=float(cfb[1]),
+            CZ=float(cfb[2]),
+            Cl=float(cmb[0]),
+            Cm=float(cmb[1]),
+            Cn=float(cmb[2]),
             CL=float(cf @ lift_dir),
             CD=float(cf @ drag_dir),
             CS=float(cf @ side_dir),
-            Cl_stab=cl_stab,
-            Cn_stab=cn_stab,
-            **tp,
+            Cl_stab=float(cmb[0] * ca + cmb[2] * sa),
+            Cn_stab=float(cmb[2] * ca - cmb[0] * sa),
+            CDi_trefftz=cd_ff,
+            CL_trefftz=cl,
+            CY_trefftz=cy,
+            e_span=float(e),
         )
 
     # -- Trefftz plane ----------------------------------------------------------------
@@ -330,11 +434,4 @@ class VLMSystem:
         cl = 2.0 * (gs * dy).sum() / self.sref
         cy = -2.0 * (gs * dz).sum() / self.sref
         cd = (gs * (dz * vys - dy * vzs)).sum() / self.sref
-        ar = self.bref**2 / self.sref
-        e = (cl**2 + cy**2) / (np.pi * ar * cd) if cd > 0 else float("nan")
-        return {
-            "CDi_trefftz": float(cd),
-            "CL_trefftz": float(cl),
-            "CY_trefftz": float(cy),
-            "e_span": float(e),
-        }
+        return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}

@@ -125,3 +125,14 @@ def test_trefftz_lift_matches_near_field_on_planar_wing(paper_wing):
     # effects (measured 0.2 %); 0.5 % bound.
     c = paper_wing.coefficients(paper_wing.solve_full(), FlightCondition(alpha=math.radians(6)))
     assert c.CL_trefftz == pytest.approx(c.CL, rel=5e-3)
+
+
+def test_quadratic_form_loads_equal_panel_by_panel_sum(paper_wing):
+    # The O(nz²) fast path and the direct Kutta–Joukowski sum are the same force model.
+    s = paper_wing
+    b = s.solve_full(s.keep_mask(np.array([152, 156, 157, 158, 161, 162, 163, 167])))
+    fc = FlightCondition(alpha=0.12, beta=-0.05, pb2v=0.02, qc2v=-0.01, rb2v=0.03)
+    fast = s.coefficients(b, fc).as_dict()
+    slow = s.coefficients(b, fc, gamma=b.G @ s.unknowns(fc)).as_dict()
+    for k, v in fast.items():
+        assert v == pytest.approx(slow[k], rel=1e-10, abs=1e-14), k

@@ -1,0 +1,126 @@
+"""Benchmark of the vortex-lattice core (a benchmark, not a test).
+
+Measures, for the paper wing panelled at 200, 800 and 3200 panels (20x5, 40x10, 80x20 per
+semispan):
+
+* fresh solve: geometry → lattice → influence matrices → LU → circulation basis → forces;
+* re-solve: a new flight condition (α, β, rates) on the existing, factorised geometry.
+
+Reports medians over repeats (and the spread), and the ratio of fresh to re-solve measured
+in the same run. Usage::
+
+    python scripts/bench_vlm.py [--json] [--repeats N] [--sizes 200,800,3200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import json
+import math
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from testbed.geometry import load_geometry
+from testbed.lattice import build_lattice
+from testbed.vlm import FlightCondition, VLMSystem
+
+WING = Path(__file__).resolve().parents[1] / "aircraft" / "paper-wing.toml"
+PANELLING = {200: (20, 5), 800: (40, 10), 3200: (80, 20)}
+
+
+def wing_geometry(n_panels: int):
+    """The paper wing with the panel count scaled (strips per semispan x chordwise)."""
+    n_span, n_chord = PANELLING[n_panels]
+    g = load_geometry(WING)
+    surf = g.surfaces[0]
+    secs = (dataclasses.replace(surf.sections[0], n_span=n_span),) + surf.sections[1:]
+    surf = dataclasses.replace(surf, sections=secs, n_chord=n_chord)
+    return dataclasses.replace(g, surfaces=(surf,))
+
+
+def fresh_solve(geom, fc: FlightCondition) -> float:
+    system = VLMSystem(build_lattice(geom))
+    return system.coefficients(system.solve_full(), fc).CL
+
+
+def timed(fn, repeats: int) -> list[float]:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--repeats", type=int, default=0, help="0: automatic per size")
+    ap.add_argument("--sizes", default="200,800,3200")
+    args = ap.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    fc = FlightCondition(alpha=math.radians(6))
+    rng = np.random.default_rng(0)
+    conds = [
+        FlightCondition(alpha=math.radians(a), beta=math.radians(b), pb2v=p, qc2v=q, rb2v=r)
+        for a, b, p, q, r in zip(
+            rng.uniform(-5, 12, 64),
+            rng.uniform(-5, 5, 64),
+            *rng.uniform(-0.05, 0.05, (3, 64)),
+            strict=True,
+        )
+    ]
+    results = []
+    for n in sizes:
+        geom = wing_geometry(n)
+        fresh_solve(geom, fc)  # warm-up
+        reps = args.repeats or {200: 50, 800: 10, 3200: 3}.get(n, 3)
+        fresh = timed(lambda g=geom: fresh_solve(g, fc), reps)
+        system = VLMSystem(build_lattice(geom))
+        basis = system.solve_full()
+        cycle = itertools.cycle(conds)
+
+        def resolve(s=system, b=basis, c=cycle):
+            s.coefficients(b, next(c))
+
+        resolve()
+        re = timed(resolve, 2000 if n <= 800 else 500)
+        results.append(
+            {
+                "n_panels": system.n,
+                "fresh_median_s": statistics.median(fresh),
+                "fresh_min_s": min(fresh),
+                "fresh_max_s": max(fresh),
+                "fresh_repeats": reps,
+                "resolve_median_s": statistics.median(re),
+                "resolve_min_s": min(re),
+                "resolve_repeats": len(re),
+                "fresh_over_resolve": statistics.median(fresh) / statistics.median(re),
+            }
+        )
+    meta = {
+        "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, "
+        f"{__import__('os').cpu_count()} cores",
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
+    if args.json:
+        print(json.dumps({"meta": meta, "results": results}, indent=2))
+        return
+    print(f"VLM benchmark  ({meta['machine']}, Python {meta['python']}, numpy {meta['numpy']})")
+    print(f"{'panels':>7} {'fresh solve':>14} {'re-solve':>12} {'ratio':>9}")
+    for r in results:
+        print(
+            f"{r['n_panels']:>7} {r['fresh_median_s'] * 1e3:11.2f} ms "
+            f"{r['resolve_median_s'] * 1e6:9.1f} us {r['fresh_over_resolve']:9.0f}"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,22 @@
+"""Small vector-algebra helpers on (..., 3) arrays, cheaper than numpy's general versions."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (broadcasting), without np.cross's axis handling overhead."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def cross_columns(a: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """a × m[..., :, j] for every column j: a (..., 3), m (..., 3, k) → (..., 3, k).
+
+    The same as [a]× @ m without forming the cross-product matrices.
+    """
+    a0, a1, a2 = a[..., 0, None], a[..., 1, None], a[..., 2, None]
+    m0, m1, m2 = m[..., 0, :], m[..., 1, :], m[..., 2, :]
+    return np.stack([a1 * m2 - a2 * m1, a2 * m0 - a0 * m2, a0 * m1 - a1 * m0], axis=-2)

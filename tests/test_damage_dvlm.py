@@ -1,0 +1,141 @@
+"""Damage descriptions, the DVLM's panel groups, and the three damaged-solution methods."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from testbed.damage import Hole, PanelSet, TipLoss
+from testbed.dvlm import damaged_basis
+from testbed.errors import DamageError
+from testbed.neighbourhood import neighbourhood
+from testbed.panelset import format_panel_list
+from testbed.vlm import FlightCondition
+
+FC = FlightCondition(alpha=math.radians(6), beta=math.radians(2), pb2v=0.02, qc2v=0.01)
+KEYS = ("CL", "CD", "CY", "Cl", "Cm", "Cn", "CS", "CDi_trefftz")
+
+
+def mask(n, idx):
+    m = np.zeros(n, dtype=bool)
+    m[idx] = True
+    return m
+
+
+def test_paper_tip_groups(paper_wing):
+    la = paper_wing.lattice
+    d = TipLoss("Wing", "right", strips=3).resolve(la)
+    assert format_panel_list(d.removed + 1) == "186-200"
+    g3 = neighbourhood(la, mask(200, d.removed), rings=2)
+    assert format_panel_list(np.flatnonzero(g3) + 1) == "176-185"
+    # growth from the tip inwards, leading edge first
+    assert list(d.ordering[:6] + 1) == [196, 197, 198, 199, 200, 191]
+
+
+def test_paper_hole_groups(paper_wing):
+    la = paper_wing.lattice
+    d = Hole("Wing", "right", centre_strip=12.5, centre_chord=3, size=1.5).resolve(la)
+    assert format_panel_list(d.removed + 1) == "153,157-159,162-164,168"
+    g3 = neighbourhood(la, mask(200, d.removed), rings=1)
+    assert g3.sum() == 18
+    # every neighbour touches the hole, diagonals included; none is damaged
+    assert not (g3 & mask(200, d.removed)).any()
+    assert set(d.ordering[:2] + 1) == {158, 163} and set(d.ordering[:8] + 1) == set(d.removed + 1)
+
+
+def test_neighbourhood_crosses_the_mirror_plane(paper_wing):
+    la = paper_wing.lattice
+    g3 = neighbourhood(la, mask(200, [100]), rings=1)  # right root LE panel
+    # strips 20 (ids 96-100, the left root strip), 21 and 22, chordwise 1-2
+    assert set(np.flatnonzero(g3) + 1) == {96, 97, 102, 106, 107}
+
+
+@pytest.mark.parametrize(
+    ("damage", "words"),
+    [
+        (PanelSet((0, 5)), "outside 1..200"),
+        (PanelSet(tuple(range(1, 201))), "every panel"),
+        (TipLoss("Tail", "right", strips=2), "unknown surface 'Tail'"),
+        (TipLoss("Wing", "up", strips=2), "side 'up'"),
+        (TipLoss("Wing", "right", strips=25), "1..20"),
+        (Hole("Wing", "right", 25, 3, 1.5), "outside"),
+        (Hole("Wing", "right", 10, 7, 1.5), "outside"),
+        (Hole("Wing", "right", 10, 3, 1.5, shape="star"), "shape"),
+    ],
+)
+def test_bad_damage_is_a_clear_error(paper_wing, damage, words):
+    with pytest.raises(DamageError, match=words):
+        damage.resolve(paper_wing.lattice)
+
+
+def test_theta_interpolation_rule(paper_wing):
+    d = TipLoss("Wing", "right", strips=3).resolve(paper_wing.lattice)
+    assert d.interpolation(7.25) == (7, 8, 0.25)
+    assert d.interpolation(0.0) == (0, 1, 0.0)
+    top = d.ordering.size
+    assert d.interpolation(top) == (top - 1, top, 1.0)
+    assert d.interpolation(-3) == (0, 1, 0.0)
+
+
+def coeffs(system, keep, method, **kw):
+    return system.coefficients(damaged_basis(system, keep, method, **kw), FC).as_dict()
+
+
+removed_sets = st.lists(st.integers(0, 199), min_size=1, max_size=40, unique=True)
+
+
+@settings(max_examples=25, deadline=None)
+@given(removed_sets)
+def test_exact_equals_full_for_any_damage(paper_wing, removed):
+    s = paper_wing
+    keep = s.keep_mask(np.array(removed))
+    full = coeffs(s, keep, "full")
+    exact = coeffs(s, keep, "exact")
+    for k in KEYS:
+        assert exact[k] == pytest.approx(full[k], rel=1e-10, abs=1e-13), k
+
+
+@settings(max_examples=15, deadline=None)
+@given(removed_sets)
+def test_dvlm_with_everything_in_the_neighbourhood_is_full(paper_wing, removed):
+    s = paper_wing
+    keep = s.keep_mask(np.array(removed))
+    full = coeffs(s, keep, "full")
+    dvlm = coeffs(s, keep, "dvlm", group3=keep.copy())
+    for k in KEYS:
+        assert dvlm[k] == pytest.approx(full[k], rel=1e-10, abs=1e-13), k
+
+
+def test_dvlm_sweeps_approach_full(paper_wing):
+    s = paper_wing
+    keep = s.keep_mask(np.arange(185, 200))
+    full = coeffs(s, keep, "full")["CL"]
+    clean = s.coefficients(s.solve_full(), FC).CL
+    sweeps = (0, 1, 3, 10, 30, 100)
+    err = [abs(coeffs(s, keep, "dvlm", rings=2, sweeps=k)["CL"] - full) for k in sweeps]
+    assert all(a > b for a, b in zip(err, err[1:], strict=False))
+    # block Gauss–Seidel on the damaged system converges to its solution: after 100 sweeps
+    # the CL error is round-off compared with the damage increment
+    assert err[-1] < 1e-9 * abs(full - clean)
+
+
+def test_gradient_matches_finite_differences(paper_wing):
+    s = paper_wing
+    keep = s.keep_mask(np.array([152, 156, 157, 158, 161, 162, 163, 167]))
+    b = s.solve_full(keep)
+    gamma = b.G @ s.unknowns(FC)
+    panels = np.array([147, 148, 160, 175, 20])
+    grad = s.coefficient_gradient(b, FC, panels)
+    h = 1e-6 * np.abs(gamma).max()
+    for k, j in enumerate(panels):
+        gp, gm = gamma.copy(), gamma.copy()
+        gp[j] += h
+        gm[j] -= h
+        cp = s.coefficients(b, FC, gamma=gp).as_dict()
+        cm = s.coefficients(b, FC, gamma=gm).as_dict()
+        for key in ("CL", "CD", "CS", "CY", "Cl", "Cm", "Cn"):
+            fd = (cp[key] - cm[key]) / (2 * h)
+            # central differences of a quadratic are exact up to round-off
+            assert grad[key][k] == pytest.approx(fd, rel=1e-6, abs=1e-9), (key, j)
