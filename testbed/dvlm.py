@@ -1,107 +1,155 @@
 """Damaged-configuration circulation: full re-solve, the paper's DVLM, and an exact update.
 
-All three return a :class:`~testbed.vlm.CirculationBasis` (Γ = G z for every flight
-condition) on the kept panels, so forces, filters and the CLI treat them alike.
+Each method solves C_KK Γ_K = b_K (K = kept panels) for a right-hand side b that is either
+one flight condition (N,) or the whole unknown basis (N, nz) — then the result is a
+:class:`~testbed.vlm.CirculationBasis` (Γ = G z for every flight condition), so forces,
+filters and the CLI treat the methods alike.
 
-* ``full`` — fresh LU factorisation of the damaged system A_KK (the reference).
+* ``full`` — fresh LU factorisation of the damaged system C_KK (the reference).
 * ``dvlm`` — the paper's differential VLM (Eq. 17–19): far panels (group 1) keep the
   undamaged circulation at the current condition, removed panels (group 2) carry none and
   the neighbourhood (group 3, ``rings`` 8-connected rings around the damage, or an explicit
-  mask) is re-solved: Γ₃ = A₃₃⁻¹(b₃ − A₃₁Γ₁) (Eq. 19, δΓ₃ = Γ₃ − Γ₃ᵘ). ``sweeps`` optional
+  mask) is re-solved: Γ₃ = C₃₃⁻¹(b₃ − C₃₁Γ₁) (Eq. 19, δΓ₃ = Γ₃ − Γ₃ᵘ). ``sweeps`` optional
   smoothing sweeps then relax the groups against each other: one sweep is a block
   Gauss–Seidel pass over the kept panels strip by strip (each strip's kept chordwise panels
   solved together, strips in id order) followed by the exact re-solve of group 3. The paper
-  gives no algorithm for its Gauss–Seidel smoothing; this is our reading, and it leaves the
-  exact solution unchanged, so with enough sweeps dvlm tends to full.
+  gives no algorithm for its Gauss–Seidel smoothing; this is our reading. It leaves the
+  exact solution unchanged, so with enough sweeps dvlm converges to full.
 * ``exact`` — removing panels changes no influence coefficient, so the damaged solution
-  follows from the undamaged inverse M = A⁻¹: with R the removed set,
-  Γ_d = Γ_u − M_{:,R} (M_RR)⁻¹ Γ_u,R (a Schur-complement / inverse-of-a-principal-submatrix
-  identity; Γ_d,R = 0 and (AΓ_d)_K = b_K hold exactly). Set-up per hypothesis O(n m + m³)
-  beyond forming the basis, per-condition cost as an undamaged re-solve.
+  follows from the undamaged inverse M = C⁻¹: with R the removed set,
+  Γ_d = Γ_u − M_{:,R} (M_RR)⁻¹ Γ_u,R (inverse of a principal sub-matrix by a Schur
+  complement; Γ_d,R = 0 and (CΓ_d)_K = b_K hold exactly). Per hypothesis O(n m + m³) for one
+  condition, O(n m nz) for the whole basis, beyond the one-off undamaged inverse.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
 
 from testbed.errors import InputError
 from testbed.neighbourhood import neighbourhood
-from testbed.vlm import CirculationBasis, VLMSystem
+from testbed.vlm import CirculationBasis, FlightCondition, VLMSystem
 
 METHODS = ("full", "dvlm", "exact")
 
 
-def exact_basis(system: VLMSystem, keep: np.ndarray) -> CirculationBasis:
-    """Exact damaged basis from the undamaged inverse (see module docstring)."""
-    g_u = system.solve_full().G
+@dataclass(frozen=True)
+class MethodOptions:
+    """Choice of damaged-solution method and the DVLM's settings."""
+
+    method: str = "full"
+    rings: int = 1
+    sweeps: int = 0
+    group3: np.ndarray | None = None  # explicit neighbourhood mask (overrides rings)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InputError(f"method {self.method!r}: expected one of {', '.join(METHODS)}")
+        if self.rings < 0 or self.sweeps < 0:
+            raise InputError("rings and sweeps must be >= 0")
+
+
+def solve_full(system: VLMSystem, keep: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Γ on the kept panels by a fresh LU of C_KK (zeros elsewhere)."""
+    idx = np.flatnonzero(keep)
+    out = np.zeros(rhs.shape)
+    if keep.all():
+        out[:] = sla.lu_solve(system.lu, rhs, check_finite=False)
+        return out
+    lu = sla.lu_factor(system.aic[np.ix_(idx, idx)], check_finite=False)
+    out[idx] = sla.lu_solve(lu, rhs[idx], check_finite=False)
+    return out
+
+
+def solve_exact(system: VLMSystem, keep: np.ndarray, gamma_u: np.ndarray) -> np.ndarray:
+    """Exact damaged Γ from the undamaged one, Γ_d = Γ_u − M_{:,R} M_RR⁻¹ Γ_u,R."""
     removed = np.flatnonzero(~keep)
     if removed.size == 0:
-        return system.solve_full()
-    m = system.inverse
-    m_cols = m[:, removed]
-    m_rr = m_cols[removed]
-    corr = sla.solve(m_rr, g_u[removed], check_finite=False)  # (m, nz)
-    g = g_u - m_cols @ corr
-    g[removed] = 0.0
-    return system.basis_from_G(keep, g, "exact")
+        return gamma_u.copy()
+    m_cols = system.inverse[:, removed]
+    corr = sla.solve(m_cols[removed], gamma_u[removed], check_finite=False)
+    out = gamma_u - m_cols @ corr
+    out[removed] = 0.0
+    return out
 
 
-def dvlm_basis(
+def solve_dvlm(
     system: VLMSystem,
     keep: np.ndarray,
+    rhs: np.ndarray,
+    gamma_u: np.ndarray,
     rings: int = 1,
     sweeps: int = 0,
     group3: np.ndarray | None = None,
-) -> CirculationBasis:
-    """The paper's DVLM basis (Eq. 19) with optional smoothing sweeps (module docstring)."""
+) -> np.ndarray:
+    """The paper's DVLM (Eq. 19) with optional smoothing sweeps (module docstring)."""
     removed = ~keep
+    g = np.where(keep.reshape((-1,) + (1,) * (rhs.ndim - 1)), gamma_u, 0.0)
     if not removed.any():
-        return system.solve_full()
+        return g
     if group3 is None:
         group3 = neighbourhood(system.lattice, removed, rings)
-    group3 = group3 & keep
-    g_u = system.solve_full().G
-    g = np.where(keep[:, None], g_u, 0.0)
-    i3 = np.flatnonzero(group3)
+    i3 = np.flatnonzero(group3 & keep)
     if i3.size == 0:
         raise InputError("DVLM neighbourhood is empty: use rings >= 1 or give panels")
     a = system.aic
-    b = system.rhs
     kept = np.flatnonzero(keep)
-    others3 = np.flatnonzero(keep & ~group3)
+    others = np.flatnonzero(keep & ~group3)
     lu3 = sla.lu_factor(a[np.ix_(i3, i3)], check_finite=False)
 
     def solve_group3() -> None:
-        r = b[i3] - a[np.ix_(i3, others3)] @ g[others3]
-        g[i3] = sla.lu_solve(lu3, r, check_finite=False)
+        g[i3] = sla.lu_solve(lu3, rhs[i3] - a[np.ix_(i3, others)] @ g[others], check_finite=False)
 
     solve_group3()
     if sweeps:
-        strips = system.lattice.strip
-        blocks = [kept[strips[kept] == s] for s in np.unique(strips[kept])]
-        block_lu = [sla.lu_factor(a[np.ix_(p, p)], check_finite=False) for p in blocks]
+        strips = system.lattice.strip[kept]
+        blocks = [kept[strips == s] for s in np.unique(strips)]
+        rows = [a[np.ix_(p, kept)] for p in blocks]
+        lus = [sla.lu_factor(a[np.ix_(p, p)], check_finite=False) for p in blocks]
         for _ in range(sweeps):
-            for p, lu in zip(blocks, block_lu, strict=True):
-                r = b[p] - a[np.ix_(p, kept)] @ g[kept]
-                g[p] += sla.lu_solve(lu, r, check_finite=False)
+            for p, row, lu in zip(blocks, rows, lus, strict=True):
+                g[p] += sla.lu_solve(lu, rhs[p] - row @ g[kept], check_finite=False)
             solve_group3()
-    return system.basis_from_G(keep, g, "dvlm")
+    return g
+
+
+def damaged_circulation(
+    system: VLMSystem,
+    keep: np.ndarray,
+    rhs: np.ndarray,
+    gamma_u: np.ndarray,
+    options: MethodOptions,
+) -> np.ndarray:
+    """Damaged Γ for right-hand side(s) ``rhs`` whose undamaged solution is ``gamma_u``."""
+    if options.method == "full":
+        return solve_full(system, keep, rhs)
+    if options.method == "exact":
+        return solve_exact(system, keep, gamma_u)
+    return solve_dvlm(system, keep, rhs, gamma_u, options.rings, options.sweeps, options.group3)
 
 
 def damaged_basis(
     system: VLMSystem,
     keep: np.ndarray,
-    method: str,
+    method: str = "full",
     rings: int = 1,
     sweeps: int = 0,
     group3: np.ndarray | None = None,
 ) -> CirculationBasis:
-    """Circulation basis of the configuration with only ``keep`` panels, by method name."""
-    if method == "full":
-        return system.solve_full(keep)
-    if method == "exact":
-        return exact_basis(system, keep)
-    if method == "dvlm":
-        return dvlm_basis(system, keep, rings, sweeps, group3)
-    raise InputError(f"method {method!r}: expected one of {', '.join(METHODS)}")
+    """Circulation basis (every flight condition) of the configuration with ``keep`` panels."""
+    opts = MethodOptions(method, rings, sweeps, group3)
+    if keep.all():
+        return system.solve_full()
+    g = damaged_circulation(system, keep, system.rhs, system.solve_full().G, opts)
+    return system.basis_from_G(keep, g, method)
+
+
+def damaged_gamma(
+    system: VLMSystem, keep: np.ndarray, fc: FlightCondition, options: MethodOptions
+) -> np.ndarray:
+    """Damaged Γ (per unit speed) at one flight condition, without building a basis."""
+    z = system.unknowns(fc)
+    return damaged_circulation(system, keep, system.rhs @ z, system.solve_full().G @ z, options)

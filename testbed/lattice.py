@@ -322,7 +322,8 @@ def _control_coverage(
     chc: np.ndarray,
     edges_c: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Deflection per radian of control variable (S, C) and unit hinge vector (3,).
+    """Deflection per unit control variable (S, C; gain × hinge coverage) and unit hinge
+    vector (3,).
 
     As AVL: hinge x/c chord-weighted between the sections; a panel moves by the fraction of
     its chord lying aft of the hinge (ahead of |x_hinge| for a negative x_hinge); gain
@@ -336,7 +337,8 @@ def _control_coverage(
     x1, x2 = edges_c[:-1][None, :], edges_c[1:][None, :]
     frac = np.clip(np.minimum(hi[:, None], x2) - np.maximum(lo[:, None], x1), 0.0, None)
     frac /= x2 - x1
-    gain = np.radians((1.0 - fc) * k0.gain + fc * k1.gain)
+    # AVL: deflection = gain × control variable (both in degrees, so gain is a plain ratio)
+    gain = (1.0 - fc) * k0.gain + fc * k1.gain
     hvec = np.asarray(k0.hinge_vector, dtype=float)
     if not np.any(hvec):
         hvec = np.array(

@@ -284,7 +284,12 @@ class VLMSystem:
             cf, cm = vals[0:3], vals[3:6]
             tp = {"CDi_trefftz": vals[6], "CL_trefftz": lin[0], "CY_trefftz": lin[1]}
             return self._assemble(cf, cm, tp, fc)
-        gamma = np.where(basis.keep, gamma, 0.0)
+        return self.coefficients_of(np.where(basis.keep, gamma, 0.0), fc)
+
+    def coefficients_of(self, gamma: np.ndarray, fc: FlightCondition) -> AeroCoefficients:
+        """Coefficients of a given circulation (per unit speed; removed panels zero), summed
+        panel by panel: O(N²) for the induced velocities, no basis needed."""
+        z = self.unknowns(fc)
         vind = (self.wv.reshape(3 * self.n, self.n) @ gamma).reshape(3, self.n).T
         fb, fl, leg_arm = self.panel_forces(gamma, vind, z[:3], z[3:6])
         force = fb.sum(axis=0) + fl.sum(axis=(0, 1))

@@ -1,0 +1,87 @@
+"""The VLM against AVL 3.40 itself, case by case.
+
+``tests/data/avl_reference.json`` holds AVL 3.40's results (run through the pyavl-wrapper
+Python binding by ``scripts/make_avl_reference.py``, not by this package) for 44 cases on 9
+geometries: flat and cambered, swept, tapered, kinked and dihedral wings, equal, cosine and
+surface-level spanwise spacing, sideslip, roll/pitch/yaw rates, aileron, elevator and
+rudder deflections, a wing–tail–fin configuration with AVL's inter-component vortex core,
+and a tip loss and full-chord gap built in AVL as separate surfaces — the latter compared
+against this package's panel removal on the intact wing.
+
+Tolerance: 1e-6 relative (1e-9 absolute for values that vanish by symmetry). The package
+implements AVL's discretisation exactly; the agreement measured is ~6e-9, set by AVL's
+single-precision constant 1/(4π) = 0.079577472. AVL's CD is drag along the stability x axis;
+SPEC's CD is along the freestream, compared with ``avl_derived.CD_wind``.
+"""
+
+import json
+import math
+
+import pytest
+from conftest import DATA
+
+from testbed.geometry import load_geometry
+from testbed.lattice import build_lattice
+from testbed.panelset import parse_panel_list
+from testbed.vlm import FlightCondition, VLMSystem
+
+REF = json.loads((DATA / "avl_reference.json").read_text())
+OURS_VS_AVL = {
+    "CL": "CL",
+    "CY": "CY",
+    "CX": "CX",
+    "CZ": "CZ",
+    "Cl": "Cl",
+    "Cm": "Cm",
+    "Cn": "Cn",
+    "Cl_stab": "Clp",
+    "Cn_stab": "Cnp",
+    "CDi_trefftz": "CDff",
+    "CL_trefftz": "CLff",
+    "CY_trefftz": "CYff",
+}
+_systems: dict = {}
+
+
+def system_for(path):
+    if path not in _systems:
+        _systems[path] = VLMSystem(build_lattice(load_geometry(DATA / path)))
+    return _systems[path]
+
+
+def solve(case, geometry, remove=None):
+    s = system_for(geometry)
+    keep = None
+    if remove:
+        keep = s.keep_mask(parse_panel_list(remove, s.n) - 1)
+    fc = FlightCondition(
+        alpha=math.radians(case["alpha_deg"]),
+        beta=math.radians(case["beta_deg"]),
+        pb2v=case["pb2v"],
+        qc2v=case["qc2v"],
+        rb2v=case["rb2v"],
+        controls=case["controls"],
+        rate_axes="stability",
+    )
+    return s.coefficients(s.solve_full(keep), fc).as_dict()
+
+
+def check(ours, case):
+    avl = case["avl"]
+    for k, a in OURS_VS_AVL.items():
+        assert ours[k] == pytest.approx(avl[a], rel=1e-6, abs=1e-9), (case["name"], k)
+    assert ours["CD"] == pytest.approx(case["avl_derived"]["CD_wind"], rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("case", REF["cases"], ids=[c["name"] for c in REF["cases"]])
+def test_matches_avl(case):
+    check(solve(case, case["geometry"]), case)
+
+
+EQUIV = [c for c in REF["cases"] if c.get("equivalent")]
+
+
+@pytest.mark.parametrize("case", EQUIV, ids=[c["name"] for c in EQUIV])
+def test_panel_removal_matches_avl_truncated_geometry(case):
+    eq = case["equivalent"]
+    check(solve(case, eq["geometry"], eq["remove_panels"]), case)
