@@ -76,34 +76,45 @@ def _pair(px, py, pz, qax, qay, qaz, qbx, qby, qbz, rc2, inv_beta, bound):  # pr
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _velocities(p, ra, rb, comp_p, comp_v, rc2_same, rc2_other, inv_beta, skip_diag, out):
+def _velocities(p, va, vb, comp_p, comp_v, rc2_same, rc2_other, inv_beta, skip_diag, out):
+    # va, vb: (3, n) vortex ends, structure-of-arrays so that the inner loop vectorises
     m = p.shape[0]
-    n = ra.shape[0]
+    n = va.shape[1]
+    rc2 = np.empty(n)
+    bound = np.ones(n)
     for i in range(m):
         px, py, pz = p[i, 0], p[i, 1], p[i, 2]
+        ci = comp_p[i]
         for j in range(n):
-            rc2 = rc2_same[j] if comp_p[i] == comp_v[j] else rc2_other[j]
+            rc2[j] = rc2_same[j] if comp_v[j] == ci else rc2_other[j]
+        if skip_diag:
+            bound[i] = 0.0
+        for j in range(n):
             u, v, w = _pair(
-                px, py, pz, ra[j, 0], ra[j, 1], ra[j, 2], rb[j, 0], rb[j, 1], rb[j, 2],
-                rc2, inv_beta, 0.0 if (skip_diag and i == j) else 1.0,
+                px, py, pz, va[0, j], va[1, j], va[2, j], vb[0, j], vb[1, j], vb[2, j],
+                rc2[j], inv_beta, bound[j],
             )  # fmt: skip
             out[0, i, j] = u
             out[1, i, j] = v
             out[2, i, j] = w
+        bound[i] = 1.0
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _normalwash(p, nrm, ra, rb, comp_p, comp_v, rc2_same, rc2_other, inv_beta, out):
+def _normalwash(p, nrm, va, vb, comp_p, comp_v, rc2_same, rc2_other, inv_beta, out):
     m = p.shape[0]
-    n = ra.shape[0]
+    n = va.shape[1]
+    rc2 = np.empty(n)
     for i in range(m):
         px, py, pz = p[i, 0], p[i, 1], p[i, 2]
         nx, ny, nz = nrm[i, 0], nrm[i, 1], nrm[i, 2]
+        ci = comp_p[i]
         for j in range(n):
-            rc2 = rc2_same[j] if comp_p[i] == comp_v[j] else rc2_other[j]
+            rc2[j] = rc2_same[j] if comp_v[j] == ci else rc2_other[j]
+        for j in range(n):
             u, v, w = _pair(
-                px, py, pz, ra[j, 0], ra[j, 1], ra[j, 2], rb[j, 0], rb[j, 1], rb[j, 2],
-                rc2, inv_beta, 1.0,
+                px, py, pz, va[0, j], va[1, j], va[2, j], vb[0, j], vb[1, j], vb[2, j],
+                rc2[j], inv_beta, 1.0,
             )  # fmt: skip
             out[i, j] = u * nx + v * ny + w * nz
 
@@ -148,6 +159,11 @@ def _f64(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
+def _soa(a: np.ndarray) -> np.ndarray:
+    """(n, 3) → contiguous (3, n)."""
+    return np.ascontiguousarray(np.asarray(a, dtype=np.float64).T)
+
+
 def horseshoe_velocities(
     points: np.ndarray,
     ra: np.ndarray,
@@ -167,7 +183,7 @@ def horseshoe_velocities(
     c = cores or Cores.none(m, n)
     out = np.empty((3, m, n))
     _velocities(
-        _f64(points), _f64(ra), _f64(rb), c.component_points, c.component_vortices,
+        _f64(points), _soa(ra), _soa(rb), c.component_points, c.component_vortices,
         c.same_sq, c.other_sq, 1.0 / beta, skip_bound_diagonal, out,
     )  # fmt: skip
     return out
@@ -187,7 +203,7 @@ def normalwash_matrix(
     c = cores or Cores.none(m, n)
     out = np.empty((m, n))
     _normalwash(
-        _f64(points), _f64(normals), _f64(ra), _f64(rb), c.component_points,
+        _f64(points), _f64(normals), _soa(ra), _soa(rb), c.component_points,
         c.component_vortices, c.same_sq, c.other_sq, 1.0 / beta, out,
     )  # fmt: skip
     return out

@@ -26,6 +26,7 @@ Discretisation (as AVL does it, so results compare panel for panel):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -119,7 +120,7 @@ class Lattice:
     station); rc: control points; normal: unit normals at the control points (undeflected);
     leg_mid, leg_vec: (N, 2, 3) midpoints and vectors (as the vortex runs) of the two
     trailing-leg pieces lying on the surface, from the bound vortex to the trailing edge;
-    corners: (N, 4, 3) panel corners [LE-A, LE-B, TE-B, TE-A]; area, centroid.
+    corners: (N, 4, 3) panel corners [LE-A, LE-B, TE-B, TE-A] (area, centroid derived).
     surface, component, strip (global, 0-based), strip_in_surface and chord_index (1-based);
     image: True for panels of a mirror image; width, chord: the strip's y–z width and chord.
     """
@@ -133,8 +134,6 @@ class Lattice:
     leg_mid: np.ndarray
     leg_vec: np.ndarray
     corners: np.ndarray
-    area: np.ndarray
-    centroid: np.ndarray
     surface: np.ndarray
     component: np.ndarray
     strip: np.ndarray
@@ -147,6 +146,27 @@ class Lattice:
     surface_names: tuple[str, ...] = field(default=())
     n_chord: tuple[int, ...] = field(default=())
     n_strips: tuple[int, ...] = field(default=())
+
+    @cached_property
+    def _area_centroid(self) -> tuple[np.ndarray, np.ndarray]:
+        c0, c1, c2, c3 = (self.corners[:, k] for k in range(4))
+        t1 = 0.5 * np.linalg.norm(cross(c1 - c0, c2 - c0), axis=-1)
+        t2 = 0.5 * np.linalg.norm(cross(c2 - c0, c3 - c0), axis=-1)
+        area = t1 + t2
+        centroid = (t1[:, None] * (c0 + c1 + c2) + t2[:, None] * (c0 + c2 + c3)) / (
+            3.0 * area[:, None]
+        )
+        return area, centroid
+
+    @property
+    def area(self) -> np.ndarray:
+        """Panel areas (N,), m², from the two triangles of each quadrilateral."""
+        return self._area_centroid[0]
+
+    @property
+    def centroid(self) -> np.ndarray:
+        """Panel area centroids (N, 3), geometry frame, m."""
+        return self._area_centroid[1]
 
     @property
     def n_panels(self) -> int:
@@ -415,14 +435,6 @@ def _panels(
     leg_mid = np.stack([ra, rb], axis=2).copy()
     leg_mid[..., 0, 0] = 0.5 * (ra[..., 0] + te_a[:, None])
     leg_mid[..., 1, 0] = 0.5 * (rb[..., 0] + te_b[:, None])
-    # panel area and centroid from two triangles
-    c0, c1, c2, c3 = (corners[:, :, k] for k in range(4))
-    t1 = 0.5 * np.linalg.norm(cross(c1 - c0, c2 - c0), axis=-1)
-    t2 = 0.5 * np.linalg.norm(cross(c2 - c0, c3 - c0), axis=-1)
-    area = t1 + t2
-    centroid = (t1[..., None] * (c0 + c1 + c2) + t2[..., None] * (c0 + c2 + c3)) / (
-        3.0 * area[..., None]
-    )
     dnormal = {}
     for name in names:
         h = np.broadcast_to(s.ctrl_hinge[name][:, None, :], normal.shape)
@@ -436,8 +448,6 @@ def _panels(
         "leg_mid": leg_mid.reshape(n, 2, 3),
         "leg_vec": leg_vec.reshape(n, 2, 3),
         "corners": corners.reshape(n, 4, 3),
-        "area": area.reshape(n),
-        "centroid": centroid.reshape(n, 3),
         "width": np.repeat(dyz[:, 0], n_c),
         "chord": np.repeat(s.chord_c, n_c),
         "strip_in_surface": np.repeat(np.arange(1, n_s + 1), n_c),
@@ -493,8 +503,6 @@ def build_lattice(geom: Geometry) -> Lattice:
         leg_mid=cat["leg_mid"],
         leg_vec=cat["leg_vec"],
         corners=cat["corners"],
-        area=cat["area"],
-        centroid=cat["centroid"],
         surface=cat["surface"],
         component=cat["component"],
         strip=cat["strip"],

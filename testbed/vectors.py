@@ -9,7 +9,11 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a × b over the last axis (broadcasting), without np.cross's axis handling overhead."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    np.subtract(a1 * b2, a2 * b1, out=out[..., 0])
+    np.subtract(a2 * b0, a0 * b2, out=out[..., 1])
+    np.subtract(a0 * b1, a1 * b0, out=out[..., 2])
+    return out
 
 
 def cross_columns(a: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -19,4 +23,20 @@ def cross_columns(a: np.ndarray, m: np.ndarray) -> np.ndarray:
     """
     a0, a1, a2 = a[..., 0, None], a[..., 1, None], a[..., 2, None]
     m0, m1, m2 = m[..., 0, :], m[..., 1, :], m[..., 2, :]
-    return np.stack([a1 * m2 - a2 * m1, a2 * m0 - a0 * m2, a0 * m1 - a1 * m0], axis=-2)
+    out = np.empty(np.broadcast_shapes(a.shape[:-1] + (3, 1), m.shape))
+    np.subtract(a1 * m2, a2 * m1, out=out[..., 0, :])
+    np.subtract(a2 * m0, a0 * m2, out=out[..., 1, :])
+    np.subtract(a0 * m1, a1 * m0, out=out[..., 2, :])
+    return out
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    """Cross-product matrices [a]× (..., 3, 3), [a]× b = a × b."""
+    out = np.zeros(a.shape[:-1] + (3, 3))
+    out[..., 0, 1] = -a[..., 2]
+    out[..., 0, 2] = a[..., 1]
+    out[..., 1, 0] = a[..., 2]
+    out[..., 1, 2] = -a[..., 0]
+    out[..., 2, 0] = -a[..., 1]
+    out[..., 2, 1] = a[..., 0]
+    return out

@@ -32,7 +32,7 @@ import scipy.linalg as sla
 from testbed.biot_savart import Cores, horseshoe_velocities, normalwash_matrix
 from testbed.errors import GeometryError, InputError
 from testbed.lattice import Lattice
-from testbed.vectors import cross, cross_columns
+from testbed.vectors import cross, cross_columns, skew
 
 # geometry frame (x aft, y right, z up) -> body frame (x fwd, y right, z down)
 GEOM_TO_BODY = np.diag([-1.0, 1.0, -1.0])
@@ -234,32 +234,50 @@ class VLMSystem:
         q, lin = self._quadratic_forms(g, wg)
         return CirculationBasis(keep, g, wg, q, lin, method)
 
-    def _quadratic_forms(self, g: np.ndarray, wg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Q, L of :class:`CirculationBasis` (same force model as :meth:`panel_forces`)."""
+    @cached_property
+    def _geometric_load_rates(self) -> tuple[np.ndarray, np.ndarray]:
+        """The Γ-independent parts of the load per unit Γ and unit z: (force, moment), each
+        (N, 3, nz) — freestream and rotation on the bound vortex and the trailing-leg
+        pieces (the same model as :meth:`panel_forces`)."""
         la = self.lattice
-        n, nz = self.n, self.nz
-        sel_v = np.zeros((3, nz))
-        sel_v[:, 0:3] = np.eye(3)
-        sel_w = np.zeros((3, nz))
-        sel_w[:, 3:6] = np.eye(3)
-        # velocity at the bound vortex: E_n z = V + arm × W + WG_n z  -> (N, 3, nz)
-        e = sel_v + cross_columns(self.arm, np.broadcast_to(sel_w, (n, 3, nz)))
-        e += wg.transpose(1, 0, 2)
-        # force per unit Γ: vel × l = -(l × vel)
-        p_f = -cross_columns(self.bound, e)
-        p_m = cross_columns(self.arm, p_f)
+        # z columns 0:3 (freestream) and 3:6 (rotation) only: controls move no air
+        lx = skew(self.bound)
+        ax = skew(self.arm)
+        p_f = np.zeros((self.n, 3, self.nz))
+        p_f[:, :, 0:3] = -lx  # vel × l = -[l]× vel, vel = V + [arm]× W
+        p_f[:, :, 3:6] = -lx @ ax
         leg_arm = la.leg_mid - self.ref_point
-        e_leg = sel_v + cross_columns(leg_arm, np.broadcast_to(sel_w, (n, 2, 3, nz)))
-        p_leg = -cross_columns(la.leg_vec, e_leg)
-        p_f += p_leg.sum(axis=1)
-        p_m += cross_columns(leg_arm, p_leg).sum(axis=1)
+        gx = skew(la.leg_vec)
+        lax = skew(leg_arm)
+        leg_v = -gx  # (N, 2, 3, 3)
+        leg_w = -gx @ lax
+        p_m = ax @ p_f
+        p_f[:, :, 0:3] += leg_v.sum(axis=1)
+        p_f[:, :, 3:6] += leg_w.sum(axis=1)
+        p_m[:, :, 0:3] += (lax @ leg_v).sum(axis=1)
+        p_m[:, :, 3:6] += (lax @ leg_w).sum(axis=1)
+        return p_f, p_m
+
+    @cached_property
+    def _strip_sum(self) -> np.ndarray:
+        """(S, N) 0/1 matrix summing panel circulations into strip circulations."""
+        out = np.zeros((self.lattice.n_strips_total, self.n))
+        out[self.lattice.strip, np.arange(self.n)] = 1.0
+        return out
+
+    def _quadratic_forms(self, g: np.ndarray, wg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Q, L of :class:`CirculationBasis`: Γ-independent rates plus the induced part."""
+        nz = self.nz
+        p_f, p_m = self._geometric_load_rates
+        p_ind = -cross_columns(self.bound, wg.transpose(1, 0, 2))
+        p_f = p_f + p_ind
+        p_m = p_m + cross_columns(self.arm, p_ind)
         q = np.empty((7, nz, nz))
-        q[0:3] = 2.0 * np.einsum("nz,nkw->kzw", g, p_f) / self.sref
-        q[3:6] = 2.0 * np.einsum("nz,nkw->kzw", g, p_m) / self.sref
+        q[0:3] = np.einsum("nz,nkw->kzw", g, p_f) * (2.0 / self.sref)
+        q[3:6] = np.einsum("nz,nkw->kzw", g, p_m) * (2.0 / self.sref)
         q[3:6] /= np.array([self.bref, self.cref, self.bref])[:, None, None]
         a, b, vy, vz = self._trefftz_geometry
-        gs = np.zeros((a.shape[0], nz))
-        np.add.at(gs, la.strip, g)
+        gs = self._strip_sum @ g
         dy = b[:, 0] - a[:, 0]
         dz = b[:, 1] - a[:, 1]
         q[6] = (gs.T @ (dz[:, None] * (vy @ gs) - dy[:, None] * (vz @ gs))) / self.sref
