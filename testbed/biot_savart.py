@@ -76,28 +76,29 @@ def _pair(px, py, pz, qax, qay, qaz, qbx, qby, qbz, rc2, inv_beta, bound):  # pr
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _velocities(p, va, vb, comp_p, comp_v, rc2_same, rc2_other, inv_beta, skip_diag, out):
-    # va, vb: (3, n) vortex ends, structure-of-arrays so that the inner loop vectorises
-    m = p.shape[0]
-    n = va.shape[1]
-    rc2 = np.empty(n)
-    bound = np.ones(n)
-    for i in range(m):
-        px, py, pz = p[i, 0], p[i, 1], p[i, 2]
-        ci = comp_p[i]
-        for j in range(n):
-            rc2[j] = rc2_same[j] if comp_v[j] == ci else rc2_other[j]
+def _velocities(pt, ra, rb, comp_p, comp_v, rc2_same, rc2_other, inv_beta, skip_diag, out):
+    # pt: (3, m) points, structure-of-arrays; out: (n, 3, m), source-major, so that the
+    # inner loop over points vectorises and each vortex's field is one contiguous row
+    m = pt.shape[1]
+    n = ra.shape[0]
+    rc2 = np.empty(m)
+    bound = np.ones(m)
+    for j in range(n):
+        ax, ay, az = ra[j, 0], ra[j, 1], ra[j, 2]
+        bx, by, bz = rb[j, 0], rb[j, 1], rb[j, 2]
+        cj = comp_v[j]
+        for i in range(m):
+            rc2[i] = rc2_same[j] if comp_p[i] == cj else rc2_other[j]
         if skip_diag:
-            bound[i] = 0.0
-        for j in range(n):
+            bound[j] = 0.0
+        for i in range(m):
             u, v, w = _pair(
-                px, py, pz, va[0, j], va[1, j], va[2, j], vb[0, j], vb[1, j], vb[2, j],
-                rc2[j], inv_beta, bound[j],
-            )  # fmt: skip
-            out[0, i, j] = u
-            out[1, i, j] = v
-            out[2, i, j] = w
-        bound[i] = 1.0
+                pt[0, i], pt[1, i], pt[2, i], ax, ay, az, bx, by, bz, rc2[i], inv_beta, bound[i]
+            )
+            out[j, 0, i] = u
+            out[j, 1, i] = v
+            out[j, 2, i] = w
+        bound[j] = 1.0
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -172,18 +173,19 @@ def horseshoe_velocities(
     beta: float = 1.0,
     skip_bound_diagonal: bool = False,
 ) -> np.ndarray:
-    """Induced velocity (3, m, n) at each point from each unit-strength horseshoe vortex.
+    """Induced velocity of each unit-strength horseshoe vortex at each point, (n, 3, m):
+    ``out[j, :, i]`` is (u, v, w) at points[i] from vortex j (source-major, so a vortex's
+    whole field, or a circulation-weighted sum over vortices, is one contiguous product).
 
     points: (m, 3); ra, rb: (n, 3) bound-segment ends; geometry frame, metres; result in
-    m/s per m²/s of circulation, stacked as u, v, w. skip_bound_diagonal: points[i] lies on
-    vortex i's own bound segment (forces at the bound vortex), whose self-induction is left
-    out, as in AVL.
+    m/s per m²/s of circulation. skip_bound_diagonal: points[i] lies on vortex i's own bound
+    segment (forces at the bound vortex), whose self-induction is left out, as in AVL.
     """
     m, n = points.shape[0], ra.shape[0]
     c = cores or Cores.none(m, n)
-    out = np.empty((3, m, n))
+    out = np.empty((n, 3, m))
     _velocities(
-        _f64(points), _soa(ra), _soa(rb), c.component_points, c.component_vortices,
+        _soa(points), _f64(ra), _f64(rb), c.component_points, c.component_vortices,
         c.same_sq, c.other_sq, 1.0 / beta, skip_bound_diagonal, out,
     )  # fmt: skip
     return out

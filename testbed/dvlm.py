@@ -64,16 +64,34 @@ def solve_full(system: VLMSystem, keep: np.ndarray, rhs: np.ndarray) -> np.ndarr
     return out
 
 
-def solve_exact(system: VLMSystem, keep: np.ndarray, gamma_u: np.ndarray) -> np.ndarray:
-    """Exact damaged Γ from the undamaged one, Γ_d = Γ_u − M_{:,R} M_RR⁻¹ Γ_u,R."""
+def exact_update(
+    system: VLMSystem, keep: np.ndarray, gamma_u: np.ndarray, vind_u: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Exact damaged Γ from the undamaged one, Γ_d = Γ_u − M_{:,R} c, c = M_RR⁻¹ Γ_u,R.
+
+    gamma_u: (N,) or (N, nz). With vind_u, the undamaged induced velocities at the bound
+    vortices ((N, 3), or (3, N, nz) for a basis), also returns the damaged ones, updated in
+    O(N m) from the precomputed velocities of M's columns.
+    """
     removed = np.flatnonzero(~keep)
     if removed.size == 0:
-        return gamma_u.copy()
-    m_cols = system.inverse[:, removed]
-    corr = sla.solve(m_cols[removed], gamma_u[removed], check_finite=False)
-    out = gamma_u - m_cols @ corr
-    out[removed] = 0.0
-    return out
+        return gamma_u.copy(), vind_u
+    m_cols = system.inverse_t[removed]  # (m, N) = M[:, R]ᵀ
+    c = sla.solve(m_cols[:, removed].T, gamma_u[removed], check_finite=False)
+    gamma = gamma_u - m_cols.T @ c
+    gamma[removed] = 0.0
+    if vind_u is None:
+        return gamma, None
+    n = system.n
+    dv = c.T @ system.induced_by_inverse[removed]  # (3N,) or (nz, 3N)
+    if gamma_u.ndim == 1:
+        return gamma, vind_u - dv.reshape(3, n).T
+    return gamma, vind_u - dv.reshape(-1, 3, n).transpose(1, 2, 0)
+
+
+def solve_exact(system: VLMSystem, keep: np.ndarray, gamma_u: np.ndarray) -> np.ndarray:
+    """Exact damaged Γ (see :func:`exact_update`)."""
+    return exact_update(system, keep, gamma_u)[0]
 
 
 def solve_dvlm(
@@ -139,17 +157,49 @@ def damaged_basis(
     sweeps: int = 0,
     group3: np.ndarray | None = None,
 ) -> CirculationBasis:
-    """Circulation basis (every flight condition) of the configuration with ``keep`` panels."""
+    """Circulation basis (every flight condition) of the configuration with ``keep`` panels.
+
+    The induced velocities are updated from the undamaged ones where that is cheaper than
+    recomputing them: by M's columns for ``exact``, by the changed panels (group 3 and the
+    removed ones) for ``dvlm`` without sweeps.
+    """
     opts = MethodOptions(method, rings, sweeps, group3)
+    undamaged = system.solve_full()
     if keep.all():
-        return system.solve_full()
-    g = damaged_circulation(system, keep, system.rhs, system.solve_full().G, opts)
-    return system.basis_from_G(keep, g, method)
+        return undamaged
+    if method == "exact":
+        g, wg = exact_update(system, keep, undamaged.G, undamaged.WG)
+        return system.basis_from_G(keep, g, method, wg)
+    g = damaged_circulation(system, keep, system.rhs, undamaged.G, opts)
+    wg = None
+    if method == "dvlm" and sweeps == 0:
+        changed = np.flatnonzero(np.any(g != undamaged.G, axis=1))
+        wg = undamaged.WG + system.induced_basis((g - undamaged.G)[changed], changed)
+    return system.basis_from_G(keep, g, method, wg)
+
+
+def damaged_solution(
+    system: VLMSystem, keep: np.ndarray, fc: FlightCondition, options: MethodOptions
+) -> tuple[np.ndarray, np.ndarray]:
+    """Damaged Γ (per unit speed, (N,)) at one flight condition and the induced velocity at
+    the bound vortices (N, 3), without building a basis — the cost of one new damage
+    hypothesis at one condition (paper Table 2)."""
+    z = system.unknowns(fc)
+    undamaged = system.solve_full()
+    gamma_u = undamaged.G @ z
+    vind_u = undamaged.WG @ z  # (3, N)
+    if options.method == "exact":
+        gamma, vind = exact_update(system, keep, gamma_u, vind_u.T)
+        return gamma, vind
+    gamma = damaged_circulation(system, keep, system.rhs @ z, gamma_u, options)
+    if options.method == "dvlm" and options.sweeps == 0:
+        changed = np.flatnonzero(gamma != gamma_u)
+        return gamma, vind_u.T + system.induced((gamma - gamma_u)[changed], changed)
+    return gamma, system.induced(gamma)
 
 
 def damaged_gamma(
     system: VLMSystem, keep: np.ndarray, fc: FlightCondition, options: MethodOptions
 ) -> np.ndarray:
-    """Damaged Γ (per unit speed) at one flight condition, without building a basis."""
-    z = system.unknowns(fc)
-    return damaged_circulation(system, keep, system.rhs @ z, system.solve_full().G @ z, options)
+    """Damaged Γ (per unit speed) at one flight condition."""
+    return damaged_solution(system, keep, fc, options)[0]

@@ -149,7 +149,8 @@ class VLMSystem:
         self.core = core
         la = lattice
         self.aic = normalwash_matrix(la.rc, la.normal, la.ra, la.rb, cores, self.beta_pg)
-        self.wv = horseshoe_velocities(
+        # induced velocity at the bound vortices, source-major: wv_src[j, :, i] at rv_i
+        self.wv_src = horseshoe_velocities(
             la.rv, la.ra, la.rb, cores, self.beta_pg, skip_bound_diagonal=True
         )
         self.bound = la.rb - la.ra
@@ -213,6 +214,27 @@ class VLMSystem:
         """Undamaged inverse M = C⁻¹ (for the exact damage update; built on first use)."""
         return sla.lu_solve(self.lu, np.eye(self.n), check_finite=False)
 
+    @cached_property
+    def inverse_t(self) -> np.ndarray:
+        """Mᵀ, contiguous, so that the columns M[:, R] of a removed set are rows."""
+        return np.ascontiguousarray(self.inverse.T)
+
+    @cached_property
+    def induced_by_inverse(self) -> np.ndarray:
+        """(N, 3N): row r = induced velocity at the bound vortices of Γ = M e_r (the
+        circulation a unit boundary-condition residual on panel r causes). One-off O(N³);
+        with it the exact damage update of the induced velocities costs O(N m)."""
+        n = self.n
+        return self.inverse_t @ self.wv_src.reshape(n, 3 * n)
+
+    def induced(self, gamma: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Induced velocity (N, 3) at the bound vortices of circulation ``gamma`` (N,), or
+        of ``gamma`` on ``rows`` only (then gamma has len(rows) entries)."""
+        n = self.n
+        if rows is None:
+            return (gamma @ self.wv_src.reshape(n, 3 * n)).reshape(3, n).T
+        return (gamma @ self.wv_src[rows].reshape(len(rows), 3 * n)).reshape(3, n).T
+
     def _basis_from_solve(self, keep: np.ndarray) -> CirculationBasis:
         idx = np.flatnonzero(keep)
         if keep.all():
@@ -223,16 +245,22 @@ class VLMSystem:
         g[idx] = sla.lu_solve(lu, self.rhs[idx], check_finite=False)
         return self.basis_from_G(keep, g, "full")
 
-    def basis_from_G(self, keep: np.ndarray, g: np.ndarray, method: str) -> CirculationBasis:
-        """Wrap a circulation basis: induced velocities and the force quadratic forms."""
-        n = self.n
-        if keep.all():
-            wg = (self.wv.reshape(3 * n, n) @ g).reshape(3, n, -1)
-        else:
+    def basis_from_G(
+        self, keep: np.ndarray, g: np.ndarray, method: str, wg: np.ndarray | None = None
+    ) -> CirculationBasis:
+        """Wrap a circulation basis with its induced velocities WG (3, N, nz) — computed here
+        unless given — and the load quadratic forms."""
+        if wg is None:
             idx = np.flatnonzero(keep)
-            wg = (self.wv[:, :, idx].reshape(3 * n, idx.size) @ g[idx]).reshape(3, n, -1)
+            wg = self.induced_basis(g[idx], idx)
         q, lin = self._quadratic_forms(g, wg)
         return CirculationBasis(keep, g, wg, q, lin, method)
+
+    def induced_basis(self, g_rows: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Induced velocities (3, N, nz) of the basis rows ``g_rows`` on panels ``rows``."""
+        n = self.n
+        wg_t = g_rows.T @ self.wv_src[rows].reshape(len(rows), 3 * n)  # (nz, 3N)
+        return wg_t.reshape(-1, 3, n).transpose(1, 2, 0)
 
     @cached_property
     def _geometric_load_rates(self) -> tuple[np.ndarray, np.ndarray]:
@@ -304,11 +332,15 @@ class VLMSystem:
             return self._assemble(cf, cm, tp, fc)
         return self.coefficients_of(np.where(basis.keep, gamma, 0.0), fc)
 
-    def coefficients_of(self, gamma: np.ndarray, fc: FlightCondition) -> AeroCoefficients:
+    def coefficients_of(
+        self, gamma: np.ndarray, fc: FlightCondition, vind: np.ndarray | None = None
+    ) -> AeroCoefficients:
         """Coefficients of a given circulation (per unit speed; removed panels zero), summed
-        panel by panel: O(N²) for the induced velocities, no basis needed."""
+        panel by panel. vind (N, 3), the induced velocity at the bound vortices, is computed
+        (O(N²)) unless given."""
         z = self.unknowns(fc)
-        vind = (self.wv.reshape(3 * self.n, self.n) @ gamma).reshape(3, self.n).T
+        if vind is None:
+            vind = self.induced(gamma)
         fb, fl, leg_arm = self.panel_forces(gamma, vind, z[:3], z[3:6])
         force = fb.sum(axis=0) + fl.sum(axis=(0, 1))
         moment = cross(self.arm, fb).sum(axis=0) + cross(leg_arm, fl).sum(axis=(0, 1))
@@ -351,11 +383,11 @@ class VLMSystem:
             gamma = basis.G @ z
         gamma = np.where(basis.keep, gamma, 0.0)
         la = self.lattice
-        vind = (self.wv.reshape(3 * self.n, self.n) @ gamma).reshape(3, self.n).T
+        vind = self.induced(gamma)
         j = np.asarray(panels)
         vel = v + cross(self.arm[j], w) + vind[j]
         own = 2.0 * cross(vel, self.bound[j])  # (k, 3)
-        wj = self.wv[:, :, j].transpose(1, 2, 0)  # (N, k, 3): velocity at n from vortex j
+        wj = self.wv_src[j].transpose(2, 0, 1)  # (N, k, 3): velocity at n from vortex j
         ind = 2.0 * gamma[:, None, None] * cross(wj, self.bound[:, None, :])  # (N, k, 3)
         leg_arm = la.leg_mid[j] - self.ref_point
         legs = 2.0 * cross(v + cross(leg_arm, w), la.leg_vec[j])  # (k, 2, 3)

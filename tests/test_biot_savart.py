@@ -23,7 +23,7 @@ def test_horseshoe_equals_long_segment_chain():
             + segment_velocity(p, a, b)
             + segment_velocity(p, b, b + [far, 0, 0])
         )
-        got = horseshoe_velocities(p[None], a[None], b[None])[:, 0, 0]
+        got = horseshoe_velocities(p[None], a[None], b[None])[0, :, 0]
         np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-9)
 
 
@@ -31,19 +31,19 @@ def test_long_bound_vortex_gives_two_dimensional_limit():
     # A 2e4 m bound segment along y, point 1 m ahead (-x) and its trailing legs far away:
     # |v| -> Γ/(2π h) = 1/(2π); circulation towards +y induces upwash (+z) ahead of it.
     a, b = np.array([[0.0, -1e4, 0.0]]), np.array([[0.0, 1e4, 0.0]])
-    v = horseshoe_velocities(np.array([[-1.0, 0.0, 0.0]]), a, b)[:, 0, 0]
+    v = horseshoe_velocities(np.array([[-1.0, 0.0, 0.0]]), a, b)[0, :, 0]
     assert v[2] > 0
     # the trailing legs add 1/(4π·1e4)·2 at most; the bound part is 1/(2π)
     np.testing.assert_allclose(v[2], 1 / (2 * np.pi), rtol=1e-3)
     # behind the wing, inside the span: downwash
-    w = horseshoe_velocities(np.array([[5.0, 0.0, 0.0]]), a, b)[2, 0, 0]
+    w = horseshoe_velocities(np.array([[5.0, 0.0, 0.0]]), a, b)[0, 2, 0]
     assert w < 0
 
 
 def test_point_on_own_bound_segment_gets_no_self_induction():
     a, b = np.array([[0.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]])
     mid = np.array([[0.0, 0.5, 0.0]])
-    v = horseshoe_velocities(mid, a, b, skip_bound_diagonal=True)[:, 0, 0]
+    v = horseshoe_velocities(mid, a, b, skip_bound_diagonal=True)[0, :, 0]
     # only the trailing legs: each at distance 0.5, semi-infinite from the point's x
     np.testing.assert_allclose(v, [0.0, 0.0, -2 * 1 / (4 * np.pi * 0.5)], atol=1e-14)
 
@@ -53,4 +53,4 @@ def test_normalwash_matrix_is_velocity_dot_normal():
     pts, nrm = rng.normal(size=(7, 3)), rng.normal(size=(7, 3))
     a, b = rng.normal(size=(5, 3)), rng.normal(size=(5, 3))
     v = horseshoe_velocities(pts, a, b)
-    np.testing.assert_allclose(normalwash_matrix(pts, nrm, a, b), np.einsum("kij,ik->ij", v, nrm))
+    np.testing.assert_allclose(normalwash_matrix(pts, nrm, a, b), np.einsum("jki,ik->ij", v, nrm))

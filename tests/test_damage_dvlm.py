@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from testbed.damage import Hole, PanelSet, TipLoss
-from testbed.dvlm import damaged_basis
+from testbed.dvlm import MethodOptions, damaged_basis, damaged_solution
 from testbed.errors import DamageError
 from testbed.neighbourhood import neighbourhood
 from testbed.panelset import format_panel_list
@@ -139,3 +139,22 @@ def test_gradient_matches_finite_differences(paper_wing):
             fd = (cp[key] - cm[key]) / (2 * h)
             # central differences of a quadratic are exact up to round-off
             assert grad[key][k] == pytest.approx(fd, rel=1e-6, abs=1e-9), (key, j)
+
+
+@pytest.mark.parametrize(
+    "opts",
+    [MethodOptions("full"), MethodOptions("exact"), MethodOptions("dvlm", 1, 0),
+     MethodOptions("dvlm", 2, 3)],
+    ids=["full", "exact", "dvlm", "dvlm-sweeps"],
+)  # fmt: skip
+def test_single_condition_solution_equals_basis(paper_wing, opts):
+    # one flight condition without a basis (with the O(N m) velocity updates) must give the
+    # same loads as the basis built for all conditions
+    s = paper_wing
+    keep = s.keep_mask(np.array([152, 156, 157, 158, 161, 162, 163, 167]))
+    gamma, vind = damaged_solution(s, keep, FC, opts)
+    np.testing.assert_allclose(vind, s.induced(gamma), rtol=1e-10, atol=1e-13)
+    one = s.coefficients_of(gamma, FC, vind).as_dict()
+    basis = s.coefficients(damaged_basis(s, keep, opts.method, opts.rings, opts.sweeps), FC)
+    for k in KEYS:
+        assert one[k] == pytest.approx(basis.as_dict()[k], rel=1e-10, abs=1e-13), k
