@@ -13,13 +13,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from testbed.damage import parse_hole_option, parse_tip_option
+from testbed.dvlm import METHODS, damaged_basis
 from testbed.errors import InputError
 from testbed.geometry import load_geometry
 from testbed.lattice import build_lattice
 from testbed.panelset import format_panel_list, parse_panel_list
 from testbed.vlm import FlightCondition, VLMSystem
-
-METHODS = ("full", "dvlm", "exact")
 
 
 def _finite(text: str) -> float:
@@ -87,7 +87,18 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=DEG",
         help="control variable value, deg (repeatable)",
     )
-    a.add_argument("--remove-panels", metavar="LIST", help="damage: panel ids, e.g. 153,157-159")
+    dmg = a.add_mutually_exclusive_group()
+    dmg.add_argument("--remove-panels", metavar="LIST", help="damage: panel ids, e.g. 153,157-159")
+    dmg.add_argument(
+        "--tip-loss",
+        metavar="SURF:SIDE:N",
+        help="damage: N outermost strips (or F%% of the span), e.g. Wing:right:3",
+    )
+    dmg.add_argument(
+        "--hole",
+        metavar="SURF:SIDE:STRIP:CHORD:SIZE[:SHAPE[:ASPECT]]",
+        help="damage: a hole, e.g. the paper's Wing:right:12.5:3:1.5 (diamond)",
+    )
     a.add_argument("--method", choices=METHODS, default="full", help="damaged-solution method")
     a.add_argument("--rings", type=_nonneg_int, default=1, help="DVLM neighbourhood rings k")
     a.add_argument("--sweeps", type=_nonneg_int, default=0, help="DVLM smoothing sweeps")
@@ -108,6 +119,10 @@ def cmd_aero(args: argparse.Namespace) -> int:
     removed = np.array([], dtype=int)
     if args.remove_panels is not None:
         removed = parse_panel_list(args.remove_panels, lattice.n_panels, "--remove-panels") - 1
+    elif args.tip_loss is not None:
+        removed = parse_tip_option(args.tip_loss).resolve(lattice).removed
+    elif args.hole is not None:
+        removed = parse_hole_option(args.hole).resolve(lattice).removed
     keep = system.keep_mask(removed)
     fc = FlightCondition(
         alpha=math.radians(args.alpha),
@@ -118,8 +133,6 @@ def cmd_aero(args: argparse.Namespace) -> int:
         controls=dict(args.control),
         rate_axes=args.rate_axes,
     )
-    from testbed.dvlm import damaged_basis
-
     basis = damaged_basis(system, keep, args.method, rings=args.rings, sweeps=args.sweeps)
     coeffs = system.coefficients(basis, fc).as_dict()
     out = {

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from testbed.errors import DamageError
+from testbed.errors import DamageError, InputError
 from testbed.lattice import Lattice
 from testbed.neighbourhood import surface_grid_index
 from testbed.panelset import parse_panel_list
@@ -230,3 +230,95 @@ def _side_grid(lattice: Lattice, surface: str, side: str) -> tuple[np.ndarray, i
     if abs(mid_y[0]) <= abs(mid_y[-1]):
         return grid, n_s
     return grid[::-1], n_s
+
+
+Damage = PanelSet | TipLoss | Hole
+
+_TOML_KEYS = {
+    "panels": {"kind", "ids", "ordering"},
+    "tip": {"kind", "surface", "side", "strips", "span_fraction", "max_strips"},
+    "hole": {
+        "kind", "surface", "side", "centre_strip", "centre_chord", "size", "shape", "aspect",
+        "max_size",
+    },
+}  # fmt: skip
+
+
+def damage_from_table(src, table: dict, *path: str | int, n_panels: int) -> Damage:
+    """A damage description from a TOML table (a :class:`~testbed.tomlsource.TomlSource`
+    for line numbers). ``kind`` is "panels" (``ids = "153,157-159"``), "tip" (``surface``,
+    ``side``, ``strips`` or ``span_fraction``) or "hole" (``surface``, ``side``,
+    ``centre_strip``, ``centre_chord``, ``size``, optional ``shape``, ``aspect``)."""
+    kind = src.get(table, "kind", str, *path)
+    if kind not in _TOML_KEYS:
+        raise src.fail(f"damage kind {kind!r}: expected one of {sorted(_TOML_KEYS)}", *path, "kind")
+    src.check_keys(table, _TOML_KEYS[kind], *path)
+
+    def ids_of(key: str) -> tuple[int, ...]:
+        try:
+            ids = parse_panel_list(src.get(table, key, str, *path), n_panels, f"damage {key}")
+        except InputError as exc:
+            if exc.source is not None:
+                raise
+            raise src.fail(exc.reason, *path, key) from None
+        return tuple(int(i) for i in ids)
+
+    if kind == "panels":
+        order = ids_of("ordering") if "ordering" in table else None
+        return PanelSet(ids_of("ids"), order)
+    try:
+        common = {
+            "surface": src.get(table, "surface", str, *path),
+            "side": src.get(table, "side", str, *path),
+        }
+        if kind == "tip":
+            return TipLoss(
+                **common,
+                strips=src.get(table, "strips", int, *path, default=None),
+                span_fraction=src.get(table, "span_fraction", float, *path, default=None),
+                max_strips=src.get(table, "max_strips", int, *path, default=None),
+            )
+        return Hole(
+            **common,
+            centre_strip=src.get(table, "centre_strip", float, *path),
+            centre_chord=src.get(table, "centre_chord", float, *path),
+            size=src.get(table, "size", float, *path),
+            shape=src.get(table, "shape", str, *path, default="diamond"),
+            aspect=src.get(table, "aspect", float, *path, default=1.0),
+            max_size=src.get(table, "max_size", float, *path, default=None),
+        )
+    except InputError as exc:
+        if exc.source is not None:
+            raise
+        raise src.fail(exc.reason, *path) from None
+
+
+def parse_tip_option(text: str) -> TipLoss:
+    """``SURFACE:SIDE:N`` (N outermost strips) or ``SURFACE:SIDE:F%`` (span fraction)."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise InputError(f"--tip-loss {text!r}: expected SURFACE:SIDE:STRIPS or SURFACE:SIDE:F%")
+    surface, side, size = parts
+    try:
+        if size.endswith("%"):
+            return TipLoss(surface, side, span_fraction=float(size[:-1]) / 100.0)
+        return TipLoss(surface, side, strips=int(size))
+    except ValueError:
+        raise InputError(f"--tip-loss {text!r}: {size!r} is not a strip count or F%") from None
+
+
+def parse_hole_option(text: str) -> Hole:
+    """``SURFACE:SIDE:STRIP:CHORD:SIZE[:SHAPE[:ASPECT]]`` (strip from the root, chordwise
+    from the leading edge, both may be x.5)."""
+    parts = text.split(":")
+    if not 5 <= len(parts) <= 7:
+        raise InputError(
+            f"--hole {text!r}: expected SURFACE:SIDE:STRIP:CHORD:SIZE[:SHAPE[:ASPECT]]"
+        )
+    try:
+        nums = [float(p) for p in parts[2:5]]
+        aspect = float(parts[6]) if len(parts) == 7 else 1.0
+    except ValueError:
+        raise InputError(f"--hole {text!r}: strip, chord, size and aspect are numbers") from None
+    shape = parts[5] if len(parts) >= 6 else "diamond"
+    return Hole(parts[0], parts[1], nums[0], nums[1], nums[2], shape, aspect)

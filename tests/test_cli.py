@@ -97,3 +97,27 @@ def test_module_entry_point_runs():
         check=True,
     ).stdout
     assert json.loads(out)["n_panels"] == 200
+
+
+def test_aero_tip_loss_and_hole_options(capsys):
+    code, out, _ = run(capsys, "aero", WING, "--hole", "Wing:right:12.5:3:1.5", "--json")
+    assert code == 0 and json.loads(out)["removed"] == "153,157-159,162-164,168"
+    code, out, _ = run(capsys, "aero", WING, "--tip-loss", "Wing:right:3", "--json")
+    assert code == 0 and json.loads(out)["removed"] == "186-200"
+    code, out, _ = run(capsys, "aero", WING, "--tip-loss", "Wing:right:15%", "--json")
+    assert code == 0 and json.loads(out)["removed"] == "186-200"
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--tip-loss", "Wing:up:3"], "side 'up'"),
+        (["--tip-loss", "Fin:right:3"], "unknown surface 'Fin'"),
+        (["--tip-loss", "Wing:right"], "SURFACE:SIDE"),
+        (["--hole", "Wing:right:40:3:1"], "outside"),
+        (["--hole", "Wing:right:a:3:1"], "numbers"),
+    ],
+)
+def test_aero_bad_damage_options(capsys, args, words):
+    code, out, err = run(capsys, "aero", WING, *args)
+    assert code == 2 and words in err

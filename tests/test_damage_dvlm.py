@@ -158,3 +158,47 @@ def test_single_condition_solution_equals_basis(paper_wing, opts):
     basis = s.coefficients(damaged_basis(s, keep, opts.method, opts.rings, opts.sweeps), FC)
     for k in KEYS:
         assert one[k] == pytest.approx(basis.as_dict()[k], rel=1e-10, abs=1e-13), k
+
+
+def damage_toml(tmp_path, body):
+    from testbed.tomlsource import TomlSource
+
+    p = tmp_path / "d.toml"
+    p.write_text("[damage]\n" + body)
+    src = TomlSource.read(p)
+    return src, src.data["damage"]
+
+
+def test_damage_from_toml(tmp_path, paper_wing):
+    from testbed.damage import damage_from_table
+
+    la = paper_wing.lattice
+    src, t = damage_toml(
+        tmp_path,
+        'kind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 12.5\n'
+        "centre_chord = 3\nsize = 1.5\n",
+    )
+    d = damage_from_table(src, t, "damage", n_panels=200).resolve(la)
+    assert format_panel_list(d.removed + 1) == "153,157-159,162-164,168"
+    src, t = damage_toml(tmp_path, 'kind = "panels"\nids = "186-200"\n')
+    assert damage_from_table(src, t, "damage", n_panels=200).resolve(la).size == 15
+
+
+@pytest.mark.parametrize(
+    ("body", "line", "words"),
+    [
+        ('kind = "crack"\n', 2, "damage kind"),
+        ('kind = "tip"\nsurface = "Wing"\nside = "right"\nstrip = 3\n', 5, "unknown key"),
+        ('kind = "panels"\nids = "0-4"\n', 3, "outside 1..200"),
+        ('kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = "3"\n', 5, "expected int"),
+    ],
+)
+def test_bad_damage_toml_names_the_line(tmp_path, body, line, words):
+    from testbed.damage import damage_from_table
+    from testbed.errors import InputError
+
+    src, t = damage_toml(tmp_path, body)
+    with pytest.raises(InputError) as e:
+        damage_from_table(src, t, "damage", n_panels=200)
+    assert words in str(e.value)
+    assert e.value.line == line, str(e.value)
