@@ -4,7 +4,9 @@ Measures, for the paper wing panelled at 200, 800 and 3200 panels (20x5, 40x10, 
 semispan):
 
 * fresh solve: geometry → lattice → influence matrices → LU → circulation basis → forces;
-* re-solve: a new flight condition (α, β, rates) on the existing, factorised geometry.
+* re-solve: a new flight condition (α, β, rates) on the existing, factorised geometry;
+* baseline, in the same run: scipy's LU factorisation of the same n × n matrix, so that the
+  figures can be read against this machine's speed at the moment (shared VMs drift).
 
 Reports medians over repeats (and the spread), and the ratio of fresh to re-solve measured
 in the same run. Usage::
@@ -25,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg as sla
 
 from testbed.geometry import load_geometry
 from testbed.lattice import build_lattice
@@ -84,6 +87,8 @@ def main() -> None:
         fresh = timed(lambda g=geom: fresh_solve(g, fc), reps)
         system = VLMSystem(build_lattice(geom))
         basis = system.solve_full()
+        # machine baseline in the same run: LU factorisation of this n x n influence matrix
+        lu = timed(lambda a=system.aic: sla.lu_factor(a, check_finite=False), max(reps, 5))
         cycle = itertools.cycle(conds)
 
         def resolve(s=system, b=basis, c=cycle):
@@ -102,6 +107,8 @@ def main() -> None:
                 "resolve_min_s": min(re),
                 "resolve_repeats": len(re),
                 "fresh_over_resolve": statistics.median(fresh) / statistics.median(re),
+                "baseline_lu_median_s": statistics.median(lu),
+                "fresh_over_lu": statistics.median(fresh) / statistics.median(lu),
             }
         )
     meta = {
@@ -114,11 +121,15 @@ def main() -> None:
         print(json.dumps({"meta": meta, "results": results}, indent=2))
         return
     print(f"VLM benchmark  ({meta['machine']}, Python {meta['python']}, numpy {meta['numpy']})")
-    print(f"{'panels':>7} {'fresh solve':>14} {'re-solve':>12} {'ratio':>9}")
+    print(
+        f"{'panels':>7} {'fresh solve':>14} {'re-solve':>12} {'fresh/re':>9} "
+        f"{'LU alone':>12} {'fresh/LU':>9}"
+    )
     for r in results:
         print(
             f"{r['n_panels']:>7} {r['fresh_median_s'] * 1e3:11.2f} ms "
-            f"{r['resolve_median_s'] * 1e6:9.1f} us {r['fresh_over_resolve']:9.0f}"
+            f"{r['resolve_median_s'] * 1e6:9.1f} us {r['fresh_over_resolve']:9.0f} "
+            f"{r['baseline_lu_median_s'] * 1e3:9.2f} ms {r['fresh_over_lu']:9.1f}"
         )
 
 

@@ -251,15 +251,18 @@ class VLMSystem:
         """Wrap a circulation basis with its induced velocities WG (3, N, nz) — computed here
         unless given — and the load quadratic forms."""
         if wg is None:
-            idx = np.flatnonzero(keep)
-            wg = self.induced_basis(g[idx], idx)
+            wg = self.induced_basis(g)  # removed panels have zero rows in g
         q, lin = self._quadratic_forms(g, wg)
         return CirculationBasis(keep, g, wg, q, lin, method)
 
-    def induced_basis(self, g_rows: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """Induced velocities (3, N, nz) of the basis rows ``g_rows`` on panels ``rows``."""
+    def induced_basis(self, g_rows: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Induced velocities (3, N, nz) of a basis (N, nz), or of the basis rows ``g_rows``
+        on panels ``rows`` only."""
         n = self.n
-        wg_t = g_rows.T @ self.wv_src[rows].reshape(len(rows), 3 * n)  # (nz, 3N)
+        if rows is None:
+            wg_t = g_rows.T @ self.wv_src.reshape(n, 3 * n)  # (nz, 3N)
+        else:
+            wg_t = g_rows.T @ self.wv_src[rows].reshape(len(rows), 3 * n)
         return wg_t.reshape(-1, 3, n).transpose(1, 2, 0)
 
     @cached_property
