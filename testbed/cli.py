@@ -104,6 +104,15 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--sweeps", type=_nonneg_int, default=0, help="DVLM smoothing sweeps")
     a.add_argument("--json", action="store_true", help="print one JSON object")
 
+    r = sub.add_parser("run", help="run a scenario (point-mass truth, sensors, estimators)")
+    r.add_argument("scenario", help="built-in name (paper-tip, paper-hole, flyable-tip, "
+                   "flyable-hole) or a scenario .toml file")  # fmt: skip
+    r.add_argument("--out", metavar="DIR", help="output directory (default runs/NAME)")
+    r.add_argument("--seed", type=_nonneg_int, help="noise seed (overrides the scenario's)")
+    r.add_argument("--duration", type=_finite, help="run length, s (overrides the scenario)")
+    r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    r.add_argument("--quiet", action="store_true", help="no progress bar or table")
+
     q = sub.add_parser("panels", help="list the lattice's panels (SPEC §4.1 numbering)")
     q.add_argument("geometry", help="geometry file (.toml or .avl)")
     q.add_argument("--json", action="store_true", help="print a JSON list")
@@ -224,7 +233,47 @@ def cmd_panels(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"aero": cmd_aero, "panels": cmd_panels}
+def cmd_run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+    from pathlib import Path
+
+    from testbed.run import run_scenario
+    from testbed.scenario import load_scenario
+
+    scn = load_scenario(args.scenario)
+    if args.seed is not None:
+        scn = scn.with_seed(args.seed)
+    if args.duration is not None:
+        if args.duration <= 0:
+            raise InputError(f"--duration {args.duration:g}: expected a positive time")
+        scn = replace(scn, duration=args.duration)
+    out = Path(args.out) if args.out else Path("runs") / scn.name
+    try:
+        summary = run_scenario(scn, out, progress=None if not args.quiet else False,
+                               plots=not args.no_plots)  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"testbed run: interrupted; logs so far are in {out}", file=sys.stderr)
+        return 130
+    if not args.quiet:
+        print(f"{scn.name}: {summary['status']}, {summary['t_end_s']:.1f} s simulated in "
+              f"{summary['wall_s']:.1f} s; logs and plots in {out}")  # fmt: skip
+        print(f"{'filter':<10} {'rms L kN':>9} {'rms D kN':>9} {'rms S kN':>9} {'theta':>7} "
+              f"{'t_conv s':>8} {'NIS':>6} {'ms/step':>8}  status")  # fmt: skip
+        for name, m in summary["filters"].items():
+            f = m["rms_force_error_N"]
+            th = m.get("theta_final")
+            tc = m.get("t_converge_s")
+            print(
+                f"{name:<10} {f['L'] / 1e3:9.2f} {f['D'] / 1e3:9.2f} {f['S'] / 1e3:9.2f} "
+                f"{'' if th is None else f'{th:7.2f}':>7} "
+                f"{'' if tc is None else f'{tc:8.2f}':>8} {m['nis_mean'] or float('nan'):6.1f} "
+                f"{m['wall_s_per_step'] * 1e3:8.2f}  "
+                f"{'DIVERGED: ' + m['divergence_reason'] if m['diverged'] else 'ok'}"
+            )
+    return 0
+
+
+COMMANDS = {"aero": cmd_aero, "panels": cmd_panels, "run": cmd_run}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -22,6 +22,7 @@ axes, about the reference point.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -173,14 +174,35 @@ class VLMSystem:
 
     def unknowns(self, fc: FlightCondition) -> np.ndarray:
         """z = [U, δ_1 U, …] for a flight condition (U per unit speed, geometry frame)."""
-        v = freestream_direction(fc.alpha, fc.beta)
-        p, q, r = fc.body_rates_nondim()
-        w = np.array([-2.0 * p / self.bref, 2.0 * q / self.cref, -2.0 * r / self.bref])
-        u = np.concatenate([v, w])
-        deltas = np.zeros(self.n_controls)
+        z = np.zeros(self.nz)
+        ca, sa = math.cos(fc.alpha), math.sin(fc.alpha)
+        cb, sb = math.cos(fc.beta), math.sin(fc.beta)
+        z[0:3] = (ca * cb, -sb, sa * cb)
+        if fc.pb2v or fc.qc2v or fc.rb2v:
+            p, q, r = fc.body_rates_nondim()
+            z[3:6] = (-2.0 * p / self.bref, 2.0 * q / self.cref, -2.0 * r / self.bref)
         for name, value in fc.controls.items():
-            deltas[self.lattice.control_index(name)] = np.radians(value)
-        return np.concatenate([u, np.outer(deltas, u).ravel()])
+            k = self.lattice.control_index(name)
+            z[6 * (k + 1) : 6 * (k + 2)] = math.radians(value) * z[0:6]
+        return z
+
+    def wind_force_coefficients(
+        self, basis: CirculationBasis, alpha: float, beta: float
+    ) -> np.ndarray:
+        """[CL, CD, CS] only — the point-mass model's hot path (same values as
+        :meth:`coefficients`, without the other outputs)."""
+        z = self.unknowns(FlightCondition(alpha=alpha, beta=beta))
+        cf = (basis.Q[0:3] @ z) @ z
+        return np.stack(self._wind_axes_ab(alpha, beta)) @ cf
+
+    @staticmethod
+    def _wind_axes_ab(alpha: float, beta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        cb, sb = math.cos(beta), math.sin(beta)
+        lift_dir = np.array([-sa, 0.0, ca])
+        drag_dir = np.array([ca * cb, -sb, sa * cb])
+        side_dir = np.array([ca * sb, cb, sa * sb])  # lift_dir × drag_dir
+        return lift_dir, drag_dir, side_dir
 
     # -- circulation ------------------------------------------------------------------
     def keep_mask(self, removed: np.ndarray | None) -> np.ndarray:
@@ -359,10 +381,14 @@ class VLMSystem:
         trailing-leg pieces (freestream + rotation only) → (N, 2, 3), with their arms about
         the reference point (N, 2, 3)."""
         la = self.lattice
-        vel = v + cross(self.arm, w) + vind
-        fb = 2.0 * gamma[:, None] * cross(vel, self.bound)
         leg_arm = la.leg_mid - self.ref_point
-        vleg = v + cross(leg_arm, w)
+        if w.any():
+            vel = v + cross(self.arm, w) + vind
+            vleg = v + cross(leg_arm, w)
+        else:  # no rotation (point-mass use): skip the zero cross products
+            vel = v + vind
+            vleg = np.broadcast_to(v, la.leg_vec.shape)
+        fb = 2.0 * gamma[:, None] * cross(vel, self.bound)
         fl = 2.0 * gamma[:, None, None] * cross(vleg, la.leg_vec)
         return fb, fl, leg_arm
 
@@ -372,13 +398,15 @@ class VLMSystem:
         fc: FlightCondition,
         panels: np.ndarray,
         gamma: np.ndarray | None = None,
+        vind: np.ndarray | None = None,
     ) -> dict[str, np.ndarray]:
         """Analytic ∂(coefficient)/∂Γ_j for the 0-based ``panels`` j (Γ per unit speed, m).
 
         The loads are quadratic in Γ: ∂F/∂Γ_j = 2(v_j × l_j) + 2 Σ_n Γ_n (W_nj × l_n) + the
         trailing-leg pieces, v_j the local velocity at bound vortex j; moments likewise with
         the arms. Keys as :class:`AeroCoefficients` for CX…Cn, CL, CD, CS; each (len(panels),).
-        Used for the filters' Jacobians (paper Eq. 21, B block).
+        Used for the filters' Jacobians (paper Eq. 21, B block). vind (N, 3): the induced
+        velocity of gamma at the bound vortices, if already known.
         """
         z = self.unknowns(fc)
         v, w = z[:3], z[3:6]
@@ -386,14 +414,20 @@ class VLMSystem:
             gamma = basis.G @ z
         gamma = np.where(basis.keep, gamma, 0.0)
         la = self.lattice
-        vind = self.induced(gamma)
+        if vind is None:
+            vind = self.induced(gamma)
         j = np.asarray(panels)
-        vel = v + cross(self.arm[j], w) + vind[j]
+        leg_arm = la.leg_mid[j] - self.ref_point
+        if w.any():
+            vel = v + cross(self.arm[j], w) + vind[j]
+            vleg = v + cross(leg_arm, w)
+        else:
+            vel = v + vind[j]
+            vleg = np.broadcast_to(v, leg_arm.shape)
         own = 2.0 * cross(vel, self.bound[j])  # (k, 3)
         wj = self.wv_src[j].transpose(2, 0, 1)  # (N, k, 3): velocity at n from vortex j
         ind = 2.0 * gamma[:, None, None] * cross(wj, self.bound[:, None, :])  # (N, k, 3)
-        leg_arm = la.leg_mid[j] - self.ref_point
-        legs = 2.0 * cross(v + cross(leg_arm, w), la.leg_vec[j])  # (k, 2, 3)
+        legs = 2.0 * cross(vleg, la.leg_vec[j])  # (k, 2, 3)
         d_force = own + ind.sum(axis=0) + legs.sum(axis=1)
         d_moment = (
             cross(self.arm[j], own)
@@ -421,10 +455,7 @@ class VLMSystem:
     def _wind_axes(fc: FlightCondition) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Lift (stability z, up), drag (freestream) and side (wind y, right) unit vectors in
         the geometry frame (SPEC §3)."""
-        ca, sa = np.cos(fc.alpha), np.sin(fc.alpha)
-        lift_dir = np.array([-sa, 0.0, ca])
-        drag_dir = freestream_direction(fc.alpha, fc.beta)
-        return lift_dir, drag_dir, cross(lift_dir, drag_dir)
+        return VLMSystem._wind_axes_ab(fc.alpha, fc.beta)
 
     def _assemble(
         self, cf: np.ndarray, cm: np.ndarray, tp: dict[str, float], fc: FlightCondition

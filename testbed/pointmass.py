@@ -1,0 +1,137 @@
+"""3-D point-mass aircraft dynamics (paper Eq. 1), SI units, flat non-rotating Earth.
+
+State x = [V, γ, χ, x_N, y_E, h]: airspeed (m/s), flight-path angle (rad, climb > 0),
+track/heading angle χ (rad, from north, clockwise = east positive), north and east
+position and altitude (m). Inputs u = [α, β, φ, η]: angle of attack, sideslip, bank (rad,
+right wing down > 0), held by the inner loop, and throttle η (thrust ηT along the velocity).
+Forces: lift L (normal to the velocity in the banked plane of symmetry, up > 0), drag D
+(along −velocity), side force S (wind y axis, to the right > 0).
+
+    V̇ = (ηT − D)/M − g sin γ
+    γ̇ = (L cos φ − S sin φ)/(M V) − g cos γ / V
+    χ̇ = (L sin φ + S cos φ)/(M V cos γ)
+    ẋ_N = V cos γ cos χ,  ẏ_E = V cos γ sin χ,  ḣ = V sin γ
+
+**Conventions decided here.** The paper's Eq. 1 writes ẋ = V cos γ sin χ, ẏ = V cos γ cos χ
+while its nomenclature calls x the north position; we keep the nomenclature (x north, y
+east, χ from north), so the kinematics read as above. Its χ̇ has −S cos φ, which is the
+side force positive to the *left*; with SPEC's side force positive to the right the sign is
++S cos φ (a right-going side force turns the aircraft right). A steady coordinated turn
+(β = 0 on a symmetric aircraft: S = 0, L cos φ = W) then gives χ̇ = g tan φ / V.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from testbed.atmosphere import G0
+
+N_STATE = 6
+IV, IGAMMA, ICHI, IX, IY, IH = range(N_STATE)
+STATE_NAMES = ("V", "gamma", "chi", "x", "y", "h")
+STATE_UNITS = ("mps", "rad", "rad", "m", "m", "m")
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """Mass (kg), maximum thrust T (N, ηT along the velocity) and gravity (m/s²)."""
+
+    mass: float
+    thrust_max: float
+    gravity: float = G0
+
+
+def derivatives(
+    x: np.ndarray, u: np.ndarray, lift: float, drag: float, side: float, af: Airframe
+) -> np.ndarray:
+    """ẋ of Eq. 1 (as corrected in the module docstring) for given forces (N)."""
+    v, gam, chi = x[IV], x[IGAMMA], x[ICHI]
+    phi, eta = u[2], u[3]
+    m, g = af.mass, af.gravity
+    cg, sg = math.cos(gam), math.sin(gam)
+    cp, sp = math.cos(phi), math.sin(phi)
+    return np.array(
+        [
+            (eta * af.thrust_max - drag) / m - g * sg,
+            (lift * cp - side * sp) / (m * v) - g * cg / v,
+            (lift * sp + side * cp) / (m * v * cg),
+            v * cg * math.cos(chi),
+            v * cg * math.sin(chi),
+            v * sg,
+        ]
+    )
+
+
+def state_jacobian(
+    x: np.ndarray,
+    u: np.ndarray,
+    lift: float,
+    drag: float,
+    side: float,
+    dlog_rho_dh: float,
+    af: Airframe,
+) -> np.ndarray:
+    """∂ẋ/∂x (6 × 6) with the forces ∝ ρ(h) V² at fixed α, β (the inner loop holds them).
+
+    dlog_rho_dh = (dρ/dh)/ρ from the atmosphere model.
+    """
+    v, gam, chi = x[IV], x[IGAMMA], x[ICHI]
+    phi = u[2]
+    m, g = af.mass, af.gravity
+    cg, sg = math.cos(gam), math.sin(gam)
+    cp, sp = math.cos(phi), math.sin(phi)
+    cc, sc = math.cos(chi), math.sin(chi)
+    vert = lift * cp - side * sp
+    horiz = lift * sp + side * cp
+    a = np.zeros((N_STATE, N_STATE))
+    a[IV, IV] = -2.0 * drag / (m * v)
+    a[IV, IGAMMA] = -g * cg
+    a[IV, IH] = -drag * dlog_rho_dh / m
+    a[IGAMMA, IV] = vert / (m * v * v) + g * cg / (v * v)
+    a[IGAMMA, IGAMMA] = g * sg / v
+    a[IGAMMA, IH] = vert * dlog_rho_dh / (m * v)
+    a[ICHI, IV] = horiz / (m * v * v * cg)
+    a[ICHI, IGAMMA] = horiz * sg / (m * v * cg * cg)
+    a[ICHI, IH] = horiz * dlog_rho_dh / (m * v * cg)
+    a[IX, IV] = cg * cc
+    a[IX, IGAMMA] = -v * sg * cc
+    a[IX, ICHI] = -v * cg * sc
+    a[IY, IV] = cg * sc
+    a[IY, IGAMMA] = -v * sg * sc
+    a[IY, ICHI] = v * cg * cc
+    a[IH, IV] = sg
+    a[IH, IGAMMA] = v * cg
+    return a
+
+
+def force_jacobian(x: np.ndarray, u: np.ndarray, af: Airframe) -> np.ndarray:
+    """∂ẋ/∂(L, D, S) (6 × 3): maps force sensitivities to state-rate sensitivities."""
+    v, gam = x[IV], x[IGAMMA]
+    phi = u[2]
+    m = af.mass
+    cg = math.cos(gam)
+    cp, sp = math.cos(phi), math.sin(phi)
+    out = np.zeros((N_STATE, 3))
+    out[IV, 1] = -1.0 / m
+    out[IGAMMA, 0] = cp / (m * v)
+    out[IGAMMA, 2] = -sp / (m * v)
+    out[ICHI, 0] = sp / (m * v * cg)
+    out[ICHI, 2] = cp / (m * v * cg)
+    return out
+
+
+def rk4_step(f, x: np.ndarray, dt: float) -> np.ndarray:
+    """One classical Runge–Kutta step of ẋ = f(x)."""
+    k1 = f(x)
+    k2 = f(x + 0.5 * dt * k1)
+    k3 = f(x + 0.5 * dt * k2)
+    k4 = f(x + dt * k3)
+    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def phugoid_period(speed: float, gravity: float = G0) -> float:
+    """Lanchester's phugoid period √2 π V / g (s)."""
+    return math.sqrt(2.0) * math.pi * speed / gravity

@@ -1,0 +1,394 @@
+"""One run of a scenario on point-mass truth: truth → sensors → filters → logs → plots.
+
+Truth: paper Eq. 1 integrated with fixed-step RK4 at ``truth_rate_hz``, loads from the full
+VLM on the damaged lattice (plus the parasite drag), the inputs exactly as scheduled (the
+ideal inner loop the paper assumes). Sensors sample the truth at ``rate_hz``. Each filter is
+initialised from the first measurement, then propagated and updated at every later one.
+
+Outputs in the run directory (written as the run goes): ``truth.csv``, ``measurements.csv``,
+``estimates_<label>.csv``, ``circulation_final.csv``, ``summary.json`` and PNG plots.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from testbed.atmosphere import isa
+from testbed.damage import ResolvedDamage
+from testbed.dvlm import MethodOptions, damaged_basis
+from testbed.errors import DamageError, InputError
+from testbed.filters import CirculationParameters, DamageEKF, DamageSizeParameters
+from testbed.forces import CirculationAero, ConfigurationAero, DamageSizeAero
+from testbed.geometry import load_geometry
+from testbed.inputs import InputSchedule
+from testbed.lattice import build_lattice
+from testbed.logs import CsvLog, write_json
+from testbed.neighbourhood import neighbourhood
+from testbed.pointmass import (
+    IGAMMA,
+    IH,
+    N_STATE,
+    STATE_NAMES,
+    STATE_UNITS,
+    Airframe,
+    derivatives,
+    rk4_step,
+)
+from testbed.scenario import FilterSpec, Scenario, default_inputs, run_duration
+from testbed.sensors import MEASUREMENT_NAMES, MEASUREMENT_UNITS, Sensors
+from testbed.vlm import FlightCondition, VLMSystem
+
+GAMMA_LIMIT = math.radians(85.0)  # the point-mass model is singular at |γ| = 90°
+
+
+@dataclass
+class Prepared:
+    """A scenario bound to its lattice: trim, truth aerodynamics, inputs, duration."""
+
+    scenario: Scenario
+    system: VLMSystem
+    damage: ResolvedDamage | None
+    keep: np.ndarray
+    airframe: Airframe
+    speed0: float
+    throttle0: float
+    inputs: InputSchedule
+    duration: float
+    clean: ConfigurationAero
+    damaged: ConfigurationAero
+    x0: np.ndarray = field(default_factory=lambda: np.zeros(N_STATE))
+
+
+def prepare(scn: Scenario) -> Prepared:
+    """Build the lattice, resolve the damage, trim, and fix the inputs (no time stepping)."""
+    system = VLMSystem(build_lattice(load_geometry(scn.geometry)))
+    damage = None
+    keep = np.ones(system.n, dtype=bool)
+    if scn.damage is not None:
+        try:
+            damage = scn.damage.resolve(system.lattice)
+        except DamageError as exc:
+            raise InputError(f"[damage]: {exc.reason}", scn.source, scn.damage_line) from None
+        keep[damage.removed] = False
+    clean = ConfigurationAero(system, system.solve_full(), scn.parasite_cd)
+    damaged = ConfigurationAero(system, damaged_basis(system, keep, "full"), scn.parasite_cd)
+    atm = isa(scn.altitude)
+    weight = scn.mass * 9.806_65
+    speed = scn.speed
+    if speed is None:
+        cl = system.coefficients(clean.basis, FlightCondition(alpha=scn.alpha0)).CL
+        if cl <= 0:
+            raise InputError(
+                f"cannot trim the speed: CL = {cl:.4f} at alpha = {math.degrees(scn.alpha0):g} deg",
+                scn.source,
+            )
+        speed = math.sqrt(2.0 * weight * math.cos(scn.gamma) / (atm.density * system.sref * cl))
+    throttle = scn.throttle
+    if throttle is None:
+        if scn.thrust_max <= 0:
+            raise InputError("throttle = 'level' needs thrust_max_N > 0", scn.source)
+        drag = clean.forces(speed, scn.alpha0, 0.0, atm.density)[1]
+        throttle = (drag + weight * math.sin(scn.gamma)) / scn.thrust_max
+    inputs = default_inputs(scn, speed, throttle)
+    x0 = np.array([speed, scn.gamma, scn.heading, 0.0, 0.0, scn.altitude])
+    return Prepared(
+        scn,
+        system,
+        damage,
+        keep,
+        Airframe(scn.mass, scn.thrust_max),
+        speed,
+        throttle,
+        inputs,
+        run_duration(scn, speed),
+        clean,
+        damaged,
+        x0,
+    )
+
+
+def build_filter(p: Prepared, spec: FilterSpec, z0: np.ndarray) -> tuple[DamageEKF, dict]:
+    """One estimator from its spec, initialised from the first measurement z0."""
+    scn, system = p.scenario, p.system
+    rings = spec.rings if spec.rings is not None else scn.rings
+    removed = ~p.keep
+    group3 = neighbourhood(system.lattice, removed, rings)
+    panels = np.flatnonzero(group3)
+    info: dict = {"formulation": spec.formulation, "method": spec.method, "rings": rings,
+                  "sweeps": spec.sweeps}  # fmt: skip
+    if spec.formulation == "F2":
+        aero = DamageSizeAero(
+            system, p.damage, MethodOptions(spec.method, rings, spec.sweeps), scn.parasite_cd
+        )
+        params = DamageSizeParameters(aero)
+        theta0 = np.array([spec.theta0])
+        info["theta_true"] = p.damage.size
+        info["ordering_length"] = int(p.damage.ordering.size)
+    else:
+        if spec.formulation == "F1-heavy":
+            g = system.solve_full().G * p.keep[:, None]  # Γ_u with the damaged panels zeroed
+            ref = system.basis_from_G(p.keep, g, "undamaged")
+        else:
+            ref = damaged_basis(system, p.keep, spec.method, rings, spec.sweeps)
+        aero = CirculationAero(system, ref, panels, scn.parasite_cd)
+        params = CirculationParameters(aero)
+        theta0 = np.zeros(panels.size)
+        info["panels"] = [int(i) + 1 for i in panels]
+    ekf = DamageEKF(
+        spec.label, params, p.airframe, z0[:N_STATE], theta0, scn.sensors.R, spec.settings
+    )
+    return ekf, info
+
+
+def _truth_forces(p: Prepared, t: float, x: np.ndarray, u: np.ndarray):
+    aero = p.damaged if t >= p.scenario.damage_onset else p.clean
+    return aero.forces(float(x[0]), float(u[0]), float(u[1]), isa(float(x[IH])).density)
+
+
+def _truth_derivative(p: Prepared, t: float, x: np.ndarray) -> np.ndarray:
+    u = p.inputs(t)
+    return derivatives(x, u, *_truth_forces(p, t, x, u), p.airframe)
+
+
+def run_scenario(
+    scn: Scenario, out_dir: Path, progress: bool | None = None, plots: bool = True
+) -> dict:
+    """Run a scenario, writing logs into out_dir; returns the summary (also summary.json)."""
+    wall0 = time.perf_counter()
+    p = prepare(scn)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    dt = 1.0 / scn.truth_rate_hz
+    k_meas = int(round(scn.truth_rate_hz / scn.sensors.rate_hz))
+    n_steps = int(round(p.duration / dt))
+    sensors = Sensors(scn.sensors, scn.seed)
+    logs: list[CsvLog] = []
+    truth_log = CsvLog(
+        out_dir / "truth.csv",
+        ["t"] + [f"{n}_{u}" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)]
+        + ["alpha_rad", "beta_rad", "phi_rad", "eta", "L_N", "D_N", "S_N", "rho_kgpm3",
+           "Vdot_mps2", "gammadot_radps", "chidot_radps"],
+    )  # fmt: skip
+    meas_log = CsvLog(
+        out_dir / "measurements.csv",
+        ["t"] + [f"{n}_{u}" for n, u in zip(MEASUREMENT_NAMES, MEASUREMENT_UNITS, strict=True)],
+    )
+    logs += [truth_log, meas_log]
+    record = Record(p)
+    filters: list[DamageEKF] = []
+    est_logs: dict[str, CsvLog] = {}
+    infos: dict[str, dict] = {}
+    wall: dict[str, float] = {}
+    status = "completed"
+    x = p.x0.copy()
+    bar = tqdm(total=n_steps, unit="step", desc=scn.name,
+               disable=not (sys.stderr.isatty() if progress is None else progress))  # fmt: skip
+    try:
+        for i in range(n_steps + 1):
+            t = i * dt
+            u = p.inputs(t)
+            lift, drag, side = _truth_forces(p, t, x, u)
+            xdot = derivatives(x, u, lift, drag, side, p.airframe)
+            rho = isa(float(x[IH])).density
+            truth_log.write([t, *x, *u, lift, drag, side, rho, *xdot[:3]])
+            if abs(x[IGAMMA]) > GAMMA_LIMIT:
+                status = (
+                    f"stopped at t = {t:.2f} s: |gamma| > {math.degrees(GAMMA_LIMIT):g} deg, "
+                    "outside the point-mass model (the aircraft does not fly this condition)"
+                )
+                break
+            if i % k_meas == 0:
+                z = sensors.measure(x, xdot[:3])
+                meas_log.write([t, *z])
+                if not filters:
+                    for spec in scn.filters:
+                        ekf, info = build_filter(p, spec, z)
+                        filters.append(ekf)
+                        infos[spec.label] = info
+                        wall[spec.label] = 0.0
+                        est_logs[spec.label] = CsvLog(
+                            out_dir / f"estimates_{_safe(spec.label)}.csv", record.columns(ekf)
+                        )
+                        logs.append(est_logs[spec.label])
+                else:
+                    t_prev = t - k_meas * dt
+                    for ekf in filters:
+                        w0 = time.perf_counter()
+                        ekf.propagate(p.inputs, t_prev, k_meas * dt)
+                        ekf.update(z, u, t)
+                        wall[ekf.name] += time.perf_counter() - w0
+                truth_now = (x.copy(), (lift, drag, side))
+                for ekf in filters:
+                    est_logs[ekf.name].write(record.row(ekf, t, u, truth_now))
+            if i == n_steps:
+                break
+            x = rk4_step(lambda s, t=t: _truth_derivative(p, t, s), x, dt)
+            bar.update(1)
+    except KeyboardInterrupt:
+        status = "interrupted"
+    finally:
+        bar.close()
+        for log in logs:
+            log.close()
+    t_end = min(i * dt, p.duration)
+    summary = record.summary(filters, infos, wall, status, t_end)
+    summary["wall_s"] = time.perf_counter() - wall0
+    circulation_final(out_dir, p, filters, x, p.inputs(t_end))
+    write_json(out_dir / "summary.json", summary)
+    if plots and filters:
+        from testbed.plots import plot_run
+
+        plot_run(out_dir)
+    if status == "interrupted":
+        raise KeyboardInterrupt
+    return summary
+
+
+def _safe(label: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
+
+
+def circulation_final(out_dir: Path, p: Prepared, filters, x, u) -> None:
+    """Final circulation vectors (m²/s): truth (full VLM, damaged) and each filter's."""
+    truth = p.damaged.circulation(float(x[0]), float(u[0]), float(u[1]))
+    cols = ["panel_id", "truth_Gamma_m2ps"] + [f"{_safe(f.name)}_Gamma_m2ps" for f in filters]
+    est = [f.circulation(u) for f in filters]
+    with CsvLog(out_dir / "circulation_final.csv", cols) as log:
+        for j in range(p.system.n):
+            log.write([j + 1, truth[j]] + [e[j] for e in est])
+
+
+class Record:
+    """Per-filter rows for the estimate logs and the running metrics for summary.json."""
+
+    def __init__(self, p: Prepared):
+        self.p = p
+        self.acc: dict[str, dict[str, list]] = {}
+
+    def columns(self, ekf: DamageEKF) -> list[str]:
+        names = [f"{n}_{u}" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)]
+        cols = ["t", *names, *[f"sigma_{n}" for n in names], "L_N", "D_N", "S_N",
+                "L_err_N", "D_err_N", "S_err_N", "nis", "nees_state"]  # fmt: skip
+        if ekf.params.n_params == 1:
+            cols += ["theta_panels", "sigma_theta_panels"]
+        else:
+            cols += ["dGamma_rms_m2ps", "dGamma_err_rms_m2ps"]
+        return cols + ["diverged"]
+
+    def _true_param(self, ekf: DamageEKF, x_true: np.ndarray, u: np.ndarray) -> np.ndarray:
+        params = ekf.params
+        if isinstance(params, DamageSizeParameters):
+            return np.array([float(self.p.damage.size)])
+        aero = params.aero
+        truth = self.p.damaged.circulation(float(x_true[0]), float(u[0]), float(u[1]))
+        ref = aero.circulation(float(x_true[0]), float(u[0]), float(u[1]),
+                               np.zeros(aero.panels.size))  # fmt: skip
+        return (truth - ref)[aero.panels]
+
+    def row(self, ekf: DamageEKF, t: float, u: np.ndarray, truth) -> list[float]:
+        x_true, f_true = truth
+        xe = ekf.x
+        sig = ekf.sigma
+        forces = ekf.forces(u)
+        err = np.array(forces) - np.array(f_true)
+        e = xe[:N_STATE] - x_true
+        e[2] = math.remainder(e[2], 2 * math.pi)
+        try:
+            nees = float(e @ np.linalg.solve(ekf.kf.P[:N_STATE, :N_STATE], e))
+        except np.linalg.LinAlgError:
+            nees = float("nan")
+        th_true = self._true_param(ekf, x_true, u)
+        th = xe[N_STATE:]
+        a = self.acc.setdefault(ekf.name, {k: [] for k in ("t", "e", "f", "nis", "nees",
+                                                           "th", "th_true", "nees_p")})  # fmt: skip
+        try:
+            pth = ekf.kf.P[N_STATE:, N_STATE:]
+            d = th - th_true
+            nees_p = float(d @ np.linalg.solve(pth, d))
+        except np.linalg.LinAlgError:
+            nees_p = float("nan")
+        a["t"].append(t)
+        a["e"].append(e)
+        a["f"].append(err)
+        a["nis"].append(ekf.nis)
+        a["nees"].append(nees)
+        a["th"].append(th.copy())
+        a["th_true"].append(th_true)
+        a["nees_p"].append(nees_p)
+        row = [t, *xe[:N_STATE], *sig[:N_STATE], *forces, *err, ekf.nis, nees]
+        if th.size == 1:
+            row += [th[0], sig[N_STATE]]
+        else:
+            row += [float(np.sqrt(np.mean(th**2))), float(np.sqrt(np.mean((th - th_true) ** 2)))]
+        return row + [ekf.diverged]
+
+    def summary(self, filters, infos, wall, status: str, t_end: float) -> dict:
+        p = self.p
+        scn = p.scenario
+        out: dict = {
+            "scenario": scn.name,
+            "description": scn.description,
+            "source": scn.source,
+            "seed": scn.seed,
+            "status": status,
+            "interrupted": status == "interrupted",
+            "duration_s": p.duration,
+            "t_end_s": t_end,
+            "initial_speed_mps": p.speed0,
+            "initial_throttle": p.throttle0,
+            "damage": None if p.damage is None else {
+                "kind": p.damage.kind, "n_panels": p.damage.size,
+                "panels": [int(i) + 1 for i in np.sort(p.damage.removed)],
+                "onset_s": scn.damage_onset,
+            },
+            "filters": {},
+        }  # fmt: skip
+        for ekf in filters:
+            a = self.acc.get(ekf.name)
+            if not a:
+                continue
+            e = np.array(a["e"])
+            f = np.array(a["f"])
+            t = np.array(a["t"])
+            m: dict = dict(infos[ekf.name])
+            m["rms_state_error"] = {
+                f"{n}_{u}": float(np.sqrt(np.mean(e[:, k] ** 2)))
+                for k, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True))
+            }
+            m["rms_force_error_N"] = {
+                k: float(np.sqrt(np.mean(f[:, j] ** 2))) for j, k in enumerate("LDS")
+            }
+            m["nis_mean"] = float(np.nanmean(a["nis"][1:])) if len(a["nis"]) > 1 else None
+            m["nees_state_mean"] = float(np.nanmean(a["nees"]))
+            m["nees_param_mean"] = float(np.nanmean(a["nees_p"]))
+            m["diverged"] = ekf.diverged
+            m["diverged_at_s"] = ekf.diverged_at
+            m["divergence_reason"] = ekf.divergence_reason
+            m["covariance_floor_events"] = ekf.floor_events
+            n_upd = max(len(t) - 1, 1)
+            m["wall_s_per_step"] = wall[ekf.name] / n_upd
+            if ekf.params.n_params == 1:
+                th = np.array(a["th"])[:, 0]
+                true = float(p.damage.size)
+                m["theta_true"] = true
+                m["theta_final"] = float(th[-1])
+                m["theta_rms_error"] = float(np.sqrt(np.mean((th - true) ** 2)))
+                m["t_converge_s"] = _converge_time(t, th, true, 1.0)
+            out["filters"][ekf.name] = m
+        return out
+
+
+def _converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float):
+    """First time after which |value − target| ≤ band for the rest of the run (None: never)."""
+    outside = np.abs(value - target) > band
+    if not outside.any():
+        return float(t[0])
+    last = int(np.flatnonzero(outside)[-1])
+    return None if last == len(t) - 1 else float(t[last + 1])

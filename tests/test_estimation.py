@@ -1,0 +1,92 @@
+"""Aerodynamic force views and the DVLM-EKF filters."""
+
+import numpy as np
+
+from testbed.damage import Hole, TipLoss
+from testbed.dvlm import MethodOptions, damaged_basis
+from testbed.filters import DamageEKF, DamageSizeParameters, FilterSettings
+from testbed.forces import CirculationAero, ConfigurationAero, DamageSizeAero
+from testbed.neighbourhood import neighbourhood
+from testbed.pointmass import Airframe
+from testbed.sensors import SensorConfig
+
+RHO = 0.909
+
+
+def test_damage_size_loads_continuous_and_piecewise_linear(paper_wing):
+    d = TipLoss("Wing", "right", strips=3).resolve(paper_wing.lattice)
+    aero = DamageSizeAero(paper_wing, d, MethodOptions("exact"))
+    f = lambda th: np.array(aero.forces_and_gradient(139.0, 0.1, 0.02, RHO, th)[0])  # noqa: E731
+    for n in (1, 7, 15, 29):
+        np.testing.assert_allclose(f(n - 1e-9), f(n + 1e-9), rtol=1e-7)
+    # between integers: linear, slope = the reported derivative
+    _, slope = aero.forces_and_gradient(139.0, 0.1, 0.02, RHO, 7.3)
+    np.testing.assert_allclose(f(7.6) - f(7.2), 0.4 * slope, rtol=1e-9)
+    # the integer size is the exact damaged configuration
+    keep = np.ones(200, bool)
+    keep[d.removed] = False
+    full = ConfigurationAero(paper_wing, damaged_basis(paper_wing, keep, "full"))
+    np.testing.assert_allclose(f(15.0), full.forces(139.0, 0.1, 0.02, RHO), rtol=1e-10)
+    # losing more of the tip loses lift
+    assert f(15.0)[0] < f(5.0)[0] < f(0.0)[0]
+
+
+def test_circulation_correction_gradient_matches_finite_differences(paper_wing):
+    d = Hole("Wing", "right", 12.5, 3, 1.5).resolve(paper_wing.lattice)
+    keep = np.ones(200, bool)
+    keep[d.removed] = False
+    panels = np.flatnonzero(neighbourhood(paper_wing.lattice, ~keep, 1))
+    ref = damaged_basis(paper_wing, keep, "dvlm", rings=1)
+    aero = CirculationAero(paper_wing, ref, panels)
+    dg = np.linspace(-5, 5, panels.size)
+    (f0, jac) = aero.forces_and_gradient(139.0, 0.1, 0.03, RHO, dg)
+    h = 1e-3
+    for k in (0, 7, 17):
+        e = np.zeros(panels.size)
+        e[k] = h
+        fp = np.array(aero.forces_and_gradient(139.0, 0.1, 0.03, RHO, dg + e)[0])
+        fm = np.array(aero.forces_and_gradient(139.0, 0.1, 0.03, RHO, dg - e)[0])
+        np.testing.assert_allclose(jac[:, k], (fp - fm) / (2 * h), rtol=1e-6, atol=1e-6)
+    # zero correction on the light model = its DVLM reference configuration
+    base = ConfigurationAero(paper_wing, ref).forces(139.0, 0.1, 0.03, RHO)
+    np.testing.assert_allclose(
+        aero.forces_and_gradient(139.0, 0.1, 0.03, RHO, np.zeros(panels.size))[0],
+        base,
+        rtol=1e-10,
+    )
+
+
+def f2_filter(paper_wing, settings=FilterSettings(q_param=0.02, substeps=8)):
+    d = TipLoss("Wing", "right", strips=3).resolve(paper_wing.lattice)
+    aero = DamageSizeAero(paper_wing, d, MethodOptions("exact"))
+    x0 = np.array([139.0, 0.0, 0.0, 0.0, 0.0, 3000.0])
+    return DamageEKF("F2", DamageSizeParameters(aero), Airframe(45941.0, 242000.0), x0,
+                     np.array([0.0]), SensorConfig().R, settings)  # fmt: skip
+
+
+def test_filter_flags_divergence_instead_of_crashing(paper_wing):
+    ekf = f2_filter(paper_wing, FilterSettings(q_param=0.02, divergence_count=3))
+    u = np.array([0.1, 0.0, 0.0, 0.11])
+    bad = np.array([139.0, 0.0, 0.0, 0.0, 0.0, 3000.0, 0.0, 0.0, 0.0])
+    bad[5] += 5000.0  # a measurement 5 km off: innovations far beyond the noise
+    for k in range(5):
+        ekf.propagate(lambda t: u, 0.05 * k, 0.05)
+        ekf.update(bad, u, 0.05 * (k + 1))
+    assert ekf.diverged and "NIS" in ekf.divergence_reason
+    x_before = ekf.x.copy()
+    ekf.update(bad, u, 1.0)  # a diverged filter stops updating
+    np.testing.assert_array_equal(ekf.x, x_before)
+
+
+def test_filter_keeps_theta_in_range_and_covariance_spd(paper_wing):
+    ekf = f2_filter(paper_wing)
+    u = np.array([0.1, 0.0, 0.0, 0.11])
+    # measurements claiming far more lift loss than any damage size can explain
+    z = np.array([139.0, -0.2, 0.0, 0.0, 0.0, 2990.0, 0.0, -0.5, 0.0])
+    for k in range(20):
+        ekf.propagate(lambda t: u, 0.05 * k, 0.05)
+        ekf.update(z, u, 0.05 * (k + 1))
+        th = ekf.x[-1]
+        assert 0.0 <= th <= 30.0
+        assert np.allclose(ekf.kf.P, ekf.kf.P.T)
+        assert np.linalg.eigvalsh(ekf.kf.P).min() > 0
