@@ -56,7 +56,10 @@ def test_circulation_correction_gradient_matches_finite_differences(paper_wing):
     )
 
 
-def f2_filter(paper_wing, settings=FilterSettings(q_param=0.02, substeps=8)):
+F2_SETTINGS = FilterSettings(q_param=0.02, substeps=8)
+
+
+def f2_filter(paper_wing, settings=F2_SETTINGS):
     d = TipLoss("Wing", "right", strips=3).resolve(paper_wing.lattice)
     aero = DamageSizeAero(paper_wing, d, MethodOptions("exact"))
     x0 = np.array([139.0, 0.0, 0.0, 0.0, 0.0, 3000.0])
