@@ -113,6 +113,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     r.add_argument("--quiet", action="store_true", help="no progress bar or table")
 
+    c = sub.add_parser("compare", help="fly a six-DOF scenario with both truths and compare")
+    c.add_argument("scenario", help="six-DOF scenario: built-in name (sixdof-tip) or .toml")
+    c.add_argument("--out", metavar="DIR", help="output directory (default runs/compare-NAME)")
+    c.add_argument("--seed", type=_nonneg_int, help="noise seed")
+    c.add_argument("--duration", type=_finite, help="run length, s")
+    c.add_argument("--quiet", action="store_true")
+
     q = sub.add_parser("panels", help="list the lattice's panels (SPEC §4.1 numbering)")
     q.add_argument("geometry", help="geometry file (.toml or .avl)")
     q.add_argument("--json", action="store_true", help="print a JSON list")
@@ -273,7 +280,34 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"aero": cmd_aero, "panels": cmd_panels, "run": cmd_run}
+def cmd_compare(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+    from pathlib import Path
+
+    from testbed.compare import compare
+    from testbed.scenario import load_scenario
+
+    scn = load_scenario(args.scenario)
+    if args.seed is not None:
+        scn = scn.with_seed(args.seed)
+    if args.duration is not None:
+        if args.duration <= 0:
+            raise InputError(f"--duration {args.duration:g}: expected a positive time")
+        scn = replace(scn, duration=args.duration)
+    out = Path(args.out) if args.out else Path("runs") / f"compare-{scn.name}"
+    summary = compare(scn, out, progress=None if not args.quiet else False)
+    if not args.quiet:
+        print(f"{scn.name}: point mass vs six-DOF, results in {out}")
+        print("  trajectory divergence (m): " + ", ".join(
+            f"{k} {v:.1f}" for k, v in summary["trajectory_divergence_m"].items()))  # fmt: skip
+        f = summary["rms_force_difference_N"]
+        print(f"  rms force difference: L {f['L'] / 1e3:.2f} kN, D {f['D'] / 1e3:.2f} kN, "
+              f"S {f['S'] / 1e3:.2f} kN")  # fmt: skip
+        print(f"  six-DOF tracking: {summary['tracking_sixdof']}")
+    return 0
+
+
+COMMANDS = {"aero": cmd_aero, "panels": cmd_panels, "run": cmd_run, "compare": cmd_compare}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -4,7 +4,8 @@ the point-mass model with augmented parameter states, built on filterpy's
 
 Augmented state x_a = [V, γ, χ, x, y, h, θ] with θ first-order Markov, θ̇ = −ζ θ + w
 (paper Eq. 20, 24). Between measurements the state and covariance are propagated with
-Euler sub-steps (paper Table 1): x̂ ← x̂ + Δt f(x̂), P ← P + Δt (F P + P Fᵀ + Q). The
+Euler sub-steps (paper Table 1): x̂ ← x̂ + Δt f(x̂), P ← P + Δt (F P + P Fᵀ + Q), with F
+evaluated at the start of the measurement interval and f at every sub-step. The
 measurement (Eq. 5) is h(x_a) = [x, f(x_a)_{V,γ,χ}], so H = [I 0; F_{V,γ,χ}].
 
 Formulations (:class:`ParameterModel` implementations):
@@ -190,6 +191,16 @@ class DamageEKF:
         big_f[N_STATE:, N_STATE:] = np.diag(-self.leak)
         return f, big_f, forces
 
+    def _derivative(self, xa: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """f(x_a) alone (no Jacobian)."""
+        x, theta = xa[:N_STATE], xa[N_STATE:]
+        rho = isa(float(x[5])).density
+        lift, drag, side = self.params.forces(float(x[0]), float(u[0]), float(u[1]), rho, theta)
+        f = np.empty(self.n)
+        f[:N_STATE] = derivatives(x, u, lift, drag, side, self.airframe)
+        f[N_STATE:] = -self.leak * theta
+        return f
+
     # -- filter steps -----------------------------------------------------------------
     def propagate(self, inputs: Callable[[float], np.ndarray], t0: float, dt: float) -> None:
         """Time update from t0 over dt (Table 1, Euler sub-steps); the known inputs are
@@ -198,8 +209,12 @@ class DamageEKF:
             return
         h = dt / self.settings.substeps
         x, p = self.kf.x.copy(), self.kf.P.copy()
+        # the Jacobian F is evaluated once, at the start of the interval (Table 1: F at x̂),
+        # the state derivative at every sub-step
+        f, big_f, _ = self._model(x, inputs(t0))
         for k in range(self.settings.substeps):
-            f, big_f, _ = self._model(x, inputs(t0 + k * h))
+            if k:
+                f = self._derivative(x, inputs(t0 + k * h))
             x = x + h * f
             p = p + h * (big_f @ p + p @ big_f.T + self.Q)
         self.kf.x = x
@@ -254,6 +269,11 @@ class DamageEKF:
         p = 0.5 * (p + p.T)
         if not np.all(np.isfinite(p)):
             return p
+        try:  # positive definite (the usual case): Cholesky succeeds, nothing to repair
+            np.linalg.cholesky(p)
+            return p
+        except np.linalg.LinAlgError:
+            pass
         w, v = np.linalg.eigh(p)
         if w.min() < self.settings.p_floor:
             self.floor_events += 1

@@ -29,6 +29,10 @@ from testbed.vlm import CirculationBasis, FlightCondition, VLMSystem
 Forces = tuple[float, float, float]
 
 
+def _fc(alpha: float, beta: float, controls: dict[str, float]) -> FlightCondition:
+    return FlightCondition(alpha=alpha, beta=beta, controls=controls)
+
+
 def dynamic_pressure_area(system: VLMSystem, speed: float, density: float) -> float:
     """q S_ref (N per unit coefficient)."""
     return 0.5 * density * speed * speed * system.sref
@@ -41,15 +45,16 @@ class ConfigurationAero:
     system: VLMSystem
     basis: CirculationBasis
     parasite_cd: float = 0.0
+    controls: dict[str, float] = field(default_factory=dict)  # held deflections, deg
 
     def forces(self, speed: float, alpha: float, beta: float, density: float) -> Forces:
-        cl, cd, cs = self.system.wind_force_coefficients(self.basis, alpha, beta)
+        cl, cd, cs = self.system.wind_force_coefficients(self.basis, alpha, beta, self.controls)
         qs = dynamic_pressure_area(self.system, speed, density)
         return qs * cl, qs * (cd + self.parasite_cd), qs * cs
 
     def circulation(self, speed: float, alpha: float, beta: float) -> np.ndarray:
         """Dimensional circulation Γ (m²/s) per panel."""
-        z = self.system.unknowns(FlightCondition(alpha=alpha, beta=beta))
+        z = self.system.unknowns(_fc(alpha, beta, self.controls))
         return speed * (self.basis.G @ z)
 
 
@@ -65,9 +70,10 @@ class CirculationAero:
     reference: CirculationBasis
     panels: np.ndarray
     parasite_cd: float = 0.0
+    controls: dict[str, float] = field(default_factory=dict)  # held deflections, deg
 
     def _solution(self, speed: float, alpha: float, beta: float, dgamma: np.ndarray):
-        fc = FlightCondition(alpha=alpha, beta=beta)
+        fc = _fc(alpha, beta, self.controls)
         z = self.system.unknowns(fc)
         gamma = self.reference.G @ z
         gamma[self.panels] += dgamma / speed
@@ -113,6 +119,7 @@ class DamageSizeAero:
     damage: ResolvedDamage
     options: MethodOptions = field(default_factory=MethodOptions)
     parasite_cd: float = 0.0
+    controls: dict[str, float] = field(default_factory=dict)  # held deflections, deg
     _bases: dict[int, CirculationBasis] = field(default_factory=dict, repr=False)
 
     @property
@@ -128,7 +135,7 @@ class DamageSizeAero:
         return self._bases[n]
 
     def _coefficients(self, n: int, alpha: float, beta: float) -> np.ndarray:
-        c = self.system.wind_force_coefficients(self.basis(n), alpha, beta)
+        c = self.system.wind_force_coefficients(self.basis(n), alpha, beta, self.controls)
         c[1] += self.parasite_cd
         return c
 
@@ -146,6 +153,6 @@ class DamageSizeAero:
     def circulation(self, speed: float, alpha: float, beta: float, theta: float) -> np.ndarray:
         """Dimensional Γ (m²/s) per panel at size θ (interpolated like the loads)."""
         n0, n1, w = self.damage.interpolation(theta)
-        z = self.system.unknowns(FlightCondition(alpha=alpha, beta=beta))
+        z = self.system.unknowns(_fc(alpha, beta, self.controls))
         g = (1.0 - w) * (self.basis(n0).G @ z) + w * (self.basis(n1).G @ z)
         return speed * g

@@ -15,11 +15,14 @@ from typing import Any
 
 
 class CsvLog:
-    """One CSV file with a fixed header; each row is flushed when written."""
+    """One CSV file with a fixed header, flushed every ``flush_every`` rows (and on close,
+    which an interrupted run still reaches), so a killed process loses at most that many."""
 
-    def __init__(self, path: Path, columns: Sequence[str]):
+    def __init__(self, path: Path, columns: Sequence[str], flush_every: int = 20):
         self.path = Path(path)
         self.columns = list(columns)
+        self.flush_every = flush_every
+        self._pending = 0
         self._f = self.path.open("w", encoding="utf-8", newline="")
         self._f.write(",".join(self.columns) + "\n")
         self._f.flush()
@@ -28,8 +31,11 @@ class CsvLog:
         if len(row) != len(self.columns):
             raise ValueError(f"{self.path.name}: row of {len(row)} values for "
                              f"{len(self.columns)} columns")  # fmt: skip
-        self._f.write(",".join(_fmt(v) for v in row) + "\n")
-        self._f.flush()
+        self._f.write(",".join(map(_fmt, row)) + "\n")
+        self._pending += 1
+        if self._pending >= self.flush_every:
+            self._f.flush()
+            self._pending = 0
 
     def close(self) -> None:
         if not self._f.closed:
@@ -43,14 +49,11 @@ class CsvLog:
 
 
 def _fmt(v: float) -> str:
-    if isinstance(v, bool):
+    if v is True or v is False:
         return "1" if v else "0"
-    if isinstance(v, int):
+    if type(v) is int:
         return str(v)
-    v = float(v)
-    if math.isnan(v):
-        return "nan"
-    return repr(v)
+    return repr(float(v))
 
 
 def write_json(path: Path, obj: Any) -> None:

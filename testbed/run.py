@@ -64,6 +64,8 @@ class Prepared:
     clean: ConfigurationAero
     damaged: ConfigurationAero
     x0: np.ndarray = field(default_factory=lambda: np.zeros(N_STATE))
+    controls: dict[str, float] = field(default_factory=dict)  # held deflections, deg
+    parasite_cd: float | None = None  # the filters' CD0 (None: the scenario's)
 
 
 def prepare(scn: Scenario) -> Prepared:
@@ -77,13 +79,14 @@ def prepare(scn: Scenario) -> Prepared:
         except DamageError as exc:
             raise InputError(f"[damage]: {exc.reason}", scn.source, scn.damage_line) from None
         keep[damage.removed] = False
-    clean = ConfigurationAero(system, system.solve_full(), scn.parasite_cd)
-    damaged = ConfigurationAero(system, damaged_basis(system, keep, "full"), scn.parasite_cd)
+    held = dict(scn.held_controls)
+    clean = ConfigurationAero(system, system.solve_full(), scn.parasite_cd, held)
+    damaged = ConfigurationAero(system, damaged_basis(system, keep, "full"), scn.parasite_cd, held)
     atm = isa(scn.altitude)
     weight = scn.mass * 9.806_65
     speed = scn.speed
     if speed is None:
-        cl = system.coefficients(clean.basis, FlightCondition(alpha=scn.alpha0)).CL
+        cl = system.coefficients(clean.basis, FlightCondition(alpha=scn.alpha0, controls=held)).CL
         if cl <= 0:
             raise InputError(
                 f"cannot trim the speed: CL = {cl:.4f} at alpha = {math.degrees(scn.alpha0):g} deg",
@@ -111,12 +114,14 @@ def prepare(scn: Scenario) -> Prepared:
         clean,
         damaged,
         x0,
+        controls=held,
     )
 
 
 def build_filter(p: Prepared, spec: FilterSpec, z0: np.ndarray) -> tuple[DamageEKF, dict]:
     """One estimator from its spec, initialised from the first measurement z0."""
     scn, system = p.scenario, p.system
+    cd0 = scn.parasite_cd if p.parasite_cd is None else p.parasite_cd
     rings = spec.rings if spec.rings is not None else scn.rings
     removed = ~p.keep
     group3 = neighbourhood(system.lattice, removed, rings)
@@ -125,7 +130,7 @@ def build_filter(p: Prepared, spec: FilterSpec, z0: np.ndarray) -> tuple[DamageE
                   "sweeps": spec.sweeps}  # fmt: skip
     if spec.formulation == "F2":
         aero = DamageSizeAero(
-            system, p.damage, MethodOptions(spec.method, rings, spec.sweeps), scn.parasite_cd
+            system, p.damage, MethodOptions(spec.method, rings, spec.sweeps), cd0, p.controls
         )
         params = DamageSizeParameters(aero)
         theta0 = np.array([spec.theta0])
@@ -137,7 +142,7 @@ def build_filter(p: Prepared, spec: FilterSpec, z0: np.ndarray) -> tuple[DamageE
             ref = system.basis_from_G(p.keep, g, "undamaged")
         else:
             ref = damaged_basis(system, p.keep, spec.method, rings, spec.sweeps)
-        aero = CirculationAero(system, ref, panels, scn.parasite_cd)
+        aero = CirculationAero(system, ref, panels, cd0, p.controls)
         params = CirculationParameters(aero)
         theta0 = np.zeros(panels.size)
         info["panels"] = [int(i) + 1 for i in panels]
@@ -160,7 +165,12 @@ def _truth_derivative(p: Prepared, t: float, x: np.ndarray) -> np.ndarray:
 def run_scenario(
     scn: Scenario, out_dir: Path, progress: bool | None = None, plots: bool = True
 ) -> dict:
-    """Run a scenario, writing logs into out_dir; returns the summary (also summary.json)."""
+    """Run a scenario, writing logs into out_dir; returns the summary (also summary.json).
+    Scenarios with a [sixdof] table fly JSBSim as the truth (:func:`testbed.sixdof.run_sixdof`)."""
+    if scn.sixdof is not None:
+        from testbed.sixdof import run_sixdof
+
+        return run_sixdof(scn, out_dir, progress, plots)
     wall0 = time.perf_counter()
     p = prepare(scn)
     out_dir = Path(out_dir)
@@ -282,12 +292,16 @@ class Record:
             cols += ["dGamma_rms_m2ps", "dGamma_err_rms_m2ps"]
         return cols + ["diverged"]
 
-    def _true_param(self, ekf: DamageEKF, x_true: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def _true_param(
+        self, ekf: DamageEKF, x_true: np.ndarray, u: np.ndarray, t: float
+    ) -> np.ndarray:
         params = ekf.params
+        onset = self.p.scenario.damage_onset
         if isinstance(params, DamageSizeParameters):
-            return np.array([float(self.p.damage.size)])
+            return np.array([float(self.p.damage.size) if t >= onset else 0.0])
         aero = params.aero
-        truth = self.p.damaged.circulation(float(x_true[0]), float(u[0]), float(u[1]))
+        truth_aero = self.p.damaged if t >= onset else self.p.clean
+        truth = truth_aero.circulation(float(x_true[0]), float(u[0]), float(u[1]))
         ref = aero.circulation(float(x_true[0]), float(u[0]), float(u[1]),
                                np.zeros(aero.panels.size))  # fmt: skip
         return (truth - ref)[aero.panels]
@@ -304,7 +318,7 @@ class Record:
             nees = float(e @ np.linalg.solve(ekf.kf.P[:N_STATE, :N_STATE], e))
         except np.linalg.LinAlgError:
             nees = float("nan")
-        th_true = self._true_param(ekf, x_true, u)
+        th_true = self._true_param(ekf, x_true, u, t)
         th = xe[N_STATE:]
         a = self.acc.setdefault(ekf.name, {k: [] for k in ("t", "e", "f", "nis", "nees",
                                                            "th", "th_true", "nees_p")})  # fmt: skip
@@ -376,11 +390,14 @@ class Record:
             m["wall_s_per_step"] = wall[ekf.name] / n_upd
             if ekf.params.n_params == 1:
                 th = np.array(a["th"])[:, 0]
-                true = float(p.damage.size)
-                m["theta_true"] = true
+                true = np.array(a["th_true"])[:, 0]
+                m["theta_true"] = float(p.damage.size)
                 m["theta_final"] = float(th[-1])
                 m["theta_rms_error"] = float(np.sqrt(np.mean((th - true) ** 2)))
-                m["t_converge_s"] = _converge_time(t, th, true, 1.0)
+                after = t >= scn.damage_onset
+                m["t_converge_s"] = _converge_time(t[after], th[after], float(p.damage.size), 1.0)
+                if m["t_converge_s"] is not None:
+                    m["t_converge_s"] -= scn.damage_onset  # time from the damage onset
             out["filters"][ekf.name] = m
         return out
 

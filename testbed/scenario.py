@@ -51,6 +51,20 @@ class FilterSpec:
 
 
 @dataclass(frozen=True)
+class SixDofSpec:
+    """Six-DOF truth settings: the JSBSim model (in aircraft/), its time step, the one-step
+    lag fix, the damage ramp, and whether the filters see the measured (default) or the
+    commanded α, β, φ."""
+
+    aircraft: str = "transport"
+    dt: float = 1.0 / 120.0
+    lag_fix: bool = True
+    ramp: float = 0.0
+    filter_inputs: str = "measured"
+    filter_controls: str = "measured"  # surface deflections in the filters' lattice (or "trim")
+
+
+@dataclass(frozen=True)
 class Scenario:
     """Everything one run needs (SI units, radians)."""
 
@@ -77,6 +91,8 @@ class Scenario:
     seed: int = 1
     source: str | None = None
     damage_line: int | None = None
+    sixdof: SixDofSpec | None = None  # None: point-mass truth
+    held_controls: dict[str, float] = field(default_factory=dict)  # deg, point-mass lattice
 
     def with_seed(self, seed: int) -> Scenario:
         return replace(self, seed=seed)
@@ -100,7 +116,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 
 _TOP = {"name", "description", "seed", "aircraft", "initial", "damage", "inputs",
-        "simulation", "sensors", "filter"}  # fmt: skip
+        "simulation", "sensors", "filter", "sixdof"}  # fmt: skip
+_SIXDOF = {"aircraft", "dt_s", "lag_fix", "ramp_s", "filter_inputs", "filter_controls"}
 _AIRCRAFT = {"geometry", "mass_kg", "thrust_max_N", "parasite_cd"}
 _INITIAL = {"altitude_m", "speed_mps", "speed_kt", "trim_speed", "gamma_deg", "heading_deg",
             "throttle"}  # fmt: skip
@@ -232,6 +249,29 @@ def read_scenario(path: str | Path) -> Scenario:
     if filters and damage is None:
         raise src.fail("estimators need a [damage] table (the damage location)", "filter")
 
+    sixdof = None
+    if "sixdof" in d:
+        sx = src.get(d, "sixdof", dict)
+        src.check_keys(sx, _SIXDOF, "sixdof")
+        fi = src.get(sx, "filter_inputs", str, "sixdof", default="measured")
+        if fi not in ("measured", "commanded"):
+            raise src.fail(f"filter_inputs = {fi!r}: expected 'measured' or 'commanded'",
+                           "sixdof", "filter_inputs")  # fmt: skip
+        fcn = src.get(sx, "filter_controls", str, "sixdof", default="measured")
+        if fcn not in ("measured", "trim"):
+            raise src.fail(f"filter_controls = {fcn!r}: expected 'measured' or 'trim'",
+                           "sixdof", "filter_controls")  # fmt: skip
+        dt6 = _positive(src, sx, "dt_s", "sixdof", default=1.0 / 120.0)
+        if dt6 > 1.0 / rate:
+            raise src.fail("dt_s is longer than the measurement interval", "sixdof", "dt_s")
+        sixdof = SixDofSpec(
+            aircraft=src.get(sx, "aircraft", str, "sixdof", default="transport"),
+            dt=dt6,
+            lag_fix=src.get(sx, "lag_fix", bool, "sixdof", default=True),
+            ramp=_nonneg(src, sx, "ramp_s", "sixdof", default=0.0),
+            filter_inputs=fi,
+            filter_controls=fcn,
+        )
     return Scenario(
         name=name,
         description=src.get(d, "description", str, default=""),
@@ -256,6 +296,7 @@ def read_scenario(path: str | Path) -> Scenario:
         seed=src.get(d, "seed", int, default=1),
         source=str(path),
         damage_line=src.line_of("damage"),
+        sixdof=sixdof,
     )
 
 

@@ -187,16 +187,20 @@ class VLMSystem:
         return z
 
     def wind_force_coefficients(
-        self, basis: CirculationBasis, alpha: float, beta: float
+        self,
+        basis: CirculationBasis,
+        alpha: float,
+        beta: float,
+        controls: Mapping[str, float] | None = None,
     ) -> np.ndarray:
         """[CL, CD, CS] only — the point-mass model's hot path (same values as
-        :meth:`coefficients`, without the other outputs)."""
-        z = self.unknowns(FlightCondition(alpha=alpha, beta=beta))
+        :meth:`coefficients`, without the other outputs); controls in degrees."""
+        z = self.unknowns(FlightCondition(alpha=alpha, beta=beta, controls=controls or {}))
         cf = (basis.Q[0:3] @ z) @ z
-        return np.stack(self._wind_axes_ab(alpha, beta)) @ cf
+        return np.stack(self.wind_axes(alpha, beta)) @ cf
 
     @staticmethod
-    def _wind_axes_ab(alpha: float, beta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def wind_axes(alpha: float, beta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ca, sa = math.cos(alpha), math.sin(alpha)
         cb, sb = math.cos(beta), math.sin(beta)
         lift_dir = np.array([-sa, 0.0, ca])
@@ -455,7 +459,7 @@ class VLMSystem:
     def _wind_axes(fc: FlightCondition) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Lift (stability z, up), drag (freestream) and side (wind y, right) unit vectors in
         the geometry frame (SPEC §3)."""
-        return VLMSystem._wind_axes_ab(fc.alpha, fc.beta)
+        return VLMSystem.wind_axes(fc.alpha, fc.beta)
 
     def _assemble(
         self, cf: np.ndarray, cm: np.ndarray, tp: dict[str, float], fc: FlightCondition

@@ -1,0 +1,128 @@
+"""Six-DOF aerodynamic loads of the (possibly damaged) airframe: the full vortex lattice with
+rates and the actual surface deflections, plus a documented model of what the lattice misses.
+
+The lattice gives the inviscid loads of wing, tail and fin (:class:`~testbed.vlm.VLMSystem`,
+body axes about the reference point). Added here (all configurable, :class:`ProfileModel`):
+
+* **profile drag of each lifting surface**: a section drag coefficient per surface times each
+  *kept* panel's area — removed panels carry none — acting along the freestream at the
+  panel centroid (so a lost tip also changes the yawing moment);
+* **fuselage**: drag CD_f (on Sref) along the freestream through the reference point, a
+  pitching moment Cm_f = Cm0_f + Cm_α,f α (the destabilising Munk moment), side force
+  CY_β,f β and yawing moment Cn_β,f β (destabilising).
+
+Defaults are 737-class handbook magnitudes (Roskam, *Airplane Design* VI; Raymer Ch. 12):
+wing section cd 0.0065, tail and fin 0.008, CD_f 0.008, Cm_α,f 0.5 /rad, CY_β,f −0.25 /rad,
+Cn_β,f −0.10 /rad.
+
+Damage may be injected at once or ramped: during a ramp of length T the loads are blended
+linearly between the undamaged and damaged configurations, w = (t − t_onset)/T.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from testbed.dvlm import damaged_basis
+from testbed.vlm import GEOM_TO_BODY, CirculationBasis, FlightCondition, VLMSystem
+
+
+@dataclass(frozen=True)
+class ProfileModel:
+    """What the lattice misses (module docstring); coefficients on Sref, cref, bref."""
+
+    section_cd: dict[str, float] = field(
+        default_factory=lambda: {"Wing": 0.0065, "Htail": 0.008, "Fin": 0.008}
+    )
+    fuselage_cd: float = 0.008
+    fuselage_cm0: float = 0.0
+    fuselage_cm_alpha: float = 0.5
+    fuselage_cy_beta: float = -0.25
+    fuselage_cn_beta: float = -0.10
+
+
+@dataclass
+class Loads:
+    """Body-axis force (N) and moment (N·m, about the reference point) and the wind-axis
+    L, D, S (N) of one evaluation."""
+
+    force: np.ndarray
+    moment: np.ndarray
+    lift: float
+    drag: float
+    side: float
+
+
+class AirframeAero:
+    """Loads of the airframe lattice for a keep-mask (damage), cached per configuration."""
+
+    def __init__(self, system: VLMSystem, profile: ProfileModel | None = None, method="exact"):
+        self.system = system
+        self.profile = profile or ProfileModel()
+        self.method = method
+        la = system.lattice
+        cd = np.zeros(system.n)
+        for name, value in self.profile.section_cd.items():
+            if name in la.surface_names:
+                cd[la.surface == la.surface_names.index(name)] = value
+        self._cd_area = cd * la.area  # m², per panel
+        self._arm = la.centroid - system.ref_point
+        self._configs: dict[bytes, tuple[CirculationBasis, float, np.ndarray]] = {}
+
+    def configuration(self, keep: np.ndarray) -> tuple[CirculationBasis, float, np.ndarray]:
+        """(basis, profile-drag area Σ cd A (m²), Σ cd A · arm (m³)) of a keep-mask."""
+        key = np.packbits(keep).tobytes()
+        if key not in self._configs:
+            basis = damaged_basis(self.system, keep, self.method)
+            w = np.where(keep, self._cd_area, 0.0)
+            self._configs[key] = (basis, float(w.sum()), w @ self._arm)
+        return self._configs[key]
+
+    def loads(
+        self,
+        keep: np.ndarray,
+        speed: float,
+        density: float,
+        alpha: float,
+        beta: float,
+        rates: tuple[float, float, float],
+        deflections: dict[str, float],
+    ) -> Loads:
+        """Loads at airspeed (m/s), density (kg/m³), α, β (rad), body rates p, q, r (rad/s)
+        and control deflections (rad, by control name)."""
+        s = self.system
+        basis, cd_area, cd_moment = self.configuration(keep)
+        p, q, r = rates
+        fc = FlightCondition(
+            alpha=alpha,
+            beta=beta,
+            pb2v=p * s.bref / (2 * speed),
+            qc2v=q * s.cref / (2 * speed),
+            rb2v=r * s.bref / (2 * speed),
+            controls={k: math.degrees(v) for k, v in deflections.items()},
+        )
+        c = s.coefficients(basis, fc)
+        qbar = 0.5 * density * speed * speed
+        qs = qbar * s.sref
+        pm = self.profile
+        force = qs * np.array([c.CX, c.CY, c.CZ])
+        moment = qs * np.array([s.bref * c.Cl, s.cref * c.Cm, s.bref * c.Cn])
+        # profile and fuselage drag along the freestream (geometry frame), arms included
+        d_geom = np.array(
+            [math.cos(alpha) * math.cos(beta), -math.sin(beta), math.sin(alpha) * math.cos(beta)]
+        )
+        drag_extra = qbar * (cd_area + pm.fuselage_cd * s.sref)
+        force += GEOM_TO_BODY @ (drag_extra * d_geom)
+        moment += GEOM_TO_BODY @ (qbar * np.cross(cd_moment, d_geom))
+        # fuselage
+        force[1] += qs * pm.fuselage_cy_beta * beta
+        moment[1] += qs * s.cref * (pm.fuselage_cm0 + pm.fuselage_cm_alpha * alpha)
+        moment[2] += qs * s.bref * pm.fuselage_cn_beta * beta
+        # wind-axis L, D, S from the body force
+        lift_dir, drag_dir, side_dir = s.wind_axes(alpha, beta)
+        f_geom = GEOM_TO_BODY @ force
+        return Loads(force, moment, float(f_geom @ lift_dir), float(f_geom @ drag_dir),
+                     float(f_geom @ side_dir))  # fmt: skip

@@ -1,0 +1,283 @@
+"""The JSBSim boundary: load the transport, read its state, set its aerodynamic loads, trim.
+
+This is the one place where units change: JSBSim speaks feet, pounds-force, slugs; the rest
+of the package SI. Properties are read and written through nodes cached once
+(``FGPropertyManager.get_node(name, False)``), never by name in the loop — a misspelt name
+fails at start-up instead of silently creating a property.
+
+Each :meth:`JSBSimHost.step` is ``run()`` (integrate to x_k, evaluate the models), then the
+loads are computed from x_k and set, then — with ``lag_fix`` — one more ``run()`` with the
+integration suspended and the FCS disabled, so the accelerations at x_k use the fresh loads
+instead of those of x_{k−1} (JSBSIM-NOTES: the one-step lag).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from testbed.errors import InputError
+
+FT = 0.3048
+LBF = 4.448_221_615_260_5
+SLUG_FT3 = 515.378_818_6  # kg/m³ per slug/ft³
+KT = 0.514_444_444
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+class HostError(InputError):
+    """The JSBSim side cannot be set up (missing or broken aircraft file, trim failure)."""
+
+
+_READ = {
+    "t": "simulation/sim-time-sec",
+    "vt": "velocities/vt-fps",
+    "alpha": "aero/alpha-rad",
+    "beta": "aero/beta-rad",
+    "phi": "attitude/phi-rad",
+    "theta": "attitude/theta-rad",
+    "psi": "attitude/psi-rad",
+    "p": "velocities/p-rad_sec",
+    "q": "velocities/q-rad_sec",
+    "r": "velocities/r-rad_sec",
+    "u": "velocities/u-fps",
+    "v": "velocities/v-fps",
+    "w": "velocities/w-fps",
+    "udot": "accelerations/udot-ft_sec2",
+    "vdot": "accelerations/vdot-ft_sec2",
+    "wdot": "accelerations/wdot-ft_sec2",
+    "pdot": "accelerations/pdot-rad_sec2",
+    "qdot": "accelerations/qdot-rad_sec2",
+    "rdot": "accelerations/rdot-rad_sec2",
+    "gamma": "flight-path/gamma-rad",
+    "chi": "flight-path/psi-gt-rad",
+    "north": "position/from-start-neu-n-ft",
+    "east": "position/from-start-neu-e-ft",
+    "h": "position/h-sl-ft",
+    "rho": "atmosphere/rho-slugs_ft3",
+    "elevator": "fcs/elevator-pos-rad",
+    "aileron": "fcs/aileron-pos-rad",
+    "rudder": "fcs/rudder-pos-rad",
+    "thrust0": "propulsion/engine[0]/thrust-lbs",
+    "thrust1": "propulsion/engine[1]/thrust-lbs",
+    "mass": "inertia/mass-slugs",
+}
+_WRITE = {
+    "fx": "ext/aero/fx-lbs",
+    "fy": "ext/aero/fy-lbs",
+    "fz": "ext/aero/fz-lbs",
+    "l": "ext/aero/l-ftlbs",
+    "m": "ext/aero/m-ftlbs",
+    "n": "ext/aero/n-ftlbs",
+    "elevator_cmd": "fcs/elevator-cmd-rad",
+    "aileron_cmd": "fcs/aileron-cmd-rad",
+    "rudder_cmd": "fcs/rudder-cmd-rad",
+    "throttle0": "fcs/throttle-cmd-norm[0]",
+    "throttle1": "fcs/throttle-cmd-norm[1]",
+    "fcs_enabled": "simulation/models/FGFCS/enabled",
+}
+
+
+@dataclass
+class HostState:
+    """The six-DOF state at one instant, SI units and radians (body axes x fwd, z down)."""
+
+    t: float
+    speed: float
+    alpha: float
+    beta: float
+    phi: float
+    theta: float
+    psi: float
+    rates: np.ndarray  # p, q, r
+    velocity_body: np.ndarray  # u, v, w
+    accel_body: np.ndarray  # udot, vdot, wdot (body-frame derivative of the body velocity)
+    gamma: float
+    chi: float
+    north: float
+    east: float
+    altitude: float
+    density: float
+    surfaces: dict[str, float]
+    thrust: float
+    mass: float
+
+    def path_rates(self) -> np.ndarray:
+        """[V̇, γ̇, χ̇] formed from the accelerations (JSBSIM-NOTES): a_ned = T_b→ned
+        (uvw_dot + ω × uvw); V̇ = v·a/V, γ̇ = (−a_d v_h + v_d v̇_h)/V², χ̇ = (v_n a_e −
+        v_e a_n)/v_h² (flat Earth; JSBSim's round Earth differs by ~V/R)."""
+        a_body = self.accel_body + np.cross(self.rates, self.velocity_body)
+        t = body_to_ned(self.phi, self.theta, self.psi)
+        vel = t @ self.velocity_body
+        acc = t @ a_body
+        vn, ve, vd = vel
+        an, ae, ad = acc
+        v = float(np.linalg.norm(vel))
+        vh2 = vn * vn + ve * ve
+        vh = math.sqrt(vh2)
+        vdot = float(vel @ acc) / v
+        vh_dot = (vn * an + ve * ae) / vh
+        gamma_dot = (-ad * vh + vd * vh_dot) / (v * v)
+        chi_dot = (vn * ae - ve * an) / vh2
+        return np.array([vdot, gamma_dot, chi_dot])
+
+
+def body_to_ned(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Rotation matrix body → north-east-down (3-2-1 Euler angles)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return np.array(
+        [
+            [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
+            [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
+            [-st, sf * ct, cf * ct],
+        ]
+    )
+
+
+class JSBSimHost:
+    """A JSBSim instance flying the repository's aircraft on externally set loads."""
+
+    def __init__(
+        self,
+        aircraft: str = "transport",
+        root: Path = REPO_ROOT,
+        dt: float = 1.0 / 120.0,
+        lag_fix: bool = True,
+    ):
+        os.environ.setdefault("JSBSIM_DEBUG", "0")  # quiet, before the first FGFDMExec
+        import jsbsim
+
+        path = Path(root) / "aircraft" / aircraft / f"{aircraft}.xml"
+        if not path.is_file():
+            raise HostError(f"JSBSim aircraft file not found: {path}")
+        self.fdm = jsbsim.FGFDMExec(str(root))
+        self.fdm.set_debug_level(0)
+        self.fdm.set_engine_path(os.path.join(jsbsim.get_default_root_dir(), "engine"))
+        try:
+            ok = self.fdm.load_model(aircraft)
+        except Exception as exc:  # JSBSim raises its own types for XML errors
+            raise HostError(f"JSBSim could not load {path}: {exc}") from None
+        if not ok:
+            raise HostError(f"JSBSim could not load {path} (see its messages above)")
+        self.fdm.set_dt(dt)
+        self.dt = dt
+        self.lag_fix = lag_fix
+        pm = self.fdm.get_property_manager()
+        self._r = {}
+        for k, name in {**_READ, **_WRITE}.items():
+            node = pm.get_node(name, False)
+            if node is None:
+                raise HostError(f"{path}: property {name!r} missing (expected in the model)")
+            self._r[k] = node
+        self.path = path
+
+    # -- properties ------------------------------------------------------------------
+    def get(self, key: str) -> float:
+        return self._r[key].get_double_value()
+
+    def set(self, key: str, value: float) -> None:
+        self._r[key].set_double_value(float(value))
+
+    def set_loads(self, force_body: np.ndarray, moment_body: np.ndarray) -> None:
+        """Body-axis aerodynamic force (N) and moment (N·m about AERORP)."""
+        f = force_body / LBF
+        m = moment_body / (LBF * FT)
+        for k, v in zip(("fx", "fy", "fz"), f, strict=True):
+            self.set(k, v)
+        for k, v in zip(("l", "m", "n"), m, strict=True):
+            self.set(k, v)
+
+    def set_surface_commands(self, elevator: float, aileron: float, rudder: float) -> None:
+        self.set("elevator_cmd", elevator)
+        self.set("aileron_cmd", aileron)
+        self.set("rudder_cmd", rudder)
+
+    def set_throttle(self, eta: float) -> None:
+        self.set("throttle0", eta)
+        self.set("throttle1", eta)
+
+    def read(self) -> HostState:
+        g = self.get
+        return HostState(
+            t=g("t"),
+            speed=g("vt") * FT,
+            alpha=g("alpha"),
+            beta=g("beta"),
+            phi=g("phi"),
+            theta=g("theta"),
+            psi=g("psi"),
+            rates=np.array([g("p"), g("q"), g("r")]),
+            velocity_body=np.array([g("u"), g("v"), g("w")]) * FT,
+            accel_body=np.array([g("udot"), g("vdot"), g("wdot")]) * FT,
+            gamma=g("gamma"),
+            chi=g("chi"),
+            north=g("north") * FT,
+            east=g("east") * FT,
+            altitude=g("h") * FT,
+            density=g("rho") * SLUG_FT3,
+            surfaces={"elevator": g("elevator"), "aileron": g("aileron"), "rudder": g("rudder")},
+            thrust=(g("thrust0") + g("thrust1")) * LBF,
+            mass=g("mass") * 14.593_902_94,
+        )
+
+    # -- initial conditions and stepping ----------------------------------------------
+    def set_initial(self, speed: float, altitude: float, gamma: float = 0.0,
+                    heading: float = 0.0, alpha: float = 0.0, phi: float = 0.0,
+                    beta: float = 0.0) -> None:  # fmt: skip
+        """Initial condition (SI, rad); applied by the next :meth:`run_ic`."""
+        f = self.fdm
+        f["ic/h-sl-ft"] = altitude / FT
+        f["ic/vt-kts"] = speed / KT
+        f["ic/gamma-deg"] = math.degrees(gamma)
+        f["ic/psi-true-deg"] = math.degrees(heading)
+        f["ic/alpha-deg"] = math.degrees(alpha)
+        f["ic/beta-deg"] = math.degrees(beta)
+        f["ic/phi-deg"] = math.degrees(phi)
+
+    def run_ic(self) -> None:
+        if not self.fdm.run_ic():
+            raise HostError("JSBSim run_ic failed")
+
+    def start_engines(self) -> None:
+        self.fdm["propulsion/set-running"] = -1
+        self.fdm["propulsion/fuel_freeze"] = 1  # constant mass, as the point-mass model
+        self.fdm.suspend_integration()  # let the FCS pass the throttle command through,
+        self.fdm.run()  # without moving the state
+        self.fdm.resume_integration()
+        self.fdm.get_propulsion().get_steady_state()
+
+    def evaluate_frozen(self, loads: Callable[[HostState], tuple[np.ndarray, np.ndarray]]):
+        """Set the loads of the current state and re-evaluate the accelerations without
+        moving time or the FCS."""
+        force, moment = loads(self.read())
+        self.set_loads(force, moment)
+        self.set("fcs_enabled", 0.0)
+        self.fdm.suspend_integration()
+        self.fdm.run()
+        self.fdm.resume_integration()
+        self.set("fcs_enabled", 1.0)
+
+    def settle_actuators(self, seconds: float = 0.5) -> None:
+        """Step only the FCS (integration suspended) so the actuators reach their commands
+        — bumpless start from a trim (JSBSim actuators start at zero)."""
+        self.fdm.suspend_integration()
+        for _ in range(int(seconds / self.dt)):
+            self.fdm.run()
+        self.fdm.resume_integration()
+
+    def step(self, loads: Callable[[HostState], tuple[np.ndarray, np.ndarray]]) -> HostState:
+        """Advance one time step (module docstring); returns the state at the new time."""
+        self.fdm.run()
+        if self.lag_fix:
+            self.evaluate_frozen(loads)
+        else:
+            force, moment = loads(self.read())
+            self.set_loads(force, moment)
+        return self.read()
