@@ -116,7 +116,10 @@ class AirframeAero:
         )
         drag_extra = qbar * (cd_area + pm.fuselage_cd * s.sref)
         force += GEOM_TO_BODY @ (drag_extra * d_geom)
-        moment += GEOM_TO_BODY @ (qbar * np.cross(cd_moment, d_geom))
+        m0, m1, m2 = cd_moment
+        d0, d1, d2 = d_geom
+        arm_x_d = np.array([m1 * d2 - m2 * d1, m2 * d0 - m0 * d2, m0 * d1 - m1 * d0])
+        moment += GEOM_TO_BODY @ (qbar * arm_x_d)
         # fuselage
         force[1] += qs * pm.fuselage_cy_beta * beta
         moment[1] += qs * s.cref * (pm.fuselage_cm0 + pm.fuselage_cm_alpha * alpha)

@@ -72,6 +72,36 @@ class CirculationAero:
     parasite_cd: float = 0.0
     controls: dict[str, float] = field(default_factory=dict)  # held deflections, deg
 
+    def __post_init__(self) -> None:
+        q, _ = self.system.extended_quadratic_forms(self.reference, self.panels)
+        self._q = q[0:3]  # force coefficients (geometry frame), quadratic in [z, y]
+        self._qs = (q[0:3] + q[0:3].transpose(0, 2, 1))[:, self.system.nz :, :]
+
+    def forces_and_gradient(
+        self,
+        speed: float,
+        alpha: float,
+        beta: float,
+        density: float,
+        dgamma: np.ndarray,
+        gradient: bool = True,
+    ) -> tuple[Forces, np.ndarray | None]:
+        """(L, D, S) in N and ∂(L, D, S)/∂δΓ (3, len(panels)) in N/(m²/s) (None if not
+        ``gradient``), from the extended quadratic forms (same model as
+        :meth:`forces_and_gradient_by_panels`)."""
+        s = self.system
+        z = s.unknowns(_fc(alpha, beta, self.controls))
+        w = np.concatenate([z, dgamma / speed])
+        axes = np.stack(s.wind_axes(alpha, beta))  # rows: lift, drag, side directions
+        cf = (self._q @ w) @ w
+        c = axes @ cf
+        qs = dynamic_pressure_area(s, speed, density)
+        forces = (qs * c[0], qs * (c[1] + self.parasite_cd), qs * c[2])
+        if not gradient:
+            return forces, None
+        dcf = self._qs @ w  # (3, k): ∂cf/∂y
+        return forces, qs / speed * (axes @ dcf)
+
     def _solution(self, speed: float, alpha: float, beta: float, dgamma: np.ndarray):
         fc = _fc(alpha, beta, self.controls)
         z = self.system.unknowns(fc)
@@ -84,7 +114,7 @@ class CirculationAero:
         """Dimensional Γ (m²/s) per panel."""
         return speed * self._solution(speed, alpha, beta, dgamma)[1]
 
-    def forces_and_gradient(
+    def forces_and_gradient_by_panels(
         self,
         speed: float,
         alpha: float,
@@ -93,8 +123,8 @@ class CirculationAero:
         dgamma: np.ndarray,
         gradient: bool = True,
     ) -> tuple[Forces, np.ndarray | None]:
-        """(L, D, S) in N and ∂(L, D, S)/∂δΓ (3, len(panels)) in N/(m²/s) (None if not
-        ``gradient``)."""
+        """The same as :meth:`forces_and_gradient`, summed panel by panel with the analytic
+        circulation sensitivities (:meth:`~testbed.vlm.VLMSystem.coefficient_gradient`)."""
         fc, gamma, vind = self._solution(speed, alpha, beta, dgamma)
         c = self.system.coefficients_of(gamma, fc, vind)
         qs = dynamic_pressure_area(self.system, speed, density)

@@ -111,7 +111,8 @@ class HostState:
         """[V̇, γ̇, χ̇] formed from the accelerations (JSBSIM-NOTES): a_ned = T_b→ned
         (uvw_dot + ω × uvw); V̇ = v·a/V, γ̇ = (−a_d v_h + v_d v̇_h)/V², χ̇ = (v_n a_e −
         v_e a_n)/v_h² (flat Earth; JSBSim's round Earth differs by ~V/R)."""
-        a_body = self.accel_body + np.cross(self.rates, self.velocity_body)
+        (p, q, r), (u, v, w) = self.rates, self.velocity_body
+        a_body = self.accel_body + np.array([q * w - r * v, r * u - p * w, p * v - q * u])
         t = body_to_ned(self.phi, self.theta, self.psi)
         vel = t @ self.velocity_body
         acc = t @ a_body
@@ -275,9 +276,16 @@ class JSBSimHost:
     def step(self, loads: Callable[[HostState], tuple[np.ndarray, np.ndarray]]) -> HostState:
         """Advance one time step (module docstring); returns the state at the new time."""
         self.fdm.run()
+        state = self.read()
+        force, moment = loads(state)
+        self.set_loads(force, moment)
         if self.lag_fix:
-            self.evaluate_frozen(loads)
-        else:
-            force, moment = loads(self.read())
-            self.set_loads(force, moment)
-        return self.read()
+            self.set("fcs_enabled", 0.0)
+            self.fdm.suspend_integration()
+            self.fdm.run()
+            self.fdm.resume_integration()
+            self.set("fcs_enabled", 1.0)
+            # only the accelerations change in the frozen pass
+            g = self.get
+            state.accel_body = np.array([g("udot"), g("vdot"), g("wdot")]) * FT
+        return state

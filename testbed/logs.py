@@ -2,7 +2,7 @@
 keeps everything up to the interruption) and the JSON summary.
 
 Column names carry their SI unit (``V_mps``, ``gamma_rad``, ``L_N``); every file has a
-``t`` column in seconds.
+``t`` column in seconds. Values are written with 12 significant digits.
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ class CsvLog:
         self.columns = list(columns)
         self.flush_every = flush_every
         self._pending = 0
+        # one C-level format per row: 12 significant digits, ints and bools as integers
+        self._line = ",".join(["%.12g"] * len(self.columns)) + "\n"
         self._f = self.path.open("w", encoding="utf-8", newline="")
         self._f.write(",".join(self.columns) + "\n")
         self._f.flush()
@@ -31,7 +33,7 @@ class CsvLog:
         if len(row) != len(self.columns):
             raise ValueError(f"{self.path.name}: row of {len(row)} values for "
                              f"{len(self.columns)} columns")  # fmt: skip
-        self._f.write(",".join(map(_fmt, row)) + "\n")
+        self._f.write(self._line % tuple(row))
         self._pending += 1
         if self._pending >= self.flush_every:
             self._f.flush()
@@ -46,14 +48,6 @@ class CsvLog:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _fmt(v: float) -> str:
-    if v is True or v is False:
-        return "1" if v else "0"
-    if type(v) is int:
-        return str(v)
-    return repr(float(v))
 
 
 def write_json(path: Path, obj: Any) -> None:

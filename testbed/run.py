@@ -404,6 +404,8 @@ class Record:
 
 def _converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float):
     """First time after which |value − target| ≤ band for the rest of the run (None: never)."""
+    if len(t) == 0:
+        return None
     outside = np.abs(value - target) > band
     if not outside.any():
         return float(t[0])

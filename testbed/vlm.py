@@ -291,6 +291,18 @@ class VLMSystem:
             wg_t = g_rows.T @ self.wv_src[rows].reshape(len(rows), 3 * n)
         return wg_t.reshape(-1, 3, n).transpose(1, 2, 0)
 
+    def extended_quadratic_forms(
+        self, basis: CirculationBasis, panels: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Q, L for Γ = G z + Σ_j y_j e_{panels_j}: the loads of a basis plus free circulation
+        y (per unit speed) on ``panels``, as quadratic forms in [z, y] (the F1 filters'
+        model, O((nz + k)²) per evaluation)."""
+        e = np.zeros((self.n, len(panels)))
+        e[panels, np.arange(len(panels))] = 1.0
+        g = np.hstack([basis.G, e])
+        wg = np.concatenate([basis.WG, self.induced_basis(e[panels], panels)], axis=2)
+        return self._quadratic_forms(g, wg)
+
     @cached_property
     def _geometric_load_rates(self) -> tuple[np.ndarray, np.ndarray]:
         """The Γ-independent parts of the load per unit Γ and unit z: (force, moment), each
@@ -323,9 +335,17 @@ class VLMSystem:
         return out
 
     def _quadratic_forms(self, g: np.ndarray, wg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Q, L of :class:`CirculationBasis`: Γ-independent rates plus the induced part."""
-        nz = self.nz
+        """Q, L of :class:`CirculationBasis`: Γ-independent rates plus the induced part.
+
+        g may have columns beyond the nz flight-condition unknowns — circulation added on
+        chosen panels (:meth:`extended_quadratic_forms`); they move no air, so their
+        Γ-independent rates are zero.
+        """
+        nz = g.shape[1]
         p_f, p_m = self._geometric_load_rates
+        if nz > self.nz:
+            pad = ((0, 0), (0, 0), (0, nz - self.nz))
+            p_f, p_m = np.pad(p_f, pad), np.pad(p_m, pad)
         p_ind = -cross_columns(self.bound, wg.transpose(1, 0, 2))
         p_f = p_f + p_ind
         p_m = p_m + cross_columns(self.arm, p_ind)

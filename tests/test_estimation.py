@@ -93,3 +93,18 @@ def test_filter_keeps_theta_in_range_and_covariance_spd(paper_wing):
         assert 0.0 <= th <= 30.0
         assert np.allclose(ekf.kf.P, ekf.kf.P.T)
         assert np.linalg.eigvalsh(ekf.kf.P).min() > 0
+
+
+def test_circulation_quadratic_forms_equal_panel_sums(paper_wing):
+    # the F1 fast path (extended quadratic forms) and the panel-by-panel model agree
+    d = TipLoss("Wing", "right", strips=3).resolve(paper_wing.lattice)
+    keep = np.ones(200, bool)
+    keep[d.removed] = False
+    panels = np.flatnonzero(neighbourhood(paper_wing.lattice, ~keep, 2))
+    ref = damaged_basis(paper_wing, keep, "dvlm", rings=2)
+    aero = CirculationAero(paper_wing, ref, panels, parasite_cd=0.01)
+    dg = np.linspace(-8, 3, panels.size)
+    fast, jf = aero.forces_and_gradient(139.0, 0.1, 0.04, RHO, dg)
+    slow, js = aero.forces_and_gradient_by_panels(139.0, 0.1, 0.04, RHO, dg)
+    np.testing.assert_allclose(fast, slow, rtol=1e-10)
+    np.testing.assert_allclose(jf, js, rtol=1e-8, atol=1e-9)

@@ -1,0 +1,67 @@
+"""Real-time factor of the six-DOF testbed loop (a benchmark, not a test).
+
+Runs the built-in ``sixdof-tip`` scenario (JSBSim at 120 Hz + full VLM loads with the lag
+fix + inner loop + sensors at 20 Hz + the three filters F1-heavy, F1-light, F2, with logs)
+and, as the baseline measured in the same run, the same scenario without estimators.
+Reports medians over repeats of the real-time factor (simulated / wall seconds) and the
+filters' cost per measurement step.
+
+    python scripts/bench_testbed.py [--json] [--duration 30] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import tempfile
+import time
+from dataclasses import replace
+
+from testbed.run import run_scenario
+from testbed.scenario import load_scenario
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    base = replace(load_scenario("sixdof-tip"), duration=args.duration)
+    cases = {"full loop (3 filters)": base, "no estimators (baseline)": replace(base, filters=())}
+    res = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        run_scenario(replace(base, duration=2.0), f"{tmp}/warm", progress=False, plots=False)
+        for name, scn in cases.items():
+            rtf, per = [], {}
+            for k in range(args.repeats):
+                t0 = time.perf_counter()
+                s = run_scenario(scn, f"{tmp}/{k}", progress=False, plots=False)
+                rtf.append(s["t_end_s"] / (time.perf_counter() - t0))
+                for f, m in s["filters"].items():
+                    per.setdefault(f, []).append(m["wall_s_per_step"])
+            res[name] = {
+                "real_time_factor_median": statistics.median(rtf),
+                "real_time_factor_all": rtf,
+                "filter_ms_per_step_median": {
+                    f: 1e3 * statistics.median(v) for f, v in per.items()
+                },  # fmt: skip
+            }
+    meta = {"machine": f"{platform.machine()}, {os.cpu_count()} cores",
+            "python": platform.python_version(), "duration_s": args.duration,
+            "repeats": args.repeats}  # fmt: skip
+    if args.json:
+        print(json.dumps({"meta": meta, "results": res}, indent=2))
+        return
+    print(f"six-DOF testbed, {args.duration:g} s of flight, median of {args.repeats} "
+          f"({meta['machine']}, Python {meta['python']})")  # fmt: skip
+    for name, r in res.items():
+        extra = ", ".join(f"{f} {v:.2f} ms" for f, v in r["filter_ms_per_step_median"].items())
+        print(f"  {name:<28} {r['real_time_factor_median']:6.1f}x real time  {extra}")
+
+
+if __name__ == "__main__":
+    main()

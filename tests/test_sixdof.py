@@ -1,0 +1,162 @@
+"""The JSBSim six-DOF testbed: loading, trim, hold, damage control, sensors, runs, compare.
+
+Full-length acceptance runs (60 s) are ``slow``; CI runs shorter versions of each.
+"""
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import AIRCRAFT
+
+from testbed.airframe import AirframeAero
+from testbed.compare import compare
+from testbed.geometry import load_geometry
+from testbed.inner_loop import InnerLoop
+from testbed.inputs import information_enhancing
+from testbed.jsbsim_host import KT, HostError, JSBSimHost
+from testbed.lattice import build_lattice
+from testbed.run import run_scenario
+from testbed.scenario import load_scenario
+from testbed.sixdof import SixDofAircraft
+from testbed.vlm import VLMSystem
+
+
+@pytest.fixture(scope="module")
+def transport_system():
+    return VLMSystem(build_lattice(load_geometry(AIRCRAFT / "transport" / "transport-vlm.toml")))
+
+
+def aircraft(system):
+    return SixDofAircraft(JSBSimHost(), AirframeAero(system))
+
+
+def fly(ac, trim, seconds, damage_onset=None, probing=False):
+    """Fly under the inner loop; returns per-step (t, h, V, φ − φ_cmd) and the final state."""
+    if damage_onset is not None:
+        ac.set_damage(np.arange(185, 200), onset=damage_onset)
+    s = ac.start_from(trim)
+    loop = InnerLoop(ac.effectiveness(trim), trim.deflections)
+    inp = information_enhancing(trim.alpha, trim.throttle, trim.speed) if probing else None
+    rows = []
+    for _ in range(int(round(seconds / ac.host.dt))):
+        u = inp(s.t) if inp else (trim.alpha, 0.0, 0.0)
+        c = loop.commands(s, u[0], u[1], u[2], ac.host.dt)
+        ac.host.set_surface_commands(c["elevator"], c["aileron"], c["rudder"])
+        s = ac.host.step(ac.loads)
+        rows.append((s.t, s.altitude, s.speed, s.phi - u[2], ac.last_loads.moment[0]))
+    return np.array(rows), s
+
+
+def test_trim_is_level_and_symmetric(transport_system):
+    ac = aircraft(transport_system)
+    tr = ac.trim(250 * KT, 3000.0)
+    assert tr.residual < 1e-6
+    assert 0.0 < math.degrees(tr.alpha) < 6.0 and 0.2 < tr.throttle < 0.8
+    assert abs(tr.deflections["aileron"]) < 1e-9 and abs(tr.deflections["rudder"]) < 1e-9
+    assert abs(tr.phi) < 1e-9
+
+
+def test_trimmed_flight_holds_altitude_and_speed(transport_system):
+    # acceptance (short version): constant commands, 20 s; the slow test flies 60 s
+    ac = aircraft(transport_system)
+    tr = ac.trim(250 * KT, 3000.0)
+    rows, _ = fly(ac, tr, 20.0)
+    assert np.max(np.abs(rows[:, 1] - 3000.0)) < 15.0
+    assert np.max(np.abs(rows[:, 2] - 250 * KT)) < 1.0
+
+
+@pytest.mark.slow
+def test_trimmed_flight_holds_for_60_s(transport_system):
+    ac = aircraft(transport_system)
+    tr = ac.trim(250 * KT, 3000.0)
+    rows, _ = fly(ac, tr, 60.0)
+    assert np.max(np.abs(rows[:, 1] - 3000.0)) < 15.0
+    assert np.max(np.abs(rows[:, 2] - 250 * KT)) < 1.0
+
+
+def test_tip_damage_stays_controlled(transport_system):
+    # acceptance (short version): tip loss at 10 s during the probing inputs; bank error
+    # below 2 deg from 5 s after the damage; the damage shows as a rolling moment
+    ac = aircraft(transport_system)
+    tr = ac.trim(250 * KT, 3000.0)
+    rows, _ = fly(ac, tr, 25.0, damage_onset=10.0, probing=True)
+    after = rows[:, 0] >= 15.0
+    assert np.degrees(np.max(np.abs(rows[after, 3]))) < 2.0
+    before = (rows[:, 0] > 9.0) & (rows[:, 0] < 10.0)
+    jump = rows[(rows[:, 0] >= 10.0) & (rows[:, 0] < 10.02), 4]
+    # losing the right tip at positive lift rolls right (Cl > 0): a positive moment step
+    assert jump.max() - rows[before, 4].mean() > 1e5
+
+
+def test_missing_and_broken_aircraft_files(tmp_path):
+    with pytest.raises(HostError, match="not found"):
+        JSBSimHost("no-such-aircraft")
+    (tmp_path / "aircraft" / "bad").mkdir(parents=True)
+    (tmp_path / "aircraft" / "bad" / "bad.xml").write_text("<fdm_config name='bad'>\n<metrics")
+    with pytest.raises(HostError, match="bad.xml"):
+        JSBSimHost("bad", root=tmp_path)
+
+
+def test_trim_that_cannot_converge_is_a_clear_error(transport_system):
+    ac = aircraft(transport_system)
+    with pytest.raises(HostError, match="did not converge"):
+        ac.trim(35.0, 3000.0)  # far below the stall speed: no alpha holds the weight
+
+
+def test_path_rates_from_accelerations_match_differences(transport_system):
+    ac = aircraft(transport_system)
+    tr = ac.trim(250 * KT, 3000.0)
+    s = ac.start_from(tr)
+    loop = InnerLoop(ac.effectiveness(tr), tr.deflections)
+    inp = information_enhancing(tr.alpha, tr.throttle, tr.speed)
+    hist = []
+    for _ in range(600):
+        u = inp(s.t)
+        c = loop.commands(s, u[0], u[1], u[2], ac.host.dt)
+        ac.host.set_surface_commands(c["elevator"], c["aileron"], c["rudder"])
+        s = ac.host.step(ac.loads)
+        hist.append((s.t, s.speed, s.gamma, s.chi, *s.path_rates()))
+    h = np.array(hist)
+    dt = ac.host.dt
+    for k, tol in ((1, 2e-3), (2, 2e-4), (3, 2e-4)):  # V̇ m/s², γ̇, χ̇ rad/s
+        fd = (h[2:, k] - h[:-2, k]) / (2 * dt)
+        # round, rotating Earth vs the flat-Earth formulas: ~V/R ≈ 2e-5 rad/s
+        np.testing.assert_allclose(h[1:-1, 3 + k], fd, atol=tol)
+
+
+def test_sixdof_scenario_end_to_end(tmp_path):
+    scn = replace(load_scenario("sixdof-tip"), duration=14.0)
+    summary = run_scenario(scn, tmp_path, progress=False, plots=False)
+    assert summary["truth"] == "jsbsim" and summary["status"] == "completed"
+    truth = pd.read_csv(tmp_path / "truth.csv")
+    assert {"roll_moment_Nm", "aileron_rad", "phi_cmd_rad", "damage_fraction"} <= set(truth)
+    assert truth.damage_fraction.iloc[-1] == 1.0 and truth.damage_fraction.iloc[0] == 0.0
+    for label in ("F1-heavy", "F1-light", "F2"):
+        m = summary["filters"][label]
+        assert not m["diverged"]
+        assert len(pd.read_csv(tmp_path / f"estimates_{label}.csv")) == 281
+
+
+def test_compare_writes_differences(tmp_path):
+    scn = replace(load_scenario("sixdof-tip"), duration=12.0)
+    summary = compare(scn, tmp_path, progress=False)
+    d = pd.read_csv(tmp_path / "differences.csv")
+    assert len(d) == 241 and "dV_mps" in d and "dL_N" in d
+    assert (tmp_path / "compare.png").stat().st_size > 10_000
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert set(on_disk["trajectory_divergence_m"]) == {"5s", "10s"}
+    for name in ("F1-heavy", "F1-light", "F2"):
+        assert set(on_disk["estimators"][name]) == {"sixdof_truth", "pointmass_truth"}
+    assert summary["rms_force_difference_N"]["L"] > 0
+
+
+@pytest.mark.slow
+def test_full_sixdof_tip_run(tmp_path):
+    summary = run_scenario(load_scenario("sixdof-tip"), tmp_path, progress=False)
+    assert summary["tracking"]["max_abs_phi_error_deg_from_onset_plus_5s"] < 2.0
+    f2 = summary["filters"]["F2"]
+    assert not f2["diverged"] and abs(f2["theta_final"] - 15.0) < 2.0
