@@ -70,6 +70,7 @@ class AirframeAero:
                 cd[la.surface == la.surface_names.index(name)] = value
         self._cd_area = cd * la.area  # m², per panel
         self._arm = la.centroid - system.ref_point
+        self._moment_scale = np.array([system.bref, system.cref, system.bref])
         self._configs: dict[bytes, tuple[CirculationBasis, float, np.ndarray]] = {}
 
     def configuration(self, keep: np.ndarray) -> tuple[CirculationBasis, float, np.ndarray]:
@@ -104,12 +105,12 @@ class AirframeAero:
             rb2v=r * s.bref / (2 * speed),
             controls={k: math.degrees(v) for k, v in deflections.items()},
         )
-        c = s.coefficients(basis, fc)
+        cf, cm = s.body_coefficients(basis, fc)
         qbar = 0.5 * density * speed * speed
         qs = qbar * s.sref
         pm = self.profile
-        force = qs * np.array([c.CX, c.CY, c.CZ])
-        moment = qs * np.array([s.bref * c.Cl, s.cref * c.Cm, s.bref * c.Cn])
+        force = qs * cf
+        moment = qs * cm * self._moment_scale
         # profile and fuselage drag along the freestream (geometry frame), arms included
         d_geom = np.array(
             [math.cos(alpha) * math.cos(beta), -math.sin(beta), math.sin(alpha) * math.cos(beta)]

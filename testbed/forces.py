@@ -112,7 +112,10 @@ class CirculationAero:
 
     def circulation(self, speed: float, alpha: float, beta: float, dgamma: np.ndarray):
         """Dimensional Γ (m²/s) per panel."""
-        return speed * self._solution(speed, alpha, beta, dgamma)[1]
+        z = self.system.unknowns(_fc(alpha, beta, self.controls))
+        gamma = speed * (self.reference.G @ z)
+        gamma[self.panels] += dgamma
+        return gamma
 
     def forces_and_gradient_by_panels(
         self,
@@ -164,8 +167,8 @@ class DamageSizeAero:
             self._bases[n] = damaged_basis(self.system, keep, o.method, o.rings, o.sweeps, o.group3)
         return self._bases[n]
 
-    def _coefficients(self, n: int, alpha: float, beta: float) -> np.ndarray:
-        c = self.system.wind_force_coefficients(self.basis(n), alpha, beta, self.controls)
+    def _coefficients(self, n: int, z: np.ndarray, alpha: float, beta: float) -> np.ndarray:
+        c = self.system.wind_force_coefficients_z(self.basis(n), z, alpha, beta)
         c[1] += self.parasite_cd
         return c
 
@@ -174,8 +177,9 @@ class DamageSizeAero:
     ) -> tuple[Forces, np.ndarray]:
         """(L, D, S) in N at size θ and ∂(L, D, S)/∂θ (3,) in N per panel."""
         n0, n1, w = self.damage.interpolation(theta)
-        c0 = self._coefficients(n0, alpha, beta)
-        c1 = self._coefficients(n1, alpha, beta)
+        z = self.system.unknowns(_fc(alpha, beta, self.controls))
+        c0 = self._coefficients(n0, z, alpha, beta)
+        c1 = self._coefficients(n1, z, alpha, beta)
         qs = dynamic_pressure_area(self.system, speed, density)
         c = (1.0 - w) * c0 + w * c1
         return tuple(qs * c), qs * (c1 - c0)

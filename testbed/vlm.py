@@ -181,10 +181,18 @@ class VLMSystem:
         if fc.pb2v or fc.qc2v or fc.rb2v:
             p, q, r = fc.body_rates_nondim()
             z[3:6] = (-2.0 * p / self.bref, 2.0 * q / self.cref, -2.0 * r / self.bref)
-        for name, value in fc.controls.items():
-            k = self.lattice.control_index(name)
-            z[6 * (k + 1) : 6 * (k + 2)] = math.radians(value) * z[0:6]
+        if fc.controls:
+            index = self._control_slot
+            for name, value in fc.controls.items():
+                k = index.get(name)
+                if k is None:
+                    k = self.lattice.control_index(name)  # raises, naming the known ones
+                z[6 * (k + 1) : 6 * (k + 2)] = math.radians(value) * z[0:6]
         return z
+
+    @cached_property
+    def _control_slot(self) -> dict[str, int]:
+        return {c.name: k for k, c in enumerate(self.lattice.controls)}
 
     def wind_force_coefficients(
         self,
@@ -196,6 +204,21 @@ class VLMSystem:
         """[CL, CD, CS] only — the point-mass model's hot path (same values as
         :meth:`coefficients`, without the other outputs); controls in degrees."""
         z = self.unknowns(FlightCondition(alpha=alpha, beta=beta, controls=controls or {}))
+        return self.wind_force_coefficients_z(basis, z, alpha, beta)
+
+    def body_coefficients(
+        self, basis: CirculationBasis, fc: FlightCondition
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Body-axis [CX, CY, CZ] and [Cl, Cm, Cn] only (the six-DOF host's hot path; the
+        same values as :meth:`coefficients`)."""
+        z = self.unknowns(fc)
+        v = (basis.Q[0:6] @ z) @ z
+        return GEOM_TO_BODY @ v[0:3], GEOM_TO_BODY @ v[3:6]
+
+    def wind_force_coefficients_z(
+        self, basis: CirculationBasis, z: np.ndarray, alpha: float, beta: float
+    ) -> np.ndarray:
+        """:meth:`wind_force_coefficients` for an unknown vector z already formed."""
         cf = (basis.Q[0:3] @ z) @ z
         return np.stack(self.wind_axes(alpha, beta)) @ cf
 

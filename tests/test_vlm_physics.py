@@ -136,3 +136,13 @@ def test_quadratic_form_loads_equal_panel_by_panel_sum(paper_wing):
     slow = s.coefficients(b, fc, gamma=b.G @ s.unknowns(fc)).as_dict()
     for k, v in fast.items():
         assert v == pytest.approx(slow[k], rel=1e-10, abs=1e-14), k
+
+
+def test_body_coefficients_fast_path_matches(paper_wing):
+    s = paper_wing
+    b = s.solve_full(s.keep_mask(np.arange(185, 200)))
+    fc = FlightCondition(alpha=0.08, beta=0.03, pb2v=0.01, qc2v=0.02, rb2v=-0.01)
+    cf, cm = s.body_coefficients(b, fc)
+    c = s.coefficients(b, fc)
+    np.testing.assert_allclose(cf, [c.CX, c.CY, c.CZ], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(cm, [c.Cl, c.Cm, c.Cn], rtol=1e-12, atol=1e-15)
