@@ -22,8 +22,8 @@ Jacobians: the motion block A analytically (:func:`testbed.pointmass.state_jacob
 (F1) or the difference between neighbouring integer damage sizes (F2, exact for the
 piecewise-linear interpolation).
 
-Guards: P is symmetrised every step and its eigenvalues floored at ``p_floor`` if rounding
-makes it indefinite; θ is clipped to its range (F2: [0, θ_max]); the filter is declared
+Guards: P is symmetrised every step and, after each update, its eigenvalues floored at
+``p_floor`` if rounding made it indefinite; θ is clipped to its range (F2: [0, θ_max]); the filter is declared
 *diverged* — and stops updating, reported, not raised — on a non-finite state or
 covariance, a non-positive airspeed, or ``divergence_count`` consecutive updates with a
 normalised innovation squared above ``nis_limit``.
@@ -218,7 +218,7 @@ class DamageEKF:
             x = x + h * f
             p = p + h * (big_f @ p + p @ big_f.T + self.Q)
         self.kf.x = x
-        self.kf.P = self._guard_covariance(p)
+        self.kf.P = 0.5 * (p + p.T)  # definiteness is checked (and repaired) after the update
         self._guard_state()
         self._check("propagation")
 

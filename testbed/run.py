@@ -314,20 +314,11 @@ class Record:
         err = np.array(forces) - np.array(f_true)
         e = xe[:N_STATE] - x_true
         e[2] = math.remainder(e[2], 2 * math.pi)
-        try:
-            nees = float(e @ np.linalg.solve(ekf.kf.P[:N_STATE, :N_STATE], e))
-        except np.linalg.LinAlgError:
-            nees = float("nan")
         th_true = self._true_param(ekf, x_true, u, t)
         th = xe[N_STATE:]
+        nees, nees_p = _nees(ekf.kf.P, e, th - th_true)
         a = self.acc.setdefault(ekf.name, {k: [] for k in ("t", "e", "f", "nis", "nees",
                                                            "th", "th_true", "nees_p")})  # fmt: skip
-        try:
-            pth = ekf.kf.P[N_STATE:, N_STATE:]
-            d = th - th_true
-            nees_p = float(d @ np.linalg.solve(pth, d))
-        except np.linalg.LinAlgError:
-            nees_p = float("nan")
         a["t"].append(t)
         a["e"].append(e)
         a["f"].append(err)
@@ -400,6 +391,17 @@ class Record:
                     m["t_converge_s"] -= scn.damage_onset  # time from the damage onset
             out["filters"][ekf.name] = m
         return out
+
+
+def _nees(p: np.ndarray, e_state: np.ndarray, e_param: np.ndarray) -> tuple[float, float]:
+    """Normalised estimation error squared of the motion states and of the parameters."""
+    out = []
+    for block, e in ((p[:N_STATE, :N_STATE], e_state), (p[N_STATE:, N_STATE:], e_param)):
+        try:
+            out.append(float(e @ np.linalg.solve(block, e)))
+        except np.linalg.LinAlgError:
+            out.append(float("nan"))
+    return out[0], out[1]
 
 
 def _converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float):
