@@ -23,10 +23,10 @@ Jacobians: the motion block A analytically (:func:`testbed.pointmass.state_jacob
 piecewise-linear interpolation).
 
 Guards: P is symmetrised every step and, after each update, its eigenvalues floored at
-``p_floor`` if rounding made it indefinite; θ is clipped to its range (F2: [0, θ_max]); the filter is declared
-*diverged* — and stops updating, reported, not raised — on a non-finite state or
-covariance, a non-positive airspeed, or ``divergence_count`` consecutive updates with a
-normalised innovation squared above ``nis_limit``.
+``p_floor`` if rounding made it indefinite; θ is clipped to its range (F2: [0, θ_max]);
+the filter is declared *diverged* — and stops updating, reported, not raised — on a
+non-finite state or covariance, a non-positive airspeed, or ``divergence_count``
+consecutive updates with a normalised innovation squared above ``nis_limit``.
 """
 
 from __future__ import annotations
