@@ -240,11 +240,10 @@ def cmd_panels(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def _scenario_from_args(args: argparse.Namespace):
+    """The scenario named on the command line with the --seed and --duration overrides."""
     from dataclasses import replace
-    from pathlib import Path
 
-    from testbed.run import run_scenario
     from testbed.scenario import load_scenario
 
     scn = load_scenario(args.scenario)
@@ -254,6 +253,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.duration <= 0:
             raise InputError(f"--duration {args.duration:g}: expected a positive time")
         scn = replace(scn, duration=args.duration)
+    return scn
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from testbed.run import run_scenario
+
+    scn = _scenario_from_args(args)
     out = Path(args.out) if args.out else Path("runs") / scn.name
     try:
         summary = run_scenario(scn, out, progress=None if not args.quiet else False,
@@ -281,19 +289,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from dataclasses import replace
     from pathlib import Path
 
     from testbed.compare import compare
-    from testbed.scenario import load_scenario
 
-    scn = load_scenario(args.scenario)
-    if args.seed is not None:
-        scn = scn.with_seed(args.seed)
-    if args.duration is not None:
-        if args.duration <= 0:
-            raise InputError(f"--duration {args.duration:g}: expected a positive time")
-        scn = replace(scn, duration=args.duration)
+    scn = _scenario_from_args(args)
     out = Path(args.out) if args.out else Path("runs") / f"compare-{scn.name}"
     summary = compare(scn, out, progress=None if not args.quiet else False)
     if not args.quiet:

@@ -152,6 +152,28 @@ def build_filter(p: Prepared, spec: FilterSpec, z0: np.ndarray) -> tuple[DamageE
     return ekf, info
 
 
+def start_filters(
+    p: Prepared,
+    z0: np.ndarray,
+    record: Record,
+    out_dir: Path,
+    filters: list[DamageEKF],
+    est_logs: dict[str, CsvLog],
+    infos: dict[str, dict],
+    wall: dict[str, float],
+) -> None:
+    """Build the scenario's filters from the first measurement and open their logs (fills the
+    given containers, which the run loop and the summary share)."""
+    for spec in p.scenario.filters:
+        ekf, info = build_filter(p, spec, z0)
+        filters.append(ekf)
+        infos[spec.label] = info
+        wall[spec.label] = 0.0
+        est_logs[spec.label] = CsvLog(
+            out_dir / f"estimates_{_safe(spec.label)}.csv", record.columns(ekf)
+        )
+
+
 def _truth_forces(p: Prepared, t: float, x: np.ndarray, u: np.ndarray):
     aero = p.damaged if t >= p.scenario.damage_onset else p.clean
     return aero.forces(float(x[0]), float(u[0]), float(u[1]), isa(float(x[IH])).density)
@@ -217,16 +239,9 @@ def run_scenario(
             if i % k_meas == 0:
                 z = sensors.measure(x, xdot[:3])
                 meas_log.write([t, *z])
-                if not filters:
-                    for spec in scn.filters:
-                        ekf, info = build_filter(p, spec, z)
-                        filters.append(ekf)
-                        infos[spec.label] = info
-                        wall[spec.label] = 0.0
-                        est_logs[spec.label] = CsvLog(
-                            out_dir / f"estimates_{_safe(spec.label)}.csv", record.columns(ekf)
-                        )
-                        logs.append(est_logs[spec.label])
+                if not filters and scn.filters:
+                    start_filters(p, z, record, out_dir, filters, est_logs, infos, wall)
+                    logs += est_logs.values()
                 else:
                     t_prev = t - k_meas * dt
                     for ekf in filters:

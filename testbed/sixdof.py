@@ -213,7 +213,7 @@ def run_sixdof(scn, out_dir, progress=None, plots=True) -> dict:
     from testbed.lattice import build_lattice
     from testbed.logs import CsvLog, write_json
     from testbed.pointmass import Airframe
-    from testbed.run import Prepared, Record, _safe, build_filter, circulation_final
+    from testbed.run import Prepared, Record, circulation_final, start_filters
     from testbed.scenario import default_inputs
     from testbed.sensors import MEASUREMENT_NAMES, MEASUREMENT_UNITS, Sensors
 
@@ -301,16 +301,9 @@ def run_sixdof(scn, out_dir, progress=None, plots=True) -> dict:
                     u_now = np.array([s.alpha, s.beta, s.phi, eta_eff])
                 else:
                     u_now = np.array([cmd_u[0], cmd_u[1], cmd_u[2], eta_eff])
-                if not filters:
-                    for fs in scn.filters:
-                        ekf, info = build_filter(p, fs, z)
-                        filters.append(ekf)
-                        infos[fs.label] = info
-                        wall[fs.label] = 0.0
-                        est_logs[fs.label] = CsvLog(
-                            out_dir / f"estimates_{_safe(fs.label)}.csv", record.columns(ekf)
-                        )
-                        logs.append(est_logs[fs.label])
+                if not filters and scn.filters:
+                    start_filters(p, z, record, out_dir, filters, est_logs, infos, wall)
+                    logs += est_logs.values()
                 else:
                     held = u_f
                     if spec.filter_controls == "measured":
