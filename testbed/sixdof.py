@@ -147,20 +147,17 @@ class SixDofAircraft:
     def effectiveness(self, trim: Trim) -> Effectiveness:
         """Control moments per radian per unit dynamic pressure at the trim (finite
         differences of the lattice), and the principal inertias from JSBSim."""
-        s = self.aero.system
         keep = self.keep_clean
         base = dict(trim.deflections)
         out = {}
         h = 0.02
-        for name, axis, ref in (("elevator", 1, s.cref), ("aileron", 0, s.bref),
-                                ("rudder", 2, s.bref)):  # fmt: skip
+        for name, axis in (("elevator", 1), ("aileron", 0), ("rudder", 2)):
             up = dict(base, **{name: base[name] + h})
             dn = dict(base, **{name: base[name] - h})
             a = self.aero.loads(keep, trim.speed, 1.0, trim.alpha, 0.0, (0.0, 0.0, 0.0), up)
             b = self.aero.loads(keep, trim.speed, 1.0, trim.alpha, 0.0, (0.0, 0.0, 0.0), dn)
             qbar = 0.5 * trim.speed**2
             out[name] = (a.moment[axis] - b.moment[axis]) / (2 * h) / qbar
-            del ref
         f = self.host.fdm
         return Effectiveness(
             m_de=out["elevator"],
