@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -134,6 +134,9 @@ def build_filter(p: Prepared, spec: FilterSpec, z0: np.ndarray) -> tuple[DamageE
         )
         params = DamageSizeParameters(aero)
         theta0 = np.array([spec.theta0])
+        if math.isnan(spec.settings.sigma0_param):
+            settings = replace(spec.settings, sigma0_param=0.5 * float(p.damage.ordering.size))
+            spec = replace(spec, settings=settings)
         info["theta_true"] = p.damage.size
         info["ordering_length"] = int(p.damage.ordering.size)
     else:

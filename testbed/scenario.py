@@ -400,13 +400,16 @@ def _filter(src: TomlSource, f, i: int) -> FilterSpec:
     # Euler sub-steps per measurement interval: enough that the propagation error stays
     # below the noise in the paper's dive (F2 is cheap per step; F1 costs an O(N k) gradient)
     substeps = {"F1-heavy": 4, "F1-light": 4, "F2": 8}
-    sigma0 = {"F1-heavy": 10.0, "F1-light": 10.0, "F2": 5.0}
+    # F2: nan = half the growth ordering's length (set when the damage is resolved), a
+    # prior that covers the admissible sizes
+    sigma0 = {"F1-heavy": 10.0, "F1-light": 10.0, "F2": math.nan}
     settings = FilterSettings(
         q_param=_nonneg(src, f, "q_param", *p, default=q_default[form]),
         q_state=base.q_state,
         leakage=_nonneg(src, f, "leakage", *p, default=leak[form]),
         sigma0_state=base.sigma0_state,
-        sigma0_param=_positive(src, f, "sigma0_param", *p, default=sigma0[form]),
+        sigma0_param=(_positive(src, f, "sigma0_param", *p) if "sigma0_param" in f
+                      else sigma0[form]),  # fmt: skip
         substeps=src.get(f, "substeps", int, *p, default=substeps[form]),
         nis_limit=_positive(src, f, "nis_limit", *p, default=base.nis_limit),
     )
