@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from testbed.dvlm import damaged_basis
-from testbed.vlm import GEOM_TO_BODY, CirculationBasis, FlightCondition, VLMSystem
+from testbed.vlm import CirculationBasis, FlightCondition, VLMSystem
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,6 @@ class AirframeAero:
                 cd[la.surface == la.surface_names.index(name)] = value
         self._cd_area = cd * la.area  # m², per panel
         self._arm = la.centroid - system.ref_point
-        self._moment_scale = np.array([system.bref, system.cref, system.bref])
         self._configs: dict[bytes, tuple[CirculationBasis, float, np.ndarray]] = {}
 
     def configuration(self, keep: np.ndarray) -> tuple[CirculationBasis, float, np.ndarray]:
@@ -109,24 +108,23 @@ class AirframeAero:
         qbar = 0.5 * density * speed * speed
         qs = qbar * s.sref
         pm = self.profile
-        force = qs * cf
-        moment = qs * cm * self._moment_scale
-        # profile and fuselage drag along the freestream (geometry frame), arms included
-        d_geom = np.array(
-            [math.cos(alpha) * math.cos(beta), -math.sin(beta), math.sin(alpha) * math.cos(beta)]
-        )
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        cb, sb = math.cos(beta), math.sin(beta)
+        # freestream direction, geometry frame; profile + fuselage drag along it, with the
+        # profile drag's arms (Σ cd A (centroid − ref) × d); body = (−x, y, −z) of geometry
+        d0, d1, d2 = ca * cb, -sb, sa * cb
         drag_extra = qbar * (cd_area + pm.fuselage_cd * s.sref)
-        force += GEOM_TO_BODY @ (drag_extra * d_geom)
         m0, m1, m2 = cd_moment
-        d0, d1, d2 = d_geom
-        arm_x_d = np.array([m1 * d2 - m2 * d1, m2 * d0 - m0 * d2, m0 * d1 - m1 * d0])
-        moment += GEOM_TO_BODY @ (qbar * arm_x_d)
-        # fuselage
-        force[1] += qs * pm.fuselage_cy_beta * beta
-        moment[1] += qs * s.cref * (pm.fuselage_cm0 + pm.fuselage_cm_alpha * alpha)
-        moment[2] += qs * s.bref * pm.fuselage_cn_beta * beta
-        # wind-axis L, D, S from the body force
-        lift_dir, drag_dir, side_dir = s.wind_axes(alpha, beta)
-        f_geom = GEOM_TO_BODY @ force
-        return Loads(force, moment, float(f_geom @ lift_dir), float(f_geom @ drag_dir),
-                     float(f_geom @ side_dir))  # fmt: skip
+        ax, ay, az = m1 * d2 - m2 * d1, m2 * d0 - m0 * d2, m0 * d1 - m1 * d0
+        fx = qs * cf[0] - drag_extra * d0
+        fy = qs * cf[1] + drag_extra * d1 + qs * pm.fuselage_cy_beta * beta
+        fz = qs * cf[2] - drag_extra * d2
+        mx = qs * s.bref * cm[0] - qbar * ax
+        my = qs * s.cref * (cm[1] + pm.fuselage_cm0 + pm.fuselage_cm_alpha * alpha) + qbar * ay
+        mz = qs * s.bref * (cm[2] + pm.fuselage_cn_beta * beta) - qbar * az
+        # wind-axis L, D, S: the geometry-frame force (−fx, fy, −fz) on the lift, drag and
+        # side directions (VLMSystem.wind_axes)
+        lift = fx * sa - fz * ca
+        drag = -fx * ca * cb - fy * sb - fz * sa * cb
+        side = -fx * ca * sb + fy * cb - fz * sa * sb
+        return Loads(np.array([fx, fy, fz]), np.array([mx, my, mz]), lift, drag, side)

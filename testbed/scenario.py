@@ -408,8 +408,9 @@ def _filter(src: TomlSource, f, i: int) -> FilterSpec:
         q_state=base.q_state,
         leakage=_nonneg(src, f, "leakage", *p, default=leak[form]),
         sigma0_state=base.sigma0_state,
-        sigma0_param=(_positive(src, f, "sigma0_param", *p) if "sigma0_param" in f
-                      else sigma0[form]),  # fmt: skip
+        sigma0_param=(
+            _positive(src, f, "sigma0_param", *p) if "sigma0_param" in f else sigma0[form]
+        ),  # fmt: skip
         substeps=src.get(f, "substeps", int, *p, default=substeps[form]),
         nis_limit=_positive(src, f, "nis_limit", *p, default=base.nis_limit),
     )
