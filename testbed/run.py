@@ -1,9 +1,14 @@
-"""One run of a scenario on point-mass truth: truth → sensors → filters → logs → plots.
+"""One run of a scenario: truth → sensors → filters → logs → plots.
 
-Truth: paper Eq. 1 integrated with fixed-step RK4 at ``truth_rate_hz``, loads from the full
-VLM on the damaged lattice (plus the parasite drag), the inputs exactly as scheduled (the
-ideal inner loop the paper assumes). Sensors sample the truth at ``rate_hz``. Each filter is
-initialised from the first measurement, then propagated and updated at every later one.
+Truth (point mass): paper Eq. 1 integrated with fixed-step RK4 at ``truth_rate_hz``, loads
+from the full VLM on the damaged lattice (plus the parasite drag), the inputs exactly as
+scheduled (the ideal inner loop the paper assumes). Sensors sample the truth at ``rate_hz``.
+Each filter is initialised from the first measurement, then propagated and updated at every
+later one.
+
+Truth (six-DOF, scenarios with a [sixdof] table, :func:`run_sixdof`): JSBSim flying the
+transport under the inner loop (:mod:`testbed.sixdof`); the filters' point-mass model uses
+the airframe lattice with the measured (or trim) surface deflections.
 
 Outputs in the run directory (written as the run goes): ``truth.csv``, ``measurements.csv``,
 ``estimates_<label>.csv``, ``circulation_final.csv``, ``summary.json`` and PNG plots.
@@ -20,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from testbed.airframe import AirframeAero
 from testbed.atmosphere import isa
 from testbed.damage import ResolvedDamage
 from testbed.dvlm import MethodOptions, damaged_basis
@@ -27,7 +33,9 @@ from testbed.errors import DamageError, InputError
 from testbed.filters import CirculationParameters, DamageEKF, DamageSizeParameters
 from testbed.forces import CirculationAero, ConfigurationAero, DamageSizeAero
 from testbed.geometry import load_geometry
-from testbed.inputs import InputSchedule
+from testbed.inner_loop import InnerLoop
+from testbed.inputs import InputSchedule, information_enhancing
+from testbed.jsbsim_host import JSBSimHost
 from testbed.lattice import build_lattice
 from testbed.logs import CsvLog, write_json
 from testbed.neighbourhood import neighbourhood
@@ -43,6 +51,7 @@ from testbed.pointmass import (
 )
 from testbed.scenario import FilterSpec, Scenario, default_inputs, run_duration
 from testbed.sensors import MEASUREMENT_NAMES, MEASUREMENT_UNITS, Sensors
+from testbed.sixdof import SixDofAircraft
 from testbed.vlm import FlightCondition, VLMSystem
 
 GAMMA_LIMIT = math.radians(85.0)  # the point-mass model is singular at |γ| = 90°
@@ -68,8 +77,9 @@ class Prepared:
     parasite_cd: float | None = None  # the filters' CD0 (None: the scenario's)
 
 
-def prepare(scn: Scenario) -> Prepared:
-    """Build the lattice, resolve the damage, trim, and fix the inputs (no time stepping)."""
+def lattice_and_damage(scn: Scenario) -> tuple[VLMSystem, ResolvedDamage | None, np.ndarray]:
+    """The scenario's VLM system, its damage resolved on the lattice (InputError naming the
+    [damage] table if it does not fit) and the mask of kept panels."""
     system = VLMSystem(build_lattice(load_geometry(scn.geometry)))
     damage = None
     keep = np.ones(system.n, dtype=bool)
@@ -79,6 +89,18 @@ def prepare(scn: Scenario) -> Prepared:
         except DamageError as exc:
             raise InputError(f"[damage]: {exc.reason}", scn.source, scn.damage_line) from None
         keep[damage.removed] = False
+    return system, damage, keep
+
+
+def open_measurement_log(out_dir: Path) -> CsvLog:
+    """measurements.csv with the Eq. 5 columns and their units."""
+    names = zip(MEASUREMENT_NAMES, MEASUREMENT_UNITS, strict=True)
+    return CsvLog(out_dir / "measurements.csv", ["t"] + [f"{n}_{u}" for n, u in names])
+
+
+def prepare(scn: Scenario) -> Prepared:
+    """Build the lattice, resolve the damage, trim, and fix the inputs (no time stepping)."""
+    system, damage, keep = lattice_and_damage(scn)
     held = dict(scn.held_controls)
     clean = ConfigurationAero(system, system.solve_full(), scn.parasite_cd, held)
     damaged = ConfigurationAero(system, damaged_basis(system, keep, "full"), scn.parasite_cd, held)
@@ -191,10 +213,8 @@ def run_scenario(
     scn: Scenario, out_dir: Path, progress: bool | None = None, plots: bool = True
 ) -> dict:
     """Run a scenario, writing logs into out_dir; returns the summary (also summary.json).
-    Scenarios with a [sixdof] table fly JSBSim as the truth (:func:`testbed.sixdof.run_sixdof`)."""
+    Scenarios with a [sixdof] table fly JSBSim as the truth (:func:`run_sixdof`)."""
     if scn.sixdof is not None:
-        from testbed.sixdof import run_sixdof
-
         return run_sixdof(scn, out_dir, progress, plots)
     wall0 = time.perf_counter()
     p = prepare(scn)
@@ -211,10 +231,7 @@ def run_scenario(
         + ["alpha_rad", "beta_rad", "phi_rad", "eta", "L_N", "D_N", "S_N", "rho_kgpm3",
            "Vdot_mps2", "gammadot_radps", "chidot_radps"],
     )  # fmt: skip
-    meas_log = CsvLog(
-        out_dir / "measurements.csv",
-        ["t"] + [f"{n}_{u}" for n, u in zip(MEASUREMENT_NAMES, MEASUREMENT_UNITS, strict=True)],
-    )
+    meas_log = open_measurement_log(out_dir)
     logs += [truth_log, meas_log]
     record = Record(p)
     filters: list[DamageEKF] = []
@@ -431,3 +448,154 @@ def _converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float)
         return float(t[0])
     last = int(np.flatnonzero(outside)[-1])
     return None if last == len(t) - 1 else float(t[last + 1])
+
+
+# -- a scenario on six-DOF truth --------------------------------------------------------
+SIXDOF_TRUTH_COLUMNS = [
+    "t", "V_mps", "gamma_rad", "chi_rad", "x_m", "y_m", "h_m", "alpha_rad", "beta_rad",
+    "phi_rad", "eta", "L_N", "D_N", "S_N", "rho_kgpm3", "Vdot_mps2", "gammadot_radps",
+    "chidot_radps", "theta_rad", "psi_rad", "p_radps", "q_radps", "r_radps",
+    "alpha_cmd_rad", "beta_cmd_rad", "phi_cmd_rad", "elevator_rad", "aileron_rad",
+    "rudder_rad", "thrust_N", "roll_moment_Nm", "pitch_moment_Nm", "yaw_moment_Nm",
+    "damage_fraction",
+]  # fmt: skip
+
+
+def run_sixdof(
+    scn: Scenario, out_dir: Path, progress: bool | None = None, plots: bool = True
+) -> dict:
+    """Run a scenario with JSBSim as the truth (see the module docstring); the same logs,
+    summary and plots as the point-mass runner, plus the six-DOF columns in truth.csv."""
+    wall0 = time.perf_counter()
+    spec = scn.sixdof
+    if scn.speed is None:
+        raise InputError("six-DOF scenarios need speed_mps or speed_kt (the trim speed)",
+                         scn.source)  # fmt: skip
+    system, damage, keep = lattice_and_damage(scn)
+    aero = AirframeAero(system)
+    ac = SixDofAircraft(JSBSimHost(spec.aircraft, dt=spec.dt, lag_fix=spec.lag_fix), aero)
+    trim = ac.trim(scn.speed, scn.altitude, scn.gamma, scn.heading)
+    if damage is not None:
+        ac.set_damage(damage.removed, scn.damage_onset, spec.ramp)
+    loop = InnerLoop(ac.effectiveness(trim), trim.deflections)
+    if scn.inputs is None:
+        inputs = information_enhancing(trim.alpha, trim.throttle, trim.speed)
+    else:
+        inputs = default_inputs(scn, trim.speed, trim.throttle)
+    duration = scn.duration if scn.duration is not None else 60.0
+    # the filters' point-mass model: the airframe lattice with the trim deflections held and
+    # the undamaged profile + fuselage drag as its CD0
+    _, cd_area, _ = aero.configuration(np.ones(system.n, dtype=bool))
+    cd0 = cd_area / system.sref + aero.profile.fuselage_cd
+    controls = {k: math.degrees(v) for k, v in trim.deflections.items()}
+    clean = ConfigurationAero(system, system.solve_full(), cd0, controls)
+    dmg = ConfigurationAero(system, aero.configuration(keep)[0], cd0, controls)
+    p = Prepared(scn, system, damage, keep, Airframe(scn.mass, scn.thrust_max), trim.speed,
+                 trim.throttle, inputs, duration, clean, dmg, controls=controls,
+                 parasite_cd=cd0)  # fmt: skip
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    host = ac.host
+    k_meas = int(round(1.0 / (scn.sensors.rate_hz * spec.dt)))
+    n_steps = int(round(duration / spec.dt))
+    sensors = Sensors(scn.sensors, scn.seed)
+    truth_log = CsvLog(out_dir / "truth.csv", SIXDOF_TRUTH_COLUMNS)
+    meas_log = open_measurement_log(out_dir)
+    logs = [truth_log, meas_log]
+    record = Record(p)
+    filters, est_logs, infos, wall = [], {}, {}, {}
+    track = {"phi": [], "alpha": [], "beta": [], "t": []}
+    status = "completed"
+    s = ac.start_from(trim, scn.heading)
+    trim_thrust = s.thrust
+    x_start = (s.north, s.east)
+    u_f = None
+    bar = tqdm(total=n_steps, unit="step", desc=scn.name,
+               disable=not (sys.stderr.isatty() if progress is None else progress))  # fmt: skip
+    i = 0
+    try:
+        for i in range(n_steps + 1):
+            t = i * spec.dt
+            cmd_u = inputs(t)
+            ld = ac.last_loads
+            rates = s.path_rates()
+            x = np.array([s.speed, s.gamma, s.chi, s.north - x_start[0], s.east - x_start[1],
+                          s.altitude])  # fmt: skip
+            eta_eff = s.thrust / scn.thrust_max if scn.thrust_max > 0 else 0.0
+            truth_log.write([t, *x, s.alpha, s.beta, s.phi, eta_eff, ld.lift, ld.drag, ld.side,
+                             s.density, *rates, s.theta, s.psi, *s.rates, cmd_u[0], cmd_u[1],
+                             cmd_u[2], s.surfaces["elevator"], s.surfaces["aileron"],
+                             s.surfaces["rudder"], s.thrust, *ld.moment,
+                             ac.damage_fraction(t)])  # fmt: skip
+            track["t"].append(t)
+            track["phi"].append(s.phi - cmd_u[2])
+            track["alpha"].append(s.alpha - cmd_u[0])
+            track["beta"].append(s.beta - cmd_u[1])
+            if i % k_meas == 0:
+                z = sensors.measure(x, rates)
+                meas_log.write([t, *z])
+                if spec.filter_inputs == "measured":
+                    u_now = np.array([s.alpha, s.beta, s.phi, eta_eff])
+                else:
+                    u_now = np.array([cmd_u[0], cmd_u[1], cmd_u[2], eta_eff])
+                if not filters and scn.filters:
+                    start_filters(p, z, record, out_dir, filters, est_logs, infos, wall)
+                    logs += est_logs.values()
+                else:
+                    held = u_f
+                    if spec.filter_controls == "measured":
+                        defl = {k: math.degrees(v) for k, v in s.surfaces.items()}
+                        for ekf in filters:
+                            ekf.params.aero.controls = defl
+                    for ekf in filters:
+                        w0 = time.perf_counter()
+                        ekf.propagate(lambda _t, h=held: h, t - k_meas * spec.dt, k_meas * spec.dt)
+                        ekf.update(z, u_now, t)
+                        wall[ekf.name] += time.perf_counter() - w0
+                u_f = u_now
+                for ekf in filters:
+                    est_logs[ekf.name].write(
+                        record.row(ekf, t, u_now, (x.copy(), (ld.lift, ld.drag, ld.side)))
+                    )
+            if i == n_steps:
+                break
+            c = loop.commands(s, cmd_u[0], cmd_u[1], cmd_u[2], spec.dt)
+            host.set_surface_commands(c["elevator"], c["aileron"], c["rudder"])
+            s = host.step(ac.loads)
+            bar.update(1)
+    except KeyboardInterrupt:
+        status = "interrupted"
+    finally:
+        bar.close()
+        for log in logs:
+            log.close()
+    t_end = i * spec.dt
+    summary = record.summary(filters, infos, wall, status, t_end)
+    summary["truth"] = "jsbsim"
+    summary["trim"] = {"speed_mps": trim.speed, "alpha_deg": math.degrees(trim.alpha),
+                       "throttle": trim.throttle, "bank_deg": math.degrees(trim.phi),
+                       "deflections_deg": controls, "residual": trim.residual,
+                       "evaluations": trim.evaluations}  # fmt: skip
+    tt = np.array(track["t"])
+    after = tt >= scn.damage_onset + 5.0
+    summary["tracking"] = {
+        "max_abs_phi_error_deg_from_onset_plus_5s": float(
+            np.degrees(np.max(np.abs(np.array(track["phi"])[after])))) if after.any() else None,
+        "rms_alpha_error_deg": float(np.degrees(np.sqrt(np.mean(np.square(track["alpha"]))))),
+        "rms_beta_error_deg": float(np.degrees(np.sqrt(np.mean(np.square(track["beta"]))))),
+        "rms_phi_error_deg": float(np.degrees(np.sqrt(np.mean(np.square(track["phi"]))))),
+    }  # fmt: skip
+    summary["filters_cd0"] = cd0
+    summary["trim_thrust_N"] = trim_thrust
+    summary["wall_s"] = time.perf_counter() - wall0
+    summary["real_time_factor"] = t_end / summary["wall_s"] if summary["wall_s"] > 0 else None
+    circulation_final(out_dir, p, filters, np.array([s.speed]), np.array([s.alpha, s.beta]))
+    write_json(out_dir / "summary.json", summary)
+    if plots and filters:
+        from testbed.plots import plot_run
+
+        plot_run(out_dir)
+    if status == "interrupted":
+        raise KeyboardInterrupt
+    return summary
