@@ -123,9 +123,10 @@ def force_jacobian(x: np.ndarray, u: np.ndarray, af: Airframe) -> np.ndarray:
     return out
 
 
-def rk4_step(f, x: np.ndarray, dt: float) -> np.ndarray:
-    """One classical Runge–Kutta step of ẋ = f(x)."""
-    k1 = f(x)
+def rk4_step(f, x: np.ndarray, dt: float, k1: np.ndarray | None = None) -> np.ndarray:
+    """One classical Runge–Kutta step of ẋ = f(x); k1 = f(x) if already known."""
+    if k1 is None:
+        k1 = f(x)
     k2 = f(x + 0.5 * dt * k1)
     k3 = f(x + 0.5 * dt * k2)
     k4 = f(x + dt * k3)

@@ -274,7 +274,7 @@ def run_scenario(
                     est_logs[ekf.name].write(record.row(ekf, t, u, truth_now))
             if i == n_steps:
                 break
-            x = rk4_step(lambda s, t=t: _truth_derivative(p, t, s), x, dt)
+            x = rk4_step(lambda s, t=t: _truth_derivative(p, t, s), x, dt, k1=xdot)
             bar.update(1)
     except KeyboardInterrupt:
         status = "interrupted"
