@@ -478,11 +478,13 @@ def run_sixdof(
     if damage is not None:
         ac.set_damage(damage.removed, scn.damage_onset, spec.ramp)
     loop = InnerLoop(ac.effectiveness(trim), trim.deflections)
+    # the probing inputs are commands around the six-DOF trim (its α, not the scenario's base
+    # α); explicit inputs are used as written
     if scn.inputs is None:
         inputs = information_enhancing(trim.alpha, trim.throttle, trim.speed)
     else:
         inputs = default_inputs(scn, trim.speed, trim.throttle)
-    duration = scn.duration if scn.duration is not None else 60.0
+    duration = scn.duration if scn.duration is not None else run_duration(scn, trim.speed)
     # the filters' point-mass model: the airframe lattice with the trim deflections held and
     # the undamaged profile + fuselage drag as its CD0
     _, cd_area, _ = aero.configuration(np.ones(system.n, dtype=bool))
