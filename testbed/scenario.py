@@ -147,6 +147,9 @@ def read_scenario(path: str | Path) -> Scenario:
     ini = src.get(d, "initial", dict)
     src.check_keys(ini, _INITIAL, "initial")
     altitude = _num(src, ini, "altitude_m", "initial")
+    if not -500.0 <= altitude <= 20_000.0:
+        raise src.fail(f"altitude_m = {altitude:g}: expected -500..20000 (the ISA model's range)",
+                       "initial", "altitude_m")  # fmt: skip
     given = [k for k in ("speed_mps", "speed_kt", "trim_speed") if k in ini]
     if len(given) != 1:
         raise src.fail("give exactly one of speed_mps, speed_kt or trim_speed = true", "initial")
@@ -166,6 +169,9 @@ def read_scenario(path: str | Path) -> Scenario:
         throttle = None
     else:
         throttle = _nonneg(src, ini, "throttle", "initial")
+        if throttle > 1.0:
+            raise src.fail(f"throttle = {throttle:g}: expected 0..1 or 'level'",
+                           "initial", "throttle")  # fmt: skip
 
     damage = None
     onset = 0.0

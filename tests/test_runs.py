@@ -44,6 +44,8 @@ def test_builtins_load():
         ('formulation = "F2"\nmethod = "exact"', 'formulation = "F3"', "formulation 'F3'"),
         ('method = "exact"', 'method = "magic"', "method 'magic'"),
         ("mass_kg = 45941.0", "mass_kg = -1.0", "positive"),
+        ("altitude_m = 3000.0", "altitude_m = 30000.0", "ISA"),
+        ('throttle = "level"', "throttle = 1.5", "0..1"),
     ],
 )
 def test_bad_scenarios_fail_before_running(tmp_path, old, new, words):
