@@ -285,13 +285,27 @@ def run_scenario(
     t_end = min(i * dt, p.duration)
     summary = record.summary(filters, infos, wall, status, t_end)
     summary["wall_s"] = time.perf_counter() - wall0
-    circulation_final(out_dir, p, filters, x, p.inputs(t_end))
+    return _finish(out_dir, p, filters, x, p.inputs(t_end), summary, plots)
+
+
+def _finish(
+    out_dir: Path,
+    p: Prepared,
+    filters: list[DamageEKF],
+    x: np.ndarray,
+    u: np.ndarray,
+    summary: dict,
+    plots: bool,
+) -> dict:
+    """The end of a run, either truth: final circulations, summary.json, plots; re-raise an
+    interruption once everything is written."""
+    circulation_final(out_dir, p, filters, x, u)
     write_json(out_dir / "summary.json", summary)
     if plots and filters:
         from testbed.plots import plot_run
 
         plot_run(out_dir)
-    if status == "interrupted":
+    if summary["status"] == "interrupted":
         raise KeyboardInterrupt
     return summary
 
@@ -592,12 +606,5 @@ def run_sixdof(
     summary["trim_thrust_N"] = trim_thrust
     summary["wall_s"] = time.perf_counter() - wall0
     summary["real_time_factor"] = t_end / summary["wall_s"] if summary["wall_s"] > 0 else None
-    circulation_final(out_dir, p, filters, np.array([s.speed]), np.array([s.alpha, s.beta]))
-    write_json(out_dir / "summary.json", summary)
-    if plots and filters:
-        from testbed.plots import plot_run
-
-        plot_run(out_dir)
-    if status == "interrupted":
-        raise KeyboardInterrupt
-    return summary
+    x_end, u_end = np.array([s.speed]), np.array([s.alpha, s.beta])
+    return _finish(out_dir, p, filters, x_end, u_end, summary, plots)
