@@ -89,11 +89,6 @@ def exact_update(
     return gamma, vind_u - dv.reshape(-1, 3, n).transpose(1, 2, 0)
 
 
-def solve_exact(system: VLMSystem, keep: np.ndarray, gamma_u: np.ndarray) -> np.ndarray:
-    """Exact damaged Γ (see :func:`exact_update`)."""
-    return exact_update(system, keep, gamma_u)[0]
-
-
 def solve_dvlm(
     system: VLMSystem,
     keep: np.ndarray,
@@ -145,7 +140,7 @@ def damaged_circulation(
     if options.method == "full":
         return solve_full(system, keep, rhs)
     if options.method == "exact":
-        return solve_exact(system, keep, gamma_u)
+        return exact_update(system, keep, gamma_u)[0]
     return solve_dvlm(system, keep, rhs, gamma_u, options.rings, options.sweeps, options.group3)
 
 
@@ -196,10 +191,3 @@ def damaged_solution(
         changed = np.flatnonzero(gamma != gamma_u)
         return gamma, vind_u.T + system.induced((gamma - gamma_u)[changed], changed)
     return gamma, system.induced(gamma)
-
-
-def damaged_gamma(
-    system: VLMSystem, keep: np.ndarray, fc: FlightCondition, options: MethodOptions
-) -> np.ndarray:
-    """Damaged Γ (per unit speed) at one flight condition."""
-    return damaged_solution(system, keep, fc, options)[0]

@@ -169,7 +169,6 @@ class DamageEKF:
         self.nis = float("nan")
         self._high_nis = 0
         self.floor_events = 0
-        self.last_forces: Forces = (float("nan"),) * 3
 
     # -- model ------------------------------------------------------------------------
     def _model(self, xa: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, Forces]:
@@ -236,8 +235,7 @@ class DamageEKF:
             return cache["value"]
 
         def hx(xa):
-            f, _, forces = model(xa)
-            self.last_forces = forces
+            f, _, _ = model(xa)
             return np.concatenate([xa[:N_STATE], f[:3]])
 
         def hjac(xa):

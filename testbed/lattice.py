@@ -195,15 +195,6 @@ class Lattice:
             self.geometry.source,
         )
 
-    def surface_index(self, name: str) -> int:
-        """Index of a surface by name; GeometryError listing the known ones otherwise."""
-        if name in self.surface_names:
-            return self.surface_names.index(name)
-        raise GeometryError(
-            f"unknown surface {name!r}: this geometry has {list(self.surface_names)}",
-            self.geometry.source,
-        )
-
 
 _X = np.array([1.0, 0.0, 0.0])
 

@@ -68,12 +68,6 @@ class FlightCondition:
         raise InputError(f"rate_axes = {self.rate_axes!r}: expected 'body' or 'stability'")
 
 
-def freestream_direction(alpha: float, beta: float) -> np.ndarray:
-    """Unit velocity of the air relative to the aircraft, geometry frame (as AVL's VINF)."""
-    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
-    return np.array([ca * cb, -sb, sa * cb])
-
-
 @dataclass(frozen=True)
 class AeroCoefficients:
     """Force and moment coefficients of one solution (SPEC §3, §4.3).
