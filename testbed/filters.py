@@ -1,12 +1,15 @@
 """DVLM-EKF damage estimators (paper Sec. IV): continuous–discrete extended Kalman filters on
-the point-mass model with augmented parameter states, built on filterpy's
-``ExtendedKalmanFilter`` (its Joseph-form measurement update).
+the point-mass model with augmented parameter states.
 
 Augmented state x_a = [V, γ, χ, x, y, h, θ] with θ first-order Markov, θ̇ = −ζ θ + w
 (paper Eq. 20, 24). Between measurements the state and covariance are propagated with
 Euler sub-steps (paper Table 1): x̂ ← x̂ + Δt f(x̂), P ← P + Δt (F P + P Fᵀ + Q), with F
 evaluated at the start of the measurement interval and f at every sub-step. The
-measurement (Eq. 5) is h(x_a) = [x, f(x_a)_{V,γ,χ}], so H = [I 0; F_{V,γ,χ}].
+measurement (Eq. 5) is h(x_a) = [x, f(x_a)_{V,γ,χ}], so H = [I 0; F_{V,γ,χ}]; the update is
+the Joseph form (:func:`joseph_update`, the same equations as filterpy's
+``ExtendedKalmanFilter.update``, which the tests use as the reference; written out here
+because its per-call overhead — SciPy's checked inverse, a deep copy of z — was a third of
+a filter step in the six-DOF loop).
 
 Formulations (:class:`ParameterModel` implementations):
 
@@ -36,8 +39,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
+import numba as nb
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 
 from testbed.atmosphere import isa
 from testbed.forces import CirculationAero, DamageSizeAero, Forces
@@ -46,8 +49,8 @@ from testbed.pointmass import (
     N_STATE,
     Airframe,
     derivatives,
-    force_jacobian,
-    state_jacobian,
+    point_mass_jacobians,
+    point_mass_rates,
 )
 
 FILTER_NAMES = ("F1-heavy", "F1-light", "F2")
@@ -155,14 +158,17 @@ class DamageEKF:
         self.settings = settings
         p = params.n_params
         self.n = N_STATE + p
-        self.kf = ExtendedKalmanFilter(dim_x=self.n, dim_z=9)
-        self.kf.x = np.concatenate([np.asarray(x0, float), np.asarray(theta0, float)])
+        self.x = np.concatenate([np.asarray(x0, float), np.asarray(theta0, float)])
         sig = np.concatenate([settings.sigma0_state, np.full(p, settings.sigma0_param)])
-        self.kf.P = np.diag(sig**2)
-        self.kf.R = np.asarray(R, float)
+        self.P = np.diag(sig**2)
+        self.R = np.asarray(R, float)
         q = np.concatenate([settings.q_state, np.full(p, settings.q_param)])
         self.Q = np.diag(q)
+        self.y = np.zeros(self.R.shape[0])  # the last innovation z − h(x̂⁻)
         self.leak = np.full(p, settings.leakage)
+        # the parameter block of F, constant (−ζ on the diagonal)
+        self._bounded = bool(np.isfinite(params.lower).any() or np.isfinite(params.upper).any())
+        self._memo: tuple[bytes, tuple[np.ndarray, np.ndarray, Forces]] | None = None
         self.diverged = False
         self.diverged_at: float | None = None
         self.divergence_reason = ""
@@ -172,23 +178,27 @@ class DamageEKF:
 
     # -- model ------------------------------------------------------------------------
     def _model(self, xa: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, Forces]:
-        """f(x_a) and F = ∂f/∂x_a at the augmented state for inputs u."""
-        x, theta = xa[:N_STATE], xa[N_STATE:]
-        atm = isa(float(x[5]))
+        """f(x_a) and F = ∂f/∂x_a at the augmented state for inputs u, and the loads.
+
+        The last evaluation is remembered (read-only arrays): the loads logged at the
+        updated estimate are the next propagation's starting point, and the measurement
+        update asks for h and H at the same state."""
+        key = xa.tobytes() + u.tobytes()
+        if self._memo is not None and self._memo[0] == key:
+            return self._memo[1]
+        atm = isa(float(xa[5]))
         forces, dforces = self.params.forces_and_jacobian(
-            float(x[0]), float(u[0]), float(u[1]), atm.density, theta
+            float(xa[0]), float(u[0]), float(u[1]), atm.density, xa[N_STATE:]
         )
-        lift, drag, side = forces
-        f = np.empty(self.n)
-        f[:N_STATE] = derivatives(x, u, lift, drag, side, self.airframe)
-        f[N_STATE:] = -self.leak * theta
-        big_f = np.zeros((self.n, self.n))
-        big_f[:N_STATE, :N_STATE] = state_jacobian(
-            x, u, lift, drag, side, atm.density_gradient / atm.density, self.airframe
-        )
-        big_f[:N_STATE, N_STATE:] = force_jacobian(x, u, self.airframe) @ dforces
-        big_f[N_STATE:, N_STATE:] = np.diag(-self.leak)
-        return f, big_f, forces
+        af = self.airframe
+        f, big_f = augmented_model(
+            xa, float(u[2]), float(u[3]), np.asarray(forces), np.ascontiguousarray(dforces),
+            self.leak, atm.density_gradient / atm.density, af.mass, af.thrust_max, af.gravity,
+        )  # fmt: skip
+        f.flags.writeable = big_f.flags.writeable = False
+        out = (f, big_f, forces)
+        self._memo = (key, out)
+        return out
 
     def _derivative(self, xa: np.ndarray, u: np.ndarray) -> np.ndarray:
         """f(x_a) alone (no Jacobian)."""
@@ -207,51 +217,35 @@ class DamageEKF:
         if self.diverged or dt <= 0.0:
             return
         h = dt / self.settings.substeps
-        x, p = self.kf.x.copy(), self.kf.P.copy()
+        x, p = self.x, self.P
         # the Jacobian F is evaluated once, at the start of the interval (Table 1: F at x̂),
         # the state derivative at every sub-step
         f, big_f, _ = self._model(x, inputs(t0))
+        hq = h * self.Q
         for k in range(self.settings.substeps):
             if k:
                 f = self._derivative(x, inputs(t0 + k * h))
             x = x + h * f
-            p = p + h * (big_f @ p + p @ big_f.T + self.Q)
-        self.kf.x = x
-        self.kf.P = 0.5 * (p + p.T)  # definiteness is checked (and repaired) after the update
+            fp = big_f @ p
+            p = p + h * (fp + fp.T) + hq  # P Fᵀ = (F P)ᵀ: P stays exactly symmetric
+        self.x = x
+        self.P = p  # definiteness is checked (and repaired) after the update
         self._guard_state()
         self._check("propagation")
 
     def update(self, z: np.ndarray, u: np.ndarray, t: float) -> None:
-        """Measurement update with z (Eq. 5) at time t (filterpy, Joseph form)."""
+        """Measurement update with z (Eq. 5) at time t (Joseph form)."""
         if self.diverged:
             return
-        cache: dict[str, object] = {}
-
-        def model(xa):
-            key = xa.tobytes()
-            if cache.get("key") != key:
-                cache["key"] = key
-                cache["value"] = self._model(xa, u)
-            return cache["value"]
-
-        def hx(xa):
-            f, _, _ = model(xa)
-            return np.concatenate([xa[:N_STATE], f[:3]])
-
-        def hjac(xa):
-            _, big_f, _ = model(xa)
-            h = np.zeros((9, self.n))
-            h[:N_STATE, :N_STATE] = np.eye(N_STATE)
-            h[N_STATE:, :] = big_f[:3, :]
-            return h
-
+        f, big_f, _ = self._model(self.x, u)
+        hx, h = measurement_model(self.x, f, big_f)
+        self.y = _residual(z, hx)
         try:
-            self.kf.update(z, hjac, hx, residual=_residual)
+            self.x, p, self.nis = joseph_update(self.x, self.P, self.y, h, self.R)
         except (np.linalg.LinAlgError, ValueError) as exc:
             self._diverge(t, f"update failed: {exc}")
             return
-        self.nis = float(self.kf.y @ self.kf.SI @ self.kf.y)
-        self.kf.P = self._guard_covariance(self.kf.P)
+        self.P = self._guard_covariance(p)
         self._guard_state()
         if self.nis > self.settings.nis_limit:
             self._high_nis += 1
@@ -265,13 +259,10 @@ class DamageEKF:
     # -- guards -----------------------------------------------------------------------
     def _guard_covariance(self, p: np.ndarray) -> np.ndarray:
         p = 0.5 * (p + p.T)
+        if is_positive_definite(p):  # the usual case: nothing to repair
+            return p
         if not np.all(np.isfinite(p)):
-            return p
-        try:  # positive definite (the usual case): Cholesky succeeds, nothing to repair
-            np.linalg.cholesky(p)
-            return p
-        except np.linalg.LinAlgError:
-            pass
+            return p  # reported as divergence by _check
         w, v = np.linalg.eigh(p)
         if w.min() < self.settings.p_floor:
             self.floor_events += 1
@@ -280,12 +271,14 @@ class DamageEKF:
         return p
 
     def _guard_state(self) -> None:
-        th = self.kf.x[N_STATE:]
-        self.kf.x[N_STATE:] = np.clip(th, self.params.lower, self.params.upper)
+        if self._bounded:
+            th = self.x[N_STATE:]
+            self.x[N_STATE:] = np.clip(th, self.params.lower, self.params.upper)
 
     def _check(self, where: str, t: float | None = None) -> None:
-        x, p = self.kf.x, self.kf.P
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(p))):
+        x, p = self.x, self.P
+        # one sum per array: a NaN or ±inf entry (or an overflow) makes it non-finite
+        if not (math.isfinite(float(x.sum())) and math.isfinite(float(p.sum()))):
             self._diverge(t, f"non-finite state or covariance after {where}")
         elif x[0] <= 0.0:
             self._diverge(t, f"non-positive airspeed after {where}")
@@ -297,23 +290,107 @@ class DamageEKF:
 
     # -- outputs ----------------------------------------------------------------------
     @property
-    def x(self) -> np.ndarray:
-        return self.kf.x
-
-    @property
     def sigma(self) -> np.ndarray:
-        return np.sqrt(np.maximum(np.diag(self.kf.P), 0.0))
+        return np.sqrt(np.maximum(np.diag(self.P), 0.0))
 
     def forces(self, u: np.ndarray) -> Forces:
         """(L, D, S) in N at the current estimate."""
-        x = self.kf.x
-        return self.params.forces(
-            float(x[0]), float(u[0]), float(u[1]), isa(float(x[5])).density, x[N_STATE:]
-        )
+        return self._model(self.x, u)[2]
 
     def circulation(self, u: np.ndarray) -> np.ndarray:
-        x = self.kf.x
+        x = self.x
         return self.params.circulation(float(x[0]), float(u[0]), float(u[1]), x[N_STATE:])
+
+
+# -- compiled kernels (the per-step arithmetic; Python's per-operation cost would dominate) --
+@nb.njit(cache=True)
+def augmented_model(
+    xa: np.ndarray,
+    phi: float,
+    eta: float,
+    forces: np.ndarray,
+    dforces: np.ndarray,
+    leak: np.ndarray,
+    dlog_rho_dh: float,
+    mass: float,
+    thrust_max: float,
+    gravity: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """f(x_a) (n,) and F = ∂f/∂x_a (n, n) for x_a = [x, θ], θ̇ = −ζ θ (Eq. 20, 24): the
+    point-mass block from :func:`~testbed.pointmass.point_mass_jacobians`, the parameter
+    block through the loads, ∂ẋ/∂(L, D, S) · ∂(L, D, S)/∂θ (dforces (3, p))."""
+    n = xa.size
+    x = xa[:N_STATE]
+    f = np.empty(n)
+    f[:N_STATE] = point_mass_rates(
+        x, phi, eta, forces[0], forces[1], forces[2], mass, thrust_max, gravity
+    )
+    big_f = np.zeros((n, n))
+    a, b = point_mass_jacobians(x, phi, forces[0], forces[1], forces[2], dlog_rho_dh, mass, gravity)
+    big_f[:N_STATE, :N_STATE] = a
+    for j in range(n - N_STATE):
+        f[N_STATE + j] = -leak[j] * xa[N_STATE + j]
+        big_f[N_STATE + j, N_STATE + j] = -leak[j]
+        for i in range(N_STATE):
+            big_f[i, N_STATE + j] = (
+                b[i, 0] * dforces[0, j] + b[i, 1] * dforces[1, j] + b[i, 2] * dforces[2, j]
+            )
+    return f, big_f
+
+
+@nb.njit(cache=True)
+def measurement_model(
+    xa: np.ndarray, f: np.ndarray, big_f: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """h(x_a) = [x, V̇, γ̇, χ̇] (Eq. 5) and H = [I 0; F_{V,γ,χ}] (9, n) from f and F."""
+    n = xa.size
+    hx = np.empty(N_STATE + 3)
+    h = np.zeros((N_STATE + 3, n))
+    for i in range(N_STATE):
+        hx[i] = xa[i]
+        h[i, i] = 1.0
+    for i in range(3):
+        hx[N_STATE + i] = f[i]
+        h[N_STATE + i, :] = big_f[i, :]
+    return hx, h
+
+
+@nb.njit(cache=True)
+def joseph_update(
+    x: np.ndarray, p: np.ndarray, y: np.ndarray, h: np.ndarray, r: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Kalman measurement update in Joseph form for innovation y = z − h(x⁻), Jacobian H
+    and noise covariance R: K = P Hᵀ S⁻¹ with S = H P Hᵀ + R, x⁺ = x + K y,
+    P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ (positive semi-definite for any gain, so rounding
+    cannot make it indefinite the way P − K H P can). Returns x⁺, P⁺ and the normalised
+    innovation squared yᵀ S⁻¹ y."""
+    ht = np.ascontiguousarray(h.T)
+    pht = p @ ht
+    s_inv = np.linalg.inv(h @ pht + r)
+    k = pht @ s_inv
+    ikh = np.eye(x.size) - k @ h
+    p_new = ikh @ p @ np.ascontiguousarray(ikh.T) + k @ r @ np.ascontiguousarray(k.T)
+    return x + k @ y, p_new, float(y @ (s_inv @ y))
+
+
+@nb.njit(cache=True)
+def is_positive_definite(a: np.ndarray) -> bool:
+    """Whether the symmetric matrix a has a Cholesky factor (every pivot finite and > 0)."""
+    n = a.shape[0]
+    ell = np.zeros((n, n))
+    for j in range(n):
+        d = a[j, j]
+        for k in range(j):
+            d -= ell[j, k] * ell[j, k]
+        if not d > 0.0:  # also catches NaN
+            return False
+        ell[j, j] = math.sqrt(d)
+        for i in range(j + 1, n):
+            v = a[i, j]
+            for k in range(j):
+                v -= ell[i, k] * ell[j, k]
+            ell[i, j] = v / ell[j, j]
+    return bool(np.isfinite(ell).all())
 
 
 def _residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:

@@ -18,13 +18,14 @@ Three views of the same lattice, one per use:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from testbed.damage import ResolvedDamage
 from testbed.dvlm import MethodOptions, damaged_basis
-from testbed.vlm import CirculationBasis, FlightCondition, VLMSystem
+from testbed.vlm import CirculationBasis, FlightCondition, VLMSystem, reduce_forms
 
 Forces = tuple[float, float, float]
 
@@ -36,6 +37,32 @@ def _fc(alpha: float, beta: float, controls: dict[str, float]) -> FlightConditio
 def dynamic_pressure_area(system: VLMSystem, speed: float, density: float) -> float:
     """q S_ref (N per unit coefficient)."""
     return 0.5 * density * speed * speed * system.sref
+
+
+class HeldControlForms:
+    """Force forms reduced to the freestream direction U (:func:`~testbed.vlm.reduce_forms`)
+    for one set of held control deflections, cached by name; all rebuilt when the
+    deflections change (the measured-controls option changes them every step). With no body
+    rates in the point-mass model this turns an O(nz²) evaluation into O(3²)."""
+
+    def __init__(self, system: VLMSystem):
+        self.system = system
+        self._key: tuple | None = None
+        self._map = np.zeros((system.nz, 3))
+        self._cache: dict[object, np.ndarray] = {}
+
+    def get(
+        self, controls: dict[str, float], name: object, forms: Callable[[], np.ndarray]
+    ) -> np.ndarray:
+        """The reduced ``forms()`` (evaluated only on a cache miss) at ``controls`` (deg)."""
+        key = tuple(controls.items())
+        if key != self._key:
+            self._key, self._cache = key, {}
+            self._map = self.system.freestream_map(controls)
+        r = self._cache.get(name)
+        if r is None:
+            r = self._cache[name] = reduce_forms(forms(), self._map)
+        return r
 
 
 @dataclass
@@ -75,7 +102,13 @@ class CirculationAero:
     def __post_init__(self) -> None:
         q, _ = self.system.extended_quadratic_forms(self.reference, self.panels)
         self._q = q[0:3]  # force coefficients (geometry frame), quadratic in [z, y]
-        self._qs = (q[0:3] + q[0:3].transpose(0, 2, 1))[:, self.system.nz :, :]
+        self._forms = HeldControlForms(self.system)
+
+    def _load_forms(self) -> np.ndarray:
+        """(2, 3, nz + k, nz + k): the force forms in [z, y] and their symmetrised copy (for
+        the gradient in y)."""
+        r = self._q
+        return np.stack([r, r + r.transpose(0, 2, 1)])
 
     def forces_and_gradient(
         self,
@@ -87,19 +120,18 @@ class CirculationAero:
         gradient: bool = True,
     ) -> tuple[Forces, np.ndarray | None]:
         """(L, D, S) in N and ∂(L, D, S)/∂δΓ (3, len(panels)) in N/(m²/s) (None if not
-        ``gradient``), from the extended quadratic forms (same model as
-        :meth:`forces_and_gradient_by_panels`)."""
+        ``gradient``), from the extended quadratic forms reduced to [U, δΓ/V] (same model
+        as :meth:`forces_and_gradient_by_panels`)."""
         s = self.system
-        z = s.unknowns(_fc(alpha, beta, self.controls))
-        w = np.concatenate([z, dgamma / speed])
-        axes = np.stack(s.wind_axes(alpha, beta))  # rows: lift, drag, side directions
-        cf = (self._q @ w) @ w
-        c = axes @ cf
+        axes = s.wind_axes(alpha, beta)  # rows: lift, drag (= U), side directions
+        r, rs = self._forms.get(self.controls, "loads", self._load_forms)
+        w = np.concatenate([axes[1], dgamma / speed])
+        c = axes @ ((r @ w) @ w)
         qs = dynamic_pressure_area(s, speed, density)
         forces = (qs * c[0], qs * (c[1] + self.parasite_cd), qs * c[2])
         if not gradient:
             return forces, None
-        dcf = self._qs @ w  # (3, k): ∂cf/∂y
+        dcf = rs[:, 3:, :] @ w  # (3, k): ∂cf/∂y
         return forces, qs / speed * (axes @ dcf)
 
     def _solution(self, speed: float, alpha: float, beta: float, dgamma: np.ndarray):
@@ -155,6 +187,9 @@ class DamageSizeAero:
     controls: dict[str, float] = field(default_factory=dict)  # held deflections, deg
     _bases: dict[int, CirculationBasis] = field(default_factory=dict, repr=False)
 
+    def __post_init__(self) -> None:
+        self._forms = HeldControlForms(self.system)
+
     @property
     def theta_max(self) -> float:
         return float(self.damage.ordering.size)
@@ -167,22 +202,26 @@ class DamageSizeAero:
             self._bases[n] = damaged_basis(self.system, keep, o.method, o.rings, o.sweeps, o.group3)
         return self._bases[n]
 
-    def _coefficients(self, n: int, z: np.ndarray, alpha: float, beta: float) -> np.ndarray:
-        c = self.system.wind_force_coefficients_z(self.basis(n), z, alpha, beta)
-        c[1] += self.parasite_cd
-        return c
+    def _force_forms(self, n0: int, n1: int) -> np.ndarray:
+        """(2, 3, 3, 3): the force forms in U of sizes n0 and n1 at the held controls."""
+        return self._forms.get(
+            self.controls,
+            (n0, n1),
+            lambda: np.stack([self.basis(n0).Q[0:3], self.basis(n1).Q[0:3]]),
+        )
 
     def forces_and_gradient(
         self, speed: float, alpha: float, beta: float, density: float, theta: float
     ) -> tuple[Forces, np.ndarray]:
         """(L, D, S) in N at size θ and ∂(L, D, S)/∂θ (3,) in N per panel."""
         n0, n1, w = self.damage.interpolation(theta)
-        z = self.system.unknowns(_fc(alpha, beta, self.controls))
-        c0 = self._coefficients(n0, z, alpha, beta)
-        c1 = self._coefficients(n1, z, alpha, beta)
+        axes = self.system.wind_axes(alpha, beta)  # rows: lift, drag (= U), side
+        u = axes[1]
+        c01 = ((self._force_forms(n0, n1) @ u) @ u) @ axes.T  # (2, 3): sizes n0, n1
         qs = dynamic_pressure_area(self.system, speed, density)
-        c = (1.0 - w) * c0 + w * c1
-        return tuple(qs * c), qs * (c1 - c0)
+        c = (1.0 - w) * c01[0] + w * c01[1]
+        c[1] += self.parasite_cd
+        return tuple(qs * c), qs * (c01[1] - c01[0])
 
     def circulation(self, speed: float, alpha: float, beta: float, theta: float) -> np.ndarray:
         """Dimensional Γ (m²/s) per panel at size θ (interpolated like the loads)."""

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from testbed.atmosphere import G0
@@ -48,21 +49,10 @@ def derivatives(
     x: np.ndarray, u: np.ndarray, lift: float, drag: float, side: float, af: Airframe
 ) -> np.ndarray:
     """ẋ of Eq. 1 (as corrected in the module docstring) for given forces (N)."""
-    v, gam, chi = x[IV], x[IGAMMA], x[ICHI]
-    phi, eta = u[2], u[3]
-    m, g = af.mass, af.gravity
-    cg, sg = math.cos(gam), math.sin(gam)
-    cp, sp = math.cos(phi), math.sin(phi)
-    return np.array(
-        [
-            (eta * af.thrust_max - drag) / m - g * sg,
-            (lift * cp - side * sp) / (m * v) - g * cg / v,
-            (lift * sp + side * cp) / (m * v * cg),
-            v * cg * math.cos(chi),
-            v * cg * math.sin(chi),
-            v * sg,
-        ]
-    )
+    return point_mass_rates(
+        np.asarray(x, dtype=np.float64), float(u[2]), float(u[3]), float(lift), float(drag),
+        float(side), af.mass, af.thrust_max, af.gravity,
+    )  # fmt: skip
 
 
 def state_jacobian(
@@ -78,9 +68,61 @@ def state_jacobian(
 
     dlog_rho_dh = (dρ/dh)/ρ from the atmosphere model.
     """
+    return point_mass_jacobians(
+        np.asarray(x, dtype=np.float64), float(u[2]), float(lift), float(drag), float(side),
+        float(dlog_rho_dh), af.mass, af.gravity,
+    )[0]  # fmt: skip
+
+
+def force_jacobian(x: np.ndarray, u: np.ndarray, af: Airframe) -> np.ndarray:
+    """∂ẋ/∂(L, D, S) (6 × 3): maps force sensitivities to state-rate sensitivities."""
+    x = np.asarray(x, dtype=np.float64)
+    return point_mass_jacobians(x, float(u[2]), 0.0, 0.0, 0.0, 0.0, af.mass, af.gravity)[1]
+
+
+# The kernels behind the three functions above, compiled (the filters call them at every
+# step of every filter, where Python's per-operation cost would dominate); scalar
+# arguments so that other compiled code (testbed.filters) can call them directly.
+@nb.njit(cache=True)
+def point_mass_rates(
+    x: np.ndarray,
+    phi: float,
+    eta: float,
+    lift: float,
+    drag: float,
+    side: float,
+    mass: float,
+    thrust_max: float,
+    gravity: float,
+) -> np.ndarray:
+    """ẋ (6,) of Eq. 1 for bank φ (rad), throttle η and forces (N)."""
     v, gam, chi = x[IV], x[IGAMMA], x[ICHI]
-    phi = u[2]
-    m, g = af.mass, af.gravity
+    cg, sg = math.cos(gam), math.sin(gam)
+    cp, sp = math.cos(phi), math.sin(phi)
+    out = np.empty(N_STATE)
+    out[IV] = (eta * thrust_max - drag) / mass - gravity * sg
+    out[IGAMMA] = (lift * cp - side * sp) / (mass * v) - gravity * cg / v
+    out[ICHI] = (lift * sp + side * cp) / (mass * v * cg)
+    out[IX] = v * cg * math.cos(chi)
+    out[IY] = v * cg * math.sin(chi)
+    out[IH] = v * sg
+    return out
+
+
+@nb.njit(cache=True)
+def point_mass_jacobians(
+    x: np.ndarray,
+    phi: float,
+    lift: float,
+    drag: float,
+    side: float,
+    dlog_rho_dh: float,
+    mass: float,
+    gravity: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(∂ẋ/∂x (6, 6) at forces ∝ ρ(h) V², ∂ẋ/∂(L, D, S) (6, 3))."""
+    v, gam, chi = x[IV], x[IGAMMA], x[ICHI]
+    m, g = mass, gravity
     cg, sg = math.cos(gam), math.sin(gam)
     cp, sp = math.cos(phi), math.sin(phi)
     cc, sc = math.cos(chi), math.sin(chi)
@@ -104,23 +146,13 @@ def state_jacobian(
     a[IY, ICHI] = v * cg * cc
     a[IH, IV] = sg
     a[IH, IGAMMA] = v * cg
-    return a
-
-
-def force_jacobian(x: np.ndarray, u: np.ndarray, af: Airframe) -> np.ndarray:
-    """∂ẋ/∂(L, D, S) (6 × 3): maps force sensitivities to state-rate sensitivities."""
-    v, gam = x[IV], x[IGAMMA]
-    phi = u[2]
-    m = af.mass
-    cg = math.cos(gam)
-    cp, sp = math.cos(phi), math.sin(phi)
-    out = np.zeros((N_STATE, 3))
-    out[IV, 1] = -1.0 / m
-    out[IGAMMA, 0] = cp / (m * v)
-    out[IGAMMA, 2] = -sp / (m * v)
-    out[ICHI, 0] = sp / (m * v * cg)
-    out[ICHI, 2] = cp / (m * v * cg)
-    return out
+    b = np.zeros((N_STATE, 3))
+    b[IV, 1] = -1.0 / m
+    b[IGAMMA, 0] = cp / (m * v)
+    b[IGAMMA, 2] = -sp / (m * v)
+    b[ICHI, 0] = sp / (m * v * cg)
+    b[ICHI, 2] = cp / (m * v * cg)
+    return a, b
 
 
 def rk4_step(f, x: np.ndarray, dt: float, k1: np.ndarray | None = None) -> np.ndarray:

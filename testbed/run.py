@@ -330,6 +330,7 @@ class Record:
     def __init__(self, p: Prepared):
         self.p = p
         self.acc: dict[str, dict[str, list]] = {}
+        self._rows: dict[str, tuple[np.ndarray, ...]] = {}
 
     def columns(self, ekf: DamageEKF) -> list[str]:
         names = [f"{n}_{u}" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)]
@@ -345,15 +346,23 @@ class Record:
         self, ekf: DamageEKF, x_true: np.ndarray, u: np.ndarray, t: float
     ) -> np.ndarray:
         params = ekf.params
-        onset = self.p.scenario.damage_onset
+        truth_aero = self.p.damaged if t >= self.p.scenario.damage_onset else self.p.clean
         if isinstance(params, DamageSizeParameters):
-            return np.array([float(self.p.damage.size) if t >= onset else 0.0])
+            return np.array([float(self.p.damage.size) if truth_aero is self.p.damaged else 0.0])
+        # δΓ_true = Γ_truth − Γ_ref on the filter's panels (rows of G cached per filter)
         aero = params.aero
-        truth_aero = self.p.damaged if t >= onset else self.p.clean
-        truth = truth_aero.circulation(float(x_true[0]), float(u[0]), float(u[1]))
-        ref = aero.circulation(float(x_true[0]), float(u[0]), float(u[1]),
-                               np.zeros(aero.panels.size))  # fmt: skip
-        return (truth - ref)[aero.panels]
+        rows = self._rows.get(ekf.name)
+        if rows is None:  # (clean, damaged, reference)
+            rows = self._rows[ekf.name] = tuple(
+                b.G[aero.panels] for b in (self.p.clean.basis, self.p.damaged.basis, aero.reference)
+            )
+        s = self.p.system
+        speed, alpha, beta = float(x_true[0]), float(u[0]), float(u[1])
+        z_truth = s.unknowns(FlightCondition(alpha=alpha, beta=beta, controls=truth_aero.controls))
+        z_ref = z_truth if aero.controls == truth_aero.controls else s.unknowns(
+            FlightCondition(alpha=alpha, beta=beta, controls=aero.controls))  # fmt: skip
+        g_truth = rows[1] if truth_aero is self.p.damaged else rows[0]
+        return speed * (g_truth @ z_truth - rows[2] @ z_ref)
 
     def row(self, ekf: DamageEKF, t: float, u: np.ndarray, truth) -> list[float]:
         x_true, f_true = truth
@@ -365,7 +374,7 @@ class Record:
         e[2] = math.remainder(e[2], 2 * math.pi)
         th_true = self._true_param(ekf, x_true, u, t)
         th = xe[N_STATE:]
-        nees, nees_p = _nees(ekf.kf.P, e, th - th_true)
+        nees, nees_p = _nees(ekf.P, e, th - th_true)
         a = self.acc.setdefault(ekf.name, {k: [] for k in ("t", "e", "f", "nis", "nees",
                                                            "th", "th_true", "nees_p")})  # fmt: skip
         a["t"].append(t)
@@ -380,7 +389,8 @@ class Record:
         if th.size == 1:
             row += [th[0], sig[N_STATE]]
         else:
-            row += [float(np.sqrt(np.mean(th**2))), float(np.sqrt(np.mean((th - th_true) ** 2)))]
+            d = th - th_true
+            row += [math.sqrt(float(th @ th) / th.size), math.sqrt(float(d @ d) / th.size)]
         return row + [ekf.diverged]
 
     def summary(self, filters, infos, wall, status: str, t_end: float) -> dict:
@@ -443,14 +453,17 @@ class Record:
 
 
 def _nees(p: np.ndarray, e_state: np.ndarray, e_param: np.ndarray) -> tuple[float, float]:
-    """Normalised estimation error squared of the motion states and of the parameters."""
-    out = []
-    for block, e in ((p[:N_STATE, :N_STATE], e_state), (p[N_STATE:, N_STATE:], e_param)):
-        try:
-            out.append(float(e @ np.linalg.solve(block, e)))
-        except np.linalg.LinAlgError:
-            out.append(float("nan"))
-    return out[0], out[1]
+    """Normalised estimation error squared of the motion states and of the parameters, each
+    against its own marginal covariance block (one solve with the block-diagonal matrix)."""
+    blocks = np.zeros_like(p)
+    blocks[:N_STATE, :N_STATE] = p[:N_STATE, :N_STATE]
+    blocks[N_STATE:, N_STATE:] = p[N_STATE:, N_STATE:]
+    e = np.concatenate([e_state, e_param])
+    try:
+        terms = e * np.linalg.solve(blocks, e)
+    except np.linalg.LinAlgError:
+        return float("nan"), float("nan")
+    return float(terms[:N_STATE].sum()), float(terms[N_STATE:].sum())
 
 
 def _converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float):

@@ -175,14 +175,29 @@ class VLMSystem:
         if fc.pb2v or fc.qc2v or fc.rb2v:
             p, q, r = fc.body_rates_nondim()
             z[3:6] = (-2.0 * p / self.bref, 2.0 * q / self.cref, -2.0 * r / self.bref)
-        if fc.controls:
-            index = self._control_slot
-            for name, value in fc.controls.items():
-                k = index.get(name)
-                if k is None:
-                    k = self.lattice.control_index(name)  # raises, naming the known ones
-                z[6 * (k + 1) : 6 * (k + 2)] = math.radians(value) * z[0:6]
+        for name, value in fc.controls.items():
+            k = self._control_column(name)
+            z[k : k + 6] = math.radians(value) * z[0:6]
         return z
+
+    def freestream_map(self, controls: Mapping[str, float]) -> np.ndarray:
+        """M (nz, 3) with z = M U: :meth:`unknowns` at zero body rates as a linear map of the
+        freestream direction U (geometry frame, per unit speed) for ``controls`` in degrees.
+        The point-mass filters' model has no body rates, so their quadratic forms reduce to
+        3 × 3 forms in U (:func:`reduce_forms`)."""
+        m = np.zeros((self.nz, 3))
+        m[0:3] = np.eye(3)
+        for name, value in controls.items():
+            k = self._control_column(name)
+            m[k : k + 3] = math.radians(value) * np.eye(3)
+        return m
+
+    def _control_column(self, name: str) -> int:
+        """First column of control ``name``'s block δ_k U in z."""
+        k = self._control_slot.get(name)
+        if k is None:
+            k = self.lattice.control_index(name)  # raises, naming the known ones
+        return 6 * (k + 1)
 
     @cached_property
     def _control_slot(self) -> dict[str, int]:
@@ -214,16 +229,15 @@ class VLMSystem:
     ) -> np.ndarray:
         """:meth:`wind_force_coefficients` for an unknown vector z already formed."""
         cf = (basis.Q[0:3] @ z) @ z
-        return np.stack(self.wind_axes(alpha, beta)) @ cf
+        return self.wind_axes(alpha, beta) @ cf
 
     @staticmethod
-    def wind_axes(alpha: float, beta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def wind_axes(alpha: float, beta: float) -> np.ndarray:
+        """(3, 3), rows: the lift (stability z, up), drag (freestream) and side (wind y,
+        right) unit vectors in the geometry frame (SPEC §3); side = lift × drag."""
         ca, sa = math.cos(alpha), math.sin(alpha)
         cb, sb = math.cos(beta), math.sin(beta)
-        lift_dir = np.array([-sa, 0.0, ca])
-        drag_dir = np.array([ca * cb, -sb, sa * cb])
-        side_dir = np.array([ca * sb, cb, sa * sb])  # lift_dir × drag_dir
-        return lift_dir, drag_dir, side_dir
+        return np.array([[-sa, 0.0, ca], [ca * cb, -sb, sa * cb], [ca * sb, cb, sa * sb]])
 
     # -- circulation ------------------------------------------------------------------
     def keep_mask(self, removed: np.ndarray | None) -> np.ndarray:
@@ -477,7 +491,7 @@ class VLMSystem:
         )
         cf = d_force / self.sref
         cm = d_moment / self.sref / np.array([self.bref, self.cref, self.bref])
-        lift_dir, drag_dir, side_dir = self._wind_axes(fc)
+        lift_dir, drag_dir, side_dir = self.wind_axes(fc.alpha, fc.beta)
         cfb = cf @ GEOM_TO_BODY.T
         cmb = cm @ GEOM_TO_BODY.T
         return {
@@ -492,12 +506,6 @@ class VLMSystem:
             "CS": cf @ side_dir,
         }
 
-    @staticmethod
-    def _wind_axes(fc: FlightCondition) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Lift (stability z, up), drag (freestream) and side (wind y, right) unit vectors in
-        the geometry frame (SPEC §3)."""
-        return VLMSystem.wind_axes(fc.alpha, fc.beta)
-
     def _assemble(
         self, cf: np.ndarray, cm: np.ndarray, tp: dict[str, float], fc: FlightCondition
     ) -> AeroCoefficients:
@@ -505,7 +513,7 @@ class VLMSystem:
         cfb = GEOM_TO_BODY @ cf
         cmb = GEOM_TO_BODY @ cm
         ca, sa = np.cos(fc.alpha), np.sin(fc.alpha)
-        lift_dir, drag_dir, side_dir = self._wind_axes(fc)
+        lift_dir, drag_dir, side_dir = self.wind_axes(fc.alpha, fc.beta)
         cl, cd_ff = float(tp["CL_trefftz"]), float(tp["CDi_trefftz"])
         cy = float(tp["CY_trefftz"])
         ar = self.bref**2 / self.sref
@@ -565,3 +573,16 @@ class VLMSystem:
         cy = -2.0 * (gs * dz).sum() / self.sref
         cd = (gs * (dz * vys - dy * vzs)).sum() / self.sref
         return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}
+
+
+def reduce_forms(forms: np.ndarray, z_map: np.ndarray) -> np.ndarray:
+    """Quadratic forms in w = [z, y] (…, nz + k, nz + k) rewritten as forms in [U, y]
+    (…, 3 + k, 3 + k) for z = M U (M = ``z_map`` from :meth:`VLMSystem.freestream_map`); the
+    k trailing variables y (free circulations, :meth:`VLMSystem.extended_quadratic_forms`)
+    pass through unchanged."""
+    nz = z_map.shape[0]
+    k = forms.shape[-1] - nz
+    t = np.zeros((nz + k, 3 + k))
+    t[:nz, :3] = z_map
+    t[nz:, 3:] = np.eye(k)
+    return t.T @ forms @ t

@@ -22,6 +22,12 @@ def paper_wing() -> VLMSystem:
     return VLMSystem(build_lattice(load_geometry(AIRCRAFT / "paper-wing.toml")))
 
 
+@pytest.fixture(scope="session")
+def transport_system() -> VLMSystem:
+    """The six-DOF transport's 296-panel lattice (wing, tail, fin; three controls)."""
+    return VLMSystem(build_lattice(load_geometry(AIRCRAFT / "transport" / "transport-vlm.toml")))
+
+
 def straight_wing(
     span: float,
     chord: float,

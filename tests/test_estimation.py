@@ -1,14 +1,16 @@
 """Aerodynamic force views and the DVLM-EKF filters."""
 
 import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
 
 from testbed.damage import Hole, TipLoss
 from testbed.dvlm import MethodOptions, damaged_basis
-from testbed.filters import DamageEKF, DamageSizeParameters, FilterSettings
+from testbed.filters import DamageEKF, DamageSizeParameters, FilterSettings, joseph_update
 from testbed.forces import CirculationAero, ConfigurationAero, DamageSizeAero
 from testbed.neighbourhood import neighbourhood
 from testbed.pointmass import Airframe
 from testbed.sensors import SensorConfig
+from testbed.vlm import FlightCondition
 
 RHO = 0.909
 
@@ -91,8 +93,8 @@ def test_filter_keeps_theta_in_range_and_covariance_spd(paper_wing):
         ekf.update(z, u, 0.05 * (k + 1))
         th = ekf.x[-1]
         assert 0.0 <= th <= 30.0
-        assert np.allclose(ekf.kf.P, ekf.kf.P.T)
-        assert np.linalg.eigvalsh(ekf.kf.P).min() > 0
+        assert np.allclose(ekf.P, ekf.P.T)
+        assert np.linalg.eigvalsh(ekf.P).min() > 0
 
 
 def test_circulation_quadratic_forms_equal_panel_sums(paper_wing):
@@ -108,3 +110,61 @@ def test_circulation_quadratic_forms_equal_panel_sums(paper_wing):
     slow, js = aero.forces_and_gradient_by_panels(139.0, 0.1, 0.04, RHO, dg)
     np.testing.assert_allclose(fast, slow, rtol=1e-10)
     np.testing.assert_allclose(jf, js, rtol=1e-8, atol=1e-9)
+
+
+CONTROLS = {"aileron": 2.0, "elevator": -3.0, "rudder": 1.5}  # deg
+
+
+def test_freestream_map_reproduces_the_unknowns(transport_system):
+    # z = M U at zero body rates, with every control deflected
+    s = transport_system
+    fc = FlightCondition(alpha=0.07, beta=-0.03, controls=CONTROLS)
+    u = s.wind_axes(fc.alpha, fc.beta)[1]  # the freestream direction
+    np.testing.assert_allclose(s.freestream_map(CONTROLS) @ u, s.unknowns(fc), rtol=0, atol=1e-15)
+
+
+def test_reduced_forms_with_controls_equal_the_full_models(transport_system):
+    # the filters' loads, evaluated on 3 × 3 forms in U, against the independent paths: the
+    # panel-by-panel F1 model and a fresh solve of the damaged configuration (F2)
+    s = transport_system
+    d = TipLoss("Wing", "right", strips=3).resolve(s.lattice)
+    keep = np.ones(s.n, bool)
+    keep[d.removed] = False
+    panels = np.flatnonzero(neighbourhood(s.lattice, ~keep, 2))
+    ref = damaged_basis(s, keep, "exact")
+    f1 = CirculationAero(s, ref, panels, 0.02, dict(CONTROLS))
+    dg = np.linspace(-8, 3, panels.size)
+    fast, jf = f1.forces_and_gradient(139.0, 0.08, 0.03, RHO, dg)
+    slow, js = f1.forces_and_gradient_by_panels(139.0, 0.08, 0.03, RHO, dg)
+    np.testing.assert_allclose(fast, slow, rtol=1e-10)
+    np.testing.assert_allclose(jf, js, rtol=1e-8, atol=1e-9)
+    f2 = DamageSizeAero(s, d, MethodOptions("exact"), 0.02, dict(CONTROLS))
+    truth = ConfigurationAero(s, s.solve_full(keep), 0.02, dict(CONTROLS))
+    got, _ = f2.forces_and_gradient(139.0, 0.08, 0.03, RHO, float(d.size))
+    np.testing.assert_allclose(got, truth.forces(139.0, 0.08, 0.03, RHO), rtol=1e-10)
+    # a change of the held deflections (the measured-controls option) is seen at once
+    f2.controls = {**CONTROLS, "aileron": -4.0}
+    truth.controls = f2.controls
+    got, _ = f2.forces_and_gradient(139.0, 0.08, 0.03, RHO, float(d.size))
+    np.testing.assert_allclose(got, truth.forces(139.0, 0.08, 0.03, RHO), rtol=1e-10)
+
+
+def test_joseph_update_equals_filterpy():
+    # filterpy's ExtendedKalmanFilter.update is the reference implementation of the same
+    # equations (an independent code; only the heading-residual wrap is ours)
+    rng = np.random.default_rng(4)
+    n, m = 8, 5
+    a = rng.normal(size=(n, n))
+    p = a @ a.T + n * np.eye(n)
+    b = rng.normal(size=(m, m))
+    r = b @ b.T + np.eye(m)
+    h = rng.normal(size=(m, n))
+    x = rng.normal(size=n)
+    z = rng.normal(size=m)
+    kf = ExtendedKalmanFilter(dim_x=n, dim_z=m)
+    kf.x, kf.P, kf.R = x.copy(), p.copy(), r
+    kf.update(z, lambda _x: h, lambda xx: h @ xx)
+    x1, p1, nis = joseph_update(x, p, z - h @ x, h, r)
+    np.testing.assert_allclose(x1, kf.x, rtol=1e-12)
+    np.testing.assert_allclose(p1, kf.P, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(nis, kf.y @ kf.SI @ kf.y, rtol=1e-12)

@@ -10,24 +10,15 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import AIRCRAFT
 
 from testbed.airframe import AirframeAero
 from testbed.compare import compare
-from testbed.geometry import load_geometry
 from testbed.inner_loop import InnerLoop
 from testbed.inputs import information_enhancing
 from testbed.jsbsim_host import KT, HostError, JSBSimHost
-from testbed.lattice import build_lattice
 from testbed.run import run_scenario
 from testbed.scenario import load_scenario
 from testbed.sixdof import SixDofAircraft
-from testbed.vlm import VLMSystem
-
-
-@pytest.fixture(scope="module")
-def transport_system():
-    return VLMSystem(build_lattice(load_geometry(AIRCRAFT / "transport" / "transport-vlm.toml")))
 
 
 def aircraft(system):
