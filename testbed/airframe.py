@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from testbed.dvlm import damaged_basis
-from testbed.vlm import CirculationBasis, FlightCondition, VLMSystem
+from testbed.errors import InputError
+from testbed.vlm import CirculationBasis, VLMSystem
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,7 @@ class AirframeAero:
                 cd[la.surface == la.surface_names.index(name)] = value
         self._cd_area = cd * la.area  # m², per panel
         self._arm = la.centroid - system.ref_point
+        self._control_names = [c.name for c in la.controls]
         self._configs: dict[bytes, tuple[CirculationBasis, float, np.ndarray]] = {}
 
     def configuration(self, keep: np.ndarray) -> tuple[CirculationBasis, float, np.ndarray]:
@@ -96,32 +98,33 @@ class AirframeAero:
         s = self.system
         basis, cd_area, cd_moment = self.configuration(keep)
         p, q, r = rates
-        fc = FlightCondition(
-            alpha=alpha,
-            beta=beta,
-            pb2v=p * s.bref / (2 * speed),
-            qc2v=q * s.cref / (2 * speed),
-            rb2v=r * s.bref / (2 * speed),
-            controls={k: math.degrees(v) for k, v in deflections.items()},
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        cb, sb = math.cos(beta), math.sin(beta)
+        # unknowns z = e ⊗ (V∞, Ω/V) in the geometry frame (x aft, z up: Ω = (−p, q, −r))
+        names = self._control_names
+        if len(deflections) != len(names) or not all(n in deflections for n in names):
+            raise InputError(f"surface deflections {sorted(deflections)} do not match the "
+                             f"lattice's controls {names}")  # fmt: skip
+        z = s.unknowns_from(
+            (ca * cb, -sb, sa * cb, -p / speed, q / speed, -r / speed),
+            [1.0] + [deflections[n] for n in names],
         )
-        cf, cm = s.body_coefficients(basis, fc)
+        cfx, cfy, cfz, cml, cmm, cmn = s.body_coefficients_z(basis, z).tolist()
         qbar = 0.5 * density * speed * speed
         qs = qbar * s.sref
         pm = self.profile
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        cb, sb = math.cos(beta), math.sin(beta)
         # freestream direction, geometry frame; profile + fuselage drag along it, with the
         # profile drag's arms (Σ cd A (centroid − ref) × d); body = (−x, y, −z) of geometry
         d0, d1, d2 = ca * cb, -sb, sa * cb
         drag_extra = qbar * (cd_area + pm.fuselage_cd * s.sref)
-        m0, m1, m2 = cd_moment
+        m0, m1, m2 = cd_moment.tolist()
         ax, ay, az = m1 * d2 - m2 * d1, m2 * d0 - m0 * d2, m0 * d1 - m1 * d0
-        fx = qs * cf[0] - drag_extra * d0
-        fy = qs * cf[1] + drag_extra * d1 + qs * pm.fuselage_cy_beta * beta
-        fz = qs * cf[2] - drag_extra * d2
-        mx = qs * s.bref * cm[0] - qbar * ax
-        my = qs * s.cref * (cm[1] + pm.fuselage_cm0 + pm.fuselage_cm_alpha * alpha) + qbar * ay
-        mz = qs * s.bref * (cm[2] + pm.fuselage_cn_beta * beta) - qbar * az
+        fx = qs * cfx - drag_extra * d0
+        fy = qs * cfy + drag_extra * d1 + qs * pm.fuselage_cy_beta * beta
+        fz = qs * cfz - drag_extra * d2
+        mx = qs * s.bref * cml - qbar * ax
+        my = qs * s.cref * (cmm + pm.fuselage_cm0 + pm.fuselage_cm_alpha * alpha) + qbar * ay
+        mz = qs * s.bref * (cmn + pm.fuselage_cn_beta * beta) - qbar * az
         # wind-axis L, D, S: the geometry-frame force (−fx, fy, −fz) on the lift, drag and
         # side directions (VLMSystem.wind_axes)
         lift = fx * sa - fz * ca

@@ -18,14 +18,13 @@ Three views of the same lattice, one per use:
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from testbed.damage import ResolvedDamage
 from testbed.dvlm import MethodOptions, damaged_basis
-from testbed.vlm import CirculationBasis, FlightCondition, VLMSystem, reduce_forms
+from testbed.vlm import CirculationBasis, FlightCondition, VLMSystem
 
 Forces = tuple[float, float, float]
 
@@ -37,32 +36,6 @@ def _fc(alpha: float, beta: float, controls: dict[str, float]) -> FlightConditio
 def dynamic_pressure_area(system: VLMSystem, speed: float, density: float) -> float:
     """q S_ref (N per unit coefficient)."""
     return 0.5 * density * speed * speed * system.sref
-
-
-class HeldControlForms:
-    """Force forms reduced to the freestream direction U (:func:`~testbed.vlm.reduce_forms`)
-    for one set of held control deflections, cached by name; all rebuilt when the
-    deflections change (the measured-controls option changes them every step). With no body
-    rates in the point-mass model this turns an O(nz²) evaluation into O(3²)."""
-
-    def __init__(self, system: VLMSystem):
-        self.system = system
-        self._key: tuple | None = None
-        self._map = np.zeros((system.nz, 3))
-        self._cache: dict[object, np.ndarray] = {}
-
-    def get(
-        self, controls: dict[str, float], name: object, forms: Callable[[], np.ndarray]
-    ) -> np.ndarray:
-        """The reduced ``forms()`` (evaluated only on a cache miss) at ``controls`` (deg)."""
-        key = tuple(controls.items())
-        if key != self._key:
-            self._key, self._cache = key, {}
-            self._map = self.system.freestream_map(controls)
-        r = self._cache.get(name)
-        if r is None:
-            r = self._cache[name] = reduce_forms(forms(), self._map)
-        return r
 
 
 @dataclass
@@ -101,14 +74,9 @@ class CirculationAero:
 
     def __post_init__(self) -> None:
         q, _ = self.system.extended_quadratic_forms(self.reference, self.panels)
-        self._q = q[0:3]  # force coefficients (geometry frame), quadratic in [z, y]
-        self._forms = HeldControlForms(self.system)
-
-    def _load_forms(self) -> np.ndarray:
-        """(2, 3, nz + k, nz + k): the force forms in [z, y] and their symmetrised copy (for
-        the gradient in y)."""
-        r = self._q
-        return np.stack([r, r + r.transpose(0, 2, 1)])
+        nz = self.system.nz
+        self._q = q[0:3]  # force coefficients (geometry frame), quadratic in w = [z, y]
+        self._dq = (q[0:3] + q[0:3].transpose(0, 2, 1))[:, nz:, :]  # ∂(wᵀ Q w)/∂y = this @ w
 
     def forces_and_gradient(
         self,
@@ -120,19 +88,17 @@ class CirculationAero:
         gradient: bool = True,
     ) -> tuple[Forces, np.ndarray | None]:
         """(L, D, S) in N and ∂(L, D, S)/∂δΓ (3, len(panels)) in N/(m²/s) (None if not
-        ``gradient``), from the extended quadratic forms reduced to [U, δΓ/V] (same model
-        as :meth:`forces_and_gradient_by_panels`)."""
+        ``gradient``), from the extended quadratic forms (same model as
+        :meth:`forces_and_gradient_by_panels`)."""
         s = self.system
-        axes = s.wind_axes(alpha, beta)  # rows: lift, drag (= U), side directions
-        r, rs = self._forms.get(self.controls, "loads", self._load_forms)
-        w = np.concatenate([axes[1], dgamma / speed])
-        c = axes @ ((r @ w) @ w)
+        axes = s.wind_axes(alpha, beta)  # rows: lift, drag, side directions
+        w = np.concatenate([s.steady_unknowns(alpha, beta, self.controls), dgamma / speed])
+        c = axes @ ((self._q @ w) @ w)
         qs = dynamic_pressure_area(s, speed, density)
         forces = (qs * c[0], qs * (c[1] + self.parasite_cd), qs * c[2])
         if not gradient:
             return forces, None
-        dcf = rs[:, 3:, :] @ w  # (3, k): ∂cf/∂y
-        return forces, qs / speed * (axes @ dcf)
+        return forces, qs / speed * (axes @ (self._dq @ w))
 
     def _solution(self, speed: float, alpha: float, beta: float, dgamma: np.ndarray):
         fc = _fc(alpha, beta, self.controls)
@@ -186,9 +152,7 @@ class DamageSizeAero:
     parasite_cd: float = 0.0
     controls: dict[str, float] = field(default_factory=dict)  # held deflections, deg
     _bases: dict[int, CirculationBasis] = field(default_factory=dict, repr=False)
-
-    def __post_init__(self) -> None:
-        self._forms = HeldControlForms(self.system)
+    _pairs: dict[tuple[int, int], np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def theta_max(self) -> float:
@@ -203,22 +167,22 @@ class DamageSizeAero:
         return self._bases[n]
 
     def _force_forms(self, n0: int, n1: int) -> np.ndarray:
-        """(2, 3, 3, 3): the force forms in U of sizes n0 and n1 at the held controls."""
-        return self._forms.get(
-            self.controls,
-            (n0, n1),
-            lambda: np.stack([self.basis(n0).Q[0:3], self.basis(n1).Q[0:3]]),
-        )
+        """(2, 3, nz, nz): the force forms of sizes n0 and n1, stacked (one product for
+        both; at most θ_max + 1 pairs)."""
+        pair = self._pairs.get((n0, n1))
+        if pair is None:
+            pair = self._pairs[(n0, n1)] = np.stack([self.basis(n0).Q[0:3], self.basis(n1).Q[0:3]])
+        return pair
 
     def forces_and_gradient(
         self, speed: float, alpha: float, beta: float, density: float, theta: float
     ) -> tuple[Forces, np.ndarray]:
         """(L, D, S) in N at size θ and ∂(L, D, S)/∂θ (3,) in N per panel."""
         n0, n1, w = self.damage.interpolation(theta)
-        axes = self.system.wind_axes(alpha, beta)  # rows: lift, drag (= U), side
-        u = axes[1]
-        c01 = ((self._force_forms(n0, n1) @ u) @ u) @ axes.T  # (2, 3): sizes n0, n1
-        qs = dynamic_pressure_area(self.system, speed, density)
+        s = self.system
+        z = s.steady_unknowns(alpha, beta, self.controls)
+        c01 = ((self._force_forms(n0, n1) @ z) @ z) @ s.wind_axes(alpha, beta).T  # (2, 3)
+        qs = dynamic_pressure_area(s, speed, density)
         c = (1.0 - w) * c01[0] + w * c01[1]
         c[1] += self.parasite_cd
         return tuple(qs * c), qs * (c01[1] - c01[0])

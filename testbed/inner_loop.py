@@ -22,8 +22,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from testbed.atmosphere import G0
 from testbed.jsbsim_host import HostState
 
@@ -64,7 +62,7 @@ class InnerLoop:
         self.eff = eff
         self.trim = dict(trim)
         self.g = gains or LoopGains()
-        self.integral = np.zeros(3)  # α, φ, β errors
+        self.integral = [0.0, 0.0, 0.0]  # ∫ of the α, φ, β errors (rad·s)
         self.last = dict(trim)
 
     def commands(self, s: HostState, alpha_cmd: float, beta_cmd: float, phi_cmd: float,
@@ -73,26 +71,23 @@ class InnerLoop:
         g, e = self.g, self.eff
         qbar = 0.5 * s.density * s.speed * s.speed
         p, q, r = s.rates
-        err = np.array([alpha_cmd - s.alpha, phi_cmd - s.phi, beta_cmd - s.beta])
+        err = (alpha_cmd - s.alpha, phi_cmd - s.phi, beta_cmd - s.beta)
+        integral = self.integral
         r_turn = G0 * math.sin(s.phi) * math.cos(s.theta) / s.speed
-        qdd = (
-            g.omega_alpha**2 * err[0]
-            + g.ki_alpha * self.integral[0]
-            - 2 * g.zeta * g.omega_alpha * q
-        )
-        pdd = g.omega_phi**2 * err[1] + g.ki_phi * self.integral[1] - 2 * g.zeta * g.omega_phi * p
-        rdd = (-(g.omega_beta**2) * err[2] - g.ki_beta * self.integral[2]
+        qdd = g.omega_alpha**2 * err[0] + g.ki_alpha * integral[0] - 2 * g.zeta * g.omega_alpha * q
+        pdd = g.omega_phi**2 * err[1] + g.ki_phi * integral[1] - 2 * g.zeta * g.omega_phi * p
+        rdd = (-(g.omega_beta**2) * err[2] - g.ki_beta * integral[2]
                - 2 * g.zeta * g.omega_beta * (r - r_turn))  # fmt: skip
-        raw = {
-            "elevator": self.trim["elevator"] + e.iyy * qdd / (qbar * e.m_de),
-            "aileron": self.trim["aileron"] + e.ixx * pdd / (qbar * e.l_da),
-            "rudder": self.trim["rudder"] + e.izz * rdd / (qbar * e.n_dr),
-        }
+        raw = (
+            ("elevator", self.trim["elevator"] + e.iyy * qdd / (qbar * e.m_de)),
+            ("aileron", self.trim["aileron"] + e.ixx * pdd / (qbar * e.l_da)),
+            ("rudder", self.trim["rudder"] + e.izz * rdd / (qbar * e.n_dr)),
+        )
         out = {}
-        for k, (name, value) in enumerate(raw.items()):
+        for k, (name, value) in enumerate(raw):
             lim = g.limits[name]
             out[name] = min(max(value, -lim), lim)
             if abs(value) < lim:  # anti-windup: integrate only off the stops
-                self.integral[k] += err[k] * dt
+                integral[k] += err[k] * dt
         self.last = out
         return out

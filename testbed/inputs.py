@@ -55,7 +55,12 @@ class Channel:
     steps: tuple[Step, ...] = ()
 
     def __call__(self, t: float) -> float:
-        return self.base + sum(s(t) for s in self.sinusoids) + sum(s(t) for s in self.steps)
+        value = self.base
+        for s in self.sinusoids:
+            value += s(t)
+        for s in self.steps:
+            value += s(t)
+        return value
 
 
 @dataclass(frozen=True)

@@ -83,6 +83,9 @@ _WRITE = {
 }
 
 
+Vector3 = tuple[float, float, float]
+
+
 @dataclass
 class HostState:
     """The six-DOF state at one instant, SI units and radians (body axes x fwd, z down)."""
@@ -94,9 +97,9 @@ class HostState:
     phi: float
     theta: float
     psi: float
-    rates: np.ndarray  # p, q, r
-    velocity_body: np.ndarray  # u, v, w
-    accel_body: np.ndarray  # udot, vdot, wdot (body-frame derivative of the body velocity)
+    rates: Vector3  # p, q, r
+    velocity_body: Vector3  # u, v, w
+    accel_body: Vector3  # udot, vdot, wdot (body-frame derivative of the body velocity)
     gamma: float
     chi: float
     north: float
@@ -107,38 +110,36 @@ class HostState:
     thrust: float
     mass: float
 
-    def path_rates(self) -> np.ndarray:
-        """[V̇, γ̇, χ̇] formed from the accelerations (JSBSIM-NOTES): a_ned = T_b→ned
+    def path_rates(self) -> tuple[float, float, float]:
+        """(V̇, γ̇, χ̇) formed from the accelerations (JSBSIM-NOTES): a_ned = T_b→ned
         (uvw_dot + ω × uvw); V̇ = v·a/V, γ̇ = (−a_d v_h + v_d v̇_h)/V², χ̇ = (v_n a_e −
-        v_e a_n)/v_h² (flat Earth; JSBSim's round Earth differs by ~V/R)."""
+        v_e a_n)/v_h² (flat Earth; JSBSim's round Earth differs by ~V/R). Scalar arithmetic:
+        this runs at every host step."""
         (p, q, r), (u, v, w) = self.rates, self.velocity_body
-        a_body = self.accel_body + np.array([q * w - r * v, r * u - p * w, p * v - q * u])
+        du, dv, dw = self.accel_body
+        a_body = (du + q * w - r * v, dv + r * u - p * w, dw + p * v - q * u)
         t = body_to_ned(self.phi, self.theta, self.psi)
-        vel = t @ self.velocity_body
-        acc = t @ a_body
-        vn, ve, vd = vel
-        an, ae, ad = acc
-        v = float(np.linalg.norm(vel))
+        vn, ve, vd = (row[0] * u + row[1] * v + row[2] * w for row in t)
+        an, ae, ad = (row[0] * a_body[0] + row[1] * a_body[1] + row[2] * a_body[2] for row in t)
+        v2 = vn * vn + ve * ve + vd * vd
         vh2 = vn * vn + ve * ve
         vh = math.sqrt(vh2)
-        vdot = float(vel @ acc) / v
+        vdot = (vn * an + ve * ae + vd * ad) / math.sqrt(v2)
         vh_dot = (vn * an + ve * ae) / vh
-        gamma_dot = (-ad * vh + vd * vh_dot) / (v * v)
+        gamma_dot = (-ad * vh + vd * vh_dot) / v2
         chi_dot = (vn * ae - ve * an) / vh2
-        return np.array([vdot, gamma_dot, chi_dot])
+        return vdot, gamma_dot, chi_dot
 
 
-def body_to_ned(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Rotation matrix body → north-east-down (3-2-1 Euler angles)."""
+def body_to_ned(phi: float, theta: float, psi: float) -> tuple[Vector3, Vector3, Vector3]:
+    """Rotation matrix body → north-east-down (3-2-1 Euler angles), as three rows."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    return np.array(
-        [
-            [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
-            [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
-            [-st, sf * ct, cf * ct],
-        ]
+    return (
+        (ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp),
+        (ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp),
+        (-st, sf * ct, cf * ct),
     )
 
 
@@ -188,12 +189,11 @@ class JSBSimHost:
 
     def set_loads(self, force_body: np.ndarray, moment_body: np.ndarray) -> None:
         """Body-axis aerodynamic force (N) and moment (N·m about AERORP)."""
-        f = force_body / LBF
-        m = moment_body / (LBF * FT)
-        for k, v in zip(("fx", "fy", "fz"), f, strict=True):
-            self.set(k, v)
-        for k, v in zip(("l", "m", "n"), m, strict=True):
-            self.set(k, v)
+        r = self._r
+        for k, v in zip(("fx", "fy", "fz"), force_body.tolist(), strict=True):
+            r[k].set_double_value(v / LBF)
+        for k, v in zip(("l", "m", "n"), moment_body.tolist(), strict=True):
+            r[k].set_double_value(v / (LBF * FT))
 
     def set_surface_commands(self, elevator: float, aileron: float, rudder: float) -> None:
         self.set("elevator_cmd", elevator)
@@ -214,9 +214,9 @@ class JSBSimHost:
             phi=g("phi"),
             theta=g("theta"),
             psi=g("psi"),
-            rates=np.array([g("p"), g("q"), g("r")]),
-            velocity_body=np.array([g("u"), g("v"), g("w")]) * FT,
-            accel_body=np.array([g("udot"), g("vdot"), g("wdot")]) * FT,
+            rates=(g("p"), g("q"), g("r")),
+            velocity_body=(g("u") * FT, g("v") * FT, g("w") * FT),
+            accel_body=(g("udot") * FT, g("vdot") * FT, g("wdot") * FT),
             gamma=g("gamma"),
             chi=g("chi"),
             north=g("north") * FT,
@@ -287,5 +287,5 @@ class JSBSimHost:
             self.set("fcs_enabled", 1.0)
             # only the accelerations change in the frozen pass
             g = self.get
-            state.accel_body = np.array([g("udot"), g("vdot"), g("wdot")]) * FT
+            state.accel_body = (g("udot") * FT, g("vdot") * FT, g("wdot") * FT)
         return state

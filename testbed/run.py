@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 from tqdm import tqdm
 
@@ -367,9 +368,9 @@ class Record:
     def row(self, ekf: DamageEKF, t: float, u: np.ndarray, truth) -> list[float]:
         x_true, f_true = truth
         xe = ekf.x
-        sig = ekf.sigma
+        sig = ekf.sigma.tolist()
         forces = ekf.forces(u)
-        err = np.array(forces) - np.array(f_true)
+        err = [float(a - b) for a, b in zip(forces, f_true, strict=True)]
         e = xe[:N_STATE] - x_true
         e[2] = math.remainder(e[2], 2 * math.pi)
         th_true = self._true_param(ekf, x_true, u, t)
@@ -385,9 +386,10 @@ class Record:
         a["th"].append(th.copy())
         a["th_true"].append(th_true)
         a["nees_p"].append(nees_p)
-        row = [t, *xe[:N_STATE], *sig[:N_STATE], *forces, *err, ekf.nis, nees]
+        row = [t, *xe[:N_STATE].tolist(), *sig[:N_STATE], *map(float, forces), *err, ekf.nis,
+               nees]  # fmt: skip
         if th.size == 1:
-            row += [th[0], sig[N_STATE]]
+            row += [float(th[0]), sig[N_STATE]]
         else:
             d = th - th_true
             row += [math.sqrt(float(th @ th) / th.size), math.sqrt(float(d @ d) / th.size)]
@@ -452,18 +454,18 @@ class Record:
         return out
 
 
+@nb.njit(cache=True)
 def _nees(p: np.ndarray, e_state: np.ndarray, e_param: np.ndarray) -> tuple[float, float]:
     """Normalised estimation error squared of the motion states and of the parameters, each
-    against its own marginal covariance block (one solve with the block-diagonal matrix)."""
-    blocks = np.zeros_like(p)
-    blocks[:N_STATE, :N_STATE] = p[:N_STATE, :N_STATE]
-    blocks[N_STATE:, N_STATE:] = p[N_STATE:, N_STATE:]
-    e = np.concatenate([e_state, e_param])
-    try:
-        terms = e * np.linalg.solve(blocks, e)
-    except np.linalg.LinAlgError:
-        return float("nan"), float("nan")
-    return float(terms[:N_STATE].sum()), float(terms[N_STATE:].sum())
+    against its own marginal covariance block (NaN where a block is singular)."""
+    out = [np.nan, np.nan]
+    for k, (block, e) in enumerate(((p[:N_STATE, :N_STATE], e_state),
+                                    (p[N_STATE:, N_STATE:], e_param))):  # fmt: skip
+        try:
+            out[k] = float(e @ np.linalg.solve(np.ascontiguousarray(block), e))
+        except Exception:  # noqa: BLE001 — numba raises a plain LinAlgError
+            pass
+    return out[0], out[1]
 
 
 def _converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float):

@@ -23,7 +23,7 @@ axes, about the reference point.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -37,6 +37,7 @@ from testbed.vectors import cross, cross_columns, skew
 
 # geometry frame (x aft, y right, z up) -> body frame (x fwd, y right, z down)
 GEOM_TO_BODY = np.diag([-1.0, 1.0, -1.0])
+BODY_SIGNS = np.array([-1.0, 1.0, -1.0, -1.0, 1.0, -1.0])  # force and moment, geometry → body
 
 
 @dataclass(frozen=True)
@@ -168,29 +169,38 @@ class VLMSystem:
 
     def unknowns(self, fc: FlightCondition) -> np.ndarray:
         """z = [U, δ_1 U, …] for a flight condition (U per unit speed, geometry frame)."""
-        z = np.zeros(self.nz)
         ca, sa = math.cos(fc.alpha), math.sin(fc.alpha)
         cb, sb = math.cos(fc.beta), math.sin(fc.beta)
-        z[0:3] = (ca * cb, -sb, sa * cb)
+        u = [ca * cb, -sb, sa * cb, 0.0, 0.0, 0.0]
         if fc.pb2v or fc.qc2v or fc.rb2v:
             p, q, r = fc.body_rates_nondim()
-            z[3:6] = (-2.0 * p / self.bref, 2.0 * q / self.cref, -2.0 * r / self.bref)
-        for name, value in fc.controls.items():
-            k = self._control_column(name)
-            z[k : k + 6] = math.radians(value) * z[0:6]
-        return z
+            u[3:6] = (-2.0 * p / self.bref, 2.0 * q / self.cref, -2.0 * r / self.bref)
+        return self.unknowns_from(u, self.control_vector(fc.controls))
 
-    def freestream_map(self, controls: Mapping[str, float]) -> np.ndarray:
-        """M (nz, 3) with z = M U: :meth:`unknowns` at zero body rates as a linear map of the
-        freestream direction U (geometry frame, per unit speed) for ``controls`` in degrees.
-        The point-mass filters' model has no body rates, so their quadratic forms reduce to
-        3 × 3 forms in U (:func:`reduce_forms`)."""
-        m = np.zeros((self.nz, 3))
-        m[0:3] = np.eye(3)
+    def steady_unknowns(
+        self, alpha: float, beta: float, controls: Mapping[str, float]
+    ) -> np.ndarray:
+        """:meth:`unknowns` at zero body rates (the point-mass model's case), controls in
+        degrees; the filters' hot path, without building a :class:`FlightCondition`."""
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        cb, sb = math.cos(beta), math.sin(beta)
+        return self.unknowns_from(
+            (ca * cb, -sb, sa * cb, 0.0, 0.0, 0.0), self.control_vector(controls)
+        )
+
+    def control_vector(self, controls: Mapping[str, float]) -> list[float]:
+        """e = [1, δ_1, …, δ_K] (radians, lattice order) from deflections in degrees by name;
+        an unknown name raises, naming the known ones."""
+        e = [1.0] + [0.0] * len(self.lattice.controls)
         for name, value in controls.items():
-            k = self._control_column(name)
-            m[k : k + 3] = math.radians(value) * np.eye(3)
-        return m
+            e[self._control_column(name) // 6] = math.radians(value)
+        return e
+
+    @staticmethod
+    def unknowns_from(u: Sequence[float], e: Sequence[float]) -> np.ndarray:
+        """z = e ⊗ U for U = (V∞, Ω̂) (6, geometry frame, per unit speed; Ω̂ = Ω/V in 1/m)
+        and e = [1, δ_1, …, δ_K] (control deflections in radians, in lattice order)."""
+        return np.multiply.outer(e, u).ravel()
 
     def _control_column(self, name: str) -> int:
         """First column of control ``name``'s block δ_k U in z."""
@@ -218,11 +228,16 @@ class VLMSystem:
     def body_coefficients(
         self, basis: CirculationBasis, fc: FlightCondition
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Body-axis [CX, CY, CZ] and [Cl, Cm, Cn] only (the six-DOF host's hot path; the
-        same values as :meth:`coefficients`)."""
-        z = self.unknowns(fc)
-        v = (basis.Q[0:6] @ z) @ z
-        return GEOM_TO_BODY @ v[0:3], GEOM_TO_BODY @ v[3:6]
+        """Body-axis [CX, CY, CZ] and [Cl, Cm, Cn] only (the same values as
+        :meth:`coefficients`)."""
+        v = self.body_coefficients_z(basis, self.unknowns(fc))
+        return v[0:3], v[3:6]
+
+    @staticmethod
+    def body_coefficients_z(basis: CirculationBasis, z: np.ndarray) -> np.ndarray:
+        """[CX, CY, CZ, Cl, Cm, Cn] (6,) in body axes for an unknown vector z already formed
+        (the six-DOF host's hot path)."""
+        return BODY_SIGNS * ((basis.Q[0:6] @ z) @ z)
 
     def wind_force_coefficients_z(
         self, basis: CirculationBasis, z: np.ndarray, alpha: float, beta: float
@@ -573,16 +588,3 @@ class VLMSystem:
         cy = -2.0 * (gs * dz).sum() / self.sref
         cd = (gs * (dz * vys - dy * vzs)).sum() / self.sref
         return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}
-
-
-def reduce_forms(forms: np.ndarray, z_map: np.ndarray) -> np.ndarray:
-    """Quadratic forms in w = [z, y] (…, nz + k, nz + k) rewritten as forms in [U, y]
-    (…, 3 + k, 3 + k) for z = M U (M = ``z_map`` from :meth:`VLMSystem.freestream_map`); the
-    k trailing variables y (free circulations, :meth:`VLMSystem.extended_quadratic_forms`)
-    pass through unchanged."""
-    nz = z_map.shape[0]
-    k = forms.shape[-1] - nz
-    t = np.zeros((nz + k, 3 + k))
-    t[:nz, :3] = z_map
-    t[nz:, 3:] = np.eye(k)
-    return t.T @ forms @ t

@@ -115,17 +115,17 @@ def test_circulation_quadratic_forms_equal_panel_sums(paper_wing):
 CONTROLS = {"aileron": 2.0, "elevator": -3.0, "rudder": 1.5}  # deg
 
 
-def test_freestream_map_reproduces_the_unknowns(transport_system):
-    # z = M U at zero body rates, with every control deflected
+def test_steady_unknowns_are_the_unknowns(transport_system):
     s = transport_system
     fc = FlightCondition(alpha=0.07, beta=-0.03, controls=CONTROLS)
-    u = s.wind_axes(fc.alpha, fc.beta)[1]  # the freestream direction
-    np.testing.assert_allclose(s.freestream_map(CONTROLS) @ u, s.unknowns(fc), rtol=0, atol=1e-15)
+    got = s.steady_unknowns(fc.alpha, fc.beta, CONTROLS)
+    np.testing.assert_array_equal(got, s.unknowns(fc))
+    assert abs(got[6:9]).max() > 0  # every control block is filled
 
 
-def test_reduced_forms_with_controls_equal_the_full_models(transport_system):
-    # the filters' loads, evaluated on 3 × 3 forms in U, against the independent paths: the
-    # panel-by-panel F1 model and a fresh solve of the damaged configuration (F2)
+def test_filter_loads_with_controls_equal_the_full_models(transport_system):
+    # the filters' fast loads, with every control deflected, against the independent paths:
+    # the panel-by-panel F1 model and a fresh solve of the damaged configuration (F2)
     s = transport_system
     d = TipLoss("Wing", "right", strips=3).resolve(s.lattice)
     keep = np.ones(s.n, bool)

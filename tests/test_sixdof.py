@@ -11,14 +11,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from testbed.airframe import AirframeAero
+from testbed.airframe import AirframeAero, ProfileModel
 from testbed.compare import compare
+from testbed.errors import InputError
 from testbed.inner_loop import InnerLoop
 from testbed.inputs import information_enhancing
 from testbed.jsbsim_host import KT, HostError, JSBSimHost
 from testbed.run import run_scenario
 from testbed.scenario import load_scenario
 from testbed.sixdof import SixDofAircraft
+from testbed.vlm import FlightCondition
 
 
 def aircraft(system):
@@ -81,6 +83,36 @@ def test_tip_damage_stays_controlled(transport_system):
     jump = rows[(rows[:, 0] >= 10.0) & (rows[:, 0] < 10.02), 4]
     # losing the right tip at positive lift rolls right (Cl > 0): a positive moment step
     assert jump.max() - rows[before, 4].mean() > 1e5
+
+
+def test_airframe_loads_equal_the_lattice_coefficients(transport_system):
+    # with the profile/fuselage model switched off, the host's fast loads are the lattice's
+    # body-axis coefficients (the AVL-validated general path) at the same rates, deflections
+    s = transport_system
+    off = ProfileModel(section_cd={}, fuselage_cd=0.0, fuselage_cm_alpha=0.0,
+                       fuselage_cy_beta=0.0, fuselage_cn_beta=0.0)  # fmt: skip
+    aero = AirframeAero(s, off)
+    speed, rho, alpha, beta = 128.0, 0.9, 0.06, -0.02
+    rates = (0.05, -0.02, 0.03)
+    defl = {"elevator": -0.03, "aileron": 0.02, "rudder": 0.01}
+    keep = np.ones(s.n, bool)
+    keep[185:200] = False
+    ld = aero.loads(keep, speed, rho, alpha, beta, rates, defl)
+    fc = FlightCondition(
+        alpha=alpha, beta=beta, pb2v=rates[0] * s.bref / (2 * speed),
+        qc2v=rates[1] * s.cref / (2 * speed), rb2v=rates[2] * s.bref / (2 * speed),
+        controls={k: math.degrees(v) for k, v in defl.items()},
+    )  # fmt: skip
+    c = s.coefficients(s.solve_full(keep), fc)
+    qs = 0.5 * rho * speed**2 * s.sref
+    np.testing.assert_allclose(ld.force, qs * np.array([c.CX, c.CY, c.CZ]), rtol=1e-9)
+    np.testing.assert_allclose(
+        ld.moment, qs * np.array([s.bref * c.Cl, s.cref * c.Cm, s.bref * c.Cn]), rtol=1e-9
+    )
+    np.testing.assert_allclose([ld.lift, ld.drag, ld.side], qs * np.array([c.CL, c.CD, c.CS]),
+                               rtol=1e-9)  # fmt: skip
+    with pytest.raises(InputError, match="do not match"):
+        aero.loads(keep, speed, rho, alpha, beta, rates, {"elevator": 0.0})
 
 
 def test_missing_and_broken_aircraft_files(tmp_path):
