@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 
 from testbed.damage import ResolvedDamage
@@ -76,7 +77,8 @@ class CirculationAero:
         q, _ = self.system.extended_quadratic_forms(self.reference, self.panels)
         nz = self.system.nz
         self._q = q[0:3]  # force coefficients (geometry frame), quadratic in w = [z, y]
-        self._dq = (q[0:3] + q[0:3].transpose(0, 2, 1))[:, nz:, :]  # ∂(wᵀ Q w)/∂y = this @ w
+        # ∂(wᵀ Q w)/∂y = this @ w
+        self._dq = np.ascontiguousarray((q[0:3] + q[0:3].transpose(0, 2, 1))[:, nz:, :])
 
     def forces_and_gradient(
         self,
@@ -93,12 +95,12 @@ class CirculationAero:
         s = self.system
         axes = s.wind_axes(alpha, beta)  # rows: lift, drag, side directions
         w = np.concatenate([s.steady_unknowns(alpha, beta, self.controls), dgamma / speed])
-        c = axes @ ((self._q @ w) @ w)
+        cl, cd, cs = wind_quadratic(self._q, w, axes)
         qs = dynamic_pressure_area(s, speed, density)
-        forces = (qs * c[0], qs * (c[1] + self.parasite_cd), qs * c[2])
+        forces = (qs * cl, qs * (cd + self.parasite_cd), qs * cs)
         if not gradient:
             return forces, None
-        return forces, qs / speed * (axes @ (self._dq @ w))
+        return forces, wind_linear(self._dq, w, axes, qs / speed)
 
     def _solution(self, speed: float, alpha: float, beta: float, dgamma: np.ndarray):
         fc = _fc(alpha, beta, self.controls)
@@ -152,7 +154,6 @@ class DamageSizeAero:
     parasite_cd: float = 0.0
     controls: dict[str, float] = field(default_factory=dict)  # held deflections, deg
     _bases: dict[int, CirculationBasis] = field(default_factory=dict, repr=False)
-    _pairs: dict[tuple[int, int], np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def theta_max(self) -> float:
@@ -166,14 +167,6 @@ class DamageSizeAero:
             self._bases[n] = damaged_basis(self.system, keep, o.method, o.rings, o.sweeps, o.group3)
         return self._bases[n]
 
-    def _force_forms(self, n0: int, n1: int) -> np.ndarray:
-        """(2, 3, nz, nz): the force forms of sizes n0 and n1, stacked (one product for
-        both; at most θ_max + 1 pairs)."""
-        pair = self._pairs.get((n0, n1))
-        if pair is None:
-            pair = self._pairs[(n0, n1)] = np.stack([self.basis(n0).Q[0:3], self.basis(n1).Q[0:3]])
-        return pair
-
     def forces_and_gradient(
         self, speed: float, alpha: float, beta: float, density: float, theta: float
     ) -> tuple[Forces, np.ndarray]:
@@ -181,11 +174,13 @@ class DamageSizeAero:
         n0, n1, w = self.damage.interpolation(theta)
         s = self.system
         z = s.steady_unknowns(alpha, beta, self.controls)
-        c01 = ((self._force_forms(n0, n1) @ z) @ z) @ s.wind_axes(alpha, beta).T  # (2, 3)
+        axes = s.wind_axes(alpha, beta)
+        c0 = wind_quadratic(self.basis(n0).Q, z, axes)
+        c1 = wind_quadratic(self.basis(n1).Q, z, axes)
         qs = dynamic_pressure_area(s, speed, density)
-        c = (1.0 - w) * c01[0] + w * c01[1]
+        c = [(1.0 - w) * a + w * b for a, b in zip(c0, c1, strict=True)]
         c[1] += self.parasite_cd
-        return tuple(qs * c), qs * (c01[1] - c01[0])
+        return (qs * c[0], qs * c[1], qs * c[2]), qs * (c1 - c0)
 
     def circulation(self, speed: float, alpha: float, beta: float, theta: float) -> np.ndarray:
         """Dimensional Γ (m²/s) per panel at size θ (interpolated like the loads)."""
@@ -193,3 +188,47 @@ class DamageSizeAero:
         z = self.system.unknowns(_fc(alpha, beta, self.controls))
         g = (1.0 - w) * (self.basis(n0).G @ z) + w * (self.basis(n1).G @ z)
         return speed * g
+
+
+# -- compiled kernels: the filters evaluate these twice per step each, where numpy's
+# per-operation cost on such small arrays would dominate
+@nb.njit(cache=True)
+def wind_quadratic(q: np.ndarray, w: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """axes · (wᵀ Q_m w)_{m=0..2}: the wind-axis [CL, CD, CS] (3,) of the geometry-frame
+    force forms q[0:3] (…, n, n) at w (n,), axes (3, 3) from
+    :meth:`~testbed.vlm.VLMSystem.wind_axes`."""
+    n = w.size
+    cf = np.zeros(3)
+    for m in range(3):
+        acc = 0.0
+        for i in range(n):
+            wi = w[i]
+            if wi != 0.0:  # z is sparse in the control blocks of undeflected surfaces
+                row = 0.0
+                for j in range(n):
+                    row += q[m, i, j] * w[j]
+                acc += wi * row
+        cf[m] = acc
+    out = np.zeros(3)
+    for a in range(3):
+        out[a] = axes[a, 0] * cf[0] + axes[a, 1] * cf[1] + axes[a, 2] * cf[2]
+    return out
+
+
+@nb.njit(cache=True)
+def wind_linear(dq: np.ndarray, w: np.ndarray, axes: np.ndarray, scale: float) -> np.ndarray:
+    """scale · axes · (dq_m w)_{m=0..2}: (3, k) from linear forms dq (3, k, n) at w (n,) —
+    the wind-axis gradient of :func:`wind_quadratic` in the last k variables."""
+    k, n = dq.shape[1], dq.shape[2]
+    g = np.zeros((3, k))
+    for m in range(3):
+        for i in range(k):
+            acc = 0.0
+            for j in range(n):
+                acc += dq[m, i, j] * w[j]
+            g[m, i] = acc
+    out = np.zeros((3, k))
+    for a in range(3):
+        for i in range(k):
+            out[a, i] = scale * (axes[a, 0] * g[0, i] + axes[a, 1] * g[1, i] + axes[a, 2] * g[2, i])
+    return out

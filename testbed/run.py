@@ -359,9 +359,9 @@ class Record:
             )
         s = self.p.system
         speed, alpha, beta = float(x_true[0]), float(u[0]), float(u[1])
-        z_truth = s.unknowns(FlightCondition(alpha=alpha, beta=beta, controls=truth_aero.controls))
-        z_ref = z_truth if aero.controls == truth_aero.controls else s.unknowns(
-            FlightCondition(alpha=alpha, beta=beta, controls=aero.controls))  # fmt: skip
+        z_truth = s.steady_unknowns(alpha, beta, truth_aero.controls)
+        z_ref = (z_truth if aero.controls == truth_aero.controls
+                 else s.steady_unknowns(alpha, beta, aero.controls))  # fmt: skip
         g_truth = rows[1] if truth_aero is self.p.damaged else rows[0]
         return speed * (g_truth @ z_truth - rows[2] @ z_ref)
 
