@@ -6,10 +6,13 @@ Augmented state x_a = [V, γ, χ, x, y, h, θ] with θ first-order Markov, θ̇ 
 Euler sub-steps (paper Table 1): x̂ ← x̂ + Δt f(x̂), P ← P + Δt (F P + P Fᵀ + Q), with F
 evaluated at the start of the measurement interval and f at every sub-step. The
 measurement (Eq. 5) is h(x_a) = [x, f(x_a)_{V,γ,χ}], so H = [I 0; F_{V,γ,χ}]; the update is
-the Joseph form (:func:`joseph_update`, the same equations as filterpy's
-``ExtendedKalmanFilter.update``, which the tests use as the reference; written out here
-because its per-call overhead — SciPy's checked inverse, a deep copy of z — was a third of
-a filter step in the six-DOF loop).
+the Joseph form (:func:`joseph_update`: the same equations as filterpy's
+``ExtendedKalmanFilter.update``, which the tests use as the reference implementation).
+
+The per-step arithmetic (f and F, h and H, the update) is compiled with numba: in the
+six-DOF loop the filters run at 20 Hz beside JSBSim at 120 Hz, and filterpy's per-call
+overhead (SciPy's checked inverse, a deep copy of z) plus numpy's per-operation cost on
+these 7–20-state arrays were most of a filter step.
 
 Formulations (:class:`ParameterModel` implementations):
 
@@ -25,8 +28,9 @@ Jacobians: the motion block A analytically (:func:`testbed.pointmass.state_jacob
 (F1) or the difference between neighbouring integer damage sizes (F2, exact for the
 piecewise-linear interpolation).
 
-Guards: P is symmetrised every step and, after each update, its eigenvalues floored at
-``p_floor`` if rounding made it indefinite; θ is clipped to its range (F2: [0, θ_max]);
+Guards: P stays symmetric (exactly in the propagation, symmetrised after each update) and,
+after each update, its eigenvalues are floored at ``p_floor`` if rounding made it
+indefinite; θ is clipped to its range (F2: [0, θ_max]);
 the filter is declared *diverged* — and stops updating, reported, not raised — on a
 non-finite state or covariance, a non-positive airspeed, or ``divergence_count``
 consecutive updates with a normalised innovation squared above ``nis_limit``.
@@ -166,7 +170,6 @@ class DamageEKF:
         self.Q = np.diag(q)
         self.y = np.zeros(self.R.shape[0])  # the last innovation z − h(x̂⁻)
         self.leak = np.full(p, settings.leakage)
-        # the parameter block of F, constant (−ζ on the diagonal)
         self._bounded = bool(np.isfinite(params.lower).any() or np.isfinite(params.upper).any())
         self._memo: tuple[bytes, tuple[np.ndarray, np.ndarray, Forces]] | None = None
         self.diverged = False

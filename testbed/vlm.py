@@ -27,6 +27,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
+import numba as nb
 import numpy as np
 import scipy.linalg as sla
 
@@ -243,8 +244,7 @@ class VLMSystem:
         self, basis: CirculationBasis, z: np.ndarray, alpha: float, beta: float
     ) -> np.ndarray:
         """:meth:`wind_force_coefficients` for an unknown vector z already formed."""
-        cf = (basis.Q[0:3] @ z) @ z
-        return self.wind_axes(alpha, beta) @ cf
+        return wind_quadratic(basis.Q, z, self.wind_axes(alpha, beta))
 
     @staticmethod
     def wind_axes(alpha: float, beta: float) -> np.ndarray:
@@ -588,3 +588,47 @@ class VLMSystem:
         cy = -2.0 * (gs * dz).sum() / self.sref
         cd = (gs * (dz * vys - dy * vzs)).sum() / self.sref
         return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}
+
+
+# -- compiled kernels: the filters evaluate these twice per step each, where numpy's
+# per-operation cost on such small arrays would dominate (the six-DOF loop)
+@nb.njit(cache=True)
+def wind_quadratic(q: np.ndarray, w: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """axes · (wᵀ Q_m w)_{m=0..2}: the wind-axis [CL, CD, CS] (3,) of the geometry-frame
+    force forms q[0:3] (…, n, n) at w (n,), axes (3, 3) from
+    :meth:`~testbed.vlm.VLMSystem.wind_axes`."""
+    n = w.size
+    cf = np.zeros(3)
+    for m in range(3):
+        acc = 0.0
+        for i in range(n):
+            wi = w[i]
+            if wi != 0.0:  # z is sparse in the control blocks of undeflected surfaces
+                row = 0.0
+                for j in range(n):
+                    row += q[m, i, j] * w[j]
+                acc += wi * row
+        cf[m] = acc
+    out = np.zeros(3)
+    for a in range(3):
+        out[a] = axes[a, 0] * cf[0] + axes[a, 1] * cf[1] + axes[a, 2] * cf[2]
+    return out
+
+
+@nb.njit(cache=True)
+def wind_linear(dq: np.ndarray, w: np.ndarray, axes: np.ndarray, scale: float) -> np.ndarray:
+    """scale · axes · (dq_m w)_{m=0..2}: (3, k) from linear forms dq (3, k, n) at w (n,) —
+    the wind-axis gradient of :func:`wind_quadratic` in the last k variables."""
+    k, n = dq.shape[1], dq.shape[2]
+    g = np.zeros((3, k))
+    for m in range(3):
+        for i in range(k):
+            acc = 0.0
+            for j in range(n):
+                acc += dq[m, i, j] * w[j]
+            g[m, i] = acc
+    out = np.zeros((3, k))
+    for a in range(3):
+        for i in range(k):
+            out[a, i] = scale * (axes[a, 0] * g[0, i] + axes[a, 1] * g[1, i] + axes[a, 2] * g[2, i])
+    return out

@@ -140,6 +140,11 @@ def test_filter_loads_with_controls_equal_the_full_models(transport_system):
     np.testing.assert_allclose(jf, js, rtol=1e-8, atol=1e-9)
     f2 = DamageSizeAero(s, d, MethodOptions("exact"), 0.02, dict(CONTROLS))
     truth = ConfigurationAero(s, s.solve_full(keep), 0.02, dict(CONTROLS))
+    # the configuration's loads are the general path's CL, CD, CS (the AVL-checked one)
+    c = s.coefficients(truth.basis, FlightCondition(alpha=0.08, beta=0.03, controls=CONTROLS))
+    qs = 0.5 * RHO * 139.0**2 * s.sref
+    np.testing.assert_allclose(truth.forces(139.0, 0.08, 0.03, RHO),
+                               [qs * c.CL, qs * (c.CD + 0.02), qs * c.CS], rtol=1e-10)  # fmt: skip
     got, _ = f2.forces_and_gradient(139.0, 0.08, 0.03, RHO, float(d.size))
     np.testing.assert_allclose(got, truth.forces(139.0, 0.08, 0.03, RHO), rtol=1e-10)
     # a change of the held deflections (the measured-controls option) is seen at once
