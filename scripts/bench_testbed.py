@@ -3,8 +3,9 @@
 Runs the built-in ``sixdof-tip`` scenario (JSBSim at 120 Hz + full VLM loads with the lag
 fix + inner loop + sensors at 20 Hz + the three filters F1-heavy, F1-light, F2, with logs)
 and, as the baseline measured in the same run, the same scenario without estimators.
-Reports medians over repeats of the real-time factor (simulated / wall seconds) and the
-filters' cost per measurement step.
+Reports medians over repeats of the real-time factor (simulated / wall seconds of the
+whole run, set-up and trim included), the filters' cost per measurement step, and the ratio
+of the two runs' wall times.
 
     python scripts/bench_testbed.py [--json] [--duration 30] [--repeats 3]
 """
@@ -50,6 +51,8 @@ def main() -> None:
                     f: 1e3 * statistics.median(v) for f, v in per.items()
                 },  # fmt: skip
             }
+    full, bare = (res[k]["real_time_factor_median"] for k in cases)
+    res["ratio"] = {"wall_full_over_baseline": bare / full}
     meta = {"machine": f"{platform.machine()}, {os.cpu_count()} cores",
             "python": platform.python_version(), "duration_s": args.duration,
             "repeats": args.repeats}  # fmt: skip
@@ -58,9 +61,12 @@ def main() -> None:
         return
     print(f"six-DOF testbed, {args.duration:g} s of flight, median of {args.repeats} "
           f"({meta['machine']}, Python {meta['python']})")  # fmt: skip
-    for name, r in res.items():
+    for name in cases:
+        r = res[name]
         extra = ", ".join(f"{f} {v:.2f} ms" for f, v in r["filter_ms_per_step_median"].items())
         print(f"  {name:<28} {r['real_time_factor_median']:6.1f}x real time  {extra}")
+    print(f"  the loop with estimators takes {res['ratio']['wall_full_over_baseline']:.2f}x the "
+          "wall time of the loop without")  # fmt: skip
 
 
 if __name__ == "__main__":
