@@ -23,10 +23,12 @@ Formulations (:class:`ParameterModel` implementations):
 * **F2** (Eq. 24): θ = number of impaired panels along the damage's growth ordering,
   continuous, loads interpolated between integer sizes (:mod:`testbed.damage`).
 
-Jacobians: the motion block A analytically (:func:`testbed.pointmass.state_jacobian`, forces
-∝ ρ(h)V² at the held α, β); the parameter block from the analytic circulation sensitivities
-(F1) or the difference between neighbouring integer damage sizes (F2, exact for the
-piecewise-linear interpolation).
+Jacobians: the motion block A analytically (:func:`testbed.pointmass.point_mass_jacobians`,
+forces ∝ ρ(h) at the held α, β, with their speed derivative at fixed θ — 2F/V for F2, and
+for F1, whose δΓ is dimensional, 2F/V − (∂F/∂δΓ · δΓ)/V); the parameter block from the
+analytic circulation sensitivities (F1) or the difference between neighbouring integer
+damage sizes (F2, exact for the piecewise-linear interpolation). A test checks the whole F
+against central differences of f.
 
 Guards: P stays symmetric (exactly in the propagation, symmetrised after each update) and,
 after each update, its eigenvalues are floored at ``p_floor`` if rounding made it
@@ -52,9 +54,8 @@ from testbed.pointmass import (
     ICHI,
     N_STATE,
     Airframe,
+    augmented_model,
     derivatives,
-    point_mass_jacobians,
-    point_mass_rates,
 )
 
 FILTER_NAMES = ("F1-heavy", "F1-light", "F2")
@@ -74,6 +75,12 @@ class ParameterModel(Protocol):
     def forces(
         self, speed: float, alpha: float, beta: float, density: float, theta: np.ndarray
     ) -> Forces: ...
+
+    def speed_derivative(
+        self, speed: float, forces: Forces, dforces: np.ndarray, theta: np.ndarray
+    ) -> np.ndarray:
+        """∂(L, D, S)/∂V (3,) at fixed α, β, ρ and θ, from the loads and their θ-Jacobian."""
+        ...
 
     def circulation(
         self, speed: float, alpha: float, beta: float, theta: np.ndarray
@@ -97,6 +104,11 @@ class CirculationParameters:
     def forces(self, speed, alpha, beta, density, theta):
         return self.aero.forces_and_gradient(speed, alpha, beta, density, theta, False)[0]
 
+    def speed_derivative(self, speed, forces, dforces, theta):
+        # loads = q S c(z, δΓ/V): δΓ is dimensional, so at fixed δΓ the loads are not ∝ V²;
+        # ∂/∂V = 2 F/V + q S ∂c/∂y (−δΓ/V²) = 2 F/V − (∂F/∂δΓ · δΓ)/V
+        return (2.0 * np.asarray(forces) - dforces @ theta) / speed
+
     def circulation(self, speed, alpha, beta, theta):
         return self.aero.circulation(speed, alpha, beta, theta)
 
@@ -118,6 +130,9 @@ class DamageSizeParameters:
 
     def forces(self, speed, alpha, beta, density, theta):
         return self.forces_and_jacobian(speed, alpha, beta, density, theta)[0]
+
+    def speed_derivative(self, speed, forces, dforces, theta):
+        return 2.0 * np.asarray(forces) / speed  # θ is a size: the loads are ∝ V²
 
     def circulation(self, speed, alpha, beta, theta):
         return self.aero.circulation(speed, alpha, beta, float(theta[0]))
@@ -194,9 +209,11 @@ class DamageEKF:
             float(xa[0]), float(u[0]), float(u[1]), atm.density, xa[N_STATE:]
         )
         af = self.airframe
+        dforces = np.ascontiguousarray(dforces)
+        dforces_dv = self.params.speed_derivative(float(xa[0]), forces, dforces, xa[N_STATE:])
         f, big_f = augmented_model(
-            xa, float(u[2]), float(u[3]), np.asarray(forces), np.ascontiguousarray(dforces),
-            self.leak, atm.density_gradient / atm.density, af.mass, af.thrust_max, af.gravity,
+            xa, float(u[2]), float(u[3]), np.asarray(forces), dforces_dv, dforces, self.leak,
+            atm.density_gradient / atm.density, af.mass, af.thrust_max, af.gravity,
         )  # fmt: skip
         f.flags.writeable = big_f.flags.writeable = False
         out = (f, big_f, forces)
@@ -306,41 +323,6 @@ class DamageEKF:
 
 
 # -- compiled kernels (the per-step arithmetic; Python's per-operation cost would dominate) --
-@nb.njit(cache=True)
-def augmented_model(
-    xa: np.ndarray,
-    phi: float,
-    eta: float,
-    forces: np.ndarray,
-    dforces: np.ndarray,
-    leak: np.ndarray,
-    dlog_rho_dh: float,
-    mass: float,
-    thrust_max: float,
-    gravity: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """f(x_a) (n,) and F = ∂f/∂x_a (n, n) for x_a = [x, θ], θ̇ = −ζ θ (Eq. 20, 24): the
-    point-mass block from :func:`~testbed.pointmass.point_mass_jacobians`, the parameter
-    block through the loads, ∂ẋ/∂(L, D, S) · ∂(L, D, S)/∂θ (dforces (3, p))."""
-    n = xa.size
-    x = xa[:N_STATE]
-    f = np.empty(n)
-    f[:N_STATE] = point_mass_rates(
-        x, phi, eta, forces[0], forces[1], forces[2], mass, thrust_max, gravity
-    )
-    big_f = np.zeros((n, n))
-    a, b = point_mass_jacobians(x, phi, forces[0], forces[1], forces[2], dlog_rho_dh, mass, gravity)
-    big_f[:N_STATE, :N_STATE] = a
-    for j in range(n - N_STATE):
-        f[N_STATE + j] = -leak[j] * xa[N_STATE + j]
-        big_f[N_STATE + j, N_STATE + j] = -leak[j]
-        for i in range(N_STATE):
-            big_f[i, N_STATE + j] = (
-                b[i, 0] * dforces[0, j] + b[i, 1] * dforces[1, j] + b[i, 2] * dforces[2, j]
-            )
-    return f, big_f
-
-
 @nb.njit(cache=True)
 def measurement_model(
     xa: np.ndarray, f: np.ndarray, big_f: np.ndarray

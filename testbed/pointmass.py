@@ -68,21 +68,24 @@ def state_jacobian(
 
     dlog_rho_dh = (dρ/dh)/ρ from the atmosphere model.
     """
+    v = float(x[IV])
     return point_mass_jacobians(
         np.asarray(x, dtype=np.float64), float(u[2]), float(lift), float(drag), float(side),
-        float(dlog_rho_dh), af.mass, af.gravity,
+        2.0 * lift / v, 2.0 * drag / v, 2.0 * side / v, float(dlog_rho_dh), af.mass,
+        af.gravity,
     )[0]  # fmt: skip
 
 
 def force_jacobian(x: np.ndarray, u: np.ndarray, af: Airframe) -> np.ndarray:
     """∂ẋ/∂(L, D, S) (6 × 3): maps force sensitivities to state-rate sensitivities."""
     x = np.asarray(x, dtype=np.float64)
-    return point_mass_jacobians(x, float(u[2]), 0.0, 0.0, 0.0, 0.0, af.mass, af.gravity)[1]
+    zero = 0.0
+    return point_mass_jacobians(x, float(u[2]), *(zero,) * 7, af.mass, af.gravity)[1]
 
 
 # The kernels behind the three functions above, compiled (the filters call them at every
 # step of every filter, where Python's per-operation cost would dominate); scalar
-# arguments so that other compiled code (testbed.filters) can call them directly.
+# arguments so that other compiled code (augmented_model below) can call them directly.
 @nb.njit(cache=True)
 def point_mass_rates(
     x: np.ndarray,
@@ -116,11 +119,15 @@ def point_mass_jacobians(
     lift: float,
     drag: float,
     side: float,
+    dlift_dv: float,
+    ddrag_dv: float,
+    dside_dv: float,
     dlog_rho_dh: float,
     mass: float,
     gravity: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(∂ẋ/∂x (6, 6) at forces ∝ ρ(h) V², ∂ẋ/∂(L, D, S) (6, 3))."""
+    """(∂ẋ/∂x (6, 6), ∂ẋ/∂(L, D, S) (6, 3)) for forces with the given speed derivatives
+    ∂(L, D, S)/∂V at fixed α, β, ρ (2 F/V when F ∝ V²) and ∝ ρ(h)."""
     v, gam, chi = x[IV], x[IGAMMA], x[ICHI]
     m, g = mass, gravity
     cg, sg = math.cos(gam), math.sin(gam)
@@ -129,13 +136,14 @@ def point_mass_jacobians(
     vert = lift * cp - side * sp
     horiz = lift * sp + side * cp
     a = np.zeros((N_STATE, N_STATE))
-    a[IV, IV] = -2.0 * drag / (m * v)
+    a[IV, IV] = -ddrag_dv / m
     a[IV, IGAMMA] = -g * cg
     a[IV, IH] = -drag * dlog_rho_dh / m
-    a[IGAMMA, IV] = vert / (m * v * v) + g * cg / (v * v)
+    a[IGAMMA, IV] = ((dlift_dv * cp - dside_dv * sp) / (m * v) - vert / (m * v * v)
+                     + g * cg / (v * v))  # fmt: skip
     a[IGAMMA, IGAMMA] = g * sg / v
     a[IGAMMA, IH] = vert * dlog_rho_dh / (m * v)
-    a[ICHI, IV] = horiz / (m * v * v * cg)
+    a[ICHI, IV] = (dlift_dv * sp + dside_dv * cp) / (m * v * cg) - horiz / (m * v * v * cg)
     a[ICHI, IGAMMA] = horiz * sg / (m * v * cg * cg)
     a[ICHI, IH] = horiz * dlog_rho_dh / (m * v * cg)
     a[IX, IV] = cg * cc
@@ -153,6 +161,47 @@ def point_mass_jacobians(
     b[ICHI, 0] = sp / (m * v * cg)
     b[ICHI, 2] = cp / (m * v * cg)
     return a, b
+
+
+@nb.njit(cache=True)
+def augmented_model(
+    xa: np.ndarray,
+    phi: float,
+    eta: float,
+    forces: np.ndarray,
+    dforces_dv: np.ndarray,
+    dforces: np.ndarray,
+    leak: np.ndarray,
+    dlog_rho_dh: float,
+    mass: float,
+    thrust_max: float,
+    gravity: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """f(x_a) (n,) and F = ∂f/∂x_a (n, n) for the filters' augmented state x_a = [x, θ],
+    θ̇ = −ζ θ (Eq. 20, 24): the point-mass block from :func:`point_mass_jacobians` with the
+    loads' speed derivative dforces_dv (3,) at fixed θ, the parameter block through the
+    loads, ∂ẋ/∂(L, D, S) · ∂(L, D, S)/∂θ (dforces (3, p)).
+    Here, beside its callees, because numba's cache tracks only the caller's own file."""
+    n = xa.size
+    x = xa[:N_STATE]
+    f = np.empty(n)
+    f[:N_STATE] = point_mass_rates(
+        x, phi, eta, forces[0], forces[1], forces[2], mass, thrust_max, gravity
+    )
+    big_f = np.zeros((n, n))
+    a, b = point_mass_jacobians(
+        x, phi, forces[0], forces[1], forces[2], dforces_dv[0], dforces_dv[1], dforces_dv[2],
+        dlog_rho_dh, mass, gravity,
+    )  # fmt: skip
+    big_f[:N_STATE, :N_STATE] = a
+    for j in range(n - N_STATE):
+        f[N_STATE + j] = -leak[j] * xa[N_STATE + j]
+        big_f[N_STATE + j, N_STATE + j] = -leak[j]
+        for i in range(N_STATE):
+            big_f[i, N_STATE + j] = (
+                b[i, 0] * dforces[0, j] + b[i, 1] * dforces[1, j] + b[i, 2] * dforces[2, j]
+            )
+    return f, big_f
 
 
 def rk4_step(f, x: np.ndarray, dt: float, k1: np.ndarray | None = None) -> np.ndarray:

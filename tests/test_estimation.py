@@ -5,7 +5,13 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from testbed.damage import Hole, TipLoss
 from testbed.dvlm import MethodOptions, damaged_basis
-from testbed.filters import DamageEKF, DamageSizeParameters, FilterSettings, joseph_update
+from testbed.filters import (
+    CirculationParameters,
+    DamageEKF,
+    DamageSizeParameters,
+    FilterSettings,
+    joseph_update,
+)
 from testbed.forces import CirculationAero, ConfigurationAero, DamageSizeAero
 from testbed.neighbourhood import neighbourhood
 from testbed.pointmass import Airframe
@@ -173,3 +179,30 @@ def test_joseph_update_equals_filterpy():
     np.testing.assert_allclose(x1, kf.x, rtol=1e-12)
     np.testing.assert_allclose(p1, kf.P, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(nis, kf.y @ kf.SI @ kf.y, rtol=1e-12)
+
+
+def test_augmented_jacobian_matches_finite_differences(paper_wing):
+    # F = ∂f/∂x_a of an F1 filter (motion block, parameter block through the loads, leakage)
+    # against central differences of f itself; bank and sideslip make every term non-zero
+    d = Hole("Wing", "right", 12.5, 3, 1.5).resolve(paper_wing.lattice)
+    keep = np.ones(200, bool)
+    keep[d.removed] = False
+    panels = np.flatnonzero(neighbourhood(paper_wing.lattice, ~keep, 1))
+    aero = CirculationAero(paper_wing, damaged_basis(paper_wing, keep, "exact"), panels, 0.02)
+    settings = FilterSettings(leakage=0.05)
+    x0 = np.array([139.0, 0.02, 0.3, 0.0, 0.0, 3000.0])
+    theta0 = np.linspace(-6.0, 4.0, panels.size)
+    ekf = DamageEKF("F1", CirculationParameters(aero), Airframe(45941.0, 242000.0), x0,
+                    theta0, SensorConfig().R, settings)  # fmt: skip
+    u = np.array([0.1, 0.02, 0.3, 0.4])
+    xa = ekf.x.copy()
+    f0, big_f, _ = ekf._model(xa, u)
+    num = np.zeros_like(big_f)
+    for j in range(xa.size):
+        h = 1e-5 * max(1.0, abs(xa[j]))
+        xp, xm = xa.copy(), xa.copy()
+        xp[j] += h
+        xm[j] -= h
+        num[:, j] = (ekf._model(xp, u)[0] - ekf._model(xm, u)[0]) / (2 * h)
+    scale = np.abs(num).max(axis=1, keepdims=True) + 1e-12
+    np.testing.assert_allclose(big_f / scale, num / scale, rtol=0, atol=1e-6)
