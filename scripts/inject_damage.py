@@ -3,11 +3,13 @@ command line (the rest from the built-in ``sixdof-tip`` scenario: 250 kt, 3000 m
 information-enhancing commands, F1-heavy, F1-light and F2 estimators).
 
     python scripts/inject_damage.py --tip 3 --onset 10 [--side right] [--ramp 0.5]
+           [--mass-loss [KG_PER_M2]]
     python scripts/inject_damage.py --tip-fraction 0.2 --onset 5
     python scripts/inject_damage.py --hole 12.5:3:1.5 --onset 10 [--shape diamond]
            [--duration 60] [--seed 1] [--out runs/inject] [--compare]
 
 ``--compare`` also flies the point-mass counterpart and writes the comparison.
+``--mass-loss`` removes the lost part's mass too (default areal mass: Raymer's 10 lb/ft²).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from testbed.compare import compare
 from testbed.damage import Hole, TipLoss
 from testbed.run import run_scenario
 from testbed.scenario import load_scenario
+from testbed.sixdof import WING_AREAL_MASS
 
 
 def build(args: argparse.Namespace):
@@ -33,6 +36,10 @@ def build(args: argparse.Namespace):
         strip, chord, size = (float(v) for v in args.hole.split(":"))
         dmg = Hole("Wing", args.side, strip, chord, size, args.shape)
     six = replace(scn.sixdof, ramp=args.ramp)
+    if args.mass_loss is not None:
+        if not args.mass_loss > 0:
+            raise SystemExit(f"--mass-loss {args.mass_loss}: expected a positive kg/m²")
+        six = replace(six, areal_mass=args.mass_loss)
     return replace(scn, damage=dmg, damage_onset=args.onset, sixdof=six,
                    duration=args.duration, rings=args.rings).with_seed(args.seed)  # fmt: skip
 
@@ -47,6 +54,8 @@ def main() -> None:
     ap.add_argument("--side", default="right", choices=("left", "right"))
     ap.add_argument("--onset", type=float, default=10.0, help="damage time, s")
     ap.add_argument("--ramp", type=float, default=0.0, help="damage ramp, s (0: at once)")
+    ap.add_argument("--mass-loss", type=float, nargs="?", const=WING_AREAL_MASS,
+                    metavar="KG_PER_M2", help="the lost part's mass leaves too")  # fmt: skip
     ap.add_argument("--rings", type=int, default=2, help="DVLM / F1 neighbourhood rings")
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--seed", type=int, default=1)

@@ -24,7 +24,11 @@ import numpy as np
 from testbed.errors import InputError
 
 FT = 0.3048
+IN = 0.0254
 LBF = 4.448_221_615_260_5
+LB_KG = 0.453_592_37  # kg per pound (mass)
+SLUG = 14.593_902_94  # kg per slug
+SLUG_FT2 = SLUG * FT * FT  # kg·m² per slug·ft²
 SLUG_FT3 = 515.378_818_6  # kg/m³ per slug/ft³
 KT = 0.514_444_444
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -180,6 +184,39 @@ class JSBSimHost:
             self._r[k] = node
         self.path = path
 
+    # -- mass properties ---------------------------------------------------------------
+    def set_lost_mass(self, mass: float, location: np.ndarray) -> None:
+        """Remove ``mass`` (kg) at ``location`` (structural frame, m) — the model's point
+        mass 0 set to the negative weight; JSBSim moves the CG and the inertias (parallel
+        axes) at its next step."""
+        pm = self.fdm.get_property_manager()
+        names = ("inertia/pointmass-weight-lbs[0]", "inertia/pointmass-location-X-inches[0]",
+                 "inertia/pointmass-location-Y-inches[0]",
+                 "inertia/pointmass-location-Z-inches[0]")  # fmt: skip
+        nodes = [pm.get_node(n, False) for n in names]
+        if any(n is None for n in nodes):
+            raise HostError(
+                f"{self.path}: no <pointmass> in <mass_balance> to carry the lost "
+                "wing part's mass (mass_loss needs one; see aircraft/transport)"
+            )
+        nodes[0].set_double_value(-mass / LB_KG)
+        for node, v in zip(nodes[1:], location, strict=True):
+            node.set_double_value(float(v) / IN)
+
+    def mass_properties(self) -> dict[str, float]:
+        """Mass (kg), CG (structural frame, m) and principal inertias (kg·m²), as JSBSim has
+        them now."""
+        f = self.fdm
+        return {
+            "mass_kg": f["inertia/mass-slugs"] * SLUG,
+            "cg_x_m": f["inertia/cg-x-in"] * IN,
+            "cg_y_m": f["inertia/cg-y-in"] * IN,
+            "cg_z_m": f["inertia/cg-z-in"] * IN,
+            "ixx_kgm2": f["inertia/ixx-slugs_ft2"] * SLUG_FT2,
+            "iyy_kgm2": f["inertia/iyy-slugs_ft2"] * SLUG_FT2,
+            "izz_kgm2": f["inertia/izz-slugs_ft2"] * SLUG_FT2,
+        }
+
     # -- properties ------------------------------------------------------------------
     def get(self, key: str) -> float:
         return self._r[key].get_double_value()
@@ -225,7 +262,7 @@ class JSBSimHost:
             density=g("rho") * SLUG_FT3,
             surfaces={"elevator": g("elevator"), "aileron": g("aileron"), "rudder": g("rudder")},
             thrust=(g("thrust0") + g("thrust1")) * LBF,
-            mass=g("mass") * 14.593_902_94,
+            mass=g("mass") * SLUG,
         )
 
     # -- initial conditions and stepping ----------------------------------------------

@@ -486,7 +486,7 @@ SIXDOF_TRUTH_COLUMNS = [
     "chidot_radps", "theta_rad", "psi_rad", "p_radps", "q_radps", "r_radps",
     "alpha_cmd_rad", "beta_cmd_rad", "phi_cmd_rad", "elevator_rad", "aileron_rad",
     "rudder_rad", "thrust_N", "roll_moment_Nm", "pitch_moment_Nm", "yaw_moment_Nm",
-    "damage_fraction",
+    "damage_fraction", "mass_kg",
 ]  # fmt: skip
 
 
@@ -504,8 +504,9 @@ def run_sixdof(
     aero = AirframeAero(system)
     ac = SixDofAircraft(JSBSimHost(spec.aircraft, dt=spec.dt, lag_fix=spec.lag_fix), aero)
     trim = ac.trim(scn.speed, scn.altitude, scn.gamma, scn.heading)
+    mass_before = ac.host.mass_properties()
     if damage is not None:
-        ac.set_damage(damage.removed, scn.damage_onset, spec.ramp)
+        ac.set_damage(damage.removed, scn.damage_onset, spec.ramp, spec.areal_mass)
     loop = InnerLoop(ac.effectiveness(trim), trim.deflections)
     # the probing inputs are commands around the six-DOF trim (its α, not the scenario's base
     # α); explicit inputs are used as written
@@ -558,7 +559,7 @@ def run_sixdof(
                              s.density, *rates, s.theta, s.psi, *s.rates, cmd_u[0], cmd_u[1],
                              cmd_u[2], s.surfaces["elevator"], s.surfaces["aileron"],
                              s.surfaces["rudder"], s.thrust, *ld.moment,
-                             ac.damage_fraction(t)])  # fmt: skip
+                             ac.damage_fraction(t), s.mass])  # fmt: skip
             track["t"].append(t)
             track["phi"].append(s.phi - cmd_u[2])
             track["alpha"].append(s.alpha - cmd_u[0])
@@ -593,6 +594,7 @@ def run_sixdof(
                 break
             c = loop.commands(s, cmd_u[0], cmd_u[1], cmd_u[2], spec.dt)
             host.set_surface_commands(c["elevator"], c["aileron"], c["rudder"])
+            ac.update_mass(t)  # the lost part's mass, with the loads' damage fraction at t
             s = host.step(ac.loads)
             bar.update(1)
     except KeyboardInterrupt:
@@ -616,6 +618,11 @@ def run_sixdof(
         "rms_alpha_error_deg": float(np.degrees(np.sqrt(np.mean(np.square(track["alpha"]))))),
         "rms_beta_error_deg": float(np.degrees(np.sqrt(np.mean(np.square(track["beta"]))))),
         "rms_phi_error_deg": float(np.degrees(np.sqrt(np.mean(np.square(track["phi"]))))),
+    }  # fmt: skip
+    summary["mass_loss"] = None if ac.lost_mass <= 0.0 else {
+        "areal_mass_kgpm2": spec.areal_mass, "lost_mass_kg": ac.lost_mass,
+        "lost_centroid_m": ac.lost_centroid.tolist(), "before": mass_before,
+        "at_end": host.mass_properties(),
     }  # fmt: skip
     summary["filters_cd0"] = cd0
     summary["trim_thrust_N"] = trim_thrust

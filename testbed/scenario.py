@@ -29,6 +29,7 @@ from testbed.filters import FILTER_NAMES, FilterSettings
 from testbed.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
 from testbed.pointmass import phugoid_period
 from testbed.sensors import SensorConfig
+from testbed.sixdof import WING_AREAL_MASS
 from testbed.tomlsource import TomlSource
 
 BUILTIN_DIR = Path(__file__).resolve().parent / "scenarios"
@@ -54,7 +55,8 @@ class FilterSpec:
 class SixDofSpec:
     """Six-DOF truth settings: the JSBSim model (in aircraft/), its time step, the one-step
     lag fix, the damage ramp, and whether the filters see the measured (default) or the
-    commanded α, β, φ."""
+    commanded α, β, φ, and the optional mass loss of the removed part (``mass_loss``, at
+    ``wing_areal_mass_kgpm2``, default Raymer's 10 lb/ft²)."""
 
     aircraft: str = "transport"
     dt: float = 1.0 / 120.0
@@ -62,6 +64,7 @@ class SixDofSpec:
     ramp: float = 0.0
     filter_inputs: str = "measured"
     filter_controls: str = "measured"  # surface deflections in the filters' lattice (or "trim")
+    areal_mass: float = 0.0  # kg/m² of the removed planform that leaves with it (0: none)
 
 
 @dataclass(frozen=True)
@@ -117,7 +120,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 _TOP = {"name", "description", "seed", "aircraft", "initial", "damage", "inputs",
         "simulation", "sensors", "filter", "sixdof"}  # fmt: skip
-_SIXDOF = {"aircraft", "dt_s", "lag_fix", "ramp_s", "filter_inputs", "filter_controls"}
+_SIXDOF = {"aircraft", "dt_s", "lag_fix", "ramp_s", "filter_inputs", "filter_controls",
+           "mass_loss", "wing_areal_mass_kgpm2"}  # fmt: skip
 _AIRCRAFT = {"geometry", "mass_kg", "thrust_max_N", "parasite_cd"}
 _INITIAL = {"altitude_m", "speed_mps", "speed_kt", "trim_speed", "gamma_deg", "heading_deg",
             "throttle"}  # fmt: skip
@@ -270,6 +274,11 @@ def read_scenario(path: str | Path) -> Scenario:
         dt6 = _positive(src, sx, "dt_s", "sixdof", default=1.0 / 120.0)
         if dt6 > 1.0 / rate:
             raise src.fail("dt_s is longer than the measurement interval", "sixdof", "dt_s")
+        mass_loss = src.get(sx, "mass_loss", bool, "sixdof", default=False)
+        if not mass_loss and "wing_areal_mass_kgpm2" in sx:
+            raise src.fail("wing_areal_mass_kgpm2 is set but mass_loss is false",
+                           "sixdof", "wing_areal_mass_kgpm2")  # fmt: skip
+        areal = _positive(src, sx, "wing_areal_mass_kgpm2", "sixdof", default=WING_AREAL_MASS)
         sixdof = SixDofSpec(
             aircraft=src.get(sx, "aircraft", str, "sixdof", default="transport"),
             dt=dt6,
@@ -277,6 +286,7 @@ def read_scenario(path: str | Path) -> Scenario:
             ramp=_nonneg(src, sx, "ramp_s", "sixdof", default=0.0),
             filter_inputs=fi,
             filter_controls=fcn,
+            areal_mass=areal if mass_loss else 0.0,
         )
     return Scenario(
         name=name,

@@ -18,11 +18,13 @@ from scipy.optimize import root
 
 from testbed.airframe import AirframeAero, Loads
 from testbed.inner_loop import Effectiveness
-from testbed.jsbsim_host import HostError, HostState, JSBSimHost
+from testbed.jsbsim_host import FT, LB_KG, HostError, HostState, JSBSimHost
 from testbed.vlm import FlightCondition
 
 SURFACES = ("elevator", "aileron", "rudder")
-SLUG_FT2 = 1.355_817_948  # kg·m² per slug·ft²
+# Raymer, Aircraft Design: A Conceptual Approach, Table 15.2 (approximate empty-weight
+# build-up): a transport's wing weighs about 10 lb per ft² of exposed planform
+WING_AREAL_MASS = 10.0 * LB_KG / FT**2  # kg/m² (≈ 48.8)
 
 
 @dataclass
@@ -51,13 +53,38 @@ class SixDofAircraft:
         self.keep_damaged = self.keep_clean.copy()
         self.onset = math.inf
         self.ramp = 0.0
+        self.lost_mass = 0.0  # kg, the removed part's (set_damage)
+        self.lost_centroid: np.ndarray | None = None
+        self._mass_fraction = 0.0
         self.last_loads: Loads | None = None
         self.override: dict[str, float] | None = None  # deflections used instead of JSBSim's
 
-    def set_damage(self, removed: np.ndarray, onset: float, ramp: float = 0.0) -> None:
+    def set_damage(
+        self, removed: np.ndarray, onset: float, ramp: float = 0.0, areal_mass: float = 0.0
+    ) -> None:
+        """Remove panels (0-based) at ``onset`` (s), blended in over ``ramp`` (s). With
+        ``areal_mass`` (kg/m² of planform, 0: off) the removed part's mass leaves too: a
+        point mass at the removed panels' area centroid (its own inertia about that point,
+        second order for a strip of wing, is neglected), scaled like the loads during a
+        ramp; JSBSim moves the CG and the inertias."""
         self.keep_damaged = self.keep_clean.copy()
         self.keep_damaged[removed] = False
         self.onset, self.ramp = onset, ramp
+        la = self.aero.system.lattice
+        area = la.area[removed]
+        self.lost_mass = float(areal_mass * area.sum())
+        self.lost_centroid = (area @ la.centroid[removed]) / area.sum() if area.size else None
+        self._mass_fraction = 0.0
+
+    def update_mass(self, t: float) -> None:
+        """Apply the lost part's mass at time t (a no-op without mass loss or while the
+        damage fraction is unchanged)."""
+        if self.lost_mass <= 0.0:
+            return
+        w = self.damage_fraction(t)
+        if w != self._mass_fraction:
+            self.host.set_lost_mass(w * self.lost_mass, self.lost_centroid)
+            self._mass_fraction = w
 
     def damage_fraction(self, t: float) -> float:
         if t < self.onset:
@@ -137,7 +164,7 @@ class SixDofAircraft:
         s = self.aero.system
         basis = s.solve_full()
         rho = isa(altitude).density
-        w = self.host.get("mass") * 14.593_902_94 * 9.806_65
+        w = self.host.mass_properties()["mass_kg"] * 9.806_65
         cl_req = w / (0.5 * rho * speed * speed * s.sref)
         c0 = s.coefficients(basis, FlightCondition(alpha=0.0)).CL
         c1 = s.coefficients(basis, FlightCondition(alpha=0.05)).CL
@@ -158,14 +185,14 @@ class SixDofAircraft:
             b = self.aero.loads(keep, trim.speed, 1.0, trim.alpha, 0.0, (0.0, 0.0, 0.0), dn)
             qbar = 0.5 * trim.speed**2
             out[name] = (a.moment[axis] - b.moment[axis]) / (2 * h) / qbar
-        f = self.host.fdm
+        mp = self.host.mass_properties()
         return Effectiveness(
             m_de=out["elevator"],
             l_da=out["aileron"],
             n_dr=out["rudder"],
-            ixx=f["inertia/ixx-slugs_ft2"] * SLUG_FT2,
-            iyy=f["inertia/iyy-slugs_ft2"] * SLUG_FT2,
-            izz=f["inertia/izz-slugs_ft2"] * SLUG_FT2,
+            ixx=mp["ixx_kgm2"],
+            iyy=mp["iyy_kgm2"],
+            izz=mp["izz_kgm2"],
         )
 
     def start_from(self, trim: Trim, heading: float = 0.0) -> HostState:

@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import AIRCRAFT
 
 from testbed.airframe import AirframeAero, ProfileModel
 from testbed.compare import compare
@@ -19,8 +20,10 @@ from testbed.inputs import information_enhancing
 from testbed.jsbsim_host import KT, HostError, JSBSimHost
 from testbed.run import run_scenario
 from testbed.scenario import load_scenario
-from testbed.sixdof import SixDofAircraft
+from testbed.sixdof import WING_AREAL_MASS, SixDofAircraft
 from testbed.vlm import FlightCondition
+
+SCENARIOS = AIRCRAFT.parent / "testbed" / "scenarios"
 
 
 def aircraft(system):
@@ -115,6 +118,51 @@ def test_airframe_loads_equal_the_lattice_coefficients(transport_system):
         aero.loads(keep, speed, rho, alpha, beta, rates, {"elevator": 0.0})
 
 
+def test_mass_loss_moves_cg_and_inertia_by_parallel_axes(transport_system):
+    # the lost tip's mass leaves at its centroid; JSBSim's mass, CG and inertia afterwards
+    # against the analytic removal of a point mass: M1 = M0 − m, c1 = (M0 c0 − m r)/M1,
+    # J1 = J0 + M0 ⊥(c0 − c1) − m ⊥(r − c1) with ⊥(d)_xx = d_y² + d_z² (parallel axes)
+    ac = aircraft(transport_system)
+    tr = ac.trim(250 * KT, 3000.0)
+    ac.start_from(tr)
+    mp0 = ac.host.mass_properties()
+    removed = np.arange(185, 200)  # the paper's tip, ids 186-200
+    ac.set_damage(removed, 0.0, 0.0, WING_AREAL_MASS)
+    la = transport_system.lattice
+    assert ac.lost_mass == pytest.approx(WING_AREAL_MASS * la.area[removed].sum())
+    ys = la.centroid[removed, 1]
+    assert ys.min() < ac.lost_centroid[1] < ys.max()  # on the lost right tip
+    ac.update_mass(0.0)
+    ac.host.step(ac.loads)
+    mp1 = ac.host.mass_properties()
+    m, r = ac.lost_mass, ac.lost_centroid
+    m0 = mp0["mass_kg"]
+    c0 = np.array([mp0["cg_x_m"], mp0["cg_y_m"], mp0["cg_z_m"]])
+    c1 = (m0 * c0 - m * r) / (m0 - m)
+    assert mp1["mass_kg"] == pytest.approx(m0 - m, rel=1e-9)
+    np.testing.assert_allclose([mp1["cg_x_m"], mp1["cg_y_m"], mp1["cg_z_m"]], c1, atol=1e-6)
+    assert mp1["cg_y_m"] < -0.05  # the CG moves towards the intact wing
+
+    def perp(d, axis):
+        return float(d @ d - d[axis] ** 2)
+
+    for axis, key in enumerate(("ixx_kgm2", "iyy_kgm2", "izz_kgm2")):
+        expected = mp0[key] + m0 * perp(c0 - c1, axis) - m * perp(r - c1, axis)
+        assert mp1[key] == pytest.approx(expected, rel=1e-6)
+    assert mp1["ixx_kgm2"] < mp0["ixx_kgm2"]
+
+
+def test_mass_loss_needs_a_point_mass_in_the_model(tmp_path):
+    src = AIRCRAFT / "transport" / "transport.xml"
+    xml = src.read_text()
+    start, end = xml.index("<pointmass"), xml.index("</pointmass>") + len("</pointmass>")
+    (tmp_path / "aircraft" / "nopm").mkdir(parents=True)
+    (tmp_path / "aircraft" / "nopm" / "nopm.xml").write_text(xml[:start] + xml[end:])
+    host = JSBSimHost("nopm", root=tmp_path)
+    with pytest.raises(HostError, match="no <pointmass>"):
+        host.set_lost_mass(100.0, np.array([5.0, 15.0, 0.0]))
+
+
 def test_missing_and_broken_aircraft_files(tmp_path):
     with pytest.raises(HostError, match="not found"):
         JSBSimHost("no-such-aircraft")
@@ -162,6 +210,31 @@ def test_sixdof_scenario_end_to_end(tmp_path):
         m = summary["filters"][label]
         assert not m["diverged"]
         assert len(pd.read_csv(tmp_path / f"estimates_{label}.csv")) == 281
+
+
+def test_mass_loss_in_a_scenario_run(tmp_path):
+    # [sixdof] mass_loss: the truth log shows the mass step at the damage, the summary the
+    # lost part; the aircraft stays controlled (acceptance bound, 5 s after the damage on)
+    src = (SCENARIOS / "sixdof-tip.toml").read_text()
+    src = src.replace('filter_inputs = "measured"', 'filter_inputs = "measured"\nmass_loss = true')
+    src = src.replace('geometry = "../../aircraft', f'geometry = "{AIRCRAFT.parent}/aircraft')
+    path = tmp_path / "mass-loss.toml"
+    path.write_text(src)
+    scn = replace(load_scenario(str(path)), duration=16.0, filters=())
+    assert scn.sixdof.areal_mass == WING_AREAL_MASS
+    summary = run_scenario(scn, tmp_path / "run", progress=False, plots=False)
+    ml = summary["mass_loss"]
+    truth = pd.read_csv(tmp_path / "run" / "truth.csv")
+    drop = truth.mass_kg[truth.t < 10.0].mean() - truth.mass_kg[truth.t > 10.1].mean()
+    assert drop == pytest.approx(ml["lost_mass_kg"], rel=1e-6)
+    assert ml["at_end"]["cg_y_m"] < ml["before"]["cg_y_m"]
+    assert summary["tracking"]["max_abs_phi_error_deg_from_onset_plus_5s"] < 2.0
+    bad = src.replace("mass_loss = true", "wing_areal_mass_kgpm2 = 50.0")
+    path.write_text(bad)
+    with pytest.raises(
+        InputError, match=r"mass-loss.toml:\d+: wing_areal_mass_kgpm2 is set but mass_loss"
+    ):
+        load_scenario(str(path))
 
 
 def test_compare_writes_differences(tmp_path):

@@ -38,6 +38,12 @@
     <iyz unit="SLUG*FT2"> 0 </iyz>
     <emptywt unit="LBS"> 95282.0 </emptywt>
     <location name="CG" unit="M"> <x> 5.0 </x> <y> 0 </y> <z> -0.5 </z> </location>
+    <!-- pointmass 0: the lost part of a damaged wing, as a negative mass the testbed sets
+         at the damage (testbed/sixdof.py, [sixdof] mass_loss); zero until then -->
+    <pointmass name="lost wing part">
+      <weight unit="LBS"> 0.0 </weight>
+      <location unit="M"> <x> 5.0 </x> <y> 0 </y> <z> -0.5 </z> </location>
+    </pointmass>
   </mass_balance>
   <ground_reactions>
     <contact name="Nose Gear" type="BOGEY">
