@@ -336,7 +336,8 @@ def measurement_model(
         h[i, i] = 1.0
     for i in range(3):
         hx[N_STATE + i] = f[i]
-        h[N_STATE + i, :] = big_f[i, :]
+        for j in range(n):
+            h[N_STATE + i, j] = big_f[i, j]
     return hx, h
 
 
@@ -348,34 +349,126 @@ def joseph_update(
     and noise covariance R: K = P Hᵀ S⁻¹ with S = H P Hᵀ + R, x⁺ = x + K y,
     P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ (positive semi-definite for any gain, so rounding
     cannot make it indefinite the way P − K H P can). Returns x⁺, P⁺ and the normalised
-    innovation squared yᵀ S⁻¹ y."""
-    ht = np.ascontiguousarray(h.T)
-    pht = p @ ht
-    s_inv = np.linalg.inv(h @ pht + r)
-    k = pht @ s_inv
-    ikh = np.eye(x.size) - k @ h
-    p_new = ikh @ p @ np.ascontiguousarray(ikh.T) + k @ r @ np.ascontiguousarray(k.T)
-    return x + k @ y, p_new, float(y @ (s_inv @ y))
+    innovation squared yᵀ S⁻¹ y. S is factorised by Cholesky; ValueError if it is not
+    positive definite. Plain loops: these matrices are at most a few tens wide, and loops
+    compile in a fraction of the time numba's BLAS/LAPACK bindings take."""
+    n, m = x.size, y.size
+    pht = _product(p, h.T)
+    s = _product(h, pht)
+    for i in range(m):
+        for j in range(m):
+            s[i, j] += r[i, j]
+    ell = _cholesky(s)
+    if not ell[0, 0] == ell[0, 0]:  # NaN marks a failed factorisation
+        raise ValueError("innovation covariance S is not positive definite")
+    # K = P Hᵀ S⁻¹: solve S Kᵀ = (P Hᵀ)ᵀ, one row of K at a time
+    k = np.empty((n, m))
+    for i in range(n):
+        row = _cholesky_solve(ell, pht[i])
+        for j in range(m):
+            k[i, j] = row[j]
+    w = _cholesky_solve(ell, y)
+    nis = 0.0
+    for i in range(m):
+        nis += y[i] * w[i]
+    x_new = np.empty(n)
+    for i in range(n):
+        acc = x[i]
+        for j in range(m):
+            acc += k[i, j] * y[j]
+        x_new[i] = acc
+    ikh = _product(k, h)
+    for i in range(n):
+        for j in range(n):
+            ikh[i, j] = (1.0 if i == j else 0.0) - ikh[i, j]
+    p_new = _product(_product(ikh, p), ikh.T)
+    krk = _product(_product(k, r), k.T)
+    for i in range(n):
+        for j in range(n):
+            p_new[i, j] += krk[i, j]
+    return x_new, p_new, nis
+
+
+@nb.njit(cache=True)
+def nees(p: np.ndarray, e_state: np.ndarray, e_param: np.ndarray) -> tuple[float, float]:
+    """Normalised estimation error squared of the motion states (the first e_state.size) and
+    of the parameters, each against its own marginal block of P (NaN where a block is not
+    positive definite)."""
+    out = np.full(2, np.nan)
+    lo = 0
+    for b in range(2):
+        e = e_state if b == 0 else e_param
+        ell = _cholesky(p[lo : lo + e.size, lo : lo + e.size])
+        if ell[0, 0] == ell[0, 0]:
+            w = _cholesky_solve(ell, e)
+            acc = 0.0
+            for i in range(e.size):
+                acc += e[i] * w[i]
+            out[b] = acc
+        lo += e.size
+    return out[0], out[1]
 
 
 @nb.njit(cache=True)
 def is_positive_definite(a: np.ndarray) -> bool:
     """Whether the symmetric matrix a has a Cholesky factor (every pivot finite and > 0)."""
+    ell = _cholesky(a)
+    return bool(ell[0, 0] == ell[0, 0])
+
+
+@nb.njit(cache=True)
+def _cholesky(a: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factor L (L Lᵀ = a) of a symmetric matrix; L[0, 0] is NaN if a pivot
+    is not finite and positive."""
     n = a.shape[0]
     ell = np.zeros((n, n))
     for j in range(n):
         d = a[j, j]
-        for k in range(j):
-            d -= ell[j, k] * ell[j, k]
-        if not d > 0.0:  # also catches NaN
-            return False
+        for q in range(j):
+            d -= ell[j, q] * ell[j, q]
+        if not (d > 0.0 and d < np.inf):  # also catches NaN
+            ell[0, 0] = np.nan
+            return ell
         ell[j, j] = math.sqrt(d)
         for i in range(j + 1, n):
             v = a[i, j]
-            for k in range(j):
-                v -= ell[i, k] * ell[j, k]
+            for q in range(j):
+                v -= ell[i, q] * ell[j, q]
             ell[i, j] = v / ell[j, j]
-    return bool(np.isfinite(ell).all())
+    return ell
+
+
+@nb.njit(cache=True)
+def _cholesky_solve(ell: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with L Lᵀ x = b (forward, then back substitution)."""
+    n = b.size
+    v = np.empty(n)
+    for i in range(n):
+        acc = b[i]
+        for q in range(i):
+            acc -= ell[i, q] * v[q]
+        v[i] = acc / ell[i, i]
+    out = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        acc = v[i]
+        for q in range(i + 1, n):
+            acc -= ell[q, i] * out[q]
+        out[i] = acc / ell[i, i]
+    return out
+
+
+@nb.njit(cache=True)
+def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b for 2-D arrays of any layout."""
+    n, m, q = a.shape[0], a.shape[1], b.shape[1]
+    out = np.zeros((n, q))
+    for i in range(n):
+        for t in range(m):
+            ait = a[i, t]
+            if ait != 0.0:
+                for j in range(q):
+                    out[i, j] += ait * b[t, j]
+    return out
 
 
 def _residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:

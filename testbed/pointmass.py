@@ -185,15 +185,19 @@ def augmented_model(
     n = xa.size
     x = xa[:N_STATE]
     f = np.empty(n)
-    f[:N_STATE] = point_mass_rates(
+    rates = point_mass_rates(
         x, phi, eta, forces[0], forces[1], forces[2], mass, thrust_max, gravity
     )
+    for i in range(N_STATE):
+        f[i] = rates[i]
     big_f = np.zeros((n, n))
     a, b = point_mass_jacobians(
         x, phi, forces[0], forces[1], forces[2], dforces_dv[0], dforces_dv[1], dforces_dv[2],
         dlog_rho_dh, mass, gravity,
     )  # fmt: skip
-    big_f[:N_STATE, :N_STATE] = a
+    for i in range(N_STATE):  # loops, not slice assignment: much faster to compile
+        for j in range(N_STATE):
+            big_f[i, j] = a[i, j]
     for j in range(n - N_STATE):
         f[N_STATE + j] = -leak[j] * xa[N_STATE + j]
         big_f[N_STATE + j, N_STATE + j] = -leak[j]

@@ -22,7 +22,6 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import numba as nb
 import numpy as np
 from tqdm import tqdm
 
@@ -31,7 +30,7 @@ from testbed.atmosphere import isa
 from testbed.damage import ResolvedDamage
 from testbed.dvlm import MethodOptions, damaged_basis
 from testbed.errors import DamageError, InputError
-from testbed.filters import CirculationParameters, DamageEKF, DamageSizeParameters
+from testbed.filters import CirculationParameters, DamageEKF, DamageSizeParameters, nees
 from testbed.forces import CirculationAero, ConfigurationAero, DamageSizeAero
 from testbed.geometry import load_geometry
 from testbed.inner_loop import InnerLoop
@@ -375,19 +374,19 @@ class Record:
         e[2] = math.remainder(e[2], 2 * math.pi)
         th_true = self._true_param(ekf, x_true, u, t)
         th = xe[N_STATE:]
-        nees, nees_p = _nees(ekf.P, e, th - th_true)
+        nees_s, nees_p = nees(ekf.P, e, th - th_true)
         a = self.acc.setdefault(ekf.name, {k: [] for k in ("t", "e", "f", "nis", "nees",
                                                            "th", "th_true", "nees_p")})  # fmt: skip
         a["t"].append(t)
         a["e"].append(e)
         a["f"].append(err)
         a["nis"].append(ekf.nis)
-        a["nees"].append(nees)
+        a["nees"].append(nees_s)
         a["th"].append(th.copy())
         a["th_true"].append(th_true)
         a["nees_p"].append(nees_p)
         row = [t, *xe[:N_STATE].tolist(), *sig[:N_STATE], *map(float, forces), *err, ekf.nis,
-               nees]  # fmt: skip
+               nees_s]  # fmt: skip
         if th.size == 1:
             row += [float(th[0]), sig[N_STATE]]
         else:
@@ -452,20 +451,6 @@ class Record:
                     m["t_converge_s"] -= scn.damage_onset  # time from the damage onset
             out["filters"][ekf.name] = m
         return out
-
-
-@nb.njit(cache=True)
-def _nees(p: np.ndarray, e_state: np.ndarray, e_param: np.ndarray) -> tuple[float, float]:
-    """Normalised estimation error squared of the motion states and of the parameters, each
-    against its own marginal covariance block (NaN where a block is singular)."""
-    out = [np.nan, np.nan]
-    for k, (block, e) in enumerate(((p[:N_STATE, :N_STATE], e_state),
-                                    (p[N_STATE:, N_STATE:], e_param))):  # fmt: skip
-        try:
-            out[k] = float(e @ np.linalg.solve(np.ascontiguousarray(block), e))
-        except Exception:  # noqa: BLE001 — numba raises a plain LinAlgError
-            pass
-    return out[0], out[1]
 
 
 def _converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float):

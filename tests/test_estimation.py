@@ -1,6 +1,9 @@
 """Aerodynamic force views and the DVLM-EKF filters."""
 
+import math
+
 import numpy as np
+import pytest
 from filterpy.kalman import ExtendedKalmanFilter
 
 from testbed.damage import Hole, TipLoss
@@ -11,6 +14,7 @@ from testbed.filters import (
     DamageSizeParameters,
     FilterSettings,
     joseph_update,
+    nees,
 )
 from testbed.forces import CirculationAero, ConfigurationAero, DamageSizeAero
 from testbed.neighbourhood import neighbourhood
@@ -206,3 +210,18 @@ def test_augmented_jacobian_matches_finite_differences(paper_wing):
         num[:, j] = (ekf._model(xp, u)[0] - ekf._model(xm, u)[0]) / (2 * h)
     scale = np.abs(num).max(axis=1, keepdims=True) + 1e-12
     np.testing.assert_allclose(big_f / scale, num / scale, rtol=0, atol=1e-6)
+
+
+def test_joseph_update_refuses_an_indefinite_innovation_covariance():
+    n, m = 4, 2
+    with pytest.raises(ValueError, match="not positive definite"):
+        joseph_update(np.zeros(n), np.eye(n), np.ones(m), np.zeros((m, n)), -np.eye(m))
+
+
+def test_nees_per_block_and_singular_blocks():
+    p = np.diag([1.0, 4.0, 9.0, 1.0, 1.0, 1.0, 4.0, 16.0])
+    s, q = nees(p, np.ones(6), np.ones(2))
+    assert s == pytest.approx(3 + 1 + 1 / 4 + 1 / 9) and q == pytest.approx(1 / 4 + 1 / 16)
+    p[6:, 6:] = 0.0
+    s2, q2 = nees(p, np.ones(6), np.ones(2))
+    assert s2 == s and math.isnan(q2)
