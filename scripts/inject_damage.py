@@ -19,11 +19,11 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+from testbed.airframe import WING_AREAL_MASS
 from testbed.compare import compare
 from testbed.damage import Hole, TipLoss
 from testbed.run import run_scenario
 from testbed.scenario import load_scenario
-from testbed.sixdof import WING_AREAL_MASS
 
 
 def build(args: argparse.Namespace):

@@ -30,6 +30,11 @@ from testbed.dvlm import damaged_basis
 from testbed.errors import InputError
 from testbed.vlm import CirculationBasis, VLMSystem
 
+# Raymer, Aircraft Design: A Conceptual Approach, Table 15.2 (approximate empty-weight
+# build-up): a transport's wing weighs about 10 lb per ft² of exposed planform — the
+# default mass per area of a lost wing part (six-DOF mass loss)
+WING_AREAL_MASS = 10.0 * 0.453_592_37 / 0.3048**2  # kg/m² (≈ 48.8)
+
 
 @dataclass(frozen=True)
 class ProfileModel:

@@ -34,7 +34,8 @@ Guards: P stays symmetric (exactly in the propagation, symmetrised after each up
 after each update, its eigenvalues are floored at ``p_floor`` if rounding made it
 indefinite; θ is clipped to its range (F2: [0, θ_max]);
 the filter is declared *diverged* — and stops updating, reported, not raised — on a
-non-finite state or covariance, a non-positive airspeed, or ``divergence_count``
+non-finite state or covariance, a non-positive airspeed, an innovation covariance S that is
+not positive definite (the update's Cholesky factorisation fails), or ``divergence_count``
 consecutive updates with a normalised innovation squared above ``nis_limit``.
 """
 
@@ -67,6 +68,7 @@ class ParameterModel(Protocol):
     n_params: int
     lower: np.ndarray
     upper: np.ndarray
+    controls: dict[str, float]  # the surface deflections (deg) held in the loads model
 
     def forces_and_jacobian(
         self, speed: float, alpha: float, beta: float, density: float, theta: np.ndarray
@@ -98,6 +100,14 @@ class CirculationParameters:
         self.lower = np.full(self.n_params, -np.inf)
         self.upper = np.full(self.n_params, np.inf)
 
+    @property
+    def controls(self) -> dict[str, float]:
+        return self.aero.controls
+
+    @controls.setter
+    def controls(self, value: dict[str, float]) -> None:
+        self.aero.controls = value
+
     def forces_and_jacobian(self, speed, alpha, beta, density, theta):
         return self.aero.forces_and_gradient(speed, alpha, beta, density, theta)
 
@@ -123,6 +133,14 @@ class DamageSizeParameters:
         self.n_params = 1
         self.lower = np.zeros(1)
         self.upper = np.array([self.aero.theta_max])
+
+    @property
+    def controls(self) -> dict[str, float]:
+        return self.aero.controls
+
+    @controls.setter
+    def controls(self, value: dict[str, float]) -> None:
+        self.aero.controls = value
 
     def forces_and_jacobian(self, speed, alpha, beta, density, theta):
         f, d = self.aero.forces_and_gradient(speed, alpha, beta, density, float(theta[0]))
@@ -186,7 +204,7 @@ class DamageEKF:
         self.y = np.zeros(self.R.shape[0])  # the last innovation z − h(x̂⁻)
         self.leak = np.full(p, settings.leakage)
         self._bounded = bool(np.isfinite(params.lower).any() or np.isfinite(params.upper).any())
-        self._memo: tuple[bytes, tuple[np.ndarray, np.ndarray, Forces]] | None = None
+        self._memo: tuple[tuple, tuple[np.ndarray, np.ndarray, Forces]] | None = None
         self.diverged = False
         self.diverged_at: float | None = None
         self.divergence_reason = ""
@@ -198,10 +216,11 @@ class DamageEKF:
     def _model(self, xa: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, Forces]:
         """f(x_a) and F = ∂f/∂x_a at the augmented state for inputs u, and the loads.
 
-        The last evaluation is remembered (read-only arrays): the loads logged at the
+        The last evaluation is remembered (read-only arrays), keyed by everything it
+        depends on — x_a, u and the held control deflections: the loads logged at the
         updated estimate are the next propagation's starting point, and the measurement
         update asks for h and H at the same state."""
-        key = xa.tobytes() + u.tobytes()
+        key = (xa.tobytes(), u.tobytes(), tuple(self.params.controls.items()))
         if self._memo is not None and self._memo[0] == key:
             return self._memo[1]
         atm = isa(float(xa[5]))
@@ -288,6 +307,7 @@ class DamageEKF:
             self.floor_events += 1
             w = np.maximum(w, self.settings.p_floor)
             p = (v * w) @ v.T
+            p = 0.5 * (p + p.T)  # exactly symmetric again (the propagation keeps it so)
         return p
 
     def _guard_state(self) -> None:
@@ -323,7 +343,7 @@ class DamageEKF:
 
 
 # -- compiled kernels (the per-step arithmetic; Python's per-operation cost would dominate) --
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def measurement_model(
     xa: np.ndarray, f: np.ndarray, big_f: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -341,7 +361,7 @@ def measurement_model(
     return hx, h
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def joseph_update(
     x: np.ndarray, p: np.ndarray, y: np.ndarray, h: np.ndarray, r: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, float]:
@@ -389,7 +409,7 @@ def joseph_update(
     return x_new, p_new, nis
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def nees(p: np.ndarray, e_state: np.ndarray, e_param: np.ndarray) -> tuple[float, float]:
     """Normalised estimation error squared of the motion states (the first e_state.size) and
     of the parameters, each against its own marginal block of P (NaN where a block is not
@@ -409,14 +429,14 @@ def nees(p: np.ndarray, e_state: np.ndarray, e_param: np.ndarray) -> tuple[float
     return out[0], out[1]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def is_positive_definite(a: np.ndarray) -> bool:
     """Whether the symmetric matrix a has a Cholesky factor (every pivot finite and > 0)."""
     ell = _cholesky(a)
     return bool(ell[0, 0] == ell[0, 0])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _cholesky(a: np.ndarray) -> np.ndarray:
     """Lower Cholesky factor L (L Lᵀ = a) of a symmetric matrix; L[0, 0] is NaN if a pivot
     is not finite and positive."""
@@ -438,7 +458,7 @@ def _cholesky(a: np.ndarray) -> np.ndarray:
     return ell
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _cholesky_solve(ell: np.ndarray, b: np.ndarray) -> np.ndarray:
     """x with L Lᵀ x = b (forward, then back substitution)."""
     n = b.size
@@ -457,7 +477,7 @@ def _cholesky_solve(ell: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a @ b for 2-D arrays of any layout."""
     n, m, q = a.shape[0], a.shape[1], b.shape[1]

@@ -183,24 +183,31 @@ class JSBSimHost:
                 raise HostError(f"{path}: property {name!r} missing (expected in the model)")
             self._r[k] = node
         self.path = path
+        self._lost_nodes: list | None = None  # point mass 0, resolved on first use
 
     # -- mass properties ---------------------------------------------------------------
     def set_lost_mass(self, mass: float, location: np.ndarray) -> None:
         """Remove ``mass`` (kg) at ``location`` (structural frame, m) — the model's point
-        mass 0 set to the negative weight; JSBSim moves the CG and the inertias (parallel
-        axes) at its next step."""
-        pm = self.fdm.get_property_manager()
-        names = ("inertia/pointmass-weight-lbs[0]", "inertia/pointmass-location-X-inches[0]",
-                 "inertia/pointmass-location-Y-inches[0]",
-                 "inertia/pointmass-location-Z-inches[0]")  # fmt: skip
-        nodes = [pm.get_node(n, False) for n in names]
-        if any(n is None for n in nodes):
-            raise HostError(
-                f"{self.path}: no <pointmass> in <mass_balance> to carry the lost "
-                "wing part's mass (mass_loss needs one; see aircraft/transport)"
-            )
-        nodes[0].set_double_value(-mass / LB_KG)
-        for node, v in zip(nodes[1:], location, strict=True):
+        mass 0, a zero-weight placeholder, set to the negative weight; JSBSim moves the CG
+        and the inertias (parallel axes) when its mass balance next runs."""
+        if self._lost_nodes is None:
+            pm = self.fdm.get_property_manager()
+            names = ("inertia/pointmass-weight-lbs[0]", "inertia/pointmass-location-X-inches[0]",
+                     "inertia/pointmass-location-Y-inches[0]",
+                     "inertia/pointmass-location-Z-inches[0]")  # fmt: skip
+            nodes = [pm.get_node(n, False) for n in names]
+            if any(n is None for n in nodes):
+                raise HostError(f"{self.path}: no <pointmass> in <mass_balance> to carry the "
+                                "lost wing part's mass (mass_loss needs one; see "
+                                "aircraft/transport)")  # fmt: skip
+            w0 = nodes[0].get_double_value()
+            if w0 != 0.0:
+                raise HostError(f"{self.path}: point mass 0 weighs {w0:g} lbs; mass_loss needs "
+                                "it as a zero-weight placeholder for the lost part")  # fmt: skip
+            self._lost_nodes = nodes
+        weight, *xyz = self._lost_nodes
+        weight.set_double_value(-mass / LB_KG)
+        for node, v in zip(xyz, location, strict=True):
             node.set_double_value(float(v) / IN)
 
     def mass_properties(self) -> dict[str, float]:

@@ -86,7 +86,7 @@ def force_jacobian(x: np.ndarray, u: np.ndarray, af: Airframe) -> np.ndarray:
 # The kernels behind the three functions above, compiled (the filters call them at every
 # step of every filter, where Python's per-operation cost would dominate); scalar
 # arguments so that other compiled code (augmented_model below) can call them directly.
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def point_mass_rates(
     x: np.ndarray,
     phi: float,
@@ -112,7 +112,7 @@ def point_mass_rates(
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def point_mass_jacobians(
     x: np.ndarray,
     phi: float,
@@ -163,7 +163,7 @@ def point_mass_jacobians(
     return a, b
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def augmented_model(
     xa: np.ndarray,
     phi: float,

@@ -564,7 +564,7 @@ def run_sixdof(
                     if spec.filter_controls == "measured":
                         defl = {k: math.degrees(v) for k, v in s.surfaces.items()}
                         for ekf in filters:
-                            ekf.params.aero.controls = defl
+                            ekf.params.controls = defl
                     for ekf in filters:
                         w0 = time.perf_counter()
                         ekf.propagate(lambda _t, h=held: h, t - k_meas * spec.dt, k_meas * spec.dt)
@@ -579,7 +579,6 @@ def run_sixdof(
                 break
             c = loop.commands(s, cmd_u[0], cmd_u[1], cmd_u[2], spec.dt)
             host.set_surface_commands(c["elevator"], c["aileron"], c["rudder"])
-            ac.update_mass(t)  # the lost part's mass, with the loads' damage fraction at t
             s = host.step(ac.loads)
             bar.update(1)
     except KeyboardInterrupt:

@@ -23,13 +23,13 @@ import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from testbed.airframe import WING_AREAL_MASS
 from testbed.damage import Damage, damage_from_table
 from testbed.errors import InputError
 from testbed.filters import FILTER_NAMES, FilterSettings
 from testbed.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
 from testbed.pointmass import phugoid_period
 from testbed.sensors import SensorConfig
-from testbed.sixdof import WING_AREAL_MASS
 from testbed.tomlsource import TomlSource
 
 BUILTIN_DIR = Path(__file__).resolve().parent / "scenarios"

@@ -17,14 +17,12 @@ import numpy as np
 from scipy.optimize import root
 
 from testbed.airframe import AirframeAero, Loads
+from testbed.errors import InputError
 from testbed.inner_loop import Effectiveness
-from testbed.jsbsim_host import FT, LB_KG, HostError, HostState, JSBSimHost
+from testbed.jsbsim_host import HostError, HostState, JSBSimHost
 from testbed.vlm import FlightCondition
 
 SURFACES = ("elevator", "aileron", "rudder")
-# Raymer, Aircraft Design: A Conceptual Approach, Table 15.2 (approximate empty-weight
-# build-up): a transport's wing weighs about 10 lb per ft² of exposed planform
-WING_AREAL_MASS = 10.0 * LB_KG / FT**2  # kg/m² (≈ 48.8)
 
 
 @dataclass
@@ -66,7 +64,9 @@ class SixDofAircraft:
         ``areal_mass`` (kg/m² of planform, 0: off) the removed part's mass leaves too: a
         point mass at the removed panels' area centroid (its own inertia about that point,
         second order for a strip of wing, is neglected), scaled like the loads during a
-        ramp; JSBSim moves the CG and the inertias."""
+        ramp and switched with them (:meth:`loads`); JSBSim moves the CG and the inertias."""
+        if not areal_mass >= 0.0:
+            raise InputError(f"areal mass {areal_mass} kg/m²: expected >= 0")
         self.keep_damaged = self.keep_clean.copy()
         self.keep_damaged[removed] = False
         self.onset, self.ramp = onset, ramp
@@ -74,11 +74,13 @@ class SixDofAircraft:
         area = la.area[removed]
         self.lost_mass = float(areal_mass * area.sum())
         self.lost_centroid = (area @ la.centroid[removed]) / area.sum() if area.size else None
+        if self.lost_mass > 0.0:  # checks the model's placeholder now, not at the onset
+            self.host.set_lost_mass(0.0, self.lost_centroid)
         self._mass_fraction = 0.0
 
-    def update_mass(self, t: float) -> None:
-        """Apply the lost part's mass at time t (a no-op without mass loss or while the
-        damage fraction is unchanged)."""
+    def _update_mass(self, t: float) -> None:
+        """The lost part's mass at time t (a no-op without mass loss or while the damage
+        fraction is unchanged)."""
         if self.lost_mass <= 0.0:
             return
         w = self.damage_fraction(t)
@@ -97,6 +99,9 @@ class SixDofAircraft:
         """Body force (N) and moment (N·m) about AERORP at this state (the JSBSim callback)."""
         defl = self.override if self.override is not None else s.surfaces
         args = (s.speed, s.density, s.alpha, s.beta, tuple(s.rates), defl)
+        # the mass changes with the loads, at the same state time: JSBSim's mass balance
+        # runs in the frozen re-evaluation that follows (integration suspended, models not)
+        self._update_mass(s.t)
         w = self.damage_fraction(s.t)
         if w <= 0.0:
             ld = self.aero.loads(self.keep_clean, *args)

@@ -592,7 +592,7 @@ class VLMSystem:
 
 # -- compiled kernels: the filters evaluate these twice per step each, where numpy's
 # per-operation cost on such small arrays would dominate (the six-DOF loop)
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def wind_quadratic(q: np.ndarray, w: np.ndarray, axes: np.ndarray) -> np.ndarray:
     """axes · (wᵀ Q_m w)_{m=0..2}: the wind-axis [CL, CD, CS] (3,) of the geometry-frame
     force forms q[0:3] (…, n, n) at w (n,), axes (3, 3) from
@@ -615,7 +615,7 @@ def wind_quadratic(q: np.ndarray, w: np.ndarray, axes: np.ndarray) -> np.ndarray
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def wind_linear(dq: np.ndarray, w: np.ndarray, axes: np.ndarray, scale: float) -> np.ndarray:
     """scale · axes · (dq_m w)_{m=0..2}: (3, k) from linear forms dq (3, k, n) at w (n,) —
     the wind-axis gradient of :func:`wind_quadratic` in the last k variables."""

@@ -225,3 +225,27 @@ def test_nees_per_block_and_singular_blocks():
     p[6:, 6:] = 0.0
     s2, q2 = nees(p, np.ones(6), np.ones(2))
     assert s2 == s and math.isnan(q2)
+
+
+def test_model_memo_sees_a_change_of_the_held_controls(transport_system):
+    # the six-DOF loop logs the loads at the estimate (filling the memo), then sets the
+    # newly measured deflections and propagates from the same state: the propagation must
+    # use the new deflections, exactly as a filter that never logged
+    d = TipLoss("Wing", "right", strips=3).resolve(transport_system.lattice)
+
+    def make():
+        aero = DamageSizeAero(transport_system, d, MethodOptions("exact"), 0.02, dict(CONTROLS))
+        x0 = np.array([128.0, 0.0, 0.0, 0.0, 0.0, 3000.0])
+        return DamageEKF("F2", DamageSizeParameters(aero), Airframe(45941.0, 242000.0), x0,
+                         np.array([5.0]), SensorConfig().R, FilterSettings(substeps=1))  # fmt: skip
+
+    u = np.array([0.05, 0.01, 0.1, 0.5])
+    logged, fresh = make(), make()
+    logged.forces(u)
+    new = {**CONTROLS, "elevator": -6.0, "aileron": 4.0}
+    for ekf in (logged, fresh):
+        ekf.params.controls = dict(new)
+        ekf.propagate(lambda _t: u, 0.0, 0.05)
+    np.testing.assert_array_equal(logged.x, fresh.x)
+    np.testing.assert_array_equal(logged.P, fresh.P)
+    assert logged.forces(u) != make().forces(u)  # the deflections do change the loads

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 from conftest import AIRCRAFT
 
-from testbed.airframe import AirframeAero, ProfileModel
+from testbed.airframe import WING_AREAL_MASS, AirframeAero, ProfileModel
 from testbed.compare import compare
 from testbed.errors import InputError
 from testbed.inner_loop import InnerLoop
@@ -20,7 +20,7 @@ from testbed.inputs import information_enhancing
 from testbed.jsbsim_host import KT, HostError, JSBSimHost
 from testbed.run import run_scenario
 from testbed.scenario import load_scenario
-from testbed.sixdof import WING_AREAL_MASS, SixDofAircraft
+from testbed.sixdof import SixDofAircraft
 from testbed.vlm import FlightCondition
 
 SCENARIOS = AIRCRAFT.parent / "testbed" / "scenarios"
@@ -132,7 +132,9 @@ def test_mass_loss_moves_cg_and_inertia_by_parallel_axes(transport_system):
     assert ac.lost_mass == pytest.approx(WING_AREAL_MASS * la.area[removed].sum())
     ys = la.centroid[removed, 1]
     assert ys.min() < ac.lost_centroid[1] < ys.max()  # on the lost right tip
-    ac.update_mass(0.0)
+    ac.host.step(ac.loads)  # the loads callback applies the mass with the damage
+    # one more step: JSBSim computes its fuel tanks' inertia about the CG of the previous
+    # mass-balance pass, so the inertias settle one evaluation later (1e-5 relative here)
     ac.host.step(ac.loads)
     mp1 = ac.host.mass_properties()
     m, r = ac.lost_mass, ac.lost_centroid
