@@ -9,7 +9,8 @@ information-enhancing commands, F1-heavy, F1-light and F2 estimators).
            [--duration 60] [--seed 1] [--out runs/inject] [--compare]
 
 ``--compare`` also flies the point-mass counterpart and writes the comparison.
-``--mass-loss`` removes the lost part's mass too (default areal mass: Raymer's 10 lb/ft²).
+``--mass-loss`` removes the lost part's mass too (default areal mass: Raymer's 10 lb/ft²);
+only the six-DOF truth models it (``--compare``'s point mass keeps its mass).
 """
 
 from __future__ import annotations

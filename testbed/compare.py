@@ -74,6 +74,8 @@ def compare(scn: Scenario, out_dir: Path, progress: bool | None = None) -> dict:
             k: float(np.sqrt(np.mean(diff[f"{k}_N"] ** 2))) for k in "LDS"
         },  # fmt: skip
         "tracking_sixdof": six["tracking"],
+        # what only the six-DOF truth models (the point mass keeps its mass and geometry)
+        "sixdof_only": ["mass_loss"] if six.get("mass_loss") else [],
         "estimators": {
             name: {
                 "sixdof_truth": _errors(six["filters"].get(name)),

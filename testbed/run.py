@@ -433,6 +433,9 @@ class Record:
             m["nis_mean"] = float(np.nanmean(a["nis"][1:])) if len(a["nis"]) > 1 else None
             m["nees_state_mean"] = float(np.nanmean(a["nees"]))
             m["nees_param_mean"] = float(np.nanmean(a["nees_p"]))
+            # steps where a covariance block was not positive definite (NEES undefined,
+            # left out of the means above)
+            m["nees_undefined_steps"] = int(np.isnan(a["nees"]).sum() + np.isnan(a["nees_p"]).sum())
             m["diverged"] = ekf.diverged
             m["diverged_at_s"] = ekf.diverged_at
             m["divergence_reason"] = ekf.divergence_reason
