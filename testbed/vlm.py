@@ -396,8 +396,11 @@ class VLMSystem:
         p_f = p_f + p_ind
         p_m = p_m + cross_columns(self.arm, p_ind)
         q = np.empty((7, nz, nz))
-        q[0:3] = np.einsum("nz,nkw->kzw", g, p_f) * (2.0 / self.sref)
-        q[3:6] = np.einsum("nz,nkw->kzw", g, p_m) * (2.0 / self.sref)
+        n = g.shape[0]
+        # Q_k[z, w] = Σ_n g[n, z] p[n, k, w], as one BLAS product (einsum: 20-30× slower)
+        q[0:3] = (g.T @ p_f.reshape(n, 3 * nz)).reshape(nz, 3, nz).transpose(1, 0, 2)
+        q[3:6] = (g.T @ p_m.reshape(n, 3 * nz)).reshape(nz, 3, nz).transpose(1, 0, 2)
+        q[0:6] *= 2.0 / self.sref
         q[3:6] /= np.array([self.bref, self.cref, self.bref])[:, None, None]
         a, b, vy, vz = self._trefftz_geometry
         gs = self._strip_sum @ g
