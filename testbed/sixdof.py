@@ -67,6 +67,8 @@ class SixDofAircraft:
         ramp and switched with them (:meth:`loads`); JSBSim moves the CG and the inertias."""
         if not areal_mass >= 0.0:
             raise InputError(f"areal mass {areal_mass} kg/m²: expected >= 0")
+        if self._mass_fraction != 0.0:  # a previous damage's mass is applied: restore it
+            self.host.set_lost_mass(0.0, self.lost_centroid)
         self.keep_damaged = self.keep_clean.copy()
         self.keep_damaged[removed] = False
         self.onset, self.ramp = onset, ramp
