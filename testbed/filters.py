@@ -89,16 +89,10 @@ class ParameterModel(Protocol):
     ) -> np.ndarray: ...
 
 
-@dataclass
-class CirculationParameters:
-    """F1 (heavy or light): θ = δΓ on the aero model's panels."""
+class _HeldControls:
+    """``controls`` of :class:`ParameterModel`: the wrapped loads model's held deflections."""
 
-    aero: CirculationAero
-
-    def __post_init__(self) -> None:
-        self.n_params = int(self.aero.panels.size)
-        self.lower = np.full(self.n_params, -np.inf)
-        self.upper = np.full(self.n_params, np.inf)
+    aero: CirculationAero | DamageSizeAero
 
     @property
     def controls(self) -> dict[str, float]:
@@ -107,6 +101,18 @@ class CirculationParameters:
     @controls.setter
     def controls(self, value: dict[str, float]) -> None:
         self.aero.controls = value
+
+
+@dataclass
+class CirculationParameters(_HeldControls):
+    """F1 (heavy or light): θ = δΓ on the aero model's panels."""
+
+    aero: CirculationAero
+
+    def __post_init__(self) -> None:
+        self.n_params = int(self.aero.panels.size)
+        self.lower = np.full(self.n_params, -np.inf)
+        self.upper = np.full(self.n_params, np.inf)
 
     def forces_and_jacobian(self, speed, alpha, beta, density, theta):
         return self.aero.forces_and_gradient(speed, alpha, beta, density, theta)
@@ -124,7 +130,7 @@ class CirculationParameters:
 
 
 @dataclass
-class DamageSizeParameters:
+class DamageSizeParameters(_HeldControls):
     """F2: θ = [damage size in panels]."""
 
     aero: DamageSizeAero
@@ -133,14 +139,6 @@ class DamageSizeParameters:
         self.n_params = 1
         self.lower = np.zeros(1)
         self.upper = np.array([self.aero.theta_max])
-
-    @property
-    def controls(self) -> dict[str, float]:
-        return self.aero.controls
-
-    @controls.setter
-    def controls(self, value: dict[str, float]) -> None:
-        self.aero.controls = value
 
     def forces_and_jacobian(self, speed, alpha, beta, density, theta):
         f, d = self.aero.forces_and_gradient(speed, alpha, beta, density, float(theta[0]))
