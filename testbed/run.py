@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -199,6 +200,34 @@ def start_filters(
         )
 
 
+def estimate(
+    filters: list[DamageEKF],
+    wall: dict[str, float],
+    inputs: Callable[[float], np.ndarray],
+    t_prev: float,
+    interval: float,
+    z: np.ndarray,
+    u: np.ndarray,
+    t: float,
+) -> None:
+    """One measurement step of every filter — propagate from t_prev over the interval with
+    the known inputs, update with z at t — adding each filter's wall time to ``wall``."""
+    for ekf in filters:
+        w0 = time.perf_counter()
+        ekf.propagate(inputs, t_prev, interval)
+        ekf.update(z, u, t)
+        wall[ekf.name] += time.perf_counter() - w0
+
+
+def log_estimates(
+    filters: list[DamageEKF], est_logs: dict[str, CsvLog], record: Record, t: float,
+    u: np.ndarray, truth: tuple,
+) -> None:  # fmt: skip
+    """Each filter's estimate-log row at t against the truth (state, (L, D, S))."""
+    for ekf in filters:
+        est_logs[ekf.name].write(record.row(ekf, t, u, truth))
+
+
 def _truth_forces(p: Prepared, t: float, x: np.ndarray, u: np.ndarray):
     aero = p.damaged if t >= p.scenario.damage_onset else p.clean
     return aero.forces(float(x[0]), float(u[0]), float(u[1]), isa(float(x[IH])).density)
@@ -263,15 +292,8 @@ def run_scenario(
                     start_filters(p, z, record, out_dir, filters, est_logs, infos, wall)
                     logs += est_logs.values()
                 else:
-                    t_prev = t - k_meas * dt
-                    for ekf in filters:
-                        w0 = time.perf_counter()
-                        ekf.propagate(p.inputs, t_prev, k_meas * dt)
-                        ekf.update(z, u, t)
-                        wall[ekf.name] += time.perf_counter() - w0
-                truth_now = (x.copy(), (lift, drag, side))
-                for ekf in filters:
-                    est_logs[ekf.name].write(record.row(ekf, t, u, truth_now))
+                    estimate(filters, wall, p.inputs, t - k_meas * dt, k_meas * dt, z, u, t)
+                log_estimates(filters, est_logs, record, t, u, (x.copy(), (lift, drag, side)))
             if i == n_steps:
                 break
             x = rk4_step(lambda s, t=t: _truth_derivative(p, t, s), x, dt, k1=xdot)
@@ -568,16 +590,11 @@ def run_sixdof(
                         defl = {k: math.degrees(v) for k, v in s.surfaces.items()}
                         for ekf in filters:
                             ekf.params.controls = defl
-                    for ekf in filters:
-                        w0 = time.perf_counter()
-                        ekf.propagate(lambda _t, h=held: h, t - k_meas * spec.dt, k_meas * spec.dt)
-                        ekf.update(z, u_now, t)
-                        wall[ekf.name] += time.perf_counter() - w0
+                    estimate(filters, wall, lambda _t, h=held: h, t - k_meas * spec.dt,
+                             k_meas * spec.dt, z, u_now, t)  # fmt: skip
                 u_f = u_now
-                for ekf in filters:
-                    est_logs[ekf.name].write(
-                        record.row(ekf, t, u_now, (x.copy(), (ld.lift, ld.drag, ld.side)))
-                    )
+                truth_now = (x.copy(), (ld.lift, ld.drag, ld.side))
+                log_estimates(filters, est_logs, record, t, u_now, truth_now)
             if i == n_steps:
                 break
             c = loop.commands(s, cmd_u[0], cmd_u[1], cmd_u[2], spec.dt)

@@ -193,8 +193,12 @@ class VLMSystem:
         """e = [1, δ_1, …, δ_K] (radians, lattice order) from deflections in degrees by name;
         an unknown name raises, naming the known ones."""
         e = [1.0] + [0.0] * len(self.lattice.controls)
+        slot = self._control_slot
         for name, value in controls.items():
-            e[self._control_column(name) // 6] = math.radians(value)
+            k = slot.get(name)
+            if k is None:
+                k = self.lattice.control_index(name)  # raises, naming the known ones
+            e[k + 1] = math.radians(value)
         return e
 
     @staticmethod
@@ -202,13 +206,6 @@ class VLMSystem:
         """z = e ⊗ U for U = (V∞, Ω̂) (6, geometry frame, per unit speed; Ω̂ = Ω/V in 1/m)
         and e = [1, δ_1, …, δ_K] (control deflections in radians, in lattice order)."""
         return np.multiply.outer(e, u).ravel()
-
-    def _control_column(self, name: str) -> int:
-        """First column of control ``name``'s block δ_k U in z."""
-        k = self._control_slot.get(name)
-        if k is None:
-            k = self.lattice.control_index(name)  # raises, naming the known ones
-        return 6 * (k + 1)
 
     @cached_property
     def _control_slot(self) -> dict[str, int]:
