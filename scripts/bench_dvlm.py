@@ -35,11 +35,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_vlm import wing_geometry  # noqa: E402
 
-from testbed.damage import TipLoss  # noqa: E402
-from testbed.dvlm import MethodOptions, damaged_basis, damaged_solution  # noqa: E402
-from testbed.lattice import build_lattice  # noqa: E402
-from testbed.neighbourhood import neighbourhood  # noqa: E402
-from testbed.vlm import FlightCondition, VLMSystem  # noqa: E402
+from testbed.damage.descriptions import TipLoss  # noqa: E402
+from testbed.damage.dvlm import MethodOptions, damaged_basis, damaged_solution  # noqa: E402
+from testbed.damage.neighbourhood import neighbourhood  # noqa: E402
+from testbed.vlm.lattice import build_lattice  # noqa: E402
+from testbed.vlm.system import FlightCondition, VLMSystem  # noqa: E402
 
 METHODS = {
     "full": MethodOptions("full"),

@@ -21,8 +21,8 @@ import tempfile
 import time
 from dataclasses import replace
 
-from testbed.run import run_scenario
-from testbed.scenario import load_scenario
+from testbed.experiment.scenario import load_scenario
+from testbed.experiment.simulate import simulate
 
 
 def main() -> None:
@@ -35,12 +35,12 @@ def main() -> None:
     cases = {"full loop (3 filters)": base, "no estimators (baseline)": replace(base, filters=())}
     res = {}
     with tempfile.TemporaryDirectory() as tmp:
-        run_scenario(replace(base, duration=2.0), f"{tmp}/warm", progress=False, plots=False)
+        simulate(replace(base, duration=2.0), out_dir=f"{tmp}/warm", plots=False)
         for name, scn in cases.items():
             rtf, per = [], {}
             for k in range(args.repeats):
                 t0 = time.perf_counter()
-                s = run_scenario(scn, f"{tmp}/{k}", progress=False, plots=False)
+                s = simulate(scn, out_dir=f"{tmp}/{k}", plots=False).summary
                 rtf.append(s["t_end_s"] / (time.perf_counter() - t0))
                 for f, m in s["filters"].items():
                     per.setdefault(f, []).append(m["wall_s_per_step"])

@@ -29,9 +29,9 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg as sla
 
-from testbed.geometry import load_geometry
-from testbed.lattice import build_lattice
-from testbed.vlm import FlightCondition, VLMSystem
+from testbed.vlm.lattice import build_lattice
+from testbed.vlm.readers import load_geometry
+from testbed.vlm.system import FlightCondition, VLMSystem
 
 WING = Path(__file__).resolve().parents[1] / "aircraft" / "paper-wing.toml"
 PANELLING = {200: (20, 5), 800: (40, 10), 3200: (80, 20)}

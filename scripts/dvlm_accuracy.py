@@ -27,12 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from testbed.damage import Hole, PanelSet, ResolvedDamage, TipLoss
-from testbed.dvlm import damaged_basis
-from testbed.geometry import load_geometry
-from testbed.lattice import build_lattice
-from testbed.neighbourhood import neighbourhood
-from testbed.vlm import FlightCondition, VLMSystem
+from testbed.damage.descriptions import Hole, PanelSet, ResolvedDamage, TipLoss
+from testbed.damage.dvlm import damaged_basis
+from testbed.damage.neighbourhood import neighbourhood
+from testbed.vlm.lattice import build_lattice
+from testbed.vlm.readers import load_geometry
+from testbed.vlm.system import FlightCondition, VLMSystem
 
 WING = Path(__file__).resolve().parents[1] / "aircraft" / "paper-wing.toml"
 KEYS = ("CL", "CD", "CY", "Cl", "Cm", "Cn")

@@ -16,15 +16,15 @@ only the six-DOF truth models it (``--compare``'s point mass keeps its mass).
 from __future__ import annotations
 
 import argparse
-import json
 from dataclasses import replace
 from pathlib import Path
 
-from testbed.airframe import WING_AREAL_MASS
-from testbed.compare import compare
-from testbed.damage import Hole, TipLoss
-from testbed.run import run_scenario
-from testbed.scenario import load_scenario
+from testbed.common.jsonio import dumps
+from testbed.damage.descriptions import Hole, TipLoss
+from testbed.experiment.compare import compare
+from testbed.experiment.scenario import load_scenario
+from testbed.experiment.simulate import simulate
+from testbed.flight.airframe import WING_AREAL_MASS
 
 
 def build(args: argparse.Namespace):
@@ -41,8 +41,10 @@ def build(args: argparse.Namespace):
         if not args.mass_loss > 0:
             raise SystemExit(f"--mass-loss {args.mass_loss}: expected a positive kg/m²")
         six = replace(six, areal_mass=args.mass_loss)
-    return replace(scn, damage=dmg, damage_onset=args.onset, sixdof=six,
-                   duration=args.duration, rings=args.rings).with_seed(args.seed)  # fmt: skip
+    # the scenario's filters keep their tuning; their neighbourhood is --rings
+    filters = tuple(replace(f, rings=args.rings) for f in scn.filters)
+    return replace(scn, damage=dmg, damage_onset=args.onset, sixdof=six, filters=filters,
+                   duration=args.duration).with_seed(args.seed)  # fmt: skip
 
 
 def main() -> None:
@@ -66,8 +68,11 @@ def main() -> None:
     args = ap.parse_args()
     scn = build(args)
     out = Path(args.out)
-    summary = compare(scn, out) if args.compare else run_scenario(scn, out)
-    print(json.dumps(summary, indent=1, default=str)[:4000])
+    if args.compare:
+        summary = compare(scn, out).summary
+    else:
+        summary = simulate(scn, out_dir=out, progress=None).summary
+    print(dumps(summary, indent=1)[:4000])
 
 
 if __name__ == "__main__":

@@ -15,24 +15,21 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import tempfile
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
-import pandas as pd
 from tqdm import tqdm
 
-from testbed.run import run_scenario
-from testbed.scenario import load_scenario
+from testbed.experiment.scenario import load_scenario
+from testbed.experiment.simulate import simulate
 
 
-def one(scn, seed: int, work: Path) -> dict:
-    out = work / f"{scn.name}-{seed}"
-    summary = run_scenario(scn.with_seed(seed), out, progress=False, plots=False)
+def one(scn, seed: int) -> dict:
+    """One seed's figures per filter, from the in-memory result (no files)."""
+    result = simulate(scn, seed=seed)
     res = {}
-    for label, m in summary["filters"].items():
-        est = pd.read_csv(out / f"estimates_{label}.csv")
+    for label, m in result.summary["filters"].items():
+        est = result.estimates[label]
         late = est.t >= 10.0
         f_rms = {k: float(np.sqrt(np.mean(est[f"{k}_err_N"][late] ** 2))) for k in "LDS"}
         r = {
@@ -62,44 +59,43 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     table = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for name in args.scenarios.split(","):
-            scn = load_scenario(name)
-            fs = tuple(f for f in scn.filters if args.only in (None, f.formulation))
-            if args.q is not None:
-                fs = tuple(
-                    replace(f, settings=replace(f.settings, q_param=args.q))
-                    if f.formulation == "F2" else f
-                    for f in fs
-                )  # fmt: skip
-            scn = replace(scn, filters=fs, duration=args.duration)
-            runs = [one(scn, s, Path(tmp)) for s in tqdm(range(1, args.seeds + 1), desc=name)]
-            for label in runs[0]:
-                rs = [r[label] for r in runs]
-                row = {
-                    "runs": len(rs),
-                    "rms_force_error_after_10s_N": {
-                        k: statistics.mean(r["rms_force_error_after_10s_N"][k] for r in rs)
-                        for k in "LDS"
-                    },
-                    "nees_state_mean": statistics.mean(r["nees_state_mean"] for r in rs),
-                    "diverged": int(sum(r["diverged"] for r in rs)),
+    for name in args.scenarios.split(","):
+        scn = load_scenario(name)
+        fs = tuple(f for f in scn.filters if args.only in (None, f.formulation))
+        if args.q is not None:
+            fs = tuple(
+                replace(f, settings=replace(f.settings, q_param=args.q))
+                if f.formulation == "F2" else f
+                for f in fs
+            )  # fmt: skip
+        scn = replace(scn, filters=fs, duration=args.duration)
+        runs = [one(scn, s) for s in tqdm(range(1, args.seeds + 1), desc=name)]
+        for label in runs[0]:
+            rs = [r[label] for r in runs]
+            row = {
+                "runs": len(rs),
+                "rms_force_error_after_10s_N": {
+                    k: statistics.mean(r["rms_force_error_after_10s_N"][k] for r in rs)
+                    for k in "LDS"
+                },
+                "nees_state_mean": statistics.mean(r["nees_state_mean"] for r in rs),
+                "diverged": int(sum(r["diverged"] for r in rs)),
+            }
+            if "t_converge_s" in rs[0]:
+                tc = [r["t_converge_s"] for r in rs]
+                done = [t for t in tc if t is not None]
+                row |= {
+                    "within_1_panel_by_10s": int(sum(t is not None and t <= 10 for t in tc)),
+                    "t_converge_median_s": statistics.median(done) if done else None,
+                    "t_converge_max_s": max(done) if len(done) == len(tc) else None,
+                    "theta_mean_error_after_10s": statistics.mean(
+                        r["theta_mean_error_after_10s"] for r in rs
+                    ),
+                    "theta_max_abs_error_after_10s": max(
+                        r["theta_max_abs_error_after_10s"] for r in rs
+                    ),
                 }
-                if "t_converge_s" in rs[0]:
-                    tc = [r["t_converge_s"] for r in rs]
-                    done = [t for t in tc if t is not None]
-                    row |= {
-                        "within_1_panel_by_10s": int(sum(t is not None and t <= 10 for t in tc)),
-                        "t_converge_median_s": statistics.median(done) if done else None,
-                        "t_converge_max_s": max(done) if len(done) == len(tc) else None,
-                        "theta_mean_error_after_10s": statistics.mean(
-                            r["theta_mean_error_after_10s"] for r in rs
-                        ),
-                        "theta_max_abs_error_after_10s": max(
-                            r["theta_max_abs_error_after_10s"] for r in rs
-                        ),
-                    }
-                table[f"{name}/{label}"] = row
+            table[f"{name}/{label}"] = row
     if args.json:
         print(json.dumps(table, indent=2))
         return

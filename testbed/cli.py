@@ -1,6 +1,8 @@
-"""Command-line interface: ``testbed aero``, ``testbed panels`` (SPEC §4.3).
+"""Command-line interface (docs/cli.md): ``testbed aero``, ``panels``, ``run``,
+``compare``.
 
-Angles are degrees on the command line; everything inside is SI and radians.
+Angles are degrees on the command line; everything inside is SI and radians. Each command
+imports what it needs when it runs, so the parser itself starts fast.
 """
 
 from __future__ import annotations
@@ -11,15 +13,11 @@ import math
 import sys
 from collections.abc import Sequence
 
-import numpy as np
-
-from testbed.damage import parse_hole_option, parse_tip_option
-from testbed.dvlm import METHODS, damaged_basis
-from testbed.errors import InputError
-from testbed.geometry import load_geometry
-from testbed.lattice import build_lattice
-from testbed.panelset import format_panel_list, parse_panel_list
-from testbed.vlm import FlightCondition, VLMSystem
+from testbed.common.errors import InputError
+from testbed.common.jsonio import dumps
+from testbed.damage.descriptions import PanelSet, parse_hole_option, parse_tip_option
+from testbed.damage.dvlm import METHODS
+from testbed.damage.panelset import parse_panel_list
 
 
 def _finite(text: str) -> float:
@@ -127,59 +125,35 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_aero(args: argparse.Namespace) -> int:
+    from testbed.api import aero
+    from testbed.vlm.lattice import build_lattice
+    from testbed.vlm.readers import load_geometry
+    from testbed.vlm.system import VLMSystem
+
     geom = load_geometry(args.geometry)
     lattice = build_lattice(geom)
-    for name, _ in args.control:
-        lattice.control_index(name)
-    system = VLMSystem(lattice)
-    removed = np.array([], dtype=int)
+    damage = None
     if args.remove_panels is not None:
-        removed = parse_panel_list(args.remove_panels, lattice.n_panels, "--remove-panels") - 1
+        ids = parse_panel_list(args.remove_panels, lattice.n_panels, "--remove-panels")
+        damage = PanelSet(tuple(int(i) for i in ids))
     elif args.tip_loss is not None:
-        removed = parse_tip_option(args.tip_loss).resolve(lattice).removed
+        damage = parse_tip_option(args.tip_loss)
     elif args.hole is not None:
-        removed = parse_hole_option(args.hole).resolve(lattice).removed
-    keep = system.keep_mask(removed)
-    fc = FlightCondition(
-        alpha=math.radians(args.alpha),
-        beta=math.radians(args.beta),
-        pb2v=args.pb2v,
-        qc2v=args.qc2v,
-        rb2v=args.rb2v,
-        controls=dict(args.control),
-        rate_axes=args.rate_axes,
-    )
-    basis = damaged_basis(system, keep, args.method, rings=args.rings, sweeps=args.sweeps)
-    coeffs = system.coefficients(basis, fc).as_dict()
-    out = {
-        **coeffs,
-        "n_panels": lattice.n_panels,
-        "n_removed": int(removed.size),
-        "removed": format_panel_list(removed + 1) if removed.size else "",
-        "method": args.method,
-        "alpha_deg": args.alpha,
-        "beta_deg": args.beta,
-        "pb2v": args.pb2v,
-        "qc2v": args.qc2v,
-        "rb2v": args.rb2v,
-        "rate_axes": args.rate_axes,
-        "controls_deg": dict(args.control),
-        "Sref": system.sref,
-        "Cref": system.cref,
-        "Bref": system.bref,
-        "ref_point": list(system.ref_point),
-        "geometry": str(args.geometry),
-    }
-    if args.method == "dvlm":
-        out["rings"] = args.rings
-        out["sweeps"] = args.sweeps
+        damage = parse_hole_option(args.hole)
+    out = aero(VLMSystem(lattice), alpha_deg=args.alpha, beta_deg=args.beta, pb2v=args.pb2v,
+               qc2v=args.qc2v, rb2v=args.rb2v, controls=dict(args.control), damage=damage,
+               method=args.method, rings=args.rings, sweeps=args.sweeps,
+               rate_axes=args.rate_axes)  # fmt: skip
+    out["geometry"] = str(args.geometry)
+    coeffs = out
+    removed = out["n_removed"]
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(dumps(out))
         return 0
     print(f"{geom.title}  ({args.geometry})")
     print(
-        f"  panels {lattice.n_panels}, removed {removed.size}"
-        + (f" [{out['removed']}]" if removed.size else "")
+        f"  panels {lattice.n_panels}, removed {removed}"
+        + (f" [{out['removed']}]" if removed else "")
         + f", method {args.method}"
     )
     print(
@@ -188,7 +162,7 @@ def cmd_aero(args: argparse.Namespace) -> int:
     )
     if args.control:
         print("  controls " + ", ".join(f"{n} {v:g} deg" for n, v in args.control))
-    print(f"  Sref {system.sref:g} m^2, Cref {system.cref:g} m, Bref {system.bref:g} m")
+    print(f"  Sref {out['Sref']:g} m^2, Cref {out['Cref']:g} m, Bref {out['Bref']:g} m")
     rows = [
         ("CL", "lift, stability axes"),
         ("CD", "induced drag along the freestream (near field)"),
@@ -205,11 +179,15 @@ def cmd_aero(args: argparse.Namespace) -> int:
         ("Cn_stab", "yawing moment, stability axes"),
     ]
     for key, text in rows:
-        print(f"  {key:<12s} {coeffs[key]: .6f}   {text}")
+        value = coeffs[key]
+        print(f"  {key:<12s} {'undefined' if value is None else f'{value: .6f}'}   {text}")
     return 0
 
 
 def cmd_panels(args: argparse.Namespace) -> int:
+    from testbed.vlm.lattice import build_lattice
+    from testbed.vlm.readers import load_geometry
+
     geom = load_geometry(args.geometry)
     la = build_lattice(geom)
     names = la.surface_names
@@ -240,35 +218,22 @@ def cmd_panels(args: argparse.Namespace) -> int:
     return 0
 
 
-def _scenario_from_args(args: argparse.Namespace):
-    """The scenario named on the command line with the --seed and --duration overrides."""
-    from dataclasses import replace
-
-    from testbed.scenario import load_scenario
-
-    scn = load_scenario(args.scenario)
-    if args.seed is not None:
-        scn = scn.with_seed(args.seed)
-    if args.duration is not None:
-        if args.duration <= 0:
-            raise InputError(f"--duration {args.duration:g}: expected a positive time")
-        scn = replace(scn, duration=args.duration)
-    return scn
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from testbed.run import run_scenario
+    from testbed.experiment.scenario import load_scenario
+    from testbed.experiment.simulate import RunInterrupted, simulate
 
-    scn = _scenario_from_args(args)
+    scn = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / scn.name
     try:
-        summary = run_scenario(scn, out, progress=None if not args.quiet else False,
-                               plots=not args.no_plots)  # fmt: skip
-    except KeyboardInterrupt:
+        result = simulate(scn, seed=args.seed, duration=args.duration, out_dir=out,
+                          progress=None if not args.quiet else False,
+                          plots=not args.no_plots)  # fmt: skip
+    except RunInterrupted:
         print(f"testbed run: interrupted; logs so far are in {out}", file=sys.stderr)
         return 130
+    summary = result.summary
     if not args.quiet:
         print(f"{scn.name}: {summary['status']}, {summary['t_end_s']:.1f} s simulated in "
               f"{summary['wall_s']:.1f} s; logs and plots in {out}")  # fmt: skip
@@ -291,11 +256,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from testbed.compare import compare
+    from testbed.experiment.compare import compare
+    from testbed.experiment.scenario import load_scenario
 
-    scn = _scenario_from_args(args)
+    scn = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / f"compare-{scn.name}"
-    summary = compare(scn, out, progress=None if not args.quiet else False)
+    summary = compare(scn, out, seed=args.seed, duration=args.duration,
+                      progress=None if not args.quiet else False).summary  # fmt: skip
     if not args.quiet:
         print(f"{scn.name}: point mass vs six-DOF, results in {out}")
         print("  trajectory divergence (m): " + ", ".join(

@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from testbed.geometry import Geometry, Reference, Section, Surface, load_geometry
-from testbed.lattice import build_lattice
-from testbed.vlm import VLMSystem
+from testbed.vlm.geometry import Geometry, Reference, Section, Surface
+from testbed.vlm.lattice import build_lattice
+from testbed.vlm.readers import load_geometry
+from testbed.vlm.system import VLMSystem
 
 ROOT = Path(__file__).resolve().parents[1]
 AIRCRAFT = ROOT / "aircraft"

@@ -20,10 +20,10 @@ import math
 import pytest
 from conftest import DATA
 
-from testbed.geometry import load_geometry
-from testbed.lattice import build_lattice
-from testbed.panelset import parse_panel_list
-from testbed.vlm import FlightCondition, VLMSystem
+from testbed.damage.panelset import parse_panel_list
+from testbed.vlm.lattice import build_lattice
+from testbed.vlm.readers import load_geometry
+from testbed.vlm.system import FlightCondition, VLMSystem
 
 REF = json.loads((DATA / "avl_reference.json").read_text())
 OURS_VS_AVL = {

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from testbed.biot_savart import horseshoe_velocities, normalwash_matrix
+from testbed.vlm.influence import horseshoe_velocities, normalwash_matrix
 
 
 def segment_velocity(p, a, b):

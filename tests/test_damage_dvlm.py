@@ -7,12 +7,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from testbed.damage import Hole, PanelSet, TipLoss
-from testbed.dvlm import MethodOptions, damaged_basis, damaged_solution
-from testbed.errors import DamageError
-from testbed.neighbourhood import neighbourhood
-from testbed.panelset import format_panel_list
-from testbed.vlm import FlightCondition
+from testbed.common.errors import DamageError
+from testbed.damage.descriptions import Hole, PanelSet, TipLoss
+from testbed.damage.dvlm import MethodOptions, damaged_basis, damaged_solution
+from testbed.damage.neighbourhood import neighbourhood
+from testbed.damage.panelset import format_panel_list
+from testbed.vlm.system import FlightCondition
 
 FC = FlightCondition(alpha=math.radians(6), beta=math.radians(2), pb2v=0.02, qc2v=0.01)
 KEYS = ("CL", "CD", "CY", "Cl", "Cm", "Cn", "CS", "CDi_trefftz")
@@ -161,7 +161,7 @@ def test_single_condition_solution_equals_basis(paper_wing, opts):
 
 
 def damage_toml(tmp_path, body):
-    from testbed.tomlsource import TomlSource
+    from testbed.common.tomlsource import TomlSource
 
     p = tmp_path / "d.toml"
     p.write_text("[damage]\n" + body)
@@ -170,7 +170,7 @@ def damage_toml(tmp_path, body):
 
 
 def test_damage_from_toml(tmp_path, paper_wing):
-    from testbed.damage import damage_from_table
+    from testbed.damage.descriptions import damage_from_table
 
     la = paper_wing.lattice
     src, t = damage_toml(
@@ -194,8 +194,8 @@ def test_damage_from_toml(tmp_path, paper_wing):
     ],
 )
 def test_bad_damage_toml_names_the_line(tmp_path, body, line, words):
-    from testbed.damage import damage_from_table
-    from testbed.errors import InputError
+    from testbed.common.errors import InputError
+    from testbed.damage.descriptions import damage_from_table
 
     src, t = damage_toml(tmp_path, body)
     with pytest.raises(InputError) as e:

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from filterpy.kalman import ExtendedKalmanFilter
 
-from testbed.damage import Hole, TipLoss
-from testbed.dvlm import MethodOptions, damaged_basis
-from testbed.filters import (
+from testbed.damage.descriptions import Hole, TipLoss
+from testbed.damage.dvlm import MethodOptions, damaged_basis
+from testbed.damage.neighbourhood import neighbourhood
+from testbed.estimation.filters import (
     CirculationParameters,
     DamageEKF,
     DamageSizeParameters,
@@ -16,11 +17,10 @@ from testbed.filters import (
     joseph_update,
     nees,
 )
-from testbed.forces import CirculationAero, ConfigurationAero, DamageSizeAero
-from testbed.neighbourhood import neighbourhood
-from testbed.pointmass import Airframe
-from testbed.sensors import SensorConfig
-from testbed.vlm import FlightCondition
+from testbed.estimation.sensors import SensorConfig
+from testbed.flight.loads import CirculationAero, ConfigurationAero, DamageSizeAero
+from testbed.flight.pointmass import Airframe
+from testbed.vlm.system import FlightCondition
 
 RHO = 0.909
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from conftest import AIRCRAFT
 
-from testbed.errors import GeometryError
-from testbed.geometry import load_geometry
-from testbed.lattice import build_lattice, chordwise_spacing, spanwise_spacing
+from testbed.common.errors import GeometryError
+from testbed.vlm.lattice import build_lattice, chordwise_spacing, spanwise_spacing
+from testbed.vlm.readers import load_geometry
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from testbed.atmosphere import isa
-from testbed.pointmass import (
+from testbed.flight.atmosphere import isa
+from testbed.flight.pointmass import (
     Airframe,
     derivatives,
     force_jacobian,

@@ -11,21 +11,27 @@ import pandas as pd
 import pytest
 
 from testbed.cli import main
-from testbed.errors import InputError
-from testbed.run import run_scenario
-from testbed.scenario import BUILTIN_DIR, builtin_names, load_scenario, read_scenario
+from testbed.common.errors import InputError
+from testbed.common.resources import scenario_dir
+from testbed.experiment.scenario import builtin_scenarios, load_scenario, read_scenario
+from testbed.experiment.simulate import RunInterrupted, simulate
 
-BASE = (BUILTIN_DIR / "flyable-tip.toml").read_text()
+BASE = (scenario_dir() / "flyable-tip.toml").read_text()
 
 
 def scenario_file(tmp_path, text):
     p = tmp_path / "s.toml"
-    p.write_text(text.replace("../../aircraft/", str(BUILTIN_DIR.parents[1] / "aircraft") + "/"))
+    p.write_text(text)
     return p
 
 
+def run_scenario(scn, out_dir, progress=False, plots=True):
+    """A run that writes its files; returns the in-memory summary."""
+    return simulate(scn, out_dir=out_dir, progress=progress, plots=plots).summary
+
+
 def test_builtins_load():
-    assert set(builtin_names()) >= {"paper-tip", "paper-hole", "flyable-tip", "flyable-hole"}
+    assert set(builtin_scenarios()) >= {"paper-tip", "paper-hole", "flyable-tip", "flyable-hole"}
     s = load_scenario("paper-tip")
     assert s.mass == 45941.0 and s.thrust_max == 5791.0
     assert s.speed == pytest.approx(130 * 0.514444, rel=1e-5)
@@ -113,7 +119,7 @@ def test_flyable_trim_holds_level_flight_without_damage(tmp_path):
 
 
 def test_interrupted_run_keeps_its_logs(tmp_path, monkeypatch):
-    import testbed.run as run_mod
+    import testbed.experiment.simulate as run_mod
 
     calls = {"n": 0}
     original = run_mod.Sensors.measure
@@ -126,10 +132,11 @@ def test_interrupted_run_keeps_its_logs(tmp_path, monkeypatch):
 
     monkeypatch.setattr(run_mod.Sensors, "measure", measure)
     scn = replace(load_scenario("flyable-hole"), duration=10.0)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(RunInterrupted) as e:
         run_scenario(scn, tmp_path, progress=False, plots=False)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["interrupted"] and summary["status"] == "interrupted"
+    assert len(e.value.result.estimates["F2"]) == 40  # the in-memory result has them too
     truth = pd.read_csv(tmp_path / "truth.csv")
     assert 2.0 <= truth.t.iloc[-1] < 2.1
     assert len(pd.read_csv(tmp_path / "estimates_F2.csv")) == 40

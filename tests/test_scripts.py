@@ -7,7 +7,7 @@ import sys
 import pytest
 from conftest import ROOT
 
-from testbed.airframe import WING_AREAL_MASS
+from testbed.flight.airframe import WING_AREAL_MASS
 
 
 def script(name: str):

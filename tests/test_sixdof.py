@@ -12,18 +12,20 @@ import pandas as pd
 import pytest
 from conftest import AIRCRAFT
 
-from testbed.airframe import WING_AREAL_MASS, AirframeAero, ProfileModel
-from testbed.compare import compare
-from testbed.errors import InputError
-from testbed.inner_loop import InnerLoop
-from testbed.inputs import information_enhancing
-from testbed.jsbsim_host import KT, HostError, JSBSimHost
-from testbed.run import run_scenario
-from testbed.scenario import load_scenario
-from testbed.sixdof import SixDofAircraft
-from testbed.vlm import FlightCondition
+from testbed.common.errors import InputError
+from testbed.common.resources import scenario_dir
+from testbed.common.units import KNOT as KT
+from testbed.experiment.compare import compare
+from testbed.experiment.scenario import load_scenario
+from testbed.experiment.simulate import simulate
+from testbed.flight.airframe import WING_AREAL_MASS, AirframeAero, ProfileModel
+from testbed.flight.inner_loop import InnerLoop
+from testbed.flight.inputs import information_enhancing
+from testbed.flight.jsbsim_host import HostError, JSBSimHost
+from testbed.flight.sixdof import SixDofAircraft
+from testbed.vlm.system import FlightCondition
 
-SCENARIOS = AIRCRAFT.parent / "testbed" / "scenarios"
+SCENARIOS = scenario_dir()
 
 
 def aircraft(system):
@@ -160,7 +162,7 @@ def test_mass_loss_needs_a_point_mass_in_the_model(tmp_path):
     start, end = xml.index("<pointmass"), xml.index("</pointmass>") + len("</pointmass>")
     (tmp_path / "aircraft" / "nopm").mkdir(parents=True)
     (tmp_path / "aircraft" / "nopm" / "nopm.xml").write_text(xml[:start] + xml[end:])
-    host = JSBSimHost("nopm", root=tmp_path)
+    host = JSBSimHost("nopm", aircraft_root=tmp_path / "aircraft")
     with pytest.raises(HostError, match="no <pointmass>"):
         host.set_lost_mass(100.0, np.array([5.0, 15.0, 0.0]))
 
@@ -171,7 +173,7 @@ def test_missing_and_broken_aircraft_files(tmp_path):
     (tmp_path / "aircraft" / "bad").mkdir(parents=True)
     (tmp_path / "aircraft" / "bad" / "bad.xml").write_text("<fdm_config name='bad'>\n<metrics")
     with pytest.raises(HostError, match="bad.xml"):
-        JSBSimHost("bad", root=tmp_path)
+        JSBSimHost("bad", aircraft_root=tmp_path / "aircraft")
 
 
 def test_trim_that_cannot_converge_is_a_clear_error(transport_system):
@@ -203,7 +205,7 @@ def test_path_rates_from_accelerations_match_differences(transport_system):
 
 def test_sixdof_scenario_end_to_end(tmp_path):
     scn = replace(load_scenario("sixdof-tip"), duration=14.0)
-    summary = run_scenario(scn, tmp_path, progress=False, plots=False)
+    summary = simulate(scn, out_dir=tmp_path, plots=False).summary
     assert summary["truth"] == "jsbsim" and summary["status"] == "completed"
     truth = pd.read_csv(tmp_path / "truth.csv")
     assert {"roll_moment_Nm", "aileron_rad", "phi_cmd_rad", "damage_fraction"} <= set(truth)
@@ -219,12 +221,11 @@ def test_mass_loss_in_a_scenario_run(tmp_path):
     # lost part; the aircraft stays controlled (acceptance bound, 5 s after the damage on)
     src = (SCENARIOS / "sixdof-tip.toml").read_text()
     src = src.replace('filter_inputs = "measured"', 'filter_inputs = "measured"\nmass_loss = true')
-    src = src.replace('geometry = "../../aircraft', f'geometry = "{AIRCRAFT.parent}/aircraft')
     path = tmp_path / "mass-loss.toml"
     path.write_text(src)
     scn = replace(load_scenario(str(path)), duration=16.0, filters=())
     assert scn.sixdof.areal_mass == WING_AREAL_MASS
-    summary = run_scenario(scn, tmp_path / "run", progress=False, plots=False)
+    summary = simulate(scn, out_dir=tmp_path / "run", plots=False).summary
     ml = summary["mass_loss"]
     truth = pd.read_csv(tmp_path / "run" / "truth.csv")
     drop = truth.mass_kg[truth.t < 10.0].mean() - truth.mass_kg[truth.t > 10.1].mean()
@@ -241,7 +242,7 @@ def test_mass_loss_in_a_scenario_run(tmp_path):
 
 def test_compare_writes_differences(tmp_path):
     scn = replace(load_scenario("sixdof-tip"), duration=12.0)
-    summary = compare(scn, tmp_path, progress=False)
+    summary = compare(scn, tmp_path, progress=False).summary
     d = pd.read_csv(tmp_path / "differences.csv")
     assert len(d) == 241 and "dV_mps" in d and "dL_N" in d
     assert (tmp_path / "compare.png").stat().st_size > 10_000
@@ -254,7 +255,7 @@ def test_compare_writes_differences(tmp_path):
 
 @pytest.mark.slow
 def test_full_sixdof_tip_run(tmp_path):
-    summary = run_scenario(load_scenario("sixdof-tip"), tmp_path, progress=False)
+    summary = simulate(load_scenario("sixdof-tip"), out_dir=tmp_path).summary
     assert summary["tracking"]["max_abs_phi_error_deg_from_onset_plus_5s"] < 2.0
     f2 = summary["filters"]["F2"]
     assert not f2["diverged"] and abs(f2["theta_final"] - 15.0) < 2.0

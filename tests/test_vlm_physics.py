@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import elliptic_wing, straight_wing
 
-from testbed.lattice import build_lattice
-from testbed.vlm import FlightCondition, VLMSystem
+from testbed.vlm.lattice import build_lattice
+from testbed.vlm.system import FlightCondition, VLMSystem
 
 
 def cl_alpha(geom, alpha_deg=1.0):

@@ -1,0 +1,104 @@
+"""The public API's functions that are not simply re-exported (docs/api.md): one steady
+vortex-lattice solution with optional damage, as ``testbed aero --json`` reports it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from testbed.common.errors import InputError
+from testbed.common.jsonio import to_jsonable
+from testbed.damage.descriptions import Damage
+from testbed.damage.dvlm import METHODS, damaged_basis
+from testbed.damage.panelset import format_panel_list
+from testbed.vlm.geometry import Geometry
+from testbed.vlm.lattice import build_lattice
+from testbed.vlm.readers import load_geometry
+from testbed.vlm.system import FlightCondition, VLMSystem
+
+
+def _system(geometry: Geometry | VLMSystem | str | Path) -> tuple[VLMSystem, str | None]:
+    if isinstance(geometry, VLMSystem):
+        return geometry, None
+    if isinstance(geometry, Geometry):
+        return VLMSystem(build_lattice(geometry)), None
+    return VLMSystem(build_lattice(load_geometry(geometry))), str(geometry)
+
+
+def aero(
+    geometry: Geometry | VLMSystem | str | Path,
+    *,
+    alpha_deg: float = 0.0,
+    beta_deg: float = 0.0,
+    pb2v: float = 0.0,
+    qc2v: float = 0.0,
+    rb2v: float = 0.0,
+    controls: Mapping[str, float] | None = None,
+    damage: Damage | None = None,
+    method: str = "full",
+    rings: int = 1,
+    sweeps: int = 0,
+    rate_axes: str = "body",
+) -> dict:
+    """One steady VLM solution: the coefficients and inputs ``testbed aero --json`` prints.
+
+    ``geometry``: a :class:`Geometry`, a solved :class:`VLMSystem` (re-used: its
+    factorisation is cached), a file or a built-in name. Angles in degrees; rates
+    non-dimensional (p b/2V, q c/2V, r b/2V) in body axes (``rate_axes="stability"``: AVL's);
+    ``controls``: control variable → degrees. ``damage``: a :class:`~testbed.damage.
+    TipLoss`, :class:`~testbed.damage.Hole` or :class:`~testbed.damage.PanelSet`, solved
+    with ``method`` ``full`` (fresh LU), ``dvlm`` (paper Eq. 19, ``rings``, ``sweeps``) or
+    ``exact`` (docs/damage.md). Loads in body axes about the reference point, CL/CD/CS in
+    wind axes (docs/conventions.md); JSON-ready (non-finite values as None).
+    """
+    if method not in METHODS:
+        raise InputError(f"method {method!r}: expected one of {', '.join(METHODS)}")
+    if rate_axes not in ("body", "stability"):
+        raise InputError(f"rate_axes {rate_axes!r}: expected 'body' or 'stability'")
+    system, name = _system(geometry)
+    lattice = system.lattice
+    controls = dict(controls or {})
+    for c in controls:
+        lattice.control_index(c)
+    removed = np.array([], dtype=int)
+    if damage is not None:
+        removed = damage.resolve(lattice).removed
+    keep = system.keep_mask(removed)
+    fc = FlightCondition(
+        alpha=math.radians(alpha_deg),
+        beta=math.radians(beta_deg),
+        pb2v=pb2v,
+        qc2v=qc2v,
+        rb2v=rb2v,
+        controls=controls,
+        rate_axes=rate_axes,
+    )
+    basis = damaged_basis(system, keep, method, rings=rings, sweeps=sweeps)
+    coeffs = system.coefficients(basis, fc).as_dict()
+    out = {
+        **coeffs,
+        "n_panels": lattice.n_panels,
+        "n_removed": int(removed.size),
+        "removed": format_panel_list(np.sort(removed) + 1) if removed.size else "",
+        "method": method,
+        "alpha_deg": alpha_deg,
+        "beta_deg": beta_deg,
+        "pb2v": pb2v,
+        "qc2v": qc2v,
+        "rb2v": rb2v,
+        "rate_axes": rate_axes,
+        "controls_deg": controls,
+        "Sref": system.sref,
+        "Cref": system.cref,
+        "Bref": system.bref,
+        "ref_point": list(system.ref_point),
+        "geometry": name,
+    }
+    if method == "dvlm":
+        out["rings"] = rings
+        out["sweeps"] = sweeps
+    return to_jsonable(out)

@@ -1,0 +1,139 @@
+"""Reading TOML input files with line numbers for error messages.
+
+``tomllib`` parses TOML but forgets where each value came from; configuration errors must
+name the file and line (which key, what was expected). :class:`TomlSource` parses the file
+and keeps a map from each key's table path to its line, found by a light scan of the text.
+The scan understands ``[table]`` and ``[[array.of.tables]]`` headers and ``key = value`` lines
+(dotted keys and inline tables are located by their first line); that is all our input
+files use.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from testbed.common.errors import InputError
+
+_HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\"' ]+?)\s*\]\]?\s*(#.*)?$")
+_KEY = re.compile(r"^\s*([A-Za-z0-9_\-]+|\"[^\"]*\")\s*=")
+
+Path_ = tuple[str | int, ...]
+
+
+@dataclass
+class TomlSource:
+    """A parsed TOML file: ``data`` (as tomllib gives it) plus key → line lookup."""
+
+    path: Path
+    data: dict[str, Any]
+    lines: dict[Path_, int]
+    error: Callable[..., Exception] = InputError
+
+    @classmethod
+    def read(cls, path: str | Path, error: Callable[..., Exception] = InputError) -> TomlSource:
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise error(f"cannot read file: {exc.strerror}", path) from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            m = re.search(r"line (\d+)", str(exc))
+            raise error(f"TOML syntax error: {exc}", path, int(m.group(1)) if m else None) from None
+        return cls(path, data, _scan_lines(text), error)
+
+    def line_of(self, *path: str | int) -> int | None:
+        """Line of a key (or table header) at ``path``; falls back to the enclosing table."""
+        p: Path_ = tuple(path)
+        while p:
+            if p in self.lines:
+                return self.lines[p]
+            p = p[:-1]
+        return None
+
+    def fail(self, message: str, *path: str | int) -> Exception:
+        """An error for the key at ``path`` (to be raised by the caller)."""
+        return self.error(message, self.path, self.line_of(*path))
+
+    def check_keys(self, table: dict[str, Any], allowed: set[str], *path: str | int) -> None:
+        """Raise for the first key of ``table`` that is not in ``allowed``."""
+        for key in table:
+            if key not in allowed:
+                where = ".".join(str(p) for p in path) or "top level"
+                raise self.fail(
+                    f"unknown key {key!r} in {where}: expected one of {sorted(allowed)}",
+                    *path,
+                    key,
+                )
+
+    def get(
+        self,
+        table: dict[str, Any],
+        key: str,
+        kind: type | tuple[type, ...],
+        *path: str | int,
+        default: Any = ...,
+    ) -> Any:
+        """``table[key]`` checked against ``kind``; missing → default, or an error if none."""
+        if key not in table:
+            if default is ...:
+                where = ".".join(str(p) for p in path) or "top level"
+                raise self.fail(f"missing key {key!r} in {where}", *path)
+            return default
+        value = table[key]
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        ok = isinstance(value, kinds) and not (isinstance(value, bool) and bool not in kinds)
+        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+            ok = True
+            value = float(value)
+        if not ok:
+            names = " or ".join(k.__name__ for k in kinds)
+            raise self.fail(
+                f"key {key!r} = {value!r}: expected {names}, got {type(value).__name__}",
+                *path,
+                key,
+            )
+        return value
+
+
+def _scan_lines(text: str) -> dict[Path_, int]:
+    """Map table paths and keys to 1-based line numbers (first occurrence)."""
+    lines: dict[Path_, int] = {}
+    counters: dict[tuple[str | int, ...], int] = {}
+    current: Path_ = ()
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        stripped = raw.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        m = _HEADER.match(raw)
+        if m and stripped.startswith("["):
+            is_array = m.group(1) == "[["
+            names = [n.strip().strip("\"'") for n in m.group(2).split(".")]
+            # Resolve each component against the current array-of-tables indices.
+            resolved: list[str | int] = []
+            for i, name in enumerate(names):
+                resolved.append(name)
+                key = tuple(resolved)
+                last = i == len(names) - 1
+                if last and is_array:
+                    idx = counters.get(key, -1) + 1
+                    counters[key] = idx
+                    # a new element resets the counters of its children
+                    for k in [k for k in counters if len(k) > len(key) and k[: len(key)] == key]:
+                        del counters[k]
+                    resolved.append(idx)
+                elif key in counters:
+                    resolved.append(counters[key])
+            current = tuple(resolved)
+            lines.setdefault(current, lineno)
+            continue
+        k = _KEY.match(raw)
+        if k:
+            lines.setdefault(current + (k.group(1).strip('"'),), lineno)
+    return lines

@@ -1,0 +1,193 @@
+"""Damaged-configuration circulation: full re-solve, the paper's DVLM, and an exact update.
+
+Each method solves C_KK Γ_K = b_K (K = kept panels) for a right-hand side b that is either
+one flight condition (N,) or the whole unknown basis (N, nz) — then the result is a
+:class:`~testbed.vlm.CirculationBasis` (Γ = G z for every flight condition), so forces,
+filters and the CLI treat the methods alike.
+
+* ``full`` — fresh LU factorisation of the damaged system C_KK (the reference).
+* ``dvlm`` — the paper's differential VLM (Eq. 17–19): far panels (group 1) keep the
+  undamaged circulation at the current condition, removed panels (group 2) carry none and
+  the neighbourhood (group 3, ``rings`` 8-connected rings around the damage, or an explicit
+  mask) is re-solved: Γ₃ = C₃₃⁻¹(b₃ − C₃₁Γ₁) (Eq. 19, δΓ₃ = Γ₃ − Γ₃ᵘ). ``sweeps`` optional
+  smoothing sweeps then relax the groups against each other: one sweep is a block
+  Gauss–Seidel pass over the kept panels strip by strip (each strip's kept chordwise panels
+  solved together, strips in id order) followed by the exact re-solve of group 3. The paper
+  gives no algorithm for its Gauss–Seidel smoothing; this is our reading. It leaves the
+  exact solution unchanged, so with enough sweeps dvlm converges to full.
+* ``exact`` — removing panels changes no influence coefficient, so the damaged solution
+  follows from the undamaged inverse M = C⁻¹: with R the removed set,
+  Γ_d = Γ_u − M_{:,R} (M_RR)⁻¹ Γ_u,R (inverse of a principal sub-matrix by a Schur
+  complement; Γ_d,R = 0 and (CΓ_d)_K = b_K hold exactly). Per hypothesis O(n m + m³) for one
+  condition, O(n m nz) for the whole basis, beyond the one-off undamaged inverse.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from testbed.common.errors import InputError
+from testbed.damage.neighbourhood import neighbourhood
+from testbed.vlm.system import CirculationBasis, FlightCondition, VLMSystem
+
+METHODS = ("full", "dvlm", "exact")
+
+
+@dataclass(frozen=True)
+class MethodOptions:
+    """Choice of damaged-solution method and the DVLM's settings."""
+
+    method: str = "full"
+    rings: int = 1
+    sweeps: int = 0
+    group3: np.ndarray | None = None  # explicit neighbourhood mask (overrides rings)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InputError(f"method {self.method!r}: expected one of {', '.join(METHODS)}")
+        if self.rings < 0 or self.sweeps < 0:
+            raise InputError("rings and sweeps must be >= 0")
+
+
+def solve_full(system: VLMSystem, keep: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Γ on the kept panels by a fresh LU of C_KK (zeros elsewhere)."""
+    idx = np.flatnonzero(keep)
+    out = np.zeros(rhs.shape)
+    if keep.all():
+        out[:] = sla.lu_solve(system.lu, rhs, check_finite=False)
+        return out
+    lu = sla.lu_factor(system.aic[np.ix_(idx, idx)], check_finite=False)
+    out[idx] = sla.lu_solve(lu, rhs[idx], check_finite=False)
+    return out
+
+
+def exact_update(
+    system: VLMSystem, keep: np.ndarray, gamma_u: np.ndarray, vind_u: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Exact damaged Γ from the undamaged one, Γ_d = Γ_u − M_{:,R} c, c = M_RR⁻¹ Γ_u,R.
+
+    gamma_u: (N,) or (N, nz). With vind_u, the undamaged induced velocities at the bound
+    vortices ((N, 3), or (3, N, nz) for a basis), also returns the damaged ones, updated in
+    O(N m) from the precomputed velocities of M's columns.
+    """
+    removed = np.flatnonzero(~keep)
+    if removed.size == 0:
+        return gamma_u.copy(), vind_u
+    m_cols = system.inverse_t[removed]  # (m, N) = M[:, R]ᵀ
+    c = sla.solve(m_cols[:, removed].T, gamma_u[removed], check_finite=False)
+    gamma = gamma_u - m_cols.T @ c
+    gamma[removed] = 0.0
+    if vind_u is None:
+        return gamma, None
+    n = system.n
+    dv = c.T @ system.induced_by_inverse[removed]  # (3N,) or (nz, 3N)
+    if gamma_u.ndim == 1:
+        return gamma, vind_u - dv.reshape(3, n).T
+    return gamma, vind_u - dv.reshape(-1, 3, n).transpose(1, 2, 0)
+
+
+def solve_dvlm(
+    system: VLMSystem,
+    keep: np.ndarray,
+    rhs: np.ndarray,
+    gamma_u: np.ndarray,
+    rings: int = 1,
+    sweeps: int = 0,
+    group3: np.ndarray | None = None,
+) -> np.ndarray:
+    """The paper's DVLM (Eq. 19) with optional smoothing sweeps (module docstring)."""
+    removed = ~keep
+    g = np.where(keep.reshape((-1,) + (1,) * (rhs.ndim - 1)), gamma_u, 0.0)
+    if not removed.any():
+        return g
+    if group3 is None:
+        group3 = neighbourhood(system.lattice, removed, rings)
+    i3 = np.flatnonzero(group3 & keep)
+    if i3.size == 0:
+        raise InputError("DVLM neighbourhood is empty: use rings >= 1 or give panels")
+    a = system.aic
+    kept = np.flatnonzero(keep)
+    others = np.flatnonzero(keep & ~group3)
+    lu3 = sla.lu_factor(a[np.ix_(i3, i3)], check_finite=False)
+
+    def solve_group3() -> None:
+        g[i3] = sla.lu_solve(lu3, rhs[i3] - a[np.ix_(i3, others)] @ g[others], check_finite=False)
+
+    solve_group3()
+    if sweeps:
+        strips = system.lattice.strip[kept]
+        blocks = [kept[strips == s] for s in np.unique(strips)]
+        rows = [a[np.ix_(p, kept)] for p in blocks]
+        lus = [sla.lu_factor(a[np.ix_(p, p)], check_finite=False) for p in blocks]
+        for _ in range(sweeps):
+            for p, row, lu in zip(blocks, rows, lus, strict=True):
+                g[p] += sla.lu_solve(lu, rhs[p] - row @ g[kept], check_finite=False)
+            solve_group3()
+    return g
+
+
+def damaged_circulation(
+    system: VLMSystem,
+    keep: np.ndarray,
+    rhs: np.ndarray,
+    gamma_u: np.ndarray,
+    options: MethodOptions,
+) -> np.ndarray:
+    """Damaged Γ for right-hand side(s) ``rhs`` whose undamaged solution is ``gamma_u``."""
+    if options.method == "full":
+        return solve_full(system, keep, rhs)
+    if options.method == "exact":
+        return exact_update(system, keep, gamma_u)[0]
+    return solve_dvlm(system, keep, rhs, gamma_u, options.rings, options.sweeps, options.group3)
+
+
+def damaged_basis(
+    system: VLMSystem,
+    keep: np.ndarray,
+    method: str = "full",
+    rings: int = 1,
+    sweeps: int = 0,
+    group3: np.ndarray | None = None,
+) -> CirculationBasis:
+    """Circulation basis (every flight condition) of the configuration with ``keep`` panels.
+
+    The induced velocities are updated from the undamaged ones where that is cheaper than
+    recomputing them: by M's columns for ``exact``, by the changed panels (group 3 and the
+    removed ones) for ``dvlm`` without sweeps.
+    """
+    opts = MethodOptions(method, rings, sweeps, group3)
+    undamaged = system.solve_full()
+    if keep.all():
+        return undamaged
+    if method == "exact":
+        g, wg = exact_update(system, keep, undamaged.G, undamaged.WG)
+        return system.basis_from_G(keep, g, method, wg)
+    g = damaged_circulation(system, keep, system.rhs, undamaged.G, opts)
+    wg = None
+    if method == "dvlm" and sweeps == 0:
+        changed = np.flatnonzero(np.any(g != undamaged.G, axis=1))
+        wg = undamaged.WG + system.induced_basis((g - undamaged.G)[changed], changed)
+    return system.basis_from_G(keep, g, method, wg)
+
+
+def damaged_solution(
+    system: VLMSystem, keep: np.ndarray, fc: FlightCondition, options: MethodOptions
+) -> tuple[np.ndarray, np.ndarray]:
+    """Damaged Γ (per unit speed, (N,)) at one flight condition and the induced velocity at
+    the bound vortices (N, 3), without building a basis — the cost of one new damage
+    hypothesis at one condition (paper Table 2)."""
+    z = system.unknowns(fc)
+    undamaged = system.solve_full()
+    gamma_u = undamaged.G @ z
+    vind_u = undamaged.WG @ z  # (3, N)
+    if options.method == "exact":
+        gamma, vind = exact_update(system, keep, gamma_u, vind_u.T)
+        return gamma, vind
+    gamma = damaged_circulation(system, keep, system.rhs @ z, gamma_u, options)
+    if options.method == "dvlm" and options.sweeps == 0:
+        changed = np.flatnonzero(gamma != gamma_u)
+        return gamma, vind_u.T + system.induced((gamma - gamma_u)[changed], changed)
+    return gamma, system.induced(gamma)

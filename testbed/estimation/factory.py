@@ -1,0 +1,142 @@
+"""Filter construction: what one estimator of a run is (:class:`FilterSpec`), each
+formulation's default tuning (:data:`DEFAULT_SETTINGS`, the ones runs use), what the
+filters know of the aircraft (:class:`FilterModel`) and the one factory
+(:func:`build_filter`) — docs/estimators.md.
+
+Formulations (paper Sec. IV; :mod:`testbed.estimation.filters`):
+
+* ``F1-heavy`` (Eq. 22) — δΓ on the damage's neighbourhood panels added to the undamaged
+  circulation with the known damaged panels zeroed;
+* ``F1-light`` (Eq. 23) — δΓ added to the DVLM (or exact) damaged solution;
+* ``F2`` (Eq. 24) — the continuous damage size θ along the growth ordering.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from testbed.damage.descriptions import ResolvedDamage
+from testbed.damage.dvlm import MethodOptions, damaged_basis
+from testbed.damage.neighbourhood import neighbourhood
+from testbed.estimation.filters import (
+    CirculationParameters,
+    DamageEKF,
+    DamageSizeParameters,
+    FilterSettings,
+)
+from testbed.flight.loads import CirculationAero, DamageSizeAero
+from testbed.flight.pointmass import N_STATE, Airframe
+from testbed.vlm.system import VLMSystem
+
+FORMULATIONS = ("F1-heavy", "F1-light", "F2")
+FILTER_METHODS = ("dvlm", "exact")  # the aero method inside a filter (dvlm.METHODS but "full")
+
+_BASE = FilterSettings()
+# Per-formulation defaults (docs/estimators.md, "Tuning"): F1's δΓ random walk with a small
+# leakage (the paper's q = 1); F2's size changes slowly, so q is small and no leakage. Euler
+# sub-steps per measurement interval: enough that the propagation error stays below the
+# noise in the paper's dive (F2 is cheap per step; F1 costs an O(N k) gradient). F2's prior
+# σ is its parameter model's (half the growth ordering: uninformative over the sizes).
+DEFAULT_SETTINGS: dict[str, FilterSettings] = {
+    "F1-heavy": replace(_BASE, q_param=1.0, leakage=0.05, substeps=4, sigma0_param=10.0),
+    "F1-light": replace(_BASE, q_param=1.0, leakage=0.05, substeps=4, sigma0_param=10.0),
+    "F2": replace(_BASE, q_param=0.02, leakage=0.0, substeps=8, sigma0_param=None),
+}
+
+
+@dataclass(frozen=True)
+class FilterSpec:
+    """One estimator of a run: its label, formulation (:data:`FORMULATIONS`), the aero method
+    inside it (``dvlm`` as in the paper, or ``exact``), the DVLM neighbourhood rings and
+    smoothing sweeps, the tuning and, for F2, the initial size θ₀ (panels)."""
+
+    label: str
+    formulation: str
+    method: str = "dvlm"
+    rings: int = 1
+    sweeps: int = 0
+    settings: FilterSettings = field(default_factory=lambda: DEFAULT_SETTINGS["F2"])
+    theta0: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.formulation not in FORMULATIONS:
+            raise ValueError(f"formulation {self.formulation!r}: expected one of "
+                             f"{', '.join(FORMULATIONS)}")  # fmt: skip
+        if self.method not in FILTER_METHODS:
+            raise ValueError(f"method {self.method!r}: expected one of {FILTER_METHODS}")
+        if self.rings < 1 or self.sweeps < 0:
+            raise ValueError(f"rings = {self.rings} (>= 1), sweeps = {self.sweeps} (>= 0)")
+        if self.formulation != "F2" and self.theta0 != 0.0:
+            raise ValueError("theta0 applies to F2 only")
+
+    @classmethod
+    def default(
+        cls,
+        formulation: str,
+        label: str | None = None,
+        *,
+        method: str = "dvlm",
+        rings: int = 1,
+        sweeps: int = 0,
+        theta0: float = 0.0,
+        **settings: object,
+    ) -> FilterSpec:
+        """A spec with the formulation's default tuning, any :class:`FilterSettings` field
+        overridden by keyword (e.g. ``FilterSpec.default("F2", method="exact",
+        q_param=0.05)``)."""
+        if formulation not in DEFAULT_SETTINGS:
+            raise ValueError(f"formulation {formulation!r}: expected one of "
+                             f"{', '.join(FORMULATIONS)}")  # fmt: skip
+        tuned = replace(DEFAULT_SETTINGS[formulation], **settings)
+        return cls(label or formulation, formulation, method, rings, sweeps, tuned, theta0)
+
+
+@dataclass(frozen=True)
+class FilterModel:
+    """What the filters know of the aircraft: the lattice of their model, the damage's
+    location (resolved on that lattice), the mass and thrust of the point-mass model, the
+    surface deflections held in the lattice (deg) and the parasite-drag coefficient CD0."""
+
+    system: VLMSystem
+    damage: ResolvedDamage
+    airframe: Airframe
+    controls: dict[str, float] = field(default_factory=dict)
+    cd0: float = 0.0
+
+    @property
+    def keep(self) -> np.ndarray:
+        """Mask of the panels the true damage keeps."""
+        return self.system.keep_mask(self.damage.removed)
+
+
+def build_filter(
+    spec: FilterSpec, model: FilterModel, z0: np.ndarray, R: np.ndarray
+) -> tuple[DamageEKF, dict]:
+    """One estimator from its spec, initialised from the first measurement ``z0`` (Eq. 5,
+    whose first six entries are the motion state) with measurement noise covariance ``R``.
+    Returns the filter and what the summary reports of its set-up."""
+    system, keep = model.system, model.keep
+    info: dict = {"formulation": spec.formulation, "method": spec.method,
+                  "rings": spec.rings, "sweeps": spec.sweeps}  # fmt: skip
+    if spec.formulation == "F2":
+        options = MethodOptions(spec.method, spec.rings, spec.sweeps)
+        aero = DamageSizeAero(system, model.damage, options, model.cd0, dict(model.controls))
+        params = DamageSizeParameters(aero)
+        theta0 = np.array([spec.theta0])
+        info["theta_true"] = model.damage.size
+        info["ordering_length"] = int(model.damage.ordering.size)
+    else:
+        panels = np.flatnonzero(neighbourhood(system.lattice, ~keep, spec.rings))
+        if spec.formulation == "F1-heavy":
+            g = system.solve_full().G * keep[:, None]  # Γ_u with the damaged panels zeroed
+            ref = system.basis_from_G(keep, g, "undamaged")
+        else:
+            ref = damaged_basis(system, keep, spec.method, spec.rings, spec.sweeps)
+        aero = CirculationAero(system, ref, panels, model.cd0, dict(model.controls))
+        params = CirculationParameters(aero)
+        theta0 = np.zeros(panels.size)
+        info["panels"] = [int(i) + 1 for i in panels]
+    ekf = DamageEKF(spec.label, params, model.airframe, z0[:N_STATE], theta0, R, spec.settings)
+    return ekf, info

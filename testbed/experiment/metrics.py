@@ -1,0 +1,177 @@
+"""Run metrics (docs/simulation.md, "Outputs"): each filter's estimate-log row against the
+truth — state, loads, the true parameter values — and the summary's per-filter figures
+(RMS state and force errors, NIS and NEES means, divergence, θ convergence).
+
+NEES is computed for the 6 motion states and the parameter block separately
+(:func:`testbed.estimation.filters.nees`); steps where a covariance block is not positive
+definite leave NEES undefined and out of the means (counted in ``nees_undefined_steps``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from testbed.estimation.filters import DamageEKF, DamageSizeParameters, nees
+from testbed.experiment.scenario import Scenario
+from testbed.experiment.truth import Truth
+from testbed.flight.pointmass import N_STATE, STATE_NAMES, STATE_UNITS
+
+
+class Record:
+    """Per-filter rows for the estimate logs and the running metrics for summary.json."""
+
+    def __init__(self, scenario: Scenario, truth: Truth):
+        self.scenario = scenario
+        self.truth = truth
+        self.aero = truth.aero
+        self.acc: dict[str, dict[str, list]] = {}
+        self._rows: dict[str, tuple[np.ndarray, ...]] = {}
+
+    def columns(self, ekf: DamageEKF) -> list[str]:
+        names = [f"{n}_{u}" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)]
+        cols = ["t", *names, *[f"sigma_{n}" for n in names], "L_N", "D_N", "S_N",
+                "L_err_N", "D_err_N", "S_err_N", "nis", "nees_state"]  # fmt: skip
+        if ekf.params.n_params == 1:
+            cols += ["theta_panels", "sigma_theta_panels"]
+        else:
+            cols += ["dGamma_rms_m2ps", "dGamma_err_rms_m2ps"]
+        return cols + ["diverged"]
+
+    def _true_param(
+        self, ekf: DamageEKF, x_true: np.ndarray, u: np.ndarray, t: float
+    ) -> np.ndarray:
+        params = ekf.params
+        ta = self.aero
+        truth_aero = ta.at(t)
+        if isinstance(params, DamageSizeParameters):
+            return np.array([float(ta.damage.size) if truth_aero is ta.damaged else 0.0])
+        # δΓ_true = Γ_truth − Γ_ref on the filter's panels (rows of G cached per filter)
+        aero = params.aero
+        rows = self._rows.get(ekf.name)
+        if rows is None:  # (clean, damaged, reference)
+            rows = self._rows[ekf.name] = tuple(
+                b.G[aero.panels] for b in (ta.clean.basis, ta.damaged.basis, aero.reference)
+            )
+        s = ta.system
+        speed, alpha, beta = float(x_true[0]), float(u[0]), float(u[1])
+        z_truth = s.steady_unknowns(alpha, beta, truth_aero.controls)
+        z_ref = (z_truth if aero.controls == truth_aero.controls
+                 else s.steady_unknowns(alpha, beta, aero.controls))  # fmt: skip
+        g_truth = rows[1] if truth_aero is ta.damaged else rows[0]
+        return speed * (g_truth @ z_truth - rows[2] @ z_ref)
+
+    def row(self, ekf: DamageEKF, t: float, u: np.ndarray, truth) -> list[float]:
+        x_true, f_true = truth
+        xe = ekf.x
+        sig = ekf.sigma.tolist()
+        forces = ekf.forces(u)
+        err = [float(a - b) for a, b in zip(forces, f_true, strict=True)]
+        e = xe[:N_STATE] - x_true
+        e[2] = math.remainder(e[2], 2 * math.pi)
+        th_true = self._true_param(ekf, x_true, u, t)
+        th = xe[N_STATE:]
+        nees_s, nees_p = nees(ekf.P, e, th - th_true)
+        a = self.acc.setdefault(ekf.name, {k: [] for k in ("t", "e", "f", "nis", "nees",
+                                                           "th", "th_true", "nees_p")})  # fmt: skip
+        a["t"].append(t)
+        a["e"].append(e)
+        a["f"].append(err)
+        a["nis"].append(ekf.nis)
+        a["nees"].append(nees_s)
+        a["th"].append(th.copy())
+        a["th_true"].append(th_true)
+        a["nees_p"].append(nees_p)
+        row = [t, *xe[:N_STATE].tolist(), *sig[:N_STATE], *map(float, forces), *err, ekf.nis,
+               nees_s]  # fmt: skip
+        if th.size == 1:
+            row += [float(th[0]), sig[N_STATE]]
+        else:
+            d = th - th_true
+            row += [math.sqrt(float(th @ th) / th.size), math.sqrt(float(d @ d) / th.size)]
+        return row + [ekf.diverged]
+
+    def summary(self, filters, infos, wall, status: str, t_end: float) -> dict:
+        scn, truth = self.scenario, self.truth
+        damage = truth.aero.damage
+        out: dict = {
+            "scenario": scn.name,
+            "description": scn.description,
+            "source": scn.source,
+            "seed": scn.seed,
+            "truth": truth.kind,
+            "status": status,
+            "interrupted": status == "interrupted",
+            "duration_s": truth.duration,
+            "t_end_s": t_end,
+            "initial_speed_mps": truth.speed0,
+            "initial_throttle": truth.throttle0,
+            "damage": None if damage is None else {
+                "kind": damage.kind, "n_panels": damage.size,
+                "panels": [int(i) + 1 for i in np.sort(damage.removed)],
+                "onset_s": scn.damage_onset,
+            },
+            "filters": {},
+        }  # fmt: skip
+        for ekf in filters:
+            a = self.acc.get(ekf.name)
+            if not a:
+                continue
+            e = np.array(a["e"])
+            f = np.array(a["f"])
+            t = np.array(a["t"])
+            m: dict = dict(infos[ekf.name])
+            m["rms_state_error"] = {
+                f"{n}_{u}": float(np.sqrt(np.mean(e[:, k] ** 2)))
+                for k, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True))
+            }
+            m["rms_force_error_N"] = {
+                k: float(np.sqrt(np.mean(f[:, j] ** 2))) for j, k in enumerate("LDS")
+            }
+            m["nis_mean"] = float(np.nanmean(a["nis"][1:])) if len(a["nis"]) > 1 else None
+            m["nees_state_mean"] = float(np.nanmean(a["nees"]))
+            m["nees_param_mean"] = float(np.nanmean(a["nees_p"]))
+            # steps where a covariance block was not positive definite (NEES undefined,
+            # left out of the means above)
+            m["nees_undefined_steps"] = int(np.isnan(a["nees"]).sum() + np.isnan(a["nees_p"]).sum())
+            m["diverged"] = ekf.diverged
+            m["diverged_at_s"] = ekf.diverged_at
+            m["divergence_reason"] = ekf.divergence_reason
+            m["covariance_floor_events"] = ekf.floor_events
+            n_upd = max(len(t) - 1, 1)
+            m["wall_s_per_step"] = wall[ekf.name] / n_upd
+            if ekf.params.n_params == 1:
+                th = np.array(a["th"])[:, 0]
+                true = np.array(a["th_true"])[:, 0]
+                m["theta_true"] = float(damage.size)
+                m["theta_final"] = float(th[-1])
+                m["theta_rms_error"] = float(np.sqrt(np.mean((th - true) ** 2)))
+                after = t >= scn.damage_onset
+                m["t_converge_s"] = converge_time(t[after], th[after], float(damage.size), 1.0)
+                if m["t_converge_s"] is not None:
+                    m["t_converge_s"] -= scn.damage_onset  # time from the damage onset
+            out["filters"][ekf.name] = m
+        return out
+
+
+def _converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float):
+    """First time after which |value − target| ≤ band for the rest of the run (None: never)."""
+    if len(t) == 0:
+        return None
+    outside = np.abs(value - target) > band
+    if not outside.any():
+        return float(t[0])
+    last = int(np.flatnonzero(outside)[-1])
+    return None if last == len(t) - 1 else float(t[last + 1])
+
+
+def converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float):
+    """First time after which |value − target| ≤ band for the rest of the run (None: never)."""
+    if len(t) == 0:
+        return None
+    outside = np.abs(value - target) > band
+    if not outside.any():
+        return float(t[0])
+    last = int(np.flatnonzero(outside)[-1])
+    return None if last == len(t) - 1 else float(t[last + 1])

@@ -1,0 +1,133 @@
+"""Plots of a run (PNG), from its :class:`~testbed.experiment.result.RunResult` — the
+counterparts of the paper's Figs. 11–21: inputs; motion states, truth against each filter
+(Figs. 12, 14); their errors with ±1σ (13, 15); lift, drag, side force (16, 18) and their
+errors (17, 19); the estimated number of impaired panels (20); the final circulation
+vector, truth against the filters (21).
+
+``python -m testbed.experiment.plots RUN_DIR`` redraws them.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from testbed.experiment.result import RunResult
+
+STATES = [("V_mps", "V [m/s]", 1.0), ("gamma_rad", "γ [deg]", 180 / np.pi),
+          ("chi_rad", "χ [deg]", 180 / np.pi), ("x_m", "x north [m]", 1.0),
+          ("y_m", "y east [m]", 1.0), ("h_m", "h [m]", 1.0)]  # fmt: skip
+FORCES = [("L_N", "L [kN]"), ("D_N", "D [kN]"), ("S_N", "S [kN]")]
+
+
+def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
+    """Draw every plot of a run into ``out_dir``; returns the files written."""
+    run = Path(out_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    truth, est, summary = result.truth, result.estimates, result.summary
+    title = f"{summary['scenario']} (seed {summary['seed']})"
+    out = []
+
+    fig, axs = subplots(4, 1, figsize=(8, 8), sharex=True)
+    for ax, (col, lab, k) in zip(axs, [("alpha_rad", "α [deg]", 180 / np.pi),
+                                       ("beta_rad", "β [deg]", 180 / np.pi),
+                                       ("phi_rad", "φ [deg]", 180 / np.pi),
+                                       ("eta", "η [-]", 1.0)], strict=True):  # fmt: skip
+        ax.plot(truth.t, truth[col] * k, "k")
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axs[-1].set_xlabel("t [s]")
+    fig.suptitle(f"Inputs — {title}")
+    out.append(save_figure(fig, run / "inputs.png"))
+
+    fig, axs = subplots(3, 2, figsize=(11, 8), sharex=True)
+    for ax, (col, lab, k) in zip(axs.ravel(), STATES, strict=True):
+        ax.plot(truth.t, truth[col] * k, "k", lw=2, label="truth (full VLM)")
+        for name, d in est.items():
+            ax.plot(d.t, d[col] * k, lw=1, label=name)
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8)
+    for ax in axs[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(f"Motion states — {title}")
+    out.append(save_figure(fig, run / "states.png"))
+
+    fig, axs = subplots(3, 2, figsize=(11, 8), sharex=True)
+    for ax, (col, lab, k) in zip(axs.ravel(), STATES, strict=True):
+        for name, d in est.items():
+            tr = np.interp(d.t, truth.t, truth[col])
+            (line,) = ax.plot(d.t, (d[col] - tr) * k, lw=1, label=name)
+            ax.fill_between(d.t, -d[f"sigma_{col}"] * k, d[f"sigma_{col}"] * k,
+                            color=line.get_color(), alpha=0.12)  # fmt: skip
+        ax.set_ylabel("error " + lab)
+        ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8)
+    fig.suptitle(f"Motion-state errors (bands ±1σ) — {title}")
+    out.append(save_figure(fig, run / "state_errors.png"))
+
+    fig, axs = subplots(3, 2, figsize=(11, 8), sharex=True)
+    for i, (col, lab) in enumerate(FORCES):
+        axs[i, 0].plot(truth.t, truth[col] / 1e3, "k", lw=2, label="truth")
+        for name, d in est.items():
+            axs[i, 0].plot(d.t, d[col] / 1e3, lw=1, label=name)
+            axs[i, 1].plot(d.t, d[col.replace("_N", "_err_N")] / 1e3, lw=1, label=name)
+        axs[i, 0].set_ylabel(lab)
+        axs[i, 1].set_ylabel("error " + lab)
+        for ax in axs[i]:
+            ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8)
+    fig.suptitle(f"Aerodynamic forces and their errors — {title}")
+    out.append(save_figure(fig, run / "forces.png"))
+
+    f2 = {n: d for n, d in est.items() if "theta_panels" in d}
+    if f2:
+        fig, ax = subplots(1, 1, figsize=(8, 4))
+        true = summary["damage"]["n_panels"] if summary.get("damage") else None
+        for name, d in f2.items():
+            (line,) = ax.plot(d.t, d.theta_panels, label=name)
+            ax.fill_between(d.t, d.theta_panels - d.sigma_theta_panels,
+                            d.theta_panels + d.sigma_theta_panels,
+                            color=line.get_color(), alpha=0.15)  # fmt: skip
+        if true is not None:
+            ax.axhline(true, color="k", ls="--", label=f"truth ({true})")
+            ax.axhspan(true - 1, true + 1, color="k", alpha=0.07)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("impaired panels θ")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.suptitle(f"Estimated number of impaired panels (±1σ) — {title}")
+        out.append(save_figure(fig, run / "theta.png"))
+
+    circ = result.circulation
+    fig, ax = subplots(1, 1, figsize=(11, 4))
+    ax.plot(circ.panel_id, circ.truth_Gamma_m2ps, "k", lw=2, label="truth (full VLM)")
+    for col in circ.columns[2:]:
+        ax.plot(circ.panel_id, circ[col], lw=1, label=col.replace("_Gamma_m2ps", ""))
+    ax.set_xlabel("panel id")
+    ax.set_ylabel("Γ [m²/s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.suptitle(f"Final circulation vector — {title}")
+    out.append(save_figure(fig, run / "circulation.png"))
+    return out
+
+
+def subplots(nrows: int, ncols: int, figsize: tuple[float, float], sharex: bool = False):
+    """A figure and its axes (pyplot's ``subplots`` without pyplot)."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, sharex=sharex, squeeze=True)
+
+
+def save_figure(fig: Figure, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+if __name__ == "__main__":
+    for p in plot_run(RunResult.load(sys.argv[1]), sys.argv[1]):
+        print(p)

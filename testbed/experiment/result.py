@@ -1,0 +1,59 @@
+"""A run's results in memory (docs/simulation.md, "Outputs"): what :func:`~testbed.
+experiment.simulate.simulate` returns, and what the plots, ``compare`` and the Monte-Carlo
+script read.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from testbed.common.errors import InputError
+from testbed.experiment.scenario import Scenario
+
+
+@dataclass
+class RunResult:
+    """One run: the truth table (one row per truth step), the measurements (one row per
+    measurement, Eq. 5 columns), each filter's estimates (label → table, one row per
+    measurement), the final circulation vectors (panel_id, truth and each filter's Γ in
+    m²/s) and the summary (the dict that is ``summary.json``). Column names carry their SI
+    unit (docs/simulation.md lists them). ``out_dir``: where the run's files went (None:
+    nowhere)."""
+
+    truth: pd.DataFrame
+    measurements: pd.DataFrame
+    estimates: dict[str, pd.DataFrame]
+    circulation: pd.DataFrame
+    summary: dict
+    scenario: Scenario | None = None
+    out_dir: Path | None = None
+
+    @property
+    def status(self) -> str:
+        return self.summary["status"]
+
+    @classmethod
+    def load(cls, run_dir: str | Path) -> RunResult:
+        """A run read back from the files it wrote (``testbed run --out DIR``)."""
+        run = Path(run_dir)
+        try:
+            summary = json.loads((run / "summary.json").read_text(encoding="utf-8"))
+            truth = pd.read_csv(run / "truth.csv")
+            meas = pd.read_csv(run / "measurements.csv")
+            circ = pd.read_csv(run / "circulation_final.csv")
+        except (OSError, ValueError) as exc:
+            raise InputError(f"not a complete run directory: {exc}", run) from None
+        # the summary lists the filters in run order; each one's file name is derived
+        # from its label the way the CSV sink derives it
+        from testbed.experiment.logs import table_file
+
+        est = {}
+        for label in summary.get("filters", {}):
+            path = run / table_file(f"estimates/{label}")
+            if path.is_file():
+                est[label] = pd.read_csv(path)
+        return cls(truth, meas, est, circ, summary, None, run)

@@ -1,0 +1,426 @@
+"""Scenarios: what one run simulates — aircraft, initial condition, damage, inputs, sensors
+and estimators — read from TOML files, with the paper's cases built in.
+
+Built-in scenarios (``testbed run NAME``), files in ``testbed/scenarios/``:
+
+* ``paper-tip``, ``paper-hole`` — the paper's Sec. V cases verbatim: 200-panel wing, damage
+  at t = 0, mass 45,941 kg, thrust 5791 N, α = 6°, V₀ = 130 kt, h₀ = 3000 m, no parasite
+  drag. As SPEC §5 notes, these do not balance: at 130 kt and 3000 m the wing at 6° makes
+  about a quarter of the weight in lift, so the aircraft dives (kept as a record of the
+  paper's numbers);
+* ``flyable-tip``, ``flyable-hole`` — the same damage and estimators from a condition that
+  flies: the initial speed is *trimmed* so that α = 6° holds the weight of the undamaged
+  aircraft (≈ 139 m/s, 270 kt at 3000 m), two CFM56-class engines (T_max = 242 kN) at the
+  throttle that balances drag, parasite drag CD0 = 0.02.
+
+File format: see the README ("Scenario files"); every key is checked, with the file and line
+in the error, before anything runs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from testbed.common.errors import InputError
+from testbed.common.resources import geometry_path, scenario_dir
+from testbed.common.tomlsource import TomlSource
+from testbed.common.units import KNOT
+from testbed.damage.descriptions import Damage, damage_from_table
+from testbed.estimation.factory import DEFAULT_SETTINGS, FORMULATIONS, FilterSpec
+from testbed.estimation.sensors import SensorConfig
+from testbed.flight.airframe import WING_AREAL_MASS
+from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
+from testbed.flight.pointmass import phugoid_period
+
+
+@dataclass(frozen=True)
+class SixDofSpec:
+    """Six-DOF truth settings: the JSBSim model (in aircraft/), its time step, the one-step
+    lag fix, the damage ramp, and whether the filters see the measured (default) or the
+    commanded α, β, φ, and the optional mass loss of the removed part (``mass_loss``, at
+    ``wing_areal_mass_kgpm2``, default Raymer's 10 lb/ft²)."""
+
+    aircraft: str = "transport"
+    dt: float = 1.0 / 120.0
+    lag_fix: bool = True
+    ramp: float = 0.0
+    filter_inputs: str = "measured"
+    filter_controls: str = "measured"  # surface deflections in the filters' lattice (or "trim")
+    areal_mass: float = 0.0  # kg/m² of the removed planform that leaves with it (0: none)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one run needs (SI units, radians)."""
+
+    name: str
+    description: str
+    geometry: Path
+    mass: float
+    thrust_max: float
+    parasite_cd: float
+    altitude: float
+    speed: float | None  # None: trim the speed for level flight at the base α
+    gamma: float
+    heading: float
+    throttle: float | None  # None: the throttle that balances drag at the start
+    damage: Damage | None
+    damage_onset: float
+    inputs: InputSchedule | None  # None: information_enhancing() once the speed is known
+    alpha0: float
+    duration: float | None  # None: one phugoid period
+    truth_rate_hz: float
+    sensors: SensorConfig
+    filters: tuple[FilterSpec, ...]
+    seed: int = 1
+    source: str | None = None
+    damage_line: int | None = None
+    sixdof: SixDofSpec | None = None  # None: point-mass truth
+    held_controls: dict[str, float] = field(default_factory=dict)  # deg, point-mass lattice
+
+    def with_seed(self, seed: int) -> Scenario:
+        return replace(self, seed=seed)
+
+
+def builtin_scenarios() -> list[str]:
+    """The built-in scenarios' names (``testbed run NAME``)."""
+    return sorted(p.stem for p in scenario_dir().glob("*.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name (:func:`builtin_scenarios`), or a scenario file."""
+    p = Path(name_or_path)
+    builtin = scenario_dir() / f"{p.name}.toml"
+    if p.suffix == "" and builtin.is_file():
+        p = builtin
+    if not p.is_file():
+        raise InputError(
+            f"scenario {str(name_or_path)!r}: no such file and not a built-in "
+            f"(built-ins: {', '.join(builtin_scenarios())})"
+        )
+    return read_scenario(p)
+
+
+_TOP = {"name", "description", "seed", "aircraft", "initial", "damage", "inputs",
+        "simulation", "sensors", "filter", "sixdof"}  # fmt: skip
+_SIXDOF = {"aircraft", "dt_s", "lag_fix", "ramp_s", "filter_inputs", "filter_controls",
+           "mass_loss", "wing_areal_mass_kgpm2"}  # fmt: skip
+_AIRCRAFT = {"geometry", "mass_kg", "thrust_max_N", "parasite_cd"}
+_INITIAL = {"altitude_m", "speed_mps", "speed_kt", "trim_speed", "gamma_deg", "heading_deg",
+            "throttle"}  # fmt: skip
+_INPUTS = {"design", "alpha", "beta", "phi", "eta"}
+_CHANNEL = {"base", "base_deg", "sinusoids", "steps"}
+_SINE = {"amplitude", "amplitude_deg", "period_s", "phase_deg", "start_s"}
+_STEP = {"time_s", "size", "size_deg"}
+_SIM = {"duration_s", "truth_rate_hz"}
+_SENS = {"rate_hz", "sigma"}
+_FILTER = {"label", "formulation", "method", "rings", "sweeps", "q_param", "leakage",
+           "sigma0_param", "theta0", "substeps", "nis_limit"}  # fmt: skip
+
+
+def read_scenario(path: str | Path) -> Scenario:
+    """Parse and check a scenario file (InputError with file:line on any problem)."""
+    src = TomlSource.read(path)
+    d = src.data
+    src.check_keys(d, _TOP)
+    name = src.get(d, "name", str, default=Path(path).stem)
+    ac = src.get(d, "aircraft", dict)
+    src.check_keys(ac, _AIRCRAFT, "aircraft")
+    geom = _resolve_path(src, src.get(ac, "geometry", str, "aircraft"), "aircraft", "geometry")
+    mass = _positive(src, ac, "mass_kg", "aircraft")
+    thrust = _nonneg(src, ac, "thrust_max_N", "aircraft")
+    cd0 = _nonneg(src, ac, "parasite_cd", "aircraft", default=0.0)
+
+    ini = src.get(d, "initial", dict)
+    src.check_keys(ini, _INITIAL, "initial")
+    altitude = _num(src, ini, "altitude_m", "initial")
+    if not -500.0 <= altitude <= 20_000.0:
+        raise src.fail(f"altitude_m = {altitude:g}: expected -500..20000 (the ISA model's range)",
+                       "initial", "altitude_m")  # fmt: skip
+    given = [k for k in ("speed_mps", "speed_kt", "trim_speed") if k in ini]
+    if len(given) != 1:
+        raise src.fail("give exactly one of speed_mps, speed_kt or trim_speed = true", "initial")
+    speed: float | None
+    if "speed_mps" in ini:
+        speed = _positive(src, ini, "speed_mps", "initial")
+    elif "speed_kt" in ini:
+        speed = _positive(src, ini, "speed_kt", "initial") * KNOT
+    else:
+        if not src.get(ini, "trim_speed", bool, "initial"):
+            raise src.fail("trim_speed = false: give speed_mps or speed_kt instead", "initial")
+        speed = None
+    gamma = math.radians(_num(src, ini, "gamma_deg", "initial", default=0.0))
+    heading = math.radians(_num(src, ini, "heading_deg", "initial", default=0.0))
+    thr = ini.get("throttle", "level")
+    if thr == "level":
+        throttle = None
+    else:
+        throttle = _nonneg(src, ini, "throttle", "initial")
+        if throttle > 1.0:
+            raise src.fail(f"throttle = {throttle:g}: expected 0..1 or 'level'",
+                           "initial", "throttle")  # fmt: skip
+
+    damage = None
+    onset = 0.0
+    rings = 1
+    if "damage" in d:
+        dt = dict(src.get(d, "damage", dict))
+        onset = _nonneg(src, dt, "onset_s", "damage", default=0.0)
+        rings = src.get(dt, "rings", int, "damage", default=1)
+        if rings < 1:
+            raise src.fail(f"rings = {rings}: expected >= 1", "damage", "rings")
+        dt.pop("onset_s", None)
+        dt.pop("rings", None)
+        damage = damage_from_table(src, dt, "damage", n_panels=10**9)
+
+    alpha0 = math.radians(6.0)
+    inputs: InputSchedule | None = None
+    if "inputs" in d:
+        inp = src.get(d, "inputs", dict)
+        src.check_keys(inp, _INPUTS, "inputs")
+        design = src.get(inp, "design", str, "inputs", default="information-enhancing")
+        if design not in ("information-enhancing", "explicit"):
+            raise src.fail(
+                f"design = {design!r}: expected 'information-enhancing' or 'explicit'",
+                "inputs",
+                "design",
+            )
+        if "alpha" in inp:
+            alpha0 = _channel(src, inp["alpha"], "inputs", "alpha", angle=True).base
+        if design == "explicit":
+            chans = {
+                k: _channel(src, inp[k], "inputs", k, angle=k != "eta")
+                for k in ("alpha", "beta", "phi", "eta")
+                if k in inp
+            }
+            if "alpha" not in chans:
+                raise src.fail("explicit inputs need an [inputs.alpha] table", "inputs")
+            inputs = InputSchedule(**chans)
+        elif any(k in inp for k in ("beta", "phi", "eta")):
+            raise src.fail(
+                "beta/phi/eta channels need design = 'explicit' (the information-enhancing "
+                "design generates them)",
+                "inputs",
+            )
+
+    sim = src.get(d, "simulation", dict, default={})
+    src.check_keys(sim, _SIM, "simulation")
+    duration = None
+    if sim.get("duration_s", "phugoid") != "phugoid":
+        duration = _positive(src, sim, "duration_s", "simulation")
+    truth_rate = _positive(src, sim, "truth_rate_hz", "simulation", default=100.0)
+
+    sens = src.get(d, "sensors", dict, default={})
+    src.check_keys(sens, _SENS, "sensors")
+    rate = _positive(src, sens, "rate_hz", "sensors", default=20.0)
+    if rate > truth_rate:
+        raise src.fail(
+            f"measurement rate {rate:g} Hz is above the truth rate {truth_rate:g} Hz",
+            "sensors",
+            "rate_hz",
+        )
+    ratio = truth_rate / rate
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise src.fail(
+            f"truth rate {truth_rate:g} Hz is not a whole multiple of the measurement rate "
+            f"{rate:g} Hz",
+            "sensors",
+            "rate_hz",
+        )
+    sigma = SensorConfig().sigma
+    if "sigma" in sens:
+        sg = src.get(sens, "sigma", list, "sensors")
+        if len(sg) != 9 or not all(isinstance(v, int | float) and v > 0 for v in sg):
+            raise src.fail("sigma: expected 9 positive numbers (SI units)", "sensors", "sigma")
+        sigma = tuple(float(v) for v in sg)
+
+    filt_t = src.get(d, "filter", list, default=[])
+    filters = tuple(_filter(src, f, i, rings) for i, f in enumerate(filt_t))
+    labels = [f.label for f in filters]
+    if len(set(labels)) != len(labels):
+        raise src.fail(f"filter labels must be unique, got {labels}", "filter")
+    if filters and damage is None:
+        raise src.fail("estimators need a [damage] table (the damage location)", "filter")
+
+    sixdof = None
+    if "sixdof" in d:
+        sx = src.get(d, "sixdof", dict)
+        src.check_keys(sx, _SIXDOF, "sixdof")
+        fi = src.get(sx, "filter_inputs", str, "sixdof", default="measured")
+        if fi not in ("measured", "commanded"):
+            raise src.fail(f"filter_inputs = {fi!r}: expected 'measured' or 'commanded'",
+                           "sixdof", "filter_inputs")  # fmt: skip
+        fcn = src.get(sx, "filter_controls", str, "sixdof", default="measured")
+        if fcn not in ("measured", "trim"):
+            raise src.fail(f"filter_controls = {fcn!r}: expected 'measured' or 'trim'",
+                           "sixdof", "filter_controls")  # fmt: skip
+        dt6 = _positive(src, sx, "dt_s", "sixdof", default=1.0 / 120.0)
+        if dt6 > 1.0 / rate:
+            raise src.fail("dt_s is longer than the measurement interval", "sixdof", "dt_s")
+        mass_loss = src.get(sx, "mass_loss", bool, "sixdof", default=False)
+        if not mass_loss and "wing_areal_mass_kgpm2" in sx:
+            raise src.fail("wing_areal_mass_kgpm2 is set but mass_loss is false",
+                           "sixdof", "wing_areal_mass_kgpm2")  # fmt: skip
+        areal = _positive(src, sx, "wing_areal_mass_kgpm2", "sixdof", default=WING_AREAL_MASS)
+        sixdof = SixDofSpec(
+            aircraft=src.get(sx, "aircraft", str, "sixdof", default="transport"),
+            dt=dt6,
+            lag_fix=src.get(sx, "lag_fix", bool, "sixdof", default=True),
+            ramp=_nonneg(src, sx, "ramp_s", "sixdof", default=0.0),
+            filter_inputs=fi,
+            filter_controls=fcn,
+            areal_mass=areal if mass_loss else 0.0,
+        )
+    return Scenario(
+        name=name,
+        description=src.get(d, "description", str, default=""),
+        geometry=geom,
+        mass=mass,
+        thrust_max=thrust,
+        parasite_cd=cd0,
+        altitude=altitude,
+        speed=speed,
+        gamma=gamma,
+        heading=heading,
+        throttle=throttle,
+        damage=damage,
+        damage_onset=onset,
+        inputs=inputs,
+        alpha0=alpha0,
+        duration=duration,
+        truth_rate_hz=truth_rate,
+        sensors=SensorConfig(rate, sigma),
+        filters=filters,
+        seed=src.get(d, "seed", int, default=1),
+        source=str(path),
+        damage_line=src.line_of("damage"),
+        sixdof=sixdof,
+    )
+
+
+def default_inputs(scn: Scenario, speed: float, throttle: float) -> InputSchedule:
+    """The scenario's inputs, generating the information-enhancing design if asked."""
+    if scn.inputs is None:
+        return information_enhancing(scn.alpha0, throttle, speed)
+    if scn.inputs.eta is None:
+        return replace(scn.inputs, eta=Channel(throttle))
+    return scn.inputs
+
+
+def run_duration(scn: Scenario, speed: float) -> float:
+    return scn.duration if scn.duration is not None else phugoid_period(speed)
+
+
+# -- helpers -----------------------------------------------------------------------------
+def _resolve_path(src: TomlSource, text: str, *key: str) -> Path:
+    """A geometry: a built-in name, or a file relative to the scenario file's folder."""
+    try:
+        return geometry_path(text, base=src.path.parent)
+    except InputError as exc:
+        raise src.fail(f"{exc.reason} (paths are relative to the scenario file)", *key) from None
+
+
+def _num(src, t, key, *p, default=...):
+    v = src.get(t, key, float, *p, default=default)
+    if v is default and default is not ...:
+        return v
+    if not math.isfinite(v):
+        raise src.fail(f"{key} = {v}: expected a finite number", *p, key)
+    return float(v)
+
+
+def _positive(src, t, key, *p, default=...):
+    v = _num(src, t, key, *p, default=default)
+    if not v > 0:
+        raise src.fail(f"{key} = {v}: expected a positive number", *p, key)
+    return v
+
+
+def _nonneg(src, t, key, *p, default=...):
+    v = _num(src, t, key, *p, default=default)
+    if v < 0:
+        raise src.fail(f"{key} = {v}: expected a number >= 0", *p, key)
+    return v
+
+
+def _channel(src, t, *p, angle: bool) -> Channel:
+    if not isinstance(t, dict):
+        raise src.fail("expected a table", *p)
+    src.check_keys(t, _CHANNEL, *p)
+    scale = math.radians(1.0) if angle else 1.0
+    bkey = "base_deg" if angle else "base"
+    if angle and "base" in t:
+        raise src.fail("angles are given in degrees: use base_deg", *p, "base")
+    base = _num(src, t, bkey, *p, default=0.0 if angle else 1.0) * scale
+    sines = []
+    for i, s in enumerate(src.get(t, "sinusoids", list, *p, default=[])):
+        q = (*p, "sinusoids", i)
+        if not isinstance(s, dict):
+            raise src.fail("each sinusoid is an inline table", *p, "sinusoids")
+        src.check_keys(s, _SINE, *p)
+        akey = "amplitude_deg" if angle else "amplitude"
+        sines.append(
+            Sinusoid(
+                _num(src, s, akey, *q) * scale,
+                _positive(src, s, "period_s", *q),
+                math.radians(_num(src, s, "phase_deg", *q, default=0.0)),
+                _nonneg(src, s, "start_s", *q, default=0.0),
+            )
+        )
+    steps = []
+    for i, s in enumerate(src.get(t, "steps", list, *p, default=[])):
+        q = (*p, "steps", i)
+        if not isinstance(s, dict):
+            raise src.fail("each step is an inline table", *p, "steps")
+        src.check_keys(s, _STEP, *p)
+        skey = "size_deg" if angle else "size"
+        steps.append(Step(_nonneg(src, s, "time_s", *q), _num(src, s, skey, *q) * scale))
+    return Channel(base, tuple(sines), tuple(steps))
+
+
+def _filter(src: TomlSource, f, i: int, rings_default: int) -> FilterSpec:
+    p = ("filter", i)
+    if not isinstance(f, dict):
+        raise src.fail("each [[filter]] must be a table", *p)
+    src.check_keys(f, _FILTER, *p)
+    form = src.get(f, "formulation", str, *p)
+    if form not in FORMULATIONS:
+        raise src.fail(
+            f"formulation {form!r}: expected one of {', '.join(FORMULATIONS)}", *p, "formulation"
+        )
+    method = src.get(f, "method", str, *p, default="dvlm")
+    if method not in ("dvlm", "exact"):
+        raise src.fail(f"method {method!r}: expected 'dvlm' or 'exact'", *p, "method")
+    base = DEFAULT_SETTINGS[form]  # the formulation's defaults, any key overridden
+    settings = replace(
+        base,
+        q_param=_nonneg(src, f, "q_param", *p, default=base.q_param),
+        leakage=_nonneg(src, f, "leakage", *p, default=base.leakage),
+        sigma0_param=(
+            _positive(src, f, "sigma0_param", *p) if "sigma0_param" in f else base.sigma0_param
+        ),
+        substeps=src.get(f, "substeps", int, *p, default=base.substeps),
+        nis_limit=_positive(src, f, "nis_limit", *p, default=base.nis_limit),
+    )
+    if settings.substeps < 1:
+        raise src.fail("substeps must be >= 1", *p, "substeps")
+    rings = src.get(f, "rings", int, *p, default=rings_default)
+    if rings < 1:
+        raise src.fail(f"rings = {rings}: expected >= 1", *p, "rings")
+    sweeps = src.get(f, "sweeps", int, *p, default=0)
+    if sweeps < 0:
+        raise src.fail(f"sweeps = {sweeps}: expected >= 0", *p, "sweeps")
+    theta0 = _nonneg(src, f, "theta0", *p, default=0.0)
+    if form != "F2" and "theta0" in f:
+        raise src.fail("theta0 applies to F2 only", *p, "theta0")
+    return FilterSpec(
+        label=src.get(f, "label", str, *p, default=form),
+        formulation=form,
+        method=method,
+        rings=rings,
+        sweeps=sweeps,
+        settings=settings,
+        theta0=theta0,
+    )

@@ -1,0 +1,373 @@
+"""The truths a run can fly (docs/simulation.md): the :class:`Truth` interface the one run
+loop (:func:`testbed.experiment.simulate.simulate`) drives, and its two implementations.
+
+* :class:`PointMassTruth` — the paper's point-mass model (Eq. 1) integrated with fixed-step
+  RK4 at ``truth_rate_hz``; loads from the full VLM on the damaged lattice plus the
+  parasite drag; the inputs exactly as scheduled (the ideal inner loop the paper assumes).
+* :class:`SixDofTruth` — JSBSim flying the transport under the inner loop
+  (:mod:`testbed.flight.sixdof`), trimmed at the scenario's speed; the filters' point-mass
+  model uses the airframe lattice with the measured (or trim) surface deflections.
+
+A truth owns its state. Per step the loop asks for a :class:`Sample` (the truth-log row,
+the point-mass view of the state and its measured rates, the true loads), then for the
+filters' view of the inputs at measurement steps, then advances it by ``dt``.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from testbed.common.errors import DamageError, InputError
+from testbed.common.units import G0
+from testbed.damage.descriptions import ResolvedDamage
+from testbed.damage.dvlm import damaged_basis
+from testbed.estimation.factory import FilterModel
+from testbed.experiment.scenario import Scenario, default_inputs, run_duration
+from testbed.flight.airframe import AirframeAero
+from testbed.flight.atmosphere import isa
+from testbed.flight.inner_loop import InnerLoop
+from testbed.flight.inputs import InputSchedule, information_enhancing
+from testbed.flight.jsbsim_host import JSBSimHost
+from testbed.flight.loads import ConfigurationAero
+from testbed.flight.pointmass import (
+    IGAMMA,
+    IH,
+    STATE_NAMES,
+    STATE_UNITS,
+    Airframe,
+    derivatives,
+    rk4_step,
+)
+from testbed.flight.sixdof import SixDofAircraft
+from testbed.vlm.lattice import build_lattice
+from testbed.vlm.readers import load_geometry
+from testbed.vlm.system import FlightCondition, VLMSystem
+
+GAMMA_LIMIT = math.radians(85.0)  # the point-mass model is singular at |γ| = 90°
+
+POINT_MASS_COLUMNS = (
+    ["t"] + [f"{n}_{u}" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)]
+    + ["alpha_rad", "beta_rad", "phi_rad", "eta", "L_N", "D_N", "S_N", "rho_kgpm3",
+       "Vdot_mps2", "gammadot_radps", "chidot_radps"]
+)  # fmt: skip
+SIXDOF_COLUMNS = [
+    "t", "V_mps", "gamma_rad", "chi_rad", "x_m", "y_m", "h_m", "alpha_rad", "beta_rad",
+    "phi_rad", "eta", "L_N", "D_N", "S_N", "rho_kgpm3", "Vdot_mps2", "gammadot_radps",
+    "chidot_radps", "theta_rad", "psi_rad", "p_radps", "q_radps", "r_radps",
+    "alpha_cmd_rad", "beta_cmd_rad", "phi_cmd_rad", "elevator_rad", "aileron_rad",
+    "rudder_rad", "thrust_N", "roll_moment_Nm", "pitch_moment_Nm", "yaw_moment_Nm",
+    "damage_fraction", "mass_kg",
+]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class TruthAero:
+    """The truth's aerodynamics seen on the filters' lattice: the clean and the damaged
+    configuration, the damage and its onset — what the metrics compare estimates with."""
+
+    system: VLMSystem
+    damage: ResolvedDamage | None
+    clean: ConfigurationAero
+    damaged: ConfigurationAero
+    onset: float
+
+    def at(self, t: float) -> ConfigurationAero:
+        """The configuration flying at time t."""
+        return self.damaged if t >= self.onset else self.clean
+
+
+@dataclass
+class Sample:
+    """The truth at one step: its log row, the point-mass state x = [V, γ, χ, x, y, h]
+    (SI; x, y from the start), the measured rates (V̇, γ̇, χ̇) and the loads (L, D, S) in N."""
+
+    row: list[float]
+    x: np.ndarray
+    rates: np.ndarray | tuple[float, float, float]
+    forces: tuple[float, float, float]
+
+
+class Truth(ABC):
+    """What the run loop needs of a truth (module docstring)."""
+
+    kind: str  # "pointmass" or "jsbsim"
+    dt: float  # step, s
+    duration: float  # run length, s
+    columns: list[str]  # the truth table's columns
+    aero: TruthAero
+    filter_model: FilterModel | None  # None: no damage to estimate
+    speed0: float  # initial (trim) speed, m/s
+    throttle0: float  # initial throttle
+
+    @abstractmethod
+    def sample(self, t: float) -> Sample:
+        """The truth at time t (the state it holds now)."""
+
+    @abstractmethod
+    def filter_inputs(self, t: float, sample: Sample) -> tuple[np.ndarray, dict | None]:
+        """The inputs the filters see at a measurement time, [α, β, φ, η], and the surface
+        deflections (deg) to hold in their lattice from now on (None: unchanged)."""
+
+    @abstractmethod
+    def known_inputs(self, held: np.ndarray | None) -> Callable[[float], np.ndarray]:
+        """The filters' inputs over the interval to the next measurement, given the ones
+        they saw at its start."""
+
+    def stop_reason(self, t: float, sample: Sample) -> str | None:
+        """Why the run must stop at this sample (the truth left its model), or None."""
+        return None
+
+    @abstractmethod
+    def advance(self, t: float, sample: Sample) -> None:
+        """Step the truth from t to t + dt."""
+
+    @abstractmethod
+    def final_condition(self, t_end: float) -> tuple[float, np.ndarray]:
+        """(speed, [α, β]) at the end, for the final circulation vectors."""
+
+    def summary(self, t_end: float) -> dict:
+        """What the run's summary reports of this truth beyond the common items."""
+        return {}
+
+
+def lattice_and_damage(scn: Scenario) -> tuple[VLMSystem, ResolvedDamage | None, np.ndarray]:
+    """The scenario's VLM system, its damage resolved on the lattice (InputError naming the
+    [damage] table if it does not fit) and the mask of kept panels."""
+    system = VLMSystem(build_lattice(load_geometry(scn.geometry)))
+    damage = None
+    keep = np.ones(system.n, dtype=bool)
+    if scn.damage is not None:
+        try:
+            damage = scn.damage.resolve(system.lattice)
+        except DamageError as exc:
+            raise InputError(f"[damage]: {exc.reason}", scn.source, scn.damage_line) from None
+        keep[damage.removed] = False
+    return system, damage, keep
+
+
+def _filter_model(
+    system: VLMSystem, damage: ResolvedDamage | None, scn: Scenario, controls: dict, cd0: float
+) -> FilterModel | None:
+    if damage is None:
+        return None
+    return FilterModel(system, damage, Airframe(scn.mass, scn.thrust_max), controls, cd0)
+
+
+class PointMassTruth(Truth):
+    """The paper's point-mass truth (module docstring): trim, RK4, ideal inner loop."""
+
+    kind = "pointmass"
+
+    def __init__(self, scn: Scenario):
+        system, damage, keep = lattice_and_damage(scn)
+        held = dict(scn.held_controls)
+        clean = ConfigurationAero(system, system.solve_full(), scn.parasite_cd, held)
+        damaged = ConfigurationAero(
+            system, damaged_basis(system, keep, "full"), scn.parasite_cd, held
+        )
+        atm = isa(scn.altitude)
+        weight = scn.mass * G0
+        speed = scn.speed
+        if speed is None:
+            fc = FlightCondition(alpha=scn.alpha0, controls=held)
+            cl = system.coefficients(clean.basis, fc).CL
+            if cl <= 0:
+                raise InputError(f"cannot trim the speed: CL = {cl:.4f} at alpha = "
+                                 f"{math.degrees(scn.alpha0):g} deg", scn.source)  # fmt: skip
+            speed = math.sqrt(2.0 * weight * math.cos(scn.gamma) / (atm.density * system.sref * cl))
+        throttle = scn.throttle
+        if throttle is None:
+            if scn.thrust_max <= 0:
+                raise InputError("throttle = 'level' needs thrust_max_N > 0", scn.source)
+            drag = clean.forces(speed, scn.alpha0, 0.0, atm.density)[1]
+            throttle = (drag + weight * math.sin(scn.gamma)) / scn.thrust_max
+        self.scenario = scn
+        self.airframe = Airframe(scn.mass, scn.thrust_max)
+        self.inputs: InputSchedule = default_inputs(scn, speed, throttle)
+        self.aero = TruthAero(system, damage, clean, damaged, scn.damage_onset)
+        self.filter_model = _filter_model(system, damage, scn, held, scn.parasite_cd)
+        self.speed0, self.throttle0 = speed, throttle
+        self.duration = run_duration(scn, speed)
+        self.dt = 1.0 / scn.truth_rate_hz
+        self.columns = list(POINT_MASS_COLUMNS)
+        self.x = np.array([speed, scn.gamma, scn.heading, 0.0, 0.0, scn.altitude])
+
+    def _forces(self, t: float, x: np.ndarray, u: np.ndarray) -> tuple[float, float, float]:
+        rho = isa(float(x[IH])).density
+        return self.aero.at(t).forces(float(x[0]), float(u[0]), float(u[1]), rho)
+
+    def _derivative(self, t: float, x: np.ndarray) -> np.ndarray:
+        u = self.inputs(t)
+        return derivatives(x, u, *self._forces(t, x, u), self.airframe)
+
+    def sample(self, t: float) -> Sample:
+        x = self.x
+        u = self.inputs(t)
+        lift, drag, side = self._forces(t, x, u)
+        xdot = derivatives(x, u, lift, drag, side, self.airframe)
+        rho = isa(float(x[IH])).density
+        row = [t, *x, *u, lift, drag, side, rho, *xdot[:3]]
+        self._u, self._xdot = u, xdot
+        return Sample(row, x.copy(), xdot[:3], (lift, drag, side))
+
+    def filter_inputs(self, t: float, sample: Sample) -> tuple[np.ndarray, dict | None]:
+        return self._u, None
+
+    def known_inputs(self, held: np.ndarray | None) -> Callable[[float], np.ndarray]:
+        return self.inputs  # the scheduled inputs are known exactly (ideal inner loop)
+
+    def stop_reason(self, t: float, sample: Sample) -> str | None:
+        if abs(sample.x[IGAMMA]) > GAMMA_LIMIT:
+            limit = math.degrees(GAMMA_LIMIT)
+            return (f"stopped at t = {t:.2f} s: |gamma| > {limit:g} deg, outside the "
+                    "point-mass model (the aircraft does not fly this condition)")  # fmt: skip
+        return None
+
+    def advance(self, t: float, sample: Sample) -> None:
+        self.x = rk4_step(lambda s: self._derivative(t, s), self.x, self.dt, k1=self._xdot)
+
+    def final_condition(self, t_end: float) -> tuple[float, np.ndarray]:
+        u = self.inputs(t_end)
+        return float(self.x[0]), np.array([u[0], u[1]])
+
+
+class SixDofTruth(Truth):
+    """JSBSim six-DOF truth (module docstring): trim, inner loop, damage injection."""
+
+    kind = "jsbsim"
+
+    def __init__(self, scn: Scenario):
+        spec = scn.sixdof
+        if spec is None:
+            raise InputError("not a six-DOF scenario (no [sixdof] table)", scn.source)
+        if scn.speed is None:
+            raise InputError("six-DOF scenarios need speed_mps or speed_kt (the trim speed)",
+                             scn.source)  # fmt: skip
+        system, damage, keep = lattice_and_damage(scn)
+        aero = AirframeAero(system)
+        ac = SixDofAircraft(JSBSimHost(spec.aircraft, dt=spec.dt, lag_fix=spec.lag_fix), aero)
+        trim = ac.trim(scn.speed, scn.altitude, scn.gamma, scn.heading)
+        self.mass_before = ac.host.mass_properties()
+        if damage is not None:
+            ac.set_damage(damage.removed, scn.damage_onset, spec.ramp, spec.areal_mass)
+        self.loop = InnerLoop(ac.effectiveness(trim), trim.deflections)
+        # the probing inputs are commands around the six-DOF trim (its α, not the scenario's
+        # base α); explicit inputs are used as written
+        if scn.inputs is None:
+            self.inputs = information_enhancing(trim.alpha, trim.throttle, trim.speed)
+        else:
+            self.inputs = default_inputs(scn, trim.speed, trim.throttle)
+        self.duration = scn.duration if scn.duration is not None else run_duration(scn, trim.speed)
+        # the filters' point-mass model: the airframe lattice with the trim deflections held
+        # and the undamaged profile + fuselage drag as its CD0
+        _, cd_area, _ = aero.configuration(np.ones(system.n, dtype=bool))
+        cd0 = cd_area / system.sref + aero.profile.fuselage_cd
+        controls = {k: math.degrees(v) for k, v in trim.deflections.items()}
+        clean = ConfigurationAero(system, system.solve_full(), cd0, controls)
+        dmg = ConfigurationAero(system, aero.configuration(keep)[0], cd0, controls)
+        self.aero = TruthAero(system, damage, clean, dmg, scn.damage_onset)
+        self.filter_model = _filter_model(system, damage, scn, controls, cd0)
+        self.scenario, self.spec, self.ac, self.trim = scn, spec, ac, trim
+        self.controls, self.cd0 = controls, cd0
+        self.speed0, self.throttle0 = trim.speed, trim.throttle
+        self.dt = spec.dt
+        self.columns = list(SIXDOF_COLUMNS)
+        self.state = ac.start_from(trim, scn.heading)
+        self.trim_thrust = self.state.thrust
+        self.x_start = (self.state.north, self.state.east)
+        self.track: dict[str, list[float]] = {"phi": [], "alpha": [], "beta": [], "t": []}
+
+    def sample(self, t: float) -> Sample:
+        s, ac, scn = self.state, self.ac, self.scenario
+        cmd_u = self.inputs(t)
+        ld = ac.last_loads
+        rates = s.path_rates()
+        x = np.array([s.speed, s.gamma, s.chi, s.north - self.x_start[0],
+                      s.east - self.x_start[1], s.altitude])  # fmt: skip
+        self._eta = s.thrust / scn.thrust_max if scn.thrust_max > 0 else 0.0
+        row = [t, *x, s.alpha, s.beta, s.phi, self._eta, ld.lift, ld.drag, ld.side,
+               s.density, *rates, s.theta, s.psi, *s.rates, cmd_u[0], cmd_u[1], cmd_u[2],
+               s.surfaces["elevator"], s.surfaces["aileron"], s.surfaces["rudder"], s.thrust,
+               *ld.moment, ac.damage_fraction(t), s.mass]  # fmt: skip
+        tr = self.track
+        tr["t"].append(t)
+        tr["phi"].append(s.phi - cmd_u[2])
+        tr["alpha"].append(s.alpha - cmd_u[0])
+        tr["beta"].append(s.beta - cmd_u[1])
+        self._cmd = cmd_u
+        return Sample(row, x, rates, (ld.lift, ld.drag, ld.side))
+
+    def filter_inputs(self, t: float, sample: Sample) -> tuple[np.ndarray, dict | None]:
+        s, cmd = self.state, self._cmd
+        if self.spec.filter_inputs == "measured":
+            u = np.array([s.alpha, s.beta, s.phi, self._eta])
+        else:
+            u = np.array([cmd[0], cmd[1], cmd[2], self._eta])
+        controls = None
+        if self.spec.filter_controls == "measured":
+            controls = {k: math.degrees(v) for k, v in s.surfaces.items()}
+        return u, controls
+
+    def known_inputs(self, held: np.ndarray | None) -> Callable[[float], np.ndarray]:
+        return lambda _t: held  # zero-order hold of the inputs measured at the interval start
+
+    def advance(self, t: float, sample: Sample) -> None:
+        cmd = self._cmd
+        c = self.loop.commands(self.state, cmd[0], cmd[1], cmd[2], self.dt)
+        self.ac.host.set_surface_commands(c["elevator"], c["aileron"], c["rudder"])
+        self.state = self.ac.host.step(self.ac.loads)
+
+    def final_condition(self, t_end: float) -> tuple[float, np.ndarray]:
+        s = self.state
+        return float(s.speed), np.array([s.alpha, s.beta])
+
+    def summary(self, t_end: float) -> dict:
+        trim, scn, ac, tr = self.trim, self.scenario, self.ac, self.track
+        tt = np.array(tr["t"])
+        after = tt >= scn.damage_onset + 5.0
+
+        def rms_deg(key: str) -> float:
+            return float(np.degrees(np.sqrt(np.mean(np.square(tr[key])))))
+
+        phi_after = np.abs(np.array(tr["phi"])[after])
+        return {
+            "truth": "jsbsim",
+            "trim": {
+                "speed_mps": trim.speed,
+                "alpha_deg": math.degrees(trim.alpha),
+                "throttle": trim.throttle,
+                "bank_deg": math.degrees(trim.phi),
+                "deflections_deg": self.controls,
+                "residual": trim.residual,
+                "evaluations": trim.evaluations,
+            },  # fmt: skip
+            "tracking": {
+                "max_abs_phi_error_deg_from_onset_plus_5s": (
+                    float(np.degrees(np.max(phi_after))) if after.any() else None
+                ),
+                "rms_alpha_error_deg": rms_deg("alpha"),
+                "rms_beta_error_deg": rms_deg("beta"),
+                "rms_phi_error_deg": rms_deg("phi"),
+            },
+            "mass_loss": None
+            if ac.lost_mass <= 0.0
+            else {
+                "areal_mass_kgpm2": self.spec.areal_mass,
+                "lost_mass_kg": ac.lost_mass,
+                "lost_centroid_m": ac.lost_centroid.tolist(),
+                "before": self.mass_before,
+                "at_end": ac.host.mass_properties(),
+            },  # fmt: skip
+            "filters_cd0": self.cd0,
+            "trim_thrust_N": self.trim_thrust,
+        }
+
+
+def make_truth(scn: Scenario) -> Truth:
+    """The scenario's truth: six-DOF if it has a [sixdof] table, else the point mass."""
+    return SixDofTruth(scn) if scn.sixdof is not None else PointMassTruth(scn)

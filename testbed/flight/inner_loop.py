@@ -1,0 +1,93 @@
+"""Inner-loop controller: tracks commanded α, β, φ with elevator, rudder and ailerons.
+
+Written in Python rather than as JSBSim ``<pid>`` channels: it is started bumplessly from
+the trim (integrators at zero, trim deflections as the operating point — a JSBSim PID
+integrator cannot be preset), tested on its own, and its gains are set in physical units.
+
+Each axis is a PID on the angle error with rate damping, turned into a surface increment by
+dividing the desired angular acceleration by the surface's moment effectiveness at the
+current dynamic pressure (an approximate inversion, from the lattice's control
+derivatives at the trim):
+
+    q̇* = ω_α² (α* − α) + k_i,α ∫(α* − α) − 2 ζ ω_α q,           δe = δe₀ + I_yy q̇* / M_δe
+    ṗ* = ω_φ² (φ* − φ) + k_i,φ ∫(φ* − φ) − 2 ζ ω_φ p,           δa = δa₀ + I_xx ṗ* / L_δa
+    ṙ* = −ω_β² (β* − β) − k_i,β ∫(β* − β) − 2 ζ ω_β (r − r_t),  δr = δr₀ + I_zz ṙ* / N_δr
+
+with r_t = g sin φ cos θ / V the turn rate of a coordinated turn (not damped away).
+Integrators are frozen while their surface sits on its travel limit (anti-windup).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from testbed.common.units import G0
+from testbed.flight.jsbsim_host import HostState
+
+
+@dataclass(frozen=True)
+class LoopGains:
+    """Bandwidths (rad/s), damping ratio, integral gains (1/s³) and travel limits (rad)."""
+
+    omega_alpha: float = 2.5
+    omega_phi: float = 3.0
+    omega_beta: float = 1.5
+    zeta: float = 0.8
+    ki_alpha: float = 3.0
+    ki_phi: float = 6.0
+    ki_beta: float = 0.6
+    limits: dict[str, float] = field(
+        default_factory=lambda: {"elevator": 0.44, "aileron": 0.35, "rudder": 0.44}
+    )
+
+
+@dataclass
+class Effectiveness:
+    """Moment per radian of surface per unit dynamic pressure (N·m/rad/Pa) and the
+    principal inertias (kg·m²)."""
+
+    m_de: float
+    l_da: float
+    n_dr: float
+    ixx: float
+    iyy: float
+    izz: float
+
+
+class InnerLoop:
+    """The controller of the module docstring, bumpless from ``trim`` deflections."""
+
+    def __init__(self, eff: Effectiveness, trim: dict[str, float], gains: LoopGains | None = None):
+        self.eff = eff
+        self.trim = dict(trim)
+        self.g = gains or LoopGains()
+        self.integral = [0.0, 0.0, 0.0]  # ∫ of the α, φ, β errors (rad·s)
+        self.last = dict(trim)
+
+    def commands(self, s: HostState, alpha_cmd: float, beta_cmd: float, phi_cmd: float,
+                 dt: float) -> dict[str, float]:  # fmt: skip
+        """Surface commands (rad) for the state and the commanded angles."""
+        g, e = self.g, self.eff
+        qbar = 0.5 * s.density * s.speed * s.speed
+        p, q, r = s.rates
+        err = (alpha_cmd - s.alpha, phi_cmd - s.phi, beta_cmd - s.beta)
+        integral = self.integral
+        r_turn = G0 * math.sin(s.phi) * math.cos(s.theta) / s.speed
+        qdd = g.omega_alpha**2 * err[0] + g.ki_alpha * integral[0] - 2 * g.zeta * g.omega_alpha * q
+        pdd = g.omega_phi**2 * err[1] + g.ki_phi * integral[1] - 2 * g.zeta * g.omega_phi * p
+        rdd = (-(g.omega_beta**2) * err[2] - g.ki_beta * integral[2]
+               - 2 * g.zeta * g.omega_beta * (r - r_turn))  # fmt: skip
+        raw = (
+            ("elevator", self.trim["elevator"] + e.iyy * qdd / (qbar * e.m_de)),
+            ("aileron", self.trim["aileron"] + e.ixx * pdd / (qbar * e.l_da)),
+            ("rudder", self.trim["rudder"] + e.izz * rdd / (qbar * e.n_dr)),
+        )
+        out = {}
+        for k, (name, value) in enumerate(raw):
+            lim = g.limits[name]
+            out[name] = min(max(value, -lim), lim)
+            if abs(value) < lim:  # anti-windup: integrate only off the stops
+                integral[k] += err[k] * dt
+        self.last = out
+        return out

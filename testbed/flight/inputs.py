@@ -1,0 +1,90 @@
+"""Input histories held by the inner loop: α, β, φ (rad) and throttle η, as sums of a base
+value, sinusoids and steps — the paper's information-enhancing inputs (Sec. V.B).
+
+Default design (:func:`information_enhancing`), from the phugoid period T_ph = √2 π V/g
+(the paper chooses frequencies and run length from it but gives no numbers): α ± 1° with
+period T_ph/4, β ± 2° with period T_ph/6, φ ± 10° with period T_ph/2, throttle constant;
+different frequencies so the three channels are distinguishable, and a run of one phugoid
+period. All of it is configuration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from testbed.flight.pointmass import phugoid_period
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """amplitude · sin(2π (t − start)/period + phase) for t ≥ start (0 before)."""
+
+    amplitude: float
+    period: float
+    phase: float = 0.0
+    start: float = 0.0
+
+    def __call__(self, t: float) -> float:
+        if t < self.start:
+            return 0.0
+        return self.amplitude * math.sin(
+            2.0 * math.pi * (t - self.start) / self.period + self.phase
+        )
+
+
+@dataclass(frozen=True)
+class Step:
+    """A step of ``size`` at ``time``."""
+
+    time: float
+    size: float
+
+    def __call__(self, t: float) -> float:
+        return self.size if t >= self.time else 0.0
+
+
+@dataclass(frozen=True)
+class Channel:
+    """base + Σ sinusoids + Σ steps."""
+
+    base: float
+    sinusoids: tuple[Sinusoid, ...] = ()
+    steps: tuple[Step, ...] = ()
+
+    def __call__(self, t: float) -> float:
+        value = self.base
+        for s in self.sinusoids:
+            value += s(t)
+        for s in self.steps:
+            value += s(t)
+        return value
+
+
+@dataclass(frozen=True)
+class InputSchedule:
+    """u(t) = [α, β, φ, η] (rad, rad, rad, –). eta None: the scenario's initial throttle
+    (filled in by the scenario once the trim is known)."""
+
+    alpha: Channel
+    beta: Channel = field(default_factory=lambda: Channel(0.0))
+    phi: Channel = field(default_factory=lambda: Channel(0.0))
+    eta: Channel | None = None
+
+    def __call__(self, t: float) -> np.ndarray:
+        if self.eta is None:
+            raise ValueError("throttle channel not set (InputSchedule.eta is None)")
+        return np.array([self.alpha(t), self.beta(t), self.phi(t), self.eta(t)])
+
+
+def information_enhancing(alpha0: float, eta0: float, speed: float) -> InputSchedule:
+    """The default probing inputs (module docstring) around α0 (rad) and η0."""
+    tp = phugoid_period(speed)
+    return InputSchedule(
+        alpha=Channel(alpha0, (Sinusoid(math.radians(1.0), tp / 4.0),)),
+        beta=Channel(0.0, (Sinusoid(math.radians(2.0), tp / 6.0),)),
+        phi=Channel(0.0, (Sinusoid(math.radians(10.0), tp / 2.0),)),
+        eta=Channel(eta0),
+    )

@@ -1,0 +1,332 @@
+"""Reader for AVL ``.avl`` geometry files (the subset listed in SPEC §4.2).
+
+Supported: the header (title; Mach; iYsym iZsym Zsym; Sref Cref Bref; Xref Yref Zref; an
+optional CDp line), comments (``#`` and ``!``, whole-line or trailing), and the keywords
+SURFACE, YDUPLICATE, SCALE, TRANSLATE, ANGLE, COMPONENT/INDEX, SECTION, NACA and CONTROL.
+Keywords are recognised by their first four letters, case-insensitive, as AVL does.
+
+Deliberately refused (an error naming the line, never silently ignored): BODY, AFILE/AIRFOIL
+(camber from coordinate files), CLAF, CDCL, DESIGN, NOWAKE/NOALBE/NOLOAD, SURFACE-level
+Sspace values AVL would interpret with special meaning beyond the spacing parameter, and
+iYsym/iZsym symmetry flags other than 0 (damage breaks symmetry, so the whole aircraft is
+always modelled). SCALE, TRANSLATE and ANGLE apply to the whole surface wherever they appear
+in it, as in AVL: positions become scale*xyz + translate, chords scale with the x factor,
+ANGLE is added to every section's incidence.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from testbed.common.errors import GeometryError
+from testbed.vlm.geometry import (
+    ControlDef,
+    Geometry,
+    Reference,
+    Section,
+    Surface,
+    check_naca_code,
+)
+
+_SUPPORTED = {
+    "SURF": "SURFACE",
+    "YDUP": "YDUPLICATE",
+    "SCAL": "SCALE",
+    "TRAN": "TRANSLATE",
+    "ANGL": "ANGLE",
+    "COMP": "COMPONENT",
+    "INDE": "INDEX",
+    "SECT": "SECTION",
+    "NACA": "NACA",
+    "CONT": "CONTROL",
+}
+_REFUSED = {
+    "BODY": "BODY (fuselage bodies)",
+    "AFIL": "AFILE (airfoil coordinate files)",
+    "AIRF": "AIRFOIL (inline airfoil coordinates)",
+    "CLAF": "CLAF (lift-slope scaling)",
+    "CDCL": "CDCL (profile drag polars)",
+    "DESI": "DESIGN (design variables)",
+    "NOWA": "NOWAKE",
+    "NOAL": "NOALBE",
+    "NOLO": "NOLOAD",
+    "BFIL": "BFILE (body files)",
+}
+
+
+@dataclass
+class _Line:
+    number: int
+    text: str
+
+
+@dataclass
+class _SurfaceDraft:
+    name: str
+    line: int
+    n_chord: int
+    c_space: float
+    n_span: int | None
+    s_space: float | None
+    y_duplicate: float | None = None
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    translate: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    angle: float = 0.0
+    component: int = 1
+    sections: list[dict] = field(default_factory=list)
+
+
+def read_avl(path: str | Path) -> Geometry:
+    """Read an AVL geometry file into a :class:`Geometry` (SI, radians; lengths as given)."""
+    path = Path(path)
+    try:
+        raw = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError as exc:
+        raise GeometryError(f"cannot read file: {exc.strerror}", path) from None
+    lines = []
+    for i, text in enumerate(raw, start=1):
+        cut = len(text)
+        for ch in "#!":
+            k = text.find(ch)
+            if k >= 0:
+                cut = min(cut, k)
+        text = text[:cut].strip()
+        if text:
+            lines.append(_Line(i, text))
+    return _Parser(path, lines).parse()
+
+
+class _Parser:
+    def __init__(self, path: Path, lines: list[_Line]):
+        self.path = path
+        self.lines = lines
+        self.pos = 0
+
+    # -- low-level helpers -------------------------------------------------------------
+    def error(self, message: str, line: int | None) -> GeometryError:
+        return GeometryError(message, self.path, line)
+
+    def next_line(self, expected: str) -> _Line:
+        if self.pos >= len(self.lines):
+            last = self.lines[-1].number if self.lines else None
+            raise self.error(f"unexpected end of file: expected {expected}", last)
+        ln = self.lines[self.pos]
+        self.pos += 1
+        return ln
+
+    def numbers(self, expected: str, n_min: int, n_max: int, names: str) -> tuple[list[float], int]:
+        ln = self.next_line(f"{expected} ({names})")
+        if _keyword(ln.text) is not None:
+            raise self.error(f"expected {expected} ({names}), found keyword {ln.text!r}", ln.number)
+        parts = ln.text.split()
+        vals = []
+        for p in parts[:n_max]:
+            try:
+                v = float(p)
+            except ValueError:
+                raise self.error(
+                    f"{expected}: {p!r} is not a number (expected {names})", ln.number
+                ) from None
+            if not math.isfinite(v):
+                raise self.error(f"{expected}: {p!r} is not finite (expected {names})", ln.number)
+            vals.append(v)
+        if len(vals) < n_min:
+            raise self.error(
+                f"{expected}: found {len(vals)} number(s), expected at least {n_min} ({names})",
+                ln.number,
+            )
+        return vals, ln.number
+
+    def integer(self, v: float, what: str, line: int) -> int:
+        if v != int(v):
+            raise self.error(f"{what} = {v}: expected a whole number", line)
+        return int(v)
+
+    # -- grammar ------------------------------------------------------------------------
+    def parse(self) -> Geometry:
+        if not self.lines:
+            raise self.error("empty file: expected an AVL header (title line first)", None)
+        title = self.next_line("title").text
+        (mach,), _ = self.numbers("Mach line", 1, 1, "Mach")
+        (iy, iz, _zsym), ln = self.numbers("symmetry line", 3, 3, "iYsym iZsym Zsym")
+        if iy != 0 or iz != 0:
+            raise self.error(
+                f"iYsym = {iy:g}, iZsym = {iz:g}: only 0 0 is supported (the whole aircraft is "
+                "modelled, since damage breaks symmetry; use YDUPLICATE for mirrored surfaces)",
+                ln,
+            )
+        (sref, cref, bref), _ = self.numbers("reference line", 3, 3, "Sref Cref Bref")
+        (xr, yr, zr), _ = self.numbers("reference point line", 3, 3, "Xref Yref Zref")
+        cdp = 0.0
+        if self.pos < len(self.lines) and _keyword(self.lines[self.pos].text) is None:
+            (cdp,), _ = self.numbers("CDp line", 1, 1, "CDp")
+        ref = Reference(sref, cref, bref, (xr, yr, zr), mach, cdp)
+        surfaces = []
+        while self.pos < len(self.lines):
+            ln = self.next_line("a keyword")
+            kw = _keyword(ln.text)
+            if kw == "SURFACE":
+                surfaces.append(self.surface(ln))
+            else:
+                raise self._unexpected(ln, "SURFACE")
+        if not surfaces:
+            raise self.error("no SURFACE found: expected at least one", self.lines[-1].number)
+        return Geometry(title, ref, tuple(surfaces), source=str(self.path))
+
+    def _unexpected(self, ln: _Line, where: str) -> GeometryError:
+        key = ln.text.split()[0][:4].upper()
+        if key in _REFUSED:
+            return self.error(f"keyword {_REFUSED[key]} is not supported by this reader", ln.number)
+        if _keyword(ln.text) is not None:
+            return self.error(f"keyword {ln.text.split()[0]!r} is not allowed here", ln.number)
+        return self.error(f"unknown keyword or stray line {ln.text!r}: expected {where}", ln.number)
+
+    def surface(self, head: _Line) -> Surface:
+        name = self.next_line("surface name").text
+        vals, ln = self.numbers("surface panelling line", 2, 4, "Nchord Cspace [Nspan Sspace]")
+        if len(vals) == 3:
+            raise self.error("surface panelling: Nspan given without Sspace", ln)
+        n_chord = self.integer(vals[0], "Nchord", ln)
+        if n_chord < 1:
+            raise self.error(f"Nchord = {n_chord}: expected >= 1", ln)
+        n_span = s_space = None
+        if len(vals) == 4:
+            n_span = self.integer(vals[2], "Nspan", ln)
+            if n_span < 1:
+                raise self.error(f"Nspan = {n_span}: expected >= 1", ln)
+            s_space = vals[3]
+        draft = _SurfaceDraft(name, head.number, n_chord, vals[1], n_span, s_space)
+        while self.pos < len(self.lines):
+            ln = self.lines[self.pos]
+            kw = _keyword(ln.text)
+            if kw == "SURFACE":
+                break
+            self.pos += 1
+            if kw == "YDUPLICATE":
+                (draft.y_duplicate,), _ = self.numbers("YDUPLICATE value", 1, 1, "Ydupl")
+            elif kw == "SCALE":
+                v, _ = self.numbers("SCALE values", 3, 3, "Xscale Yscale Zscale")
+                draft.scale = (v[0], v[1], v[2])
+            elif kw == "TRANSLATE":
+                v, _ = self.numbers("TRANSLATE values", 3, 3, "dX dY dZ")
+                draft.translate = (v[0], v[1], v[2])
+            elif kw == "ANGLE":
+                (a,), _ = self.numbers("ANGLE value", 1, 1, "dAinc (deg)")
+                draft.angle = math.radians(a)
+            elif kw in ("COMPONENT", "INDEX"):
+                (c,), cl = self.numbers(f"{kw} value", 1, 1, "Lcomp")
+                draft.component = self.integer(c, kw, cl)
+            elif kw == "SECTION":
+                draft.sections.append(self.section(ln))
+            elif kw == "NACA":
+                if not draft.sections:
+                    raise self.error("NACA before any SECTION", ln.number)
+                code_ln = self.next_line("NACA designation")
+                parts = code_ln.text.split()
+                if len(parts) > 1:
+                    raise self.error(
+                        "NACA: a chord range (X1 X2) is not supported; give only the 4 digits",
+                        code_ln.number,
+                    )
+                draft.sections[-1]["camber"] = check_naca_code(
+                    parts[0], str(self.path), code_ln.number
+                )
+            elif kw == "CONTROL":
+                if not draft.sections:
+                    raise self.error("CONTROL before any SECTION", ln.number)
+                draft.sections[-1]["controls"].append(self.control())
+            else:
+                raise self._unexpected(ln, "a SURFACE keyword")
+        return _finish(draft)
+
+    def section(self, head: _Line) -> dict:
+        v, ln = self.numbers("SECTION line", 5, 7, "Xle Yle Zle Chord Ainc [Nspan Sspace]")
+        if len(v) == 6:
+            raise self.error("SECTION: Nspan given without Sspace", ln)
+        ns = ss = None
+        if len(v) == 7:
+            ns = self.integer(v[5], "Nspan", ln)
+            if ns < 1:
+                raise self.error(f"SECTION Nspan = {ns}: expected >= 1", ln)
+            ss = v[6]
+        if not v[3] > 0:
+            raise self.error(f"SECTION chord = {v[3]:g}: expected > 0", ln)
+        return {
+            "le": (v[0], v[1], v[2]),
+            "chord": v[3],
+            "incidence": math.radians(v[4]),
+            "camber": None,
+            "n_span": ns,
+            "s_space": ss,
+            "controls": [],
+            "line": ln,
+        }
+
+    def control(self) -> ControlDef:
+        ln = self.next_line("CONTROL line (name gain Xhinge XYZhvec SgnDup)")
+        parts = ln.text.split()
+        if len(parts) < 3:
+            raise self.error(
+                "CONTROL: expected name gain Xhinge [Xhvec Yhvec Zhvec [SgnDup]]", ln.number
+            )
+        vals = []
+        for p in parts[1:7]:
+            try:
+                vals.append(float(p))
+            except ValueError:
+                raise self.error(f"CONTROL: {p!r} is not a number", ln.number) from None
+        if not all(math.isfinite(x) for x in vals):
+            raise self.error("CONTROL: non-finite number", ln.number)
+        hvec = tuple(vals[2:5]) if len(vals) >= 5 else (0.0, 0.0, 0.0)
+        sgn = vals[5] if len(vals) >= 6 else 1.0
+        if not -1.0 <= vals[1] <= 1.0:
+            raise self.error(f"CONTROL Xhinge = {vals[1]:g}: expected -1..1", ln.number)
+        return ControlDef(parts[0], vals[0], vals[1], hvec, sgn)
+
+
+def _keyword(text: str) -> str | None:
+    word = text.split()[0]
+    if not word[0].isalpha():
+        return None
+    return _SUPPORTED.get(word[:4].upper()) or ("REFUSED" if word[:4].upper() in _REFUSED else None)
+
+
+def _finish(d: _SurfaceDraft) -> Surface:
+    sx, sy, sz = d.scale
+    tx, ty, tz = d.translate
+    sections = []
+    for s in d.sections:
+        x, y, z = s["le"]
+        sections.append(
+            Section(
+                le=(sx * x + tx, sy * y + ty, sz * z + tz),
+                chord=s["chord"] * sx,
+                incidence=s["incidence"] + d.angle,
+                camber=s["camber"],
+                n_span=s["n_span"],
+                s_space=s["s_space"],
+                controls=tuple(_scaled_control(c, d.scale) for c in s["controls"]),
+                line=s["line"],
+            )
+        )
+    # AVL applies the Y scale and translation to the duplication plane as well.
+    ydup = None if d.y_duplicate is None else d.y_duplicate * sy + ty
+    return Surface(
+        d.name,
+        tuple(sections),
+        d.n_chord,
+        d.c_space,
+        d.n_span,
+        d.s_space,
+        ydup,
+        d.component,
+        d.line,
+    )
+
+
+def _scaled_control(c: ControlDef, scale: tuple[float, float, float]) -> ControlDef:
+    """AVL scales a given hinge vector by the surface's SCALE factors."""
+    h = tuple(scale[k] * c.hinge_vector[k] for k in range(3))
+    return ControlDef(c.name, c.gain, c.x_hinge, h, c.sign_duplicate)

@@ -1,0 +1,213 @@
+"""Aircraft lifting-surface geometry: the data model and its checks.
+
+A :class:`Geometry` is what a geometry file describes: reference quantities and a list of
+lifting :class:`Surface` objects, each made of spanwise :class:`Section` objects (leading-edge
+point, chord, incidence, camber, the panel count and spacing of the interval that starts at
+the section, and the control surfaces that run through it).
+
+Frame and units (SPEC §3): the geometry frame is JSBSim's structural frame and AVL's
+geometry frame — x aft, y right (starboard), z up — in metres. Angles are radians in the
+data model; the files carry degrees.
+
+The files are read by :func:`testbed.vlm.readers.load_geometry` (the project's TOML format,
+:mod:`testbed.vlm.toml_geometry`, or AVL's ``.avl``, :mod:`testbed.vlm.avl`). SCALE, TRANSLATE
+and ANGLE are applied by the readers, so a Surface holds final coordinates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from testbed.common.errors import GeometryError
+
+__all__ = [
+    "GeometryError",
+    "ControlDef",
+    "Section",
+    "Surface",
+    "Reference",
+    "Geometry",
+]
+
+
+@dataclass(frozen=True)
+class ControlDef:
+    """One control surface running through a section (AVL's CONTROL line).
+
+    gain: deflection in degrees per unit of the control variable (the variable is in
+    degrees, so gain = 1 means the variable is the deflection). x_hinge: hinge position as a
+    chord fraction; panels whose control point lies aft of it deflect (a negative value
+    means the part *ahead* of |x_hinge| deflects, as in AVL). hinge_vector: hinge axis in the
+    geometry frame; (0, 0, 0) means along the hinge line from this section to the next.
+    sign_duplicate: deflection sign on the mirrored image (+1 elevator-like, -1 aileron-like).
+    Positive deflection is trailing edge down (right-hand rule about the hinge axis oriented
+    along the span, as in AVL).
+    """
+
+    name: str
+    gain: float
+    x_hinge: float
+    hinge_vector: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    sign_duplicate: float = 1.0
+
+
+@dataclass(frozen=True)
+class Section:
+    """A spanwise defining section of a surface, geometry frame, metres and radians.
+
+    n_span and s_space describe the interval from this section to the next one (None when
+    the surface gives one count for the whole span). camber is a NACA 4-digit code or None
+    (flat). line is the source line, for error messages.
+    """
+
+    le: tuple[float, float, float]
+    chord: float
+    incidence: float = 0.0
+    camber: str | None = None
+    n_span: int | None = None
+    s_space: float | None = None
+    controls: tuple[ControlDef, ...] = ()
+    line: int | None = None
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A lifting surface: sections root → tip, chordwise and (optional) spanwise panelling.
+
+    y_duplicate: if not None, the surface is mirrored about the plane y = y_duplicate and the
+    image is part of this surface (SPEC §4.1: the image's strips come first, tip → root).
+    """
+
+    name: str
+    sections: tuple[Section, ...]
+    n_chord: int
+    c_space: float = 0.0
+    n_span: int | None = None
+    s_space: float | None = None
+    y_duplicate: float | None = None
+    component: int = 1
+    line: int | None = None
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Reference quantities: area S (m²), chord c (m), span b (m), moment point (m, geometry
+    frame), Mach number and a parasite drag coefficient CDp (both as in AVL's header)."""
+
+    area: float
+    chord: float
+    span: float
+    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mach: float = 0.0
+    cdp: float = 0.0
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """A whole configuration: title, reference quantities, surfaces, and where it came from."""
+
+    title: str
+    reference: Reference
+    surfaces: tuple[Surface, ...]
+    source: str | None = None
+    control_names: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        names: list[str] = []
+        for surf in self.surfaces:
+            for sec in surf.sections:
+                for c in sec.controls:
+                    if c.name not in names:
+                        names.append(c.name)
+        object.__setattr__(self, "control_names", tuple(names))
+
+
+def naca4_camber_slope(code: str, x: np.ndarray | float) -> np.ndarray:
+    """Slope dz/dx of a NACA 4-digit mean line at chord fraction(s) x (0..1).
+
+    Mean line (Abbott & von Doenhoff): z = m/p² (2px − x²) for x < p, z = m/(1−p)² (1 − 2p +
+    2px − x²) for x ≥ p, with m = digit 1 / 100 and p = digit 2 / 10. Symmetric sections
+    (m = 0 or p = 0) have zero slope.
+    """
+    m = int(code[0]) / 100.0
+    p = int(code[1]) / 10.0
+    x = np.asarray(x, dtype=float)
+    if m == 0.0 or p == 0.0:
+        return np.zeros_like(x)
+    fore = 2.0 * m / p**2 * (p - x)
+    aft = 2.0 * m / (1.0 - p) ** 2 * (p - x)
+    return np.where(x < p, fore, aft)
+
+
+def check_naca_code(code: str, source: str | None, line: int | None) -> str:
+    """Validate a NACA 4-digit designation and return it stripped."""
+    code = str(code).strip()
+    if len(code) != 4 or not code.isdigit():
+        raise GeometryError(
+            f"NACA designation {code!r}: expected 4 digits (e.g. 2412); only 4-digit camber "
+            "lines are supported",
+            source,
+            line,
+        )
+    return code
+
+
+def finite(value: float, what: str, source: str | None, line: int | None) -> float:
+    """Return value as a float, or raise a GeometryError if it is not finite."""
+    v = float(value)
+    if not math.isfinite(v):
+        raise GeometryError(f"{what} = {value!r}: expected a finite number", source, line)
+    return v
+
+
+def validate_geometry(geom: Geometry) -> None:
+    """Check the physical sense of a geometry; raise GeometryError naming the place."""
+    src = geom.source
+    ref = geom.reference
+    for name, v in (("Sref", ref.area), ("Cref", ref.chord), ("Bref", ref.span)):
+        if not v > 0.0:
+            raise GeometryError(f"reference {name} = {v}: expected a positive number", src)
+    if not 0.0 <= ref.mach < 1.0:
+        raise GeometryError(f"Mach = {ref.mach}: expected 0 <= Mach < 1", src)
+    if not geom.surfaces:
+        raise GeometryError("no surfaces defined: expected at least one", src)
+    for surf in geom.surfaces:
+        if len(surf.sections) < 2:
+            raise GeometryError(
+                f"surface {surf.name!r} has {len(surf.sections)} section(s): expected at least 2",
+                src,
+                surf.line,
+            )
+        if surf.n_chord < 1:
+            raise GeometryError(
+                f"surface {surf.name!r}: Nchord = {surf.n_chord}, expected >= 1", src, surf.line
+            )
+        for i, sec in enumerate(surf.sections):
+            if not sec.chord > 0.0:
+                raise GeometryError(
+                    f"surface {surf.name!r} section {i + 1}: chord = {sec.chord}, expected > 0",
+                    src,
+                    sec.line,
+                )
+            if i < len(surf.sections) - 1 and surf.n_span is None:
+                if sec.n_span is None:
+                    raise GeometryError(
+                        f"surface {surf.name!r} section {i + 1}: no spanwise panel count "
+                        "(Nspan) on the section or the surface",
+                        src,
+                        sec.line,
+                    )
+                if sec.n_span < 1:
+                    raise GeometryError(
+                        f"surface {surf.name!r} section {i + 1}: Nspan = {sec.n_span}, "
+                        "expected >= 1",
+                        src,
+                        sec.line,
+                    )
+        if surf.n_span is not None and surf.n_span < 1:
+            raise GeometryError(
+                f"surface {surf.name!r}: Nspan = {surf.n_span}, expected >= 1", src, surf.line
+            )

@@ -1,0 +1,634 @@
+"""The vortex-lattice solver (paper Sec. III.A): influence matrix, circulation, forces.
+
+Everything that depends only on the geometry is built once in :class:`VLMSystem`: the
+normal-wash influence matrix C (paper Eq. 9), the induced-velocity matrices at the bound
+vortices (for Kutta–Joukowski forces), the right-hand-side basis and the Trefftz-plane
+matrices. The boundary condition (paper Eq. 8, AVL's form)
+
+    Σ_n C_mn Γ_n = −(n_m + Σ_k δ_k ∂n_m/∂δ_k) · (V∞ + (r_m − r_ref) × Ω)
+
+is linear in the *unknown vector* z = [U, δ_1 U, …, δ_K U], U = (V∞, Ω/V) in the geometry
+frame per unit speed, so a solved :class:`CirculationBasis` G (Γ = G z) turns a new flight
+condition into an O(N) product. Removing panels (damage) keeps every influence coefficient:
+the damaged system is the principal sub-matrix on the kept panels (SPEC §5).
+
+Units: circulations are per unit airspeed (metres), forces and moments are returned as
+coefficients; :meth:`AeroCoefficients.dimensional` scales them with q = ½ρV².
+
+Frames (SPEC §3): the lattice lives in the geometry frame (x aft, y right, z up); results
+are reported in body axes (x forward, y right, z down), lift and drag in stability/wind
+axes, about the reference point.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numba as nb
+import numpy as np
+import scipy.linalg as sla
+
+from testbed.common.errors import GeometryError, InputError
+from testbed.common.vectors import cross, cross_columns, skew
+from testbed.vlm.influence import Cores, horseshoe_velocities, normalwash_matrix
+from testbed.vlm.lattice import Lattice
+
+# geometry frame (x aft, y right, z up) -> body frame (x fwd, y right, z down)
+GEOM_TO_BODY = np.diag([-1.0, 1.0, -1.0])
+BODY_SIGNS = np.array([-1.0, 1.0, -1.0, -1.0, 1.0, -1.0])  # force and moment, geometry → body
+
+
+@dataclass(frozen=True)
+class FlightCondition:
+    """A steady flight condition for the VLM, SI/radians.
+
+    alpha, beta: angle of attack and sideslip (rad; beta > 0 wind from the right).
+    pb2v, qc2v, rb2v: non-dimensional rates (p b/2V, q c/2V, r b/2V) in ``rate_axes``:
+    "body" (SPEC §3, default) or "stability" (AVL's default, the body rates rotated by α).
+    controls: control-variable values in degrees by name (gain × value = deflection).
+    """
+
+    alpha: float = 0.0
+    beta: float = 0.0
+    pb2v: float = 0.0
+    qc2v: float = 0.0
+    rb2v: float = 0.0
+    controls: Mapping[str, float] = field(default_factory=dict)
+    rate_axes: str = "body"
+
+    def body_rates_nondim(self) -> tuple[float, float, float]:
+        """(p̂, q̂, r̂) in body axes."""
+        p, q, r = self.pb2v, self.qc2v, self.rb2v
+        if self.rate_axes == "body":
+            return p, q, r
+        if self.rate_axes == "stability":
+            ca, sa = np.cos(self.alpha), np.sin(self.alpha)
+            return p * ca - r * sa, q, p * sa + r * ca
+        raise InputError(f"rate_axes = {self.rate_axes!r}: expected 'body' or 'stability'")
+
+
+@dataclass(frozen=True)
+class AeroCoefficients:
+    """Force and moment coefficients of one solution (SPEC §3, §4.3).
+
+    Body axes (x fwd, y right, z down) about the reference point: CX, CY, CZ, Cl, Cm, Cn
+    (moments / (q S b), (q S c), (q S b)). CL: lift along the stability z axis (normal to the
+    freestream, in the plane of symmetry, α only); CD: drag along the freestream; CS: side
+    force along the wind y axis (right). CDi_trefftz, CL_trefftz, CY_trefftz: far-field values
+    (AVL's Trefftz plane normal to x); e_span: span efficiency from them.
+    """
+
+    CX: float
+    CY: float
+    CZ: float
+    Cl: float
+    Cm: float
+    Cn: float
+    CL: float
+    CD: float
+    CS: float
+    Cl_stab: float
+    Cn_stab: float
+    CDi_trefftz: float
+    CL_trefftz: float
+    CY_trefftz: float
+    e_span: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {k: float(v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class CirculationBasis:
+    """Γ = G z for every flight condition on one (possibly damaged) configuration.
+
+    keep: boolean mask of panels that carry circulation; G: (N, nz) with zero rows on removed
+    panels; WG: (3, N, nz) induced velocity at the bound-vortex points per unit z.
+    Q: (7, nz, nz) quadratic forms, zᵀ Q_k z = force / (q Sref) (k = 0..2, geometry frame),
+    moment / (q Sref) (k = 3..5) and Trefftz CDi (k = 6); L: (2, nz) linear Trefftz CL, CY.
+    Forces are bilinear in Γ and the velocities, both linear in z, so a new flight condition
+    costs O(nz²), independent of the panel count.
+    """
+
+    keep: np.ndarray
+    G: np.ndarray
+    WG: np.ndarray
+    Q: np.ndarray
+    L: np.ndarray
+    method: str = "full"
+
+
+class VLMSystem:
+    """Geometry-only VLM data for one lattice, built once and reused for every solve.
+
+    core: vortex core model, "avl" (AVL 3.3x: tiny core within a component, 0.25 chord
+    between components) or "none" (singular filaments).
+    """
+
+    def __init__(self, lattice: Lattice, core: str = "avl"):
+        self.lattice = lattice
+        ref = lattice.geometry.reference
+        self.sref, self.cref, self.bref = ref.area, ref.chord, ref.span
+        self.ref_point = np.asarray(ref.point, dtype=float)
+        self.beta_pg = float(np.sqrt(1.0 - ref.mach**2))
+        self.n = lattice.n_panels
+        self.n_controls = len(lattice.controls)
+        self.nz = 6 * (1 + self.n_controls)
+        if core == "avl":
+            cores = Cores.avl(lattice.component, lattice.component, lattice.width, lattice.chord)
+        elif core == "none":
+            cores = Cores.none(self.n, self.n)
+        else:
+            raise InputError(f"core = {core!r}: expected 'avl' or 'none'")
+        self.core = core
+        la = lattice
+        self.aic = normalwash_matrix(la.rc, la.normal, la.ra, la.rb, cores, self.beta_pg)
+        # induced velocity at the bound vortices, source-major: wv_src[j, :, i] at rv_i
+        self.wv_src = horseshoe_velocities(
+            la.rv, la.ra, la.rb, cores, self.beta_pg, skip_bound_diagonal=True
+        )
+        self.bound = la.rb - la.ra
+        self.arm = la.rv - self.ref_point
+        self.rhs = self._rhs_basis()
+        self._full: CirculationBasis | None = None
+
+    # -- right-hand side --------------------------------------------------------------
+    def _rhs_basis(self) -> np.ndarray:
+        """B (N, nz): RHS = B z. Columns: −n·e_j for V∞ components, −(n × r)·e_j for Ω/V,
+        then the same with ∂n/∂δ_k for each control k."""
+        la = self.lattice
+        r = la.rc - self.ref_point
+        blocks = [la.normal] + [c.dnormal for c in la.controls]
+        cols = []
+        for nv in blocks:
+            cols.append(-nv)
+            cols.append(-cross(nv, r))
+        return np.concatenate(cols, axis=1)
+
+    def unknowns(self, fc: FlightCondition) -> np.ndarray:
+        """z = [U, δ_1 U, …] for a flight condition (U per unit speed, geometry frame)."""
+        ca, sa = math.cos(fc.alpha), math.sin(fc.alpha)
+        cb, sb = math.cos(fc.beta), math.sin(fc.beta)
+        u = [ca * cb, -sb, sa * cb, 0.0, 0.0, 0.0]
+        if fc.pb2v or fc.qc2v or fc.rb2v:
+            p, q, r = fc.body_rates_nondim()
+            u[3:6] = (-2.0 * p / self.bref, 2.0 * q / self.cref, -2.0 * r / self.bref)
+        return self.unknowns_from(u, self.control_vector(fc.controls))
+
+    def steady_unknowns(
+        self, alpha: float, beta: float, controls: Mapping[str, float]
+    ) -> np.ndarray:
+        """:meth:`unknowns` at zero body rates (the point-mass model's case), controls in
+        degrees; the filters' hot path, without building a :class:`FlightCondition`."""
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        cb, sb = math.cos(beta), math.sin(beta)
+        return self.unknowns_from(
+            (ca * cb, -sb, sa * cb, 0.0, 0.0, 0.0), self.control_vector(controls)
+        )
+
+    def control_vector(self, controls: Mapping[str, float]) -> list[float]:
+        """e = [1, δ_1, …, δ_K] (radians, lattice order) from deflections in degrees by name;
+        an unknown name raises, naming the known ones."""
+        e = [1.0] + [0.0] * len(self.lattice.controls)
+        slot = self._control_slot
+        for name, value in controls.items():
+            k = slot.get(name)
+            if k is None:
+                k = self.lattice.control_index(name)  # raises, naming the known ones
+            e[k + 1] = math.radians(value)
+        return e
+
+    @staticmethod
+    def unknowns_from(u: Sequence[float], e: Sequence[float]) -> np.ndarray:
+        """z = e ⊗ U for U = (V∞, Ω̂) (6, geometry frame, per unit speed; Ω̂ = Ω/V in 1/m)
+        and e = [1, δ_1, …, δ_K] (control deflections in radians, in lattice order)."""
+        return np.multiply.outer(e, u).ravel()
+
+    @cached_property
+    def _control_slot(self) -> dict[str, int]:
+        return {c.name: k for k, c in enumerate(self.lattice.controls)}
+
+    def wind_force_coefficients(
+        self,
+        basis: CirculationBasis,
+        alpha: float,
+        beta: float,
+        controls: Mapping[str, float] | None = None,
+    ) -> np.ndarray:
+        """[CL, CD, CS] only — the point-mass model's hot path (same values as
+        :meth:`coefficients`, without the other outputs); controls in degrees."""
+        z = self.unknowns(FlightCondition(alpha=alpha, beta=beta, controls=controls or {}))
+        return self.wind_force_coefficients_z(basis, z, alpha, beta)
+
+    def body_coefficients(
+        self, basis: CirculationBasis, fc: FlightCondition
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Body-axis [CX, CY, CZ] and [Cl, Cm, Cn] only (the same values as
+        :meth:`coefficients`)."""
+        v = self.body_coefficients_z(basis, self.unknowns(fc))
+        return v[0:3], v[3:6]
+
+    @staticmethod
+    def body_coefficients_z(basis: CirculationBasis, z: np.ndarray) -> np.ndarray:
+        """[CX, CY, CZ, Cl, Cm, Cn] (6,) in body axes for an unknown vector z already formed
+        (the six-DOF host's hot path)."""
+        return BODY_SIGNS * ((basis.Q[0:6] @ z) @ z)
+
+    def wind_force_coefficients_z(
+        self, basis: CirculationBasis, z: np.ndarray, alpha: float, beta: float
+    ) -> np.ndarray:
+        """:meth:`wind_force_coefficients` for an unknown vector z already formed."""
+        return wind_quadratic(basis.Q, z, self.wind_axes(alpha, beta))
+
+    @staticmethod
+    def wind_axes(alpha: float, beta: float) -> np.ndarray:
+        """(3, 3), rows: the lift (stability z, up), drag (freestream) and side (wind y,
+        right) unit vectors in the geometry frame (SPEC §3); side = lift × drag."""
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        cb, sb = math.cos(beta), math.sin(beta)
+        return np.array([[-sa, 0.0, ca], [ca * cb, -sb, sa * cb], [ca * sb, cb, sa * sb]])
+
+    # -- circulation ------------------------------------------------------------------
+    def keep_mask(self, removed: np.ndarray | None) -> np.ndarray:
+        """Boolean mask of kept panels from 0-based removed indices; checks the input."""
+        keep = np.ones(self.n, dtype=bool)
+        if removed is None or len(removed) == 0:
+            return keep
+        removed = np.asarray(removed)
+        if removed.min() < 0 or removed.max() >= self.n:
+            raise InputError(f"panel index out of range 1..{self.n}")
+        keep[removed] = False
+        if not keep.any():
+            raise GeometryError("every panel removed: no lifting surface left")
+        return keep
+
+    def solve_full(self, keep: np.ndarray | None = None) -> CirculationBasis:
+        """Fresh LU solve of the (damaged) system on the kept panels: the reference method."""
+        if keep is None or keep.all():
+            if self._full is None:
+                self._full = self._basis_from_solve(np.ones(self.n, dtype=bool))
+            return self._full
+        return self._basis_from_solve(keep)
+
+    @cached_property
+    def lu(self) -> tuple[np.ndarray, np.ndarray]:
+        """LU factors of the undamaged influence matrix."""
+        return sla.lu_factor(self.aic, check_finite=False)
+
+    @cached_property
+    def inverse(self) -> np.ndarray:
+        """Undamaged inverse M = C⁻¹ (for the exact damage update; built on first use)."""
+        return sla.lu_solve(self.lu, np.eye(self.n), check_finite=False)
+
+    @cached_property
+    def inverse_t(self) -> np.ndarray:
+        """Mᵀ, contiguous, so that the columns M[:, R] of a removed set are rows."""
+        return np.ascontiguousarray(self.inverse.T)
+
+    @cached_property
+    def induced_by_inverse(self) -> np.ndarray:
+        """(N, 3N): row r = induced velocity at the bound vortices of Γ = M e_r (the
+        circulation a unit boundary-condition residual on panel r causes). One-off O(N³);
+        with it the exact damage update of the induced velocities costs O(N m)."""
+        n = self.n
+        return self.inverse_t @ self.wv_src.reshape(n, 3 * n)
+
+    def induced(self, gamma: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Induced velocity (N, 3) at the bound vortices of circulation ``gamma`` (N,), or
+        of ``gamma`` on ``rows`` only (then gamma has len(rows) entries)."""
+        n = self.n
+        if rows is None:
+            return (gamma @ self.wv_src.reshape(n, 3 * n)).reshape(3, n).T
+        return (gamma @ self.wv_src[rows].reshape(len(rows), 3 * n)).reshape(3, n).T
+
+    def _basis_from_solve(self, keep: np.ndarray) -> CirculationBasis:
+        idx = np.flatnonzero(keep)
+        if keep.all():
+            lu = self.lu
+        else:
+            lu = sla.lu_factor(self.aic[np.ix_(idx, idx)], check_finite=False)
+        g = np.zeros((self.n, self.nz))
+        g[idx] = sla.lu_solve(lu, self.rhs[idx], check_finite=False)
+        return self.basis_from_G(keep, g, "full")
+
+    def basis_from_G(
+        self, keep: np.ndarray, g: np.ndarray, method: str, wg: np.ndarray | None = None
+    ) -> CirculationBasis:
+        """Wrap a circulation basis with its induced velocities WG (3, N, nz) — computed here
+        unless given — and the load quadratic forms."""
+        if wg is None:
+            wg = self.induced_basis(g)  # removed panels have zero rows in g
+        q, lin = self._quadratic_forms(g, wg)
+        return CirculationBasis(keep, g, wg, q, lin, method)
+
+    def induced_basis(self, g_rows: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Induced velocities (3, N, nz) of a basis (N, nz), or of the basis rows ``g_rows``
+        on panels ``rows`` only."""
+        n = self.n
+        if rows is None:
+            wg_t = g_rows.T @ self.wv_src.reshape(n, 3 * n)  # (nz, 3N)
+        else:
+            wg_t = g_rows.T @ self.wv_src[rows].reshape(len(rows), 3 * n)
+        return wg_t.reshape(-1, 3, n).transpose(1, 2, 0)
+
+    def extended_quadratic_forms(
+        self, basis: CirculationBasis, panels: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Q, L for Γ = G z + Σ_j y_j e_{panels_j}: the loads of a basis plus free circulation
+        y (per unit speed) on ``panels``, as quadratic forms in [z, y] (the F1 filters'
+        model, O((nz + k)²) per evaluation)."""
+        e = np.zeros((self.n, len(panels)))
+        e[panels, np.arange(len(panels))] = 1.0
+        g = np.hstack([basis.G, e])
+        wg = np.concatenate([basis.WG, self.induced_basis(e[panels], panels)], axis=2)
+        return self._quadratic_forms(g, wg)
+
+    @cached_property
+    def _geometric_load_rates(self) -> tuple[np.ndarray, np.ndarray]:
+        """The Γ-independent parts of the load per unit Γ and unit z: (force, moment), each
+        (N, 3, nz) — freestream and rotation on the bound vortex and the trailing-leg
+        pieces (the same model as :meth:`panel_forces`)."""
+        la = self.lattice
+        # z columns 0:3 (freestream) and 3:6 (rotation) only: controls move no air
+        lx = skew(self.bound)
+        ax = skew(self.arm)
+        p_f = np.zeros((self.n, 3, self.nz))
+        p_f[:, :, 0:3] = -lx  # vel × l = -[l]× vel, vel = V + [arm]× W
+        p_f[:, :, 3:6] = -lx @ ax
+        leg_arm = la.leg_mid - self.ref_point
+        gx = skew(la.leg_vec)
+        lax = skew(leg_arm)
+        leg_v = -gx  # (N, 2, 3, 3)
+        leg_w = -gx @ lax
+        p_m = ax @ p_f
+        p_f[:, :, 0:3] += leg_v.sum(axis=1)
+        p_f[:, :, 3:6] += leg_w.sum(axis=1)
+        p_m[:, :, 0:3] += (lax @ leg_v).sum(axis=1)
+        p_m[:, :, 3:6] += (lax @ leg_w).sum(axis=1)
+        return p_f, p_m
+
+    @cached_property
+    def _strip_sum(self) -> np.ndarray:
+        """(S, N) 0/1 matrix summing panel circulations into strip circulations."""
+        out = np.zeros((self.lattice.n_strips_total, self.n))
+        out[self.lattice.strip, np.arange(self.n)] = 1.0
+        return out
+
+    def _quadratic_forms(self, g: np.ndarray, wg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Q, L of :class:`CirculationBasis`: Γ-independent rates plus the induced part.
+
+        g may have columns beyond the nz flight-condition unknowns — circulation added on
+        chosen panels (:meth:`extended_quadratic_forms`); they move no air, so their
+        Γ-independent rates are zero.
+        """
+        nz = g.shape[1]
+        p_f, p_m = self._geometric_load_rates
+        if nz > self.nz:
+            pad = ((0, 0), (0, 0), (0, nz - self.nz))
+            p_f, p_m = np.pad(p_f, pad), np.pad(p_m, pad)
+        p_ind = -cross_columns(self.bound, wg.transpose(1, 0, 2))
+        p_f = p_f + p_ind
+        p_m = p_m + cross_columns(self.arm, p_ind)
+        q = np.empty((7, nz, nz))
+        n = g.shape[0]
+        # Q_k[z, w] = Σ_n g[n, z] p[n, k, w], as one BLAS product (einsum: 20-30× slower)
+        q[0:3] = (g.T @ p_f.reshape(n, 3 * nz)).reshape(nz, 3, nz).transpose(1, 0, 2)
+        q[3:6] = (g.T @ p_m.reshape(n, 3 * nz)).reshape(nz, 3, nz).transpose(1, 0, 2)
+        q[0:6] *= 2.0 / self.sref
+        q[3:6] /= np.array([self.bref, self.cref, self.bref])[:, None, None]
+        a, b, vy, vz = self._trefftz_geometry
+        gs = self._strip_sum @ g
+        dy = b[:, 0] - a[:, 0]
+        dz = b[:, 1] - a[:, 1]
+        q[6] = (gs.T @ (dz[:, None] * (vy @ gs) - dy[:, None] * (vz @ gs))) / self.sref
+        lin = np.stack([2.0 * dy @ gs, -2.0 * dz @ gs]) / self.sref
+        return q, lin
+
+    # -- forces -----------------------------------------------------------------------
+    def coefficients(
+        self, basis: CirculationBasis, fc: FlightCondition, gamma: np.ndarray | None = None
+    ) -> AeroCoefficients:
+        """Force and moment coefficients for a flight condition on a solved configuration.
+
+        With the basis alone this is the O(nz²) quadratic-form evaluation. gamma (per unit
+        speed) overrides the basis' circulation — e.g. a filter's estimate — and the loads
+        are then summed panel by panel (:meth:`panel_forces`).
+        """
+        z = self.unknowns(fc)
+        if gamma is None:
+            qz = basis.Q @ z
+            vals = qz @ z
+            lin = basis.L @ z
+            cf, cm = vals[0:3], vals[3:6]
+            tp = {"CDi_trefftz": vals[6], "CL_trefftz": lin[0], "CY_trefftz": lin[1]}
+            return self._assemble(cf, cm, tp, fc)
+        return self.coefficients_of(np.where(basis.keep, gamma, 0.0), fc)
+
+    def coefficients_of(
+        self, gamma: np.ndarray, fc: FlightCondition, vind: np.ndarray | None = None
+    ) -> AeroCoefficients:
+        """Coefficients of a given circulation (per unit speed; removed panels zero), summed
+        panel by panel. vind (N, 3), the induced velocity at the bound vortices, is computed
+        (O(N²)) unless given."""
+        z = self.unknowns(fc)
+        if vind is None:
+            vind = self.induced(gamma)
+        fb, fl, leg_arm = self.panel_forces(gamma, vind, z[:3], z[3:6])
+        force = fb.sum(axis=0) + fl.sum(axis=(0, 1))
+        moment = cross(self.arm, fb).sum(axis=0) + cross(leg_arm, fl).sum(axis=(0, 1))
+        cf = force / self.sref
+        cm = moment / self.sref / np.array([self.bref, self.cref, self.bref])
+        return self._assemble(cf, cm, self.trefftz(gamma), fc)
+
+    def panel_forces(
+        self, gamma: np.ndarray, vind: np.ndarray, v: np.ndarray, w: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Forces / q, geometry frame, as AVL's SFFORC: Kutta–Joukowski on each bound vortex
+        (velocity = freestream + rotation + induced) → (N, 3), and on the two on-surface
+        trailing-leg pieces (freestream + rotation only) → (N, 2, 3), with their arms about
+        the reference point (N, 2, 3)."""
+        la = self.lattice
+        leg_arm = la.leg_mid - self.ref_point
+        if w.any():
+            vel = v + cross(self.arm, w) + vind
+            vleg = v + cross(leg_arm, w)
+        else:  # no rotation (point-mass use): skip the zero cross products
+            vel = v + vind
+            vleg = np.broadcast_to(v, la.leg_vec.shape)
+        fb = 2.0 * gamma[:, None] * cross(vel, self.bound)
+        fl = 2.0 * gamma[:, None, None] * cross(vleg, la.leg_vec)
+        return fb, fl, leg_arm
+
+    def coefficient_gradient(
+        self,
+        basis: CirculationBasis,
+        fc: FlightCondition,
+        panels: np.ndarray,
+        gamma: np.ndarray | None = None,
+        vind: np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Analytic ∂(coefficient)/∂Γ_j for the 0-based ``panels`` j (Γ per unit speed, m).
+
+        The loads are quadratic in Γ: ∂F/∂Γ_j = 2(v_j × l_j) + 2 Σ_n Γ_n (W_nj × l_n) + the
+        trailing-leg pieces, v_j the local velocity at bound vortex j; moments likewise with
+        the arms. Keys as :class:`AeroCoefficients` for CX…Cn, CL, CD, CS; each (len(panels),).
+        Used for the filters' Jacobians (paper Eq. 21, B block). vind (N, 3): the induced
+        velocity of gamma at the bound vortices, if already known.
+        """
+        z = self.unknowns(fc)
+        v, w = z[:3], z[3:6]
+        if gamma is None:
+            gamma = basis.G @ z
+        gamma = np.where(basis.keep, gamma, 0.0)
+        la = self.lattice
+        if vind is None:
+            vind = self.induced(gamma)
+        j = np.asarray(panels)
+        leg_arm = la.leg_mid[j] - self.ref_point
+        if w.any():
+            vel = v + cross(self.arm[j], w) + vind[j]
+            vleg = v + cross(leg_arm, w)
+        else:
+            vel = v + vind[j]
+            vleg = np.broadcast_to(v, leg_arm.shape)
+        own = 2.0 * cross(vel, self.bound[j])  # (k, 3)
+        wj = self.wv_src[j].transpose(2, 0, 1)  # (N, k, 3): velocity at n from vortex j
+        ind = 2.0 * gamma[:, None, None] * cross(wj, self.bound[:, None, :])  # (N, k, 3)
+        legs = 2.0 * cross(vleg, la.leg_vec[j])  # (k, 2, 3)
+        d_force = own + ind.sum(axis=0) + legs.sum(axis=1)
+        d_moment = (
+            cross(self.arm[j], own)
+            + cross(self.arm[:, None, :], ind).sum(axis=0)
+            + cross(leg_arm, legs).sum(axis=1)
+        )
+        cf = d_force / self.sref
+        cm = d_moment / self.sref / np.array([self.bref, self.cref, self.bref])
+        lift_dir, drag_dir, side_dir = self.wind_axes(fc.alpha, fc.beta)
+        cfb = cf @ GEOM_TO_BODY.T
+        cmb = cm @ GEOM_TO_BODY.T
+        return {
+            "CX": cfb[:, 0],
+            "CY": cfb[:, 1],
+            "CZ": cfb[:, 2],
+            "Cl": cmb[:, 0],
+            "Cm": cmb[:, 1],
+            "Cn": cmb[:, 2],
+            "CL": cf @ lift_dir,
+            "CD": cf @ drag_dir,
+            "CS": cf @ side_dir,
+        }
+
+    def _assemble(
+        self, cf: np.ndarray, cm: np.ndarray, tp: dict[str, float], fc: FlightCondition
+    ) -> AeroCoefficients:
+        """Coefficients in the reported axes from geometry-frame force/moment coefficients."""
+        cfb = GEOM_TO_BODY @ cf
+        cmb = GEOM_TO_BODY @ cm
+        ca, sa = np.cos(fc.alpha), np.sin(fc.alpha)
+        lift_dir, drag_dir, side_dir = self.wind_axes(fc.alpha, fc.beta)
+        cl, cd_ff = float(tp["CL_trefftz"]), float(tp["CDi_trefftz"])
+        cy = float(tp["CY_trefftz"])
+        ar = self.bref**2 / self.sref
+        e = (cl**2 + cy**2) / (np.pi * ar * cd_ff) if cd_ff > 0 else float("nan")
+        return AeroCoefficients(
+            CX=float(cfb[0]),
+            CY=float(cfb[1]),
+            CZ=float(cfb[2]),
+            Cl=float(cmb[0]),
+            Cm=float(cmb[1]),
+            Cn=float(cmb[2]),
+            CL=float(cf @ lift_dir),
+            CD=float(cf @ drag_dir),
+            CS=float(cf @ side_dir),
+            Cl_stab=float(cmb[0] * ca + cmb[2] * sa),
+            Cn_stab=float(cmb[2] * ca - cmb[0] * sa),
+            CDi_trefftz=cd_ff,
+            CL_trefftz=cl,
+            CY_trefftz=cy,
+            e_span=float(e),
+        )
+
+    # -- Trefftz plane ----------------------------------------------------------------
+    @cached_property
+    def _trefftz_geometry(self) -> tuple[np.ndarray, ...]:
+        """Per strip: trailing-vortex points (y, z) at A and B, field point, and the 2-D
+        velocity matrices (vy, vz per unit strip circulation), plane normal to x (AVL)."""
+        la = self.lattice
+        n_s = la.n_strips_total
+        first = np.zeros(n_s, dtype=int)
+        first[la.strip[::-1]] = np.arange(la.n_panels)[::-1]
+        a = la.ra[first][:, 1:]
+        b = la.rb[first][:, 1:]
+        c = la.rc[first][:, 1:]
+        d1 = c[:, None, :] - a[None, :, :]
+        d2 = c[:, None, :] - b[None, :, :]
+        r1 = (d1**2).sum(-1)
+        r2 = (d2**2).sum(-1)
+        hpi = 1.0 / (2.0 * np.pi)
+        vy = hpi * (d1[..., 1] / r1 - d2[..., 1] / r2)
+        vz = hpi * (-d1[..., 0] / r1 + d2[..., 0] / r2)
+        return a, b, vy, vz
+
+    def trefftz(self, gamma: np.ndarray) -> dict[str, float]:
+        """Far-field CL, CY, induced drag CDi and span efficiency from strip circulations.
+
+        AVL's TPFORC: each strip sheds its total circulation at its edges; 2-D point vortices
+        in the plane normal to x; CDi = Σ Γ_s (Δz v_y − Δy v_z) / S.
+        """
+        a, b, vy, vz = self._trefftz_geometry
+        gs = np.bincount(self.lattice.strip, weights=gamma, minlength=a.shape[0])
+        dy = b[:, 0] - a[:, 0]
+        dz = b[:, 1] - a[:, 1]
+        vys = vy @ gs
+        vzs = vz @ gs
+        cl = 2.0 * (gs * dy).sum() / self.sref
+        cy = -2.0 * (gs * dz).sum() / self.sref
+        cd = (gs * (dz * vys - dy * vzs)).sum() / self.sref
+        return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}
+
+
+# -- compiled kernels: the filters evaluate these twice per step each, where numpy's
+# per-operation cost on such small arrays would dominate (the six-DOF loop)
+@nb.njit(cache=True, error_model="numpy")
+def wind_quadratic(q: np.ndarray, w: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """axes · (wᵀ Q_m w)_{m=0..2}: the wind-axis [CL, CD, CS] (3,) of the geometry-frame
+    force forms q[0:3] (…, n, n) at w (n,), axes (3, 3) from
+    :meth:`~testbed.vlm.VLMSystem.wind_axes`."""
+    n = w.size
+    cf = np.zeros(3)
+    for m in range(3):
+        acc = 0.0
+        for i in range(n):
+            wi = w[i]
+            if wi != 0.0:  # z is sparse in the control blocks of undeflected surfaces
+                row = 0.0
+                for j in range(n):
+                    row += q[m, i, j] * w[j]
+                acc += wi * row
+        cf[m] = acc
+    out = np.zeros(3)
+    for a in range(3):
+        out[a] = axes[a, 0] * cf[0] + axes[a, 1] * cf[1] + axes[a, 2] * cf[2]
+    return out
+
+
+@nb.njit(cache=True, error_model="numpy")
+def wind_linear(dq: np.ndarray, w: np.ndarray, axes: np.ndarray, scale: float) -> np.ndarray:
+    """scale · axes · (dq_m w)_{m=0..2}: (3, k) from linear forms dq (3, k, n) at w (n,) —
+    the wind-axis gradient of :func:`wind_quadratic` in the last k variables."""
+    k, n = dq.shape[1], dq.shape[2]
+    g = np.zeros((3, k))
+    for m in range(3):
+        for i in range(k):
+            acc = 0.0
+            for j in range(n):
+                acc += dq[m, i, j] * w[j]
+            g[m, i] = acc
+    out = np.zeros((3, k))
+    for a in range(3):
+        for i in range(k):
+            out[a, i] = scale * (axes[a, 0] * g[0, i] + axes[a, 1] * g[1, i] + axes[a, 2] * g[2, i])
+    return out
