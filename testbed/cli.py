@@ -75,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--rate-axes",
         choices=("body", "stability"),
         default="body",
-        help="axes of the rates (body: SPEC default; stability: AVL's default)",
+        help="axes of the rates (body: this project's default; stability: AVL's)",
     )
     a.add_argument(
         "--control",
@@ -118,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--duration", type=_finite, help="run length, s")
     c.add_argument("--quiet", action="store_true")
 
-    q = sub.add_parser("panels", help="list the lattice's panels (SPEC §4.1 numbering)")
+    q = sub.add_parser("panels", help="list the lattice's panels (docs/conventions.md numbering)")
     q.add_argument("geometry", help="geometry file (.toml or .avl)")
     q.add_argument("--json", action="store_true", help="print a JSON list")
     return p

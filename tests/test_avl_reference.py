@@ -11,7 +11,7 @@ against this package's panel removal on the intact wing.
 Tolerance: 1e-6 relative (1e-9 absolute for values that vanish by symmetry). The package
 implements AVL's discretisation exactly; the agreement measured is ~6e-9, set by AVL's
 single-precision constant 1/(4π) = 0.079577472. AVL's CD is drag along the stability x axis;
-SPEC's CD is along the freestream, compared with ``avl_derived.CD_wind``.
+Our CD is along the freestream (docs/conventions.md), compared with ``avl_derived.CD_wind``.
 """
 
 import json

@@ -1,4 +1,4 @@
-"""``testbed aero`` and ``testbed panels`` as a user runs them (SPEC §4.3)."""
+"""``testbed aero`` and ``testbed panels`` as a user runs them (docs/cli.md)."""
 
 import json
 import subprocess

@@ -1,4 +1,4 @@
-"""Geometry readers, panel numbering (SPEC §4.1) and bad-input errors."""
+"""Geometry readers, panel numbering (docs/conventions.md) and bad-input errors."""
 
 import math
 

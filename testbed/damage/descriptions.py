@@ -3,7 +3,7 @@ continuous damage size θ maps to aerodynamics (paper Sec. III.B and IV.B, Figs.
 
 Three kinds, each resolved against a :class:`~testbed.vlm.lattice.Lattice`:
 
-* :class:`PanelSet` — explicit panel ids (1-based, SPEC §4.1);
+* :class:`PanelSet` — explicit panel ids (1-based, docs/conventions.md);
 * :class:`TipLoss` — the ``strips`` outermost strips (or the strips whose centres lie in the
   outer ``span_fraction`` of the semispan) of a named surface and side;
 * :class:`Hole` — panels of one surface side within a ``size`` of a centre (strip index,

@@ -1,4 +1,5 @@
-"""Panel-id lists as people write them: ``153,157-159,162-164,168`` (1-based, SPEC §4.1)."""
+"""Panel-id lists as people write them: ``153,157-159,162-164,168`` (1-based ids,
+docs/conventions.md)."""
 
 from __future__ import annotations
 

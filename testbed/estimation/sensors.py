@@ -3,8 +3,8 @@
 The rates V̇, γ̇, χ̇ are *measured* quantities: taken from the truth (the point-mass
 model's derivatives, or the six-DOF host's accelerations), never from a filter's model.
 Noise: zero-mean Gaussian, independent, standard deviations configurable; the default is
-SPEC §5's reading of the paper's R: σ = 0.1 m/s, 0.1°, 0.1°, 1 m, 1 m, 1 m, 1 m/s², 1°/s,
-1°/s. Seeded generator (numpy PCG64), so runs repeat exactly.
+the reading of the paper's R in docs/conventions.md: σ = 0.1 m/s, 0.1°, 0.1°, 1 m, 1 m,
+1 m, 1 m/s², 1°/s, 1°/s. Seeded generator (numpy PCG64), so runs repeat exactly.
 """
 
 from __future__ import annotations

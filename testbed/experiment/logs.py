@@ -15,12 +15,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from testbed.common.jsonio import write_json
-
-if TYPE_CHECKING:
-    from testbed.experiment.result import RunResult
+from testbed.experiment.result import RunResult, table_file
 
 
 class CsvLog:
@@ -57,20 +54,6 @@ class CsvLog:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def safe_label(label: str) -> str:
-    """A filter label as it appears in file and column names: characters other than
-    letters, digits, - and _ become _."""
-    return "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
-
-
-def table_file(table: str) -> str:
-    """The CSV file name of a run table: ``truth.csv``, ``measurements.csv``,
-    ``estimates_<label>.csv`` for the table ``estimates/<label>``."""
-    if table.startswith("estimates/"):
-        return f"estimates_{safe_label(table[len('estimates/') :])}.csv"
-    return table + ".csv"
 
 
 class RunSink:

@@ -15,6 +15,20 @@ from testbed.common.errors import InputError
 from testbed.experiment.scenario import Scenario
 
 
+def safe_label(label: str) -> str:
+    """A filter label as it appears in file and column names: characters other than
+    letters, digits, - and _ become _."""
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
+
+
+def table_file(table: str) -> str:
+    """The CSV file name of a run table: ``truth.csv``, ``measurements.csv``,
+    ``estimates_<label>.csv`` for the table ``estimates/<label>``."""
+    if table.startswith("estimates/"):
+        return f"estimates_{safe_label(table[len('estimates/') :])}.csv"
+    return table + ".csv"
+
+
 @dataclass
 class RunResult:
     """One run: the truth table (one row per truth step), the measurements (one row per
@@ -47,10 +61,7 @@ class RunResult:
             circ = pd.read_csv(run / "circulation_final.csv")
         except (OSError, ValueError) as exc:
             raise InputError(f"not a complete run directory: {exc}", run) from None
-        # the summary lists the filters in run order; each one's file name is derived
-        # from its label the way the CSV sink derives it
-        from testbed.experiment.logs import table_file
-
+        # the summary lists the filters in run order; file names follow table_file
         est = {}
         for label in summary.get("filters", {}):
             path = run / table_file(f"estimates/{label}")

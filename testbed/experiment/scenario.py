@@ -5,7 +5,7 @@ Built-in scenarios (``testbed run NAME``), files in ``testbed/scenarios/``:
 
 * ``paper-tip``, ``paper-hole`` — the paper's Sec. V cases verbatim: 200-panel wing, damage
   at t = 0, mass 45,941 kg, thrust 5791 N, α = 6°, V₀ = 130 kt, h₀ = 3000 m, no parasite
-  drag. As SPEC §5 notes, these do not balance: at 130 kt and 3000 m the wing at 6° makes
+  drag. As docs/decisions.md notes, these do not balance: at 130 kt and 3000 m the wing at 6° makes
   about a quarter of the weight in lift, so the aircraft dives (kept as a record of the
   paper's numbers);
 * ``flyable-tip``, ``flyable-hole`` — the same damage and estimators from a condition that

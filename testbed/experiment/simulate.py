@@ -23,9 +23,9 @@ from testbed.common.errors import InputError
 from testbed.estimation.factory import build_filter
 from testbed.estimation.filters import DamageEKF
 from testbed.estimation.sensors import MEASUREMENT_NAMES, MEASUREMENT_UNITS, Sensors
-from testbed.experiment.logs import CsvSink, PlotSink, ProgressSink, RunSink, safe_label
+from testbed.experiment.logs import CsvSink, PlotSink, ProgressSink, RunSink
 from testbed.experiment.metrics import Record
-from testbed.experiment.result import RunResult
+from testbed.experiment.result import RunResult, safe_label
 from testbed.experiment.scenario import Scenario, load_scenario
 from testbed.experiment.truth import Truth, make_truth
 

@@ -8,7 +8,7 @@ fails at start-up instead of silently creating a property.
 Each :meth:`JSBSimHost.step` is ``run()`` (integrate to x_k, evaluate the models), then the
 loads are computed from x_k and set, then — with ``lag_fix`` — one more ``run()`` with the
 integration suspended and the FCS disabled, so the accelerations at x_k use the fresh loads
-instead of those of x_{k−1} (JSBSIM-NOTES: the one-step lag).
+instead of those of x_{k−1} (docs/jsbsim.md: the one-step lag).
 """
 
 from __future__ import annotations
@@ -107,7 +107,7 @@ class HostState:
     mass: float
 
     def path_rates(self) -> tuple[float, float, float]:
-        """(V̇, γ̇, χ̇) formed from the accelerations (JSBSIM-NOTES): a_ned = T_b→ned
+        """(V̇, γ̇, χ̇) formed from the accelerations (docs/jsbsim.md): a_ned = T_b→ned
         (uvw_dot + ω × uvw); V̇ = v·a/V, γ̇ = (−a_d v_h + v_d v̇_h)/V², χ̇ = (v_n a_e −
         v_e a_n)/v_h² (flat Earth; JSBSim's round Earth differs by ~V/R). Scalar arithmetic:
         this runs at every host step."""

@@ -4,7 +4,7 @@ The vortex lattice gives the induced loads; a constant parasite-drag coefficient
 Sref) is added to the drag — the point-mass model's documented stand-in for profile and
 fuselage drag (not changed by damage here; the six-DOF airframe models it per surface).
 L is along the stability z axis, D along the freestream, S along the wind y axis (right),
-all from :meth:`~testbed.vlm.VLMSystem.coefficients` (SPEC §3).
+all from :meth:`~testbed.vlm.VLMSystem.coefficients` (docs/conventions.md).
 
 Three views of the same lattice, one per use:
 

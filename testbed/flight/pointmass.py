@@ -15,7 +15,7 @@ Forces: lift L (normal to the velocity in the banked plane of symmetry, up > 0),
 **Conventions decided here.** The paper's Eq. 1 writes ẋ = V cos γ sin χ, ẏ = V cos γ cos χ
 while its nomenclature calls x the north position; we keep the nomenclature (x north, y
 east, χ from north), so the kinematics read as above. Its χ̇ has −S cos φ, which is the
-side force positive to the *left*; with SPEC's side force positive to the right the sign is
+side force positive to the *left*; with this project's side force positive to the right the sign is
 +S cos φ (a right-going side force turns the aircraft right). A steady coordinated turn
 (β = 0 on a symmetric aircraft: S = 0, L cos φ = W) then gives χ̇ = g tan φ / V.
 """

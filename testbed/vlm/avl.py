@@ -1,4 +1,4 @@
-"""Reader for AVL ``.avl`` geometry files (the subset listed in SPEC §4.2).
+"""Reader for AVL ``.avl`` geometry files (the subset in docs/file-formats.md).
 
 Supported: the header (title; Mach; iYsym iZsym Zsym; Sref Cref Bref; Xref Yref Zref; an
 optional CDp line), comments (``#`` and ``!``, whole-line or trailing), and the keywords

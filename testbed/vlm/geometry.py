@@ -5,7 +5,7 @@ lifting :class:`Surface` objects, each made of spanwise :class:`Section` objects
 point, chord, incidence, camber, the panel count and spacing of the interval that starts at
 the section, and the control surfaces that run through it).
 
-Frame and units (SPEC §3): the geometry frame is JSBSim's structural frame and AVL's
+Frame and units (docs/conventions.md): the geometry frame is JSBSim's structural frame and AVL's
 geometry frame — x aft, y right (starboard), z up — in metres. Angles are radians in the
 data model; the files carry degrees.
 
@@ -78,7 +78,8 @@ class Surface:
     """A lifting surface: sections root → tip, chordwise and (optional) spanwise panelling.
 
     y_duplicate: if not None, the surface is mirrored about the plane y = y_duplicate and the
-    image is part of this surface (SPEC §4.1: the image's strips come first, tip → root).
+    image is part of this surface (docs/conventions.md, panel numbering: the image's strips
+    come first, tip → root).
     """
 
     name: str

@@ -1,7 +1,7 @@
 """The vortex lattice: panels, horseshoe vortices, control points and normals of a geometry.
 
 :func:`build_lattice` turns a :class:`~testbed.vlm.geometry.Geometry` into a :class:`Lattice` of
-arrays (geometry frame: x aft, y right, z up; metres). Panel numbering follows SPEC §4.1:
+arrays (geometry frame: x aft, y right, z up; metres). Panel numbering follows docs/conventions.md:
 surfaces in file order; within a surface, strips from the first section to the last, a
 mirrored surface's image first (tip → root) then the original (root → tip); within a strip
 panels run leading edge → trailing edge. Ids are 1-based in files and on the command line,
@@ -178,7 +178,7 @@ class Lattice:
 
     @property
     def ids(self) -> np.ndarray:
-        """Panel ids 1..N (SPEC §4.1)."""
+        """Panel ids 1..N (docs/conventions.md)."""
         return np.arange(1, self.n_panels + 1)
 
     @property
@@ -448,7 +448,8 @@ def _panels(
 
 
 def build_lattice(geom: Geometry) -> Lattice:
-    """Panel the geometry (SPEC §4.1 numbering); see the module docstring for the rules."""
+    """Panel the geometry (docs/conventions.md numbering; the module docstring has the
+    rules)."""
     names = list(geom.control_names)
     blocks = []
     surface_names, n_chord, n_strips = [], [], []

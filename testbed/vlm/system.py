@@ -10,14 +10,14 @@ matrices. The boundary condition (paper Eq. 8, AVL's form)
 is linear in the *unknown vector* z = [U, δ_1 U, …, δ_K U], U = (V∞, Ω/V) in the geometry
 frame per unit speed, so a solved :class:`CirculationBasis` G (Γ = G z) turns a new flight
 condition into an O(N) product. Removing panels (damage) keeps every influence coefficient:
-the damaged system is the principal sub-matrix on the kept panels (SPEC §5).
+the damaged system is the principal sub-matrix on the kept panels (docs/damage.md).
 
 Units: circulations are per unit airspeed (metres), forces and moments are returned as
 coefficients; :meth:`AeroCoefficients.dimensional` scales them with q = ½ρV².
 
-Frames (SPEC §3): the lattice lives in the geometry frame (x aft, y right, z up); results
-are reported in body axes (x forward, y right, z down), lift and drag in stability/wind
-axes, about the reference point.
+Frames (docs/conventions.md): the lattice lives in the geometry frame (x aft, y right,
+z up); results are reported in body axes (x forward, y right, z down), lift and drag in
+stability/wind axes, about the reference point.
 """
 
 from __future__ import annotations
@@ -47,7 +47,8 @@ class FlightCondition:
 
     alpha, beta: angle of attack and sideslip (rad; beta > 0 wind from the right).
     pb2v, qc2v, rb2v: non-dimensional rates (p b/2V, q c/2V, r b/2V) in ``rate_axes``:
-    "body" (SPEC §3, default) or "stability" (AVL's default, the body rates rotated by α).
+    "body" (docs/conventions.md, the default) or "stability" (AVL's default: the body rates
+    rotated by α).
     controls: control-variable values in degrees by name (gain × value = deflection).
     """
 
@@ -72,7 +73,7 @@ class FlightCondition:
 
 @dataclass(frozen=True)
 class AeroCoefficients:
-    """Force and moment coefficients of one solution (SPEC §3, §4.3).
+    """Force and moment coefficients of one solution (docs/conventions.md, docs/cli.md).
 
     Body axes (x fwd, y right, z down) about the reference point: CX, CY, CZ, Cl, Cm, Cn
     (moments / (q S b), (q S c), (q S b)). CL: lift along the stability z axis (normal to the
@@ -246,7 +247,7 @@ class VLMSystem:
     @staticmethod
     def wind_axes(alpha: float, beta: float) -> np.ndarray:
         """(3, 3), rows: the lift (stability z, up), drag (freestream) and side (wind y,
-        right) unit vectors in the geometry frame (SPEC §3); side = lift × drag."""
+        right) unit vectors in the geometry frame (docs/conventions.md); side = lift × drag."""
         ca, sa = math.cos(alpha), math.sin(alpha)
         cb, sb = math.cos(beta), math.sin(beta)
         return np.array([[-sa, 0.0, ca], [ca * cb, -sb, sa * cb], [ca * sb, cb, sa * sb]])
