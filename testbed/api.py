@@ -21,12 +21,12 @@ from testbed.vlm.readers import load_geometry
 from testbed.vlm.system import FlightCondition, VLMSystem
 
 
-def _system(geometry: Geometry | VLMSystem | str | Path) -> tuple[VLMSystem, str | None]:
+def _system(geometry: Geometry | VLMSystem | str | Path) -> VLMSystem:
     if isinstance(geometry, VLMSystem):
-        return geometry, None
-    if isinstance(geometry, Geometry):
-        return VLMSystem(build_lattice(geometry)), None
-    return VLMSystem(build_lattice(load_geometry(geometry))), str(geometry)
+        return geometry
+    if not isinstance(geometry, Geometry):
+        geometry = load_geometry(geometry)
+    return VLMSystem(build_lattice(geometry))
 
 
 def aero(
@@ -59,7 +59,7 @@ def aero(
         raise InputError(f"method {method!r}: expected one of {', '.join(METHODS)}")
     if rate_axes not in ("body", "stability"):
         raise InputError(f"rate_axes {rate_axes!r}: expected 'body' or 'stability'")
-    system, name = _system(geometry)
+    system = _system(geometry)
     lattice = system.lattice
     controls = dict(controls or {})
     for c in controls:
@@ -96,7 +96,7 @@ def aero(
         "Cref": system.cref,
         "Bref": system.bref,
         "ref_point": list(system.ref_point),
-        "geometry": name,
+        "geometry": str(geometry) if isinstance(geometry, str | Path) else lattice.geometry.source,
     }
     if method == "dvlm":
         out["rings"] = rings

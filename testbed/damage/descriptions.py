@@ -42,17 +42,24 @@ SIDES = ("left", "right")
 
 @dataclass(frozen=True)
 class PanelSet:
-    """Explicit damage: 1-based panel ids. ``ordering`` (optional) is the growth order."""
+    """Explicit damage: 1-based panel ids (docs/conventions.md), as a sequence of ids or a
+    list string such as ``"153,157-159,162-164,168"`` (checked against the lattice when
+    resolved). ``ordering`` (optional) is the growth order."""
 
-    ids: tuple[int, ...]
+    ids: tuple[int, ...] | str
     ordering: tuple[int, ...] | None = None
 
-    @classmethod
-    def parse(cls, text: str, lattice: Lattice) -> PanelSet:
-        return cls(tuple(int(i) for i in parse_panel_list(text, lattice.n_panels)))
+    def __post_init__(self) -> None:
+        if not isinstance(self.ids, str):
+            object.__setattr__(self, "ids", tuple(int(i) for i in self.ids))
+        if self.ordering is not None:
+            object.__setattr__(self, "ordering", tuple(int(i) for i in self.ordering))
 
     def resolve(self, lattice: Lattice) -> ResolvedDamage:
-        ids = _check_ids(self.ids, lattice)
+        given = self.ids
+        if isinstance(given, str):
+            given = parse_panel_list(given, lattice.n_panels, "panel set")
+        ids = _check_ids(given, lattice)
         order = _check_ids(self.ordering, lattice) if self.ordering else ids
         if not set(ids) <= set(order):
             raise DamageError("ordering must contain every damaged panel")
