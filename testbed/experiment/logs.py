@@ -13,7 +13,7 @@ Column names carry their SI unit (``V_mps``, ``gamma_rad``, ``L_N``); every tabl
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from testbed.common.jsonio import write_json
@@ -59,11 +59,10 @@ class CsvLog:
 class RunSink:
     """Something attached to the run loop; every method does nothing unless overridden."""
 
-    def open(self, table: str, columns: Sequence[str]) -> None:
-        """A table starts (``truth``, ``measurements``, ``estimates/<label>``)."""
-
-    def write(self, table: str, row: Sequence[float]) -> None:
-        """One row of a table, as soon as it is made."""
+    def open(self, table: str, columns: Sequence[str]) -> Callable[[list], None] | None:
+        """A table starts (``truth``, ``measurements``, ``estimates/<label>``); return the
+        function to call with each of its rows as soon as it is made (None: not needed)."""
+        return None
 
     def step(self) -> None:
         """One truth time step done."""
@@ -81,11 +80,9 @@ class CsvSink(RunSink):
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.logs: dict[str, CsvLog] = {}
 
-    def open(self, table: str, columns: Sequence[str]) -> None:
-        self.logs[table] = CsvLog(self.out_dir / table_file(table), columns)
-
-    def write(self, table: str, row: Sequence[float]) -> None:
-        self.logs[table].write(row)
+    def open(self, table: str, columns: Sequence[str]) -> Callable[[list], None]:
+        log = self.logs[table] = CsvLog(self.out_dir / table_file(table), columns)
+        return log.write
 
     def close(self, result: RunResult | None) -> None:
         for log in self.logs.values():

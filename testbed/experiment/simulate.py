@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
+from itertools import chain
 from pathlib import Path
 
 import numpy as np
@@ -43,29 +45,39 @@ class RunInterrupted(KeyboardInterrupt):
         self.result = result
 
 
+def _overrides(sinks: list[RunSink], method: str) -> list[RunSink]:
+    """The sinks that do something in ``method`` (the loop calls only those per step)."""
+    return [s for s in sinks if getattr(type(s), method) is not getattr(RunSink, method)]
+
+
 class _Tables:
-    """The run's tables in memory, each row also handed to the sinks as it is made."""
+    """The run's tables in memory, each row also handed to the sinks as it is made (rows
+    are appended as they come, the cheapest per step, and converted once at the end)."""
 
     def __init__(self, sinks: list[RunSink]):
         self.sinks = sinks
         self.columns: dict[str, list[str]] = {}
         self.rows: dict[str, list] = {}
 
-    def open(self, table: str, columns: list[str]) -> None:
+    def open(self, table: str, columns: list[str]) -> Callable[[list], None]:
+        """Start a table; returns the function that records one of its rows."""
         self.columns[table] = list(columns)
-        self.rows[table] = []
-        for s in self.sinks:
-            s.open(table, columns)
+        rows = self.rows[table] = []
+        writers = [w for s in self.sinks if (w := s.open(table, columns)) is not None]
+        if not writers:
+            return rows.append
 
-    def write(self, table: str, row: list) -> None:
-        self.rows[table].append(row)
-        for s in self.sinks:
-            s.write(table, row)
+        def write(row: list) -> None:
+            rows.append(row)
+            for w in writers:
+                w(row)
+
+        return write
 
     def frame(self, table: str) -> pd.DataFrame:
-        rows = self.rows.get(table, [])
-        data = np.asarray(rows, dtype=float).reshape(len(rows), len(self.columns[table]))
-        return pd.DataFrame(data, columns=self.columns[table])
+        cols, rows = self.columns[table], self.rows[table]
+        flat = np.fromiter(chain.from_iterable(rows), float, count=len(rows) * len(cols))
+        return pd.DataFrame(flat.reshape(len(rows), len(cols)), columns=cols)
 
 
 def simulate(
@@ -126,8 +138,10 @@ def _run(scn: Scenario, truth: Truth, n_steps: int, sinks: list[RunSink], wall0:
     interval = k_meas * truth.dt
     sensors = Sensors(scn.sensors, scn.seed)
     tables = _Tables(sinks)
-    tables.open("truth", truth.columns)
-    tables.open("measurements", MEASUREMENT_COLUMNS)
+    steppers = _overrides(sinks, "step")
+    write_truth = tables.open("truth", truth.columns)
+    write_measurement = tables.open("measurements", MEASUREMENT_COLUMNS)
+    write_estimate: dict[str, Callable[[list], None]] = {}
     record = Record(scn, truth)
     filters: list[DamageEKF] = []
     infos: dict[str, dict] = {}
@@ -139,14 +153,13 @@ def _run(scn: Scenario, truth: Truth, n_steps: int, sinks: list[RunSink], wall0:
         for i in range(n_steps + 1):
             t = i * truth.dt
             sample = truth.sample(t)
-            tables.write("truth", sample.row)
-            reason = truth.stop_reason(t, sample)
-            if reason is not None:
-                status = reason
+            write_truth(sample.row)
+            if sample.outside is not None:
+                status = sample.outside
                 break
             if i % k_meas == 0:
                 z = sensors.measure(sample.x, sample.rates)
-                tables.write("measurements", [t, *z])
+                write_measurement([t, *z])
                 u, controls = truth.filter_inputs(t, sample)
                 if not filters and scn.filters:
                     for spec in scn.filters:
@@ -155,7 +168,9 @@ def _run(scn: Scenario, truth: Truth, n_steps: int, sinks: list[RunSink], wall0:
                         )
                         filters.append(ekf)
                         wall[spec.label] = 0.0
-                        tables.open(f"estimates/{spec.label}", record.columns(ekf))
+                        write_estimate[spec.label] = tables.open(
+                            f"estimates/{spec.label}", record.columns(ekf)
+                        )
                 else:
                     inputs = truth.known_inputs(u_held)
                     for ekf in filters:
@@ -168,11 +183,11 @@ def _run(scn: Scenario, truth: Truth, n_steps: int, sinks: list[RunSink], wall0:
                 u_held = u
                 truth_now = (sample.x, sample.forces)
                 for ekf in filters:
-                    tables.write(f"estimates/{ekf.name}", record.row(ekf, t, u, truth_now))
+                    write_estimate[ekf.name](record.row(ekf, t, u, truth_now))
             if i == n_steps:
                 break
             truth.advance(t, sample)
-            for s in sinks:
+            for s in steppers:
                 s.step()
     except KeyboardInterrupt:
         status = "interrupted"

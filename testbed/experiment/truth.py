@@ -81,15 +81,17 @@ class TruthAero:
         return self.damaged if t >= self.onset else self.clean
 
 
-@dataclass
+@dataclass(slots=True)
 class Sample:
     """The truth at one step: its log row, the point-mass state x = [V, γ, χ, x, y, h]
-    (SI; x, y from the start), the measured rates (V̇, γ̇, χ̇) and the loads (L, D, S) in N."""
+    (SI; x, y from the start), the measured rates (V̇, γ̇, χ̇), the loads (L, D, S) in N,
+    and — if the state has left the truth's model — why (the run stops there)."""
 
     row: list[float]
     x: np.ndarray
     rates: np.ndarray | tuple[float, float, float]
     forces: tuple[float, float, float]
+    outside: str | None = None
 
 
 class Truth(ABC):
@@ -117,10 +119,6 @@ class Truth(ABC):
     def known_inputs(self, held: np.ndarray | None) -> Callable[[float], np.ndarray]:
         """The filters' inputs over the interval to the next measurement, given the ones
         they saw at its start."""
-
-    def stop_reason(self, t: float, sample: Sample) -> str | None:
-        """Why the run must stop at this sample (the truth left its model), or None."""
-        return None
 
     @abstractmethod
     def advance(self, t: float, sample: Sample) -> None:
@@ -213,20 +211,18 @@ class PointMassTruth(Truth):
         rho = isa(float(x[IH])).density
         row = [t, *x, *u, lift, drag, side, rho, *xdot[:3]]
         self._u, self._xdot = u, xdot
-        return Sample(row, x.copy(), xdot[:3], (lift, drag, side))
+        outside = None
+        if abs(x[IGAMMA]) > GAMMA_LIMIT:
+            outside = (f"stopped at t = {t:.2f} s: |gamma| > {math.degrees(GAMMA_LIMIT):g} "
+                       "deg, outside the point-mass model (the aircraft does not fly this "
+                       "condition)")  # fmt: skip
+        return Sample(row, x.copy(), xdot[:3], (lift, drag, side), outside)
 
     def filter_inputs(self, t: float, sample: Sample) -> tuple[np.ndarray, dict | None]:
         return self._u, None
 
     def known_inputs(self, held: np.ndarray | None) -> Callable[[float], np.ndarray]:
         return self.inputs  # the scheduled inputs are known exactly (ideal inner loop)
-
-    def stop_reason(self, t: float, sample: Sample) -> str | None:
-        if abs(sample.x[IGAMMA]) > GAMMA_LIMIT:
-            limit = math.degrees(GAMMA_LIMIT)
-            return (f"stopped at t = {t:.2f} s: |gamma| > {limit:g} deg, outside the "
-                    "point-mass model (the aircraft does not fly this condition)")  # fmt: skip
-        return None
 
     def advance(self, t: float, sample: Sample) -> None:
         self.x = rk4_step(lambda s: self._derivative(t, s), self.x, self.dt, k1=self._xdot)
@@ -290,10 +286,10 @@ class SixDofTruth(Truth):
         x = np.array([s.speed, s.gamma, s.chi, s.north - self.x_start[0],
                       s.east - self.x_start[1], s.altitude])  # fmt: skip
         self._eta = s.thrust / scn.thrust_max if scn.thrust_max > 0 else 0.0
-        row = [t, *x, s.alpha, s.beta, s.phi, self._eta, ld.lift, ld.drag, ld.side,
+        row = (t, *x, s.alpha, s.beta, s.phi, self._eta, ld.lift, ld.drag, ld.side,
                s.density, *rates, s.theta, s.psi, *s.rates, cmd_u[0], cmd_u[1], cmd_u[2],
                s.surfaces["elevator"], s.surfaces["aileron"], s.surfaces["rudder"], s.thrust,
-               *ld.moment, ac.damage_fraction(t), s.mass]  # fmt: skip
+               *ld.moment, ac.damage_fraction(t), s.mass)  # fmt: skip
         tr = self.track
         tr["t"].append(t)
         tr["phi"].append(s.phi - cmd_u[2])
