@@ -10,10 +10,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import warnings
 from collections.abc import Sequence
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import dumps
 from testbed.damage.descriptions import PanelSet, parse_hole_option, parse_tip_option
 from testbed.damage.dvlm import METHODS
@@ -46,14 +48,46 @@ def _control(text: str) -> tuple[str, float]:
     return name, _angle(value)
 
 
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{text} is negative")
-    return v
+def _bounded(lo: float, hi: float, what: str):
+    """An option type: a finite number in lo..hi (``what`` explains the range)."""
+
+    def parse(text: str) -> float:
+        v = _finite(text)
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{text} is outside {lo:g}..{hi:g} ({what})")
+        return v
+
+    return parse
+
+
+def _count(hi: int, what: str):
+    """An option type: a whole number in 0..hi."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if not 0 <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{text} is outside 0..{hi} ({what})")
+        return v
+
+    return parse
+
+
+def _path(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty path")
+    return text
+
+
+# |p b/2V| = 1: the wing tip moves at the flight speed from the rotation alone, far beyond
+# the small-disturbance range of a vortex lattice (AVL's own cases stay below ~0.3)
+_RATE = _bounded(-1.0, 1.0, "non-dimensional rate; 1 means a tip speed of V from the rotation")
+_SEED = _count(2**63 - 1, "a noise seed")
+_RINGS = _count(100, "neighbourhood rings")
+_SWEEPS = _count(1000, "smoothing sweeps: each is a pass over the whole lattice")
+_DURATION = _bounded(1e-3, 1e7, "seconds of flight; run-time limits: docs/limits.md")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -65,12 +99,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     a = sub.add_parser("aero", help="one steady VLM solution (like AVL's OPER x)")
-    a.add_argument("geometry", help="geometry file (.toml or .avl)")
+    a.add_argument("geometry", type=_path, help="geometry file (.toml or .avl) or built-in name")
     a.add_argument("--alpha", type=_angle, default=0.0, help="angle of attack, deg")
     a.add_argument("--beta", type=_angle, default=0.0, help="sideslip, deg (+ wind from right)")
-    a.add_argument("--pb2v", type=_finite, default=0.0, help="roll rate p b/2V")
-    a.add_argument("--qc2v", type=_finite, default=0.0, help="pitch rate q c/2V")
-    a.add_argument("--rb2v", type=_finite, default=0.0, help="yaw rate r b/2V")
+    a.add_argument("--pb2v", type=_RATE, default=0.0, help="roll rate p b/2V (-1..1)")
+    a.add_argument("--qc2v", type=_RATE, default=0.0, help="pitch rate q c/2V (-1..1)")
+    a.add_argument("--rb2v", type=_RATE, default=0.0, help="yaw rate r b/2V (-1..1)")
     a.add_argument(
         "--rate-axes",
         choices=("body", "stability"),
@@ -98,28 +132,35 @@ def build_parser() -> argparse.ArgumentParser:
         help="damage: a hole, e.g. the paper's Wing:right:12.5:3:1.5 (diamond)",
     )
     a.add_argument("--method", choices=METHODS, default="full", help="damaged-solution method")
-    a.add_argument("--rings", type=_nonneg_int, default=1, help="DVLM neighbourhood rings k")
-    a.add_argument("--sweeps", type=_nonneg_int, default=0, help="DVLM smoothing sweeps")
+    a.add_argument("--rings", type=_RINGS, default=1, help="DVLM neighbourhood rings k")
+    a.add_argument("--sweeps", type=_SWEEPS, default=0, help="DVLM smoothing sweeps")
+    a.add_argument("--allow-whole-surface", action="store_true",
+                   help="accept a damage that removes a whole surface side")  # fmt: skip
     a.add_argument("--json", action="store_true", help="print one JSON object")
 
     r = sub.add_parser("run", help="run a scenario (point-mass truth, sensors, estimators)")
     r.add_argument("scenario", help="built-in name (paper-tip, paper-hole, flyable-tip, "
                    "flyable-hole) or a scenario .toml file")  # fmt: skip
-    r.add_argument("--out", metavar="DIR", help="output directory (default runs/NAME)")
-    r.add_argument("--seed", type=_nonneg_int, help="noise seed (overrides the scenario's)")
-    r.add_argument("--duration", type=_finite, help="run length, s (overrides the scenario)")
+    r.add_argument("--out", type=_path, metavar="DIR", help="output directory (default runs/NAME)")
+    r.add_argument("--force", action="store_true",
+                   help="use an output directory that holds files no run wrote")  # fmt: skip
+    r.add_argument("--seed", type=_SEED, help="noise seed (overrides the scenario's)")
+    r.add_argument("--duration", type=_DURATION, help="run length, s (overrides the scenario)")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     r.add_argument("--quiet", action="store_true", help="no progress bar or table")
 
     c = sub.add_parser("compare", help="fly a six-DOF scenario with both truths and compare")
     c.add_argument("scenario", help="six-DOF scenario: built-in name (sixdof-tip) or .toml")
-    c.add_argument("--out", metavar="DIR", help="output directory (default runs/compare-NAME)")
-    c.add_argument("--seed", type=_nonneg_int, help="noise seed")
-    c.add_argument("--duration", type=_finite, help="run length, s")
+    c.add_argument("--out", type=_path, metavar="DIR",
+                   help="output directory (default runs/compare-NAME)")  # fmt: skip
+    c.add_argument("--force", action="store_true",
+                   help="use an output directory that holds files no run wrote")  # fmt: skip
+    c.add_argument("--seed", type=_SEED, help="noise seed")
+    c.add_argument("--duration", type=_DURATION, help="run length, s")
     c.add_argument("--quiet", action="store_true")
 
     q = sub.add_parser("panels", help="list the lattice's panels (docs/conventions.md numbering)")
-    q.add_argument("geometry", help="geometry file (.toml or .avl)")
+    q.add_argument("geometry", type=_path, help="geometry file (.toml or .avl) or built-in name")
     q.add_argument("--json", action="store_true", help="print a JSON list")
     return p
 
@@ -229,11 +270,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         result = simulate(scn, seed=args.seed, duration=args.duration, out_dir=out,
                           progress=None if not args.quiet else False,
-                          plots=not args.no_plots)  # fmt: skip
-    except RunInterrupted:
-        print(f"testbed run: interrupted; logs so far are in {out}", file=sys.stderr)
-        return 130
+                          plots=not args.no_plots, force=args.force)  # fmt: skip
+    except RunInterrupted as exc:
+        print(f"testbed run: interrupted ({exc.signal}); logs so far and the summary are in "
+              f"{out}", file=sys.stderr)  # fmt: skip
+        return EXIT_SIGNAL.get(exc.signal, 130)
     summary = result.summary
+    if summary["status"] != "completed":
+        print(f"testbed run: {summary['status']}: {summary['reason']}; logs and the summary "
+              f"are in {out}", file=sys.stderr)  # fmt: skip
     if not args.quiet:
         print(f"{scn.name}: {summary['status']}, {summary['t_end_s']:.1f} s simulated in "
               f"{summary['wall_s']:.1f} s; logs and plots in {out}")  # fmt: skip
@@ -248,9 +293,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                 f"{'' if th is None else f'{th:7.2f}':>7} "
                 f"{'' if tc is None else f'{tc:8.2f}':>8} {m['nis_mean'] or float('nan'):6.1f} "
                 f"{m['wall_s_per_step'] * 1e3:8.2f}  "
-                f"{'DIVERGED: ' + m['divergence_reason'] if m['diverged'] else 'ok'}"
+                f"{'DIVERGED: ' + m['divergence_reason'] if m['diverged'] else m['status']}"
             )
-    return 0
+    return 0 if summary["status"] == "completed" else 1
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -261,7 +306,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     scn = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / f"compare-{scn.name}"
-    summary = compare(scn, out, seed=args.seed, duration=args.duration,
+    summary = compare(scn, out, seed=args.seed, duration=args.duration, force=args.force,
                       progress=None if not args.quiet else False).summary  # fmt: skip
     if not args.quiet:
         print(f"{scn.name}: point mass vs six-DOF, results in {out}")
@@ -277,14 +322,38 @@ def cmd_compare(args: argparse.Namespace) -> int:
 COMMANDS = {"aero": cmd_aero, "panels": cmd_panels, "run": cmd_run, "compare": cmd_compare}
 
 
+# exit statuses (docs/cli.md): 0 done; 1 a run that ended early (lost_control,
+# out_of_range, no_trim); 2 bad input; 128 + the signal number when interrupted
+EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
+EXIT_PIPE = 141  # 128 + SIGPIPE: the reader of our output went away (`| head`)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", InputWarning)
+            try:
+                return COMMANDS[args.command](args)
+            finally:
+                for w in caught:
+                    if issubclass(w.category, InputWarning):
+                        print(f"testbed {args.command}: warning: {w.message}", file=sys.stderr)
+                    else:
+                        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     except InputError as exc:
         print(f"testbed {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print(f"testbed {args.command}: error: out of memory (docs/limits.md: the size "
+              "limits and how to lower them)", file=sys.stderr)  # fmt: skip
+        return 2
+    except BrokenPipeError:
+        # the pipe's reader closed early: stop quietly, as a C tool killed by SIGPIPE would
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_PIPE
 
 
 if __name__ == "__main__":

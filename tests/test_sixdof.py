@@ -178,7 +178,7 @@ def test_missing_and_broken_aircraft_files(tmp_path):
 
 def test_trim_that_cannot_converge_is_a_clear_error(transport_system):
     ac = aircraft(transport_system)
-    with pytest.raises(HostError, match="did not converge"):
+    with pytest.raises(HostError, match="no trim at 35.0 m/s"):
         ac.trim(35.0, 3000.0)  # far below the stall speed: no alpha holds the weight
 
 

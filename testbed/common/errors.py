@@ -26,3 +26,14 @@ class GeometryError(InputError):
 
 class DamageError(InputError):
     """A damage description that does not fit the lattice."""
+
+
+class InputWarning(UserWarning):
+    """Input that is accepted but probably not what was meant (the CLI prints it as
+    ``warning: …``); ``str()`` names the file and line like :class:`InputError`."""
+
+    def __init__(self, message: str, source: str | Path | None = None, line: int | None = None):
+        where = ""
+        if source is not None:
+            where = str(source) + (f":{line}" if line is not None else "") + ": "
+        super().__init__(where + message)

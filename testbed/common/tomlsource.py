@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed.common.errors import InputError
+from testbed.common.textfile import read_text
 
 _HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\"' ]+?)\s*\]\]?\s*(#.*)?$")
 _KEY = re.compile(r"^\s*([A-Za-z0-9_\-]+|\"[^\"]*\")\s*=")
@@ -37,10 +38,7 @@ class TomlSource:
     @classmethod
     def read(cls, path: str | Path, error: Callable[..., Exception] = InputError) -> TomlSource:
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise error(f"cannot read file: {exc.strerror}", path) from None
+        text = read_text(path, error)
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:

@@ -23,7 +23,7 @@ import pandas as pd
 
 from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
-from testbed.experiment.logs import CsvLog
+from testbed.experiment.logs import CsvLog, claim_directory
 from testbed.experiment.result import RunResult
 from testbed.experiment.scenario import Scenario
 from testbed.experiment.simulate import simulate
@@ -69,17 +69,22 @@ def compare(
     seed: int | None = None,
     duration: float | None = None,
     progress: bool | None = False,
+    force: bool = False,
 ) -> Comparison:
-    """Fly both truths and compare them (module docstring); ``seed`` and ``duration`` as in
-    :func:`~testbed.experiment.simulate.simulate`; files only with ``out_dir``."""
+    """Fly both truths and compare them (module docstring); ``seed``, ``duration`` and
+    ``force`` as in :func:`~testbed.experiment.simulate.simulate`; files only with
+    ``out_dir`` (the folder is the comparison's, its runs own ``sixdof/`` and
+    ``pointmass/``)."""
     if scn.sixdof is None:
         raise InputError("testbed compare needs a six-DOF scenario (with a [sixdof] table)",
                          scn.source)  # fmt: skip
     out = None if out_dir is None else Path(out_dir)
+    if out is not None:
+        claim_directory(out, force)
     six = simulate(scn, seed=seed, duration=duration, out_dir=out and out / "sixdof",
-                   progress=progress)  # fmt: skip
+                   progress=progress, force=force)  # fmt: skip
     pm_scn = point_mass_counterpart(six.scenario, six.summary)
-    pm = simulate(pm_scn, out_dir=out and out / "pointmass", progress=progress)
+    pm = simulate(pm_scn, out_dir=out and out / "pointmass", progress=progress, force=force)
     t6, tp = six.truth, pm.truth
     grid = six.measurements.t.to_numpy()
     diff = pd.DataFrame({"t": grid} | {
@@ -109,6 +114,8 @@ def compare(
         },
     }
     if out is not None:
+        summary["files"] = ["compare.png", "differences.csv", "pointmass/", "sixdof/",
+                            "summary.json"]  # fmt: skip
         with CsvLog(out / "differences.csv", list(diff.columns)) as log:
             for row in diff.itertuples(index=False):
                 log.write(row)

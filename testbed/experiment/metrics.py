@@ -135,6 +135,13 @@ class Record:
             # steps where a covariance block was not positive definite (NEES undefined,
             # left out of the means above)
             m["nees_undefined_steps"] = int(np.isnan(a["nees"]).sum() + np.isnan(a["nees_p"]).sum())
+            # what the filter saw: its own divergence, or a run that ended early
+            if ekf.diverged:
+                m["status"] = "diverged"
+            elif status == "completed":
+                m["status"] = "ok"
+            else:
+                m["status"] = f"stopped with the run ({status} at {t_end:.2f} s)"
             m["diverged"] = ekf.diverged
             m["diverged_at_s"] = ekf.diverged_at
             m["divergence_reason"] = ekf.divergence_reason

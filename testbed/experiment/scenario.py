@@ -39,8 +39,10 @@ from testbed.flight.pointmass import phugoid_period
 class SixDofSpec:
     """Six-DOF truth settings: the JSBSim model (in aircraft/), its time step, the one-step
     lag fix, the damage ramp, and whether the filters see the measured (default) or the
-    commanded α, β, φ, and the optional mass loss of the removed part (``mass_loss``, at
-    ``wing_areal_mass_kgpm2``, default Raymer's 10 lb/ft²)."""
+    commanded α, β, φ, the optional mass loss of the removed part (``mass_loss``, at
+    ``wing_areal_mass_kgpm2``, default Raymer's 10 lb/ft²), and the envelope the lattice
+    and the inner loop are meant for: beyond it the run stops as ``lost_control``
+    (docs/jsbsim.md, "Validity")."""
 
     aircraft: str = "transport"
     dt: float = 1.0 / 120.0
@@ -49,6 +51,10 @@ class SixDofSpec:
     filter_inputs: str = "measured"
     filter_controls: str = "measured"  # surface deflections in the filters' lattice (or "trim")
     areal_mass: float = 0.0  # kg/m² of the removed planform that leaves with it (0: none)
+    bank_limit: float = math.radians(60.0)  # |φ|, rad
+    alpha_limits: tuple[float, float] = (math.radians(-5.0), math.radians(20.0))  # rad
+    beta_limit: float = math.radians(15.0)  # |β|, rad
+    rate_limit: float = math.radians(40.0)  # |p|, |q|, |r|, rad/s
 
 
 @dataclass(frozen=True)
@@ -106,7 +112,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 _TOP = {"name", "description", "seed", "aircraft", "initial", "damage", "inputs",
         "simulation", "sensors", "filter", "sixdof"}  # fmt: skip
 _SIXDOF = {"aircraft", "dt_s", "lag_fix", "ramp_s", "filter_inputs", "filter_controls",
-           "mass_loss", "wing_areal_mass_kgpm2"}  # fmt: skip
+           "mass_loss", "wing_areal_mass_kgpm2", "bank_limit_deg", "alpha_limits_deg",
+           "beta_limit_deg", "rate_limit_dps"}  # fmt: skip
 _AIRCRAFT = {"geometry", "mass_kg", "thrust_max_N", "parasite_cd"}
 _INITIAL = {"altitude_m", "speed_mps", "speed_kt", "trim_speed", "gamma_deg", "heading_deg",
             "throttle"}  # fmt: skip
@@ -272,6 +279,7 @@ def read_scenario(path: str | Path) -> Scenario:
             filter_inputs=fi,
             filter_controls=fcn,
             areal_mass=areal if mass_loss else 0.0,
+            **_validity(src, sx),
         )
     return Scenario(
         name=name,
@@ -298,6 +306,27 @@ def read_scenario(path: str | Path) -> Scenario:
         damage_line=src.line_of("damage"),
         sixdof=sixdof,
     )
+
+
+def _validity(src: TomlSource, sx: dict) -> dict:
+    """The six-DOF validity envelope keys of [sixdof] (degrees in the file)."""
+    base = SixDofSpec()
+    out = {}
+    for key, attr, hi in (("bank_limit_deg", "bank_limit", 180.0),
+                           ("beta_limit_deg", "beta_limit", 90.0),
+                           ("rate_limit_dps", "rate_limit", 1000.0)):  # fmt: skip
+        v = _positive(src, sx, key, "sixdof", default=math.degrees(getattr(base, attr)))
+        if v > hi:
+            raise src.fail(f"{key} = {v:g}: expected 0..{hi:g}", "sixdof", key)
+        out[attr] = math.radians(v)
+    if "alpha_limits_deg" in sx:
+        lim = src.get(sx, "alpha_limits_deg", list, "sixdof")
+        if (len(lim) != 2 or not all(isinstance(v, int | float) and math.isfinite(v) for v in lim)
+                or not -90.0 <= lim[0] < lim[1] <= 90.0):  # fmt: skip
+            raise src.fail(f"alpha_limits_deg = {lim}: expected [low, high] degrees with "
+                           "-90 <= low < high <= 90", "sixdof", "alpha_limits_deg")  # fmt: skip
+        out["alpha_limits"] = (math.radians(lim[0]), math.radians(lim[1]))
+    return out
 
 
 def default_inputs(scn: Scenario, speed: float, throttle: float) -> InputSchedule:

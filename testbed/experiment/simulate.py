@@ -11,7 +11,9 @@ updated with the measurement at its end.
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -22,14 +24,16 @@ import numpy as np
 import pandas as pd
 
 from testbed.common.errors import InputError
+from testbed.common.limits import Limits, check
 from testbed.estimation.factory import build_filter
 from testbed.estimation.filters import DamageEKF
 from testbed.estimation.sensors import MEASUREMENT_NAMES, MEASUREMENT_UNITS, Sensors
-from testbed.experiment.logs import CsvSink, PlotSink, ProgressSink, RunSink
+from testbed.experiment.logs import ProgressSink, RunDirectory, RunSink
 from testbed.experiment.metrics import Record
 from testbed.experiment.result import RunResult, safe_label
 from testbed.experiment.scenario import Scenario, load_scenario
 from testbed.experiment.truth import Truth, make_truth
+from testbed.flight.sixdof import TrimError
 
 MEASUREMENT_COLUMNS = ["t"] + [
     f"{n}_{u}" for n, u in zip(MEASUREMENT_NAMES, MEASUREMENT_UNITS, strict=True)
@@ -37,12 +41,49 @@ MEASUREMENT_COLUMNS = ["t"] + [
 
 
 class RunInterrupted(KeyboardInterrupt):
-    """A run stopped by Ctrl-C (SIGINT): everything was recorded and written up to the
-    interruption; ``result`` holds it (status ``interrupted``)."""
+    """A run stopped by SIGINT (Ctrl-C) or SIGTERM: everything was recorded and written up
+    to the interruption; ``result`` holds it (status ``interrupted``), ``signal`` names the
+    signal."""
 
     def __init__(self, result: RunResult):
         super().__init__("run interrupted")
         self.result = result
+        self.signal = result.summary.get("signal") or "SIGINT"
+
+
+class _StopOnSignal:
+    """SIGINT and SIGTERM during a run (main thread only): the first one asks the loop to
+    stop after the current step — never an exception inside a compiled kernel or JSBSim —
+    and a second one interrupts at once (KeyboardInterrupt)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        self._saved: dict = {}
+
+    def _handler(self, signum: int, frame: object) -> None:
+        if self.received is not None:
+            raise KeyboardInterrupt
+        self.received = signal.Signals(signum).name
+
+    def __enter__(self) -> _StopOnSignal:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._saved[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._saved.items():
+            signal.signal(sig, handler)
+
+
+def log_megabytes(scn: Scenario, dt: float, duration: float, truth_columns: int) -> float:
+    """The run's tables, estimated (MiB; ~16 bytes a value in memory or on disk)."""
+    n_meas = duration * scn.sensors.rate_hz
+    est_cols = sum(30 if f.formulation == "F2" else 30 for f in scn.filters)
+    values = (duration / dt) * truth_columns + n_meas * (10 + est_cols)
+    return 16.0 * values / 2**20
 
 
 def _overrides(sinks: list[RunSink], method: str) -> list[RunSink]:
@@ -89,15 +130,25 @@ def simulate(
     progress: bool | None = False,
     plots: bool = True,
     sinks: list[RunSink] | None = None,
+    force: bool = False,
+    limits: Limits | None = None,
 ) -> RunResult:
     """Fly a scenario (a :class:`Scenario`, a built-in name or a scenario file) with its
     estimators and return the results in memory.
 
     ``seed`` and ``duration`` (s) override the scenario's. ``out_dir``: also stream the logs
     there and write ``summary.json``, the final circulations and (``plots``) the PNG plots;
-    None writes nothing. ``progress``: a progress bar on standard error (None: only on a
-    terminal). ``sinks``: further sinks attached to the loop. Ctrl-C ends the run with
-    everything recorded so far and raises :class:`RunInterrupted` carrying the result.
+    None writes nothing; the folder is the run's (a re-run removes exactly the files the
+    previous run listed; one holding other files is used only with ``force``).
+    ``progress``: a progress bar on standard error (None: only on a terminal). ``sinks``:
+    further sinks attached to the loop. ``limits``: size limits (default: from the
+    environment, docs/limits.md).
+
+    The summary's ``status`` says how the run ended: ``completed``; ``interrupted``
+    (SIGINT or SIGTERM: everything recorded so far is kept and :class:`RunInterrupted` is
+    raised carrying the result); ``lost_control`` or ``out_of_range`` (the truth left the
+    model's validity; ``reason`` says where and when); ``no_trim`` (the initial condition
+    has no trim; nothing flew).
     """
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None:
@@ -108,37 +159,76 @@ def simulate(
         if not duration > 0:
             raise InputError(f"duration {duration:g} s: expected a positive time")
         scn = replace(scn, duration=float(duration))
+    lim = limits if limits is not None else Limits.from_env()
     wall0 = time.perf_counter()
-    truth = make_truth(scn)
-    n_steps = int(round(truth.duration / truth.dt))
-    sink_list = list(sinks or [])
-    if out_dir is not None:
-        sink_list.append(CsvSink(Path(out_dir)))
-        if plots:
-            sink_list.append(PlotSink(Path(out_dir)))
-    if progress or (progress is None and sys.stderr.isatty()):
-        sink_list.append(ProgressSink(n_steps, scn.name))
-    try:
-        result = _run(scn, truth, n_steps, sink_list, wall0)
-    except BaseException:
+    with _StopOnSignal() as stop:
+        # the truth first: a scenario that does not fit its lattice fails before any file
+        try:
+            truth = make_truth(scn)
+        except TrimError as exc:
+            truth, no_trim = None, str(exc)
+        else:
+            duration_check(scn, truth, lim)
+        sink_list = list(sinks or [])
+        if out_dir is not None:
+            sink_list.append(RunDirectory(Path(out_dir), plots=plots, force=force))
+        try:
+            if truth is None:
+                result = _no_trim(scn, no_trim, wall0)
+            else:
+                n_steps = int(round(truth.duration / truth.dt))
+                if progress or (progress is None and sys.stderr.isatty()):
+                    sink_list.append(ProgressSink(n_steps, scn.name))
+                result = _run(scn, truth, n_steps, sink_list, wall0, stop)
+        except BaseException:
+            for s in sink_list:
+                s.close(None)
+            raise
+        result.out_dir = None if out_dir is None else Path(out_dir)
         for s in sink_list:
-            s.close(None)
-        raise
-    result.out_dir = None if out_dir is None else Path(out_dir)
-    for s in sink_list:
-        s.close(result)
+            s.close(result)
     if result.status == "interrupted":
         raise RunInterrupted(result)
     return result
 
 
-def _run(scn: Scenario, truth: Truth, n_steps: int, sinks: list[RunSink], wall0: float):
+def duration_check(scn: Scenario, truth: Truth, lim: Limits) -> None:
+    """Refuse a run longer than the limits allow (simulated time, log volume)."""
+    check(truth.duration, lim.max_duration_s, f"a run of {truth.duration:g} s",
+          "max_duration_s", "s", scn.source)  # fmt: skip
+    mb = log_megabytes(scn, truth.dt, truth.duration, len(truth.columns))
+    check(mb, lim.max_log_mb, f"the run's logs would take about {mb:.0f} MiB "
+          f"({truth.duration:g} s at {1 / truth.dt:g} Hz)", "max_log_mb", "MiB",
+          scn.source)  # fmt: skip
+
+
+def _no_trim(scn: Scenario, reason: str, wall0: float) -> RunResult:
+    """The result of a run whose initial condition has no trim: nothing flew."""
+    empty = pd.DataFrame()
+    summary = {
+        "scenario": scn.name, "description": scn.description, "source": scn.source,
+        "seed": scn.seed, "truth": "jsbsim", "status": "no_trim", "reason": reason,
+        "interrupted": False, "signal": None, "t_end_s": 0.0, "filters": {},
+        "wall_s": time.perf_counter() - wall0,
+    }  # fmt: skip
+    return RunResult(empty, empty, {}, empty, summary, scn)
+
+
+def _run(
+    scn: Scenario,
+    truth: Truth,
+    n_steps: int,
+    sinks: list[RunSink],
+    wall0: float,
+    stop: _StopOnSignal,
+) -> RunResult:
     """The loop itself (module docstring); returns the result with its summary."""
     k_meas = int(round(1.0 / (scn.sensors.rate_hz * truth.dt)))
     interval = k_meas * truth.dt
     sensors = Sensors(scn.sensors, scn.seed)
     tables = _Tables(sinks)
     steppers = _overrides(sinks, "step")
+    flushers = _overrides(sinks, "flush")
     write_truth = tables.open("truth", truth.columns)
     write_measurement = tables.open("measurements", MEASUREMENT_COLUMNS)
     write_estimate: dict[str, Callable[[list], None]] = {}
@@ -146,16 +236,19 @@ def _run(scn: Scenario, truth: Truth, n_steps: int, sinks: list[RunSink], wall0:
     filters: list[DamageEKF] = []
     infos: dict[str, dict] = {}
     wall: dict[str, float] = {}
-    status = "completed"
+    status, reason = "completed", None
     u_held = None
     i = 0
     try:
         for i in range(n_steps + 1):
+            if stop.received is not None:
+                status, reason = "interrupted", f"{stop.received} at t = {i * truth.dt:.2f} s"
+                break
             t = i * truth.dt
             sample = truth.sample(t)
             write_truth(sample.row)
             if sample.outside is not None:
-                status = sample.outside
+                status, reason = sample.outside
                 break
             if i % k_meas == 0:
                 z = sensors.measure(sample.x, sample.rates)
@@ -184,15 +277,19 @@ def _run(scn: Scenario, truth: Truth, n_steps: int, sinks: list[RunSink], wall0:
                 truth_now = (sample.x, sample.forces)
                 for ekf in filters:
                     write_estimate[ekf.name](record.row(ekf, t, u, truth_now))
+                for s in flushers:
+                    s.flush()
             if i == n_steps:
                 break
             truth.advance(t, sample)
             for s in steppers:
                 s.step()
     except KeyboardInterrupt:
-        status = "interrupted"
+        status, reason = "interrupted", f"SIGINT at t = {i * truth.dt:.2f} s"
     t_end = min(i * truth.dt, truth.duration)
     summary = record.summary(filters, infos, wall, status, t_end)
+    summary["reason"] = reason
+    summary["signal"] = stop.received if status == "interrupted" else None
     summary.update(truth.summary(t_end))
     summary["wall_s"] = time.perf_counter() - wall0
     summary["real_time_factor"] = t_end / summary["wall_s"] if summary["wall_s"] > 0 else None

@@ -29,10 +29,10 @@ from testbed.damage.dvlm import damaged_basis
 from testbed.estimation.factory import FilterModel
 from testbed.experiment.scenario import Scenario, default_inputs, run_duration
 from testbed.flight.airframe import AirframeAero
-from testbed.flight.atmosphere import isa
+from testbed.flight.atmosphere import H_MAX, H_MIN, isa
 from testbed.flight.inner_loop import InnerLoop
 from testbed.flight.inputs import InputSchedule, information_enhancing
-from testbed.flight.jsbsim_host import JSBSimHost
+from testbed.flight.jsbsim_host import HostState, JSBSimHost
 from testbed.flight.loads import ConfigurationAero
 from testbed.flight.pointmass import (
     IGAMMA,
@@ -85,13 +85,14 @@ class TruthAero:
 class Sample:
     """The truth at one step: its log row, the point-mass state x = [V, γ, χ, x, y, h]
     (SI; x, y from the start), the measured rates (V̇, γ̇, χ̇), the loads (L, D, S) in N,
-    and — if the state has left the truth's model — why (the run stops there)."""
+    and — if the state has left the truth's model — (status, reason): the run stops there
+    with that status (``lost_control``, ``out_of_range``)."""
 
     row: list[float]
     x: np.ndarray
     rates: np.ndarray | tuple[float, float, float]
     forces: tuple[float, float, float]
-    outside: str | None = None
+    outside: tuple[str, str] | None = None
 
 
 class Truth(ABC):
@@ -194,8 +195,11 @@ class PointMassTruth(Truth):
         self.dt = 1.0 / scn.truth_rate_hz
         self.columns = list(POINT_MASS_COLUMNS)
         self.x = np.array([speed, scn.gamma, scn.heading, 0.0, 0.0, scn.altitude])
+        self._left: str | None = None  # why the integration could not go on
 
     def _forces(self, t: float, x: np.ndarray, u: np.ndarray) -> tuple[float, float, float]:
+        """(L, D, S) in N; InputError outside the atmosphere's range (a stage of the
+        integration may step there: :meth:`advance` turns it into ``out_of_range``)."""
         rho = isa(float(x[IH])).density
         return self.aero.at(t).forces(float(x[0]), float(u[0]), float(u[1]), rho)
 
@@ -205,6 +209,12 @@ class PointMassTruth(Truth):
 
     def sample(self, t: float) -> Sample:
         x = self.x
+        if not H_MIN <= x[IH] <= H_MAX or self._left is not None:
+            reason = self._left or f"altitude {x[IH]:.0f} m at t = {t:.2f} s"
+            row = [t, *x] + [math.nan] * (len(self.columns) - 1 - x.size)
+            return Sample(row, x.copy(), np.full(3, math.nan), (math.nan,) * 3,
+                          ("out_of_range", f"{reason}: outside the ISA model's "
+                           f"{H_MIN:g}..{H_MAX:g} m"))  # fmt: skip
         u = self.inputs(t)
         lift, drag, side = self._forces(t, x, u)
         xdot = derivatives(x, u, lift, drag, side, self.airframe)
@@ -213,9 +223,9 @@ class PointMassTruth(Truth):
         self._u, self._xdot = u, xdot
         outside = None
         if abs(x[IGAMMA]) > GAMMA_LIMIT:
-            outside = (f"stopped at t = {t:.2f} s: |gamma| > {math.degrees(GAMMA_LIMIT):g} "
-                       "deg, outside the point-mass model (the aircraft does not fly this "
-                       "condition)")  # fmt: skip
+            outside = ("out_of_range", f"|gamma| = {math.degrees(abs(x[IGAMMA])):.1f} deg > "
+                       f"{math.degrees(GAMMA_LIMIT):g} deg at t = {t:.2f} s: outside the "
+                       "point-mass model (singular at 90 deg)")  # fmt: skip
         return Sample(row, x.copy(), xdot[:3], (lift, drag, side), outside)
 
     def filter_inputs(self, t: float, sample: Sample) -> tuple[np.ndarray, dict | None]:
@@ -225,7 +235,10 @@ class PointMassTruth(Truth):
         return self.inputs  # the scheduled inputs are known exactly (ideal inner loop)
 
     def advance(self, t: float, sample: Sample) -> None:
-        self.x = rk4_step(lambda s: self._derivative(t, s), self.x, self.dt, k1=self._xdot)
+        try:
+            self.x = rk4_step(lambda s: self._derivative(t, s), self.x, self.dt, k1=self._xdot)
+        except InputError:  # an integration stage left the atmosphere's range
+            self._left = f"the altitude left the range between t = {t:.2f} and {t + self.dt:.2f} s"
 
     def final_condition(self, t_end: float) -> tuple[float, np.ndarray]:
         u = self.inputs(t_end)
@@ -296,7 +309,31 @@ class SixDofTruth(Truth):
         tr["alpha"].append(s.alpha - cmd_u[0])
         tr["beta"].append(s.beta - cmd_u[1])
         self._cmd = cmd_u
-        return Sample(row, x, rates, (ld.lift, ld.drag, ld.side))
+        return Sample(row, x, rates, (ld.lift, ld.drag, ld.side), self._validity(t, s))
+
+    def _validity(self, t: float, s: HostState) -> tuple[str, str] | None:
+        """(status, reason) if the aircraft left the envelope the lattice and the inner
+        loop are meant for ([sixdof] limits) or the atmosphere's range, else None."""
+        spec, deg = self.spec, math.degrees
+        at = f"at t = {t:.2f} s"
+        if not H_MIN <= s.altitude <= H_MAX:
+            return ("out_of_range", f"altitude {s.altitude:.0f} m {at}: outside the ISA "
+                    f"model's {H_MIN:g}..{H_MAX:g} m")  # fmt: skip
+        if abs(s.phi) > spec.bank_limit:
+            return ("lost_control", f"bank {deg(s.phi):.1f} deg {at}: beyond "
+                    f"±{deg(spec.bank_limit):g} deg")  # fmt: skip
+        lo, hi = spec.alpha_limits
+        if not lo <= s.alpha <= hi:
+            return ("lost_control", f"alpha {deg(s.alpha):.1f} deg {at}: outside "
+                    f"{deg(lo):g}..{deg(hi):g} deg")  # fmt: skip
+        if abs(s.beta) > spec.beta_limit:
+            return ("lost_control", f"sideslip {deg(s.beta):.1f} deg {at}: beyond "
+                    f"±{deg(spec.beta_limit):g} deg")  # fmt: skip
+        rate = max(abs(r) for r in s.rates)
+        if rate > spec.rate_limit:
+            return ("lost_control", f"body rate {deg(rate):.1f} deg/s {at}: beyond "
+                    f"{deg(spec.rate_limit):g} deg/s")  # fmt: skip
+        return None
 
     def filter_inputs(self, t: float, sample: Sample) -> tuple[np.ndarray, dict | None]:
         s, cmd = self.state, self._cmd

@@ -20,6 +20,7 @@ GAMMA = 1.4
 H_TROPOPAUSE = 11_000.0
 T_TROPOPAUSE = T0 - LAPSE * H_TROPOPAUSE
 P_TROPOPAUSE = P0 * (T_TROPOPAUSE / T0) ** (G0 / (R_AIR * LAPSE))
+H_MIN = -500.0
 H_MAX = 20_000.0
 
 
@@ -37,8 +38,8 @@ class AtmosphereState:
 
 def isa(h: float) -> AtmosphereState:
     """ISA at geopotential altitude h (m); InputError outside −500 m … 20 km."""
-    if not -500.0 <= h <= H_MAX or not math.isfinite(h):
-        raise InputError(f"altitude {h:.1f} m outside the ISA model's -500..{H_MAX:.0f} m")
+    if not H_MIN <= h <= H_MAX or not math.isfinite(h):
+        raise InputError(f"altitude {h:.1f} m outside the ISA model's {H_MIN:g}..{H_MAX:g} m")
     if h <= H_TROPOPAUSE:
         t = T0 - LAPSE * h
         p = P0 * (t / T0) ** (G0 / (R_AIR * LAPSE))

@@ -24,6 +24,11 @@ from testbed.flight.jsbsim_host import HostError, HostState, JSBSimHost
 from testbed.vlm.system import FlightCondition
 
 SURFACES = ("elevator", "aileron", "rudder")
+TRIM_ALPHA = (-0.2, 0.35)  # rad: the range in which the attached-flow lattice holds
+
+
+class TrimError(HostError):
+    """The requested condition has no trim (docs/jsbsim.md): a run reports ``no_trim``."""
 
 
 @dataclass
@@ -126,7 +131,7 @@ class SixDofAircraft:
     # -- trim -------------------------------------------------------------------------
     def trim(self, speed: float, altitude: float, gamma: float = 0.0, heading: float = 0.0,
              damaged: bool = False, tol: float = 1e-7) -> Trim:  # fmt: skip
-        """Six-equation trim (module docstring); HostError if it does not converge."""
+        """Six-equation trim (module docstring); TrimError if there is none."""
         host = self.host
         saved_onset = self.onset
         self.onset = -math.inf if damaged else math.inf
@@ -155,12 +160,20 @@ class SixDofAircraft:
             self.onset = saved_onset
         res = float(np.max(np.abs(residual(sol.x)))) if sol.success else math.inf
         self.override = None
-        if not sol.success or res > 1e-4 or not (-0.2 < sol.x[0] < 0.35) or not 0 < sol.x[1] <= 1:
-            raise HostError(
-                f"trim at {speed:.1f} m/s, {altitude:.0f} m did not converge: {sol.message} "
-                f"(alpha {math.degrees(sol.x[0]):.2f} deg, throttle {sol.x[1]:.3f}, "
-                f"max residual {res:.2e})"
-            )
+        alpha, throttle = float(sol.x[0]), float(sol.x[1])
+        where = f"no trim at {speed:.1f} m/s, {altitude:.0f} m"
+        found = f"alpha {math.degrees(alpha):.2f} deg, throttle {throttle:.3f}"
+        if not sol.success or res > 1e-4:
+            raise TrimError(f"{where}: the solver did not converge ({sol.message.rstrip('.')};"
+                            f" {found}, max residual {res:.2e})")  # fmt: skip
+        if not TRIM_ALPHA[0] < alpha < TRIM_ALPHA[1]:
+            lo, hi = (math.degrees(v) for v in TRIM_ALPHA)
+            raise TrimError(f"{where}: level flight needs alpha {math.degrees(alpha):.1f} deg, "
+                            f"outside the lattice's {lo:.1f}..{hi:.1f} deg (too slow or too "
+                            "fast for this aircraft)")  # fmt: skip
+        if not 0.0 < throttle <= 1.0:
+            raise TrimError(f"{where}: level flight needs throttle {throttle:.2f}, outside "
+                            "0..1 (not enough thrust)")  # fmt: skip
         a, t, de, da, dr, phi = sol.x
         return Trim(speed, altitude, gamma, float(a), float(phi), float(t),
                     {"elevator": float(de), "aileron": float(da), "rudder": float(dr)},

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from testbed.common.errors import GeometryError
+from testbed.common.textfile import read_text
 from testbed.vlm.geometry import (
     ControlDef,
     Geometry,
@@ -81,10 +82,7 @@ class _SurfaceDraft:
 def read_avl(path: str | Path) -> Geometry:
     """Read an AVL geometry file into a :class:`Geometry` (SI, radians; lengths as given)."""
     path = Path(path)
-    try:
-        raw = path.read_text(encoding="utf-8", errors="replace").splitlines()
-    except OSError as exc:
-        raise GeometryError(f"cannot read file: {exc.strerror}", path) from None
+    raw = read_text(path, GeometryError).splitlines()
     lines = []
     for i, text in enumerate(raw, start=1):
         cut = len(text)

@@ -31,6 +31,7 @@ from functools import cached_property
 import numpy as np
 
 from testbed.common.errors import GeometryError
+from testbed.common.limits import Limits, check
 from testbed.common.vectors import cross
 from testbed.vlm.geometry import ControlDef, Geometry, Section, Surface, naca4_camber_slope
 
@@ -447,9 +448,32 @@ def _panels(
     }
 
 
-def build_lattice(geom: Geometry) -> Lattice:
+def panel_count(geom: Geometry) -> int:
+    """The number of panels :func:`build_lattice` makes of a (validated) geometry."""
+    n = 0
+    for surf in geom.surfaces:
+        strips = surf.n_span if surf.n_span is not None else sum(
+            sec.n_span or 0 for sec in surf.sections[:-1]
+        )  # fmt: skip
+        n += surf.n_chord * strips * (2 if surf.y_duplicate is not None else 1)
+    return n
+
+
+def solver_bytes(n_panels: int) -> float:
+    """Memory the solver needs for an n-panel lattice (bytes): about eight n × n double
+    matrices (normalwash, induced velocities ×3, LU, inverse, its induced field)."""
+    return 8.0 * 8.0 * float(n_panels) ** 2
+
+
+def build_lattice(geom: Geometry, limits: Limits | None = None) -> Lattice:
     """Panel the geometry (docs/conventions.md numbering; the module docstring has the
-    rules)."""
+    rules). A lattice whose solver would need more memory than ``limits.max_memory_gb``
+    (default :meth:`Limits.from_env`) is refused before anything is allocated."""
+    lim = limits if limits is not None else Limits.from_env()
+    n = panel_count(geom)
+    need = solver_bytes(n) / 2**30
+    check(need, lim.max_memory_gb, f"{n} panels: the solver would need about {need:.1f} GiB",
+          "max_memory_gb", "GiB", geom.source)  # fmt: skip
     names = list(geom.control_names)
     blocks = []
     surface_names, n_chord, n_strips = [], [], []

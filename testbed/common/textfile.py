@@ -1,0 +1,33 @@
+"""Reading input text files people write: UTF-8 (a byte-order mark is accepted and
+dropped), any line ending; undecodable bytes and file-system problems become an error that
+names the file and the line, never a traceback."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from testbed.common.errors import InputError
+
+MAX_INPUT_BYTES = 64 * 2**20  # an input deck or scenario larger than this is not a deck
+
+
+def read_text(path: str | Path, error: Callable[..., Exception] = InputError) -> str:
+    """The text of an input file; ``error(message, path, line)`` on any problem."""
+    path = Path(path)
+    try:
+        if path.is_dir():
+            raise error("is a folder, expected a file", path)
+        size = path.stat().st_size
+        if size > MAX_INPUT_BYTES:
+            raise error(f"file of {size / 2**20:.0f} MiB: larger than any input file this "
+                        f"reads ({MAX_INPUT_BYTES / 2**20:.0f} MiB)", path)  # fmt: skip
+        data = path.read_bytes()
+    except OSError as exc:
+        raise error(f"cannot read file: {exc.strerror or exc}", path) from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise error(f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start} "
+                    "(save the file as UTF-8)", path, line) from None  # fmt: skip
