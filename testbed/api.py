@@ -20,6 +20,10 @@ from testbed.vlm.lattice import build_lattice
 from testbed.vlm.readers import load_geometry
 from testbed.vlm.system import FlightCondition, VLMSystem
 
+# the coefficients that must be finite for a solution to mean anything (the span efficiency
+# e_span, undefined at zero lift, may be null)
+CHECKED = ("CL", "CD", "CY", "Cl", "Cm", "Cn", "CX", "CZ", "CDi_trefftz")
+
 
 def _system(geometry: Geometry | VLMSystem | str | Path) -> VLMSystem:
     if isinstance(geometry, VLMSystem):
@@ -62,8 +66,10 @@ def aero(
     system = _system(geometry)
     lattice = system.lattice
     controls = dict(controls or {})
-    for c in controls:
+    for c, value in controls.items():
         lattice.control_index(c)
+        if value != 0.0:
+            lattice.check_deflectable(c)
     removed = np.array([], dtype=int)
     if damage is not None:
         removed = damage.resolve(lattice).removed
@@ -79,6 +85,11 @@ def aero(
     )
     basis = damaged_basis(system, keep, method, rings=rings, sweeps=sweeps)
     coeffs = system.coefficients(basis, fc).as_dict()
+    bad = [k for k in CHECKED if not math.isfinite(coeffs[k])]
+    if bad:
+        raise InputError(f"the solution is not finite ({bad[0]} = {coeffs[bad[0]]}): check the "
+                         "geometry's dimensions and the reference quantities",
+                         lattice.geometry.source)  # fmt: skip
     out = {
         **coeffs,
         "n_panels": lattice.n_panels,

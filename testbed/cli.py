@@ -166,6 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_aero(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from testbed.api import aero
     from testbed.vlm.lattice import build_lattice
     from testbed.vlm.readers import load_geometry
@@ -181,6 +183,8 @@ def cmd_aero(args: argparse.Namespace) -> int:
         damage = parse_tip_option(args.tip_loss)
     elif args.hole is not None:
         damage = parse_hole_option(args.hole)
+    if damage is not None and args.allow_whole_surface:
+        damage = replace(damage, allow_whole=True)
     out = aero(VLMSystem(lattice), alpha_deg=args.alpha, beta_deg=args.beta, pb2v=args.pb2v,
                qc2v=args.qc2v, rb2v=args.rb2v, controls=dict(args.control), damage=damage,
                method=args.method, rings=args.rings, sweeps=args.sweeps,

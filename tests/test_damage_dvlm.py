@@ -178,10 +178,14 @@ def test_damage_from_toml(tmp_path, paper_wing):
         'kind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 12.5\n'
         "centre_chord = 3\nsize = 1.5\n",
     )
-    d = damage_from_table(src, t, "damage", n_panels=200).resolve(la)
+    d = damage_from_table(src, t, "damage").resolve(la)
     assert format_panel_list(d.removed + 1) == "153,157-159,162-164,168"
     src, t = damage_toml(tmp_path, 'kind = "panels"\nids = "186-200"\n')
-    assert damage_from_table(src, t, "damage", n_panels=200).resolve(la).size == 15
+    assert damage_from_table(src, t, "damage").resolve(la).size == 15
+    # ids are checked against the lattice they land on, with its own panel range
+    src, t = damage_toml(tmp_path, 'kind = "panels"\nids = "190-201"\n')
+    with pytest.raises(DamageError, match=r"panel id 201 is outside 1\.\.200"):
+        damage_from_table(src, t, "damage").resolve(la)
 
 
 @pytest.mark.parametrize(
@@ -189,7 +193,7 @@ def test_damage_from_toml(tmp_path, paper_wing):
     [
         ('kind = "crack"\n', 2, "damage kind"),
         ('kind = "tip"\nsurface = "Wing"\nside = "right"\nstrip = 3\n', 5, "unknown key"),
-        ('kind = "panels"\nids = "0-4"\n', 3, "outside 1..200"),
+        ('kind = "panels"\nids = "0-4"\n', 3, "ids start at 1"),
         ('kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = "3"\n', 5, "expected int"),
     ],
 )
@@ -199,6 +203,6 @@ def test_bad_damage_toml_names_the_line(tmp_path, body, line, words):
 
     src, t = damage_toml(tmp_path, body)
     with pytest.raises(InputError) as e:
-        damage_from_table(src, t, "damage", n_panels=200)
+        damage_from_table(src, t, "damage")
     assert words in str(e.value)
     assert e.value.line == line, str(e.value)

@@ -48,6 +48,7 @@ class PanelSet:
 
     ids: tuple[int, ...] | str
     ordering: tuple[int, ...] | None = None
+    allow_whole: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.ids, str):
@@ -58,7 +59,10 @@ class PanelSet:
     def resolve(self, lattice: Lattice) -> ResolvedDamage:
         given = self.ids
         if isinstance(given, str):
-            given = parse_panel_list(given, lattice.n_panels, "panel set")
+            try:
+                given = parse_panel_list(given, lattice.n_panels, "panel set")
+            except InputError as exc:
+                raise DamageError(exc.reason) from None
         ids = _check_ids(given, lattice)
         order = _check_ids(self.ordering, lattice) if self.ordering else ids
         if not set(ids) <= set(order):
@@ -66,7 +70,9 @@ class PanelSet:
         # the damaged panels first, in ordering order, then the rest of the ordering
         first = [i for i in order if i in set(ids)]
         rest = [i for i in order if i not in set(ids)]
-        return ResolvedDamage(np.array(ids) - 1, np.array(first + rest) - 1, "panels")
+        removed = np.array(sorted(ids)) - 1
+        _check_not_whole(removed, lattice, self.allow_whole)
+        return ResolvedDamage(removed, np.array(first + rest) - 1, "panels")
 
 
 @dataclass(frozen=True)
@@ -80,6 +86,7 @@ class TipLoss:
     strips: int | None = None
     span_fraction: float | None = None
     max_strips: int | None = None
+    allow_whole: bool = False
 
     def resolve(self, lattice: Lattice) -> ResolvedDamage:
         grid, side_strips = _side_grid(lattice, self.surface, self.side)
@@ -112,7 +119,9 @@ class TipLoss:
         if not n <= n_max <= n_side:
             raise DamageError(f"tip loss max_strips = {n_max}: expected {n}..{n_side}")
         order = grid[::-1][:n_max].ravel()  # tip strip first, LE -> TE within a strip
-        return ResolvedDamage(np.sort(grid[::-1][:n].ravel()), order, "tip")
+        removed = np.sort(grid[::-1][:n].ravel())
+        _check_not_whole(removed, lattice, self.allow_whole)
+        return ResolvedDamage(removed, order, "tip")
 
 
 @dataclass(frozen=True)
@@ -131,6 +140,7 @@ class Hole:
     shape: str = "diamond"
     aspect: float = 1.0
     max_size: float | None = None
+    allow_whole: bool = False
 
     def _distance(self, ds: np.ndarray, dc: np.ndarray) -> np.ndarray:
         if self.shape == "diamond":
@@ -166,7 +176,9 @@ class Hole:
         ids = grid[reach]
         key = np.lexsort((ids, np.hypot(ds, dc)[reach], np.round(d[reach], 9)))
         order = ids[key]
-        return ResolvedDamage(np.sort(grid[inside]), order, "hole")
+        removed = np.sort(grid[inside])
+        _check_not_whole(removed, lattice, self.allow_whole)
+        return ResolvedDamage(removed, order, "hole")
 
 
 @dataclass(frozen=True)
@@ -207,6 +219,31 @@ def _check_ids(ids, lattice: Lattice) -> list[int]:
     return out
 
 
+def _check_not_whole(removed: np.ndarray, lattice: Lattice, allowed: bool) -> None:
+    """DamageError if the damage takes a whole side of a surface (every panel of its
+    original or its mirror image) — rarely meant, so allowed only when asked for."""
+    if allowed or removed.size == 0:
+        return
+    gone = np.zeros(lattice.n_panels, dtype=bool)
+    gone[removed] = True
+    for si, name in enumerate(lattice.surface_names):
+        on_surface = lattice.surface == si
+        mirrored = bool(lattice.image[on_surface].any())
+        for image in (True, False):
+            side = on_surface & (lattice.image == image)
+            if side.any() and gone[side].all():
+                what = (
+                    ("the mirror image" if image else "the original side")
+                    if mirrored
+                    else "all of it"
+                )
+                raise DamageError(
+                    f"the damage removes every panel of {name!r} ({what}: {int(side.sum())} "
+                    "panels): allowed only when asked for (allow_whole = true in [damage], "
+                    "--allow-whole-surface on the command line)"
+                )
+
+
 def _side_grid(lattice: Lattice, surface: str, side: str) -> tuple[np.ndarray, int]:
     """Panel grid (strips root → tip, chordwise LE → TE) of one side of a surface."""
     if side not in SIDES:
@@ -242,41 +279,46 @@ def _side_grid(lattice: Lattice, surface: str, side: str) -> tuple[np.ndarray, i
 Damage = PanelSet | TipLoss | Hole
 
 _TOML_KEYS = {
-    "panels": {"kind", "ids", "ordering"},
-    "tip": {"kind", "surface", "side", "strips", "span_fraction", "max_strips"},
+    "panels": {"kind", "ids", "ordering", "allow_whole"},
+    "tip": {"kind", "surface", "side", "strips", "span_fraction", "max_strips", "allow_whole"},
     "hole": {
         "kind", "surface", "side", "centre_strip", "centre_chord", "size", "shape", "aspect",
-        "max_size",
+        "max_size", "allow_whole",
     },
 }  # fmt: skip
 
 
-def damage_from_table(src, table: dict, *path: str | int, n_panels: int) -> Damage:
+def damage_from_table(src, table: dict, *path: str | int) -> Damage:
     """A damage description from a TOML table (a :class:`~testbed.common.tomlsource.TomlSource`
     for line numbers). ``kind`` is "panels" (``ids = "153,157-159"``), "tip" (``surface``,
     ``side``, ``strips`` or ``span_fraction``) or "hole" (``surface``, ``side``,
-    ``centre_strip``, ``centre_chord``, ``size``, optional ``shape``, ``aspect``)."""
+    ``centre_strip``, ``centre_chord``, ``size``, optional ``shape``, ``aspect``); any kind
+    takes ``allow_whole = true`` to accept a damage that removes a whole surface side. Panel
+    ids are checked against the lattice when the damage is resolved."""
     kind = src.get(table, "kind", str, *path)
     if kind not in _TOML_KEYS:
         raise src.fail(f"damage kind {kind!r}: expected one of {sorted(_TOML_KEYS)}", *path, "kind")
     src.check_keys(table, _TOML_KEYS[kind], *path)
 
-    def ids_of(key: str) -> tuple[int, ...]:
+    def ids_of(key: str) -> tuple[int, ...] | str:
+        text = src.get(table, key, str, *path)
         try:
-            ids = parse_panel_list(src.get(table, key, str, *path), n_panels, f"damage {key}")
+            parse_panel_list(text, None, f"damage {key}")  # the syntax now, ranges on resolve
         except InputError as exc:
-            if exc.source is not None:
-                raise
             raise src.fail(exc.reason, *path, key) from None
-        return tuple(int(i) for i in ids)
+        return text
 
+    allow = src.get(table, "allow_whole", bool, *path, default=False)
     if kind == "panels":
         order = ids_of("ordering") if "ordering" in table else None
-        return PanelSet(ids_of("ids"), order)
+        if order is not None:
+            order = tuple(int(i) for i in parse_panel_list(order, None))
+        return PanelSet(ids_of("ids"), order, allow)
     try:
         common = {
             "surface": src.get(table, "surface", str, *path),
             "side": src.get(table, "side", str, *path),
+            "allow_whole": allow,
         }
         if kind == "tip":
             return TipLoss(

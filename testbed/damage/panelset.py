@@ -12,11 +12,12 @@ from testbed.common.errors import InputError
 _TOKEN = re.compile(r"^\s*(\d+)\s*(?:-\s*(\d+)\s*)?$")
 
 
-def parse_panel_list(text: str, n_panels: int, what: str = "panel list") -> np.ndarray:
+def parse_panel_list(text: str, n_panels: int | None, what: str = "panel list") -> np.ndarray:
     """Sorted unique 1-based ids from a comma-separated list of ids and ranges a-b.
 
     Raises InputError naming the offending item for malformed items, reversed ranges and
-    ids outside 1..n_panels.
+    ids outside 1..n_panels (``n_panels`` None: the syntax and ids >= 1 only, for a list
+    checked against its lattice later).
     """
     if not text.strip():
         raise InputError(f"{what}: empty; expected ids like 153,157-159")
@@ -32,8 +33,10 @@ def parse_panel_list(text: str, n_panels: int, what: str = "panel list") -> np.n
         if hi < lo:
             raise InputError(f"{what}: range {item.strip()!r} runs backwards")
         for v in (lo, hi):
-            if not 1 <= v <= n_panels:
+            if n_panels is not None and not 1 <= v <= n_panels:
                 raise InputError(f"{what}: panel id {v} is outside 1..{n_panels}")
+            if v < 1:
+                raise InputError(f"{what}: panel id {v}: ids start at 1")
         ids.extend(range(lo, hi + 1))
     return np.unique(np.asarray(ids, dtype=int))
 

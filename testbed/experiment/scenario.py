@@ -180,7 +180,7 @@ def read_scenario(path: str | Path) -> Scenario:
             raise src.fail(f"rings = {rings}: expected >= 1", "damage", "rings")
         dt.pop("onset_s", None)
         dt.pop("rings", None)
-        damage = damage_from_table(src, dt, "damage", n_panels=10**9)
+        damage = damage_from_table(src, dt, "damage")
 
     alpha0 = math.radians(6.0)
     inputs: InputSchedule | None = None

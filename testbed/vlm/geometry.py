@@ -164,13 +164,22 @@ def finite(value: float, what: str, source: str | None, line: int | None) -> flo
     return v
 
 
+# lengths (in the file's units) beyond which no aircraft lies: 1e5 (100 km in metres) keeps
+# every product the solver forms (squares of lengths, 1/r² kernels) far inside double range
+MAX_LENGTH = 1e5
+
+
 def validate_geometry(geom: Geometry) -> None:
     """Check the physical sense of a geometry; raise GeometryError naming the place."""
     src = geom.source
     ref = geom.reference
     for name, v in (("Sref", ref.area), ("Cref", ref.chord), ("Bref", ref.span)):
-        if not v > 0.0:
-            raise GeometryError(f"reference {name} = {v}: expected a positive number", src)
+        if not 0.0 < v < MAX_LENGTH**2:
+            raise GeometryError(f"reference {name} = {v}: expected a positive number below "
+                                f"{MAX_LENGTH**2:g}", src)  # fmt: skip
+    if not all(abs(v) < MAX_LENGTH for v in ref.point):
+        raise GeometryError(f"reference point {ref.point}: expected coordinates within "
+                            f"±{MAX_LENGTH:g}", src)  # fmt: skip
     if not 0.0 <= ref.mach < 1.0:
         raise GeometryError(f"Mach = {ref.mach}: expected 0 <= Mach < 1", src)
     if not geom.surfaces:
@@ -187,9 +196,17 @@ def validate_geometry(geom: Geometry) -> None:
                 f"surface {surf.name!r}: Nchord = {surf.n_chord}, expected >= 1", src, surf.line
             )
         for i, sec in enumerate(surf.sections):
-            if not sec.chord > 0.0:
+            if not 0.0 < sec.chord < MAX_LENGTH:
                 raise GeometryError(
-                    f"surface {surf.name!r} section {i + 1}: chord = {sec.chord}, expected > 0",
+                    f"surface {surf.name!r} section {i + 1}: chord = {sec.chord}, expected "
+                    f"0 < chord < {MAX_LENGTH:g}",
+                    src,
+                    sec.line,
+                )
+            if not all(abs(v) < MAX_LENGTH for v in sec.le):
+                raise GeometryError(
+                    f"surface {surf.name!r} section {i + 1}: leading edge {sec.le}, expected "
+                    f"coordinates within ±{MAX_LENGTH:g}",
                     src,
                     sec.line,
                 )

@@ -25,12 +25,13 @@ Discretisation (as AVL does it, so results compare panel for panel):
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
-from testbed.common.errors import GeometryError
+from testbed.common.errors import GeometryError, InputWarning
 from testbed.common.limits import Limits, check
 from testbed.common.vectors import cross
 from testbed.vlm.geometry import ControlDef, Geometry, Section, Surface, naca4_camber_slope
@@ -110,6 +111,11 @@ class ControlPanels:
 
     name: str
     dnormal: np.ndarray  # (N, 3), zero rows for unaffected panels
+
+    @property
+    def moves_any(self) -> bool:
+        """False for a control that spans no panel (e.g. defined on a single section)."""
+        return bool(np.any(self.dnormal != 0.0))
 
 
 @dataclass(frozen=True)
@@ -195,6 +201,13 @@ class Lattice:
             f"unknown control {name!r}: this geometry has {list(self.control_names) or 'none'}",
             self.geometry.source,
         )
+
+    def check_deflectable(self, name: str) -> None:
+        """GeometryError unless ``name`` is a control that moves at least one panel."""
+        if not self.controls[self.control_index(name)].moves_any:
+            raise GeometryError(f"control {name!r} moves no panel (defined on one section "
+                                "only, or its gain is zero): deflecting it would change "
+                                "nothing", self.geometry.source)  # fmt: skip
 
 
 _X = np.array([1.0, 0.0, 0.0])
@@ -509,6 +522,11 @@ def build_lattice(geom: Geometry, limits: Limits | None = None) -> Lattice:
     controls = tuple(
         ControlPanels(n, np.concatenate([b["dnormal"][n] for b in blocks])) for n in names
     )
+    for c in controls:
+        if not c.moves_any:
+            warnings.warn(InputWarning(
+                f"control {c.name!r} moves no panel (defined on one section only, or its gain "
+                "is zero): deflecting it changes nothing", geom.source), stacklevel=2)  # fmt: skip
     return Lattice(
         geometry=geom,
         ra=cat["ra"],
