@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from testbed.common.errors import InputError
+from testbed.common.limits import ENV, Limits
 from testbed.common.resources import geometry_path, scenario_dir
 from testbed.common.tomlsource import TomlSource
 from testbed.common.units import KNOT
@@ -33,6 +34,8 @@ from testbed.estimation.sensors import SensorConfig
 from testbed.flight.airframe import WING_AREAL_MASS
 from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
 from testbed.flight.pointmass import phugoid_period
+
+MAX_RATE_HZ = 10_000.0  # truth rates (and 1/dt) above this are a typo, not a model
 
 
 @dataclass(frozen=True)
@@ -217,7 +220,16 @@ def read_scenario(path: str | Path) -> Scenario:
     duration = None
     if sim.get("duration_s", "phugoid") != "phugoid":
         duration = _positive(src, sim, "duration_s", "simulation")
+        limit = Limits.from_env().max_duration_s
+        if duration > limit:
+            raise src.fail(f"duration_s = {duration:g}: above the limit of {limit:g} s (set "
+                           f"{ENV['max_duration_s']} to raise it)", "simulation",
+                           "duration_s")  # fmt: skip
     truth_rate = _positive(src, sim, "truth_rate_hz", "simulation", default=100.0)
+    if truth_rate > MAX_RATE_HZ:
+        raise src.fail(f"truth_rate_hz = {truth_rate:g}: expected at most {MAX_RATE_HZ:g} Hz "
+                       "(RK4 on this model is converged far below)", "simulation",
+                       "truth_rate_hz")  # fmt: skip
 
     sens = src.get(d, "sensors", dict, default={})
     src.check_keys(sens, _SENS, "sensors")
@@ -264,6 +276,9 @@ def read_scenario(path: str | Path) -> Scenario:
             raise src.fail(f"filter_controls = {fcn!r}: expected 'measured' or 'trim'",
                            "sixdof", "filter_controls")  # fmt: skip
         dt6 = _positive(src, sx, "dt_s", "sixdof", default=1.0 / 120.0)
+        if dt6 < 1.0 / MAX_RATE_HZ:
+            raise src.fail(f"dt_s = {dt6:g}: expected at least {1 / MAX_RATE_HZ:g} s",
+                           "sixdof", "dt_s")  # fmt: skip
         if dt6 > 1.0 / rate:
             raise src.fail("dt_s is longer than the measurement interval", "sixdof", "dt_s")
         mass_loss = src.get(sx, "mass_loss", bool, "sixdof", default=False)
@@ -281,6 +296,9 @@ def read_scenario(path: str | Path) -> Scenario:
             areal_mass=areal if mass_loss else 0.0,
             **_validity(src, sx),
         )
+    seed = src.get(d, "seed", int, default=1)
+    if not 0 <= seed < 2**63:
+        raise src.fail(f"seed = {seed}: expected a whole number 0 <= seed < 2**63", "seed")
     return Scenario(
         name=name,
         description=src.get(d, "description", str, default=""),
@@ -301,7 +319,7 @@ def read_scenario(path: str | Path) -> Scenario:
         truth_rate_hz=truth_rate,
         sensors=SensorConfig(rate, sigma),
         filters=filters,
-        seed=src.get(d, "seed", int, default=1),
+        seed=seed,
         source=str(path),
         damage_line=src.line_of("damage"),
         sixdof=sixdof,

@@ -241,9 +241,6 @@ def _run(
     i = 0
     try:
         for i in range(n_steps + 1):
-            if stop.received is not None:
-                status, reason = "interrupted", f"{stop.received} at t = {i * truth.dt:.2f} s"
-                break
             t = i * truth.dt
             sample = truth.sample(t)
             write_truth(sample.row)
@@ -279,6 +276,9 @@ def _run(
                     write_estimate[ekf.name](record.row(ekf, t, u, truth_now))
                 for s in flushers:
                     s.flush()
+            if stop.received is not None:  # after the step's rows: t_end is the last row's
+                status, reason = "interrupted", f"{stop.received} at t = {t:.2f} s"
+                break
             if i == n_steps:
                 break
             truth.advance(t, sample)

@@ -147,6 +147,7 @@ class _Parser:
         if not self.lines:
             raise self.error("empty file: expected an AVL header (title line first)", None)
         title = self.next_line("title").text
+        self._check_header_count()
         (mach,), _ = self.numbers("Mach line", 1, 1, "Mach")
         (iy, iz, _zsym), ln = self.numbers("symmetry line", 3, 3, "iYsym iZsym Zsym")
         if iy != 0 or iz != 0:
@@ -172,6 +173,30 @@ class _Parser:
         if not surfaces:
             raise self.error("no SURFACE found: expected at least one", self.lines[-1].number)
         return Geometry(title, ref, tuple(surfaces), source=str(self.path))
+
+    def _check_header_count(self) -> None:
+        """The header has 4 lines of numbers after the title (Mach; iYsym iZsym Zsym; Sref
+        Cref Bref; Xref Yref Zref) and an optional CDp line: name a missing one instead of
+        reading the next line's numbers in its place."""
+        rows = []
+        for ln in self.lines[self.pos :]:
+            if _keyword(ln.text) is not None:
+                break
+            rows.append(ln)
+        if len(rows) >= 4:
+            return
+        counts = ", ".join(f"line {ln.number}: {len(ln.text.split())}" for ln in rows) or "none"
+        if rows and len(rows[0].text.split()) >= 3:
+            hint = "the Mach line seems to be missing"
+        else:
+            hint = "a header line is missing"
+        last = rows[-1].number if rows else self.lines[self.pos - 1].number
+        raise self.error(
+            f"AVL header: {len(rows)} line(s) of numbers after the title, expected 4 (Mach; "
+            f"iYsym iZsym Zsym; Sref Cref Bref; Xref Yref Zref) and an optional CDp line — "
+            f"{hint} (numbers per line: {counts})",
+            last,
+        )
 
     def _unexpected(self, ln: _Line, where: str) -> GeometryError:
         key = ln.text.split()[0][:4].upper()

@@ -27,6 +27,8 @@ def load_geometry(path_or_name: str | Path) -> Geometry:
         raise InputError("empty geometry path")
     builtin = builtin_geometry(text)
     path = builtin if builtin is not None else Path(text)
+    if path.is_dir():
+        raise GeometryError("is a folder, expected a geometry file (.toml or .avl)", path)
     if not path.is_file():
         hint = "" if path.suffix else f" and not a built-in ({', '.join(BUILTIN_GEOMETRIES)})"
         raise GeometryError(f"geometry file not found{hint}", path)

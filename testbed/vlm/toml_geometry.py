@@ -88,9 +88,9 @@ def read_toml_geometry(path: str | Path) -> Geometry:
     ref_t = src.get(d, "reference", dict)
     src.check_keys(ref_t, _REF, "reference")
     reference = Reference(
-        area=_num(src, ref_t, "area_m2", "reference"),
-        chord=_num(src, ref_t, "chord_m", "reference"),
-        span=_num(src, ref_t, "span_m", "reference"),
+        area=_positive(src, ref_t, "area_m2", "reference"),
+        chord=_positive(src, ref_t, "chord_m", "reference"),
+        span=_positive(src, ref_t, "span_m", "reference"),
         point=_vec3(src, ref_t, "point_m", "reference", default=(0.0, 0.0, 0.0)),
         mach=_num(src, ref_t, "mach", "reference", default=0.0),
         cdp=_num(src, ref_t, "cdp", "reference", default=0.0),
@@ -132,7 +132,7 @@ def _surface(src: TomlSource, s: Any, i: int) -> Surface:
         src.check_keys(sec, _SEC, *q)
         le = _vec3(src, sec, "le_m", *q)
         le = tuple(scale[k] * le[k] + translate[k] for k in range(3))
-        chord = _num(src, sec, "chord_m", *q) * scale[0]
+        chord = _positive(src, sec, "chord_m", *q) * scale[0]
         inc = math.radians(_num(src, sec, "incidence_deg", *q, default=0.0)) + angle
         naca = sec.get("naca")
         if naca is not None:
@@ -199,6 +199,13 @@ def _panels(src: TomlSource, t: dict, *p: str | int) -> tuple[int, float]:
             )
         return n, SPACING_NAMES[sp]
     return n, _num(src, t, "spacing", *p)
+
+
+def _positive(src: TomlSource, t: dict, key: str, *p: str | int) -> float:
+    v = _num(src, t, key, *p)
+    if not v > 0.0:
+        raise src.fail(f"{key} = {v}: expected a positive number", *p, key)
+    return v
 
 
 def _num(src: TomlSource, t: dict, key: str, *p: str | int, default: Any = ...) -> Any:

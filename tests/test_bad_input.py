@@ -1,0 +1,419 @@
+"""Bad input of every kind (docs/limits.md): each case must end with exit status 2, no
+traceback, and a message that names the culprit (the file and line, or the option, and what
+was expected). Valid edge inputs (CRLF, tabs, a byte-order mark) must work. The faults
+(SIGTERM mid-run, loss of control, leaving the atmosphere, a re-run into a used folder) are
+at the end."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+
+import pandas as pd
+import pytest
+from conftest import AIRCRAFT, ROOT
+
+import testbed as tb
+from testbed.cli import main
+from testbed.common.resources import scenario_dir
+
+WING_TOML = (AIRCRAFT / "paper-wing.toml").read_text()
+WING_AVL = (AIRCRAFT / "paper-wing.avl").read_text()
+SCENARIO = (scenario_dir() / "flyable-tip.toml").read_text()
+SHORT = SCENARIO.replace("duration_s = 60.0", "duration_s = 1.0")
+
+
+def cli(capsys, *argv):
+    """(exit status, stdout, stderr) of one in-process CLI call; argparse's SystemExit
+    counts as its status."""
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as e:
+        code = e.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def edit(text, old, new):
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+# -- geometry files: (file name, content (str or bytes), words the message must contain)
+GEOMETRY = [
+    ("latin1.toml", WING_TOML.replace("Paper wing", "Ailé").encode("latin-1"), "not UTF-8"),
+    ("latin1.avl", WING_AVL.replace("Paper wing", "Ailé").encode("latin-1"), "not UTF-8"),
+    ("empty.toml", "", "missing key"),
+    ("empty.avl", "", "empty file"),
+    ("syntax.toml", edit(WING_TOML, "area_m2 = 108.8", "area_m2 = = 108.8"), "TOML syntax"),
+    ("hugechord.toml", edit(WING_TOML, "chord_m = 5.796", "chord_m = 1e300"), "chord"),
+    ("negchord.toml", edit(WING_TOML, "chord_m = 5.796", "chord_m = -1.0"), "chord_m = -1.0"),
+    (
+        "farle.toml",
+        edit(WING_TOML, "le_m = [0.0, 0.0, 0.0]", "le_m = [1e200, 0.0, 0.0]"),
+        "leading edge",
+    ),
+    ("nochord.toml", edit(WING_TOML, "panels = 5,", "panels = 0,"), "expected"),
+    ("nospan.toml", edit(WING_TOML, "panels = 20,", "panels = 0,"), "expected"),
+    ("huge.toml", edit(WING_TOML, "panels = 20,", "panels = 100000,"), "GiB"),
+    (
+        "unknownkey.toml",
+        edit(WING_TOML, "mach = 0.0", "mach = 0.0\nwingspan = 3"),
+        "unknown key 'wingspan'",
+    ),
+    ("noarea.toml", edit(WING_TOML, "area_m2 = 108.8\n", ""), "area_m2"),
+    ("zeroarea.toml", edit(WING_TOML, "area_m2 = 108.8", "area_m2 = 0.0"), "area_m2"),
+    ("nanarea.toml", edit(WING_TOML, "area_m2 = 108.8", "area_m2 = nan"), "finite"),
+    ("nomach.avl", edit(WING_AVL, "#Mach\n0.0\n", ""), "Mach line seems to be missing"),
+    ("keyword.avl", edit(WING_AVL, "YDUPLICATE", "WOBBLE"), "WOBBLE"),
+    (
+        "word.avl",
+        edit(WING_AVL, "0.0       0.0    0.0   5.796", "0.0 0.0 0.0 five"),
+        "'five' is not a number",
+    ),
+    ("nan.avl", edit(WING_AVL, "0.0       0.0    0.0   5.796", "0.0 0.0 0.0 nan"), "not finite"),
+    ("truncated.avl", WING_AVL[: WING_AVL.index("7.747733")], "unexpected end of file"),
+    ("onesection.avl", WING_AVL[: WING_AVL.rindex("SECTION")], "expected at least 2"),
+    ("mach2.avl", edit(WING_AVL, "#Mach\n0.0", "#Mach\n2.0"), "Mach"),
+    ("wrong.txt", WING_TOML, "extension"),
+]
+
+
+@pytest.mark.parametrize(("name", "content", "words"), GEOMETRY, ids=[g[0] for g in GEOMETRY])
+def test_bad_geometry_file(capsys, tmp_path, name, content, words):
+    path = tmp_path / name
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content)
+    code, out, err = cli(capsys, "aero", path, "--json")
+    assert code == 2 and out == "" and "Traceback" not in err, err
+    assert words in err and name in err, err
+
+
+# -- command-line values: (arguments after `testbed aero paper-wing`, words)
+AERO_OPTIONS = [
+    (["--alpha", "95"], "--alpha"),
+    (["--alpha", "nan"], "--alpha"),
+    (["--beta", "-inf"], "--beta"),
+    (["--pb2v", "1e300"], "--pb2v"),
+    (["--qc2v", "2"], "-1..1"),
+    (["--rb2v", "x"], "--rb2v"),
+    (["--sweeps", "1000000000"], "0..1000"),
+    (["--rings", "1000000"], "0..100"),
+    (["--rings", "-1"], "--rings"),
+    (["--remove-panels", "0,5"], "panel id 0 is outside 1..200"),
+    (["--remove-panels", "5-3"], "backwards"),
+    (["--remove-panels", ""], "empty"),
+    (["--remove-panels", "1,,2"], "not a panel id"),
+    (["--remove-panels", "1-200"], "every panel"),
+    (["--remove-panels", "101-200"], "allowed only when asked"),
+    (["--hole", "Wing:right:12.5:3:1e9"], "allowed only when asked"),
+    (["--hole", "Wing:right:30:3:1.5"], "strips 1..20"),
+    (["--hole", "Wing:up:12.5:3:1.5"], "'up'"),
+    (["--hole", "Wing:right:12.5:3"], "--hole"),
+    (["--hole", "Wing:right:a:3:1.5"], "numbers"),
+    (["--tip-loss", "Wing:right:0"], "1..20"),
+    (["--tip-loss", "Wing:right:abc"], "'abc'"),
+    (["--tip-loss", "Wing:right:150%"], "span_fraction"),
+    (["--tip-loss", "Fin:right:3"], "'Fin'"),
+    (["--control", "flap=10"], "unknown control 'flap'"),
+    (["--control", "aileron"], "NAME=DEG"),
+    (["--control", "=3"], "empty control name"),
+    (["--method", "magic"], "--method"),
+]
+
+
+@pytest.mark.parametrize(
+    ("args", "words"), AERO_OPTIONS, ids=[" ".join(a[0]) for a in AERO_OPTIONS]
+)
+def test_bad_aero_option(capsys, args, words):
+    code, out, err = cli(capsys, "aero", "paper-wing", *args)
+    assert code == 2 and out == "" and "Traceback" not in err, err
+    assert words in err, err
+
+
+def test_control_that_moves_no_panel(capsys, tmp_path):
+    # a control on a single section spans no panel: a warning on reading, an error when
+    # deflected (a deflection that would change nothing is not silently accepted)
+    # (the TOML reader refuses sections = [1, 1] outright; AVL decks do this)
+    text = edit(
+        WING_AVL,
+        "0.0       0.0    0.0   5.796  0.0   20     0.0\n",
+        "0.0       0.0    0.0   5.796  0.0   20     0.0\nCONTROL\nflap 1.0 0.7 0 0 0 1\n",
+    )
+    path = tmp_path / "flap.avl"
+    path.write_text(text)
+    code, out, err = cli(capsys, "aero", path, "--alpha", "2")
+    assert code == 0 and "warning: " in err and "'flap' moves no panel" in err, err
+    code, out, err = cli(capsys, "aero", path, "--control", "flap=10")
+    assert code == 2 and "'flap' moves no panel" in err and "Traceback" not in err
+
+
+def test_empty_and_missing_geometry_paths(capsys, tmp_path):
+    for arg, words in (("", "empty path"), (tmp_path / "none.toml", "not found"),
+                       (tmp_path, "folder"), ("no-such-wing", "built-in")):  # fmt: skip
+        code, out, err = cli(capsys, "aero", arg)
+        assert code == 2 and words in err and "Traceback" not in err, (arg, err)
+
+
+# -- scenario files: (old text, new text, words)
+SCENARIOS = [
+    ("seed = 1", "seed = -1", "seed = -1"),
+    ("seed = 1", 'seed = "one"', "expected int"),
+    ("truth_rate_hz = 100.0", "truth_rate_hz = 1e9", "truth_rate_hz"),
+    ("duration_s = 1.0", "duration_s = 1e12", "TESTBED_MAX_DURATION_S"),
+    ("duration_s = 1.0", "duration_s = -5.0", "positive"),
+    ("mass_kg = 45941.0", 'mass_kg = "heavy"', "expected float"),
+    ("mass_kg = 45941.0", "mass_kg = nan", "finite"),
+    ("altitude_m = 3000.0", "altitude_m = 30000.0", "ISA"),
+    ('throttle = "level"', "throttle = 1.5", "0..1"),
+    ("rate_hz = 20.0", "rate_hz = 30.0", "whole multiple"),
+    ("rate_hz = 20.0", "rate_hz = 200.0", "above the truth rate"),
+    ("[sensors]", "[sensors]\nsigma = [1, 2]", "9 positive numbers"),
+    ("[sensors]", "[sensor]", "unknown key 'sensor'"),
+    ('geometry = "paper-wing"', 'geometry = "nowhere.toml"', "no such file"),
+    ('geometry = "paper-wing"', 'geometry = ""', "empty"),
+    ('formulation = "F1-heavy"', 'formulation = "F9"', "formulation 'F9'"),
+    ('method = "exact"', 'method = "magic"', "method 'magic'"),
+    ("strips = 3", "strips = 30", "1..20"),
+    ("strips = 3", "strips = 20", "allowed only when asked"),
+    (
+        'kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = 3',
+        'kind = "panels"\nids = "0,5"',
+        "ids start at 1",
+    ),
+    (
+        'kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = 3',
+        'kind = "panels"\nids = "190-201"',
+        "outside 1..200",
+    ),
+    (
+        'kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = 3',
+        'kind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 12.5\n'
+        "centre_chord = 3.0\nsize = 1e9",
+        "allowed only when asked",
+    ),
+    ("rings = 2", "rings = 0", "rings"),
+    ('design = "information-enhancing"', 'design = "random"', "design"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "words"), SCENARIOS, ids=[s[1][:30] for s in SCENARIOS])
+def test_bad_scenario_file(capsys, tmp_path, old, new, words):
+    path = tmp_path / "bad.toml"
+    path.write_text(edit(SHORT, old, new))
+    out_dir = tmp_path / "out"
+    code, out, err = cli(capsys, "run", path, "--out", out_dir, "--quiet", "--no-plots")
+    assert code == 2 and "Traceback" not in err, err
+    assert words in err and "bad.toml" in err, err
+    assert not out_dir.exists()  # nothing ran
+
+
+def test_six_dof_keys(capsys, tmp_path):
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    for old, new, words in (
+        ('filter_inputs = "measured"', 'filter_inputs = "psychic"', "filter_inputs"),
+        ('filter_inputs = "measured"', 'filter_inputs = "measured"\nbank_limit_deg = 500',
+         "bank_limit_deg"),
+        ('filter_inputs = "measured"', 'filter_inputs = "measured"\nalpha_limits_deg = [5, 1]',
+         "alpha_limits_deg"),
+        ("dt_s = 0.008333333333333333", "dt_s = 1e-9", "dt_s"),
+    ):  # fmt: skip
+        path = tmp_path / "six.toml"
+        path.write_text(edit(six, old, new))
+        code, out, err = cli(capsys, "run", path, "--quiet")
+        assert code == 2 and words in err and "six.toml" in err and "Traceback" not in err
+
+
+def test_non_utf8_scenario(capsys, tmp_path):
+    path = tmp_path / "latin.toml"
+    path.write_bytes(SHORT.replace("Paper case 1", "Cas numéro 1").encode("latin-1"))
+    line = SHORT[: SHORT.index("Paper case 1")].count("\n") + 1
+    code, out, err = cli(capsys, "run", path, "--quiet")
+    assert code == 2 and "not UTF-8" in err and f"latin.toml:{line}:" in err
+
+
+# -- command-line values of run and compare
+def test_bad_run_options(capsys, tmp_path):
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    cases = [
+        (["--out", ""], "empty path"),
+        (["--out", a_file], "not a folder"),
+        (["--out", a_file / "below"], "cannot write"),
+        (["--out", "/proc/no-such-dir"], "cannot write"),
+        (["--duration", "0"], "--duration"),
+        (["--duration", "1e12"], "--duration"),
+        (["--duration", "5000"], "TESTBED_MAX_DURATION_S"),
+        (["--seed", "-1"], "--seed"),
+        (["--seed", "1.5"], "--seed"),
+    ]
+    for args, words in cases:
+        code, out, err = cli(capsys, "run", "flyable-tip", "--quiet", "--no-plots", *args)
+        assert code == 2 and words in err and "Traceback" not in err, (args, err)
+    code, out, err = cli(capsys, "run", "no-such-case")
+    assert code == 2 and "built-ins" in err
+    code, out, err = cli(capsys, "compare", "flyable-tip", "--out", tmp_path / "c")
+    assert code == 2 and "six-DOF" in err
+
+
+def test_limits_from_the_environment(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("TESTBED_MAX_LOG_MB", "0.01")
+    code, out, err = cli(capsys, "run", "flyable-tip", "--out", tmp_path / "o", "--quiet")
+    assert code == 2 and "MiB" in err and "TESTBED_MAX_LOG_MB" in err
+    monkeypatch.setenv("TESTBED_MAX_LOG_MB", "lots")
+    code, out, err = cli(capsys, "run", "flyable-tip", "--quiet")
+    assert code == 2 and "TESTBED_MAX_LOG_MB='lots'" in err
+
+
+def test_output_folder_holding_other_files(capsys, tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("my notes")
+    args = ["run", "flyable-tip", "--duration", "0.5", "--quiet", "--no-plots", "--out", out]
+    code, _, err = cli(capsys, *args)
+    assert code == 2 and "notes.txt" in err and "--force" in err
+    code, _, err = cli(capsys, *args, "--force")
+    assert code == 0 and (out / "notes.txt").read_text() == "my notes"  # never touched
+
+
+def test_json_output_is_strict(capsys):
+    code, out, _ = cli(capsys, "aero", "paper-wing", "--alpha", "0", "--json")
+
+    def refuse(name):
+        raise ValueError(name)
+
+    data = json.loads(out, parse_constant=refuse)  # no NaN or Infinity tokens
+    assert code == 0 and data["e_span"] is None  # undefined at zero lift
+
+
+def test_broken_pipe_is_quiet():
+    cmd = f"{sys.executable} -m testbed panels paper-wing | head -2"
+    run = subprocess.run(cmd, shell=True, capture_output=True, text=True, cwd=ROOT)
+    assert len(run.stdout.splitlines()) == 2 and "Traceback" not in run.stderr, run.stderr
+
+
+# -- valid edge inputs
+@pytest.mark.parametrize(
+    "transform",
+    [
+        lambda t: t.replace("\n", "\r\n"),
+        lambda t: t.replace("= ", "=\t"),
+        lambda t: "\ufeff" + t,
+        lambda t: "\ufeff# a comment first\n" + t,
+    ],
+    ids=["crlf", "tabs", "bom", "bom-comment"],
+)
+def test_valid_edge_inputs(capsys, tmp_path, transform):
+    ref = tb.aero("paper-wing", alpha_deg=4)["CL"]
+    toml = tmp_path / "w.toml"
+    toml.write_bytes(transform(WING_TOML).encode("utf-8"))
+    avl = tmp_path / "w.avl"
+    avl.write_bytes(transform(WING_AVL.replace(" ", "\t")).encode("utf-8"))
+    for path in (toml, avl):
+        assert tb.aero(path, alpha_deg=4)["CL"] == pytest.approx(ref, rel=1e-12)
+    scn = tmp_path / "s.toml"
+    scn.write_bytes(transform(SHORT).encode("utf-8"))
+    code, out, err = cli(capsys, "run", scn, "--out", tmp_path / "run", "--quiet", "--no-plots")
+    assert code == 0, err
+
+
+# -- faults
+def test_sigterm_mid_run_keeps_everything(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "testbed", "run", "flyable-tip", "--out", str(out),
+           "--no-plots", "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # wait until the loop is writing estimates
+        est = out / "estimates_F2.csv"
+        if est.is_file() and est.stat().st_size > 20_000:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and "Traceback" not in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] and summary["status"] == "interrupted"
+    assert summary["signal"] == "SIGTERM" and 0 < summary["t_end_s"] < 60
+    meas = pd.read_csv(out / "measurements.csv")
+    for name in summary["files"]:
+        if name.endswith(".csv"):
+            table = pd.read_csv(out / name)  # every CSV parses
+            if name.startswith("estimates_"):
+                assert len(table) == len(meas)  # no measurement step half-written
+    truth = pd.read_csv(out / "truth.csv")
+    assert truth.t.iloc[-1] == pytest.approx(summary["t_end_s"])
+
+
+def test_sigkill_loses_at_most_one_measurement_step(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "testbed", "run", "flyable-tip", "--out", str(out),
+           "--no-plots", "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        est = out / "estimates_F2.csv"
+        if est.is_file() and est.stat().st_size > 20_000:
+            break
+        time.sleep(0.05)
+    # let the loop run on for a moment, then kill it without a chance to clean up
+    time.sleep(0.3)
+    proc.kill()
+    proc.wait(timeout=30)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "running" and "estimates_F2.csv" in summary["files"]
+    meas = pd.read_csv(out / "measurements.csv")
+    est = pd.read_csv(out / "estimates_F2.csv")
+    t_meas = meas.t.iloc[-1]
+    truth = pd.read_csv(out / "truth.csv")
+    # the rows flushed so far reach the last complete measurement step
+    assert abs(len(est) - len(meas)) <= 1 and truth.t.iloc[-1] >= t_meas - 0.05
+
+
+def test_loss_of_control_ends_the_run(tmp_path):
+    scn = replace(tb.load_scenario("sixdof-tip"), duration=30.0,
+                  damage=tb.TipLoss("Wing", "right", span_fraction=0.6))  # fmt: skip
+    r = tb.simulate(scn, out_dir=tmp_path)
+    s = r.summary
+    assert s["status"] == "lost_control" and "at t = " in s["reason"], s["reason"]
+    assert s["t_end_s"] < 30.0
+    assert all(m["status"].startswith("stopped with the run") or m["status"] == "diverged"
+               for m in s["filters"].values())  # fmt: skip
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["status"] == "lost_control"
+
+
+def test_leaving_the_atmosphere_ends_the_run(tmp_path, capsys):
+    # the paper's unbalanced preset started low dives through the ISA floor (-500 m)
+    path = tmp_path / "low.toml"
+    path.write_text(edit((scenario_dir() / "paper-tip.toml").read_text(),
+                         "altitude_m = 3000.0", "altitude_m = 100.0"))  # fmt: skip
+    code, _, err = cli(capsys, "run", path, "--out", tmp_path / "o", "--quiet", "--no-plots")
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert code == 1 and summary["status"] == "out_of_range" and "ISA" in summary["reason"]
+    assert "out_of_range" in err
+
+
+def test_no_trim_is_a_status(tmp_path, capsys):
+    path = tmp_path / "slow.toml"
+    path.write_text(edit((scenario_dir() / "sixdof-tip.toml").read_text(),
+                         "speed_kt = 250.0", "speed_kt = 90.0"))  # fmt: skip
+    code, _, err = cli(capsys, "run", path, "--out", tmp_path / "o", "--quiet")
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert code == 1 and summary["status"] == "no_trim"
+    assert "no trim at 46.3 m/s" in summary["reason"] and "converged." not in summary["reason"]
+
+
+def test_rerun_into_the_same_folder_leaves_nothing_stale(tmp_path):
+    out = tmp_path / "run"
+    scn = replace(tb.load_scenario("flyable-tip"), duration=0.5)
+    tb.simulate(scn, out_dir=out, plots=False)
+    assert (out / "estimates_F2-dvlm.csv").is_file()
+    fewer = replace(scn, filters=scn.filters[:3])
+    r = tb.simulate(fewer, out_dir=out, plots=False)
+    assert not (out / "estimates_F2-dvlm.csv").exists()
+    assert sorted(p.name for p in out.iterdir()) == r.summary["files"]
