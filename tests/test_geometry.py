@@ -151,7 +151,7 @@ def test_toml_minimal_reads(tmp_path):
         ("panels = 3", "panels = 0", 12, "expected >= 1"),
         ("[0.0, 1.0, 0.0]", "[0.0, 1.0]", 14, "three finite numbers"),
         ("area_m2 = 2.0", "area_m2 = nan", 3, "finite"),
-        ("chord_m = 1.0\nspanwise", "chord_m = -1.0\nspanwise", 9, "chord"),
+        ("chord_m = 1.0\nspanwise", "chord_m = -1.0\nspanwise", 11, "chord_m = -1.0"),
         ("{ panels = 3 }", '{ panels = 3, spacing = "wavy" }', 12, "spacing"),
     ],
 )
