@@ -16,30 +16,49 @@ only the six-DOF truth models it (``--compare``'s point mass keeps its mass).
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import replace
 from pathlib import Path
 
+from testbed.cli import bounded, count, finite, nonempty_path
+from testbed.common.errors import DamageError, InputError
 from testbed.common.jsonio import dumps
 from testbed.damage.descriptions import Hole, TipLoss
 from testbed.experiment.compare import compare
 from testbed.experiment.scenario import load_scenario
-from testbed.experiment.simulate import simulate
+from testbed.experiment.simulate import RunInterrupted, simulate
 from testbed.flight.airframe import WING_AREAL_MASS
+from testbed.vlm.lattice import build_lattice
+from testbed.vlm.readers import load_geometry
+
+
+def hole_option(text: str) -> tuple[float, float, float]:
+    """STRIP:CHORD:SIZE, three finite numbers."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected STRIP:CHORD:SIZE, e.g. 12.5:3:1.5")
+    return tuple(finite(v) for v in parts)
 
 
 def build(args: argparse.Namespace):
     scn = load_scenario(args.scenario)
+    if scn.sixdof is None:
+        raise InputError(f"--scenario {args.scenario}: not a six-DOF scenario (no [sixdof] "
+                         "table)", scn.source)  # fmt: skip
     if args.tip is not None:
-        dmg = TipLoss("Wing", args.side, strips=args.tip)
+        dmg, option = TipLoss("Wing", args.side, strips=args.tip), f"--tip {args.tip}"
     elif args.tip_fraction is not None:
         dmg = TipLoss("Wing", args.side, span_fraction=args.tip_fraction)
+        option = f"--tip-fraction {args.tip_fraction:g}"
     else:
-        strip, chord, size = (float(v) for v in args.hole.split(":"))
-        dmg = Hole("Wing", args.side, strip, chord, size, args.shape)
+        dmg = Hole("Wing", args.side, *args.hole, args.shape)
+        option = "--hole " + ":".join(f"{v:g}" for v in args.hole)
+    try:  # the damage comes from the command line: check it there, on the lattice it hits
+        dmg.resolve(build_lattice(load_geometry(scn.geometry)))
+    except DamageError as exc:
+        raise InputError(f"{option}: {exc.reason}") from None
     six = replace(scn.sixdof, ramp=args.ramp)
     if args.mass_loss is not None:
-        if not args.mass_loss > 0:
-            raise SystemExit(f"--mass-loss {args.mass_loss}: expected a positive kg/m²")
         six = replace(six, areal_mass=args.mass_loss)
     # the scenario's filters keep their tuning; their neighbourhood is --rings
     filters = tuple(replace(f, rings=args.rings) for f in scn.filters)
@@ -47,33 +66,51 @@ def build(args: argparse.Namespace):
                    duration=args.duration).with_seed(args.seed)  # fmt: skip
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     g = ap.add_mutually_exclusive_group(required=True)
-    g.add_argument("--tip", type=int, help="outermost strips lost")
-    g.add_argument("--tip-fraction", type=float, help="outer span fraction lost")
-    g.add_argument("--hole", help="STRIP:CHORD:SIZE (strip from the root, chordwise from LE)")
+    g.add_argument("--tip", type=count(10_000, "strips"), help="outermost strips lost")
+    g.add_argument("--tip-fraction", type=bounded(1e-6, 1.0, "a span fraction"),
+                   help="outer span fraction lost")  # fmt: skip
+    g.add_argument("--hole", type=hole_option,
+                   help="STRIP:CHORD:SIZE (strip from the root, chordwise from LE)")  # fmt: skip
     ap.add_argument("--shape", default="diamond", choices=("diamond", "rectangle"))
     ap.add_argument("--side", default="right", choices=("left", "right"))
-    ap.add_argument("--onset", type=float, default=10.0, help="damage time, s")
-    ap.add_argument("--ramp", type=float, default=0.0, help="damage ramp, s (0: at once)")
-    ap.add_argument("--mass-loss", type=float, nargs="?", const=WING_AREAL_MASS,
-                    metavar="KG_PER_M2", help="the lost part's mass leaves too")  # fmt: skip
-    ap.add_argument("--rings", type=int, default=2, help="DVLM / F1 neighbourhood rings")
-    ap.add_argument("--duration", type=float, default=60.0)
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--onset", type=bounded(0.0, 1e7, "seconds"), default=10.0,
+                    help="damage time, s")  # fmt: skip
+    ap.add_argument("--ramp", type=bounded(0.0, 1e4, "seconds"), default=0.0,
+                    help="damage ramp, s (0: at once)")  # fmt: skip
+    ap.add_argument("--mass-loss", type=bounded(1e-3, 1e4, "kg per m² of removed planform"),
+                    nargs="?", const=WING_AREAL_MASS, metavar="KG_PER_M2",
+                    help="the lost part's mass leaves too")  # fmt: skip
+    ap.add_argument("--rings", type=count(100, "neighbourhood rings"), default=2,
+                    help="DVLM / F1 neighbourhood rings")  # fmt: skip
+    ap.add_argument("--duration", type=bounded(1e-3, 1e7, "seconds"), default=60.0)
+    ap.add_argument("--seed", type=count(2**63 - 1, "a noise seed"), default=1)
     ap.add_argument("--scenario", default="sixdof-tip", help="six-DOF base scenario")
-    ap.add_argument("--out", default="runs/inject")
+    ap.add_argument("--out", type=nonempty_path, default="runs/inject")
+    ap.add_argument("--force", action="store_true", help="use a folder holding other files")
     ap.add_argument("--compare", action="store_true", help="also fly the point-mass truth")
     args = ap.parse_args()
-    scn = build(args)
-    out = Path(args.out)
-    if args.compare:
-        summary = compare(scn, out).summary
-    else:
-        summary = simulate(scn, out_dir=out, progress=None).summary
+    if args.rings < 1:
+        ap.error("argument --rings: expected at least 1")
+    try:
+        scn = build(args)
+        out = Path(args.out)
+        if args.compare:
+            summary = compare(scn, out, force=args.force).summary
+        else:
+            summary = simulate(scn, out_dir=out, progress=None, force=args.force).summary
+    except InputError as exc:
+        print(f"inject_damage: error: {exc}", file=sys.stderr)
+        return 2
+    except RunInterrupted as exc:
+        print(f"inject_damage: interrupted ({exc.signal}); logs so far in {args.out}",
+              file=sys.stderr)  # fmt: skip
+        return 130
     print(dumps(summary, indent=1)[:4000])
+    return 0 if summary.get("status", "completed") == "completed" else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -22,7 +22,7 @@ from testbed.damage.dvlm import METHODS
 from testbed.damage.panelset import parse_panel_list
 
 
-def _finite(text: str) -> float:
+def finite(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
@@ -33,7 +33,7 @@ def _finite(text: str) -> float:
 
 
 def _angle(text: str) -> float:
-    v = _finite(text)
+    v = finite(text)
     if not -90.0 <= v <= 90.0:
         raise argparse.ArgumentTypeError(f"{text} deg is outside -90..90 deg")
     return v
@@ -48,11 +48,11 @@ def _control(text: str) -> tuple[str, float]:
     return name, _angle(value)
 
 
-def _bounded(lo: float, hi: float, what: str):
+def bounded(lo: float, hi: float, what: str):
     """An option type: a finite number in lo..hi (``what`` explains the range)."""
 
     def parse(text: str) -> float:
-        v = _finite(text)
+        v = finite(text)
         if not lo <= v <= hi:
             raise argparse.ArgumentTypeError(f"{text} is outside {lo:g}..{hi:g} ({what})")
         return v
@@ -60,7 +60,7 @@ def _bounded(lo: float, hi: float, what: str):
     return parse
 
 
-def _count(hi: int, what: str):
+def count(hi: int, what: str):
     """An option type: a whole number in 0..hi."""
 
     def parse(text: str) -> int:
@@ -75,7 +75,7 @@ def _count(hi: int, what: str):
     return parse
 
 
-def _path(text: str) -> str:
+def nonempty_path(text: str) -> str:
     if not text.strip():
         raise argparse.ArgumentTypeError("empty path")
     return text
@@ -83,11 +83,11 @@ def _path(text: str) -> str:
 
 # |p b/2V| = 1: the wing tip moves at the flight speed from the rotation alone, far beyond
 # the small-disturbance range of a vortex lattice (AVL's own cases stay below ~0.3)
-_RATE = _bounded(-1.0, 1.0, "non-dimensional rate; 1 means a tip speed of V from the rotation")
-_SEED = _count(2**63 - 1, "a noise seed")
-_RINGS = _count(100, "neighbourhood rings")
-_SWEEPS = _count(1000, "smoothing sweeps: each is a pass over the whole lattice")
-_DURATION = _bounded(1e-3, 1e7, "seconds of flight; run-time limits: docs/limits.md")
+_RATE = bounded(-1.0, 1.0, "non-dimensional rate; 1 means a tip speed of V from the rotation")
+_SEED = count(2**63 - 1, "a noise seed")
+_RINGS = count(100, "neighbourhood rings")
+_SWEEPS = count(1000, "smoothing sweeps: each is a pass over the whole lattice")
+_DURATION = bounded(1e-3, 1e7, "seconds of flight; run-time limits: docs/limits.md")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -99,7 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     a = sub.add_parser("aero", help="one steady VLM solution (like AVL's OPER x)")
-    a.add_argument("geometry", type=_path, help="geometry file (.toml or .avl) or built-in name")
+    a.add_argument(
+        "geometry", type=nonempty_path, help="geometry file (.toml or .avl) or built-in name"
+    )
     a.add_argument("--alpha", type=_angle, default=0.0, help="angle of attack, deg")
     a.add_argument("--beta", type=_angle, default=0.0, help="sideslip, deg (+ wind from right)")
     a.add_argument("--pb2v", type=_RATE, default=0.0, help="roll rate p b/2V (-1..1)")
@@ -141,7 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a scenario (point-mass truth, sensors, estimators)")
     r.add_argument("scenario", help="built-in name (paper-tip, paper-hole, flyable-tip, "
                    "flyable-hole) or a scenario .toml file")  # fmt: skip
-    r.add_argument("--out", type=_path, metavar="DIR", help="output directory (default runs/NAME)")
+    r.add_argument(
+        "--out", type=nonempty_path, metavar="DIR", help="output directory (default runs/NAME)"
+    )
     r.add_argument("--force", action="store_true",
                    help="use an output directory that holds files no run wrote")  # fmt: skip
     r.add_argument("--seed", type=_SEED, help="noise seed (overrides the scenario's)")
@@ -151,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("compare", help="fly a six-DOF scenario with both truths and compare")
     c.add_argument("scenario", help="six-DOF scenario: built-in name (sixdof-tip) or .toml")
-    c.add_argument("--out", type=_path, metavar="DIR",
+    c.add_argument("--out", type=nonempty_path, metavar="DIR",
                    help="output directory (default runs/compare-NAME)")  # fmt: skip
     c.add_argument("--force", action="store_true",
                    help="use an output directory that holds files no run wrote")  # fmt: skip
@@ -160,7 +164,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--quiet", action="store_true")
 
     q = sub.add_parser("panels", help="list the lattice's panels (docs/conventions.md numbering)")
-    q.add_argument("geometry", type=_path, help="geometry file (.toml or .avl) or built-in name")
+    q.add_argument(
+        "geometry", type=nonempty_path, help="geometry file (.toml or .avl) or built-in name"
+    )
     q.add_argument("--json", action="store_true", help="print a JSON list")
     return p
 
@@ -299,7 +305,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 f"{m['wall_s_per_step'] * 1e3:8.2f}  "
                 f"{'DIVERGED: ' + m['divergence_reason'] if m['diverged'] else m['status']}"
             )
-    return 0 if summary["status"] == "completed" else 1
+    return EXIT_STATUS.get(summary["status"], 1)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -326,10 +332,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
 COMMANDS = {"aero": cmd_aero, "panels": cmd_panels, "run": cmd_run, "compare": cmd_compare}
 
 
-# exit statuses (docs/cli.md): 0 done; 1 a run that ended early (lost_control,
-# out_of_range, no_trim); 2 bad input; 128 + the signal number when interrupted
+# exit statuses (docs/cli.md): 0 done (also when the reader of our output went away, as in
+# `| head`); 1 a run that ended early (lost_control, out_of_range); 2 bad input (no_trim
+# included: the condition asked for does not exist); 128 + the signal number when
+# interrupted
 EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
-EXIT_PIPE = 141  # 128 + SIGPIPE: the reader of our output went away (`| head`)
+EXIT_STATUS = {"completed": 0, "no_trim": 2}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -357,7 +365,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the pipe's reader closed early: stop quietly, as a C tool killed by SIGPIPE would
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-        return EXIT_PIPE
+        return 0
 
 
 if __name__ == "__main__":

@@ -172,7 +172,7 @@ SCENARIOS = [
     ('throttle = "level"', "throttle = 1.5", "0..1"),
     ("rate_hz = 20.0", "rate_hz = 30.0", "whole multiple"),
     ("rate_hz = 20.0", "rate_hz = 200.0", "above the truth rate"),
-    ("[sensors]", "[sensors]\nsigma = [1, 2]", "9 positive numbers"),
+    ("[sensors]", "[sensors]\nsigma = [1, 2]", "9 positive finite numbers"),
     ("[sensors]", "[sensor]", "unknown key 'sensor'"),
     ('geometry = "paper-wing"', 'geometry = "nowhere.toml"', "no such file"),
     ('geometry = "paper-wing"', 'geometry = ""', "empty"),
@@ -404,7 +404,7 @@ def test_no_trim_is_a_status(tmp_path, capsys):
                          "speed_kt = 250.0", "speed_kt = 90.0"))  # fmt: skip
     code, _, err = cli(capsys, "run", path, "--out", tmp_path / "o", "--quiet")
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
-    assert code == 1 and summary["status"] == "no_trim"
+    assert code == 2 and summary["status"] == "no_trim"
     assert "no trim at 46.3 m/s" in summary["reason"] and "converged." not in summary["reason"]
 
 

@@ -49,7 +49,7 @@ def test_builtins_load():
         ("rate_hz = 20.0", "rate_hz = 30.0", "whole multiple"),
         ('formulation = "F2"\nmethod = "exact"', 'formulation = "F3"', "formulation 'F3'"),
         ('method = "exact"', 'method = "magic"', "method 'magic'"),
-        ("mass_kg = 45941.0", "mass_kg = -1.0", "positive"),
+        ("mass_kg = 45941.0", "mass_kg = -1.0", "expected 1..1e+07"),
         ("altitude_m = 3000.0", "altitude_m = 30000.0", "ISA"),
         ('throttle = "level"', "throttle = 1.5", "0..1"),
     ],

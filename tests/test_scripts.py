@@ -23,11 +23,48 @@ def test_inject_damage_with_mass_loss(tmp_path, monkeypatch, capsys):
     argv = ["inject_damage.py", "--hole", "12.5:3:1.5", "--onset", "2", "--duration", "4",
             "--mass-loss", "--out", str(out)]  # fmt: skip
     monkeypatch.setattr(sys, "argv", argv)
-    mod.main()
+    assert mod.main() == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["damage"]["kind"] == "hole" and summary["damage"]["onset_s"] == 2.0
     assert summary["mass_loss"]["areal_mass_kgpm2"] == WING_AREAL_MASS
     assert summary["mass_loss"]["lost_mass_kg"] > 0
     monkeypatch.setattr(sys, "argv", argv[:-3] + ["--mass-loss", "0", "--out", str(out)])
-    with pytest.raises(SystemExit, match="expected a positive"):
+    with pytest.raises(SystemExit) as e:
         mod.main()
+    assert e.value.code == 2 and "--mass-loss" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--tip", "0"], "--tip 0: tip loss of 0 strips"),
+        (["--tip", "1000"], "that side has 1..20 strips"),
+        (["--hole", "500:3:1.5"], "--hole 500:3:1.5: hole centre"),
+        (["--tip", "20"], "allowed only when asked"),
+        (["--tip", "3", "--scenario", "flyable-tip"], "not a six-DOF scenario"),
+        (["--tip", "3", "--duration", "5000"], "TESTBED_MAX_DURATION_S"),
+    ],
+)
+def test_inject_damage_bad_input(tmp_path, monkeypatch, capsys, args, words):
+    mod = script("inject_damage")
+    argv = ["inject_damage.py", *args, "--out", str(tmp_path / "o")]
+    monkeypatch.setattr(sys, "argv", argv)
+    assert mod.main() == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["--hole", "12.5:3"], ["--hole", "a:b:c"], ["--tip", "3", "--rings", "0"],
+     ["--tip", "3", "--seed", "-1"], ["--tip", "3", "--duration", "nan"],
+     ["--tip", "3", "--onset", "-5"], ["--tip", "3", "--ramp", "-1"],
+     ["--tip", "3", "--mass-loss", "nan"], ["--tip", "3", "--out", ""],
+     ["--tip", "3", "--duration", "1e12"]],
+)  # fmt: skip
+def test_inject_damage_bad_options(monkeypatch, capsys, args):
+    mod = script("inject_damage")
+    monkeypatch.setattr(sys, "argv", ["inject_damage.py", *args])
+    with pytest.raises(SystemExit) as e:
+        mod.main()
+    assert e.value.code == 2 and "Traceback" not in capsys.readouterr().err

@@ -49,6 +49,7 @@ from typing import Protocol
 import numba as nb
 import numpy as np
 
+from testbed.common.errors import InputError
 from testbed.flight.atmosphere import isa
 from testbed.flight.loads import CirculationAero, DamageSizeAero, Forces
 from testbed.flight.pointmass import (
@@ -258,9 +259,16 @@ class DamageEKF:
     # -- filter steps -----------------------------------------------------------------
     def propagate(self, inputs: Callable[[float], np.ndarray], t0: float, dt: float) -> None:
         """Time update from t0 over dt (Table 1, Euler sub-steps); the known inputs are
-        evaluated at the start of each sub-step."""
+        evaluated at the start of each sub-step. An estimate that leaves the atmosphere
+        model's range makes the filter diverge (reported, not raised)."""
         if self.diverged or dt <= 0.0:
             return
+        try:
+            self._propagate(inputs, t0, dt)
+        except InputError as exc:
+            self._diverge(t0 + dt, f"estimate left the model in the propagation: {exc}")
+
+    def _propagate(self, inputs: Callable[[float], np.ndarray], t0: float, dt: float) -> None:
         h = dt / self.settings.substeps
         x, p = self.x, self.P
         # the Jacobian F is evaluated once, at the start of the interval (Table 1: F at x̂),
@@ -282,7 +290,11 @@ class DamageEKF:
         """Measurement update with z (Eq. 5) at time t (Joseph form)."""
         if self.diverged:
             return
-        f, big_f, _ = self._model(self.x, u)
+        try:
+            f, big_f, _ = self._model(self.x, u)
+        except InputError as exc:
+            self._diverge(t, f"estimate left the model: {exc}")
+            return
         hx, h = measurement_model(self.x, f, big_f)
         self.y = _residual(z, hx)
         try:
@@ -340,8 +352,12 @@ class DamageEKF:
         return np.sqrt(np.maximum(np.diag(self.P), 0.0))
 
     def forces(self, u: np.ndarray) -> Forces:
-        """(L, D, S) in N at the current estimate."""
-        return self._model(self.x, u)[2]
+        """(L, D, S) in N at the current estimate (NaN where the estimate lies outside the
+        model, e.g. above the atmosphere's range after a divergence)."""
+        try:
+            return self._model(self.x, u)[2]
+        except InputError:
+            return (math.nan, math.nan, math.nan)
 
     def circulation(self, u: np.ndarray) -> np.ndarray:
         x = self.x

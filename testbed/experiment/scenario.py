@@ -20,12 +20,13 @@ in the error, before anything runs.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from testbed.common.errors import InputError
 from testbed.common.limits import ENV, Limits
-from testbed.common.resources import geometry_path, scenario_dir
+from testbed.common.resources import aircraft_dir, geometry_path, scenario_dir
 from testbed.common.tomlsource import TomlSource
 from testbed.common.units import KNOT
 from testbed.damage.descriptions import Damage, damage_from_table
@@ -36,6 +37,13 @@ from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, inform
 from testbed.flight.pointmass import phugoid_period
 
 MAX_RATE_HZ = 10_000.0  # truth rates (and 1/dt) above this are a typo, not a model
+MIN_TRUTH_RATE_HZ = 10.0  # RK4 on the path dynamics is converged well above this
+SPEED_RANGE = (10.0, 400.0)  # m/s: the incompressible lattice's range (Mach < ~1.2 at sea level)
+MAX_RINGS, MAX_SWEEPS, MAX_SUBSTEPS = 100, 1000, 1000
+# angle limits of the scheduled inputs, deg: beyond them the attached-flow lattice and the
+# point-mass model's inner-loop assumption mean nothing
+INPUT_LIMITS_DEG = {"alpha": 30.0, "beta": 30.0, "phi": 80.0}
+_NAME = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")
 
 
 @dataclass(frozen=True)
@@ -136,12 +144,16 @@ def read_scenario(path: str | Path) -> Scenario:
     d = src.data
     src.check_keys(d, _TOP)
     name = src.get(d, "name", str, default=Path(path).stem)
+    if not _NAME.fullmatch(name):
+        raise src.fail(f"name = {name!r}: expected letters, digits, '.', '_' or '-' (it names "
+                       "the default output folder runs/NAME), not starting with '.'",
+                       "name")  # fmt: skip
     ac = src.get(d, "aircraft", dict)
     src.check_keys(ac, _AIRCRAFT, "aircraft")
     geom = _resolve_path(src, src.get(ac, "geometry", str, "aircraft"), "aircraft", "geometry")
-    mass = _positive(src, ac, "mass_kg", "aircraft")
-    thrust = _nonneg(src, ac, "thrust_max_N", "aircraft")
-    cd0 = _nonneg(src, ac, "parasite_cd", "aircraft", default=0.0)
+    mass = _ranged(src, ac, "mass_kg", 1.0, 1e7, "aircraft")
+    thrust = _ranged(src, ac, "thrust_max_N", 0.0, 1e8, "aircraft")
+    cd0 = _ranged(src, ac, "parasite_cd", 0.0, 1.0, "aircraft", default=0.0)
 
     ini = src.get(d, "initial", dict)
     src.check_keys(ini, _INITIAL, "initial")
@@ -154,15 +166,18 @@ def read_scenario(path: str | Path) -> Scenario:
         raise src.fail("give exactly one of speed_mps, speed_kt or trim_speed = true", "initial")
     speed: float | None
     if "speed_mps" in ini:
-        speed = _positive(src, ini, "speed_mps", "initial")
+        speed = _ranged(src, ini, "speed_mps", *SPEED_RANGE, "initial")
     elif "speed_kt" in ini:
-        speed = _positive(src, ini, "speed_kt", "initial") * KNOT
+        lo, hi = (v / KNOT for v in SPEED_RANGE)
+        speed = _ranged(src, ini, "speed_kt", lo, hi, "initial") * KNOT
     else:
         if not src.get(ini, "trim_speed", bool, "initial"):
             raise src.fail("trim_speed = false: give speed_mps or speed_kt instead", "initial")
         speed = None
-    gamma = math.radians(_num(src, ini, "gamma_deg", "initial", default=0.0))
-    heading = math.radians(_num(src, ini, "heading_deg", "initial", default=0.0))
+    # the point-mass model is singular at |gamma| = 90 deg (and stops at 85)
+    gamma = math.radians(_ranged(src, ini, "gamma_deg", -80.0, 80.0, "initial", default=0.0))
+    heading = math.radians(_ranged(src, ini, "heading_deg", -360.0, 360.0, "initial",
+                                   default=0.0))  # fmt: skip
     thr = ini.get("throttle", "level")
     if thr == "level":
         throttle = None
@@ -177,10 +192,10 @@ def read_scenario(path: str | Path) -> Scenario:
     rings = 1
     if "damage" in d:
         dt = dict(src.get(d, "damage", dict))
-        onset = _nonneg(src, dt, "onset_s", "damage", default=0.0)
+        onset = _ranged(src, dt, "onset_s", 0.0, 1e7, "damage", default=0.0)
         rings = src.get(dt, "rings", int, "damage", default=1)
-        if rings < 1:
-            raise src.fail(f"rings = {rings}: expected >= 1", "damage", "rings")
+        if not 1 <= rings <= MAX_RINGS:
+            raise src.fail(f"rings = {rings}: expected 1..{MAX_RINGS}", "damage", "rings")
         dt.pop("onset_s", None)
         dt.pop("rings", None)
         damage = damage_from_table(src, dt, "damage")
@@ -225,15 +240,12 @@ def read_scenario(path: str | Path) -> Scenario:
             raise src.fail(f"duration_s = {duration:g}: above the limit of {limit:g} s (set "
                            f"{ENV['max_duration_s']} to raise it)", "simulation",
                            "duration_s")  # fmt: skip
-    truth_rate = _positive(src, sim, "truth_rate_hz", "simulation", default=100.0)
-    if truth_rate > MAX_RATE_HZ:
-        raise src.fail(f"truth_rate_hz = {truth_rate:g}: expected at most {MAX_RATE_HZ:g} Hz "
-                       "(RK4 on this model is converged far below)", "simulation",
-                       "truth_rate_hz")  # fmt: skip
+    truth_rate = _ranged(src, sim, "truth_rate_hz", MIN_TRUTH_RATE_HZ, MAX_RATE_HZ,
+                         "simulation", default=100.0)  # fmt: skip
 
     sens = src.get(d, "sensors", dict, default={})
     src.check_keys(sens, _SENS, "sensors")
-    rate = _positive(src, sens, "rate_hz", "sensors", default=20.0)
+    rate = _ranged(src, sens, "rate_hz", 0.1, MAX_RATE_HZ, "sensors", default=20.0)
     if rate > truth_rate:
         raise src.fail(
             f"measurement rate {rate:g} Hz is above the truth rate {truth_rate:g} Hz",
@@ -251,17 +263,22 @@ def read_scenario(path: str | Path) -> Scenario:
     sigma = SensorConfig().sigma
     if "sigma" in sens:
         sg = src.get(sens, "sigma", list, "sensors")
-        if len(sg) != 9 or not all(isinstance(v, int | float) and v > 0 for v in sg):
-            raise src.fail("sigma: expected 9 positive numbers (SI units)", "sensors", "sigma")
+        ok = all(isinstance(v, int | float) and not isinstance(v, bool) and 0 < v < 1e6
+                 for v in sg)  # fmt: skip
+        if len(sg) != 9 or not ok:
+            raise src.fail("sigma: expected 9 positive finite numbers below 1e6 (SI units)",
+                           "sensors", "sigma")  # fmt: skip
         sigma = tuple(float(v) for v in sg)
 
     filt_t = src.get(d, "filter", list, default=[])
     filters = tuple(_filter(src, f, i, rings) for i, f in enumerate(filt_t))
     labels = [f.label for f in filters]
-    if len(set(labels)) != len(labels):
-        raise src.fail(f"filter labels must be unique, got {labels}", "filter")
+    for i, label in enumerate(labels):
+        if label in labels[:i]:
+            raise src.fail(f"filter label {label!r} is used twice (labels name the estimates' "
+                           "files): give each [[filter]] its own label", "filter", i)  # fmt: skip
     if filters and damage is None:
-        raise src.fail("estimators need a [damage] table (the damage location)", "filter")
+        raise src.fail("estimators need a [damage] table (the damage location)", "filter", 0)
 
     sixdof = None
     if "sixdof" in d:
@@ -286,11 +303,18 @@ def read_scenario(path: str | Path) -> Scenario:
             raise src.fail("wing_areal_mass_kgpm2 is set but mass_loss is false",
                            "sixdof", "wing_areal_mass_kgpm2")  # fmt: skip
         areal = _positive(src, sx, "wing_areal_mass_kgpm2", "sixdof", default=WING_AREAL_MASS)
+        if speed is None:
+            raise src.fail("six-DOF scenarios need speed_mps or speed_kt (the trim speed), "
+                           "not trim_speed", "initial")  # fmt: skip
+        model = src.get(sx, "aircraft", str, "sixdof", default="transport")
+        if not _NAME.fullmatch(model) or not (aircraft_dir() / model / f"{model}.xml").is_file():
+            raise src.fail(f"aircraft = {model!r}: no JSBSim model aircraft/{model}/{model}.xml "
+                           "among the built-in aircraft", "sixdof", "aircraft")  # fmt: skip
         sixdof = SixDofSpec(
-            aircraft=src.get(sx, "aircraft", str, "sixdof", default="transport"),
+            aircraft=model,
             dt=dt6,
             lag_fix=src.get(sx, "lag_fix", bool, "sixdof", default=True),
-            ramp=_nonneg(src, sx, "ramp_s", "sixdof", default=0.0),
+            ramp=_ranged(src, sx, "ramp_s", 0.0, 1e4, "sixdof", default=0.0),
             filter_inputs=fi,
             filter_controls=fcn,
             areal_mass=areal if mass_loss else 0.0,
@@ -385,6 +409,15 @@ def _positive(src, t, key, *p, default=...):
     return v
 
 
+def _ranged(src, t, key, lo, hi, *p, default=...):
+    v = _num(src, t, key, *p, default=default)
+    if v is default and default is not ...:
+        return v
+    if not lo <= v <= hi:
+        raise src.fail(f"{key} = {v:g}: expected {lo:g}..{hi:g}", *p, key)
+    return v
+
+
 def _nonneg(src, t, key, *p, default=...):
     v = _num(src, t, key, *p, default=default)
     if v < 0:
@@ -393,6 +426,24 @@ def _nonneg(src, t, key, *p, default=...):
 
 
 def _channel(src, t, *p, angle: bool) -> Channel:
+    """One input channel; its largest excursion |base| + Σ|amplitude| + Σ|step| stays within
+    the channel's limit (:data:`INPUT_LIMITS_DEG`; throttle 0..1.5)."""
+    channel = _channel_table(src, t, *p, angle=angle)
+    reach = abs(channel.base) + sum(abs(s.amplitude) for s in channel.sinusoids)
+    reach += sum(abs(s.size) for s in channel.steps)
+    name = p[-1]
+    if angle:
+        limit = INPUT_LIMITS_DEG.get(name, 80.0)
+        if math.degrees(reach) > limit:
+            raise src.fail(f"the {name} channel reaches {math.degrees(reach):.1f} deg: expected "
+                           f"at most {limit:g} deg (base + amplitudes + steps)", *p)  # fmt: skip
+    elif reach > 1.5:
+        raise src.fail(f"the {name} channel reaches {reach:g}: expected at most 1.5 "
+                       "(base + amplitudes + steps)", *p)  # fmt: skip
+    return channel
+
+
+def _channel_table(src, t, *p, angle: bool) -> Channel:
     if not isinstance(t, dict):
         raise src.fail("expected a table", *p)
     src.check_keys(t, _CHANNEL, *p)
@@ -411,9 +462,9 @@ def _channel(src, t, *p, angle: bool) -> Channel:
         sines.append(
             Sinusoid(
                 _num(src, s, akey, *q) * scale,
-                _positive(src, s, "period_s", *q),
+                _ranged(src, s, "period_s", 1e-3, 1e7, *q),
                 math.radians(_num(src, s, "phase_deg", *q, default=0.0)),
-                _nonneg(src, s, "start_s", *q, default=0.0),
+                _ranged(src, s, "start_s", 0.0, 1e7, *q, default=0.0),
             )
         )
     steps = []
@@ -423,7 +474,8 @@ def _channel(src, t, *p, angle: bool) -> Channel:
             raise src.fail("each step is an inline table", *p, "steps")
         src.check_keys(s, _STEP, *p)
         skey = "size_deg" if angle else "size"
-        steps.append(Step(_nonneg(src, s, "time_s", *q), _num(src, s, skey, *q) * scale))
+        steps.append(Step(_ranged(src, s, "time_s", 0.0, 1e7, *q),
+                          _num(src, s, skey, *q) * scale))  # fmt: skip
     return Channel(base, tuple(sines), tuple(steps))
 
 
@@ -443,23 +495,26 @@ def _filter(src: TomlSource, f, i: int, rings_default: int) -> FilterSpec:
     base = DEFAULT_SETTINGS[form]  # the formulation's defaults, any key overridden
     settings = replace(
         base,
-        q_param=_nonneg(src, f, "q_param", *p, default=base.q_param),
-        leakage=_nonneg(src, f, "leakage", *p, default=base.leakage),
+        q_param=_ranged(src, f, "q_param", 0.0, 1e6, *p, default=base.q_param),
+        leakage=_ranged(src, f, "leakage", 0.0, 1e3, *p, default=base.leakage),
         sigma0_param=(
-            _positive(src, f, "sigma0_param", *p) if "sigma0_param" in f else base.sigma0_param
+            _ranged(src, f, "sigma0_param", 1e-9, 1e6, *p)
+            if "sigma0_param" in f
+            else base.sigma0_param
         ),
         substeps=src.get(f, "substeps", int, *p, default=base.substeps),
-        nis_limit=_positive(src, f, "nis_limit", *p, default=base.nis_limit),
+        nis_limit=_ranged(src, f, "nis_limit", 1e-3, 1e12, *p, default=base.nis_limit),
     )
-    if settings.substeps < 1:
-        raise src.fail("substeps must be >= 1", *p, "substeps")
+    if not 1 <= settings.substeps <= MAX_SUBSTEPS:
+        raise src.fail(f"substeps = {settings.substeps}: expected 1..{MAX_SUBSTEPS}", *p,
+                       "substeps")  # fmt: skip
     rings = src.get(f, "rings", int, *p, default=rings_default)
-    if rings < 1:
-        raise src.fail(f"rings = {rings}: expected >= 1", *p, "rings")
+    if not 1 <= rings <= MAX_RINGS:
+        raise src.fail(f"rings = {rings}: expected 1..{MAX_RINGS}", *p, "rings")
     sweeps = src.get(f, "sweeps", int, *p, default=0)
-    if sweeps < 0:
-        raise src.fail(f"sweeps = {sweeps}: expected >= 0", *p, "sweeps")
-    theta0 = _nonneg(src, f, "theta0", *p, default=0.0)
+    if not 0 <= sweeps <= MAX_SWEEPS:
+        raise src.fail(f"sweeps = {sweeps}: expected 0..{MAX_SWEEPS}", *p, "sweeps")
+    theta0 = _ranged(src, f, "theta0", 0.0, 1e6, *p, default=0.0)
     if form != "F2" and "theta0" in f:
         raise src.fail("theta0 applies to F2 only", *p, "theta0")
     return FilterSpec(

@@ -169,6 +169,38 @@ def finite(value: float, what: str, source: str | None, line: int | None) -> flo
 MAX_LENGTH = 1e5
 
 
+MAX_COUNT = 100_000  # panels along one direction of one surface
+MAX_SPACING = 3.0  # AVL's spacing parameters run from -3 to 3 (equal, cosine, sine, -sine)
+
+
+def _check_extras(surf: Surface, src: str | None) -> None:
+    """Counts, spacing parameters, incidences and the mirror plane of one surface."""
+    where = f"surface {surf.name!r}"
+    counts = [("Nchord", surf.n_chord, surf.line), ("Nspan", surf.n_span, surf.line)]
+    counts += [("Nspan", sec.n_span, sec.line) for sec in surf.sections]
+    for name, n, line in counts:
+        if n is not None and n > MAX_COUNT:
+            raise GeometryError(f"{where}: {name} = {n}, expected at most {MAX_COUNT}", src, line)
+    spacings = [("Cspace", surf.c_space, surf.line), ("Sspace", surf.s_space, surf.line)]
+    spacings += [("Sspace", sec.s_space, sec.line) for sec in surf.sections]
+    for name, v, line in spacings:
+        if v is not None and not abs(v) <= MAX_SPACING:
+            raise GeometryError(f"{where}: {name} = {v:g}, expected -3..3 (AVL's spacing "
+                                "parameter)", src, line)  # fmt: skip
+    for i, sec in enumerate(surf.sections):
+        if not abs(sec.incidence) <= math.pi / 2:
+            raise GeometryError(f"{where} section {i + 1}: incidence "
+                                f"{math.degrees(sec.incidence):g} deg, expected -90..90 deg",
+                                src, sec.line)  # fmt: skip
+    if surf.y_duplicate is not None:
+        ys = [sec.le[1] for sec in surf.sections]
+        tol = 1e-9 * max(1.0, max(abs(y) for y in ys))
+        if min(ys) < surf.y_duplicate - tol and max(ys) > surf.y_duplicate + tol:
+            raise GeometryError(f"{where} crosses its mirror plane y = {surf.y_duplicate:g} "
+                                f"(sections from y = {min(ys):g} to {max(ys):g}): its image "
+                                "would overlap it", src, surf.line)  # fmt: skip
+
+
 def validate_geometry(geom: Geometry) -> None:
     """Check the physical sense of a geometry; raise GeometryError naming the place."""
     src = geom.source
@@ -229,3 +261,4 @@ def validate_geometry(geom: Geometry) -> None:
             raise GeometryError(
                 f"surface {surf.name!r}: Nspan = {surf.n_span}, expected >= 1", src, surf.line
             )
+        _check_extras(surf, src)

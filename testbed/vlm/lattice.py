@@ -25,6 +25,7 @@ Discretisation (as AVL does it, so results compare panel for panel):
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -475,7 +476,8 @@ def panel_count(geom: Geometry) -> int:
 def solver_bytes(n_panels: int) -> float:
     """Memory the solver needs for an n-panel lattice (bytes): about eight n × n double
     matrices (normalwash, induced velocities ×3, LU, inverse, its induced field)."""
-    return 8.0 * 8.0 * float(n_panels) ** 2
+    n = float(n_panels)
+    return 64.0 * n * n if n < 1e100 else math.inf
 
 
 def build_lattice(geom: Geometry, limits: Limits | None = None) -> Lattice:
