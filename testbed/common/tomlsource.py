@@ -24,6 +24,8 @@ _HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\"' ]+?)\s*\]\]?\s*(#.*)?$")
 _KEY = re.compile(r"^\s*([A-Za-z0-9_\-]+|\"[^\"]*\")\s*=")
 
 Path_ = tuple[str | int, ...]
+# TOML's words for the Python types tomllib gives
+_KIND_NAMES = {dict: "a table", list: "an array"}
 
 
 @dataclass
@@ -91,12 +93,11 @@ class TomlSource:
             ok = True
             value = float(value)
         if not ok:
-            names = " or ".join(k.__name__ for k in kinds)
-            raise self.fail(
-                f"key {key!r} = {value!r}: expected {names}, got {type(value).__name__}",
-                *path,
-                key,
-            )
+            names = " or ".join(_KIND_NAMES.get(k, k.__name__) for k in kinds)
+            shown = repr(value)
+            shown = shown if len(shown) <= 60 else shown[:57] + "..."
+            got = _KIND_NAMES.get(type(value), type(value).__name__)
+            raise self.fail(f"key {key!r} = {shown}: expected {names}, got {got}", *path, key)
         return value
 
 

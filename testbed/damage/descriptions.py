@@ -160,8 +160,9 @@ class Hole:
                 f"hole centre (strip {self.centre_strip}, chordwise {self.centre_chord}) lies "
                 f"outside {self.surface!r} {self.side}: strips 1..{n_s}, chordwise 1..{n_c}"
             )
-        if not self.size > 0 or not self.aspect > 0:
-            raise DamageError("hole size and aspect must be positive")
+        if not self.size > 0 or not 0.01 <= self.aspect <= 100.0:
+            raise DamageError(f"hole size {self.size:g} and aspect {self.aspect:g}: expected a "
+                              "positive size and an aspect of 0.01..100")  # fmt: skip
         s_idx, c_idx = np.meshgrid(np.arange(1, n_s + 1), np.arange(1, n_c + 1), indexing="ij")
         ds = s_idx - self.centre_strip
         dc = c_idx - self.centre_chord
