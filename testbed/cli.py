@@ -344,16 +344,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        with warnings.catch_warnings(record=True) as caught:
+        with warnings.catch_warnings():
             warnings.simplefilter("always", InputWarning)
-            try:
-                return COMMANDS[args.command](args)
-            finally:
-                for w in caught:
-                    if issubclass(w.category, InputWarning):
-                        print(f"testbed {args.command}: warning: {w.message}", file=sys.stderr)
-                    else:
-                        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+            shown = warnings.showwarning
+
+            def show(message, category, filename, lineno, file=None, line=None):
+                if issubclass(category, InputWarning):
+                    print(f"testbed {args.command}: warning: {message}", file=sys.stderr)
+                else:
+                    shown(message, category, filename, lineno, file, line)
+
+            warnings.showwarning = show  # restored when the block ends
+            return COMMANDS[args.command](args)
     except InputError as exc:
         print(f"testbed {args.command}: error: {exc}", file=sys.stderr)
         return 2

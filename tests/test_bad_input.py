@@ -78,6 +78,15 @@ GEOMETRY = [
     ("onesection.avl", WING_AVL[: WING_AVL.rindex("SECTION")], "expected at least 2"),
     ("mach2.avl", edit(WING_AVL, "#Mach\n0.0", "#Mach\n2.0"), "Mach"),
     ("wrong.txt", WING_TOML, "extension"),
+    # two coincident surfaces: a singular system, refused as a non-finite solution (the
+    # solver's warnings must not pile up: they once took the run to 5 GiB)
+    ("twice.toml", WING_TOML + WING_TOML[WING_TOML.index("[[surface]]") :], "not finite"),
+    (
+        "mirrorcross.toml",
+        edit(WING_TOML, "mirror_y = 0.0", "mirror_y = 5.0"),
+        "crosses its mirror plane",
+    ),
+    ("spacing.avl", edit(WING_AVL, "5        0.0", "5        7.0"), "-3..3"),
 ]
 
 
@@ -221,6 +230,7 @@ def test_six_dof_keys(capsys, tmp_path):
         ('filter_inputs = "measured"', 'filter_inputs = "measured"\nalpha_limits_deg = [5, 1]',
          "alpha_limits_deg"),
         ("dt_s = 0.008333333333333333", "dt_s = 1e-9", "dt_s"),
+        ("mass_kg = 45941.0", "mass_kg = 1.0", "weighs 45941 kg"),
     ):  # fmt: skip
         path = tmp_path / "six.toml"
         path.write_text(edit(six, old, new))

@@ -129,9 +129,9 @@ class Record:
             m["rms_force_error_N"] = {
                 k: float(np.sqrt(np.mean(f[:, j] ** 2))) for j, k in enumerate("LDS")
             }
-            m["nis_mean"] = float(np.nanmean(a["nis"][1:])) if len(a["nis"]) > 1 else None
-            m["nees_state_mean"] = float(np.nanmean(a["nees"]))
-            m["nees_param_mean"] = float(np.nanmean(a["nees_p"]))
+            m["nis_mean"] = _finite_mean(a["nis"][1:])
+            m["nees_state_mean"] = _finite_mean(a["nees"])
+            m["nees_param_mean"] = _finite_mean(a["nees_p"])
             # steps where a covariance block was not positive definite (NEES undefined,
             # left out of the means above)
             m["nees_undefined_steps"] = int(np.isnan(a["nees"]).sum() + np.isnan(a["nees_p"]).sum())
@@ -171,6 +171,14 @@ def _converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float)
         return float(t[0])
     last = int(np.flatnonzero(outside)[-1])
     return None if last == len(t) - 1 else float(t[last + 1])
+
+
+def _finite_mean(values: list[float]) -> float | None:
+    """Mean of the finite values (None if there are none: e.g. a filter that diverged at
+    once)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else None
 
 
 def converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float):

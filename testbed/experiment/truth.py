@@ -49,6 +49,7 @@ from testbed.vlm.readers import load_geometry
 from testbed.vlm.system import FlightCondition, VLMSystem
 
 GAMMA_LIMIT = math.radians(85.0)  # the point-mass model is singular at |γ| = 90°
+MASS_TOLERANCE = 0.01  # the scenario's (filters') mass against the JSBSim model's
 
 POINT_MASS_COLUMNS = (
     ["t"] + [f"{n}_{u}" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)]
@@ -261,7 +262,12 @@ class SixDofTruth(Truth):
         aero = AirframeAero(system)
         ac = SixDofAircraft(JSBSimHost(spec.aircraft, dt=spec.dt, lag_fix=spec.lag_fix), aero)
         trim = ac.trim(scn.speed, scn.altitude, scn.gamma, scn.heading)
-        self.mass_before = ac.host.mass_properties()
+        self.mass_before = ac.host.mass_properties()  # valid once JSBSim ran its IC
+        model_mass = self.mass_before["mass_kg"]
+        if abs(scn.mass - model_mass) > MASS_TOLERANCE * model_mass:
+            raise InputError(f"[aircraft] mass_kg = {scn.mass:g}, but the JSBSim model "
+                             f"{spec.aircraft!r} weighs {model_mass:.0f} kg: the filters' "
+                             "model would fly another aircraft", scn.source)  # fmt: skip
         if damage is not None:
             ac.set_damage(damage.removed, scn.damage_onset, spec.ramp, spec.areal_mass)
         self.loop = InnerLoop(ac.effectiveness(trim), trim.deflections)
