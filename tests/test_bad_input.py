@@ -78,7 +78,7 @@ GEOMETRY = [
     ("onesection.avl", WING_AVL[: WING_AVL.rindex("SECTION")], "expected at least 2"),
     ("mach2.avl", edit(WING_AVL, "#Mach\n0.0", "#Mach\n2.0"), "Mach"),
     ("wrong.txt", WING_TOML, "extension"),
-    # two coincident surfaces: a singular system, refused as a non-finite solution (the
+    # two coincident surfaces: a singular system, refused when factorised (the
     # solver's warnings must not pile up: they once took the run to 5 GiB)
     ("twice.toml", WING_TOML + WING_TOML[WING_TOML.index("[[surface]]") :], "not finite"),
     (

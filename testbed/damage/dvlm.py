@@ -31,7 +31,7 @@ import scipy.linalg as sla
 
 from testbed.common.errors import InputError
 from testbed.damage.neighbourhood import neighbourhood
-from testbed.vlm.system import CirculationBasis, FlightCondition, VLMSystem
+from testbed.vlm.system import CirculationBasis, FlightCondition, VLMSystem, factorise
 
 METHODS = ("full", "dvlm", "exact")
 
@@ -59,7 +59,7 @@ def solve_full(system: VLMSystem, keep: np.ndarray, rhs: np.ndarray) -> np.ndarr
     if keep.all():
         out[:] = sla.lu_solve(system.lu, rhs, check_finite=False)
         return out
-    lu = sla.lu_factor(system.aic[np.ix_(idx, idx)], check_finite=False)
+    lu = factorise(system.aic[np.ix_(idx, idx)])
     out[idx] = sla.lu_solve(lu, rhs[idx], check_finite=False)
     return out
 
@@ -111,7 +111,7 @@ def solve_dvlm(
     a = system.aic
     kept = np.flatnonzero(keep)
     others = np.flatnonzero(keep & ~group3)
-    lu3 = sla.lu_factor(a[np.ix_(i3, i3)], check_finite=False)
+    lu3 = factorise(a[np.ix_(i3, i3)])
 
     def solve_group3() -> None:
         g[i3] = sla.lu_solve(lu3, rhs[i3] - a[np.ix_(i3, others)] @ g[others], check_finite=False)
@@ -121,7 +121,7 @@ def solve_dvlm(
         strips = system.lattice.strip[kept]
         blocks = [kept[strips == s] for s in np.unique(strips)]
         rows = [a[np.ix_(p, kept)] for p in blocks]
-        lus = [sla.lu_factor(a[np.ix_(p, p)], check_finite=False) for p in blocks]
+        lus = [factorise(a[np.ix_(p, p)]) for p in blocks]
         for _ in range(sweeps):
             for p, row, lu in zip(blocks, rows, lus, strict=True):
                 g[p] += sla.lu_solve(lu, rhs[p] - row @ g[kept], check_finite=False)

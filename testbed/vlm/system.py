@@ -23,6 +23,7 @@ stability/wind axes, about the reference point.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -277,7 +278,7 @@ class VLMSystem:
     @cached_property
     def lu(self) -> tuple[np.ndarray, np.ndarray]:
         """LU factors of the undamaged influence matrix."""
-        return sla.lu_factor(self.aic, check_finite=False)
+        return factorise(self.aic, self.lattice.geometry.source)
 
     @cached_property
     def inverse(self) -> np.ndarray:
@@ -310,7 +311,7 @@ class VLMSystem:
         if keep.all():
             lu = self.lu
         else:
-            lu = sla.lu_factor(self.aic[np.ix_(idx, idx)], check_finite=False)
+            lu = factorise(self.aic[np.ix_(idx, idx)], self.lattice.geometry.source)
         g = np.zeros((self.n, self.nz))
         g[idx] = sla.lu_solve(lu, self.rhs[idx], check_finite=False)
         return self.basis_from_G(keep, g, "full")
@@ -589,6 +590,23 @@ class VLMSystem:
         cy = -2.0 * (gs * dz).sum() / self.sref
         cd = (gs * (dz * vys - dy * vzs)).sum() / self.sref
         return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}
+
+
+def factorise(matrix: np.ndarray, source: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """LU factors of an influence matrix (or a principal sub-matrix); GeometryError if it
+    is singular — coincident or overlapping panels make two rows equal — instead of
+    solutions full of inf and NaN."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sla.LinAlgWarning)
+        lu, piv = sla.lu_factor(matrix, check_finite=False)
+    pivots = np.abs(np.diagonal(lu))
+    if pivots.size and not (np.all(np.isfinite(pivots)) and pivots.min() > 0.0):
+        raise GeometryError(
+            "the influence matrix is singular: coincident or overlapping panels (a surface "
+            "defined twice, or crossing another)",
+            source,
+        )
+    return lu, piv
 
 
 # -- compiled kernels: the filters evaluate these twice per step each, where numpy's
