@@ -80,7 +80,7 @@ GEOMETRY = [
     ("wrong.txt", WING_TOML, "extension"),
     # two coincident surfaces: a singular system, refused when factorised (the
     # solver's warnings must not pile up: they once took the run to 5 GiB)
-    ("twice.toml", WING_TOML + WING_TOML[WING_TOML.index("[[surface]]") :], "not finite"),
+    ("twice.toml", WING_TOML + WING_TOML[WING_TOML.index("[[surface]]") :], "singular"),
     (
         "mirrorcross.toml",
         edit(WING_TOML, "mirror_y = 0.0", "mirror_y = 5.0"),
