@@ -11,6 +11,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -340,9 +341,32 @@ EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
 EXIT_STATUS = {"completed": 0, "no_trim": 2}
 
 
+_NEGATIVE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.IGNORECASE)
+
+
+def _attach_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--alpha -1e-3`` as ``--alpha=-1e-3``: argparse takes a negative number with an
+    exponent for an option and reports "expected one argument"."""
+    takes_value = {
+        opt
+        for sub in parser._subparsers._group_actions[0].choices.values()  # noqa: SLF001
+        for action in sub._actions  # noqa: SLF001
+        if action.nargs != 0
+        for opt in action.option_strings
+    }
+    out: list[str] = []
+    for a in argv:
+        if out and out[-1] in takes_value and _NEGATIVE.match(a):
+            out[-1] = f"{out[-1]}={a}"
+        else:
+            out.append(a)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(_attach_negative_values(parser, argv))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", InputWarning)
@@ -363,11 +387,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"testbed {args.command}: error: out of memory (docs/limits.md: the size "
               "limits and how to lower them)", file=sys.stderr)  # fmt: skip
         return 2
-    except BrokenPipeError:
+    except BrokenPipeError:  # before OSError: a closed pipe is not an error
         # the pipe's reader closed early: stop quietly, as a C tool killed by SIGPIPE would
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except OSError as exc:  # e.g. a full disk or a stdout that cannot be written
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"testbed {args.command}: error: cannot write{where}: {exc.strerror or exc}",
+              file=sys.stderr)  # fmt: skip
+        return 2
 
 
 if __name__ == "__main__":

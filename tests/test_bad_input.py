@@ -87,6 +87,17 @@ GEOMETRY = [
         "crosses its mirror plane",
     ),
     ("spacing.avl", edit(WING_AVL, "5        0.0", "5        7.0"), "-3..3"),
+    (
+        "zerowidth.toml",
+        edit(WING_TOML, "le_m = [7.747733, 14.44, 0.0]", "le_m = [7.747733, 1e-7, 0.0]"),
+        "same spanwise station",
+    ),
+    (
+        "negscale.toml",
+        edit(WING_TOML, "mirror_y = 0.0", "mirror_y = 0.0\nscale = [-1, 1, 1]"),
+        "positive factors",
+    ),
+    ("negscale.avl", edit(WING_AVL, "YDUPLICATE", "SCALE\n-1 1 1\nYDUPLICATE"), "positive factors"),
 ]
 
 
@@ -132,6 +143,7 @@ AERO_OPTIONS = [
     (["--control", "aileron"], "NAME=DEG"),
     (["--control", "=3"], "empty control name"),
     (["--method", "magic"], "--method"),
+    (["--qc2v", "-1e300"], "-1..1"),  # a negative number with an exponent, as a value
 ]
 
 
@@ -161,6 +173,31 @@ def test_control_that_moves_no_panel(capsys, tmp_path):
     assert code == 2 and "'flap' moves no panel" in err and "Traceback" not in err
 
 
+def test_control_hinged_at_the_trailing_edge_moves_nothing(capsys, tmp_path):
+    text = edit(
+        WING_AVL,
+        "0.0       0.0    0.0   5.796  0.0   20     0.0\n",
+        "0.0       0.0    0.0   5.796  0.0   20     0.0\nCONTROL\nflap 1.0 1.0 0 0 0 1\n",
+    )
+    text = text + "CONTROL\nflap 1.0 1.0 0 0 0 1\n"
+    path = tmp_path / "hinge1.avl"
+    path.write_text(text)
+    code, out, err = cli(capsys, "aero", path, "--control", "flap=10")
+    assert code == 2 and "'flap' moves no panel" in err
+
+
+def test_negative_values_with_exponents_are_values(capsys):
+    code, out, _ = cli(capsys, "aero", "paper-wing", "--alpha", "-1e1", "--json")
+    assert code == 0 and json.loads(out)["alpha_deg"] == -10.0
+
+
+def test_unwritable_standard_output():
+    run = subprocess.run(f"{sys.executable} -m testbed panels paper-wing > /dev/full",
+                         shell=True, capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+    assert run.returncode == 2 and "cannot write" in run.stderr
+    assert "Traceback" not in run.stderr
+
+
 def test_empty_and_missing_geometry_paths(capsys, tmp_path):
     for arg, words in (("", "empty path"), (tmp_path / "none.toml", "not found"),
                        (tmp_path, "folder"), ("no-such-wing", "built-in")):  # fmt: skip
@@ -181,7 +218,7 @@ SCENARIOS = [
     ('throttle = "level"', "throttle = 1.5", "0..1"),
     ("rate_hz = 20.0", "rate_hz = 30.0", "whole multiple"),
     ("rate_hz = 20.0", "rate_hz = 200.0", "above the truth rate"),
-    ("[sensors]", "[sensors]\nsigma = [1, 2]", "9 positive finite numbers"),
+    ("[sensors]", "[sensors]\nsigma = [1, 2]", "9 numbers from 1e-9 to 1e6"),
     ("[sensors]", "[sensor]", "unknown key 'sensor'"),
     ('geometry = "paper-wing"', 'geometry = "nowhere.toml"', "no such file"),
     ('geometry = "paper-wing"', 'geometry = ""', "empty"),
@@ -231,10 +268,12 @@ def test_six_dof_keys(capsys, tmp_path):
          "alpha_limits_deg"),
         ("dt_s = 0.008333333333333333", "dt_s = 1e-9", "dt_s"),
         ("mass_kg = 45941.0", "mass_kg = 1.0", "weighs 45941 kg"),
+        ("altitude_m = 3000.0", "altitude_m = 0.0", "on the ground"),
+        ("gamma_deg = 0.0", "gamma_deg = 60.0", "gamma 60 deg"),
     ):  # fmt: skip
         path = tmp_path / "six.toml"
         path.write_text(edit(six, old, new))
-        code, out, err = cli(capsys, "run", path, "--quiet")
+        code, out, err = cli(capsys, "run", path, "--quiet", "--out", tmp_path / "o")
         assert code == 2 and words in err and "six.toml" in err and "Traceback" not in err
 
 
@@ -258,6 +297,7 @@ def test_bad_run_options(capsys, tmp_path):
         (["--duration", "0"], "--duration"),
         (["--duration", "1e12"], "--duration"),
         (["--duration", "5000"], "TESTBED_MAX_DURATION_S"),
+        (["--duration", "3600"], "the limit is 600 s"),
         (["--seed", "-1"], "--seed"),
         (["--seed", "1.5"], "--seed"),
     ]

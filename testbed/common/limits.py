@@ -27,8 +27,8 @@ class Limits:
     tables, in memory and on disk (MiB); max_duration_s: simulated time of one run (s)."""
 
     max_memory_gb: float = 4.0
-    max_log_mb: float = 500.0
-    max_duration_s: float = 3600.0
+    max_log_mb: float = 100.0
+    max_duration_s: float = 600.0
 
     @classmethod
     def from_env(cls) -> Limits:

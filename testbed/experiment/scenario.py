@@ -37,6 +37,7 @@ from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, inform
 from testbed.flight.pointmass import phugoid_period
 
 MAX_RATE_HZ = 10_000.0  # truth rates (and 1/dt) above this are a typo, not a model
+MIN_SIXDOF_ALTITUDE = 100.0  # m: JSBSim's terrain is at 0 m and the gear hangs below the CG
 MIN_TRUTH_RATE_HZ = 10.0  # RK4 on the path dynamics is converged well above this
 SPEED_RANGE = (10.0, 400.0)  # m/s: the incompressible lattice's range (Mach < ~1.2 at sea level)
 MAX_RINGS, MAX_SWEEPS, MAX_SUBSTEPS = 100, 1000, 1000
@@ -263,11 +264,11 @@ def read_scenario(path: str | Path) -> Scenario:
     sigma = SensorConfig().sigma
     if "sigma" in sens:
         sg = src.get(sens, "sigma", list, "sensors")
-        ok = all(isinstance(v, int | float) and not isinstance(v, bool) and 0 < v < 1e6
+        ok = all(isinstance(v, int | float) and not isinstance(v, bool) and 1e-9 <= v < 1e6
                  for v in sg)  # fmt: skip
         if len(sg) != 9 or not ok:
-            raise src.fail("sigma: expected 9 positive finite numbers below 1e6 (SI units)",
-                           "sensors", "sigma")  # fmt: skip
+            raise src.fail("sigma: expected 9 numbers from 1e-9 to 1e6 (SI units)", "sensors",
+                           "sigma")  # fmt: skip
         sigma = tuple(float(v) for v in sg)
 
     filt_t = src.get(d, "filter", list, default=[])
@@ -302,10 +303,15 @@ def read_scenario(path: str | Path) -> Scenario:
         if not mass_loss and "wing_areal_mass_kgpm2" in sx:
             raise src.fail("wing_areal_mass_kgpm2 is set but mass_loss is false",
                            "sixdof", "wing_areal_mass_kgpm2")  # fmt: skip
-        areal = _positive(src, sx, "wing_areal_mass_kgpm2", "sixdof", default=WING_AREAL_MASS)
+        areal = _ranged(src, sx, "wing_areal_mass_kgpm2", 1.0, 1000.0, "sixdof",
+                        default=WING_AREAL_MASS)  # fmt: skip
         if speed is None:
             raise src.fail("six-DOF scenarios need speed_mps or speed_kt (the trim speed), "
                            "not trim_speed", "initial")  # fmt: skip
+        if altitude < MIN_SIXDOF_ALTITUDE:
+            raise src.fail(f"altitude_m = {altitude:g}: the six-DOF aircraft flies from "
+                           f"{MIN_SIXDOF_ALTITUDE:g} m up (lower, its gear is on the ground, at "
+                           "0 m)", "initial", "altitude_m")  # fmt: skip
         model = src.get(sx, "aircraft", str, "sixdof", default="transport")
         if not _NAME.fullmatch(model) or not (aircraft_dir() / model / f"{model}.xml").is_file():
             raise src.fail(f"aircraft = {model!r}: no JSBSim model aircraft/{model}/{model}.xml "

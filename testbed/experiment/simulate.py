@@ -165,8 +165,8 @@ def simulate(
         # the truth first: a scenario that does not fit its lattice fails before any file
         try:
             truth = make_truth(scn)
-        except TrimError as exc:
-            truth, no_trim = None, str(exc)
+        except TrimError as exc:  # the scenario asks for a condition that has no trim
+            truth, no_trim = None, f"{scn.source}: {exc}" if scn.source else str(exc)
         else:
             duration_check(scn, truth, lim)
         sink_list = list(sinks or [])

@@ -161,7 +161,7 @@ class SixDofAircraft:
         res = float(np.max(np.abs(residual(sol.x)))) if sol.success else math.inf
         self.override = None
         alpha, throttle = float(sol.x[0]), float(sol.x[1])
-        where = f"no trim at {speed:.1f} m/s, {altitude:.0f} m"
+        where = f"no trim at {speed:.1f} m/s, {altitude:.0f} m, gamma {math.degrees(gamma):g} deg"
         found = f"alpha {math.degrees(alpha):.2f} deg, throttle {throttle:.3f}"
         if not sol.success or res > 1e-4:
             raise TrimError(f"{where}: the solver did not converge ({sol.message.rstrip('.')};"

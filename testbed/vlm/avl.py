@@ -230,7 +230,11 @@ class _Parser:
             if kw == "YDUPLICATE":
                 (draft.y_duplicate,), _ = self.numbers("YDUPLICATE value", 1, 1, "Ydupl")
             elif kw == "SCALE":
-                v, _ = self.numbers("SCALE values", 3, 3, "Xscale Yscale Zscale")
+                v, line = self.numbers("SCALE values", 3, 3, "Xscale Yscale Zscale")
+                if not all(0.0 < f < 1e6 for f in v):
+                    raise self.error(f"SCALE {v[0]:g} {v[1]:g} {v[2]:g}: expected positive "
+                                     "factors (a negative one would mirror the surface: use "
+                                     "YDUPLICATE)", line)  # fmt: skip
                 draft.scale = (v[0], v[1], v[2])
             elif kw == "TRANSLATE":
                 v, _ = self.numbers("TRANSLATE values", 3, 3, "dX dY dZ")

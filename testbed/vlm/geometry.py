@@ -187,6 +187,12 @@ def _check_extras(surf: Surface, src: str | None) -> None:
         if v is not None and not abs(v) <= MAX_SPACING:
             raise GeometryError(f"{where}: {name} = {v:g}, expected -3..3 (AVL's spacing "
                                 "parameter)", src, line)  # fmt: skip
+    for i, (a, b) in enumerate(zip(surf.sections, surf.sections[1:], strict=False)):
+        width = math.hypot(b.le[1] - a.le[1], b.le[2] - a.le[2])
+        if width < 1e-6 * max(a.chord, b.chord):
+            raise GeometryError(f"{where} sections {i + 1} and {i + 2} lie at the same spanwise "
+                                f"station (interval {width:g} wide for chords {a.chord:g}, "
+                                f"{b.chord:g}): a zero-width interval", src, b.line)  # fmt: skip
     for i, sec in enumerate(surf.sections):
         if not abs(sec.incidence) <= math.pi / 2:
             raise GeometryError(f"{where} section {i + 1}: incidence "

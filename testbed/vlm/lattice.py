@@ -116,7 +116,7 @@ class ControlPanels:
     @property
     def moves_any(self) -> bool:
         """False for a control that spans no panel (e.g. defined on a single section)."""
-        return bool(np.any(self.dnormal != 0.0))
+        return bool(np.abs(self.dnormal).max(initial=0.0) > 1e-9)  # per rad; moved: O(1)
 
 
 @dataclass(frozen=True)

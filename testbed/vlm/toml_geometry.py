@@ -111,6 +111,9 @@ def _surface(src: TomlSource, s: Any, i: int) -> Surface:
     if "spanwise" in s:
         n_span, s_space = _panels(src, src.get(s, "spanwise", dict, *p), *p, "spanwise")
     scale = _vec3(src, s, "scale", *p, default=(1.0, 1.0, 1.0))
+    if not all(0.0 < f < 1e6 for f in scale):
+        raise src.fail(f"scale = {list(scale)}: expected positive factors (a negative one "
+                       "would mirror the surface: use mirror_y)", *p, "scale")  # fmt: skip
     translate = _vec3(src, s, "translate", *p, default=(0.0, 0.0, 0.0))
     angle = math.radians(_num(src, s, "angle_deg", *p, default=0.0))
     mirror = _num(src, s, "mirror_y", *p, default=None)
