@@ -88,7 +88,18 @@ _RATE = bounded(-1.0, 1.0, "non-dimensional rate; 1 means a tip speed of V from 
 _SEED = count(2**63 - 1, "a noise seed")
 _RINGS = count(100, "neighbourhood rings")
 _SWEEPS = count(1000, "smoothing sweeps: each is a pass over the whole lattice")
-_DURATION = bounded(1e-3, 1e7, "seconds of flight; run-time limits: docs/limits.md")
+
+
+def _duration(text: str) -> float:
+    """A run length, s: positive and within the duration limit (docs/limits.md)."""
+    from testbed.common.limits import ENV, Limits
+
+    limit = Limits.from_env().max_duration_s
+    return bounded(1e-3, limit, f"seconds of flight; set {ENV['max_duration_s']} to raise the "
+                   "limit")(text)  # fmt: skip
+
+
+_DURATION = _duration
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -392,10 +403,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
-    except OSError as exc:  # e.g. a full disk or a stdout that cannot be written
-        where = f" {exc.filename}" if exc.filename else ""
-        print(f"testbed {args.command}: error: cannot write{where}: {exc.strerror or exc}",
-              file=sys.stderr)  # fmt: skip
+    except OSError as exc:  # e.g. a full disk, an unwritable stdout, a deleted folder
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"testbed {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 2
 
 

@@ -194,7 +194,7 @@ def test_negative_values_with_exponents_are_values(capsys):
 def test_unwritable_standard_output():
     run = subprocess.run(f"{sys.executable} -m testbed panels paper-wing > /dev/full",
                          shell=True, capture_output=True, text=True, cwd=ROOT)  # fmt: skip
-    assert run.returncode == 2 and "cannot write" in run.stderr
+    assert run.returncode == 2 and "No space left on device" in run.stderr
     assert "Traceback" not in run.stderr
 
 
@@ -297,7 +297,7 @@ def test_bad_run_options(capsys, tmp_path):
         (["--duration", "0"], "--duration"),
         (["--duration", "1e12"], "--duration"),
         (["--duration", "5000"], "TESTBED_MAX_DURATION_S"),
-        (["--duration", "3600"], "the limit is 600 s"),
+        (["--duration", "3600"], "0.001..600"),
         (["--seed", "-1"], "--seed"),
         (["--seed", "1.5"], "--seed"),
     ]

@@ -264,12 +264,16 @@ def _side_grid(lattice: Lattice, surface: str, side: str) -> tuple[np.ndarray, i
         if (side == "right") == right_is_orig:
             return orig, orig.shape[0]
         return img[::-1], img.shape[0]
-    # unmirrored surface: it has the side its strips lie on
+    # unmirrored surface: it has the side its strips lie on (a fin on the plane of
+    # symmetry has no side: both names take it)
+    span_y = float(np.ptp(lattice.rc[grid.ravel(), 1]))
+    centred = abs(mid_y.mean()) <= 1e-6 * max(span_y, 1.0) or np.ptp(mid_y) <= 1e-9
     on_right = mid_y.mean() > 0
-    if (side == "right") != on_right:
+    if not centred and (side == "right") != on_right:
         raise DamageError(
             f"surface {surface!r} is not mirrored and lies on the "
-            f"{'right' if on_right else 'left'} side only"
+            f"{'right' if on_right else 'left'} side only: use side = "
+            f"{'right' if on_right else 'left'!r}"
         )
     # root = strip nearest the plane of symmetry
     if abs(mid_y[0]) <= abs(mid_y[-1]):

@@ -162,17 +162,6 @@ class Record:
         return out
 
 
-def _converge_time(t: np.ndarray, value: np.ndarray, target: float, band: float):
-    """First time after which |value − target| ≤ band for the rest of the run (None: never)."""
-    if len(t) == 0:
-        return None
-    outside = np.abs(value - target) > band
-    if not outside.any():
-        return float(t[0])
-    last = int(np.flatnonzero(outside)[-1])
-    return None if last == len(t) - 1 else float(t[last + 1])
-
-
 def _finite_mean(values: list[float]) -> float | None:
     """Mean of the finite values (None if there are none: e.g. a filter that diverged at
     once)."""

@@ -81,7 +81,7 @@ class _StopOnSignal:
 def log_megabytes(scn: Scenario, dt: float, duration: float, truth_columns: int) -> float:
     """The run's tables, estimated (MiB; ~16 bytes a value in memory or on disk)."""
     n_meas = duration * scn.sensors.rate_hz
-    est_cols = sum(30 if f.formulation == "F2" else 30 for f in scn.filters)
+    est_cols = 30 * len(scn.filters)  # an estimate row has 24-25 columns; a margin
     values = (duration / dt) * truth_columns + n_meas * (10 + est_cols)
     return 16.0 * values / 2**20
 
@@ -152,8 +152,8 @@ def simulate(
     """
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None:
-        if seed < 0:
-            raise InputError(f"seed {seed}: expected a whole number >= 0")
+        if not 0 <= seed < 2**63:
+            raise InputError(f"seed {seed}: expected a whole number 0 <= seed < 2**63")
         scn = scn.with_seed(seed)
     if duration is not None:
         if not duration > 0:
