@@ -320,7 +320,15 @@ class SixDofTruth(Truth):
     def _validity(self, t: float, s: HostState) -> tuple[str, str] | None:
         """(status, reason) if the aircraft left the envelope the lattice and the inner
         loop are meant for ([sixdof] limits) or the atmosphere's range, else None."""
-        spec, deg = self.spec, math.degrees
+        spec = self.spec
+        lo, hi = spec.alpha_limits
+        p, q, r = s.rates
+        rl, bl, sl = spec.rate_limit, spec.bank_limit, spec.beta_limit
+        if (H_MIN <= s.altitude <= H_MAX and -bl <= s.phi <= bl and lo <= s.alpha <= hi
+                and -sl <= s.beta <= sl and -rl <= p <= rl and -rl <= q <= rl
+                and -rl <= r <= rl):  # fmt: skip
+            return None  # the usual case, in one chained test (this runs every step)
+        deg = math.degrees
         at = f"at t = {t:.2f} s"
         if not H_MIN <= s.altitude <= H_MAX:
             return ("out_of_range", f"altitude {s.altitude:.0f} m {at}: outside the ISA "
@@ -328,7 +336,6 @@ class SixDofTruth(Truth):
         if abs(s.phi) > spec.bank_limit:
             return ("lost_control", f"bank {deg(s.phi):.1f} deg {at}: beyond "
                     f"±{deg(spec.bank_limit):g} deg")  # fmt: skip
-        lo, hi = spec.alpha_limits
         if not lo <= s.alpha <= hi:
             return ("lost_control", f"alpha {deg(s.alpha):.1f} deg {at}: outside "
                     f"{deg(lo):g}..{deg(hi):g} deg")  # fmt: skip
