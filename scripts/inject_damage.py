@@ -20,7 +20,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from testbed.cli import bounded, count, finite, nonempty_path
+from testbed.cli import bounded, count, duration_option, finite, nonempty_path
 from testbed.common.errors import DamageError, InputError
 from testbed.common.jsonio import dumps
 from testbed.damage.descriptions import Hole, TipLoss
@@ -83,17 +83,15 @@ def main() -> int:
     ap.add_argument("--mass-loss", type=bounded(1e-3, 1e4, "kg per m² of removed planform"),
                     nargs="?", const=WING_AREAL_MASS, metavar="KG_PER_M2",
                     help="the lost part's mass leaves too")  # fmt: skip
-    ap.add_argument("--rings", type=count(100, "neighbourhood rings"), default=2,
+    ap.add_argument("--rings", type=count(100, "neighbourhood rings", lo=1), default=2,
                     help="DVLM / F1 neighbourhood rings")  # fmt: skip
-    ap.add_argument("--duration", type=bounded(1e-3, 1e7, "seconds"), default=60.0)
+    ap.add_argument("--duration", type=duration_option, default=60.0)
     ap.add_argument("--seed", type=count(2**63 - 1, "a noise seed"), default=1)
     ap.add_argument("--scenario", default="sixdof-tip", help="six-DOF base scenario")
     ap.add_argument("--out", type=nonempty_path, default="runs/inject")
     ap.add_argument("--force", action="store_true", help="use a folder holding other files")
     ap.add_argument("--compare", action="store_true", help="also fly the point-mass truth")
     args = ap.parse_args()
-    if args.rings < 1:
-        ap.error("argument --rings: expected at least 1")
     try:
         scn = build(args)
         out = Path(args.out)

@@ -61,16 +61,16 @@ def bounded(lo: float, hi: float, what: str):
     return parse
 
 
-def count(hi: int, what: str):
-    """An option type: a whole number in 0..hi."""
+def count(hi: int, what: str, lo: int = 0):
+    """An option type: a whole number in lo..hi."""
 
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-        if not 0 <= v <= hi:
-            raise argparse.ArgumentTypeError(f"{text} is outside 0..{hi} ({what})")
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{text} is outside {lo}..{hi} ({what})")
         return v
 
     return parse
@@ -90,16 +90,20 @@ _RINGS = count(100, "neighbourhood rings")
 _SWEEPS = count(1000, "smoothing sweeps: each is a pass over the whole lattice")
 
 
-def _duration(text: str) -> float:
-    """A run length, s: positive and within the duration limit (docs/limits.md)."""
+def duration_option(text: str) -> float:
+    """An option type: a run length, s, positive and within the duration limit
+    (docs/limits.md; a malformed limit variable is reported by the run itself)."""
     from testbed.common.limits import ENV, Limits
 
-    limit = Limits.from_env().max_duration_s
+    try:
+        limit = Limits.from_env().max_duration_s
+    except InputError:
+        limit = Limits().max_duration_s
     return bounded(1e-3, limit, f"seconds of flight; set {ENV['max_duration_s']} to raise the "
                    "limit")(text)  # fmt: skip
 
 
-_DURATION = _duration
+_DURATION = duration_option
 
 
 def build_parser() -> argparse.ArgumentParser:

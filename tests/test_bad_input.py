@@ -315,8 +315,8 @@ def test_limits_from_the_environment(capsys, tmp_path, monkeypatch):
     code, out, err = cli(capsys, "run", "flyable-tip", "--out", tmp_path / "o", "--quiet")
     assert code == 2 and "MiB" in err and "TESTBED_MAX_LOG_MB" in err
     monkeypatch.setenv("TESTBED_MAX_LOG_MB", "lots")
-    code, out, err = cli(capsys, "run", "flyable-tip", "--quiet")
-    assert code == 2 and "TESTBED_MAX_LOG_MB='lots'" in err
+    code, out, err = cli(capsys, "run", "flyable-tip", "--quiet", "--duration", "2")
+    assert code == 2 and "TESTBED_MAX_LOG_MB='lots'" in err and "--duration" not in err
 
 
 def test_output_folder_holding_other_files(capsys, tmp_path):

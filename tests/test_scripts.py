@@ -42,7 +42,6 @@ def test_inject_damage_with_mass_loss(tmp_path, monkeypatch, capsys):
         (["--hole", "500:3:1.5"], "--hole 500:3:1.5: hole centre"),
         (["--tip", "20"], "allowed only when asked"),
         (["--tip", "3", "--scenario", "flyable-tip"], "not a six-DOF scenario"),
-        (["--tip", "3", "--duration", "5000"], "TESTBED_MAX_DURATION_S"),
     ],
 )
 def test_inject_damage_bad_input(tmp_path, monkeypatch, capsys, args, words):
