@@ -172,3 +172,16 @@ def test_full_length_builtin(tmp_path, name):
     assert summary["status"] == "completed"
     assert not any(m["diverged"] for m in summary["filters"].values())
     assert summary["wall_s"] < 30.0
+
+
+def test_redrawn_plots_stay_the_runs_files(tmp_path):
+    from testbed.experiment.plots import redraw
+
+    scn = replace(load_scenario("flyable-hole"), duration=1.0)
+    simulate(scn, out_dir=tmp_path, plots=False)
+    pngs = {p.name for p in redraw(tmp_path)}
+    assert "theta.png" in pngs
+    listed = json.loads((tmp_path / "summary.json").read_text())["files"]
+    assert pngs <= set(listed)
+    simulate(scn, out_dir=tmp_path, plots=False)  # no --force needed: the folder is the run's
+    assert not any(p.suffix == ".png" for p in tmp_path.iterdir())

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from testbed.common.jsonio import write_json
 from testbed.experiment.result import RunResult
 
 STATES = [("V_mps", "V [m/s]", 1.0), ("gamma_rad", "γ [deg]", 180 / np.pi),
@@ -128,6 +129,17 @@ def save_figure(fig: Figure, path: Path) -> Path:
     return path
 
 
+def redraw(run_dir: str | Path) -> list[Path]:
+    """Draw a run directory's plots again from its files, and list them in its summary
+    (the folder stays the run's: a re-run removes them with the rest)."""
+    result = RunResult.load(run_dir)
+    paths = plot_run(result, run_dir)
+    summary = dict(result.summary)
+    summary["files"] = sorted(set(summary.get("files", [])) | {p.name for p in paths})
+    write_json(Path(run_dir) / "summary.json", summary)
+    return paths
+
+
 if __name__ == "__main__":
-    for p in plot_run(RunResult.load(sys.argv[1]), sys.argv[1]):
+    for p in redraw(sys.argv[1]):
         print(p)
