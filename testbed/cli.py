@@ -380,6 +380,9 @@ def _attach_negative_values(parser: argparse.ArgumentParser, argv: list[str]) ->
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    if sys.stdout is None:  # started with standard output closed (`>&-`): nowhere to print
+        print("testbed: error: standard output is closed", file=sys.stderr)
+        return 2
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(_attach_negative_values(parser, argv))
     try:
@@ -408,7 +411,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 0
     except OSError as exc:  # e.g. a full disk, an unwritable stdout, a deleted folder
-        where = f" ({exc.filename})" if exc.filename else ""
+        where = f" ({exc.filename})" if exc.filename else " (writing the output)"
         print(f"testbed {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 2
 

@@ -194,8 +194,11 @@ def test_negative_values_with_exponents_are_values(capsys):
 def test_unwritable_standard_output():
     run = subprocess.run(f"{sys.executable} -m testbed panels paper-wing > /dev/full",
                          shell=True, capture_output=True, text=True, cwd=ROOT)  # fmt: skip
-    assert run.returncode == 2 and "No space left on device" in run.stderr
+    assert run.returncode == 2 and "No space left on device (writing the output)" in run.stderr
     assert "Traceback" not in run.stderr
+    closed = subprocess.run(f"{sys.executable} -m testbed aero paper-wing --json >&-",
+                            shell=True, capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+    assert closed.returncode == 2 and "standard output is closed" in closed.stderr
 
 
 def test_empty_and_missing_geometry_paths(capsys, tmp_path):
@@ -215,6 +218,7 @@ SCENARIOS = [
     ("mass_kg = 45941.0", 'mass_kg = "heavy"', "expected float"),
     ("mass_kg = 45941.0", "mass_kg = nan", "finite"),
     ("altitude_m = 3000.0", "altitude_m = 30000.0", "ISA"),
+    ("altitude_m = 3000.0", "altitude_m = -500.0", "-400..19900"),  # the edge: no room
     ('throttle = "level"', "throttle = 1.5", "0..1"),
     ("rate_hz = 20.0", "rate_hz = 30.0", "whole multiple"),
     ("rate_hz = 20.0", "rate_hz = 200.0", "above the truth rate"),

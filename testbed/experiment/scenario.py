@@ -33,10 +33,12 @@ from testbed.damage.descriptions import Damage, damage_from_table
 from testbed.estimation.factory import DEFAULT_SETTINGS, FORMULATIONS, FilterSpec
 from testbed.estimation.sensors import SensorConfig
 from testbed.flight.airframe import WING_AREAL_MASS
+from testbed.flight.atmosphere import H_MAX, H_MIN
 from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
 from testbed.flight.pointmass import phugoid_period
 
 MAX_RATE_HZ = 10_000.0  # truth rates (and 1/dt) above this are a typo, not a model
+ALTITUDE_MARGIN = 100.0  # m inside the ISA range: a start at its edge would leave at once
 MIN_SIXDOF_ALTITUDE = 100.0  # m: JSBSim's terrain is at 0 m and the gear hangs below the CG
 MIN_TRUTH_RATE_HZ = 10.0  # RK4 on the path dynamics is converged well above this
 SPEED_RANGE = (10.0, 400.0)  # m/s: the incompressible lattice's range (Mach < ~1.2 at sea level)
@@ -159,8 +161,10 @@ def read_scenario(path: str | Path) -> Scenario:
     ini = src.get(d, "initial", dict)
     src.check_keys(ini, _INITIAL, "initial")
     altitude = _num(src, ini, "altitude_m", "initial")
-    if not -500.0 <= altitude <= 20_000.0:
-        raise src.fail(f"altitude_m = {altitude:g}: expected -500..20000 (the ISA model's range)",
+    lo, hi = H_MIN + ALTITUDE_MARGIN, H_MAX - ALTITUDE_MARGIN
+    if not lo <= altitude <= hi:
+        raise src.fail(f"altitude_m = {altitude:g}: expected {lo:g}..{hi:g} (the ISA model's "
+                       f"{H_MIN:g}..{H_MAX:g} m, with {ALTITUDE_MARGIN:g} m to fly in)",
                        "initial", "altitude_m")  # fmt: skip
     given = [k for k in ("speed_mps", "speed_kt", "trim_speed") if k in ini]
     if len(given) != 1:

@@ -207,8 +207,9 @@ class Lattice:
         """GeometryError unless ``name`` is a control that moves at least one panel."""
         if not self.controls[self.control_index(name)].moves_any:
             raise GeometryError(f"control {name!r} moves no panel (defined on one section "
-                                "only, or its gain is zero): deflecting it would change "
-                                "nothing", self.geometry.source)  # fmt: skip
+                                "only, its gain zero or its hinge at the trailing edge): "
+                                "deflecting it would change nothing",
+                                self.geometry.source)  # fmt: skip
 
 
 _X = np.array([1.0, 0.0, 0.0])
@@ -527,8 +528,9 @@ def build_lattice(geom: Geometry, limits: Limits | None = None) -> Lattice:
     for c in controls:
         if not c.moves_any:
             warnings.warn(InputWarning(
-                f"control {c.name!r} moves no panel (defined on one section only, or its gain "
-                "is zero): deflecting it changes nothing", geom.source), stacklevel=2)  # fmt: skip
+                f"control {c.name!r} moves no panel (defined on one section only, its gain zero "
+                "or its hinge at the trailing edge): deflecting it changes nothing",
+                geom.source), stacklevel=2)  # fmt: skip
     return Lattice(
         geometry=geom,
         ra=cat["ra"],
