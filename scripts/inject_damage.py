@@ -105,7 +105,7 @@ def main() -> int:
     except RunInterrupted as exc:
         print(f"inject_damage: interrupted ({exc.signal}); logs so far in {args.out}",
               file=sys.stderr)  # fmt: skip
-        return 130
+        return {"SIGTERM": 143}.get(exc.signal, 130)
     print(dumps(summary, indent=1)[:4000])
     return 0 if summary.get("status", "completed") == "completed" else 1
 

@@ -329,11 +329,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     from testbed.experiment.compare import compare
     from testbed.experiment.scenario import load_scenario
+    from testbed.experiment.simulate import RunInterrupted
 
     scn = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / f"compare-{scn.name}"
-    summary = compare(scn, out, seed=args.seed, duration=args.duration, force=args.force,
-                      progress=None if not args.quiet else False).summary  # fmt: skip
+    try:
+        summary = compare(scn, out, seed=args.seed, duration=args.duration, force=args.force,
+                          progress=None if not args.quiet else False).summary  # fmt: skip
+    except RunInterrupted as exc:
+        print(f"testbed compare: interrupted ({exc.signal}); logs so far are in {out}",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_SIGNAL.get(exc.signal, 130)
     if not args.quiet:
         print(f"{scn.name}: point mass vs six-DOF, results in {out}")
         print("  trajectory divergence (m): " + ", ".join(
@@ -401,6 +407,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"testbed {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # outside a run's loop (set-up, plotting, a second signal)
+        print(f"testbed {args.command}: interrupted", file=sys.stderr)
+        return EXIT_SIGNAL["SIGINT"]
     except MemoryError:
         print(f"testbed {args.command}: error: out of memory (docs/limits.md: the size "
               "limits and how to lower them)", file=sys.stderr)  # fmt: skip

@@ -471,3 +471,35 @@ def test_rerun_into_the_same_folder_leaves_nothing_stale(tmp_path):
     r = tb.simulate(fewer, out_dir=out, plots=False)
     assert not (out / "estimates_F2-dvlm.csv").exists()
     assert sorted(p.name for p in out.iterdir()) == r.summary["files"]
+
+
+def test_force_never_overwrites_a_file_of_a_run_name(capsys, tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "truth.csv").write_text("my own truth")
+    code, _, err = cli(capsys, "run", "flyable-tip", "--duration", "0.5", "--quiet", "--out",
+                       out, "--force")  # fmt: skip
+    assert code == 2 and "truth.csv" in err and "overwrite" in err
+    assert (out / "truth.csv").read_text() == "my own truth"
+
+
+def test_compare_without_a_trim_is_a_clear_error(capsys, tmp_path):
+    path = tmp_path / "slow.toml"
+    path.write_text(edit((scenario_dir() / "sixdof-tip.toml").read_text(),
+                         "speed_kt = 250.0", "speed_kt = 60.0"))  # fmt: skip
+    code, _, err = cli(capsys, "compare", path, "--out", tmp_path / "c", "--duration", "1")
+    assert code == 2 and "no_trim" in err and "Traceback" not in err
+    # the folder stays the comparison's: the next one may use it
+    code, _, err = cli(capsys, "compare", path, "--out", tmp_path / "c", "--duration", "1")
+    assert code == 2 and "no run wrote" not in err
+
+
+def test_api_guards(tmp_path):
+    scn = tb.load_scenario("flyable-tip")
+    with pytest.raises(tb.InputError, match="share an estimates file"):
+        tb.simulate(replace(scn, filters=(tb.FilterSpec.default("F2", "F2 a"),
+                                          tb.FilterSpec.default("F2", "F2_a"))))  # fmt: skip
+    with pytest.raises(tb.InputError, match="positive time"):
+        tb.simulate(replace(scn, duration=-5.0))
+    spec = tb.FilterSpec("x", "F1-light")  # the formulation's own defaults
+    assert spec.settings == tb.FilterSpec.default("F1-light").settings

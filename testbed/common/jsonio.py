@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -28,5 +29,9 @@ def dumps(obj: Any, indent: int | None = 2) -> str:
 
 
 def write_json(path: Path, obj: Any) -> None:
-    """Write ``obj`` as indented strict JSON (NaN written as null)."""
-    Path(path).write_text(dumps(obj) + "\n", encoding="utf-8")
+    """Write ``obj`` as indented strict JSON (NaN written as null), atomically: a kill
+    leaves the previous file or the new one, never half of it."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(dumps(obj) + "\n", encoding="utf-8")
+    os.replace(tmp, path)

@@ -53,6 +53,6 @@ def check(
     value: float, limit: float, what: str, field: str, unit: str, source: str | None = None
 ) -> None:
     """InputError if ``value`` exceeds ``limit`` (the message says how to raise it)."""
-    if value > limit:
+    if not value <= limit:  # NaN included
         raise InputError(f"{what}; the limit is {limit:g} {unit} (set {ENV[field]} to raise "
                          "it)", source)  # fmt: skip

@@ -57,13 +57,15 @@ class FilterSpec:
     method: str = "dvlm"
     rings: int = 1
     sweeps: int = 0
-    settings: FilterSettings = field(default_factory=lambda: DEFAULT_SETTINGS["F2"])
+    settings: FilterSettings | None = None  # None: the formulation's DEFAULT_SETTINGS
     theta0: float = 0.0
 
     def __post_init__(self) -> None:
         if self.formulation not in FORMULATIONS:
             raise ValueError(f"formulation {self.formulation!r}: expected one of "
                              f"{', '.join(FORMULATIONS)}")  # fmt: skip
+        if self.settings is None:
+            object.__setattr__(self, "settings", DEFAULT_SETTINGS[self.formulation])
         if self.method not in FILTER_METHODS:
             raise ValueError(f"method {self.method!r}: expected one of {FILTER_METHODS}")
         if self.rings < 1 or self.sweeps < 0:

@@ -28,6 +28,7 @@ from testbed.experiment.result import RunResult
 from testbed.experiment.scenario import Scenario
 from testbed.experiment.simulate import simulate
 
+COMPARE_FILES = ["compare.png", "differences.csv", "pointmass/", "sixdof/", "summary.json"]
 COLUMNS = ["V_mps", "gamma_rad", "chi_rad", "x_m", "y_m", "h_m", "alpha_rad", "beta_rad",
            "phi_rad", "L_N", "D_N", "S_N"]  # fmt: skip
 
@@ -81,8 +82,14 @@ def compare(
     out = None if out_dir is None else Path(out_dir)
     if out is not None:
         claim_directory(out, force)
+        # listed from the start, so a failed or interrupted comparison leaves a folder the
+        # next one can reuse
+        write_json(out / "summary.json", {"status": "running", "files": COMPARE_FILES})
     six = simulate(scn, seed=seed, duration=duration, out_dir=out and out / "sixdof",
                    progress=progress, force=force)  # fmt: skip
+    if six.status != "completed":
+        raise InputError(f"the six-DOF run ended {six.status}: {six.summary.get('reason')}; "
+                         "nothing to compare", scn.source)  # fmt: skip
     pm_scn = point_mass_counterpart(six.scenario, six.summary)
     pm = simulate(pm_scn, out_dir=out and out / "pointmass", progress=progress, force=force)
     t6, tp = six.truth, pm.truth
@@ -114,8 +121,7 @@ def compare(
         },
     }
     if out is not None:
-        summary["files"] = ["compare.png", "differences.csv", "pointmass/", "sixdof/",
-                            "summary.json"]  # fmt: skip
+        summary["files"] = COMPARE_FILES
         with CsvLog(out / "differences.csv", list(diff.columns)) as log:
             for row in diff.itertuples(index=False):
                 log.write(row)

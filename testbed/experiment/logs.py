@@ -16,11 +16,13 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
+from fnmatch import fnmatch
 from pathlib import Path
 
 from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
-from testbed.experiment.result import RunResult, table_file
+from testbed.experiment.names import table_file
+from testbed.experiment.result import RunResult
 
 
 class CsvLog:
@@ -82,6 +84,11 @@ class RunSink:
 
 
 SUMMARY = "summary.json"
+# every name a run or a comparison may write (a foreign file by one of these names is never
+# overwritten, even with force)
+PLOT_NAMES = ("inputs", "states", "state_errors", "forces", "theta", "circulation")
+RUN_FILE_PATTERNS = ("truth.csv", "measurements.csv", "estimates_*.csv", "circulation_final.csv",
+                     "differences.csv", "*.png", SUMMARY)  # fmt: skip
 
 
 def claim_directory(out_dir: Path, force: bool = False) -> None:
@@ -113,6 +120,11 @@ def claim_directory(out_dir: Path, force: bool = False) -> None:
             listed.add(SUMMARY)
     present = {p.name + ("/" if p.is_dir() else "") for p in out_dir.iterdir()}
     foreign = sorted(present - listed)
+    clash = [f for f in foreign if any(fnmatch(f, pattern) for pattern in RUN_FILE_PATTERNS)]
+    if clash:
+        raise InputError(f"output folder holds {', '.join(clash[:6])}, which no run wrote but a "
+                         "run would overwrite: move them or choose another folder (--force "
+                         "keeps foreign files, it does not overwrite them)", out_dir)  # fmt: skip
     if foreign and not force:
         shown = ", ".join(foreign[:6]) + (
             f" and {len(foreign) - 6} more" if len(foreign) > 6 else ""
@@ -161,16 +173,21 @@ class RunDirectory(RunSink):
         if result is None:
             return
         circ = result.circulation
+        planned = ["circulation_final.csv"] if len(circ) else []
+        if self.plots and result.estimates:
+            planned += [f"{name}.png" for name in PLOT_NAMES]
+        self.files += planned
+        self._write_stub()  # listed before they exist: a crash while drawing leaves no stranger
         if len(circ):
-            self.files.append("circulation_final.csv")
             with CsvLog(self.out_dir / "circulation_final.csv", list(circ.columns)) as log:
                 for row in circ.itertuples(index=False):
                     log.write(row)
         if self.plots and result.estimates:
             from testbed.experiment.plots import plot_run  # matplotlib only when drawing
 
-            self.files += [p.name for p in plot_run(result, self.out_dir)]
-        result.summary["files"] = sorted(self.files)
+            drawn = {p.name for p in plot_run(result, self.out_dir)}
+            self.files = [f for f in self.files if not f.endswith(".png") or f in drawn]
+        result.summary["files"] = sorted(set(self.files))
         write_json(self.out_dir / SUMMARY, result.summary)
 
 

@@ -12,21 +12,8 @@ from pathlib import Path
 import pandas as pd
 
 from testbed.common.errors import InputError
+from testbed.experiment.names import table_file
 from testbed.experiment.scenario import Scenario
-
-
-def safe_label(label: str) -> str:
-    """A filter label as it appears in file and column names: characters other than
-    letters, digits, - and _ become _."""
-    return "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
-
-
-def table_file(table: str) -> str:
-    """The CSV file name of a run table: ``truth.csv``, ``measurements.csv``,
-    ``estimates_<label>.csv`` for the table ``estimates/<label>``."""
-    if table.startswith("estimates/"):
-        return f"estimates_{safe_label(table[len('estimates/') :])}.csv"
-    return table + ".csv"
 
 
 @dataclass

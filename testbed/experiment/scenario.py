@@ -32,6 +32,7 @@ from testbed.common.units import KNOT
 from testbed.damage.descriptions import Damage, damage_from_table
 from testbed.estimation.factory import DEFAULT_SETTINGS, FORMULATIONS, FilterSpec
 from testbed.estimation.sensors import SensorConfig
+from testbed.experiment.names import safe_label
 from testbed.flight.airframe import WING_AREAL_MASS
 from testbed.flight.atmosphere import H_MAX, H_MIN
 from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
@@ -277,11 +278,12 @@ def read_scenario(path: str | Path) -> Scenario:
 
     filt_t = src.get(d, "filter", list, default=[])
     filters = tuple(_filter(src, f, i, rings) for i, f in enumerate(filt_t))
-    labels = [f.label for f in filters]
-    for i, label in enumerate(labels):
-        if label in labels[:i]:
-            raise src.fail(f"filter label {label!r} is used twice (labels name the estimates' "
-                           "files): give each [[filter]] its own label", "filter", i)  # fmt: skip
+    names = [safe_label(f.label) for f in filters]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise src.fail(f"filter label {filters[i].label!r} names the same estimates file "
+                           f"(estimates_{name}.csv) as an earlier one: give each [[filter]] "
+                           "its own label", "filter", i)  # fmt: skip
     if filters and damage is None:
         raise src.fail("estimators need a [damage] table (the damage location)", "filter", 0)
 
@@ -303,6 +305,10 @@ def read_scenario(path: str | Path) -> Scenario:
                            "sixdof", "dt_s")  # fmt: skip
         if dt6 > 1.0 / rate:
             raise src.fail("dt_s is longer than the measurement interval", "sixdof", "dt_s")
+        steps = 1.0 / (rate * dt6)
+        if abs(steps - round(steps)) > 1e-6:
+            raise src.fail(f"dt_s = {dt6:g}: the measurement interval 1/{rate:g} s is not a "
+                           "whole number of steps", "sixdof", "dt_s")  # fmt: skip
         mass_loss = src.get(sx, "mass_loss", bool, "sixdof", default=False)
         if not mass_loss and "wing_areal_mass_kgpm2" in sx:
             raise src.fail("wing_areal_mass_kgpm2 is set but mass_loss is false",

@@ -11,6 +11,7 @@ updated with the measurement at its end.
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import threading
@@ -30,7 +31,8 @@ from testbed.estimation.filters import DamageEKF
 from testbed.estimation.sensors import MEASUREMENT_NAMES, MEASUREMENT_UNITS, Sensors
 from testbed.experiment.logs import ProgressSink, RunDirectory, RunSink
 from testbed.experiment.metrics import Record
-from testbed.experiment.result import RunResult, safe_label
+from testbed.experiment.names import safe_label
+from testbed.experiment.result import RunResult
 from testbed.experiment.scenario import Scenario, load_scenario
 from testbed.experiment.truth import Truth, make_truth
 from testbed.flight.sixdof import TrimError
@@ -193,7 +195,14 @@ def simulate(
 
 
 def duration_check(scn: Scenario, truth: Truth, lim: Limits) -> None:
-    """Refuse a run longer than the limits allow (simulated time, log volume)."""
+    """Refuse a run that is not a positive time or is longer than the limits allow
+    (simulated time, log volume); also labels that would share an estimates file."""
+    if not (math.isfinite(truth.duration) and truth.duration > 0):
+        raise InputError(f"duration {truth.duration} s: expected a positive time", scn.source)
+    names = [safe_label(f.label) for f in scn.filters]
+    if len(set(names)) != len(names):
+        raise InputError(f"filter labels {[f.label for f in scn.filters]} would share an "
+                         "estimates file: give each filter its own label", scn.source)  # fmt: skip
     check(truth.duration, lim.max_duration_s, f"a run of {truth.duration:g} s",
           "max_duration_s", "s", scn.source)  # fmt: skip
     mb = log_megabytes(scn, truth.dt, truth.duration, len(truth.columns))
@@ -239,11 +248,14 @@ def _run(
     status, reason = "completed", None
     u_held = None
     i = 0
+    t_last = 0.0  # time of the last truth row recorded
     try:
         for i in range(n_steps + 1):
             t = i * truth.dt
             sample = truth.sample(t)
-            write_truth(sample.row)
+            if sample.row is not None:
+                write_truth(sample.row)
+                t_last = t
             if sample.outside is not None:
                 status, reason = sample.outside
                 break
@@ -285,8 +297,9 @@ def _run(
             for s in steppers:
                 s.step()
     except KeyboardInterrupt:
-        status, reason = "interrupted", f"SIGINT at t = {i * truth.dt:.2f} s"
-    t_end = min(i * truth.dt, truth.duration)
+        status = "interrupted"
+        reason = f"{stop.received or 'SIGINT'} at t = {t_last:.2f} s"
+    t_end = t_last
     summary = record.summary(filters, infos, wall, status, t_end)
     summary["reason"] = reason
     summary["signal"] = stop.received if status == "interrupted" else None

@@ -89,7 +89,7 @@ class Sample:
     and — if the state has left the truth's model — (status, reason): the run stops there
     with that status (``lost_control``, ``out_of_range``)."""
 
-    row: list[float]
+    row: list[float] | tuple[float, ...] | None  # None: nothing valid to record at t
     x: np.ndarray
     rates: np.ndarray | tuple[float, float, float]
     forces: tuple[float, float, float]
@@ -211,9 +211,9 @@ class PointMassTruth(Truth):
     def sample(self, t: float) -> Sample:
         x = self.x
         if not H_MIN <= x[IH] <= H_MAX or self._left is not None:
+            # the state at t is not valid (or, when the integration stopped, not computed)
             reason = self._left or f"altitude {x[IH]:.0f} m at t = {t:.2f} s"
-            row = [t, *x] + [math.nan] * (len(self.columns) - 1 - x.size)
-            return Sample(row, x.copy(), np.full(3, math.nan), (math.nan,) * 3,
+            return Sample(None, x.copy(), np.full(3, math.nan), (math.nan,) * 3,
                           ("out_of_range", f"{reason}: outside the ISA model's "
                            f"{H_MIN:g}..{H_MAX:g} m"))  # fmt: skip
         u = self.inputs(t)

@@ -1,0 +1,17 @@
+"""The names of a run's files (docs/simulation.md, "Outputs"): one table, one CSV file."""
+
+from __future__ import annotations
+
+
+def safe_label(label: str) -> str:
+    """A filter label as it appears in file and column names: characters other than
+    letters, digits, - and _ become _."""
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
+
+
+def table_file(table: str) -> str:
+    """The CSV file name of a run table: ``truth.csv``, ``measurements.csv``,
+    ``estimates_<label>.csv`` for the table ``estimates/<label>``."""
+    if table.startswith("estimates/"):
+        return f"estimates_{safe_label(table[len('estimates/') :])}.csv"
+    return table + ".csv"
