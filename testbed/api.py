@@ -54,7 +54,7 @@ def aero(
     factorisation is cached), a file or a built-in name. Angles in degrees; rates
     non-dimensional (p b/2V, q c/2V, r b/2V) in body axes (``rate_axes="stability"``: AVL's);
     ``controls``: control variable → degrees. ``damage``: a :class:`~testbed.damage.
-    TipLoss`, :class:`~testbed.damage.Hole` or :class:`~testbed.damage.PanelSet`, solved
+    descriptions.TipLoss`, ``Hole`` or ``PanelSet``, solved
     with ``method`` ``full`` (fresh LU), ``dvlm`` (paper Eq. 19, ``rings``, ``sweeps``) or
     ``exact`` (docs/damage.md). Loads in body axes about the reference point, CL/CD/CS in
     wind axes (docs/conventions.md); JSON-ready (non-finite values as None).

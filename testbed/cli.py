@@ -212,7 +212,6 @@ def cmd_aero(args: argparse.Namespace) -> int:
                method=args.method, rings=args.rings, sweeps=args.sweeps,
                rate_axes=args.rate_axes)  # fmt: skip
     out["geometry"] = str(args.geometry)
-    coeffs = out
     removed = out["n_removed"]
     if args.json:
         print(dumps(out))
@@ -246,7 +245,7 @@ def cmd_aero(args: argparse.Namespace) -> int:
         ("Cn_stab", "yawing moment, stability axes"),
     ]
     for key, text in rows:
-        value = coeffs[key]
+        value = out[key]
         print(f"  {key:<12s} {'undefined' if value is None else f'{value: .6f}'}   {text}")
     return 0
 

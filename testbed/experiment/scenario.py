@@ -1,7 +1,7 @@
 """Scenarios: what one run simulates — aircraft, initial condition, damage, inputs, sensors
 and estimators — read from TOML files, with the paper's cases built in.
 
-Built-in scenarios (``testbed run NAME``), files in ``testbed/scenarios/``:
+Built-in scenarios (``testbed run NAME``), files in ``testbed/experiment/scenarios/``:
 
 * ``paper-tip``, ``paper-hole`` — the paper's Sec. V cases verbatim: 200-panel wing, damage
   at t = 0, mass 45,941 kg, thrust 5791 N, α = 6°, V₀ = 130 kt, h₀ = 3000 m, no parasite
@@ -13,7 +13,7 @@ Built-in scenarios (``testbed run NAME``), files in ``testbed/scenarios/``:
   aircraft (≈ 139 m/s, 270 kt at 3000 m), two CFM56-class engines (T_max = 242 kN) at the
   throttle that balances drag, parasite drag CD0 = 0.02.
 
-File format: see the README ("Scenario files"); every key is checked, with the file and line
+File format: docs/file-formats.md ("Scenario files"); every key is checked, with the file and line
 in the error, before anything runs.
 """
 

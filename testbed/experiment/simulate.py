@@ -166,7 +166,7 @@ def simulate(
     with _StopOnSignal() as stop:
         # the truth first: a scenario that does not fit its lattice fails before any file
         try:
-            truth = make_truth(scn)
+            truth = make_truth(scn, lim)
         except TrimError as exc:  # the scenario asks for a condition that has no trim
             truth, no_trim = None, f"{scn.source}: {exc}" if scn.source else str(exc)
         else:

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from testbed.common.errors import DamageError, InputError
+from testbed.common.limits import Limits
 from testbed.common.units import G0
 from testbed.damage.descriptions import ResolvedDamage
 from testbed.damage.dvlm import damaged_basis
@@ -56,10 +57,8 @@ POINT_MASS_COLUMNS = (
     + ["alpha_rad", "beta_rad", "phi_rad", "eta", "L_N", "D_N", "S_N", "rho_kgpm3",
        "Vdot_mps2", "gammadot_radps", "chidot_radps"]
 )  # fmt: skip
-SIXDOF_COLUMNS = [
-    "t", "V_mps", "gamma_rad", "chi_rad", "x_m", "y_m", "h_m", "alpha_rad", "beta_rad",
-    "phi_rad", "eta", "L_N", "D_N", "S_N", "rho_kgpm3", "Vdot_mps2", "gammadot_radps",
-    "chidot_radps", "theta_rad", "psi_rad", "p_radps", "q_radps", "r_radps",
+SIXDOF_COLUMNS = POINT_MASS_COLUMNS + [
+    "theta_rad", "psi_rad", "p_radps", "q_radps", "r_radps",
     "alpha_cmd_rad", "beta_cmd_rad", "phi_cmd_rad", "elevator_rad", "aileron_rad",
     "rudder_rad", "thrust_N", "roll_moment_Nm", "pitch_moment_Nm", "yaw_moment_Nm",
     "damage_fraction", "mass_kg",
@@ -135,10 +134,12 @@ class Truth(ABC):
         return {}
 
 
-def lattice_and_damage(scn: Scenario) -> tuple[VLMSystem, ResolvedDamage | None, np.ndarray]:
-    """The scenario's VLM system, its damage resolved on the lattice (InputError naming the
-    [damage] table if it does not fit) and the mask of kept panels."""
-    system = VLMSystem(build_lattice(load_geometry(scn.geometry)))
+def lattice_and_damage(
+    scn: Scenario, limits: Limits | None = None
+) -> tuple[VLMSystem, ResolvedDamage | None, np.ndarray]:
+    """The scenario's VLM system (within ``limits``), its damage resolved on the lattice
+    (InputError naming the [damage] table if it does not fit) and the mask of kept panels."""
+    system = VLMSystem(build_lattice(load_geometry(scn.geometry), limits))
     damage = None
     keep = np.ones(system.n, dtype=bool)
     if scn.damage is not None:
@@ -163,8 +164,8 @@ class PointMassTruth(Truth):
 
     kind = "pointmass"
 
-    def __init__(self, scn: Scenario):
-        system, damage, keep = lattice_and_damage(scn)
+    def __init__(self, scn: Scenario, limits: Limits | None = None):
+        system, damage, keep = lattice_and_damage(scn, limits)
         held = dict(scn.held_controls)
         clean = ConfigurationAero(system, system.solve_full(), scn.parasite_cd, held)
         damaged = ConfigurationAero(
@@ -251,14 +252,14 @@ class SixDofTruth(Truth):
 
     kind = "jsbsim"
 
-    def __init__(self, scn: Scenario):
+    def __init__(self, scn: Scenario, limits: Limits | None = None):
         spec = scn.sixdof
         if spec is None:
             raise InputError("not a six-DOF scenario (no [sixdof] table)", scn.source)
         if scn.speed is None:
             raise InputError("six-DOF scenarios need speed_mps or speed_kt (the trim speed)",
                              scn.source)  # fmt: skip
-        system, damage, keep = lattice_and_damage(scn)
+        system, damage, keep = lattice_and_damage(scn, limits)
         aero = AirframeAero(system)
         ac = SixDofAircraft(JSBSimHost(spec.aircraft, dt=spec.dt, lag_fix=spec.lag_fix), aero)
         trim = ac.trim(scn.speed, scn.altitude, scn.gamma, scn.heading)
@@ -414,6 +415,8 @@ class SixDofTruth(Truth):
         }
 
 
-def make_truth(scn: Scenario) -> Truth:
-    """The scenario's truth: six-DOF if it has a [sixdof] table, else the point mass."""
-    return SixDofTruth(scn) if scn.sixdof is not None else PointMassTruth(scn)
+def make_truth(scn: Scenario, limits: Limits | None = None) -> Truth:
+    """The scenario's truth: six-DOF if it has a [sixdof] table, else the point mass; its
+    lattice within ``limits`` (default: from the environment)."""
+    truth = SixDofTruth if scn.sixdof is not None else PointMassTruth
+    return truth(scn, limits)
