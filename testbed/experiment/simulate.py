@@ -303,11 +303,12 @@ def _run(
     summary = record.summary(filters, infos, wall, status, t_end)
     summary["reason"] = reason
     summary["signal"] = stop.received if status == "interrupted" else None
-    summary.update(truth.summary(t_end))
+    truth_table = tables.frame("truth")
+    summary.update(truth.summary(truth_table))
     summary["wall_s"] = time.perf_counter() - wall0
     summary["real_time_factor"] = t_end / summary["wall_s"] if summary["wall_s"] > 0 else None
     return RunResult(
-        truth=tables.frame("truth"),
+        truth=truth_table,
         measurements=tables.frame("measurements"),
         estimates={f.name: tables.frame(f"estimates/{f.name}") for f in filters},
         circulation=_final_circulation(truth, filters, t_end),

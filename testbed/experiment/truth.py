@@ -21,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from testbed.common.errors import DamageError, InputError
 from testbed.common.limits import Limits
@@ -129,8 +130,9 @@ class Truth(ABC):
     def final_condition(self, t_end: float) -> tuple[float, np.ndarray]:
         """(speed, [α, β]) at the end, for the final circulation vectors."""
 
-    def summary(self, t_end: float) -> dict:
-        """What the run's summary reports of this truth beyond the common items."""
+    def summary(self, table: pd.DataFrame) -> dict:
+        """What the run's summary reports of this truth beyond the common items, from its
+        recorded table."""
         return {}
 
 
@@ -296,7 +298,6 @@ class SixDofTruth(Truth):
         self.state = ac.start_from(trim, scn.heading)
         self.trim_thrust = self.state.thrust
         self.x_start = (self.state.north, self.state.east)
-        self.track: dict[str, list[float]] = {"phi": [], "alpha": [], "beta": [], "t": []}
 
     def sample(self, t: float) -> Sample:
         s, ac, scn = self.state, self.ac, self.scenario
@@ -310,11 +311,6 @@ class SixDofTruth(Truth):
                s.density, *rates, s.theta, s.psi, *s.rates, cmd_u[0], cmd_u[1], cmd_u[2],
                s.surfaces["elevator"], s.surfaces["aileron"], s.surfaces["rudder"], s.thrust,
                *ld.moment, ac.damage_fraction(t), s.mass)  # fmt: skip
-        tr = self.track
-        tr["t"].append(t)
-        tr["phi"].append(s.phi - cmd_u[2])
-        tr["alpha"].append(s.alpha - cmd_u[0])
-        tr["beta"].append(s.beta - cmd_u[1])
         self._cmd = cmd_u
         return Sample(row, x, rates, (ld.lift, ld.drag, ld.side), self._validity(t, s))
 
@@ -373,15 +369,17 @@ class SixDofTruth(Truth):
         s = self.state
         return float(s.speed), np.array([s.alpha, s.beta])
 
-    def summary(self, t_end: float) -> dict:
-        trim, scn, ac, tr = self.trim, self.scenario, self.ac, self.track
-        tt = np.array(tr["t"])
-        after = tt >= scn.damage_onset + 5.0
+    def summary(self, table: pd.DataFrame) -> dict:
+        trim, scn, ac = self.trim, self.scenario, self.ac
+        # command tracking, from the recorded table (the commands are logged beside the states)
+        err = {k: (table[f"{k}_rad"] - table[f"{k}_cmd_rad"]).to_numpy()
+               for k in ("phi", "alpha", "beta")}  # fmt: skip
+        after = table.t.to_numpy() >= scn.damage_onset + 5.0
 
         def rms_deg(key: str) -> float:
-            return float(np.degrees(np.sqrt(np.mean(np.square(tr[key])))))
+            return float(np.degrees(np.sqrt(np.mean(np.square(err[key])))))
 
-        phi_after = np.abs(np.array(tr["phi"])[after])
+        phi_after = np.abs(err["phi"][after])
         return {
             "truth": "jsbsim",
             "trim": {
