@@ -23,6 +23,7 @@ from pathlib import Path
 from testbed.cli import bounded, count, duration_option, finite, nonempty_path
 from testbed.common.errors import DamageError, InputError
 from testbed.common.jsonio import dumps
+from testbed.common.limits import MAX_SEED
 from testbed.damage.descriptions import Hole, TipLoss
 from testbed.experiment.compare import compare
 from testbed.experiment.scenario import load_scenario
@@ -86,7 +87,7 @@ def main() -> int:
     ap.add_argument("--rings", type=count(100, "neighbourhood rings", lo=1), default=2,
                     help="DVLM / F1 neighbourhood rings")  # fmt: skip
     ap.add_argument("--duration", type=duration_option, default=60.0)
-    ap.add_argument("--seed", type=count(2**63 - 1, "a noise seed"), default=1)
+    ap.add_argument("--seed", type=count(MAX_SEED, "a noise seed"), default=1)
     ap.add_argument("--scenario", default="sixdof-tip", help="six-DOF base scenario")
     ap.add_argument("--out", type=nonempty_path, default="runs/inject")
     ap.add_argument("--force", action="store_true", help="use a folder holding other files")

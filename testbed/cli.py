@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import dumps
+from testbed.common.limits import MAX_SEED
 from testbed.damage.descriptions import PanelSet, parse_hole_option, parse_tip_option
 from testbed.damage.dvlm import METHODS
 from testbed.damage.panelset import parse_panel_list
@@ -85,7 +86,7 @@ def nonempty_path(text: str) -> str:
 # |p b/2V| = 1: the wing tip moves at the flight speed from the rotation alone, far beyond
 # the small-disturbance range of a vortex lattice (AVL's own cases stay below ~0.3)
 _RATE = bounded(-1.0, 1.0, "non-dimensional rate; 1 means a tip speed of V from the rotation")
-_SEED = count(2**63 - 1, "a noise seed")
+_SEED = count(MAX_SEED, "a noise seed")
 _RINGS = count(100, "neighbourhood rings")
 _SWEEPS = count(1000, "smoothing sweeps: each is a pass over the whole lattice")
 
@@ -101,9 +102,6 @@ def duration_option(text: str) -> float:
         limit = Limits().max_duration_s
     return bounded(1e-3, limit, f"seconds of flight; set {ENV['max_duration_s']} to raise the "
                    "limit")(text)  # fmt: skip
-
-
-_DURATION = duration_option
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -165,7 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true",
                    help="use an output directory that holds files no run wrote")  # fmt: skip
     r.add_argument("--seed", type=_SEED, help="noise seed (overrides the scenario's)")
-    r.add_argument("--duration", type=_DURATION, help="run length, s (overrides the scenario)")
+    r.add_argument(
+        "--duration", type=duration_option, help="run length, s (overrides the scenario)"
+    )
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     r.add_argument("--quiet", action="store_true", help="no progress bar or table")
 
@@ -176,7 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--force", action="store_true",
                    help="use an output directory that holds files no run wrote")  # fmt: skip
     c.add_argument("--seed", type=_SEED, help="noise seed")
-    c.add_argument("--duration", type=_DURATION, help="run length, s")
+    c.add_argument("--duration", type=duration_option, help="run length, s")
     c.add_argument("--quiet", action="store_true")
 
     q = sub.add_parser("panels", help="list the lattice's panels (docs/conventions.md numbering)")

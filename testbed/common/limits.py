@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 from testbed.common.errors import InputError
 
+MAX_SEED = 2**63 - 1  # noise seeds: numpy's generators take 0..2⁶³−1 here
+
 ENV = {
     "max_memory_gb": "TESTBED_MAX_MEMORY_GB",
     "max_log_mb": "TESTBED_MAX_LOG_MB",

@@ -23,7 +23,7 @@ import pandas as pd
 
 from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
-from testbed.experiment.logs import CsvLog, claim_directory
+from testbed.experiment.logs import claim_directory, write_frame
 from testbed.experiment.result import RunResult
 from testbed.experiment.scenario import Scenario
 from testbed.experiment.simulate import simulate
@@ -122,9 +122,7 @@ def compare(
     }
     if out is not None:
         summary["files"] = COMPARE_FILES
-        with CsvLog(out / "differences.csv", list(diff.columns)) as log:
-            for row in diff.itertuples(index=False):
-                log.write(row)
+        write_frame(out / "differences.csv", diff)
         write_json(out / "summary.json", summary)
         _plot(out, t6, tp)
     return Comparison(six, pm, diff, summary)

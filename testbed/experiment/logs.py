@@ -19,9 +19,11 @@ from collections.abc import Callable, Sequence
 from fnmatch import fnmatch
 from pathlib import Path
 
+import pandas as pd
+
 from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
-from testbed.experiment.names import table_file
+from testbed.experiment.names import PLOT_NAMES, table_file
 from testbed.experiment.result import RunResult
 
 
@@ -65,6 +67,13 @@ class CsvLog:
         self.close()
 
 
+def write_frame(path: Path, frame: pd.DataFrame) -> None:
+    """A whole table to a CSV file in the logs' format (12 significant digits)."""
+    with CsvLog(path, list(frame.columns)) as log:
+        for row in frame.itertuples(index=False):
+            log.write(row)
+
+
 class RunSink:
     """Something attached to the run loop; every method does nothing unless overridden."""
 
@@ -86,7 +95,6 @@ class RunSink:
 SUMMARY = "summary.json"
 # every name a run or a comparison may write (a foreign file by one of these names is never
 # overwritten, even with force)
-PLOT_NAMES = ("inputs", "states", "state_errors", "forces", "theta", "circulation")
 RUN_FILE_PATTERNS = ("truth.csv", "measurements.csv", "estimates_*.csv", "circulation_final.csv",
                      "differences.csv", "*.png", SUMMARY)  # fmt: skip
 
@@ -179,9 +187,7 @@ class RunDirectory(RunSink):
         self.files += planned
         self._write_stub()  # listed before they exist: a crash while drawing leaves no stranger
         if len(circ):
-            with CsvLog(self.out_dir / "circulation_final.csv", list(circ.columns)) as log:
-                for row in circ.itertuples(index=False):
-                    log.write(row)
+            write_frame(self.out_dir / "circulation_final.csv", circ)
         if self.plots and result.estimates:
             from testbed.experiment.plots import plot_run  # matplotlib only when drawing
 

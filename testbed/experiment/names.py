@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+# the plots a run draws (``<name>.png``; theta only with a damage-size filter)
+PLOT_NAMES = ("inputs", "states", "state_errors", "forces", "theta", "circulation")
+
 
 def safe_label(label: str) -> str:
     """A filter label as it appears in file and column names: characters other than

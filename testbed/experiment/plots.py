@@ -16,6 +16,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from testbed.common.jsonio import write_json
+from testbed.experiment.names import PLOT_NAMES
 from testbed.experiment.result import RunResult
 
 STATES = [("V_mps", "V [m/s]", 1.0), ("gamma_rad", "γ [deg]", 180 / np.pi),
@@ -29,6 +30,7 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
     run = Path(out_dir)
     run.mkdir(parents=True, exist_ok=True)
     truth, est, summary = result.truth, result.estimates, result.summary
+    png = {name: run / f"{name}.png" for name in PLOT_NAMES}
     title = f"{summary['scenario']} (seed {summary['seed']})"
     out = []
 
@@ -42,7 +44,7 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
         ax.grid(alpha=0.3)
     axs[-1].set_xlabel("t [s]")
     fig.suptitle(f"Inputs — {title}")
-    out.append(save_figure(fig, run / "inputs.png"))
+    out.append(save_figure(fig, png["inputs"]))
 
     fig, axs = subplots(3, 2, figsize=(11, 8), sharex=True)
     for ax, (col, lab, k) in zip(axs.ravel(), STATES, strict=True):
@@ -55,7 +57,7 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
     for ax in axs[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(f"Motion states — {title}")
-    out.append(save_figure(fig, run / "states.png"))
+    out.append(save_figure(fig, png["states"]))
 
     fig, axs = subplots(3, 2, figsize=(11, 8), sharex=True)
     for ax, (col, lab, k) in zip(axs.ravel(), STATES, strict=True):
@@ -68,7 +70,7 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
         ax.grid(alpha=0.3)
     axs[0, 0].legend(fontsize=8)
     fig.suptitle(f"Motion-state errors (bands ±1σ) — {title}")
-    out.append(save_figure(fig, run / "state_errors.png"))
+    out.append(save_figure(fig, png["state_errors"]))
 
     fig, axs = subplots(3, 2, figsize=(11, 8), sharex=True)
     for i, (col, lab) in enumerate(FORCES):
@@ -82,7 +84,7 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
             ax.grid(alpha=0.3)
     axs[0, 0].legend(fontsize=8)
     fig.suptitle(f"Aerodynamic forces and their errors — {title}")
-    out.append(save_figure(fig, run / "forces.png"))
+    out.append(save_figure(fig, png["forces"]))
 
     f2 = {n: d for n, d in est.items() if "theta_panels" in d}
     if f2:
@@ -101,7 +103,7 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         fig.suptitle(f"Estimated number of impaired panels (±1σ) — {title}")
-        out.append(save_figure(fig, run / "theta.png"))
+        out.append(save_figure(fig, png["theta"]))
 
     circ = result.circulation
     fig, ax = subplots(1, 1, figsize=(11, 4))
@@ -113,7 +115,7 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.suptitle(f"Final circulation vector — {title}")
-    out.append(save_figure(fig, run / "circulation.png"))
+    out.append(save_figure(fig, png["circulation"]))
     return out
 
 

@@ -25,12 +25,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from testbed.common.errors import InputError
-from testbed.common.limits import ENV, Limits
+from testbed.common.limits import ENV, MAX_SEED, Limits
 from testbed.common.resources import aircraft_dir, geometry_path, scenario_dir
 from testbed.common.tomlsource import TomlSource
 from testbed.common.units import KNOT
 from testbed.damage.descriptions import Damage, damage_from_table
-from testbed.estimation.factory import DEFAULT_SETTINGS, FORMULATIONS, FilterSpec
+from testbed.estimation.factory import DEFAULT_SETTINGS, FILTER_METHODS, FORMULATIONS, FilterSpec
 from testbed.estimation.sensors import SensorConfig
 from testbed.experiment.names import safe_label
 from testbed.flight.airframe import WING_AREAL_MASS
@@ -337,8 +337,8 @@ def read_scenario(path: str | Path) -> Scenario:
             **_validity(src, sx),
         )
     seed = src.get(d, "seed", int, default=1)
-    if not 0 <= seed < 2**63:
-        raise src.fail(f"seed = {seed}: expected a whole number 0 <= seed < 2**63", "seed")
+    if not 0 <= seed <= MAX_SEED:
+        raise src.fail(f"seed = {seed}: expected a whole number 0..{MAX_SEED}", "seed")
     return Scenario(
         name=name,
         description=src.get(d, "description", str, default=""),
@@ -506,8 +506,9 @@ def _filter(src: TomlSource, f, i: int, rings_default: int) -> FilterSpec:
             f"formulation {form!r}: expected one of {', '.join(FORMULATIONS)}", *p, "formulation"
         )
     method = src.get(f, "method", str, *p, default="dvlm")
-    if method not in ("dvlm", "exact"):
-        raise src.fail(f"method {method!r}: expected 'dvlm' or 'exact'", *p, "method")
+    if method not in FILTER_METHODS:
+        raise src.fail(f"method {method!r}: expected one of {', '.join(FILTER_METHODS)}", *p,
+                       "method")  # fmt: skip
     base = DEFAULT_SETTINGS[form]  # the formulation's defaults, any key overridden
     settings = replace(
         base,

@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from testbed.common.errors import InputError
-from testbed.common.limits import Limits, check
+from testbed.common.limits import MAX_SEED, Limits, check
 from testbed.estimation.factory import build_filter
 from testbed.estimation.filters import DamageEKF
 from testbed.estimation.sensors import MEASUREMENT_NAMES, MEASUREMENT_UNITS, Sensors
@@ -154,8 +154,8 @@ def simulate(
     """
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None:
-        if not 0 <= seed < 2**63:
-            raise InputError(f"seed {seed}: expected a whole number 0 <= seed < 2**63")
+        if not 0 <= seed <= MAX_SEED:
+            raise InputError(f"seed {seed}: expected a whole number 0..{MAX_SEED}")
         scn = scn.with_seed(seed)
     if duration is not None:
         if not duration > 0:
