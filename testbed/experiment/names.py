@@ -3,8 +3,17 @@
 from __future__ import annotations
 
 # the plots a run draws (``<name>.png``; theta only with a damage-size filter, moments
-# only with F3)
-PLOT_NAMES = ("inputs", "states", "state_errors", "forces", "theta", "moments", "circulation")
+# only with F3, envelope only with the live envelope)
+PLOT_NAMES = (
+    "inputs",
+    "states",
+    "state_errors",
+    "forces",
+    "theta",
+    "moments",
+    "circulation",
+    "envelope",
+)
 
 
 def safe_label(label: str) -> str:
@@ -15,7 +24,9 @@ def safe_label(label: str) -> str:
 
 def table_file(table: str) -> str:
     """The CSV file name of a run table: ``truth.csv``, ``measurements.csv``,
-    ``estimates_<label>.csv`` for the table ``estimates/<label>``."""
-    if table.startswith("estimates/"):
-        return f"estimates_{safe_label(table[len('estimates/') :])}.csv"
+    ``estimates_<label>.csv`` for the table ``estimates/<label>``, ``envelope_<label>.csv``
+    for ``envelope/<label>``."""
+    for kind in ("estimates", "envelope"):
+        if table.startswith(f"{kind}/"):
+            return f"{kind}_{safe_label(table[len(kind) + 1 :])}.csv"
     return table + ".csv"

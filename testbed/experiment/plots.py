@@ -122,7 +122,28 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
     ax.legend(fontsize=8)
     fig.suptitle(f"Final circulation vector — {title}")
     out.append(save_figure(fig, png["circulation"]))
+    if result.envelopes:
+        out.append(save_figure(live_envelope_figure(result.envelopes, title), png["envelope"]))
     return out
+
+
+def live_envelope_figure(envelopes: dict, title: str) -> Figure:
+    """The live envelope (docs/envelope.md, "Live"): each damage-size filter's minimum
+    speed and maximum bank each way over time, the true configuration's dashed."""
+    fig, axs = subplots(3, 1, figsize=(9, 9), sharex=True)
+    rows = [("v_min_mps", "minimum speed [m/s]"), ("bank_max_left_deg", "max bank left [deg]"),
+            ("bank_max_right_deg", "max bank right [deg]")]  # fmt: skip
+    first = next(iter(envelopes.values()))
+    for ax, (col, lab) in zip(axs, rows, strict=True):
+        ax.step(first.t, first[f"true_{col}"], "k--", where="post", lw=2, label="truth")
+        for name, d in envelopes.items():
+            ax.step(d.t, d[col], where="post", lw=1.2, label=name)
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axs[0].legend(fontsize=8)
+    axs[-1].set_xlabel("t [s]")
+    fig.suptitle(f"Live envelope from each filter's damage estimate — {title}")
+    return fig
 
 
 def values_and_errors(truth, est: dict, rows: list[tuple[str, str, str]], title: str) -> Figure:

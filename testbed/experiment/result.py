@@ -23,7 +23,8 @@ class RunResult:
     measurement), the final circulation vectors (panel_id, truth and each filter's Γ in
     m²/s), the summary (the dict that is ``summary.json``) and, for a six-DOF run, the
     six-DOF sensor samples (one row per sample, :data:`~testbed.estimation.sixdof_sensors.
-    CHANNELS`; empty otherwise). Column names carry their SI
+    CHANNELS`; empty otherwise) and the live envelope of each damage-size filter (label →
+    table, one row per refresh, docs/envelope.md). Column names carry their SI
     unit (docs/simulation.md lists them). ``out_dir``: where the run's files went (None:
     nowhere)."""
 
@@ -35,6 +36,7 @@ class RunResult:
     scenario: Scenario | None = None
     out_dir: Path | None = None
     sixdof_measurements: pd.DataFrame = field(default_factory=pd.DataFrame)
+    envelopes: dict[str, pd.DataFrame] = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -59,4 +61,7 @@ class RunResult:
                 est[label] = pd.read_csv(path)
         six_path = run / table_file("sixdof_measurements")
         six = pd.read_csv(six_path) if six_path.is_file() else pd.DataFrame()
-        return cls(truth, meas, est, circ, summary, None, run, six)
+        live = (summary.get("envelope") or {}).get("filters", {})
+        envs = {k: pd.read_csv(run / table_file(f"envelope/{k}")) for k in live
+                if (run / table_file(f"envelope/{k}")).is_file()}  # fmt: skip
+        return cls(truth, meas, est, circ, summary, None, run, six, envs)

@@ -101,6 +101,17 @@ class SixDofSpec:
 
 
 @dataclass(frozen=True)
+class EnvelopeSpec:
+    """The live envelope of a six-DOF run (docs/envelope.md, "Live"): on or off, how often
+    it refreshes (s of simulated time) and the stall model's section c_l,max per surface
+    (None: :class:`~testbed.flight.trim_model.StallModel`'s defaults)."""
+
+    live: bool = True
+    every: float = 2.0
+    cl_max: dict[str, float] | None = None
+
+
+@dataclass(frozen=True)
 class Scenario:
     """Everything one run needs (SI units, radians)."""
 
@@ -129,6 +140,7 @@ class Scenario:
     sixdof: SixDofSpec | None = None  # None: point-mass truth
     sixdof_sensors: SixDofSensorConfig | None = None  # six-DOF truth only
     held_controls: dict[str, float] = field(default_factory=dict)  # deg, point-mass lattice
+    envelope: EnvelopeSpec = field(default_factory=EnvelopeSpec)
 
     def with_seed(self, seed: int) -> Scenario:
         return replace(self, seed=seed)
@@ -160,7 +172,8 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
 
 
 _TOP = {"name", "description", "seed", "aircraft", "initial", "damage", "inputs",
-        "simulation", "sensors", "filter", "sixdof", "sixdof_sensors"}  # fmt: skip
+        "simulation", "sensors", "filter", "sixdof", "sixdof_sensors", "envelope"}  # fmt: skip
+_ENVELOPE = {"live", "every_s", "cl_max"}
 _SIXDOF = {"aircraft", "dt_s", "lag_fix", "ramp_s", "filter_inputs", "filter_controls",
            "mass_loss", "wing_areal_mass_kgpm2", "bank_limit_deg", "alpha_limits_deg",
            "beta_limit_deg", "rate_limit_dps", "turbulence", "truth_refine"}  # fmt: skip
@@ -435,6 +448,7 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
         if f.formulation == "F3" and sixdof is None:
             raise src.fail("formulation 'F3' needs the six-DOF truth and its sensors ([sixdof] "
                            "table)", "filter", i, "formulation")  # fmt: skip
+    envelope = _envelope(src, d, sixdof is not None)
     seed = src.get(d, "seed", int, default=1)
     if not 0 <= seed <= MAX_SEED:
         raise src.fail(f"seed = {seed}: expected a whole number 0..{MAX_SEED}", "seed")
@@ -463,6 +477,26 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
         damage_line=src.line_of("damage"),
         sixdof=sixdof,
         sixdof_sensors=sensors6 if sixdof is not None else None,
+        envelope=envelope,
+    )
+
+
+def _envelope(src: TomlSource, d: dict, sixdof: bool) -> EnvelopeSpec:
+    """[envelope]: ``live`` (default true: six-DOF runs log the live envelope of each
+    damage-size filter), ``every_s`` (default 2, 0.1..1e4 s) and ``cl_max`` (surface name
+    → section c_l,max, 0.1..5; checked against the lattice when the run starts)."""
+    t = src.get(d, "envelope", dict, default={})
+    src.check_keys(t, _ENVELOPE, "envelope")
+    if t and not sixdof:
+        raise src.fail("[envelope] needs a six-DOF truth ([sixdof] table): the envelope's "
+                       "thrust and mass come from its JSBSim model", "envelope")  # fmt: skip
+    cl = src.get(t, "cl_max", dict, "envelope", default=None)
+    if cl is not None:
+        cl = {str(k): _ranged(src, cl, k, 0.1, 5.0, "envelope", "cl_max") for k in cl}
+    return EnvelopeSpec(
+        live=src.get(t, "live", bool, "envelope", default=sixdof),
+        every=_ranged(src, t, "every_s", 0.1, 1e4, "envelope", default=2.0),
+        cl_max=cl,
     )
 
 

@@ -34,6 +34,7 @@ from testbed.estimation.sixdof_sensors import SixDofSensors
 from testbed.experiment.logs import ProgressSink, RunDirectory, RunSink
 from testbed.experiment.metrics import Record
 from testbed.experiment.names import safe_label
+from testbed.experiment.performance import LiveEnvelope
 from testbed.experiment.result import RunResult
 from testbed.experiment.scenario import Scenario, load_scenario
 from testbed.experiment.truth import Truth, make_truth
@@ -279,6 +280,8 @@ def _run(
     filters: list[DamageEKF] = []
     infos: dict[str, dict] = {}
     wall: dict[str, float] = {}
+    live = _live_envelope(scn, truth)
+    write_envelope: dict[str, Callable[[list], None]] = {}
     status, reason = "completed", None
     u_held = None
     i = 0
@@ -338,6 +341,8 @@ def _run(
                         wall[f3.name] += time.perf_counter() - w0
                 for f3 in f3s:
                     write_estimate[f3.name](record.row6(f3, t, sample.sixdof))
+            if live is not None and i % k_meas == 0 and live.due(t):
+                _refresh_envelope(live, t, [*filters, *f3s], truth, tables, write_envelope)
             if i % k_flush == 0:  # durable at the slower measurement rate (docs/limits.md)
                 for s in flushers:
                     s.flush()
@@ -359,6 +364,11 @@ def _run(
     summary["signal"] = stop.received if status == "interrupted" else None
     truth_table = tables.frame("truth")
     summary.update(truth.summary(truth_table))
+    if live is not None:
+        onset = scn.damage_onset
+        tc = {k: (None if (v := summary["filters"].get(k, {}).get("t_converge_s")) is None
+                  else onset + v) for k in live.tracks}  # fmt: skip
+        summary["envelope"] = live.summary(tc)
     summary["wall_s"] = time.perf_counter() - wall0
     summary["real_time_factor"] = t_end / summary["wall_s"] if summary["wall_s"] > 0 else None
     return RunResult(
@@ -371,7 +381,36 @@ def _run(
         sixdof_measurements=(
             tables.frame("sixdof_measurements") if six_cfg is not None else pd.DataFrame()
         ),
+        envelopes={k: tables.frame(f"envelope/{k}") for k in write_envelope},
     )
+
+
+def _live_envelope(scn: Scenario, truth: Truth) -> LiveEnvelope | None:
+    """The run's live envelope (docs/envelope.md, "Live"): six-DOF truth with a damage,
+    ``[envelope] live`` on and at least one damage-size filter (F2, F3)."""
+    sized = [f for f in scn.filters if f.formulation in ("F2", "F3")]
+    if scn.sixdof is None or not scn.envelope.live or truth.aero.damage is None or not sized:
+        return None
+    live = LiveEnvelope(scn, truth.filter_aero, truth.aero.damage, truth.ac.aero,
+                        truth.ac.keep_damaged, truth.speed0)  # fmt: skip
+    for f in sized:
+        # F3 interpolates between whole groups by default, F2 per panel (docs/damage.md)
+        live.add_filter(f.label, f.formulation == "F3" and getattr(f.settings, "grouped", True))
+    return live
+
+
+def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth,
+                      tables: _Tables, writers: dict) -> None:  # fmt: skip
+    """One live-envelope refresh, its rows recorded (tables ``envelope/<label>``)."""
+    thetas = {f.name: float(f.theta if isinstance(f, SixDofDamageEKF) else f.x[-1])
+              for f in everyone if f.name in live.tracks}  # fmt: skip
+    if not thetas:
+        return
+    rows = live.refresh(t, thetas, truth.aero.at(t) is truth.aero.damaged)
+    for label, row in rows.items():
+        if label not in writers:
+            writers[label] = tables.open(f"envelope/{label}", LiveEnvelope.COLUMNS)
+        writers[label](row)
 
 
 def _final_circulation(truth: Truth, filters: list[DamageEKF], t_end: float) -> pd.DataFrame:

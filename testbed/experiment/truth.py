@@ -352,7 +352,7 @@ class SixDofTruth(Truth):
         # the filters' point-mass model: the airframe lattice with the trim deflections held
         # and the undamaged profile + fuselage drag as its CD0
         # (on the filters' lattice: the same airframe model as F3's, its own cache)
-        filter_aero = AirframeAero(system)
+        filter_aero = self.filter_aero = AirframeAero(system)
         _, cd_area, _ = filter_aero.configuration(np.ones(system.n, dtype=bool))
         cd0 = cd_area / system.sref + filter_aero.profile.fuselage_cd
         controls = {k: math.degrees(v) for k, v in trim.deflections.items()}

@@ -1,0 +1,293 @@
+"""The flight envelope of a scenario's aircraft, undamaged and damaged, and the live envelope
+of what each damage-size filter estimates during a run (docs/envelope.md).
+
+The fast model (:mod:`testbed.flight.trim_model`) needs the airframe lattice, a keep-mask
+and the aircraft's thrust, mass and gravity at the altitude; those come once from the
+scenario's JSBSim model (:func:`flight_environment`, cached per process like the VLM
+system). A damage-size filter's θ (panels along the damage's growth ordering) is a
+configuration on the filters' lattice (:meth:`~testbed.flight.trim_model.TrimModel.
+at_damage_size`); the reference is the true damage on the same lattice, so the live
+errors measure the estimate, not the lattice (the truth lattice's envelope is reported
+beside them as the model's own error).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from testbed.common.errors import InputError
+from testbed.damage.descriptions import Damage, DamageError, ResolvedDamage
+from testbed.experiment.scenario import EnvelopeSpec, Scenario
+from testbed.flight.airframe import AirframeAero, DamageSizeAirframe
+from testbed.flight.envelope import (
+    Envelope,
+    EnvelopeConfig,
+    EnvelopePoints,
+    envelope,
+    envelope_points,
+)
+from testbed.flight.jsbsim_host import JSBSimHost
+from testbed.flight.trim_model import (
+    FlightEnvironment,
+    StallModel,
+    TrimModel,
+    environment_from_host,
+)
+
+LIVE_THETA_TOL = 0.01  # panels: a filter's θ within this of the last refresh's reuses it
+POINT_KEYS = ("v_min_mps", "v_min_aero_mps", "v_min_control_mps", "bank_max_left_deg",
+              "bank_max_right_deg", "climb_angle_deg", "climb_rate_mps")  # fmt: skip
+
+
+@lru_cache(maxsize=16)
+def flight_environment(aircraft: str, altitude: float, ref_point: tuple[float, float, float]
+                       ) -> FlightEnvironment:  # fmt: skip
+    """The trim's environment of JSBSim model ``aircraft`` at ``altitude`` (m), measured
+    once per process (:func:`~testbed.flight.trim_model.environment_from_host`; a fresh
+    JSBSim instance, so a flying one is not disturbed)."""
+    return environment_from_host(JSBSimHost(aircraft), np.array(ref_point), altitude)
+
+
+def _environment(aircraft: str, altitude: float, aero: AirframeAero) -> FlightEnvironment:
+    return flight_environment(aircraft, float(altitude), tuple(aero.system.ref_point.tolist()))
+
+
+def _with_lost_mass(env: FlightEnvironment, aero: AirframeAero, kept: np.ndarray,
+                    areal_mass: float) -> FlightEnvironment:  # fmt: skip
+    """``env`` less the removed planform's mass (kg/m²; 0: none), ``kept`` the panels'
+    kept fractions, the removed part a point mass at its area centroid (as the six-DOF run
+    removes it, :meth:`~testbed.flight.sixdof.SixDofAircraft.set_damage`)."""
+    from testbed.flight.rigid_body import structural_to_body  # noqa: PLC0415
+
+    la = aero.system.lattice
+    w = (1.0 - np.asarray(kept, dtype=float)) * la.area
+    if areal_mass <= 0.0 or w.sum() <= 0.0:
+        return env
+    centroid = (w @ la.centroid) / w.sum()
+    # the body-axis position from the CG: the reference arm plus the centroid's offset
+    r = env.body.ref_arm + structural_to_body(centroid - aero.system.ref_point)
+    return env.without_mass(areal_mass * float(w.sum()), r)
+
+
+@dataclass
+class EnvelopeStudy:
+    """The envelope of an aircraft at one altitude, undamaged and (optionally) damaged:
+    what ``testbed envelope`` prints and plots."""
+
+    name: str
+    altitude: float
+    undamaged: Envelope
+    damaged: Envelope | None = None
+    damage_label: str = ""
+
+    def summary(self) -> dict:
+        out = {"name": self.name, "altitude_m": self.altitude,
+               "undamaged": self.undamaged.summary()}  # fmt: skip
+        if self.damaged is not None:
+            out["damaged"] = self.damaged.summary()
+            out["damage"] = self.damage_label
+        return out
+
+    def plot(self, path: str | Path) -> Path:
+        """Speed against maximum bank (each side) and against climb angle, undamaged and
+        damaged, the minimum speeds marked."""
+        from testbed.experiment.plots import save_figure, subplots  # noqa: PLC0415
+
+        fig, axs = subplots(1, 2, figsize=(12, 5))
+        cases = [("undamaged", self.undamaged, "k")]
+        if self.damaged is not None:
+            cases.append((f"damaged ({self.damage_label})", self.damaged, "tab:red"))
+        for label, env, colour in cases:
+            m = env.trim_map
+            axs[0].plot(m.speed_mps, m.bank_max_right_deg, "-", color=colour,
+                        label=f"{label}: right")  # fmt: skip
+            axs[0].plot(m.speed_mps, -m.bank_max_left_deg, "--", color=colour,
+                        label=f"{label}: left")  # fmt: skip
+            axs[1].plot(m.speed_mps, m.climb_angle_deg, "-", color=colour, label=label)
+            for ax in axs:
+                ax.axvline(env.points.v_min, color=colour, lw=0.8, ls=":")
+        axs[0].set_ylabel("maximum bank, steady level turn [deg] (left < 0 < right)")
+        axs[1].set_ylabel("full-throttle climb angle [deg]")
+        for ax in axs:
+            ax.set_xlabel("true airspeed [m/s]  (dotted: minimum speed)")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle(f"Flight envelope — {self.name}, {self.altitude:.0f} m")
+        return save_figure(fig, Path(path))
+
+
+def _stall(spec: EnvelopeSpec | None) -> StallModel:
+    if spec is None or spec.cl_max is None:
+        return StallModel()
+    return StallModel(cl_max=dict(spec.cl_max))
+
+
+def scenario_envelope(
+    scn: Scenario,
+    *,
+    damage: Damage | None = None,
+    altitude: float | None = None,
+    config: EnvelopeConfig | None = None,
+    lattice: str = "filters",
+) -> EnvelopeStudy:
+    """The envelope of a six-DOF scenario's aircraft (module docstring) at ``altitude`` (m;
+    default the scenario's), undamaged and with ``damage`` (default the scenario's), on
+    the filters' lattice (``lattice="truth"``: the truth's finer one); bank and climb at
+    the scenario's speed."""
+    from testbed.experiment.truth import shared_system  # noqa: PLC0415
+
+    if scn.sixdof is None:
+        raise InputError("the envelope needs a six-DOF scenario (a [sixdof] table names the "
+                         "JSBSim model whose thrust and mass it uses)", scn.source)  # fmt: skip
+    if lattice not in ("filters", "truth"):
+        raise InputError(f"lattice {lattice!r}: expected 'filters' or 'truth'")
+    refine = (1, 1) if lattice == "filters" else scn.sixdof.truth_refine
+    system = shared_system(scn.geometry, refine, None)
+    aero = AirframeAero(system)
+    alt = scn.altitude if altitude is None else float(altitude)
+    env = _environment(scn.sixdof.aircraft, alt, aero)
+    cfg = config or EnvelopeConfig(reference_speed=scn.speed)
+    stall = _stall(scn.envelope)
+    clean = envelope(TrimModel(aero, np.ones(system.n, dtype=bool), env, stall), cfg)
+    dmg = damage if damage is not None else scn.damage
+    if dmg is None:
+        return EnvelopeStudy(scn.name, alt, clean)
+    try:
+        removed = dmg.resolve(system.lattice).removed
+    except DamageError as exc:
+        raise InputError(f"damage: {exc.reason}", scn.source) from None
+    keep = np.ones(system.n, dtype=bool)
+    keep[removed] = False
+    env_d = _with_lost_mass(env, aero, keep, scn.sixdof.areal_mass)
+    damaged = envelope(TrimModel(aero, keep, env_d, stall), cfg)
+    return EnvelopeStudy(scn.name, alt, clean, damaged, _damage_label(dmg, removed.size))
+
+
+def _damage_label(damage: Damage, n: int) -> str:
+    kind = type(damage).__name__
+    return f"{kind}, {n} panels"
+
+
+@dataclass
+class _FilterTrack:
+    label: str
+    size: DamageSizeAirframe
+    rows: list[list] = field(default_factory=list)
+    last_theta: float = math.nan
+    last: EnvelopePoints | None = None
+
+
+class LiveEnvelope:
+    """The envelope of each damage-size filter's current θ, refreshed every ``spec.every``
+    s of simulated time (module docstring), against the true configuration's. Rows go to
+    the tables ``envelope/<label>``."""
+
+    COLUMNS = ["t", "theta_panels", "wall_ms",
+               *[f"{k}" for k in POINT_KEYS], *[f"true_{k}" for k in POINT_KEYS]]  # fmt: skip
+
+    def __init__(self, scn: Scenario, aero: AirframeAero, damage: ResolvedDamage,
+                 truth_aero: AirframeAero, truth_keep: np.ndarray, speed: float):  # fmt: skip
+        self.scn, self.spec = scn, scn.envelope
+        self.aero, self.damage, self.speed = aero, damage, float(speed)
+        self.stall = _stall(self.spec)
+        self.env = _environment(scn.sixdof.aircraft, scn.altitude, aero)
+        self.areal = scn.sixdof.areal_mass
+        self.tracks: dict[str, _FilterTrack] = {}
+        self.next_t = 0.0
+        n = aero.system.n
+        clean = np.ones(n, dtype=bool)
+        keep = clean.copy()
+        keep[damage.removed] = False
+        self.true_points = {  # before and after the onset, on the filters' lattice
+            "undamaged": self._points(TrimModel(aero, clean, self.env, self.stall)),
+            "damaged": self._points(self._model(keep, None)),
+        }
+        # the same configuration on the truth's lattice: the model's own error
+        env_t = _environment(scn.sixdof.aircraft, scn.altitude, truth_aero)
+        env_t = _with_lost_mass(env_t, truth_aero, truth_keep, self.areal)
+        self.truth_lattice = self._points(TrimModel(truth_aero, truth_keep, env_t, self.stall))
+
+    def _model(self, keep: np.ndarray, blend) -> TrimModel:  # noqa: ANN001
+        kept = keep.astype(float)
+        if blend is not None:
+            kept = (1.0 - blend[1]) * kept + blend[1] * blend[0]
+        env = _with_lost_mass(self.env, self.aero, kept, self.areal)
+        return TrimModel(self.aero, keep, env, self.stall, blend=blend)
+
+    def _points(self, model: TrimModel) -> EnvelopePoints:
+        return envelope_points(model, self.speed)
+
+    def add_filter(self, label: str, grouped: bool) -> None:
+        """Track a damage-size filter whose θ follows the damage's ordering with the
+        grouped (F3) or the per-panel (F2) interpolation rule."""
+        self.tracks[label] = _FilterTrack(
+            label, DamageSizeAirframe(self.aero, self.damage, grouped)
+        )
+
+    def due(self, t: float) -> bool:
+        return bool(self.tracks) and t >= self.next_t - 1e-9
+
+    def refresh(self, t: float, thetas: dict[str, float], damaged_now: bool) -> dict[str, list]:
+        """One refresh at time t: each tracked filter's envelope at its θ (panels); returns
+        label → row (COLUMNS)."""
+        import time  # noqa: PLC0415
+
+        self.next_t = t + self.spec.every
+        true = self.true_points["damaged" if damaged_now else "undamaged"].as_dict()
+        out = {}
+        for label, theta in thetas.items():
+            tr = self.tracks[label]
+            w0 = time.perf_counter()
+            if tr.last is None or abs(theta - tr.last_theta) > LIVE_THETA_TOL:
+                d = tr.size.damage
+                n0, n1, w = d.interpolation(theta, tr.size.grouped)
+                tr.last = self._points(self._model(tr.size.keep(n0), (tr.size.keep(n1), w)))
+                tr.last_theta = theta
+            pts = tr.last.as_dict()
+            row = [t, theta, 1000.0 * (time.perf_counter() - w0),
+                   *[pts[k] for k in POINT_KEYS], *[true[k] for k in POINT_KEYS]]  # fmt: skip
+            tr.rows.append(row)
+            out[label] = row
+        return out
+
+    def summary(self, t_converge: dict[str, float | None], after_s: float = 5.0) -> dict:
+        """Per filter: the errors at the last refresh and the largest from t_converge +
+        ``after_s`` on (v_min in % of the true, bank and climb angle in deg); the true
+        configuration's figures on both lattices."""
+        out: dict = {
+            "every_s": self.spec.every,
+            "speed_mps": self.speed,
+            "true": self.true_points["damaged"].as_dict(),
+            "true_undamaged": self.true_points["undamaged"].as_dict(),
+            "truth_lattice": self.truth_lattice.as_dict(),
+            "filters": {},
+        }
+        for label, tr in self.tracks.items():
+            if not tr.rows:
+                continue
+            f = pd.DataFrame(tr.rows, columns=self.COLUMNS)
+            err = pd.DataFrame({
+                "v_min_pct": 100.0 * (f.v_min_mps - f.true_v_min_mps) / f.true_v_min_mps,
+                "bank_left_deg": f.bank_max_left_deg - f.true_bank_max_left_deg,
+                "bank_right_deg": f.bank_max_right_deg - f.true_bank_max_right_deg,
+                "climb_deg": f.climb_angle_deg - f.true_climb_angle_deg,
+            })  # fmt: skip
+            tc = t_converge.get(label)
+            late = f.t >= (tc + after_s) if tc is not None else np.zeros(len(f), dtype=bool)
+            entry = {"final": {k: float(err[k].iloc[-1]) for k in err},
+                     "t_from_s": None if tc is None else tc + after_s,
+                     "refreshes": int(len(f)), "wall_ms_mean": float(f.wall_ms.mean())}  # fmt: skip
+            entry["max_abs_after_converged"] = (
+                {k: float(np.nanmax(np.abs(err[k][late]))) for k in err} if late.any() else None
+            )
+            out["filters"][label] = entry
+        return out
+
+    def frames(self) -> dict[str, pd.DataFrame]:
+        return {k: pd.DataFrame(tr.rows, columns=self.COLUMNS) for k, tr in self.tracks.items()}
