@@ -31,6 +31,9 @@ _EXPORTS = {
     "FlightCondition": "testbed.vlm.system",
     "build_lattice": "testbed.vlm.lattice",
     "aero": "testbed.api",
+    "flight_envelope": "testbed.api",
+    "EnvelopeConfig": "testbed.flight.envelope",
+    "StallModel": "testbed.flight.trim_model",
     "TipLoss": "testbed.damage.descriptions",
     "Hole": "testbed.damage.descriptions",
     "PanelSet": "testbed.damage.descriptions",
@@ -55,6 +58,7 @@ _EXPORTS = {
 __all__ = [
     "ChannelErrors",
     "DamageRegion",
+    "EnvelopeConfig",
     "FilterSettings",
     "FilterSpec",
     "FlightCondition",
@@ -67,6 +71,7 @@ __all__ = [
     "Scenario",
     "SixDofFilterSettings",
     "SixDofSensorConfig",
+    "StallModel",
     "TipLoss",
     "TurbulenceSpec",
     "VLMSystem",
@@ -74,6 +79,7 @@ __all__ = [
     "build_lattice",
     "builtin_scenarios",
     "compare",
+    "flight_envelope",
     "load_geometry",
     "load_scenario",
     "refine_geometry",
@@ -82,7 +88,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from testbed.api import aero
+    from testbed.api import aero, flight_envelope
     from testbed.common.errors import InputError
     from testbed.damage.descriptions import DamageRegion, Hole, PanelSet, TipLoss, transfer
     from testbed.estimation.factory import FilterSpec
@@ -93,6 +99,8 @@ if TYPE_CHECKING:
     from testbed.experiment.result import RunResult
     from testbed.experiment.scenario import Scenario, builtin_scenarios, load_scenario
     from testbed.experiment.simulate import RunInterrupted, simulate
+    from testbed.flight.envelope import EnvelopeConfig
+    from testbed.flight.trim_model import StallModel
     from testbed.flight.turbulence import TurbulenceSpec
     from testbed.vlm.geometry import Geometry, refine_geometry
     from testbed.vlm.lattice import build_lattice

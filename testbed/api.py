@@ -135,3 +135,60 @@ def aero(
         out["derivatives"] = stability_derivatives(system, basis, a, fc.beta, rates,
                                                    controls)  # fmt: skip
     return to_jsonable(out)
+
+
+def _is_scenario(source: str | Path) -> bool:
+    """A built-in scenario name, or a .toml file with an [initial] table (a scenario, not
+    a geometry)."""
+    from testbed.experiment.scenario import builtin_scenarios  # noqa: PLC0415
+
+    p = Path(source)
+    if p.suffix == "" and p.name in builtin_scenarios():
+        return True
+    if p.suffix == ".toml" and p.is_file():
+        import tomllib  # noqa: PLC0415
+
+        try:
+            return "initial" in tomllib.loads(p.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            return False  # the geometry reader gives the file's error
+    return False
+
+
+def flight_envelope(
+    source,  # noqa: ANN001 (a Scenario, a scenario or geometry name or file, a VLMSystem)
+    *,
+    damage: Damage | None = None,
+    altitude_m: float | None = None,
+    aircraft: str = "transport",
+    speed_mps: float | None = None,
+    lattice: str = "filters",
+):  # noqa: ANN201 (an EnvelopeStudy, imported lazily)
+    """The steady-flight envelope (docs/envelope.md) of a six-DOF scenario's aircraft — a
+    :class:`~testbed.experiment.scenario.Scenario` or a scenario name or file: its
+    geometry, JSBSim model, altitude, speed and damage unless given — or of a geometry
+    (a file, a built-in name or a :class:`VLMSystem`) flown with the thrust and mass of
+    JSBSim model ``aircraft`` at ``altitude_m`` (default 3000 m). Returns an
+    :class:`~testbed.experiment.performance.EnvelopeStudy`: undamaged and, with a damage,
+    damaged envelopes (trim maps as DataFrames, headline figures), ``.plot(path)``.
+    ``speed_mps``: where the bank and climb headline figures are taken (default the
+    scenario's speed, else the map's speed nearest 130 m/s)."""
+    from testbed.experiment.performance import aircraft_envelope, scenario_envelope  # noqa: PLC0415
+    from testbed.experiment.scenario import Scenario, load_scenario  # noqa: PLC0415
+    from testbed.flight.envelope import EnvelopeConfig  # noqa: PLC0415
+
+    if altitude_m is not None and not (math.isfinite(altitude_m) and 0.0 <= altitude_m <= 15e3):
+        raise InputError(f"altitude {altitude_m} m: expected 0..15000 m")
+    if speed_mps is not None and not (math.isfinite(speed_mps) and 30.0 <= speed_mps <= 300.0):
+        raise InputError(f"speed {speed_mps} m/s: expected 30..300 m/s")
+    if isinstance(source, Scenario) or (isinstance(source, str | Path) and _is_scenario(source)):
+        scn = source if isinstance(source, Scenario) else load_scenario(source)
+        cfg = EnvelopeConfig(reference_speed=speed_mps if speed_mps is not None else scn.speed)
+        return scenario_envelope(scn, damage=damage, altitude=altitude_m, config=cfg,
+                                 lattice=lattice)  # fmt: skip
+    if lattice != "filters":
+        raise InputError("lattice='truth' needs a scenario (its [sixdof] truth_refine)")
+    system = _system(source)
+    altitude = 3000.0 if altitude_m is None else altitude_m
+    return aircraft_envelope(system, aircraft, altitude, damage=damage,
+                             config=EnvelopeConfig(reference_speed=speed_mps))  # fmt: skip

@@ -236,6 +236,29 @@ def build_parser() -> argparse.ArgumentParser:
     kr = sub.add_parser("campaign-report", help="a campaign folder's report and plots")
     kr.add_argument("folder", type=nonempty_path, help="the campaign's results folder")
 
+    e = sub.add_parser("envelope", help="the steady-flight envelope, undamaged and damaged "
+                       "(docs/envelope.md)")  # fmt: skip
+    e.add_argument("source", type=nonempty_path,
+                   help="a six-DOF scenario (built-in name or .toml) or a geometry")  # fmt: skip
+    _damage_arguments(e)
+    e.add_argument("--altitude", type=bounded(0.0, 15000.0, "m"), metavar="M",
+                   help="altitude, m (default: the scenario's, else 3000)")  # fmt: skip
+    e.add_argument("--speed", type=bounded(30.0, 300.0, "m/s"), metavar="MPS",
+                   help="speed of the bank and climb figures, m/s TAS (default: the "
+                   "scenario's)")  # fmt: skip
+    e.add_argument(
+        "--aircraft",
+        default="transport",
+        help="JSBSim model for thrust and mass with a geometry (default transport)",
+    )
+    e.add_argument("--lattice", choices=("filters", "truth"), default="filters",
+                   help="a scenario's lattice: the filters' or the truth's finer one")  # fmt: skip
+    e.add_argument("--plot", type=nonempty_path, metavar="PNG",
+                   help="the plot's file (default envelope-NAME.png)")  # fmt: skip
+    e.add_argument("--no-plot", action="store_true", help="no plot")
+    e.add_argument("--json", action="store_true",
+                   help="print one JSON object (headline figures and trim maps)")  # fmt: skip
+
     q = sub.add_parser("panels", help="list the lattice's panels (docs/conventions.md numbering)")
     _geometry_arguments(q)
     q.add_argument("--json", action="store_true", help="print a JSON list")
@@ -471,6 +494,83 @@ def cmd_campaign_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_envelope(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from testbed.api import _is_scenario, flight_envelope
+    from testbed.common.jsonio import to_jsonable
+    from testbed.experiment.scenario import load_scenario
+    from testbed.vlm.lattice import build_lattice
+    from testbed.vlm.readers import load_geometry
+
+    if _is_scenario(args.source):
+        scn = load_scenario(args.source)
+        if scn.sixdof is None:
+            raise InputError("the envelope needs a six-DOF scenario (its [sixdof] table "
+                             "names the JSBSim model whose thrust and mass it uses)",
+                             scn.source)  # fmt: skip
+        source, lattice = scn, build_lattice(load_geometry(scn.geometry))
+    else:
+        source = load_geometry(args.source)
+        lattice = build_lattice(source)
+    study = flight_envelope(source, damage=_damage(args, lattice), altitude_m=args.altitude,
+                            aircraft=args.aircraft, speed_mps=args.speed,
+                            lattice=args.lattice)  # fmt: skip
+    plot = None
+    if not args.no_plot:
+        plot = study.plot(Path(args.plot) if args.plot else Path(f"envelope-{study.name}.png"))
+    if args.json:
+        out = study.summary()
+        out["trim_map"] = {"undamaged": study.undamaged.trim_map.to_dict(orient="records")}
+        if study.damaged is not None:
+            out["trim_map"]["damaged"] = study.damaged.trim_map.to_dict(orient="records")
+        out["plot"] = None if plot is None else str(plot)
+        print(json.dumps(to_jsonable(out), indent=1))
+        return 0
+    print(format_envelope(study))
+    if plot is not None:
+        print(f"plot: {plot}")
+    return 0
+
+
+def format_envelope(study) -> str:  # noqa: ANN001 (an EnvelopeStudy)
+    """The headline figures side by side and the damaged (else undamaged) trim map."""
+    cases = [("undamaged", study.undamaged)]
+    if study.damaged is not None:
+        cases.append((f"damaged: {study.damage_label}", study.damaged))
+    rows = [("minimum speed, m/s", "v_min_mps", ".1f"), ("  limited by", "v_min_limit", "s"),
+            ("  stall (critical section), m/s", "v_min_aero_mps", ".1f"),
+            ("  control travel, m/s", "v_min_control_mps", ".1f"),
+            ("  thrust, m/s", "v_min_thrust_mps", ".1f"),
+            ("max bank left, deg", "bank_max_left_deg", ".1f"),
+            ("  limited by", "bank_limit_left", "s"),
+            ("max bank right, deg", "bank_max_right_deg", ".1f"),
+            ("  limited by", "bank_limit_right", "s"),
+            ("climb angle, deg", "climb_angle_deg", ".2f"),
+            ("climb rate, m/s", "climb_rate_mps", ".2f"),
+            ("roll accel. left, deg/s2", "roll_accel_left_dps2", ".1f"),
+            ("roll accel. right, deg/s2", "roll_accel_right_dps2", ".1f")]  # fmt: skip
+    sums = [e.points.as_dict() for _, e in cases]
+    speed = sums[0]["speed_mps"]
+    lines = [f"{study.name}: steady-flight envelope at {study.altitude:.0f} m (bank, climb "
+             f"and roll at {speed:.1f} m/s TAS; docs/envelope.md)"]  # fmt: skip
+    lines.append(f"{'':34}" + "".join(f"{label[:28]:>30}" for label, _ in cases))
+    for name, key, fmt in rows:
+        cells = []
+        for s in sums:
+            v = s[key]
+            cells.append(f"{'below the map' if v != v else format(v, fmt):>30}"
+                         if fmt != "s" else f"{v or '-':>30}")  # fmt: skip
+        lines.append(f"{name:34}" + "".join(cells))
+    label, env = cases[-1]
+    cols = ["speed_mps", "alpha_deg", "phi_deg", "elevator_deg", "aileron_deg", "rudder_deg",
+            "throttle", "bank_max_left_deg", "bank_max_right_deg", "climb_angle_deg",
+            "feasible"]  # fmt: skip
+    lines.append(f"\ntrim map ({label}; NaN: no steady flight within the limits)")
+    lines.append(env.trim_map[cols].round(2).to_string(index=False))
+    return "\n".join(lines)
+
+
 def cmd_write_avl(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -502,6 +602,7 @@ COMMANDS = {
     "write-avl": cmd_write_avl,
     "campaign": cmd_campaign,
     "campaign-report": cmd_campaign_report,
+    "envelope": cmd_envelope,
 }
 
 

@@ -39,6 +39,7 @@ from testbed.flight.trim_model import (
     TrimModel,
     environment_from_host,
 )
+from testbed.vlm.system import VLMSystem
 
 LIVE_THETA_TOL = 0.01  # panels: a filter's θ within this of the last refresh's reuses it
 POINT_KEYS = ("v_min_mps", "v_min_aero_mps", "v_min_control_mps", "bank_max_left_deg",
@@ -139,7 +140,7 @@ def scenario_envelope(
     """The envelope of a six-DOF scenario's aircraft (module docstring) at ``altitude`` (m;
     default the scenario's), undamaged and with ``damage`` (default the scenario's), on
     the filters' lattice (``lattice="truth"``: the truth's finer one); bank and climb at
-    the scenario's speed."""
+    the scenario's speed; the scenario's ``[envelope] cl_max`` and mass loss apply."""
     from testbed.experiment.truth import shared_system  # noqa: PLC0415
 
     if scn.sixdof is None:
@@ -149,24 +150,46 @@ def scenario_envelope(
         raise InputError(f"lattice {lattice!r}: expected 'filters' or 'truth'")
     refine = (1, 1) if lattice == "filters" else scn.sixdof.truth_refine
     system = shared_system(scn.geometry, refine, None)
+    return aircraft_envelope(
+        system, scn.sixdof.aircraft, scn.altitude if altitude is None else float(altitude),
+        damage=damage if damage is not None else scn.damage,
+        config=config or EnvelopeConfig(reference_speed=scn.speed), stall=_stall(scn.envelope),
+        areal_mass=scn.sixdof.areal_mass, name=scn.name, source=scn.source,
+    )  # fmt: skip
+
+
+def aircraft_envelope(
+    system: VLMSystem,
+    aircraft: str,
+    altitude: float,
+    *,
+    damage: Damage | None = None,
+    config: EnvelopeConfig | None = None,
+    stall: StallModel | None = None,
+    areal_mass: float = 0.0,
+    name: str = "",
+    source: str | None = None,
+) -> EnvelopeStudy:
+    """The envelope of the airframe ``system`` flown with the thrust and mass of JSBSim
+    model ``aircraft`` at ``altitude`` (m), undamaged and with ``damage``; ``areal_mass``
+    (kg/m²): the removed planform's mass leaves with it (0: none)."""
     aero = AirframeAero(system)
-    alt = scn.altitude if altitude is None else float(altitude)
-    env = _environment(scn.sixdof.aircraft, alt, aero)
-    cfg = config or EnvelopeConfig(reference_speed=scn.speed)
-    stall = _stall(scn.envelope)
+    env = _environment(aircraft, altitude, aero)
+    cfg = config or EnvelopeConfig()
+    stall = stall or StallModel()
     clean = envelope(TrimModel(aero, np.ones(system.n, dtype=bool), env, stall), cfg)
-    dmg = damage if damage is not None else scn.damage
-    if dmg is None:
-        return EnvelopeStudy(scn.name, alt, clean)
+    name = name or Path(str(system.lattice.geometry.source or "aircraft")).stem
+    if damage is None:
+        return EnvelopeStudy(name, altitude, clean)
     try:
-        removed = dmg.resolve(system.lattice).removed
+        removed = damage.resolve(system.lattice).removed
     except DamageError as exc:
-        raise InputError(f"damage: {exc.reason}", scn.source) from None
+        raise InputError(f"damage: {exc.reason}", source) from None
     keep = np.ones(system.n, dtype=bool)
     keep[removed] = False
-    env_d = _with_lost_mass(env, aero, keep, scn.sixdof.areal_mass)
+    env_d = _with_lost_mass(env, aero, keep, areal_mass)
     damaged = envelope(TrimModel(aero, keep, env_d, stall), cfg)
-    return EnvelopeStudy(scn.name, alt, clean, damaged, _damage_label(dmg, removed.size))
+    return EnvelopeStudy(name, altitude, clean, damaged, _damage_label(damage, removed.size))
 
 
 def _damage_label(damage: Damage, n: int) -> str:

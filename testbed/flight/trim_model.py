@@ -129,12 +129,12 @@ def environment_from_host(
     """Measure the trim's environment from a JSBSim model once (docs/envelope.md,
     "Thrust, gravity, mass"): its mass properties after an initial condition at
     ``altitude`` (m); the engines' steady-state thrust over true airspeed (m/s; default
-    30..300 every 10) and throttle (default 0..1 every 0.05); the density there; the
+    30..300 every 5) and throttle (default 0..1 every 0.05); the density there; the
     effective gravity — the vertical acceleration of the body at rest in attitude with no
     loads (9.771 m/s² at 3000 m: the gravity model's 9.805 less the Earth's rotation at the
     equator, where JSBSim starts). ``ref_point``: the lattice's moment reference
     (structural frame, m)."""
-    speeds = np.arange(30.0, 301.0, 10.0) if speeds is None else np.asarray(speeds, float)
+    speeds = np.arange(30.0, 301.0, 5.0) if speeds is None else np.asarray(speeds, float)
     throttles = np.linspace(0.0, 1.0, 21) if throttles is None else np.asarray(throttles, float)
     table = np.empty((speeds.size, throttles.size))
     for i, v in enumerate(speeds):
