@@ -1,0 +1,225 @@
+"""The fast steady-flight model and the envelope (docs/envelope.md): the trim model against
+the JSBSim six-DOF trim on the same lattice, steady-state physics (load factor, energy
+balance, mirror symmetry), the stall criterion's strip c_l against the lattice's lift, the
+limits' consistency, the live envelope of a six-DOF run and the command line."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from testbed.common.errors import InputError
+from testbed.common.units import KNOT
+from testbed.experiment.performance import flight_environment, scenario_envelope
+from testbed.experiment.scenario import load_scenario, read_scenario
+from testbed.experiment.simulate import simulate
+from testbed.flight.airframe import AirframeAero, DamageSizeAirframe
+from testbed.flight.envelope import EnvelopeConfig, envelope_points
+from testbed.flight.jsbsim_host import JSBSimHost
+from testbed.flight.sixdof import SixDofAircraft
+from testbed.flight.trim_model import CLIMB, LEVEL, TURN, StallModel, TrimModel
+from testbed.vlm.system import FlightCondition
+
+ALT = 3000.0
+TIP = np.arange(185, 200)  # the paper's tip: the 3 outermost right wing strips (ids 186-200)
+
+
+@pytest.fixture(scope="module")
+def env(transport_system):
+    return flight_environment("transport", ALT, tuple(transport_system.ref_point.tolist()))
+
+
+@pytest.fixture(scope="module")
+def aero(transport_system):
+    return AirframeAero(transport_system)
+
+
+def keep_without(n, removed):
+    k = np.ones(n, dtype=bool)
+    k[removed] = False
+    return k
+
+
+@pytest.mark.parametrize("damaged", [False, True])
+def test_level_trim_matches_the_jsbsim_trim(transport_system, aero, env, damaged):
+    """Same lattice, same loads: the fast model's equations (gravity with the Earth's
+    rotation, thrust line, moment transfer to the CG, lateral trim by bank) reproduce the
+    JSBSim trim. Measured: α, φ, surfaces within 2e-4°, throttle within 6e-4 (the thrust
+    table's interpolation)."""
+    ac = SixDofAircraft(JSBSimHost(), aero)
+    if damaged:
+        ac.set_damage(TIP, onset=0.0)
+    model = TrimModel(aero, ac.keep_damaged if damaged else ac.keep_clean, env)
+    for v in (95.0, 250 * KNOT, 190.0):
+        j = ac.trim(v, ALT, damaged=damaged)
+        p = model.trim(LEVEL, v)
+        assert p.converged and p.residual < 1e-8
+        got = [p.alpha, p.phi, *(p.deflections[k] for k in ("elevator", "aileron", "rudder"))]
+        want = [j.alpha, j.phi, *(j.deflections[k] for k in ("elevator", "aileron", "rudder"))]
+        assert np.degrees(np.abs(np.subtract(got, want))).max() < 1e-3
+        assert abs(p.throttle - j.throttle) < 2e-3
+        if damaged:  # the asymmetric damage needs lateral trim
+            assert abs(p.aileron) > math.radians(1.0)
+
+
+def test_turn_is_steady_and_mirrors(aero, env, transport_system):
+    """A level turn at 30° bank: residuals at round-off, lift = n W with n = 1/cos φ, and
+    the undamaged aircraft's left and right turns mirror each other."""
+    model = TrimModel(aero, np.ones(transport_system.n, dtype=bool), env)
+    v = 250 * KNOT
+    right = model.trim(TURN, v, phi=math.radians(30.0))
+    left = model.trim(TURN, v, phi=math.radians(-30.0))
+    assert right.converged and np.abs(model.residuals(right)).max() < 1e-9
+    ld = aero.loads(model.keep, v, env.density, right.alpha, right.beta, tuple(right.rates),
+                    right.deflections)  # fmt: skip
+    thrust = env.thrust(v, right.throttle)
+    # lift plus the thrust's component normal to the flight path, over the weight
+    normal = ld.lift + thrust * math.sin(right.alpha)
+    n = normal / (env.body.mass * env.gravity)
+    assert n == pytest.approx(1.0 / math.cos(math.radians(30.0)), rel=2e-3)
+    assert left.alpha == pytest.approx(right.alpha, abs=1e-9)
+    assert left.throttle == pytest.approx(right.throttle, abs=1e-9)
+    assert left.elevator == pytest.approx(right.elevator, abs=1e-9)
+    for k in ("beta", "aileron", "rudder"):
+        assert getattr(left, k) == pytest.approx(-getattr(right, k), abs=1e-9)
+
+
+def test_climb_balances_energy(aero, env, transport_system):
+    """Full-throttle climb: T cos α − D = W sin γ along the path (β = 0, no rates)."""
+    model = TrimModel(aero, np.ones(transport_system.n, dtype=bool), env)
+    v = 140.0
+    p = model.trim(CLIMB, v, throttle=1.0)
+    assert p.converged and p.gamma > math.radians(5.0)
+    ld = aero.loads(model.keep, v, env.density, p.alpha, 0.0, (0.0, 0.0, 0.0), p.deflections)
+    t = env.thrust(v, 1.0)
+    w = env.body.mass * env.gravity
+    assert (t * math.cos(p.alpha) - ld.drag) / w == pytest.approx(math.sin(p.gamma), abs=1e-6)
+
+
+def test_strip_cl_is_the_lattice_lift(transport_system, aero, env):
+    """The stall criterion's strip c_l (2 Γ / (V c) on the kept chord) from the trim
+    model's own z = e ⊗ U, against Γ from the lattice's flight-condition unknowns, and the
+    strips' Kutta–Joukowski lift Σ 2Γ w / Sref against the lattice's CL (measured 0.31 %
+    apart at α = 0.1 rad: the near-field induced velocities)."""
+    s, la = transport_system, transport_system.lattice
+    model = TrimModel(aero, np.ones(s.n, dtype=bool), env, StallModel({"Wing": 1.0}))
+    p = model.trim(LEVEL, 100.0)
+    fc = FlightCondition(alpha=p.alpha, controls={k: math.degrees(v) for k, v in
+                                                   p.deflections.items()})  # fmt: skip
+    gam = s.solve_full().G @ s.unknowns(fc)
+    gs = np.zeros(la.n_strips_total)
+    np.add.at(gs, la.strip, gam)
+    chord, width, surf = (np.zeros(la.n_strips_total) for _ in range(3))
+    chord[la.strip], width[la.strip], surf[la.strip] = la.chord, la.width, la.surface
+    wing = surf == la.surface_names.index("Wing")
+    assert model.strip_cl_ratio(p) == pytest.approx(np.max(np.abs(2 * gs / chord)[wing]),
+                                                     rel=1e-10)  # fmt: skip
+    cl = s.coefficients(s.solve_full(), fc).CL
+    assert 2 * (gs * width).sum() / s.sref == pytest.approx(cl, rel=6e-3)
+
+
+def test_limits_are_where_a_margin_crosses_zero(aero, env, transport_system):
+    """Just inside each computed limit every margin is ≥ 0, just outside one is < 0."""
+    keep = keep_without(transport_system.n, TIP)
+    model = TrimModel(aero, keep, env)
+    pts = envelope_points(model, 250 * KNOT)
+    inside = model.trim(LEVEL, pts.v_min + 0.05)
+    outside = model.trim(LEVEL, pts.v_min - 0.05)
+    assert min(model.margins(inside).values()) >= 0.0
+    assert min(model.margins(outside).values()) < 0.0
+    for side, phi in ((-1, pts.bank_max_left), (1, pts.bank_max_right)):
+        ok = model.trim(TURN, 250 * KNOT, phi=side * (phi - math.radians(0.05)))
+        bad = model.trim(TURN, 250 * KNOT, phi=side * (phi + math.radians(0.05)))
+        assert min(model.margins(ok).values()) >= 0.0 > min(model.margins(bad).values())
+    # the damage asymmetry: the turn towards the damaged side is more limited
+    assert pts.bank_max_right < pts.bank_max_left - math.radians(1.0)
+    assert pts.v_min_limit == "stall"
+
+
+def test_envelope_map_and_damage(transport_system):
+    """The undamaged envelope is symmetric; the paper's tip raises the minimum speed and
+    lowers both banks; a map of 24 speeds with every limit."""
+    study = scenario_envelope(load_scenario("sixdof-tip"))
+    u, d = study.undamaged, study.damaged
+    assert len(u.trim_map) == 24 and d is not None
+    assert u.points.bank_max_left == pytest.approx(u.points.bank_max_right, abs=1e-6)
+    assert d.points.v_min > u.points.v_min + 2.0
+    assert d.points.bank_max_right < u.points.bank_max_right
+    feasible = u.trim_map[u.trim_map.feasible]
+    assert feasible.speed_mps.min() > u.points.v_min
+    # an empty stall model is refused, a surface not in the lattice named
+    with pytest.raises(InputError, match="no surface 'Canard'"):
+        TrimModel(AirframeAero(transport_system), np.ones(transport_system.n, dtype=bool),
+                  flight_environment("transport", ALT, tuple(transport_system.ref_point)),
+                  StallModel({"Canard": 1.2}))  # fmt: skip
+    with pytest.raises(InputError, match="envelope speeds"):
+        EnvelopeConfig(speeds=(100.0, 90.0))
+
+
+def test_damage_size_blend_is_the_blend_of_its_neighbours(aero, env, transport_system):
+    """θ between two integer sizes flies the blended configuration: at any state its
+    residuals are the blend of the neighbours' (loads linear in the configuration, the mass
+    fixed), and its figures are continuous in θ."""
+    dmg = load_scenario("sixdof-tip").damage.resolve(transport_system.lattice)
+    size = DamageSizeAirframe(aero, dmg, grouped=False)
+    m0, mh, m1 = (TrimModel.at_damage_size(size, th, env) for th in (10.0, 10.25, 11.0))
+    p = m0.trim(TURN, 120.0, phi=math.radians(20.0))
+    blend = 0.75 * m0.residuals(p) + 0.25 * m1.residuals(p)
+    assert np.allclose(mh.residuals(p), blend, rtol=0, atol=1e-12)
+    v = [envelope_points(TrimModel.at_damage_size(size, th, env), 250 * KNOT).v_min
+         for th in (10.0, 10.001)]  # fmt: skip
+    assert abs(v[1] - v[0]) < 0.01
+
+
+def test_live_envelope_of_a_run(tmp_path):
+    """A short six-DOF tip run: the envelope tables of the damage-size filters, their
+    summary against the true configuration's; F3's error after convergence well within
+    the acceptance (2 %, 2°; measured 0.02 %, 0.04° on seed 1)."""
+    r = simulate("sixdof-tip", duration=22.0, out_dir=tmp_path / "run", plots=True)
+    env = r.summary["envelope"]
+    assert set(r.envelopes) == {"F2", "F3"} and (tmp_path / "run" / "envelope_F3.csv").is_file()
+    assert (tmp_path / "run" / "envelope.png").is_file()
+    f3 = env["filters"]["F3"]["max_abs_after_converged"]
+    assert f3 is not None
+    assert abs(f3["v_min_pct"]) < 0.5 and abs(f3["bank_left_deg"]) < 0.5
+    assert abs(f3["bank_right_deg"]) < 0.5
+    t = r.envelopes["F3"]
+    assert (t.true_v_min_mps[t.t >= 12.0] > t.true_v_min_mps[t.t < 10.0].max()).all()
+    # the model's own error: the same damage on the truth's finer lattice
+    assert abs(env["truth_lattice"]["v_min_mps"] / env["true"]["v_min_mps"] - 1) < 0.01
+
+
+def test_envelope_table_is_checked(tmp_path):
+    base = load_scenario("sixdof-tip").source
+    text = open(base, encoding="utf-8").read()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + "\n[envelope]\nevery_s = 0\n", encoding="utf-8")
+    with pytest.raises(InputError, match=r"bad.toml:\d+.*every_s"):
+        read_scenario(bad)
+    bad.write_text(text + "\n[envelope]\nrefresh = 2\n", encoding="utf-8")
+    with pytest.raises(InputError, match="refresh"):
+        read_scenario(bad)
+    pm = open(load_scenario("flyable-tip").source, encoding="utf-8").read()
+    bad.write_text(pm + "\n[envelope]\nlive = true\n", encoding="utf-8")
+    with pytest.raises(InputError, match="six-DOF"):
+        read_scenario(bad)
+    ok = tmp_path / "ok.toml"
+    ok.write_text(text + "\n[envelope]\nlive = false\ncl_max = { Wing = 1.4 }\n",
+                  encoding="utf-8")  # fmt: skip
+    s = read_scenario(ok)
+    assert s.envelope.live is False and s.envelope.cl_max == {"Wing": 1.4}
+
+
+def test_envelope_command(tmp_path, capsys):
+    from testbed.cli import main
+
+    png = tmp_path / "e.png"
+    assert main(["envelope", "sixdof-tip", "--json", "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["damaged"]["v_min_mps"] > out["undamaged"]["v_min_mps"]
+    assert len(out["trim_map"]["damaged"]) == 24 and png.is_file()
+    assert main(["envelope", "paper-wing", "--no-plot"]) == 2
+    assert "no control" in capsys.readouterr().err
+    assert main(["envelope", "transport", "--tip-loss", "Wing:right:3", "--no-plot"]) == 0
+    assert "steady-flight envelope" in capsys.readouterr().out
