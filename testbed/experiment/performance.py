@@ -97,30 +97,36 @@ class EnvelopeStudy:
 
     def plot(self, path: str | Path) -> Path:
         """Speed against maximum bank (each side) and against climb angle, undamaged and
-        damaged, the minimum speeds marked."""
-        from testbed.experiment.plots import save_figure, subplots  # noqa: PLC0415
-
-        fig, axs = subplots(1, 2, figsize=(12, 5))
-        cases = [("undamaged", self.undamaged, "k")]
+        damaged (:func:`plot_envelopes`)."""
+        cases = {"undamaged": self.undamaged}
         if self.damaged is not None:
-            cases.append((f"damaged ({self.damage_label})", self.damaged, "tab:red"))
-        for label, env, colour in cases:
-            m = env.trim_map
-            axs[0].plot(m.speed_mps, m.bank_max_right_deg, "-", color=colour,
-                        label=f"{label}: right")  # fmt: skip
-            axs[0].plot(m.speed_mps, -m.bank_max_left_deg, "--", color=colour,
-                        label=f"{label}: left")  # fmt: skip
-            axs[1].plot(m.speed_mps, m.climb_angle_deg, "-", color=colour, label=label)
-            for ax in axs:
-                ax.axvline(env.points.v_min, color=colour, lw=0.8, ls=":")
-        axs[0].set_ylabel("maximum bank, steady level turn [deg] (left < 0 < right)")
-        axs[1].set_ylabel("full-throttle climb angle [deg]")
+            cases[f"damaged ({self.damage_label})"] = self.damaged
+        return plot_envelopes(cases, f"{self.name}, {self.altitude:.0f} m", path)
+
+
+def plot_envelopes(cases: dict[str, Envelope], title: str, path: str | Path) -> Path:
+    """One figure of several envelopes: true airspeed against the maximum bank of a steady
+    level turn (right up, left down) and against the full-throttle climb angle, each
+    case's minimum speed dotted."""
+    from testbed.experiment.plots import save_figure, subplots  # noqa: PLC0415
+
+    fig, axs = subplots(1, 2, figsize=(12, 5))
+    colours = ["k", "tab:red", "tab:blue", "tab:green", "tab:purple"]
+    for (label, env), colour in zip(cases.items(), colours * 4, strict=False):
+        m = env.trim_map
+        axs[0].plot(m.speed_mps, m.bank_max_right_deg, "-", color=colour, label=f"{label}")
+        axs[0].plot(m.speed_mps, -m.bank_max_left_deg, "--", color=colour)
+        axs[1].plot(m.speed_mps, m.climb_angle_deg, "-", color=colour, label=label)
         for ax in axs:
-            ax.set_xlabel("true airspeed [m/s]  (dotted: minimum speed)")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
-        fig.suptitle(f"Flight envelope — {self.name}, {self.altitude:.0f} m")
-        return save_figure(fig, Path(path))
+            ax.axvline(env.points.v_min, color=colour, lw=0.8, ls=":")
+    axs[0].set_ylabel("max bank, level turn [deg]: right > 0 (solid), left < 0 (dashed)")
+    axs[1].set_ylabel("full-throttle climb angle [deg]")
+    for ax in axs:
+        ax.set_xlabel("true airspeed [m/s]  (dotted: minimum speed)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Flight envelope — {title}")
+    return save_figure(fig, Path(path))
 
 
 def _stall(spec: EnvelopeSpec | None) -> StallModel:
