@@ -1,39 +1,146 @@
 """The six-DOF testbed: JSBSim flies the transport on full-VLM (damaged) loads under the
-inner loop; trim, damage injection and the per-step load callback live here.
+inner loop; trim, hold flights, damage injection and the per-step load callback live here.
 
-Trim (Python side, JSBSim's own trim cannot see Python-set loads): unknowns α, throttle,
-elevator, aileron, rudder and bank φ (β = 0), residuals the six body accelerations u̇, v̇,
-ẇ, ṗ, q̇, ṙ, solved with scipy's hybrid Powell method; each evaluation sets the initial
-condition, settles the engines, sets the loads and re-evaluates the accelerations. Without
-damage the lateral unknowns come out zero; with it, the lateral–directional trim.
+Trim (Python side, JSBSim's own trim cannot see Python-set loads): six unknowns against the
+six body accelerations u̇, v̇, ẇ, ṗ, q̇, ṙ, solved with scipy's hybrid Powell method; each
+evaluation sets the initial condition (attitude, body velocity and body rates), settles the
+engines, sets the loads and re-evaluates the accelerations at the frozen state. The
+unknowns are α, δe, δa, δr and
+
+* straight flight (the default): throttle and bank φ at a given γ and sideslip β (β = 0
+  unless given). Without damage the lateral unknowns come out zero; with it, the
+  lateral–directional trim;
+* a steady coordinated turn at a given bank φ (``bank=``, + right) and γ: throttle and β.
+  The body rates are those of a turn at ω about the vertical, (p, q, r) = ω (−sin θ,
+  sin φ cos θ, cos φ cos θ), with the ω of zero lateral specific force (the ball centred):
+  ω = g sin φ cos θ / (u cos θ cos φ + w sin θ) — g tan φ / V in level flight at small α —
+  and g JSBSim's apparent gravity at the altitude (:meth:`SixDofAircraft.gravity`). The
+  heading changes in the turn; the residual is that of the initial instant (JSBSim's u̇ …
+  are body-frame derivatives, zero in a steady turn);
+* at a given throttle (``throttle=``, e.g. 1.0: the maximum climb): γ instead of the
+  throttle (``gamma`` is then the starting guess).
+
+Surfaces beyond their travel (:data:`SURFACE_LIMITS`, read from the aircraft file by
+:func:`surface_limits`) are not a trim failure: the trim reports the deflections, the
+caller decides (:meth:`Trim.beyond_travel`). α outside :data:`TRIM_ALPHA` and an unknown
+throttle outside 0..1 are (:class:`TrimError`).
+
+A hold flight (:meth:`SixDofAircraft.hold`) starts JSBSim at a trim and flies it under the
+inner loop commanding the trim's α, β, φ at the trim throttle: :class:`HoldResult` says
+whether the trim can be held (surfaces off their stops, bank and α kept).
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from scipy.optimize import root
 
 from testbed.common.errors import InputError
-from testbed.common.units import G0
+from testbed.common.units import FT, G0
 from testbed.flight.airframe import AirframeAero, Loads
-from testbed.flight.inner_loop import Effectiveness
+from testbed.flight.atmosphere import H_MAX, H_MIN
+from testbed.flight.inner_loop import Effectiveness, InnerLoop, LoopGains
 from testbed.flight.jsbsim_host import HostError, HostState, JSBSimHost
 from testbed.vlm.system import FlightCondition
 
 SURFACES = ("elevator", "aileron", "rudder")
 TRIM_ALPHA = (-0.2, 0.35)  # rad: the range in which the attached-flow lattice holds
+# travel limits (rad) of aircraft/transport/transport.xml's actuators (their <clipto>;
+# :func:`surface_limits` reads them from any aircraft file, a test checks these)
+SURFACE_LIMITS = {"elevator": 0.44, "aileron": 0.35, "rudder": 0.44}
+# the Earth's rotation rate JSBSim uses (FGInertial's default, not exposed as a property)
+EARTH_RATE = 7.292115e-5  # rad/s
+MAX_BANK = math.radians(80.0)  # a steady turn beyond this is not a meaningful request
+# the IC properties a trim evaluation writes (cached nodes, like the host's)
+_IC = {
+    "h": "ic/h-sl-ft",
+    "phi": "ic/phi-rad",
+    "theta": "ic/theta-rad",
+    "psi": "ic/psi-true-rad",
+    "u": "ic/u-fps",
+    "v": "ic/v-fps",
+    "w": "ic/w-fps",
+    "p": "ic/p-rad_sec",
+    "q": "ic/q-rad_sec",
+    "r": "ic/r-rad_sec",
+    "gravity": "accelerations/gravity-ft_sec2",
+    "ecef_x": "position/ecef-x-ft",
+    "ecef_y": "position/ecef-y-ft",
+}
 
 
 class TrimError(HostError):
     """The requested condition has no trim (docs/jsbsim.md): a run reports ``no_trim``."""
 
 
+def surface_limits(path: str | Path) -> dict[str, float]:
+    """Travel limits (rad) of the actuators writing ``fcs/<surface>-pos-rad`` in a JSBSim
+    aircraft file, from their ``<clipto>``; HostError if one of :data:`SURFACES` has none
+    or an asymmetric one (the inner loop takes one magnitude per surface)."""
+    out: dict[str, float] = {}
+    for act in ET.parse(path).getroot().iter("actuator"):
+        name = (act.findtext("output") or "").strip()
+        clip = act.find("clipto")
+        if not (name.startswith("fcs/") and name.endswith("-pos-rad")) or clip is None:
+            continue
+        surface = name[len("fcs/") : -len("-pos-rad")]
+        try:
+            lo, hi = float(clip.findtext("min")), float(clip.findtext("max"))
+        except (TypeError, ValueError):  # a property as a limit, or none
+            raise HostError(f"{path}: {name}'s <clipto> needs numeric <min> and <max>") from None
+        if surface in SURFACES and not (lo == -hi and hi > 0.0):
+            raise HostError(f"{path}: {surface} travel {lo:g}..{hi:g} rad: expected a "
+                            "symmetric range around zero")  # fmt: skip
+        out[surface] = hi
+    missing = [k for k in SURFACES if k not in out]
+    if missing:
+        raise HostError(f"{path}: no <clipto> travel limit on the actuator of {missing}")
+    return {k: out[k] for k in SURFACES}
+
+
+def pitch_attitude(alpha: float, beta: float, phi: float, gamma: float) -> float:
+    """θ (rad) of the flight-path angle γ at α, β and bank φ (still air; Stevens & Lewis,
+    the rate-of-climb constraint): sin γ = a sin θ − b cos θ with a = cos α cos β,
+    b = sin φ sin β + cos φ sin α cos β; the root near α + γ. InputError if none."""
+    a = math.cos(alpha) * math.cos(beta)
+    b = math.sin(phi) * math.sin(beta) + math.cos(phi) * math.sin(alpha) * math.cos(beta)
+    r = math.hypot(a, b)
+    if not abs(math.sin(gamma)) <= r:
+        raise InputError(f"no attitude gives gamma {math.degrees(gamma):g} deg at alpha "
+                         f"{math.degrees(alpha):g}, beta {math.degrees(beta):g}, "
+                         f"bank {math.degrees(phi):g} deg")  # fmt: skip
+    return math.atan2(b, a) + math.asin(math.sin(gamma) / r)
+
+
+def turn_rates(omega: float, phi: float, theta: float) -> tuple[float, float, float]:
+    """Body rates (p, q, r) of a rotation at ω (rad/s, + right) about the vertical:
+    ω times the down axis in body axes, (−sin θ, sin φ cos θ, cos φ cos θ)."""
+    return (-omega * math.sin(theta), omega * math.sin(phi) * math.cos(theta),
+            omega * math.cos(phi) * math.cos(theta))  # fmt: skip
+
+
+def coordinated_turn_rate(g: float, phi: float, theta: float, u: float, w: float) -> float:
+    """Turn rate ω (rad/s) about the vertical at which a steady turn has no lateral
+    specific force: the body-y part of the acceleration ω ẑ × v equals that of gravity,
+    ω (u cos θ cos φ + w sin θ) = g sin φ cos θ (u, w body velocities, m/s)."""
+    lateral = u * math.cos(theta) * math.cos(phi) + w * math.sin(theta)
+    return g * math.sin(phi) * math.cos(theta) / lateral
+
+
 @dataclass
 class Trim:
-    """A trimmed condition: angles (rad), throttle, surface deflections (rad), residual."""
+    """A trimmed condition: angles (rad), throttle, surface deflections (rad), residual
+    (the largest scaled body acceleration: ft/s², 10 × rad/s²), evaluations; the sideslip,
+    the body rates (rad/s, relative to the Earth) and the turn rate ω about the vertical
+    of a turn, the heading (rad, JSBSim's ψ at the start), the g (m/s²) the turn rate used
+    and whether the damaged configuration was trimmed."""
 
     speed: float
     altitude: float
@@ -44,6 +151,130 @@ class Trim:
     deflections: dict[str, float]
     residual: float
     evaluations: int
+    beta: float = 0.0
+    rates: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turn_rate: float = 0.0
+    heading: float = 0.0
+    gravity: float = G0
+    damaged: bool = False
+
+    def beyond_travel(self, limits: dict[str, float] | None = None) -> dict[str, float]:
+        """The surfaces whose trim deflection exceeds its travel (``limits``, rad; default
+        :data:`SURFACE_LIMITS`), with the deflection (rad)."""
+        lim = SURFACE_LIMITS if limits is None else limits
+        return {k: v for k, v in self.deflections.items() if abs(v) > lim[k]}
+
+
+@dataclass
+class HoldResult:
+    """A hold flight (:meth:`SixDofAircraft.hold`): its time series and figures.
+
+    ``series`` has one row per step (the start included): t (s), speed (m/s), altitude (m),
+    alpha, beta, phi, theta, psi, gamma (rad), p, q, r (rad/s), the surface positions
+    elevator, aileron, rudder (rad) and the inner loop's commands elevator_cmd … (rad,
+    the command issued at that state; none in the last row). ``limits`` are the surfaces'
+    travel (rad); ``ended`` says why the flight stopped before its length (None: it flew
+    it all). Deviations are from the trim: Δh from the trimmed path h₀ + V sin γ · t.
+
+    It "stayed controlled" (:attr:`controlled`) when no surface sat on its stop for more
+    than ``stop_time_limit`` seconds in total and |Δφ| < ``phi_limit``, |Δα| <
+    ``alpha_limit`` throughout; else :attr:`status` is "saturated" (a surface over its
+    stop-time limit) or "departed" (bank or α lost with the surfaces free). A surface is
+    on its stop within ``stop_tolerance`` (rad) of its limit. The thresholds are fields:
+    ``dataclasses.replace(result, phi_limit=…)`` re-judges the same flight."""
+
+    trim: Trim
+    series: pd.DataFrame
+    limits: dict[str, float]
+    dt: float
+    ended: str | None = None
+    stop_time_limit: float = 1.0  # s, total per surface
+    phi_limit: float = math.radians(5.0)
+    alpha_limit: float = math.radians(2.0)
+    stop_tolerance: float = 1e-4  # rad
+
+    def _on_stop(self, surface: str) -> np.ndarray:
+        """Per step (each row but the last stands for the step after it): on the stop."""
+        lim = self.limits[surface]
+        on = np.abs(self.series[surface].to_numpy()) >= lim - self.stop_tolerance
+        return on[:-1] if on.size > 1 else on
+
+    @property
+    def duration(self) -> float:
+        """Flown time (s)."""
+        return float(self.series.t.iloc[-1] - self.series.t.iloc[0])
+
+    @property
+    def time_on_stop(self) -> dict[str, float]:
+        """Total time (s) each surface sat on its travel limit."""
+        return {k: float(self._on_stop(k).sum() * self.dt) for k in SURFACES}
+
+    @property
+    def saturation(self) -> dict[str, float]:
+        """Fraction of the flight each surface sat on its travel limit."""
+        return {k: float(self._on_stop(k).mean()) for k in SURFACES}
+
+    def _max_dev(self, column: str, reference: float | np.ndarray) -> float:
+        return float(np.max(np.abs(self.series[column].to_numpy() - reference)))
+
+    @property
+    def max_dalpha(self) -> float:
+        """max |α − α_trim| (rad)."""
+        return self._max_dev("alpha", self.trim.alpha)
+
+    @property
+    def max_dphi(self) -> float:
+        """max |φ − φ_trim| (rad)."""
+        return self._max_dev("phi", self.trim.phi)
+
+    @property
+    def max_dspeed(self) -> float:
+        """max |V − V_trim| (m/s)."""
+        return self._max_dev("speed", self.trim.speed)
+
+    @property
+    def max_daltitude(self) -> float:
+        """max |h − (h_trim + V sin γ · t)| (m): from the trimmed flight path."""
+        tr = self.trim
+        t = self.series.t.to_numpy() - self.series.t.iloc[0]
+        return self._max_dev("altitude", tr.altitude + tr.speed * math.sin(tr.gamma) * t)
+
+    @property
+    def saturated(self) -> bool:
+        return any(v > self.stop_time_limit for v in self.time_on_stop.values())
+
+    @property
+    def controlled(self) -> bool:
+        return (not self.saturated and self.ended is None and self.max_dphi < self.phi_limit
+                and self.max_dalpha < self.alpha_limit)  # fmt: skip
+
+    @property
+    def status(self) -> str:
+        """The verdict: "controlled", "saturated" or "departed" (class docstring)."""
+        if self.controlled:
+            return "controlled"
+        return "saturated" if self.saturated else "departed"
+
+    def summary(self) -> dict:
+        """The figures as plain data (degrees for angles)."""
+        deg = math.degrees
+        return {
+            "status": self.status,
+            "duration_s": self.duration,
+            "ended": self.ended,
+            "saturation": self.saturation,
+            "time_on_stop_s": self.time_on_stop,
+            "max_dalpha_deg": deg(self.max_dalpha),
+            "max_dphi_deg": deg(self.max_dphi),
+            "max_dspeed_mps": self.max_dspeed,
+            "max_daltitude_m": self.max_daltitude,
+        }
+
+
+# a hold stops early once the aircraft is far outside the lattice's envelope (the figures
+# have judged it long before): bank beyond ±90°, α outside −20..35°, the ISA's altitudes
+HOLD_END_BANK = math.radians(90.0)
+HOLD_END_ALPHA = (math.radians(-20.0), math.radians(35.0))
 
 
 class SixDofAircraft:
@@ -62,6 +293,13 @@ class SixDofAircraft:
         self._mass_fraction = 0.0
         self.last_loads: Loads | None = None
         self.override: dict[str, float] | None = None  # deflections used instead of JSBSim's
+        self._ic_nodes: dict | None = None
+
+    @functools.cached_property
+    def surface_limits(self) -> dict[str, float]:
+        """The actuators' travel (rad) from the host's aircraft file (:func:`surface_limits`;
+        read on first use)."""
+        return surface_limits(self.host.path)
 
     def set_damage(
         self, removed: np.ndarray, onset: float, ramp: float = 0.0, areal_mass: float = 0.0
@@ -134,64 +372,182 @@ class SixDofAircraft:
         return ld.force, ld.moment
 
     # -- trim -------------------------------------------------------------------------
+    def _ic_node(self, key: str):
+        """A cached node of :data:`_IC` (HostError if the model lacks the property)."""
+        if self._ic_nodes is None:
+            pm = self.host.fdm.get_property_manager()
+            nodes = {k: pm.get_node(name, False) for k, name in _IC.items()}
+            missing = [_IC[k] for k, n in nodes.items() if n is None]
+            if missing:
+                raise HostError(f"{self.host.path}: JSBSim properties {missing} missing")
+            self._ic_nodes = nodes
+        return self._ic_nodes[key]
+
+    def set_condition(self, speed: float, altitude: float, gamma: float, heading: float,
+                      alpha: float, beta: float, phi: float,
+                      rates: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> float:  # fmt: skip
+        """Write JSBSim's initial condition (applied by the next ``run_ic``) as the
+        attitude (φ, θ of γ by :func:`pitch_attitude`, ψ = ``heading``), the body velocity
+        V (cos α cos β, sin β, sin α cos β) and the body rates (rad/s, relative to the
+        Earth); returns θ (rad).
+
+        JSBSim's angle setters each keep other quantities (1.3: an Euler angle keeps the
+        body velocity, α keeps the velocity's direction and moves θ and β, β moves θ and
+        ψ): writing ``ic/gamma``, ``ic/alpha`` … and then a bank leaves γ off by α(1 −
+        cos φ). Euler angles first, then the three body velocities, gives exactly this
+        state whatever the previous one."""
+        theta = pitch_attitude(alpha, beta, phi, gamma)
+        vt = speed / FT
+        n = self._ic_node
+        n("h").set_double_value(altitude / FT)
+        for key, value in (("phi", phi), ("theta", theta), ("psi", heading)):
+            n(key).set_double_value(value)
+        cb = math.cos(beta)
+        body = (vt * math.cos(alpha) * cb, vt * math.sin(beta), vt * math.sin(alpha) * cb)
+        for key, value in zip(("u", "v", "w"), body, strict=True):
+            n(key).set_double_value(value)
+        for key, value in zip(("p", "q", "r"), rates, strict=True):
+            n(key).set_double_value(value)
+        return theta
+
+    def gravity(self, altitude: float) -> float:
+        """JSBSim's apparent gravity (m/s²) at ``altitude``: the magnitude of its
+        gravitation (``accelerations/gravity-ft_sec2``, WGS84 with J2) less the centrifugal
+        Ω²ρ of the Earth's rotation (ρ the distance from the axis). Exact on the equator,
+        where the host's initial conditions are (no latitude is set): both act along the
+        vertical there. At 3000 m 9.8049 − 0.0339 = 9.7710 m/s² (G0 = 9.80665). Runs
+        JSBSim's initial condition at that altitude: not for use during a flight."""
+        self.set_condition(100.0, altitude, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.host.run_ic()
+        n = self._ic_node
+        rho = math.hypot(n("ecef_x").get_double_value(), n("ecef_y").get_double_value()) * FT
+        return n("gravity").get_double_value() * FT - EARTH_RATE**2 * rho
+
     def trim(self, speed: float, altitude: float, gamma: float = 0.0, heading: float = 0.0,
-             damaged: bool = False, tol: float = 1e-7) -> Trim:  # fmt: skip
-        """Six-equation trim (module docstring); TrimError if there is none."""
+             damaged: bool = False, tol: float = 1e-7, *, bank: float | None = None,
+             beta: float = 0.0, throttle: float | None = None) -> Trim:  # fmt: skip
+        """Six-equation trim (module docstring); TrimError if there is none.
+
+        Unknowns α, δe, δa, δr and: the throttle (γ given) or, with ``throttle``, γ
+        (``gamma`` the starting guess); the bank φ (straight flight at sideslip ``beta``)
+        or, with ``bank``, β (a steady coordinated turn at that bank, + right). ``heading``
+        is JSBSim's ψ at the start (the Earth's rotation makes the trim depend on it at
+        the 1e-5 level); ``damaged`` trims the damaged configuration. Leaves JSBSim at the
+        trimmed state (override deflections: call :meth:`start_from` to fly it)."""
+        turn, fixed_throttle = bank is not None, throttle is not None
+        if turn and beta != 0.0:
+            raise InputError("trim: give the bank (a turn, beta free) or the sideslip "
+                             "(straight flight, bank free), not both")  # fmt: skip
+        if turn and not abs(bank) < MAX_BANK:
+            raise InputError(f"trim: bank {math.degrees(bank):g} deg: a steady turn needs "
+                             f"|bank| < {math.degrees(MAX_BANK):g} deg")  # fmt: skip
+        if not abs(beta) < 0.5 * math.pi:
+            raise InputError(f"trim: sideslip {math.degrees(beta):g} deg outside ±90 deg")
+        if fixed_throttle and not 0.0 <= throttle <= 1.0:
+            raise InputError(f"trim: throttle {throttle:g} outside 0..1")
         host = self.host
         saved_onset = self.onset
         self.onset = -math.inf if damaged else math.inf
         count = {"n": 0}
         scale = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])
+        g = self.gravity(altitude)  # the turn rate's (reported for any trim)
+        last = {}
+
+        def unpack(xv: np.ndarray) -> tuple[float, ...]:
+            """(α, γ, throttle, φ, β) of the unknowns."""
+            alpha, x2, _, _, _, x6 = (float(v) for v in xv)
+            gam, thr = (x2, throttle) if fixed_throttle else (gamma, x2)
+            phi, bet = (bank, x6) if turn else (x6, beta)
+            return alpha, gam, thr, phi, bet
 
         def residual(xv: np.ndarray) -> np.ndarray:
             count["n"] += 1
-            alpha, throttle, de, da, dr, phi = xv
-            host.set_initial(speed, altitude, gamma, heading, alpha, phi, 0.0)
-            host.set_throttle(throttle)
+            alpha, gam, thr, phi, bet = unpack(xv)
+            de, da, dr = (float(v) for v in xv[2:5])
+            ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(bet)
+            try:
+                theta = pitch_attitude(alpha, bet, phi, gam)
+            except InputError:  # an unknown outside any attitude: steer the solver back
+                return np.full(6, 1e6)
+            omega = 0.0
+            if turn:
+                omega = coordinated_turn_rate(g, phi, theta, speed * ca * cb, speed * sa * cb)
+            rates = turn_rates(omega, phi, theta)
+            self.set_condition(speed, altitude, gam, heading, alpha, bet, phi, rates)
+            host.set_throttle(thr)
             host.set_surface_commands(de, da, dr)
             host.run_ic()
             host.start_engines()
             self.override = {"elevator": de, "aileron": da, "rudder": dr}
             host.evaluate_frozen(self.loads)
-            g = host.get
-            acc = np.array([g("udot"), g("vdot"), g("wdot"), g("pdot"), g("qdot"), g("rdot")])
+            last["omega"], last["rates"] = omega, rates
+            get = host.get
+            acc = np.array([get("udot"), get("vdot"), get("wdot"),
+                            get("pdot"), get("qdot"), get("rdot")])  # fmt: skip
             return acc * scale
 
-        x0 = self._initial_guess(speed, altitude)
+        load_factor = 1.0 / math.cos(bank) if turn else 1.0
+        x0 = self._initial_guess(speed, altitude, load_factor)
+        if fixed_throttle:
+            x0[1] = gamma
         try:
             sol = root(residual, x0, method="hybr", options={"xtol": tol})
+            res = float(np.max(np.abs(residual(sol.x)))) if sol.success else math.inf
         finally:
             self.override = None
             self.onset = saved_onset
-        res = float(np.max(np.abs(residual(sol.x)))) if sol.success else math.inf
-        self.override = None
-        alpha, throttle = float(sol.x[0]), float(sol.x[1])
+        alpha, gam, thr, phi, bet = unpack(sol.x)
+        what = self._describe(gamma, bank, throttle, beta)
         where = f"no trim at {speed:.1f} m/s, {altitude:.0f} m, gamma {math.degrees(gamma):g} deg"
-        found = f"alpha {math.degrees(alpha):.2f} deg, throttle {throttle:.3f}"
+        if turn:
+            where += f", bank {math.degrees(bank):g} deg"
+        if fixed_throttle:
+            where = (f"no trim at {speed:.1f} m/s, {altitude:.0f} m, throttle {throttle:g}"
+                     + (f", bank {math.degrees(bank):g} deg" if turn else ""))  # fmt: skip
+        found = f"alpha {math.degrees(alpha):.2f} deg, " + (
+            f"gamma {math.degrees(gam):.2f} deg" if fixed_throttle else f"throttle {thr:.3f}"
+        )
         if not sol.success or res > 1e-4:
             raise TrimError(f"{where}: the solver did not converge ({sol.message.rstrip('.')};"
                             f" {found}, max residual {res:.2e})")  # fmt: skip
         if not TRIM_ALPHA[0] < alpha < TRIM_ALPHA[1]:
             lo, hi = (math.degrees(v) for v in TRIM_ALPHA)
-            raise TrimError(f"{where}: level flight needs alpha {math.degrees(alpha):.1f} deg, "
+            raise TrimError(f"{where}: {what} needs alpha {math.degrees(alpha):.1f} deg, "
                             f"outside the lattice's {lo:.1f}..{hi:.1f} deg (too slow or too "
                             "fast for this aircraft)")  # fmt: skip
-        if not 0.0 < throttle <= 1.0:
-            raise TrimError(f"{where}: level flight needs throttle {throttle:.2f}, outside "
+        if not fixed_throttle and not 0.0 < thr <= 1.0:
+            raise TrimError(f"{where}: {what} needs throttle {thr:.2f}, outside "
                             "0..1 (not enough thrust)")  # fmt: skip
-        a, t, de, da, dr, phi = sol.x
-        return Trim(speed, altitude, gamma, float(a), float(phi), float(t),
-                    {"elevator": float(de), "aileron": float(da), "rudder": float(dr)},
-                    res, count["n"])  # fmt: skip
+        if fixed_throttle and not abs(gam) < 0.5 * math.pi - 1e-3:
+            raise TrimError(f"{where}: no steady flight path (gamma {math.degrees(gam):.1f} "
+                            "deg)")  # fmt: skip
+        de, da, dr = (float(v) for v in sol.x[2:5])
+        return Trim(speed, altitude, gam, alpha, phi, thr,
+                    {"elevator": de, "aileron": da, "rudder": dr}, res, count["n"],
+                    beta=bet, rates=tuple(float(v) for v in last["rates"]),
+                    turn_rate=float(last["omega"]), heading=heading, gravity=g,
+                    damaged=damaged)  # fmt: skip
 
-    def _initial_guess(self, speed: float, altitude: float) -> np.ndarray:
+    @staticmethod
+    def _describe(gamma: float, bank: float | None, throttle: float | None, beta: float) -> str:
+        """What was asked for, in words, for the error messages."""
+        if bank is not None:
+            side = "right" if bank > 0 else "left"
+            return f"a {abs(math.degrees(bank)):g} deg {side} turn"
+        if throttle is not None:
+            return f"flight at throttle {throttle:g}"
+        if beta != 0.0:
+            return f"straight flight at sideslip {math.degrees(beta):g} deg"
+        return "level flight"
+
+    def _initial_guess(self, speed: float, altitude: float, load_factor: float = 1.0):
         from testbed.flight.atmosphere import isa
 
         s = self.aero.system
         basis = s.solve_full()
         rho = isa(altitude).density
         w = self.host.mass_properties()["mass_kg"] * G0
-        cl_req = w / (0.5 * rho * speed * speed * s.sref)
+        cl_req = load_factor * w / (0.5 * rho * speed * speed * s.sref)
         c0 = s.coefficients(basis, FlightCondition(alpha=0.0)).CL
         c1 = s.coefficients(basis, FlightCondition(alpha=0.05)).CL
         alpha = (cl_req - c0) / ((c1 - c0) / 0.05)
@@ -221,10 +577,14 @@ class SixDofAircraft:
             izz=mp["izz_kgm2"],
         )
 
-    def start_from(self, trim: Trim, heading: float = 0.0) -> HostState:
-        """Put JSBSim at the trimmed state, actuators settled, loads consistent."""
+    def start_from(self, trim: Trim, heading: float | None = None) -> HostState:
+        """Put JSBSim at the trimmed state — attitude, velocity, sideslip and the body rates
+        of a turn as the trim had them (heading: the trim's unless given) — actuators
+        settled, loads consistent."""
         host = self.host
-        host.set_initial(trim.speed, trim.altitude, trim.gamma, heading, trim.alpha, trim.phi)
+        psi = trim.heading if heading is None else heading
+        self.set_condition(trim.speed, trim.altitude, trim.gamma, psi, trim.alpha, trim.beta,
+                           trim.phi, trim.rates)  # fmt: skip
         host.set_throttle(trim.throttle)
         host.set_surface_commands(*(trim.deflections[k] for k in SURFACES))
         host.run_ic()
@@ -232,4 +592,89 @@ class SixDofAircraft:
         host.settle_actuators(0.5)
         host.fdm.set_sim_time(0.0)
         host.evaluate_frozen(self.loads)
+        # run_ic seeds JSBSim's multistep integrator (translational AB2) with the
+        # accelerations of its own pass, made with the loads set before it — another
+        # flight's after a hold (a 5e-5 rad α step in the first step of a turn after a level
+        # hold): once more, with this state's loads set
+        host.run_ic()
+        host.fdm.set_sim_time(0.0)
+        host.evaluate_frozen(self.loads)
         return host.read()
+
+    def hold(self, trim: Trim, seconds: float = 20.0, loop: InnerLoop | None = None) -> HoldResult:
+        """Start at ``trim`` and fly ``seconds`` under the inner loop commanding the trim's
+        α, β, φ at the trim throttle (module docstring): HoldResult.
+
+        The configuration is the trim's (damaged or clean throughout, whatever damage
+        schedule :meth:`set_damage` set; restored after). Without ``loop`` an
+        :class:`InnerLoop` on :meth:`effectiveness` with the trim deflections as operating
+        point and the aircraft file's travel limits. The loop is started bumplessly: its
+        integrators are preset to cancel its rate damping at the trim's body rates (a turn's
+        q and p, and r beyond its turn-rate term), so its first commands are the trim
+        deflections. Stops early when the bank passes ±90°, α leaves −20..35° or the
+        altitude the ISA range (``HoldResult.ended``)."""
+        if not seconds > 0.0:
+            raise InputError(f"hold: {seconds} s: expected > 0")
+        host = self.host
+        saved_onset = self.onset
+        self.onset = -math.inf if trim.damaged else math.inf
+        try:
+            s = self.start_from(trim)
+            if loop is None:
+                gains = LoopGains(limits=dict(self.surface_limits))
+                loop = InnerLoop(self.effectiveness(trim), trim.deflections, gains)
+            _preset_integrals(loop, s)
+            limits = dict(self.surface_limits)
+            dt = host.dt
+            rows, ended = [], None
+            cmd = ("elevator_cmd", "aileron_cmd", "rudder_cmd")
+            steps = int(round(seconds / dt))
+            for k in range(steps + 1):
+                row = _hold_row(s)
+                rows.append(row)
+                ended = _hold_end(s)
+                if ended is not None or k == steps:
+                    row.update(dict.fromkeys(cmd, math.nan))
+                    break
+                c = loop.commands(s, trim.alpha, trim.beta, trim.phi, dt)
+                row.update(zip(cmd, (c[name] for name in SURFACES), strict=True))
+                host.set_surface_commands(c["elevator"], c["aileron"], c["rudder"])
+                s = host.step(self.loads)
+        finally:
+            self.onset = saved_onset
+        return HoldResult(trim, pd.DataFrame(rows), limits, dt, ended)
+
+
+def _preset_integrals(loop: InnerLoop, s: HostState) -> None:
+    """Integrator values that cancel the loop's rate damping at the state's body rates
+    (inner_loop.py's laws at zero angle error): ∫α = 2ζω_α q / k_i,α, ∫φ = 2ζω_φ p /
+    k_i,φ, ∫β = −2ζω_β (r − r_t) / k_i,β, r_t = g sin φ cos θ / V as the loop forms it."""
+    g = loop.g
+    p, q, r = s.rates
+    r_turn = G0 * math.sin(s.phi) * math.cos(s.theta) / s.speed
+    damping = (2 * g.zeta * g.omega_alpha * q, 2 * g.zeta * g.omega_phi * p,
+               -2 * g.zeta * g.omega_beta * (r - r_turn))  # fmt: skip
+    for k, (ki, d) in enumerate(zip((g.ki_alpha, g.ki_phi, g.ki_beta), damping, strict=True)):
+        if ki > 0.0:
+            loop.integral[k] = d / ki
+
+
+def _hold_row(s: HostState) -> dict[str, float]:
+    p, q, r = s.rates
+    return {"t": s.t, "speed": s.speed, "altitude": s.altitude, "alpha": s.alpha,
+            "beta": s.beta, "phi": s.phi, "theta": s.theta, "psi": s.psi, "gamma": s.gamma,
+            "p": p, "q": q, "r": r, **s.surfaces}  # fmt: skip
+
+
+def _hold_end(s: HostState) -> str | None:
+    """Why a hold stops at this state (None: it goes on)."""
+    values = (s.speed, s.alpha, s.beta, s.phi, s.altitude, *s.rates)
+    if not all(math.isfinite(v) for v in values):
+        return f"non-finite state at t = {s.t:.2f} s"
+    if abs(s.phi) > HOLD_END_BANK:
+        return f"bank {math.degrees(s.phi):.0f} deg at t = {s.t:.2f} s"
+    if not HOLD_END_ALPHA[0] <= s.alpha <= HOLD_END_ALPHA[1]:
+        return f"alpha {math.degrees(s.alpha):.1f} deg at t = {s.t:.2f} s"
+    if not H_MIN <= s.altitude <= H_MAX:
+        return f"altitude {s.altitude:.0f} m at t = {s.t:.2f} s: outside the ISA range"
+    return None
