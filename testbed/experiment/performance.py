@@ -130,9 +130,11 @@ def plot_envelopes(cases: dict[str, Envelope], title: str, path: str | Path) -> 
 
 
 def _stall(spec: EnvelopeSpec | None) -> StallModel:
-    if spec is None or spec.cl_max is None:
+    if spec is None:
         return StallModel()
-    return StallModel(cl_max=dict(spec.cl_max))
+    if spec.cl_max is None:
+        return StallModel(chord=spec.stall_chord)
+    return StallModel(cl_max=dict(spec.cl_max), chord=spec.stall_chord)
 
 
 def scenario_envelope(

@@ -109,6 +109,7 @@ class EnvelopeSpec:
     live: bool = True
     every: float = 2.0
     cl_max: dict[str, float] | None = None
+    stall_chord: str = "full"  # the strip c_l on the whole ("full") or the kept chord
 
 
 @dataclass(frozen=True)
@@ -173,7 +174,7 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
 
 _TOP = {"name", "description", "seed", "aircraft", "initial", "damage", "inputs",
         "simulation", "sensors", "filter", "sixdof", "sixdof_sensors", "envelope"}  # fmt: skip
-_ENVELOPE = {"live", "every_s", "cl_max"}
+_ENVELOPE = {"live", "every_s", "cl_max", "stall_chord"}
 _SIXDOF = {"aircraft", "dt_s", "lag_fix", "ramp_s", "filter_inputs", "filter_controls",
            "mass_loss", "wing_areal_mass_kgpm2", "bank_limit_deg", "alpha_limits_deg",
            "beta_limit_deg", "rate_limit_dps", "turbulence", "truth_refine"}  # fmt: skip
@@ -484,7 +485,8 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
 def _envelope(src: TomlSource, d: dict, sixdof: bool) -> EnvelopeSpec:
     """[envelope]: ``live`` (default true: six-DOF runs log the live envelope of each
     damage-size filter), ``every_s`` (default 2, 0.1..1e4 s) and ``cl_max`` (surface name
-    → section c_l,max, 0.1..5; checked against the lattice when the run starts)."""
+    → section c_l,max, 0.1..5; checked against the lattice when the run starts) and
+    ``stall_chord`` ("full", default, or "kept": the chord a damaged strip's c_l is on)."""
     t = src.get(d, "envelope", dict, default={})
     src.check_keys(t, _ENVELOPE, "envelope")
     if t and not sixdof:
@@ -493,7 +495,12 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool) -> EnvelopeSpec:
     cl = src.get(t, "cl_max", dict, "envelope", default=None)
     if cl is not None:
         cl = {str(k): _ranged(src, cl, k, 0.1, 5.0, "envelope", "cl_max") for k in cl}
+    chord = src.get(t, "stall_chord", str, "envelope", default="full")
+    if chord not in ("full", "kept"):
+        raise src.fail(f"stall_chord = {chord!r}: expected 'full' or 'kept'", "envelope",
+                       "stall_chord")  # fmt: skip
     return EnvelopeSpec(
+        stall_chord=chord,
         live=src.get(t, "live", bool, "envelope", default=sixdof),
         every=_ranged(src, t, "every_s", 0.1, 1e4, "envelope", default=2.0),
         cl_max=cl,

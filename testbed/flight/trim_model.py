@@ -11,7 +11,8 @@ six-DOF model in a steady state — the body-frame derivatives of velocity and r
 v_b = V (cos α cos β, sin β, sin α cos β), g_b = g (−sin θ, sin φ cos θ, cos φ cos θ),
 M_cg the aerodynamic moment moved from the reference point to the CG plus the thrust's
 (:class:`~testbed.flight.rigid_body.RigidBody`). A turn turns about the vertical at the
-coordinated rate ψ̇ = g tan φ / V (level flight), ω = ψ̇ (−sin θ, sin φ cos θ, cos φ cos θ);
+coordinated rate — the ball centred, no lateral specific force: ψ̇ = g sin φ cos θ /
+(u cos φ cos θ + w sin θ), ≈ g tan φ / V — with ω = ψ̇ (−sin θ, sin φ cos θ, cos φ cos θ);
 θ follows from α, β, φ and the flight-path angle γ (docs/envelope.md, "Kinematics").
 
 Three trims, six unknowns each, solved by Newton's method with a finite-difference
@@ -193,15 +194,23 @@ class TrimPoint:
 class StallModel:
     """The critical-section stall criterion (docs/envelope.md, "Stall"): the aircraft is at
     its aerodynamic limit when the first strip of a listed surface reaches its section
-    |c_l,max|. Strip c_l = 2 Γ_strip / (V c_kept) — the Kutta–Joukowski lift per unit of
-    the strip's y–z width on the strip's kept chord. Defaults: a clean transport wing's
-    section c_l,max at low Mach (1.5; Obert, *Aerodynamic Design of Transport Aircraft*,
-    ch. 30, clean supercritical sections 1.4–1.7) and 1.2 for the tail surfaces (thinner
-    symmetric sections)."""
+    |c_l,max|. Strip c_l = 2 Γ_strip / (V c) — the Kutta–Joukowski lift per unit of the
+    strip's y–z width — on the strip's whole chord (``chord="full"``, the default) or on
+    the chord it keeps (``"kept"``: a holed strip's pieces carry its lift on less chord;
+    conservative, but a strip that keeps a sliver of chord then reads a huge c_l —
+    docs/envelope.md, "Holes"). Defaults: a clean transport wing's section c_l,max at low
+    Mach (1.5; Obert, *Aerodynamic Design of Transport Aircraft*, ch. 30, clean
+    supercritical sections 1.4–1.7) and 1.2 for the tail surfaces (thinner symmetric
+    sections). Strips that keep no chord are not judged."""
 
     cl_max: dict[str, float] = field(
         default_factory=lambda: {"Wing": 1.5, "Htail": 1.2, "Fin": 1.2}
     )
+    chord: str = "full"
+
+    def __post_init__(self) -> None:
+        if self.chord not in ("full", "kept"):
+            raise InputError(f"stall model chord {self.chord!r}: expected 'full' or 'kept'")
 
 
 @dataclass(frozen=True)
@@ -283,8 +292,9 @@ class TrimModel:
         return cls(d.aero, d.keep(n0), *args, blend=(d.keep(n1), w), **kwargs)
 
     def _strip_basis(self, g: np.ndarray, kept: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(strip circulation per unit z (S, nz), 1 / (c_kept c_l,max) per strip) of the
-        strips of the stall model's surfaces that keep any chord; g the circulation basis
+        """(strip circulation per unit z (S, nz), 1 / (c c_l,max) per strip, c the whole or
+        the kept chord) of the strips of the stall model's surfaces that keep any chord; g
+        the circulation basis
         (N, nz), kept the panels' kept fractions (N,)."""
         la = self.aero.system.lattice
         rows, scale = [], []
@@ -306,7 +316,8 @@ class TrimModel:
                 raise InputError(f"stall model: c_l,max of {name!r} = {clmax}: expected > 0")
             on = np.flatnonzero((surf == la.surface_names.index(name)) & (kept_chord > 1e-9))
             rows.append(gs[on])
-            scale.append(1.0 / (kept_chord[on] * clmax))
+            judged = kept_chord if self.stall.chord == "kept" else chord
+            scale.append(1.0 / (judged[on] * clmax))
         return np.ascontiguousarray(np.vstack(rows)), np.concatenate(scale)
 
     # -- solving ---------------------------------------------------------------------
@@ -409,8 +420,12 @@ def _kinematics(v, speed, gravity, turn):  # noqa: ANN001, ANN202
     sg = math.sin(gamma)
     # sin γ = a sin θ − b cos θ (the velocity's vertical component), the root near α + γ
     theta = math.atan2(b, a) + math.asin(min(1.0, max(-1.0, sg / math.sqrt(a * a + b * b))))
-    psidot = gravity * math.tan(phi) / speed if turn else 0.0
     st, ct = math.sin(theta), math.cos(theta)
+    psidot = 0.0
+    if turn:  # the ball centred: no lateral specific force (docs/envelope.md, "Kinematics")
+        u = speed * math.cos(alpha) * math.cos(beta)
+        w = speed * math.sin(alpha) * math.cos(beta)
+        psidot = gravity * math.sin(phi) * ct / (u * math.cos(phi) * ct + w * st)
     rates = np.array([-psidot * st, psidot * math.sin(phi) * ct, psidot * math.cos(phi) * ct])
     return theta, psidot, rates
 
