@@ -71,6 +71,8 @@ class BruteForce:
         return min(m[k] for k in keys)
 
     def min_speed(self, keys: tuple[str, ...]) -> float:
+        """As the fast model defines it: the crossing of ``keys`` with α in the lattice's
+        range (a JSBSim trim outside it is a TrimError); NaN if the α range ends first."""
         grid = np.arange(60.0, 200.1, 5.0)
         ok = [self.margin(keys, speed=float(v)) >= 0.0 for v in grid]
         if not any(ok) or ok[0]:
@@ -80,6 +82,8 @@ class BruteForce:
         for _ in range(HALVINGS):
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if self.margin(keys, speed=mid) >= 0.0 else (lo, mid)
+        if "alpha" not in keys and self.margin(keys, speed=hi - 1e-3) == -1.0:
+            return math.nan  # no JSBSim trim just outside: the α range, not ``keys``
         return 0.5 * (lo + hi)
 
     def max_bank(self, speed: float, side: float) -> float:
@@ -161,6 +165,8 @@ def edge_flights(removed: np.ndarray, aero: AirframeAero, env) -> list[dict]:  #
         low = envelope_points(no_stall, v_low)
         phi = low.bank_max_right if side > 0 else low.bank_max_left
         limit = low.bank_limit_right if side > 0 else low.bank_limit_left
+        if limit not in SURFACES:  # stall and α are criteria the lattice does not fly
+            continue
         for label, bank in (
             ("inside", phi - math.radians(1.0)),
             ("outside", phi + math.radians(1.0)),

@@ -559,7 +559,7 @@ def format_envelope(study) -> str:  # noqa: ANN001 (an EnvelopeStudy)
         cells = []
         for s in sums:
             v = s[key]
-            cells.append(f"{'below the map' if v != v else format(v, fmt):>30}"
+            cells.append(f"{'not reached' if v != v else format(v, fmt):>30}"
                          if fmt != "s" else f"{v or '-':>30}")  # fmt: skip
         lines.append(f"{name:34}" + "".join(cells))
     label, env = cases[-1]

@@ -108,3 +108,21 @@ def test_avl_agreement_on_a_reference_deck(tmp_path, capsys):
     rows = json.loads(capsys.readouterr().out)
     assert rows[0]["status"] == "agrees" and max(rows[0]["max_rel"].values()) < 5e-8
     assert rows[1]["status"] == "refused" and "FOO" in rows[1]["detail"]
+
+
+def test_envelope_against_jsbsim_brute_force(capsys):
+    """scripts/envelope_check.py: the fast envelope's points against the same points found
+    with JSBSim trims alone (measured on the paper's tip: minimum speeds 2e-4 %, banks
+    0.016°, climbs 1e-5°), and the edge flights: 20 s just inside the control-limited
+    minimum speed and an aileron-limited bank stay controlled, just outside saturate."""
+    mod = script("envelope_check")
+    assert mod.main(["--cases", "tip", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    d = out["cases"][0]["difference"]
+    assert abs(d["v_min_aero_mps"]) < 0.01 and abs(d["v_min_control_mps"]) < 0.01  # %
+    assert abs(d["bank_max_left_deg"]) < 0.1 and abs(d["bank_max_right_deg"]) < 0.1
+    assert abs(d["climb_100_deg"]) < 1e-3 and abs(d["climb_150_deg"]) < 1e-3
+    edges = {(e["limit"].split(" ")[0], e["flight"]): e["status"] for e in out["edges"]}
+    assert edges[("control-limited", "inside")] == "controlled"
+    assert edges[("control-limited", "outside")] == "saturated"
+    assert edges[("max", "inside")] == "controlled" and edges[("max", "outside")] == "saturated"

@@ -143,11 +143,12 @@ class EnvelopeSolver:
 
     def min_speed(self, keys: tuple[str, ...], speeds: np.ndarray,
                   level: list[TrimPoint]) -> float:  # fmt: skip
-        """The lowest speed (m/s) of the grid's highest feasible run at which the margins
-        ``keys`` of straight level flight are ≥ 0: NaN if none are, the grid's lowest
-        speed's value bracketed below by it if all are (reported as NaN: below the
-        grid)."""
-        ok = [p.converged and _worst(self.model.margins(p), keys)[0] >= 0.0 for p in level]
+        """The lowest speed (m/s) of the grid's fastest feasible run at which the margins
+        ``keys`` of straight level flight are ≥ 0 with α inside the lattice's range; NaN if
+        they never are, if they hold down to the grid's lowest speed (below the map), or if
+        the α range ends the run first (the limit lies where the lattice does not hold)."""
+        judged = tuple(dict.fromkeys((*keys, "alpha")))
+        ok = [p.converged and _worst(self.model.margins(p), judged)[0] >= 0.0 for p in level]
         if not any(ok):
             return math.nan
         k = len(ok) - 1 - ok[::-1].index(True)  # the fastest feasible speed
@@ -158,9 +159,13 @@ class EnvelopeSolver:
 
         def f(v: float, guess: TrimPoint | None):  # noqa: ANN202
             p = self._level(v, guess)
-            return _worst(self.model.margins(p), keys)[0], p
+            return _worst(self.model.margins(p), judged)[0], p
 
-        v, _ = self._bisect(f, float(speeds[k]), float(speeds[k - 1]), level[k])
+        v, inside = self._bisect(f, float(speeds[k]), float(speeds[k - 1]), level[k])
+        if "alpha" not in keys:  # the crossing must be one of ``keys``, not the α range
+            out = self._level(v - 1e-3, inside)
+            if not out.converged or _worst(self.model.margins(out), judged)[1] == "alpha":
+                return math.nan
         return v
 
     def max_bank(self, speed: float, side: float, level: TrimPoint) -> tuple[float, str]:
