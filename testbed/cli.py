@@ -259,6 +259,22 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", action="store_true",
                    help="print one JSON object (headline figures and trim maps)")  # fmt: skip
 
+    x = sub.add_parser("export-jsbsim", help="a scenario's damaged aircraft as a stock JSBSim "
+                       "aircraft (coefficient tables; docs/jsbsim-export.md)")  # fmt: skip
+    x.add_argument("scenario", help="six-DOF scenario: built-in name (sixdof-tip) or .toml")
+    _damage_arguments(x)
+    x.add_argument(
+        "--out",
+        type=nonempty_path,
+        required=True,
+        metavar="DIR",
+        help="the JSBSim root to write (DIR/aircraft/NAME/NAME.xml, DIR/engine/)",
+    )
+    x.add_argument("--name", help="the aircraft's name (default SCENARIO-damaged)")
+    x.add_argument("--lattice", choices=("truth", "filters"), default="truth",
+                   help="the truth's lattice (default) or the filters' coarser one")  # fmt: skip
+    x.add_argument("--force", action="store_true", help="replace an existing aircraft folder")
+
     q = sub.add_parser("panels", help="list the lattice's panels (docs/conventions.md numbering)")
     _geometry_arguments(q)
     q.add_argument("--json", action="store_true", help="print a JSON list")
@@ -571,6 +587,26 @@ def format_envelope(study) -> str:  # noqa: ANN001 (an EnvelopeStudy)
     return "\n".join(lines)
 
 
+def cmd_export_jsbsim(args: argparse.Namespace) -> int:
+    from testbed.experiment.export import export_scenario
+    from testbed.experiment.scenario import load_scenario
+    from testbed.vlm.lattice import build_lattice
+    from testbed.vlm.readers import load_geometry
+
+    scn = load_scenario(args.scenario)
+    if args.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", args.name):
+        raise InputError(f"--name {args.name!r}: expected letters, digits, - and _")
+    lattice = build_lattice(load_geometry(scn.geometry))
+    ex = export_scenario(scn, args.out, damage=_damage(args, lattice), lattice=args.lattice,
+                         name=args.name, force=args.force)  # fmt: skip
+    lo, hi = (math.degrees(v) for v in ex.alpha_range)
+    blo, bhi = (math.degrees(v) for v in ex.beta_range)
+    print(f"{ex.xml} ({ex.xml.stat().st_size / 1e6:.1f} MB, {ex.seconds:.1f} s): tables over "
+          f"alpha {lo:g}..{hi:g} deg, beta {blo:g}..{bhi:g} deg (held at the edges beyond); "
+          f"fly it with JSBSim root {ex.root}, model {ex.name!r}")  # fmt: skip
+    return 0
+
+
 def cmd_write_avl(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -603,6 +639,7 @@ COMMANDS = {
     "campaign": cmd_campaign,
     "campaign-report": cmd_campaign_report,
     "envelope": cmd_envelope,
+    "export-jsbsim": cmd_export_jsbsim,
 }
 
 

@@ -108,6 +108,8 @@ _WRITE = {
 }
 
 
+_LOADS = ("fx", "fy", "fz", "l", "m", "n")  # the ext/aero/* properties of _WRITE
+
 Vector3 = tuple[float, float, float]
 
 
@@ -164,6 +166,9 @@ class HostState:
         return vdot, gamma_dot, chi_dot
 
 
+LoadsCallback = Callable[[HostState], tuple[np.ndarray, np.ndarray]]
+
+
 def body_to_ned(phi: float, theta: float, psi: float) -> tuple[Vector3, Vector3, Vector3]:
     """Rotation matrix body → north-east-down (3-2-1 Euler angles), as three rows."""
     cf, sf = math.cos(phi), math.sin(phi)
@@ -185,12 +190,21 @@ class JSBSimHost:
         aircraft_root: Path | None = None,
         dt: float = 1.0 / 120.0,
         lag_fix: bool = True,
+        external_loads: bool = True,
     ):
+        """``aircraft_root``: the folder holding ``<aircraft>/<aircraft>.xml`` (default: the
+        built-in aircraft), or a JSBSim root holding ``aircraft/<aircraft>/<aircraft>.xml``
+        (an export, docs/jsbsim-export.md). ``external_loads`` False: the aircraft computes
+        its own aerodynamics (no ``ext/aero/*`` properties); :meth:`set_loads` refuses and
+        :meth:`step` takes no loads callback."""
         os.environ.setdefault("JSBSIM_DEBUG", "0")  # quiet, before the first FGFDMExec
         import jsbsim
 
         root = Path(aircraft_root) if aircraft_root is not None else aircraft_dir()
         path = root / aircraft / f"{aircraft}.xml"
+        if not path.is_file() and (root / "aircraft" / aircraft / f"{aircraft}.xml").is_file():
+            root = root / "aircraft"  # a JSBSim root folder
+            path = root / aircraft / f"{aircraft}.xml"
         if not path.is_file():
             raise HostError(f"JSBSim aircraft file not found: {path}")
         self.fdm = jsbsim.FGFDMExec(str(root))
@@ -206,9 +220,13 @@ class JSBSimHost:
         self.fdm.set_dt(dt)
         self.dt = dt
         self.lag_fix = lag_fix
+        self.external_loads = external_loads
         pm = self.fdm.get_property_manager()
         self._r = {}
+        skip = () if external_loads else _LOADS
         for k, name in {**_READ, **_WRITE}.items():
+            if k in skip:
+                continue
             node = pm.get_node(name, False)
             if node is None:
                 raise HostError(f"{path}: property {name!r} missing (expected in the model)")
@@ -284,6 +302,9 @@ class JSBSimHost:
 
     def set_loads(self, force_body: np.ndarray, moment_body: np.ndarray) -> None:
         """Body-axis aerodynamic force (N) and moment (N·m about AERORP)."""
+        if not self.external_loads:
+            raise HostError(f"{self.path}: the aircraft computes its own aerodynamics "
+                            "(external_loads=False): there are no loads to set")  # fmt: skip
         r = self._r
         for k, v in zip(("fx", "fy", "fz"), force_body.tolist(), strict=True):
             r[k].set_double_value(v / LBF)
@@ -413,11 +434,12 @@ class JSBSimHost:
         self._frozen_runs(1, fcs=True)
         self.fdm.get_propulsion().get_steady_state()
 
-    def evaluate_frozen(self, loads: Callable[[HostState], tuple[np.ndarray, np.ndarray]]):
-        """Set the loads of the current state and re-evaluate the accelerations without
-        moving time or the FCS."""
-        force, moment = loads(self.read())
-        self.set_loads(force, moment)
+    def evaluate_frozen(self, loads: LoadsCallback | None):
+        """Set the loads of the current state (None: the aircraft's own) and re-evaluate
+        the accelerations without moving time or the FCS."""
+        if loads is not None:
+            force, moment = loads(self.read())
+            self.set_loads(force, moment)
         self._frozen_runs(1, fcs=False)
 
     def settle_actuators(self, seconds: float = 0.5) -> None:
@@ -425,8 +447,19 @@ class JSBSimHost:
         — bumpless start from a trim (JSBSim actuators start at zero)."""
         self._frozen_runs(int(seconds / self.dt), fcs=True)
 
-    def step(self, loads: Callable[[HostState], tuple[np.ndarray, np.ndarray]]) -> HostState:
-        """Advance one time step (module docstring); returns the state at the new time."""
+    def step(self, loads: LoadsCallback | None) -> HostState:
+        """Advance one time step (module docstring); returns the state at the new time.
+        ``loads`` None (an aircraft with ``external_loads=False``): JSBSim's ``run()``
+        alone — its own aerodynamics are evaluated in the same pass as the accelerations,
+        so there is no lag to fix."""
+        if (loads is None) == self.external_loads:  # checked before time moves
+            if self.external_loads:
+                raise HostError(f"{self.path}: flies on external loads: step needs a loads "
+                                "callback")  # fmt: skip
+            self.set_loads(np.zeros(3), np.zeros(3))  # refuses: its own aerodynamics
+        if loads is None:
+            self.fdm.run()
+            return self.read()
         self.fdm.run()
         state = self.read()
         force, moment = loads(state)

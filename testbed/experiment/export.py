@@ -1,0 +1,65 @@
+"""A scenario's (damaged) aircraft exported as a stock JSBSim aircraft: coefficient tables
+instead of the Python loads callback (docs/jsbsim-export.md), flown by any JSBSim (or
+FlightGear) with no Python."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from testbed.common.errors import InputError
+from testbed.damage.descriptions import Damage, DamageError
+from testbed.experiment.scenario import Scenario
+from testbed.experiment.truth import shared_system
+from testbed.flight.airframe import AirframeAero
+from testbed.flight.jsbsim_export import ExportedAircraft, ExportGrid, export_jsbsim
+from testbed.flight.jsbsim_host import JSBSimHost
+from testbed.flight.sixdof import SixDofAircraft
+
+
+def export_scenario(
+    scn: Scenario,
+    out_dir: str | Path,
+    *,
+    damage: Damage | None = None,
+    lattice: str = "truth",
+    name: str | None = None,
+    grid: ExportGrid | None = None,
+    force: bool = False,
+) -> ExportedAircraft:
+    """Export a six-DOF scenario's aircraft with ``damage`` (default the scenario's; none if
+    it has none) under the JSBSim root ``out_dir`` (``out_dir/aircraft/<name>/<name>.xml``,
+    the engine files beside): the tables of the airframe model the six-DOF truth flies — on
+    the truth's lattice by default (``lattice="filters"``: the filters' coarser one) — and,
+    with ``[sixdof] mass_loss``, the removed part's mass taken off as the run takes it off.
+    ``name`` defaults to ``<scenario>-damaged`` (``-undamaged`` without a damage)."""
+    from testbed.experiment.truth import _truth_lattice  # noqa: PLC0415
+
+    spec = scn.sixdof
+    if spec is None:
+        raise InputError("export-jsbsim needs a six-DOF scenario (its [sixdof] table names "
+                         "the JSBSim model to build on)", scn.source)  # fmt: skip
+    if lattice not in ("truth", "filters"):
+        raise InputError(f"lattice {lattice!r}: expected 'truth' or 'filters'")
+    system = shared_system(scn.geometry, (1, 1), None)
+    dmg = damage if damage is not None else scn.damage
+    removed = np.zeros(0, dtype=int)
+    if dmg is not None:
+        try:
+            resolved = dmg.resolve(system.lattice)
+        except DamageError as exc:
+            raise InputError(f"damage: {exc.reason}", scn.source) from None
+        removed = resolved.removed
+    if lattice == "truth":
+        system, removed = _truth_lattice(scn, system, resolved if dmg is not None else None,
+                                         None)  # fmt: skip
+    aero = AirframeAero(system, method="full")
+    # the lost part's mass and centroid exactly as the six-DOF run computes them
+    ac = SixDofAircraft(JSBSimHost(spec.aircraft), aero)
+    if removed.size:
+        ac.set_damage(removed, onset=0.0, areal_mass=spec.areal_mass)
+    label = name or f"{scn.name}-{'damaged' if removed.size else 'undamaged'}"
+    return export_jsbsim(aero, ac.keep_damaged, Path(out_dir), name=label,
+                         base_aircraft=spec.aircraft, lost_mass_kg=ac.lost_mass,
+                         lost_centroid_m=ac.lost_centroid, grid=grid, force=force)  # fmt: skip
