@@ -8,7 +8,8 @@ within the time limit (3 s calm, 8 s in turbulence) and stayed; the median and l
 convergence time; the largest final |θ − θ_true|; the median of the L, D, S RMS errors from
 the onset (the estimated model at the true condition against the truth's loads); the median
 motion-state NEES over its dimension; and for the undamaged runs the largest θ after the
-first 5 s.
+first 5 s; and the live envelope's largest errors (minimum speed %, bank deg) from the
+filter's convergence + 5 s on.
 
     python scripts/sixdof_validation.py [--seeds 3] [--first-seed 101] [--duration 50]
                                         [--workers 2] [--json]
@@ -70,6 +71,9 @@ def case(group: str, seed: int, duration: float) -> dict:
             "nees_over_dim": None if m["nees_state_mean"] is None else m["nees_state_mean"] / dim,
             "theta_max_after_5s": m.get("theta_max_after_5s"),
             "diverged": m["diverged"],
+            # the live envelope's largest errors from t_converge + 5 s on (docs/envelope.md)
+            "envelope": ((s.get("envelope") or {}).get("filters", {}).get(label) or {}).get(
+                "max_abs_after_converged"),
         }  # fmt: skip
     return out
 
@@ -98,8 +102,16 @@ def summarise(runs: list[dict]) -> dict:
                 "nees_over_dim_median": statistics.median(nees) if nees else None,
                 "theta_max_after_5s": max(th5) if th5 else None,
                 "diverged": sum(m["diverged"] for m in ms),
+                "envelope_v_min_pct_max": _env_max(ms, ("v_min_pct",)),
+                "envelope_bank_deg_max": _env_max(ms, ("bank_left_deg", "bank_right_deg")),
             }
     return out
+
+
+def _env_max(ms: list[dict], keys: tuple[str, ...]) -> float | None:
+    """The largest live-envelope error over the runs that have one (None: none has)."""
+    v = [max(m["envelope"][k] for k in keys) for m in ms if m.get("envelope")]
+    return max(v) if v else None
 
 
 def main() -> None:
@@ -126,9 +138,9 @@ def main() -> None:
         return
     print(
         "| case | filter | within limit | t_conv median / max (s) | max final error | "
-        "L / D / S RMS (kN) | NEES/dim | θ max after 5 s |"
+        "L / D / S RMS (kN) | NEES/dim | θ max after 5 s | envelope: v_min % / bank ° |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
 
     def f(v, fmt="{:.2f}"):
         return "–" if v is None else fmt.format(v)
@@ -140,7 +152,8 @@ def main() -> None:
                   f"{f(m['t_converge_median_s'])} / {f(m['t_converge_max_s'])} | "
                   f"{m['final_error_max']:.2f} | {r['L'] / 1e3:.2f} / {r['D'] / 1e3:.2f} / "
                   f"{r['S'] / 1e3:.2f} | {f(m['nees_over_dim_median'])} | "
-                  f"{f(m['theta_max_after_5s'])} |")  # fmt: skip
+                  f"{f(m['theta_max_after_5s'])} | {f(m['envelope_v_min_pct_max'], '{:.3f}')}"
+                  f" / {f(m['envelope_bank_deg_max'], '{:.3f}')} |")  # fmt: skip
 
 
 if __name__ == "__main__":

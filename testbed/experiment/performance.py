@@ -214,6 +214,13 @@ class _FilterTrack:
     last: EnvelopePoints | None = None
 
 
+def _max_finite(values: pd.Series) -> float:
+    """max |value| over the finite values (NaN if there are none)."""
+    v = np.abs(values.to_numpy(dtype=float))
+    v = v[np.isfinite(v)]
+    return float(v.max()) if v.size else math.nan
+
+
 class LiveEnvelope:
     """The envelope of each damage-size filter's current θ, refreshed every ``spec.every``
     s of simulated time (module docstring), against the true configuration's. Rows go to
@@ -314,9 +321,12 @@ class LiveEnvelope:
             entry = {"final": {k: float(err[k].iloc[-1]) for k in err},
                      "t_from_s": None if tc is None else tc + after_s,
                      "refreshes": int(len(f)), "wall_ms_mean": float(f.wall_ms.mean())}  # fmt: skip
+            # an error is NaN where one side has no figure (e.g. no steady flight at the
+            # speed): the largest finite one is reported, with the count of such refreshes
             entry["max_abs_after_converged"] = (
-                {k: float(np.nanmax(np.abs(err[k][late]))) for k in err} if late.any() else None
+                {k: _max_finite(err[k][late]) for k in err} if late.any() else None
             )
+            entry["undefined_after_converged"] = int(err[late].isna().any(axis=1).sum())
             out["filters"][label] = entry
         return out
 
