@@ -1,5 +1,6 @@
 """The envelope's cost: a whole envelope (trim map of 24 speeds with the bank, climb and roll
-limits at each, the minimum speeds) and the live refresh (the headline figures only), for
+limits at each, the minimum speeds), the headline figures alone and the live refresh (the
+same on the live envelope's coarser grid), for
 the undamaged transport and the paper's tip and hole, medians over repeats; against the
 baseline measured in the same run: one JSBSim brute-force level trim
 (:meth:`~testbed.flight.sixdof.SixDofAircraft.trim`) against one fast-model trim.
@@ -18,7 +19,7 @@ import time
 import numpy as np
 
 from testbed.common.units import KNOT
-from testbed.experiment.performance import flight_environment
+from testbed.experiment.performance import LIVE_CONFIG, flight_environment
 from testbed.experiment.scenario import load_scenario
 from testbed.experiment.truth import shared_system
 from testbed.flight.airframe import AirframeAero
@@ -61,7 +62,10 @@ def main(argv: list[str] | None = None) -> int:
         envelope(model)  # compile and warm the configuration caches
         rows[name] = {
             "envelope_s": median_s(lambda m=model: envelope(m), args.repeats),
-            "live_refresh_s": median_s(lambda m=model: envelope_points(m, speed), args.repeats),
+            "points_s": median_s(lambda m=model: envelope_points(m, speed), args.repeats),
+            "live_refresh_s": median_s(
+                lambda m=model: envelope_points(m, speed, config=LIVE_CONFIG), args.repeats
+            ),
         }
     model = TrimModel(aero, cases["undamaged"], env)
     ac = SixDofAircraft(JSBSimHost(), aero)
@@ -78,9 +82,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
-    print(f"{'case':<10} {'envelope (24 speeds) s':>24} {'live refresh s':>16}")
+    print(f"{'case':<10} {'envelope (24 speeds) s':>24} {'headline figures s':>20} "
+          f"{'live refresh s':>16}")  # fmt: skip
     for name, r in rows.items():
-        print(f"{name:<10} {r['envelope_s']:24.3f} {r['live_refresh_s']:16.4f}")
+        print(f"{name:<10} {r['envelope_s']:24.3f} {r['points_s']:20.4f} "
+              f"{r['live_refresh_s']:16.4f}")  # fmt: skip
     print(f"one level trim: fast model {fast * 1e3:.3f} ms, JSBSim brute force "
           f"{brute * 1e3:.1f} ms ({brute / fast:.0f}x); thrust/mass from JSBSim once "
           f"{env_s:.2f} s")  # fmt: skip

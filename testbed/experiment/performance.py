@@ -41,7 +41,10 @@ from testbed.flight.trim_model import (
 )
 from testbed.vlm.system import VLMSystem
 
-LIVE_THETA_TOL = 0.01  # panels: a filter's θ within this of the last refresh's reuses it
+LIVE_THETA_TOL = 0.02  # panels: a filter's θ within this of the last refresh's reuses it
+# the live refresh: 13 speeds 50..235 (15.4 m/s apart) and 10 halvings — limits to 0.015 m/s
+# and 0.005° (the whole envelope: 24 speeds, 20 halvings)
+LIVE_CONFIG = EnvelopeConfig(speeds=tuple(np.linspace(50.0, 235.0, 13).tolist()), bisections=10)
 POINT_KEYS = ("v_min_mps", "v_min_aero_mps", "v_min_control_mps", "bank_max_left_deg",
               "bank_max_right_deg", "climb_angle_deg", "climb_rate_mps")  # fmt: skip
 
@@ -259,7 +262,7 @@ class LiveEnvelope:
         return TrimModel(self.aero, keep, env, self.stall, blend=blend)
 
     def _points(self, model: TrimModel) -> EnvelopePoints:
-        return envelope_points(model, self.speed)
+        return envelope_points(model, self.speed, config=LIVE_CONFIG)
 
     def add_filter(self, label: str, grouped: bool) -> None:
         """Track a damage-size filter whose θ follows the damage's ordering with the

@@ -30,25 +30,27 @@ import pandas as pd
 from testbed.common.errors import InputError
 from testbed.flight.trim_model import CLIMB, LEVEL, SURFACES, TURN, TrimModel, TrimPoint
 
-BISECTIONS = 20  # a bracket of 10 m/s or 5° to 1e-5 of it
-
 
 @dataclass(frozen=True)
 class EnvelopeConfig:
     """What to compute: true airspeeds of the trim map (m/s; default 24 from 50 to 235),
-    the bank search's step and ceiling (rad), and the speeds of the summary's bank and
-    climb figures (m/s; default: the map's reference speed and 1.3 × the minimum speed)."""
+    the bank search's step and ceiling (rad), the speed of the headline bank, climb and
+    roll figures (m/s; default: the map's speed nearest 130 m/s) and the bisections that
+    refine each limit within its bracket (grid spacing or bank step)."""
 
     speeds: tuple[float, ...] = tuple(np.linspace(50.0, 235.0, 24).tolist())
     bank_step: float = math.radians(5.0)
     bank_ceiling: float = math.radians(80.0)
     reference_speed: float | None = None
+    bisections: int = 20  # halvings of a bracket (8 m/s or 5°: to 1e-5 of it)
 
     def __post_init__(self) -> None:
         s = np.asarray(self.speeds, dtype=float)
         if s.size < 2 or not np.all(np.diff(s) > 0) or not s[0] > 0:
             raise InputError(f"envelope speeds {self.speeds}: expected 2 or more increasing "
                              "positive values (m/s)")  # fmt: skip
+        if not 1 <= self.bisections <= 60:
+            raise InputError(f"envelope bisections {self.bisections}: expected 1..60")
         if not 0.0 < self.bank_step < self.bank_ceiling < math.radians(85.0):
             raise InputError("envelope bank step and ceiling: expected 0 < step < ceiling < 85°")
 
@@ -132,7 +134,7 @@ class EnvelopeSolver:
         """The crossing of ``f(x, guess) -> (margin, point)`` from ≥ 0 at ``lo`` to < 0 at
         ``hi`` (either order), by bisection; returns the last point inside."""
         inside = guess
-        for _ in range(BISECTIONS):
+        for _ in range(self.config.bisections):
             mid = 0.5 * (lo + hi)
             m, p = f(mid, inside)
             if m >= 0.0 and p.converged:
@@ -283,14 +285,15 @@ def envelope_points(
     speeds: np.ndarray | None = None,
     level: list[TrimPoint] | None = None,
     solver: EnvelopeSolver | None = None,
+    config: EnvelopeConfig | None = None,
 ) -> EnvelopePoints:
     """The headline figures (:class:`EnvelopePoints`) at true airspeed ``speed`` (m/s):
-    minimum speeds searched over ``speeds`` (default: the :class:`EnvelopeConfig`
-    grid), bank and climb at ``speed``. Cheaper than :func:`envelope` (no map of banks
-    and climbs): what the live envelope refreshes during a run."""
-    solver = solver or EnvelopeSolver(model)
+    minimum speeds searched over ``speeds`` (default: ``config``'s grid), bank and climb
+    at ``speed``. Cheaper than :func:`envelope` (no map of banks and climbs): what the
+    live envelope refreshes during a run."""
+    solver = solver or EnvelopeSolver(model, config)
     if speeds is None:
-        speeds = np.asarray(EnvelopeConfig().speeds, dtype=float)
+        speeds = np.asarray(solver.config.speeds, dtype=float)
     if level is None:
         level = solver.level_map(speeds)
     v_aero = solver.min_speed(("stall", "alpha"), speeds, level)

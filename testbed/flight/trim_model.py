@@ -390,7 +390,7 @@ class TrimModel:
         e = np.zeros(self._ne)
         e[0] = 1.0
         e[self._slot] = point.values[5:8]
-        z = np.kron(e, u)
+        z = (e[:, None] * u[None, :]).ravel()  # e ⊗ U
         gs, scale = self._strips
         return float(np.max(np.abs(2.0 * (gs @ z) * scale)))
 
@@ -467,27 +467,27 @@ def _residual(v, speed, turn, q_forms, cd_area, cd_moment, slot, ne, ref, densit
 
 @nb.njit(cache=True)
 def _newton(v0, unknowns, turn, speed, *args_and_tol):  # noqa: ANN001, ANN202
-    """Newton on the six unknowns, central-difference Jacobian, step halving when the
-    residual grows; returns (variables, max residual, iterations, converged)."""
+    """Newton on the six unknowns with a forward-difference Jacobian (step 1e-7), kept while
+    each step cuts the residual at least tenfold (a warm start needs one Jacobian), step
+    halving when the residual grows; returns (variables, max residual, iterations,
+    converged)."""
     tol = args_and_tol[-1]
     args = args_and_tol[:-1]
     v = v0.copy()
     r = _residual(v, speed, turn, *args)
     scale = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])  # rad/s² weigh like 0.1 m/s²
     norm = np.max(np.abs(r * scale))
-    h = 1e-6
+    h = 1e-7
     jac = np.empty((6, 6))
+    reuse = False  # the last Jacobian serves the next step (a chord step)
     for it in range(40):
         if norm < tol:
             return v, np.max(np.abs(r)), it, True
-        for k in range(6):
-            vp = v.copy()
-            vm = v.copy()
-            vp[unknowns[k]] += h
-            vm[unknowns[k]] -= h
-            jac[:, k] = (_residual(vp, speed, turn, *args) - _residual(vm, speed, turn, *args)) / (
-                2 * h
-            )
+        if not reuse:
+            for k in range(6):
+                vp = v.copy()
+                vp[unknowns[k]] += h
+                jac[:, k] = (_residual(vp, speed, turn, *args) - r) / h
         try:
             dx = np.linalg.solve(jac, -r)
         except Exception:  # noqa: BLE001 (numba: a singular Jacobian)
@@ -507,5 +507,8 @@ def _newton(v0, unknowns, turn, speed, *args_and_tol):  # noqa: ANN001, ANN202
             if nt < norm or nt < tol:
                 break
             step *= 0.5
+        # keep the Jacobian only after a full step that cut the residual tenfold; anything
+        # less: a fresh one at the new point
+        reuse = step == 1.0 and nt < 0.1 * norm
         v, r, norm = vt, rt, nt
     return v, np.max(np.abs(r)), 40, norm < tol
