@@ -150,7 +150,8 @@ def edge_flights(removed: np.ndarray, aero: AirframeAero, env) -> list[dict]:  #
     ac = SixDofAircraft(JSBSimHost(), aero)
     ac.set_damage(removed, onset=0.0)
     out = []
-    no_stall = TrimModel(aero, keep, env, StallModel({"Wing": 50.0}))
+    # the stall criterion off: every surface's c_l,max at the model's ceiling
+    no_stall = TrimModel(aero, keep, env, StallModel({"Wing": 5.0, "Htail": 5.0, "Fin": 5.0}))
     pts = envelope_points(no_stall, V_REF)
     v_ctrl = pts.v_min_control
     for label, v in (("inside", 1.03 * v_ctrl), ("outside", 0.97 * v_ctrl)):

@@ -160,35 +160,71 @@ def flight_envelope(
     *,
     damage: Damage | None = None,
     altitude_m: float | None = None,
-    aircraft: str = "transport",
+    aircraft: str | None = None,
     speed_mps: float | None = None,
     lattice: str = "filters",
+    stall=None,  # noqa: ANN001 (a StallModel, imported lazily)
 ):  # noqa: ANN201 (an EnvelopeStudy, imported lazily)
     """The steady-flight envelope (docs/envelope.md) of a six-DOF scenario's aircraft — a
     :class:`~testbed.experiment.scenario.Scenario` or a scenario name or file: its
-    geometry, JSBSim model, altitude, speed and damage unless given — or of a geometry
-    (a file, a built-in name or a :class:`VLMSystem`) flown with the thrust and mass of
-    JSBSim model ``aircraft`` at ``altitude_m`` (default 3000 m). Returns an
-    :class:`~testbed.experiment.performance.EnvelopeStudy`: undamaged and, with a damage,
-    damaged envelopes (trim maps as DataFrames, headline figures), ``.plot(path)``.
-    ``speed_mps``: where the bank and climb headline figures are taken (default the
-    scenario's speed, else the map's speed nearest 130 m/s)."""
+    geometry, JSBSim model, altitude, speed and damage unless given (no damage if its
+    onset is "never") — or of a geometry (a file, a built-in name, a :class:`Geometry` or
+    a :class:`VLMSystem`; the whole aircraft, no image plane) flown with the thrust and
+    mass of JSBSim model ``aircraft`` (default ``transport``) at ``altitude_m`` (default
+    3000 m; 100..15000 m). Returns an :class:`~testbed.experiment.performance.
+    EnvelopeStudy`: undamaged and, with a damage, damaged envelopes (trim maps as
+    DataFrames, headline figures), ``.plot(path)``. ``speed_mps``: where the bank and
+    climb headline figures are taken (30..300 m/s; default the scenario's speed, else the
+    map's speed nearest 130 m/s). ``lattice="truth"`` (scenarios): the truth's finer
+    lattice, the damage carried over as the six-DOF truth carries it. ``stall``: a
+    :class:`~testbed.flight.trim_model.StallModel` (default: a scenario's ``[envelope]``
+    settings, else the defaults)."""
+    from testbed.damage.descriptions import Hole, PanelSet, TipLoss  # noqa: PLC0415
     from testbed.experiment.performance import aircraft_envelope, scenario_envelope  # noqa: PLC0415
-    from testbed.experiment.scenario import Scenario, load_scenario  # noqa: PLC0415
+    from testbed.experiment.scenario import MIN_SIXDOF_ALTITUDE, Scenario, load_scenario  # noqa: PLC0415
     from testbed.flight.envelope import EnvelopeConfig  # noqa: PLC0415
+    from testbed.flight.trim_model import StallModel  # noqa: PLC0415
 
-    if altitude_m is not None and not (math.isfinite(altitude_m) and 0.0 <= altitude_m <= 15e3):
-        raise InputError(f"altitude {altitude_m} m: expected 0..15000 m")
-    if speed_mps is not None and not (math.isfinite(speed_mps) and 30.0 <= speed_mps <= 300.0):
-        raise InputError(f"speed {speed_mps} m/s: expected 30..300 m/s")
+    def number(v: object, name: str, lo: float, hi: float, unit: str) -> None:
+        if v is None:
+            return
+        if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi:
+            raise InputError(f"{name} = {v!r}: expected a number {lo:g}..{hi:g} {unit}")
+
+    number(altitude_m, "altitude_m", MIN_SIXDOF_ALTITUDE, 15e3, "m")
+    number(speed_mps, "speed_mps", 30.0, 300.0, "m/s")
+    if lattice not in ("filters", "truth"):
+        raise InputError(f"lattice {lattice!r}: expected 'filters' or 'truth'")
+    if damage is not None and not isinstance(damage, TipLoss | Hole | PanelSet):
+        raise InputError(f"damage {damage!r}: expected a TipLoss, Hole or PanelSet")
+    if stall is not None and not isinstance(stall, StallModel):
+        raise InputError(f"stall {stall!r}: expected a StallModel")
+    if aircraft is not None and not isinstance(aircraft, str):
+        raise InputError(f"aircraft {aircraft!r}: expected a JSBSim model's name")
     if isinstance(source, Scenario) or (isinstance(source, str | Path) and _is_scenario(source)):
         scn = source if isinstance(source, Scenario) else load_scenario(source)
+        if aircraft is not None:
+            raise InputError("aircraft: a scenario flies its own JSBSim model ([sixdof] "
+                             "aircraft); give aircraft only with a geometry",
+                             scn.source)  # fmt: skip
         cfg = EnvelopeConfig(reference_speed=speed_mps if speed_mps is not None else scn.speed)
         return scenario_envelope(scn, damage=damage, altitude=altitude_m, config=cfg,
-                                 lattice=lattice)  # fmt: skip
+                                 lattice=lattice, stall=stall)  # fmt: skip
     if lattice != "filters":
         raise InputError("lattice='truth' needs a scenario (its [sixdof] truth_refine)")
+    if not isinstance(source, str | Path | Geometry | VLMSystem):
+        raise InputError(f"source {source!r}: expected a scenario, a geometry (file, name, "
+                         "Geometry) or a VLMSystem")  # fmt: skip
+    model = aircraft or "transport"
+    import re  # noqa: PLC0415
+
+    from testbed.common.resources import aircraft_dir  # noqa: PLC0415
+
+    valid = re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_-]*", model)
+    if not valid or not (aircraft_dir() / model / f"{model}.xml").is_file():
+        raise InputError(f"aircraft {model!r}: no JSBSim model aircraft/{model}/{model}.xml "
+                         "among the built-in aircraft")  # fmt: skip
     system = _system(source)
-    altitude = 3000.0 if altitude_m is None else altitude_m
-    return aircraft_envelope(system, aircraft, altitude, damage=damage,
+    altitude = 3000.0 if altitude_m is None else float(altitude_m)
+    return aircraft_envelope(system, model, altitude, damage=damage, stall=stall,
                              config=EnvelopeConfig(reference_speed=speed_mps))  # fmt: skip

@@ -240,22 +240,30 @@ def build_parser() -> argparse.ArgumentParser:
                        "(docs/envelope.md)")  # fmt: skip
     e.add_argument("source", type=nonempty_path,
                    help="a six-DOF scenario (built-in name or .toml) or a geometry")  # fmt: skip
+    e.add_argument("--mirror-symmetry", action="store_true",
+                   help="a half-model deck (iYsym = 1) as the whole aircraft")  # fmt: skip
     _damage_arguments(e)
-    e.add_argument("--altitude", type=bounded(0.0, 15000.0, "m"), metavar="M",
+    e.add_argument("--altitude", type=bounded(100.0, 15000.0, "m"), metavar="M",
                    help="altitude, m (default: the scenario's, else 3000)")  # fmt: skip
     e.add_argument("--speed", type=bounded(30.0, 300.0, "m/s"), metavar="MPS",
                    help="speed of the bank and climb figures, m/s TAS (default: the "
                    "scenario's)")  # fmt: skip
-    e.add_argument(
-        "--aircraft",
-        default="transport",
-        help="JSBSim model for thrust and mass with a geometry (default transport)",
-    )
+    e.add_argument("--aircraft", help="JSBSim model for thrust and mass with a geometry "
+                   "(default transport; a scenario flies its own)")  # fmt: skip
+    e.add_argument("--cl-max", type=_control, action="append", default=[],
+                   metavar="SURFACE=CL",
+                   help="section c_l,max of a surface for the stall criterion (repeatable; "
+                   "defaults Wing 1.5, Htail 1.2, Fin 1.2)")  # fmt: skip
     e.add_argument("--lattice", choices=("filters", "truth"), default="filters",
                    help="a scenario's lattice: the filters' or the truth's finer one")  # fmt: skip
-    e.add_argument("--plot", type=nonempty_path, metavar="PNG",
-                   help="the plot's file (default envelope-NAME.png)")  # fmt: skip
-    e.add_argument("--no-plot", action="store_true", help="no plot")
+    plot = e.add_mutually_exclusive_group()
+    plot.add_argument(
+        "--plot",
+        type=nonempty_path,
+        metavar="PNG",
+        help="the plot's file, .png/.pdf/.svg (default envelope-NAME.png)",
+    )
+    plot.add_argument("--no-plot", action="store_true", help="no plot")
     e.add_argument("--json", action="store_true",
                    help="print one JSON object (headline figures and trim maps)")  # fmt: skip
 
@@ -511,30 +519,54 @@ def cmd_campaign_report(args: argparse.Namespace) -> int:
 
 
 def cmd_envelope(args: argparse.Namespace) -> int:
+    from dataclasses import replace
     from pathlib import Path
 
     from testbed.api import _is_scenario, flight_envelope
     from testbed.common.jsonio import to_jsonable
-    from testbed.experiment.scenario import load_scenario
+    from testbed.experiment.scenario import Scenario, builtin_scenarios, load_scenario
+    from testbed.flight.trim_model import StallModel
+    from testbed.vlm.geometry import mirror_y_symmetry
     from testbed.vlm.lattice import build_lattice
     from testbed.vlm.readers import load_geometry
 
+    plot = None
+    if not args.no_plot:
+        plot = Path(args.plot) if args.plot else None
+        if plot is not None and (plot.is_dir() or plot.suffix.lower() not in
+                                 (".png", ".pdf", ".svg")):  # fmt: skip
+            raise InputError(f"--plot {args.plot}: expected a .png, .pdf or .svg file name")
     if _is_scenario(args.source):
         scn = load_scenario(args.source)
         if scn.sixdof is None:
             raise InputError("the envelope needs a six-DOF scenario (its [sixdof] table "
                              "names the JSBSim model whose thrust and mass it uses)",
                              scn.source)  # fmt: skip
+        if args.mirror_symmetry:
+            raise InputError("--mirror-symmetry applies to a geometry, not a scenario")
+        if args.cl_max:
+            cl = {**(scn.envelope.cl_max or {}), **dict(args.cl_max)}
+            scn = replace(scn, envelope=replace(scn.envelope, cl_max=cl))
         source, lattice = scn, build_lattice(load_geometry(scn.geometry))
     else:
-        source = load_geometry(args.source)
+        try:
+            source = load_geometry(args.source)
+        except InputError as exc:
+            if Path(args.source).exists():
+                raise
+            raise InputError(f"{exc} (nor a built-in scenario: "
+                             f"{', '.join(builtin_scenarios())})") from None  # fmt: skip
+        if args.mirror_symmetry:
+            source = mirror_y_symmetry(source)
         lattice = build_lattice(source)
+    stall = None
+    if args.cl_max and not isinstance(source, Scenario):
+        stall = StallModel(dict(args.cl_max))
     study = flight_envelope(source, damage=_damage(args, lattice), altitude_m=args.altitude,
                             aircraft=args.aircraft, speed_mps=args.speed,
-                            lattice=args.lattice)  # fmt: skip
-    plot = None
+                            lattice=args.lattice, stall=stall)  # fmt: skip
     if not args.no_plot:
-        plot = study.plot(Path(args.plot) if args.plot else Path(f"envelope-{study.name}.png"))
+        plot = study.plot(plot or Path(f"envelope-{study.name}.png"))
     if args.json:
         out = study.summary()
         out["trim_map"] = {"undamaged": study.undamaged.trim_map.to_dict(orient="records")}

@@ -242,3 +242,31 @@ def test_cli_campaign_prints_the_dashboard(tmp_path):
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
     assert again.returncode == 0 and "1 already done, 0 run now" in again.stdout
     assert (tmp_path / "o" / "report.md").is_file()
+
+
+def test_damaged_folders_fail_clearly(tmp_path):
+    """A campaign folder whose files were damaged: the report says which file and what to
+    do (no traceback); a row this code did not write is done again; a malformed scheduler
+    address is refused before connecting."""
+    c = load_campaign(write(tmp_path, 'scenario = "flyable-tip"\nseeds = 1\nfilters = ["F2"]\n'
+                            '[overrides]\n"simulation.duration_s" = 3\n'))  # fmt: skip
+    out = tmp_path / "out"
+    first = run_campaign(c, out, workers=1)
+    (out / "rows" / "zzzz.json").write_text("[1, 2, 3]")  # foreign or hand-edited
+    row = next((out / "rows").glob("*.json"))
+    bad = json.loads(row.read_text())
+    bad["status"] = 5
+    row.write_text(json.dumps(bad))
+    again = run_campaign(c, out, workers=1)
+    assert (again.ran, again.skipped) == (1, 0) and first.total == 1
+    (out / "results.parquet").write_bytes(b"PAR1 truncated")
+    with pytest.raises(InputError, match=r"results.parquet: unreadable"):
+        write_report(out)
+    pd.DataFrame({"x": []}).to_parquet(out / "results.parquet")
+    with pytest.raises(InputError, match="no finished run"):
+        write_report(out)
+    (out / "campaign.json").write_text("xx")
+    with pytest.raises(InputError, match=r"campaign.json: unreadable"):
+        write_report(out)
+    with pytest.raises(InputError, match="scheduler address"):
+        run_campaign(c, tmp_path / "s", scheduler="notanaddress")

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import DATA as AIRCRAFT_DATA
 
 from testbed.common.errors import InputError
 from testbed.common.units import KNOT
@@ -103,7 +104,9 @@ def test_strip_cl_is_the_lattice_lift(transport_system, aero, env):
     strips' Kutta–Joukowski lift Σ 2Γ w / Sref against the lattice's CL (measured 0.31 %
     apart at α = 0.1 rad: the near-field induced velocities)."""
     s, la = transport_system, transport_system.lattice
-    model = TrimModel(aero, np.ones(s.n, dtype=bool), env, StallModel({"Wing": 1.0}))
+    model = TrimModel(
+        aero, np.ones(s.n, dtype=bool), env, StallModel({"Wing": 1.0, "Htail": 5.0, "Fin": 5.0})
+    )
     p = model.trim(LEVEL, 100.0)
     fc = FlightCondition(alpha=p.alpha, controls={k: math.degrees(v) for k, v in
                                                    p.deflections.items()})  # fmt: skip
@@ -242,3 +245,65 @@ def test_damaged_strips_whole_or_kept_chord(aero, env, transport_system):
     v = [envelope_points(TrimModel.at_damage_size(size, th, env), 250 * KNOT).v_min
          for th in (14.9, 15.0)]  # fmt: skip
     assert abs(v[0] - v[1]) < 1.0
+
+
+def test_hostile_input_is_refused_or_handled(tmp_path, capsys):
+    """What a hostile-input pass found: each refused with a message, or computed right."""
+    import testbed as tb
+    from testbed.cli import main
+    from testbed.damage.descriptions import DamageError, TipLoss
+
+    # the truth lattice carries the damage over as the six-DOF truth does (60 of 1184)
+    study = tb.flight_envelope("sixdof-tip", lattice="truth")
+    assert "60 panels" in study.damage_label
+    assert study.damaged.points.v_min == pytest.approx(87.66, abs=0.05)  # the run's figure
+    # onset "never": nothing is damaged
+    assert tb.flight_envelope("sixdof-undamaged").damaged is None
+    # a partial cl_max adds to the defaults: the wing is still judged
+    assert StallModel({"Fin": 1.2}).judged(["Wing", "Htail", "Fin"])["Wing"] == 1.5
+    for bad, words in [
+        ({"altitude_m": 2.45}, "altitude_m"),
+        ({"altitude_m": True}, "altitude"),
+        ({"speed_mps": "fast"}, "speed_mps"),
+        ({"damage": "tip"}, "TipLoss"),
+        ({"aircraft": "c172x"}, "own JSBSim model"),
+        ({"lattice": "x"}, "'x'"),
+    ]:
+        with pytest.raises(InputError, match=words):
+            tb.flight_envelope("sixdof-tip", **bad)
+    with pytest.raises(InputError, match="JSBSim model"):
+        tb.flight_envelope("transport", aircraft="../transport")
+    with pytest.raises(InputError, match="30..300"):
+        EnvelopeConfig(speeds=(50.0, 1e6))
+    with pytest.raises(InputError, match="whole number"):
+        EnvelopeConfig(bisections=2.5)
+    with pytest.raises(InputError, match="1.5"):
+        StallModel({"Wing": "1.5"})
+    with pytest.raises(DamageError, match="whole number"):
+        TipLoss("Wing", "right", strips=2.7)
+    # a half-model deck is refused with the way out
+    half = tmp_path / "half.avl"
+    deck = (AIRCRAFT_DATA / "transport_written.avl").read_text()
+    lines = deck.splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.strip().startswith("#IYsym") or
+             ln.strip().lower().startswith("#iysym"))  # fmt: skip
+    lines[i + 1] = "1 0 0.0"
+    # the image plane replaces YDUPLICATE (AVL refuses both): drop each keyword and value
+    ydup = [k for k, ln in enumerate(lines) if ln.strip().upper().startswith("YDUP")]
+    lines = [ln for k, ln in enumerate(lines) if k not in ydup and k - 1 not in ydup]
+    half.write_text("\n".join(lines) + "\n")
+    assert main(["envelope", str(half), "--no-plot"]) == 2
+    assert "--mirror-symmetry" in capsys.readouterr().err
+    for args, words in [(["--plot", str(tmp_path / "x.txt")], ".png"),
+                        (["--aircraft", "transport"], "own JSBSim model")]:  # fmt: skip
+        assert main(["envelope", "sixdof-tip", *args]) == 2
+        assert words in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:  # argparse's own check
+        main(["envelope", "sixdof-tip", "--altitude", "50"])
+    assert stop.value.code == 2 and "100..15000" in capsys.readouterr().err
+    # an unknown surface in a scenario's cl_max names the file and line
+    text = open(load_scenario("sixdof-tip").source, encoding="utf-8").read()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + "\n[envelope]\ncl_max = { Canard = 1.5 }\n", encoding="utf-8")
+    with pytest.raises(InputError, match=r"bad.toml:\d+.*no surface 'Canard'"):
+        read_scenario(bad)

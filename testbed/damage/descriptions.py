@@ -119,6 +119,10 @@ class TipLoss:
         given = [v for v in (self.strips, self.span_fraction, self.station_m) if v is not None]
         if len(given) != 1:
             raise DamageError("tip loss: give exactly one of strips, span_fraction or station_m")
+        for name in ("strips", "max_strips"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int | np.integer)):
+                raise DamageError(f"tip loss {name} = {v!r}: expected a whole number")
 
     def resolve(self, lattice: Lattice) -> ResolvedDamage:
         _check_whole_aircraft(lattice)

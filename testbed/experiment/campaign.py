@@ -19,6 +19,7 @@ import itertools
 import json
 import math
 import os
+import re
 import signal
 import socket
 import threading
@@ -304,9 +305,13 @@ class CampaignStore:
             self._rows = {}
             for p in sorted(self.rows.glob("*.json")) if self.rows.is_dir() else ():
                 try:
-                    self._rows[p.stem] = json.loads(p.read_text())
+                    row = json.loads(p.read_text())
                 except (OSError, ValueError):
                     continue
+                # a row this code did not write (hand-edited, foreign) is done again
+                if (isinstance(row, dict) and row.get("run_id") == p.stem
+                        and isinstance(row.get("status"), str)):  # fmt: skip
+                    self._rows[p.stem] = row
         return self._rows
 
     def finished(self) -> set[str]:
@@ -426,6 +431,9 @@ def start_client(workers: int | None = None, scheduler: str | None = None):  # n
     from dask.distributed import Client, LocalCluster  # noqa: PLC0415
 
     if scheduler:
+        if not re.fullmatch(r"(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+(:\d+)?/?", scheduler):
+            raise InputError(f"--scheduler {scheduler!r}: expected a Dask scheduler address "
+                             "such as tcp://host:8786")  # fmt: skip
         client, cluster = Client(scheduler), None
     else:
         n = workers or os.cpu_count() or 1

@@ -8,6 +8,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+from testbed.common.errors import InputError
+
 Z95 = 1.959963984540054  # the standard normal's 97.5 % point
 
 
@@ -95,8 +97,22 @@ def write_report(out: str | Path) -> Path:
     import pandas as pd  # noqa: PLC0415
 
     out = Path(out)
-    info = json.loads((out / "campaign.json").read_text())
-    results = pd.read_parquet(out / "results.parquet")
+    try:
+        info = json.loads((out / "campaign.json").read_text(encoding="utf-8"))
+        if not isinstance(info, dict) or not {"varied", "within_s", "source"} <= set(info):
+            raise ValueError("not the campaign's description")
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"{out / 'campaign.json'}: unreadable ({exc}); re-run the campaign "
+                         "into this folder to rewrite it") from None  # fmt: skip
+    try:
+        results = pd.read_parquet(out / "results.parquet")
+    except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+        raise InputError(f"{out / 'results.parquet'}: unreadable ({exc}); re-run the "
+                         "campaign into this folder to gather its rows "
+                         "again") from None  # fmt: skip
+    if results.empty or "case_id" not in results:
+        raise InputError(f"{out / 'results.parquet'}: no finished run yet (re-run the "
+                         "campaign into this folder to continue it)")  # fmt: skip
     rows = report_rows(results, info["varied"], info["within_s"])
     (out / "report.json").write_text(json.dumps(rows, indent=1) + "\n")
     within = f"within_1_panel_by_{info['within_s']:g}s"

@@ -10,6 +10,7 @@ import numpy as np
 
 from testbed.common.errors import InputError
 from testbed.damage.descriptions import Damage, DamageError
+from testbed.experiment.performance import scenario_damage
 from testbed.experiment.scenario import Scenario
 from testbed.experiment.truth import shared_system
 from testbed.flight.airframe import AirframeAero
@@ -29,10 +30,11 @@ def export_scenario(
     force: bool = False,
 ) -> ExportedAircraft:
     """Export a six-DOF scenario's aircraft with ``damage`` (default the scenario's; none if
-    it has none) under the JSBSim root ``out_dir`` (``out_dir/aircraft/<name>/<name>.xml``,
-    the engine files beside): the tables of the airframe model the six-DOF truth flies — on
-    the truth's lattice by default (``lattice="filters"``: the filters' coarser one) — and,
-    with ``[sixdof] mass_loss``, the removed part's mass taken off as the run takes it off.
+    it has none or its onset is "never") under the JSBSim root ``out_dir``
+    (``out_dir/aircraft/<name>/<name>.xml``, the engine files beside): the tables of the
+    airframe model the six-DOF truth flies — on the truth's lattice by default
+    (``lattice="filters"``: the filters' coarser one) — and, with ``[sixdof] mass_loss``,
+    the removed part's mass taken off as the run takes it off.
     ``name`` defaults to ``<scenario>-damaged`` (``-undamaged`` without a damage)."""
     from testbed.experiment.truth import _truth_lattice  # noqa: PLC0415
 
@@ -43,7 +45,7 @@ def export_scenario(
     if lattice not in ("truth", "filters"):
         raise InputError(f"lattice {lattice!r}: expected 'truth' or 'filters'")
     system = shared_system(scn.geometry, (1, 1), None)
-    dmg = damage if damage is not None else scn.damage
+    dmg = scenario_damage(scn, damage)
     removed = np.zeros(0, dtype=int)
     if dmg is not None:
         try:

@@ -135,9 +135,15 @@ def plot_envelopes(cases: dict[str, Envelope], title: str, path: str | Path) -> 
 def _stall(spec: EnvelopeSpec | None) -> StallModel:
     if spec is None:
         return StallModel()
-    if spec.cl_max is None:
-        return StallModel(chord=spec.stall_chord)
-    return StallModel(cl_max=dict(spec.cl_max), chord=spec.stall_chord)
+    return StallModel(cl_max=dict(spec.cl_max or {}), chord=spec.stall_chord)
+
+
+def scenario_damage(scn: Scenario, damage: Damage | None) -> Damage | None:
+    """The damage a scenario's aircraft has: ``damage`` if given, else the scenario's —
+    none if its onset is "never" (the filters' hypothesis only: nothing is damaged)."""
+    if damage is not None:
+        return damage
+    return scn.damage if math.isfinite(scn.damage_onset) else None
 
 
 def scenario_envelope(
@@ -147,26 +153,42 @@ def scenario_envelope(
     altitude: float | None = None,
     config: EnvelopeConfig | None = None,
     lattice: str = "filters",
+    stall: StallModel | None = None,
 ) -> EnvelopeStudy:
     """The envelope of a six-DOF scenario's aircraft (module docstring) at ``altitude`` (m;
-    default the scenario's), undamaged and with ``damage`` (default the scenario's), on
-    the filters' lattice (``lattice="truth"``: the truth's finer one); bank and climb at
-    the scenario's speed; the scenario's ``[envelope] cl_max`` and mass loss apply."""
-    from testbed.experiment.truth import shared_system  # noqa: PLC0415
+    default the scenario's), undamaged and with ``damage`` (default the scenario's, none
+    with ``onset_s = "never"``; resolved on the filters' lattice), on the filters' lattice
+    or (``lattice="truth"``) on the truth's finer one with the damage carried over as the
+    six-DOF truth carries it; bank and climb at the scenario's speed; the scenario's
+    ``[envelope]`` stall settings (unless ``stall`` is given) and mass loss apply."""
+    from testbed.experiment.truth import _truth_lattice, shared_system  # noqa: PLC0415
 
     if scn.sixdof is None:
         raise InputError("the envelope needs a six-DOF scenario (a [sixdof] table names the "
                          "JSBSim model whose thrust and mass it uses)", scn.source)  # fmt: skip
     if lattice not in ("filters", "truth"):
         raise InputError(f"lattice {lattice!r}: expected 'filters' or 'truth'")
-    refine = (1, 1) if lattice == "filters" else scn.sixdof.truth_refine
-    system = shared_system(scn.geometry, refine, None)
-    return aircraft_envelope(
+    system = shared_system(scn.geometry, (1, 1), None)
+    dmg = scenario_damage(scn, damage)
+    removed = None
+    if dmg is not None:
+        try:
+            resolved = dmg.resolve(system.lattice)
+        except DamageError as exc:
+            raise InputError(f"damage: {exc.reason}", scn.source) from None
+        removed = resolved.removed
+        if lattice == "truth":
+            system, removed = _truth_lattice(scn, system, resolved, None)
+    elif lattice == "truth":
+        system, _ = _truth_lattice(scn, system, None, None)
+    study = aircraft_envelope(
         system, scn.sixdof.aircraft, scn.altitude if altitude is None else float(altitude),
-        damage=damage if damage is not None else scn.damage,
-        config=config or EnvelopeConfig(reference_speed=scn.speed), stall=_stall(scn.envelope),
-        areal_mass=scn.sixdof.areal_mass, name=scn.name, source=scn.source,
+        removed=removed, config=config or EnvelopeConfig(reference_speed=scn.speed),
+        stall=stall or _stall(scn.envelope), areal_mass=scn.sixdof.areal_mass, name=scn.name,
     )  # fmt: skip
+    if dmg is not None:
+        study.damage_label = _damage_label(dmg, int(removed.size))
+    return study
 
 
 def aircraft_envelope(
@@ -175,32 +197,45 @@ def aircraft_envelope(
     altitude: float,
     *,
     damage: Damage | None = None,
+    removed: np.ndarray | None = None,
     config: EnvelopeConfig | None = None,
     stall: StallModel | None = None,
     areal_mass: float = 0.0,
     name: str = "",
-    source: str | None = None,
 ) -> EnvelopeStudy:
     """The envelope of the airframe ``system`` flown with the thrust and mass of JSBSim
-    model ``aircraft`` at ``altitude`` (m), undamaged and with ``damage``; ``areal_mass``
-    (kg/m²): the removed planform's mass leaves with it (0: none)."""
+    model ``aircraft`` at ``altitude`` (m), undamaged and with ``damage`` (resolved on
+    ``system``'s lattice) or the 0-based panels ``removed``; ``areal_mass`` (kg/m²): the
+    removed planform's mass leaves with it (0: none). The lattice must be the whole
+    aircraft: an image plane (AVL's iYsym, iZsym) is refused."""
+    geom = system.lattice.geometry
+    if geom.symmetry.any:
+        raise InputError("the envelope needs the whole aircraft in free air: the geometry "
+                         f"has an image plane (iYsym {geom.symmetry.iy}, iZsym "
+                         f"{geom.symmetry.iz}); mirror a half model with --mirror-symmetry "
+                         "(testbed.vlm.geometry.mirror_y_symmetry)", geom.source)  # fmt: skip
+    if damage is not None and removed is not None:
+        raise InputError("give damage or removed, not both")
     aero = AirframeAero(system)
     env = _environment(aircraft, altitude, aero)
     cfg = config or EnvelopeConfig()
     stall = stall or StallModel()
     clean = envelope(TrimModel(aero, np.ones(system.n, dtype=bool), env, stall), cfg)
-    name = name or Path(str(system.lattice.geometry.source or "aircraft")).stem
-    if damage is None:
+    name = name or Path(str(geom.source or "aircraft")).stem
+    label = ""
+    if damage is not None:
+        try:
+            removed = damage.resolve(system.lattice).removed
+        except DamageError as exc:
+            raise InputError(f"damage: {exc.reason}", geom.source) from None
+        label = _damage_label(damage, removed.size)
+    if removed is None:
         return EnvelopeStudy(name, altitude, clean)
-    try:
-        removed = damage.resolve(system.lattice).removed
-    except DamageError as exc:
-        raise InputError(f"damage: {exc.reason}", source) from None
     keep = np.ones(system.n, dtype=bool)
     keep[removed] = False
     env_d = _with_lost_mass(env, aero, keep, areal_mass)
     damaged = envelope(TrimModel(aero, keep, env_d, stall), cfg)
-    return EnvelopeStudy(name, altitude, clean, damaged, _damage_label(damage, removed.size))
+    return EnvelopeStudy(name, altitude, clean, damaged, label or f"{removed.size} panels")
 
 
 def _damage_label(damage: Damage, n: int) -> str:

@@ -449,7 +449,7 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
         if f.formulation == "F3" and sixdof is None:
             raise src.fail("formulation 'F3' needs the six-DOF truth and its sensors ([sixdof] "
                            "table)", "filter", i, "formulation")  # fmt: skip
-    envelope = _envelope(src, d, sixdof is not None)
+    envelope = _envelope(src, d, sixdof is not None, geom)
     seed = src.get(d, "seed", int, default=1)
     if not 0 <= seed <= MAX_SEED:
         raise src.fail(f"seed = {seed}: expected a whole number 0..{MAX_SEED}", "seed")
@@ -482,10 +482,11 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
     )
 
 
-def _envelope(src: TomlSource, d: dict, sixdof: bool) -> EnvelopeSpec:
+def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpec:
     """[envelope]: ``live`` (default true: six-DOF runs log the live envelope of each
     damage-size filter), ``every_s`` (default 2, 0.1..1e4 s) and ``cl_max`` (surface name
-    → section c_l,max, 0.1..5; checked against the lattice when the run starts) and
+    → section c_l,max, 0.1..5, added to the defaults; the names checked against the
+    geometry's surfaces) and
     ``stall_chord`` ("full", default, or "kept": the chord a damaged strip's c_l is on)."""
     t = src.get(d, "envelope", dict, default={})
     src.check_keys(t, _ENVELOPE, "envelope")
@@ -494,6 +495,14 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool) -> EnvelopeSpec:
                        "thrust and mass come from its JSBSim model", "envelope")  # fmt: skip
     cl = src.get(t, "cl_max", dict, "envelope", default=None)
     if cl is not None:
+        try:
+            names = [s.name for s in load_geometry(geom).surfaces]
+        except InputError:
+            names = None  # the geometry's own error comes when the truth is built
+        for k in cl:
+            if names is not None and k not in names:
+                raise src.fail(f"cl_max: no surface {k!r} in {geom.name} (surfaces: "
+                               f"{', '.join(names)})", "envelope", "cl_max", k)  # fmt: skip
         cl = {str(k): _ranged(src, cl, k, 0.1, 5.0, "envelope", "cl_max") for k in cl}
     chord = src.get(t, "stall_chord", str, "envelope", default="full")
     if chord not in ("full", "kept"):

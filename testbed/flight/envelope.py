@@ -30,6 +30,10 @@ import pandas as pd
 from testbed.common.errors import InputError
 from testbed.flight.trim_model import CLIMB, LEVEL, SURFACES, TURN, TrimModel, TrimPoint
 
+# the speeds an envelope may be asked about (m/s TAS): the thrust table's range
+# (environment_from_host: 30..300 m/s)
+SPEED_RANGE = (30.0, 300.0)
+
 
 @dataclass(frozen=True)
 class EnvelopeConfig:
@@ -45,12 +49,26 @@ class EnvelopeConfig:
     bisections: int = 20  # halvings of a bracket (8 m/s or 5°: to 1e-5 of it)
 
     def __post_init__(self) -> None:
-        s = np.asarray(self.speeds, dtype=float)
-        if s.size < 2 or not np.all(np.diff(s) > 0) or not s[0] > 0:
+        lo, hi = SPEED_RANGE
+        try:
+            s = np.asarray(self.speeds, dtype=float)
+        except (TypeError, ValueError):
+            s = np.zeros(0)
+        if (s.ndim != 1 or s.size < 2 or not np.all(np.diff(s) > 0) or not s[0] >= lo
+                or not s[-1] <= hi):  # fmt: skip
             raise InputError(f"envelope speeds {self.speeds}: expected 2 or more increasing "
-                             "positive values (m/s)")  # fmt: skip
-        if not 1 <= self.bisections <= 60:
-            raise InputError(f"envelope bisections {self.bisections}: expected 1..60")
+                             f"true airspeeds {lo:g}..{hi:g} m/s")  # fmt: skip
+        r = self.reference_speed
+        if r is not None and (isinstance(r, bool) or not isinstance(r, int | float)
+                              or not lo <= r <= hi):  # fmt: skip
+            raise InputError(f"envelope reference speed {r!r}: expected {lo:g}..{hi:g} m/s")
+        b = self.bisections
+        if isinstance(b, bool) or not isinstance(b, int) or not 1 <= b <= 60:
+            raise InputError(f"envelope bisections {b!r}: expected a whole number 1..60")
+        for name in ("bank_step", "bank_ceiling"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise InputError(f"envelope {name} {v!r}: expected an angle in rad")
         if not 0.0 < self.bank_step < self.bank_ceiling < math.radians(85.0):
             raise InputError("envelope bank step and ceiling: expected 0 < step < ceiling < 85°")
 
@@ -58,8 +76,9 @@ class EnvelopeConfig:
 @dataclass
 class EnvelopePoints:
     """The envelope's headline figures (SI, rad): minimum speeds and which limit sets the
-    overall one, maximum bank each way and climb at ``speed``; NaN where a figure lies
-    outside the searched range (see docs/envelope.md)."""
+    overall one ("stall", "alpha range" — the lattice's attached-flow α, reached before
+    the stall criterion — "control" or "thrust"), maximum bank each way and climb at
+    ``speed``; NaN where a figure lies outside the searched range (docs/envelope.md)."""
 
     speed: float
     v_min_aero: float
@@ -303,6 +322,10 @@ def envelope_points(
     finite = {k: v for k, v in named.items() if math.isfinite(v)}
     limit = max(finite, key=finite.get) if finite else ""
     v_min = finite[limit] if finite else math.nan
+    if limit == "stall":  # the aerodynamic limit: the stall criterion or the α range
+        out = model.trim(LEVEL, v_min - 1e-3, guess=level[int(np.argmin(np.abs(speeds - v_min)))])
+        if out.converged and _worst(model.margins(out), ("stall", "alpha"))[1] == "alpha":
+            limit = "alpha range"
     near = level[int(np.argmin(np.abs(np.asarray(speeds) - speed)))]
     here = model.trim(LEVEL, speed, guess=near if near.converged else None)
     left, lim_l = solver.max_bank(speed, -1.0, here)

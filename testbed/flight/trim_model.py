@@ -190,27 +190,57 @@ class TrimPoint:
         return {k: float(self.values[5 + i]) for i, k in enumerate(SURFACES)}
 
 
+DEFAULT_CL_MAX = {"Wing": 1.5, "Htail": 1.2, "Fin": 1.2}
+CL_MAX_RANGE = (0.1, 5.0)
+
+
 @dataclass(frozen=True)
 class StallModel:
     """The critical-section stall criterion (docs/envelope.md, "Stall"): the aircraft is at
-    its aerodynamic limit when the first strip of a listed surface reaches its section
+    its aerodynamic limit when the first judged strip reaches its surface's section
     |c_l,max|. Strip c_l = 2 Γ_strip / (V c) — the Kutta–Joukowski lift per unit of the
     strip's y–z width — on the strip's whole chord (``chord="full"``, the default) or on
     the chord it keeps (``"kept"``: a holed strip's pieces carry its lift on less chord;
     conservative, but a strip that keeps a sliver of chord then reads a huge c_l —
-    docs/envelope.md, "Holes"). Defaults: a clean transport wing's section c_l,max at low
-    Mach (1.5; Obert, *Aerodynamic Design of Transport Aircraft*, ch. 30, clean
-    supercritical sections 1.4–1.7) and 1.2 for the tail surfaces (thinner symmetric
-    sections). Strips that keep no chord are not judged."""
+    docs/envelope.md, "Damaged strips").
 
-    cl_max: dict[str, float] = field(
-        default_factory=lambda: {"Wing": 1.5, "Htail": 1.2, "Fin": 1.2}
-    )
+    The judged surfaces are those of :data:`DEFAULT_CL_MAX` the lattice has — a clean
+    transport wing's section c_l,max at low Mach, 1.5 (Obert, *Aerodynamic Design of
+    Transport Aircraft*, ch. 30: clean supercritical sections 1.4–1.7), and 1.2 for the
+    tail surfaces (thinner symmetric sections) — with ``cl_max`` (surface name →
+    c_l,max, 0.1..5) added or overriding; a name in ``cl_max`` must be a surface of the
+    lattice. Strips that keep no chord are not judged."""
+
+    cl_max: dict[str, float] = field(default_factory=dict)
     chord: str = "full"
 
     def __post_init__(self) -> None:
         if self.chord not in ("full", "kept"):
             raise InputError(f"stall model chord {self.chord!r}: expected 'full' or 'kept'")
+        if not isinstance(self.cl_max, dict):
+            raise InputError(f"stall model cl_max {self.cl_max!r}: expected a table of "
+                             "surface name → section c_l,max")  # fmt: skip
+        lo, hi = CL_MAX_RANGE
+        for name, v in self.cl_max.items():
+            ok = isinstance(v, int | float) and not isinstance(v, bool) and lo <= v <= hi
+            if not isinstance(name, str) or not ok:
+                raise InputError(f"stall model c_l,max of {name!r} = {v!r}: expected a "
+                                 f"number {lo:g}..{hi:g}")  # fmt: skip
+
+    def judged(self, surfaces: tuple[str, ...] | list[str], source: str | None = None
+               ) -> dict[str, float]:  # fmt: skip
+        """Surface name → c_l,max of the judged surfaces of a lattice with ``surfaces``."""
+        missing = [k for k in self.cl_max if k not in surfaces]
+        if missing:
+            raise InputError(f"stall model: no surface {missing[0]!r} in the lattice "
+                             f"(surfaces {list(surfaces)})", source)  # fmt: skip
+        out = {k: v for k, v in DEFAULT_CL_MAX.items() if k in surfaces}
+        out.update(self.cl_max)
+        if not out:
+            raise InputError(f"stall model: none of the lattice's surfaces {list(surfaces)} "
+                             f"has a section c_l,max (defaults for {list(DEFAULT_CL_MAX)}); "
+                             "give them (cl_max)", source)  # fmt: skip
+        return out
 
 
 @dataclass(frozen=True)
@@ -247,7 +277,8 @@ class TrimModel:
         missing = [s for s in SURFACES if s not in names]
         if missing:
             raise InputError(f"the lattice has no control {missing}: the trim needs "
-                             f"{list(SURFACES)} (it has {names})")  # fmt: skip
+                             f"{list(SURFACES)} (it has {names})",
+                             aero.system.lattice.geometry.source)  # fmt: skip
         self.aero, self.env = aero, env
         self.body, self.thrust = env.body, env.thrust
         self.density, self.gravity = env.density, env.gravity
@@ -308,12 +339,7 @@ class TrimModel:
         np.add.at(gs, la.strip, g)
         surf = np.zeros(la.n_strips_total, dtype=int)
         surf[la.strip] = la.surface
-        for name, clmax in self.stall.cl_max.items():
-            if name not in la.surface_names:
-                raise InputError(f"stall model: no surface {name!r} in the lattice "
-                                 f"(surfaces {la.surface_names})")  # fmt: skip
-            if not clmax > 0.0:
-                raise InputError(f"stall model: c_l,max of {name!r} = {clmax}: expected > 0")
+        for name, clmax in self.stall.judged(la.surface_names, la.geometry.source).items():
             on = np.flatnonzero((surf == la.surface_names.index(name)) & (kept_chord > 1e-9))
             rows.append(gs[on])
             judged = kept_chord if self.stall.chord == "kept" else chord
