@@ -497,11 +497,15 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     outcome = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler,
                            keep_logs=args.keep_logs, progress=progress,
                            on_start=started)  # fmt: skip
-    report = write_report(out)
+    done = outcome.skipped + outcome.ran
+    report = write_report(out) if done else "no report (no run finished)"
     print(f"{outcome.total} runs: {outcome.skipped} already done, {outcome.ran} run now "
           f"({outcome.failed} did not complete) in {outcome.wall_s:.1f} s; "
           f"{outcome.results}; {report}")  # fmt: skip
     if outcome.interrupted:
+        print(f"testbed campaign: interrupted ({outcome.interrupted}) with "
+              f"{outcome.total - done} runs to go; the same command continues it",
+              file=sys.stderr)  # fmt: skip
         return EXIT_SIGNAL.get(outcome.interrupted, 130)
     return 0
 
@@ -509,9 +513,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 def cmd_campaign_report(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from testbed.experiment.campaign import CampaignStore
     from testbed.experiment.campaign_report import write_report
 
     folder = Path(args.folder)
+    if (folder / "campaign.json").is_file() and (folder / "rows").is_dir():
+        CampaignStore(folder).gather()  # the rows as they are now (a killed campaign's too)
     if not (folder / "results.parquet").is_file():
         raise InputError(f"{folder}: no results.parquet (not a campaign folder)")
     print(write_report(folder))

@@ -382,20 +382,31 @@ def run_campaign(
     if pending:
         stop = _Stop()
         with stop:
-            client, cluster = start_client(workers, scheduler)
             try:
+                client, cluster = start_client(workers, scheduler)
+            except Exception:
+                # a Ctrl-C reaches the workers too (the terminal signals the process group):
+                # the cluster's start then fails for that reason, not a fault
+                if stop.received is None:
+                    raise
+                client = cluster = None
+                interrupted = stop.received
+            bar = None
+            try:
+                if client is None:
+                    raise _Interrupted(interrupted)
                 dashboard = _link(client)
                 if on_start:
                     on_start(dashboard)
                 bar = _bar(progress, len(campaign.tasks), skipped)
+                # from here a signal interrupts the wait for the next result at once (before,
+                # while the cluster starts, it is only noted)
+                stop.arm()
                 futures = [client.submit(execute_run, t, logs, key=f"run-{t.run_id}",
                                          retries=1, pure=False) for t in pending]  # fmt: skip
                 by_key = {f.key: t for f, t in zip(futures, pending, strict=True)}
                 last_gather = time.perf_counter()
                 for fut in as_completed(futures):
-                    if stop.received:
-                        interrupted = stop.received
-                        break
                     try:
                         row = fut.result()
                     except Exception as exc:  # noqa: BLE001 — the worker was lost twice
@@ -412,10 +423,14 @@ def run_campaign(
                     if time.perf_counter() - last_gather > GATHER_EVERY_S:
                         store.gather()
                         last_gather = time.perf_counter()
+            except (_Interrupted, KeyboardInterrupt):
+                interrupted = stop.received or "SIGINT"
+            finally:
+                stop.disarm()
                 if bar is not None:
                     bar.close()
-            finally:
-                client.close()
+                if client is not None:
+                    client.close()
                 if cluster is not None:
                     cluster.close()
     results = store.gather()
@@ -499,18 +514,34 @@ def _bar(progress: bool, total: int, initial: int):  # noqa: ANN202
     return tqdm(total=total, initial=initial, unit="run", desc="campaign")
 
 
+class _Interrupted(Exception):  # noqa: N818 (a signal, not an error)
+    """Raised by :class:`_Stop`'s handler once armed: a signal arrived."""
+
+
 class _Stop:
     """SIGINT and SIGTERM while a campaign runs (main thread): stop taking results, keep
-    the rows, close the cluster."""
+    the rows, close the cluster. Until :meth:`arm` (the cluster starting) a signal is only
+    noted; armed, the first one raises :class:`_Interrupted`, so the wait for the next
+    result ends at once."""
 
     def __init__(self) -> None:
         self.received: str | None = None
         self._saved: dict = {}
+        self._armed = False
 
     def _handler(self, signum: int, frame: object) -> None:
+        first = self.received is None
+        self.received = self.received or signal.Signals(signum).name
+        if self._armed and first:
+            raise _Interrupted(self.received)
+
+    def arm(self) -> None:
+        self._armed = True
         if self.received is not None:
-            raise KeyboardInterrupt
-        self.received = signal.Signals(signum).name
+            raise _Interrupted(self.received)
+
+    def disarm(self) -> None:
+        self._armed = False
 
     def __enter__(self) -> _Stop:
         if threading.current_thread() is threading.main_thread():
