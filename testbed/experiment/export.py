@@ -9,10 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from testbed.common.errors import InputError
-from testbed.damage.descriptions import Damage, DamageError
-from testbed.experiment.performance import scenario_damage
+from testbed.damage.descriptions import Damage
+from testbed.experiment.performance import scenario_configuration, scenario_damage
 from testbed.experiment.scenario import Scenario
-from testbed.experiment.truth import shared_system
 from testbed.flight.airframe import AirframeAero
 from testbed.flight.jsbsim_export import ExportedAircraft, ExportGrid, export_jsbsim
 from testbed.flight.jsbsim_host import JSBSimHost
@@ -36,26 +35,12 @@ def export_scenario(
     (``lattice="filters"``: the filters' coarser one) — and, with ``[sixdof] mass_loss``,
     the removed part's mass taken off as the run takes it off.
     ``name`` defaults to ``<scenario>-damaged`` (``-undamaged`` without a damage)."""
-    from testbed.experiment.truth import _truth_lattice  # noqa: PLC0415
-
     spec = scn.sixdof
     if spec is None:
         raise InputError("export-jsbsim needs a six-DOF scenario (its [sixdof] table names "
                          "the JSBSim model to build on)", scn.source)  # fmt: skip
-    if lattice not in ("truth", "filters"):
-        raise InputError(f"lattice {lattice!r}: expected 'truth' or 'filters'")
-    system = shared_system(scn.geometry, (1, 1), None)
-    dmg = scenario_damage(scn, damage)
-    removed = np.zeros(0, dtype=int)
-    if dmg is not None:
-        try:
-            resolved = dmg.resolve(system.lattice)
-        except DamageError as exc:
-            raise InputError(f"damage: {exc.reason}", scn.source) from None
-        removed = resolved.removed
-    if lattice == "truth":
-        system, removed = _truth_lattice(scn, system, resolved if dmg is not None else None,
-                                         None)  # fmt: skip
+    system, removed = scenario_configuration(scn, scenario_damage(scn, damage), lattice)
+    removed = np.zeros(0, dtype=int) if removed is None else removed
     aero = AirframeAero(system, method="full")
     # the lost part's mass and centroid exactly as the six-DOF run computes them
     ac = SixDofAircraft(JSBSimHost(spec.aircraft), aero)

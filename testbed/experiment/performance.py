@@ -146,6 +146,30 @@ def scenario_damage(scn: Scenario, damage: Damage | None) -> Damage | None:
     return scn.damage if math.isfinite(scn.damage_onset) else None
 
 
+def scenario_configuration(
+    scn: Scenario, damage: Damage | None, lattice: str
+) -> tuple[VLMSystem, np.ndarray | None]:
+    """A six-DOF scenario's airframe system and the 0-based panels ``damage`` removes
+    (None without a damage): on the filters' lattice (``lattice="filters"``, the damage
+    resolved there) or on the truth's finer one (``"truth"``: resolved on the filters'
+    lattice and carried over by its cells, as the six-DOF truth carries it)."""
+    from testbed.experiment.truth import _truth_lattice, shared_system  # noqa: PLC0415
+
+    if lattice not in ("filters", "truth"):
+        raise InputError(f"lattice {lattice!r}: expected 'filters' or 'truth'")
+    system = shared_system(scn.geometry, (1, 1), None)
+    resolved = None
+    if damage is not None:
+        try:
+            resolved = damage.resolve(system.lattice)
+        except DamageError as exc:
+            raise InputError(f"damage: {exc.reason}", scn.source) from None
+    if lattice == "truth":
+        system, removed = _truth_lattice(scn, system, resolved, None)
+        return system, None if resolved is None else removed
+    return system, None if resolved is None else resolved.removed
+
+
 def scenario_envelope(
     scn: Scenario,
     *,
@@ -161,26 +185,13 @@ def scenario_envelope(
     or (``lattice="truth"``) on the truth's finer one with the damage carried over as the
     six-DOF truth carries it; bank and climb at the scenario's speed; the scenario's
     ``[envelope]`` stall settings (unless ``stall`` is given) and mass loss apply."""
-    from testbed.experiment.truth import _truth_lattice, shared_system  # noqa: PLC0415
-
     if scn.sixdof is None:
         raise InputError("the envelope needs a six-DOF scenario (a [sixdof] table names the "
                          "JSBSim model whose thrust and mass it uses)", scn.source)  # fmt: skip
     if lattice not in ("filters", "truth"):
         raise InputError(f"lattice {lattice!r}: expected 'filters' or 'truth'")
-    system = shared_system(scn.geometry, (1, 1), None)
     dmg = scenario_damage(scn, damage)
-    removed = None
-    if dmg is not None:
-        try:
-            resolved = dmg.resolve(system.lattice)
-        except DamageError as exc:
-            raise InputError(f"damage: {exc.reason}", scn.source) from None
-        removed = resolved.removed
-        if lattice == "truth":
-            system, removed = _truth_lattice(scn, system, resolved, None)
-    elif lattice == "truth":
-        system, _ = _truth_lattice(scn, system, None, None)
+    system, removed = scenario_configuration(scn, dmg, lattice)
     study = aircraft_envelope(
         system, scn.sixdof.aircraft, scn.altitude if altitude is None else float(altitude),
         removed=removed, config=config or EnvelopeConfig(reference_speed=scn.speed),
