@@ -270,3 +270,22 @@ def test_damaged_folders_fail_clearly(tmp_path):
         write_report(out)
     with pytest.raises(InputError, match="scheduler address"):
         run_campaign(c, tmp_path / "s", scheduler="notanaddress")
+
+
+def test_report_has_the_live_envelope_errors():
+    """The live envelope's per-run largest errors become the report's median and 95th
+    percentile per case and filter (the larger of the two banks per run)."""
+    from testbed.experiment.campaign_report import report_rows
+
+    e = "F3.envelope.max_after_converged"
+    rows = pd.DataFrame({
+        "case_id": ["a"] * 4, "status": ["completed"] * 4, "scenario": ["sixdof-tip"] * 4,
+        "F3.diverged": [False] * 4,
+        f"{e}.v_min_pct": [0.1, 0.2, 0.3, None],
+        f"{e}.bank_left_deg": [0.05, -0.4, 0.1, None],
+        f"{e}.bank_right_deg": [0.2, 0.1, -0.1, None],
+    })  # fmt: skip
+    (r,) = report_rows(rows, [], 10.0)
+    assert r["envelope_v_min_pct_median"] == pytest.approx(0.2)
+    assert r["envelope_bank_deg_median"] == pytest.approx(0.2)  # max |·| per run: .2 .4 .1
+    assert r["envelope_bank_deg_p95"] == pytest.approx(0.38)

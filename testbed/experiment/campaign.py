@@ -275,6 +275,14 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
         for label, metrics in summary.get("filters", {}).items():
             _flat(label, metrics, row)
             _steady(label, result.estimates.get(label), task.steady_after_s, row)
+        # the live envelope's errors per damage-size filter (docs/envelope.md, "Live")
+        live = summary.get("envelope") or {}
+        for label, entry in live.get("filters", {}).items():
+            _flat(f"{label}.envelope", {"final": entry.get("final"),
+                                        "max_after_converged":
+                                            entry.get("max_abs_after_converged")}, row)  # fmt: skip
+        if live:
+            _flat("envelope.true", live.get("true"), row)
     except Exception as exc:  # noqa: BLE001 — the row records it; the campaign goes on
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"

@@ -75,6 +75,18 @@ def report_rows(results, varied: list[str], within_s: float) -> list[dict[str, A
                 col = f"{label}.rms_force_error_steady_N.{comp}"
                 if col in ok and ok[col].notna().any():
                     rec[f"{comp}_rms_steady_mean_N"] = float(ok[col].astype(float).mean())
+            # the live envelope from t_converge + 5 s on: the largest error's median and
+            # 95th percentile over the runs (minimum speed %, bank each way deg)
+            pairs = (
+                ("envelope_v_min_pct", ("v_min_pct",)),
+                ("envelope_bank_deg", ("bank_left_deg", "bank_right_deg")),
+            )
+            for key, cols in pairs:
+                names = [f"{label}.envelope.max_after_converged.{c}" for c in cols]
+                if all(c in ok for c in names) and ok[names].notna().any().any():
+                    v = ok[names].astype(float).abs().max(axis=1).dropna().to_numpy()
+                    rec[f"{key}_median"] = float(np.median(v))
+                    rec[f"{key}_p95"] = float(np.percentile(v, 95))
             if f"{label}.nees_state_mean" in ok:
                 rec["nees_state_mean"] = float(ok[f"{label}.nees_state_mean"].astype(float).mean())
             out.append(rec)
@@ -139,6 +151,18 @@ def write_report(out: str | Path) -> Path:
                      f"{r.get('nees_state_mean', float('nan')):.1f}",
                      "–" if k is None else f"{k}/{r['completed']}",
                      _fmt(r.get("t_converge_median_s"))]  # fmt: skip
+            lines.append("| " + " | ".join(cells) + " |")
+    if any("envelope_v_min_pct_median" in r for r in rows):
+        cols = ["case/filter", "v_min error % median", "p95", "bank error ° median", "p95"]
+        lines += ["", "Live envelope from the estimate (the largest error from convergence "
+                  "+ 5 s on, per run; docs/envelope.md):", "",
+                  "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]  # fmt: skip
+        for r in rows:
+            if "envelope_v_min_pct_median" not in r:
+                continue
+            cells = [f"{r['case']}/{r['filter']}",
+                     *(_fmt(r.get(f"envelope_{k}_{q}")) for k in ("v_min_pct", "bank_deg")
+                       for q in ("median", "p95"))]  # fmt: skip
             lines.append("| " + " | ".join(cells) + " |")
     failed = results[results["status"] != "completed"]
     if len(failed):

@@ -16,7 +16,7 @@ the fast trim model (:mod:`testbed.flight.trim_model`; docs/envelope.md).
   travel gives each way from the straight-flight trim.
 
 Limits are found by bisection on the sign of the smallest margin, warm-started trims all
-the way (a whole envelope of 24 speeds ~0.3 s, ``scripts/bench_envelope.py``).
+the way (a whole envelope of 24 speeds ~0.1 s, ``scripts/bench_envelope.py``).
 """
 
 from __future__ import annotations

@@ -15,8 +15,8 @@ coordinated rate — the ball centred, no lateral specific force: ψ̇ = g sin �
 (u cos φ cos θ + w sin θ), ≈ g tan φ / V — with ω = ψ̇ (−sin θ, sin φ cos θ, cos φ cos θ);
 θ follows from α, β, φ and the flight-path angle γ (docs/envelope.md, "Kinematics").
 
-Three trims, six unknowns each, solved by Newton's method with a finite-difference
-Jacobian, compiled (a trim costs ~0.1 ms):
+Three trims, six unknowns each, solved by Newton's method with a forward-difference
+Jacobian, compiled (a trim costs ~0.07 ms):
 
 * ``LEVEL`` — given γ: α, throttle, δe, δa, δr, φ (β = 0), as the JSBSim trim
   (:meth:`~testbed.flight.sixdof.SixDofAircraft.trim`);
@@ -324,8 +324,7 @@ class TrimModel:
 
     def _strip_basis(self, g: np.ndarray, kept: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(strip circulation per unit z (S, nz), 1 / (c c_l,max) per strip, c the whole or
-        the kept chord) of the strips of the stall model's surfaces that keep any chord; g
-        the circulation basis
+        the kept chord) of the judged strips that keep any chord; g the circulation basis
         (N, nz), kept the panels' kept fractions (N,)."""
         la = self.aero.system.lattice
         rows, scale = [], []
