@@ -148,6 +148,10 @@ def test_the_monte_carlo_campaign_files_load():
         c = load_campaign(ROOT / "scripts" / "campaigns" / f"{name}.toml")
         assert len(c.tasks) == 40 and c.varied == ("scenario",)
         assert c.settings["steady_after_s"] == 10.0 and c.within_s == 10.0
+    live = load_campaign(ROOT / "scripts" / "campaigns" / "envelope-live.toml")
+    assert len(live.tasks) == 48 and live.within_s == 3.0
+    onsets = {t.values["damage.onset_s"] for t in live.tasks}
+    assert len(onsets) == 4 and all(8.0 <= o <= 12.0 for o in onsets)
 
 
 def test_shared_systems_change_no_result():
