@@ -100,8 +100,20 @@ def test_export_loads_in_a_fresh_fdm_and_copies_the_base_aircraft(exported):
     new = ET.parse(exported.xml).getroot()
     base = ET.parse(AIRCRAFT / "transport" / "transport.xml").getroot()
     assert new.find("input") is None and new.find("output") is None  # no network I/O
-    for tag in COPIED:  # identical elements (no lost mass here)
-        assert ET.tostring(new.find(tag)) == ET.tostring(base.find(tag)), tag
+    for tag in COPIED:  # identical elements (no lost mass here) but the surface inputs
+        if tag != "flight_control":
+            assert ET.tostring(new.find(tag)) == ET.tostring(base.find(tag)), tag
+    fcs = new.find("flight_control")
+    for name, trim in (("elevator", "pitch"), ("aileron", "roll"), ("rudder", "yaw")):
+        act = next(c for c in fcs.iter("actuator")
+                   if c.findtext("output").strip() == f"fcs/{name}-pos-rad")  # fmt: skip
+        old = next(c for c in base.iter("actuator")
+                   if c.findtext("output").strip() == f"fcs/{name}-pos-rad")  # fmt: skip
+        assert act.findtext("input").strip() == f"fcs/{name}-cmd-total-rad"
+        assert ET.tostring(act.find("clipto")) == ET.tostring(old.find("clipto"))
+        inputs = {i.text.strip() for c in fcs.iter("summer") for i in c.iter("input")}
+        assert {f"fcs/{name}-cmd-rad", f"fcs/{name}-cmd-norm",
+                f"fcs/{trim}-trim-cmd-norm"} <= inputs  # fmt: skip
     text = exported.xml.read_text()
     assert "ext/aero" not in text
     assert [a.get("name") for a in new.iterfind("aerodynamics/axis")] == list(AXES)
@@ -265,3 +277,34 @@ def test_export_command(tmp_path, capsys):
     assert "--force" in capsys.readouterr().err
     assert main(["export-jsbsim", "flyable-tip", "--out", str(tmp_path / "x")]) == 2
     assert "six-DOF" in capsys.readouterr().err
+
+
+def test_jsbsims_own_trim_of_the_export_matches_the_testbed_trim(aero, keep, exported):
+    """Stock JSBSim's own full trim (`simulation/do_simple_trim = 1`, which drives the
+    standard `fcs/*-cmd-norm` and trim commands the export wires in) on the exported tip
+    damage finds the testbed's Python trim of the callback aircraft with the same loads.
+    Measured: α 2e-4°, φ 1.4e-3°, surfaces at most 5e-3° (rudder), throttle 4e-4 apart."""
+    import jsbsim
+
+    from testbed.flight.sixdof import SixDofAircraft
+
+    ac = SixDofAircraft(JSBSimHost(), aero)
+    ac.set_damage(TIP, onset=0.0)
+    want = ac.trim(128.6, 3000.0, damaged=True)
+    fdm = jsbsim.FGFDMExec(str(exported.root))
+    fdm.set_debug_level(0)
+    assert fdm.load_model(exported.name)
+    fdm["ic/h-sl-ft"] = 3000.0 / FT
+    fdm["ic/vt-fps"] = 128.6 / FT
+    fdm.run_ic()
+    fdm["propulsion/set-running"] = -1
+    fdm["propulsion/fuel_freeze"] = 1
+    fdm.run()
+    fdm["simulation/do_simple_trim"] = 1  # raises if JSBSim finds no trim
+    got = {"alpha": fdm["aero/alpha-rad"], "phi": fdm["attitude/phi-rad"],
+           "elevator": fdm["fcs/elevator-pos-rad"], "aileron": fdm["fcs/aileron-pos-rad"],
+           "rudder": fdm["fcs/rudder-pos-rad"]}  # fmt: skip
+    ref = {"alpha": want.alpha, "phi": want.phi, **want.deflections}
+    for k, v in ref.items():
+        assert math.degrees(abs(got[k] - v)) < 0.02, k
+    assert abs(fdm["fcs/throttle-cmd-norm[0]"] - want.throttle) < 2e-3

@@ -362,6 +362,54 @@ def _travel(root: ET.Element, names: list[str], path: Path) -> dict[str, tuple[f
     return out
 
 
+# JSBSim's trim commands per surface (FGTrim trims q̇, ṗ, ṙ with them; FGFCS binds them)
+_TRIM_CMD = {"elevator": "fcs/pitch-trim-cmd-norm", "aileron": "fcs/roll-trim-cmd-norm",
+             "rudder": "fcs/yaw-trim-cmd-norm"}  # fmt: skip
+
+
+def _pilot_inputs(fcs: ET.Element, travel: dict[str, tuple[float, float]]) -> None:
+    """Let JSBSim's own controls drive the surfaces (docs/jsbsim-export.md, "Controls"):
+    each actuator writing ``fcs/<name>-pos-rad`` from ``fcs/<name>-cmd-rad`` (the Python
+    inner loop's command) gets, in front of it, the sum of that command and JSBSim's
+    standard ``fcs/<name>-cmd-norm`` plus its trim command (``fcs/pitch-trim-cmd-norm``,
+    ``roll-``, ``yaw-``) × the travel (±1 → the larger end of the travel, rad, in the
+    lattice's sign convention) — so JSBSim's own trim, a script or a joystick moves them
+    too, and the Python inner loop is unchanged (the norm commands stay 0)."""
+    for channel in fcs.iterfind("channel"):
+        for i, comp in enumerate(list(channel)):
+            target = (comp.findtext("output") or "").strip()
+            m = re.fullmatch(r"fcs/(\w+)-pos-rad", target)
+            source = comp.find("input")
+            if not m or m.group(1) not in travel or source is None:
+                continue
+            name = m.group(1)
+            if (source.text or "").strip() != f"fcs/{name}-cmd-rad":
+                continue
+            lo, hi = travel[name]
+            new = []
+            norm = f"fcs/{name}-cmd-norm"
+            trim = _TRIM_CMD.get(name)
+            if trim is not None:  # JSBSim's trim moves the trim commands
+                both = ET.Element("summer", {"name": f"fcs/{name}-norm-sum"})
+                ET.SubElement(both, "input").text = norm
+                ET.SubElement(both, "input").text = trim
+                new.append(both)
+                norm = f"fcs/{name}-norm-sum"
+            gain = ET.Element("pure_gain", {"name": f"fcs/{name}-norm-rad"})
+            ET.SubElement(gain, "input").text = norm
+            ET.SubElement(gain, "gain").text = _fmt(max(-lo, hi))
+            total = ET.Element("summer", {"name": f"fcs/{name}-cmd-total-rad"})
+            ET.SubElement(total, "input").text = f"fcs/{name}-cmd-rad"
+            ET.SubElement(total, "input").text = f"fcs/{name}-norm-rad"
+            new += [gain, total]
+            for el in new:
+                ET.indent(el, space="  ", level=3)
+                el.tail = "\n      "
+            for el in reversed(new):
+                channel.insert(i, el)
+            source.text = f" fcs/{name}-cmd-total-rad "
+
+
 def _fmt(v: float) -> str:
     return f"{v:.9g}"
 
@@ -520,6 +568,7 @@ def export_jsbsim(
         loc.set("unit", "M")
         for k, v in zip("xyz", lost_centroid_m, strict=True):
             loc.find(k).text = f" {_fmt(v)} "
+    _pilot_inputs(fdm.find("flight_control"), travel)
     aero_el, functions = _aerodynamics(tables)
     fdm.append(aero_el)
     # a top-level <input> is a network socket (an FCS component's <input> is its source)
