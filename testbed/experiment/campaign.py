@@ -415,6 +415,8 @@ def run_campaign(
                 by_key = {f.key: t for f, t in zip(futures, pending, strict=True)}
                 last_gather = time.perf_counter()
                 for fut in as_completed(futures):
+                    if stop.received:  # the signal's exception was swallowed somewhere
+                        raise _Interrupted(stop.received)
                     try:
                         row = fut.result()
                     except Exception as exc:  # noqa: BLE001 — the worker was lost twice
@@ -522,8 +524,9 @@ def _bar(progress: bool, total: int, initial: int):  # noqa: ANN202
     return tqdm(total=total, initial=initial, unit="run", desc="campaign")
 
 
-class _Interrupted(Exception):  # noqa: N818 (a signal, not an error)
-    """Raised by :class:`_Stop`'s handler once armed: a signal arrived."""
+class _Interrupted(BaseException):  # noqa: N818 (a signal, not an error)
+    """Raised by :class:`_Stop`'s handler once armed: a signal arrived (a BaseException,
+    like KeyboardInterrupt, so that no library's ``except Exception`` swallows it)."""
 
 
 class _Stop:
