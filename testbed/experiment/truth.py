@@ -52,7 +52,7 @@ from testbed.flight.pointmass import (
     derivatives,
     rk4_step,
 )
-from testbed.flight.rigid_body import RigidBody, structural_to_body
+from testbed.flight.rigid_body import RigidBody
 from testbed.flight.sixdof import SixDofAircraft
 from testbed.flight.turbulence import TurbulenceSpec
 from testbed.vlm.geometry import refine_geometry
@@ -535,16 +535,8 @@ def _truth_lattice(
 def rigid_body(host: JSBSimHost, mass: dict[str, float], ref_point: np.ndarray) -> RigidBody:
     """F3's rigid body from the JSBSim model's mass properties (the load sheet), the
     lattice's reference point and the engines' mean position (structural frame → body axes
-    about the CG)."""
-    cg = np.array([mass["cg_x_m"], mass["cg_y_m"], mass["cg_z_m"]])
-    ixz = mass["ixz_kgm2"]
-    # JSBSim's sign of the product of inertia, measured: J = [[Ixx, 0, +Ixz], …] reproduces
-    # its ṗ, ṙ to 1e-8 rad/s² (docs/sixdof-estimation.md)
-    inertia = np.array([[mass["ixx_kgm2"], 0.0, ixz], [0.0, mass["iyy_kgm2"], 0.0],
-                        [ixz, 0.0, mass["izz_kgm2"]]])  # fmt: skip
-    engines = host.thruster_locations().mean(axis=0)
-    return RigidBody(mass["mass_kg"], inertia, structural_to_body(ref_point - cg),
-                     structural_to_body(engines - cg))  # fmt: skip
+    about the CG; :meth:`~testbed.flight.rigid_body.RigidBody.from_mass_properties`)."""
+    return RigidBody.from_mass_properties(mass, ref_point, host.thruster_locations().mean(axis=0))
 
 
 def make_truth(scn: Scenario, limits: Limits | None = None) -> Truth:

@@ -34,6 +34,22 @@ class RigidBody:
     ref_arm: np.ndarray
     thrust_arm: np.ndarray
 
+    @classmethod
+    def from_mass_properties(
+        cls, mass: dict[str, float], ref_point: np.ndarray, engines: np.ndarray
+    ) -> RigidBody:
+        """From a JSBSim model's mass properties (:meth:`~testbed.flight.jsbsim_host.
+        JSBSimHost.mass_properties`: kg, m, kg·m²; CG in the structural frame), the
+        lattice's reference point and the engines' mean position (structural frame, m)."""
+        cg = np.array([mass["cg_x_m"], mass["cg_y_m"], mass["cg_z_m"]])
+        ixz = mass["ixz_kgm2"]
+        # JSBSim's sign of the product of inertia, measured: J = [[Ixx, 0, +Ixz], …]
+        # reproduces its ṗ, ṙ to 1e-8 rad/s² (docs/sixdof-estimation.md)
+        inertia = np.array([[mass["ixx_kgm2"], 0.0, ixz], [0.0, mass["iyy_kgm2"], 0.0],
+                            [ixz, 0.0, mass["izz_kgm2"]]])  # fmt: skip
+        return cls(mass["mass_kg"], inertia, structural_to_body(np.asarray(ref_point) - cg),
+                   structural_to_body(np.asarray(engines) - cg))  # fmt: skip
+
     @property
     def inertia_inv(self) -> np.ndarray:
         return np.linalg.inv(self.inertia)

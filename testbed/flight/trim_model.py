@@ -38,7 +38,7 @@ import numpy as np
 from testbed.common.errors import InputError
 from testbed.flight.airframe import AirframeAero, DamageSizeAirframe, airframe_loads
 from testbed.flight.jsbsim_host import JSBSimHost
-from testbed.flight.rigid_body import RigidBody, structural_to_body
+from testbed.flight.rigid_body import RigidBody
 
 # the variable vector: α, β, φ, γ, throttle, δe, δa, δr
 VARIABLES = ("alpha", "beta", "phi", "gamma", "throttle", "elevator", "aileron", "rudder")
@@ -151,15 +151,8 @@ def environment_from_host(
     host.evaluate_frozen(lambda s: (np.zeros(3), np.zeros(3)))
     state = host.read()
     gravity = state.accel_body[2]
-    mp = host.mass_properties()
-    cg = np.array([mp["cg_x_m"], mp["cg_y_m"], mp["cg_z_m"]])
-    ixz = mp["ixz_kgm2"]
-    # JSBSim's sign of the product of inertia (docs/sixdof-estimation.md)
-    inertia = np.array([[mp["ixx_kgm2"], 0.0, ixz], [0.0, mp["iyy_kgm2"], 0.0],
-                        [ixz, 0.0, mp["izz_kgm2"]]])  # fmt: skip
-    engines = host.thruster_locations().mean(axis=0)
-    body = RigidBody(mp["mass_kg"], inertia, structural_to_body(np.asarray(ref_point) - cg),
-                     structural_to_body(engines - cg))  # fmt: skip
+    body = RigidBody.from_mass_properties(host.mass_properties(), ref_point,
+                                          host.thruster_locations().mean(axis=0))  # fmt: skip
     thrust = ThrustTable(altitude, speeds, throttles, table)
     return FlightEnvironment(altitude, body, thrust, state.density, gravity)
 
