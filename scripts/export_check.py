@@ -93,14 +93,7 @@ def start_like(host: JSBSimHost, s: HostState, trim: Trim) -> HostState:
         f[f"ic/{key}-fps"] = value / FT
     for key, value in zip("pqr", s.rates, strict=True):
         f[f"ic/{key}-rad_sec"] = value
-    host.set_throttle(trim.throttle)
-    host.set_surface_commands(*(trim.deflections[k] for k in SURFACES))
-    host.run_ic()
-    host.start_engines()
-    host.settle_actuators(0.5)
-    host.fdm.set_sim_time(0.0)
-    host.evaluate_frozen(None)
-    return host.read()
+    return host.start(trim.throttle, tuple(trim.deflections[k] for k in SURFACES), None)
 
 
 def fly(host: JSBSimHost, s: HostState, loop: InnerLoop, inputs: InputSchedule, steps: int,

@@ -442,6 +442,27 @@ class JSBSimHost:
             self.set_loads(force, moment)
         self._frozen_runs(1, fcs=False)
 
+    def start(self, throttle: float, deflections: tuple[float, float, float],
+              loads: LoadsCallback | None) -> HostState:  # fmt: skip
+        """Start from the initial condition already set: the throttle, the surface commands
+        (elevator, aileron, rudder; rad), ``run_ic``, engines at steady state, actuators
+        settled 0.5 s, time 0, the loads of the state (None: the aircraft's own). With a
+        callback, ``run_ic`` once more with those loads set: it seeds JSBSim's multistep
+        integrator (translational AB2) with the accelerations of its own pass, made with
+        the loads set before it (another flight's: a 5e-5 rad α step in the first step)."""
+        self.set_throttle(throttle)
+        self.set_surface_commands(*deflections)
+        self.run_ic()
+        self.start_engines()
+        self.settle_actuators(0.5)
+        self.fdm.set_sim_time(0.0)
+        self.evaluate_frozen(loads)
+        if loads is not None:
+            self.run_ic()
+            self.fdm.set_sim_time(0.0)
+            self.evaluate_frozen(loads)
+        return self.read()
+
     def settle_actuators(self, seconds: float = 0.5) -> None:
         """Step only the FCS (integration suspended) so the actuators reach their commands
         — bumpless start from a trim (JSBSim actuators start at zero)."""

@@ -585,21 +585,8 @@ class SixDofAircraft:
         psi = trim.heading if heading is None else heading
         self.set_condition(trim.speed, trim.altitude, trim.gamma, psi, trim.alpha, trim.beta,
                            trim.phi, trim.rates)  # fmt: skip
-        host.set_throttle(trim.throttle)
-        host.set_surface_commands(*(trim.deflections[k] for k in SURFACES))
-        host.run_ic()
-        host.start_engines()
-        host.settle_actuators(0.5)
-        host.fdm.set_sim_time(0.0)
-        host.evaluate_frozen(self.loads)
-        # run_ic seeds JSBSim's multistep integrator (translational AB2) with the
-        # accelerations of its own pass, made with the loads set before it — another
-        # flight's after a hold (a 5e-5 rad α step in the first step of a turn after a level
-        # hold): once more, with this state's loads set
-        host.run_ic()
-        host.fdm.set_sim_time(0.0)
-        host.evaluate_frozen(self.loads)
-        return host.read()
+        return host.start(trim.throttle, tuple(trim.deflections[k] for k in SURFACES),
+                          self.loads)  # fmt: skip
 
     def hold(self, trim: Trim, seconds: float = 20.0, loop: InnerLoop | None = None) -> HoldResult:
         """Start at ``trim`` and fly ``seconds`` under the inner loop commanding the trim's
