@@ -614,7 +614,9 @@ def format_envelope(study) -> str:  # noqa: ANN001 (an EnvelopeStudy)
         cells = []
         for s in sums:
             v = s[key]
-            cells.append(f"{'not reached' if v != v else format(v, fmt):>30}"
+            text = ("not reached" if v != v else "no level flight" if v == math.inf
+                    else format(v, fmt))  # fmt: skip
+            cells.append(f"{text:>30}"
                          if fmt != "s" else f"{v or '-':>30}")  # fmt: skip
         lines.append(f"{name:34}" + "".join(cells))
     label, env = cases[-1]

@@ -307,3 +307,21 @@ def test_hostile_input_is_refused_or_handled(tmp_path, capsys):
     bad.write_text(text + "\n[envelope]\ncl_max = { Canard = 1.5 }\n", encoding="utf-8")
     with pytest.raises(InputError, match=r"bad.toml:\d+.*no surface 'Canard'"):
         read_scenario(bad)
+
+
+def test_limits_broken_everywhere_and_infeasible_trims(aero, env, transport_system):
+    """A limit broken at every speed sets the minimum speed (+inf, named), not drops out;
+    roll authority from a trim whose aileron is beyond its travel is undefined (NaN)."""
+    from testbed.flight.trim_model import Limits
+
+    weak = TrimModel(aero, np.ones(transport_system.n, dtype=bool), env,
+                     limits=Limits(throttle=(0.0, 0.3)))  # fmt: skip
+    pts = envelope_points(weak, 250 * KNOT)
+    assert pts.v_min == math.inf and pts.v_min_limit == "thrust"
+    tip = keep_without(transport_system.n, TIP)
+    short = TrimModel(aero, tip, env,
+                      limits=Limits(surfaces={"elevator": 0.44, "aileron": 0.05,
+                                              "rudder": 0.44}))  # fmt: skip
+    pts = envelope_points(short, 250 * KNOT)
+    assert pts.v_min_limit == "control" and pts.v_min > 250 * KNOT
+    assert math.isnan(pts.roll_accel_left) and math.isnan(pts.roll_accel_right)

@@ -46,7 +46,7 @@ class EnvelopeConfig:
     bank_step: float = math.radians(5.0)
     bank_ceiling: float = math.radians(80.0)
     reference_speed: float | None = None
-    bisections: int = 20  # halvings of a bracket (8 m/s or 5°: to 1e-5 of it)
+    bisections: int = 20  # halvings of a bracket (8 m/s or 5°: to 1e-6 of it)
 
     def __post_init__(self) -> None:
         lo, hi = SPEED_RANGE
@@ -78,7 +78,8 @@ class EnvelopePoints:
     """The envelope's headline figures (SI, rad): minimum speeds and which limit sets the
     overall one ("stall", "alpha range" — the lattice's attached-flow α, reached before
     the stall criterion — "control" or "thrust"), maximum bank each way and climb at
-    ``speed``; NaN where a figure lies outside the searched range (docs/envelope.md)."""
+    ``speed``; NaN where a figure lies outside the searched range, a minimum speed +inf
+    where its limit is broken at every speed of the map (docs/envelope.md)."""
 
     speed: float
     v_min_aero: float
@@ -165,13 +166,15 @@ class EnvelopeSolver:
     def min_speed(self, keys: tuple[str, ...], speeds: np.ndarray,
                   level: list[TrimPoint]) -> float:  # fmt: skip
         """The lowest speed (m/s) of the grid's fastest feasible run at which the margins
-        ``keys`` of straight level flight are ≥ 0 with α inside the lattice's range; NaN if
-        they never are, if they hold down to the grid's lowest speed (below the map), or if
-        the α range ends the run first (the limit lies where the lattice does not hold)."""
+        ``keys`` of straight level flight are ≥ 0 with α inside the lattice's range; +inf
+        if they are broken at every speed of the grid (no steady level flight within the
+        limit); NaN if they hold down to the grid's lowest speed (below the map), if the α
+        range ends the run first (the limit lies where the lattice does not hold) or if no
+        trim exists just below the crossing (the limit cannot be told)."""
         judged = tuple(dict.fromkeys((*keys, "alpha")))
         ok = [p.converged and _worst(self.model.margins(p), judged)[0] >= 0.0 for p in level]
         if not any(ok):
-            return math.nan
+            return math.inf
         k = len(ok) - 1 - ok[::-1].index(True)  # the fastest feasible speed
         while k > 0 and ok[k - 1]:
             k -= 1
@@ -183,16 +186,18 @@ class EnvelopeSolver:
             return _worst(self.model.margins(p), judged)[0], p
 
         v, inside = self._bisect(f, float(speeds[k]), float(speeds[k - 1]), level[k])
-        if "alpha" not in keys:  # the crossing must be one of ``keys``, not the α range
-            out = self._level(v - 1e-3, inside)
-            if not out.converged or _worst(self.model.margins(out), judged)[1] == "alpha":
-                return math.nan
+        out = self._level(v - 1e-3, inside)
+        if not out.converged:
+            return math.nan
+        if "alpha" not in keys and _worst(self.model.margins(out), judged)[1] == "alpha":
+            return math.nan  # the crossing is the α range's, not one of ``keys``
         return v
 
     def max_bank(self, speed: float, side: float, level: TrimPoint) -> tuple[float, str]:
         """The largest bank (rad, ≥ 0) of a steady level turn to ``side`` (+1 right,
-        −1 left) at ``speed`` within every limit, and the limit reached (NaN, "" if level
-        flight itself is outside a limit; the ceiling and "ceiling" if none is reached)."""
+        −1 left) at ``speed`` within every limit, and the limit reached — a margin's name,
+        "no trim" when no turn trim exists just beyond, "ceiling" when none is reached by
+        the ceiling; (NaN, "") if level flight itself is outside a limit."""
         model = self.model
         if not level.converged or _worst(model.margins(level), _ALL)[0] < 0.0:
             return math.nan, ""
@@ -201,20 +206,16 @@ class EnvelopeSolver:
         while phi < top:
             nxt = min(phi + step, top)
             p = model.trim(TURN, speed, phi=side * nxt, guess=guess)
-            m, name = _worst(model.margins(p), _ALL)
-            if m < 0.0 or not p.converged:
+            if not p.converged or _worst(model.margins(p), _ALL)[0] < 0.0:
 
                 def f(x: float, g: TrimPoint | None):  # noqa: ANN202
                     q = model.trim(TURN, speed, phi=side * x, guess=g)
                     return _worst(model.margins(q), _ALL)[0], q
 
                 phi_max, inside = self._bisect(f, phi, nxt, guess)
-                limit = name
-                if inside is not None and p.converged:
-                    # the limit reached at the crossing: the worst margin just outside
-                    q = model.trim(TURN, speed, phi=side * min(phi_max + 1e-4, nxt), guess=inside)
-                    limit = _worst(model.margins(q), _ALL)[1]
-                return phi_max, limit if p.converged else "no trim"
+                # the limit reached: the worst margin just beyond the crossing
+                q = model.trim(TURN, speed, phi=side * min(phi_max + 1e-4, nxt), guess=inside)
+                return phi_max, _worst(model.margins(q), _ALL)[1] if q.converged else "no trim"
             guess, phi = p, nxt
         return top, "ceiling"
 
@@ -229,10 +230,11 @@ class EnvelopeSolver:
 
     def roll_accel(self, level: TrimPoint) -> tuple[float, float]:
         """Roll acceleration (rad/s², body x; left negative, right positive) from the
-        straight trim with the aileron moved to each end of its travel, all else held."""
-        if not level.converged:
-            return math.nan, math.nan
+        straight trim with the aileron moved to each end of its travel, all else held; NaN
+        if the trim's aileron is beyond its travel."""
         lim = self.model.limits.surfaces["aileron"]
+        if not level.converged or abs(level.aileron) > lim:
+            return math.nan, math.nan  # no straight flight within the aileron's travel
         out = []
         base = self.model.residuals(level)[3]
         for end in (-lim, lim):
@@ -319,10 +321,10 @@ def envelope_points(
     v_ctrl = solver.min_speed(SURFACES, speeds, level)
     v_thr = solver.min_speed(("throttle",), speeds, level)
     named = {"stall": v_aero, "control": v_ctrl, "thrust": v_thr}
-    finite = {k: v for k, v in named.items() if math.isfinite(v)}
-    limit = max(finite, key=finite.get) if finite else ""
-    v_min = finite[limit] if finite else math.nan
-    if limit == "stall":  # the aerodynamic limit: the stall criterion or the α range
+    known = {k: v for k, v in named.items() if not math.isnan(v)}  # +inf: broken everywhere
+    limit = max(known, key=known.get) if known else ""
+    v_min = known[limit] if known else math.nan
+    if limit == "stall" and math.isfinite(v_min):  # the stall criterion or the α range
         out = model.trim(LEVEL, v_min - 1e-3, guess=level[int(np.argmin(np.abs(speeds - v_min)))])
         if out.converged and _worst(model.margins(out), ("stall", "alpha"))[1] == "alpha":
             limit = "alpha range"
