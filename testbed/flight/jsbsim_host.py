@@ -473,14 +473,15 @@ class JSBSimHost:
         ``loads`` None (an aircraft with ``external_loads=False``): JSBSim's ``run()``
         alone — its own aerodynamics are evaluated in the same pass as the accelerations,
         so there is no lag to fix."""
-        if (loads is None) == self.external_loads:  # checked before time moves
+        if loads is None:  # both checks before time moves
             if self.external_loads:
                 raise HostError(f"{self.path}: flies on external loads: step needs a loads "
                                 "callback")  # fmt: skip
-            self.set_loads(np.zeros(3), np.zeros(3))  # refuses: its own aerodynamics
-        if loads is None:
             self.fdm.run()
             return self.read()
+        if not self.external_loads:
+            raise HostError(f"{self.path}: the aircraft computes its own aerodynamics "
+                            "(external_loads=False): there are no loads to set")  # fmt: skip
         self.fdm.run()
         state = self.read()
         force, moment = loads(state)
