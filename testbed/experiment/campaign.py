@@ -398,18 +398,13 @@ def run_campaign(
                 if stop.received is None:
                     raise
                 client = cluster = None
-                interrupted = stop.received
             bar = None
             try:
-                if client is None:
-                    raise _Interrupted(interrupted)
+                stop.arm()  # a signal noted while the cluster started interrupts here
                 dashboard = _link(client)
                 if on_start:
                     on_start(dashboard)
                 bar = _bar(progress, len(campaign.tasks), skipped)
-                # from here a signal interrupts the wait for the next result at once (before,
-                # while the cluster starts, it is only noted)
-                stop.arm()
                 futures = [client.submit(execute_run, t, logs, key=f"run-{t.run_id}",
                                          retries=1, pure=False) for t in pending]  # fmt: skip
                 by_key = {f.key: t for f, t in zip(futures, pending, strict=True)}
@@ -533,7 +528,7 @@ class _Stop:
     """SIGINT and SIGTERM while a campaign runs (main thread): stop taking results, keep
     the rows, close the cluster. Until :meth:`arm` (the cluster starting) a signal is only
     noted; armed, the first one raises :class:`_Interrupted`, so the wait for the next
-    result ends at once."""
+    result ends at once; later ones are ignored."""
 
     def __init__(self) -> None:
         self.received: str | None = None
@@ -541,9 +536,12 @@ class _Stop:
         self._armed = False
 
     def _handler(self, signum: int, frame: object) -> None:
-        first = self.received is None
-        self.received = self.received or signal.Signals(signum).name
-        if self._armed and first:
+        # only the first signal counts: a signal to the process group (a terminal's Ctrl-C,
+        # `timeout`) reaches the main process more than once as the workers go down
+        if self.received is not None:
+            return
+        self.received = signal.Signals(signum).name
+        if self._armed:
             raise _Interrupted(self.received)
 
     def arm(self) -> None:
