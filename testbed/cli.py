@@ -532,10 +532,12 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     from testbed.api import _is_scenario, flight_envelope
     from testbed.common.jsonio import to_jsonable
     from testbed.experiment.scenario import Scenario, builtin_scenarios, load_scenario
+    from testbed.experiment.truth import shared_system
     from testbed.flight.trim_model import StallModel
     from testbed.vlm.geometry import mirror_y_symmetry
     from testbed.vlm.lattice import build_lattice
     from testbed.vlm.readers import load_geometry
+    from testbed.vlm.system import VLMSystem
 
     plot = None
     if not args.no_plot:
@@ -554,7 +556,8 @@ def cmd_envelope(args: argparse.Namespace) -> int:
         if args.cl_max:
             cl = {**(scn.envelope.cl_max or {}), **dict(args.cl_max)}
             scn = replace(scn, envelope=replace(scn.envelope, cl_max=cl))
-        source, lattice = scn, build_lattice(load_geometry(scn.geometry))
+        # the scenario's own cached system: the envelope solves on it too
+        source, lattice = scn, shared_system(scn.geometry, (1, 1), None).lattice
     else:
         try:
             source = load_geometry(args.source)
@@ -566,6 +569,7 @@ def cmd_envelope(args: argparse.Namespace) -> int:
         if args.mirror_symmetry:
             source = mirror_y_symmetry(source)
         lattice = build_lattice(source)
+        source = VLMSystem(lattice)  # built once: the damage options and the envelope
     stall = None
     if args.cl_max and not isinstance(source, Scenario):
         stall = StallModel(dict(args.cl_max))
@@ -631,13 +635,12 @@ def format_envelope(study) -> str:  # noqa: ANN001 (an EnvelopeStudy)
 def cmd_export_jsbsim(args: argparse.Namespace) -> int:
     from testbed.experiment.export import export_scenario
     from testbed.experiment.scenario import load_scenario
-    from testbed.vlm.lattice import build_lattice
-    from testbed.vlm.readers import load_geometry
+    from testbed.experiment.truth import shared_system
 
     scn = load_scenario(args.scenario)
     if args.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", args.name):
         raise InputError(f"--name {args.name!r}: expected letters, digits, - and _")
-    lattice = build_lattice(load_geometry(scn.geometry))
+    lattice = shared_system(scn.geometry, (1, 1), None).lattice  # the export's own
     ex = export_scenario(scn, args.out, damage=_damage(args, lattice), lattice=args.lattice,
                          name=args.name, force=args.force)  # fmt: skip
     lo, hi = (math.degrees(v) for v in ex.alpha_range)

@@ -280,7 +280,7 @@ class LiveEnvelope:
 
     def __init__(self, scn: Scenario, aero: AirframeAero, damage: ResolvedDamage,
                  truth_aero: AirframeAero, truth_keep: np.ndarray, speed: float):  # fmt: skip
-        self.scn, self.spec = scn, scn.envelope
+        self.spec = scn.envelope
         self.aero, self.damage, self.speed = aero, damage, float(speed)
         self.stall = _stall(self.spec)
         self.env = _environment(scn.sixdof.aircraft, scn.altitude, aero)

@@ -33,6 +33,9 @@ from testbed.flight.trim_model import CLIMB, LEVEL, SURFACES, TURN, TrimModel, T
 # the speeds an envelope may be asked about (m/s TAS): the thrust table's range
 # (environment_from_host: 30..300 m/s)
 SPEED_RANGE = (30.0, 300.0)
+# the map's speed nearest this (m/s) starts the level-trim continuation and is the default
+# speed of the headline figures
+MIDDLE_SPEED = 130.0
 
 
 @dataclass(frozen=True)
@@ -252,7 +255,7 @@ class EnvelopeSolver:
         outwards (a trim at the grid's slow end may not exist; its neighbours' guesses keep
         the others on their branch)."""
         out: list[TrimPoint | None] = [None] * len(speeds)
-        mid = int(np.argmin(np.abs(speeds - 130.0)))
+        mid = int(np.argmin(np.abs(speeds - MIDDLE_SPEED)))
         out[mid] = self._level(float(speeds[mid]), None)
         for rng in (range(mid + 1, len(speeds)), range(mid - 1, -1, -1)):
             prev = out[mid]
@@ -294,7 +297,7 @@ def envelope(model: TrimModel, config: EnvelopeConfig | None = None) -> Envelope
     table = pd.DataFrame(rows)
     ref = config.reference_speed
     if ref is None:
-        ref = float(speeds[int(np.argmin(np.abs(speeds - 130.0)))])
+        ref = float(speeds[int(np.argmin(np.abs(speeds - MIDDLE_SPEED)))])
     pts = envelope_points(model, ref, speeds=speeds, level=level, solver=solver)
     return Envelope(model.env.altitude, table, pts, config)
 
