@@ -32,7 +32,6 @@ from pathlib import Path
 import numpy as np
 
 from testbed.common.errors import InputError
-from testbed.common.units import FT
 from testbed.experiment.scenario import default_inputs, load_scenario
 from testbed.experiment.truth import _truth_lattice, lattice_and_damage
 from testbed.flight.airframe import WING_AREAL_MASS, AirframeAero
@@ -85,14 +84,7 @@ def start_like(host: JSBSimHost, s: HostState, trim: Trim) -> HostState:
     condition (Euler angles first, then the velocities, which keeps them exactly), the
     trim's throttle and surface commands, engines at steady state, actuators settled
     0.5 s — as :meth:`SixDofAircraft.start_from` started flight A."""
-    f = host.fdm
-    f["ic/h-sl-ft"] = s.altitude / FT
-    for key, value in (("phi", s.phi), ("theta", s.theta), ("psi-true", s.psi)):
-        f[f"ic/{key}-rad"] = value
-    for key, value in zip("uvw", s.velocity_body, strict=True):
-        f[f"ic/{key}-fps"] = value / FT
-    for key, value in zip("pqr", s.rates, strict=True):
-        f[f"ic/{key}-rad_sec"] = value
+    host.set_initial_state(s.altitude, (s.phi, s.theta, s.psi), s.velocity_body, s.rates)
     return host.start(trim.throttle, tuple(trim.deflections[k] for k in SURFACES), None)
 
 

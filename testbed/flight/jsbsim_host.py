@@ -30,7 +30,7 @@ import numpy as np
 
 from testbed.common.errors import InputError
 from testbed.common.resources import aircraft_dir
-from testbed.common.units import FT, IN, KNOT, LB, LBF, SLUG, SLUG_FT2, SLUG_FT3
+from testbed.common.units import FT, IN, LB, LBF, SLUG, SLUG_FT2, SLUG_FT3
 from testbed.flight.turbulence import TurbulenceSpec, check_seed, generator_seed
 
 
@@ -109,6 +109,10 @@ _WRITE = {
 
 
 _LOADS = ("fx", "fy", "fz", "l", "m", "n")  # the ext/aero/* properties of _WRITE
+# the initial condition as a state (set_initial_state)
+_IC = {"h": "ic/h-sl-ft", "phi": "ic/phi-rad", "theta": "ic/theta-rad",
+       "psi": "ic/psi-true-rad", "u": "ic/u-fps", "v": "ic/v-fps", "w": "ic/w-fps",
+       "p": "ic/p-rad_sec", "q": "ic/q-rad_sec", "r": "ic/r-rad_sec"}  # fmt: skip
 
 Vector3 = tuple[float, float, float]
 
@@ -167,6 +171,21 @@ class HostState:
 
 
 LoadsCallback = Callable[[HostState], tuple[np.ndarray, np.ndarray]]
+
+
+def pitch_attitude(alpha: float, beta: float, phi: float, gamma: float) -> float:
+    """θ (rad) of the flight-path angle γ at α, β and bank φ (still air; Stevens & Lewis,
+    the rate-of-climb constraint): sin γ = a sin θ − b cos θ with a = cos α cos β,
+    b = sin φ sin β + cos φ sin α cos β; the principal root (|θ| < 90°; wings level,
+    α + γ). InputError if none."""
+    a = math.cos(alpha) * math.cos(beta)
+    b = math.sin(phi) * math.sin(beta) + math.cos(phi) * math.sin(alpha) * math.cos(beta)
+    r = math.hypot(a, b)
+    if not abs(math.sin(gamma)) <= r:
+        raise InputError(f"no attitude gives gamma {math.degrees(gamma):g} deg at alpha "
+                         f"{math.degrees(alpha):g}, beta {math.degrees(beta):g}, "
+                         f"bank {math.degrees(phi):g} deg")  # fmt: skip
+    return math.atan2(b, a) + math.asin(math.sin(gamma) / r)
 
 
 def body_to_ned(phi: float, theta: float, psi: float) -> tuple[Vector3, Vector3, Vector3]:
@@ -231,6 +250,13 @@ class JSBSimHost:
             if node is None:
                 raise HostError(f"{path}: property {name!r} missing (expected in the model)")
             self._r[k] = node
+        self._ic = {}
+        for k, name in _IC.items():
+            node = pm.get_node(name, False)
+            if node is None:
+                raise HostError(f"{path}: property {name!r} missing (JSBSim's initial "
+                                "conditions)")  # fmt: skip
+            self._ic[k] = node
         self.path = path
         self._lost_nodes: list | None = None  # point mass 0, resolved on first use
         self.turbulence = TurbulenceSpec()
@@ -381,16 +407,41 @@ class JSBSimHost:
     # -- initial conditions and stepping ----------------------------------------------
     def set_initial(self, speed: float, altitude: float, gamma: float = 0.0,
                     heading: float = 0.0, alpha: float = 0.0, phi: float = 0.0,
-                    beta: float = 0.0) -> None:  # fmt: skip
-        """Initial condition (SI, rad); applied by the next :meth:`run_ic`."""
-        f = self.fdm
-        f["ic/h-sl-ft"] = altitude / FT
-        f["ic/vt-kts"] = speed / KNOT
-        f["ic/gamma-deg"] = math.degrees(gamma)
-        f["ic/psi-true-deg"] = math.degrees(heading)
-        f["ic/alpha-deg"] = math.degrees(alpha)
-        f["ic/beta-deg"] = math.degrees(beta)
-        f["ic/phi-deg"] = math.degrees(phi)
+                    beta: float = 0.0, rates: Vector3 = (0.0, 0.0, 0.0)) -> float:  # fmt: skip
+        """Initial condition (SI, rad; applied by the next :meth:`run_ic`): airspeed,
+        altitude, flight-path angle, heading, α, bank, β and the body rates (relative to
+        the Earth), as the attitude (φ, θ of γ by :func:`pitch_attitude`, ψ) and the body
+        velocity V (cos α cos β, sin β, sin α cos β) (:meth:`set_initial_state`); returns
+        θ (rad).
+
+        JSBSim's angle setters each keep other quantities (1.3: an Euler angle keeps the
+        body velocity, α keeps the velocity's direction and moves θ and β, β moves θ and
+        ψ): writing ``ic/gamma``, ``ic/alpha`` … and then a bank leaves γ off by α(1 −
+        cos φ). Euler angles first, then the three body velocities, gives exactly this
+        state whatever the previous one."""
+        theta = pitch_attitude(alpha, beta, phi, gamma)
+        vt, cb = speed / FT, math.cos(beta)
+        body = (vt * math.cos(alpha) * cb, vt * math.sin(beta), vt * math.sin(alpha) * cb)
+        self._write_ic(altitude, (phi, theta, heading), body, rates)
+        return theta
+
+    def set_initial_state(self, altitude: float, attitude: Vector3, velocity_body: Vector3,
+                          rates: Vector3 = (0.0, 0.0, 0.0)) -> None:  # fmt: skip
+        """Initial condition as a state (applied by the next :meth:`run_ic`): altitude (m),
+        Euler angles φ, θ, ψ (rad), body velocity (m/s) and body rates (rad/s), both
+        relative to the Earth — written in that order (:meth:`set_initial`)."""
+        self._write_ic(altitude, attitude, tuple(v / FT for v in velocity_body), rates)
+
+    def _write_ic(self, altitude: float, attitude: Vector3, velocity_fps: Vector3,
+                  rates: Vector3) -> None:  # fmt: skip
+        n = self._ic
+        n["h"].set_double_value(altitude / FT)
+        for key, value in zip(("phi", "theta", "psi"), attitude, strict=True):
+            n[key].set_double_value(float(value))
+        for key, value in zip("uvw", velocity_fps, strict=True):
+            n[key].set_double_value(float(value))
+        for key, value in zip("pqr", rates, strict=True):
+            n[key].set_double_value(float(value))
 
     def run_ic(self) -> None:
         """Apply the initial condition, in still air: ``run_ic()`` evaluates the models at

@@ -47,7 +47,7 @@ from testbed.common.units import FT, G0
 from testbed.flight.airframe import AirframeAero, Loads
 from testbed.flight.atmosphere import H_MAX, H_MIN
 from testbed.flight.inner_loop import Effectiveness, InnerLoop, LoopGains
-from testbed.flight.jsbsim_host import HostError, HostState, JSBSimHost
+from testbed.flight.jsbsim_host import HostError, HostState, JSBSimHost, pitch_attitude
 from testbed.vlm.system import FlightCondition
 
 SURFACES = ("elevator", "aileron", "rudder")
@@ -59,17 +59,7 @@ SURFACE_LIMITS = {"elevator": 0.44, "aileron": 0.35, "rudder": 0.44}
 EARTH_RATE = 7.292115e-5  # rad/s
 MAX_BANK = math.radians(80.0)  # a steady turn beyond this is not a meaningful request
 # the IC properties a trim evaluation writes (cached nodes, like the host's)
-_IC = {
-    "h": "ic/h-sl-ft",
-    "phi": "ic/phi-rad",
-    "theta": "ic/theta-rad",
-    "psi": "ic/psi-true-rad",
-    "u": "ic/u-fps",
-    "v": "ic/v-fps",
-    "w": "ic/w-fps",
-    "p": "ic/p-rad_sec",
-    "q": "ic/q-rad_sec",
-    "r": "ic/r-rad_sec",
+_IC = {  # what the apparent gravity reads (gravity); the IC itself: JSBSimHost.set_initial
     "gravity": "accelerations/gravity-ft_sec2",
     "ecef_x": "position/ecef-x-ft",
     "ecef_y": "position/ecef-y-ft",
@@ -103,20 +93,6 @@ def surface_limits(path: str | Path) -> dict[str, float]:
     if missing:
         raise HostError(f"{path}: no <clipto> travel limit on the actuator of {missing}")
     return {k: out[k] for k in SURFACES}
-
-
-def pitch_attitude(alpha: float, beta: float, phi: float, gamma: float) -> float:
-    """θ (rad) of the flight-path angle γ at α, β and bank φ (still air; Stevens & Lewis,
-    the rate-of-climb constraint): sin γ = a sin θ − b cos θ with a = cos α cos β,
-    b = sin φ sin β + cos φ sin α cos β; the root near α + γ. InputError if none."""
-    a = math.cos(alpha) * math.cos(beta)
-    b = math.sin(phi) * math.sin(beta) + math.cos(phi) * math.sin(alpha) * math.cos(beta)
-    r = math.hypot(a, b)
-    if not abs(math.sin(gamma)) <= r:
-        raise InputError(f"no attitude gives gamma {math.degrees(gamma):g} deg at alpha "
-                         f"{math.degrees(alpha):g}, beta {math.degrees(beta):g}, "
-                         f"bank {math.degrees(phi):g} deg")  # fmt: skip
-    return math.atan2(b, a) + math.asin(math.sin(gamma) / r)
 
 
 def turn_rates(omega: float, phi: float, theta: float) -> tuple[float, float, float]:
@@ -383,33 +359,6 @@ class SixDofAircraft:
             self._ic_nodes = nodes
         return self._ic_nodes[key]
 
-    def set_condition(self, speed: float, altitude: float, gamma: float, heading: float,
-                      alpha: float, beta: float, phi: float,
-                      rates: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> float:  # fmt: skip
-        """Write JSBSim's initial condition (applied by the next ``run_ic``) as the
-        attitude (φ, θ of γ by :func:`pitch_attitude`, ψ = ``heading``), the body velocity
-        V (cos α cos β, sin β, sin α cos β) and the body rates (rad/s, relative to the
-        Earth); returns θ (rad).
-
-        JSBSim's angle setters each keep other quantities (1.3: an Euler angle keeps the
-        body velocity, α keeps the velocity's direction and moves θ and β, β moves θ and
-        ψ): writing ``ic/gamma``, ``ic/alpha`` … and then a bank leaves γ off by α(1 −
-        cos φ). Euler angles first, then the three body velocities, gives exactly this
-        state whatever the previous one."""
-        theta = pitch_attitude(alpha, beta, phi, gamma)
-        vt = speed / FT
-        n = self._ic_node
-        n("h").set_double_value(altitude / FT)
-        for key, value in (("phi", phi), ("theta", theta), ("psi", heading)):
-            n(key).set_double_value(value)
-        cb = math.cos(beta)
-        body = (vt * math.cos(alpha) * cb, vt * math.sin(beta), vt * math.sin(alpha) * cb)
-        for key, value in zip(("u", "v", "w"), body, strict=True):
-            n(key).set_double_value(value)
-        for key, value in zip(("p", "q", "r"), rates, strict=True):
-            n(key).set_double_value(value)
-        return theta
-
     def gravity(self, altitude: float) -> float:
         """JSBSim's apparent gravity (m/s²) at ``altitude``: the magnitude of its
         gravitation (``accelerations/gravity-ft_sec2``, WGS84 with J2) less the centrifugal
@@ -417,7 +366,7 @@ class SixDofAircraft:
         where the host's initial conditions are (no latitude is set): both act along the
         vertical there. At 3000 m 9.8049 − 0.0339 = 9.7710 m/s² (G0 = 9.80665). Runs
         JSBSim's initial condition at that altitude: not for use during a flight."""
-        self.set_condition(100.0, altitude, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.host.set_initial(100.0, altitude)
         self.host.run_ic()
         n = self._ic_node
         rho = math.hypot(n("ecef_x").get_double_value(), n("ecef_y").get_double_value()) * FT
@@ -473,7 +422,7 @@ class SixDofAircraft:
             if turn:
                 omega = coordinated_turn_rate(g, phi, theta, speed * ca * cb, speed * sa * cb)
             rates = turn_rates(omega, phi, theta)
-            self.set_condition(speed, altitude, gam, heading, alpha, bet, phi, rates)
+            host.set_initial(speed, altitude, gam, heading, alpha, phi, bet, rates)
             host.set_throttle(thr)
             host.set_surface_commands(de, da, dr)
             host.run_ic()
@@ -583,8 +532,8 @@ class SixDofAircraft:
         settled, loads consistent."""
         host = self.host
         psi = trim.heading if heading is None else heading
-        self.set_condition(trim.speed, trim.altitude, trim.gamma, psi, trim.alpha, trim.beta,
-                           trim.phi, trim.rates)  # fmt: skip
+        host.set_initial(trim.speed, trim.altitude, trim.gamma, psi, trim.alpha, trim.phi,
+                         trim.beta, trim.rates)  # fmt: skip
         return host.start(trim.throttle, tuple(trim.deflections[k] for k in SURFACES),
                           self.loads)  # fmt: skip
 
