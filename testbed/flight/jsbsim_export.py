@@ -4,7 +4,8 @@ The loads of :meth:`AirframeAero.loads <testbed.flight.airframe.AirframeAero.loa
 q̄ times coefficients that depend only on α, β, the non-dimensional rates and the surface
 deflections. :func:`export_jsbsim` tabulates them for one keep-mask and writes a JSBSim
 aircraft that is the repository's ``aircraft/<base>/<base>.xml`` — metrics, mass balance,
-ground reactions, propulsion and FCS copied element by element — with an
+ground reactions, propulsion and FCS copied element by element (the FCS's surface inputs
+also taking JSBSim's standard pilot and trim commands) — with an
 ``<aerodynamics>`` section of coefficient tables in place of the ``ext/aero/*``
 properties, so stock JSBSim flies it without a Python loads callback. Per body axis
 (JSBSim's X, Y, Z forward, right, down, in lbf; ROLL, PITCH, YAW about ``metrics/AERORP``,
@@ -44,11 +45,13 @@ from testbed.common.errors import InputError
 from testbed.common.resources import aircraft_dir
 from testbed.common.units import FT, IN, LB
 from testbed.flight.airframe import AirframeAero
+from testbed.flight.jsbsim_host import actuator_travel
 
 AXES = ("X", "Y", "Z", "ROLL", "PITCH", "YAW")
 COEFFICIENTS = ("CX", "CY", "CZ", "Cl", "Cm", "Cn")
 RATES = ("p", "q", "r")
-# the elements of the base aircraft copied unchanged, in the file's order
+# the elements of the base aircraft copied, in the file's order (the flight control with
+# JSBSim's pilot and trim commands added to the surfaces' inputs: _pilot_inputs)
 COPIED = ("metrics", "mass_balance", "ground_reactions", "propulsion", "flight_control")
 # JSBSim properties the tables read (standard names, JSBSim 1.3.3)
 QBAR = "aero/qbar-psf"
@@ -342,18 +345,13 @@ def _metrics(root: ET.Element, path: Path) -> tuple[tuple[float, float, float], 
 
 
 def _travel(root: ET.Element, names: list[str], path: Path) -> dict[str, tuple[float, float]]:
-    """Each control's travel (rad): the ``clipto`` of the FCS component whose output is
-    ``fcs/<name>-pos-rad``."""
-    out = {}
-    for comp in root.iterfind("./flight_control/channel/*"):
-        target = (comp.findtext("output") or "").strip()
-        m = re.fullmatch(r"fcs/(\w+)-pos-rad", target)
-        if m and m.group(1) in names:
-            lo = _float(comp.find("clipto/min"), f"{target} <clipto><min>", path)
-            hi = _float(comp.find("clipto/max"), f"{target} <clipto><max>", path)
-            if not lo < 0.0 < hi:
-                raise InputError(f"{path}: {target} travel {lo:g}..{hi:g} rad must contain 0")
-            out[m.group(1)] = (lo, hi)
+    """Each control's travel (rad): the ``clipto`` of the FCS actuator whose output is
+    ``fcs/<name>-pos-rad`` (:func:`~testbed.flight.jsbsim_host.actuator_travel`)."""
+    out = {k: v for k, v in actuator_travel(root, path).items() if k in names}
+    for name, (lo, hi) in out.items():
+        if not lo < 0.0 < hi:
+            raise InputError(f"{path}: fcs/{name}-pos-rad travel {lo:g}..{hi:g} rad must "
+                             "contain 0")  # fmt: skip
     missing = [n for n in names if n not in out]
     if missing:
         raise InputError(f"{path}: no FCS actuator with <clipto> writes "

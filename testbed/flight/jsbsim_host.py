@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -188,6 +189,24 @@ def pitch_attitude(alpha: float, beta: float, phi: float, gamma: float) -> float
     return math.atan2(b, a) + math.asin(math.sin(gamma) / r)
 
 
+def actuator_travel(root: ET.Element, path: str | Path) -> dict[str, tuple[float, float]]:
+    """Surface → travel (min, max; rad) of the FCS actuators of a JSBSim aircraft file
+    (``root`` its parsed element, ``path`` for messages) that write ``fcs/<surface>-pos-rad``
+    through a ``<clipto>``; HostError if a clipto is not two numbers."""
+    out: dict[str, tuple[float, float]] = {}
+    for act in root.iter("actuator"):
+        name = (act.findtext("output") or "").strip()
+        clip = act.find("clipto")
+        if not (name.startswith("fcs/") and name.endswith("-pos-rad")) or clip is None:
+            continue
+        try:
+            lo, hi = float(clip.findtext("min")), float(clip.findtext("max"))
+        except (TypeError, ValueError):  # a property as a limit, or none
+            raise HostError(f"{path}: {name}'s <clipto> needs numeric <min> and <max>") from None
+        out[name[len("fcs/") : -len("-pos-rad")]] = (lo, hi)
+    return out
+
+
 def body_to_ned(phi: float, theta: float, psi: float) -> tuple[Vector3, Vector3, Vector3]:
     """Rotation matrix body → north-east-down (3-2-1 Euler angles), as three rows."""
     cf, sf = math.cos(phi), math.sin(phi)
@@ -305,8 +324,6 @@ class JSBSimHost:
         """The engines' thrust points (structural frame, m; one row per engine), read from
         the aircraft file's ``<thruster><location>`` elements (JSBSim does not expose
         them as properties)."""
-        import xml.etree.ElementTree as ET
-
         to_m = {"M": 1.0, "IN": IN, "FT": FT}
         rows = []
         for loc in ET.parse(self.path).getroot().iterfind("./propulsion/engine/thruster/location"):

@@ -47,7 +47,13 @@ from testbed.common.units import FT, G0
 from testbed.flight.airframe import AirframeAero, Loads
 from testbed.flight.atmosphere import H_MAX, H_MIN
 from testbed.flight.inner_loop import Effectiveness, InnerLoop, LoopGains
-from testbed.flight.jsbsim_host import HostError, HostState, JSBSimHost, pitch_attitude
+from testbed.flight.jsbsim_host import (
+    HostError,
+    HostState,
+    JSBSimHost,
+    actuator_travel,
+    pitch_attitude,
+)
 from testbed.vlm.system import FlightCondition
 
 SURFACES = ("elevator", "aileron", "rudder")
@@ -75,16 +81,7 @@ def surface_limits(path: str | Path) -> dict[str, float]:
     aircraft file, from their ``<clipto>``; HostError if one of :data:`SURFACES` has none
     or an asymmetric one (the inner loop takes one magnitude per surface)."""
     out: dict[str, float] = {}
-    for act in ET.parse(path).getroot().iter("actuator"):
-        name = (act.findtext("output") or "").strip()
-        clip = act.find("clipto")
-        if not (name.startswith("fcs/") and name.endswith("-pos-rad")) or clip is None:
-            continue
-        surface = name[len("fcs/") : -len("-pos-rad")]
-        try:
-            lo, hi = float(clip.findtext("min")), float(clip.findtext("max"))
-        except (TypeError, ValueError):  # a property as a limit, or none
-            raise HostError(f"{path}: {name}'s <clipto> needs numeric <min> and <max>") from None
+    for surface, (lo, hi) in actuator_travel(ET.parse(path).getroot(), path).items():
         if surface in SURFACES and not (lo == -hi and hi > 0.0):
             raise HostError(f"{path}: {surface} travel {lo:g}..{hi:g} rad: expected a "
                             "symmetric range around zero")  # fmt: skip
