@@ -65,11 +65,6 @@ SURFACE_LIMITS = {"elevator": 0.44, "aileron": 0.35, "rudder": 0.44}
 EARTH_RATE = 7.292115e-5  # rad/s
 MAX_BANK = math.radians(80.0)  # a steady turn beyond this is not a meaningful request
 # the IC properties a trim evaluation writes (cached nodes, like the host's)
-_IC = {  # what the apparent gravity reads (gravity); the IC itself: JSBSimHost.set_initial
-    "gravity": "accelerations/gravity-ft_sec2",
-    "ecef_x": "position/ecef-x-ft",
-    "ecef_y": "position/ecef-y-ft",
-}
 
 
 class TrimError(HostError):
@@ -90,6 +85,20 @@ def surface_limits(path: str | Path) -> dict[str, float]:
     if missing:
         raise HostError(f"{path}: no <clipto> travel limit on the actuator of {missing}")
     return {k: out[k] for k in SURFACES}
+
+
+def apparent_gravity(host: JSBSimHost, altitude: float) -> float:
+    """JSBSim's apparent gravity (m/s²) at ``altitude``: the magnitude of its gravitation
+    (``accelerations/gravity-ft_sec2``, WGS84 with J2) less the centrifugal Ω²ρ of the
+    Earth's rotation (ρ the distance from the axis). Exact on the equator, where the host's
+    initial conditions are (no latitude is set): both act along the vertical there. At
+    3000 m 9.8049 − 0.0339 = 9.7710 m/s² (G0 = 9.80665). Runs JSBSim's initial condition
+    at that altitude: not for use during a flight."""
+    host.set_initial(100.0, altitude)
+    host.run_ic()
+    f = host.fdm
+    rho = math.hypot(f["position/ecef-x-ft"], f["position/ecef-y-ft"]) * FT
+    return f["accelerations/gravity-ft_sec2"] * FT - EARTH_RATE**2 * rho
 
 
 def turn_rates(omega: float, phi: float, theta: float) -> tuple[float, float, float]:
@@ -266,7 +275,6 @@ class SixDofAircraft:
         self._mass_fraction = 0.0
         self.last_loads: Loads | None = None
         self.override: dict[str, float] | None = None  # deflections used instead of JSBSim's
-        self._ic_nodes: dict | None = None
 
     @functools.cached_property
     def surface_limits(self) -> dict[str, float]:
@@ -345,29 +353,10 @@ class SixDofAircraft:
         return ld.force, ld.moment
 
     # -- trim -------------------------------------------------------------------------
-    def _ic_node(self, key: str):
-        """A cached node of :data:`_IC` (HostError if the model lacks the property)."""
-        if self._ic_nodes is None:
-            pm = self.host.fdm.get_property_manager()
-            nodes = {k: pm.get_node(name, False) for k, name in _IC.items()}
-            missing = [_IC[k] for k, n in nodes.items() if n is None]
-            if missing:
-                raise HostError(f"{self.host.path}: JSBSim properties {missing} missing")
-            self._ic_nodes = nodes
-        return self._ic_nodes[key]
-
     def gravity(self, altitude: float) -> float:
-        """JSBSim's apparent gravity (m/s²) at ``altitude``: the magnitude of its
-        gravitation (``accelerations/gravity-ft_sec2``, WGS84 with J2) less the centrifugal
-        Ω²ρ of the Earth's rotation (ρ the distance from the axis). Exact on the equator,
-        where the host's initial conditions are (no latitude is set): both act along the
-        vertical there. At 3000 m 9.8049 − 0.0339 = 9.7710 m/s² (G0 = 9.80665). Runs
-        JSBSim's initial condition at that altitude: not for use during a flight."""
-        self.host.set_initial(100.0, altitude)
-        self.host.run_ic()
-        n = self._ic_node
-        rho = math.hypot(n("ecef_x").get_double_value(), n("ecef_y").get_double_value()) * FT
-        return n("gravity").get_double_value() * FT - EARTH_RATE**2 * rho
+        """:func:`apparent_gravity` of the host at ``altitude`` (m/s²): not for use during
+        a flight."""
+        return apparent_gravity(self.host, altitude)
 
     def trim(self, speed: float, altitude: float, gamma: float = 0.0, heading: float = 0.0,
              damaged: bool = False, tol: float = 1e-7, *, bank: float | None = None,

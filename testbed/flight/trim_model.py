@@ -39,6 +39,7 @@ from testbed.common.errors import InputError
 from testbed.flight.airframe import AirframeAero, DamageSizeAirframe, airframe_loads
 from testbed.flight.jsbsim_host import JSBSimHost
 from testbed.flight.rigid_body import RigidBody
+from testbed.flight.sixdof import apparent_gravity
 
 # the variable vector: α, β, φ, γ, throttle, δe, δa, δr
 VARIABLES = ("alpha", "beta", "phi", "gamma", "throttle", "elevator", "aileron", "rudder")
@@ -131,8 +132,8 @@ def environment_from_host(
     "Thrust, gravity, mass"): its mass properties after an initial condition at
     ``altitude`` (m); the engines' steady-state thrust over true airspeed (m/s; default
     30..300 every 5) and throttle (default 0..1 every 0.05); the density there; the
-    effective gravity — the vertical acceleration of the body at rest in attitude with no
-    loads (9.771 m/s² at 3000 m: the gravity model's 9.805 less the Earth's rotation at the
+    effective gravity (:func:`~testbed.flight.sixdof.apparent_gravity`, the JSBSim trim's:
+    9.771 m/s² at 3000 m, the gravity model's 9.805 less the Earth's rotation at the
     equator, where JSBSim starts). ``ref_point``: the lattice's moment reference
     (structural frame, m)."""
     speeds = np.arange(30.0, 301.0, 5.0) if speeds is None else np.asarray(speeds, float)
@@ -145,16 +146,12 @@ def environment_from_host(
             host.run_ic()
             host.start_engines()
             table[i, j] = host.read().thrust
-    host.set_initial(float(speeds[speeds.size // 2]), altitude)
-    host.set_throttle(0.0)
-    host.run_ic()
-    host.evaluate_frozen(lambda s: (np.zeros(3), np.zeros(3)))
-    state = host.read()
-    gravity = state.accel_body[2]
+    gravity = apparent_gravity(host, altitude)  # leaves the host at the altitude's IC
+    density = host.read().density
     body = RigidBody.from_mass_properties(host.mass_properties(), ref_point,
                                           host.thruster_locations().mean(axis=0))  # fmt: skip
     thrust = ThrustTable(altitude, speeds, throttles, table)
-    return FlightEnvironment(altitude, body, thrust, state.density, gravity)
+    return FlightEnvironment(altitude, body, thrust, density, gravity)
 
 
 @dataclass(frozen=True)
