@@ -591,7 +591,37 @@ def _side_grid(lattice: Lattice, surface: str, side: str) -> tuple[np.ndarray, i
     return grid[::-1], n_s
 
 
-Damage = PanelSet | TipLoss | Hole
+@dataclass(frozen=True)
+class Clusters:
+    """Several damages at once (``[[damage]]``: a hole and a tip loss, say): the union of
+    their removed panels. The growth ordering is each cluster's removed panels in turn,
+    then the rest of each one's ordering; there are no groups."""
+
+    parts: tuple[PanelSet | TipLoss | Hole, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.parts) < 2:
+            raise DamageError("several damage clusters: expected at least two")
+
+    def resolve(self, lattice: Lattice) -> ResolvedDamage:
+        resolved = [p.resolve(lattice) for p in self.parts]
+        removed = np.unique(np.concatenate([r.removed for r in resolved]))
+        seen: set[int] = set()
+        order: list[int] = []
+        for seq in [r.ordering[: r.size] for r in resolved] + [
+            r.ordering[r.size :] for r in resolved
+        ]:
+            for i in seq.tolist():
+                if i not in seen:
+                    seen.add(i)
+                    order.append(i)
+        regions: list[DamageRegion] = []
+        for r in resolved:
+            regions.extend(r.regions)
+        return ResolvedDamage(removed, np.array(order, dtype=int), "clusters", tuple(regions))
+
+
+Damage = PanelSet | TipLoss | Hole | Clusters
 
 _TOML_KEYS = {
     "panels": {"kind", "ids", "ordering", "allow_whole"},

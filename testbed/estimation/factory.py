@@ -28,6 +28,7 @@ from testbed.estimation.filters import (
     DamageSizeParameters,
     FilterSettings,
 )
+from testbed.estimation.prior import PriorSpec
 from testbed.estimation.sixdof_filter import SixDofDamageEKF, SixDofFilterSettings
 from testbed.estimation.sixdof_sensors import SixDofSensorConfig
 from testbed.flight.airframe import AirframeAero, DamageSizeAirframe
@@ -38,6 +39,9 @@ from testbed.vlm.system import VLMSystem
 
 FORMULATIONS = ("F1-heavy", "F1-light", "F2", "F3")
 POINT_MASS_FORMULATIONS = ("F1-heavy", "F1-light", "F2")
+SIXDOF_FORMULATIONS = ("F3",)
+SIZE_FORMULATIONS = ("F2", "F3")  # those that estimate a damage size θ
+IDENTIFIER_FORMULATIONS: tuple[str, ...] = ()  # those that need no damage location
 FILTER_METHODS = ("dvlm", "exact")  # the aero method inside a filter (dvlm.METHODS but "full")
 
 _BASE = FilterSettings()
@@ -67,6 +71,7 @@ class FilterSpec:
     sweeps: int = 0
     settings: FilterSettings | SixDofFilterSettings | None = None  # None: DEFAULT_SETTINGS
     theta0: float = 0.0
+    prior: PriorSpec | None = None  # what this filter is told (None: the scenario's [prior])
 
     def __post_init__(self) -> None:
         if self.formulation not in FORMULATIONS:
@@ -85,6 +90,28 @@ class FilterSpec:
         if (self.formulation == "F3") != isinstance(self.settings, SixDofFilterSettings):
             raise ValueError(f"{self.formulation}: settings of the wrong kind (F3 takes "
                              "SixDofFilterSettings, the others FilterSettings)")  # fmt: skip
+
+    @property
+    def stream(self) -> str:
+        """The measurement stream the formulation subscribes to
+        (:data:`~testbed.estimation.interface.STREAMS`)."""
+        return "sixdof" if self.formulation in SIXDOF_FORMULATIONS else "pointmass"
+
+    @property
+    def needs_location(self) -> bool:
+        """Whether the formulation must be told where the damage is (all but an
+        identifier)."""
+        return self.formulation not in IDENTIFIER_FORMULATIONS
+
+    @property
+    def sized(self) -> bool:
+        """Whether the formulation estimates a damage size θ (panels along the ordering)."""
+        return self.formulation in SIZE_FORMULATIONS
+
+    @property
+    def grouped(self) -> bool:
+        """Whether its θ's loads are interpolated between whole groups (docs/damage.md)."""
+        return bool(getattr(self.settings, "grouped", False))
 
     @classmethod
     def default(
@@ -115,7 +142,7 @@ class FilterModel:
     surface deflections held in the lattice (deg) and the parasite-drag coefficient CD0."""
 
     system: VLMSystem
-    damage: ResolvedDamage
+    damage: ResolvedDamage | None  # None: the filters are told no location
     airframe: Airframe
     controls: dict[str, float] = field(default_factory=dict)
     cd0: float = 0.0
@@ -166,7 +193,7 @@ class SixDofFilterModel:
     their correlation time (s)."""
 
     aero: AirframeAero
-    damage: ResolvedDamage
+    damage: ResolvedDamage | None  # None: F3 is told no location
     body: RigidBody
     sensors: SixDofSensorConfig
     rotary_gust_sigma: tuple[float, float, float] = (0.0, 0.0, 0.0)

@@ -14,9 +14,10 @@ import math
 import numpy as np
 
 from testbed.estimation.filters import DamageEKF, DamageSizeParameters, nees
+from testbed.estimation.interface import Estimator, InputFrame
 from testbed.estimation.sixdof_filter import SixDofDamageEKF
 from testbed.experiment.scenario import Scenario
-from testbed.experiment.truth import SixDofSample, Truth
+from testbed.experiment.truth import Sample, SixDofSample, Truth
 from testbed.flight.airframe import wind_components
 from testbed.flight.pointmass import N_STATE, STATE_NAMES, STATE_UNITS
 
@@ -45,6 +46,23 @@ class Record:
         ta = self.aero
         return float(ta.damage.size) if ta.damage is not None and ta.at(t) is ta.damaged else 0.0
 
+    def columns(self, est: Estimator) -> list[str]:
+        """The estimate log's columns of an estimator."""
+        if est.stream == "sixdof":
+            return list(F3_COLUMNS)
+        return self._columns_pm(est.filter)
+
+    def innovation_size(self, est: Estimator) -> int:
+        """The dimension of the estimator's innovation (its consistency test's χ² degrees
+        of freedom)."""
+        return int(est.filter.R.shape[0])
+
+    def row(self, est: Estimator, t: float, frame: InputFrame, sample: Sample) -> list:
+        """The estimate log's row of an estimator at a sample of its stream."""
+        if est.stream == "sixdof":
+            return self.row6(est.filter, t, sample.sixdof)
+        return self.row_pm(est.filter, t, frame.measured, (sample.x, sample.forces))
+
     def row6(self, ekf: SixDofDamageEKF, t: float, six: SixDofSample) -> list[float]:
         """F3's estimate row: its state, and its model's loads at the true condition (the
         estimate of what the airframe makes) against the true loads."""
@@ -69,9 +87,7 @@ class Record:
         return [t, *x[0:3], *sig[0:3], x[3], sig[3], *x[4:13], *lds, *f_err,
                 *fm[3:6].tolist(), *m_err, ekf.nis, nees_s, ekf.diverged]  # fmt: skip
 
-    def columns(self, ekf: DamageEKF | SixDofDamageEKF) -> list[str]:
-        if isinstance(ekf, SixDofDamageEKF):
-            return list(F3_COLUMNS)
+    def _columns_pm(self, ekf: DamageEKF) -> list[str]:
         names = [f"{n}_{u}" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)]
         cols = ["t", *names, *[f"sigma_{n}" for n in names], "L_N", "D_N", "S_N",
                 "L_err_N", "D_err_N", "S_err_N", "nis", "nees_state"]  # fmt: skip
@@ -104,7 +120,7 @@ class Record:
         g_truth = rows[1] if truth_aero is ta.damaged else rows[0]
         return speed * (g_truth @ z_truth - rows[2] @ z_ref)
 
-    def row(self, ekf: DamageEKF, t: float, u: np.ndarray, truth) -> list[float]:
+    def row_pm(self, ekf: DamageEKF, t: float, u: np.ndarray, truth) -> list[float]:
         x_true, f_true = truth
         xe = ekf.x
         sig = ekf.sigma.tolist()
@@ -134,7 +150,10 @@ class Record:
             row += [math.sqrt(float(th @ th) / th.size), math.sqrt(float(d @ d) / th.size)]
         return row + [ekf.diverged]
 
-    def summary(self, filters, infos, wall, status: str, t_end: float) -> dict:
+    def summary(self, runs: list, status: str, t_end: float) -> dict:
+        """The run's summary: its common items and each estimator's entry (its set-up
+        ``info``, the figures of its log, its consistency). ``runs``: the estimators that
+        ran, each with ``estimator``, ``info``, ``wall`` (s) and ``monitor``."""
         scn, truth = self.scenario, self.truth
         damage = truth.aero.damage
         out: dict = {
@@ -157,52 +176,57 @@ class Record:
             },
             "filters": {},
         }  # fmt: skip
-        onset = scn.damage_onset
-        for ekf in filters:
-            a = self.acc.get(ekf.name)
+        for run in runs:
+            est = run.estimator
+            a = self.acc.get(est.label)
             if not a:
                 continue
-            if isinstance(ekf, SixDofDamageEKF):
-                out["filters"][ekf.name] = self._summary6(ekf, a, infos[ekf.name], wall,
-                                                          status, t_end)  # fmt: skip
-                continue
-            e = np.array(a["e"])
-            f = np.array(a["f"])
-            t = np.array(a["t"])
-            m: dict = dict(infos[ekf.name])
-            m["rms_state_error"] = {
-                f"{n}_{u}": float(np.sqrt(np.mean(e[:, k] ** 2)))
-                for k, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True))
-            }
-            m["rms_force_error_N"] = _rms_after(t, f, onset, "LDS")
-            m["rms_force_error_whole_run_N"] = _rms_after(t, f, -math.inf, "LDS")
-            m["nis_mean"] = _finite_mean(a["nis"][1:])
-            m["nees_state_mean"] = _finite_mean(a["nees"])
-            m["nees_param_mean"] = _finite_mean(a["nees_p"])
-            # steps where a covariance block was not positive definite (NEES undefined,
-            # left out of the means above)
-            m["nees_undefined_steps"] = int(np.isnan(a["nees"]).sum() + np.isnan(a["nees_p"]).sum())
-            # what the filter saw: its own divergence, or a run that ended early
-            if ekf.diverged:
-                m["status"] = "diverged"
-            elif status == "completed":
-                m["status"] = "ok"
-            else:
-                m["status"] = f"stopped with the run ({status} at {t_end:.2f} s)"
-            m["diverged"] = ekf.diverged
-            m["diverged_at_s"] = ekf.diverged_at
-            m["divergence_reason"] = ekf.divergence_reason
-            m["covariance_floor_events"] = ekf.floor_events
-            n_upd = max(len(t) - 1, 1)
-            m["wall_s_per_step"] = wall[ekf.name] / n_upd
-            if ekf.params.n_params == 1:
-                th = np.array(a["th"])[:, 0]
-                true = np.array(a["th_true"])[:, 0]
-                m.update(_theta_summary(t, th, true, onset))
-            out["filters"][ekf.name] = m
+            summarise = self._summary6 if est.stream == "sixdof" else self._summary_pm
+            m = summarise(est.filter, a, run.info, run.wall, status, t_end)
+            m.update(run.monitor.summary())
+            out["filters"][est.label] = m
         return out
 
-    def _summary6(self, ekf: SixDofDamageEKF, a: dict, info: dict, wall: dict, status: str,
+    def _summary_pm(self, ekf: DamageEKF, a: dict, info: dict, wall: float, status: str,
+                    t_end: float) -> dict:  # fmt: skip
+        """A point-mass filter's summary figures (docs/simulation.md, "Outputs")."""
+        onset = self.scenario.damage_onset
+        e = np.array(a["e"])
+        f = np.array(a["f"])
+        t = np.array(a["t"])
+        m: dict = dict(info)
+        m["rms_state_error"] = {
+            f"{n}_{u}": float(np.sqrt(np.mean(e[:, k] ** 2)))
+            for k, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True))
+        }
+        m["rms_force_error_N"] = _rms_after(t, f, onset, "LDS")
+        m["rms_force_error_whole_run_N"] = _rms_after(t, f, -math.inf, "LDS")
+        m["nis_mean"] = _finite_mean(a["nis"][1:])
+        m["nees_state_mean"] = _finite_mean(a["nees"])
+        m["nees_param_mean"] = _finite_mean(a["nees_p"])
+        # steps where a covariance block was not positive definite (NEES undefined,
+        # left out of the means above)
+        m["nees_undefined_steps"] = int(np.isnan(a["nees"]).sum() + np.isnan(a["nees_p"]).sum())
+        # what the filter saw: its own divergence, or a run that ended early
+        if ekf.diverged:
+            m["status"] = "diverged"
+        elif status == "completed":
+            m["status"] = "ok"
+        else:
+            m["status"] = f"stopped with the run ({status} at {t_end:.2f} s)"
+        m["diverged"] = ekf.diverged
+        m["diverged_at_s"] = ekf.diverged_at
+        m["divergence_reason"] = ekf.divergence_reason
+        m["covariance_floor_events"] = ekf.floor_events
+        n_upd = max(len(t) - 1, 1)
+        m["wall_s_per_step"] = wall / n_upd
+        if ekf.params.n_params == 1:
+            th = np.array(a["th"])[:, 0]
+            true = np.array(a["th_true"])[:, 0]
+            m.update(_theta_summary(t, th, true, onset))
+        return m
+
+    def _summary6(self, ekf: SixDofDamageEKF, a: dict, info: dict, wall: float, status: str,
                   t_end: float) -> dict:  # fmt: skip
         """F3's summary figures (docs/simulation.md, "Outputs")."""
         onset = self.scenario.damage_onset
@@ -226,7 +250,7 @@ class Record:
         m["change_detected_at_s"] = list(ekf.resets)
         m["final_bias"] = dict(zip(("X_N", "Y_N", "Z_N", "l_Nm", "m_Nm", "n_Nm"),
                                    ekf.x[4:10].tolist(), strict=True))  # fmt: skip
-        m["wall_s_per_step"] = wall[ekf.name] / max(len(t) - 1, 1)
+        m["wall_s_per_step"] = wall / max(len(t) - 1, 1)
         return m
 
 

@@ -32,8 +32,9 @@ from testbed.common.limits import ENV, MAX_SEED, Limits
 from testbed.common.resources import aircraft_dir, geometry_path, scenario_dir
 from testbed.common.tomlsource import TomlSource, set_dotted
 from testbed.common.units import KNOT
-from testbed.damage.descriptions import Damage, damage_from_table
+from testbed.damage.descriptions import Clusters, Damage, damage_from_table
 from testbed.estimation.factory import DEFAULT_SETTINGS, FILTER_METHODS, FORMULATIONS, FilterSpec
+from testbed.estimation.prior import PRIOR_MODES, PriorSpec
 from testbed.estimation.sensors import SensorConfig
 from testbed.estimation.sixdof_filter import SixDofFilterSettings
 from testbed.estimation.sixdof_sensors import (
@@ -142,6 +143,7 @@ class Scenario:
     sixdof_sensors: SixDofSensorConfig | None = None  # six-DOF truth only
     held_controls: dict[str, float] = field(default_factory=dict)  # deg, point-mass lattice
     envelope: EnvelopeSpec = field(default_factory=EnvelopeSpec)
+    prior: PriorSpec = field(default_factory=PriorSpec)  # what the estimators are told
 
     def with_seed(self, seed: int) -> Scenario:
         return replace(self, seed=seed)
@@ -173,7 +175,9 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
 
 
 _TOP = {"name", "description", "seed", "aircraft", "initial", "damage", "inputs",
-        "simulation", "sensors", "filter", "sixdof", "sixdof_sensors", "envelope"}  # fmt: skip
+        "simulation", "sensors", "filter", "sixdof", "sixdof_sensors", "envelope",
+        "prior"}  # fmt: skip
+_PRIOR = {"mode", "station_sigma_m", "chord_sigma_xc", "kind_error", "damage"}
 _ENVELOPE = {"live", "every_s", "cl_max", "stall_chord"}
 _SIXDOF = {"aircraft", "dt_s", "lag_fix", "ramp_s", "filter_inputs", "filter_controls",
            "mass_loss", "wing_areal_mass_kgpm2", "bank_limit_deg", "alpha_limits_deg",
@@ -195,7 +199,7 @@ _STEP = {"time_s", "size", "size_deg"}
 _SIM = {"duration_s", "truth_rate_hz"}
 _SENS = {"rate_hz", "sigma"}
 _FILTER = {"label", "formulation", "method", "rings", "sweeps", "q_param", "leakage",
-           "sigma0_param", "theta0", "substeps", "nis_limit"}  # fmt: skip
+           "sigma0_param", "theta0", "substeps", "nis_limit", "prior"}  # fmt: skip
 # F3's keys: its tuning (SixDofFilterSettings) by field name, with these ranges
 _F3_RANGES = {
     "q_rate": (0.0, 1e3), "q_param": (0.0, 1e6), "q_bias_force": (0.0, 1e12),
@@ -210,7 +214,7 @@ _F3_RANGES = {
 }  # fmt: skip
 _F3_FLAGS = ("grouped", "detect", "effectiveness_in_turbulence", "gust_states",
              "reuse_linearisation")  # fmt: skip
-_F3 = {"label", "formulation", "theta0", "substeps", *_F3_FLAGS, *_F3_RANGES}
+_F3 = {"label", "formulation", "theta0", "substeps", "prior", *_F3_FLAGS, *_F3_RANGES}
 
 
 def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -218,7 +222,8 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
 
     ``overrides``: dotted keys → values set in the file's tables before the checks (a
     campaign's ``[overrides]``, ``[grid]`` and ``[random]``; docs/campaigns.md), so an
-    overridden value is checked as the file's own would be."""
+    overridden value is checked as the file's own would be. Each table has its reader
+    below, returning the :class:`Scenario` fields it sets."""
     src = TomlSource.read(path)
     for key, value in (overrides or {}).items():
         try:
@@ -227,18 +232,59 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
             raise InputError(f"override {key!r}: {exc.args[0]}", path) from None
     d = src.data
     src.check_keys(d, _TOP)
+    fields: dict[str, Any] = {"name": _name(src, d, path)}
+    fields.update(_aircraft(src, d))
+    fields.update(_initial(src, d))
+    damage = _damage(src, d)
+    fields.update(damage)
+    fields.update(_inputs(src, d))
+    fields.update(_simulation(src, d))
+    fields.update(_sensors(src, d, fields["truth_rate_hz"]))
+    fields["prior"] = prior = _prior(src, d, "prior")
+    fields["filters"] = _filters(src, d, damage["rings"], damage["damage"] is not None, prior)
+    fields.update(_sixdof(src, d, fields))
+    for i, f in enumerate(fields["filters"]):
+        if f.stream == "sixdof" and fields["sixdof"] is None:
+            raise src.fail(f"formulation {f.formulation!r} needs the six-DOF truth and its "
+                           "sensors ([sixdof] table)", "filter", i, "formulation")  # fmt: skip
+    fields["envelope"] = _envelope(src, d, fields["sixdof"] is not None, fields["geometry"])
+    seed = src.get(d, "seed", int, default=1)
+    if not 0 <= seed <= MAX_SEED:
+        raise src.fail(f"seed = {seed}: expected a whole number 0..{MAX_SEED}", "seed")
+    del fields["rings"]
+    return Scenario(
+        **fields,
+        description=src.get(d, "description", str, default=""),
+        seed=seed,
+        source=str(path),
+        damage_line=src.line_of("damage"),
+    )
+
+
+def _name(src: TomlSource, d: dict, path: str | Path) -> str:
     name = src.get(d, "name", str, default=Path(path).stem)
     if not _NAME.fullmatch(name):
         raise src.fail(f"name = {name!r}: expected letters, digits, '.', '_' or '-' (it names "
                        "the default output folder runs/NAME), not starting with '.'",
                        "name")  # fmt: skip
+    return name
+
+
+def _aircraft(src: TomlSource, d: dict) -> dict[str, Any]:
+    """[aircraft]: the geometry, mass, maximum thrust and parasite drag."""
     ac = src.get(d, "aircraft", dict)
     src.check_keys(ac, _AIRCRAFT, "aircraft")
     geom = _resolve_path(src, src.get(ac, "geometry", str, "aircraft"), "aircraft", "geometry")
-    mass = _ranged(src, ac, "mass_kg", 1.0, 1e7, "aircraft")
-    thrust = _ranged(src, ac, "thrust_max_N", 0.0, 1e8, "aircraft")
-    cd0 = _ranged(src, ac, "parasite_cd", 0.0, 1.0, "aircraft", default=0.0)
+    return {
+        "geometry": geom,
+        "mass": _ranged(src, ac, "mass_kg", 1.0, 1e7, "aircraft"),
+        "thrust_max": _ranged(src, ac, "thrust_max_N", 0.0, 1e8, "aircraft"),
+        "parasite_cd": _ranged(src, ac, "parasite_cd", 0.0, 1.0, "aircraft", default=0.0),
+    }
 
+
+def _initial(src: TomlSource, d: dict) -> dict[str, Any]:
+    """[initial]: altitude, speed (or trim_speed), flight-path angle, heading, throttle."""
     ini = src.get(d, "initial", dict)
     src.check_keys(ini, _INITIAL, "initial")
     altitude = _num(src, ini, "altitude_m", "initial")
@@ -272,27 +318,50 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
         if throttle > 1.0:
             raise src.fail(f"throttle = {throttle:g}: expected 0..1 or 'level'",
                            "initial", "throttle")  # fmt: skip
+    return {"altitude": altitude, "speed": speed, "gamma": gamma, "heading": heading,
+            "throttle": throttle}  # fmt: skip
 
-    damage = None
-    onset = 0.0
-    rings = 1
-    if "damage" in d:
-        dt = dict(src.get(d, "damage", dict))
-        if dt.get("onset_s") == "never":  # the filters' hypothesis only: nothing is damaged
-            onset = math.inf
-        elif isinstance(dt.get("onset_s"), str):
-            raise src.fail(f"onset_s = {dt['onset_s']!r}: expected a time in seconds or "
-                           '"never" (the damage is the estimators\' hypothesis only)',
-                           "damage", "onset_s")  # fmt: skip
-        else:
-            onset = _ranged(src, dt, "onset_s", 0.0, 1e7, "damage", default=0.0)
-        rings = src.get(dt, "rings", int, "damage", default=1)
-        if not 1 <= rings <= MAX_RINGS:
-            raise src.fail(f"rings = {rings}: expected 1..{MAX_RINGS}", "damage", "rings")
-        dt.pop("onset_s", None)
-        dt.pop("rings", None)
-        damage = damage_from_table(src, dt, "damage")
 
+def _damage(src: TomlSource, d: dict) -> dict[str, Any]:
+    """[damage] (or [[damage]], several clusters at once): what the truth suffers, its
+    onset (s, or "never") and the DVLM neighbourhood rings of the filters."""
+    onset, rings = 0.0, 1
+    if "damage" not in d:
+        return {"damage": None, "damage_onset": onset, "rings": rings}
+    raw = d["damage"]
+    tables = raw if isinstance(raw, list) else [src.get(d, "damage", dict)]
+    if not tables:
+        raise src.fail("[[damage]] is empty: give at least one cluster", "damage")
+    parts = []
+    for i, table in enumerate(tables):
+        p = ("damage", i) if isinstance(raw, list) else ("damage",)
+        if not isinstance(table, dict):
+            raise src.fail("each [[damage]] must be a table", *p)
+        dt = dict(table)
+        if i == 0 or "onset_s" in dt or "rings" in dt:
+            if i > 0:
+                raise src.fail("onset_s and rings belong to the first [[damage]] cluster (all "
+                               "clusters start together)", *p)  # fmt: skip
+            if dt.get("onset_s") == "never":  # the filters' hypothesis only: nothing is damaged
+                onset = math.inf
+            elif isinstance(dt.get("onset_s"), str):
+                raise src.fail(f"onset_s = {dt['onset_s']!r}: expected a time in seconds or "
+                               '"never" (the damage is the estimators\' hypothesis only)',
+                               *p, "onset_s")  # fmt: skip
+            else:
+                onset = _ranged(src, dt, "onset_s", 0.0, 1e7, *p, default=0.0)
+            rings = src.get(dt, "rings", int, *p, default=1)
+            if not 1 <= rings <= MAX_RINGS:
+                raise src.fail(f"rings = {rings}: expected 1..{MAX_RINGS}", *p, "rings")
+            dt.pop("onset_s", None)
+            dt.pop("rings", None)
+        parts.append(damage_from_table(src, dt, *p))
+    damage = parts[0] if len(parts) == 1 else Clusters(tuple(parts))
+    return {"damage": damage, "damage_onset": onset, "rings": rings}
+
+
+def _inputs(src: TomlSource, d: dict) -> dict[str, Any]:
+    """[inputs]: the information-enhancing design (default) or explicit channels."""
     alpha0 = math.radians(6.0)
     inputs: InputSchedule | None = None
     if "inputs" in d:
@@ -322,7 +391,12 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
                 "design generates them)",
                 "inputs",
             )
+    return {"alpha0": alpha0, "inputs": inputs}
 
+
+def _simulation(src: TomlSource, d: dict) -> dict[str, Any]:
+    """[simulation]: the run's duration (s, or one phugoid period) and the point-mass
+    truth's rate."""
     sim = src.get(d, "simulation", dict, default={})
     src.check_keys(sim, _SIM, "simulation")
     duration = None
@@ -335,7 +409,11 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
                            "duration_s")  # fmt: skip
     truth_rate = _ranged(src, sim, "truth_rate_hz", MIN_TRUTH_RATE_HZ, MAX_RATE_HZ,
                          "simulation", default=100.0)  # fmt: skip
+    return {"duration": duration, "truth_rate_hz": truth_rate}
 
+
+def _sensors(src: TomlSource, d: dict, truth_rate: float) -> dict[str, Any]:
+    """[sensors]: the point-mass measurement set's rate and noise (Eq. 5)."""
     sens = src.get(d, "sensors", dict, default={})
     src.check_keys(sens, _SENS, "sensors")
     rate = _ranged(src, sens, "rate_hz", 0.1, MAX_RATE_HZ, "sensors", default=20.0)
@@ -362,12 +440,17 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
             raise src.fail("sigma: expected 9 numbers from 1e-9 to 1e6 (SI units)", "sensors",
                            "sigma")  # fmt: skip
         sigma = tuple(float(v) for v in sg)
+    return {"sensors": SensorConfig(rate, sigma)}
 
+
+def _filters(src: TomlSource, d: dict, rings: int, has_damage: bool,
+             prior: PriorSpec) -> tuple[FilterSpec, ...]:  # fmt: skip
+    """[[filter]]: the estimators, each with its label, formulation, tuning and prior."""
     filt_t = src.get(d, "filter", list, default=[])
     filters = tuple(_filter(src, f, i, rings) for i, f in enumerate(filt_t))
     # the estimates file names, compared without case (case-insensitive file systems)
     files = [safe_label(f.label).lower() for f in filters]
-    for i, file in enumerate(files):  # (not `name`: that is the scenario's)
+    for i, file in enumerate(files):
         if not filters[i].label.strip():
             raise src.fail("filter label is empty: give it a name (it names the estimates "
                            "file)", "filter", i, "label")  # fmt: skip
@@ -375,111 +458,132 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
             raise src.fail(f"filter label {filters[i].label!r} names the same estimates file "
                            f"(estimates_{safe_label(filters[i].label)}.csv) as an earlier one: "
                            "give each [[filter]] its own label", "filter", i)  # fmt: skip
-    if filters and damage is None:
-        raise src.fail("estimators need a [damage] table (the damage location)", "filter", 0)
-
-    sixdof = None
-    if "sixdof" in d:
-        sx = src.get(d, "sixdof", dict)
-        src.check_keys(sx, _SIXDOF, "sixdof")
-        fi = src.get(sx, "filter_inputs", str, "sixdof", default="measured")
-        if fi not in ("measured", "commanded"):
-            raise src.fail(f"filter_inputs = {fi!r}: expected 'measured' or 'commanded'",
-                           "sixdof", "filter_inputs")  # fmt: skip
-        fcn = src.get(sx, "filter_controls", str, "sixdof", default="measured")
-        if fcn not in ("measured", "trim"):
-            raise src.fail(f"filter_controls = {fcn!r}: expected 'measured' or 'trim'",
-                           "sixdof", "filter_controls")  # fmt: skip
-        dt6 = _positive(src, sx, "dt_s", "sixdof", default=0.01)
-        if dt6 < 1.0 / MAX_RATE_HZ:
-            raise src.fail(f"dt_s = {dt6:g}: expected at least {1 / MAX_RATE_HZ:g} s",
-                           "sixdof", "dt_s")  # fmt: skip
-        if dt6 > 1.0 / rate:
-            raise src.fail("dt_s is longer than the measurement interval", "sixdof", "dt_s")
-        steps = 1.0 / (rate * dt6)
-        if abs(steps - round(steps)) > 1e-6:
-            raise src.fail(f"dt_s = {dt6:g}: the measurement interval 1/{rate:g} s is not a "
-                           "whole number of steps", "sixdof", "dt_s")  # fmt: skip
-        mass_loss = src.get(sx, "mass_loss", bool, "sixdof", default=False)
-        if not mass_loss and "wing_areal_mass_kgpm2" in sx:
-            raise src.fail("wing_areal_mass_kgpm2 is set but mass_loss is false",
-                           "sixdof", "wing_areal_mass_kgpm2")  # fmt: skip
-        areal = _ranged(src, sx, "wing_areal_mass_kgpm2", 1.0, 1000.0, "sixdof",
-                        default=WING_AREAL_MASS)  # fmt: skip
-        if speed is None:
-            raise src.fail("six-DOF scenarios need speed_mps or speed_kt (the trim speed), "
-                           "not trim_speed", "initial")  # fmt: skip
-        if altitude < MIN_SIXDOF_ALTITUDE:
-            raise src.fail(f"altitude_m = {altitude:g}: the six-DOF aircraft flies from "
-                           f"{MIN_SIXDOF_ALTITUDE:g} m up (lower, its gear is on the ground, at "
-                           "0 m)", "initial", "altitude_m")  # fmt: skip
-        model = src.get(sx, "aircraft", str, "sixdof", default="transport")
-        if not _NAME.fullmatch(model) or not (aircraft_dir() / model / f"{model}.xml").is_file():
-            raise src.fail(f"aircraft = {model!r}: no JSBSim model aircraft/{model}/{model}.xml "
-                           "among the built-in aircraft", "sixdof", "aircraft")  # fmt: skip
-        turb = src.get(sx, "turbulence", str, "sixdof", default="none")
-        if turb not in TURBULENCE_LEVELS:
-            raise src.fail(f"turbulence = {turb!r}: expected one of "
-                           f"{', '.join(TURBULENCE_LEVELS)}", "sixdof", "turbulence")  # fmt: skip
-        refine = src.get(sx, "truth_refine", list, "sixdof", default=[2, 2])
-        if len(refine) != 2 or not all(type(v) is int and 1 <= v <= MAX_REFINE for v in refine):
-            raise src.fail(f"truth_refine = {refine!r}: expected [spanwise, chordwise], whole "
-                           f"numbers 1..{MAX_REFINE} (the truth lattice's panels per filter "
-                           "panel, each way)", "sixdof", "truth_refine")  # fmt: skip
-        sensors6 = _sixdof_sensors(src, d, dt6)
-        if "truth_rate_hz" in sim:
-            raise src.fail("truth_rate_hz sets the point-mass truth's step; the six-DOF truth "
-                           "steps at [sixdof] dt_s", "simulation", "truth_rate_hz")  # fmt: skip
-        _check_truth_size(src, geom, refine)
-        sixdof = SixDofSpec(
-            turbulence=turb,
-            truth_refine=(refine[0], refine[1]),
-            aircraft=model,
-            dt=dt6,
-            lag_fix=src.get(sx, "lag_fix", bool, "sixdof", default=True),
-            ramp=_ranged(src, sx, "ramp_s", 0.0, 1e4, "sixdof", default=0.0),
-            filter_inputs=fi,
-            filter_controls=fcn,
-            areal_mass=areal if mass_loss else 0.0,
-            **_validity(src, sx),
-        )
-    elif "sixdof_sensors" in d:
-        raise src.fail("[sixdof_sensors] needs a six-DOF truth ([sixdof] table)", "sixdof_sensors")
     for i, f in enumerate(filters):
-        if f.formulation == "F3" and sixdof is None:
-            raise src.fail("formulation 'F3' needs the six-DOF truth and its sensors ([sixdof] "
-                           "table)", "filter", i, "formulation")  # fmt: skip
-    envelope = _envelope(src, d, sixdof is not None, geom)
-    seed = src.get(d, "seed", int, default=1)
-    if not 0 <= seed <= MAX_SEED:
-        raise src.fail(f"seed = {seed}: expected a whole number 0..{MAX_SEED}", "seed")
-    return Scenario(
-        name=name,
-        description=src.get(d, "description", str, default=""),
-        geometry=geom,
-        mass=mass,
-        thrust_max=thrust,
-        parasite_cd=cd0,
-        altitude=altitude,
-        speed=speed,
-        gamma=gamma,
-        heading=heading,
-        throttle=throttle,
-        damage=damage,
-        damage_onset=onset,
-        inputs=inputs,
-        alpha0=alpha0,
-        duration=duration,
-        truth_rate_hz=truth_rate,
-        sensors=SensorConfig(rate, sigma),
-        filters=filters,
-        seed=seed,
-        source=str(path),
-        damage_line=src.line_of("damage"),
-        sixdof=sixdof,
-        sixdof_sensors=sensors6 if sixdof is not None else None,
-        envelope=envelope,
+        told = f.prior or prior
+        if told.mode == "given" or (told.mode in ("exact", "approximate") and has_damage):
+            continue
+        where = ("filter", i, "prior") if f.prior is not None else ("filter", i)
+        if told.mode == "none" and f.needs_location:
+            raise src.fail(f"formulation {f.formulation!r} needs a damage location: prior mode "
+                           "'none' is for an identifier (F4)", *where)  # fmt: skip
+        if told.mode != "none" and not has_damage:
+            raise src.fail("estimators need a [damage] table (the damage location) or a "
+                           "[prior] with mode = 'given'", *where)  # fmt: skip
+    return filters
+
+
+def _prior(src: TomlSource, d: dict, *path: str | int) -> PriorSpec:
+    """[prior] (or a [[filter]]'s ``prior = {...}``): what the estimators are told of the
+    damage (docs/prior.md) — ``mode`` "exact" (default), "approximate"
+    (``station_sigma_m``, ``chord_sigma_xc``, ``kind_error``), "given" (a ``damage``
+    table with [damage]'s keys) or "none"."""
+    *up, key = path
+    t = src.get(_table_at(d, up), key, dict, *up, default={})
+    src.check_keys(t, _PRIOR, *path)
+    mode = src.get(t, "mode", str, *path, default="exact")
+    if mode not in PRIOR_MODES:
+        raise src.fail(f"mode = {mode!r}: expected one of {', '.join(PRIOR_MODES)}", *path,
+                       "mode")  # fmt: skip
+    approx = {k: t[k] for k in ("station_sigma_m", "chord_sigma_xc", "kind_error") if k in t}
+    if approx and mode != "approximate":
+        raise src.fail(f"{', '.join(approx)}: only for mode = 'approximate'", *path)
+    told = None
+    if mode == "given":
+        if "damage" not in t:
+            raise src.fail("mode = 'given' needs the damage told: a damage = { kind = ..., "
+                           "... } table with [damage]'s keys", *path)  # fmt: skip
+        told = damage_from_table(src, src.get(t, "damage", dict, *path), *path, "damage")
+    elif "damage" in t:
+        raise src.fail("damage: only for mode = 'given'", *path, "damage")
+    return PriorSpec(
+        mode=mode,
+        station_sigma_m=_ranged(src, t, "station_sigma_m", 0.0, 1e3, *path, default=1.5),
+        chord_sigma_xc=_ranged(src, t, "chord_sigma_xc", 0.0, 10.0, *path, default=0.1),
+        kind_error=_ranged(src, t, "kind_error", 0.0, 1.0, *path, default=0.0),
+        damage=told,
     )
+
+
+def _table_at(d: dict, path: list) -> Any:
+    for k in path:
+        d = d[k]
+    return d
+
+
+def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
+    """[sixdof] (and [sixdof_sensors]): the JSBSim truth, its step, validity envelope,
+    turbulence and finer lattice (None: the point-mass truth)."""
+    if "sixdof" not in d:
+        if "sixdof_sensors" in d:
+            raise src.fail("[sixdof_sensors] needs a six-DOF truth ([sixdof] table)",
+                           "sixdof_sensors")  # fmt: skip
+        return {"sixdof": None, "sixdof_sensors": None}
+    rate = fields["sensors"].rate_hz
+    sx = src.get(d, "sixdof", dict)
+    src.check_keys(sx, _SIXDOF, "sixdof")
+    fi = src.get(sx, "filter_inputs", str, "sixdof", default="measured")
+    if fi not in ("measured", "commanded"):
+        raise src.fail(f"filter_inputs = {fi!r}: expected 'measured' or 'commanded'",
+                       "sixdof", "filter_inputs")  # fmt: skip
+    fcn = src.get(sx, "filter_controls", str, "sixdof", default="measured")
+    if fcn not in ("measured", "trim"):
+        raise src.fail(f"filter_controls = {fcn!r}: expected 'measured' or 'trim'",
+                       "sixdof", "filter_controls")  # fmt: skip
+    dt6 = _positive(src, sx, "dt_s", "sixdof", default=0.01)
+    if dt6 < 1.0 / MAX_RATE_HZ:
+        raise src.fail(f"dt_s = {dt6:g}: expected at least {1 / MAX_RATE_HZ:g} s",
+                       "sixdof", "dt_s")  # fmt: skip
+    if dt6 > 1.0 / rate:
+        raise src.fail("dt_s is longer than the measurement interval", "sixdof", "dt_s")
+    steps = 1.0 / (rate * dt6)
+    if abs(steps - round(steps)) > 1e-6:
+        raise src.fail(f"dt_s = {dt6:g}: the measurement interval 1/{rate:g} s is not a "
+                       "whole number of steps", "sixdof", "dt_s")  # fmt: skip
+    mass_loss = src.get(sx, "mass_loss", bool, "sixdof", default=False)
+    if not mass_loss and "wing_areal_mass_kgpm2" in sx:
+        raise src.fail("wing_areal_mass_kgpm2 is set but mass_loss is false",
+                       "sixdof", "wing_areal_mass_kgpm2")  # fmt: skip
+    areal = _ranged(src, sx, "wing_areal_mass_kgpm2", 1.0, 1000.0, "sixdof",
+                    default=WING_AREAL_MASS)  # fmt: skip
+    if fields["speed"] is None:
+        raise src.fail("six-DOF scenarios need speed_mps or speed_kt (the trim speed), "
+                       "not trim_speed", "initial")  # fmt: skip
+    altitude = fields["altitude"]
+    if altitude < MIN_SIXDOF_ALTITUDE:
+        raise src.fail(f"altitude_m = {altitude:g}: the six-DOF aircraft flies from "
+                       f"{MIN_SIXDOF_ALTITUDE:g} m up (lower, its gear is on the ground, at "
+                       "0 m)", "initial", "altitude_m")  # fmt: skip
+    model = src.get(sx, "aircraft", str, "sixdof", default="transport")
+    if not _NAME.fullmatch(model) or not (aircraft_dir() / model / f"{model}.xml").is_file():
+        raise src.fail(f"aircraft = {model!r}: no JSBSim model aircraft/{model}/{model}.xml "
+                       "among the built-in aircraft", "sixdof", "aircraft")  # fmt: skip
+    turb = src.get(sx, "turbulence", str, "sixdof", default="none")
+    if turb not in TURBULENCE_LEVELS:
+        raise src.fail(f"turbulence = {turb!r}: expected one of "
+                       f"{', '.join(TURBULENCE_LEVELS)}", "sixdof", "turbulence")  # fmt: skip
+    refine = src.get(sx, "truth_refine", list, "sixdof", default=[2, 2])
+    if len(refine) != 2 or not all(type(v) is int and 1 <= v <= MAX_REFINE for v in refine):
+        raise src.fail(f"truth_refine = {refine!r}: expected [spanwise, chordwise], whole "
+                       f"numbers 1..{MAX_REFINE} (the truth lattice's panels per filter "
+                       "panel, each way)", "sixdof", "truth_refine")  # fmt: skip
+    sensors6 = _sixdof_sensors(src, d, dt6)
+    if "truth_rate_hz" in src.get(d, "simulation", dict, default={}):
+        raise src.fail("truth_rate_hz sets the point-mass truth's step; the six-DOF truth "
+                       "steps at [sixdof] dt_s", "simulation", "truth_rate_hz")  # fmt: skip
+    _check_truth_size(src, fields["geometry"], refine)
+    sixdof = SixDofSpec(
+        turbulence=turb,
+        truth_refine=(refine[0], refine[1]),
+        aircraft=model,
+        dt=dt6,
+        lag_fix=src.get(sx, "lag_fix", bool, "sixdof", default=True),
+        ramp=_ranged(src, sx, "ramp_s", 0.0, 1e4, "sixdof", default=0.0),
+        filter_inputs=fi,
+        filter_controls=fcn,
+        areal_mass=areal if mass_loss else 0.0,
+        **_validity(src, sx),
+    )
+    return {"sixdof": sixdof, "sixdof_sensors": sensors6}
 
 
 def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpec:
@@ -716,7 +820,13 @@ def _f3_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
         method="exact",
         settings=settings,
         theta0=_ranged(src, f, "theta0", 0.0, 1e6, *p, default=0.0),
+        prior=_filter_prior(src, f, p),
     )
+
+
+def _filter_prior(src: TomlSource, f: dict, p: tuple) -> PriorSpec | None:
+    """A [[filter]]'s own ``prior = {...}`` (None: it is told the scenario's [prior])."""
+    return _prior(src, src.data, *p, "prior") if "prior" in f else None
 
 
 def _filter(src: TomlSource, f, i: int, rings_default: int) -> FilterSpec:
@@ -769,4 +879,5 @@ def _filter(src: TomlSource, f, i: int, rings_default: int) -> FilterSpec:
         sweeps=sweeps,
         settings=settings,
         theta0=theta0,
+        prior=_filter_prior(src, f, p),
     )

@@ -24,12 +24,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from testbed.common.errors import InputError
+from testbed.common.errors import DamageError, InputError
 from testbed.common.limits import MAX_SEED, Limits, check
-from testbed.estimation.factory import build_filter, build_sixdof_filter
-from testbed.estimation.filters import DamageEKF
+from testbed.damage.descriptions import ResolvedDamage
+from testbed.estimation.interface import (
+    ConsistencyMonitor,
+    ConsistencySettings,
+    Estimator,
+    InputFrame,
+    StreamSample,
+)
+from testbed.estimation.prior import prior_rng, told_damage
+from testbed.estimation.registry import EstimationContext, build_estimator
 from testbed.estimation.sensors import MEASUREMENT_NAMES, MEASUREMENT_UNITS, Sensors
-from testbed.estimation.sixdof_filter import SixDofDamageEKF
 from testbed.estimation.sixdof_sensors import SixDofSensors
 from testbed.experiment.logs import ProgressSink, RunDirectory, RunSink
 from testbed.experiment.metrics import Record
@@ -202,19 +209,13 @@ def duration_check(scn: Scenario, truth: Truth, lim: Limits) -> None:
     (simulated time, log volume); also labels that would share an estimates file."""
     if not (math.isfinite(truth.duration) and truth.duration > 0):
         raise InputError(f"duration {truth.duration} s: expected a positive time", scn.source)
-    if truth.kind != "jsbsim" and any(f.formulation == "F3" for f in scn.filters):
-        raise InputError("formulation 'F3' needs the six-DOF truth and its sensors (a [sixdof] "
-                         "table)", scn.source)  # fmt: skip
-    if scn.filters and truth.filter_model is None:
-        raise InputError("estimators need a damage (its location)", scn.source)
+    for f in scn.filters:
+        if f.stream == "sixdof" and truth.sensor_config is None:
+            raise InputError(f"formulation {f.formulation!r} needs the six-DOF truth and its "
+                             "sensors (a [sixdof] table)", scn.source)  # fmt: skip
     if not (scn.damage_onset >= 0.0):  # NaN included; inf: never injected
         raise InputError(f"damage onset {scn.damage_onset} s: expected a time >= 0 or "
                          "infinity (never)", scn.source)  # fmt: skip
-    for f in scn.filters:
-        top = truth.filter_model.damage.ordering.size if truth.filter_model else 0
-        if f.formulation in ("F2", "F3") and not 0.0 <= f.theta0 <= top:
-            raise InputError(f"filter {f.label!r}: theta0 = {f.theta0:g} outside the damage's "
-                             f"growth ordering, 0..{top} panels", scn.source)  # fmt: skip
     rates = [("[sensors] rate_hz", scn.sensors.rate_hz)]
     if truth.sensor_config is not None:
         rates.append(("[sixdof_sensors] rate_hz", truth.sensor_config.rate_hz))
@@ -264,22 +265,20 @@ def _run(
     flushers = _overrides(sinks, "flush")
     write_truth = tables.open("truth", truth.columns)
     write_measurement = tables.open("measurements", MEASUREMENT_COLUMNS)
-    write_estimate: dict[str, Callable[[list], None]] = {}
     record = Record(scn, truth)
-    # the six-DOF sensor suite and F3 (six-DOF truth only), at their own rate
+    # the six-DOF sensor suite (six-DOF truth only), at its own rate
     six_cfg = truth.sensor_config
-    f3_specs = [f for f in scn.filters if f.formulation == "F3"]
-    pm_specs = [f for f in scn.filters if f.formulation != "F3"]
     k6, sensors6, write_six = 0, None, None
     if six_cfg is not None:
         k6 = int(round(1.0 / (six_cfg.rate_hz * truth.dt)))
         sensors6 = SixDofSensors(six_cfg, scn.seed)
         write_six = tables.open("sixdof_measurements", six_cfg.columns)
     k_flush = max(k_meas, k6)
-    f3s: list[SixDofDamageEKF] = []
-    filters: list[DamageEKF] = []
-    infos: dict[str, dict] = {}
-    wall: dict[str, float] = {}
+    rates = {"pointmass": scn.sensors.rate_hz, "sixdof": six_cfg.rate_hz if six_cfg else 0.0}
+    intervals = {"pointmass": interval, "sixdof": k6 * truth.dt}
+    estimators = build_estimators(scn, truth)
+    by_stream = {name: [e for e in estimators if e.stream == name] for name in rates}
+    runs: dict[str, _Running] = {}
     live = _live_envelope(scn, truth)
     write_envelope: dict[str, Callable[[list], None]] = {}
     status, reason = "completed", None
@@ -296,53 +295,27 @@ def _run(
             if sample.outside is not None:
                 status, reason = sample.outside
                 break
+            frame = None
             if i % k_meas == 0:
                 z = sensors.measure(sample.x, sample.rates)
                 write_measurement([t, *z])
                 u, controls = truth.filter_inputs(t, sample)
-                if not filters and pm_specs:
-                    for spec in pm_specs:
-                        ekf, infos[spec.label] = build_filter(
-                            spec, truth.filter_model, z, scn.sensors.R
-                        )
-                        filters.append(ekf)
-                        wall[spec.label] = 0.0
-                        write_estimate[spec.label] = tables.open(
-                            f"estimates/{spec.label}", record.columns(ekf)
-                        )
-                else:
-                    inputs = truth.known_inputs(u_held)
-                    for ekf in filters:
-                        w0 = time.perf_counter()
-                        if controls is not None:
-                            ekf.params.controls = controls
-                        ekf.propagate(inputs, t - interval, interval)
-                        ekf.update(z, u, t)
-                        wall[ekf.name] += time.perf_counter() - w0
+                frame = InputFrame(t, u, truth.known_inputs(u_held), controls)
                 u_held = u
-                truth_now = (sample.x, sample.forces)
-                for ekf in filters:
-                    write_estimate[ekf.name](record.row(ekf, t, u, truth_now))
+                _step_stream(by_stream["pointmass"], runs, record, tables, "pointmass", t, z,
+                             intervals, rates, frame, sample)  # fmt: skip
             if k6 and i % k6 == 0:
                 z6 = sensors6.measure(truth.sixdof_outputs())
                 write_six([t, *z6])
-                if not f3s and f3_specs and truth.sixdof_model is not None:
-                    for spec in f3_specs:
-                        f3, infos[spec.label] = build_sixdof_filter(spec, truth.sixdof_model, z6)
-                        f3s.append(f3)
-                        wall[spec.label] = 0.0
-                        write_estimate[spec.label] = tables.open(
-                            f"estimates/{spec.label}", record.columns(f3)
-                        )
-                else:
-                    for f3 in f3s:
-                        w0 = time.perf_counter()
-                        f3.step(z6, k6 * truth.dt, t)
-                        wall[f3.name] += time.perf_counter() - w0
-                for f3 in f3s:
-                    write_estimate[f3.name](record.row6(f3, t, sample.sixdof))
+                if by_stream["sixdof"]:
+                    if frame is None:
+                        u, controls = truth.filter_inputs(t, sample)
+                        frame = InputFrame(t, u, truth.known_inputs(u_held), controls)
+                    _step_stream(by_stream["sixdof"], runs, record, tables, "sixdof", t, z6,
+                                 intervals, rates, frame, sample)  # fmt: skip
             if live is not None and i % k_meas == 0 and live.due(t):
-                _refresh_envelope(live, t, [*filters, *f3s], truth, tables, write_envelope)
+                _refresh_envelope(live, t, [r.estimator for r in runs.values()], truth, tables,
+                                  write_envelope)  # fmt: skip
             if i % k_flush == 0:  # durable at the slower measurement rate (docs/limits.md)
                 for s in flushers:
                     s.flush()
@@ -358,8 +331,8 @@ def _run(
         status = "interrupted"
         reason = f"{stop.received or 'SIGINT'} at t = {t_last:.2f} s"
     t_end = t_last
-    everyone = [*filters, *f3s]
-    summary = record.summary(everyone, infos, wall, status, t_end)
+    ran = [runs[e.label] for e in estimators if e.label in runs]
+    summary = record.summary(ran, status, t_end)
     summary["reason"] = reason
     summary["signal"] = stop.received if status == "interrupted" else None
     truth_table = tables.frame("truth")
@@ -374,8 +347,8 @@ def _run(
     return RunResult(
         truth=truth_table,
         measurements=tables.frame("measurements"),
-        estimates={f.name: tables.frame(f"estimates/{f.name}") for f in everyone},
-        circulation=_final_circulation(truth, filters, t_end),
+        estimates={r.label: tables.frame(f"estimates/{r.label}") for r in ran},
+        circulation=_final_circulation(truth, [r.estimator for r in ran], t_end),
         summary=summary,
         scenario=scn,
         sixdof_measurements=(
@@ -385,25 +358,99 @@ def _run(
     )
 
 
+def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
+    """The run's estimators, one per [[filter]], each told the damage its prior says
+    (docs/prior.md): the scenario's [prior] is drawn once for all that share it, a
+    [[filter]]'s own prior for it alone. InputError if a told damage does not fit the
+    filters' lattice or a damage size θ₀ lies outside its growth ordering."""
+    lattice = truth.aero.system.lattice
+    cache: dict[int, ResolvedDamage | None] = {}
+    out = []
+    for i, spec in enumerate(scn.filters):
+        key = 0 if spec.prior is None else i + 1
+        if key not in cache:
+            prior = spec.prior or scn.prior
+            try:
+                cache[key] = told_damage(
+                    prior, truth.aero.damage, lattice, prior_rng(scn.seed, key)
+                )
+            except DamageError as exc:
+                raise InputError(f"filter {spec.label!r}: the prior's damage: {exc.reason}",
+                                 scn.source) from None  # fmt: skip
+        told = cache[key]
+        top = told.ordering.size if told is not None else 0
+        if spec.sized and told is not None and not 0.0 <= spec.theta0 <= top:
+            raise InputError(f"filter {spec.label!r}: theta0 = {spec.theta0:g} outside the "
+                             f"damage's growth ordering, 0..{top} panels", scn.source)  # fmt: skip
+        six = truth.sixdof_model
+        ctx = EstimationContext(
+            replace(truth.filter_model, damage=told),
+            None if six is None else replace(six, damage=told),
+            scn.sensors.R,
+        )
+        try:
+            out.append(build_estimator(spec, ctx))
+        except InputError as exc:
+            raise InputError(exc.reason, scn.source) from None
+    return out
+
+
+class _Running:
+    """An estimator in the loop: its log writer, consistency monitor, set-up and wall time."""
+
+    def __init__(self, estimator: Estimator, info: dict, write: Callable[[list], None],
+                 monitor: ConsistencyMonitor):  # fmt: skip
+        self.estimator, self.info, self.write, self.monitor = estimator, info, write, monitor
+        self.label = estimator.label
+        self.wall = 0.0
+
+
+def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record: Record,
+                 tables: _Tables, stream: str, t: float, z: np.ndarray, intervals: dict,
+                 rates: dict, frame: InputFrame, sample) -> None:  # fmt: skip
+    """One sample of a stream for the estimators that subscribe to it: the first starts
+    them, each later one steps them; each one's report goes to its consistency monitor and
+    its row to its log."""
+    if not estimators:
+        return
+    values = z.copy()
+    values.flags.writeable = False  # estimators may not change what the others see
+    first = estimators[0].label not in runs
+    sample_in = StreamSample(stream, t, values, 0.0 if first else intervals[stream])
+    for est in estimators:
+        if first:
+            info = est.start(sample_in, frame)
+            write = tables.open(f"estimates/{est.label}", record.columns(est))
+            n = record.innovation_size(est)
+            monitor = ConsistencyMonitor(ConsistencySettings(), rates[stream], n)
+            run = runs[est.label] = _Running(est, info, write, monitor)
+        else:
+            run = runs[est.label]
+            w0 = time.perf_counter()
+            report = est.step(sample_in, frame)
+            run.wall += time.perf_counter() - w0
+            run.monitor.add(report)
+        run.write(record.row(est, t, frame, sample))
+
+
 def _live_envelope(scn: Scenario, truth: Truth) -> LiveEnvelope | None:
     """The run's live envelope (docs/envelope.md, "Live"): six-DOF truth with a damage,
     ``[envelope] live`` on and at least one damage-size filter (F2, F3)."""
-    sized = [f for f in scn.filters if f.formulation in ("F2", "F3")]
+    sized = [f for f in scn.filters if f.sized]
     if scn.sixdof is None or not scn.envelope.live or truth.aero.damage is None or not sized:
         return None
     live = LiveEnvelope(scn, truth.filter_aero, truth.aero.damage, truth.ac.aero,
                         truth.ac.keep_damaged, truth.speed0)  # fmt: skip
     for f in sized:
         # F3 interpolates between whole groups by default, F2 per panel (docs/damage.md)
-        live.add_filter(f.label, f.formulation == "F3" and getattr(f.settings, "grouped", True))
+        live.add_filter(f.label, f.grouped)
     return live
 
 
 def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth,
                       tables: _Tables, writers: dict) -> None:  # fmt: skip
     """One live-envelope refresh, its rows recorded (tables ``envelope/<label>``)."""
-    thetas = {f.name: float(f.theta if isinstance(f, SixDofDamageEKF) else f.x[-1])
-              for f in everyone if f.name in live.tracks}  # fmt: skip
+    thetas = {f.label: float(f.theta) for f in everyone if f.label in live.tracks}
     if not thetas:
         return
     rows = live.refresh(t, thetas, truth.aero.at(t) is truth.aero.damaged)
@@ -413,14 +460,15 @@ def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth
         writers[label](row)
 
 
-def _final_circulation(truth: Truth, filters: list[DamageEKF], t_end: float) -> pd.DataFrame:
+def _final_circulation(truth: Truth, estimators: list[Estimator], t_end: float) -> pd.DataFrame:
     """Final circulation vectors (m²/s): the truth's (full VLM, damaged, on the filters'
-    lattice) and each filter's."""
+    lattice) and each circulation estimator's (those with a ``circulation(u)``)."""
     speed, u = truth.final_condition(t_end)
     cols = {
         "panel_id": np.arange(1, truth.aero.system.n + 1),
         "truth_Gamma_m2ps": truth.aero.damaged.circulation(speed, float(u[0]), float(u[1])),
     }
-    for f in filters:
-        cols[f"{safe_label(f.name)}_Gamma_m2ps"] = f.circulation(u)
+    for f in estimators:
+        if hasattr(f, "circulation"):
+            cols[f"{safe_label(f.label)}_Gamma_m2ps"] = f.circulation(u)
     return pd.DataFrame(cols)

@@ -134,8 +134,8 @@ class Truth(ABC):
     duration: float  # run length, s
     columns: list[str]  # the truth table's columns
     aero: TruthAero
-    filter_model: FilterModel | None  # None: no damage to estimate
-    sixdof_model: SixDofFilterModel | None = None  # F3's model (six-DOF truth with damage)
+    filter_model: FilterModel  # the point-mass filters' model, with the truth's damage
+    sixdof_model: SixDofFilterModel | None = None  # F3's model (six-DOF truth)
     sensor_config: SixDofSensorConfig | None = None  # the six-DOF sensors (six-DOF truth)
     speed0: float  # initial (trim) speed, m/s
     throttle0: float  # initial throttle
@@ -212,9 +212,9 @@ def lattice_and_damage(
 
 def _filter_model(
     system: VLMSystem, damage: ResolvedDamage | None, scn: Scenario, controls: dict, cd0: float
-) -> FilterModel | None:
-    if damage is None:
-        return None
+) -> FilterModel:
+    """The point-mass filters' model, with the truth's damage (each estimator is told its
+    prior's: :func:`~testbed.experiment.simulate.build_estimators`)."""
     return FilterModel(system, damage, Airframe(scn.mass, scn.thrust_max), controls, cd0)
 
 
@@ -360,18 +360,15 @@ class SixDofTruth(Truth):
         dmg = ConfigurationAero(system, filter_aero.configuration(keep)[0], cd0, controls)
         self.aero = TruthAero(system, damage, clean, dmg, scn.damage_onset)
         self.filter_model = _filter_model(system, damage, scn, controls, cd0)
-        self.sixdof_model = None
         self.sensor_config = scn.sixdof_sensors or SixDofSensorConfig()
-        if damage is not None:
-            body = rigid_body(host, self.mass_before, system.ref_point)
-            sensors = self.sensor_config
-            # F3 is told the turbulence level (as a crew report or the autopilot's turbulence
-            # mode would): its rotary gusts at the trim condition (docs/sixdof-estimation.md)
-            turb = TurbulenceSpec(spec.turbulence)
-            gust = turb.rotary_sigma(scn.altitude, trim.speed, system.bref)
-            tau = 4.0 * system.bref / (math.pi * trim.speed)  # the p-gust's break, 1/(πV/4b)
-            self.sixdof_model = SixDofFilterModel(filter_aero, damage, body, sensors,
-                                                  tuple(gust.tolist()), tau)  # fmt: skip
+        body = rigid_body(host, self.mass_before, system.ref_point)
+        # F3 is told the turbulence level (as a crew report or the autopilot's turbulence
+        # mode would): its rotary gusts at the trim condition (docs/sixdof-estimation.md)
+        turb = TurbulenceSpec(spec.turbulence)
+        gust = turb.rotary_sigma(scn.altitude, trim.speed, system.bref)
+        tau = 4.0 * system.bref / (math.pi * trim.speed)  # the p-gust's break, 1/(πV/4b)
+        self.sixdof_model = SixDofFilterModel(filter_aero, damage, body, self.sensor_config,
+                                              tuple(gust.tolist()), tau)  # fmt: skip
         self.scenario, self.spec, self.ac, self.trim = scn, spec, ac, trim
         self.controls, self.cd0 = controls, cd0
         self.speed0, self.throttle0 = trim.speed, trim.throttle
