@@ -443,6 +443,14 @@ def transfer(damage: ResolvedDamage, target: Lattice) -> np.ndarray:
     return np.unique(np.concatenate(found))
 
 
+def side_cells(lattice: Lattice, surface: str, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """One side of a surface: its panel grid (0-based ids, strips root → tip, chordwise
+    LE → TE) and each panel's cell (s0, s1, xc0, xc1), shape (strips, chordwise, 4) —
+    stations in metres along the side's y–z trace, chord fractions (module docstring)."""
+    grid, _ = _side_grid(lattice, surface, side)
+    return grid, _side_cells(lattice, grid)
+
+
 def _side_cells(lattice: Lattice, grid: np.ndarray) -> np.ndarray:
     """(s0, s1, xc0, xc1) of each panel of one side's grid (strips root → tip, chordwise
     LE → TE), shape (strips, chordwise, 4).

@@ -28,6 +28,7 @@ from testbed.estimation.filters import (
     DamageSizeParameters,
     FilterSettings,
 )
+from testbed.estimation.identifier import IdentifierSettings
 from testbed.estimation.prior import PriorSpec
 from testbed.estimation.sixdof_filter import SixDofDamageEKF, SixDofFilterSettings
 from testbed.estimation.sixdof_sensors import SixDofSensorConfig
@@ -37,11 +38,11 @@ from testbed.flight.pointmass import N_STATE, Airframe
 from testbed.flight.rigid_body import RigidBody
 from testbed.vlm.system import VLMSystem
 
-FORMULATIONS = ("F1-heavy", "F1-light", "F2", "F3")
+FORMULATIONS = ("F1-heavy", "F1-light", "F2", "F3", "F4")
 POINT_MASS_FORMULATIONS = ("F1-heavy", "F1-light", "F2")
-SIXDOF_FORMULATIONS = ("F3",)
+SIXDOF_FORMULATIONS = ("F3", "F4")
 SIZE_FORMULATIONS = ("F2", "F3")  # those that estimate a damage size θ
-IDENTIFIER_FORMULATIONS: tuple[str, ...] = ()  # those that need no damage location
+IDENTIFIER_FORMULATIONS = ("F4",)  # those that need no damage location
 FILTER_METHODS = ("dvlm", "exact")  # the aero method inside a filter (dvlm.METHODS but "full")
 
 _BASE = FilterSettings()
@@ -50,11 +51,12 @@ _BASE = FilterSettings()
 # sub-steps per measurement interval: enough that the propagation error stays below the
 # noise in the paper's dive (F2 is cheap per step; F1 costs an O(N k) gradient). F2's prior
 # σ is its parameter model's (half the growth ordering: uninformative over the sizes).
-DEFAULT_SETTINGS: dict[str, FilterSettings | SixDofFilterSettings] = {
+DEFAULT_SETTINGS: dict[str, FilterSettings | SixDofFilterSettings | IdentifierSettings] = {
     "F1-heavy": replace(_BASE, q_param=1.0, leakage=0.05, substeps=4, sigma0_param=10.0),
     "F1-light": replace(_BASE, q_param=1.0, leakage=0.05, substeps=4, sigma0_param=10.0),
     "F2": replace(_BASE, q_param=0.02, leakage=0.0, substeps=8, sigma0_param=None),
     "F3": SixDofFilterSettings(),  # docs/sixdof-estimation.md, "Tuning"
+    "F4": IdentifierSettings(),  # docs/identification.md
 }
 
 
@@ -69,7 +71,7 @@ class FilterSpec:
     method: str = "dvlm"
     rings: int = 1
     sweeps: int = 0
-    settings: FilterSettings | SixDofFilterSettings | None = None  # None: DEFAULT_SETTINGS
+    settings: FilterSettings | SixDofFilterSettings | IdentifierSettings | None = None
     theta0: float = 0.0
     prior: PriorSpec | None = None  # what this filter is told (None: the scenario's [prior])
 
@@ -87,9 +89,10 @@ class FilterSpec:
             raise ValueError(f"theta0 = {self.theta0}: expected a damage size >= 0 panels")
         if self.formulation not in ("F2", "F3") and self.theta0 != 0.0:
             raise ValueError("theta0 applies to F2 and F3 only")
-        if (self.formulation == "F3") != isinstance(self.settings, SixDofFilterSettings):
-            raise ValueError(f"{self.formulation}: settings of the wrong kind (F3 takes "
-                             "SixDofFilterSettings, the others FilterSettings)")  # fmt: skip
+        kind = type(DEFAULT_SETTINGS[self.formulation])
+        if not isinstance(self.settings, kind):
+            raise ValueError(f"{self.formulation}: settings of the wrong kind (it takes "
+                             f"{kind.__name__})")  # fmt: skip
 
     @property
     def stream(self) -> str:

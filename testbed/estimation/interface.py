@@ -23,10 +23,10 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import binom, chi2
+from scipy.stats import chi2, norm
 
 INTERFACE_VERSION = 1
 STREAMS = ("pointmass", "sixdof")
@@ -98,21 +98,21 @@ class Estimator(ABC):
 
 @dataclass(frozen=True)
 class ConsistencySettings:
-    """The windowed NIS test of :class:`ConsistencyMonitor` (docs/estimators.md,
-    "Consistency"): the window (s), the per-sample χ² quantile a NIS is counted against
-    (``sample_quantile``), and the false-alarm probability of the window's count
-    (``alpha``); an estimator is flagged after ``persist_s`` of failed windows."""
+    """The windowed NIS test of :class:`ConsistencyMonitor` (docs/estimator-interface.md,
+    "Consistency"): the window (s), the χ²(m) quantile at which each NIS is clipped
+    (``clip_quantile``), the false-alarm probability of one window (``alpha``) and how
+    long windows must keep failing before the estimator is flagged (``persist_s``)."""
 
     window_s: float = 5.0
-    sample_quantile: float = 0.99
-    alpha: float = 1e-6
-    persist_s: float = 0.5
+    clip_quantile: float = 0.999
+    alpha: float = 1e-4
+    persist_s: float = 1.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.window_s) and self.window_s > 0.0):
             raise ValueError(f"consistency window_s = {self.window_s}: expected > 0 s")
-        if not 0.5 <= self.sample_quantile < 1.0:
-            raise ValueError(f"consistency sample_quantile = {self.sample_quantile}: "
+        if not 0.5 <= self.clip_quantile < 1.0:
+            raise ValueError(f"consistency clip_quantile = {self.clip_quantile}: "
                              "expected 0.5..1")  # fmt: skip
         if not 0.0 < self.alpha < 0.5:
             raise ValueError(f"consistency alpha = {self.alpha}: expected 0..0.5")
@@ -120,39 +120,39 @@ class ConsistencySettings:
             raise ValueError(f"consistency persist_s = {self.persist_s}: expected >= 0 s")
 
 
-@dataclass
 class ConsistencyMonitor:
-    """Whether an estimator's innovations fit its own covariance (docs/estimators.md,
+    """Whether an estimator's innovations fit its own covariance (docs/estimator-interface.md,
     "Consistency").
 
-    Under a consistent model each NIS is χ²(m) with m the innovation's dimension, so it
-    exceeds the χ²(m) quantile q (``sample_quantile``) with probability 1 − q. Over a window
-    of n samples the count of exceedances is Binomial(n, 1 − q); the window fails when the
-    count is above that distribution's 1 − ``alpha`` quantile. A count is robust where a
-    windowed NIS sum is not: the few huge NIS of a change's first samples, which a right
-    model settles within a second, cannot fail a window on their own, while a wrong model
-    fails nearly every sample. The estimator is *inconsistent* from the first failed window
-    that is followed by ``persist_s`` of failed windows, until a window passes again; a
-    divergence makes it inconsistent for good."""
+    Under a consistent model each NIS is χ²(m), m the innovation's dimension. Each NIS is
+    clipped at the χ²(m) quantile c (``clip_quantile``) — so that the few huge NIS of a
+    change's first samples, which a right model settles within a second, cannot fail a
+    window alone — and the clipped values are averaged over a sliding window of n samples.
+    With Y = min(X, c), X ~ χ²(m): E[Y] = m F₍ₘ₊₂₎(c) + c (1 − Fₘ(c)) and
+    E[Y²] = m (m + 2) F₍ₘ₊₄₎(c) + c² (1 − Fₘ(c)) (from x fₘ(x) = m f₍ₘ₊₂₎(x)), Fₖ the χ²(k)
+    distribution function; a full window fails when its mean exceeds
+    E[Y] + z₁₋α √(Var Y / n) (normal approximation). The estimator is *inconsistent* from the
+    first of ``persist_s`` of failing windows on, for the rest of the run: a model shown
+    wrong stays wrong even where its bias states later absorb the misfit. A divergence
+    makes it inconsistent at once."""
 
-    settings: ConsistencySettings
-    rate_hz: float
-    n_innovation: int
-    inconsistent_since: float | None = None
-    _failing_since: float | None = None
-    _flags: list[bool] = field(default_factory=list)
-    _head: int = 0
-    _count: int = 0
-    _threshold: float = 0.0
-    _limit: int = 0
-
-    def __post_init__(self) -> None:
-        s = self.settings
-        n = max(1, int(round(s.window_s * self.rate_hz)))
-        self._flags = [False] * n
-        self._threshold = float(chi2.ppf(s.sample_quantile, self.n_innovation))
-        self._limit = int(binom.ppf(1.0 - s.alpha, n, 1.0 - s.sample_quantile))
+    def __init__(self, settings: ConsistencySettings, rate_hz: float, n_innovation: int):
+        self.settings = s = settings
+        self.n_innovation = m = int(n_innovation)
+        self.inconsistent_since: float | None = None
+        self._failing_since: float | None = None
+        n = max(2, int(round(s.window_s * rate_hz)))
+        self._window = np.zeros(n)
+        self._head = 0
+        self._sum = 0.0
         self._seen = 0
+        c = float(chi2.ppf(s.clip_quantile, m))
+        tail = 1.0 - float(chi2.cdf(c, m))
+        mean = m * float(chi2.cdf(c, m + 2)) + c * tail
+        second = m * (m + 2) * float(chi2.cdf(c, m + 4)) + c * c * tail
+        self._clip = c
+        self._limit = mean + float(norm.ppf(1.0 - s.alpha)) * math.sqrt((second - mean**2) / n)
+        self._mean = mean
 
     @property
     def consistent(self) -> bool:
@@ -160,31 +160,28 @@ class ConsistencyMonitor:
 
     def add(self, report: EstimateReport) -> None:
         """Count one step's report."""
+        if self.inconsistent_since is not None:
+            return
         t = report.t
         if report.diverged:
-            if self.inconsistent_since is None:
-                self.inconsistent_since = t
-            self._failing_since = self.inconsistent_since
+            self.inconsistent_since = t
             return
         if not math.isfinite(report.nis):
             return
-        high = report.nis > self._threshold
-        old = self._flags[self._head]
-        self._flags[self._head] = high
-        self._head = (self._head + 1) % len(self._flags)
-        self._count += int(high) - int(old)
+        y = min(report.nis, self._clip)
+        self._sum += y - self._window[self._head]
+        self._window[self._head] = y
+        self._head = (self._head + 1) % self._window.size
         self._seen += 1
-        failed = self._count > self._limit
-        if failed:
+        if self._seen < self._window.size:
+            return
+        if self._sum / self._window.size > self._limit:
             if self._failing_since is None:
                 self._failing_since = t
-            if self.inconsistent_since is None and t - self._failing_since >= (
-                self.settings.persist_s - 1e-9
-            ):
+            if t - self._failing_since >= self.settings.persist_s - 1e-9:
                 self.inconsistent_since = self._failing_since
         else:
             self._failing_since = None
-            self.inconsistent_since = None
 
     def summary(self) -> dict:
         """``consistent`` and ``inconsistent_since_s`` (None while consistent) at the end,
@@ -195,8 +192,9 @@ class ConsistencyMonitor:
             "inconsistent_since_s": self.inconsistent_since,
             "consistency_test": {
                 "window_s": s.window_s,
-                "nis_threshold": self._threshold,
-                "max_exceedances": self._limit,
-                "window_samples": len(self._flags),
+                "window_samples": int(self._window.size),
+                "nis_clip": self._clip,
+                "expected_mean": self._mean,
+                "mean_limit": self._limit,
             },
         }

@@ -12,7 +12,9 @@ import numpy as np
 from testbed.common.errors import InputError
 from testbed.estimation.builtin import PointMassEstimator, SixDofEstimator
 from testbed.estimation.factory import FilterModel, FilterSpec, SixDofFilterModel
+from testbed.estimation.identifier import DamageIdentifier
 from testbed.estimation.interface import Estimator
+from testbed.estimation.prior import PriorSpec
 
 
 @dataclass(frozen=True)
@@ -20,11 +22,12 @@ class EstimationContext:
     """What a run offers its estimators: the point-mass filters' model of the aircraft
     (:class:`FilterModel`: lattice, the damage they are told, mass and thrust), F3's
     (:class:`SixDofFilterModel`; None without the six-DOF truth) and the point-mass
-    stream's noise covariance R (Eq. 5 order, SI²)."""
+    stream's noise covariance R (Eq. 5 order, SI²) and the prior the damage came from."""
 
     pointmass: FilterModel | None
     sixdof: SixDofFilterModel | None
     R: np.ndarray
+    prior: PriorSpec = PriorSpec()  # what the estimator was told (its model's damage)
 
 
 def _located(spec: FilterSpec, model: FilterModel | SixDofFilterModel | None) -> None:
@@ -47,11 +50,19 @@ def _sixdof(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
     return SixDofEstimator(spec, ctx.sixdof)
 
 
+def _identifier(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
+    if ctx.sixdof is None:
+        raise InputError(f"filter {spec.label!r}: formulation {spec.formulation} needs the "
+                         "six-DOF truth and its sensors (a [sixdof] table)")  # fmt: skip
+    return DamageIdentifier(spec.label, ctx.sixdof, spec.settings, ctx.prior)
+
+
 BUILDERS: dict[str, Callable[[FilterSpec, EstimationContext], Estimator]] = {
     "F1-heavy": _point_mass,
     "F1-light": _point_mass,
     "F2": _point_mass,
     "F3": _sixdof,
+    "F4": _identifier,
 }
 
 

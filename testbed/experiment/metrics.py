@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from testbed.estimation.filters import DamageEKF, DamageSizeParameters, nees
+from testbed.estimation.identifier import family_label as _family_label
 from testbed.estimation.interface import Estimator, InputFrame
 from testbed.estimation.sixdof_filter import SixDofDamageEKF
 from testbed.experiment.scenario import Scenario
@@ -21,6 +22,11 @@ from testbed.experiment.truth import Sample, SixDofSample, Truth
 from testbed.flight.airframe import wind_components
 from testbed.flight.pointmass import N_STATE, STATE_NAMES, STATE_UNITS
 
+F4_COLUMNS = [
+    "t", "detected", "family", "size_panels", "station_m", "probability", "p_none",
+    "L_N", "D_N", "S_N", "L_err_N", "D_err_N", "S_err_N",
+    "l_Nm", "m_Nm", "n_Nm", "l_err_Nm", "m_err_Nm", "n_err_Nm", "nis",
+]  # fmt: skip
 F3_COLUMNS = [
     "t", "p_radps", "q_radps", "r_radps", "sigma_p_radps", "sigma_q_radps", "sigma_r_radps",
     "theta_panels", "sigma_theta_panels", "bias_X_N", "bias_Y_N", "bias_Z_N", "bias_l_Nm",
@@ -48,6 +54,8 @@ class Record:
 
     def columns(self, est: Estimator) -> list[str]:
         """The estimate log's columns of an estimator."""
+        if _log_kind(est) == "identifier":
+            return list(F4_COLUMNS)
         if est.stream == "sixdof":
             return list(F3_COLUMNS)
         return self._columns_pm(est.filter)
@@ -55,10 +63,33 @@ class Record:
     def innovation_size(self, est: Estimator) -> int:
         """The dimension of the estimator's innovation (its consistency test's χ² degrees
         of freedom)."""
-        return int(est.filter.R.shape[0])
+        return 6 if _log_kind(est) == "identifier" else int(est.filter.R.shape[0])
+
+    def row_identifier(self, est, t: float, six: SixDofSample) -> list[float]:
+        """F4's estimate row: its answer (the family's index in the summary's
+        ``families``), the no-damage probability and its model's loads against the truth's."""
+        fm = est.model_loads(six.speed, six.density, six.alpha, six.beta, six.aero_rates,
+                             six.deflections)  # fmt: skip
+        lds = wind_components(*fm[0:3].tolist(), six.alpha, six.beta)
+        f_err = [a - b for a, b in zip(lds, six.lds, strict=True)]
+        m_err = (fm[3:6] - six.loads[3:6]).tolist()
+        a = self.acc.setdefault(est.label, {"t": [], "f": [], "m": [], "nis": []})
+        a["t"].append(t)
+        a["f"].append(f_err)
+        a["m"].append(m_err)
+        a["nis"].append(est.nis)
+        ans = est.answer
+        fam = est.families.index(ans["key"][0]) if ans["kind"] != "none" else -1
+        post = est.posterior()
+        station = ans["station_m"] if ans["station_m"] is not None else math.nan
+        return [t, float(est.detected_at is not None), fam, ans["size_panels"], station,
+                ans["probability"], float(post[0]), *lds, *f_err, *fm[3:6].tolist(), *m_err,
+                est.nis]  # fmt: skip
 
     def row(self, est: Estimator, t: float, frame: InputFrame, sample: Sample) -> list:
         """The estimate log's row of an estimator at a sample of its stream."""
+        if _log_kind(est) == "identifier":
+            return self.row_identifier(est, t, sample.sixdof)
         if est.stream == "sixdof":
             return self.row6(est.filter, t, sample.sixdof)
         return self.row_pm(est.filter, t, frame.measured, (sample.x, sample.forces))
@@ -181,8 +212,11 @@ class Record:
             a = self.acc.get(est.label)
             if not a:
                 continue
-            summarise = self._summary6 if est.stream == "sixdof" else self._summary_pm
-            m = summarise(est.filter, a, run.info, run.wall, status, t_end)
+            if _log_kind(est) == "identifier":
+                m = self._summary_identifier(est, a, run.info, run.wall)
+            else:
+                summarise = self._summary6 if est.stream == "sixdof" else self._summary_pm
+                m = summarise(est.filter, a, run.info, run.wall, status, t_end)
             m.update(run.monitor.summary())
             out["filters"][est.label] = m
         return out
@@ -226,6 +260,28 @@ class Record:
             m.update(_theta_summary(t, th, true, onset))
         return m
 
+    def _summary_identifier(self, est, a: dict, info: dict, wall: float) -> dict:
+        """F4's summary entry (docs/identification.md, "Outputs")."""
+        onset = self.scenario.damage_onset
+        t = np.array(a["t"])
+        m: dict = dict(info)
+        m["identified"] = est.identified()
+        m["identified_since_s"] = est.identified_since
+        m["detected_at_s"] = est.detected_at
+        m["t_detect_s"] = (None if est.detected_at is None or not math.isfinite(onset)
+                           else est.detected_at - onset)  # fmt: skip
+        damage = self.truth.aero.damage
+        injected = damage is not None and math.isfinite(onset)
+        m["size_true_panels"] = damage.size if injected else 0
+        m["top_families"] = [{"family": f, "probability": p} for f, p in est.top(5)]
+        m["families"] = [_family_label(f) for f in est.families]
+        m["rms_force_error_N"] = _rms_after(t, np.array(a["f"]), onset, "LDS")
+        m["rms_moment_error_Nm"] = _rms_after(t, np.array(a["m"]), onset, "lmn")
+        m["nis_mean"] = _finite_mean(a["nis"][1:])
+        m["diverged"] = bool(est.reference.diverged)
+        m["wall_s_per_step"] = wall / max(len(t) - 1, 1)
+        return m
+
     def _summary6(self, ekf: SixDofDamageEKF, a: dict, info: dict, wall: float, status: str,
                   t_end: float) -> dict:  # fmt: skip
         """F3's summary figures (docs/simulation.md, "Outputs")."""
@@ -252,6 +308,11 @@ class Record:
                                    ekf.x[4:10].tolist(), strict=True))  # fmt: skip
         m["wall_s_per_step"] = wall / max(len(t) - 1, 1)
         return m
+
+
+def _log_kind(est: Estimator) -> str:
+    """What an estimator's log holds: "identifier" (F4), else its stream's filter rows."""
+    return getattr(est, "log_kind", est.stream)
 
 
 def _rms_after(t: np.ndarray, err: np.ndarray, onset: float, keys: str) -> dict[str, float]:

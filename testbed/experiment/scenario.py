@@ -215,6 +215,11 @@ _F3_RANGES = {
 _F3_FLAGS = ("grouped", "detect", "effectiveness_in_turbulence", "gust_states",
              "reuse_linearisation")  # fmt: skip
 _F3 = {"label", "formulation", "theta0", "substeps", "prior", *_F3_FLAGS, *_F3_RANGES}
+# F4's keys (IdentifierSettings) with these ranges
+_F4_RANGES = {"max_tip_fraction": (0.01, 1.0), "p_none": (1e-6, 1.0 - 1e-6),
+              "rate_q_scale": (1e-6, 1e6), "lookback_s": (0.02, 10.0),
+              "tempering": (1e-3, 1e3)}  # fmt: skip
+_F4 = {"label", "formulation", "prior", "hole_sizes", *_F4_RANGES}
 
 
 def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -824,6 +829,25 @@ def _f3_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
     )
 
 
+def _f4_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
+    """An F4 [[filter]]: its settings (:class:`IdentifierSettings` field names)."""
+    base = DEFAULT_SETTINGS["F4"]
+    values = {k: _ranged(src, f, k, lo, hi, *p) for k, (lo, hi) in _F4_RANGES.items() if k in f}
+    if "hole_sizes" in f:
+        sizes = src.get(f, "hole_sizes", list, *p)
+        if not sizes or not all(isinstance(v, int | float) and 0 < v <= 20 for v in sizes):
+            raise src.fail(f"hole_sizes = {sizes!r}: expected a list of diamond sizes in "
+                           "panel units, 0..20", *p, "hole_sizes")  # fmt: skip
+        values["hole_sizes"] = tuple(float(v) for v in sizes)
+    return FilterSpec(
+        label=src.get(f, "label", str, *p, default="F4"),
+        formulation="F4",
+        method="exact",
+        settings=replace(base, **values),
+        prior=_filter_prior(src, f, p),
+    )
+
+
 def _filter_prior(src: TomlSource, f: dict, p: tuple) -> PriorSpec | None:
     """A [[filter]]'s own ``prior = {...}`` (None: it is told the scenario's [prior])."""
     return _prior(src, src.data, *p, "prior") if "prior" in f else None
@@ -834,7 +858,7 @@ def _filter(src: TomlSource, f, i: int, rings_default: int) -> FilterSpec:
     if not isinstance(f, dict):
         raise src.fail("each [[filter]] must be a table", *p)
     form = f.get("formulation")
-    src.check_keys(f, _F3 if form == "F3" else _FILTER, *p)
+    src.check_keys(f, {"F3": _F3, "F4": _F4}.get(form, _FILTER), *p)
     form = src.get(f, "formulation", str, *p)
     if form not in FORMULATIONS:
         raise src.fail(
@@ -842,6 +866,8 @@ def _filter(src: TomlSource, f, i: int, rings_default: int) -> FilterSpec:
         )
     if form == "F3":
         return _f3_filter(src, f, p)
+    if form == "F4":
+        return _f4_filter(src, f, p)
     method = src.get(f, "method", str, *p, default="dvlm")
     if method not in FILTER_METHODS:
         raise src.fail(f"method {method!r}: expected one of {', '.join(FILTER_METHODS)}", *p,

@@ -387,6 +387,7 @@ def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
             replace(truth.filter_model, damage=told),
             None if six is None else replace(six, damage=told),
             scn.sensors.R,
+            spec.prior or scn.prior,
         )
         try:
             out.append(build_estimator(spec, ctx))

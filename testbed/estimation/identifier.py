@@ -1,0 +1,430 @@
+"""F4: identify the damage — what and where, then how much — from the six-DOF sensors
+without being told where it is (docs/identification.md derives it and gives the choices).
+
+A multiple-model bank over damage hypotheses generated from the filters' lattice
+(:func:`hypotheses`): for every lifting surface and side, tip losses of 1, 2, … strips
+from the outer end, diamond holes centred on a station grid (every strip and half strip)
+at mid chord, the loss of each control surface's moving panels, and "no damage". Each
+hypothesis h is a configuration of the lattice (its keep-mask), so its airframe loads at
+the measured condition are the quadratic forms of the configuration
+(:func:`~testbed.flight.airframe.airframe_loads`): one matrix product gives all of them
+(:class:`LoadBank`).
+
+1. A **reference filter** — F3 on the undamaged configuration, its damage size held at 0 —
+   learns before any damage what the filters' model gets wrong (F3's force and moment
+   biases and surface effectiveness corrections) and detects the onset by its NIS
+   short/long-ratio test (F3's detector).
+2. At the detection the reference's corrections are frozen as they were ``lookback_s``
+   before it (before the damage could leak into them), and the bank starts: every
+   hypothesis carries its own body rates ω̂_h, predicted with its loads
+   (ω̇ = J⁻¹ (M_h + r_ref × F_h + r_T × T e_x − ω × J ω)) and corrected with one
+   steady-state gain K per axis, and scores the innovation
+   e_h = [ω − ω̂_h⁻; a − (F_h + T e_x)/m] against the common innovation variance S
+   (the reference filter's noise model): log p_h += −½ Σ e_h²/S.
+3. The **posterior** is kept in log space (log-sum-exp), with the prior's weights
+   (:func:`log_prior`); a family's probability is the sum over its sizes. The answer is the
+   most probable family and, within it, the most probable size refined between
+   neighbouring sizes by a parabola through their log-probabilities.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from testbed.common.errors import DamageError
+from testbed.damage.descriptions import Hole, ResolvedDamage, TipLoss, side_cells
+from testbed.estimation.interface import EstimateReport, Estimator, InputFrame, StreamSample
+from testbed.estimation.prior import PriorSpec
+from testbed.estimation.sixdof_filter import Inputs, SixDofDamageEKF, SixDofFilterSettings
+from testbed.estimation.sixdof_sensors import IMU, INDEX
+from testbed.flight.airframe import AirframeAero, DamageSizeAirframe
+from testbed.vlm.lattice import Lattice
+
+KINDS = ("tip", "hole", "control", "none")
+_IMU_IDX = np.array([INDEX[n] for n in IMU])
+
+
+@dataclass(frozen=True)
+class IdentifierSettings:
+    """F4's settings (docs/identification.md): the largest tip loss as a fraction of a
+    side's strips, the holes' diamond sizes (panel units), the prior probability of "no
+    damage" after a detection, the share of the reference's rate noise in the bank's gain
+    (``rate_q_scale``), the look-back of the frozen corrections (s) and a tempering of the
+    log-likelihood (1: none)."""
+
+    max_tip_fraction: float = 0.5
+    hole_sizes: tuple[float, ...] = (1.0, 1.5)
+    p_none: float = 0.5
+    rate_q_scale: float = 1.0
+    lookback_s: float = 0.5
+    tempering: float = 1.0
+    reference: SixDofFilterSettings = SixDofFilterSettings()
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.max_tip_fraction <= 1.0:
+            raise ValueError(f"F4 max_tip_fraction = {self.max_tip_fraction}: expected 0..1")
+        if not self.hole_sizes or not all(0.0 < s <= 20.0 for s in self.hole_sizes):
+            raise ValueError(f"F4 hole_sizes = {self.hole_sizes}: expected sizes in 0..20")
+        if not 0.0 < self.p_none < 1.0:
+            raise ValueError(f"F4 p_none = {self.p_none}: expected 0..1")
+        for name in ("rate_q_scale", "lookback_s", "tempering"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"F4 {name} = {v}: expected a finite number > 0")
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One damage hypothesis: its family (kind, surface, side — None for a surface on the
+    plane of symmetry —, and for holes the centre's station), its size in panels, the
+    station reported (m along the side's y–z trace: a hole's centre, a tip's cut) and the
+    removed panels (0-based)."""
+
+    kind: str
+    surface: str | None
+    side: str | None
+    station_m: float | None
+    size: int
+    removed: np.ndarray
+
+    @property
+    def family(self) -> tuple:
+        """What identifies the family (the size left out; a hole's station kept)."""
+        station = None if self.kind != "hole" else round(float(self.station_m), 6)
+        return (self.kind, self.surface, self.side, station)
+
+
+def _sides(lattice: Lattice, surface: str) -> list[str | None]:
+    """The sides of a surface: left and right, or one (None) for a surface on the plane of
+    symmetry (a fin)."""
+    try:
+        left, _ = side_cells(lattice, surface, "left")
+        right, _ = side_cells(lattice, surface, "right")
+    except DamageError:  # an unmirrored surface off the plane of symmetry: one side
+        for side in ("left", "right"):
+            try:
+                side_cells(lattice, surface, side)
+                return [side]
+            except DamageError:
+                continue
+        return []
+    return [None] if left.min() == right.min() else ["left", "right"]
+
+
+def hypotheses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
+    """The candidate damages of a lattice (module docstring), "no damage" first; identical
+    panel sets are kept once."""
+    out = [Hypothesis("none", None, None, None, 0, np.zeros(0, dtype=int))]
+    seen: set[bytes] = set()
+
+    def add(kind, surface, side, station, removed) -> None:
+        removed = np.sort(np.asarray(removed, dtype=int))
+        key = removed.tobytes()
+        if removed.size and key not in seen:
+            seen.add(key)
+            out.append(Hypothesis(kind, surface, side, station, int(removed.size), removed))
+
+    for surface in lattice.surface_names:
+        for side in _sides(lattice, surface):
+            named = side or "right"
+            grid, cells = side_cells(lattice, surface, named)
+            n_s, n_c = grid.shape
+            for k in range(1, max(1, int(n_s * settings.max_tip_fraction)) + 1):
+                removed = TipLoss(surface, named, strips=k).resolve(lattice).removed
+                add("tip", surface, side, float(cells[n_s - k, 0, 0]), removed)
+            centre_c = 0.5 * (n_c + 1)
+            for c in np.arange(1.0, n_s + 0.25, 0.5):
+                for size in settings.hole_sizes:
+                    try:
+                        hole = Hole(surface, named, float(c), centre_c, float(size))
+                        removed = hole.resolve(lattice).removed
+                    except DamageError:
+                        continue
+                    i = int(round(c - 1.0)) if c == int(c) else int(c) - 1
+                    s_mid = 0.5 * (cells[i, 0, 0] + cells[i, 0, 1])
+                    if c != int(c):  # between strips i and i + 1: on their shared edge
+                        s_mid = float(cells[i, 0, 1])
+                    add("hole", surface, side, float(s_mid), removed)
+    for ctl in lattice.controls:
+        moved = np.abs(ctl.dnormal).max(axis=1) > 1e-9
+        for surface in lattice.surface_names:
+            for side in _sides(lattice, surface):
+                grid, cells = side_cells(lattice, surface, side or "right")
+                on = grid.ravel()[moved[grid.ravel()]]
+                if on.size:
+                    s = cells.reshape(-1, 4)[moved[grid.ravel()]]
+                    add("control", surface, side, float(0.5 * (s[:, 0].min() + s[:, 1].max())), on)
+    return out
+
+
+def log_prior(hyps: list[Hypothesis], prior: PriorSpec, told: ResolvedDamage | None,
+              settings: IdentifierSettings, lattice: Lattice) -> np.ndarray:  # fmt: skip
+    """Log prior probabilities of the hypotheses (docs/identification.md, "Prior"): "no
+    damage" ``p_none``, the rest shared equally among the families and, within one, among
+    its sizes; an approximate or given report weights the families by a Gaussian in the
+    station (σ ``station_sigma_m``; a given report: one strip width), the reported kind
+    against the others (1 − ``kind_error`` : ``kind_error``) and the reported surface and
+    side against the others (0.99 : 0.01)."""
+    fam = [h.family for h in hyps[1:]]
+    families = sorted(set(fam), key=fam.index)
+    index = {f: i for i, f in enumerate(families)}
+    counts = np.bincount([index[f] for f in fam], minlength=len(families))
+    weights = np.ones(len(families))
+    if prior.mode in ("approximate", "given", "exact") and told is not None and told.regions:
+        region = told.regions[0]
+        cells = np.asarray(region.cells)
+        s0, s1 = float(cells[:, 0].min()), float(cells[:, 1].max())
+        sigma = prior.station_sigma_m if prior.mode == "approximate" else max(s1 - s0, 0.5)
+        kind_error = prior.kind_error if prior.mode == "approximate" else 0.01
+        for i, (kind, surface, side, _) in enumerate(families):
+            h = next(x for x in hyps[1:] if x.family == families[i])
+            station = s0 if told.kind == "tip" else 0.5 * (s0 + s1)
+            w = math.exp(-0.5 * ((h.station_m - station) / max(sigma, 1e-3)) ** 2) + 1e-6
+            w *= (1.0 - kind_error) if kind == told.kind else max(kind_error, 1e-3)
+            same = surface == region.surface and (side is None or side == region.side)
+            w *= 0.99 if same else 0.01
+            weights[i] = w
+    weights /= weights.sum()
+    out = np.empty(len(hyps))
+    out[0] = math.log(settings.p_none)
+    for k, f in enumerate(fam, start=1):
+        i = index[f]
+        out[k] = math.log(1.0 - settings.p_none) + math.log(weights[i] / counts[i])
+    return out
+
+
+class LoadBank:
+    """The airframe loads of every hypothesis at one condition: [F; M] (H, 6) in body axes
+    about the reference point (N, N·m), the same numbers as
+    :func:`~testbed.flight.airframe.airframe_loads` for each configuration (tested), by one
+    product of the stacked quadratic forms with z zᵀ."""
+
+    def __init__(self, aero: AirframeAero, hyps: list[Hypothesis]):
+        self.aero = aero
+        n = aero.system.n
+        qs, cds, cdm = [], [], []
+        for h in hyps:
+            keep = np.ones(n, dtype=bool)
+            keep[h.removed] = False
+            basis, cd_area, cd_moment = aero.configuration(keep)
+            q = np.asarray(basis.Q[0:6])
+            qs.append((q + np.swapaxes(q, 1, 2)) * 0.5)
+            cds.append(cd_area)
+            cdm.append(cd_moment)
+        nz = qs[0].shape[1]
+        iu = np.triu_indices(nz)
+        self._iu = iu
+        double = np.where(iu[0] == iu[1], 1.0, 2.0)
+        # zᵀ Q z = Σ_{i<=j} w_ij Q_ij z_i z_j with w = 1 on the diagonal, 2 off it
+        self._w = np.stack([q[:, iu[0], iu[1]] * double for q in qs])  # (H, 6, P)
+        self._w2 = self._w.reshape(len(hyps) * 6, -1)
+        self._cd_area = np.array(cds)
+        self._cd_moment = np.array(cdm)
+
+    def loads(self, speed: float, density: float, alpha: float, beta: float,
+              rates: tuple[float, float, float],
+              deflections: dict[str, float]) -> np.ndarray:  # fmt: skip
+        """[F; M] (H, 6) at the condition (SI, rad)."""
+        a = self.aero
+        s, pm = a.system, a.profile
+        e = a.control_vector(deflections)
+        ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+        p, q, r = rates
+        u = np.array([ca * cb, -sb, sa * cb, -p / speed, q / speed, -r / speed])
+        z = np.kron(e, u)
+        c = (self._w2 @ (z[self._iu[0]] * z[self._iu[1]])).reshape(-1, 6)
+        c *= np.array([-1.0, 1.0, -1.0, -1.0, 1.0, -1.0])
+        qbar = 0.5 * density * speed * speed
+        qs = qbar * s.sref
+        d = np.array([ca * cb, -sb, sa * cb])
+        drag = qbar * (self._cd_area + pm.fuselage_cd * s.sref)
+        arm = np.cross(self._cd_moment, d)  # Σ cd A (centroid − ref) × d
+        out = np.empty_like(c)
+        out[:, 0] = qs * c[:, 0] - drag * d[0]
+        out[:, 1] = qs * c[:, 1] + drag * d[1] + qs * pm.fuselage_cy_beta * beta
+        out[:, 2] = qs * c[:, 2] - drag * d[2]
+        out[:, 3] = qs * s.bref * c[:, 3] - qbar * arm[:, 0]
+        out[:, 4] = qs * s.cref * (c[:, 4] + pm.fuselage_cm0 + pm.fuselage_cm_alpha * alpha)
+        out[:, 4] += qbar * arm[:, 1]
+        out[:, 5] = qs * s.bref * (c[:, 5] + pm.fuselage_cn_beta * beta) - qbar * arm[:, 2]
+        return out
+
+
+class DamageIdentifier(Estimator):
+    """F4 (module docstring) on the six-DOF stream."""
+
+    stream = "sixdof"
+    formulation = "F4"
+    log_kind = "identifier"  # its estimate log: the answer and the posterior's summary
+
+    def __init__(self, label: str, model, settings: IdentifierSettings, prior: PriorSpec,
+                 truth_size: int | None = None):  # fmt: skip
+        self.label = label
+        self.model = model
+        self.settings = settings
+        self.prior = prior
+        lattice = model.aero.system.lattice
+        self.hyps = hypotheses(lattice, settings)
+        self.log_prior = log_prior(self.hyps, prior, model.damage, settings, lattice)
+        self.bank = LoadBank(model.aero, self.hyps)
+        fam = [h.family for h in self.hyps]
+        self.families = sorted(set(fam), key=fam.index)
+        self._family_of = np.array([self.families.index(f) for f in fam])
+        self.log_like = np.zeros(len(self.hyps))
+        self.reference: SixDofDamageEKF | None = None
+        self.detected_at: float | None = None
+        self._history: deque = deque()
+        self._frozen: np.ndarray | None = None
+        self.w_hat: np.ndarray | None = None
+        self.answer: dict = self._answer_of(0, 1.0, 0.0)
+        self.identified_since: float | None = None
+        self.nis = math.nan
+
+    # -- interface --------------------------------------------------------------------
+    def start(self, sample: StreamSample, inputs: InputFrame) -> dict:
+        m = self.model
+        ref_damage = TipLoss(self.hyps[1].surface or "Fin", self.hyps[1].side or "right",
+                             strips=1).resolve(m.aero.system.lattice)  # fmt: skip
+        s = replace(self.settings.reference, sigma0_param=1e-9, q_param=0.0, sigma_reset=1e-9)
+        aero = DamageSizeAirframe(m.aero, ref_damage, s.grouped)
+        self.reference = SixDofDamageEKF(self.label + "/reference", aero, m.body, m.sensors,
+                                         sample.values, s, 0.0, m.rotary_gust_sigma,
+                                         m.gust_time_s)  # fmt: skip
+        ref = self.reference
+        h = 1.0 / m.sensors.rate_hz
+        # the rates' process noise per interval (F3's: model error, inputs, gusts)
+        q_rate = ref.q[0:3] * h + np.diag(ref.q_input) * h * h + np.diag(ref.q_gust) * h
+        q_rate = q_rate * self.settings.rate_q_scale
+        r_gyro = np.diag(ref.R)[0:3]
+        p_minus = 0.5 * (q_rate + np.sqrt(q_rate**2 + 4.0 * q_rate * r_gyro))
+        self._gain = p_minus / (p_minus + r_gyro)
+        self._s = np.concatenate([p_minus + r_gyro, np.diag(ref.R)[3:6]])
+        return {"formulation": "F4", "hypotheses": len(self.hyps),
+                "families": len(self.families), "n_panels": int(m.aero.system.n),
+                "prior": self.prior.mode}  # fmt: skip
+
+    def step(self, sample: StreamSample, inputs: InputFrame) -> EstimateReport:
+        ref, t = self.reference, sample.t
+        if self.detected_at is None:
+            ref.step(sample.values, sample.dt, t)
+            self.nis = ref.nis
+            self._history.append((t, ref.x.copy()))
+            while self._history and self._history[0][0] < t - 2.0 * self.settings.lookback_s:
+                self._history.popleft()
+            if ref.resets:
+                self._detect(t)
+            return EstimateReport(t, None, ref.nis, 6, ref.diverged)
+        self._bank_step(sample, t)
+        return EstimateReport(t, None, self.nis, 6, False)
+
+    @property
+    def theta(self) -> float | None:
+        return None
+
+    # -- the bank ---------------------------------------------------------------------
+    def _detect(self, t: float) -> None:
+        self.detected_at = t
+        back = t - self.settings.lookback_s
+        x = next((x for (tt, x) in reversed(self._history) if tt <= back), self._history[0][1])
+        self.reference.x = x.copy()
+        self.reference.x[0:3] = self._history[-1][1][0:3]
+        self.w_hat = np.repeat(self._history[-1][1][None, 0:3], len(self.hyps), axis=0)
+
+    def _bank_step(self, sample: StreamSample, t: float) -> None:
+        z = sample.values
+        u = Inputs.from_measurement(z)
+        zi = z[_IMU_IDX]
+        w_meas = zi[3:6]
+        ref, body = self.reference, self.model.body
+        rates = tuple(w_meas.tolist())
+        fm = self.bank.loads(u.speed, u.density, u.alpha, u.beta, rates, u.deflections)
+        # the reference's frozen corrections (biases, effectiveness) at this condition
+        clean = fm[0]
+        offset = ref.model_loads(u.speed, u.density, u.alpha, u.beta, rates, u.deflections) - clean
+        fm = fm + offset
+        force, moment = fm[:, 0:3], fm[:, 3:6]
+        thrust = np.array([u.thrust, 0.0, 0.0])
+        m_cg = moment + np.cross(body.ref_arm, force) + np.cross(body.thrust_arm, thrust)
+        jw = body.inertia @ w_meas
+        wdot = (m_cg - np.cross(w_meas, jw)) @ body.inertia_inv.T
+        w_pred = self.w_hat + sample.dt * wdot
+        e_w = w_meas - w_pred
+        e_a = zi[0:3] - (force + thrust) / body.mass
+        self.w_hat = w_pred + self._gain * e_w
+        e = np.concatenate([e_w, e_a], axis=1)
+        ell = -0.5 * np.sum(e * e / self._s, axis=1)
+        self.log_like += ell / self.settings.tempering
+        best = int(np.argmax(self.log_like + self.log_prior))
+        self.nis = float(np.sum(e[best] ** 2 / self._s))
+        self._decide(t)
+
+    def posterior(self) -> np.ndarray:
+        """The hypotheses' posterior probabilities now (sum 1)."""
+        lp = self.log_prior + self.log_like
+        lp = lp - lp.max()
+        w = np.exp(lp)
+        return w / w.sum()
+
+    def _decide(self, t: float) -> None:
+        post = self.posterior()
+        fam_p = np.bincount(self._family_of, weights=post, minlength=len(self.families))
+        f = int(np.argmax(fam_p))
+        members = np.flatnonzero(self._family_of == f)
+        k = int(members[np.argmax(post[members])])
+        size = float(self.hyps[k].size)
+        sizes = np.array([self.hyps[i].size for i in members])
+        order = np.argsort(sizes)
+        members, sizes = members[order], sizes[order]
+        j = int(np.flatnonzero(members == k)[0])
+        if 0 < j < len(members) - 1:  # a parabola through the log-probabilities
+            lp = self.log_like[members[j - 1 : j + 2]] + self.log_prior[members[j - 1 : j + 2]]
+            den = lp[0] - 2.0 * lp[1] + lp[2]
+            if den < 0.0:
+                shift = 0.5 * (lp[0] - lp[2]) / den
+                step = (sizes[j + 1] - sizes[j - 1]) / 2.0
+                size = float(sizes[j] + max(-0.5, min(0.5, shift)) * step)
+        answer = self._answer_of(k, float(fam_p[f]), size)
+        if answer["key"] != self.answer["key"]:
+            self.identified_since = t
+        self.answer = answer
+
+    def _answer_of(self, k: int, probability: float, size: float) -> dict:
+        h = self.hyps[k]
+        return {"kind": h.kind, "surface": h.surface, "side": h.side,
+                "station_m": h.station_m, "size_panels": size if h.kind != "none" else 0.0,
+                "probability": probability,
+                "key": (h.family, h.size)}  # fmt: skip
+
+    # -- outputs ----------------------------------------------------------------------
+    def identified(self) -> dict:
+        """The answer now (docs/identification.md, "Outputs")."""
+        return {k: v for k, v in self.answer.items() if k != "key"}
+
+    def model_loads(self, speed, density, alpha, beta, rates, deflections) -> np.ndarray:
+        """The identified model's [force; moment] (6,) at a condition, the reference's
+        corrections included."""
+        fam, size = self.answer["key"]
+        k = next(i for i, h in enumerate(self.hyps) if h.family == fam and h.size == size)
+        fm = self.bank.loads(speed, density, alpha, beta, rates, deflections)
+        ref = self.reference.model_loads(speed, density, alpha, beta, rates, deflections)
+        return fm[k] + ref - fm[0]
+
+    def top(self, n: int = 3) -> list[tuple[str, float]]:
+        """The n most probable families with their probabilities."""
+        post = self.posterior()
+        fam_p = np.bincount(self._family_of, weights=post, minlength=len(self.families))
+        best = np.argsort(fam_p)[::-1][:n]
+        return [(family_label(self.families[i]), float(fam_p[i])) for i in best]
+
+
+def family_label(f: tuple) -> str:
+    """A family's name for people, e.g. "tip Wing right", "hole Wing left @9.75 m"."""
+    kind, surface, side, station = f
+    if kind == "none":
+        return "none"
+    where = f"{surface}" + (f" {side}" if side else "")
+    return f"{kind} {where}" + (f" @{station:.2f} m" if station is not None else "")
