@@ -19,8 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from testbed.common.errors import DamageError
-from testbed.damage.descriptions import Damage, DamageRegion, Hole, ResolvedDamage, TipLoss
+from testbed.damage.descriptions import (
+    Damage,
+    DamageRegion,
+    Hole,
+    ResolvedDamage,
+    TipLoss,
+    side_cells,
+)
 from testbed.vlm.lattice import Lattice
 
 PRIOR_MODES = ("exact", "approximate", "given", "none")
@@ -68,19 +74,21 @@ def told_damage(
         return prior.damage.resolve(lattice)
     if truth is None:
         return None
-    report = approximate_report(prior, truth, rng)
-    try:
-        return report.resolve(lattice)
-    except DamageError:  # drawn beyond the side's span: the outermost strip is reported
-        region = truth.regions[0]
-        return TipLoss(region.surface, region.side, strips=1).resolve(lattice)
+    return approximate_report(prior, truth, lattice, rng).resolve(lattice)
 
 
-def approximate_report(prior: PriorSpec, truth: ResolvedDamage, rng: np.random.Generator) -> Damage:
+def approximate_report(
+    prior: PriorSpec, truth: ResolvedDamage, lattice: Lattice, rng: np.random.Generator
+) -> Damage:
     """A camera-like report of the truth's damage (module docstring) as a geometric
     description: a tip loss outboard of a station, or a hole of the region's extent. The
-    first region is reported (several clusters: the first one's surface side)."""
+    first region is reported (several clusters: the first one's surface side); a station
+    drawn beyond the side is put back on it (a tip's cut at most at the outermost strip's
+    centre)."""
     region: DamageRegion = truth.regions[0]
+    _, side = side_cells(lattice, region.surface, region.side)
+    span = float(side[-1, 0, 1])
+    tip_centre = 0.5 * float(side[-1, 0, 0] + side[-1, 0, 1])
     cells = np.asarray(region.cells)
     s0, s1 = float(cells[:, 0].min()), float(cells[:, 1].max())
     c0, c1 = float(cells[:, 2].min()), float(cells[:, 3].max())
@@ -91,12 +99,20 @@ def approximate_report(prior: PriorSpec, truth: ResolvedDamage, rng: np.random.G
     d_chord = prior.chord_sigma_xc * rng.standard_normal()
     if tip:
         # the cut: a tip's inboard edge, or a hole's inboard edge reported as a tip
-        return TipLoss(region.surface, region.side, station_m=max(0.0, s0 + d_station))
+        cut = min(max(0.0, s0 + d_station), tip_centre)
+        return TipLoss(region.surface, region.side, station_m=cut)
     half_s = max(0.5 * (s1 - s0), 1e-3)
     half_c = max(0.5 * (c1 - c0), 0.05)
     centre_c = min(max(0.5 * (c0 + c1) + d_chord, 0.0), 1.0)
-    return Hole(region.surface, region.side, centre_station_m=max(0.0, 0.5 * (s0 + s1) + d_station),
-                centre_xc=centre_c, half_span_m=half_s, half_chord_xc=half_c)  # fmt: skip
+    centre_s = min(max(0.0, 0.5 * (s0 + s1) + d_station), span)
+    return Hole(
+        region.surface,
+        region.side,
+        centre_station_m=centre_s,
+        centre_xc=centre_c,
+        half_span_m=half_s,
+        half_chord_xc=half_c,
+    )
 
 
 def prior_rng(seed: int, index: int) -> np.random.Generator:

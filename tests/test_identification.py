@@ -1,0 +1,178 @@
+"""The estimator interface's consistency test, the prior ([prior] apart from [damage]) and
+F4, the identifier (docs/estimator-interface.md, docs/prior.md, docs/identification.md)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from testbed.common.errors import InputError
+from testbed.common.resources import scenario_dir
+from testbed.damage.descriptions import Hole, TipLoss
+from testbed.estimation.identifier import IdentifierSettings, LoadBank, hypotheses
+from testbed.estimation.interface import ConsistencyMonitor, ConsistencySettings, EstimateReport
+from testbed.estimation.prior import PriorSpec, prior_rng, told_damage
+from testbed.experiment.scenario import read_scenario
+from testbed.flight.airframe import AirframeAero
+
+SIX_TIP = (scenario_dir() / "sixdof-tip.toml").read_text()
+
+
+def _reports(nis: np.ndarray, rate: float = 50.0):
+    return [EstimateReport(k / rate, None, float(v), 6, False) for k, v in enumerate(nis)]
+
+
+def test_consistency_monitor_quiet_under_its_own_model():
+    """χ²(6) innovations for 10 minutes at 50 Hz, 20 seeds: never flagged (the window's
+    false-alarm probability is 1e-4, and 1 s of failing windows is needed)."""
+    for seed in range(20):
+        mon = ConsistencyMonitor(ConsistencySettings(), 50.0, 6)
+        for r in _reports(np.random.default_rng(seed).chisquare(6, 30_000)):
+            mon.add(r)
+        assert mon.consistent, seed
+
+
+def test_consistency_monitor_flags_a_wrong_model_and_ignores_a_short_transient():
+    rng = np.random.default_rng(3)
+    nis = rng.chisquare(6, 3000)
+    # a right model after a change: 0.2 s of huge NIS, then consistent again (a window
+    # holds (limit − E[Y]) n / (c − E[Y]) ≈ 12 clipped samples above its mean)
+    spiked = nis.copy()
+    spiked[1000:1010] = 1e4
+    mon = ConsistencyMonitor(ConsistencySettings(), 50.0, 6)
+    for r in _reports(spiked):
+        mon.add(r)
+    assert mon.consistent
+    # a wrong model: innovations 40 % larger in variance from t = 20 s on
+    wrong = nis.copy()
+    wrong[1000:] *= 1.4
+    mon = ConsistencyMonitor(ConsistencySettings(), 50.0, 6)
+    for r in _reports(wrong):
+        mon.add(r)
+    assert not mon.consistent
+    assert 20.0 <= mon.inconsistent_since <= 25.0  # within the 5 s window
+    # the flag is latched, and a divergence sets it at once
+    mon = ConsistencyMonitor(ConsistencySettings(), 50.0, 6)
+    mon.add(EstimateReport(1.5, None, math.nan, 6, True))
+    assert mon.inconsistent_since == 1.5
+
+
+def test_consistency_moments_match_the_clipped_chi_square():
+    """The monitor's E[min(X, c)] against a Monte-Carlo mean (2e6 draws, 3 σ)."""
+    mon = ConsistencyMonitor(ConsistencySettings(clip_quantile=0.99), 50.0, 6)
+    x = np.minimum(np.random.default_rng(0).chisquare(6, 2_000_000), mon._clip)
+    assert abs(x.mean() - mon._mean) < 3 * x.std() / math.sqrt(x.size)
+
+
+def test_prior_modes_tell_the_estimators(transport_system):
+    lattice = transport_system.lattice
+    truth = TipLoss("Wing", "right", strips=3).resolve(lattice)
+    rng = prior_rng(1, 0)
+    assert told_damage(PriorSpec(), truth, lattice, rng) is truth
+    assert told_damage(PriorSpec("none"), truth, lattice, rng) is None
+    given = told_damage(PriorSpec("given", damage=TipLoss("Wing", "left", strips=3)), truth,
+                        lattice, rng)  # fmt: skip
+    assert given.size == 15 and set(given.removed) != set(truth.removed)
+    # a perfect camera (no errors) reports the truth's panels, tip and hole alike
+    exact_report = PriorSpec("approximate", station_sigma_m=0.0, chord_sigma_xc=0.0)
+    assert set(told_damage(exact_report, truth, lattice, rng).removed) == set(truth.removed)
+    hole = Hole("Wing", "right", 12.5, 3.0, 1.5).resolve(lattice)
+    assert set(told_damage(exact_report, hole, lattice, rng).removed) >= set(hole.removed)
+    # the wrong kind, always: the tip reported as a hole of its extent
+    wrong = told_damage(PriorSpec("approximate", kind_error=1.0), truth, lattice, rng)
+    assert wrong.kind == "hole"
+    # one seed, one report
+    a = told_damage(PriorSpec("approximate"), truth, lattice, prior_rng(7, 0))
+    b = told_damage(PriorSpec("approximate"), truth, lattice, prior_rng(7, 0))
+    assert np.array_equal(a.removed, b.removed)
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ('[prior]\nmode = "sometimes"\n', "mode = 'sometimes': expected one of"),
+        ('[prior]\nmode = "given"\n', "needs the damage told"),
+        ('[prior]\nmode = "exact"\nkind_error = 0.2\n', "only for mode = 'approximate'"),
+        ('[prior]\nmode = "approximate"\nkind_error = 2\n', "kind_error = 2: expected 0..1"),
+        ('[prior]\nmode = "none"\n', "needs a damage location"),
+        ('[prior]\nmode = "given"\ndamage = { kind = "tip", surface = "Wing", side = "up", '
+         "strips = 2 }\n", "side"),
+    ],
+)  # fmt: skip
+def test_bad_priors_name_the_file_and_line(tmp_path, table, message):
+    path = tmp_path / "p.toml"
+    path.write_text(SIX_TIP + "\n" + table)
+    with pytest.raises(InputError, match=message) as exc:
+        scn = read_scenario(path)
+        from testbed.experiment.simulate import simulate
+
+        simulate(scn, duration=0.05)
+    assert "p.toml" in str(exc.value)
+
+
+def test_filter_prior_overrides_the_scenario(tmp_path):
+    path = tmp_path / "p.toml"
+    extra = ('\n[[filter]]\nformulation = "F4"\nlabel = "F4-blind"\nprior = { mode = "none" }\n'
+             '\n[prior]\nmode = "approximate"\nstation_sigma_m = 2.0\n')  # fmt: skip
+    scn = read_scenario(path if path.write_text(SIX_TIP + extra) else path)
+    f4 = next(f for f in scn.filters if f.label == "F4-blind")
+    assert f4.prior.mode == "none" and scn.prior.station_sigma_m == 2.0
+    assert all(f.prior is None for f in scn.filters if f.label != "F4-blind")
+
+
+def test_hypotheses_cover_every_surface_and_side(transport_system):
+    hyps = hypotheses(transport_system.lattice, IdentifierSettings())
+    assert hyps[0].kind == "none" and hyps[0].size == 0
+    fams = {(h.kind, h.surface, h.side) for h in hyps[1:]}
+    for surface, sides in (("Wing", ("left", "right")), ("Htail", ("left", "right")),
+                           ("Fin", (None,))):  # fmt: skip
+        for side in sides:
+            assert {("tip", surface, side), ("hole", surface, side)} <= fams
+    assert ("control", "Wing", "right") in fams and ("control", "Fin", None) in fams
+    tips = sorted(h.size for h in hyps if h.family == ("tip", "Wing", "right", None))
+    assert tips == [5 * k for k in range(1, 11)]  # 1..10 of the 20 strips, 5 panels each
+    removed = [h.removed.tobytes() for h in hyps]
+    assert len(set(removed)) == len(removed)
+
+
+def test_load_bank_matches_the_airframe_kernel(transport_system):
+    """Every hypothesis's bank loads equal AirframeAero's compiled kernel on its
+    configuration (relative 1e-12), at a condition with rates and deflections."""
+    aero = AirframeAero(transport_system)
+    hyps = hypotheses(transport_system.lattice, IdentifierSettings(hole_sizes=(1.5,)))[::9]
+    bank = LoadBank(aero, hyps)
+    cond = (131.0, 0.91, 0.07, -0.02, (0.03, -0.01, 0.02),
+            {"elevator": -0.02, "aileron": 0.03, "rudder": 0.01})  # fmt: skip
+    loads = bank.loads(*cond)
+    e = aero.control_vector(cond[5])
+    for h, got in zip(hyps, loads, strict=True):
+        keep = np.ones(transport_system.n, dtype=bool)
+        keep[h.removed] = False
+        basis, cd_area, cd_moment = aero.configuration(keep)
+        ref, _ = aero.kernel(basis.Q, cd_area, cd_moment, e, *cond[:5], False)
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-9 * np.abs(ref).max())
+
+
+@pytest.mark.slow
+def test_f4_identifies_a_tip_and_f3_flags_the_wrong_side(tmp_path):
+    """Six-DOF truth, the right wing's 3 outer strips lost at 10 s: F4 told nothing
+    identifies a right-wing tip loss of 15 ± 1.5 panels within 2 s; F3 told the left tip
+    is flagged inconsistent within 5 s of the onset; F3 told the truth stays consistent."""
+    from testbed.experiment.simulate import simulate
+
+    text = SIX_TIP[: SIX_TIP.index("[[filter]]")].replace("duration_s = 60.0", "duration_s = 16.0")
+    text += ('[[filter]]\nformulation = "F3"\n\n[[filter]]\nformulation = "F3"\n'
+             'label = "F3-left"\nprior = { mode = "given", damage = { kind = "tip", '
+             'surface = "Wing", side = "left", strips = 3 } }\n\n'
+             '[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n')  # fmt: skip
+    path = tmp_path / "f4.toml"
+    path.write_text(text)
+    out = simulate(read_scenario(path)).summary["filters"]
+    f4 = out["F4"]
+    assert f4["identified"]["kind"] == "tip"
+    assert (f4["identified"]["surface"], f4["identified"]["side"]) == ("Wing", "right")
+    assert abs(f4["identified"]["size_panels"] - 15) <= 1.5
+    assert f4["identified_since_s"] - 10.0 <= 2.0
+    assert out["F3"]["consistent"] and out["F3"]["inconsistent_since_s"] is None
+    assert not out["F3-left"]["consistent"]
+    assert 10.0 <= out["F3-left"]["inconsistent_since_s"] <= 15.0
