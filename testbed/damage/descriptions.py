@@ -600,12 +600,52 @@ def _side_grid(lattice: Lattice, surface: str, side: str) -> tuple[np.ndarray, i
 
 
 @dataclass(frozen=True)
+class ControlLoss:
+    """A control surface torn off on one side: the panels its deflection moves (those
+    aft of its hinge, docs/damage.md) on that side of the surface that carries it. A
+    control on a surface in the plane of symmetry (a rudder) has one side: ``side`` may be
+    None. The growth ordering is the lost panels themselves (no size to grow)."""
+
+    control: str
+    side: str | None = None
+    allow_whole: bool = False
+
+    def resolve(self, lattice: Lattice) -> ResolvedDamage:
+        _check_whole_aircraft(lattice)
+        names = [c.name for c in lattice.controls]
+        if self.control not in names:
+            raise DamageError(f"unknown control {self.control!r}: this geometry has "
+                              f"{names or 'none'}")  # fmt: skip
+        ctl = lattice.controls[names.index(self.control)]
+        moved = np.abs(ctl.dnormal).max(axis=1) > 1e-9
+        if not moved.any():
+            raise DamageError(f"control {self.control!r} moves no panel")
+        surfaces = np.unique(lattice.surface[moved])
+        removed = []
+        for si in surfaces.tolist():
+            name = lattice.surface_names[si]
+            grid, _ = _side_grid(lattice, name, self.side or "right")
+            if self.side is None:
+                other, _ = _side_grid(lattice, name, "left")
+                if other.min() != grid.min():
+                    raise DamageError(f"control loss of {self.control!r} on {name!r}: give "
+                                      "side = 'left' or 'right' (the surface has two)")  # fmt: skip
+            ids = grid.ravel()
+            removed.append(ids[moved[ids]])
+        out = np.sort(np.concatenate(removed))
+        if out.size == 0:
+            raise DamageError(f"control {self.control!r} moves no panel on the {self.side} side")
+        _check_not_whole(out, lattice, self.allow_whole)
+        return ResolvedDamage(out, out.copy(), "control", _region_of(lattice, out))
+
+
+@dataclass(frozen=True)
 class Clusters:
     """Several damages at once (``[[damage]]``: a hole and a tip loss, say): the union of
     their removed panels. The growth ordering is each cluster's removed panels in turn,
     then the rest of each one's ordering; there are no groups."""
 
-    parts: tuple[PanelSet | TipLoss | Hole, ...]
+    parts: tuple[PanelSet | TipLoss | Hole | ControlLoss, ...]
 
     def __post_init__(self) -> None:
         if len(self.parts) < 2:
@@ -629,10 +669,11 @@ class Clusters:
         return ResolvedDamage(removed, np.array(order, dtype=int), "clusters", tuple(regions))
 
 
-Damage = PanelSet | TipLoss | Hole | Clusters
+Damage = PanelSet | TipLoss | Hole | ControlLoss | Clusters
 
 _TOML_KEYS = {
     "panels": {"kind", "ids", "ordering", "allow_whole"},
+    "control": {"kind", "control", "side", "allow_whole"},
     "tip": {
         "kind", "surface", "side", "strips", "span_fraction", "station_m", "max_strips",
         "allow_whole",
@@ -647,7 +688,8 @@ _TOML_KEYS = {
 
 def damage_from_table(src, table: dict, *path: str | int) -> Damage:
     """A damage description from a TOML table (a :class:`~testbed.common.tomlsource.TomlSource`
-    for line numbers). ``kind`` is "panels" (``ids = "153,157-159"``), "tip" (``surface``,
+    for line numbers). ``kind`` is "panels" (``ids = "153,157-159"``), "control"
+    (``control = "aileron"``, ``side``: the control surface torn off), "tip" (``surface``,
     ``side``, one of ``strips``, ``span_fraction`` or ``station_m``) or "hole" (``surface``,
     ``side``, ``centre_strip``, ``centre_chord``, ``size`` — or the geometric
     ``centre_station_m``, ``centre_xc``, ``half_span_m``, ``half_chord_xc`` — optional
@@ -668,6 +710,11 @@ def damage_from_table(src, table: dict, *path: str | int) -> Damage:
         return text
 
     allow = src.get(table, "allow_whole", bool, *path, default=False)
+    if kind == "control":
+        side = src.get(table, "side", str, *path, default=None)
+        if side is not None and side not in SIDES:
+            raise src.fail(f"side = {side!r}: expected 'left' or 'right'", *path, "side")
+        return ControlLoss(src.get(table, "control", str, *path), side, allow)
     if kind == "panels":
         order = ids_of("ordering") if "ordering" in table else None
         if order is not None:

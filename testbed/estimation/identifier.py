@@ -12,15 +12,17 @@ the measured condition are the quadratic forms of the configuration
 
 1. A **reference filter** — F3 on the undamaged configuration, its damage size held at 0 —
    learns before any damage what the filters' model gets wrong (F3's force and moment
-   biases and surface effectiveness corrections) and detects the onset by its NIS
-   short/long-ratio test (F3's detector).
-2. At the detection the reference's corrections are frozen as they were ``lookback_s``
-   before it (before the damage could leak into them), and the bank starts: every
-   hypothesis carries its own body rates ω̂_h, predicted with its loads
+   biases and surface effectiveness corrections); the bank uses its corrections as they
+   were ``lookback_s`` earlier, so that a damage has not leaked into them.
+2. The bank runs from the start: every hypothesis carries its own body rates ω̂_h,
+   predicted with its loads
    (ω̇ = J⁻¹ (M_h + r_ref × F_h + r_T × T e_x − ω × J ω)) and corrected with one
    steady-state gain K per axis, and scores the innovation
    e_h = [ω − ω̂_h⁻; a − (F_h + T e_x)/m] against the common innovation variance S
-   (the reference filter's noise model): log p_h += −½ Σ e_h²/S.
+   (the reference filter's noise model): ℓ_h = −½ Σ e_h²/S. Each hypothesis's CUSUM
+   of ℓ_h − ℓ_none detects the onset when the largest passes ``detect_threshold``; then
+   the reference's corrections are frozen and the CUSUMs become the log-likelihoods the
+   posterior accumulates from.
 3. The **posterior** is kept in log space (log-sum-exp), with the prior's weights
    (:func:`log_prior`); a family's probability is the sum over its sizes. The answer is the
    most probable family and, within it, the most probable size refined between
@@ -53,8 +55,9 @@ class IdentifierSettings:
     """F4's settings (docs/identification.md): the largest tip loss as a fraction of a
     side's strips, the holes' diamond sizes (panel units), the prior probability of "no
     damage" after a detection, the share of the reference's rate noise in the bank's gain
-    (``rate_q_scale``), the look-back of the frozen corrections (s) and a tempering of the
-    log-likelihood (1: none)."""
+    (``rate_q_scale``), the look-back of the reference's corrections (s), a tempering of
+    the log-likelihood (1: none), the detection threshold of the bank's CUSUM (nats) and
+    the warm-up before which nothing is detected (s)."""
 
     max_tip_fraction: float = 0.5
     hole_sizes: tuple[float, ...] = (1.0, 1.5)
@@ -62,6 +65,8 @@ class IdentifierSettings:
     rate_q_scale: float = 1.0
     lookback_s: float = 0.5
     tempering: float = 1.0
+    detect_threshold: float = 25.0  # nats: the CUSUM of the best hypothesis against none
+    warmup_s: float = 3.0  # no detection before (the reference's corrections settle)
     reference: SixDofFilterSettings = SixDofFilterSettings()
 
     def __post_init__(self) -> None:
@@ -69,9 +74,11 @@ class IdentifierSettings:
             raise ValueError(f"F4 max_tip_fraction = {self.max_tip_fraction}: expected 0..1")
         if not self.hole_sizes or not all(0.0 < s <= 20.0 for s in self.hole_sizes):
             raise ValueError(f"F4 hole_sizes = {self.hole_sizes}: expected sizes in 0..20")
+        if not (math.isfinite(self.warmup_s) and self.warmup_s >= 0.0):
+            raise ValueError(f"F4 warmup_s = {self.warmup_s}: expected >= 0 s")
         if not 0.0 < self.p_none < 1.0:
             raise ValueError(f"F4 p_none = {self.p_none}: expected 0..1")
-        for name in ("rate_q_scale", "lookback_s", "tempering"):
+        for name in ("rate_q_scale", "lookback_s", "tempering", "detect_threshold"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"F4 {name} = {v}: expected a finite number > 0")
@@ -275,6 +282,8 @@ class DamageIdentifier(Estimator):
         self.families = sorted(set(fam), key=fam.index)
         self._family_of = np.array([self.families.index(f) for f in fam])
         self.log_like = np.zeros(len(self.hyps))
+        self._cusum = np.zeros(len(self.hyps))
+        self._t0 = 0.0
         self.reference: SixDofDamageEKF | None = None
         self.detected_at: float | None = None
         self._history: deque = deque()
@@ -303,6 +312,8 @@ class DamageIdentifier(Estimator):
         p_minus = 0.5 * (q_rate + np.sqrt(q_rate**2 + 4.0 * q_rate * r_gyro))
         self._gain = p_minus / (p_minus + r_gyro)
         self._s = np.concatenate([p_minus + r_gyro, np.diag(ref.R)[3:6]])
+        self._t0 = sample.t
+        self._history.append((sample.t, ref.x.copy()))
         return {"formulation": "F4", "hypotheses": len(self.hyps),
                 "families": len(self.families), "n_panels": int(m.aero.system.n),
                 "prior": self.prior.mode}  # fmt: skip
@@ -311,41 +322,44 @@ class DamageIdentifier(Estimator):
         ref, t = self.reference, sample.t
         if self.detected_at is None:
             ref.step(sample.values, sample.dt, t)
-            self.nis = ref.nis
             self._history.append((t, ref.x.copy()))
             while self._history and self._history[0][0] < t - 2.0 * self.settings.lookback_s:
                 self._history.popleft()
-            if ref.resets:
-                self._detect(t)
-            return EstimateReport(t, None, ref.nis, 6, ref.diverged)
         self._bank_step(sample, t)
-        return EstimateReport(t, None, self.nis, 6, False)
+        if self.detected_at is not None:
+            self._decide(t)
+        return EstimateReport(t, None, self.nis, 6, ref.diverged)
 
     @property
     def theta(self) -> float | None:
         return None
 
     # -- the bank ---------------------------------------------------------------------
-    def _detect(self, t: float) -> None:
-        self.detected_at = t
+    def _corrections_state(self, t: float) -> np.ndarray:
+        """The reference's state whose corrections the bank uses: ``lookback_s`` old before
+        the detection (so a damage has not leaked into them), then frozen."""
+        if self._frozen is not None:
+            return self._frozen
         back = t - self.settings.lookback_s
-        x = next((x for (tt, x) in reversed(self._history) if tt <= back), self._history[0][1])
-        self.reference.x = x.copy()
-        self.reference.x[0:3] = self._history[-1][1][0:3]
-        self.w_hat = np.repeat(self._history[-1][1][None, 0:3], len(self.hyps), axis=0)
+        return next((x for (tt, x) in reversed(self._history) if tt <= back), self._history[0][1])
 
     def _bank_step(self, sample: StreamSample, t: float) -> None:
+        """Every hypothesis's rate prediction, innovation and score (module docstring); the
+        CUSUM of each against "no damage" detects the onset."""
         z = sample.values
         u = Inputs.from_measurement(z)
         zi = z[_IMU_IDX]
         w_meas = zi[3:6]
         ref, body = self.reference, self.model.body
         rates = tuple(w_meas.tolist())
+        if self.w_hat is None:
+            self.w_hat = np.repeat(w_meas[None, :], len(self.hyps), axis=0)
+            return
         fm = self.bank.loads(u.speed, u.density, u.alpha, u.beta, rates, u.deflections)
-        # the reference's frozen corrections (biases, effectiveness) at this condition
-        clean = fm[0]
-        offset = ref.model_loads(u.speed, u.density, u.alpha, u.beta, rates, u.deflections) - clean
-        fm = fm + offset
+        x_c = self._corrections_state(t)
+        corrected = ref.model_loads(u.speed, u.density, u.alpha, u.beta, rates, u.deflections,
+                                    x=x_c)  # fmt: skip
+        fm += corrected - fm[0]  # the reference's corrections, the same for every hypothesis
         force, moment = fm[:, 0:3], fm[:, 3:6]
         thrust = np.array([u.thrust, 0.0, 0.0])
         m_cg = moment + np.cross(body.ref_arm, force) + np.cross(body.thrust_arm, thrust)
@@ -356,11 +370,22 @@ class DamageIdentifier(Estimator):
         e_a = zi[0:3] - (force + thrust) / body.mass
         self.w_hat = w_pred + self._gain * e_w
         e = np.concatenate([e_w, e_a], axis=1)
-        ell = -0.5 * np.sum(e * e / self._s, axis=1)
-        self.log_like += ell / self.settings.tempering
-        best = int(np.argmax(self.log_like + self.log_prior))
-        self.nis = float(np.sum(e[best] ** 2 / self._s))
-        self._decide(t)
+        ell = -0.5 * np.sum(e * e / self._s, axis=1) / self.settings.tempering
+        ratio = ell - ell[0]  # against "no damage"
+        self.nis = float(np.sum(e[0] ** 2 / self._s))
+        if self.detected_at is not None:
+            self.log_like += ratio
+            k = int(np.argmax(self.log_like + self.log_prior))
+            self.nis = float(np.sum(e[k] ** 2 / self._s))
+            return
+        self._cusum = np.maximum(0.0, self._cusum + ratio)
+        if (
+            t >= self._t0 + self.settings.warmup_s
+            and self._cusum.max() > self.settings.detect_threshold
+        ):
+            self.detected_at = t
+            self._frozen = x_c.copy()
+            self.log_like = self._cusum.copy()
 
     def posterior(self) -> np.ndarray:
         """The hypotheses' posterior probabilities now (sum 1)."""
@@ -397,18 +422,17 @@ class DamageIdentifier(Estimator):
         return {"kind": h.kind, "surface": h.surface, "side": h.side,
                 "station_m": h.station_m, "size_panels": size if h.kind != "none" else 0.0,
                 "probability": probability,
-                "key": (h.family, h.size)}  # fmt: skip
+                "key": h.family, "hypothesis": k}  # fmt: skip
 
     # -- outputs ----------------------------------------------------------------------
     def identified(self) -> dict:
         """The answer now (docs/identification.md, "Outputs")."""
-        return {k: v for k, v in self.answer.items() if k != "key"}
+        return {k: v for k, v in self.answer.items() if k not in ("key", "hypothesis")}
 
     def model_loads(self, speed, density, alpha, beta, rates, deflections) -> np.ndarray:
         """The identified model's [force; moment] (6,) at a condition, the reference's
         corrections included."""
-        fam, size = self.answer["key"]
-        k = next(i for i, h in enumerate(self.hyps) if h.family == fam and h.size == size)
+        k = self.answer["hypothesis"]
         fm = self.bank.loads(speed, density, alpha, beta, rates, deflections)
         ref = self.reference.model_loads(speed, density, alpha, beta, rates, deflections)
         return fm[k] + ref - fm[0]

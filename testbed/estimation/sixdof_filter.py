@@ -428,14 +428,17 @@ class SixDofDamageEKF(GuardedFilter):
         beta: float,
         rates: tuple[float, float, float],
         deflections: dict[str, float],
+        x: np.ndarray | None = None,
     ) -> np.ndarray:
         """The estimated model's [force; moment about the reference point] (6,) in body
         axes (N, N·m) at a given condition (deflections in rad) — the estimate's loads,
-        biases and effectiveness corrections included."""
-        fm, jac = self.aero.loads_at(self.theta, speed, density, alpha, beta, rates,
-                                     deflections)  # fmt: skip
+        biases and effectiveness corrections included — at the current state, or at the
+        state ``x`` if given."""
+        x = self.x if x is None else x
+        theta = min(max(float(x[ITHETA]), 0.0), self.theta_max)
+        fm, jac = self.aero.loads_at(theta, speed, density, alpha, beta, rates, deflections)
         dd = self._deflection_change(deflections)
-        return fm + self.x[4:10] + (jac[:, self._surface_cols] * dd) @ self.x[10:13]
+        return fm + x[4:10] + (jac[:, self._surface_cols] * dd) @ x[10:13]
 
     def nees(self, true_rates: np.ndarray, true_theta: float) -> tuple[float, float]:
         """NEES of the motion states (the body rates) and of θ, each against its own block of

@@ -79,7 +79,7 @@ class Record:
         a["m"].append(m_err)
         a["nis"].append(est.nis)
         ans = est.answer
-        fam = est.families.index(ans["key"][0]) if ans["kind"] != "none" else -1
+        fam = est.families.index(ans["key"]) if ans["kind"] != "none" else -1
         post = est.posterior()
         station = ans["station_m"] if ans["station_m"] is not None else math.nan
         return [t, float(est.detected_at is not None), fam, ans["size_panels"], station,

@@ -32,7 +32,7 @@ import pandas as pd
 from testbed.common.errors import DamageError, InputError
 from testbed.common.limits import Limits
 from testbed.common.units import G0
-from testbed.damage.descriptions import ResolvedDamage, transfer
+from testbed.damage.descriptions import ControlLoss, ResolvedDamage, transfer
 from testbed.damage.dvlm import damaged_basis
 from testbed.estimation.factory import FilterModel, SixDofFilterModel
 from testbed.estimation.sixdof_sensors import SixDofSensorConfig
@@ -520,6 +520,8 @@ def _truth_lattice(
     if (ks, kc) == (1, 1):
         return system, removed
     fine = shared_system(scn.geometry, (ks, kc), limits)
+    if isinstance(scn.damage, ControlLoss):  # the panels aft of the hinge, on the truth's
+        return fine, scn.damage.resolve(fine.lattice).removed  # own chordwise panelling
     if damage is not None:
         try:
             removed = transfer(damage, fine.lattice)
