@@ -122,6 +122,27 @@ def _sides(lattice: Lattice, surface: str) -> list[str | None]:
     return [None] if left.min() == right.min() else ["left", "right"]
 
 
+def describe(damage: ResolvedDamage | None, lattice: Lattice) -> dict:
+    """A damage's family as F4 reports one: ``kind`` ("tip", "hole", "control", "panels",
+    "clusters" or "none"), ``surface``, ``side`` (None on the plane of symmetry) and
+    ``station_m`` (a tip's cut, a hole's or a control's centre, metres along the side's
+    y–z trace) of its first region, and ``size_panels`` on ``lattice``."""
+    if damage is None or not damage.regions:
+        return {"kind": "none", "surface": None, "side": None, "station_m": None,
+                "size_panels": 0}  # fmt: skip
+    region = damage.regions[0]
+    cells = np.asarray(region.cells)
+    s0, s1 = float(cells[:, 0].min()), float(cells[:, 1].max())
+    sides = _sides(lattice, region.surface)
+    return {
+        "kind": damage.kind,
+        "surface": region.surface,
+        "side": None if sides == [None] else region.side,
+        "station_m": s0 if damage.kind == "tip" else 0.5 * (s0 + s1),
+        "size_panels": damage.size,
+    }
+
+
 def hypotheses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
     """The candidate damages of a lattice (module docstring), "no damage" first; identical
     panel sets are kept once."""
@@ -161,10 +182,17 @@ def hypotheses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesi
         for surface in lattice.surface_names:
             for side in _sides(lattice, surface):
                 grid, cells = side_cells(lattice, surface, side or "right")
-                on = grid.ravel()[moved[grid.ravel()]]
-                if on.size:
-                    s = cells.reshape(-1, 4)[moved[grid.ravel()]]
-                    add("control", surface, side, float(0.5 * (s[:, 0].min() + s[:, 1].max())), on)
+                hit = moved[grid]  # (strips, chordwise)
+                if not hit.any():
+                    continue
+                s = cells[hit]
+                station = float(0.5 * (s[:, 0].min() + s[:, 1].max()))
+                # the k trailing-edge panels of each strip the control moves: a hinge
+                # between the lattice's chordwise panel edges lies between two sizes
+                depth = int(hit.sum(axis=1).max())
+                for k in range(1, depth + 1):
+                    lost = [row[h][::-1][:k] for row, h in zip(grid, hit, strict=True)]
+                    add("control", surface, side, station, np.concatenate(lost))
     return out
 
 
@@ -284,6 +312,9 @@ class DamageIdentifier(Estimator):
         self.log_like = np.zeros(len(self.hyps))
         self._cusum = np.zeros(len(self.hyps))
         self._t0 = 0.0
+        self._calibration: list[np.ndarray] = []
+        self._weight: np.ndarray | None = None
+        self.calibration: dict = {}
         self.reference: SixDofDamageEKF | None = None
         self.detected_at: float | None = None
         self._history: deque = deque()
@@ -307,16 +338,37 @@ class DamageIdentifier(Estimator):
         h = 1.0 / m.sensors.rate_hz
         # the rates' process noise per interval (F3's: model error, inputs, gusts)
         q_rate = ref.q[0:3] * h + np.diag(ref.q_input) * h * h + np.diag(ref.q_gust) * h
-        q_rate = q_rate * self.settings.rate_q_scale
+        gust_w, gust_a = self._gust_variances(sample)
+        q_rate = (q_rate + gust_w * h) * self.settings.rate_q_scale
         r_gyro = np.diag(ref.R)[0:3]
         p_minus = 0.5 * (q_rate + np.sqrt(q_rate**2 + 4.0 * q_rate * r_gyro))
         self._gain = p_minus / (p_minus + r_gyro)
-        self._s = np.concatenate([p_minus + r_gyro, np.diag(ref.R)[3:6]])
+        self._s = np.concatenate([p_minus + r_gyro, np.diag(ref.R)[3:6] + gust_a])
         self._t0 = sample.t
         self._history.append((sample.t, ref.x.copy()))
         return {"formulation": "F4", "hypotheses": len(self.hyps),
                 "families": len(self.families), "n_panels": int(m.aero.system.n),
                 "prior": self.prior.mode}  # fmt: skip
+
+    def _gust_variances(self, sample: StreamSample) -> tuple[np.ndarray, np.ndarray]:
+        """The rotary gusts' share of the bank's noise, which the reference models as
+        states and the bank's members do not: the rates' spectral density 2 τ (d_m Σ_g d_mᵀ)
+        ((rad/s²)²·s, diagonal) and the accelerometers' variance d_f Σ_g d_fᵀ ((m/s²)²),
+        from the loads' rate derivatives at the first sample (docs/identification.md)."""
+        ref, body = self.reference, self.model.body
+        gust = ref.gust
+        if not gust.any():
+            return np.zeros(3), np.zeros(3)
+        u = Inputs.from_measurement(sample.values)
+        _, _, jac, _ = ref.aero.loads(0.0, u.speed, u.density, u.alpha, u.beta,
+                                      tuple(ref.x[0:3].tolist()), u.deflections)  # fmt: skip
+        d_w = jac[:, 0:3]
+        arm = np.cross(body.ref_arm[None, :], d_w[0:3].T).T  # r_ref × ∂F/∂ω
+        d_m = body.inertia_inv @ (d_w[3:6] + arm)
+        d_f = d_w[0:3] / body.mass
+        cov = np.diag(gust**2)
+        return (np.diag(2.0 * ref.gust_tau * d_m @ cov @ d_m.T),
+                np.diag(d_f @ cov @ d_f.T))  # fmt: skip
 
     def step(self, sample: StreamSample, inputs: InputFrame) -> EstimateReport:
         ref, t = self.reference, sample.t
@@ -370,7 +422,14 @@ class DamageIdentifier(Estimator):
         e_a = zi[0:3] - (force + thrust) / body.mass
         self.w_hat = w_pred + self._gain * e_w
         e = np.concatenate([e_w, e_a], axis=1)
-        ell = -0.5 * np.sum(e * e / self._s, axis=1) / self.settings.tempering
+        if t < self._t0 + self.settings.warmup_s:
+            # the reference's corrections are still settling: no evidence yet, but the
+            # no-damage innovations calibrate the bank's noise model
+            self._calibration.append(e[0].copy())
+            return
+        if self._weight is None:
+            self._calibrate()
+        ell = -0.5 * np.sum(self._weight * e * e / self._s, axis=1) / self.settings.tempering
         ratio = ell - ell[0]  # against "no damage"
         self.nis = float(np.sum(e[0] ** 2 / self._s))
         if self.detected_at is not None:
@@ -379,13 +438,31 @@ class DamageIdentifier(Estimator):
             self.nis = float(np.sum(e[k] ** 2 / self._s))
             return
         self._cusum = np.maximum(0.0, self._cusum + ratio)
-        if (
-            t >= self._t0 + self.settings.warmup_s
-            and self._cusum.max() > self.settings.detect_threshold
-        ):
+        if self._cusum.max() > self.settings.detect_threshold:
             self.detected_at = t
             self._frozen = x_c.copy()
             self.log_like = self._cusum.copy()
+
+    def _calibrate(self) -> None:
+        """The bank's noise model from the no-damage innovations of the warm-up's second
+        half (docs/identification.md, "Calibration"): each channel's variance S scaled up to
+        what was seen (never down), and its score weighted by the effective share of
+        independent samples (1 − ρ)/(1 + ρ), ρ its lag-one autocorrelation — turbulence
+        makes the innovations coloured, and white-noise scores would count each gust many
+        times over."""
+        e = np.array(self._calibration)
+        self._calibration = []
+        e = e[e.shape[0] // 2 :]
+        if e.shape[0] < 10:
+            self._weight = np.ones(6)
+            return
+        ratio = np.mean(e * e, axis=0) / self._s
+        self._s = self._s * np.maximum(ratio, 1.0)
+        ec = e - e.mean(axis=0)
+        rho = np.sum(ec[1:] * ec[:-1], axis=0) / np.maximum(np.sum(ec * ec, axis=0), 1e-300)
+        rho = np.clip(rho, 0.0, 0.95)
+        self._weight = (1.0 - rho) / (1.0 + rho)
+        self.calibration = {"variance_ratio": ratio.tolist(), "rho": rho.tolist()}
 
     def posterior(self) -> np.ndarray:
         """The hypotheses' posterior probabilities now (sum 1)."""

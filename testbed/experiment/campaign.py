@@ -272,6 +272,11 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
         row["error"] = summary.get("reason") if row["status"] != "completed" else None
         row["theta_true"] = next((m.get("theta_true") for m in summary["filters"].values()
                                   if "theta_true" in m), None)  # fmt: skip
+        damage = summary.get("damage") or {}
+        # the truth's damage family (docs/identification.md), what identifiers are judged on
+        _flat("damage", {"injected": bool(damage.get("injected")),
+                         "onset_s": damage.get("onset_s"),
+                         **(damage.get("family") or {"kind": "none"})}, row)  # fmt: skip
         for label, metrics in summary.get("filters", {}).items():
             _flat(label, metrics, row)
             _steady(label, result.estimates.get(label), task.steady_after_s, row)

@@ -171,6 +171,14 @@ def write_report(out: str | Path) -> Path:
             lines.append(f"- {r['scenario']} seed {r['seed']} ({r['run_id']}): {r['status']}: "
                          f"{r.get('error')}")  # fmt: skip
     plots = _plots(out, results, rows, info)
+    # identifiers (F4): the confusion matrix and isolation (docs/identification.md)
+    from testbed.experiment import identification_report as ident  # noqa: PLC0415
+
+    identified = ident.identification_summary(results)
+    if identified:
+        (out / "report-identification.json").write_text(json.dumps(identified, indent=1) + "\n")
+        lines += ident.identification_lines(identified)
+        plots += ident.identification_plots(out, identified)
     lines += ["", *(f"![{p.stem}]({p.name})" for p in plots)]
     md = out / "report.md"
     md.write_text("\n".join(lines) + "\n")

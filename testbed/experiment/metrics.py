@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from testbed.estimation.filters import DamageEKF, DamageSizeParameters, nees
+from testbed.estimation.identifier import describe
 from testbed.estimation.identifier import family_label as _family_label
 from testbed.estimation.interface import Estimator, InputFrame
 from testbed.estimation.sixdof_filter import SixDofDamageEKF
@@ -204,6 +205,7 @@ class Record:
                 "panels": [int(i) + 1 for i in np.sort(damage.removed)],
                 "onset_s": scn.damage_onset if math.isfinite(scn.damage_onset) else None,
                 "injected": math.isfinite(scn.damage_onset),
+                "family": describe(damage, truth.aero.system.lattice),
             },
             "filters": {},
         }  # fmt: skip
@@ -274,6 +276,7 @@ class Record:
         injected = damage is not None and math.isfinite(onset)
         m["size_true_panels"] = damage.size if injected else 0
         m["top_families"] = [{"family": f, "probability": p} for f, p in est.top(5)]
+        m["calibration"] = est.calibration
         m["families"] = [_family_label(f) for f in est.families]
         m["rms_force_error_N"] = _rms_after(t, np.array(a["f"]), onset, "LDS")
         m["rms_moment_error_Nm"] = _rms_after(t, np.array(a["m"]), onset, "lmn")
