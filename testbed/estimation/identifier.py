@@ -31,6 +31,7 @@ the measured condition are the quadratic forms of the configuration
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass, replace
@@ -236,29 +237,24 @@ class LoadBank:
     """The airframe loads of every hypothesis at one condition: [F; M] (H, 6) in body axes
     about the reference point (N, N·m), the same numbers as
     :func:`~testbed.flight.airframe.airframe_loads` for each configuration (tested), by one
-    product of the stacked quadratic forms with z zᵀ."""
+    product of the stacked quadratic forms with z zᵀ. The stacked forms depend only on the
+    lattice, the profile model and the hypotheses, so a process builds them once
+    (:func:`_stacked_forms`: a campaign worker's later runs reuse them)."""
 
     def __init__(self, aero: AirframeAero, hyps: list[Hypothesis]):
         self.aero = aero
-        n = aero.system.n
-        qs, cds, cdm = [], [], []
-        for h in hyps:
-            keep = np.ones(n, dtype=bool)
-            keep[h.removed] = False
-            basis, cd_area, cd_moment = aero.configuration(keep)
-            q = np.asarray(basis.Q[0:6])
-            qs.append((q + np.swapaxes(q, 1, 2)) * 0.5)
-            cds.append(cd_area)
-            cdm.append(cd_moment)
-        nz = qs[0].shape[1]
-        iu = np.triu_indices(nz)
-        self._iu = iu
-        double = np.where(iu[0] == iu[1], 1.0, 2.0)
-        # zᵀ Q z = Σ_{i<=j} w_ij Q_ij z_i z_j with w = 1 on the diagonal, 2 off it
-        self._w = np.stack([q[:, iu[0], iu[1]] * double for q in qs])  # (H, 6, P)
-        self._w2 = self._w.reshape(len(hyps) * 6, -1)
-        self._cd_area = np.array(cds)
-        self._cd_moment = np.array(cdm)
+        key = _BankKey(aero, tuple(h.removed.tobytes() for h in hyps))
+        self._iu, self._w2, self._cd_area, self._cd_moment, self._configs = _stacked_forms(key)
+
+    def one(self, k: int, speed: float, density: float, alpha: float, beta: float,
+            rates: tuple[float, float, float],
+            deflections: dict[str, float]) -> np.ndarray:  # fmt: skip
+        """[F; M] (6,) of hypothesis k alone (the compiled kernel on its configuration)."""
+        q, cd_area, cd_moment = self._configs[k]
+        e = self.aero.control_vector(deflections)
+        out, _ = self.aero.kernel(q, cd_area, cd_moment, e, speed, density, alpha, beta, rates,
+                                  False)  # fmt: skip
+        return out
 
     def loads(self, speed: float, density: float, alpha: float, beta: float,
               rates: tuple[float, float, float],
@@ -509,10 +505,13 @@ class DamageIdentifier(Estimator):
     def model_loads(self, speed, density, alpha, beta, rates, deflections) -> np.ndarray:
         """The identified model's [force; moment] (6,) at a condition, the reference's
         corrections included."""
+        args = (speed, density, alpha, beta, rates, deflections)
+        x = self._frozen if self._frozen is not None else self.reference.x
+        corrected = self.reference.model_loads(*args, x=x)  # the clean configuration's, corrected
         k = self.answer["hypothesis"]
-        fm = self.bank.loads(speed, density, alpha, beta, rates, deflections)
-        ref = self.reference.model_loads(speed, density, alpha, beta, rates, deflections)
-        return fm[k] + ref - fm[0]
+        if k == 0:
+            return corrected
+        return corrected + self.bank.one(k, *args) - self.bank.one(0, *args)
 
     def top(self, n: int = 3) -> list[tuple[str, float]]:
         """The n most probable families with their probabilities."""
@@ -520,6 +519,54 @@ class DamageIdentifier(Estimator):
         fam_p = np.bincount(self._family_of, weights=post, minlength=len(self.families))
         best = np.argsort(fam_p)[::-1][:n]
         return [(family_label(self.families[i]), float(fam_p[i])) for i in best]
+
+
+class _BankKey:
+    """What a load bank's stacked forms depend on — the lattice (the shared system, by
+    identity), the aero method, the profile model and the hypotheses' panel sets — with the
+    airframe model that computes them."""
+
+    def __init__(self, aero: AirframeAero, removed: tuple[bytes, ...]):
+        self.aero = aero
+        # the system itself (hashed by identity): held by the key, it cannot be collected
+        # and its identity reused while cached
+        self._key = (aero.system, aero.method, repr(aero.profile), removed)
+
+    def __hash__(self) -> int:
+        return hash(self._key)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _BankKey) and other._key == self._key
+
+
+@functools.lru_cache(maxsize=4)
+def _stacked_forms(key: _BankKey) -> tuple:
+    """(upper-triangle indices, stacked weighted forms (6H, P), Σ cd A (H,), Σ cd A · arm
+    (H, 3), each configuration's (Q[0:6], Σ cd A, Σ cd A · arm)) of a bank (LoadBank)."""
+    aero = key.aero
+    n = aero.system.n
+    qs, cds, cdm, configs = [], [], [], []
+    for removed in key._key[3]:
+        keep = np.ones(n, dtype=bool)
+        keep[np.frombuffer(removed, dtype=int)] = False
+        basis, cd_area, cd_moment = aero.configuration(keep)
+        q = np.ascontiguousarray(basis.Q[0:6])
+        configs.append((q, cd_area, cd_moment))
+        qs.append((q + np.swapaxes(q, 1, 2)) * 0.5)
+        cds.append(cd_area)
+        cdm.append(cd_moment)
+    nz = qs[0].shape[1]
+    iu = np.triu_indices(nz)
+    double = np.where(iu[0] == iu[1], 1.0, 2.0)
+    # zᵀ Q z = Σ_{i<=j} w_ij Q_ij z_i z_j with w = 1 on the diagonal, 2 off it
+    w = np.stack([q[:, iu[0], iu[1]] * double for q in qs])  # (H, 6, P)
+    return (
+        iu,
+        np.ascontiguousarray(w.reshape(len(qs) * 6, -1)),
+        np.array(cds),
+        np.array(cdm),
+        configs,
+    )
 
 
 def family_label(f: tuple) -> str:
