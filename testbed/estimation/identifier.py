@@ -513,6 +513,34 @@ class DamageIdentifier(Estimator):
             return corrected
         return corrected + self.bank.one(k, *args) - self.bank.one(0, *args)
 
+    def configuration(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """The identified configuration on the filters' lattice: keep-masks of the two
+        family members around the identified size, the blend w between them (the loads are
+        linear in the configuration) and the size (panels) — what the live envelope flies
+        (docs/identification.md)."""
+        n = self.model.aero.system.n
+        k = self.answer["hypothesis"]
+        size = float(self.answer["size_panels"])
+        members = sorted((i for i, h in enumerate(self.hyps) if h.family == self.hyps[k].family),
+                         key=lambda i: self.hyps[i].size)  # fmt: skip
+        if k == 0:
+            members = [0]
+        j = members.index(k)
+        lo, hi = members[j], members[j]
+        if size > self.hyps[k].size and j + 1 < len(members):
+            hi = members[j + 1]
+        elif size < self.hyps[k].size and j > 0:
+            lo = members[j - 1]
+        a, b = self.hyps[lo].size, self.hyps[hi].size
+        w = 0.0 if b == a else (size - a) / (b - a)
+
+        def keep(i: int) -> np.ndarray:
+            mask = np.ones(n, dtype=bool)
+            mask[self.hyps[i].removed] = False
+            return mask
+
+        return keep(lo), keep(hi), min(max(w, 0.0), 1.0), size
+
     def top(self, n: int = 3) -> list[tuple[str, float]]:
         """The n most probable families with their probabilities."""
         post = self.posterior()

@@ -257,10 +257,11 @@ def _damage_label(damage: Damage, n: int) -> str:
 @dataclass
 class _FilterTrack:
     label: str
-    size: DamageSizeAirframe
+    size: DamageSizeAirframe | None  # None: an identifier, which hands its configuration
     rows: list[list] = field(default_factory=list)
     last_theta: float = math.nan
     last: EnvelopePoints | None = None
+    last_key: tuple | None = None
 
 
 def _max_finite(values: pd.Series) -> float:
@@ -317,25 +318,40 @@ class LiveEnvelope:
             label, DamageSizeAirframe(self.aero, self.damage, grouped)
         )
 
+    def add_identifier(self, label: str) -> None:
+        """Track an identifier (F4), which hands its identified configuration at each
+        refresh: two keep-masks and the blend between them (docs/identification.md)."""
+        self.tracks[label] = _FilterTrack(label, None)
+
     def due(self, t: float) -> bool:
         return bool(self.tracks) and t >= self.next_t - 1e-9
 
-    def refresh(self, t: float, thetas: dict[str, float], damaged_now: bool) -> dict[str, list]:
-        """One refresh at time t: each tracked filter's envelope at its θ (panels); returns
-        label → row (COLUMNS)."""
+    def refresh(self, t: float, thetas: dict[str, float | tuple], damaged_now: bool,
+                ) -> dict[str, list]:  # fmt: skip
+        """One refresh at time t: each tracked filter's envelope at its θ (panels) — or,
+        for an identifier, at its configuration (keep-mask a, keep-mask b, blend w, size in
+        panels) —; returns label → row (COLUMNS)."""
         import time  # noqa: PLC0415
 
         self.next_t = t + self.spec.every
         true = self.true_points["damaged" if damaged_now else "undamaged"].as_dict()
         out = {}
-        for label, theta in thetas.items():
+        for label, value in thetas.items():
             tr = self.tracks[label]
             w0 = time.perf_counter()
-            if tr.last is None or abs(theta - tr.last_theta) > LIVE_THETA_TOL:
-                d = tr.size.damage
-                n0, n1, w = d.interpolation(theta, tr.size.grouped)
-                tr.last = self._points(self._model(tr.size.keep(n0), (tr.size.keep(n1), w)))
-                tr.last_theta = theta
+            if tr.size is None:  # an identifier: its configuration, recomputed when it moves
+                keep_a, keep_b, w, theta = value
+                key = (keep_a.tobytes(), keep_b.tobytes(), round(w, 3))
+                if tr.last is None or key != tr.last_key:
+                    tr.last = self._points(self._model(keep_a, (keep_b, w)))
+                    tr.last_key = key
+            else:
+                theta = value
+                if tr.last is None or abs(theta - tr.last_theta) > LIVE_THETA_TOL:
+                    d = tr.size.damage
+                    n0, n1, w = d.interpolation(theta, tr.size.grouped)
+                    tr.last = self._points(self._model(tr.size.keep(n0), (tr.size.keep(n1), w)))
+                    tr.last_theta = theta
             pts = tr.last.as_dict()
             row = [t, theta, 1000.0 * (time.perf_counter() - w0),
                    *[pts[k] for k in POINT_KEYS], *[true[k] for k in POINT_KEYS]]  # fmt: skip

@@ -339,7 +339,9 @@ def _run(
     summary.update(truth.summary(truth_table))
     if live is not None:
         onset = scn.damage_onset
-        tc = {k: (None if (v := summary["filters"].get(k, {}).get("t_converge_s")) is None
+        # the errors count from convergence + 5 s; an identifier's from the onset + 5 s
+        tc = {k: (onset if "identified" in summary["filters"].get(k, {}) else None
+                  if (v := summary["filters"].get(k, {}).get("t_converge_s")) is None
                   else onset + v) for k in live.tracks}  # fmt: skip
         summary["envelope"] = live.summary(tc)
     summary["wall_s"] = time.perf_counter() - wall0
@@ -438,20 +440,25 @@ def _live_envelope(scn: Scenario, truth: Truth) -> LiveEnvelope | None:
     """The run's live envelope (docs/envelope.md, "Live"): six-DOF truth with a damage,
     ``[envelope] live`` on and at least one damage-size filter (F2, F3)."""
     sized = [f for f in scn.filters if f.sized]
-    if scn.sixdof is None or not scn.envelope.live or truth.aero.damage is None or not sized:
+    identifiers = [f for f in scn.filters if not f.needs_location]
+    if (scn.sixdof is None or not scn.envelope.live or truth.aero.damage is None
+            or not (sized or identifiers)):  # fmt: skip
         return None
     live = LiveEnvelope(scn, truth.filter_aero, truth.aero.damage, truth.ac.aero,
                         truth.ac.keep_damaged, truth.speed0)  # fmt: skip
     for f in sized:
         # F3 interpolates between whole groups by default, F2 per panel (docs/damage.md)
         live.add_filter(f.label, f.grouped)
+    for f in identifiers:  # F4: its identified configuration (docs/identification.md)
+        live.add_identifier(f.label)
     return live
 
 
 def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth,
                       tables: _Tables, writers: dict) -> None:  # fmt: skip
     """One live-envelope refresh, its rows recorded (tables ``envelope/<label>``)."""
-    thetas = {f.label: float(f.theta) for f in everyone if f.label in live.tracks}
+    thetas = {f.label: (f.configuration() if hasattr(f, "configuration") else float(f.theta))
+              for f in everyone if f.label in live.tracks}  # fmt: skip
     if not thetas:
         return
     rows = live.refresh(t, thetas, truth.aero.at(t) is truth.aero.damaged)
