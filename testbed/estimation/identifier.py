@@ -173,6 +173,9 @@ def hypotheses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesi
                         removed = hole.resolve(lattice).removed
                     except DamageError:
                         continue
+                    if np.isin(removed, grid[-1]).any():
+                        continue  # a hole through the tip strip is a notched tip loss
+
                     i = int(round(c - 1.0)) if c == int(c) else int(c) - 1
                     s_mid = 0.5 * (cells[i, 0, 0] + cells[i, 0, 1])
                     if c != int(c):  # between strips i and i + 1: on their shared edge
@@ -486,7 +489,9 @@ class DamageIdentifier(Estimator):
                 step = (sizes[j + 1] - sizes[j - 1]) / 2.0
                 size = float(sizes[j] + max(-0.5, min(0.5, shift)) * step)
         answer = self._answer_of(k, float(fam_p[f]), size)
-        if answer["key"] != self.answer["key"]:
+        # "since" follows what was identified — kind, surface, side —; a hole's station may
+        # still move between neighbouring centres as the evidence sharpens
+        if answer["key"][:3] != self.answer["key"][:3]:
             self.identified_since = t
         self.answer = answer
 

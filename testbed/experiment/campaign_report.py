@@ -238,7 +238,11 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
     grid_keys = [k for k in varied if k != "scenario" and k in info["settings"].get("grid", {})]
     within = f"within_1_panel_by_{info['within_s']:g}s"
     with_theta = [r for r in rows if within in r]
-    if len(grid_keys) == 2 and with_theta:
+    # a heat map over two scalar grid keys (a table-valued grid, e.g. whole [damage]
+    # tables, comes back from the parquet as merged structs: no axis to draw)
+    scalar = all(not isinstance(v, dict) for k in grid_keys
+                 for v in info["settings"]["grid"][k])  # fmt: skip
+    if len(grid_keys) == 2 and with_theta and scalar:
         label = with_theta[0]["filter"]
         kx, ky = grid_keys
         xs = list(info["settings"]["grid"][kx])

@@ -137,8 +137,8 @@ def identification_lines(summary: dict[str, dict]) -> list[str]:
             lines.append(f"Undamaged runs with a false identification: {f['false']}/{f['runs']} "
                          f"(Wilson 95 % {f['ci95'][0]:.1%}..{f['ci95'][1]:.1%}).")  # fmt: skip
         cols = ["true family", "runs", "identified", "rate", "95 % interval",
-                "t isolate median s", "|size error| median",
-                "|station error| median m"]  # fmt: skip
+                "t isolate median s", "size error median (abs)",
+                "station error median (abs) m"]  # fmt: skip
         lines += ["", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
         for fam, b in s["by_family"].items():
             cells = [fam, str(b["runs"]), str(b["success"]), f"{b['rate']:.0%}",
