@@ -143,6 +143,24 @@ def test_turn_start_stays_steady_with_the_heading_turning(aero):
     assert (s.psi - s0.psi) / s.t == pytest.approx(tr.turn_rate, rel=1e-4)
 
 
+@pytest.mark.parametrize(("psi0", "bank"), [(2 * math.pi - 0.03, BANK), (0.03, -BANK)],
+                         ids=["right-through-north", "left-through-north"])  # fmt: skip
+def test_heading_and_course_stay_continuous_through_north(aero, psi0, bank):
+    # JSBSim keeps ψ and χ in 0..2π; the host's are continuous, so a turn through north
+    # (0.087 rad in 2 s at 0.0437 rad/s) reads as the turn, not as a jump of 2π
+    ac = aircraft(aero)
+    tr = ac.trim(SPEED, ALTITUDE, heading=psi0, bank=bank)
+    s0 = ac.start_from(tr)
+    chi0 = s0.chi
+    for _ in range(240):
+        s = ac.host.step(ac.loads)
+    raw = ac.host.get("psi")
+    assert abs(math.remainder(raw - s.psi, 2 * math.pi)) < 1e-12  # the same direction
+    assert abs(raw - s.psi) == pytest.approx(2 * math.pi, abs=1e-9)  # JSBSim wrapped
+    assert (s.psi - s0.psi) / s.t == pytest.approx(tr.turn_rate, rel=1e-4)
+    assert (s.chi - chi0) / s.t == pytest.approx(tr.turn_rate, rel=2e-2)
+
+
 def test_left_and_right_turns_mirror_for_the_undamaged_aircraft(aero):
     ac = aircraft(aero)
     # flying east on the equator the Earth's rotation is normal to the plane of symmetry

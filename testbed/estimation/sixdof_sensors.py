@@ -6,7 +6,9 @@ Channels (SI, body axes x forward, y right, z down; :data:`CHANNELS`):
 * IMU at the CG: specific force ``ax, ay, az`` (m/s², the non-gravitational force over the
   mass — what an accelerometer reads) and body rates ``p, q, r`` (rad/s);
 * air data: true airspeed ``V`` (m/s), ``alpha``, ``beta`` (rad, airmass-relative);
-* attitude ``phi, theta, psi`` (rad);
+* attitude ``phi, theta, psi`` (rad; ``psi`` is the truth's continuous heading — it does
+  not jump by 2π at north, so its lag and scale-factor error act on the turn, not on the
+  jump — a compass reading is it modulo 2π);
 * GPS ``north, east`` (m from the start) and ``h_gps`` (m), barometric ``h_baro`` (m);
 * surface positions ``elevator, aileron, rudder`` (rad) and the engines' ``thrust`` (N,
   from the engine model, as an FADEC estimates it).

@@ -133,14 +133,14 @@ class HostState:
     beta: float
     phi: float
     theta: float
-    psi: float
+    psi: float  # heading, continuous (:meth:`JSBSimHost.read`): no jump at north
     rates: Vector3  # p, q, r (inertial: body relative to the Earth, what a gyro sees)
     aero_rates: Vector3  # p, q, r relative to the airmass (minus the rotary turbulence)
     velocity_body: Vector3  # u, v, w (relative to the Earth)
     accel_body: Vector3  # udot, vdot, wdot (body-frame derivative of the body velocity)
     specific_force: Vector3  # non-gravitational force / mass at the CG, body axes, m/s²
     gamma: float
-    chi: float
+    chi: float  # course over the ground, continuous like psi
     north: float
     east: float
     altitude: float
@@ -205,6 +205,14 @@ def actuator_travel(root: ET.Element, path: str | Path) -> dict[str, tuple[float
             raise HostError(f"{path}: {name}'s <clipto> needs numeric <min> and <max>") from None
         out[name[len("fcs/") : -len("-pos-rad")]] = (lo, hi)
     return out
+
+
+def _continuous(angle: float, previous: float | None) -> float:
+    """``angle`` (rad) plus the multiple of 2π that brings it nearest ``previous`` (None:
+    ``angle`` itself)."""
+    if previous is None:
+        return angle
+    return previous + math.remainder(angle - previous, 2.0 * math.pi)
 
 
 def body_to_ned(phi: float, theta: float, psi: float) -> tuple[Vector3, Vector3, Vector3]:
@@ -279,6 +287,7 @@ class JSBSimHost:
         self.path = path
         self._lost_nodes: list | None = None  # point mass 0, resolved on first use
         self.turbulence = TurbulenceSpec()
+        self._heading: tuple[float | None, float | None] = (None, None)  # last ψ, χ read
 
     # -- mass properties ---------------------------------------------------------------
     def set_lost_mass(self, mass: float, location: np.ndarray) -> None:
@@ -388,8 +397,14 @@ class JSBSimHost:
         self.turbulence = spec
 
     def read(self) -> HostState:
+        """The state now (:class:`HostState`). The heading ψ and the course χ, which JSBSim
+        keeps in 0..2π (a jump of 2π at north), are continuous: the first reading after
+        :meth:`run_ic` is JSBSim's, each later one the JSBSim value plus the multiple of 2π
+        nearest the previous reading — so heading differences and rates are the turn's."""
         g = self.get
         mass = g("mass")
+        psi, chi = _continuous(g("psi"), self._heading[0]), _continuous(g("chi"), self._heading[1])
+        self._heading = (psi, chi)
         return HostState(
             t=g("t"),
             speed=g("vt") * FT,
@@ -397,14 +412,14 @@ class JSBSimHost:
             beta=g("beta"),
             phi=g("phi"),
             theta=g("theta"),
-            psi=g("psi"),
+            psi=psi,
             rates=(g("p"), g("q"), g("r")),
             aero_rates=(g("p_aero"), g("q_aero"), g("r_aero")),
             velocity_body=(g("u") * FT, g("v") * FT, g("w") * FT),
             accel_body=(g("udot") * FT, g("vdot") * FT, g("wdot") * FT),
             specific_force=self._specific_force(mass),
             gamma=g("gamma"),
-            chi=g("chi"),
+            chi=chi,
             north=g("north") * FT,
             east=g("east") * FT,
             altitude=g("h") * FT,
@@ -476,6 +491,7 @@ class JSBSimHost:
             r["turb_severity"].set_double_value(saved[1])
         if not ok:
             raise HostError("JSBSim run_ic failed")
+        self._heading = (None, None)  # a new initial condition: JSBSim's heading as it is
 
     def _frozen_runs(self, passes: int = 1, fcs: bool = True) -> None:
         """``passes`` runs at the current state: integration suspended (dt = 0), FGWinds
