@@ -274,7 +274,7 @@ def camber_from_coordinates(
     ``counter_clockwise_first`` reverses a clockwise contour first, as AVL's READBL does for
     a file (AVL's inline AIRFOIL takes the points as given)."""
     xb, yb = list(map(float, xb)), list(map(float, yb))
-    _check_contour(xb, yb, source)
+    check_contour(xb, yb, source)
     if counter_clockwise_first:
         xb, yb = counter_clockwise(xb, yb)
     xc, yc, _ = getcam(xb, yb, normalise=True)
@@ -282,6 +282,9 @@ def camber_from_coordinates(
     xf = x1 + (x2 - x1) * np.arange(N_TABLE) / (N_TABLE - 1)
     xa = xc_a[0] + xf * (xc_a[-1] - xc_a[0])
     slope = akima(xc_a, yc_a, xa)[1]
+    if not np.isfinite(slope).all():  # the checks above leave no known case; never silent
+        raise GeometryError("contour: its camber line could not be built (the spline's "
+                            "leading edge or surfaces not found)", source or None)  # fmt: skip
     contour = (tuple(xb), tuple(yb))
     return CamberTable(tuple(_normalised(xa)), tuple(slope), source, contour, (x1, x2))
 
@@ -290,11 +293,12 @@ def read_airfoil_file(path: Path) -> tuple[list[float], list[float]]:
     """Coordinates of an airfoil file as AVL's READBL reads it: an optional name line (any
     character other than digits, signs, points, commas, blanks and exponent letters), then
     x y pairs (further numbers on a line ignored); ``999 999`` ends the element. Refused with
-    the file and line: a second element, a Lednicer file (counts line first), fewer than
-    4 points, a non-numeric line."""
+    the file and line: a second element, a Lednicer file (counts line first), a non-numeric
+    line, and points that are not a contour (:func:`check_contour`)."""
     text = read_text(path, GeometryError)
     xs: list[float] = []
     ys: list[float] = []
+    lines: list[int] = []  # each point's line
     first_data = True  # the line after a name line may be an ISES domain line
     named = False
     ended_at = None
@@ -342,12 +346,8 @@ def read_airfoil_file(path: Path) -> tuple[list[float], list[float]]:
         first_data = False
         xs.append(vals[0])
         ys.append(vals[1])
-    if len(xs) < 4:
-        raise GeometryError(
-            f"{len(xs)} airfoil point(s): expected at least 4 (x y pairs round the contour)",
-            path,
-            None,
-        )
+        lines.append(number)
+    check_contour(xs, ys, path, lines)
     return xs, ys
 
 
@@ -357,13 +357,139 @@ def airfoil_file_table(path: Path, x1: float = 0.0, x2: float = 1.0) -> CamberTa
     return camber_from_coordinates(xs, ys, x1, x2, str(path))
 
 
-def _check_contour(xs: list[float], ys: list[float], where: str) -> None:
-    """Contours AVL's spline cannot take (it stops on them): fewer than 4 points, a
-    repeated first or last point, no chordwise extent."""
-    if len(xs) < 4:
-        raise GeometryError(f"airfoil {where}: {len(xs)} point(s), expected at least 4")
+MAX_POINTS = 10_000  # a contour's points (AVL's own buffers hold far fewer)
+MAX_COORDINATE = 1e6  # |x|, |y| of a contour point (chord units or metres)
+MIN_EXTENT = 1e-6  # the contour's chordwise extent, in its own units
+END_FRACTION = 0.9  # the first and last points lie in the aft tenth of the extent
+REVERSAL_FRACTION = 0.05  # x turning back by less than this part of the extent is noise
+TOUCH_TOLERANCE = 1e-12  # |cross product| / extent² below which points are collinear
+
+
+def check_contour(
+    xs: list[float], ys: list[float], source: str | Path, lines: list[int] | None = None
+) -> None:
+    """GeometryError, naming ``source`` and the line of the point at fault (``lines[k]``:
+    point k's line, None when the points were not read from lines), for a point list that
+    is not a contour AVL's spline and GETCAM can take:
+
+    * fewer than 4 points, a coordinate beyond ±1e6, a chordwise extent below 1e-6;
+    * the first or last point repeated (SEGSPL stops on it), a point three times in a row,
+      or a stretch between corners (a doubled point is AVL's corner) of fewer than 3
+      points (its spline has no curvature, and LEFIND divides by it);
+    * ends that are not at the trailing edge — the contour runs from the trailing edge (the
+      aftmost points) round the leading edge and back, and AVL takes the mid-point of the
+      first and last points as the trailing edge (a contour started at the leading edge
+      would be flown with a chord and a camber line that are not the airfoil's);
+    * x turning back other than once (at the leading edge), or two segments that cross (a
+      scrambled, self-intersecting or twice-wound contour)."""
+    where = str(source) or None
+
+    def fail(message: str, k: int | None = None) -> GeometryError:
+        line = lines[k] if lines is not None and k is not None else None
+        return GeometryError(f"contour: {message}", where, line)
+
+    def at(k: int) -> str:
+        return f"line {lines[k]}" if lines is not None else f"point {k + 1}"
+
+    n = len(xs)
+    if n < 4:
+        raise fail(f"{n} point(s): expected at least 4 (x y pairs round the contour)")
+    if n > MAX_POINTS:
+        raise fail(f"{n} points: expected at most {MAX_POINTS} (an airfoil or body contour)")
+    for k, (x, y) in enumerate(zip(xs, ys, strict=True)):
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise fail(f"point ({x:g}, {y:g}) is not finite", k)
+        if max(abs(x), abs(y)) > MAX_COORDINATE:
+            raise fail(f"point ({x:g}, {y:g}): expected coordinates within ±{MAX_COORDINATE:g}", k)
     if (xs[0], ys[0]) == (xs[1], ys[1]) or (xs[-1], ys[-1]) == (xs[-2], ys[-2]):
-        raise GeometryError(f"airfoil {where}: the first or last point is repeated (AVL's "
-                            "spline stops on it)")  # fmt: skip
-    if max(xs) - min(xs) <= 0.0:
-        raise GeometryError(f"airfoil {where}: the points have no chordwise extent")
+        k = 1 if (xs[0], ys[0]) == (xs[1], ys[1]) else n - 1
+        raise fail("the first or last point is repeated (AVL's spline stops on it)", k)
+    extent = max(xs) - min(xs)
+    if not extent >= MIN_EXTENT:
+        raise fail(f"the points have no chordwise extent (x from {min(xs):g} to {max(xs):g}; "
+                   f"expected at least {MIN_EXTENT:g})")  # fmt: skip
+    # corners (doubled points) split the contour into stretches, each splined on its own
+    start = 0
+    for k in range(1, n + 1):
+        if k < n and (xs[k], ys[k]) != (xs[k - 1], ys[k - 1]):
+            continue
+        if k < n - 1 and (xs[k + 1], ys[k + 1]) == (xs[k], ys[k]):
+            raise fail(f"the point ({xs[k]:g}, {ys[k]:g}) is written three times in a row "
+                       f"({at(k - 1)} on): once, or twice for a corner", k + 1)  # fmt: skip
+        if k - start < 3:
+            raise fail(f"{k - start} point(s) from {at(start)} to {at(k - 1)} between corners "
+                       "(a doubled point is a corner of AVL's spline): expected at least 3 "
+                       "in each stretch", k - 1)  # fmt: skip
+        start = k
+    aft = min(xs) + END_FRACTION * extent
+    if xs[0] < aft or xs[-1] < aft:
+        k = 0 if xs[0] < aft else n - 1
+        raise fail(f"the contour starts at x = {xs[0]:g} ({at(0)}) and ends at x = "
+                   f"{xs[-1]:g} ({at(n - 1)}), the points spanning x = {min(xs):g}.."
+                   f"{max(xs):g}: expected both ends at the trailing edge (the aft end) — "
+                   "the points run from the trailing edge round the leading edge and "
+                   "back", k)  # fmt: skip
+    turns = _x_turns(xs, REVERSAL_FRACTION * extent)
+    if len(turns) != 1:
+        k = turns[1] if len(turns) > 1 else 0
+        shown = ", ".join(at(t) for t in turns[:3]) + ", …" * (len(turns) > 3)
+        raise fail(f"x turns back {len(turns)} time(s) (at {shown}): expected once, at "
+                   "the leading edge — the points go forward from the trailing edge over one "
+                   "surface and back over the other", k)  # fmt: skip
+    crossing = _first_crossing(np.asarray(xs), np.asarray(ys), TOUCH_TOLERANCE * extent**2)
+    if crossing is not None:
+        i, j = crossing
+        raise fail(f"the segment {at(i)}–{at(i + 1)} crosses the segment {at(j)}–"
+                   f"{at(j + 1)}: the points do not go round the contour in order", j)  # fmt: skip
+
+
+def _x_turns(xs: list[float], hysteresis: float) -> list[int]:
+    """Indices of the points where x turns back: the extreme of x on a run, once x has come
+    back from it by more than ``hysteresis`` (smaller wiggles are not turns)."""
+    turns: list[int] = []
+    going = 0  # +1 aft, −1 forward, 0 until x has left the first point by the hysteresis
+    ext, k_ext = xs[0], 0  # the run's extreme so far and its index
+    for k, x in enumerate(xs):
+        if going == 0:
+            if abs(x - xs[0]) > hysteresis:
+                going, ext, k_ext = (1 if x > xs[0] else -1), x, k
+        elif (x - ext) * going > 0:
+            ext, k_ext = x, k
+        elif abs(x - ext) > hysteresis:
+            turns.append(k_ext)
+            going, ext, k_ext = -going, x, k
+    return turns
+
+
+def _first_crossing(
+    x: np.ndarray, y: np.ndarray, tol: float, block: int = 64
+) -> tuple[int, int] | None:
+    """(i, j), i < j, of the crossing pair of segments (k: points k, k+1) with the smallest
+    j, then i — a strict crossing: touching at an end (adjacent segments, a closed trailing
+    edge, a corner) is not one, nor a point within ``tol`` (a cross product, the square of a
+    length) of the other segment's line; None if no two cross. Blocks of ``block`` segments against
+    all the others keep the memory at block × n."""
+    ax, ay, bx, by = x[:-1], y[:-1], x[1:], y[1:]
+    m = ax.size
+    best: tuple[int, int] | None = None
+
+    def side(px, py, qx, qy, rx, ry):  # noqa: ANN001, ANN202 — r's side of the line p→q
+        c = (qx - px) * (ry - py) - (qy - py) * (rx - px)
+        return np.where(np.abs(c) <= tol, 0.0, np.sign(c))
+
+    for lo in range(0, m, block):
+        i = slice(lo, min(lo + block, m))
+        pa, pb = (ax[i, None], ay[i, None]), (bx[i, None], by[i, None])
+        qa, qb = (ax[None, :], ay[None, :]), (bx[None, :], by[None, :])
+        cross = (side(*pa, *pb, *qa) * side(*pa, *pb, *qb) < 0) & (
+            side(*qa, *qb, *pa) * side(*qa, *qb, *pb) < 0
+        )
+        rows = np.arange(lo, min(lo + block, m))[:, None]
+        cross &= np.arange(m)[None, :] >= rows + 2  # each pair once; neighbours share a point
+        hits = np.argwhere(cross)
+        if len(hits):
+            k = hits[np.lexsort((hits[:, 0], hits[:, 1]))[0]]
+            cand = (int(k[0]) + lo, int(k[1]))
+            if best is None or (cand[1], cand[0]) < (best[1], best[0]):
+                best = cand
+    return best

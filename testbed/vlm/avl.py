@@ -23,8 +23,10 @@ deck's folder.
 Refused with an error naming the file and line, never silently defaulted (where AVL goes
 on, with a note or without): a missing airfoil or body file (AVL: a flat plate, no body),
 BSEC (read and never used by AVL 3.40), ANGLE in a body (no effect in AVL), a body without
-BFILE, YDUPLICATE 0.0 with iYsym ≠ 0 (AVL stops), a deck without surfaces, and any word AVL
-does not know (AVL skips the line).
+BFILE, YDUPLICATE 0.0 with iYsym ≠ 0 (AVL stops), a deck without surfaces, any word AVL
+does not know (AVL skips the line), airfoil and body points that are not a contour
+(testbed.vlm.airfoil.check_contour: repeated or scrambled points, ends away from the
+trailing edge) and CDCL values beyond a section's (|CL| > 10, CD > 2).
 """
 
 from __future__ import annotations
@@ -33,15 +35,19 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from testbed.common.errors import GeometryError
 from testbed.common.textfile import read_text
 from testbed.vlm.airfoil import (
     CamberTable,
     airfoil_file_table,
     camber_from_coordinates,
+    check_contour,
     counter_clockwise,
     read_airfoil_file,
 )
+from testbed.vlm.body import body_nodes
 from testbed.vlm.geometry import (
     Body,
     ControlDef,
@@ -123,6 +129,10 @@ def read_avl(path: str | Path) -> Geometry:
         if text:
             lines.append(_Line(i, text))
     return _Parser(path, lines).parse()
+
+
+MAX_POLAR_CL = 10.0  # |CL| of a CDCL point: beyond any section's lift
+MAX_POLAR_CD = 2.0  # CD of a CDCL point: a flat plate normal to the flow
 
 
 class _Parser:
@@ -423,14 +433,12 @@ class _Parser:
                 break
             self.pos += 1
             if kw in ("YDUPLICATE", "SCALE", "TRANSLATE"):
-                name, value = self.transform(kw)
-                d[name] = value
+                key, value = self.transform(kw)
+                d[key] = value
             elif kw == "BFILE":
                 self._chord_range(ln)  # AVL reads an x/c range here and does not use it
                 path, _ = self._named_file(ln, "BFILE", "body")
-                xs, ys = read_airfoil_file(path)
-                if len(xs) <= 2:
-                    raise GeometryError("body shape: expected more than 2 points", path)
+                xs, ys = read_airfoil_file(path)  # a contour (checked), named by its line
                 contour = counter_clockwise(xs, ys)
                 source = str(path)
             elif kw == "ANGLE":
@@ -442,8 +450,14 @@ class _Parser:
         if contour is None:
             raise self.error(f"body {name!r} has no BFILE: AVL needs its shape file (it "
                              "drops the body otherwise)", head.number)  # fmt: skip
-        return Body(name, (tuple(contour[0]), tuple(contour[1])), n_nodes, vals[1],
+        body = Body(name, (tuple(contour[0]), tuple(contour[1])), n_nodes, vals[1],
                     d["scale"], d["translate"], d["ydup"], source, head.number)  # fmt: skip
+        nodes, radii = body_nodes(body)
+        if not (np.isfinite(nodes).all() and np.isfinite(radii).all()):
+            raise self.error(f"body {name!r}: its axis and radii could not be built from "
+                             f"{source} (the spline's nose or surfaces not found)",
+                             head.number)  # fmt: skip
+        return body
 
     def _named_file(self, head: _Line, keyword: str, what: str) -> tuple[Path, _Line]:
         """The file named on the line after ``keyword`` (quoted if it has blanks), resolved
@@ -481,6 +495,7 @@ class _Parser:
         x1, x2 = self._chord_range(head)
         xs: list[float] = []
         ys: list[float] = []
+        numbers: list[int] = []
         while self.pos < len(self.lines):
             parts = self.lines[self.pos].text.replace(",", " ").split()
             try:
@@ -491,7 +506,12 @@ class _Parser:
                 raise self.error("AIRFOIL: non-finite coordinate", self.lines[self.pos].number)
             xs.append(x)
             ys.append(y)
+            numbers.append(self.lines[self.pos].number)
             self.pos += 1
+        if len(xs) < 4:
+            raise self.error(f"AIRFOIL: {len(xs)} coordinate line(s) after the keyword, "
+                             "expected at least 4 (x y per line)", head.number)  # fmt: skip
+        check_contour(xs, ys, self.path, numbers)  # names the deck's line of the fault
         try:
             return camber_from_coordinates(xs, ys, x1, x2, f"AIRFOIL at line {head.number}",
                                            counter_clockwise_first=False)  # fmt: skip
@@ -511,6 +531,11 @@ class _Parser:
                              "points)", line)  # fmt: skip
         if min(d1, d2, d3) < 0.0:
             raise self.error("CDCL: a negative CD", line)
+        if max(abs(c1), abs(c3)) > MAX_POLAR_CL or max(d1, d2, d3) > MAX_POLAR_CD:
+            raise self.error(f"CDCL {c1:g} {d1:g} {c2:g} {d2:g} {c3:g} {d3:g}: expected "
+                             f"|CL| <= {MAX_POLAR_CL:g} and CD <= {MAX_POLAR_CD:g} (a "
+                             "section's lift and profile-drag coefficients; a flat plate "
+                             "across the flow has CD ≈ 2)", line)  # fmt: skip
         return (c1, d1, c2, d2, c3, d3)
 
     def design(self) -> tuple[str, float]:
