@@ -20,6 +20,7 @@ from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import dumps
 from testbed.common.limits import MAX_SEED
 from testbed.common.resources import scenario_dir
+from testbed.common.textfile import check_writable
 from testbed.damage.descriptions import PanelSet, parse_hole_option, parse_tip_option
 from testbed.damage.methods import METHODS
 from testbed.damage.panelset import parse_panel_list
@@ -231,6 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--scheduler", metavar="ADDRESS",
                    help="an existing Dask scheduler, e.g. tcp://host:8786")  # fmt: skip
     k.add_argument("--keep-logs", action="store_true", help="keep each run's logs")
+    k.add_argument("--force", action="store_true",
+                   help="use a results folder that holds files no campaign wrote")  # fmt: skip
     k.add_argument("--quiet", action="store_true", help="no progress bar")
 
     kr = sub.add_parser("campaign-report", help="a campaign folder's report and plots")
@@ -479,13 +482,21 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
-    from testbed.experiment.campaign import load_campaign, run_campaign
+    from testbed.experiment.campaign import (
+        CampaignStore,
+        check_scheduler_address,
+        load_campaign,
+        run_campaign,
+    )
     from testbed.experiment.campaign_report import write_report
 
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)
     if args.workers is not None and args.scheduler:
         raise InputError("--workers and --scheduler: give one (the scheduler has its workers)")
     campaign = load_campaign(args.campaign)
     out = Path(args.out) if args.out else Path("campaigns") / Path(args.campaign).stem
+    CampaignStore(out).check_folder(args.force)  # before any cluster starts
     progress = not args.quiet and sys.stderr.isatty()
 
     def started(link: str | None) -> None:
@@ -496,7 +507,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
     outcome = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler,
                            keep_logs=args.keep_logs, progress=progress,
-                           on_start=started)  # fmt: skip
+                           on_start=started, force=args.force)  # fmt: skip
     done = outcome.skipped + outcome.ran
     report = write_report(out) if done else "no report (no run finished)"
     print(f"{outcome.total} runs: {outcome.skipped} already done, {outcome.ran} run now "
@@ -513,11 +524,16 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 def cmd_campaign_report(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from testbed.experiment.campaign import CampaignStore
+    from testbed.experiment.campaign import CampaignStore, read_campaign_info
     from testbed.experiment.campaign_report import write_report
 
     folder = Path(args.folder)
-    if (folder / "campaign.json").is_file() and (folder / "rows").is_dir():
+    if not folder.is_dir():
+        raise InputError(f"{folder}: not a folder (expected a campaign's results folder)")
+    if not (folder / "campaign.json").is_file():
+        raise InputError(f"{folder}: no campaign.json (not a campaign folder)")
+    read_campaign_info(folder)  # a foreign campaign.json: nothing is written
+    if (folder / "rows").is_dir():
         CampaignStore(folder).gather()  # the rows as they are now (a killed campaign's too)
     if not (folder / "results.parquet").is_file():
         raise InputError(f"{folder}: no results.parquet (not a campaign folder)")
@@ -545,6 +561,8 @@ def cmd_envelope(args: argparse.Namespace) -> int:
         if plot is not None and (plot.is_dir() or plot.suffix.lower() not in
                                  (".png", ".pdf", ".svg")):  # fmt: skip
             raise InputError(f"--plot {args.plot}: expected a .png, .pdf or .svg file name")
+        if plot is not None:
+            check_writable(plot, "--plot")  # before the envelope is computed
     if _is_scenario(args.source):
         scn = load_scenario(args.source)
         if scn.sixdof is None:
@@ -659,15 +677,14 @@ def cmd_write_avl(args: argparse.Namespace) -> int:
     from testbed.vlm.lattice import build_lattice
 
     out = Path(args.out)
-    if out.exists() and not args.force:
-        raise InputError(f"--out {out}: the file exists (--force overwrites it)")
+    check_writable(out, "--out")
     geom = _geometry(args)
     lattice = build_lattice(geom)
     damage = _damage(args, lattice)
     if damage is not None:  # whole strips only: truncated and split surfaces
         geom = damaged_geometry(geom, lattice, damage.resolve(lattice).removed)
     try:
-        write_avl(geom, out)
+        write_avl(geom, out, overwrite=args.force)
     except OSError as exc:
         raise InputError(f"--out {out}: cannot write ({exc.strerror})") from None
     print(out)

@@ -1,9 +1,12 @@
 """Reading input text files people write: UTF-8 (a byte-order mark is accepted and
 dropped), any line ending; undecodable bytes and file-system problems become an error that
-names the file and the line, never a traceback."""
+names the file and the line, never a traceback. And checking, before any work, that an
+output file can be written."""
 
 from __future__ import annotations
 
+import os
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -31,3 +34,26 @@ def read_text(path: str | Path, error: Callable[..., Exception] = InputError) ->
         line = data.count(b"\n", 0, exc.start) + 1
         raise error(f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start} "
                     "(save the file as UTF-8)", path, line) from None  # fmt: skip
+
+
+def check_writable(path: str | Path, option: str) -> None:
+    """InputError naming ``option`` (e.g. ``--plot``) unless a file can be written at
+    ``path``: not a folder, its folder there, and a file there or beside it openable for
+    writing (nothing is changed) — so that a command finds out before it computes what it
+    would write."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise InputError(f"{option} {path}: cannot write: is a folder, expected a file name")
+    if not parent.is_dir():
+        raise InputError(f"{option} {path}: cannot write: the folder {parent} does not exist")
+    try:
+        if path.exists():
+            with open(path, "ab"):  # opened for appending, nothing written: unchanged
+                pass
+        else:  # a trial file beside it, removed at once (permissions alone can mislead)
+            fd, trial = tempfile.mkstemp(prefix=f".{path.name}.", dir=parent)
+            os.close(fd)
+            os.unlink(trial)
+    except OSError as exc:
+        raise InputError(f"{option} {path}: cannot write ({exc.strerror or exc})") from None

@@ -18,24 +18,32 @@ import hashlib
 import itertools
 import json
 import math
+import numbers
 import os
 import re
 import signal
 import socket
 import threading
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
+from testbed.common.jsonio import write_json
+from testbed.common.textfile import read_text
 from testbed.common.tomlsource import TomlSource
-from testbed.experiment.scenario import read_scenario, scenario_path
+from testbed.experiment.scenario import Scenario, read_scenario, scenario_path
 
 _TOP = {"scenario", "seeds", "filters", "overrides", "grid", "random", "report"}
 _DISTRIBUTIONS = {"uniform", "choice", "normal"}
 MAX_RUNS = 1_000_000
+# distinct resolved scenarios (scenario × grid point × draw): each is read and its damage
+# resolved on its lattice before anything runs (about 3 ms each)
+MAX_CASES = 100_000
+CONNECT_TIMEOUT_S = 10.0  # an existing scheduler that does not answer within this
 GATHER_EVERY_S = 30.0  # results.parquet rewritten this often while a campaign runs
 
 
@@ -125,13 +133,18 @@ def load_campaign(path: str | Path) -> Campaign:
     if not names or not all(isinstance(n, str) and n for n in names):
         raise src.fail("scenario: expected a name or path, or a list of them", "scenario")
     base = Path(path).parent
-    files = []
+    files: list[Path] = []
     for n in names:
         cand = base / n
         try:
-            files.append(cand if cand.is_file() else scenario_path(n))
+            file = cand if cand.is_file() else scenario_path(n)
         except InputError as exc:
             raise src.fail(exc.reason, "scenario") from None
+        twin = next((names[k] for k, f in enumerate(files) if f.resolve() == file.resolve()), None)
+        if twin is not None:  # the same runs twice, as a repeated seed would be
+            raise src.fail(f"scenario: {n!r} is listed twice ({twin!r} is the same file, "
+                           f"{file})", "scenario")  # fmt: skip
+        files.append(file)
     seeds_v = src.get(d, "seeds", (int, list))
     if isinstance(seeds_v, int):
         if not 1 <= seeds_v <= 100_000:
@@ -162,15 +175,28 @@ def load_campaign(path: str | Path) -> Campaign:
             raise src.fail(f"random {key!r} is also in [grid] or [overrides]", "random", key)
     report = src.get(d, "report", dict, default={})
     src.check_keys(report, {"within_s", "steady_after_s"}, "report")
-    within = float(src.get(report, "within_s", (int, float), "report", default=10.0))
-    steady = float(src.get(report, "steady_after_s", (int, float), "report", default=10.0))
-    if not (within > 0 and steady >= 0):
-        raise src.fail("within_s > 0 and steady_after_s >= 0 (s)", "report")
+    within = src.get(report, "within_s", (int, float), "report", default=10.0)
+    steady = src.get(report, "steady_after_s", (int, float), "report", default=10.0)
+    for key, value, lo in (("within_s", within, "> 0"), ("steady_after_s", steady, ">= 0")):
+        ok = not isinstance(value, bool) and math.isfinite(value)
+        if not (ok and (value > 0 if key == "within_s" else value >= 0)):
+            raise src.fail(f"{key} = {value}: expected a finite time {lo} (s)", "report", key)
+    within, steady = float(within), float(steady)
+    # counted before anything is built: a grid's product can be far beyond memory
+    points = math.prod(len(v) for v in grid.values())
+    total = len(files) * points * len(draws) * len(seeds)
+    if total > MAX_RUNS:
+        raise src.fail(f"{total:.4g} runs ({len(files)} scenario(s) × {points:.4g} grid "
+                       f"point(s) × {len(draws)} draw(s) × {len(seeds)} seed(s)): more than "
+                       f"the limit of {MAX_RUNS} runs",
+                       "grid" if points > 1 else "seeds")  # fmt: skip
+    cases = len(files) * points * len(draws)
+    if cases > MAX_CASES:
+        raise src.fail(f"{cases:.4g} distinct cases (scenario × grid point × draw): more "
+                       f"than the limit of {MAX_CASES}, each resolved before anything "
+                       "runs", "grid" if points > 1 else "random")  # fmt: skip
     grid_keys = list(grid)
     combos = [dict(zip(grid_keys, v, strict=True)) for v in itertools.product(*grid.values())]
-    total = len(files) * len(combos) * len(draws) * len(seeds)
-    if total > MAX_RUNS:
-        raise src.fail(f"{total} runs: more than {MAX_RUNS}", "seeds")
     tasks = []
     checked: dict[str, Any] = {}
     for file, combo, draw in itertools.product(files, combos, draws):
@@ -178,7 +204,7 @@ def load_campaign(path: str | Path) -> Campaign:
         case_key = (str(file), json.dumps(values, sort_keys=True, default=str))
         if case_key not in checked:
             try:
-                scn = read_scenario(file, values)
+                scn = resolve_case(file, values)
             except InputError as exc:
                 raise _attributed(src, file, values, grid, overrides, exc) from None
             labels = [f.label for f in scn.filters]
@@ -211,11 +237,23 @@ def _attributed(src: TomlSource, file: Path, values: dict, grid: dict, overrides
     scenario line when only a combination of values does."""
     for key, value in values.items():
         try:
-            read_scenario(file, {key: value})
+            resolve_case(file, {key: value})
         except InputError:
             table = "grid" if key in grid else "overrides" if key in overrides else "random"
             return src.fail(f"{key} = {value!r} in {file.name}: {exc}", table, key)
     return src.fail(f"scenario {file.name} with {values}: {exc}", "scenario")
+
+
+def resolve_case(file: Path, values: dict[str, Any]) -> Scenario:
+    """The scenario ``file`` with the dotted ``values`` set, read and checked as a run's
+    start-up would check it: the file's keys, and its damage resolved on its lattice
+    (InputError, naming the scenario's [damage] table, for a value only the lattice
+    refuses, such as a side the surface does not have)."""
+    from testbed.experiment.truth import lattice_and_damage  # noqa: PLC0415 (heavy)
+
+    scn = read_scenario(file, values)
+    lattice_and_damage(scn)
+    return scn
 
 
 def _steady(label: str, est: Any, after_s: float, row: dict[str, Any]) -> None:
@@ -290,6 +328,150 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
     return row
 
 
+# -- the campaign folder's schema: what this module writes is all it reads back ----------
+# every row has these keys (a finished run's also wall_s)
+ROW_KEYS: dict[str, type] = {"run_id": str, "case_id": str, "scenario": str, "seed": int,
+                             "status": str}  # fmt: skip
+# figures the report computes with (label.figure columns): a number, true/false or none
+_FIGURES = re.compile(r"[^.]+\.(t_converge_s|theta_final|theta_true|nees_state_mean|diverged|"
+                      r"(rms_force_error(_steady|_whole_run)?_N|rms_state_error|"
+                      r"envelope\.max_after_converged|envelope\.final)\..+)")  # fmt: skip
+# what a campaign writes in its folder (CampaignStore, campaign_report.write_report)
+_OWN_NAMES = re.compile(r"campaign\.json|results\.parquet|report\.(md|json)|report-.*\.png|"
+                        r"rows|logs|\..*\.tmp")  # fmt: skip
+
+
+def _missing(v: Any) -> bool:
+    return v is None or (isinstance(v, float) and math.isnan(v))
+
+
+def _is_bool(v: Any) -> bool:
+    return type(v).__name__ in ("bool", "bool_")  # Python's or numpy's (a parquet record)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not _is_bool(v)
+
+
+def row_problem(row: Any, run_id: str | None = None) -> str | None:
+    """Why ``row`` is not a row this module writes (:func:`execute_run`'s, or a lost run's),
+    None if it is one: the keys of :data:`ROW_KEYS` with their types (``run_id`` the file's
+    name when ``run_id`` is given), ``wall_s`` a number unless the run was lost, ``error``
+    text or none, every figure the report reads a number (or true/false, or none), and
+    every value a scalar. Rows from a parquet file may hold NaN for "none"."""
+    if not isinstance(row, dict):
+        return "not a JSON object"
+    for key, kind in ROW_KEYS.items():
+        v = row.get(key)
+        good = (isinstance(v, str) and v != "") if kind is str else (
+            isinstance(v, numbers.Integral) and not _is_bool(v))  # fmt: skip
+        if not good:
+            return f"{key!r} is {'missing' if _missing(v) else repr(v)}: expected {kind.__name__}"
+    if run_id is not None and row["run_id"] != run_id:
+        return f"run_id {row['run_id']!r} is not the file's name"
+    if row["status"] != "lost" and not (_is_number(row.get("wall_s"))
+                                        and math.isfinite(row["wall_s"])):  # fmt: skip
+        return f"'wall_s' is {row.get('wall_s')!r}: expected the run's seconds"
+    if not (_missing(row.get("error")) or isinstance(row.get("error"), str)):
+        return f"'error' is {row.get('error')!r}: expected text or null"
+    for key, v in row.items():
+        if _missing(v):
+            continue
+        if not isinstance(key, str) or not (_is_bool(v) or isinstance(v, str | numbers.Real)):
+            return f"{key!r} is {v!r}: expected a single value"
+        if _FIGURES.fullmatch(key) and not (_is_number(v) or _is_bool(v)):
+            return f"{key!r} is {v!r}: expected a number"
+    return None
+
+
+def campaign_info_problem(info: Any) -> str | None:
+    """Why ``info`` is not the ``campaign.json`` :meth:`CampaignStore.prepare` writes (None
+    if it is): ``source`` text, ``varied`` a list of keys, ``within_s`` a positive time,
+    ``runs`` a count, ``settings`` with ``overrides`` and ``grid`` tables (the grid's values
+    lists), ``seeds`` whole numbers and ``steady_after_s`` a time >= 0."""
+    if not isinstance(info, dict):
+        return "not a JSON object"
+    settings = info.get("settings")
+    checks = [
+        ("source", isinstance(info.get("source"), str), "text"),
+        ("varied", isinstance(info.get("varied"), list)
+         and all(isinstance(k, str) for k in info["varied"]), "a list of keys"),
+        ("within_s", _is_number(info.get("within_s")) and math.isfinite(info["within_s"])
+         and info["within_s"] > 0, "a time > 0 (s)"),
+        ("runs", isinstance(info.get("runs"), int) and not _is_bool(info["runs"])
+         and info["runs"] >= 0, "a count"),
+        ("settings", isinstance(settings, dict), "a table"),
+    ]  # fmt: skip
+    if isinstance(settings, dict):
+        grid, seeds, steady = (
+            settings.get("grid"),
+            settings.get("seeds"),
+            settings.get("steady_after_s"),
+        )
+        checks += [
+            ("settings.overrides", isinstance(settings.get("overrides"), dict), "a table"),
+            ("settings.grid", isinstance(grid, dict)
+             and all(isinstance(v, list) and v for v in grid.values()), "a table of lists"),
+            ("settings.seeds", isinstance(seeds, list)
+             and all(isinstance(v, int) and not _is_bool(v) for v in seeds), "whole numbers"),
+            ("settings.steady_after_s", _is_number(steady) and math.isfinite(steady)
+             and steady >= 0, "a time >= 0 (s)"),
+        ]  # fmt: skip
+    for key, good, expected in checks:
+        if not good:
+            value = info.get(key) if "." not in key else settings.get(key.split(".", 1)[1])
+            return (
+                f"{key} is {'missing' if value is None else repr(value)[:60]}: expected {expected}"
+            )
+    return None
+
+
+def read_campaign_info(folder: str | Path) -> dict[str, Any]:
+    """A campaign folder's ``campaign.json``, checked by :func:`campaign_info_problem`
+    (InputError naming the file and the field otherwise)."""
+    path = Path(folder) / "campaign.json"
+    text = read_text(path)
+    try:
+        info = json.loads(text)
+    except ValueError as exc:
+        problem = f"not JSON ({exc})"
+    else:
+        problem = campaign_info_problem(info)
+    if problem is not None:
+        raise InputError(f"unreadable ({problem}); re-run the campaign into this folder to "
+                         "rewrite it", path)  # fmt: skip
+    return info
+
+
+def check_scheduler_address(address: str) -> str:
+    """``address`` if it is a Dask scheduler address (``tcp://host:port`` and the other
+    protocols Dask speaks, the port 1..65535); InputError naming ``--scheduler`` otherwise
+    — before anything connects (an empty one would otherwise mean a LocalCluster)."""
+    m = re.fullmatch(r"(tcp|tls|inproc|ucx|ws|wss)://(\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+)"
+                     r"(:(\d{1,5}))?/?", address)  # fmt: skip
+    if m is None:
+        raise InputError(f"--scheduler {address!r}: expected a Dask scheduler address such "
+                         "as tcp://host:8786 (without --scheduler a LocalCluster "
+                         "starts)")  # fmt: skip
+    if m.group(4) is not None and not 1 <= int(m.group(4)) <= 65535:
+        raise InputError(f"--scheduler {address!r}: port {int(m.group(4))} is outside "
+                         "1..65535 (a Dask scheduler address such as tcp://host:8786)")  # fmt: skip
+    return address
+
+
+def connect_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S):  # noqa: ANN201
+    """A Dask client of the scheduler at ``address`` (:func:`check_scheduler_address`);
+    InputError naming the address if none answers within ``timeout_s``."""
+    from dask.distributed import Client  # noqa: PLC0415
+
+    check_scheduler_address(address)
+    try:
+        return Client(address, timeout=timeout_s)
+    except (OSError, TimeoutError) as exc:
+        raise InputError(f"--scheduler {address}: no Dask scheduler answered within "
+                         f"{timeout_s:g} s ({type(exc).__name__}: {exc})") from None  # fmt: skip
+
+
 class CampaignStore:
     """A campaign's folder: ``rows/<run id>.json`` written as runs finish (atomically),
     ``results.parquet`` gathered from them, ``campaign.json`` (the resolved runs)."""
@@ -299,27 +481,65 @@ class CampaignStore:
         self.rows = self.out / "rows"
         self._rows: dict[str, dict[str, Any]] | None = None  # read once, then kept
 
-    def prepare(self, campaign: Campaign) -> None:
+    def check_folder(self, force: bool = False) -> None:
+        """InputError unless the folder is absent, empty or a campaign folder (a ``rows``
+        folder, or a ``campaign.json`` of :func:`campaign_info_problem`'s form) — or
+        ``force``: a folder of other files is then used, its files left alone except those
+        of a campaign's names."""
+        if not self.out.exists():
+            return
+        if not self.out.is_dir():
+            raise InputError(f"--out {self.out}: not a folder")
+        try:
+            entries = sorted(p.name for p in self.out.iterdir())
+        except OSError as exc:
+            raise InputError(f"--out {self.out}: cannot read the folder ({exc.strerror})") from None
+        if not entries or self.rows.is_dir() or force:
+            return
+        if (self.out / "campaign.json").is_file():
+            try:
+                read_campaign_info(self.out)
+                return
+            except InputError:
+                pass  # not this code's campaign.json: a foreign folder
+        shown = ", ".join(entries[:5]) + (
+            f" and {len(entries) - 5} more" if len(entries) > 5 else ""
+        )
+        raise InputError(f"--out {self.out}: not a campaign folder (no campaign.json or rows "
+                         f"of a campaign) and not empty: it holds {shown}; choose another "
+                         "folder, or --force to use it (a campaign's files — campaign.json, "
+                         "results.parquet, report.md, report-*.png, rows/ — are then written "
+                         "there)")  # fmt: skip
+
+    def prepare(self, campaign: Campaign, force: bool = False) -> None:
+        """Check the folder (:meth:`check_folder`), then write ``campaign.json`` (strict
+        JSON, atomically) and make ``rows/``."""
+        self.check_folder(force)
         self.rows.mkdir(parents=True, exist_ok=True)
         info = {"source": campaign.source, "varied": list(campaign.varied),
                 "within_s": campaign.within_s, "runs": len(campaign.tasks),
                 "settings": campaign.settings}  # fmt: skip
-        (self.out / "campaign.json").write_text(json.dumps(info, indent=1, default=str) + "\n")
+        write_json(self.out / "campaign.json", info)
 
     def _all(self) -> dict[str, dict[str, Any]]:
-        """Every row on disk, read once (a torn file from a crash is skipped: that run is
-        done again)."""
+        """Every row on disk that is one (:func:`row_problem`), read once; any other file
+        in ``rows/`` (torn by a crash, hand-edited, foreign) is reported with a warning and
+        left out, so that its run is done again."""
         if self._rows is None:
             self._rows = {}
             for p in sorted(self.rows.glob("*.json")) if self.rows.is_dir() else ():
                 try:
-                    row = json.loads(p.read_text())
-                except (OSError, ValueError):
-                    continue
-                # a row this code did not write (hand-edited, foreign) is done again
-                if (isinstance(row, dict) and row.get("run_id") == p.stem
-                        and isinstance(row.get("status"), str)):  # fmt: skip
+                    row = json.loads(p.read_text(encoding="utf-8"))
+                except (OSError, ValueError) as exc:
+                    problem = f"unreadable ({exc})"
+                else:
+                    problem = row_problem(row, p.stem)
+                if problem is None:
                     self._rows[p.stem] = row
+                else:
+                    warnings.warn(InputWarning(f"not a row this code writes ({problem}): left "
+                                               "out; a campaign re-run does it again", p),
+                                  stacklevel=2)  # fmt: skip
         return self._rows
 
     def finished(self) -> set[str]:
@@ -369,17 +589,22 @@ def run_campaign(
     keep_logs: bool = False,
     progress: bool = False,
     on_start: Callable[[str | None], None] | None = None,
+    force: bool = False,
 ) -> CampaignOutcome:
     """Run the campaign's runs not yet in ``out`` (module docstring) and gather the results.
     ``workers``: LocalCluster processes (default: one per core); ``scheduler``: an existing
     Dask scheduler's address instead. SIGINT/SIGTERM stop submitting, keep every finished
     row and return with ``interrupted`` set. ``on_start(dashboard_link)`` is called once the
-    cluster is up."""
+    cluster is up. ``out`` must be absent, empty or a campaign folder unless ``force``
+    (:meth:`CampaignStore.check_folder`); the scheduler's address is checked before
+    anything is written."""
     from dask.distributed import as_completed  # noqa: PLC0415
 
     t0 = time.perf_counter()
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     store = CampaignStore(out)
-    store.prepare(campaign)
+    store.prepare(campaign, force)
     done = store.finished()
     pending = [t for t in campaign.tasks if t.run_id not in done]
     skipped = len(campaign.tasks) - len(pending)
@@ -451,10 +676,7 @@ def start_client(workers: int | None = None, scheduler: str | None = None):  # n
     from dask.distributed import Client, LocalCluster  # noqa: PLC0415
 
     if scheduler:
-        if not re.fullmatch(r"(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+(:\d+)?/?", scheduler):
-            raise InputError(f"--scheduler {scheduler!r}: expected a Dask scheduler address "
-                             "such as tcp://host:8786")  # fmt: skip
-        client, cluster = Client(scheduler), None
+        client, cluster = connect_scheduler(scheduler), None
     else:
         n = workers or os.cpu_count() or 1
         # runs are seconds long and of similar length: hand every worker its queue at once

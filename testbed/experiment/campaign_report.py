@@ -3,12 +3,13 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 from testbed.common.errors import InputError
+from testbed.common.jsonio import write_json
+from testbed.experiment.campaign import read_campaign_info, row_problem
 
 Z95 = 1.959963984540054  # the standard normal's 97.5 % point
 
@@ -109,13 +110,7 @@ def write_report(out: str | Path) -> Path:
     import pandas as pd  # noqa: PLC0415
 
     out = Path(out)
-    try:
-        info = json.loads((out / "campaign.json").read_text(encoding="utf-8"))
-        if not isinstance(info, dict) or not {"varied", "within_s", "source"} <= set(info):
-            raise ValueError("not the campaign's description")
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise InputError(f"{out / 'campaign.json'}: unreadable ({exc}); re-run the campaign "
-                         "into this folder to rewrite it") from None  # fmt: skip
+    info = read_campaign_info(out)  # the schema campaign.json is written with
     try:
         results = pd.read_parquet(out / "results.parquet")
     except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
@@ -125,8 +120,15 @@ def write_report(out: str | Path) -> Path:
     if results.empty or "case_id" not in results:
         raise InputError(f"{out / 'results.parquet'}: no finished run yet (re-run the "
                          "campaign into this folder to continue it)")  # fmt: skip
+    for k, rec in enumerate(results.to_dict(orient="records")):  # the rows' own schema
+        problem = row_problem(rec)
+        if problem is not None:
+            raise InputError(f"{out / 'results.parquet'}: row {k + 1} (run "
+                             f"{rec.get('run_id')!r}) is not a campaign row ({problem}); "
+                             "re-run the campaign into this folder to gather its rows "
+                             "again")  # fmt: skip
     rows = report_rows(results, info["varied"], info["within_s"])
-    (out / "report.json").write_text(json.dumps(rows, indent=1) + "\n")
+    write_json(out / "report.json", rows)  # strict JSON: a NaN figure is null
     within = f"within_1_panel_by_{info['within_s']:g}s"
     head = ["case", "filter", "runs", "failed", within, "within_ci95", "diverged",
             "t_converge_median_s", "t_converge_p95_s", "L_rms_median_N", "L_rms_p95_N"]  # fmt: skip
@@ -238,7 +240,10 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
         rate = np.full((len(ys), len(xs)), np.nan)
         for _, group in ok.groupby("case_id", sort=False):
             g0 = group.iloc[0]
-            i, j = ys.index(g0[f"value.{ky}"]), xs.index(g0[f"value.{kx}"])
+            vx, vy = g0.get(f"value.{kx}"), g0.get(f"value.{ky}")
+            if vx not in xs or vy not in ys:  # a run of an earlier grid in the same folder
+                continue
+            i, j = ys.index(vy), xs.index(vx)
             t = group[f"{label}.t_converge_s"].astype(float)
             rate[i, j] = float(((t <= info["within_s"]) & t.notna()).mean())
         fig, ax = plt.subplots(figsize=(6, 4))

@@ -158,6 +158,9 @@ def scenario_path(name_or_path: str | Path) -> Path:
     builtin = scenario_dir() / f"{p.name}.toml"
     if p.suffix == "" and builtin.is_file():
         p = builtin
+    if p.is_dir():
+        raise InputError(f"scenario {str(name_or_path)!r}: is a folder, expected a scenario "
+                         ".toml file or a built-in name")  # fmt: skip
     if not p.is_file():
         raise InputError(
             f"scenario {str(name_or_path)!r}: no such file and not a built-in "

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from testbed.common.errors import GeometryError
+from testbed.common.errors import GeometryError, InputError
 from testbed.vlm.geometry import Body, Geometry, Surface
 
 
@@ -132,11 +132,18 @@ def _surface(surf: Surface) -> list[str]:
     return out
 
 
-def write_avl(geom: Geometry, path: str | Path) -> Path:
+def write_avl(geom: Geometry, path: str | Path, overwrite: bool = False) -> Path:
     """Write :func:`avl_text` to ``path`` and each body's shape file beside it
-    (:func:`body_file_names`); returns the deck's path."""
+    (:func:`body_file_names`); returns the deck's path. Any of these files that exists is
+    an InputError naming it, before anything is written, unless ``overwrite``."""
     p = Path(path)
     names = body_file_names(geom, p.stem)
+    if not overwrite:
+        for target in (p, *(p.parent / n for n in names)):
+            if target.exists() or target.is_symlink():
+                what = "the deck" if target == p else "a body file the deck names"
+                raise InputError(f"{target}: exists ({what}; --force overwrites "
+                                 "it)")  # fmt: skip
     for body, name in zip(geom.bodies, names, strict=True):
         (p.parent / name).write_text(_body_file(body), encoding="utf-8")
     p.write_text(avl_text(geom, names), encoding="utf-8")
