@@ -5,6 +5,7 @@ was expected). Valid edge inputs (CRLF, tabs, a byte-order mark) must work. The 
 at the end."""
 
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -585,3 +586,362 @@ def test_api_guards(tmp_path):
         tb.simulate(replace(scn, duration=-5.0))
     spec = tb.FilterSpec("x", "F1-light")  # the formulation's own defaults
     assert spec.settings == tb.FilterSpec.default("F1-light").settings
+
+
+# -- the newer surface (issue 22): airfoil and body contours, polars, campaign files,
+# folders and reports, scheduler addresses and output paths. Each message names the file
+# and line, or the option, of the fault; no traceback.
+def _naca_contour(n=21):
+    """A NACA 2412 contour from the trailing edge over the upper surface and back (41
+    points), as a Selig airfoil file has it."""
+    import math
+
+    xs = [0.5 * (1 - math.cos(math.pi * i / (n - 1))) for i in range(n)]
+    up, lo = [], []
+    for x in xs:
+        yt = 0.6 * (0.2969 * math.sqrt(x) - 0.126 * x - 0.3516 * x**2 + 0.2843 * x**3
+                    - 0.1015 * x**4)  # fmt: skip
+        yc = 0.125 * (0.8 * x - x * x) if x < 0.4 else 0.02 / 0.36 * (0.2 + 0.8 * x - x * x)
+        up.append((x, yc + yt))
+        lo.append((x, yc - yt))
+    return up[::-1] + lo[1:]
+
+
+FOIL = _naca_contour()
+BODY = [(12 * (0.5 + 0.5 * math.cos(math.pi * i / 20)), 0.8 * math.sin(math.pi * i / 20))
+        for i in range(21)]  # fmt: skip
+BODY = BODY + [(x, -y) for x, y in BODY[-2::-1]]
+SCRAMBLED = [FOIL[0], *(FOIL[k] for k in (7, 30, 2, 18, 25, 11, 39, 4, 33, 21, 9, 15)),
+             *FOIL[13:14], *FOIL[26:29], FOIL[-1]]  # fmt: skip
+
+
+def _points(pts, head="contour\n"):
+    return head + "".join(f"{x!r} {y!r}\n" for x, y in pts)
+
+
+def _deck(foil=None, inline=None, cdcl=None, body=None):
+    """A one-wing deck: AFILE ``foil``, inline AIRFOIL points or a CDCL line on both
+    sections, and a body of shape file ``body``."""
+    s = "Hostile\n0.0\n0 0 0.0\n10.0 1.0 10.0\n0.25 0 0\n"
+    if body is not None:
+        s += f"BODY\nFuselage\n12 1.0\nSCALE\n1 1 1\nBFILE\n{body}\n"
+    s += "SURFACE\nWing\n6 1.0 8 1.0\nYDUPLICATE\n0.0\n"
+    for y in (0.0, 5.0):
+        s += f"SECTION\n0.0 {y} 0.0 1.0 0.0\n"
+        if foil:
+            s += f"AFILE\n{foil}\n"
+        if inline:
+            s += "AIRFOIL\n" + "".join(f"{x!r} {z!r}\n" for x, z in inline)
+        if cdcl:
+            s += f"CDCL\n{cdcl}\n"
+    return s
+
+
+def _line_of(points, k, head_lines=1):
+    """The file line of point k (0-based) of an airfoil file with ``head_lines`` first."""
+    return head_lines + k + 1
+
+
+CONTOURS = [  # (name, points, words, the point whose line the message names)
+    ("tripled", FOIL[:10] + [FOIL[10]] * 3 + FOIL[11:], "three times", 12),
+    ("every-point-twice", [p for p in FOIL for _ in range(2)], "repeated", 1),
+    ("first-repeated", [FOIL[0], *FOIL], "repeated", 1),
+    ("last-repeated", [*FOIL, FOIL[-1]], "repeated", 41),
+    ("scrambled", SCRAMBLED, "turns back", 3),
+    ("two-swapped", FOIL[:5] + [FOIL[6], FOIL[5]] + FOIL[7:], "turns back", 6),
+    ("from-leading-edge", FOIL[20:] + FOIL[1:21], "trailing edge", 0),
+    ("upper-surface-only", FOIL[:21], "trailing edge", 20),
+    ("wound-twice", FOIL + FOIL[1:], "turns back", 40),
+    ("one-x", [(0.5, y) for _, y in FOIL], "no chordwise extent", None),
+    ("huge", [(x * 1e300, y) for x, y in FOIL], "within ±1e+06", 0),
+    ("corner-stretch-of-2", FOIL[:2] + [FOIL[1]] + FOIL[2:], "between corners", 1),
+]
+
+
+@pytest.mark.parametrize(("name", "points", "words", "k"), CONTOURS, ids=[c[0] for c in CONTOURS])
+def test_airfoil_file_that_is_not_a_contour(capsys, tmp_path, name, points, words, k):
+    (tmp_path / "foil.dat").write_text(_points(points))
+    (tmp_path / "wing.avl").write_text(_deck(foil="foil.dat"))
+    code, out, err = cli(capsys, "aero", tmp_path / "wing.avl", "--alpha", "4")
+    where = "foil.dat" + ("" if k is None else f":{_line_of(points, k)}:")
+    assert code == 2 and words in err and where in err and "Traceback" not in err, err
+    assert out == ""  # no CL printed
+
+
+@pytest.mark.parametrize(("name", "points", "words", "k"), CONTOURS[:9],
+                         ids=[c[0] for c in CONTOURS[:9]])  # fmt: skip
+def test_inline_airfoil_that_is_not_a_contour(capsys, tmp_path, name, points, words, k):
+    (tmp_path / "wing.avl").write_text(_deck(inline=points))
+    code, _, err = cli(capsys, "aero", tmp_path / "wing.avl", "--alpha", "4")
+    first = _deck(inline=points).splitlines().index("AIRFOIL") + 2  # the first point's line
+    assert code == 2 and words in err and f"wing.avl:{first + k}:" in err, err
+
+
+BODIES = [
+    ("body-first-repeated", [BODY[0], *BODY], "repeated", 1),
+    ("body-one-x", [(3.0, y) for _, y in BODY], "no chordwise extent", None),
+    ("body-every-point-twice", [p for p in BODY for _ in range(2)], "repeated", 1),
+    ("body-from-the-nose", BODY[20:] + BODY[1:21], "trailing edge", 0),
+    ("body-three-points", BODY[:3], "at least 4", None),
+]
+
+
+@pytest.mark.parametrize(("name", "points", "words", "k"), BODIES, ids=[c[0] for c in BODIES])
+def test_body_file_that_is_not_a_contour(capsys, tmp_path, name, points, words, k):
+    (tmp_path / "fus.dat").write_text(_points(points))
+    (tmp_path / "wing.avl").write_text(_deck(body="fus.dat"))
+    code, _, err = cli(capsys, "aero", tmp_path / "wing.avl", "--alpha", "4")
+    where = "fus.dat" + ("" if k is None else f":{_line_of(points, k)}:")
+    assert code == 2 and words in err and where in err and "Traceback" not in err, err
+
+
+def test_valid_contours_still_fly(capsys, tmp_path):
+    """A closed trailing edge, a clockwise file, millimetres off the origin, a doubled
+    point (AVL's corner) and a body: accepted; the first three give the same lift."""
+    cls = []
+    for name, pts in (("closed", FOIL), ("cw", FOIL[::-1]),
+                      ("mm", [(1000 * x + 50, 1000 * y) for x, y in FOIL]),
+                      ("corner", FOIL[:10] + [FOIL[10]] * 2 + FOIL[11:])):  # fmt: skip
+        (tmp_path / f"{name}.dat").write_text(_points(pts))
+        (tmp_path / f"{name}.avl").write_text(_deck(foil=f"{name}.dat"))
+        code, out, err = cli(capsys, "aero", tmp_path / f"{name}.avl", "--alpha", "4", "--json")
+        assert code == 0, err
+        cls.append(json.loads(out)["CL"])
+    assert cls[1] == pytest.approx(cls[0], rel=1e-9) and cls[2] == pytest.approx(cls[0], rel=1e-6)
+    (tmp_path / "fus.dat").write_text(_points(BODY))
+    (tmp_path / "body.avl").write_text(_deck(body="fus.dat"))
+    assert cli(capsys, "aero", tmp_path / "body.avl", "--alpha", "4")[0] == 0
+
+
+def test_body_without_bfile_is_named(capsys, tmp_path):
+    deck = _deck(body="x.dat").replace("BFILE\nx.dat\n", "")
+    (tmp_path / "wing.avl").write_text(deck)
+    code, _, err = cli(capsys, "aero", tmp_path / "wing.avl")
+    line = deck.splitlines().index("BODY") + 1
+    assert code == 2 and f"wing.avl:{line}: body 'Fuselage' has no BFILE" in err, err
+
+
+POLARS = [
+    ("-1.0 0.02 0.0 1e300 1.0 0.02", "CD <= 2"),
+    ("-1e6 0.02 0.0 0.01 1.0 0.02", "|CL| <= 10"),
+    ("-1.0 3.0 0.0 0.01 1.0 0.02", "CD <= 2"),
+    ("-1.0 0.02 0.0 0.01 12.0 0.02", "|CL| <= 10"),
+]
+
+
+@pytest.mark.parametrize(("cdcl", "words"), POLARS, ids=[p[0] for p in POLARS])
+def test_polar_beyond_a_section(capsys, tmp_path, cdcl, words):
+    deck = _deck(cdcl=cdcl)
+    (tmp_path / "wing.avl").write_text(deck)
+    code, out, err = cli(capsys, "aero", tmp_path / "wing.avl", "--alpha", "4")
+    line = deck.splitlines().index(cdcl) + 1
+    assert code == 2 and words in err and f"wing.avl:{line}: CDCL" in err and out == "", err
+
+
+# -- campaign files: every run resolved and counted before anything starts
+CAMPAIGN = 'scenario = "flyable-tip"\nseeds = 1\nfilters = ["F2"]\n[overrides]\n' \
+           '"simulation.duration_s" = 1\n'  # fmt: skip
+CAMPAIGN_FILES = [  # (text, the line named, words)
+    ('scenario = ["flyable-tip", "flyable-tip"]\nseeds = 1\n', 1, "listed twice"),
+    (f'scenario = ["flyable-tip", "{scenario_dir() / "flyable-tip.toml"}"]\nseeds = 1\n', 1,
+     "listed twice"),
+    (CAMPAIGN + '[grid]\n"damage.side" = ["left", "middle"]\n', 7, "side 'middle'"),
+    (CAMPAIGN + '"damage.surface" = "Canard"\n', 6, "unknown surface 'Canard'"),
+    (CAMPAIGN + '[grid]\n"damage.strips" = [3, 99]\n', 7, "tip loss of 99 strips"),
+    (CAMPAIGN + "[report]\nsteady_after_s = inf\n", 7, "steady_after_s = inf"),
+    (CAMPAIGN + "[report]\nwithin_s = nan\n", 7, "within_s = nan"),
+    (CAMPAIGN + '[grid]\n' + "".join(f'"x.k{i}" = [{", ".join(map(str, range(24)))}]\n'
+                                     for i in range(7)),  # 24⁷ = 4.6e9 combinations
+     6, "more than the limit of 1000000 runs"),
+    ('scenario = "sub"\nseeds = 1\n', 1, "is a folder"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("text", "line", "words"), CAMPAIGN_FILES,
+                         ids=[f"campaign-{i}" for i in range(len(CAMPAIGN_FILES))])  # fmt: skip
+def test_bad_campaign_file_fails_before_any_run(capsys, tmp_path, text, line, words):
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "c.toml").write_text(text)
+    out = tmp_path / "out"
+    code, _, err = cli(capsys, "campaign", tmp_path / "c.toml", "--out", out, "--workers", "1")
+    assert code == 2 and words in err and f"c.toml:{line}:" in err and "Traceback" not in err
+    assert not out.exists()  # nothing started, nothing written
+
+
+@pytest.fixture(scope="module")
+def campaign_folder(tmp_path_factory):
+    """A finished two-run campaign folder, made without a cluster: each run's row as a
+    worker returns it, stored and gathered as a campaign stores them."""
+    from testbed.experiment.campaign import CampaignStore, execute_run, load_campaign
+
+    base = tmp_path_factory.mktemp("campaign")
+    (base / "c.toml").write_text(CAMPAIGN.replace("seeds = 1", "seeds = 2"))
+    c = load_campaign(base / "c.toml")
+    store = CampaignStore(base / "done")
+    store.prepare(c)
+    for task in c.tasks:
+        store.write_row(execute_run(task))
+    store.gather()
+    return base / "done"
+
+
+def _copy(folder, tmp_path):
+    import shutil
+
+    return shutil.copytree(folder, tmp_path / "copy")
+
+
+def _edit_row(folder, edit):
+    row_file = sorted((folder / "rows").glob("*.json"))[0]
+    row = json.loads(row_file.read_text())
+    edit(row)
+    row_file.write_text(json.dumps(row))
+    return row_file
+
+
+ROW_EDITS = [  # what the row holds instead, the words of the warning
+    ("id-and-status-only", lambda r: [r.pop(k) for k in list(r) if k not in ("run_id", "status")],
+     "'case_id' is missing"),
+    ("figure-as-text", lambda r: r.update({"F2.t_converge_s": "fast"}), "'F2.t_converge_s'"),
+    ("force-error-as-text", lambda r: r.update({"F2.rms_force_error_N.L": "1e3"}),
+     "'F2.rms_force_error_N.L'"),
+    ("seed-as-text", lambda r: r.update(seed="1"), "'seed' is '1'"),
+    ("figure-a-list", lambda r: r.update({"F2.theta_final": [1, 2]}), "single value"),
+    ("another-run-id", lambda r: r.update(run_id="abc"), "not the file's name"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("name", "edit", "words"), ROW_EDITS, ids=[e[0] for e in ROW_EDITS])
+def test_a_row_this_code_did_not_write_is_left_out(capsys, tmp_path, campaign_folder, name,
+                                                    edit, words):  # fmt: skip
+    folder = _copy(campaign_folder, tmp_path)
+    row_file = _edit_row(folder, edit)
+    code, out, err = cli(capsys, "campaign-report", folder)
+    assert code == 0 and f"warning: {row_file}" in err and words in err, err
+    assert json.loads((folder / "report.json").read_text())[0]["runs"] == 1  # the good one
+
+
+def test_a_stub_row_is_run_again(tmp_path, campaign_folder):
+    from testbed.experiment.campaign import CampaignStore
+
+    folder = _copy(campaign_folder, tmp_path)
+    row_file = _edit_row(folder, lambda r: [r.pop(k) for k in list(r)
+                                            if k not in ("run_id", "status")])  # fmt: skip
+    from testbed.common.errors import InputWarning
+
+    with pytest.warns(InputWarning, match="case_id"):
+        done = CampaignStore(folder).finished()
+    assert row_file.stem not in done and len(done) == 1
+
+
+INFO_EDITS = [
+    ("within-as-text", lambda i: i.update(within_s="ten"), "within_s is 'ten'"),
+    ("varied-a-number", lambda i: i.update(varied=3), "varied is 3"),
+    ("settings-a-list", lambda i: i.update(settings=[1]), "settings is [1]"),
+    ("grid-value-not-a-list", lambda i: i["settings"].update(grid={"damage.side": "left"}),
+     "settings.grid"),
+    ("steady-negative", lambda i: i["settings"].update(steady_after_s=-5),
+     "settings.steady_after_s is -5"),
+    ("not-an-object", None, "not a JSON object"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("name", "edit", "words"), INFO_EDITS, ids=[e[0] for e in INFO_EDITS])
+def test_campaign_json_of_the_wrong_form(capsys, tmp_path, campaign_folder, name, edit, words):
+    folder = _copy(campaign_folder, tmp_path)
+    info = json.loads((folder / "campaign.json").read_text())
+    if edit is None:
+        info = [1, 2]
+    else:
+        edit(info)
+    (folder / "campaign.json").write_text(json.dumps(info))
+    before = (folder / "report.md").read_bytes() if (folder / "report.md").exists() else None
+    code, _, err = cli(capsys, "campaign-report", folder)
+    assert code == 2 and f"{folder / 'campaign.json'}: unreadable" in err and words in err, err
+    after = (folder / "report.md").read_bytes() if (folder / "report.md").exists() else None
+    assert after == before
+
+
+def test_campaign_json_is_strict_and_a_foreign_table_refused(capsys, tmp_path, campaign_folder):
+    def refuse(name):
+        raise ValueError(name)
+
+    json.loads((campaign_folder / "campaign.json").read_text(), parse_constant=refuse)
+    folder = _copy(campaign_folder, tmp_path)
+    import shutil
+
+    shutil.rmtree(folder / "rows")
+    table = pd.read_parquet(folder / "results.parquet")
+    table["F2.t_converge_s"] = "fast"
+    table.to_parquet(folder / "results.parquet")
+    code, _, err = cli(capsys, "campaign-report", folder)
+    assert code == 2 and "results.parquet: row 1" in err and "'F2.t_converge_s'" in err, err
+
+
+def test_out_at_a_folder_that_is_not_a_campaign_folder(capsys, tmp_path):
+    (tmp_path / "c.toml").write_text(CAMPAIGN)
+    for name, content in (("report.md", "my report\n"), ("campaign.json", '{"mine": 1}\n')):
+        mine = tmp_path / name.replace(".", "-")
+        mine.mkdir()
+        (mine / name).write_text(content)
+        code, _, err = cli(capsys, "campaign", tmp_path / "c.toml", "--out", mine)
+        assert code == 2 and f"--out {mine}: not a campaign folder" in err and name in err
+        assert "--force" in err and (mine / name).read_text() == content
+        assert sorted(p.name for p in mine.iterdir()) == [name]
+    code, _, err = cli(capsys, "campaign-report", tmp_path / "report-md")
+    assert code == 2 and "no campaign.json" in err
+
+
+SCHEDULERS = [
+    ("", "expected a Dask scheduler address"),
+    ("  ", "expected a Dask scheduler address"),
+    ("tcp://127.0.0.1:99999", "port 99999 is outside 1..65535"),
+    ("tcp://127.0.0.1:0", "port 0 is outside"),
+    ("127.0.0.1:8786", "expected a Dask scheduler address"),
+]
+
+
+@pytest.mark.parametrize(("address", "words"), SCHEDULERS, ids=[repr(s[0]) for s in SCHEDULERS])
+def test_scheduler_address_checked_before_connecting(capsys, tmp_path, address, words):
+    (tmp_path / "c.toml").write_text(CAMPAIGN)
+    out = tmp_path / "out"
+    code, _, err = cli(capsys, "campaign", tmp_path / "c.toml", "--out", out,
+                       "--scheduler", address)  # fmt: skip
+    assert code == 2 and f"--scheduler {address!r}" in err and words in err, err
+    assert not out.exists()
+
+
+def test_write_avl_keeps_a_foreign_body_file(capsys, tmp_path):
+    (tmp_path / "fus.dat").write_text(_points(BODY))
+    (tmp_path / "body.avl").write_text(_deck(body="fus.dat"))
+    mine = tmp_path / "out.body1.dat"
+    mine.write_text("my own body\n")
+    code, _, err = cli(capsys, "write-avl", tmp_path / "body.avl", "--out", tmp_path / "out.avl")
+    assert code == 2 and f"{mine}: exists" in err and "--force" in err, err
+    assert mine.read_text() == "my own body\n" and not (tmp_path / "out.avl").exists()
+    code, _, err = cli(capsys, "write-avl", tmp_path / "body.avl", "--out", tmp_path / "out.avl",
+                       "--force")  # fmt: skip
+    assert code == 0 and mine.read_text() != "my own body\n"
+
+
+@pytest.mark.parametrize("where", ["missing-folder", "proc", "folder"])
+def test_plot_path_checked_before_the_envelope(capsys, tmp_path, monkeypatch, where):
+    import testbed.api
+
+    def never(*a, **k):
+        raise AssertionError("the envelope was computed")
+
+    monkeypatch.setattr(testbed.api, "flight_envelope", never)
+    plot = {"missing-folder": tmp_path / "no" / "e.png", "proc": "/proc/e.png",
+            "folder": tmp_path / "d.png"}[where]  # fmt: skip
+    (tmp_path / "d.png").mkdir()
+    code, _, err = cli(capsys, "envelope", "paper-wing", "--plot", plot)
+    assert code == 2 and f"--plot {plot}" in err and "Traceback" not in err, err
+
+
+def test_scenario_path_that_is_a_folder(capsys, tmp_path):
+    folder = tmp_path / "case.toml"
+    folder.mkdir()
+    for cmd in (["run", folder, "--quiet"], ["export-jsbsim", folder, "--out", tmp_path / "x"]):
+        code, _, err = cli(capsys, *cmd)
+        assert code == 2 and f"scenario {str(folder)!r}: is a folder" in err, err

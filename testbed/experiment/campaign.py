@@ -137,7 +137,8 @@ def load_campaign(path: str | Path) -> Campaign:
     for n in names:
         cand = base / n
         try:
-            file = cand if cand.is_file() else scenario_path(n)
+            # beside the campaign file first (a folder there is reported as one)
+            file = cand if cand.is_file() else scenario_path(cand if cand.is_dir() else n)
         except InputError as exc:
             raise src.fail(exc.reason, "scenario") from None
         twin = next((names[k] for k, f in enumerate(files) if f.resolve() == file.resolve()), None)
