@@ -6,7 +6,15 @@ semispan):
 * fresh solve: geometry → lattice → influence matrices → LU → circulation basis → forces;
 * re-solve: a new flight condition (α, β, rates) on the existing, factorised geometry;
 * baseline, in the same run: scipy's LU factorisation of the same n × n matrix, so that the
-  figures can be read against this machine's speed at the moment (shared VMs drift).
+  figures can be read against this machine's speed at the moment (shared VMs drift);
+* AeroSandbox's ``VortexLatticeMethod`` on the same 200-panel wing (flat plate, 20 × 5
+  uniform panels per semispan), interleaved with the package's fresh solve, when AeroSandbox
+  is installed (it is not a dependency: ``pip install aerosandbox``).
+
+The fresh solves run in a process that has loaded the compiled influence kernels, as every
+simulation and campaign worker has; a process that has not (a command-line solve) builds
+lattices of up to 500 panels with the numpy form of the same formulas, timed here first
+("fresh, numpy path") at 200 panels, before anything loads numba.
 
 Reports medians over repeats (and the spread), and the ratio of fresh to re-solve measured
 in the same run. Usage::
@@ -23,6 +31,7 @@ import json
 import math
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -50,6 +59,33 @@ def wing_geometry(n_panels: int):
 def fresh_solve(geom, fc: FlightCondition) -> float:
     system = VLMSystem(build_lattice(geom))
     return system.coefficients(system.solve_full(), fc).CL
+
+
+def aerosandbox_solver(geom):
+    """A function running AeroSandbox's VLM on the (single-surface, two-section, flat,
+    mirrored) wing of ``geom`` at α = 6°, uniform spacing, the panel counts of ``geom``;
+    returns (function, CL). None when AeroSandbox is not installed."""
+    try:
+        import aerosandbox as asb  # noqa: PLC0415 (optional, not a dependency)
+    except ImportError:
+        return None
+    surf = geom.surfaces[0]
+    foil = asb.Airfoil("naca0012")  # symmetric: its mean line, which the VLM uses, is flat
+    wing = asb.Wing(symmetric=True, xsecs=[
+        asb.WingXSec(xyz_le=list(sec.le), chord=sec.chord, airfoil=foil)
+        for sec in surf.sections])  # fmt: skip
+    ref = geom.reference
+    plane = asb.Airplane(wings=[wing], s_ref=ref.area, c_ref=ref.chord, b_ref=ref.span,
+                         xyz_ref=list(ref.point))  # fmt: skip
+    op = asb.OperatingPoint(velocity=100.0, alpha=6.0)
+
+    def run() -> float:
+        return asb.VortexLatticeMethod(
+            plane, op, spanwise_resolution=surf.sections[0].n_span,
+            chordwise_resolution=surf.n_chord, spanwise_spacing_function=np.linspace,
+            chordwise_spacing_function=np.linspace).run()["CL"]  # fmt: skip
+
+    return run, float(run())
 
 
 def timed(fn, repeats: int) -> list[float]:
@@ -80,6 +116,32 @@ def main() -> None:
         )
     ]
     results = []
+    extra = {}
+    if 200 in sizes:  # the numpy path, before anything in this process loads numba
+        geom = wing_geometry(200)
+        if "numba" not in sys.modules:
+            fresh_solve(geom, fc)
+            numpy_path = timed(lambda: fresh_solve(geom, fc), args.repeats or 30)
+            extra["fresh_numpy_path_200_median_s"] = statistics.median(numpy_path)
+    import testbed.vlm.kernels  # noqa: F401, PLC0415 (the compiled kernels, as a simulation)
+
+    if 200 in sizes:
+        asb = aerosandbox_solver(wing_geometry(200))
+        if asb is not None:
+            run_asb, cl_asb = asb
+            geom = wing_geometry(200)
+            fresh_solve(geom, fc)
+            ours, theirs = [], []
+            for _ in range(args.repeats or 30):  # interleaved: the VM's drift cancels
+                ours += timed(lambda g=geom: fresh_solve(g, fc), 1)
+                theirs += timed(run_asb, 1)
+            extra["aerosandbox_200"] = {
+                "fresh_median_s": statistics.median(ours),
+                "aerosandbox_median_s": statistics.median(theirs),
+                "aerosandbox_over_fresh": statistics.median(theirs) / statistics.median(ours),
+                "CL": fresh_solve(geom, fc),
+                "CL_aerosandbox": cl_asb,
+            }
     for n in sizes:
         geom = wing_geometry(n)
         fresh_solve(geom, fc)  # warm-up
@@ -118,7 +180,7 @@ def main() -> None:
         "numpy": np.__version__,
     }
     if args.json:
-        print(json.dumps({"meta": meta, "results": results}, indent=2))
+        print(json.dumps({"meta": meta, "results": results, **extra}, indent=2))
         return
     print(f"VLM benchmark  ({meta['machine']}, Python {meta['python']}, numpy {meta['numpy']})")
     print(
@@ -131,6 +193,17 @@ def main() -> None:
             f"{r['resolve_median_s'] * 1e6:9.1f} us {r['fresh_over_resolve']:9.0f} "
             f"{r['baseline_lu_median_s'] * 1e3:9.2f} ms {r['fresh_over_lu']:9.1f}"
         )
+    if "fresh_numpy_path_200_median_s" in extra:
+        print(f"200 panels, fresh, numpy path (no numba loaded): "
+              f"{extra['fresh_numpy_path_200_median_s'] * 1e3:.2f} ms")  # fmt: skip
+    a = extra.get("aerosandbox_200")
+    if a is None:
+        print("AeroSandbox not installed: no comparison (pip install aerosandbox)")
+    else:
+        print(f"200 panels against AeroSandbox's VortexLatticeMethod, interleaved: fresh "
+              f"{a['fresh_median_s'] * 1e3:.2f} ms, AeroSandbox "
+              f"{a['aerosandbox_median_s'] * 1e3:.2f} ms: {a['aerosandbox_over_fresh']:.1f}x; "
+              f"CL {a['CL']:.8f} and {a['CL_aerosandbox']:.8f}")  # fmt: skip
 
 
 if __name__ == "__main__":

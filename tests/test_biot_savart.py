@@ -71,9 +71,10 @@ def test_fewer_points_than_vortices():
 
 
 def test_numpy_and_compiled_kernels_agree():
-    """Small problems use the numpy form of the pair formulas, large ones the compiled
-    kernels: the same numbers (with cores between components, Prandtl–Glauert, the bound
-    self-term skipped) to round-off."""
+    """Processes without numba use the numpy form of the pair formulas, the others the
+    compiled kernels: the same operations in the same order, so identical numbers (with
+    cores between components, Prandtl–Glauert, the bound self-term skipped) — no result
+    depends on which form built it."""
     from testbed.vlm.influence import Cores, _pairs_numpy
     from testbed.vlm.kernels import normalwash, velocities
 
@@ -86,15 +87,20 @@ def test_numpy_and_compiled_kernels_agree():
     cores = Cores.avl(comp, comp, np.full(n, 0.3), np.full(n, 0.8))
     normals = rng.normal(size=(n, 3))
     for skip in (False, True):
-        u, v, w = _pairs_numpy(rv, ra, rb, cores, 0.8, skip)
+        diag = 0 if skip else None
+        point_major = np.stack(_pairs_numpy(rv, ra, rb, cores, 0.8, diag), axis=1)  # (m, 3, n)
+        source_major = np.stack(_pairs_numpy(rv, ra, rb, cores, 0.8, diag, True), axis=1)
         out = np.empty((n, 3, n))
         velocities(np.ascontiguousarray(rv.T), ra, rb, cores.component_points,
                    cores.component_vortices, cores.same_sq, cores.other_sq, 1 / 0.8, skip,
                    out)  # fmt: skip
-        assert np.allclose(np.stack([u.T, v.T, w.T], axis=1), out, rtol=1e-12, atol=1e-13)
+        assert np.array_equal(source_major, out)
+        assert np.array_equal(point_major.transpose(2, 1, 0), out)
     mat = np.empty((n, n))
     normalwash(rv, normals, np.ascontiguousarray(ra.T), np.ascontiguousarray(rb.T),
                cores.component_points, cores.component_vortices, cores.same_sq,
                cores.other_sq, 1 / 0.8, mat)  # fmt: skip
-    assert np.allclose(normalwash_matrix(rv, normals, ra, rb, cores, 0.8), mat, rtol=1e-12,
-                       atol=1e-13)  # fmt: skip
+    u, v, w = _pairs_numpy(rv, ra, rb, cores, 0.8, None)
+    assert np.array_equal(u * normals[:, 0:1] + v * normals[:, 1:2] + w * normals[:, 2:3], mat)
+    # with the kernels loaded (this process), the public functions run them at any size
+    assert np.array_equal(normalwash_matrix(rv, normals, ra, rb, cores, 0.8), mat)

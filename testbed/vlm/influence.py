@@ -21,24 +21,36 @@ Prandtl–Glauert compressibility (as in AVL): x distances are divided by β = �
 x-velocity by β. A point exactly on a filament's line gets zero from that filament, the value
 of its symmetric principal part.
 
-For large lattices the pair loops run compiled (numba, testbed.vlm.kernels): this kernel is
-the cost of every fresh solve, and plain numpy spends ~150 ns per pair on temporaries. Small
-ones (up to COMPILED_PAIRS pairs) use the same formulas in numpy, so that a command-line
-solve never imports numba; the two agree to round-off (tests/test_biot_savart.py).
+The pair loops run compiled (numba, testbed.vlm.kernels) wherever numba's import is
+already paid — a process that has loaded the kernels (a simulation, a campaign worker, the
+benchmarks) — and for every lattice above COMPILED_PAIRS point–vortex pairs, where the
+kernel is the cost of every fresh solve. Otherwise (a command-line solve, which never imports
+numba) the same formulas run in numpy. The numpy form performs the compiled kernel's
+operations in the same order, so both give identical numbers (tests/test_biot_savart.py)
+and no result depends on which built it.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 _INV_FOUR_PI = 1.0 / (4.0 * math.pi)
-# above this many point–vortex pairs the compiled kernels (testbed.vlm.kernels) are used:
-# numpy's temporaries grow with the pairs, while numba's import and cached-code load
-# (~0.3 s) would dominate the small solves a command-line call makes
+# above this many point–vortex pairs the compiled kernels (testbed.vlm.kernels) are used
+# even where they are not loaded yet: below it numba's import and cached-code load (~0.3 s)
+# would dominate the small solves a command-line call makes
 COMPILED_PAIRS = 250_000
+_KERNELS = "testbed.vlm.kernels"
+_BLOCK_PAIRS = 5000  # pairs per block of the numpy form (see _blocks)
+
+
+def _compiled(pairs: int) -> bool:
+    """Whether to run the compiled kernels for this many point–vortex pairs: above
+    COMPILED_PAIRS, or at any size once the process has imported them (numba paid)."""
+    return pairs > COMPILED_PAIRS or _KERNELS in sys.modules
 
 
 @dataclass(frozen=True)
@@ -106,9 +118,15 @@ def horseshoe_velocities(
     if skip_bound_diagonal and m != n:
         raise ValueError(f"skip_bound_diagonal needs one point per vortex, got {m} and {n}")
     c = cores or Cores.none(m, n)
-    if m * n <= COMPILED_PAIRS:
-        u, v, w = _pairs_numpy(points, ra, rb, c, beta, skip_bound_diagonal)
-        return np.stack([u.T, v.T, w.T], axis=1)
+    if not _compiled(m * n):
+        out = np.empty((n, 3, m))
+        for sl in _blocks(n, m):  # rows of vortices
+            cb = Cores(c.component_points, c.component_vortices[sl], c.same_sq[sl],
+                       c.other_sq[sl])  # fmt: skip
+            diag = sl.start if skip_bound_diagonal else None
+            u, v, w = _pairs_numpy(points, ra[sl], rb[sl], cb, beta, diag, vortex_major=True)
+            out[sl, 0], out[sl, 1], out[sl, 2] = u, v, w
+        return out
     from testbed.vlm.kernels import velocities  # noqa: PLC0415 (numba only when needed)
 
     out = np.empty((n, 3, m))
@@ -131,10 +149,17 @@ def normalwash_matrix(
     vortex j (paper Eq. 6–9)."""
     m, n = points.shape[0], ra.shape[0]
     c = cores or Cores.none(m, n)
-    if m * n <= COMPILED_PAIRS:
-        u, v, w = _pairs_numpy(points, ra, rb, c, beta, False)
+    if not _compiled(m * n):
         nrm = np.asarray(normals, dtype=float)
-        return u * nrm[:, 0:1] + v * nrm[:, 1:2] + w * nrm[:, 2:3]
+        out = np.empty((m, n))
+        for sl in _blocks(m, n):  # rows of points
+            cb = Cores(c.component_points[sl], c.component_vortices, c.same_sq, c.other_sq)
+            u, v, w = _pairs_numpy(points[sl], ra, rb, cb, beta, None)
+            # u n_x + v n_y + w n_z, summed in the compiled kernel's order
+            o = np.multiply(u, nrm[sl, 0:1], out=out[sl])
+            o += np.multiply(v, nrm[sl, 1:2], out=v)
+            o += np.multiply(w, nrm[sl, 2:3], out=w)
+        return out
     from testbed.vlm.kernels import normalwash  # noqa: PLC0415 (numba only when needed)
 
     out = np.empty((m, n))
@@ -145,35 +170,104 @@ def normalwash_matrix(
     return out
 
 
+def _blocks(rows: int, cols: int) -> list[slice]:
+    """Row blocks of a (rows, cols) pair array small enough for the numpy form's work
+    arrays to stay in cache (measured: 2× faster than whole arrays at 200 panels)."""
+    step = max(1, _BLOCK_PAIRS // max(cols, 1))
+    return [slice(i, min(i + step, rows)) for i in range(0, rows, step)]
+
+
 def _pairs_numpy(
-    points: np.ndarray, ra: np.ndarray, rb: np.ndarray, c: Cores, beta: float, skip_diag: bool
+    points: np.ndarray,
+    ra: np.ndarray,
+    rb: np.ndarray,
+    c: Cores,
+    beta: float,
+    diag_offset: int | None,
+    vortex_major: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(u, v, w), each (m, n): the velocity at point i from unit horseshoe j — the formulas
-    of the module docstring (the compiled kernels' ``pair``), as whole arrays."""
-    p = np.asarray(points, dtype=float)[:, None, :]
+    """(u, v, w): the velocity at point i from unit horseshoe j — the formulas of the module
+    docstring as whole arrays, each (m, n), or (n, m) with ``vortex_major``. diag_offset:
+    the bound segment's self-induction is left out on the pairs (row k, column k + offset),
+    where a point is its vortex's own bound midpoint (None: nowhere).
+
+    The compiled kernels' ``pair`` operation for operation (the same products and sums in
+    the same order, IEEE arithmetic in both), so the two give identical numbers and a
+    result does not depend on which one built it. One (m, n) array per intermediate and
+    in-place ufuncs: no (m, n, 3) temporaries, whose reductions over a length-3 axis cost
+    most of the time of the vector form."""
+    p = np.asarray(points, dtype=float)
+    qa = np.asarray(ra, dtype=float)
+    qb = np.asarray(rb, dtype=float)
+    if vortex_major:  # rows: vortices, columns: points
+        pt, va, vb = p.T[:, None, :], qa.T[:, :, None], qb.T[:, :, None]
+        same = c.component_vortices[:, None] == c.component_points[None, :]
+        rc2 = np.where(same, c.same_sq[:, None], c.other_sq[:, None])
+    else:
+        pt, va, vb = p.T[:, :, None], qa.T[:, None, :], qb.T[:, None, :]
+        same = c.component_points[:, None] == c.component_vortices[None, :]
+        rc2 = np.where(same, c.same_sq[None, :], c.other_sq[None, :])
     inv_beta = 1.0 / beta
-    scale = np.array([inv_beta, 1.0, 1.0])
-    a = (np.asarray(ra, dtype=float)[None, :, :] - p) * scale
-    b = (np.asarray(rb, dtype=float)[None, :, :] - p) * scale
-    same = c.component_points[:, None] == c.component_vortices[None, :]
-    rc2 = np.where(same, c.same_sq[None, :], c.other_sq[None, :])
-    asq = (a * a).sum(-1)
-    bsq = (b * b).sum(-1)
-    adb = (a * b).sum(-1)
-    cr = np.cross(a, b)
-    lv = a - b
-    den = (cr * cr).sum(-1) + (lv * lv).sum(-1) * rc2
-    num = (bsq - adb) / np.sqrt(bsq + rc2) + (asq - adb) / np.sqrt(asq + rc2)
-    ok = den > 1e-24 * asq * bsq
-    t = np.where(ok, num / np.where(ok, den, 1.0), 0.0)
-    if skip_diag:
-        np.fill_diagonal(t, 0.0)
-    u, v, w = cr[..., 0] * t, cr[..., 1] * t, cr[..., 2] * t
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for q, qsq, sign in ((b, bsq, 1.0), (a, asq, -1.0)):  # leg out of B, leg into A
-            d = q[..., 1] ** 2 + q[..., 2] ** 2 + rc2
-            fine = d > 1e-24 * qsq
-            g = np.where(fine, (1.0 - q[..., 0] / np.sqrt(qsq)) / np.where(fine, d, 1.0), 0.0)
-            v = v + sign * g * q[..., 2]
-            w = w - sign * g * q[..., 1]
-    return u * inv_beta * _INV_FOUR_PI, v * _INV_FOUR_PI, w * _INV_FOUR_PI
+    ax, ay, az = va[0] - pt[0], va[1] - pt[1], va[2] - pt[2]
+    bx, by, bz = vb[0] - pt[0], vb[1] - pt[1], vb[2] - pt[2]
+    ax *= inv_beta
+    bx *= inv_beta
+    t1, t2 = np.empty_like(ax), np.empty_like(ax)
+
+    def dot3(x1, y1, z1, x2, y2, z2):  # ((x1 x2 + y1 y2) + z1 z2), the kernel's order
+        out = np.multiply(x1, x2)
+        out += np.multiply(y1, y2, out=t1)
+        out += np.multiply(z1, z2, out=t1)
+        return out
+
+    def diff_of_products(p1, p2, q1, q2):  # p1 p2 - q1 q2
+        out = np.multiply(p1, p2)
+        out -= np.multiply(q1, q2, out=t1)
+        return out
+
+    asq = dot3(ax, ay, az, ax, ay, az)
+    bsq = dot3(bx, by, bz, bx, by, bz)
+    adb = dot3(ax, ay, az, bx, by, bz)
+    cx = diff_of_products(ay, bz, az, by)
+    cy = diff_of_products(az, bx, ax, bz)
+    cz = diff_of_products(ax, by, ay, bx)
+    lx, ly, lz = np.subtract(ax, bx), np.subtract(ay, by), np.subtract(az, bz)
+    den = dot3(cx, cy, cz, cx, cy, cz)
+    lsq = dot3(lx, ly, lz, lx, ly, lz)
+    lsq *= rc2
+    den += lsq
+    # num = (|b|² − a·b)/√(|b|² + r_c²) + (|a|² − a·b)/√(|a|² + r_c²)
+    num = np.subtract(bsq, adb, out=lx)
+    num /= np.sqrt(np.add(bsq, rc2, out=t2), out=t2)
+    t3 = np.subtract(asq, adb, out=ly)
+    t3 /= np.sqrt(np.add(asq, rc2, out=t2), out=t2)
+    num += t3
+    ok = np.greater(den, np.multiply(np.multiply(asq, 1e-24, out=t2), bsq, out=t2))
+    t = np.divide(num, den, out=num, where=ok)
+    np.copyto(t, 0.0, where=~ok)
+    if diag_offset is not None:
+        k = np.arange(min(t.shape[0], t.shape[1] - diag_offset))
+        t[k, k + diag_offset] = 0.0
+    u, v, w = np.multiply(cx, t, out=cx), np.multiply(cy, t, out=cy), np.multiply(cz, t, out=cz)
+    for qx, qy, qz, qsq, sign in ((bx, by, bz, bsq, 1.0), (ax, ay, az, asq, -1.0)):
+        # leg out of B (+1), into A (−1): g = (1 − q_x/|q|)/(q_y² + q_z² + r_c²)
+        d = np.multiply(qy, qy, out=lz)
+        d += np.multiply(qz, qz, out=t1)
+        d += rc2
+        fine = np.greater(d, np.multiply(qsq, 1e-24, out=t2))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = np.divide(qx, np.sqrt(qsq, out=t2), out=t2)
+        np.subtract(1.0, g, out=g)
+        np.divide(g, d, out=g, where=fine)
+        np.copyto(g, 0.0, where=~fine)
+        if sign > 0.0:
+            v += np.multiply(g, qz, out=t1)
+            w -= np.multiply(g, qy, out=t1)
+        else:
+            v -= np.multiply(g, qz, out=t1)
+            w += np.multiply(g, qy, out=t1)
+    u *= inv_beta
+    u *= _INV_FOUR_PI
+    v *= _INV_FOUR_PI
+    w *= _INV_FOUR_PI
+    return u, v, w
