@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 
 import numpy as np
@@ -490,6 +490,18 @@ def _mirror(st: _Strips, ydup: float, sign_dup: dict[str, float]) -> _Strips:
     )
 
 
+def _concatenate(parts: list[_Strips]) -> _Strips:
+    """The strips of several sides of one surface, in order, as one set."""
+    if len(parts) == 1:
+        return parts[0]
+    cat = {f.name: np.concatenate([getattr(p, f.name) for p in parts])
+           for f in fields(_Strips) if f.name not in ("ctrl_coef", "ctrl_hinge")}  # fmt: skip
+    for key in ("ctrl_coef", "ctrl_hinge"):
+        cat[key] = {n: np.concatenate([getattr(p, key)[n] for p in parts])
+                    for n in getattr(parts[0], key)}  # fmt: skip
+    return _Strips(**cat)
+
+
 def _panels(
     s: _Strips, edges: np.ndarray, xvr: np.ndarray, xcp: np.ndarray, names: list[str]
 ) -> dict[str, np.ndarray]:
@@ -593,17 +605,18 @@ def build_lattice(geom: Geometry, limits: Limits | None = None) -> Lattice:
                 )
                 sign[n] = 1.0 if first is None else first.sign_duplicate
             sides.insert(0, (_mirror(st, surf.y_duplicate, sign), True))
-        local = 0
-        for side, is_image in sides:
-            b = _panels(side, edges, xvr, xcp, names)
-            b["strip_in_surface"] = b["strip_in_surface"] + local
-            b["strip"] = b["strip_in_surface"] - 1 + strip_offset
-            k = b["ra"].shape[0]
-            b["surface"] = np.full(k, si)
-            b["component"] = np.full(k, surf.component)
-            b["image"] = np.full(k, is_image)
-            blocks.append(b)
-            local += side.theta.shape[0]
+        # both sides panelled at once (the panel formulas act strip by strip; one call
+        # halves their fixed cost), the image first
+        b = _panels(_concatenate([side for side, _ in sides]), edges, xvr, xcp, names)
+        b["strip"] = b["strip_in_surface"] - 1 + strip_offset
+        k = b["ra"].shape[0]
+        b["surface"] = np.full(k, si)
+        b["component"] = np.full(k, surf.component)
+        b["image"] = np.concatenate(
+            [np.full(side.theta.size, is_image) for side, is_image in sides]
+        )
+        blocks.append(b)
+        local = sum(side.theta.shape[0] for side, _ in sides)
         surface_names.append(surf.name)
         n_chord.append(surf.n_chord)
         n_strips.append(local)

@@ -364,9 +364,12 @@ class VLMSystem:
     def _basis_from_solve(self, keep: np.ndarray) -> CirculationBasis:
         """Γ = G z on the kept panels by a fresh solve (LAPACK's LU, gesv). numpy's solve
         rather than the cached factors: a one-off solve then needs no scipy (start-up)."""
+        source = self.lattice.geometry.source
+        if keep.all():  # undamaged: the whole matrix, without copying it out first
+            return self.basis_from_G(keep, solve(self.aic, self.rhs, source), "full")
         idx = np.flatnonzero(keep)
         g = np.zeros((self.n, self.nz))
-        g[idx] = solve(self.aic[np.ix_(idx, idx)], self.rhs[idx], self.lattice.geometry.source)
+        g[idx] = solve(self.aic[np.ix_(idx, idx)], self.rhs[idx], source)
         return self.basis_from_G(keep, g, "full")
 
     def basis_from_G(
