@@ -1,4 +1,4 @@
-"""Damage descriptions, the DVLM's panel groups, and the three damaged-solution methods."""
+"""Damage descriptions, the DVLM's panel groups, and the damaged-solution methods."""
 
 import math
 
@@ -143,9 +143,9 @@ def test_gradient_matches_finite_differences(paper_wing):
 
 @pytest.mark.parametrize(
     "opts",
-    [MethodOptions("full"), MethodOptions("exact"), MethodOptions("dvlm", 1, 0),
-     MethodOptions("dvlm", 2, 3)],
-    ids=["full", "exact", "dvlm", "dvlm-sweeps"],
+    [MethodOptions("full"), MethodOptions("exact"), MethodOptions("update"),
+     MethodOptions("dvlm", 1, 0), MethodOptions("dvlm", 2, 3)],
+    ids=["full", "exact", "update", "dvlm", "dvlm-sweeps"],
 )  # fmt: skip
 def test_single_condition_solution_equals_basis(paper_wing, opts):
     # one flight condition without a basis (with the O(N m) velocity updates) must give the
@@ -221,3 +221,39 @@ def test_dilation_matches_scipy():
         k = int(rng.integers(1, 4))
         ref = binary_dilation(mask, structure=np.ones((2 * k + 1, 2 * k + 1), dtype=bool))
         assert np.array_equal(dilate(mask, k), ref)
+
+
+@settings(max_examples=25, deadline=None)
+@given(removed_sets)
+def test_update_equals_full_for_any_damage(paper_wing, removed):
+    # the low-rank update of the undamaged LU factors against a fresh LU of the damaged
+    # system, the whole basis (measured ≤ 1e-15 of the largest entry)
+    s = paper_wing
+    keep = s.keep_mask(np.array(removed))
+    full, update = (damaged_basis(s, keep, m) for m in ("full", "update"))
+    for name in ("G", "WG", "Q", "L"):
+        a, b = getattr(update, name), getattr(full, name)
+        assert np.abs(a - b).max() <= 1e-14 * np.abs(b).max(), name
+    assert not update.G[~keep].any()
+
+
+@pytest.mark.parametrize("scenario", ["sixdof-tip", "sixdof-hole"])
+def test_truth_damage_by_update_equals_fresh_solve(scenario):
+    """The six-DOF truth's damaged configuration (1184 panels) by the low-rank update of
+    the undamaged factors equals a fresh LU of the damaged system to 1e-12 of the largest
+    entry (measured ≤ 1e-15 in G and Q, 5e-15 in WG)."""
+    from testbed.experiment.scenario import load_scenario
+    from testbed.experiment.truth import _truth_lattice, lattice_and_damage
+
+    scn = load_scenario(scenario)
+    system, damage, _ = lattice_and_damage(scn)
+    fine, removed = _truth_lattice(scn, system, damage, None)
+    assert fine.n == 1184 and removed.size > 0
+    keep = fine.keep_mask(removed)
+    update = damaged_basis(fine, keep, "update")
+    fine.basis_cache.clear()
+    full = damaged_basis(fine, keep, "full")
+    for name, measured in (("G", 1e-15), ("WG", 5e-15), ("Q", 1e-15), ("L", 1e-15)):
+        a, b = getattr(update, name), getattr(full, name)
+        err = np.abs(a - b).max() / np.abs(b).max()
+        assert err <= 1e-12 and err <= 20 * measured, (name, err)

@@ -20,6 +20,11 @@ filters and the CLI treat the methods alike.
   Γ_d = Γ_u − M_{:,R} (M_RR)⁻¹ Γ_u,R (inverse of a principal sub-matrix by a Schur
   complement; Γ_d,R = 0 and (CΓ_d)_K = b_K hold exactly). Per hypothesis O(n m + m³) for one
   condition, O(n m nz) for the whole basis, beyond the one-off undamaged inverse.
+* ``update`` — the same low-rank update with M's columns M_{:,R} solved from the undamaged LU
+  factors (O(n² m)) instead of read from the inverse, and the induced velocities recomputed
+  (O(n² nz)): no O(n³) work beyond the one factorisation the undamaged solution makes — for
+  one or a few configurations of a large lattice (the six-DOF truth's), where ``exact``'s
+  inverse and its induced field would cost more than they save.
 """
 
 from __future__ import annotations
@@ -94,6 +99,40 @@ def exact_update(
     return gamma, vind_u - dv.reshape(-1, 3, n).transpose(1, 2, 0)
 
 
+def factor_update(system: VLMSystem, keep: np.ndarray, gamma_u: np.ndarray) -> np.ndarray:
+    """Exact damaged Γ from the undamaged one and the undamaged LU factors P C = L U:
+    Γ_d = Γ_u − X X_R⁻¹ Γ_u,R with X = M_{:,R} = C⁻¹ E_R = U⁻¹ Y, Y = L⁻¹ P E_R; gamma_u
+    (N,) or (N, nz).
+
+    Triangular solves only where they are needed: Y is zero above the first pivoted row k0
+    the removed rows reach, X_R needs the back substitution from the first removed row r0
+    down, and X X_R⁻¹ Γ_u,R = U⁻¹ (Y c) with c = X_R⁻¹ Γ_u,R is one back substitution with
+    nz right-hand sides instead of m: O((n − k0)² m + (n − r0)² m + n² nz) in all.
+    """
+    removed = np.flatnonzero(~keep)
+    if removed.size == 0:
+        return gamma_u.copy()
+    sla = _sla()
+    lu = system.lu[0]
+    n, m = system.n, removed.size
+    pos = system.lu_rows[removed]
+    k0, r0 = int(pos.min()), int(removed.min())
+    y = np.zeros((n - k0, m))  # rows k0.. of Y
+    y[pos - k0, np.arange(m)] = 1.0
+    y = sla.solve_triangular(lu[k0:, k0:], y, lower=True, unit_diagonal=True,
+                             check_finite=False)  # fmt: skip
+    tail = np.zeros((n - r0, m))  # rows r0.. of X
+    lo = max(k0, r0)
+    tail[lo - r0 :] = y[lo - k0 :]
+    tail = sla.solve_triangular(lu[r0:, r0:], tail, check_finite=False)
+    c = sla.solve(tail[removed - r0], gamma_u[removed], check_finite=False)
+    rhs = np.zeros(gamma_u.shape)
+    rhs[k0:] = y @ c
+    gamma = gamma_u - sla.solve_triangular(lu, rhs, check_finite=False)
+    gamma[removed] = 0.0
+    return gamma
+
+
 def solve_dvlm(
     system: VLMSystem,
     keep: np.ndarray,
@@ -148,6 +187,8 @@ def damaged_circulation(
         return solve_full(system, keep, rhs)
     if options.method == "exact":
         return exact_update(system, keep, gamma_u)[0]
+    if options.method == "update":
+        return factor_update(system, keep, gamma_u)
     return solve_dvlm(system, keep, rhs, gamma_u, options.rings, options.sweeps, options.group3)
 
 
@@ -166,12 +207,14 @@ def damaged_basis(
     removed ones) for ``dvlm`` without sweeps.
     """
     opts = MethodOptions(method, rings, sweeps, group3)
+    if method == "update":  # the undamaged basis from the factors the update reuses
+        _ = system.lu
     undamaged = system.solve_full()
     if keep.all():
         return undamaged
     # exact and full solutions depend on the mask alone: filters and truths that ask for
     # the same configuration share it (F2's integer sizes include F3's whole groups)
-    key = (method, np.packbits(keep).tobytes()) if method in ("exact", "full") else None
+    key = (method, np.packbits(keep).tobytes()) if method != "dvlm" else None
     if key is not None and key in system.basis_cache:
         return system.basis_cache[key]
     if method == "exact":

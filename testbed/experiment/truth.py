@@ -320,9 +320,10 @@ class SixDofTruth(Truth):
                              scn.source)  # fmt: skip
         system, damage, keep = lattice_and_damage(scn, limits)
         truth_system, truth_removed = _truth_lattice(scn, system, damage, limits)
-        # the truth flies two configurations: a fresh solve of each ("full") costs less than
-        # the exact update's inverse of the fine lattice
-        aero = AirframeAero(truth_system, method="full")
+        # the truth flies two configurations: the damaged one by the low-rank update of the
+        # undamaged LU factors ("update", docs/damage.md), which costs a fraction of a fresh
+        # factorisation of the fine lattice and none of the exact method's inverse
+        aero = AirframeAero(truth_system, method="update")
         host = JSBSimHost(spec.aircraft, dt=spec.dt, lag_fix=spec.lag_fix)
         ac = SixDofAircraft(host, aero)
         trim = ac.trim(scn.speed, scn.altitude, scn.gamma, scn.heading)

@@ -334,6 +334,18 @@ class VLMSystem:
         return factorise(self.aic, self.lattice.geometry.source)
 
     @cached_property
+    def lu_rows(self) -> np.ndarray:
+        """(N,) where each row of the influence matrix sits in the pivoted LU factors
+        (:attr:`lu`): P C = L U takes row r of C to row ``lu_rows[r]`` (from LAPACK's
+        interchanges)."""
+        perm = np.arange(self.n)
+        for i, p in enumerate(self.lu[1]):
+            perm[i], perm[p] = perm[p], perm[i]
+        rows = np.empty(self.n, dtype=int)
+        rows[perm] = np.arange(self.n)
+        return rows
+
+    @cached_property
     def inverse(self) -> np.ndarray:
         """Undamaged inverse M = C⁻¹ (for the exact damage update; built on first use)."""
         import scipy.linalg as sla  # noqa: PLC0415 (scipy only for the damage updates)
@@ -363,8 +375,15 @@ class VLMSystem:
 
     def _basis_from_solve(self, keep: np.ndarray) -> CirculationBasis:
         """Γ = G z on the kept panels by a fresh solve (LAPACK's LU, gesv). numpy's solve
-        rather than the cached factors: a one-off solve then needs no scipy (start-up)."""
+        unless the LU factors are already there (the exact low-rank update needs them): a
+        one-off solve then needs no scipy (start-up). gesv is getrf + getrs, so both give the
+        same basis (identical on this project's numpy and scipy builds)."""
         source = self.lattice.geometry.source
+        if keep.all() and "lu" in self.__dict__:  # the factors the damage updates share
+            import scipy.linalg as sla  # noqa: PLC0415
+
+            g = sla.lu_solve(self.lu, self.rhs, check_finite=False)
+            return self.basis_from_G(keep, g, "full")
         if keep.all():  # undamaged: the whole matrix, without copying it out first
             return self.basis_from_G(keep, solve(self.aic, self.rhs, source), "full")
         idx = np.flatnonzero(keep)
