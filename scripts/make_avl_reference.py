@@ -106,8 +106,9 @@ def _totals(ref, alpha: float, beta: float, controls: dict) -> dict:
 
 def _stability_at(ref, alpha: float, beta: float) -> dict:
     """AVL's ST set at a condition: its own derivatives, control derivatives per degree by
-    central differences of its totals (±1 deg; quadratic in the deflection, so exact), and
-    Xnp = Xref - Cref Cma/CLa."""
+    central differences of its totals (±1 deg; quadratic in the deflection, so exact: the
+    exact derivatives, not the linearisation AVL's ST prints, which
+    scripts/avl_st_reference.py reads from the program), and Xnp = Xref - Cref Cma/CLa."""
     s = ref.s
     ref.run(dict(alpha=alpha, beta=beta))
     d = s.get_case_stab_derivs()

@@ -365,14 +365,20 @@ def cmd_aero(args: argparse.Namespace) -> int:
 def _print_derivatives(d: dict) -> None:
     """AVL's ST layout: one row per coefficient, one column per variable."""
     variables = ["a", "b", "p", "q", "r"] + [f"d{k}" for k in range(1, len(d["controls"]) + 1)]
-    print("  stability derivatives (AVL's ST axes: CD, Cl, Cn about the stability axes; per "
-          "rad of alpha, beta; per p'b/2V, q'c/2V, r'b/2V; per deg of a control)")  # fmt: skip
+    print("  stability derivatives, AVL's ST: per rad of alpha, beta; per p'b/2V, q'c/2V, "
+          "r'b/2V; per deg of a control (AVL's linearisation)")  # fmt: skip
+    print("  (CD along, Cl, Cn about the stability axes; in the control columns Cl, Cn about "
+          "the body axes, as ST prints them)")  # fmt: skip
     for k, name in enumerate(d["controls"], start=1):
         print(f"    d{k} = {name}")
     print("    " + " " * 4 + "".join(f"{v:>12s}" for v in variables))
     for c in ("CL", "CD", "CY", "Cl", "Cm", "Cn"):
         values = "".join(f"{d[c + v]:12.6f}" for v in variables)
         print(f"    {c:<4s}{values}")
+    for c in ("CDff", "e"):
+        if d["controls"]:
+            pad = " " * 12 * 5
+            print(f"    {c:<4s}{pad}" + "".join(f"{d[c + v]:12.6f}" for v in variables[5:]))
     print(f"    Xnp = {d['Xnp']:.6f}")
 
 

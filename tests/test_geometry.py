@@ -104,6 +104,7 @@ def test_avl_unknown_keyword_names_file_and_line(tmp_path):
         ("SURFACE\nW\n2 0\nBODY\nF\n10 1\nBSEC\n0 0 0 1\n", 12, "BSEC"),
         ("SURFACE\nW\n2 0\nBODY\nF\n10 1\nBFILE\nnone.dat\n", 13, "not found"),
         ("SURFACE\nW\n2 0\nBODY\nF\n10 1\nANGLE\n2\n", 12, "no effect"),
+        ("SURFACE\nW\n2 0 -1 1\nSECTION\n0 0 0 1 0 4 0\n", 8, "expected >= 0"),
     ],
 )
 def test_avl_malformed_lines(tmp_path, body, line, words):
@@ -111,6 +112,17 @@ def test_avl_malformed_lines(tmp_path, body, line, words):
         load_geometry(write(tmp_path, "w.avl", AVL_HEAD + body))
     assert e.value.line == line, str(e.value)
     assert words in str(e.value)
+
+
+def test_avl_surface_nspan_zero_means_not_given(tmp_path):
+    """AVL reads a surface-level Nspan of 0 as "not given" (amake.f: the sections' counts),
+    as AVL's own hers-gp10.avl writes it: the same lattice as without it."""
+    wing = "SECTION\n0 0 0 1 0 5 1\nSECTION\n0.2 2 0 0.6 0\n"
+    given = load_geometry(write(tmp_path, "a.avl", AVL_HEAD + "SURFACE\nW\n3 1.0 0 -2.0\n" + wing))
+    absent = load_geometry(write(tmp_path, "b.avl", AVL_HEAD + "SURFACE\nW\n3 1.0\n" + wing))
+    la, lb = build_lattice(given), build_lattice(absent)
+    assert la.n_panels == lb.n_panels == 15
+    np.testing.assert_array_equal(la.rc, lb.rc)
 
 
 def test_avl_symmetry_flags(tmp_path):

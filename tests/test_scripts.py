@@ -110,6 +110,28 @@ def test_avl_agreement_on_a_reference_deck(tmp_path, capsys):
     assert rows[1]["status"] == "refused" and "FOO" in rows[1]["detail"]
 
 
+def test_avl_agreement_st_on_the_program_output(tmp_path, capsys):
+    """scripts/avl_agreement.py --st on AVL 3.40's own ST printout (tests/data/avl_st.json,
+    the wing–tail–fin at α 3°): every column agrees (worst measured 5.7e-6 of the 1e-3
+    tolerance); the exact control derivatives' worst is CYd2 at 0.87 of it (small values:
+    the 1e-5 absolute floor)."""
+    from conftest import DATA
+
+    ref = json.loads((DATA / "avl_st.json").read_text())["cases"]
+    case = next(c for c in ref if c["geometry"] == "wing_tail.avl" and not c["deflections"])
+    deck = {"deck": str(DATA / case["geometry"]), "alpha_deg": case["alpha_deg"],
+            "beta_deg": case["beta_deg"], "st": case["st"]}  # fmt: skip
+    path = tmp_path / "st.json"
+    path.write_text(json.dumps({"decks": [deck]}))
+    mod = script("avl_agreement")
+    assert mod.main([str(path), "--st", "--json"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)
+    assert row["status"] == "agrees" and max(w[0] for w in row["worst"].values()) < 1e-4
+    assert set(row["worst"]) == {"a", "b", "p", "q", "r", "d", "Xnp"}
+    assert row["exact_controls"][1] == "CYd2"
+    assert row["exact_controls"][0] == pytest.approx(0.87, abs=0.01)
+
+
 def test_envelope_against_jsbsim_brute_force(capsys):
     """scripts/envelope_check.py: the fast envelope's points against the same points found
     with JSBSim trims alone (measured on the paper's tip: minimum speeds 2e-4 %, banks

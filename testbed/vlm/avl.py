@@ -14,11 +14,11 @@ letters, case-insensitive, as AVL does:
 AVL's semantics, each checked against AVL 3.40 output (tests/test_avl_reference.py): a
 surface without COMPONENT is its own component (its number as AVL counts surfaces, images
 included); YDUPLICATE mirrors about y = Ydupl in the final coordinates; a surface-level
-Nspan is spaced on the unscaled sections; SECTION Nspan = 0 means "not given"; SCALE,
-TRANSLATE and ANGLE apply to the whole surface wherever they appear in it (positions
-scale·xyz + translate, chords × the x factor, ANGLE added to every incidence); a zero hinge
-vector takes AVL's own arithmetic (below). Airfoil and body files resolve against the
-deck's folder.
+Nspan is spaced on the unscaled sections; Nspan = 0 (SECTION or SURFACE) means "not
+given"; SCALE, TRANSLATE and ANGLE apply to the whole surface wherever they appear in it
+(positions scale·xyz + translate, chords × the x factor, ANGLE added to every incidence); a
+zero hinge vector takes AVL's own arithmetic (below). Airfoil and body files resolve
+against the deck's folder.
 
 Refused with an error naming the file and line, never silently defaulted (where AVL goes
 on, with a note or without): a missing airfoil or body file (AVL: a flat plate, no body),
@@ -264,9 +264,10 @@ class _Parser:
         n_span = s_space = None
         if len(vals) == 4:
             n_span = self.integer(vals[2], "Nspan", ln)
-            if n_span < 1:
-                raise self.error(f"Nspan = {n_span}: expected >= 1", ln)
-            s_space = vals[3]
+            if n_span < 0:
+                raise self.error(f"Nspan = {n_span}: expected >= 0", ln)
+            # AVL reads a surface Nspan of 0 as "not given": the sections' counts apply
+            n_span, s_space = (None, None) if n_span == 0 else (n_span, vals[3])
         draft = _SurfaceDraft(name, head.number, n_chord, vals[1], n_span, s_space,
                               component=number)  # fmt: skip
         while self.pos < len(self.lines):

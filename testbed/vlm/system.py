@@ -702,42 +702,44 @@ class VLMSystem:
     # -- Trefftz plane ----------------------------------------------------------------
     @cached_property
     def _trefftz_geometry(self) -> tuple[np.ndarray, ...]:
-        """Per strip: trailing-vortex points (y, z) at A and B, field point, and the 2-D
-        velocity matrices (vy, vz per unit strip circulation), plane normal to x (AVL)."""
+        """Per strip: trailing-vortex points (y, z) at A and B, and the 2-D velocity
+        matrices (vy, vz per unit strip circulation) at the strips' field points, plane
+        normal to x (AVL), the image planes' wakes included (:attr:`_trefftz_images`)."""
+        a, b, c = self._trefftz_points
+        vy, vz = _point_vortex_pairs(c, a, b)
+        for _, vy_i, vz_i in self._trefftz_images:
+            vy, vz = vy + vy_i, vz + vz_i
+        return a, b, vy, vz
+
+    @cached_property
+    def _trefftz_points(self) -> tuple[np.ndarray, ...]:
+        """Per strip, (y, z) of its trailing legs A and B and its field point (its first
+        panel's, as AVL's TPFORC)."""
         la = self.lattice
-        n_s = la.n_strips_total
-        first = np.zeros(n_s, dtype=int)
+        first = np.zeros(la.n_strips_total, dtype=int)
         first[la.strip[::-1]] = np.arange(la.n_panels)[::-1]
-        a = la.ra[first][:, 1:]
-        b = la.rb[first][:, 1:]
-        c = la.rc[first][:, 1:]
-        d1 = c[:, None, :] - a[None, :, :]
-        d2 = c[:, None, :] - b[None, :, :]
-        r1 = (d1**2).sum(-1)
-        r2 = (d2**2).sum(-1)
-        hpi = 1.0 / (2.0 * np.pi)
-        vy = hpi * (d1[..., 1] / r1 - d2[..., 1] / r2)
-        vz = hpi * (-d1[..., 0] / r1 + d2[..., 0] / r2)
-        # image planes (AVL's TPFORC): the mirrored wake pairs, each with −flag (the
-        # doubly mirrored one with +iy·iz)
+        return la.ra[first][:, 1:], la.rb[first][:, 1:], la.rc[first][:, 1:]
+
+    @cached_property
+    def _trefftz_images(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """The image planes' wakes in the Trefftz plane (AVL's TPFORC): (plane, vy, vz) for
+        the wake pairs mirrored about y = 0 ("y"), z = Zsym ("z") and both ("yz"), each
+        times −flag (the doubly mirrored one +iy·iz)."""
+        a, b, c = self._trefftz_points
         sym = self.symmetry
         planes = []
         if sym.iy:
-            planes.append((-float(sym.iy), np.array([-1.0, 1.0]), np.zeros(2)))
+            planes.append(("y", -float(sym.iy), np.array([-1.0, 1.0]), np.zeros(2)))
         if sym.iz:
             zoff = np.array([0.0, 2.0 * sym.z_plane])
-            planes.append((-float(sym.iz), np.array([1.0, -1.0]), zoff))
+            planes.append(("z", -float(sym.iz), np.array([1.0, -1.0]), zoff))
             if sym.iy:
-                planes.append((float(sym.iy * sym.iz), np.array([-1.0, -1.0]), zoff))
-        for sign, flip, off in planes:
-            ai, bi = a * flip + off, b * flip + off
-            e1 = c[:, None, :] - ai[None, :, :]
-            e2 = c[:, None, :] - bi[None, :, :]
-            s1 = (e1**2).sum(-1)
-            s2 = (e2**2).sum(-1)
-            vy = vy + sign * hpi * (e1[..., 1] / s1 - e2[..., 1] / s2)
-            vz = vz + sign * hpi * (-e1[..., 0] / s1 + e2[..., 0] / s2)
-        return a, b, vy, vz
+                planes.append(("yz", float(sym.iy * sym.iz), np.array([-1.0, -1.0]), zoff))
+        out = []
+        for name, sign, flip, off in planes:
+            vy, vz = _point_vortex_pairs(c, a * flip + off, b * flip + off)
+            out.append((name, sign * vy, sign * vz))
+        return out
 
     def trefftz(self, gamma: np.ndarray) -> dict[str, float]:
         """Far-field CL, CY, induced drag CDi and span efficiency from strip circulations.
@@ -756,6 +758,18 @@ class VLMSystem:
         cy = -2.0 * (gl * dz).sum() / self.sref
         cd = (gl * (dz * vys - dy * vzs)).sum() / self.sref
         return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}
+
+
+def _point_vortex_pairs(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
+    """2-D velocities (vy, vz) (S, S) at the points c of unit-circulation point-vortex pairs
+    (+ at a, − at b) in the Trefftz plane, AVL's TPFORC kernel (no core)."""
+    d1 = c[:, None, :] - a[None, :, :]
+    d2 = c[:, None, :] - b[None, :, :]
+    r1 = (d1**2).sum(-1)
+    r2 = (d2**2).sum(-1)
+    hpi = 1.0 / (2.0 * np.pi)
+    return (hpi * (d1[..., 1] / r1 - d2[..., 1] / r2),
+            hpi * (-d1[..., 0] / r1 + d2[..., 0] / r2))  # fmt: skip
 
 
 def cdcl(polar: np.ndarray, cl: np.ndarray) -> np.ndarray:
