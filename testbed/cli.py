@@ -261,7 +261,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot",
         type=nonempty_path,
         metavar="PNG",
-        help="the plot's file, .png/.pdf/.svg (default envelope-NAME.png)",
+        help="the plot's file, .png/.pdf/.svg (default envelope-NAME.png; with --json only "
+        "where given)",
     )
     plot.add_argument("--no-plot", action="store_true", help="no plot")
     e.add_argument("--json", action="store_true",
@@ -285,6 +286,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     q = sub.add_parser("panels", help="list the lattice's panels (docs/conventions.md numbering)")
     _geometry_arguments(q)
+    _damage_arguments(q)
+    q.add_argument("--plot", type=nonempty_path, metavar="PNG",
+                   help="also draw the lattice (3-D and plan; controls shaded, removed panels "
+                   "red) into this .png/.pdf/.svg file")  # fmt: skip
     q.add_argument("--json", action="store_true", help="print a JSON list")
 
     w = sub.add_parser("write-avl", help="write a geometry (TOML or AVL) as an AVL deck")
@@ -387,6 +392,10 @@ def cmd_panels(args: argparse.Namespace) -> int:
 
     geom = _geometry(args)
     la = build_lattice(geom)
+    plot = _plot_file(args.plot, "--plot") if args.plot else None
+    damage = _damage(args, la)
+    removed = damage.resolve(la).removed if damage is not None else []
+    gone = set(int(i) for i in removed)
     names = la.surface_names
     rows = [
         {
@@ -397,22 +406,42 @@ def cmd_panels(args: argparse.Namespace) -> int:
             "side": "image" if la.image[i] else "original",
             "centroid": [float(v) for v in la.centroid[i]],
             "area": float(la.area[i]),
+            "removed": i in gone,
         }
         for i in range(la.n_panels)
     ]
+    if plot is not None:
+        from testbed.experiment.lattice_plot import plot_lattice
+
+        label = f"{geom.title}: {la.n_panels} panels"
+        if gone:
+            label += f", {len(gone)} removed"
+        plot_lattice(la, plot, removed, title=label)
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0
-    print(f"{geom.title}: {la.n_panels} panels")
+    print(f"{geom.title}: {la.n_panels} panels" + (f", {len(gone)} removed (*)" if gone else ""))
     head = ("id", "surface", "strip", "chord", "x", "y", "z", "area")
     print("{:>5} {:<12} {:>5} {:>5} {:>9} {:>9} {:>9} {:>9}".format(*head))
     for r in rows:
         x, y, z = r["centroid"]
         print(
             f"{r['id']:>5} {r['surface'][:12]:<12} {r['strip']:>5} {r['chord_index']:>5} "
-            f"{x:9.4f} {y:9.4f} {z:9.4f} {r['area']:9.5f}"
+            f"{x:9.4f} {y:9.4f} {z:9.4f} {r['area']:9.5f}" + (" *" if r["removed"] else "")
         )
+    if plot is not None:
+        print(f"plot: {plot}")
     return 0
+
+
+def _plot_file(text: str, option: str):  # noqa: ANN202 (a Path, imported lazily)
+    """A plot's file name: .png, .pdf or .svg, not a folder."""
+    from pathlib import Path
+
+    path = Path(text)
+    if path.is_dir() or path.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise InputError(f"{option} {text}: expected a .png, .pdf or .svg file name")
+    return path
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -477,8 +506,29 @@ def cmd_compare(args: argparse.Namespace) -> int:
         f = summary["rms_force_difference_N"]
         print(f"  rms force difference: L {f['L'] / 1e3:.2f} kN, D {f['D'] / 1e3:.2f} kN, "
               f"S {f['S'] / 1e3:.2f} kN")  # fmt: skip
-        print(f"  six-DOF tracking: {summary['tracking_sixdof']}")
+        print(format_tracking(summary["tracking_sixdof"]))
     return 0
+
+
+TRACKING_ROWS = {
+    "max_abs_phi_error_deg_from_onset_plus_5s": "max |φ − φ_cmd| from onset + 5 s",
+    "rms_phi_error_deg": "rms φ − φ_cmd",
+    "rms_alpha_error_deg": "rms α − α_cmd",
+    "rms_beta_error_deg": "rms β − β_cmd",
+}
+
+
+def format_tracking(tracking: dict) -> str:
+    """The six-DOF inner loop's command tracking as a table (deg; n/a where undefined)."""
+    keys = [k for k in TRACKING_ROWS if k in tracking] + [
+        k for k in tracking if k not in TRACKING_ROWS
+    ]
+    lines = ["  six-DOF tracking               deg"]
+    for k in keys:
+        v = tracking[k]
+        cell = "n/a" if v is None else f"{v:8.3f}"
+        lines.append(f"    {TRACKING_ROWS.get(k, k):<32s} {cell:>8s}")
+    return "\n".join(lines)
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
@@ -545,12 +595,9 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     from testbed.vlm.readers import load_geometry
     from testbed.vlm.system import VLMSystem
 
-    plot = None
-    if not args.no_plot:
-        plot = Path(args.plot) if args.plot else None
-        if plot is not None and (plot.is_dir() or plot.suffix.lower() not in
-                                 (".png", ".pdf", ".svg")):  # fmt: skip
-            raise InputError(f"--plot {args.plot}: expected a .png, .pdf or .svg file name")
+    plot = _plot_file(args.plot, "--plot") if args.plot else None
+    # the default plot file only for the text report: --json writes one where asked only
+    draw = args.plot is not None or not (args.no_plot or args.json)
     if _is_scenario(args.source):
         scn = load_scenario(args.source)
         if scn.sixdof is None:
@@ -582,7 +629,7 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     study = flight_envelope(source, damage=_damage(args, lattice), altitude_m=args.altitude,
                             aircraft=args.aircraft, speed_mps=args.speed,
                             lattice=args.lattice, stall=stall)  # fmt: skip
-    if not args.no_plot:
+    if draw:
         plot = study.plot(plot or Path(f"envelope-{study.name}.png"))
     if args.json:
         out = study.summary()

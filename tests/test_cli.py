@@ -204,3 +204,47 @@ def test_aero_imports_neither_numba_nor_scipy():
             "print(sorted(m for m in ('numba', 'scipy') if m in sys.modules))")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_panels_damage_and_plot(capsys, tmp_path):
+    """panels with a damage option flags the removed panels (JSON ``removed``, a * in the
+    listing) and --plot draws the lattice; a plot name that is not an image file exits 2."""
+    code, out, _ = run(capsys, "panels", WING, "--tip-loss", "Wing:right:3", "--json")
+    rows = json.loads(out)
+    gone = [r["id"] for r in rows if r["removed"]]
+    assert code == 0 and len(gone) == 15 and gone == list(range(186, 201))
+    png = tmp_path / "lattice.png"
+    code, out, _ = run(capsys, "panels", WING, "--remove-panels", "1-4", "--plot", str(png))
+    assert code == 0 and f"plot: {png}" in out and "4 removed" in out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    code, _, err = run(capsys, "panels", WING, "--plot", str(tmp_path / "x.txt"))
+    assert code == 2 and ".png, .pdf or .svg" in err and "Traceback" not in err
+
+
+def test_lattice_plot_colours():
+    """The picture's colours: removed panels red, control panels their control's colour
+    (the transport: 24 aileron, 32 elevator, 16 rudder panels), the rest grey."""
+    from testbed.experiment.lattice_plot import CONTROL_COLOURS, INTACT, REMOVED, panel_colours
+    from testbed.vlm.lattice import build_lattice
+    from testbed.vlm.readers import load_geometry
+
+    la = build_lattice(load_geometry("transport"))
+    colours, legend = panel_colours(la, [0, 1])
+    assert colours[:2] == [REMOVED, REMOVED]
+    counts = {c: colours.count(c) for c in set(colours)}
+    names = [c.name for c in la.controls]
+    assert names == ["aileron", "elevator", "rudder"]
+    assert [counts[CONTROL_COLOURS[k]] for k in range(3)] == [24, 32, 16]
+    assert counts[INTACT] == la.n_panels - 72 - 2 and len(legend) == 5
+
+
+def test_compare_tracking_table():
+    """compare prints its tracking figures as a table, not a dict; None reads n/a."""
+    from testbed.cli import format_tracking
+
+    text = format_tracking({"max_abs_phi_error_deg_from_onset_plus_5s": 1.23456,
+                            "rms_alpha_error_deg": 0.1, "rms_beta_error_deg": None,
+                            "rms_phi_error_deg": 0.5})  # fmt: skip
+    lines = text.splitlines()
+    assert "{" not in text and len(lines) == 5
+    assert lines[1].split()[-1] == "1.235" and lines[-1].endswith("n/a")

@@ -228,6 +228,17 @@ def test_envelope_command(tmp_path, capsys):
     assert "steady-flight envelope" in capsys.readouterr().out
 
 
+def test_envelope_json_writes_no_plot_unasked(tmp_path, monkeypatch, capsys):
+    """--json without --plot leaves the working folder as it was (the text report's default
+    envelope-NAME.png is drawn only where the report is printed)."""
+    from testbed.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["envelope", "transport", "--tip-loss", "Wing:right:3", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["plot"] is None
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_damaged_strips_whole_or_kept_chord(aero, env, transport_system):
     """The hole's strips judged on the chord they keep read a higher c_l than on their
     whole chord (measured minimum speeds 107.9 against 83.4 m/s); with the whole chord a
