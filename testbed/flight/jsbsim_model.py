@@ -1,0 +1,244 @@
+"""Any JSBSim model as the six-DOF truth's airframe (docs/aircraft.md, "Bringing a JSBSim
+model"): find it, read what the deck must agree with, and build its callback-driven
+variant.
+
+* :func:`find_model`: ``NAME`` is ``aircraft/NAME/NAME.xml`` in a user's JSBSim root
+  (``jsbsim_root``), else among the built-in aircraft, else in the installed jsbsim
+  package's own root (about 60 models: ``737``, ``c172p``, ``global5000``, …).
+* :func:`read_model`: the model's ``<metrics>`` (wing area, span, chord, AERORP), its CG and
+  its engines, in SI units and the structural frame (x aft, y right, z up, metres).
+* :func:`callback_variant`: the model with its ``<aerodynamics>`` replaced by the six body-axis
+  loads the testbed sets every step (``ext/aero/*``, lbf and ft·lbf about AERORP, as
+  ``aircraft/transport/transport.xml`` reads them) and its network ``<input>``/``<output>``
+  elements dropped; mass, inertia, CG, point masses, propulsion, flight controls and ground
+  reactions kept as they are. It is written to a cache folder (never beside the user's
+  files), keyed by the source file's content, as a JSBSim root of its own whose ``engine``
+  and ``systems`` folders are the source root's.
+* :func:`check_metrics`: a deck whose span or area disagrees with the model's by more than
+  10 % is an error naming both, unless confirmed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from testbed.common.errors import InputError
+from testbed.common.resources import aircraft_dir
+from testbed.common.units import FT, IN
+
+LENGTH = {"M": 1.0, "FT": FT, "IN": IN}
+AREA = {"M2": 1.0, "FT2": FT * FT}
+METRICS_TOLERANCE = 0.10  # relative span or area mismatch accepted without confirmation
+VARIANT_VERSION = 1  # bump when the variant's construction changes (cache key)
+# the loads the testbed sets (body axes, lbf and ft·lbf about AERORP)
+LOAD_AXES = (("X", "ext/aero/fx-lbs"), ("Y", "ext/aero/fy-lbs"), ("Z", "ext/aero/fz-lbs"),
+             ("ROLL", "ext/aero/l-ftlbs"), ("PITCH", "ext/aero/m-ftlbs"),
+             ("YAW", "ext/aero/n-ftlbs"))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class ModelSource:
+    """Where a JSBSim model was found: its file, the JSBSim root it belongs to (its
+    ``engine`` and ``systems`` folders) and which of the three places it is."""
+
+    name: str
+    xml: Path
+    root: Path
+    origin: str  # "jsbsim_root", "built-in" or "jsbsim package"
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    """What the testbed reads from a model file (SI, structural frame x aft, y right, z up):
+    ``<metrics>`` wing area (m²), span and chord (m), AERORP (m); the empty-weight CG (m);
+    the engines' file names and their thrusters' types."""
+
+    wing_area: float
+    span: float
+    chord: float
+    aerorp: np.ndarray
+    cg: np.ndarray | None
+    engines: tuple[str, ...]
+    thrusters: tuple[str, ...]
+
+
+def jsbsim_package_root() -> Path:
+    """The installed jsbsim package's own root (aircraft/, engine/, systems/)."""
+    import jsbsim  # noqa: PLC0415 (JSBSim only where a model is wanted)
+
+    return Path(jsbsim.get_default_root_dir())
+
+
+def find_model(name: str, jsbsim_root: Path | None = None) -> ModelSource:
+    """``aircraft/NAME/NAME.xml`` under ``jsbsim_root``, else the built-in aircraft, else the
+    jsbsim package's root; InputError naming every place looked in."""
+    if not name or "/" in name or "\\" in name or name.startswith("."):
+        raise InputError(f"aircraft = {name!r}: expected a JSBSim model's name (its folder "
+                         "aircraft/NAME/ holds NAME.xml)")  # fmt: skip
+    pkg = jsbsim_package_root()  # also the built-ins' engines and systems
+    places: list[tuple[str, Path, Path]] = []
+    if jsbsim_root is not None:
+        places.append(("jsbsim_root", Path(jsbsim_root) / "aircraft" / name, Path(jsbsim_root)))
+    places.append(("built-in", aircraft_dir() / name, pkg))
+    places.append(("jsbsim package", pkg / "aircraft" / name, pkg))
+    for origin, folder, root in places:
+        xml = folder / f"{name}.xml"
+        if xml.is_file():
+            return ModelSource(name, xml, root, origin)
+    looked = "; ".join(str(folder / f"{name}.xml") for _, folder, _ in places)
+    raise InputError(f"aircraft = {name!r}: no JSBSim model found (looked in {looked})")
+
+
+def _length(el: ET.Element | None, what: str, path: Path) -> float | None:
+    if el is None:
+        return None
+    unit = el.get("unit", "FT").upper()
+    if unit not in LENGTH:
+        raise InputError(f"{path}: {what} unit {unit!r}: expected one of {', '.join(LENGTH)}")
+    return float(el.text) * LENGTH[unit]
+
+
+def _location(el: ET.Element | None, path: Path) -> np.ndarray | None:
+    """A ``<location unit=…>`` element → (x, y, z) m; JSBSim's default unit is the inch."""
+    if el is None:
+        return None
+    unit = el.get("unit", "IN").upper()
+    if unit not in LENGTH:
+        raise InputError(f"{path}: location unit {unit!r}: expected one of {', '.join(LENGTH)}")
+    return np.array([float(el.findtext(k, "0")) for k in "xyz"]) * LENGTH[unit]
+
+
+def read_model(xml: Path) -> ModelInfo:
+    """The model's metrics, CG and engines (:class:`ModelInfo`); InputError if the file is
+    not a JSBSim model or lacks its wing area, span or AERORP."""
+    try:
+        root = ET.parse(xml).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise InputError(f"{xml}: not a readable JSBSim model ({exc})") from None
+    if root.tag != "fdm_config":
+        raise InputError(f"{xml}: not a JSBSim model (root element <{root.tag}>, expected "
+                         "<fdm_config>)")  # fmt: skip
+    m = root.find("metrics")
+    if m is None:
+        raise InputError(f"{xml}: no <metrics> (wing area, span, AERORP)")
+    area_el = m.find("wingarea")
+    span = _length(m.find("wingspan"), "wingspan", xml)
+    chord = _length(m.find("chord"), "chord", xml)
+    aerorp = _location(m.find("location[@name='AERORP']"), xml)
+    if area_el is None or span is None or aerorp is None:
+        raise InputError(f"{xml}: <metrics> needs <wingarea>, <wingspan> and the AERORP "
+                         "location")  # fmt: skip
+    unit = area_el.get("unit", "FT2").upper()
+    if unit not in AREA:
+        raise InputError(f"{xml}: wingarea unit {unit!r}: expected one of {', '.join(AREA)}")
+    engines = tuple(e.get("file", "") for e in root.iterfind("propulsion/engine"))
+    thrusters = tuple(t.get("file", "") for t in root.iterfind("propulsion/engine/thruster"))
+    return ModelInfo(
+        wing_area=float(area_el.text) * AREA[unit],
+        span=span,
+        chord=chord if chord is not None else math.nan,
+        aerorp=aerorp,
+        cg=_location(root.find("mass_balance/location[@name='CG']"), xml),
+        engines=engines,
+        thrusters=thrusters,
+    )
+
+
+def check_metrics(
+    deck_span: float, deck_area: float, info: ModelInfo, model: str, confirmed: bool
+) -> list[str]:
+    """The deck's reference span and area (m, m²) against the model's ``<metrics>``: each
+    mismatch beyond 10 % as a sentence naming both values; InputError with them unless
+    ``confirmed`` (the scenario's key says the pair is meant)."""
+    out = []
+    for what, deck, mdl, unit in (("span", deck_span, info.span, "m"),
+                                  ("area", deck_area, info.wing_area, "m²")):  # fmt: skip
+        if abs(deck - mdl) > METRICS_TOLERANCE * abs(mdl):
+            out.append(f"the deck's reference {what} {deck:.4g} {unit} differs from the "
+                       f"JSBSim model {model!r}'s <metrics> {mdl:.4g} {unit} by "
+                       f"{100 * (deck / mdl - 1):+.0f} %")  # fmt: skip
+    if out and not confirmed:
+        raise InputError("; ".join(out) + " (more than 10 %: the deck and the model are not "
+                         "the same aircraft; set [aircraft] metrics_mismatch = \"accept\" if "
+                         "they are meant to fly together)")  # fmt: skip
+    return out
+
+
+def _variant_tree(src: ModelSource) -> ET.ElementTree:
+    """The source model with the callback-driven aerodynamics (module docstring)."""
+    tree = ET.parse(src.xml)
+    root = tree.getroot()
+    for tag in ("input", "output"):  # network and file outputs: none in a test run
+        for el in root.findall(tag):
+            root.remove(el)
+    aero = root.find("aerodynamics")
+    at = list(root).index(aero) if aero is not None else len(root)
+    if aero is not None:
+        root.remove(aero)
+    new = ET.Element("aerodynamics")
+    for _, prop in LOAD_AXES:
+        p = ET.SubElement(new, "property", value="0")
+        p.text = prop
+    for axis, prop in LOAD_AXES:
+        a = ET.SubElement(new, "axis", name=axis)
+        f = ET.SubElement(a, "function", name=f"aero/ext/{axis.lower()}")
+        ET.SubElement(f, "property").text = prop
+    new.tail = "\n"
+    root.insert(at, new)
+    return tree
+
+
+def default_cache() -> Path:
+    """The variants' cache folder: ``$TESTBED_CACHE`` or ``$XDG_CACHE_HOME/testbed`` (else
+    ``~/.cache/testbed``), falling back on the temporary folder where that is not
+    writable."""
+    base = os.environ.get("TESTBED_CACHE")
+    if base:
+        return Path(base) / "jsbsim"
+    xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    path = Path(xdg) / "testbed" / "jsbsim"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        return path
+    except OSError:
+        return Path(tempfile.gettempdir()) / "testbed-jsbsim"
+
+
+def callback_variant(src: ModelSource, cache: Path | None = None) -> Path:
+    """Build (or find, built before) the callback-driven variant of a model; returns its
+    JSBSim root: ``ROOT/aircraft/NAME/NAME.xml``, ``ROOT/engine`` and ``ROOT/systems`` the
+    source root's. The model folder's other files (systems, init files) are linked beside
+    the variant so that the model's relative references resolve. Written atomically (a
+    temporary folder renamed), so concurrent workers may build the same variant."""
+    text = src.xml.read_bytes()
+    key = hashlib.sha256(text + f"v{VARIANT_VERSION}:{src.xml.resolve()}".encode()).hexdigest()
+    base = Path(cache) if cache is not None else default_cache()
+    root = base / f"{src.name}-{key[:16]}"
+    target = root / "aircraft" / src.name / f"{src.name}.xml"
+    if target.is_file():
+        return root
+    base.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{src.name}-", dir=base))
+    folder = tmp / "aircraft" / src.name
+    folder.mkdir(parents=True)
+    for item in src.xml.parent.iterdir():
+        if item.name != src.xml.name:
+            (folder / item.name).symlink_to(item.resolve())
+    for sub in ("engine", "systems"):
+        if (src.root / sub).is_dir():
+            (tmp / sub).symlink_to((src.root / sub).resolve())
+    _variant_tree(src).write(folder / f"{src.name}.xml", encoding="utf-8", xml_declaration=True)
+    try:
+        tmp.rename(root)
+    except OSError:  # another worker was first: use its (identical) variant
+        if not target.is_file():
+            raise
+    return root

@@ -1,0 +1,121 @@
+"""Any JSBSim model as the six-DOF airframe (testbed.flight.jsbsim_model, docs/aircraft.md):
+finding it, its metrics, the callback-driven variant and the deck/model mismatch check."""
+
+import os
+import shutil
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from testbed.common.errors import InputError
+from testbed.common.resources import aircraft_dir
+from testbed.common.units import FT, IN
+from testbed.flight.jsbsim_model import (
+    LOAD_AXES,
+    callback_variant,
+    check_metrics,
+    find_model,
+    jsbsim_package_root,
+    read_model,
+)
+
+
+def test_find_model_places_in_order(tmp_path):
+    """A user root's model first, then the built-ins, then the jsbsim package's; a name
+    found nowhere lists the three places; a path is not a name."""
+    assert find_model("737").origin == "jsbsim package"
+    assert find_model("transport").origin == "built-in"
+    user = tmp_path / "aircraft" / "737"
+    user.mkdir(parents=True)
+    shutil.copy(aircraft_dir() / "transport" / "transport.xml", user / "737.xml")
+    mine = find_model("737", tmp_path)
+    assert mine.origin == "jsbsim_root" and mine.xml == user / "737.xml"
+    with pytest.raises(InputError) as e:
+        find_model("no-such-model", tmp_path)
+    text = str(e.value)
+    assert "no-such-model" in text and str(tmp_path) in text and "jsbsim" in text
+    with pytest.raises(InputError, match="a JSBSim model's name"):
+        find_model("../737")
+
+
+def test_read_model_metrics_in_si():
+    """JSBSim's 737: 94.70 ft span, 1171 ft², AERORP (625, 0, 24) in, two CFM56 jets; the
+    c172p: one piston engine on a propeller."""
+    info = read_model(find_model("737").xml)
+    assert info.span == pytest.approx(94.70 * FT) and info.wing_area == pytest.approx(1171 * FT**2)
+    assert info.aerorp == pytest.approx([625 * IN, 0.0, 24 * IN])
+    assert info.engines == ("CFM56", "CFM56") and info.thrusters == ("direct", "direct")
+    c172 = read_model(find_model("c172p").xml)
+    assert c172.engines == ("eng_io320",) and c172.thrusters == ("prop_75in2f",)
+
+
+def test_read_model_refuses_what_is_not_a_model(tmp_path):
+    bad = tmp_path / "x.xml"
+    bad.write_text("<system/>")
+    with pytest.raises(InputError, match="not a JSBSim model"):
+        read_model(bad)
+    bad.write_text("<fdm_config><metrics><wingarea>10</wingarea></metrics></fdm_config>")
+    with pytest.raises(InputError, match="AERORP"):
+        read_model(bad)
+
+
+def test_callback_variant_replaces_the_aerodynamics_only(tmp_path):
+    """The 737's variant: no <input>/<output>, six body-axis loads read from ext/aero/*, the
+    mass balance, propulsion, flight controls and ground reactions as the source's; the
+    source folder untouched; a second call reuses the cached variant."""
+    src = find_model("737")
+    before = sorted(p.name for p in src.xml.parent.iterdir())
+    root = callback_variant(src, tmp_path)
+    xml = root / "aircraft" / "737" / "737.xml"
+    new, old = ET.parse(xml).getroot(), ET.parse(src.xml).getroot()
+    assert new.find("input") is None and new.find("output") is None
+    axes = new.findall("aerodynamics/axis")
+    assert [(a.get("name"), a.findtext("function/property").strip()) for a in axes] == list(
+        LOAD_AXES
+    )
+    for tag in ("mass_balance", "propulsion", "flight_control", "ground_reactions", "metrics"):
+        assert ET.tostring(new.find(tag)) == ET.tostring(old.find(tag)), tag
+    assert (root / "engine").resolve() == (jsbsim_package_root() / "engine").resolve()
+    assert sorted(p.name for p in src.xml.parent.iterdir()) == before
+    stamp = xml.stat().st_mtime_ns
+    assert callback_variant(src, tmp_path) == root and xml.stat().st_mtime_ns == stamp
+
+
+@pytest.mark.parametrize(("name", "speed_kt"), [("737", 250.0), ("c172p", 100.0)])
+def test_callback_variant_flies_on_set_loads(tmp_path, name, speed_kt):
+    """The variant loads in JSBSim and a body-X load of 10,000 lbf changes udot by F/m (to
+    2e-6 relative, measured: the same step's other terms do not move), jet and piston."""
+    os.environ.setdefault("JSBSIM_DEBUG", "0")
+    import jsbsim
+
+    root = callback_variant(find_model(name), tmp_path)
+    fdm = jsbsim.FGFDMExec(str(root))
+    fdm.set_debug_level(0)
+    fdm.set_aircraft_path(str(root / "aircraft"))
+    fdm.set_engine_path(str(root / "engine"))
+    fdm.set_systems_path(str(root / "systems"))
+    assert fdm.load_model(name)
+    fdm["ic/h-sl-ft"] = 10000.0
+    fdm["ic/vt-kts"] = speed_kt
+    fdm.run_ic()
+    fdm.run()
+    u0 = fdm["accelerations/udot-ft_sec2"]
+    fdm["ext/aero/fx-lbs"] = 10000.0
+    fdm.run()
+    du = fdm["accelerations/udot-ft_sec2"] - u0
+    assert du == pytest.approx(10000.0 / fdm["inertia/mass-slugs"], rel=2e-6)
+
+
+def test_metrics_mismatch_names_both_unless_confirmed():
+    """AVL's b737.avl (Bref 113 ft, Sref 1260 ft²) against JSBSim's 737 (94.7 ft, 1171 ft²):
+    the span differs by +19 %, an error naming both; confirmed, the sentence is returned;
+    the area (+8 %) is within 10 %."""
+    info = read_model(find_model("737").xml)
+    with pytest.raises(InputError) as e:
+        check_metrics(113 * FT, 1260 * FT**2, info, "737", confirmed=False)
+    text = str(e.value)
+    assert "34.44 m" in text and "28.86 m" in text and "+19 %" in text
+    assert "metrics_mismatch" in text and "area" not in text.split("(more")[0]
+    notes = check_metrics(113 * FT, 1260 * FT**2, info, "737", confirmed=True)
+    assert len(notes) == 1 and "span" in notes[0]
+    assert check_metrics(info.span, info.wing_area, info, "737", confirmed=False) == []
