@@ -1,0 +1,200 @@
+"""The estimator interface the run loop drives (docs/estimator-interface.md): what an
+estimator receives each sample and what it returns, the same for every formulation.
+
+An :class:`Estimator` subscribes to one measurement stream (:data:`STREAMS`) and is
+stepped at that stream's rate:
+
+* ``"pointmass"`` — the paper's measurement set (Eq. 5), z = [V, γ, χ, x, y, h, V̇, γ̇, χ̇]
+  (SI), at ``[sensors] rate_hz``;
+* ``"sixdof"`` — the six-DOF sensor suite
+  (:data:`~testbed.estimation.sixdof_sensors.CHANNELS`, SI), at ``[sixdof_sensors] rate_hz``.
+
+Each step it is handed the :class:`StreamSample` (read-only values) and the
+:class:`InputFrame` (the inputs the estimators know: the point-mass inputs [α, β, φ, η]
+measured at the sample, the inputs over the interval just ended, the surface deflections);
+it returns an :class:`EstimateReport`: its damage-size estimate (if it estimates one), its
+innovation's normalised square (NIS) and dimension, and whether it diverged. The run loop
+feeds every report to one :class:`ConsistencyMonitor` per estimator, so that every
+estimator — built-in or not — says the same way when its model is wrong.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import chi2, norm
+
+INTERFACE_VERSION = 1
+STREAMS = ("pointmass", "sixdof")
+
+
+@dataclass(frozen=True, slots=True)
+class StreamSample:
+    """One sample of a measurement stream: its name (:data:`STREAMS`), time (s), the
+    values (SI, read-only) and the time since the stream's previous sample (s; 0 at the
+    first)."""
+
+    stream: str
+    t: float
+    values: np.ndarray
+    dt: float
+
+
+@dataclass(frozen=True, slots=True)
+class InputFrame:
+    """The inputs the estimators know at a sample: ``measured`` = [α, β, φ, η] (rad, rad,
+    rad, throttle) at the sample; ``held`` gives them over the interval just ended (the
+    point-mass truth: the schedule itself; the six-DOF truth: those measured at the
+    interval's start, held); ``controls``: the surface deflections (deg) to hold in a
+    point-mass lattice from now on (None: unchanged)."""
+
+    t: float
+    measured: np.ndarray
+    held: Callable[[float], np.ndarray]
+    controls: dict[str, float] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class EstimateReport:
+    """What an estimator returns each step: ``theta`` — its damage size along its growth
+    ordering (panels; None for estimators of another parameter), ``nis`` — the normalised
+    innovation squared of this step's update (NaN: no update), ``n_innovation`` — the
+    innovation's dimension, ``diverged``."""
+
+    t: float
+    theta: float | None
+    nis: float
+    n_innovation: int
+    diverged: bool
+
+
+class Estimator(ABC):
+    """One estimator of a run (module docstring). ``label`` names it in the logs and the
+    summary; ``formulation`` says what it is; ``stream`` is the stream it subscribes to."""
+
+    label: str
+    formulation: str
+    stream: str
+    interface_version: int = INTERFACE_VERSION
+
+    @abstractmethod
+    def start(self, sample: StreamSample, inputs: InputFrame) -> dict:
+        """Initialise from the stream's first sample; returns what the summary reports of
+        the estimator's set-up."""
+
+    @abstractmethod
+    def step(self, sample: StreamSample, inputs: InputFrame) -> EstimateReport:
+        """Propagate over ``sample.dt`` and update with the sample."""
+
+    @property
+    @abstractmethod
+    def theta(self) -> float | None:
+        """The current damage size (panels), or None if the estimator has none."""
+
+
+@dataclass(frozen=True)
+class ConsistencySettings:
+    """The windowed NIS test of :class:`ConsistencyMonitor` (docs/estimator-interface.md,
+    "Consistency"): the window (s), the χ²(m) quantile at which each NIS is clipped
+    (``clip_quantile``), the false-alarm probability of one window (``alpha``) and how
+    long windows must keep failing before the estimator is flagged (``persist_s``)."""
+
+    window_s: float = 5.0
+    clip_quantile: float = 0.999
+    alpha: float = 1e-4
+    persist_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.window_s) and self.window_s > 0.0):
+            raise ValueError(f"consistency window_s = {self.window_s}: expected > 0 s")
+        if not 0.5 <= self.clip_quantile < 1.0:
+            raise ValueError(f"consistency clip_quantile = {self.clip_quantile}: "
+                             "expected 0.5..1")  # fmt: skip
+        if not 0.0 < self.alpha < 0.5:
+            raise ValueError(f"consistency alpha = {self.alpha}: expected 0..0.5")
+        if not (math.isfinite(self.persist_s) and self.persist_s >= 0.0):
+            raise ValueError(f"consistency persist_s = {self.persist_s}: expected >= 0 s")
+
+
+class ConsistencyMonitor:
+    """Whether an estimator's innovations fit its own covariance (docs/estimator-interface.md,
+    "Consistency").
+
+    Under a consistent model each NIS is χ²(m), m the innovation's dimension. Each NIS is
+    clipped at the χ²(m) quantile c (``clip_quantile``) — so that the few huge NIS of a
+    change's first samples, which a right model settles within a second, cannot fail a
+    window alone — and the clipped values are averaged over a sliding window of n samples.
+    With Y = min(X, c), X ~ χ²(m): E[Y] = m F₍ₘ₊₂₎(c) + c (1 − Fₘ(c)) and
+    E[Y²] = m (m + 2) F₍ₘ₊₄₎(c) + c² (1 − Fₘ(c)) (from x fₘ(x) = m f₍ₘ₊₂₎(x)), Fₖ the χ²(k)
+    distribution function; a full window fails when its mean exceeds
+    E[Y] + z₁₋α √(Var Y / n) (normal approximation). The estimator is *inconsistent* from the
+    first of ``persist_s`` of failing windows on, for the rest of the run: a model shown
+    wrong stays wrong even where its bias states later absorb the misfit. A divergence
+    makes it inconsistent at once."""
+
+    def __init__(self, settings: ConsistencySettings, rate_hz: float, n_innovation: int):
+        self.settings = s = settings
+        self.n_innovation = m = int(n_innovation)
+        self.inconsistent_since: float | None = None
+        self._failing_since: float | None = None
+        n = max(2, int(round(s.window_s * rate_hz)))
+        self._window = np.zeros(n)
+        self._head = 0
+        self._sum = 0.0
+        self._seen = 0
+        c = float(chi2.ppf(s.clip_quantile, m))
+        tail = 1.0 - float(chi2.cdf(c, m))
+        mean = m * float(chi2.cdf(c, m + 2)) + c * tail
+        second = m * (m + 2) * float(chi2.cdf(c, m + 4)) + c * c * tail
+        self._clip = c
+        self._limit = mean + float(norm.ppf(1.0 - s.alpha)) * math.sqrt((second - mean**2) / n)
+        self._mean = mean
+
+    @property
+    def consistent(self) -> bool:
+        return self.inconsistent_since is None
+
+    def add(self, report: EstimateReport) -> None:
+        """Count one step's report."""
+        if self.inconsistent_since is not None:
+            return
+        t = report.t
+        if report.diverged:
+            self.inconsistent_since = t
+            return
+        if not math.isfinite(report.nis):
+            return
+        y = min(report.nis, self._clip)
+        self._sum += y - self._window[self._head]
+        self._window[self._head] = y
+        self._head = (self._head + 1) % self._window.size
+        self._seen += 1
+        if self._seen < self._window.size:
+            return
+        if self._sum / self._window.size > self._limit:
+            if self._failing_since is None:
+                self._failing_since = t
+            if t - self._failing_since >= self.settings.persist_s - 1e-9:
+                self.inconsistent_since = self._failing_since
+        else:
+            self._failing_since = None
+
+    def summary(self) -> dict:
+        """``consistent`` and ``inconsistent_since_s`` (None while consistent) at the end,
+        with the test's parameters."""
+        s = self.settings
+        return {
+            "consistent": self.consistent,
+            "inconsistent_since_s": self.inconsistent_since,
+            "consistency_test": {
+                "window_s": s.window_s,
+                "window_samples": int(self._window.size),
+                "nis_clip": self._clip,
+                "expected_mean": self._mean,
+                "mean_limit": self._limit,
+            },
+        }
