@@ -81,10 +81,13 @@ def test_callback_variant_replaces_the_aerodynamics_only(tmp_path):
     assert callback_variant(src, tmp_path) == root and xml.stat().st_mtime_ns == stamp
 
 
-@pytest.mark.parametrize(("name", "speed_kt"), [("737", 250.0), ("c172p", 100.0)])
-def test_callback_variant_flies_on_set_loads(tmp_path, name, speed_kt):
-    """The variant loads in JSBSim and a body-X load of 10,000 lbf changes udot by F/m (to
-    2e-6 relative, measured: the same step's other terms do not move), jet and piston."""
+@pytest.mark.parametrize(
+    ("name", "speed_kt", "rel"), [("737", 250.0, 5e-6), ("c172p", 100.0, 5e-8)]
+)
+def test_callback_variant_flies_on_set_loads(tmp_path, name, speed_kt, rel):
+    """The variant loads in JSBSim and a body-X load of 10,000 lbf changes udot by F/m, jet
+    and piston (measured 1.9e-6 relative on the 737, 1.3e-8 on the c172p: the step's other
+    terms barely move)."""
     os.environ.setdefault("JSBSIM_DEBUG", "0")
     import jsbsim
 
@@ -103,7 +106,7 @@ def test_callback_variant_flies_on_set_loads(tmp_path, name, speed_kt):
     fdm["ext/aero/fx-lbs"] = 10000.0
     fdm.run()
     du = fdm["accelerations/udot-ft_sec2"] - u0
-    assert du == pytest.approx(10000.0 / fdm["inertia/mass-slugs"], rel=2e-6)
+    assert du == pytest.approx(10000.0 / fdm["inertia/mass-slugs"], rel=rel)
 
 
 def test_metrics_mismatch_names_both_unless_confirmed():
