@@ -178,7 +178,7 @@ def write_report(out: str | Path) -> Path:
 
     identified = ident.identification_summary(results)
     if identified:
-        (out / "report-identification.json").write_text(json.dumps(identified, indent=1) + "\n")
+        write_json(out / "report-identification.json", identified)
         lines += ident.identification_lines(identified)
         plots += ident.identification_plots(out, identified)
     lines += ["", *(f"![{p.stem}]({p.name})" for p in plots)]
