@@ -176,3 +176,24 @@ def test_f4_identifies_a_tip_and_f3_flags_the_wrong_side(tmp_path):
     assert out["F3"]["consistent"] and out["F3"]["inconsistent_since_s"] is None
     assert not out["F3-left"]["consistent"]
     assert 10.0 <= out["F3-left"]["inconsistent_since_s"] <= 15.0
+
+
+@pytest.mark.slow
+def test_f3_detects_a_tail_tip_loss_with_its_bank(tmp_path):
+    """A 3-strip horizontal-tail tip loss, which F3's NIS ratio test never detected: the
+    bank detector (bank_detect) resets F3's size within 1 s of the onset and F3 ends
+    within 1 panel of the 12 lost; without it, F3 stays near 0."""
+    from testbed.experiment.simulate import simulate
+
+    text = SIX_TIP[: SIX_TIP.index("[[filter]]")].replace("duration_s = 60.0", "duration_s = 20.0")
+    text = text.replace('surface = "Wing"', 'surface = "Htail"')
+    text += ('[[filter]]\nformulation = "F3"\n\n[[filter]]\nformulation = "F3"\n'
+             'label = "F3-nis-only"\nbank_detect = false\n')  # fmt: skip
+    path = tmp_path / "htail.toml"
+    path.write_text(text)
+    out = simulate(read_scenario(path)).summary["filters"]
+    assert out["F3"]["theta_true"] == 12
+    assert 10.0 <= out["F3"]["change_detected_at_s"][0] <= 11.0
+    assert abs(out["F3"]["theta_final"] - 12) <= 1.0
+    assert out["F3-nis-only"]["change_detected_at_s"] == []
+    assert out["F3-nis-only"]["theta_final"] < 2.0

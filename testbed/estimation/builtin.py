@@ -17,6 +17,7 @@ from testbed.estimation.factory import (
     build_sixdof_filter,
 )
 from testbed.estimation.filters import DamageEKF
+from testbed.estimation.identifier import OnsetDetector
 from testbed.estimation.interface import EstimateReport, Estimator, InputFrame, StreamSample
 from testbed.estimation.sixdof_filter import SixDofDamageEKF
 
@@ -67,10 +68,17 @@ class SixDofEstimator(Estimator):
 
     def start(self, sample: StreamSample, inputs: InputFrame) -> dict:
         self.filter, info = build_sixdof_filter(self.spec, self.model, sample.values)
+        s = self.filter.settings
+        self.detector = None
+        if s.detect and s.bank_detect:
+            self.detector = OnsetDetector(self.filter, self.model.damage, s.bank_threshold)
+            self.detector.start(sample)
         return info
 
     def step(self, sample: StreamSample, inputs: InputFrame) -> EstimateReport:
         self.filter.step(sample.values, sample.dt, sample.t)
+        if self.detector is not None:
+            self.detector.step(sample)
         return self.report(sample.t)
 
     def report(self, t: float) -> EstimateReport:

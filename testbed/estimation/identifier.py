@@ -42,7 +42,12 @@ from testbed.common.errors import DamageError
 from testbed.damage.descriptions import Hole, ResolvedDamage, TipLoss, side_cells
 from testbed.estimation.interface import EstimateReport, Estimator, InputFrame, StreamSample
 from testbed.estimation.prior import PriorSpec
-from testbed.estimation.sixdof_filter import Inputs, SixDofDamageEKF, SixDofFilterSettings
+from testbed.estimation.sixdof_filter import (
+    ITHETA,
+    Inputs,
+    SixDofDamageEKF,
+    SixDofFilterSettings,
+)
 from testbed.estimation.sixdof_sensors import IMU, INDEX
 from testbed.flight.airframe import AirframeAero, DamageSizeAirframe
 from testbed.vlm.lattice import Lattice
@@ -68,6 +73,10 @@ class IdentifierSettings:
     tempering: float = 1.0
     detect_threshold: float = 25.0  # nats: the CUSUM of the best hypothesis against none
     warmup_s: float = 3.0  # no detection before (the reference's corrections settle)
+    detect_window_s: float = 0.2  # the evidence a detection hands the posterior (s)
+    # the reported size: the most probable member's (False) or the parabola between the
+    # neighbouring members' log-probabilities (True); both are in the answer
+    size_refinement: bool = False
     reference: SixDofFilterSettings = SixDofFilterSettings()
 
     def __post_init__(self) -> None:
@@ -288,73 +297,47 @@ class LoadBank:
         return out
 
 
-class DamageIdentifier(Estimator):
-    """F4 (module docstring) on the six-DOF stream."""
+class HypothesisBank:
+    """Every hypothesis's own body rates, predicted with its loads and corrected with one
+    steady-state gain, and its IMU innovation scored (module docstring, step 2): what F4
+    identifies with and F3's onset detector (``bank_detect``) detects with. The corrections
+    (biases, effectiveness) are a reference filter's at a given state."""
 
-    stream = "sixdof"
-    formulation = "F4"
-    log_kind = "identifier"  # its estimate log: the answer and the posterior's summary
-
-    def __init__(self, label: str, model, settings: IdentifierSettings, prior: PriorSpec,
-                 truth_size: int | None = None):  # fmt: skip
-        self.label = label
-        self.model = model
-        self.settings = settings
-        self.prior = prior
-        lattice = model.aero.system.lattice
-        self.hyps = hypotheses(lattice, settings)
-        self.log_prior = log_prior(self.hyps, prior, model.damage, settings, lattice)
-        self.bank = LoadBank(model.aero, self.hyps)
-        fam = [h.family for h in self.hyps]
-        self.families = sorted(set(fam), key=fam.index)
-        self._family_of = np.array([self.families.index(f) for f in fam])
-        self.log_like = np.zeros(len(self.hyps))
-        self._cusum = np.zeros(len(self.hyps))
-        self._t0 = 0.0
+    def __init__(self, aero: AirframeAero, hyps: list[Hypothesis], body, warmup_s: float,
+                 rate_q_scale: float = 1.0, tempering: float = 1.0):  # fmt: skip
+        self.loads = LoadBank(aero, hyps)
+        self.body = body
+        self.n = len(hyps)
+        self.warmup_s, self.rate_q_scale, self.tempering = warmup_s, rate_q_scale, tempering
         self._calibration: list[np.ndarray] = []
         self._weight: np.ndarray | None = None
         self.calibration: dict = {}
-        self.reference: SixDofDamageEKF | None = None
-        self.detected_at: float | None = None
-        self._history: deque = deque()
-        self._frozen: np.ndarray | None = None
-        self.w_hat: np.ndarray | None = None
-        self.answer: dict = self._answer_of(0, 1.0, 0.0)
-        self.identified_since: float | None = None
         self.nis = math.nan
 
-    # -- interface --------------------------------------------------------------------
-    def start(self, sample: StreamSample, inputs: InputFrame) -> dict:
-        m = self.model
-        ref_damage = TipLoss(self.hyps[1].surface or "Fin", self.hyps[1].side or "right",
-                             strips=1).resolve(m.aero.system.lattice)  # fmt: skip
-        s = replace(self.settings.reference, sigma0_param=1e-9, q_param=0.0, sigma_reset=1e-9)
-        aero = DamageSizeAirframe(m.aero, ref_damage, s.grouped)
-        self.reference = SixDofDamageEKF(self.label + "/reference", aero, m.body, m.sensors,
-                                         sample.values, s, 0.0, m.rotary_gust_sigma,
-                                         m.gust_time_s)  # fmt: skip
-        ref = self.reference
-        h = 1.0 / m.sensors.rate_hz
+    def start(self, sample: StreamSample, reference: SixDofDamageEKF) -> None:
+        """The gain and innovation variance from the reference filter's noise model at the
+        first sample (module docstring)."""
+        h = 1.0 / reference.sensors.rate_hz
+        ref = reference
         # the rates' process noise per interval (F3's: model error, inputs, gusts)
         q_rate = ref.q[0:3] * h + np.diag(ref.q_input) * h * h + np.diag(ref.q_gust) * h
-        gust_w, gust_a = self._gust_variances(sample)
-        q_rate = (q_rate + gust_w * h) * self.settings.rate_q_scale
+        gust_w, gust_a = self._gust_variances(sample, ref)
+        q_rate = (q_rate + gust_w * h) * self.rate_q_scale
         r_gyro = np.diag(ref.R)[0:3]
         p_minus = 0.5 * (q_rate + np.sqrt(q_rate**2 + 4.0 * q_rate * r_gyro))
         self._gain = p_minus / (p_minus + r_gyro)
         self._s = np.concatenate([p_minus + r_gyro, np.diag(ref.R)[3:6] + gust_a])
         self._t0 = sample.t
-        self._history.append((sample.t, ref.x.copy()))
-        return {"formulation": "F4", "hypotheses": len(self.hyps),
-                "families": len(self.families), "n_panels": int(m.aero.system.n),
-                "prior": self.prior.mode}  # fmt: skip
+        w = sample.values[_IMU_IDX][3:6]
+        self.w_hat = np.repeat(w[None, :], self.n, axis=0)
 
-    def _gust_variances(self, sample: StreamSample) -> tuple[np.ndarray, np.ndarray]:
+    def _gust_variances(self, sample: StreamSample,
+                        ref: SixDofDamageEKF) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
         """The rotary gusts' share of the bank's noise, which the reference models as
         states and the bank's members do not: the rates' spectral density 2 τ (d_m Σ_g d_mᵀ)
         ((rad/s²)²·s, diagonal) and the accelerometers' variance d_f Σ_g d_fᵀ ((m/s²)²),
         from the loads' rate derivatives at the first sample (docs/identification.md)."""
-        ref, body = self.reference, self.model.body
+        body = self.body
         gust = ref.gust
         if not gust.any():
             return np.zeros(3), np.zeros(3)
@@ -369,47 +352,19 @@ class DamageIdentifier(Estimator):
         return (np.diag(2.0 * ref.gust_tau * d_m @ cov @ d_m.T),
                 np.diag(d_f @ cov @ d_f.T))  # fmt: skip
 
-    def step(self, sample: StreamSample, inputs: InputFrame) -> EstimateReport:
-        ref, t = self.reference, sample.t
-        if self.detected_at is None:
-            ref.step(sample.values, sample.dt, t)
-            self._history.append((t, ref.x.copy()))
-            while self._history and self._history[0][0] < t - 2.0 * self.settings.lookback_s:
-                self._history.popleft()
-        self._bank_step(sample, t)
-        if self.detected_at is not None:
-            self._decide(t)
-        return EstimateReport(t, None, self.nis, 6, ref.diverged)
-
-    @property
-    def theta(self) -> float | None:
-        return None
-
-    # -- the bank ---------------------------------------------------------------------
-    def _corrections_state(self, t: float) -> np.ndarray:
-        """The reference's state whose corrections the bank uses: ``lookback_s`` old before
-        the detection (so a damage has not leaked into them), then frozen."""
-        if self._frozen is not None:
-            return self._frozen
-        back = t - self.settings.lookback_s
-        return next((x for (tt, x) in reversed(self._history) if tt <= back), self._history[0][1])
-
-    def _bank_step(self, sample: StreamSample, t: float) -> None:
-        """Every hypothesis's rate prediction, innovation and score (module docstring); the
-        CUSUM of each against "no damage" detects the onset."""
+    def score(self, sample: StreamSample, reference: SixDofDamageEKF,
+              x_corr: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
+        """(log-likelihood of each hypothesis at this sample (H,), innovations (H, 6)), or
+        None during the warm-up (whose no-damage innovations calibrate the bank)."""
         z = sample.values
         u = Inputs.from_measurement(z)
         zi = z[_IMU_IDX]
         w_meas = zi[3:6]
-        ref, body = self.reference, self.model.body
+        body = self.body
         rates = tuple(w_meas.tolist())
-        if self.w_hat is None:
-            self.w_hat = np.repeat(w_meas[None, :], len(self.hyps), axis=0)
-            return
-        fm = self.bank.loads(u.speed, u.density, u.alpha, u.beta, rates, u.deflections)
-        x_c = self._corrections_state(t)
-        corrected = ref.model_loads(u.speed, u.density, u.alpha, u.beta, rates, u.deflections,
-                                    x=x_c)  # fmt: skip
+        fm = self.loads.loads(u.speed, u.density, u.alpha, u.beta, rates, u.deflections)
+        corrected = reference.model_loads(u.speed, u.density, u.alpha, u.beta, rates,
+                                          u.deflections, x=x_corr)  # fmt: skip
         fm += corrected - fm[0]  # the reference's corrections, the same for every hypothesis
         force, moment = fm[:, 0:3], fm[:, 3:6]
         thrust = np.array([u.thrust, 0.0, 0.0])
@@ -421,26 +376,19 @@ class DamageIdentifier(Estimator):
         e_a = zi[0:3] - (force + thrust) / body.mass
         self.w_hat = w_pred + self._gain * e_w
         e = np.concatenate([e_w, e_a], axis=1)
-        if t < self._t0 + self.settings.warmup_s:
+        if sample.t < self._t0 + self.warmup_s:
             # the reference's corrections are still settling: no evidence yet, but the
             # no-damage innovations calibrate the bank's noise model
             self._calibration.append(e[0].copy())
-            return
+            return None
         if self._weight is None:
             self._calibrate()
-        ell = -0.5 * np.sum(self._weight * e * e / self._s, axis=1) / self.settings.tempering
-        ratio = ell - ell[0]  # against "no damage"
-        self.nis = float(np.sum(e[0] ** 2 / self._s))
-        if self.detected_at is not None:
-            self.log_like += ratio
-            k = int(np.argmax(self.log_like + self.log_prior))
-            self.nis = float(np.sum(e[k] ** 2 / self._s))
-            return
-        self._cusum = np.maximum(0.0, self._cusum + ratio)
-        if self._cusum.max() > self.settings.detect_threshold:
-            self.detected_at = t
-            self._frozen = x_c.copy()
-            self.log_like = self._cusum.copy()
+        ell = -0.5 * np.sum(self._weight * e * e / self._s, axis=1) / self.tempering
+        return ell, e
+
+    def nis_of(self, e: np.ndarray) -> float:
+        """The normalised square of one hypothesis's innovation (6,)."""
+        return float(np.sum(e**2 / self._s))
 
     def _calibrate(self) -> None:
         """The bank's noise model from the no-damage innovations of the warm-up's second
@@ -463,6 +411,111 @@ class DamageIdentifier(Estimator):
         self._weight = (1.0 - rho) / (1.0 + rho)
         self.calibration = {"variance_ratio": ratio.tolist(), "rho": rho.tolist()}
 
+
+class DamageIdentifier(Estimator):
+    """F4 (module docstring) on the six-DOF stream."""
+
+    stream = "sixdof"
+    formulation = "F4"
+    log_kind = "identifier"  # its estimate log: the answer and the posterior's summary
+
+    def __init__(self, label: str, model, settings: IdentifierSettings, prior: PriorSpec,
+                 truth_size: int | None = None):  # fmt: skip
+        self.label = label
+        self.model = model
+        self.settings = settings
+        self.prior = prior
+        lattice = model.aero.system.lattice
+        self.hyps = hypotheses(lattice, settings)
+        self.log_prior = log_prior(self.hyps, prior, model.damage, settings, lattice)
+        self.bank = HypothesisBank(model.aero, self.hyps, model.body, settings.warmup_s,
+                                   settings.rate_q_scale, settings.tempering)  # fmt: skip
+        fam = [h.family for h in self.hyps]
+        self.families = sorted(set(fam), key=fam.index)
+        self._family_of = np.array([self.families.index(f) for f in fam])
+        self.log_like = np.zeros(len(self.hyps))
+        self._cusum = np.zeros(len(self.hyps))
+        # the scores of the last detect_window_s before a detection (50 Hz: a deque bound)
+        self._recent: deque = deque(maxlen=max(1, int(round(settings.detect_window_s * 50))))
+        self.reference: SixDofDamageEKF | None = None
+        self.detected_at: float | None = None
+        self._history: deque = deque()
+        self._frozen: np.ndarray | None = None
+        self.answer: dict = self._answer_of(0, 1.0, 0.0)
+        self.identified_since: float | None = None
+        self.nis = math.nan
+
+    # -- interface --------------------------------------------------------------------
+    def start(self, sample: StreamSample, inputs: InputFrame) -> dict:
+        m = self.model
+        ref_damage = TipLoss(self.hyps[1].surface or "Fin", self.hyps[1].side or "right",
+                             strips=1).resolve(m.aero.system.lattice)  # fmt: skip
+        s = replace(self.settings.reference, sigma0_param=1e-9, q_param=0.0, sigma_reset=1e-9,
+                    bank_detect=False)  # fmt: skip
+        aero = DamageSizeAirframe(m.aero, ref_damage, s.grouped)
+        self.reference = SixDofDamageEKF(self.label + "/reference", aero, m.body, m.sensors,
+                                         sample.values, s, 0.0, m.rotary_gust_sigma,
+                                         m.gust_time_s)  # fmt: skip
+        self.bank.start(sample, self.reference)
+        self._history.append((sample.t, self.reference.x.copy()))
+        return {"formulation": "F4", "hypotheses": len(self.hyps),
+                "families": len(self.families), "n_panels": int(m.aero.system.n),
+                "prior": self.prior.mode}  # fmt: skip
+
+    def step(self, sample: StreamSample, inputs: InputFrame) -> EstimateReport:
+        ref, t = self.reference, sample.t
+        if self.detected_at is None:
+            ref.step(sample.values, sample.dt, t)
+            self._history.append((t, ref.x.copy()))
+            while self._history and self._history[0][0] < t - 2.0 * self.settings.lookback_s:
+                self._history.popleft()
+        self._bank_step(sample, t)
+        if self.detected_at is not None:
+            self._decide(t)
+        return EstimateReport(t, None, self.nis, 6, ref.diverged)
+
+    @property
+    def theta(self) -> float | None:
+        return None
+
+    @property
+    def calibration(self) -> dict:
+        """The bank's noise calibration (docs/identification.md, "Calibration")."""
+        return self.bank.calibration
+
+    # -- the bank ---------------------------------------------------------------------
+    def _corrections_state(self, t: float) -> np.ndarray:
+        """The reference's state whose corrections the bank uses: ``lookback_s`` old before
+        the detection (so a damage has not leaked into them), then frozen."""
+        if self._frozen is not None:
+            return self._frozen
+        back = t - self.settings.lookback_s
+        return next((x for (tt, x) in reversed(self._history) if tt <= back), self._history[0][1])
+
+    def _bank_step(self, sample: StreamSample, t: float) -> None:
+        """Every hypothesis's score (:class:`HypothesisBank`); the CUSUM of each against
+        "no damage" detects the onset, then the scores accumulate into the posterior."""
+        x_c = self._corrections_state(t)
+        scored = self.bank.score(sample, self.reference, x_c)
+        if scored is None:
+            return
+        ell, e = scored
+        ratio = ell - ell[0]  # against "no damage"
+        self.nis = self.bank.nis_of(e[0])
+        if self.detected_at is not None:
+            self.log_like += ratio
+            k = int(np.argmax(self.log_like + self.log_prior))
+            self.nis = self.bank.nis_of(e[k])
+            return
+        self._cusum = np.maximum(0.0, self._cusum + ratio)
+        self._recent.append(ratio)
+        if self._cusum.max() > self.settings.detect_threshold:
+            self.detected_at = t
+            self._frozen = x_c.copy()
+            # the evidence of the detection's window alone: a CUSUM also holds what a
+            # hypothesis gained before the onset by explaining the model's own errors
+            self.log_like = np.sum(self._recent, axis=0)
+
     def posterior(self) -> np.ndarray:
         """The hypotheses' posterior probabilities now (sum 1)."""
         lp = self.log_prior + self.log_like
@@ -476,7 +529,7 @@ class DamageIdentifier(Estimator):
         f = int(np.argmax(fam_p))
         members = np.flatnonzero(self._family_of == f)
         k = int(members[np.argmax(post[members])])
-        size = float(self.hyps[k].size)
+        size = refined = float(self.hyps[k].size)
         sizes = np.array([self.hyps[i].size for i in members])
         order = np.argsort(sizes)
         members, sizes = members[order], sizes[order]
@@ -487,8 +540,11 @@ class DamageIdentifier(Estimator):
             if den < 0.0:
                 shift = 0.5 * (lp[0] - lp[2]) / den
                 step = (sizes[j + 1] - sizes[j - 1]) / 2.0
-                size = float(sizes[j] + max(-0.5, min(0.5, shift)) * step)
+                refined = float(sizes[j] + max(-0.5, min(0.5, shift)) * step)
+        if self.settings.size_refinement:
+            size = refined
         answer = self._answer_of(k, float(fam_p[f]), size)
+        answer["size_refined_panels"] = refined if self.hyps[k].kind != "none" else 0.0
         # "since" follows what was identified — kind, surface, side —; a hole's station may
         # still move between neighbouring centres as the evidence sharpens
         if answer["key"][:3] != self.answer["key"][:3]:
@@ -499,8 +555,7 @@ class DamageIdentifier(Estimator):
         h = self.hyps[k]
         return {"kind": h.kind, "surface": h.surface, "side": h.side,
                 "station_m": h.station_m, "size_panels": size if h.kind != "none" else 0.0,
-                "probability": probability,
-                "key": h.family, "hypothesis": k}  # fmt: skip
+                "probability": probability, "key": h.family, "hypothesis": k}  # fmt: skip
 
     # -- outputs ----------------------------------------------------------------------
     def identified(self) -> dict:
@@ -516,7 +571,7 @@ class DamageIdentifier(Estimator):
         k = self.answer["hypothesis"]
         if k == 0:
             return corrected
-        return corrected + self.bank.one(k, *args) - self.bank.one(0, *args)
+        return corrected + self.bank.loads.one(k, *args) - self.bank.loads.one(0, *args)
 
     def configuration(self) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The identified configuration on the filters' lattice: keep-masks of the two
@@ -552,6 +607,70 @@ class DamageIdentifier(Estimator):
         fam_p = np.bincount(self._family_of, weights=post, minlength=len(self.families))
         best = np.argsort(fam_p)[::-1][:n]
         return [(family_label(self.families[i]), float(fam_p[i])) for i in best]
+
+
+def family_hypotheses(damage: ResolvedDamage) -> list[Hypothesis]:
+    """ "No damage" and the sizes at the ends of a told damage's groups along its growth
+    ordering (every size for a damage without groups): the bank of F3's onset detector."""
+    ends = damage.groups[1:] if damage.groups is not None else [damage.size]
+    hyps = [Hypothesis("none", None, None, None, 0, np.zeros(0, dtype=int))]
+    for n in sorted({int(k) for k in ends if k > 0}):
+        hyps.append(Hypothesis(damage.kind, None, None, None, n, np.sort(damage.removed_at(n))))
+    return hyps
+
+
+class OnsetDetector:
+    """F3's second onset detector (``bank_detect``, docs/sixdof-estimation.md, "Detecting
+    the onset"): the CUSUM of the told family's sizes against "no damage" on a
+    :class:`HypothesisBank`, with F3's own corrections as they were ``lookback_s`` before;
+    when the largest passes ``threshold`` nats the filter's damage-size variance is reset
+    (as F3's NIS ratio test does) and the CUSUM starts again. It is armed only while the
+    filter's size is below half a panel: once the filter sees a damage, its own
+    innovations follow it."""
+
+    def __init__(self, filt: SixDofDamageEKF, damage: ResolvedDamage, threshold: float,
+                 lookback_s: float = 0.5, warmup_s: float = 3.0):  # fmt: skip
+        self.filter = filt
+        self.bank = HypothesisBank(filt.aero.aero, family_hypotheses(damage), filt.body,
+                                   warmup_s)  # fmt: skip
+        self.threshold, self.lookback_s = threshold, lookback_s
+        self.armed_below = 0.5  # panels: armed while the filter's size is below this
+        self._cusum = np.zeros(self.bank.n)
+        self._history: deque = deque()
+        self.detections: list[float] = []
+
+    def start(self, sample: StreamSample) -> None:
+        self.bank.start(sample, self.filter)
+        self._history.append((sample.t, self.filter.x.copy()))
+
+    def step(self, sample: StreamSample) -> None:
+        """After the filter's step at this sample."""
+        t, f = sample.t, self.filter
+        back = t - self.lookback_s
+        x_c = next((x for (tt, x) in reversed(self._history) if tt <= back), self._history[0][1])
+        self._history.append((t, f.x.copy()))
+        while self._history and self._history[0][0] < t - 2.0 * self.lookback_s:
+            self._history.popleft()
+        scored = self.bank.score(sample, f, _with_size(x_c, 0.0))
+        if scored is None or f.diverged:
+            return
+        if f.theta > self.armed_below:  # the filter already sees a damage: nothing to detect
+            self._cusum[:] = 0.0
+            return
+        ell, _ = scored
+        self._cusum = np.maximum(0.0, self._cusum + ell - ell[0])
+        if self._cusum.max() > self.threshold:
+            self._cusum[:] = 0.0
+            if f.reset_size(t):
+                self.detections.append(t)
+
+
+def _with_size(x: np.ndarray, theta: float) -> np.ndarray:
+    """A copy of an F3 state with its damage size set (the bank's corrections are taken
+    at the undamaged configuration)."""
+    out = x.copy()
+    out[ITHETA] = theta
+    return out
 
 
 class _BankKey:

@@ -101,6 +101,10 @@ class SixDofFilterSettings:
     # is reset to sigma_reset² (None: (θ_max/2)²) and its correlations cleared; not again
     # within holdoff_s
     detect: bool = True
+    # a second detector: the CUSUM of the told family's sizes on a hypothesis bank
+    # (testbed.estimation.identifier.OnsetDetector), threshold in nats
+    bank_detect: bool = True
+    bank_threshold: float = 25.0
     detect_tau_s: float = 0.3
     baseline_tau_s: float = 10.0
     detect_ratio: float = 2.2
@@ -401,12 +405,22 @@ class SixDofDamageEKF(GuardedFilter):
             self.nis_baseline += min(1.0, dt / s.baseline_tau_s) * (self.nis - self.nis_baseline)
         if self.nis_average <= threshold or holding:
             return
+        self.reset_size(t)
+
+    def reset_size(self, t: float) -> bool:
+        """A change detected at t: θ's variance reset to ``sigma_reset``² (None:
+        (θ_max/2)²) and its correlations cleared — unless within ``holdoff_s`` of the last
+        reset (False then)."""
+        s = self.settings
+        if self.resets and t - self.resets[-1] < s.holdoff_s:
+            return False
         sigma = s.sigma_reset if s.sigma_reset is not None else 0.5 * self.theta_max
         p = self.P
         p[ITHETA, :] = 0.0
         p[:, ITHETA] = 0.0
         p[ITHETA, ITHETA] = sigma * sigma
         self.resets.append(t)
+        return True
 
     # -- guards -----------------------------------------------------------------------
     def _clip(self) -> None:

@@ -359,6 +359,14 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, numbers.Real) and not _is_bool(v)
 
 
+def _is_table(v: Any) -> bool:
+    """A varied value that is a table of single values (a table-valued grid entry)."""
+    return isinstance(v, dict) and all(
+        isinstance(k, str) and (_missing(x) or _is_bool(x) or isinstance(x, str | numbers.Real))
+        for k, x in v.items()
+    )
+
+
 def row_problem(row: Any, run_id: str | None = None) -> str | None:
     """Why ``row`` is not a row this module writes (:func:`execute_run`'s, or a lost run's),
     None if it is one: the keys of :data:`ROW_KEYS` with their types (``run_id`` the file's
@@ -383,6 +391,8 @@ def row_problem(row: Any, run_id: str | None = None) -> str | None:
     for key, v in row.items():
         if _missing(v):
             continue
+        if isinstance(key, str) and key.startswith("value.") and _is_table(v):
+            continue  # a table-valued grid or override (a whole [damage] table, say)
         if not isinstance(key, str) or not (_is_bool(v) or isinstance(v, str | numbers.Real)):
             return f"{key!r} is {v!r}: expected a single value"
         if _FIGURES.fullmatch(key) and not (_is_number(v) or _is_bool(v)):

@@ -3,27 +3,14 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
 from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
+from testbed.experiment import identification_report as ident
 from testbed.experiment.campaign import read_campaign_info, row_problem
-
-Z95 = 1.959963984540054  # the standard normal's 97.5 % point
-
-
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval (lo, hi) for k successes in n trials (Wilson 1927); (0, 1)
-    without trials."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    den = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, centre - half), min(1.0, centre + half))
+from testbed.experiment.intervals import wilson
 
 
 def _case_label(row: dict, varied: list[str]) -> str:
@@ -174,8 +161,6 @@ def write_report(out: str | Path) -> Path:
                          f"{r.get('error')}")  # fmt: skip
     plots = _plots(out, results, rows, info)
     # identifiers (F4): the confusion matrix and isolation (docs/identification.md)
-    from testbed.experiment import identification_report as ident  # noqa: PLC0415
-
     identified = ident.identification_summary(results)
     if identified:
         write_json(out / "report-identification.json", identified)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from testbed.experiment.campaign_report import wilson
+from testbed.experiment.intervals import wilson
 
 
 @dataclass(frozen=True)

@@ -213,17 +213,17 @@ _F3_RANGES = {
     "detect_tau_s": (1e-3, 1e3), "baseline_tau_s": (1e-3, 1e6), "detect_ratio": (1.0, 1e6),
     "sigma_reset": (1e-9, 1e6),
     "holdoff_s": (0.0, 1e6), "gust_scale": (0.0, 100.0), "gust_white": (0.0, 1.0),
-    "nis_limit": (1e-3, 1e12),
+    "nis_limit": (1e-3, 1e12), "bank_threshold": (0.1, 1e6),
 }  # fmt: skip
 _F3_FLAGS = ("grouped", "detect", "effectiveness_in_turbulence", "gust_states",
-             "reuse_linearisation")  # fmt: skip
+             "reuse_linearisation", "bank_detect")  # fmt: skip
 _F3 = {"label", "formulation", "theta0", "substeps", "prior", *_F3_FLAGS, *_F3_RANGES}
 # F4's keys (IdentifierSettings) with these ranges
 _F4_RANGES = {"max_tip_fraction": (0.01, 1.0), "p_none": (1e-6, 1.0 - 1e-6),
               "rate_q_scale": (1e-6, 1e6), "lookback_s": (0.02, 10.0),
               "tempering": (1e-3, 1e3), "detect_threshold": (0.1, 1e6),
-              "warmup_s": (0.0, 1e4)}  # fmt: skip
-_F4 = {"label", "formulation", "prior", "hole_sizes", *_F4_RANGES}
+              "warmup_s": (0.0, 1e4), "detect_window_s": (0.02, 10.0)}  # fmt: skip
+_F4 = {"label", "formulation", "prior", "hole_sizes", "size_refinement", *_F4_RANGES}
 
 
 def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -843,6 +843,8 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
             raise src.fail(f"hole_sizes = {sizes!r}: expected a list of diamond sizes in "
                            "panel units, 0..20", *p, "hole_sizes")  # fmt: skip
         values["hole_sizes"] = tuple(float(v) for v in sizes)
+    if "size_refinement" in f:
+        values["size_refinement"] = src.get(f, "size_refinement", bool, *p)
     return FilterSpec(
         label=src.get(f, "label", str, *p, default="F4"),
         formulation="F4",
