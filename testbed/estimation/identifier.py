@@ -73,7 +73,7 @@ class IdentifierSettings:
     tempering: float = 1.0
     detect_threshold: float = 25.0  # nats: the CUSUM of the best hypothesis against none
     warmup_s: float = 3.0  # no detection before (the reference's corrections settle)
-    detect_window_s: float = 0.2  # the evidence a detection hands the posterior (s)
+    detect_window_s: float | None = None  # the evidence a detection hands (None: the CUSUMs)
     # the reported size: the most probable member's (False) or the parabola between the
     # neighbouring members' log-probabilities (True); both are in the answer
     size_refinement: bool = False
@@ -436,7 +436,8 @@ class DamageIdentifier(Estimator):
         self.log_like = np.zeros(len(self.hyps))
         self._cusum = np.zeros(len(self.hyps))
         # the scores of the last detect_window_s before a detection (50 Hz: a deque bound)
-        self._recent: deque = deque(maxlen=max(1, int(round(settings.detect_window_s * 50))))
+        window = settings.detect_window_s or 0.02
+        self._recent: deque = deque(maxlen=max(1, int(round(window * 50))))
         self.reference: SixDofDamageEKF | None = None
         self.detected_at: float | None = None
         self._history: deque = deque()
@@ -512,9 +513,10 @@ class DamageIdentifier(Estimator):
         if self._cusum.max() > self.settings.detect_threshold:
             self.detected_at = t
             self._frozen = x_c.copy()
-            # the evidence of the detection's window alone: a CUSUM also holds what a
-            # hypothesis gained before the onset by explaining the model's own errors
-            self.log_like = np.sum(self._recent, axis=0)
+            # the CUSUMs are the evidence since each hypothesis last fell back to zero;
+            # with detect_window_s, only the last seconds' (docs/identification.md)
+            self.log_like = (self._cusum.copy() if self.settings.detect_window_s is None
+                             else np.sum(self._recent, axis=0))  # fmt: skip
 
     def posterior(self) -> np.ndarray:
         """The hypotheses' posterior probabilities now (sum 1)."""

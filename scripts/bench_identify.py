@@ -1,0 +1,87 @@
+"""Cost of F4, the identifier, beside the six-DOF truth (a benchmark, not a test;
+docs/identification.md, "Cost").
+
+Runs the identification campaigns' scenario (``scripts/campaigns/identify-base.toml``: the
+six-DOF transport, a 3-strip right wing-tip loss at 10 s, 25 s, no live envelope) three
+ways in one process, interleaved, each after a warm-up run that builds the shared lattices
+and F4's load bank (a campaign worker's later runs reuse them): without estimators (the
+baseline), with F3 alone, and with F4 alone (told nothing). Reports medians over repeats of
+the real-time factor (simulated / wall seconds of the whole run, set-up included), each
+estimator's cost per 50 Hz sample, and the ratio of each run's wall time to the baseline's.
+
+    python scripts/bench_identify.py [--json] [--duration 25] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from testbed.experiment.scenario import read_scenario
+from testbed.experiment.simulate import simulate
+
+BASE = Path(__file__).resolve().parent / "campaigns" / "identify-base.toml"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--duration", type=float, default=25.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    base = replace(read_scenario(BASE), duration=args.duration)
+    by_label = {f.formulation: f for f in base.filters}
+    cases = {
+        "no estimators (baseline)": replace(base, filters=()),
+        "F3 alone": replace(base, filters=(by_label["F3"],)),
+        "F4 alone (prior none)": replace(base, filters=(by_label["F4"],)),
+    }
+    for scn in cases.values():  # warm-up: lattices, compiled kernels, F4's bank
+        simulate(replace(scn, duration=4.0))
+    rtf: dict[str, list[float]] = {k: [] for k in cases}
+    wall: dict[str, list[float]] = {k: [] for k in cases}
+    per: dict[str, list[float]] = {}
+    for _ in range(args.repeats):
+        for name, scn in cases.items():  # interleaved: a drifting machine hits all alike
+            t0 = time.perf_counter()
+            s = simulate(scn).summary
+            w = time.perf_counter() - t0
+            wall[name].append(w)
+            rtf[name].append(s["t_end_s"] / w)
+            for f, m in s["filters"].items():
+                per.setdefault(f, []).append(m["wall_s_per_step"])
+    bare = statistics.median(wall["no estimators (baseline)"])
+    res = {
+        name: {
+            "real_time_factor_median": statistics.median(rtf[name]),
+            "wall_s_median": statistics.median(wall[name]),
+            "wall_over_baseline": statistics.median(wall[name]) / bare,
+        }
+        for name in cases
+    }
+    res["ms_per_sample_median"] = {f: 1e3 * statistics.median(v) for f, v in per.items()}
+    meta = {"machine": f"{platform.machine()}, {os.cpu_count()} cores",
+            "python": platform.python_version(), "duration_s": args.duration,
+            "repeats": args.repeats}  # fmt: skip
+    if args.json:
+        print(json.dumps({"meta": meta, "results": res}, indent=1))
+        return
+    print(f"# F4 beside the six-DOF truth — {meta['machine']}, Python {meta['python']}, "
+          f"{args.duration:g} s runs, medians of {args.repeats}")  # fmt: skip
+    for name in cases:
+        r = res[name]
+        ratio = r["wall_over_baseline"]
+        print(f"{name:28s} real time x{r['real_time_factor_median']:6.1f}, wall "
+              f"{r['wall_s_median']:6.2f} s, x{ratio:.2f} of the baseline")  # fmt: skip
+    for f, v in res["ms_per_sample_median"].items():
+        print(f"{f}: {v:.3f} ms per 50 Hz sample")
+
+
+if __name__ == "__main__":
+    main()
