@@ -36,6 +36,7 @@ def cluster_fixed(workers: int) -> float:
     cost of a campaign call, as run_campaign pays it."""
     t0 = time.perf_counter()
     client, cluster = start_client(workers)
+    client.wait_for_workers(workers)  # the workers start (and warm) in the background
     client.close()
     cluster.close()
     return time.perf_counter() - t0

@@ -237,15 +237,42 @@ def test_an_existing_scheduler(tmp_path):
 def test_cli_campaign_prints_the_dashboard(tmp_path):
     """`testbed campaign` prints the Dask dashboard's address, the summary line, and writes
     the report; a second call resumes (nothing to run)."""
-    camp = write(tmp_path, SMALL.replace('"flyable-tip", ', "").replace("seeds = 2", "seeds = 1"))
+    camp = write(tmp_path, SMALL.replace('"flyable-tip", ', ""))
     cmd = [sys.executable, "-m", "testbed.cli", "campaign", str(camp), "--out",
            str(tmp_path / "o"), "--workers", "1"]  # fmt: skip
     first = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
     assert first.returncode == 0, first.stderr
-    assert "dashboard: http://" in first.stderr and "1 run now" in first.stdout
+    assert "dashboard: http://" in first.stderr and "2 run now" in first.stdout
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
-    assert again.returncode == 0 and "1 already done, 0 run now" in again.stdout
+    assert again.returncode == 0 and "2 already done, 0 run now" in again.stdout
     assert (tmp_path / "o" / "report.md").is_file()
+
+
+def test_a_single_run_runs_in_this_process(tmp_path):
+    """One run to do: no cluster (it could only start later), the run in the calling
+    process; the same row as on a worker, but for the worker, the timings and round-off."""
+    one = SMALL.replace('"flyable-tip", ', "").replace("seeds = 2", "seeds = 1")
+    c = load_campaign(write(tmp_path, one))
+    here = run_campaign(c, tmp_path / "here", workers=2)
+    assert (here.ran, here.dashboard) == (1, None)
+    row = pd.read_parquet(here.results)
+    assert row["worker"][0].endswith(f":{os.getpid()}")
+    two = SMALL.replace('"flyable-tip", ', "")  # the same run and one more: a cluster
+    there = run_campaign(load_campaign(write(tmp_path, two, "d.toml")), tmp_path / "there",
+                         workers=1)  # fmt: skip
+    rows = pd.read_parquet(there.results)
+    assert there.dashboard is None or there.dashboard.startswith("http")
+    same = rows[rows["run_id"] == row["run_id"][0]]
+    assert len(same) == 1 and not same["worker"].iloc[0].endswith(f":{os.getpid()}")
+    keep = [k for k in row.columns if k != "worker" and "wall" not in k and "real_time" not in k]
+    # a one-row table keeps a missing value as None where a longer one has NaN; the
+    # numbers agree to round-off: the workers' BLAS runs one thread (Dask's default
+    # environment), this process's its default (measured: 1e-14 relative)
+    a, b = ({k: v for k, v in f[keep].iloc[0].to_dict().items() if not pd.isna(v)}
+            for f in (row, same))  # fmt: skip
+    assert a.keys() == b.keys()
+    for k, v in a.items():
+        assert v == (pytest.approx(b[k], rel=1e-12) if isinstance(v, float) else b[k]), k
 
 
 def test_damaged_folders_fail_clearly(tmp_path):

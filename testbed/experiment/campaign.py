@@ -372,9 +372,9 @@ def run_campaign(
 ) -> CampaignOutcome:
     """Run the campaign's runs not yet in ``out`` (module docstring) and gather the results.
     ``workers``: LocalCluster processes (default: one per core); ``scheduler``: an existing
-    Dask scheduler's address instead. SIGINT/SIGTERM stop submitting, keep every finished
-    row and return with ``interrupted`` set. ``on_start(dashboard_link)`` is called once the
-    cluster is up."""
+    Dask scheduler's address instead. A single pending run without a scheduler runs in this
+    process (no cluster). SIGINT/SIGTERM stop submitting, keep every finished row and return
+    with ``interrupted`` set. ``on_start(dashboard_link)`` is called once a cluster is up."""
     from dask.distributed import as_completed  # noqa: PLC0415
 
     t0 = time.perf_counter()
@@ -387,7 +387,21 @@ def run_campaign(
     ran = failed = 0
     interrupted: str | None = None
     dashboard = None
-    if pending:
+    if len(pending) == 1 and scheduler is None:
+        # one run: a cluster cannot make it faster, only start later (processes, imports,
+        # warm-up): it runs here, as `testbed run` would
+        stop = _Stop()
+        with stop:
+            try:
+                stop.arm()
+                row = execute_run(pending[0], logs)
+                store.write_row(row)
+                ran, failed = 1, int(row["status"] != "completed")
+            except (_Interrupted, KeyboardInterrupt):
+                interrupted = stop.received or "SIGINT"
+            finally:
+                stop.disarm()
+    elif pending:
         stop = _Stop()
         with stop:
             try:
@@ -445,26 +459,53 @@ def run_campaign(
 
 def start_client(workers: int | None = None, scheduler: str | None = None):  # noqa: ANN201
     """A Dask client (and the LocalCluster it owns, else None): ``scheduler``'s address, or
-    ``workers`` single-threaded worker processes (default one per core); every worker is
-    warmed up (:class:`_WarmWorker`) before the client is returned."""
-    import dask  # noqa: PLC0415
+    ``workers`` single-threaded worker processes (default one per core).
+
+    The LocalCluster's workers start in the background and warm themselves as they start
+    (this module is their preload: :func:`dask_setup`), in parallel with each other and with
+    whatever the caller does meanwhile; the client is returned at once, runs submitted now
+    wait in the scheduler's queue, and each worker takes its first run the moment it is
+    warm — no run waits for every worker. An existing scheduler's workers are warmed by a
+    WorkerPlugin (:class:`_WarmWorker`) before the client is returned."""
     from dask.distributed import Client, LocalCluster  # noqa: PLC0415
 
     if scheduler:
         if not re.fullmatch(r"(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+(:\d+)?/?", scheduler):
             raise InputError(f"--scheduler {scheduler!r}: expected a Dask scheduler address "
                              "such as tcp://host:8786")  # fmt: skip
-        client, cluster = Client(scheduler), None
-    else:
-        n = workers or os.cpu_count() or 1
-        # runs are seconds long and of similar length: hand every worker its queue at once
-        # rather than one task per free slot (the scheduler's round trip between tasks)
-        with dask.config.set({"distributed.scheduler.worker-saturation": "inf"}):
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=_dashboard_address())  # fmt: skip
-        client = Client(cluster)
-    client.register_plugin(_WarmWorker(), name="testbed-warm-worker")
-    return client, cluster
+        client = Client(scheduler)
+        client.register_plugin(_WarmWorker(), name="testbed-warm-worker")
+        return client, None
+    n = workers or os.cpu_count() or 1
+    # no worker at first (the constructor would wait for every one), then n in the background;
+    # the scheduler's default queuing hands a single-threaded worker two runs at a time (one
+    # running, the next ready: no round trip between runs) and a worker that joins later
+    # its share of the rest
+    cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                           dashboard_address=_dashboard_address(), preload=[__name__])  # fmt: skip
+    cluster.scale(n)
+    return Client(cluster), cluster
+
+
+def _warm() -> None:
+    """Import the testbed and load its compiled kernels by flying one short point-mass run
+    (numba's on-disk cache makes it a load, not a compilation), so that a worker's first real
+    run does not pay for them and per-run time is the run's own."""
+    from testbed.experiment.scenario import load_scenario  # noqa: PLC0415
+    from testbed.experiment.simulate import simulate  # noqa: PLC0415
+
+    simulate(load_scenario("flyable-tip", {"simulation.duration_s": 0.5}))
+
+
+def dask_setup(worker: Any) -> None:  # noqa: ARG001 (Dask's preload interface)
+    """Dask's preload hook: a LocalCluster worker (:func:`start_client`) runs it as it
+    starts, before it registers with the scheduler, so it takes runs warm. A warm-up that
+    fails leaves the worker cold rather than unable to start (the cluster would wait for it
+    for ever): the runs then report the error in their rows."""
+    try:
+        _warm()
+    except Exception:  # noqa: BLE001, S110 — each run fails with its own, recorded error
+        pass
 
 
 def _warm_plugin_base():  # noqa: ANN202 (distributed's WorkerPlugin, imported lazily)
@@ -474,9 +515,8 @@ def _warm_plugin_base():  # noqa: ANN202 (distributed's WorkerPlugin, imported l
 
 
 class _WarmWorker:
-    """Worker set-up, once per worker process (a Dask WorkerPlugin): import the testbed and
-    load its compiled kernels by flying one short point-mass run, so that the first real
-    run does not pay for them and per-run time is the run's own."""
+    """Worker set-up for an existing scheduler's workers, once per worker process (a Dask
+    WorkerPlugin running :func:`_warm`)."""
 
     name = "testbed-warm-worker"
 
@@ -486,11 +526,8 @@ class _WarmWorker:
         class Warm(base):  # type: ignore[misc, valid-type]
             name = cls.name
 
-            def setup(self, worker) -> None:  # noqa: ANN001
-                from testbed.experiment.scenario import load_scenario  # noqa: PLC0415
-                from testbed.experiment.simulate import simulate  # noqa: PLC0415
-
-                simulate(load_scenario("flyable-tip", {"simulation.duration_s": 0.5}))
+            def setup(self, worker) -> None:  # noqa: ANN001, ARG002
+                _warm()
 
         return Warm()
 
