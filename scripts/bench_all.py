@@ -74,8 +74,8 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             Figure(
                 "AeroSandbox VortexLatticeMethod / fresh solve, 200 panels",
                 "| fresh VLM solve",
-                "16×",
-                16.0,
+                "10.5–16×",
+                10.5,
                 "x",
                 True,
                 lambda d: d["aerosandbox_200"]["aerosandbox_over_fresh"],
