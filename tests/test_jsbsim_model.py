@@ -122,3 +122,34 @@ def test_metrics_mismatch_names_both_unless_confirmed():
     notes = check_metrics(113 * FT, 1260 * FT**2, info, "737", confirmed=True)
     assert len(notes) == 1 and "span" in notes[0]
     assert check_metrics(info.span, info.wing_area, info, "737", confirmed=False) == []
+
+
+def test_scenario_checks_the_deck_against_the_model(tmp_path):
+    """A six-DOF scenario whose deck's reference span is 34.44 m on the transport model
+    (28.88 m) is refused naming both and the geometry's line; [aircraft] metrics_mismatch =
+    "accept" lets it through; another value, or the key without [sixdof], is an error."""
+    from testbed.common.resources import aircraft_dir, scenario_dir
+    from testbed.experiment.scenario import read_scenario
+
+    deck = (aircraft_dir() / "transport" / "transport-vlm.toml").read_text()
+    wide = tmp_path / "wide.toml"
+    wide.write_text(deck.replace("span_m = 28.88", "span_m = 34.44", 1))
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    assert 'geometry = "transport"' in six
+    text = six.replace('geometry = "transport"', f'geometry = "{wide}"')
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as e:
+        read_scenario(path)
+    msg = str(e.value)
+    assert "34.44 m" in msg and "28.88 m" in msg and "metrics_mismatch" in msg
+    assert e.value.line == text.splitlines().index(f'geometry = "{wide}"') + 1
+    path.write_text(text.replace("[aircraft]\n", '[aircraft]\nmetrics_mismatch = "accept"\n'))
+    assert read_scenario(path).sixdof.aircraft == "transport"
+    path.write_text(text.replace("[aircraft]\n", '[aircraft]\nmetrics_mismatch = "maybe"\n'))
+    with pytest.raises(InputError, match="'check' or 'accept'"):
+        read_scenario(path)
+    pm = (scenario_dir() / "flyable-tip.toml").read_text()
+    path.write_text(pm.replace("[aircraft]\n", '[aircraft]\nmetrics_mismatch = "accept"\n'))
+    with pytest.raises(InputError, match="needs a \\[sixdof\\] table"):
+        read_scenario(path)

@@ -49,6 +49,7 @@ from testbed.experiment.names import safe_label
 from testbed.flight.airframe import WING_AREAL_MASS
 from testbed.flight.atmosphere import H_MAX, H_MIN
 from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
+from testbed.flight.jsbsim_model import check_metrics, read_model
 from testbed.flight.pointmass import phugoid_period
 from testbed.flight.turbulence import TURBULENCE_LEVELS
 from testbed.vlm.geometry import refine_geometry
@@ -189,7 +190,7 @@ _CHANNEL_RANGES = {"scale": (-MAX_SCALE, MAX_SCALE), "lag_s": (0.0, MAX_LAG_S)}
 # these a sensor measures nothing (and the barometric altitude would leave the atmosphere)
 _CHANNEL_LIMITS = {"rad": math.radians(10.0), "radps": math.radians(30.0), "mps2": 10.0,
                    "mps": 20.0, "m": 1000.0, "N": 1e5}  # fmt: skip
-_AIRCRAFT = {"geometry", "mass_kg", "thrust_max_N", "parasite_cd"}
+_AIRCRAFT = {"geometry", "mass_kg", "thrust_max_N", "parasite_cd", "metrics_mismatch"}
 _INITIAL = {"altitude_m", "speed_mps", "speed_kt", "trim_speed", "gamma_deg", "heading_deg",
             "throttle"}  # fmt: skip
 _INPUTS = {"design", "alpha", "beta", "phi", "eta"}
@@ -523,6 +524,10 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
         if "sixdof_sensors" in d:
             raise src.fail("[sixdof_sensors] needs a six-DOF truth ([sixdof] table)",
                            "sixdof_sensors")  # fmt: skip
+        if "metrics_mismatch" in d["aircraft"]:
+            raise src.fail("metrics_mismatch compares the deck with the six-DOF truth's JSBSim "
+                           "model: it needs a [sixdof] table", "aircraft",
+                           "metrics_mismatch")  # fmt: skip
         return {"sixdof": None, "sixdof_sensors": None}
     rate = fields["sensors"].rate_hz
     sx = src.get(d, "sixdof", dict)
@@ -577,6 +582,7 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
         raise src.fail("truth_rate_hz sets the point-mass truth's step; the six-DOF truth "
                        "steps at [sixdof] dt_s", "simulation", "truth_rate_hz")  # fmt: skip
     _check_truth_size(src, fields["geometry"], refine)
+    _check_model_metrics(src, d, fields["geometry"], model)
     sixdof = SixDofSpec(
         turbulence=turb,
         truth_refine=(refine[0], refine[1]),
@@ -624,6 +630,25 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpe
         every=_ranged(src, t, "every_s", 0.1, 1e4, "envelope", default=2.0),
         cl_max=cl,
     )
+
+
+def _check_model_metrics(src: TomlSource, d: dict, geom: Path, model: str) -> None:
+    """The deck's reference span and area against the JSBSim model's ``<metrics>``
+    (docs/aircraft.md): more than 10 % apart is an error naming both, unless ``[aircraft]
+    metrics_mismatch = "accept"`` says the pair is meant ("check", the default, checks)."""
+    mode = src.get(d["aircraft"], "metrics_mismatch", str, "aircraft", default="check")
+    if mode not in ("check", "accept"):
+        raise src.fail(f"metrics_mismatch = {mode!r}: expected 'check' or 'accept'",
+                       "aircraft", "metrics_mismatch")  # fmt: skip
+    try:
+        ref = load_geometry(geom).reference
+    except InputError:
+        return  # the geometry's own error comes when the truth is built
+    info = read_model(aircraft_dir() / model / f"{model}.xml")
+    try:
+        check_metrics(ref.span, ref.area, info, model, confirmed=mode == "accept")
+    except InputError as exc:
+        raise src.fail(str(exc), "aircraft", "geometry") from None
 
 
 def _check_truth_size(src: TomlSource, geom: Path, refine: list[int]) -> None:
