@@ -290,6 +290,12 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--plot", type=nonempty_path, metavar="PNG",
                    help="also draw the lattice (3-D and plan; controls shaded, removed panels "
                    "red) into this .png/.pdf/.svg file")  # fmt: skip
+    q.add_argument("--aircraft", metavar="NAME",
+                   help="with --plot: mark this JSBSim model's AERORP, CG, thrusters and "
+                   "gear (built-in, jsbsim package, or under --jsbsim-root)")  # fmt: skip
+    q.add_argument("--jsbsim-root", type=nonempty_path, metavar="DIR",
+                   help="a JSBSim root (aircraft/NAME/NAME.xml) searched first for "
+                   "--aircraft")  # fmt: skip
     q.add_argument("--json", action="store_true", help="print a JSON list")
 
     w = sub.add_parser("write-avl", help="write a geometry (TOML or AVL) as an AVL deck")
@@ -410,13 +416,27 @@ def cmd_panels(args: argparse.Namespace) -> int:
         }
         for i in range(la.n_panels)
     ]
+    if (args.aircraft or args.jsbsim_root) and plot is None:
+        raise InputError("--aircraft and --jsbsim-root mark a model on the picture: give --plot")
+    if args.jsbsim_root and not args.aircraft:
+        raise InputError("--jsbsim-root is where --aircraft NAME is looked for: give --aircraft")
     if plot is not None:
-        from testbed.experiment.lattice_plot import plot_lattice
+        from pathlib import Path
 
+        from testbed.experiment.lattice_plot import plot_lattice
+        from testbed.flight.jsbsim_model import find_model, read_model
+
+        model = None
+        if args.aircraft:
+            root = Path(args.jsbsim_root) if args.jsbsim_root else None
+            if root is not None and not root.is_dir():
+                raise InputError(f"--jsbsim-root {args.jsbsim_root}: not a folder")
+            model = read_model(find_model(args.aircraft, root).xml)
         label = f"{geom.title}: {la.n_panels} panels"
         if gone:
             label += f", {len(gone)} removed"
-        plot_lattice(la, plot, removed, title=label)
+        plot_lattice(la, plot, removed, title=label, model=model,
+                     model_name=args.aircraft or "")  # fmt: skip
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0

@@ -248,3 +248,22 @@ def test_compare_tracking_table():
     lines = text.splitlines()
     assert "{" not in text and len(lines) == 5
     assert lines[1].split()[-1] == "1.235" and lines[-1].endswith("n/a")
+
+
+def test_panels_plot_marks_a_jsbsim_model(capsys, tmp_path):
+    """--aircraft marks the model's points on the picture (the transport's AERORP at the
+    deck's reference point, its CG, two thrusters, three gear contacts); without --plot, or
+    a model found nowhere, exits 2 naming what is wrong."""
+    from testbed.experiment.lattice_plot import model_points
+    from testbed.flight.jsbsim_model import find_model, read_model
+
+    pts = model_points(read_model(find_model("transport").xml))
+    assert pts["aerorp"].tolist() == [[4.2115, 0.0, 0.0]] and pts["cg"].tolist() == [[5, 0, -0.5]]
+    assert pts["thrusters"].shape == (2, 3) and pts["contacts"].shape == (3, 3)
+    png = tmp_path / "m.png"
+    code, out, _ = run(capsys, "panels", "transport", "--plot", str(png), "--aircraft", "737")
+    assert code == 0 and png.stat().st_size > 20_000
+    code, _, err = run(capsys, "panels", "transport", "--aircraft", "737")
+    assert code == 2 and "give --plot" in err
+    code, _, err = run(capsys, "panels", "transport", "--plot", str(png), "--aircraft", "nope")
+    assert code == 2 and "no JSBSim model found" in err and "Traceback" not in err

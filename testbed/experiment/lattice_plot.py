@@ -1,7 +1,8 @@
 """A picture of a lattice (``testbed panels GEOMETRY --plot FILE.png``, docs/cli.md): every
 panel in 3-D and from above, the control surfaces shaded (one colour per control variable),
-the panels a damage removes in red, and the reference point marked — so that a deck, its
-placement and a damage definition can be checked at a glance.
+the panels a damage removes in red, the reference point marked and, given a JSBSim model,
+its AERORP, CG, thrusters and gear contacts — so that a deck, its placement on the model
+and a damage definition can be checked at a glance.
 
 Coordinates are the geometry frame as the deck gives them (docs/conventions.md: x aft,
 y right, z up, metres or the deck's unit); a mirrored surface (YDUPLICATE) is drawn with
@@ -19,6 +20,7 @@ from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from testbed.experiment.plots import save_figure
+from testbed.flight.jsbsim_model import ModelInfo
 from testbed.vlm.lattice import Lattice
 
 INTACT = "0.85"
@@ -48,20 +50,43 @@ def panel_colours(lattice: Lattice, removed: np.ndarray) -> tuple[list[str], lis
     return colours, legend
 
 
+MODEL_MARKS = (("aerorp", "AERORP", "x", "k"), ("cg", "CG", "o", "tab:red"),
+               ("thrusters", "thrusters", "^", "tab:brown"),
+               ("contacts", "gear contacts", "s", "tab:gray"))  # fmt: skip
+
+
+def model_points(model: ModelInfo) -> dict[str, np.ndarray]:
+    """A JSBSim model's points to mark (structural frame, m): (k, 3) arrays by kind."""
+    out = {"aerorp": model.aerorp.reshape(1, 3), "thrusters": model.thruster_locations,
+           "contacts": model.contacts}  # fmt: skip
+    if model.cg is not None:
+        out["cg"] = model.cg.reshape(1, 3)
+    return {k: v for k, v in out.items() if len(v)}
+
+
 def plot_lattice(
-    lattice: Lattice, path: str | Path, removed: np.ndarray | None = None, title: str = ""
+    lattice: Lattice,
+    path: str | Path,
+    removed: np.ndarray | None = None,
+    title: str = "",
+    model: ModelInfo | None = None,
+    model_name: str = "",
 ) -> Path:
     """Draw the lattice into ``path`` (.png, .pdf or .svg): a 3-D view and the plan view
-    (nose up), ``removed`` (0-based panel indices) in red; returns the path."""
+    (nose up), ``removed`` (0-based panel indices) in red, and with ``model`` a JSBSim
+    model's AERORP, CG, thrusters and gear contacts (its structural frame, in metres, drawn
+    over the deck's coordinates as they are); returns the path."""
     removed = np.asarray([] if removed is None else removed, dtype=int)
     colours, legend = panel_colours(lattice, removed)
     corners = lattice.corners
     ref = np.asarray(lattice.geometry.reference.point, dtype=float)
-    fig = Figure(figsize=(14, 6.5))
+    fig = Figure(figsize=(16, 6.5))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax3.add_collection3d(Poly3DCollection(corners, facecolors=colours, edgecolors="0.35",
                                           linewidths=0.2))  # fmt: skip
-    lo, hi = corners.reshape(-1, 3).min(axis=0), corners.reshape(-1, 3).max(axis=0)
+    extent = np.vstack([corners.reshape(-1, 3),
+                        *(model_points(model).values() if model is not None else [])])  # fmt: skip
+    lo, hi = extent.min(axis=0), extent.max(axis=0)
     centre, half = (lo + hi) / 2.0, max(float((hi - lo).max()) / 2.0, 1e-9)
     for setter, c in zip((ax3.set_xlim, ax3.set_ylim, ax3.set_zlim), centre, strict=True):
         setter(c - half, c + half)
@@ -75,14 +100,26 @@ def plot_lattice(
     ax2.add_collection(PolyCollection(corners[:, :, [1, 0]], facecolors=colours,
                                       edgecolors="0.35", linewidths=0.2))  # fmt: skip
     ax2.plot(ref[1], ref[0], "k+", ms=12, label="reference point")
+    marks = model_points(model) if model is not None else {}
+    for key, label, marker, colour in MODEL_MARKS:
+        if key in marks:
+            pts = marks[key]
+            ax3.scatter(pts[:, 0], pts[:, 1], pts[:, 2], marker=marker, color=colour, s=40)
+            ax2.plot(pts[:, 1], pts[:, 0], marker, color=colour, ls="none", ms=7,
+                     label=f"{model_name} {label}".strip())  # fmt: skip
     ax2.set_xlim(lo[1] - 0.05 * half, hi[1] + 0.05 * half)
     ax2.set_ylim(hi[0] + 0.05 * half, lo[0] - 0.05 * half)  # x aft downwards: nose up
     ax2.set_aspect("equal")
     ax2.set_xlabel("y right")
     ax2.set_ylabel("x aft")
     ax2.grid(alpha=0.3)
-    ax2.legend(handles=[*legend, *ax2.get_legend_handles_labels()[0]], fontsize=8,
-               loc="best")  # fmt: skip
+    # the legend outside the plan view, where it hides nothing
+    ax2.legend(
+        handles=[*legend, *ax2.get_legend_handles_labels()[0]],
+        fontsize=8,
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+    )
     sym = lattice.geometry.symmetry
     planes = [f"iYsym = {sym.iy}"] * bool(sym.iy) + [f"iZsym = {sym.iz}"] * bool(sym.iz)
     note = f" (image planes not drawn: {', '.join(planes)})" if planes else ""

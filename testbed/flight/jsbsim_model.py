@@ -59,7 +59,8 @@ class ModelSource:
 class ModelInfo:
     """What the testbed reads from a model file (SI, structural frame x aft, y right, z up):
     ``<metrics>`` wing area (m²), span and chord (m), AERORP (m); the empty-weight CG (m);
-    the engines' file names and their thrusters' types."""
+    the engines' file names, their thrusters' types and locations (E, 3) (m); the ground
+    contacts' locations (C, 3) (m)."""
 
     wing_area: float
     span: float
@@ -68,6 +69,8 @@ class ModelInfo:
     cg: np.ndarray | None
     engines: tuple[str, ...]
     thrusters: tuple[str, ...]
+    thruster_locations: np.ndarray
+    contacts: np.ndarray
 
 
 def jsbsim_package_root() -> Path:
@@ -141,6 +144,11 @@ def read_model(xml: Path) -> ModelInfo:
         raise InputError(f"{xml}: wingarea unit {unit!r}: expected one of {', '.join(AREA)}")
     engines = tuple(e.get("file", "") for e in root.iterfind("propulsion/engine"))
     thrusters = tuple(t.get("file", "") for t in root.iterfind("propulsion/engine/thruster"))
+
+    def points(where: str) -> np.ndarray:
+        rows = [_location(loc, xml) for loc in root.iterfind(where)]
+        return np.array(rows).reshape(-1, 3)
+
     return ModelInfo(
         wing_area=float(area_el.text) * AREA[unit],
         span=span,
@@ -149,6 +157,8 @@ def read_model(xml: Path) -> ModelInfo:
         cg=_location(root.find("mass_balance/location[@name='CG']"), xml),
         engines=engines,
         thrusters=thrusters,
+        thruster_locations=points("propulsion/engine/thruster/location"),
+        contacts=points("ground_reactions/contact/location"),
     )
 
 
