@@ -153,3 +153,25 @@ def test_scenario_checks_the_deck_against_the_model(tmp_path):
     path.write_text(pm.replace("[aircraft]\n", '[aircraft]\nmetrics_mismatch = "accept"\n'))
     with pytest.raises(InputError, match="needs a \\[sixdof\\] table"):
         read_scenario(path)
+
+
+def test_host_carries_the_moments_to_aerorp():
+    """Moments given about a point 1 m aft and 0.5 m above the transport's AERORP reach
+    JSBSim about AERORP: M + d × F with d the body-axis vector AERORP → point; at AERORP
+    itself (the built-in transport's lattice reference point) nothing is added."""
+    import numpy as np
+
+    from testbed.common.units import FT, LBF
+    from testbed.flight.jsbsim_host import JSBSimHost
+
+    host = JSBSimHost("transport")
+    force, moment = np.array([1000.0, 200.0, -5000.0]), np.array([10.0, 20.0, 30.0])
+    host.set_moment_reference(np.array([4.2115, 0.0, 0.0]))  # = AERORP
+    host.set_loads(force, moment)
+    got = [host.fdm[f"ext/aero/{k}-ftlbs"] * LBF * FT for k in "lmn"]
+    assert got == pytest.approx(moment.tolist(), rel=1e-12)
+    host.set_moment_reference(np.array([5.2115, 0.0, 0.5]))
+    host.set_loads(force, moment)
+    got = [host.fdm[f"ext/aero/{k}-ftlbs"] * LBF * FT for k in "lmn"]
+    want = moment + np.cross([-1.0, 0.0, -0.5], force)
+    assert got == pytest.approx(want.tolist(), rel=1e-12)

@@ -278,6 +278,8 @@ class JSBSimHost:
             self._ic[k] = node
         self.path = path
         self._lost_nodes: list | None = None  # point mass 0, resolved on first use
+        # body-axis vector AERORP → the point the given moments are about (None: AERORP)
+        self._moment_arm: np.ndarray | None = None
         self.turbulence = TurbulenceSpec()
 
     # -- mass properties ---------------------------------------------------------------
@@ -343,11 +345,26 @@ class JSBSimHost:
     def set(self, key: str, value: float) -> None:
         self._r[key].set_double_value(float(value))
 
+    def set_moment_reference(self, point: np.ndarray) -> None:
+        """The structural-frame point (m; x aft, y right, z up) the moments given to
+        :meth:`set_loads` are about — the lattice's reference point. JSBSim takes the
+        moments about the model's AERORP, so :meth:`set_loads` carries them there,
+        M_AERORP = M + d × F with d the body-axis vector AERORP → point (nothing to carry
+        where the two coincide, as on the built-in transport)."""
+        from testbed.flight.jsbsim_model import read_model  # noqa: PLC0415
+
+        d = np.asarray(point, dtype=float) - read_model(self.path).aerorp
+        arm = np.array([-d[0], d[1], -d[2]])  # structural → body axes
+        self._moment_arm = arm if arm.any() else None
+
     def set_loads(self, force_body: np.ndarray, moment_body: np.ndarray) -> None:
-        """Body-axis aerodynamic force (N) and moment (N·m about AERORP)."""
+        """Body-axis aerodynamic force (N) and moment (N·m about AERORP, or about the point
+        :meth:`set_moment_reference` gave)."""
         if not self.external_loads:
             raise HostError(f"{self.path}: the aircraft computes its own aerodynamics "
                             "(external_loads=False): there are no loads to set")  # fmt: skip
+        if self._moment_arm is not None:
+            moment_body = moment_body + np.cross(self._moment_arm, force_body)
         r = self._r
         for k, v in zip(("fx", "fy", "fz"), force_body.tolist(), strict=True):
             r[k].set_double_value(v / LBF)

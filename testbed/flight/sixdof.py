@@ -275,6 +275,8 @@ class SixDofAircraft:
         self._mass_fraction = 0.0
         self.last_loads: Loads | None = None
         self.override: dict[str, float] | None = None  # deflections used instead of JSBSim's
+        if host.external_loads:  # the lattice's moments are about its reference point
+            host.set_moment_reference(aero.system.ref_point)
 
     @functools.cached_property
     def surface_limits(self) -> dict[str, float]:

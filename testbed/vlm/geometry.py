@@ -417,3 +417,54 @@ def validate_geometry(geom: Geometry) -> None:
                 f"surface {surf.name!r}: Nspan = {surf.n_span}, expected >= 1", src, surf.line
             )
         _check_extras(surf, src)
+
+
+def place_geometry(
+    geom: Geometry, scale: float = 1.0, origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+) -> Geometry:
+    """The geometry in another frame of the same axes (x aft, y right, z up): every point p
+    becomes ``origin + scale · p`` — the sections' leading edges, YDUPLICATE planes, the
+    bodies' TRANSLATE, the image plane Zsym and the reference point — and every length is
+    × ``scale`` (chords, the bodies' SCALE, the reference span and chord; the reference
+    area × scale²). A deck in feet placed on a JSBSim model's structural frame in metres is
+    ``place_geometry(deck, 0.3048, (x0, y0, z0))`` (docs/aircraft.md). Coefficients do not
+    change. With an image plane about y = 0 (iYsym ≠ 0) the origin's y must be 0."""
+    if not (math.isfinite(scale) and scale > 0.0):
+        raise InputError(f"place_geometry scale = {scale!r}: expected a positive number")
+    ox, oy, oz = (float(v) for v in origin)
+    if not all(math.isfinite(v) for v in (ox, oy, oz)):
+        raise InputError(f"place_geometry origin = {origin!r}: expected three finite numbers")
+    if scale == 1.0 and (ox, oy, oz) == (0.0, 0.0, 0.0):
+        return geom
+    if geom.symmetry.iy != 0 and oy != 0.0:
+        raise InputError(f"origin y = {oy:g}: the geometry's image plane is y = 0 (iYsym = "
+                         f"{geom.symmetry.iy}), which must stay the model's plane of symmetry",
+                         geom.source)  # fmt: skip
+    o = np.array([ox, oy, oz])
+
+    def point(p: tuple[float, float, float]) -> tuple[float, float, float]:
+        return tuple(float(v) for v in o + scale * np.asarray(p, dtype=float))
+
+    surfaces = []
+    for surf in geom.surfaces:
+        sections = tuple(replace(sec, le=point(sec.le), chord=sec.chord * scale)
+                         for sec in surf.sections)  # fmt: skip
+        yz = surf.spacing_yz
+        surfaces.append(replace(
+            surf,
+            sections=sections,
+            y_duplicate=None if surf.y_duplicate is None else oy + scale * surf.y_duplicate,
+            # spacing works on arc-length fractions: the unscaled (y, z) scale with the rest
+            spacing_yz=None if yz is None else tuple((a * scale, b * scale) for a, b in yz),
+        ))  # fmt: skip
+    bodies = tuple(
+        replace(b, scale=tuple(v * scale for v in b.scale), translate=point(b.translate),
+                y_duplicate=None if b.y_duplicate is None else oy + scale * b.y_duplicate)
+        for b in geom.bodies
+    )  # fmt: skip
+    ref = geom.reference
+    reference = replace(ref, area=ref.area * scale**2, chord=ref.chord * scale,
+                        span=ref.span * scale, point=point(ref.point))  # fmt: skip
+    symmetry = replace(geom.symmetry, z_plane=oz + scale * geom.symmetry.z_plane)
+    return replace(geom, surfaces=tuple(surfaces), bodies=bodies, reference=reference,
+                   symmetry=symmetry)  # fmt: skip
