@@ -175,3 +175,42 @@ def test_host_carries_the_moments_to_aerorp():
     got = [host.fdm[f"ext/aero/{k}-ftlbs"] * LBF * FT for k in "lmn"]
     want = moment + np.cross([-1.0, 0.0, -0.5], force)
     assert got == pytest.approx(want.tolist(), rel=1e-12)
+
+
+def test_scenario_places_the_deck(tmp_path):
+    """[aircraft] length_unit and geometry_origin_m: the scenario's lattice is the deck's
+    placed (origin + 0.0254 p for a deck in inches), the tip damage the same panels; a unit
+    or origin that is not one is an error naming the key; an origin off an iYsym deck's
+    plane of symmetry too."""
+    import numpy as np
+
+    from testbed.common.resources import scenario_dir
+    from testbed.experiment.scenario import read_scenario
+    from testbed.experiment.truth import lattice_and_damage
+
+    text = (scenario_dir() / "flyable-tip.toml").read_text()
+    base = tmp_path / "base.toml"
+    base.write_text(text)
+    placed = tmp_path / "placed.toml"
+    placed.write_text(text.replace("[aircraft]\n", '[aircraft]\nlength_unit = "in"\n'
+                                   "geometry_origin_m = [11.7, 0.0, -0.6]\n"))  # fmt: skip
+    a, b = read_scenario(base), read_scenario(placed)
+    assert b.placement == (IN, (11.7, 0.0, -0.6)) and a.placement == (1.0, (0.0, 0.0, 0.0))
+    sa, da, _ = lattice_and_damage(a)
+    sb, db, _ = lattice_and_damage(b)
+    np.testing.assert_allclose(sb.lattice.rc, np.add((11.7, 0.0, -0.6), IN * sa.lattice.rc),
+                               atol=1e-12)  # fmt: skip
+    assert np.array_equal(da.removed, db.removed) and da.removed.size == 15
+    for key, value, words in (("length_unit", '"yd"', "'m', 'ft', 'in'"),
+                              ("geometry_origin_m", "[1, 2]", "three numbers"),
+                              ("geometry_origin_m", '[1, "a", 3]', "three numbers")):  # fmt: skip
+        placed.write_text(text.replace("[aircraft]\n", f"[aircraft]\n{key} = {value}\n"))
+        with pytest.raises(InputError, match=words) as e:
+            read_scenario(placed)
+        assert e.value.line == text.splitlines().index("[aircraft]") + 2  # the key's line
+    from conftest import DATA
+
+    half = text.replace('geometry = "paper-wing"', f'geometry = "{DATA / "ysym_half.avl"}"')
+    placed.write_text(half.replace("[aircraft]\n", "[aircraft]\ngeometry_origin_m = [0, 1, 0]\n"))
+    with pytest.raises(InputError, match="image plane is y = 0"):
+        read_scenario(placed)

@@ -157,7 +157,7 @@ def scenario_configuration(
 
     if lattice not in ("filters", "truth"):
         raise InputError(f"lattice {lattice!r}: expected 'filters' or 'truth'")
-    system = shared_system(scn.geometry, (1, 1), None)
+    system = shared_system(scn.geometry, (1, 1), None, scn.placement)
     resolved = None
     if damage is not None:
         try:

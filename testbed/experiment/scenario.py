@@ -31,7 +31,7 @@ from testbed.common.errors import InputError
 from testbed.common.limits import ENV, MAX_SEED, Limits
 from testbed.common.resources import aircraft_dir, geometry_path, scenario_dir
 from testbed.common.tomlsource import TomlSource, set_dotted
-from testbed.common.units import KNOT
+from testbed.common.units import FT, IN, KNOT
 from testbed.damage.descriptions import Clusters, Damage, damage_from_table
 from testbed.estimation.factory import DEFAULT_SETTINGS, FILTER_METHODS, FORMULATIONS, FilterSpec
 from testbed.estimation.prior import PRIOR_MODES, PriorSpec
@@ -52,7 +52,7 @@ from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, inform
 from testbed.flight.jsbsim_model import check_metrics, read_model
 from testbed.flight.pointmass import phugoid_period
 from testbed.flight.turbulence import TURBULENCE_LEVELS
-from testbed.vlm.geometry import refine_geometry
+from testbed.vlm.geometry import place_geometry, refine_geometry
 from testbed.vlm.lattice import panel_count, solver_bytes
 from testbed.vlm.readers import load_geometry
 
@@ -66,6 +66,9 @@ MAX_RINGS, MAX_SWEEPS, MAX_SUBSTEPS = 100, 1000, 1000
 # point-mass model's inner-loop assumption mean nothing
 INPUT_LIMITS_DEG = {"alpha": 30.0, "beta": 30.0, "phi": 80.0}
 _NAME = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")
+LENGTH_UNITS = {"m": 1.0, "ft": FT, "in": IN}  # [aircraft] length_unit: the deck's unit
+MAX_ORIGIN_M = 1e4  # |geometry_origin_m| components: beyond, no aircraft
+IDENTITY_PLACEMENT = (1.0, (0.0, 0.0, 0.0))
 
 
 @dataclass(frozen=True)
@@ -145,6 +148,8 @@ class Scenario:
     held_controls: dict[str, float] = field(default_factory=dict)  # deg, point-mass lattice
     envelope: EnvelopeSpec = field(default_factory=EnvelopeSpec)
     prior: PriorSpec = field(default_factory=PriorSpec)  # what the estimators are told
+    # the deck placed (docs/aircraft.md): (scale to metres, origin in the model's frame, m)
+    placement: tuple[float, tuple[float, float, float]] = IDENTITY_PLACEMENT
 
     def with_seed(self, seed: int) -> Scenario:
         return replace(self, seed=seed)
@@ -190,7 +195,8 @@ _CHANNEL_RANGES = {"scale": (-MAX_SCALE, MAX_SCALE), "lag_s": (0.0, MAX_LAG_S)}
 # these a sensor measures nothing (and the barometric altitude would leave the atmosphere)
 _CHANNEL_LIMITS = {"rad": math.radians(10.0), "radps": math.radians(30.0), "mps2": 10.0,
                    "mps": 20.0, "m": 1000.0, "N": 1e5}  # fmt: skip
-_AIRCRAFT = {"geometry", "mass_kg", "thrust_max_N", "parasite_cd", "metrics_mismatch"}
+_AIRCRAFT = {"geometry", "mass_kg", "thrust_max_N", "parasite_cd", "metrics_mismatch",
+             "length_unit", "geometry_origin_m"}  # fmt: skip
 _INITIAL = {"altitude_m", "speed_mps", "speed_kt", "trim_speed", "gamma_deg", "heading_deg",
             "throttle"}  # fmt: skip
 _INPUTS = {"design", "alpha", "beta", "phi", "eta"}
@@ -284,10 +290,39 @@ def _aircraft(src: TomlSource, d: dict) -> dict[str, Any]:
     geom = _resolve_path(src, src.get(ac, "geometry", str, "aircraft"), "aircraft", "geometry")
     return {
         "geometry": geom,
+        "placement": _placement(src, ac, geom),
         "mass": _ranged(src, ac, "mass_kg", 1.0, 1e7, "aircraft"),
         "thrust_max": _ranged(src, ac, "thrust_max_N", 0.0, 1e8, "aircraft"),
         "parasite_cd": _ranged(src, ac, "parasite_cd", 0.0, 1.0, "aircraft", default=0.0),
     }
+
+
+def _placement(src: TomlSource, ac: dict, geom: Path) -> tuple[float, tuple[float, ...]]:
+    """[aircraft] ``length_unit`` ("m", default, "ft" or "in": the deck's unit) and
+    ``geometry_origin_m`` (where the deck's origin sits, x aft, y right, z up, m; default
+    the origin): the deck placed as :func:`~testbed.vlm.geometry.place_geometry` places it
+    (docs/aircraft.md), checked on the geometry here so that an error names the key."""
+    unit = src.get(ac, "length_unit", str, "aircraft", default="m")
+    if unit not in LENGTH_UNITS:
+        raise src.fail(f"length_unit = {unit!r}: expected one of "
+                       f"{', '.join(repr(u) for u in LENGTH_UNITS)}", "aircraft",
+                       "length_unit")  # fmt: skip
+    origin = src.get(ac, "geometry_origin_m", list, "aircraft", default=[0.0, 0.0, 0.0])
+    if len(origin) != 3 or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+        and abs(v) <= MAX_ORIGIN_M for v in origin
+    ):  # fmt: skip
+        raise src.fail(f"geometry_origin_m = {origin!r}: expected [x, y, z], three numbers "
+                       f"within ±{MAX_ORIGIN_M:g} m", "aircraft", "geometry_origin_m")  # fmt: skip
+    placement = (LENGTH_UNITS[unit], tuple(float(v) for v in origin))
+    if placement != IDENTITY_PLACEMENT:
+        try:
+            place_geometry(load_geometry(geom), *placement)
+        except InputError as exc:
+            if "place_geometry" in str(exc) or "image plane" in str(exc):
+                raise src.fail(str(exc), "aircraft", "geometry_origin_m") from None
+            # the geometry's own error comes when the truth is built
+    return placement
 
 
 def _initial(src: TomlSource, d: dict) -> dict[str, Any]:
@@ -582,7 +617,7 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
         raise src.fail("truth_rate_hz sets the point-mass truth's step; the six-DOF truth "
                        "steps at [sixdof] dt_s", "simulation", "truth_rate_hz")  # fmt: skip
     _check_truth_size(src, fields["geometry"], refine)
-    _check_model_metrics(src, d, fields["geometry"], model)
+    _check_model_metrics(src, d, fields["geometry"], model, fields["placement"])
     sixdof = SixDofSpec(
         turbulence=turb,
         truth_refine=(refine[0], refine[1]),
@@ -632,7 +667,9 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpe
     )
 
 
-def _check_model_metrics(src: TomlSource, d: dict, geom: Path, model: str) -> None:
+def _check_model_metrics(
+    src: TomlSource, d: dict, geom: Path, model: str, placement: tuple
+) -> None:
     """The deck's reference span and area against the JSBSim model's ``<metrics>``
     (docs/aircraft.md): more than 10 % apart is an error naming both, unless ``[aircraft]
     metrics_mismatch = "accept"`` says the pair is meant ("check", the default, checks)."""
@@ -641,7 +678,7 @@ def _check_model_metrics(src: TomlSource, d: dict, geom: Path, model: str) -> No
         raise src.fail(f"metrics_mismatch = {mode!r}: expected 'check' or 'accept'",
                        "aircraft", "metrics_mismatch")  # fmt: skip
     try:
-        ref = load_geometry(geom).reference
+        ref = place_geometry(load_geometry(geom), *placement).reference
     except InputError:
         return  # the geometry's own error comes when the truth is built
     info = read_model(aircraft_dir() / model / f"{model}.xml")
