@@ -31,6 +31,7 @@ the measured condition are the quadratic forms of the configuration
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass, replace
@@ -122,6 +123,27 @@ def _sides(lattice: Lattice, surface: str) -> list[str | None]:
     return [None] if left.min() == right.min() else ["left", "right"]
 
 
+def describe(damage: ResolvedDamage | None, lattice: Lattice) -> dict:
+    """A damage's family as F4 reports one: ``kind`` ("tip", "hole", "control", "panels",
+    "clusters" or "none"), ``surface``, ``side`` (None on the plane of symmetry) and
+    ``station_m`` (a tip's cut, a hole's or a control's centre, metres along the side's
+    y–z trace) of its first region, and ``size_panels`` on ``lattice``."""
+    if damage is None or not damage.regions:
+        return {"kind": "none", "surface": None, "side": None, "station_m": None,
+                "size_panels": 0}  # fmt: skip
+    region = damage.regions[0]
+    cells = np.asarray(region.cells)
+    s0, s1 = float(cells[:, 0].min()), float(cells[:, 1].max())
+    sides = _sides(lattice, region.surface)
+    return {
+        "kind": damage.kind,
+        "surface": region.surface,
+        "side": None if sides == [None] else region.side,
+        "station_m": s0 if damage.kind == "tip" else 0.5 * (s0 + s1),
+        "size_panels": damage.size,
+    }
+
+
 def hypotheses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
     """The candidate damages of a lattice (module docstring), "no damage" first; identical
     panel sets are kept once."""
@@ -151,6 +173,9 @@ def hypotheses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesi
                         removed = hole.resolve(lattice).removed
                     except DamageError:
                         continue
+                    if np.isin(removed, grid[-1]).any():
+                        continue  # a hole through the tip strip is a notched tip loss
+
                     i = int(round(c - 1.0)) if c == int(c) else int(c) - 1
                     s_mid = 0.5 * (cells[i, 0, 0] + cells[i, 0, 1])
                     if c != int(c):  # between strips i and i + 1: on their shared edge
@@ -161,10 +186,17 @@ def hypotheses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesi
         for surface in lattice.surface_names:
             for side in _sides(lattice, surface):
                 grid, cells = side_cells(lattice, surface, side or "right")
-                on = grid.ravel()[moved[grid.ravel()]]
-                if on.size:
-                    s = cells.reshape(-1, 4)[moved[grid.ravel()]]
-                    add("control", surface, side, float(0.5 * (s[:, 0].min() + s[:, 1].max())), on)
+                hit = moved[grid]  # (strips, chordwise)
+                if not hit.any():
+                    continue
+                s = cells[hit]
+                station = float(0.5 * (s[:, 0].min() + s[:, 1].max()))
+                # the k trailing-edge panels of each strip the control moves: a hinge
+                # between the lattice's chordwise panel edges lies between two sizes
+                depth = int(hit.sum(axis=1).max())
+                for k in range(1, depth + 1):
+                    lost = [row[h][::-1][:k] for row, h in zip(grid, hit, strict=True)]
+                    add("control", surface, side, station, np.concatenate(lost))
     return out
 
 
@@ -208,29 +240,24 @@ class LoadBank:
     """The airframe loads of every hypothesis at one condition: [F; M] (H, 6) in body axes
     about the reference point (N, N·m), the same numbers as
     :func:`~testbed.flight.airframe.airframe_loads` for each configuration (tested), by one
-    product of the stacked quadratic forms with z zᵀ."""
+    product of the stacked quadratic forms with z zᵀ. The stacked forms depend only on the
+    lattice, the profile model and the hypotheses, so a process builds them once
+    (:func:`_stacked_forms`: a campaign worker's later runs reuse them)."""
 
     def __init__(self, aero: AirframeAero, hyps: list[Hypothesis]):
         self.aero = aero
-        n = aero.system.n
-        qs, cds, cdm = [], [], []
-        for h in hyps:
-            keep = np.ones(n, dtype=bool)
-            keep[h.removed] = False
-            basis, cd_area, cd_moment = aero.configuration(keep)
-            q = np.asarray(basis.Q[0:6])
-            qs.append((q + np.swapaxes(q, 1, 2)) * 0.5)
-            cds.append(cd_area)
-            cdm.append(cd_moment)
-        nz = qs[0].shape[1]
-        iu = np.triu_indices(nz)
-        self._iu = iu
-        double = np.where(iu[0] == iu[1], 1.0, 2.0)
-        # zᵀ Q z = Σ_{i<=j} w_ij Q_ij z_i z_j with w = 1 on the diagonal, 2 off it
-        self._w = np.stack([q[:, iu[0], iu[1]] * double for q in qs])  # (H, 6, P)
-        self._w2 = self._w.reshape(len(hyps) * 6, -1)
-        self._cd_area = np.array(cds)
-        self._cd_moment = np.array(cdm)
+        key = _BankKey(aero, tuple(h.removed.tobytes() for h in hyps))
+        self._iu, self._w2, self._cd_area, self._cd_moment, self._configs = _stacked_forms(key)
+
+    def one(self, k: int, speed: float, density: float, alpha: float, beta: float,
+            rates: tuple[float, float, float],
+            deflections: dict[str, float]) -> np.ndarray:  # fmt: skip
+        """[F; M] (6,) of hypothesis k alone (the compiled kernel on its configuration)."""
+        q, cd_area, cd_moment = self._configs[k]
+        e = self.aero.control_vector(deflections)
+        out, _ = self.aero.kernel(q, cd_area, cd_moment, e, speed, density, alpha, beta, rates,
+                                  False)  # fmt: skip
+        return out
 
     def loads(self, speed: float, density: float, alpha: float, beta: float,
               rates: tuple[float, float, float],
@@ -284,6 +311,9 @@ class DamageIdentifier(Estimator):
         self.log_like = np.zeros(len(self.hyps))
         self._cusum = np.zeros(len(self.hyps))
         self._t0 = 0.0
+        self._calibration: list[np.ndarray] = []
+        self._weight: np.ndarray | None = None
+        self.calibration: dict = {}
         self.reference: SixDofDamageEKF | None = None
         self.detected_at: float | None = None
         self._history: deque = deque()
@@ -307,16 +337,37 @@ class DamageIdentifier(Estimator):
         h = 1.0 / m.sensors.rate_hz
         # the rates' process noise per interval (F3's: model error, inputs, gusts)
         q_rate = ref.q[0:3] * h + np.diag(ref.q_input) * h * h + np.diag(ref.q_gust) * h
-        q_rate = q_rate * self.settings.rate_q_scale
+        gust_w, gust_a = self._gust_variances(sample)
+        q_rate = (q_rate + gust_w * h) * self.settings.rate_q_scale
         r_gyro = np.diag(ref.R)[0:3]
         p_minus = 0.5 * (q_rate + np.sqrt(q_rate**2 + 4.0 * q_rate * r_gyro))
         self._gain = p_minus / (p_minus + r_gyro)
-        self._s = np.concatenate([p_minus + r_gyro, np.diag(ref.R)[3:6]])
+        self._s = np.concatenate([p_minus + r_gyro, np.diag(ref.R)[3:6] + gust_a])
         self._t0 = sample.t
         self._history.append((sample.t, ref.x.copy()))
         return {"formulation": "F4", "hypotheses": len(self.hyps),
                 "families": len(self.families), "n_panels": int(m.aero.system.n),
                 "prior": self.prior.mode}  # fmt: skip
+
+    def _gust_variances(self, sample: StreamSample) -> tuple[np.ndarray, np.ndarray]:
+        """The rotary gusts' share of the bank's noise, which the reference models as
+        states and the bank's members do not: the rates' spectral density 2 τ (d_m Σ_g d_mᵀ)
+        ((rad/s²)²·s, diagonal) and the accelerometers' variance d_f Σ_g d_fᵀ ((m/s²)²),
+        from the loads' rate derivatives at the first sample (docs/identification.md)."""
+        ref, body = self.reference, self.model.body
+        gust = ref.gust
+        if not gust.any():
+            return np.zeros(3), np.zeros(3)
+        u = Inputs.from_measurement(sample.values)
+        _, _, jac, _ = ref.aero.loads(0.0, u.speed, u.density, u.alpha, u.beta,
+                                      tuple(ref.x[0:3].tolist()), u.deflections)  # fmt: skip
+        d_w = jac[:, 0:3]
+        arm = np.cross(body.ref_arm[None, :], d_w[0:3].T).T  # r_ref × ∂F/∂ω
+        d_m = body.inertia_inv @ (d_w[3:6] + arm)
+        d_f = d_w[0:3] / body.mass
+        cov = np.diag(gust**2)
+        return (np.diag(2.0 * ref.gust_tau * d_m @ cov @ d_m.T),
+                np.diag(d_f @ cov @ d_f.T))  # fmt: skip
 
     def step(self, sample: StreamSample, inputs: InputFrame) -> EstimateReport:
         ref, t = self.reference, sample.t
@@ -370,7 +421,14 @@ class DamageIdentifier(Estimator):
         e_a = zi[0:3] - (force + thrust) / body.mass
         self.w_hat = w_pred + self._gain * e_w
         e = np.concatenate([e_w, e_a], axis=1)
-        ell = -0.5 * np.sum(e * e / self._s, axis=1) / self.settings.tempering
+        if t < self._t0 + self.settings.warmup_s:
+            # the reference's corrections are still settling: no evidence yet, but the
+            # no-damage innovations calibrate the bank's noise model
+            self._calibration.append(e[0].copy())
+            return
+        if self._weight is None:
+            self._calibrate()
+        ell = -0.5 * np.sum(self._weight * e * e / self._s, axis=1) / self.settings.tempering
         ratio = ell - ell[0]  # against "no damage"
         self.nis = float(np.sum(e[0] ** 2 / self._s))
         if self.detected_at is not None:
@@ -379,13 +437,31 @@ class DamageIdentifier(Estimator):
             self.nis = float(np.sum(e[k] ** 2 / self._s))
             return
         self._cusum = np.maximum(0.0, self._cusum + ratio)
-        if (
-            t >= self._t0 + self.settings.warmup_s
-            and self._cusum.max() > self.settings.detect_threshold
-        ):
+        if self._cusum.max() > self.settings.detect_threshold:
             self.detected_at = t
             self._frozen = x_c.copy()
             self.log_like = self._cusum.copy()
+
+    def _calibrate(self) -> None:
+        """The bank's noise model from the no-damage innovations of the warm-up's second
+        half (docs/identification.md, "Calibration"): each channel's variance S scaled up to
+        what was seen (never down), and its score weighted by the effective share of
+        independent samples (1 − ρ)/(1 + ρ), ρ its lag-one autocorrelation — turbulence
+        makes the innovations coloured, and white-noise scores would count each gust many
+        times over."""
+        e = np.array(self._calibration)
+        self._calibration = []
+        e = e[e.shape[0] // 2 :]
+        if e.shape[0] < 10:
+            self._weight = np.ones(6)
+            return
+        ratio = np.mean(e * e, axis=0) / self._s
+        self._s = self._s * np.maximum(ratio, 1.0)
+        ec = e - e.mean(axis=0)
+        rho = np.sum(ec[1:] * ec[:-1], axis=0) / np.maximum(np.sum(ec * ec, axis=0), 1e-300)
+        rho = np.clip(rho, 0.0, 0.95)
+        self._weight = (1.0 - rho) / (1.0 + rho)
+        self.calibration = {"variance_ratio": ratio.tolist(), "rho": rho.tolist()}
 
     def posterior(self) -> np.ndarray:
         """The hypotheses' posterior probabilities now (sum 1)."""
@@ -413,7 +489,9 @@ class DamageIdentifier(Estimator):
                 step = (sizes[j + 1] - sizes[j - 1]) / 2.0
                 size = float(sizes[j] + max(-0.5, min(0.5, shift)) * step)
         answer = self._answer_of(k, float(fam_p[f]), size)
-        if answer["key"] != self.answer["key"]:
+        # "since" follows what was identified — kind, surface, side —; a hole's station may
+        # still move between neighbouring centres as the evidence sharpens
+        if answer["key"][:3] != self.answer["key"][:3]:
             self.identified_since = t
         self.answer = answer
 
@@ -432,10 +510,41 @@ class DamageIdentifier(Estimator):
     def model_loads(self, speed, density, alpha, beta, rates, deflections) -> np.ndarray:
         """The identified model's [force; moment] (6,) at a condition, the reference's
         corrections included."""
+        args = (speed, density, alpha, beta, rates, deflections)
+        x = self._frozen if self._frozen is not None else self.reference.x
+        corrected = self.reference.model_loads(*args, x=x)  # the clean configuration's, corrected
         k = self.answer["hypothesis"]
-        fm = self.bank.loads(speed, density, alpha, beta, rates, deflections)
-        ref = self.reference.model_loads(speed, density, alpha, beta, rates, deflections)
-        return fm[k] + ref - fm[0]
+        if k == 0:
+            return corrected
+        return corrected + self.bank.one(k, *args) - self.bank.one(0, *args)
+
+    def configuration(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """The identified configuration on the filters' lattice: keep-masks of the two
+        family members around the identified size, the blend w between them (the loads are
+        linear in the configuration) and the size (panels) — what the live envelope flies
+        (docs/identification.md)."""
+        n = self.model.aero.system.n
+        k = self.answer["hypothesis"]
+        size = float(self.answer["size_panels"])
+        members = sorted((i for i, h in enumerate(self.hyps) if h.family == self.hyps[k].family),
+                         key=lambda i: self.hyps[i].size)  # fmt: skip
+        if k == 0:
+            members = [0]
+        j = members.index(k)
+        lo, hi = members[j], members[j]
+        if size > self.hyps[k].size and j + 1 < len(members):
+            hi = members[j + 1]
+        elif size < self.hyps[k].size and j > 0:
+            lo = members[j - 1]
+        a, b = self.hyps[lo].size, self.hyps[hi].size
+        w = 0.0 if b == a else (size - a) / (b - a)
+
+        def keep(i: int) -> np.ndarray:
+            mask = np.ones(n, dtype=bool)
+            mask[self.hyps[i].removed] = False
+            return mask
+
+        return keep(lo), keep(hi), min(max(w, 0.0), 1.0), size
 
     def top(self, n: int = 3) -> list[tuple[str, float]]:
         """The n most probable families with their probabilities."""
@@ -443,6 +552,54 @@ class DamageIdentifier(Estimator):
         fam_p = np.bincount(self._family_of, weights=post, minlength=len(self.families))
         best = np.argsort(fam_p)[::-1][:n]
         return [(family_label(self.families[i]), float(fam_p[i])) for i in best]
+
+
+class _BankKey:
+    """What a load bank's stacked forms depend on — the lattice (the shared system, by
+    identity), the aero method, the profile model and the hypotheses' panel sets — with the
+    airframe model that computes them."""
+
+    def __init__(self, aero: AirframeAero, removed: tuple[bytes, ...]):
+        self.aero = aero
+        # the system itself (hashed by identity): held by the key, it cannot be collected
+        # and its identity reused while cached
+        self._key = (aero.system, aero.method, repr(aero.profile), removed)
+
+    def __hash__(self) -> int:
+        return hash(self._key)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _BankKey) and other._key == self._key
+
+
+@functools.lru_cache(maxsize=4)
+def _stacked_forms(key: _BankKey) -> tuple:
+    """(upper-triangle indices, stacked weighted forms (6H, P), Σ cd A (H,), Σ cd A · arm
+    (H, 3), each configuration's (Q[0:6], Σ cd A, Σ cd A · arm)) of a bank (LoadBank)."""
+    aero = key.aero
+    n = aero.system.n
+    qs, cds, cdm, configs = [], [], [], []
+    for removed in key._key[3]:
+        keep = np.ones(n, dtype=bool)
+        keep[np.frombuffer(removed, dtype=int)] = False
+        basis, cd_area, cd_moment = aero.configuration(keep)
+        q = np.ascontiguousarray(basis.Q[0:6])
+        configs.append((q, cd_area, cd_moment))
+        qs.append((q + np.swapaxes(q, 1, 2)) * 0.5)
+        cds.append(cd_area)
+        cdm.append(cd_moment)
+    nz = qs[0].shape[1]
+    iu = np.triu_indices(nz)
+    double = np.where(iu[0] == iu[1], 1.0, 2.0)
+    # zᵀ Q z = Σ_{i<=j} w_ij Q_ij z_i z_j with w = 1 on the diagonal, 2 off it
+    w = np.stack([q[:, iu[0], iu[1]] * double for q in qs])  # (H, 6, P)
+    return (
+        iu,
+        np.ascontiguousarray(w.reshape(len(qs) * 6, -1)),
+        np.array(cds),
+        np.array(cdm),
+        configs,
+    )
 
 
 def family_label(f: tuple) -> str:
