@@ -214,3 +214,22 @@ def test_scenario_places_the_deck(tmp_path):
     placed.write_text(half.replace("[aircraft]\n", "[aircraft]\ngeometry_origin_m = [0, 1, 0]\n"))
     with pytest.raises(InputError, match="image plane is y = 0"):
         read_scenario(placed)
+
+
+def test_scenario_names_the_model_it_cannot_fly(tmp_path):
+    """[sixdof] aircraft = "737" (JSBSim's own model, found) is refused saying so and
+    pointing at the guide; a name found nowhere lists where it was looked for."""
+    from testbed.common.resources import scenario_dir
+    from testbed.experiment.scenario import read_scenario
+
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    assert 'aircraft = "transport"' in six
+    path = tmp_path / "s.toml"
+    path.write_text(six.replace('aircraft = "transport"', 'aircraft = "737"'))
+    with pytest.raises(InputError) as e:
+        read_scenario(path)
+    assert "737.xml is found" in str(e.value) and "docs/aircraft.md" in str(e.value)
+    assert e.value.line == six.splitlines().index('aircraft = "transport"') + 1
+    path.write_text(six.replace('aircraft = "transport"', 'aircraft = "no-such-jet"'))
+    with pytest.raises(InputError, match="no JSBSim model found .*jsbsim"):
+        read_scenario(path)

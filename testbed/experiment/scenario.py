@@ -49,7 +49,7 @@ from testbed.experiment.names import safe_label
 from testbed.flight.airframe import WING_AREAL_MASS
 from testbed.flight.atmosphere import H_MAX, H_MIN
 from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
-from testbed.flight.jsbsim_model import check_metrics, read_model
+from testbed.flight.jsbsim_model import check_metrics, find_model, read_model
 from testbed.flight.pointmass import phugoid_period
 from testbed.flight.turbulence import TURBULENCE_LEVELS
 from testbed.vlm.geometry import place_geometry, refine_geometry
@@ -604,8 +604,7 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
                        "0 m)", "initial", "altitude_m")  # fmt: skip
     model = src.get(sx, "aircraft", str, "sixdof", default="transport")
     if not _NAME.fullmatch(model) or not (aircraft_dir() / model / f"{model}.xml").is_file():
-        raise src.fail(f"aircraft = {model!r}: no JSBSim model aircraft/{model}/{model}.xml "
-                       "among the built-in aircraft", "sixdof", "aircraft")  # fmt: skip
+        raise src.fail(_unflyable_model(model), "sixdof", "aircraft")
     turb = src.get(sx, "turbulence", str, "sixdof", default="none")
     if turb not in TURBULENCE_LEVELS:
         raise src.fail(f"turbulence = {turb!r}: expected one of "
@@ -668,6 +667,20 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpe
         every=_ranged(src, t, "every_s", 0.1, 1e4, "envelope", default=2.0),
         cl_max=cl,
     )
+
+
+def _unflyable_model(model: str) -> str:
+    """Why ``[sixdof] aircraft = model`` cannot fly: no such model, or one the six-DOF truth
+    cannot command yet (JSBSim's own models: docs/aircraft.md, "JSBSim's own models")."""
+    try:
+        found = find_model(model) if _NAME.fullmatch(model) else None
+    except InputError as exc:
+        return f"{exc} (the six-DOF truth flies the built-in aircraft)"
+    if found is None:
+        return f"aircraft = {model!r}: no JSBSim model aircraft/{model}/{model}.xml"
+    return (f"aircraft = {model!r}: JSBSim's model {found.xml} is found, but the six-DOF "
+            "truth flies only the built-in aircraft so far (a model's own flight controls, "
+            "[sixdof.controls], are not commanded yet: docs/aircraft.md)")  # fmt: skip
 
 
 def _check_model_metrics(
