@@ -293,6 +293,12 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--plot", type=nonempty_path, metavar="PNG",
                    help="also draw the lattice (3-D and plan; controls shaded, removed panels "
                    "red) into this .png/.pdf/.svg file")  # fmt: skip
+    q.add_argument("--aircraft", metavar="NAME",
+                   help="with --plot: mark this JSBSim model's AERORP, CG, thrusters and "
+                   "gear (built-in, jsbsim package, or under --jsbsim-root)")  # fmt: skip
+    q.add_argument("--jsbsim-root", type=nonempty_path, metavar="DIR",
+                   help="a JSBSim root (aircraft/NAME/NAME.xml) searched first for "
+                   "--aircraft")  # fmt: skip
     q.add_argument("--json", action="store_true", help="print a JSON list")
 
     w = sub.add_parser("write-avl", help="write a geometry (TOML or AVL) as an AVL deck")
@@ -413,13 +419,27 @@ def cmd_panels(args: argparse.Namespace) -> int:
         }
         for i in range(la.n_panels)
     ]
+    if (args.aircraft or args.jsbsim_root) and plot is None:
+        raise InputError("--aircraft and --jsbsim-root mark a model on the picture: give --plot")
+    if args.jsbsim_root and not args.aircraft:
+        raise InputError("--jsbsim-root is where --aircraft NAME is looked for: give --aircraft")
     if plot is not None:
-        from testbed.experiment.lattice_plot import plot_lattice
+        from pathlib import Path
 
+        from testbed.experiment.lattice_plot import plot_lattice
+        from testbed.flight.jsbsim_model import find_model, read_model
+
+        model = None
+        if args.aircraft:
+            root = Path(args.jsbsim_root) if args.jsbsim_root else None
+            if root is not None and not root.is_dir():
+                raise InputError(f"--jsbsim-root {args.jsbsim_root}: not a folder")
+            model = read_model(find_model(args.aircraft, root).xml)
         label = f"{geom.title}: {la.n_panels} panels"
         if gone:
             label += f", {len(gone)} removed"
-        plot_lattice(la, plot, removed, title=label)
+        plot_lattice(la, plot, removed, title=label, model=model,
+                     model_name=args.aircraft or "")  # fmt: skip
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0
@@ -628,7 +648,7 @@ def cmd_envelope(args: argparse.Namespace) -> int:
             cl = {**(scn.envelope.cl_max or {}), **dict(args.cl_max)}
             scn = replace(scn, envelope=replace(scn.envelope, cl_max=cl))
         # the scenario's own cached system: the envelope solves on it too
-        source, lattice = scn, shared_system(scn.geometry, (1, 1), None).lattice
+        source, lattice = scn, shared_system(scn.geometry, (1, 1), None, scn.placement).lattice
     else:
         try:
             source = load_geometry(args.source)
@@ -711,7 +731,7 @@ def cmd_export_jsbsim(args: argparse.Namespace) -> int:
     scn = load_scenario(args.scenario)
     if args.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", args.name):
         raise InputError(f"--name {args.name!r}: expected letters, digits, - and _")
-    lattice = shared_system(scn.geometry, (1, 1), None).lattice  # the export's own
+    lattice = shared_system(scn.geometry, (1, 1), None, scn.placement).lattice  # the export's own
     ex = export_scenario(scn, args.out, damage=_damage(args, lattice), lattice=args.lattice,
                          name=args.name, force=args.force)  # fmt: skip
     lo, hi = (math.degrees(v) for v in ex.alpha_range)

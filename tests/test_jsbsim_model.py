@@ -122,3 +122,114 @@ def test_metrics_mismatch_names_both_unless_confirmed():
     notes = check_metrics(113 * FT, 1260 * FT**2, info, "737", confirmed=True)
     assert len(notes) == 1 and "span" in notes[0]
     assert check_metrics(info.span, info.wing_area, info, "737", confirmed=False) == []
+
+
+def test_scenario_checks_the_deck_against_the_model(tmp_path):
+    """A six-DOF scenario whose deck's reference span is 34.44 m on the transport model
+    (28.88 m) is refused naming both and the geometry's line; [aircraft] metrics_mismatch =
+    "accept" lets it through; another value, or the key without [sixdof], is an error."""
+    from testbed.common.resources import aircraft_dir, scenario_dir
+    from testbed.experiment.scenario import read_scenario
+
+    deck = (aircraft_dir() / "transport" / "transport-vlm.toml").read_text()
+    wide = tmp_path / "wide.toml"
+    wide.write_text(deck.replace("span_m = 28.88", "span_m = 34.44", 1))
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    assert 'geometry = "transport"' in six
+    text = six.replace('geometry = "transport"', f'geometry = "{wide}"')
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as e:
+        read_scenario(path)
+    msg = str(e.value)
+    assert "34.44 m" in msg and "28.88 m" in msg and "metrics_mismatch" in msg
+    assert e.value.line == text.splitlines().index(f'geometry = "{wide}"') + 1
+    path.write_text(text.replace("[aircraft]\n", '[aircraft]\nmetrics_mismatch = "accept"\n'))
+    assert read_scenario(path).sixdof.aircraft == "transport"
+    path.write_text(text.replace("[aircraft]\n", '[aircraft]\nmetrics_mismatch = "maybe"\n'))
+    with pytest.raises(InputError, match="'check' or 'accept'"):
+        read_scenario(path)
+    pm = (scenario_dir() / "flyable-tip.toml").read_text()
+    path.write_text(pm.replace("[aircraft]\n", '[aircraft]\nmetrics_mismatch = "accept"\n'))
+    with pytest.raises(InputError, match="needs a \\[sixdof\\] table"):
+        read_scenario(path)
+
+
+def test_host_carries_the_moments_to_aerorp():
+    """Moments given about a point 1 m aft and 0.5 m above the transport's AERORP reach
+    JSBSim about AERORP: M + d × F with d the body-axis vector AERORP → point; at AERORP
+    itself (the built-in transport's lattice reference point) nothing is added."""
+    import numpy as np
+
+    from testbed.common.units import FT, LBF
+    from testbed.flight.jsbsim_host import JSBSimHost
+
+    host = JSBSimHost("transport")
+    force, moment = np.array([1000.0, 200.0, -5000.0]), np.array([10.0, 20.0, 30.0])
+    host.set_moment_reference(np.array([4.2115, 0.0, 0.0]))  # = AERORP
+    host.set_loads(force, moment)
+    got = [host.fdm[f"ext/aero/{k}-ftlbs"] * LBF * FT for k in "lmn"]
+    assert got == pytest.approx(moment.tolist(), rel=1e-12)
+    host.set_moment_reference(np.array([5.2115, 0.0, 0.5]))
+    host.set_loads(force, moment)
+    got = [host.fdm[f"ext/aero/{k}-ftlbs"] * LBF * FT for k in "lmn"]
+    want = moment + np.cross([-1.0, 0.0, -0.5], force)
+    assert got == pytest.approx(want.tolist(), rel=1e-12)
+
+
+def test_scenario_places_the_deck(tmp_path):
+    """[aircraft] length_unit and geometry_origin_m: the scenario's lattice is the deck's
+    placed (origin + 0.0254 p for a deck in inches), the tip damage the same panels; a unit
+    or origin that is not one is an error naming the key; an origin off an iYsym deck's
+    plane of symmetry too."""
+    import numpy as np
+
+    from testbed.common.resources import scenario_dir
+    from testbed.experiment.scenario import read_scenario
+    from testbed.experiment.truth import lattice_and_damage
+
+    text = (scenario_dir() / "flyable-tip.toml").read_text()
+    base = tmp_path / "base.toml"
+    base.write_text(text)
+    placed = tmp_path / "placed.toml"
+    placed.write_text(text.replace("[aircraft]\n", '[aircraft]\nlength_unit = "in"\n'
+                                   "geometry_origin_m = [11.7, 0.0, -0.6]\n"))  # fmt: skip
+    a, b = read_scenario(base), read_scenario(placed)
+    assert b.placement == (IN, (11.7, 0.0, -0.6)) and a.placement == (1.0, (0.0, 0.0, 0.0))
+    sa, da, _ = lattice_and_damage(a)
+    sb, db, _ = lattice_and_damage(b)
+    np.testing.assert_allclose(sb.lattice.rc, np.add((11.7, 0.0, -0.6), IN * sa.lattice.rc),
+                               atol=1e-12)  # fmt: skip
+    assert np.array_equal(da.removed, db.removed) and da.removed.size == 15
+    for key, value, words in (("length_unit", '"yd"', "'m', 'ft', 'in'"),
+                              ("geometry_origin_m", "[1, 2]", "three numbers"),
+                              ("geometry_origin_m", '[1, "a", 3]', "three numbers")):  # fmt: skip
+        placed.write_text(text.replace("[aircraft]\n", f"[aircraft]\n{key} = {value}\n"))
+        with pytest.raises(InputError, match=words) as e:
+            read_scenario(placed)
+        assert e.value.line == text.splitlines().index("[aircraft]") + 2  # the key's line
+    from conftest import DATA
+
+    half = text.replace('geometry = "paper-wing"', f'geometry = "{DATA / "ysym_half.avl"}"')
+    placed.write_text(half.replace("[aircraft]\n", "[aircraft]\ngeometry_origin_m = [0, 1, 0]\n"))
+    with pytest.raises(InputError, match="image plane is y = 0"):
+        read_scenario(placed)
+
+
+def test_scenario_names_the_model_it_cannot_fly(tmp_path):
+    """[sixdof] aircraft = "737" (JSBSim's own model, found) is refused saying so and
+    pointing at the guide; a name found nowhere lists where it was looked for."""
+    from testbed.common.resources import scenario_dir
+    from testbed.experiment.scenario import read_scenario
+
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    assert 'aircraft = "transport"' in six
+    path = tmp_path / "s.toml"
+    path.write_text(six.replace('aircraft = "transport"', 'aircraft = "737"'))
+    with pytest.raises(InputError) as e:
+        read_scenario(path)
+    assert "737.xml is found" in str(e.value) and "docs/aircraft.md" in str(e.value)
+    assert e.value.line == six.splitlines().index('aircraft = "transport"') + 1
+    path.write_text(six.replace('aircraft = "transport"', 'aircraft = "no-such-jet"'))
+    with pytest.raises(InputError, match="no JSBSim model found .*jsbsim"):
+        read_scenario(path)
