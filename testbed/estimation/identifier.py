@@ -72,7 +72,7 @@ class IdentifierSettings:
     lookback_s: float = 0.5
     tempering: float = 1.0
     detect_threshold: float = 25.0  # nats: the CUSUM of the best hypothesis against none
-    warmup_s: float = 3.0  # no detection before (the reference's corrections settle)
+    warmup_s: float = 6.0  # no detection before (the reference's corrections settle)
     detect_window_s: float | None = None  # the evidence a detection hands (None: the CUSUMs)
     # the reported size: the most probable member's (False) or the parabola between the
     # neighbouring members' log-probabilities (True); both are in the answer
@@ -394,9 +394,10 @@ class HypothesisBank:
         """The bank's noise model from the no-damage innovations of the warm-up's second
         half (docs/identification.md, "Calibration"): each channel's variance S scaled up to
         what was seen (never down), and its score weighted by the effective share of
-        independent samples (1 − ρ)/(1 + ρ), ρ its lag-one autocorrelation — turbulence
-        makes the innovations coloured, and white-noise scores would count each gust many
-        times over."""
+        independent samples 1/τ, τ = 1 + 2 Σ ρ_k its integrated autocorrelation time in
+        samples (the lags up to the first non-positive ρ_k, at most 1 s) — turbulence makes
+        the innovations coloured, and white-noise scores would count each gust many times
+        over."""
         e = np.array(self._calibration)
         self._calibration = []
         e = e[e.shape[0] // 2 :]
@@ -406,10 +407,16 @@ class HypothesisBank:
         ratio = np.mean(e * e, axis=0) / self._s
         self._s = self._s * np.maximum(ratio, 1.0)
         ec = e - e.mean(axis=0)
-        rho = np.sum(ec[1:] * ec[:-1], axis=0) / np.maximum(np.sum(ec * ec, axis=0), 1e-300)
-        rho = np.clip(rho, 0.0, 0.95)
-        self._weight = (1.0 - rho) / (1.0 + rho)
-        self.calibration = {"variance_ratio": ratio.tolist(), "rho": rho.tolist()}
+        var = np.maximum(np.sum(ec * ec, axis=0), 1e-300)
+        tau = np.ones(6)
+        for c in range(6):  # Geyer's initial positive sequence, up to 1 s of lags
+            for k in range(1, min(50, ec.shape[0] // 3)):
+                rho = float(np.sum(ec[k:, c] * ec[:-k, c]) / var[c])
+                if rho <= 0.0:
+                    break
+                tau[c] += 2.0 * rho
+        self._weight = 1.0 / tau
+        self.calibration = {"variance_ratio": ratio.tolist(), "autocorrelation_time": tau.tolist()}
 
 
 class DamageIdentifier(Estimator):
