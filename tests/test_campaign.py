@@ -12,7 +12,7 @@ import time
 import pandas as pd
 import pytest
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
 from testbed.experiment.campaign import load_campaign, run_campaign
 from testbed.experiment.campaign_report import wilson, write_report
 
@@ -261,7 +261,12 @@ def test_damaged_folders_fail_clearly(tmp_path):
     bad = json.loads(row.read_text())
     bad["status"] = 5
     row.write_text(json.dumps(bad))
-    again = run_campaign(c, out, workers=1)
+    with pytest.warns(InputWarning, match="not a row this code writes") as caught:
+        again = run_campaign(c, out, workers=1)
+    assert {str(w.message).split(":")[0] for w in caught} == {
+        str(out / "rows" / "zzzz.json"),
+        str(row),
+    }
     assert (again.ran, again.skipped) == (1, 0) and first.total == 1
     (out / "results.parquet").write_bytes(b"PAR1 truncated")
     with pytest.raises(InputError, match=r"results.parquet: unreadable"):
