@@ -29,13 +29,15 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import write_json
 from testbed.common.textfile import read_text
 from testbed.common.tomlsource import TomlSource
-from testbed.experiment.scenario import Scenario, read_scenario, scenario_path
+
+if TYPE_CHECKING:
+    from testbed.experiment.scenario import Scenario
 
 _TOP = {"scenario", "seeds", "filters", "overrides", "grid", "random", "report"}
 _DISTRIBUTIONS = {"uniform", "choice", "normal"}
@@ -132,20 +134,6 @@ def load_campaign(path: str | Path) -> Campaign:
     names = [scen] if isinstance(scen, str) else scen
     if not names or not all(isinstance(n, str) and n for n in names):
         raise src.fail("scenario: expected a name or path, or a list of them", "scenario")
-    base = Path(path).parent
-    files: list[Path] = []
-    for n in names:
-        cand = base / n
-        try:
-            # beside the campaign file first (a folder there is reported as one)
-            file = cand if cand.is_file() else scenario_path(cand if cand.is_dir() else n)
-        except InputError as exc:
-            raise src.fail(exc.reason, "scenario") from None
-        twin = next((names[k] for k, f in enumerate(files) if f.resolve() == file.resolve()), None)
-        if twin is not None:  # the same runs twice, as a repeated seed would be
-            raise src.fail(f"scenario: {n!r} is listed twice ({twin!r} is the same file, "
-                           f"{file})", "scenario")  # fmt: skip
-        files.append(file)
     seeds_v = src.get(d, "seeds", (int, list))
     if isinstance(seeds_v, int):
         if not 1 <= seeds_v <= 100_000:
@@ -185,17 +173,34 @@ def load_campaign(path: str | Path) -> Campaign:
     within, steady = float(within), float(steady)
     # counted before anything is built: a grid's product can be far beyond memory
     points = math.prod(len(v) for v in grid.values())
-    total = len(files) * points * len(draws) * len(seeds)
+    total = len(names) * points * len(draws) * len(seeds)
     if total > MAX_RUNS:
-        raise src.fail(f"{total:.4g} runs ({len(files)} scenario(s) × {points:.4g} grid "
+        raise src.fail(f"{total:.4g} runs ({len(names)} scenario(s) × {points:.4g} grid "
                        f"point(s) × {len(draws)} draw(s) × {len(seeds)} seed(s)): more than "
                        f"the limit of {MAX_RUNS} runs",
                        "grid" if points > 1 else "seeds")  # fmt: skip
-    cases = len(files) * points * len(draws)
+    cases = len(names) * points * len(draws)
     if cases > MAX_CASES:
         raise src.fail(f"{cases:.4g} distinct cases (scenario × grid point × draw): more "
                        f"than the limit of {MAX_CASES}, each resolved before anything "
                        "runs", "grid" if points > 1 else "random")  # fmt: skip
+    # the scenarios resolved once the count is known (their reader is a heavy import)
+    from testbed.experiment.scenario import scenario_path  # noqa: PLC0415
+
+    base = Path(path).parent
+    files: list[Path] = []
+    for n in names:
+        cand = base / n
+        try:
+            # beside the campaign file first (a folder there is reported as one)
+            file = cand if cand.is_file() else scenario_path(cand if cand.is_dir() else n)
+        except InputError as exc:
+            raise src.fail(exc.reason, "scenario") from None
+        twin = next((names[k] for k, f in enumerate(files) if f.resolve() == file.resolve()), None)
+        if twin is not None:  # the same runs twice, as a repeated seed would be
+            raise src.fail(f"scenario: {n!r} is listed twice ({twin!r} is the same file, "
+                           f"{file})", "scenario")  # fmt: skip
+        files.append(file)
     grid_keys = list(grid)
     combos = [dict(zip(grid_keys, v, strict=True)) for v in itertools.product(*grid.values())]
     tasks = []
@@ -250,7 +255,8 @@ def resolve_case(file: Path, values: dict[str, Any]) -> Scenario:
     start-up would check it: the file's keys, and its damage resolved on its lattice
     (InputError, naming the scenario's [damage] table, for a value only the lattice
     refuses, such as a side the surface does not have)."""
-    from testbed.experiment.truth import lattice_and_damage  # noqa: PLC0415 (heavy)
+    from testbed.experiment.scenario import read_scenario  # noqa: PLC0415 (heavy)
+    from testbed.experiment.truth import lattice_and_damage  # noqa: PLC0415
 
     scn = read_scenario(file, values)
     lattice_and_damage(scn)
@@ -293,6 +299,7 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
     ``failed`` and its error, never an exception (which Dask would retry)."""
     from dataclasses import replace  # noqa: PLC0415
 
+    from testbed.experiment.scenario import read_scenario  # noqa: PLC0415
     from testbed.experiment.simulate import simulate  # noqa: PLC0415
 
     t0 = time.perf_counter()
