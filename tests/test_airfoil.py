@@ -137,3 +137,35 @@ def test_afile_in_a_deck(tmp_path):
     with pytest.raises(GeometryError, match="naca4415.dat' not found") as e:
         load_geometry(p)
     assert e.value.line == 17  # the line naming the file
+
+
+def test_crossing_search_finds_what_every_pair_finds():
+    """The contour check's sweep over x-overlapping segments finds the same first crossing
+    (smallest j, then i) as testing every pair, on random polylines (some x-sorted), for
+    any chunk size."""
+    from testbed.vlm.airfoil import _first_crossing
+
+    def every_pair(x, y, tol):
+        def side(p, q, r):
+            c = (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+            return 0 if abs(c) <= tol else (1 if c > 0 else -1)
+
+        pts = list(zip(x, y, strict=True))
+        for j in range(len(pts) - 1):
+            for i in range(j - 1):
+                a, b, c, d = pts[i], pts[i + 1], pts[j], pts[j + 1]
+                if side(a, b, c) * side(a, b, d) < 0 and side(c, d, a) * side(c, d, b) < 0:
+                    return (i, j)
+        return None
+
+    rng = np.random.default_rng(1)
+    found = 0
+    for trial in range(300):
+        k = int(rng.integers(4, 40))
+        x, y = rng.random(k), rng.random(k)
+        if trial % 3 == 0:
+            x = np.sort(x)
+        expected = every_pair(x, y, 1e-12)
+        assert _first_crossing(x, y, 1e-12, chunk=int(rng.integers(1, 50))) == expected
+        found += expected is not None
+    assert 100 < found < 300  # both outcomes exercised

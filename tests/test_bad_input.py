@@ -945,3 +945,13 @@ def test_scenario_path_that_is_a_folder(capsys, tmp_path):
     for cmd in (["run", folder, "--quiet"], ["export-jsbsim", folder, "--out", tmp_path / "x"]):
         code, _, err = cli(capsys, *cmd)
         assert code == 2 and f"scenario {str(folder)!r}: is a folder" in err, err
+
+
+@pytest.mark.parametrize("keyword", ["AFILE", "BFILE"])
+def test_airfoil_or_body_file_that_is_a_folder(capsys, tmp_path, keyword):
+    (tmp_path / "shape.dat").mkdir()
+    deck = _deck(foil="shape.dat") if keyword == "AFILE" else _deck(body="shape.dat")
+    (tmp_path / "wing.avl").write_text(deck)
+    code, _, err = cli(capsys, "aero", tmp_path / "wing.avl")
+    line = deck.splitlines().index("shape.dat") + 1
+    assert code == 2 and f"wing.avl:{line}: {keyword}:" in err and "is a folder" in err, err

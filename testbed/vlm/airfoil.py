@@ -462,34 +462,51 @@ def _x_turns(xs: list[float], hysteresis: float) -> list[int]:
 
 
 def _first_crossing(
-    x: np.ndarray, y: np.ndarray, tol: float, block: int = 64
+    x: np.ndarray, y: np.ndarray, tol: float, chunk: int = 1_000_000
 ) -> tuple[int, int] | None:
     """(i, j), i < j, of the crossing pair of segments (k: points k, k+1) with the smallest
     j, then i — a strict crossing: touching at an end (adjacent segments, a closed trailing
     edge, a corner) is not one, nor a point within ``tol`` (a cross product, the square of a
-    length) of the other segment's line; None if no two cross. Blocks of ``block`` segments against
-    all the others keep the memory at block × n."""
+    length) of the other segment's line; None if no two cross. Only pairs whose x ranges
+    overlap are tested (a sweep over the segments sorted by their lower x): for a contour
+    whose x turns back once that is a few pairs per segment, not all n²."""
     ax, ay, bx, by = x[:-1], y[:-1], x[1:], y[1:]
-    m = ax.size
+    lo_x, hi_x = np.minimum(ax, bx), np.maximum(ax, bx)
+    lo_y, hi_y = np.minimum(ay, by), np.maximum(ay, by)
+    order = np.argsort(lo_x, kind="stable")
+    sorted_lo = lo_x[order]
+    # for the segment at sorted place p, the candidates sit at places p+1 .. end[p]−1
+    end = np.searchsorted(sorted_lo, hi_x[order], side="right")
+    counts = np.maximum(end - np.arange(order.size) - 1, 0)
+    starts = np.arange(order.size) + 1
     best: tuple[int, int] | None = None
 
     def side(px, py, qx, qy, rx, ry):  # noqa: ANN001, ANN202 — r's side of the line p→q
         c = (qx - px) * (ry - py) - (qy - py) * (rx - px)
         return np.where(np.abs(c) <= tol, 0.0, np.sign(c))
 
-    for lo in range(0, m, block):
-        i = slice(lo, min(lo + block, m))
-        pa, pb = (ax[i, None], ay[i, None]), (bx[i, None], by[i, None])
-        qa, qb = (ax[None, :], ay[None, :]), (bx[None, :], by[None, :])
-        cross = (side(*pa, *pb, *qa) * side(*pa, *pb, *qb) < 0) & (
-            side(*qa, *qb, *pa) * side(*qa, *qb, *pb) < 0
-        )
-        rows = np.arange(lo, min(lo + block, m))[:, None]
-        cross &= np.arange(m)[None, :] >= rows + 2  # each pair once; neighbours share a point
-        hits = np.argwhere(cross)
-        if len(hits):
-            k = hits[np.lexsort((hits[:, 0], hits[:, 1]))[0]]
-            cand = (int(k[0]) + lo, int(k[1]))
-            if best is None or (cand[1], cand[0]) < (best[1], best[0]):
-                best = cand
+    place = 0
+    while place < order.size:  # chunks of about ``chunk`` candidate pairs
+        stop = place + max(1, int(np.searchsorted(np.cumsum(counts[place:]), chunk)))
+        stop = min(stop, order.size)
+        n_pairs = counts[place:stop]
+        p = np.repeat(np.arange(place, stop), n_pairs)
+        if p.size:
+            q = np.concatenate([np.arange(starts[k], starts[k] + counts[k])
+                                for k in range(place, stop) if counts[k]])  # fmt: skip
+            i, j = order[p], order[q]
+            i, j = np.minimum(i, j), np.maximum(i, j)
+            keep = (j >= i + 2) & (lo_y[i] <= hi_y[j]) & (lo_y[j] <= hi_y[i])
+            i, j = i[keep], j[keep]
+            cross = (side(ax[i], ay[i], bx[i], by[i], ax[j], ay[j])
+                     * side(ax[i], ay[i], bx[i], by[i], bx[j], by[j]) < 0) & (
+                side(ax[j], ay[j], bx[j], by[j], ax[i], ay[i])
+                * side(ax[j], ay[j], bx[j], by[j], bx[i], by[i]) < 0)  # fmt: skip
+            if cross.any():
+                ci, cj = i[cross], j[cross]
+                k = np.lexsort((ci, cj))[0]
+                cand = (int(ci[k]), int(cj[k]))
+                if best is None or (cand[1], cand[0]) < (best[1], best[0]):
+                    best = cand
+        place = stop
     return best

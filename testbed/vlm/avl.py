@@ -473,6 +473,9 @@ class _Parser:
         path = Path(name)
         if not path.is_absolute():
             path = self.path.parent / path
+        if path.is_dir():
+            raise self.error(f"{keyword}: {what} file {name!r} is a folder ({path}), expected "
+                             "a file", ln.number)  # fmt: skip
         if not path.is_file():
             raise self.error(f"{keyword}: {what} file {name!r} not found (looked for {path}; "
                              "names are relative to the deck's folder)", ln.number)  # fmt: skip
