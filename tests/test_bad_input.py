@@ -658,16 +658,6 @@ CONTOURS = [  # (name, points, words, the point whose line the message names)
 ]
 
 
-@pytest.mark.parametrize(("name", "points", "words", "k"), CONTOURS, ids=[c[0] for c in CONTOURS])
-def test_airfoil_file_that_is_not_a_contour(capsys, tmp_path, name, points, words, k):
-    (tmp_path / "foil.dat").write_text(_points(points))
-    (tmp_path / "wing.avl").write_text(_deck(foil="foil.dat"))
-    code, out, err = cli(capsys, "aero", tmp_path / "wing.avl", "--alpha", "4")
-    where = "foil.dat" + ("" if k is None else f":{_line_of(points, k)}:")
-    assert code == 2 and words in err and where in err and "Traceback" not in err, err
-    assert out == ""  # no CL printed
-
-
 @pytest.mark.parametrize(("name", "points", "words", "k"), CONTOURS[:9],
                          ids=[c[0] for c in CONTOURS[:9]])  # fmt: skip
 def test_inline_airfoil_that_is_not_a_contour(capsys, tmp_path, name, points, words, k):
@@ -686,13 +676,20 @@ BODIES = [
 ]
 
 
-@pytest.mark.parametrize(("name", "points", "words", "k"), BODIES, ids=[c[0] for c in BODIES])
-def test_body_file_that_is_not_a_contour(capsys, tmp_path, name, points, words, k):
-    (tmp_path / "fus.dat").write_text(_points(points))
-    (tmp_path / "wing.avl").write_text(_deck(body="fus.dat"))
-    code, _, err = cli(capsys, "aero", tmp_path / "wing.avl", "--alpha", "4")
-    where = "fus.dat" + ("" if k is None else f":{_line_of(points, k)}:")
+SHAPE_FILES = [("foil", *c) for c in CONTOURS] + [("body", *c) for c in BODIES]
+
+
+@pytest.mark.parametrize(("kind", "name", "points", "words", "k"), SHAPE_FILES,
+                         ids=[c[1] for c in SHAPE_FILES])  # fmt: skip
+def test_shape_file_that_is_not_a_contour(capsys, tmp_path, kind, name, points, words, k):
+    """An airfoil file (AFILE) or a body file (BFILE) whose points are not a contour."""
+    (tmp_path / f"{kind}.dat").write_text(_points(points))
+    deck = _deck(foil="foil.dat") if kind == "foil" else _deck(body="body.dat")
+    (tmp_path / "wing.avl").write_text(deck)
+    code, out, err = cli(capsys, "aero", tmp_path / "wing.avl", "--alpha", "4")
+    where = f"{kind}.dat" + ("" if k is None else f":{_line_of(points, k)}:")
     assert code == 2 and words in err and where in err and "Traceback" not in err, err
+    assert out == ""  # no CL printed
 
 
 def test_valid_contours_still_fly(capsys, tmp_path):
