@@ -76,14 +76,15 @@ class SixDofEstimator(Estimator):
         return info
 
     def step(self, sample: StreamSample, inputs: InputFrame) -> EstimateReport:
+        resets = len(self.filter.resets)
         self.filter.step(sample.values, sample.dt, sample.t)
         if self.detector is not None:
             self.detector.step(sample)
-        return self.report(sample.t)
+        return self.report(sample.t, len(self.filter.resets) > resets)
 
-    def report(self, t: float) -> EstimateReport:
+    def report(self, t: float, changed: bool = False) -> EstimateReport:
         f = self.filter
-        return EstimateReport(t, f.theta, f.nis, f.R.shape[0], f.diverged)
+        return EstimateReport(t, f.theta, f.nis, f.R.shape[0], f.diverged, changed)
 
     @property
     def theta(self) -> float | None:

@@ -480,7 +480,7 @@ class DamageIdentifier(Estimator):
         self._bank_step(sample, t)
         if self.detected_at is not None:
             self._decide(t)
-        return EstimateReport(t, None, self.nis, 6, ref.diverged)
+        return EstimateReport(t, None, self.nis, 6, ref.diverged, self.detected_at == t)
 
     @property
     def theta(self) -> float | None:

@@ -63,13 +63,15 @@ class EstimateReport:
     """What an estimator returns each step: ``theta`` — its damage size along its growth
     ordering (panels; None for estimators of another parameter), ``nis`` — the normalised
     innovation squared of this step's update (NaN: no update), ``n_innovation`` — the
-    innovation's dimension, ``diverged``."""
+    innovation's dimension, ``diverged``, and ``changed`` — the estimator detected a change
+    at this step and re-opened its model (a reset of its damage size's variance)."""
 
     t: float
     theta: float | None
     nis: float
     n_innovation: int
     diverged: bool
+    changed: bool = False
 
 
 class Estimator(ABC):
@@ -107,6 +109,7 @@ class ConsistencySettings:
     clip_quantile: float = 0.999
     alpha: float = 1e-4
     persist_s: float = 1.0
+    grace_s: float = 1.5  # after a change the estimator reports, its NIS are not counted
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.window_s) and self.window_s > 0.0):
@@ -118,6 +121,8 @@ class ConsistencySettings:
             raise ValueError(f"consistency alpha = {self.alpha}: expected 0..0.5")
         if not (math.isfinite(self.persist_s) and self.persist_s >= 0.0):
             raise ValueError(f"consistency persist_s = {self.persist_s}: expected >= 0 s")
+        if not (math.isfinite(self.grace_s) and self.grace_s >= 0.0):
+            raise ValueError(f"consistency grace_s = {self.grace_s}: expected >= 0 s")
 
 
 class ConsistencyMonitor:
@@ -134,7 +139,10 @@ class ConsistencyMonitor:
     E[Y] + z₁₋α √(Var Y / n) (normal approximation). The estimator is *inconsistent* from the
     first of ``persist_s`` of failing windows on, for the rest of the run: a model shown
     wrong stays wrong even where its bias states later absorb the misfit. A divergence
-    makes it inconsistent at once."""
+    makes it inconsistent at once. For ``grace_s`` after a change the estimator reports
+    (``EstimateReport.changed``: it re-opened its model) its NIS are not counted: a right
+    model takes about a second to settle on the new damage, and that transient is not a
+    misfit."""
 
     def __init__(self, settings: ConsistencySettings, rate_hz: float, n_innovation: int):
         self.settings = s = settings
@@ -146,6 +154,7 @@ class ConsistencyMonitor:
         self._head = 0
         self._sum = 0.0
         self._seen = 0
+        self._grace_until = -math.inf
         c = float(chi2.ppf(s.clip_quantile, m))
         tail = 1.0 - float(chi2.cdf(c, m))
         mean = m * float(chi2.cdf(c, m + 2)) + c * tail
@@ -166,7 +175,9 @@ class ConsistencyMonitor:
         if report.diverged:
             self.inconsistent_since = t
             return
-        if not math.isfinite(report.nis):
+        if report.changed:
+            self._grace_until = t + self.settings.grace_s
+        if not math.isfinite(report.nis) or t < self._grace_until:
             return
         y = min(report.nis, self._clip)
         self._sum += y - self._window[self._head]
