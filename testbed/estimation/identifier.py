@@ -73,6 +73,9 @@ class IdentifierSettings:
     tempering: float = 1.0
     detect_threshold: float = 25.0  # nats: the CUSUM of the best hypothesis against none
     warmup_s: float = 6.0  # no detection before (the reference's corrections settle)
+    # the CUSUM's reference value (nats/s): evidence gained more slowly than this is taken
+    # for the model's own errors (turbulence), not a damage
+    detect_drift_per_s: float = 5.0
     detect_window_s: float | None = None  # the evidence a detection hands (None: the CUSUMs)
     # the reported size: the most probable member's (False) or the parabola between the
     # neighbouring members' log-probabilities (True); both are in the answer
@@ -515,7 +518,8 @@ class DamageIdentifier(Estimator):
             k = int(np.argmax(self.log_like + self.log_prior))
             self.nis = self.bank.nis_of(e[k])
             return
-        self._cusum = np.maximum(0.0, self._cusum + ratio)
+        drift = self.settings.detect_drift_per_s * sample.dt
+        self._cusum = np.maximum(0.0, self._cusum + ratio - drift)
         self._recent.append(ratio)
         if self._cusum.max() > self.settings.detect_threshold:
             self.detected_at = t
