@@ -162,11 +162,25 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             Figure(
                 "six-DOF loop, four filters and logs, real-time factor",
                 "| six-DOF loop",
-                "27.1×",
-                27.1,
+                "10.0–11.6×",
+                10.0,
                 "x",
                 True,
                 lambda d: d["results"]["full loop (4 filters)"]["real_time_factor_median"],
+            ),
+        ],
+    ),
+    "identify": (
+        ["bench_identify.py", "--repeats", "1"],
+        [
+            Figure(
+                "F4 beside the six-DOF truth, real-time factor",
+                "| F4 (the identifier",
+                "12.2× real time",
+                12.2,
+                "x",
+                True,
+                lambda d: d["results"]["F4 alone (prior none)"]["real_time_factor_median"],
             ),
         ],
     ),

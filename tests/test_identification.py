@@ -188,8 +188,8 @@ def test_f3_detects_a_tail_tip_loss_with_its_bank(tmp_path):
 
     text = SIX_TIP[: SIX_TIP.index("[[filter]]")].replace("duration_s = 60.0", "duration_s = 20.0")
     text = text.replace('surface = "Wing"', 'surface = "Htail"')
-    text += ('[[filter]]\nformulation = "F3"\n\n[[filter]]\nformulation = "F3"\n'
-             'label = "F3-nis-only"\nbank_detect = false\n')  # fmt: skip
+    text += ('[[filter]]\nformulation = "F3"\nbank_detect = true\n\n[[filter]]\n'
+             'formulation = "F3"\nlabel = "F3-nis-only"\n')  # fmt: skip
     path = tmp_path / "htail.toml"
     path.write_text(text)
     out = simulate(read_scenario(path)).summary["filters"]

@@ -102,8 +102,9 @@ class SixDofFilterSettings:
     # within holdoff_s
     detect: bool = True
     # a second detector: the CUSUM of the told family's sizes on a hypothesis bank
-    # (testbed.estimation.identifier.OnsetDetector), threshold in nats
-    bank_detect: bool = True
+    # (testbed.estimation.identifier.OnsetDetector), threshold in nats; off by default: it
+    # finds tail tip losses the NIS test misses but costs ~0.5 ms per sample
+    bank_detect: bool = False
     bank_threshold: float = 25.0
     detect_tau_s: float = 0.3
     baseline_tau_s: float = 10.0
