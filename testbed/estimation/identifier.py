@@ -340,17 +340,10 @@ class HypothesisBank:
         states and the bank's members do not: the rates' spectral density 2 τ (d_m Σ_g d_mᵀ)
         ((rad/s²)²·s, diagonal) and the accelerometers' variance d_f Σ_g d_fᵀ ((m/s²)²),
         from the loads' rate derivatives at the first sample (docs/identification.md)."""
-        body = self.body
         gust = ref.gust
         if not gust.any():
             return np.zeros(3), np.zeros(3)
-        u = Inputs.from_measurement(sample.values)
-        _, _, jac, _ = ref.aero.loads(0.0, u.speed, u.density, u.alpha, u.beta,
-                                      tuple(ref.x[0:3].tolist()), u.deflections)  # fmt: skip
-        d_w = jac[:, 0:3]
-        arm = np.cross(body.ref_arm[None, :], d_w[0:3].T).T  # r_ref × ∂F/∂ω
-        d_m = body.inertia_inv @ (d_w[3:6] + arm)
-        d_f = d_w[0:3] / body.mass
+        d_m, d_f = ref.rate_sensitivities(Inputs.from_measurement(sample.values))
         cov = np.diag(gust**2)
         return (np.diag(2.0 * ref.gust_tau * d_m @ cov @ d_m.T),
                 np.diag(d_f @ cov @ d_f.T))  # fmt: skip

@@ -272,15 +272,21 @@ class SixDofDamageEKF(GuardedFilter):
         share = self.settings.gust_white if self.settings.gust_states else 1.0
         if not self.gust.any() or share == 0.0:
             return np.zeros((3, 3))
-        u, x = self.u, self.x
-        _, _, jac, _ = self.aero.loads(self.x[ITHETA], u.speed, u.density, u.alpha, u.beta,
+        d_m, d_f = self.rate_sensitivities(self.u)
+        cov = np.diag(share * self.gust**2)
+        self.R[3:6, 3:6] += d_f @ cov @ d_f.T
+        return 2.0 * tau * (d_m @ cov @ d_m.T)
+
+    def rate_sensitivities(self, u: Inputs) -> tuple[np.ndarray, np.ndarray]:
+        """(∂ω̇/∂ω_a (3, 3), 1/s; ∂(specific force)/∂ω_a (3, 3), m/s² per rad/s) of the
+        model at the current state for inputs u: how aerodynamic rates — the rotary gusts'
+        among them — move the rates' dynamics and the accelerometers."""
+        x = self.x
+        _, _, jac, _ = self.aero.loads(x[ITHETA], u.speed, u.density, u.alpha, u.beta,
                                        tuple(x[0:3].tolist()), u.deflections)  # fmt: skip
         d_w = jac[:, 0:3]
         d_m = self.j_inv @ (d_w[3:6] + skew(self.body.ref_arm) @ d_w[0:3])
-        cov = np.diag(share * self.gust**2)
-        d_f = d_w[0:3] / self.body.mass
-        self.R[3:6, 3:6] += d_f @ cov @ d_f.T
-        return 2.0 * tau * (d_m @ cov @ d_m.T)
+        return d_m, d_w[0:3] / self.body.mass
 
     def _outputs(self, x: np.ndarray, u: Inputs) -> tuple[np.ndarray, np.ndarray]:
         """(specific force (3,), ω̇ (3,)) of the model at x for inputs u."""
