@@ -490,20 +490,37 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"{scn.name}: {summary['status']}, {summary['t_end_s']:.1f} s simulated in "
               f"{summary['wall_s']:.1f} s; logs and plots in {out}")  # fmt: skip
-        print(f"{'filter':<10} {'rms L kN':>9} {'rms D kN':>9} {'rms S kN':>9} {'theta':>7} "
-              f"{'t_conv s':>8} {'NIS':>6} {'ms/step':>8}  status")  # fmt: skip
+        print(f"{'filter':<12} {'rms L kN':>9} {'rms D kN':>9} {'rms S kN':>9} {'theta':>7} "
+              f"{'t_conv s':>8} {'NIS':>6} {'ms/step':>8}  {'consistent':<16} status")  # fmt: skip
         for name, m in summary["filters"].items():
             f = m["rms_force_error_N"]
             th = m.get("theta_final")
             tc = m.get("t_converge_s")
+            since = m.get("inconsistent_since_s")
+            consistent = "yes" if m.get("consistent", True) else f"no, from {since:.2f} s"
             print(
-                f"{name:<10} {f['L'] / 1e3:9.2f} {f['D'] / 1e3:9.2f} {f['S'] / 1e3:9.2f} "
+                f"{name:<12} {f['L'] / 1e3:9.2f} {f['D'] / 1e3:9.2f} {f['S'] / 1e3:9.2f} "
                 f"{'' if th is None else f'{th:7.2f}':>7} "
                 f"{'' if tc is None else f'{tc:8.2f}':>8} {m['nis_mean'] or float('nan'):6.1f} "
-                f"{m['wall_s_per_step'] * 1e3:8.2f}  "
+                f"{m['wall_s_per_step'] * 1e3:8.2f}  {consistent:<16} "
                 f"{'DIVERGED: ' + m['divergence_reason'] if m['diverged'] else m['status']}"
             )
+        for name, m in summary["filters"].items():
+            if "identified" in m:
+                print(_identified_line(name, m))
     return EXIT_STATUS.get(summary["status"], 1)
+
+
+def _identified_line(name: str, m: dict) -> str:
+    """An identifier's answer for people (docs/identification.md, "Outputs")."""
+    d = m["identified"]
+    if d["kind"] == "none":
+        return f"{name} identified: no damage (p = {d['probability']:.2f})"
+    where = d["surface"] + (f" {d['side']}" if d["side"] else "")
+    since = m.get("identified_since_s")
+    return (f"{name} identified: {d['kind']} {where}, {d['size_panels']:.0f} panels, station "
+            f"{d['station_m']:.2f} m (p = {d['probability']:.2f}), since "
+            f"{since:.2f} s; the truth: {m['size_true_panels']} panels")  # fmt: skip
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

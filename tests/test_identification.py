@@ -198,3 +198,15 @@ def test_f3_detects_a_tail_tip_loss_with_its_bank(tmp_path):
     assert abs(out["F3"]["theta_final"] - 12) <= 1.0
     assert out["F3-nis-only"]["change_detected_at_s"] == []
     assert out["F3-nis-only"]["theta_final"] < 2.0
+
+
+def test_run_prints_what_f4_identified(capsys, tmp_path):
+    """`testbed run sixdof-identify` (shortened): every filter's consistency in the table and
+    F4's answer in a line of its own, no traceback."""
+    from testbed.cli import main
+
+    code = main(["run", "sixdof-identify", "--duration", "16", "--out", str(tmp_path / "o")])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "consistent" in out and "F3-told-left" in out
+    assert "F4 identified: tip Wing right" in out, out

@@ -281,7 +281,11 @@ class Record:
         m["rms_force_error_N"] = _rms_after(t, np.array(a["f"]), onset, "LDS")
         m["rms_moment_error_Nm"] = _rms_after(t, np.array(a["m"]), onset, "lmn")
         m["nis_mean"] = _finite_mean(a["nis"][1:])
-        m["diverged"] = bool(est.reference.diverged)
+        ref = est.reference
+        m["diverged"] = bool(ref.diverged)
+        m["diverged_at_s"] = ref.diverged_at
+        m["divergence_reason"] = ref.divergence_reason
+        m["status"] = "diverged" if ref.diverged else "ok"
         m["wall_s_per_step"] = wall / max(len(t) - 1, 1)
         return m
 
