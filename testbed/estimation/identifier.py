@@ -452,6 +452,8 @@ class DamageIdentifier(Estimator):
     # -- interface --------------------------------------------------------------------
     def start(self, sample: StreamSample, inputs: InputFrame) -> dict:
         m = self.model
+        # F3 needs a growth ordering; any will do, as its size is held at 0 (σ₀ = 1e-9, no
+        # process noise, a reset to 1e-9): it flies the undamaged configuration
         ref_damage = TipLoss(self.hyps[1].surface or "Fin", self.hyps[1].side or "right",
                              strips=1).resolve(m.aero.system.lattice)  # fmt: skip
         s = replace(self.settings.reference, sigma0_param=1e-9, q_param=0.0, sigma_reset=1e-9,
