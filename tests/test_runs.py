@@ -196,3 +196,13 @@ def test_redrawn_plots_stay_the_runs_files(tmp_path):
     assert pngs <= set(listed)
     simulate(scn, out_dir=tmp_path, plots=False)  # no --force needed: the folder is the run's
     assert not any(p.suffix == ".png" for p in tmp_path.iterdir())
+
+
+def test_final_circulation_has_every_point_mass_filter(tmp_path):
+    """circulation_final.csv: the truth's circulation and each point-mass filter's (the
+    estimator interface must not drop them)."""
+    scn = replace(load_scenario("flyable-tip"), duration=2.0)
+    result = simulate(scn)
+    cols = set(result.circulation.columns)
+    assert {"truth_Gamma_m2ps", *(f"{f.label}_Gamma_m2ps" for f in scn.filters)} <= cols, cols
+    assert np.isfinite(result.circulation.to_numpy()).all()

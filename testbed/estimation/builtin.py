@@ -55,6 +55,10 @@ class PointMassEstimator(Estimator):
         ekf = self.filter
         return float(ekf.x[-1]) if ekf.params.n_params == 1 else None
 
+    def circulation(self, u: np.ndarray) -> np.ndarray:
+        """The filter's circulation (N,), m²/s, at the inputs u = [α, β, …]."""
+        return self.filter.circulation(u)
+
 
 class SixDofEstimator(Estimator):
     """F3 on the six-DOF stream (:mod:`testbed.estimation.sixdof_filter`)."""
