@@ -300,6 +300,26 @@ class LoadBank:
         return out
 
 
+class StateHistory:
+    """A filter's recent states, to read its corrections (biases, effectiveness) as they
+    were ``lookback_s`` ago — before a damage just detected could leak into them."""
+
+    def __init__(self, lookback_s: float):
+        self.lookback_s = lookback_s
+        self._states: deque = deque()
+
+    def add(self, t: float, x: np.ndarray) -> None:
+        """Record the state at t (copied); states older than twice the look-back go."""
+        self._states.append((t, x.copy()))
+        while self._states and self._states[0][0] < t - 2.0 * self.lookback_s:
+            self._states.popleft()
+
+    def lagged(self, t: float) -> np.ndarray:
+        """The newest state at least ``lookback_s`` before t (the oldest kept, early on)."""
+        back = t - self.lookback_s
+        return next((x for (tt, x) in reversed(self._states) if tt <= back), self._states[0][1])
+
+
 class HypothesisBank:
     """Every hypothesis's own body rates, predicted with its loads and corrected with one
     steady-state gain, and its IMU innovation scored (module docstring, step 2): what F4
@@ -443,7 +463,7 @@ class DamageIdentifier(Estimator):
         self._recent: deque = deque(maxlen=max(1, int(round(window * 50))))
         self.reference: SixDofDamageEKF | None = None
         self.detected_at: float | None = None
-        self._history: deque = deque()
+        self._history = StateHistory(settings.lookback_s)
         self._frozen: np.ndarray | None = None
         self.answer: dict = self._answer_of(0, 1.0, 0.0)
         self.identified_since: float | None = None
@@ -463,7 +483,7 @@ class DamageIdentifier(Estimator):
                                          sample.values, s, 0.0, m.rotary_gust_sigma,
                                          m.gust_time_s)  # fmt: skip
         self.bank.start(sample, self.reference)
-        self._history.append((sample.t, self.reference.x.copy()))
+        self._history.add(sample.t, self.reference.x)
         return {"formulation": "F4", "hypotheses": len(self.hyps),
                 "families": len(self.families), "n_panels": int(m.aero.system.n),
                 "prior": self.prior.mode}  # fmt: skip
@@ -472,9 +492,7 @@ class DamageIdentifier(Estimator):
         ref, t = self.reference, sample.t
         if self.detected_at is None:
             ref.step(sample.values, sample.dt, t)
-            self._history.append((t, ref.x.copy()))
-            while self._history and self._history[0][0] < t - 2.0 * self.settings.lookback_s:
-                self._history.popleft()
+            self._history.add(t, ref.x)
         self._bank_step(sample, t)
         if self.detected_at is not None:
             self._decide(t)
@@ -493,10 +511,7 @@ class DamageIdentifier(Estimator):
     def _corrections_state(self, t: float) -> np.ndarray:
         """The reference's state whose corrections the bank uses: ``lookback_s`` old before
         the detection (so a damage has not leaked into them), then frozen."""
-        if self._frozen is not None:
-            return self._frozen
-        back = t - self.settings.lookback_s
-        return next((x for (tt, x) in reversed(self._history) if tt <= back), self._history[0][1])
+        return self._frozen if self._frozen is not None else self._history.lagged(t)
 
     def _bank_step(self, sample: StreamSample, t: float) -> None:
         """Every hypothesis's score (:class:`HypothesisBank`); the CUSUM of each against
@@ -641,24 +656,21 @@ class OnsetDetector:
         self.filter = filt
         self.bank = HypothesisBank(filt.aero.aero, family_hypotheses(damage), filt.body,
                                    warmup_s)  # fmt: skip
-        self.threshold, self.lookback_s = threshold, lookback_s
+        self.threshold = threshold
         self.armed_below = 0.5  # panels: armed while the filter's size is below this
         self._cusum = np.zeros(self.bank.n)
-        self._history: deque = deque()
+        self._history = StateHistory(lookback_s)
         self.detections: list[float] = []
 
     def start(self, sample: StreamSample) -> None:
         self.bank.start(sample, self.filter)
-        self._history.append((sample.t, self.filter.x.copy()))
+        self._history.add(sample.t, self.filter.x)
 
     def step(self, sample: StreamSample) -> None:
         """After the filter's step at this sample."""
         t, f = sample.t, self.filter
-        back = t - self.lookback_s
-        x_c = next((x for (tt, x) in reversed(self._history) if tt <= back), self._history[0][1])
-        self._history.append((t, f.x.copy()))
-        while self._history and self._history[0][0] < t - 2.0 * self.lookback_s:
-            self._history.popleft()
+        x_c = self._history.lagged(t)
+        self._history.add(t, f.x)
         scored = self.bank.score(sample, f, _with_size(x_c, 0.0))
         if scored is None or f.diverged:
             return
