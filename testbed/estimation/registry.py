@@ -42,19 +42,22 @@ def _point_mass(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
     return PointMassEstimator(spec, ctx.pointmass, ctx.R)
 
 
-def _sixdof(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
+def _sixdof_model(spec: FilterSpec, ctx: EstimationContext) -> SixDofFilterModel:
+    """The six-DOF model, or an InputError: the formulation needs the six-DOF truth."""
     if ctx.sixdof is None:
         raise InputError(f"filter {spec.label!r}: formulation {spec.formulation} needs the "
                          "six-DOF truth and its sensors (a [sixdof] table)")  # fmt: skip
-    _located(spec, ctx.sixdof)
-    return SixDofEstimator(spec, ctx.sixdof)
+    return ctx.sixdof
+
+
+def _sixdof(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
+    model = _sixdof_model(spec, ctx)
+    _located(spec, model)
+    return SixDofEstimator(spec, model)
 
 
 def _identifier(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
-    if ctx.sixdof is None:
-        raise InputError(f"filter {spec.label!r}: formulation {spec.formulation} needs the "
-                         "six-DOF truth and its sensors (a [sixdof] table)")  # fmt: skip
-    return DamageIdentifier(spec.label, ctx.sixdof, spec.settings, ctx.prior)
+    return DamageIdentifier(spec.label, _sixdof_model(spec, ctx), spec.settings, ctx.prior)
 
 
 BUILDERS: dict[str, Callable[[FilterSpec, EstimationContext], Estimator]] = {
