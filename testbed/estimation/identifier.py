@@ -459,8 +459,10 @@ class DamageIdentifier(Estimator):
         self.log_like = np.zeros(len(self.hyps))
         self._cusum = np.zeros(len(self.hyps))
         # the scores of the last detect_window_s before a detection (50 Hz: a deque bound)
-        window = settings.detect_window_s or 0.02
-        self._recent: deque = deque(maxlen=max(1, int(round(window * 50))))
+        window = settings.detect_window_s
+        self._recent: deque | None = (
+            None if window is None else deque(maxlen=max(1, int(round(window * 50))))
+        )
         self.reference: SixDofDamageEKF | None = None
         self.detected_at: float | None = None
         self._history = StateHistory(settings.lookback_s)
@@ -530,13 +532,14 @@ class DamageIdentifier(Estimator):
             return
         drift = self.settings.detect_drift_per_s * sample.dt
         self._cusum = np.maximum(0.0, self._cusum + ratio - drift)
-        self._recent.append(ratio)
+        if self._recent is not None:
+            self._recent.append(ratio)
         if self._cusum.max() > self.settings.detect_threshold:
             self.detected_at = t
             self._frozen = x_c.copy()
             # the CUSUMs are the evidence since each hypothesis last fell back to zero;
             # with detect_window_s, only the last seconds' (docs/identification.md)
-            self.log_like = (self._cusum.copy() if self.settings.detect_window_s is None
+            self.log_like = (self._cusum.copy() if self._recent is None
                              else np.sum(self._recent, axis=0))  # fmt: skip
 
     def posterior(self) -> np.ndarray:
