@@ -2,6 +2,7 @@
 F4, the identifier (docs/estimator-interface.md, docs/prior.md, docs/identification.md)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from testbed.estimation.interface import ConsistencyMonitor, ConsistencySettings
 from testbed.estimation.prior import PriorSpec, prior_rng, told_damage
 from testbed.experiment.scenario import read_scenario
 from testbed.flight.airframe import AirframeAero
+from testbed.vlm.system import VLMSystem
 
 SIX_TIP = (scenario_dir() / "sixdof-tip.toml").read_text()
 
@@ -131,34 +133,94 @@ def test_hypotheses_cover_every_surface_and_side(transport_system):
     assert ("control", "Wing", "right") in fams and ("control", "Fin", None) in fams
     tips = sorted(h.size for h in hyps if h.family == ("tip", "Wing", "right", None))
     assert tips == [5 * k for k in range(1, 11)]  # 1..10 of the 20 strips, 5 panels each
-    removed = [h.removed.tobytes() for h in hyps]
-    assert len(set(removed)) == len(removed)
+
+    # every configuration once: a lost control's inert and blended members share the
+    # removed panels of another member, nothing else does
+    def config(h):
+        inert = None if h.inert is None else h.inert[1].tobytes()
+        blend = None if h.blend is None else (config(h.blend[0]), config(h.blend[1]), h.blend[2])
+        return h.removed.tobytes(), inert, blend
+
+    assert len({config(h) for h in hyps}) == len(hyps)
+    plain = [h.removed.tobytes() for h in hyps if h.blend is None]
+    assert len(set(plain)) == len(plain)
+
+
+def _kernel_loads(aero: AirframeAero, removed: np.ndarray, cond: tuple) -> np.ndarray:
+    """[F; M] of a configuration by AirframeAero's compiled kernel (the bank's reference)."""
+    keep = np.ones(aero.system.n, dtype=bool)
+    keep[removed] = False
+    basis, cd_area, cd_moment = aero.configuration(keep)
+    out, _ = aero.kernel(basis.Q, cd_area, cd_moment, aero.control_vector(cond[5]),
+                         *cond[:5], False)  # fmt: skip
+    return out
+
+
+def _reference_loads(aero: AirframeAero, h, cond: tuple) -> np.ndarray:
+    """A hypothesis's loads computed independently of the bank: a blend as the blend of its
+    members' loads; a control that no longer deflects on some panels as a lattice whose
+    control normals' rates are zero there, solved afresh."""
+    if h.blend is not None:
+        a, b, w = h.blend
+        return (1.0 - w) * _reference_loads(aero, a, cond) + w * _reference_loads(aero, b, cond)
+    if h.inert is None:
+        return _kernel_loads(aero, h.removed, cond)
+    j, panels = h.inert
+    la = aero.system.lattice
+    dn = la.controls[j].dnormal.copy()
+    dn[panels] = 0.0
+    controls = list(la.controls)
+    controls[j] = replace(controls[j], dnormal=dn)
+    dead = AirframeAero(VLMSystem(replace(la, controls=tuple(controls))))
+    return _kernel_loads(dead, h.removed, cond)
 
 
 def test_load_bank_matches_the_airframe_kernel(transport_system):
     """Every hypothesis's bank loads equal AirframeAero's compiled kernel on its
-    configuration (relative 1e-12), at a condition with rates and deflections."""
+    configuration (relative 1e-12), at a condition with rates and deflections; a lost
+    control's members — the remaining panels inert, the blends between depths — equal a
+    lattice without the control's effect there, solved afresh, and the blend of the
+    members' loads (relative 1e-10)."""
     aero = AirframeAero(transport_system)
-    hyps = hypotheses(transport_system.lattice, IdentifierSettings(hole_sizes=(1.5,)))[::9]
+    hyps = hypotheses(transport_system.lattice, IdentifierSettings(hole_sizes=(1.5,)))
+    controls = [h for h in hyps if h.kind == "control" and h.surface == "Wing"]
+    assert any(h.inert is not None for h in controls) and any(h.blend for h in controls)
+    hyps = hyps[::9] + controls
     bank = LoadBank(aero, hyps)
     cond = (131.0, 0.91, 0.07, -0.02, (0.03, -0.01, 0.02),
             {"elevator": -0.02, "aileron": 0.03, "rudder": 0.01})  # fmt: skip
     loads = bank.loads(*cond)
-    e = aero.control_vector(cond[5])
     for h, got in zip(hyps, loads, strict=True):
-        keep = np.ones(transport_system.n, dtype=bool)
-        keep[h.removed] = False
-        basis, cd_area, cd_moment = aero.configuration(keep)
-        ref, _ = aero.kernel(basis.Q, cd_area, cd_moment, e, *cond[:5], False)
-        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-9 * np.abs(ref).max())
+        ref = _reference_loads(aero, h, cond)
+        rtol = 1e-12 if h.inert is None and h.blend is None else 1e-10
+        np.testing.assert_allclose(got, ref, rtol=rtol, atol=rtol * 1e3 * np.abs(ref).max())
+    # the inert panels matter: a control that still deflects there gives other loads
+    h = next(h for h in controls if h.inert is not None)
+    assert np.abs(_kernel_loads(aero, h.removed, cond) - bank.one(hyps.index(h), *cond)).max() > 1.0
+
+
+def test_holes_that_cut_a_whole_chord_are_left_to_the_tip_families(transport_system):
+    """No hole hypothesis takes every chordwise panel of a strip (docs/identification.md):
+    on the 4-panel tail and fin chords the 1.5-unit diamonds are left out, the 1-unit kept."""
+    from testbed.damage.descriptions import side_cells
+
+    la = transport_system.lattice
+    hyps = hypotheses(la, IdentifierSettings())
+    for h in hyps:
+        if h.kind == "hole":
+            grid, _ = side_cells(la, h.surface, h.side or "right")
+            assert not any(np.isin(row, h.removed).all() for row in grid), h
+    for surface in ("Htail", "Fin"):
+        assert {h.size for h in hyps if h.kind == "hole" and h.surface == surface} == {2, 4}
 
 
 @pytest.mark.slow
 def test_f4_identifies_a_tip_and_f3_flags_the_wrong_side(tmp_path):
     """Six-DOF truth, the right wing's 3 outer strips lost at 10 s: F4 told nothing
-    identifies a right-wing tip loss of 15 ± 1.5 panels within 5 s (the acceptance; measured
-    4.4 s: a one-panel-deep aileron loss explains the tip for the first 4 s); F3 told the left tip
-    is flagged inconsistent within 5 s of the onset; F3 told the truth stays consistent."""
+    identifies a right-wing tip loss of 15 ± 1.5 panels within 1 s (measured 0.2 s; 4.4 s
+    before the bank's rate predictors restarted with their CUSUMs, docs/identification.md);
+    F3 told the left tip is flagged inconsistent within 5 s of the onset; F3 told the truth
+    stays consistent."""
     from testbed.experiment.simulate import simulate
 
     text = SIX_TIP[: SIX_TIP.index("[[filter]]")].replace("duration_s = 60.0", "duration_s = 16.0")
@@ -173,7 +235,7 @@ def test_f4_identifies_a_tip_and_f3_flags_the_wrong_side(tmp_path):
     assert f4["identified"]["kind"] == "tip"
     assert (f4["identified"]["surface"], f4["identified"]["side"]) == ("Wing", "right")
     assert abs(f4["identified"]["size_panels"] - 15) <= 1.5
-    assert f4["identified_since_s"] - 10.0 <= 5.0
+    assert f4["identified_since_s"] - 10.0 <= 1.0
     assert out["F3"]["consistent"] and out["F3"]["inconsistent_since_s"] is None
     assert not out["F3-left"]["consistent"]
     assert 10.0 <= out["F3-left"]["inconsistent_since_s"] <= 15.0

@@ -80,6 +80,9 @@ class IdentifierSettings:
     # the reported size: the most probable member's (False) or the parabola between the
     # neighbouring members' log-probabilities (True); both are in the answer
     size_refinement: bool = False
+    # a lost control's members between two depths of trailing-edge panels (the blend
+    # weights: the hinge lies between the lattice's chordwise panel edges)
+    control_blends: tuple[float, ...] = (0.25, 0.5, 0.75)
     reference: SixDofFilterSettings = SixDofFilterSettings()
 
     def __post_init__(self) -> None:
@@ -89,6 +92,9 @@ class IdentifierSettings:
             raise ValueError(f"F4 hole_sizes = {self.hole_sizes}: expected sizes in 0..20")
         if not (math.isfinite(self.warmup_s) and self.warmup_s >= 0.0):
             raise ValueError(f"F4 warmup_s = {self.warmup_s}: expected >= 0 s")
+        if not all(0.0 < w < 1.0 for w in self.control_blends):
+            raise ValueError(f"F4 control_blends = {self.control_blends}: expected weights "
+                             "strictly between 0 and 1")  # fmt: skip
         if not 0.0 < self.p_none < 1.0:
             raise ValueError(f"F4 p_none = {self.p_none}: expected 0..1")
         for name in ("rate_q_scale", "lookback_s", "tempering", "detect_threshold"):
@@ -102,14 +108,22 @@ class Hypothesis:
     """One damage hypothesis: its family (kind, surface, side — None for a surface on the
     plane of symmetry —, and for holes the centre's station), its size in panels, the
     station reported (m along the side's y–z trace: a hole's centre, a tip's cut) and the
-    removed panels (0-based)."""
+    removed panels (0-based). A lost control's members also carry the control's panels that
+    stay but no longer deflect (``inert``), and the members between two depths of it
+    (``blend``: their loads blended, the removed panels the deeper one's; the size between
+    theirs)."""
 
     kind: str
     surface: str | None
     side: str | None
     station_m: float | None
-    size: int
+    size: float
     removed: np.ndarray
+    # a lost control: the control's index in the lattice and the panels it moved that
+    # stay in the lattice but no longer deflect (the hinge between chordwise panel edges)
+    inert: tuple[int, np.ndarray] | None = None
+    # a configuration between two others: their loads blended, (a, b, w) = (1 - w) a + w b
+    blend: tuple[Hypothesis, Hypothesis, float] | None = None
 
     @property
     def family(self) -> tuple:
@@ -158,42 +172,73 @@ def describe(damage: ResolvedDamage | None, lattice: Lattice) -> dict:
 
 def hypotheses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
     """The candidate damages of a lattice (module docstring), "no damage" first; identical
-    panel sets are kept once."""
+    configurations are kept once."""
     out = [Hypothesis("none", None, None, None, 0, np.zeros(0, dtype=int))]
-    seen: set[bytes] = set()
-
-    def add(kind, surface, side, station, removed) -> None:
-        removed = np.sort(np.asarray(removed, dtype=int))
-        key = removed.tobytes()
-        if removed.size and key not in seen:
+    seen: set[tuple] = set()
+    for h in (*_tip_losses(lattice, settings), *_holes(lattice, settings),
+              *_control_losses(lattice, settings)):  # fmt: skip
+        key = _recipe(h)
+        if h.removed.size and key not in seen:
             seen.add(key)
-            out.append(Hypothesis(kind, surface, side, station, int(removed.size), removed))
+            out.append(h)
+    return out
 
+
+def _tip_losses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
+    """Tip losses of 1, 2, … strips of every surface and side, up to ``max_tip_fraction``
+    of the side's strips; the station is the cut's."""
+    out = []
+    for surface in lattice.surface_names:
+        for side in _sides(lattice, surface):
+            named = side or "right"
+            grid, cells = side_cells(lattice, surface, named)
+            n_s = grid.shape[0]
+            for k in range(1, max(1, int(n_s * settings.max_tip_fraction)) + 1):
+                removed = np.sort(TipLoss(surface, named, strips=k).resolve(lattice).removed)
+                out.append(Hypothesis("tip", surface, side, float(cells[n_s - k, 0, 0]),
+                                      int(removed.size), removed))  # fmt: skip
+    return out
+
+
+def _holes(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
+    """Diamond holes at mid chord centred at every strip and strip edge of every surface
+    and side, of the ``hole_sizes``; the station is the centre's. A hole through the tip
+    strip is a notched tip loss, and one through a whole chord a cut that takes what is
+    outboard with it: the tip families cover both (docs/identification.md)."""
+    out = []
     for surface in lattice.surface_names:
         for side in _sides(lattice, surface):
             named = side or "right"
             grid, cells = side_cells(lattice, surface, named)
             n_s, n_c = grid.shape
-            for k in range(1, max(1, int(n_s * settings.max_tip_fraction)) + 1):
-                removed = TipLoss(surface, named, strips=k).resolve(lattice).removed
-                add("tip", surface, side, float(cells[n_s - k, 0, 0]), removed)
-            centre_c = 0.5 * (n_c + 1)
             for c in np.arange(1.0, n_s + 0.25, 0.5):
+                i = int(round(c - 1.0)) if c == int(c) else int(c) - 1
+                station = float(0.5 * (cells[i, 0, 0] + cells[i, 0, 1]))
+                if c != int(c):  # between strips i and i + 1: on their shared edge
+                    station = float(cells[i, 0, 1])
                 for size in settings.hole_sizes:
                     try:
-                        hole = Hole(surface, named, float(c), centre_c, float(size))
-                        removed = hole.resolve(lattice).removed
+                        hole = Hole(surface, named, float(c), 0.5 * (n_c + 1), float(size))
+                        removed = np.sort(hole.resolve(lattice).removed)
                     except DamageError:
                         continue
-                    if np.isin(removed, grid[-1]).any():
-                        continue  # a hole through the tip strip is a notched tip loss
+                    if np.isin(removed, grid[-1]).any() or any(
+                        np.isin(row, removed).all() for row in grid
+                    ):
+                        continue
+                    out.append(Hypothesis("hole", surface, side, station, int(removed.size),
+                                          removed))  # fmt: skip
+    return out
 
-                    i = int(round(c - 1.0)) if c == int(c) else int(c) - 1
-                    s_mid = 0.5 * (cells[i, 0, 0] + cells[i, 0, 1])
-                    if c != int(c):  # between strips i and i + 1: on their shared edge
-                        s_mid = float(cells[i, 0, 1])
-                    add("hole", surface, side, float(s_mid), removed)
-    for ctl in lattice.controls:
+
+def _control_losses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
+    """The loss of each control surface on each side: the k trailing-edge panels of each
+    strip the control moves (k = 1 … the panels it moves), the control's remaining panels
+    no longer deflecting, and members blended between consecutive depths
+    (``control_blends``): a hinge between the lattice's chordwise panel edges lies between
+    two depths (docs/identification.md)."""
+    out = []
+    for j, ctl in enumerate(lattice.controls):
         moved = np.abs(ctl.dnormal).max(axis=1) > 1e-9
         for surface in lattice.surface_names:
             for side in _sides(lattice, surface):
@@ -203,12 +248,19 @@ def hypotheses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesi
                     continue
                 s = cells[hit]
                 station = float(0.5 * (s[:, 0].min() + s[:, 1].max()))
-                # the k trailing-edge panels of each strip the control moves: a hinge
-                # between the lattice's chordwise panel edges lies between two sizes
-                depth = int(hit.sum(axis=1).max())
-                for k in range(1, depth + 1):
-                    lost = [row[h][::-1][:k] for row, h in zip(grid, hit, strict=True)]
-                    add("control", surface, side, station, np.concatenate(lost))
+                depths = []
+                for k in range(1, int(hit.sum(axis=1).max()) + 1):
+                    aft = [row[h][::-1] for row, h in zip(grid, hit, strict=True)]
+                    lost = np.sort(np.concatenate([a[:k] for a in aft]))
+                    rest = np.sort(np.concatenate([a[k:] for a in aft])).astype(int)
+                    depths.append(Hypothesis("control", surface, side, station,
+                                             int(lost.size), lost,
+                                             (j, rest) if rest.size else None))  # fmt: skip
+                out += depths
+                for a, b in zip(depths[:-1], depths[1:], strict=False):
+                    out += [Hypothesis("control", surface, side, station,
+                                       a.size + w * (b.size - a.size), b.removed, None,
+                                       (a, b, w)) for w in settings.control_blends]  # fmt: skip
     return out
 
 
@@ -258,7 +310,7 @@ class LoadBank:
 
     def __init__(self, aero: AirframeAero, hyps: list[Hypothesis]):
         self.aero = aero
-        key = _BankKey(aero, tuple(h.removed.tobytes() for h in hyps))
+        key = _BankKey(aero, tuple(_recipe(h) for h in hyps))
         self._iu, self._w2, self._cd_area, self._cd_moment, self._configs = _stacked_forms(key)
 
     def one(self, k: int, speed: float, density: float, alpha: float, beta: float,
@@ -402,6 +454,20 @@ class HypothesisBank:
         ell = -0.5 * np.sum(self._weight * e * e / self._s, axis=1) / self.tempering
         return ell, e
 
+    def cusum_step(self, cusum: np.ndarray, increment: np.ndarray) -> np.ndarray:
+        """Each hypothesis's CUSUM against "no damage" after one more sample's evidence,
+        max(0, C + increment). A CUSUM at zero restarts its hypothesis's evidence — "the
+        damage starts now" —, so its rate predictor restarts from the no-damage
+        hypothesis's, without the memory of a damage that was not there
+        (docs/identification.md, "Detection")."""
+        out = np.maximum(0.0, cusum + increment)
+        self.restart(out == 0.0)
+        return out
+
+    def restart(self, members: np.ndarray | slice) -> None:
+        """The rate predictors of ``members`` set to the no-damage hypothesis's."""
+        self.w_hat[members] = self.w_hat[0]
+
     def nis_of(self, e: np.ndarray) -> float:
         """The normalised square of one hypothesis's innovation (6,)."""
         return float(np.sum(e**2 / self._s))
@@ -531,7 +597,7 @@ class DamageIdentifier(Estimator):
             self.nis = self.bank.nis_of(e[k])
             return
         drift = self.settings.detect_drift_per_s * sample.dt
-        self._cusum = np.maximum(0.0, self._cusum + ratio - drift)
+        self._cusum = self.bank.cusum_step(self._cusum, ratio - drift)
         if self._recent is not None:
             self._recent.append(ratio)
         if self._cusum.max() > self.settings.detect_threshold:
@@ -679,11 +745,13 @@ class OnsetDetector:
             return
         if f.theta > self.armed_below:  # the filter already sees a damage: nothing to detect
             self._cusum[:] = 0.0
+            self.bank.restart(slice(None))
             return
         ell, _ = scored
-        self._cusum = np.maximum(0.0, self._cusum + ell - ell[0])
+        self._cusum = self.bank.cusum_step(self._cusum, ell - ell[0])
         if self._cusum.max() > self.threshold:
             self._cusum[:] = 0.0
+            self.bank.restart(slice(None))
             if f.reset_size(t):
                 self.detections.append(t)
 
@@ -719,13 +787,9 @@ def _stacked_forms(key: _BankKey) -> tuple:
     """(upper-triangle indices, stacked weighted forms (6H, P), Σ cd A (H,), Σ cd A · arm
     (H, 3), each configuration's (Q[0:6], Σ cd A, Σ cd A · arm)) of a bank (LoadBank)."""
     aero = key.aero
-    n = aero.system.n
     qs, cds, cdm, configs = [], [], [], []
-    for removed in key._key[3]:
-        keep = np.ones(n, dtype=bool)
-        keep[np.frombuffer(removed, dtype=int)] = False
-        basis, cd_area, cd_moment = aero.configuration(keep)
-        q = np.ascontiguousarray(basis.Q[0:6])
+    for recipe in key._key[3]:
+        q, cd_area, cd_moment = _configuration(aero, recipe)
         configs.append((q, cd_area, cd_moment))
         qs.append((q + np.swapaxes(q, 1, 2)) * 0.5)
         cds.append(cd_area)
@@ -742,6 +806,46 @@ def _stacked_forms(key: _BankKey) -> tuple:
         np.array(cdm),
         configs,
     )
+
+
+def _recipe(h: Hypothesis) -> tuple:
+    """What a hypothesis's configuration is made of, hashable (the bank's cache key)."""
+    if h.blend is not None:
+        a, b, w = h.blend
+        return ("blend", _recipe(a), _recipe(b), w)
+    inert = None if h.inert is None else (h.inert[0], h.inert[1].tobytes())
+    return (h.removed.tobytes(), inert)
+
+
+def _configuration(aero: AirframeAero, recipe: tuple) -> tuple[np.ndarray, float, np.ndarray]:
+    """(Q[0:6], Σ cd A, Σ cd A · arm) of a hypothesis's configuration (its recipe)."""
+    if recipe[0] == "blend":
+        _, a, b, w = recipe
+        qa, ca, ma = _configuration(aero, a)
+        qb, cb, mb = _configuration(aero, b)
+        return (1.0 - w) * qa + w * qb, (1.0 - w) * ca + w * cb, (1.0 - w) * ma + w * mb
+    removed, inert = recipe
+    keep = np.ones(aero.system.n, dtype=bool)
+    keep[np.frombuffer(removed, dtype=int)] = False
+    basis, cd_area, cd_moment = aero.configuration(keep)
+    if inert is not None:
+        basis = _inert_basis(aero, keep, inert[0], np.frombuffer(inert[1], dtype=int))
+    return np.ascontiguousarray(basis.Q[0:6]), cd_area, cd_moment
+
+
+def _inert_basis(aero: AirframeAero, keep: np.ndarray, control: int, inert: np.ndarray):
+    """The circulation basis of a configuration whose control ``control`` no longer
+    deflects on the kept panels ``inert``: a fresh solve on the kept panels with those
+    rows of the control's right-hand side columns zeroed (the control's ∂n/∂δ is what
+    the right-hand side carries; controls move no air, docs/identification.md)."""
+    s = aero.system
+    rhs = s.rhs.copy()
+    cols = slice(6 * (control + 1), 6 * (control + 2))
+    rhs[inert, cols] = 0.0
+    idx = np.flatnonzero(keep)
+    g = np.zeros((s.n, s.nz))
+    g[idx] = np.linalg.solve(s.aic[np.ix_(idx, idx)], rhs[idx])
+    return s.basis_from_G(keep, g, "full")
 
 
 def family_label(f: tuple) -> str:
