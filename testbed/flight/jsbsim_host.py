@@ -25,6 +25,7 @@ import os
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -348,11 +349,22 @@ class JSBSimHost:
         return np.array(rows)
 
     # -- properties ------------------------------------------------------------------
+    @cached_property
+    def _getters(self) -> dict[str, Callable[[], float]]:
+        """Each property's bound ``get_double_value`` (the hot reads call it directly: a
+        Python-level :meth:`get` per value was a third of :meth:`read`'s cost)."""
+        return {k: node.get_double_value for k, node in self._r.items()}
+
+    @cached_property
+    def _setters(self) -> dict[str, Callable[[float], None]]:
+        """Each property's bound ``set_double_value`` (as :attr:`_getters`)."""
+        return {k: node.set_double_value for k, node in self._r.items()}
+
     def get(self, key: str) -> float:
-        return self._r[key].get_double_value()
+        return self._getters[key]()
 
     def set(self, key: str, value: float) -> None:
-        self._r[key].set_double_value(float(value))
+        self._setters[key](float(value))
 
     def set_moment_reference(self, point: np.ndarray) -> None:
         """The structural-frame point (m; x aft, y right, z up) the moments given to
@@ -374,11 +386,11 @@ class JSBSimHost:
                             "(external_loads=False): there are no loads to set")  # fmt: skip
         if self._moment_arm is not None:
             moment_body = moment_body + np.cross(self._moment_arm, force_body)
-        r = self._r
+        w = self._setters
         for k, v in zip(("fx", "fy", "fz"), force_body.tolist(), strict=True):
-            r[k].set_double_value(v / LBF)
+            w[k](v / LBF)
         for k, v in zip(("l", "m", "n"), moment_body.tolist(), strict=True):
-            r[k].set_double_value(v / (LBF * FT))
+            w[k](v / (LBF * FT))
 
     def set_surface_commands(self, elevator: float, aileron: float, rudder: float) -> None:
         self.set("elevator_cmd", elevator)
@@ -418,40 +430,47 @@ class JSBSimHost:
         keeps in 0..2π (a jump of 2π at north), are continuous: the first reading after
         :meth:`run_ic` is JSBSim's, each later one the JSBSim value plus the multiple of 2π
         nearest the previous reading — so heading differences and rates are the turn's."""
-        g = self.get
-        mass = g("mass")
-        psi, chi = _continuous(g("psi"), self._heading[0]), _continuous(g("chi"), self._heading[1])
+        g = self._getters
+        mass = g["mass"]()
+        psi, chi = (
+            _continuous(g["psi"](), self._heading[0]),
+            _continuous(g["chi"](), self._heading[1]),
+        )
         self._heading = (psi, chi)
         return HostState(
-            t=g("t"),
-            speed=g("vt") * FT,
-            alpha=g("alpha"),
-            beta=g("beta"),
-            phi=g("phi"),
-            theta=g("theta"),
+            t=g["t"](),
+            speed=g["vt"]() * FT,
+            alpha=g["alpha"](),
+            beta=g["beta"](),
+            phi=g["phi"](),
+            theta=g["theta"](),
             psi=psi,
-            rates=(g("p"), g("q"), g("r")),
-            aero_rates=(g("p_aero"), g("q_aero"), g("r_aero")),
-            velocity_body=(g("u") * FT, g("v") * FT, g("w") * FT),
-            accel_body=(g("udot") * FT, g("vdot") * FT, g("wdot") * FT),
+            rates=(g["p"](), g["q"](), g["r"]()),
+            aero_rates=(g["p_aero"](), g["q_aero"](), g["r_aero"]()),
+            velocity_body=(g["u"]() * FT, g["v"]() * FT, g["w"]() * FT),
+            accel_body=(g["udot"]() * FT, g["vdot"]() * FT, g["wdot"]() * FT),
             specific_force=self._specific_force(mass),
-            gamma=g("gamma"),
+            gamma=g["gamma"](),
             chi=chi,
-            north=g("north") * FT,
-            east=g("east") * FT,
-            altitude=g("h") * FT,
-            density=g("rho") * SLUG_FT3,
-            gust_ned=(g("turb_n") * FT, g("turb_e") * FT, g("turb_d") * FT),
-            surfaces={"elevator": g("elevator"), "aileron": g("aileron"), "rudder": g("rudder")},
-            thrust=(g("thrust0") + g("thrust1")) * LBF,
+            north=g["north"]() * FT,
+            east=g["east"]() * FT,
+            altitude=g["h"]() * FT,
+            density=g["rho"]() * SLUG_FT3,
+            gust_ned=(g["turb_n"]() * FT, g["turb_e"]() * FT, g["turb_d"]() * FT),
+            surfaces={
+                "elevator": g["elevator"](),
+                "aileron": g["aileron"](),
+                "rudder": g["rudder"](),
+            },
+            thrust=(g["thrust0"]() + g["thrust1"]()) * LBF,
             mass=mass * SLUG,
         )
 
     def _specific_force(self, mass_slugs: float) -> Vector3:
         """Total non-gravitational body force over the mass (m/s²; lbf/slug = ft/s²)."""
-        g = self.get
+        g = self._getters
         k = FT / mass_slugs
-        return (g("fx_total") * k, g("fy_total") * k, g("fz_total") * k)
+        return (g["fx_total"]() * k, g["fy_total"]() * k, g["fz_total"]() * k)
 
     # -- initial conditions and stepping ----------------------------------------------
     def set_initial(self, speed: float, altitude: float, gamma: float = 0.0,
@@ -590,7 +609,7 @@ class JSBSimHost:
         if self.lag_fix:
             self._frozen_runs(1, fcs=False)
             # only the accelerations (and the forces behind them) change in the frozen pass
-            g = self.get
-            state.accel_body = (g("udot") * FT, g("vdot") * FT, g("wdot") * FT)
-            state.specific_force = self._specific_force(g("mass"))
+            g = self._getters
+            state.accel_body = (g["udot"]() * FT, g["vdot"]() * FT, g["wdot"]() * FT)
+            state.specific_force = self._specific_force(g["mass"]())
         return state
