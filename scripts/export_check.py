@@ -34,7 +34,7 @@ import numpy as np
 from testbed.common.errors import InputError
 from testbed.experiment.scenario import default_inputs, load_scenario
 from testbed.experiment.truth import _truth_lattice, lattice_and_damage
-from testbed.flight.airframe import WING_AREAL_MASS, AirframeAero
+from testbed.flight.airframe import WING_AREAL_MASS, AirframeAero, AirState
 from testbed.flight.inner_loop import InnerLoop
 from testbed.flight.inputs import InputSchedule, information_enhancing
 from testbed.flight.jsbsim_export import (
@@ -158,7 +158,7 @@ def compare_flights(
     def log(s: HostState) -> None:  # the table form along flight A
         conditions.append((s.speed, s.density, s.alpha, s.beta, s.aero_rates, s.surfaces))
         ld = ac.last_loads
-        f, m = ex.tables.loads(s.speed, s.density, s.alpha, s.beta, s.aero_rates, s.surfaces)
+        f, m = ex.tables.loads(AirState.from_host(s))
         truth = np.concatenate([ld.force, ld.moment])
         err.append(np.concatenate([f, m]) - truth)
         model.append(truth)

@@ -15,7 +15,7 @@ from testbed.common.units import KNOT
 from testbed.experiment.performance import flight_environment, scenario_envelope
 from testbed.experiment.scenario import load_scenario, read_scenario
 from testbed.experiment.simulate import simulate
-from testbed.flight.airframe import AirframeAero, DamageSizeAirframe
+from testbed.flight.airframe import AirframeAero, AirState, DamageSizeAirframe
 from testbed.flight.envelope import EnvelopeConfig, envelope_points
 from testbed.flight.jsbsim_host import JSBSimHost
 from testbed.flight.sixdof import SixDofAircraft
@@ -72,8 +72,8 @@ def test_turn_is_steady_and_mirrors(aero, env, transport_system):
     right = model.trim(TURN, v, phi=math.radians(30.0))
     left = model.trim(TURN, v, phi=math.radians(-30.0))
     assert right.converged and np.abs(model.residuals(right)).max() < 1e-9
-    ld = aero.loads(model.keep, v, env.density, right.alpha, right.beta, tuple(right.rates),
-                    right.deflections)  # fmt: skip
+    air = AirState(v, env.density, right.alpha, right.beta, tuple(right.rates), right.deflections)
+    ld = aero.loads(model.keep, air)
     thrust = env.thrust(v, right.throttle)
     # lift plus the thrust's component normal to the flight path, over the weight
     normal = ld.lift + thrust * math.sin(right.alpha)
@@ -92,7 +92,7 @@ def test_climb_balances_energy(aero, env, transport_system):
     v = 140.0
     p = model.trim(CLIMB, v, throttle=1.0)
     assert p.converged and p.gamma > math.radians(5.0)
-    ld = aero.loads(model.keep, v, env.density, p.alpha, 0.0, (0.0, 0.0, 0.0), p.deflections)
+    ld = aero.loads(model.keep, AirState(v, env.density, p.alpha, 0.0, (0.0,) * 3, p.deflections))
     t = env.thrust(v, 1.0)
     w = env.body.mass * env.gravity
     assert (t * math.cos(p.alpha) - ld.drag) / w == pytest.approx(math.sin(p.gamma), abs=1e-6)

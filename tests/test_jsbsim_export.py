@@ -17,7 +17,7 @@ from conftest import AIRCRAFT, ROOT
 
 from testbed.common.errors import InputError
 from testbed.common.units import FT, LBF
-from testbed.flight.airframe import AirframeAero
+from testbed.flight.airframe import AirframeAero, AirState
 from testbed.flight.jsbsim_export import (
     AXES,
     COPIED,
@@ -150,8 +150,7 @@ def test_tables_reproduce_the_model_off_grid(aero, keep, exported):
     for a_deg, b_deg, rates, defl, tol in points:
         h, st = frozen_state(exported, math.radians(a_deg), math.radians(b_deg), rates, defl)
         got = jsbsim_loads(h, exported)
-        f, m = exported.tables.loads(st.speed, st.density, st.alpha, st.beta, st.aero_rates,
-                                     st.surfaces)  # fmt: skip
+        f, m = exported.tables.loads(AirState.from_host(st))
         assert np.allclose(got, np.concatenate([f, m]), rtol=1e-6, atol=1e-3)
         hat = (st.aero_rates[0] * b / (2 * st.speed), st.aero_rates[1] * c / (2 * st.speed),
                st.aero_rates[2] * b / (2 * st.speed))  # fmt: skip

@@ -18,7 +18,7 @@ from testbed.common.units import KNOT as KT
 from testbed.experiment.compare import compare
 from testbed.experiment.scenario import load_scenario
 from testbed.experiment.simulate import simulate
-from testbed.flight.airframe import WING_AREAL_MASS, AirframeAero, ProfileModel
+from testbed.flight.airframe import WING_AREAL_MASS, AirframeAero, AirState, ProfileModel
 from testbed.flight.inner_loop import InnerLoop
 from testbed.flight.inputs import information_enhancing
 from testbed.flight.jsbsim_host import HostError, JSBSimHost
@@ -102,7 +102,7 @@ def test_airframe_loads_equal_the_lattice_coefficients(transport_system):
     defl = {"elevator": -0.03, "aileron": 0.02, "rudder": 0.01}
     keep = np.ones(s.n, bool)
     keep[185:200] = False
-    ld = aero.loads(keep, speed, rho, alpha, beta, rates, defl)
+    ld = aero.loads(keep, AirState(speed, rho, alpha, beta, rates, defl))
     fc = FlightCondition(
         alpha=alpha, beta=beta, pb2v=rates[0] * s.bref / (2 * speed),
         qc2v=rates[1] * s.cref / (2 * speed), rb2v=rates[2] * s.bref / (2 * speed),
@@ -117,7 +117,7 @@ def test_airframe_loads_equal_the_lattice_coefficients(transport_system):
     np.testing.assert_allclose([ld.lift, ld.drag, ld.side], qs * np.array([c.CL, c.CD, c.CS]),
                                rtol=1e-9)  # fmt: skip
     with pytest.raises(InputError, match="do not match"):
-        aero.loads(keep, speed, rho, alpha, beta, rates, {"elevator": 0.0})
+        aero.loads(keep, AirState(speed, rho, alpha, beta, rates, {"elevator": 0.0}))
 
 
 def test_mass_loss_moves_cg_and_inertia_by_parallel_axes(transport_system):

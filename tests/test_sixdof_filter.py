@@ -23,7 +23,7 @@ from testbed.estimation.sixdof_sensors import (
     SixDofSensors,
 )
 from testbed.experiment.truth import make_truth, rigid_body
-from testbed.flight.airframe import AirframeAero, DamageSizeAirframe
+from testbed.flight.airframe import AirframeAero, AirState, DamageSizeAirframe
 from testbed.flight.jsbsim_host import JSBSimHost
 from testbed.flight.sixdof import SixDofAircraft
 from testbed.vlm.lattice import build_lattice
@@ -45,10 +45,10 @@ def test_airframe_rate_and_surface_derivatives(airframe):
     keep = np.ones(airframe.system.n, dtype=bool)
     keep[185:200] = False
     w = (0.05, -0.03, 0.02)
-    _, jac = airframe.loads_and_rate_derivatives(keep, 128.0, 0.9, 0.06, 0.02, w, DEFL)
+    _, jac = airframe.loads_and_rate_derivatives(keep, AirState(128.0, 0.9, 0.06, 0.02, w, DEFL))
 
     def fm(rates, defl):
-        ld = airframe.loads(keep, 128.0, 0.9, 0.06, 0.02, tuple(rates), defl)
+        ld = airframe.loads(keep, AirState(128.0, 0.9, 0.06, 0.02, tuple(rates), defl))
         return np.concatenate([ld.force, ld.moment])
 
     h = 1e-5
@@ -72,7 +72,7 @@ def test_grouped_damage_size_is_linear_between_whole_strips(airframe):
     dmg = TipLoss("Wing", "right", strips=3).resolve(airframe.system.lattice)
     assert dmg.groups.tolist() == [0, 5, 10, 15, 20, 25, 30]
     model = DamageSizeAirframe(airframe, dmg, grouped=True)
-    args = (128.0, 0.9, 0.06, 0.0, (0.0, 0.0, 0.0), DEFL)
+    args = (AirState(128.0, 0.9, 0.06, 0.0, (0.0, 0.0, 0.0), DEFL),)
     mid, d_theta, _, _ = model.loads(7.5, *args)
     one, _, _, _ = model.loads(5.0, *args)
     two, _, _, _ = model.loads(10.0, *args)

@@ -48,7 +48,7 @@ import numpy as np
 
 from testbed.estimation.filters import GuardedFilter, joseph_update, nees
 from testbed.estimation.sixdof_sensors import IMU, INDEX, SixDofSensorConfig
-from testbed.flight.airframe import DamageSizeAirframe
+from testbed.flight.airframe import AirState, DamageSizeAirframe
 from testbed.flight.atmosphere import isa
 from testbed.flight.rigid_body import RigidBody, skew
 
@@ -153,6 +153,11 @@ class Inputs:
     beta: float
     deflections: dict[str, float]
     thrust: float
+
+    def air(self, rates: tuple[float, float, float]) -> AirState:
+        """The condition at these inputs with the airmass-relative body rates ``rates``
+        (rad/s; the filter's state, not an input)."""
+        return AirState(self.speed, self.density, self.alpha, self.beta, rates, self.deflections)
 
     @classmethod
     def from_measurement(cls, z: np.ndarray) -> Inputs:
@@ -282,8 +287,7 @@ class SixDofDamageEKF(GuardedFilter):
         model at the current state for inputs u: how aerodynamic rates — the rotary gusts'
         among them — move the rates' dynamics and the accelerometers."""
         x = self.x
-        _, _, jac, _ = self.aero.loads(x[ITHETA], u.speed, u.density, u.alpha, u.beta,
-                                       tuple(x[0:3].tolist()), u.deflections)  # fmt: skip
+        _, _, jac, _ = self.aero.loads(x[ITHETA], u.air(tuple(x[0:3].tolist())))
         d_w = jac[:, 0:3]
         d_m = self.j_inv @ (d_w[3:6] + skew(self.body.ref_arm) @ d_w[0:3])
         return d_m, d_w[0:3] / self.body.mass
@@ -297,10 +301,7 @@ class SixDofDamageEKF(GuardedFilter):
     def _model(self, x: np.ndarray, u: Inputs, jacobian: bool = True):
         """((ω̇, specific force, F, M_ref), (A, H)) at x for inputs u (module docstring)."""
         w_air = x[0:3] - x[IGUST]  # the aerodynamic rates: inertial minus the rotary gusts
-        fm, d_theta, jac, djac = self.aero.loads(
-            float(x[ITHETA]), u.speed, u.density, u.alpha, u.beta, tuple(w_air.tolist()),
-            u.deflections, True,
-        )  # fmt: skip
+        fm, d_theta, jac, djac = self.aero.loads(float(x[ITHETA]), u.air(tuple(w_air.tolist())))
         dd = self._deflection_change(u.deflections)
         body = self.body
         wdot, spec, force, moment, a, h = f3_model(
@@ -457,7 +458,8 @@ class SixDofDamageEKF(GuardedFilter):
         state ``x`` if given."""
         x = self.x if x is None else x
         theta = min(max(float(x[ITHETA]), 0.0), self.theta_max)
-        fm, jac = self.aero.loads_at(theta, speed, density, alpha, beta, rates, deflections)
+        air = AirState(speed, density, alpha, beta, rates, deflections)
+        fm, jac = self.aero.loads_at(theta, air)
         dd = self._deflection_change(deflections)
         return fm + x[4:10] + (jac[:, self._surface_cols] * dd) @ x[10:13]
 

@@ -22,6 +22,7 @@ linearly between the undamaged and damaged configurations, w = (t − t_onset)/T
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numba as nb
@@ -51,6 +52,29 @@ class ProfileModel:
     fuselage_cm_alpha: float = 0.5
     fuselage_cy_beta: float = -0.25
     fuselage_cn_beta: float = -0.10
+
+
+@dataclass(frozen=True, slots=True)
+class AirState:
+    """The condition the airframe's loads depend on: airspeed (m/s), air density (kg/m³),
+    α, β (rad), the body rates p, q, r relative to the airmass (rad/s, body axes) and the
+    control deflections (rad, by control name) — one value passed to every loads function
+    instead of their repeated parameter lists."""
+
+    speed: float
+    density: float
+    alpha: float
+    beta: float
+    rates: tuple[float, float, float]
+    deflections: Mapping[str, float]
+
+    @classmethod
+    def from_host(cls, s, deflections: Mapping[str, float] | None = None) -> AirState:
+        """The condition of a host state (:class:`~testbed.flight.jsbsim_host.HostState`:
+        its airmass-relative speed, α, β and rates, its density) with its surfaces'
+        deflections, or ``deflections`` if given."""
+        return cls(s.speed, s.density, s.alpha, s.beta, tuple(s.aero_rates),
+                   s.surfaces if deflections is None else deflections)  # fmt: skip
 
 
 @dataclass
@@ -111,29 +135,12 @@ class AirframeAero:
             self._configs[key] = (basis, float(w.sum()), w @ self._arm)
         return self._configs[key]
 
-    def loads(
-        self,
-        keep: np.ndarray,
-        speed: float,
-        density: float,
-        alpha: float,
-        beta: float,
-        rates: tuple[float, float, float],
-        deflections: dict[str, float],
-    ) -> Loads:
-        """Loads at airspeed (m/s), density (kg/m³), α, β (rad), body rates p, q, r (rad/s)
-        and control deflections (rad, by control name)."""
-        return self._loads(keep, speed, density, alpha, beta, rates, deflections, False)[0]
+    def loads(self, keep: np.ndarray, air: AirState) -> Loads:
+        """Loads of the configuration ``keep`` at the condition ``air``."""
+        return self._loads(keep, air, False)[0]
 
     def loads_and_rate_derivatives(
-        self,
-        keep: np.ndarray,
-        speed: float,
-        density: float,
-        alpha: float,
-        beta: float,
-        rates: tuple[float, float, float],
-        deflections: dict[str, float],
+        self, keep: np.ndarray, air: AirState
     ) -> tuple[Loads, np.ndarray]:
         """:meth:`loads` and ∂[force; moment]/∂(p, q, r, δ_1, …, δ_K) (6, 3 + K) in N·s
         and N·m·s per rad/s, N and N·m per rad of each control (lattice order; body axes,
@@ -141,14 +148,13 @@ class AirframeAero:
         deflections (the profile and fuselage terms do not), and its coefficients are
         quadratic in the unknowns z = e ⊗ U: with g = (Q + Qᵀ) z, ∂c/∂U_k = g·(e ⊗ 1_k)
         and ∂c/∂e_j = g·(1_j ⊗ U) (docs/sixdof-estimation.md)."""
-        return self._loads(keep, speed, density, alpha, beta, rates, deflections, True)
+        return self._loads(keep, air, True)
 
-    def _loads(self, keep, speed, density, alpha, beta, rates, deflections, jacobian):
+    def _loads(self, keep: np.ndarray, air: AirState, jacobian: bool):
         basis, cd_area, cd_moment = self.configuration(keep)
-        e = self.control_vector(deflections)
-        out, jac = self.kernel(basis.Q, cd_area, cd_moment, e, speed, density, alpha, beta,
-                               rates, jacobian)  # fmt: skip
-        lift, drag, side = wind_components(out[0], out[1], out[2], alpha, beta)
+        e = self.control_vector(air.deflections)
+        out, jac = self._kernel((basis.Q, cd_area, cd_moment), e, air, jacobian)
+        lift, drag, side = wind_components(out[0], out[1], out[2], air.alpha, air.beta)
         return Loads(out[0:3], out[3:6], lift, drag, side), (jac if jacobian else None)
 
     def control_vector(self, deflections: dict[str, float]) -> np.ndarray:
@@ -177,6 +183,12 @@ class AirframeAero:
             pm.fuselage_cd, pm.fuselage_cy_beta, pm.fuselage_cm0, pm.fuselage_cm_alpha,
             pm.fuselage_cn_beta, jacobian,
         )  # fmt: skip
+
+    def _kernel(self, config, e: np.ndarray, air: AirState, jacobian: bool):
+        """:meth:`kernel` of a configuration (quadratic forms, Σ cd A, Σ cd A · arm) at
+        the condition ``air`` (its deflections given as e, :meth:`control_vector`)."""
+        return self.kernel(*config, e, air.speed, air.density, air.alpha, air.beta, air.rates,
+                           jacobian)  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -294,48 +306,30 @@ class DamageSizeAirframe:
         return c
 
     def loads(
-        self,
-        theta: float,
-        speed: float,
-        density: float,
-        alpha: float,
-        beta: float,
-        rates: tuple[float, float, float],
-        deflections: dict[str, float],
-        jacobian: bool = True,
+        self, theta: float, air: AirState, jacobian: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
         """([F; M] (6,), ∂[F; M]/∂θ (6,), J = ∂[F; M]/∂(p, q, r, δ…) (6, 3 + K) and
         ∂J/∂θ, or None for both without ``jacobian``; J as in
-        :meth:`AirframeAero.loads_and_rate_derivatives`) at size θ (N, N·m)."""
+        :meth:`AirframeAero.loads_and_rate_derivatives`) at size θ and the condition
+        ``air`` (N, N·m)."""
         n0, n1, w = self.damage.interpolation(theta, self.grouped)
-        e = self.aero.control_vector(deflections)
-        args = (e, speed, density, alpha, beta, rates, jacobian)
-        fa, ja = self.aero.kernel(*self._config(n0), *args)
-        fb, jb = self.aero.kernel(*self._config(n1), *args)
+        e = self.aero.control_vector(air.deflections)
+        fa, ja = self.aero._kernel(self._config(n0), e, air, jacobian)
+        fb, jb = self.aero._kernel(self._config(n1), e, air, jacobian)
         span = n1 - n0
         if not jacobian:
             return (1.0 - w) * fa + w * fb, (fb - fa) / span, None, None
         return (1.0 - w) * fa + w * fb, (fb - fa) / span, (1.0 - w) * ja + w * jb, (jb - ja) / span
 
-    def loads_at(
-        self,
-        theta: float,
-        speed: float,
-        density: float,
-        alpha: float,
-        beta: float,
-        rates: tuple[float, float, float],
-        deflections: dict[str, float],
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def loads_at(self, theta: float, air: AirState) -> tuple[np.ndarray, np.ndarray]:
         """([F; M] (6,), J (6, 3 + K)) at size θ with one evaluation: the loads are linear
         in the configuration's quadratic forms and profile sums, so the blend of the two
         neighbouring configurations gives :meth:`loads`' values exactly."""
         n0, n1, w = self.damage.interpolation(theta, self.grouped)
-        e = self.aero.control_vector(deflections)
-        args = (e, speed, density, alpha, beta, rates, True)
+        e = self.aero.control_vector(air.deflections)
         if w == 0.0:
-            return self.aero.kernel(*self._config(n0), *args)
+            return self.aero._kernel(self._config(n0), e, air, True)
         qa, ca, ma = self._config(n0)
         qb, cb, mb = self._config(n1)
         blend = ((1.0 - w) * qa + w * qb, (1.0 - w) * ca + w * cb, (1.0 - w) * ma + w * mb)
-        return self.aero.kernel(*blend, *args)
+        return self.aero._kernel(blend, e, air, True)

@@ -44,7 +44,7 @@ import numpy as np
 from testbed.common.errors import InputError
 from testbed.common.resources import aircraft_dir
 from testbed.common.units import FT, IN, LB
-from testbed.flight.airframe import AirframeAero
+from testbed.flight.airframe import AirframeAero, AirState
 from testbed.flight.jsbsim_host import actuator_travel
 
 AXES = ("X", "Y", "Z", "ROLL", "PITCH", "YAW")
@@ -199,23 +199,15 @@ class CoefficientTables:
                 out += beta * self.control_beta[name](alpha, d)
         return out
 
-    def loads(
-        self,
-        speed: float,
-        density: float,
-        alpha: float,
-        beta: float,
-        rates: tuple[float, float, float],
-        deflections: dict[str, float],
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def loads(self, air: AirState) -> tuple[np.ndarray, np.ndarray]:
         """Body-axis force (N) and moment about the reference point (N·m) of the table form
-        at airspeed (m/s), density (kg/m³), α, β (rad), body rates (rad/s; the
-        airmass-relative ones) and deflections (rad)."""
+        at the condition ``air`` (its rates the airmass-relative ones)."""
         s, b, c = self.refs
-        p, q, r = rates
-        hat = (p * b / (2 * speed), q * c / (2 * speed), r * b / (2 * speed))
-        coef = self.coefficients(alpha, beta, hat, deflections)
-        qs = 0.5 * density * speed * speed * s
+        p, q, r = air.rates
+        v = air.speed
+        hat = (p * b / (2 * v), q * c / (2 * v), r * b / (2 * v))
+        coef = self.coefficients(air.alpha, air.beta, hat, air.deflections)
+        qs = 0.5 * air.density * v * v * s
         return qs * coef[0:3], qs * coef[3:6] * np.array([b, c, b])
 
 
@@ -234,7 +226,9 @@ def model_coefficients(
     s, b, c = refs
     v = _SPEED
     rates = (rates_hat[0] * 2 * v / b, rates_hat[1] * 2 * v / c, rates_hat[2] * 2 * v / b)
-    ld, jac = aero.loads_and_rate_derivatives(keep, v, 1.0, alpha, beta, rates, deflections)
+    ld, jac = aero.loads_and_rate_derivatives(
+        keep, AirState(v, 1.0, alpha, beta, rates, deflections)
+    )
     scale = 0.5 * v * v * s * np.array([1.0, 1.0, 1.0, b, c, b])
     coef = np.concatenate([ld.force, ld.moment]) / scale
     dhat = jac[:, 0:3] * (2 * v / np.array([b, c, b])) / scale[:, None]

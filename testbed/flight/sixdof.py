@@ -44,7 +44,7 @@ from scipy.optimize import root
 
 from testbed.common.errors import InputError
 from testbed.common.units import FT, G0
-from testbed.flight.airframe import AirframeAero, Loads
+from testbed.flight.airframe import AirframeAero, AirState, Loads
 from testbed.flight.atmosphere import H_MAX, H_MIN
 from testbed.flight.inner_loop import Effectiveness, InnerLoop, LoopGains
 from testbed.flight.jsbsim_host import (
@@ -331,19 +331,18 @@ class SixDofAircraft:
         from JSBSim's airmass-relative values, so turbulence enters the loads. JSBSim's wind
         field is uniform over the airframe; its gradients enter only as the Dryden rotary
         components, which the airmass-relative rates include (p_aero = p − p_turb …)."""
-        defl = self.override if self.override is not None else s.surfaces
-        args = (s.speed, s.density, s.alpha, s.beta, tuple(s.aero_rates), defl)
+        air = AirState.from_host(s, self.override)
         # the mass changes with the loads, at the same state time: JSBSim's mass balance
         # runs in the frozen re-evaluation that follows (integration suspended, models not)
         self._update_mass(s.t)
         w = self.damage_fraction(s.t)
         if w <= 0.0:
-            ld = self.aero.loads(self.keep_clean, *args)
+            ld = self.aero.loads(self.keep_clean, air)
         elif w >= 1.0:
-            ld = self.aero.loads(self.keep_damaged, *args)
+            ld = self.aero.loads(self.keep_damaged, air)
         else:
-            a = self.aero.loads(self.keep_clean, *args)
-            b = self.aero.loads(self.keep_damaged, *args)
+            a = self.aero.loads(self.keep_clean, air)
+            b = self.aero.loads(self.keep_damaged, air)
             ld = Loads(
                 (1 - w) * a.force + w * b.force,
                 (1 - w) * a.moment + w * b.moment,
@@ -500,8 +499,8 @@ class SixDofAircraft:
         for name, axis in (("elevator", 1), ("aileron", 0), ("rudder", 2)):
             up = dict(base, **{name: base[name] + h})
             dn = dict(base, **{name: base[name] - h})
-            a = self.aero.loads(keep, trim.speed, 1.0, trim.alpha, 0.0, (0.0, 0.0, 0.0), up)
-            b = self.aero.loads(keep, trim.speed, 1.0, trim.alpha, 0.0, (0.0, 0.0, 0.0), dn)
+            a = self.aero.loads(keep, AirState(trim.speed, 1.0, trim.alpha, 0.0, (0.0,) * 3, up))
+            b = self.aero.loads(keep, AirState(trim.speed, 1.0, trim.alpha, 0.0, (0.0,) * 3, dn))
             qbar = 0.5 * trim.speed**2
             out[name] = (a.moment[axis] - b.moment[axis]) / (2 * h) / qbar
         mp = self.host.mass_properties()
