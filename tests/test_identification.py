@@ -13,7 +13,7 @@ from testbed.estimation.identifier import IdentifierSettings, LoadBank, hypothes
 from testbed.estimation.interface import ConsistencyMonitor, ConsistencySettings, EstimateReport
 from testbed.estimation.prior import PriorSpec, prior_rng, told_damage
 from testbed.experiment.scenario import read_scenario
-from testbed.flight.airframe import AirframeAero
+from testbed.flight.airframe import AirframeAero, AirState
 
 SIX_TIP = (scenario_dir() / "sixdof-tip.toml").read_text()
 
@@ -141,15 +141,15 @@ def test_load_bank_matches_the_airframe_kernel(transport_system):
     aero = AirframeAero(transport_system)
     hyps = hypotheses(transport_system.lattice, IdentifierSettings(hole_sizes=(1.5,)))[::9]
     bank = LoadBank(aero, hyps)
-    cond = (131.0, 0.91, 0.07, -0.02, (0.03, -0.01, 0.02),
-            {"elevator": -0.02, "aileron": 0.03, "rudder": 0.01})  # fmt: skip
-    loads = bank.loads(*cond)
-    e = aero.control_vector(cond[5])
+    air = AirState(131.0, 0.91, 0.07, -0.02, (0.03, -0.01, 0.02),
+                   {"elevator": -0.02, "aileron": 0.03, "rudder": 0.01})  # fmt: skip
+    loads = bank.loads(air)
+    e = aero.control_vector(air.deflections)
     for h, got in zip(hyps, loads, strict=True):
         keep = np.ones(transport_system.n, dtype=bool)
         keep[h.removed] = False
         basis, cd_area, cd_moment = aero.configuration(keep)
-        ref, _ = aero.kernel(basis.Q, cd_area, cd_moment, e, *cond[:5], False)
+        ref, _ = aero.kernel((basis.Q, cd_area, cd_moment), e, air, False)
         np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-9 * np.abs(ref).max())
 
 

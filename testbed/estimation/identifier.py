@@ -49,7 +49,7 @@ from testbed.estimation.sixdof_filter import (
     SixDofFilterSettings,
 )
 from testbed.estimation.sixdof_sensors import IMU, INDEX
-from testbed.flight.airframe import AirframeAero, DamageSizeAirframe
+from testbed.flight.airframe import AirframeAero, AirState, DamageSizeAirframe
 from testbed.vlm.lattice import Lattice
 
 KINDS = ("tip", "hole", "control", "none")
@@ -261,23 +261,17 @@ class LoadBank:
         key = _BankKey(aero, tuple(h.removed.tobytes() for h in hyps))
         self._iu, self._w2, self._cd_area, self._cd_moment, self._configs = _stacked_forms(key)
 
-    def one(self, k: int, speed: float, density: float, alpha: float, beta: float,
-            rates: tuple[float, float, float],
-            deflections: dict[str, float]) -> np.ndarray:  # fmt: skip
+    def one(self, k: int, air: AirState) -> np.ndarray:
         """[F; M] (6,) of hypothesis k alone (the compiled kernel on its configuration)."""
-        q, cd_area, cd_moment = self._configs[k]
-        e = self.aero.control_vector(deflections)
-        out, _ = self.aero.kernel(q, cd_area, cd_moment, e, speed, density, alpha, beta, rates,
-                                  False)  # fmt: skip
-        return out
+        e = self.aero.control_vector(air.deflections)
+        return self.aero.kernel(self._configs[k], e, air, False)[0]
 
-    def loads(self, speed: float, density: float, alpha: float, beta: float,
-              rates: tuple[float, float, float],
-              deflections: dict[str, float]) -> np.ndarray:  # fmt: skip
-        """[F; M] (H, 6) at the condition (SI, rad)."""
+    def loads(self, air: AirState) -> np.ndarray:
+        """[F; M] (H, 6) at the condition ``air``."""
         a = self.aero
         s, pm = a.system, a.profile
-        e = a.control_vector(deflections)
+        e = a.control_vector(air.deflections)
+        speed, density, alpha, beta, rates = air.speed, air.density, air.alpha, air.beta, air.rates
         ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
         p, q, r = rates
         u = np.array([ca * cb, -sb, sa * cb, -p / speed, q / speed, -r / speed])
@@ -378,9 +372,9 @@ class HypothesisBank:
         w_meas = zi[3:6]
         body = self.body
         rates = tuple(w_meas.tolist())
-        fm = self.loads.loads(u.speed, u.density, u.alpha, u.beta, rates, u.deflections)
-        corrected = reference.model_loads(u.speed, u.density, u.alpha, u.beta, rates,
-                                          u.deflections, x=x_corr)  # fmt: skip
+        air = u.air(rates)
+        fm = self.loads.loads(air)
+        corrected = reference.model_loads(air, x=x_corr)
         fm += corrected - fm[0]  # the reference's corrections, the same for every hypothesis
         force, moment = fm[:, 0:3], fm[:, 3:6]
         thrust = np.array([u.thrust, 0.0, 0.0])
@@ -588,16 +582,15 @@ class DamageIdentifier(Estimator):
         """The answer now (docs/identification.md, "Outputs")."""
         return {k: v for k, v in self.answer.items() if k not in ("key", "hypothesis")}
 
-    def model_loads(self, speed, density, alpha, beta, rates, deflections) -> np.ndarray:
-        """The identified model's [force; moment] (6,) at a condition, the reference's
-        corrections included."""
-        args = (speed, density, alpha, beta, rates, deflections)
+    def model_loads(self, air: AirState) -> np.ndarray:
+        """The identified model's [force; moment] (6,) at the condition ``air``, the
+        reference's corrections included."""
         x = self._frozen if self._frozen is not None else self.reference.x
-        corrected = self.reference.model_loads(*args, x=x)  # the clean configuration's, corrected
+        corrected = self.reference.model_loads(air, x=x)  # the clean configuration's, corrected
         k = self.answer["hypothesis"]
         if k == 0:
             return corrected
-        return corrected + self.bank.loads.one(k, *args) - self.bank.loads.one(0, *args)
+        return corrected + self.bank.loads.one(k, air) - self.bank.loads.one(0, air)
 
     def configuration(self) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The identified configuration on the filters' lattice: keep-masks of the two

@@ -442,25 +442,15 @@ class SixDofDamageEKF(GuardedFilter):
     def theta(self) -> float:
         return float(self.x[ITHETA])
 
-    def model_loads(
-        self,
-        speed: float,
-        density: float,
-        alpha: float,
-        beta: float,
-        rates: tuple[float, float, float],
-        deflections: dict[str, float],
-        x: np.ndarray | None = None,
-    ) -> np.ndarray:
+    def model_loads(self, air: AirState, x: np.ndarray | None = None) -> np.ndarray:
         """The estimated model's [force; moment about the reference point] (6,) in body
-        axes (N, N·m) at a given condition (deflections in rad) — the estimate's loads,
+        axes (N, N·m) at the condition ``air`` — the estimate's loads,
         biases and effectiveness corrections included — at the current state, or at the
         state ``x`` if given."""
         x = self.x if x is None else x
         theta = min(max(float(x[ITHETA]), 0.0), self.theta_max)
-        air = AirState(speed, density, alpha, beta, rates, deflections)
         fm, jac = self.aero.loads_at(theta, air)
-        dd = self._deflection_change(deflections)
+        dd = self._deflection_change(air.deflections)
         return fm + x[4:10] + (jac[:, self._surface_cols] * dd) @ x[10:13]
 
     def nees(self, true_rates: np.ndarray, true_theta: float) -> tuple[float, float]:

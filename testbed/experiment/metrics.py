@@ -69,9 +69,8 @@ class Record:
     def row_identifier(self, est, t: float, six: SixDofSample) -> list[float]:
         """F4's estimate row: its answer (the family's index in the summary's
         ``families``), the no-damage probability and its model's loads against the truth's."""
-        fm = est.model_loads(six.speed, six.density, six.alpha, six.beta, six.aero_rates,
-                             six.deflections)  # fmt: skip
-        lds = wind_components(*fm[0:3].tolist(), six.alpha, six.beta)
+        fm = est.model_loads(six.air)
+        lds = wind_components(*fm[0:3].tolist(), six.air.alpha, six.air.beta)
         f_err = [a - b for a, b in zip(lds, six.lds, strict=True)]
         m_err = (fm[3:6] - six.loads[3:6]).tolist()
         a = self.acc.setdefault(est.label, {"t": [], "f": [], "m": [], "nis": []})
@@ -98,9 +97,8 @@ class Record:
     def row6(self, ekf: SixDofDamageEKF, t: float, six: SixDofSample) -> list[float]:
         """F3's estimate row: its state, and its model's loads at the true condition (the
         estimate of what the airframe makes) against the true loads."""
-        fm = ekf.model_loads(six.speed, six.density, six.alpha, six.beta, six.aero_rates,
-                             six.deflections)  # fmt: skip
-        lds = wind_components(*fm[0:3].tolist(), six.alpha, six.beta)
+        fm = ekf.model_loads(six.air)
+        lds = wind_components(*fm[0:3].tolist(), six.air.alpha, six.air.beta)
         f_err = [a - b for a, b in zip(lds, six.lds, strict=True)]
         m_err = (fm[3:6] - six.loads[3:6]).tolist()
         th_true = self.theta_true(t)

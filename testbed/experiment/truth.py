@@ -37,7 +37,7 @@ from testbed.damage.dvlm import damaged_basis
 from testbed.estimation.factory import FilterModel, SixDofFilterModel
 from testbed.estimation.sixdof_sensors import SixDofSensorConfig
 from testbed.experiment.scenario import Scenario, default_inputs, run_duration
-from testbed.flight.airframe import AirframeAero
+from testbed.flight.airframe import AirframeAero, AirState
 from testbed.flight.atmosphere import H_MAX, H_MIN, isa
 from testbed.flight.inner_loop import InnerLoop
 from testbed.flight.inputs import InputSchedule, information_enhancing
@@ -100,12 +100,7 @@ class SixDofSample:
     the inertial body rates (rad/s), the true loads [force; moment about the reference
     point] (6,) in body axes (N, N·m) and (L, D, S) in N."""
 
-    speed: float
-    density: float
-    alpha: float
-    beta: float
-    aero_rates: tuple[float, float, float]
-    deflections: dict[str, float]
+    air: AirState
     rates: tuple[float, float, float]
     loads: np.ndarray
     lds: tuple[float, float, float]
@@ -403,8 +398,8 @@ class SixDofTruth(Truth):
                *s.gust_ned)  # fmt: skip
         self._cmd = cmd_u
         lds = (ld.lift, ld.drag, ld.side)
-        six = SixDofSample(s.speed, s.density, s.alpha, s.beta, s.aero_rates, s.surfaces,
-                           s.rates, np.concatenate([ld.force, ld.moment]), lds)  # fmt: skip
+        six = SixDofSample(AirState.from_host(s), s.rates, np.concatenate([ld.force, ld.moment]),
+                           lds)  # fmt: skip
         return Sample(row, x, rates, lds, self._validity(t, s), six)
 
     def sixdof_outputs(self) -> np.ndarray:

@@ -153,7 +153,7 @@ class AirframeAero:
     def _loads(self, keep: np.ndarray, air: AirState, jacobian: bool):
         basis, cd_area, cd_moment = self.configuration(keep)
         e = self.control_vector(air.deflections)
-        out, jac = self._kernel((basis.Q, cd_area, cd_moment), e, air, jacobian)
+        out, jac = self.kernel((basis.Q, cd_area, cd_moment), e, air, jacobian)
         lift, drag, side = wind_components(out[0], out[1], out[2], air.alpha, air.beta)
         return Loads(out[0:3], out[3:6], lift, drag, side), (jac if jacobian else None)
 
@@ -170,25 +170,21 @@ class AirframeAero:
                              f"lattice's controls {names}")  # fmt: skip
         return e
 
-    def kernel(self, q_forms, cd_area, cd_moment, e, speed, density, alpha, beta, rates,
-               jacobian):  # fmt: skip
-        """[F; M] (6,) and (with ``jacobian``) their rate and deflection derivatives for a
-        configuration given by its quadratic forms and profile-drag sums (linear in all
-        three, so a blend of two configurations is the blend of their loads)."""
+    def kernel(self, config, e: np.ndarray, air: AirState, jacobian: bool):
+        """[F; M] (6,) and (with ``jacobian``) their rate and deflection derivatives at the
+        condition ``air`` (its deflections given as e = [1, δ…], :meth:`control_vector`)
+        for a configuration given by its quadratic forms and profile-drag sums (Q, Σ cd A,
+        Σ cd A · arm; the loads are linear in all three, so a blend of two configurations
+        is the blend of their loads)."""
+        q_forms, cd_area, cd_moment = config
         s, pm = self.system, self.profile
-        p, q, r = rates
+        p, q, r = air.rates
         return airframe_loads(
-            q_forms, e, float(cd_area), cd_moment, float(speed), float(density),
-            float(alpha), float(beta), float(p), float(q), float(r), s.sref, s.cref, s.bref,
-            pm.fuselage_cd, pm.fuselage_cy_beta, pm.fuselage_cm0, pm.fuselage_cm_alpha,
-            pm.fuselage_cn_beta, jacobian,
+            q_forms, e, float(cd_area), cd_moment, float(air.speed), float(air.density),
+            float(air.alpha), float(air.beta), float(p), float(q), float(r), s.sref, s.cref,
+            s.bref, pm.fuselage_cd, pm.fuselage_cy_beta, pm.fuselage_cm0,
+            pm.fuselage_cm_alpha, pm.fuselage_cn_beta, jacobian,
         )  # fmt: skip
-
-    def _kernel(self, config, e: np.ndarray, air: AirState, jacobian: bool):
-        """:meth:`kernel` of a configuration (quadratic forms, Σ cd A, Σ cd A · arm) at
-        the condition ``air`` (its deflections given as e, :meth:`control_vector`)."""
-        return self.kernel(*config, e, air.speed, air.density, air.alpha, air.beta, air.rates,
-                           jacobian)  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -314,8 +310,8 @@ class DamageSizeAirframe:
         ``air`` (N, N·m)."""
         n0, n1, w = self.damage.interpolation(theta, self.grouped)
         e = self.aero.control_vector(air.deflections)
-        fa, ja = self.aero._kernel(self._config(n0), e, air, jacobian)
-        fb, jb = self.aero._kernel(self._config(n1), e, air, jacobian)
+        fa, ja = self.aero.kernel(self._config(n0), e, air, jacobian)
+        fb, jb = self.aero.kernel(self._config(n1), e, air, jacobian)
         span = n1 - n0
         if not jacobian:
             return (1.0 - w) * fa + w * fb, (fb - fa) / span, None, None
@@ -328,8 +324,8 @@ class DamageSizeAirframe:
         n0, n1, w = self.damage.interpolation(theta, self.grouped)
         e = self.aero.control_vector(air.deflections)
         if w == 0.0:
-            return self.aero._kernel(self._config(n0), e, air, True)
+            return self.aero.kernel(self._config(n0), e, air, True)
         qa, ca, ma = self._config(n0)
         qb, cb, mb = self._config(n1)
         blend = ((1.0 - w) * qa + w * qb, (1.0 - w) * ca + w * cb, (1.0 - w) * ma + w * mb)
-        return self.aero._kernel(blend, e, air, True)
+        return self.aero.kernel(blend, e, air, True)
