@@ -14,7 +14,7 @@ from testbed.estimation.identifier import IdentifierSettings, LoadBank, hypothes
 from testbed.estimation.interface import ConsistencyMonitor, ConsistencySettings, EstimateReport
 from testbed.estimation.prior import PriorSpec, prior_rng, told_damage
 from testbed.experiment.scenario import read_scenario
-from testbed.flight.airframe import AirframeAero
+from testbed.flight.airframe import AirframeAero, AirState
 from testbed.vlm.system import VLMSystem
 
 SIX_TIP = (scenario_dir() / "sixdof-tip.toml").read_text()
@@ -146,17 +146,16 @@ def test_hypotheses_cover_every_surface_and_side(transport_system):
     assert len(set(plain)) == len(plain)
 
 
-def _kernel_loads(aero: AirframeAero, removed: np.ndarray, cond: tuple) -> np.ndarray:
+def _kernel_loads(aero: AirframeAero, removed: np.ndarray, cond: AirState) -> np.ndarray:
     """[F; M] of a configuration by AirframeAero's compiled kernel (the bank's reference)."""
     keep = np.ones(aero.system.n, dtype=bool)
     keep[removed] = False
     basis, cd_area, cd_moment = aero.configuration(keep)
-    out, _ = aero.kernel(basis.Q, cd_area, cd_moment, aero.control_vector(cond[5]),
-                         *cond[:5], False)  # fmt: skip
-    return out
+    e = aero.control_vector(cond.deflections)
+    return aero.kernel((basis.Q, cd_area, cd_moment), e, cond, False)[0]
 
 
-def _reference_loads(aero: AirframeAero, h, cond: tuple) -> np.ndarray:
+def _reference_loads(aero: AirframeAero, h, cond: AirState) -> np.ndarray:
     """A hypothesis's loads computed independently of the bank: a blend as the blend of its
     members' loads; a control that no longer deflects on some panels as a lattice whose
     control normals' rates are zero there, solved afresh."""
@@ -187,16 +186,16 @@ def test_load_bank_matches_the_airframe_kernel(transport_system):
     assert any(h.inert is not None for h in controls) and any(h.blend for h in controls)
     hyps = hyps[::9] + controls
     bank = LoadBank(aero, hyps)
-    cond = (131.0, 0.91, 0.07, -0.02, (0.03, -0.01, 0.02),
-            {"elevator": -0.02, "aileron": 0.03, "rudder": 0.01})  # fmt: skip
-    loads = bank.loads(*cond)
+    cond = AirState(131.0, 0.91, 0.07, -0.02, (0.03, -0.01, 0.02),
+                    {"elevator": -0.02, "aileron": 0.03, "rudder": 0.01})  # fmt: skip
+    loads = bank.loads(cond)
     for h, got in zip(hyps, loads, strict=True):
         ref = _reference_loads(aero, h, cond)
         rtol = 1e-12 if h.inert is None and h.blend is None else 1e-10
         np.testing.assert_allclose(got, ref, rtol=rtol, atol=rtol * 1e3 * np.abs(ref).max())
     # the inert panels matter: a control that still deflects there gives other loads
     h = next(h for h in controls if h.inert is not None)
-    assert np.abs(_kernel_loads(aero, h.removed, cond) - bank.one(hyps.index(h), *cond)).max() > 1.0
+    assert np.abs(_kernel_loads(aero, h.removed, cond) - bank.one(hyps.index(h), cond)).max() > 1.0
 
 
 def test_holes_that_cut_a_whole_chord_are_left_to_the_tip_families(transport_system):
