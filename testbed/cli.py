@@ -493,7 +493,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"{'filter':<12} {'rms L kN':>9} {'rms D kN':>9} {'rms S kN':>9} {'theta':>7} "
               f"{'t_conv s':>8} {'NIS':>6} {'ms/step':>8}  {'consistent':<16} status")  # fmt: skip
         for name, m in summary["filters"].items():
-            f = m["rms_force_error_N"]
+            if m.get("status") == "failed":  # contained: the run went on without it
+                print(f"{name:<12} FAILED at {m['failed_at_s']:.2f} s: {m['error']}")
+                continue
+            nan = float("nan")
+            f = m["rms_force_error_N"] or {"L": nan, "D": nan, "S": nan}
             th = m.get("theta_final")
             tc = m.get("t_converge_s")
             since = m.get("inconsistent_since_s")

@@ -20,17 +20,21 @@ ENV = {
     "max_memory_gb": "TESTBED_MAX_MEMORY_GB",
     "max_log_mb": "TESTBED_MAX_LOG_MB",
     "max_duration_s": "TESTBED_MAX_DURATION_S",
+    "max_estimator_s_per_s": "TESTBED_MAX_ESTIMATOR_S_PER_S",
 }
 
 
 @dataclass(frozen=True)
 class Limits:
     """max_memory_gb: the solver's matrices for one lattice (GiB); max_log_mb: a run's
-    tables, in memory and on disk (MiB); max_duration_s: simulated time of one run (s)."""
+    tables, in memory and on disk (MiB); max_duration_s: simulated time of one run (s);
+    max_estimator_s_per_s: the wall time one estimator may take per simulated second
+    (s/s; beyond it the run stops stepping it, docs/estimator-interface.md)."""
 
     max_memory_gb: float = 4.0
     max_log_mb: float = 100.0
     max_duration_s: float = 600.0
+    max_estimator_s_per_s: float = 20.0
 
     @classmethod
     def from_env(cls) -> Limits:

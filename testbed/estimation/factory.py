@@ -29,6 +29,7 @@ from testbed.estimation.filters import (
     FilterSettings,
 )
 from testbed.estimation.identifier import IdentifierSettings
+from testbed.estimation.plugins import PluginClass
 from testbed.estimation.prior import PriorSpec
 from testbed.estimation.sixdof_filter import SixDofDamageEKF, SixDofFilterSettings
 from testbed.estimation.sixdof_sensors import SixDofSensorConfig
@@ -74,8 +75,13 @@ class FilterSpec:
     settings: FilterSettings | SixDofFilterSettings | IdentifierSettings | None = None
     theta0: float = 0.0
     prior: PriorSpec | None = None  # what this filter is told (None: the scenario's [prior])
+    # an estimator from outside the package (docs/estimator-interface.md): its class; then
+    # ``settings`` is its own settings dataclass (or None)
+    plugin: PluginClass | None = None
 
     def __post_init__(self) -> None:
+        if self.plugin is not None:
+            return  # its settings were checked against its own schema when read
         if self.formulation not in FORMULATIONS:
             raise ValueError(f"formulation {self.formulation!r}: expected one of "
                              f"{', '.join(FORMULATIONS)}")  # fmt: skip
@@ -98,17 +104,23 @@ class FilterSpec:
     def stream(self) -> str:
         """The measurement stream the formulation subscribes to
         (:data:`~testbed.estimation.interface.STREAMS`)."""
+        if self.plugin is not None:
+            return self.plugin.stream
         return "sixdof" if self.formulation in SIXDOF_FORMULATIONS else "pointmass"
 
     @property
     def needs_location(self) -> bool:
         """Whether the formulation must be told where the damage is (all but an
-        identifier)."""
+        identifier; a plugin says so itself)."""
+        if self.plugin is not None:
+            return bool(self.plugin.cls.needs_location)
         return self.formulation not in IDENTIFIER_FORMULATIONS
 
     @property
     def sized(self) -> bool:
         """Whether the formulation estimates a damage size θ (panels along the ordering)."""
+        if self.plugin is not None:
+            return bool(self.plugin.cls.sized)
         return self.formulation in SIZE_FORMULATIONS
 
     @property

@@ -59,12 +59,41 @@ class InputFrame:
 
 
 @dataclass(frozen=True, slots=True)
+class DamageEstimate:
+    """An estimator's answer to "what is damaged" (docs/estimator-interface.md): ``kind``
+    ("none", "tip", "hole", "control", ...), ``surface`` (the geometry's surface name, e.g.
+    "Wing", "Htail", "Fin"; None for "none"), ``side`` ("left", "right"; None on the plane
+    of symmetry), ``size_panels`` (panels removed on the filters' lattice), ``station_m``
+    (a tip's cut or a hole's centre, m along the side's span; None if not estimated) and
+    ``probability`` (0..1, NaN if none). The identification score judges it against the
+    truth's family (docs/identification.md, "Campaigns")."""
+
+    kind: str
+    surface: str | None = None
+    side: str | None = None
+    size_panels: float = 0.0
+    station_m: float | None = None
+    probability: float = math.nan
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "surface": self.surface, "side": self.side,
+                "station_m": self.station_m, "size_panels": float(self.size_panels),
+                "probability": float(self.probability)}  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
 class EstimateReport:
     """What an estimator returns each step: ``theta`` — its damage size along its growth
     ordering (panels; None for estimators of another parameter), ``nis`` — the normalised
     innovation squared of this step's update (NaN: no update), ``n_innovation`` — the
     innovation's dimension, ``diverged``, and ``changed`` — the estimator detected a change
-    at this step and re-opened its model (a reset of its damage size's variance)."""
+    at this step and re-opened its model (a reset of its damage size's variance).
+
+    Optional (the plugin log, docs/estimator-interface.md): ``loads`` — its estimate of the
+    airframe's aerodynamic loads now, [X, Y, Z] (N) and [l, m, n] (N·m) about the
+    aerodynamic reference point, body axes (6,); ``detected`` — it has detected a damage
+    (from the first report that says so on, the time to detect); ``damage`` — its
+    identification (:class:`DamageEstimate`)."""
 
     t: float
     theta: float | None
@@ -72,16 +101,29 @@ class EstimateReport:
     n_innovation: int
     diverged: bool
     changed: bool = False
+    loads: np.ndarray | None = None
+    detected: bool = False
+    damage: DamageEstimate | None = None
 
 
 class Estimator(ABC):
     """One estimator of a run (module docstring). ``label`` names it in the logs and the
-    summary; ``formulation`` says what it is; ``stream`` is the stream it subscribes to."""
+    summary; ``formulation`` says what it is; ``stream`` is the stream it subscribes to.
+
+    A plugin (docs/estimator-interface.md, "Your own estimator") is constructed as
+    ``Class(label, settings, context)``: ``settings`` an instance of its ``Settings``
+    dataclass built from its [[filter]] table (None if it declares none), ``context`` a
+    :class:`PluginContext`. It says whether it must be told where the damage is
+    (``needs_location``) and whether its ``theta`` is a damage size along the told
+    damage's growth ordering that the live envelope may fly (``sized``)."""
 
     label: str
     formulation: str
     stream: str
     interface_version: int = INTERFACE_VERSION
+    Settings: type | None = None  # a plugin's declared settings (a dataclass)
+    needs_location: bool = False
+    sized: bool = False
 
     @abstractmethod
     def start(self, sample: StreamSample, inputs: InputFrame) -> dict:
@@ -96,6 +138,29 @@ class Estimator(ABC):
     @abstractmethod
     def theta(self) -> float | None:
         """The current damage size (panels), or None if the estimator has none."""
+
+
+@dataclass(frozen=True)
+class PluginContext:
+    """What a plugin estimator is told of the run (SI, body axes x forward, y right, z
+    down): the stream rates (Hz) and channel names of each stream it may subscribe to
+    (``channels["sixdof"]``: the six-DOF suite's order, docs/sixdof-estimation.md; absent
+    without the six-DOF truth), the aircraft's mass (kg), inertia about the CG (3, 3; kg·m²),
+    the aerodynamic reference point's and the thrust line's positions from the CG (m),
+    the reference area (m²), span and chord (m), and the damage it is told (``told``: a
+    :class:`DamageEstimate`-like dict, kind "none" when told nothing; its ``size_panels``
+    is the growth ordering's length for a located damage)."""
+
+    rates_hz: dict[str, float]
+    channels: dict[str, tuple[str, ...]]
+    mass_kg: float | None
+    inertia_kgm2: np.ndarray | None
+    ref_arm_m: np.ndarray | None
+    thrust_arm_m: np.ndarray | None
+    s_ref_m2: float
+    b_ref_m: float
+    c_ref_m: float
+    told: dict
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,12 @@ import numpy as np
 from testbed.common.errors import InputError
 from testbed.estimation.builtin import PointMassEstimator, SixDofEstimator
 from testbed.estimation.factory import FilterModel, FilterSpec, SixDofFilterModel
-from testbed.estimation.identifier import DamageIdentifier
-from testbed.estimation.interface import Estimator
+from testbed.estimation.identifier import DamageIdentifier, describe
+from testbed.estimation.interface import Estimator, PluginContext
+from testbed.estimation.plugins import resolved_settings
 from testbed.estimation.prior import PriorSpec
+from testbed.estimation.sensors import MEASUREMENT_NAMES
+from testbed.estimation.sixdof_sensors import CHANNELS
 
 
 @dataclass(frozen=True)
@@ -28,6 +31,7 @@ class EstimationContext:
     sixdof: SixDofFilterModel | None
     R: np.ndarray
     prior: PriorSpec = PriorSpec()  # what the estimator was told (its model's damage)
+    sensors_dt: float = 0.0  # the point-mass stream's sample interval (s; 0: unknown)
 
 
 def _located(spec: FilterSpec, model: FilterModel | SixDofFilterModel | None) -> None:
@@ -60,6 +64,56 @@ def _identifier(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
     return DamageIdentifier(spec.label, _sixdof_model(spec, ctx), spec.settings, ctx.prior)
 
 
+def plugin_context(spec: FilterSpec, ctx: EstimationContext) -> PluginContext:
+    """What a plugin is told of the run (:class:`PluginContext`): the six-DOF model's
+    body and sensors if there is a six-DOF truth, else the point-mass model's mass; the
+    damage its prior tells it (:func:`~testbed.estimation.identifier.describe`)."""
+    six, pm = ctx.sixdof, ctx.pointmass
+    system = six.aero.system if six is not None else pm.system
+    told_damage = (six or pm).damage
+    told = describe(told_damage, system.lattice)
+    if told_damage is not None:
+        told["size_panels"] = int(told_damage.ordering.size)
+    rates = {"pointmass": float(1.0 / ctx.sensors_dt)} if ctx.sensors_dt else {}
+    channels: dict[str, tuple[str, ...]] = {"pointmass": MEASUREMENT_NAMES}
+    body = None
+    if six is not None:
+        rates["sixdof"] = float(six.sensors.rate_hz)
+        channels["sixdof"] = CHANNELS
+        body = six.body
+    return PluginContext(
+        rates_hz=rates, channels=channels,
+        mass_kg=float(body.mass) if body is not None else float(pm.airframe.mass),
+        inertia_kgm2=None if body is None else body.inertia.copy(),
+        ref_arm_m=None if body is None else body.ref_arm.copy(),
+        thrust_arm_m=None if body is None else body.thrust_arm.copy(),
+        s_ref_m2=float(system.sref), b_ref_m=float(system.bref), c_ref_m=float(system.cref),
+        told=told,
+    )  # fmt: skip
+
+
+def _plugin(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
+    """A plugin estimator (docs/estimator-interface.md, "Your own estimator"): built as
+    ``Class(label, settings, context)``; whatever it raises becomes an InputError naming
+    its label and class, before the run starts."""
+    plugin = spec.plugin
+    if plugin.stream == "sixdof":
+        _sixdof_model(spec, ctx)
+    if spec.needs_location:
+        _located(spec, ctx.sixdof if plugin.stream == "sixdof" else ctx.pointmass)
+    try:
+        est = plugin.cls(spec.label, spec.settings, plugin_context(spec, ctx))
+    except Exception as exc:  # noqa: BLE001 — the plugin's own failure, reported as input
+        raise InputError(f"filter {spec.label!r} ({plugin.provider}): its construction "
+                         f"failed: {type(exc).__name__}: {exc}") from None  # fmt: skip
+    # what the loop and the summary need of it, whatever it set itself: its log is the
+    # generic one of its reports (docs/estimator-interface.md, "Logs")
+    est.label, est.formulation, est.log_kind = spec.label, spec.formulation, "report"
+    est.provider = plugin.provider
+    est.resolved_settings = resolved_settings(spec.settings)
+    return est
+
+
 BUILDERS: dict[str, Callable[[FilterSpec, EstimationContext], Estimator]] = {
     "F1-heavy": _point_mass,
     "F1-light": _point_mass,
@@ -72,6 +126,8 @@ BUILDERS: dict[str, Callable[[FilterSpec, EstimationContext], Estimator]] = {
 def build_estimator(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
     """The estimator of a [[filter]] (not yet started: it starts on its stream's first
     sample)."""
+    if spec.plugin is not None:
+        return _plugin(spec, ctx)
     try:
         build = BUILDERS[spec.formulation]
     except KeyError:

@@ -16,7 +16,7 @@ import numpy as np
 from testbed.estimation.filters import DamageEKF, DamageSizeParameters, nees
 from testbed.estimation.identifier import describe
 from testbed.estimation.identifier import family_label as _family_label
-from testbed.estimation.interface import Estimator, InputFrame
+from testbed.estimation.interface import EstimateReport, Estimator, InputFrame
 from testbed.estimation.sixdof_filter import SixDofDamageEKF
 from testbed.experiment.scenario import Scenario
 from testbed.experiment.truth import Sample, SixDofSample, Truth
@@ -36,6 +36,16 @@ F3_COLUMNS = [
     "l_Nm", "m_Nm", "n_Nm", "l_err_Nm", "m_err_Nm", "n_err_Nm", "nis", "nees_state",
     "diverged",
 ]  # fmt: skip
+
+# a plugin's estimate log (docs/estimator-interface.md, "Logs"): what its reports say, its
+# loads against the truth's (L, D, S from its body-axis force at the true α, β)
+REPORT_COLUMNS = [
+    "t", "theta_panels", "theta_true_panels", "nis", "n_innovation", "diverged", "changed",
+    "detected", "size_panels", "station_m", "probability",
+    "X_N", "Y_N", "Z_N", "l_Nm", "m_Nm", "n_Nm", "L_N", "D_N", "S_N",
+    "L_err_N", "D_err_N", "S_err_N", "l_err_Nm", "m_err_Nm", "n_err_Nm",
+]  # fmt: skip
+_NAN6 = [math.nan] * 6
 
 
 class Record:
@@ -57,6 +67,8 @@ class Record:
         """The estimate log's columns of an estimator."""
         if _log_kind(est) == "identifier":
             return list(F4_COLUMNS)
+        if _log_kind(est) == "report":
+            return list(REPORT_COLUMNS)
         if est.stream == "sixdof":
             return list(F3_COLUMNS)
         return self._columns_pm(est.filter)
@@ -64,7 +76,10 @@ class Record:
     def innovation_size(self, est: Estimator) -> int:
         """The dimension of the estimator's innovation (its consistency test's χ² degrees
         of freedom)."""
-        return 6 if _log_kind(est) == "identifier" else int(est.filter.R.shape[0])
+        kind = _log_kind(est)
+        if kind == "report":  # a plugin's reports give it (0: at its first report)
+            return 0
+        return 6 if kind == "identifier" else int(est.filter.R.shape[0])
 
     def row_identifier(self, est, t: float, six: SixDofSample) -> list[float]:
         """F4's estimate row: its answer (the family's index in the summary's
@@ -87,8 +102,56 @@ class Record:
                 ans["probability"], float(post[0]), *lds, *f_err, *fm[3:6].tolist(), *m_err,
                 est.nis]  # fmt: skip
 
-    def row(self, est: Estimator, t: float, frame: InputFrame, sample: Sample) -> list:
-        """The estimate log's row of an estimator at a sample of its stream."""
+    def row_report(self, est: Estimator, t: float, frame: InputFrame, sample: Sample,
+                   report: EstimateReport | None) -> list[float]:  # fmt: skip
+        """A plugin's estimate row (:data:`REPORT_COLUMNS`) from its report (None at its
+        first sample: NaN but the time), its loads against the truth's."""
+        a = self.acc.setdefault(est.label, {k: [] for k in (
+            "t", "f", "m", "nis", "th", "th_true", "detected", "damage")})  # fmt: skip
+        th_true = self.theta_true(t)
+        a["t"].append(t)
+        a["th_true"].append(th_true)
+        if report is None:
+            a["f"].append([math.nan] * 3)
+            a["m"].append([math.nan] * 3)
+            a["nis"].append(math.nan)
+            a["th"].append(math.nan)
+            a["detected"].append(False)
+            a["damage"].append(None)
+            return [t, math.nan, th_true, *[math.nan] * 8, *_NAN6, *[math.nan] * 9]
+        six = sample.sixdof
+        loads = _NAN6 if report.loads is None else [float(v) for v in report.loads]
+        lds, f_err, m_err = [math.nan] * 3, [math.nan] * 3, [math.nan] * 3
+        if report.loads is not None:
+            alpha, beta = (six.alpha, six.beta) if six is not None else frame.measured[0:2]
+            lds = list(wind_components(*loads[0:3], float(alpha), float(beta)))
+            true_lds = six.lds if six is not None else sample.forces
+            f_err = [x - y for x, y in zip(lds, true_lds, strict=True)]
+            if six is not None:
+                m_err = [x - float(y) for x, y in zip(loads[3:6], six.loads[3:6], strict=True)]
+        d = report.damage
+        th = math.nan if report.theta is None else float(report.theta)
+        a["f"].append(f_err)
+        a["m"].append(m_err)
+        a["nis"].append(float(report.nis))
+        a["th"].append(th)
+        a["detected"].append(bool(report.detected))
+        a["damage"].append(d)
+        if report.diverged and "diverged_at" not in a:
+            a["diverged_at"] = t
+        return [t, th, th_true, float(report.nis), float(report.n_innovation),
+                float(report.diverged), float(report.changed), float(report.detected),
+                math.nan if d is None else float(d.size_panels),
+                math.nan if d is None or d.station_m is None else float(d.station_m),
+                math.nan if d is None else float(d.probability),
+                *loads, *lds, *f_err, *m_err]  # fmt: skip
+
+    def row(self, est: Estimator, t: float, frame: InputFrame, sample: Sample,
+            report: EstimateReport | None = None) -> list:  # fmt: skip
+        """The estimate log's row of an estimator at a sample of its stream (``report``:
+        what it returned at this sample; None at its first)."""
+        if _log_kind(est) == "report":
+            return self.row_report(est, t, frame, sample, report)
         if _log_kind(est) == "identifier":
             return self.row_identifier(est, t, sample.sixdof)
         if est.stream == "sixdof":
@@ -212,14 +275,24 @@ class Record:
         for run in runs:
             est = run.estimator
             a = self.acc.get(est.label)
+            if run.failure is not None and (not a or _log_kind(est) != "report"):
+                # failed before its first row, or a built-in whose figures need its filter
+                out["filters"][est.label] = {**run.info, "formulation": est.formulation,
+                                             **run.failure}  # fmt: skip
+                continue
             if not a:
                 continue
-            if _log_kind(est) == "identifier":
+            if _log_kind(est) == "report":
+                m = self._summary_report(est, a, run.info, run.wall, status, t_end)
+                if run.failure is not None:
+                    m.update(run.failure)
+            elif _log_kind(est) == "identifier":
                 m = self._summary_identifier(est, a, run.info, run.wall)
             else:
                 summarise = self._summary6 if est.stream == "sixdof" else self._summary_pm
                 m = summarise(est.filter, a, run.info, run.wall, status, t_end)
-            m.update(run.monitor.summary())
+            if run.monitor is not None:
+                m.update(run.monitor.summary())
             out["filters"][est.label] = m
         return out
 
@@ -260,6 +333,57 @@ class Record:
             th = np.array(a["th"])[:, 0]
             true = np.array(a["th_true"])[:, 0]
             m.update(_theta_summary(t, th, true, onset))
+        return m
+
+    def _summary_report(self, est: Estimator, a: dict, info: dict, wall: float, status: str,
+                        t_end: float) -> dict:  # fmt: skip
+        """A plugin's summary entry (docs/estimator-interface.md, "Logs"): its resolved
+        settings, its loads' RMS errors from the onset, its θ's figures (if it reports θ),
+        when it detected and what it identified (if it says)."""
+        onset = self.scenario.damage_onset
+        t = np.array(a["t"])
+        m: dict = {"formulation": est.formulation, **info}
+        m["provider"] = getattr(est, "provider", None)
+        m["settings"] = getattr(est, "resolved_settings", None)
+        f, mo = np.array(a["f"]), np.array(a["m"])
+        # the samples where it reported loads (none at its first, nor while it warms up)
+        has_f, has_m = np.isfinite(f).all(axis=1), np.isfinite(mo).all(axis=1)
+        m["rms_force_error_N"] = (_rms_after(t[has_f], f[has_f], onset, "LDS")
+                                  if has_f.any() else None)  # fmt: skip
+        m["rms_moment_error_Nm"] = (_rms_after(t[has_m], mo[has_m], onset, "lmn")
+                                    if has_m.any() else None)  # fmt: skip
+        m["nis_mean"] = _finite_mean(a["nis"][1:])
+        th = np.array(a["th"])
+        if t.size > 1 and np.isfinite(th[1:]).all():
+            m.update(_theta_summary(t[1:], th[1:], np.array(a["th_true"])[1:], onset))
+        det = [tt for tt, d in zip(a["t"], a["detected"], strict=True) if d]
+        m["detected_at_s"] = det[0] if det else None
+        m["t_detect_s"] = None if not det or not math.isfinite(onset) else det[0] - onset
+        damages = a["damage"]
+        if any(d is not None for d in damages):
+            last = damages[-1]
+            m["identified"] = (last.as_dict() if last is not None
+                               else {"kind": "none", "surface": None, "side": None,
+                                     "station_m": None, "size_panels": 0.0,
+                                     "probability": math.nan})  # fmt: skip
+            key = lambda d: None if d is None else (d.kind, d.surface, d.side)  # noqa: E731
+            since = None
+            for tt, d in zip(reversed(a["t"]), reversed(damages), strict=True):
+                if key(d) != key(last):
+                    break
+                since = tt
+            m["identified_since_s"] = since
+            damage = self.truth.aero.damage
+            m["size_true_panels"] = damage.size if damage is not None and np.isfinite(onset) else 0
+        m["status"] = ("ok" if status == "completed"
+                       else f"stopped with the run ({status} at {t_end:.2f} s)")  # fmt: skip
+        diverged = a.get("diverged_at")
+        m["diverged"] = diverged is not None
+        m["diverged_at_s"] = diverged
+        m["divergence_reason"] = None if diverged is None else "the estimator reported it"
+        if diverged is not None:
+            m["status"] = "diverged"
+        m["wall_s_per_step"] = wall / max(len(t) - 1, 1)
         return m
 
     def _summary_identifier(self, est, a: dict, info: dict, wall: float) -> dict:
@@ -311,6 +435,7 @@ class Record:
         m["divergence_reason"] = ekf.divergence_reason
         m["covariance_floor_events"] = ekf.floor_events
         m["change_detected_at_s"] = list(ekf.resets)
+        m["detected_at_s"] = float(ekf.resets[0]) if ekf.resets else None  # its first change
         m["final_bias"] = dict(zip(("X_N", "Y_N", "Z_N", "l_Nm", "m_Nm", "n_Nm"),
                                    ekf.x[4:10].tolist(), strict=True))  # fmt: skip
         m["wall_s_per_step"] = wall / max(len(t) - 1, 1)

@@ -34,6 +34,8 @@ from testbed.common.tomlsource import TomlSource, set_dotted
 from testbed.common.units import FT, IN, KNOT
 from testbed.damage.descriptions import Clusters, Damage, damage_from_table
 from testbed.estimation.factory import DEFAULT_SETTINGS, FILTER_METHODS, FORMULATIONS, FilterSpec
+from testbed.estimation.plugins import PluginError, build_settings
+from testbed.estimation.plugins import resolve as resolve_plugin
 from testbed.estimation.prior import PRIOR_MODES, PriorSpec
 from testbed.estimation.sensors import SensorConfig
 from testbed.estimation.sixdof_filter import SixDofFilterSettings
@@ -930,6 +932,35 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
     )
 
 
+def _plugin_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
+    """A [[filter]] whose formulation is not a built-in: a ``python:`` path or an entry
+    point (docs/estimator-interface.md, "Your own estimator"). Its ``python_path``
+    (a folder or a list of them, relative to the scenario file) and the scenario's folder
+    are searched first; every other key but ``label`` and ``prior`` is its settings'."""
+    form = f["formulation"]
+    base = src.path.resolve().parent
+    extra = src.get(f, "python_path", (str, list), *p, default=[])
+    extra = [extra] if isinstance(extra, str) else extra
+    folders = []
+    for rel in extra:
+        if not isinstance(rel, str):
+            raise src.fail(f"python_path: expected a folder or a list of folders, got {rel!r}",
+                           *p, "python_path")  # fmt: skip
+        folder = (base / rel).resolve()
+        if not folder.is_dir():
+            raise src.fail(f"python_path {rel!r}: no such folder ({folder})", *p, "python_path")
+        folders.append(folder)
+    folders.append(base)
+    try:
+        plugin = resolve_plugin(form, folders, FORMULATIONS)
+        settings = build_settings(plugin, f)
+    except PluginError as exc:
+        raise src.fail(str(exc), *p, *((exc.key,) if exc.key else ())) from None
+    label = src.get(f, "label", str, *p, default=form.rsplit(":", 1)[-1])
+    return FilterSpec(label=label, formulation=form, settings=settings,
+                      prior=_filter_prior(src, f, p), plugin=plugin)  # fmt: skip
+
+
 def _filter_prior(src: TomlSource, f: dict, p: tuple) -> PriorSpec | None:
     """A [[filter]]'s own ``prior = {...}`` (None: it is told the scenario's [prior])."""
     return _prior(src, src.data, *p, "prior") if "prior" in f else None
@@ -939,13 +970,10 @@ def _filter(src: TomlSource, f, i: int, rings_default: int) -> FilterSpec:
     p = ("filter", i)
     if not isinstance(f, dict):
         raise src.fail("each [[filter]] must be a table", *p)
-    form = f.get("formulation")
-    src.check_keys(f, {"F3": _F3, "F4": _F4}.get(form, _FILTER), *p)
     form = src.get(f, "formulation", str, *p)
     if form not in FORMULATIONS:
-        raise src.fail(
-            f"formulation {form!r}: expected one of {', '.join(FORMULATIONS)}", *p, "formulation"
-        )
+        return _plugin_filter(src, f, p)
+    src.check_keys(f, {"F3": _F3, "F4": _F4}.get(form, _FILTER), *p)
     if form == "F3":
         return _f3_filter(src, f, p)
     if form == "F4":

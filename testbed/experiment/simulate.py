@@ -16,6 +16,7 @@ import signal
 import sys
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import replace
 from itertools import chain
@@ -30,6 +31,8 @@ from testbed.damage.descriptions import ResolvedDamage
 from testbed.estimation.interface import (
     ConsistencyMonitor,
     ConsistencySettings,
+    DamageEstimate,
+    EstimateReport,
     Estimator,
     InputFrame,
     StreamSample,
@@ -191,7 +194,8 @@ def simulate(
                 n_steps = int(round(truth.duration / truth.dt))
                 if progress or (progress is None and sys.stderr.isatty()):
                     sink_list.append(ProgressSink(n_steps, scn.name))
-                result = _run(scn, truth, n_steps, sink_list, wall0, stop)
+                result = _run(scn, truth, n_steps, sink_list, wall0, stop,
+                              lim.max_estimator_s_per_s)  # fmt: skip
         except BaseException:
             for s in sink_list:
                 s.close(None)
@@ -255,8 +259,10 @@ def _run(
     sinks: list[RunSink],
     wall0: float,
     stop: _StopOnSignal,
+    budget: float = math.inf,
 ) -> RunResult:
-    """The loop itself (module docstring); returns the result with its summary."""
+    """The loop itself (module docstring); returns the result with its summary. ``budget``:
+    an estimator's wall time per simulated second beyond which it is stopped."""
     k_meas = int(round(1.0 / (scn.sensors.rate_hz * truth.dt)))
     interval = k_meas * truth.dt
     sensors = Sensors(scn.sensors, scn.seed)
@@ -303,7 +309,7 @@ def _run(
                 frame = InputFrame(t, u, truth.known_inputs(u_held), controls)
                 u_held = u
                 _step_stream(by_stream["pointmass"], runs, record, tables, "pointmass", t, z,
-                             intervals, rates, frame, sample)  # fmt: skip
+                             intervals, rates, frame, sample, budget)  # fmt: skip
             if k6 and i % k6 == 0:
                 z6 = sensors6.measure(truth.sixdof_outputs())
                 write_six([t, *z6])
@@ -312,9 +318,10 @@ def _run(
                         u, controls = truth.filter_inputs(t, sample)
                         frame = InputFrame(t, u, truth.known_inputs(u_held), controls)
                     _step_stream(by_stream["sixdof"], runs, record, tables, "sixdof", t, z6,
-                                 intervals, rates, frame, sample)  # fmt: skip
+                                 intervals, rates, frame, sample, budget)  # fmt: skip
             if live is not None and i % k_meas == 0 and live.due(t):
-                _refresh_envelope(live, t, [r.estimator for r in runs.values()], truth, tables,
+                _refresh_envelope(live, t, [r.estimator for r in runs.values()
+                                            if r.failure is None], truth, tables,
                                   write_envelope)  # fmt: skip
             if i % k_flush == 0:  # durable at the slower measurement rate (docs/limits.md)
                 for s in flushers:
@@ -332,6 +339,7 @@ def _run(
         reason = f"{stop.received or 'SIGINT'} at t = {t_last:.2f} s"
     t_end = t_last
     ran = [runs[e.label] for e in estimators if e.label in runs]
+    logged = [r for r in ran if r.write is not None]
     summary = record.summary(ran, status, t_end)
     summary["reason"] = reason
     summary["signal"] = stop.received if status == "interrupted" else None
@@ -349,8 +357,10 @@ def _run(
     return RunResult(
         truth=truth_table,
         measurements=tables.frame("measurements"),
-        estimates={r.label: tables.frame(f"estimates/{r.label}") for r in ran},
-        circulation=_final_circulation(truth, [r.estimator for r in ran], t_end),
+        estimates={r.label: tables.frame(f"estimates/{r.label}") for r in logged},
+        circulation=_final_circulation(
+            truth, [r.estimator for r in ran if r.failure is None], t_end
+        ),  # fmt: skip
         summary=summary,
         scenario=scn,
         sixdof_measurements=(
@@ -390,6 +400,7 @@ def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
             None if six is None else replace(six, damage=told),
             scn.sensors.R,
             spec.prior or scn.prior,
+            1.0 / scn.sensors.rate_hz,
         )
         try:
             out.append(build_estimator(spec, ctx))
@@ -398,22 +409,72 @@ def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
     return out
 
 
-class _Running:
-    """An estimator in the loop: its log writer, consistency monitor, set-up and wall time."""
+class EstimatorFault(ValueError):
+    """An estimator's return that breaks the interface (docs/estimator-interface.md)."""
 
-    def __init__(self, estimator: Estimator, info: dict, write: Callable[[list], None],
-                 monitor: ConsistencyMonitor):  # fmt: skip
+
+def check_report(report: object, t: float) -> EstimateReport:
+    """The report, checked (EstimatorFault): an :class:`EstimateReport` of this sample's
+    time, a finite θ (or None), a NIS ≥ 0 (NaN: no update), loads (6,) finite, a damage
+    estimate of finite size."""
+    if not isinstance(report, EstimateReport):
+        raise EstimatorFault(f"step() returned {type(report).__name__}, expected an "
+                             "EstimateReport")  # fmt: skip
+    if not (isinstance(report.t, int | float) and abs(report.t - t) <= 1e-9 * max(1.0, t)):
+        raise EstimatorFault(f"report time {report.t!r}, expected the sample's {t:g} s")
+    if report.theta is not None and not (isinstance(report.theta, int | float)
+                                         and math.isfinite(report.theta)):  # fmt: skip
+        raise EstimatorFault(f"theta = {report.theta!r}: expected a finite number or None")
+    if not isinstance(report.nis, int | float) or math.isinf(report.nis) or report.nis < 0:
+        raise EstimatorFault(f"nis = {report.nis!r}: expected a number >= 0 (NaN: no update)")
+    if not (isinstance(report.n_innovation, int) and report.n_innovation >= 0):
+        raise EstimatorFault(f"n_innovation = {report.n_innovation!r}: expected a whole "
+                             "number >= 0")  # fmt: skip
+    if report.loads is not None:
+        loads = np.asarray(report.loads)
+        if loads.shape != (6,) or not np.isfinite(loads).all():
+            raise EstimatorFault(f"loads of shape {loads.shape}: expected 6 finite values "
+                                 "[X, Y, Z, l, m, n]" if loads.shape != (6,) else
+                                 f"loads = {loads.tolist()}: not finite")  # fmt: skip
+    d = report.damage
+    if d is not None and not (isinstance(d, DamageEstimate) and isinstance(d.kind, str)
+                              and math.isfinite(d.size_panels)):  # fmt: skip
+        raise EstimatorFault(f"damage = {d!r}: expected a DamageEstimate of finite size")
+    return report
+
+
+class _Running:
+    """An estimator in the loop: its log writer, consistency monitor, set-up, wall time,
+    the time of its first sample and its failure (None while it runs)."""
+
+    def __init__(self, estimator: Estimator, info: dict, write: Callable[[list], None] | None,
+                 monitor: ConsistencyMonitor | None, t0: float):  # fmt: skip
         self.estimator, self.info, self.write, self.monitor = estimator, info, write, monitor
         self.label = estimator.label
         self.wall = 0.0
+        self.t0 = t0
+        self.failure: dict | None = None
+
+    def fail(self, t: float, exc: BaseException) -> None:
+        """Mark it failed at t (s) with the exception's message and traceback."""
+        self.failure = {
+            "status": "failed", "failed_at_s": t,
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": "".join(traceback.format_exception(exc)),
+        }  # fmt: skip
+        print(f"estimator {self.label!r} failed at t = {t:.2f} s: {self.failure['error']} "
+              "(the run goes on without it)", file=sys.stderr)  # fmt: skip
 
 
 def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record: Record,
                  tables: _Tables, stream: str, t: float, z: np.ndarray, intervals: dict,
-                 rates: dict, frame: InputFrame, sample) -> None:  # fmt: skip
+                 rates: dict, frame: InputFrame, sample, budget: float) -> None:  # fmt: skip
     """One sample of a stream for the estimators that subscribe to it: the first starts
     them, each later one steps them; each one's report goes to its consistency monitor and
-    its row to its log."""
+    its row to its log. Each call is guarded (docs/estimator-interface.md, "Containment"):
+    an estimator that raises, returns a malformed report or takes more than ``budget`` s of
+    wall time per simulated second is marked failed and not stepped again; the truth and
+    the others go on."""
     if not estimators:
         return
     values = z.copy()
@@ -421,19 +482,43 @@ def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record:
     first = estimators[0].label not in runs
     sample_in = StreamSample(stream, t, values, 0.0 if first else intervals[stream])
     for est in estimators:
-        if first:
-            info = est.start(sample_in, frame)
-            write = tables.open(f"estimates/{est.label}", record.columns(est))
-            n = record.innovation_size(est)
-            monitor = ConsistencyMonitor(ConsistencySettings(), rates[stream], n)
-            run = runs[est.label] = _Running(est, info, write, monitor)
-        else:
-            run = runs[est.label]
-            w0 = time.perf_counter()
-            report = est.step(sample_in, frame)
-            run.wall += time.perf_counter() - w0
-            run.monitor.add(report)
-        run.write(record.row(est, t, frame, sample))
+        run = runs.get(est.label)
+        if run is not None and run.failure is not None:
+            continue
+        report = None
+        try:
+            if first:
+                info = est.start(sample_in, frame)
+                if not isinstance(info, dict):
+                    raise EstimatorFault(f"start() returned {type(info).__name__}, expected a "
+                                         "dict")  # fmt: skip
+                write = tables.open(f"estimates/{est.label}", record.columns(est))
+                n = record.innovation_size(est)
+                monitor = ConsistencyMonitor(ConsistencySettings(), rates[stream], n) if n else None
+                run = runs[est.label] = _Running(est, info, write, monitor, t)
+            else:
+                w0 = time.perf_counter()  # the steps' time (set-up is not counted)
+                step = est.step(sample_in, frame)
+                run.wall += time.perf_counter() - w0
+                report = check_report(step, t)
+            if t - run.t0 > 1.0 and run.wall > budget * (t - run.t0):
+                raise EstimatorFault(f"too slow: {run.wall:.1f} s of wall time for "
+                                     f"{t - run.t0:.1f} s simulated (the limit is {budget:g} "
+                                     "s per simulated second, "
+                                     "TESTBED_MAX_ESTIMATOR_S_PER_S)")  # fmt: skip
+            if report is not None:
+                if run.monitor is None and report.n_innovation > 0:  # told by its first report
+                    run.monitor = ConsistencyMonitor(ConsistencySettings(), rates[stream],
+                                                     report.n_innovation)  # fmt: skip
+                if run.monitor is not None:
+                    run.monitor.add(report)
+            row = record.row(est, t, frame, sample, report)
+        except Exception as exc:  # noqa: BLE001 — contained: the run goes on without it
+            if run is None:
+                run = runs[est.label] = _Running(est, {}, None, None, t)
+            run.fail(t, exc)
+            continue
+        run.write(row)
 
 
 def _live_envelope(scn: Scenario, truth: Truth) -> LiveEnvelope | None:
@@ -458,7 +543,8 @@ def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth
                       tables: _Tables, writers: dict) -> None:  # fmt: skip
     """One live-envelope refresh, its rows recorded (tables ``envelope/<label>``)."""
     thetas = {f.label: (f.configuration() if hasattr(f, "configuration") else float(f.theta))
-              for f in everyone if f.label in live.tracks}  # fmt: skip
+              for f in everyone if f.label in live.tracks
+              and (hasattr(f, "configuration") or f.theta is not None)}  # fmt: skip
     if not thetas:
         return
     rows = live.refresh(t, thetas, truth.aero.at(t) is truth.aero.damaged)

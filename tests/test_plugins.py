@@ -1,0 +1,371 @@
+"""Estimators from outside the package (docs/estimator-interface.md, "Your own estimator"):
+loading by ``python:`` path and entry point, strict settings, containment of a broken
+estimator, the loop's freedom from per-formulation branches, and the example in
+examples/ (run here, so in CI)."""
+
+import ast
+import json
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from testbed.common.errors import InputError
+from testbed.common.resources import scenario_dir
+from testbed.estimation.factory import FORMULATIONS
+from testbed.experiment.campaign import load_campaign, run_campaign
+from testbed.experiment.scenario import read_scenario
+from testbed.experiment.simulate import simulate
+
+# a user's estimators, in a folder of their own (never the package): one that works and
+# the four ways of breaking the interface the loop must contain
+PLUGIN_SOURCE = '''
+import math, time
+from dataclasses import dataclass
+import numpy as np
+from testbed.estimation.interface import (DamageEstimate, EstimateReport, Estimator)
+
+
+@dataclass(frozen=True)
+class MeanSettings:
+    gain: float = 0.5
+    mode: str = "plain"
+    fail_at_s: float = 1.0
+
+    def __post_init__(self):
+        if not 0.0 < self.gain <= 1.0:
+            raise ValueError(f"gain = {self.gain}: expected 0..1")
+
+
+class RunningMean(Estimator):
+    """Smooths the point-mass measurement; its 'loads' are none (a point-mass stream)."""
+    stream = "pointmass"
+    Settings = MeanSettings
+
+    def __init__(self, label, settings, context):
+        self.settings, self.context, self.mean = settings, context, None
+
+    def start(self, sample, inputs):
+        self.mean = np.array(sample.values)
+        return {"channels": list(self.context.channels["pointmass"])}
+
+    def step(self, sample, inputs):
+        self.mean += self.settings.gain * (sample.values - self.mean)
+        return self.report(sample)
+
+    def report(self, sample):
+        return EstimateReport(sample.t, None, 9.0, 9, False, detected=sample.t > 1.5,
+                              damage=DamageEstimate("tip", "Wing", "right", 15.0, 14.2, 0.9))
+
+    @property
+    def theta(self):
+        return None
+
+
+class Raises(RunningMean):
+    def step(self, sample, inputs):
+        if sample.t >= self.settings.fail_at_s:
+            raise RuntimeError("boom")
+        return super().step(sample, inputs)
+
+
+class ReturnsNaN(RunningMean):
+    def report(self, sample):
+        return EstimateReport(sample.t, float("nan"), 1.0, 9, False)
+
+
+class WrongShape(RunningMean):
+    def report(self, sample):
+        return EstimateReport(sample.t, None, 1.0, 9, False, loads=np.zeros(3))
+
+
+class Slow(RunningMean):
+    def step(self, sample, inputs):
+        time.sleep(0.06)  # 1.2 s per simulated second at 20 Hz, against a limit of 0.5
+        return super().step(sample, inputs)
+
+
+class NotAnEstimator:
+    pass
+
+
+class OldVersion(RunningMean):
+    interface_version = 0
+'''
+
+BASE = """
+name = "plugins"
+seed = 3
+
+[aircraft]
+geometry = "paper-wing"
+mass_kg = 45941.0
+thrust_max_N = 60000.0
+parasite_cd = 0.02
+
+[initial]
+altitude_m = 3000.0
+trim_speed = true
+
+[damage]
+kind = "tip"
+surface = "Wing"
+side = "right"
+strips = 3
+onset_s = 1.0
+
+[simulation]
+duration_s = 3.0
+truth_rate_hz = 100.0
+
+[sensors]
+rate_hz = 20.0
+
+[[filter]]
+formulation = "F2"
+method = "exact"
+"""
+
+
+def plugin_filter(cls: str, label: str, extra: str = "") -> str:
+    return (f'\n[[filter]]\nformulation = "python:user_estimators:{cls}"\nlabel = "{label}"\n'
+            f"{extra}")  # fmt: skip
+
+
+@pytest.fixture
+def user_dir(tmp_path, monkeypatch):
+    """A scenario folder holding the user's module (dropped from sys.modules after)."""
+    (tmp_path / "user_estimators.py").write_text(PLUGIN_SOURCE)
+    yield tmp_path
+    sys.modules.pop("user_estimators", None)
+
+
+def scenario(folder, text, name="s.toml"):
+    p = folder / name
+    p.write_text(text)
+    return p
+
+
+def test_a_plugin_runs_beside_the_builtins_and_broken_ones_are_contained(user_dir, monkeypatch):
+    monkeypatch.setenv("TESTBED_MAX_ESTIMATOR_S_PER_S", "0.5")
+    plugins = (plugin_filter("RunningMean", "mean", "gain = 1\n")
+               + plugin_filter("Raises", "raises") + plugin_filter("ReturnsNaN", "nan")
+               + plugin_filter("WrongShape", "shape") + plugin_filter("Slow", "slow"))  # fmt: skip
+    scn = read_scenario(scenario(user_dir, BASE + plugins))
+    out = user_dir / "run"
+    result = simulate(scn, out_dir=out, plots=False)
+    s = result.summary
+    assert s["status"] == "completed"
+    f = s["filters"]
+    mean = f["mean"]
+    assert mean["status"] == "ok"
+    # the resolved settings, defaults included; an int accepted for a float
+    assert mean["settings"] == {"gain": 1.0, "mode": "plain", "fail_at_s": 1.0}
+    assert mean["channels"][0] == "V"
+    assert mean["detected_at_s"] == pytest.approx(1.55) and mean["t_detect_s"] == pytest.approx(
+        0.55
+    )
+    assert mean["identified"]["kind"] == "tip" and mean["identified_since_s"] == 0.05
+    # gain 1: the mean is the measurement; the log says what the reports said
+    est = result.estimates["mean"]
+    assert len(est) == len(result.measurements)
+    assert est["size_panels"].iloc[1:].eq(15.0).all() and est["nis"].iloc[1:].eq(9.0).all()
+    # a constant NIS of 9 on 9 channels: the same monitor as the built-ins judges it (its
+    # clipped mean, 8.4 here, against the limit)
+    test = mean["consistency_test"]
+    assert test["window_samples"] == 100
+    assert mean["consistent"] == (9.0 <= test["mean_limit"])
+    # each broken one: failed, with its error and time, the others untouched
+    assert f["raises"]["status"] == "failed" and f["raises"]["failed_at_s"] == 1.0
+    assert "RuntimeError: boom" in f["raises"]["error"]
+    assert "Traceback" in f["raises"]["traceback"]
+    assert f["nan"]["status"] == "failed" and "theta = nan" in f["nan"]["error"]
+    assert f["nan"]["failed_at_s"] == 0.05
+    assert f["shape"]["status"] == "failed" and "shape (3,)" in f["shape"]["error"]
+    assert f["slow"]["status"] == "failed" and "too slow" in f["slow"]["error"]
+    assert 1.0 < f["slow"]["failed_at_s"] < 1.3
+    written = json.loads((out / "summary.json").read_text())
+    assert written["filters"]["raises"]["error"] == f["raises"]["error"]
+    # the raising one's log stops where it failed
+    assert result.estimates["raises"]["t"].max() == pytest.approx(0.95)
+    # F2 flies exactly as it does alone
+    alone = simulate(read_scenario(scenario(user_dir, BASE, "alone.toml")), plots=False)
+    np.testing.assert_array_equal(result.estimates["F2"].to_numpy(),
+                                  alone.estimates["F2"].to_numpy())  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        ('formulation = "python:user_estimators:RunningMean"\nlabel = "m"\ngains = 1\n',
+         ["s.toml:36", "gains: unknown key", "gain, mode, fail_at_s"]),
+        ('formulation = "python:user_estimators:RunningMean"\nlabel = "m"\ngain = "big"\n',
+         ["s.toml:36", "gain = 'big': expected float"]),
+        ('formulation = "python:user_estimators:RunningMean"\nlabel = "m"\ngain = 2.0\n',
+         ["s.toml:36", "gain = 2.0: expected 0..1"]),
+        ('formulation = "python:user_estimators:RunningMean"\nlabel = "m"\nmode = 3\n',
+         ["s.toml:36", "mode = 3: expected str"]),
+        ('formulation = "python:user_estimators:NotAnEstimator"\n',
+         ["s.toml:34", "not a subclass of testbed.estimation.interface.Estimator"]),
+        ('formulation = "python:user_estimators:OldVersion"\n', ["interface version 0"]),
+        ('formulation = "python:user_estimators:Missing"\n',
+         ["s.toml:34", "cannot import it", "AttributeError"]),
+        ('formulation = "python:nowhere_at_all:Missing"\n', ["ModuleNotFoundError"]),
+        ('formulation = "python:user_estimators.RunningMean"\n', ["a colon before the class"]),
+        ('formulation = "F9"\n', ["'F9'", "F1-heavy", "python:package.module:Class",
+                                  "testbed.estimators"]),
+        ('formulation = "python:user_estimators:RunningMean"\npython_path = "nope"\n',
+         ["python_path 'nope': no such folder"]),
+    ],
+)  # fmt: skip
+def test_plugin_settings_and_loading_errors_name_file_line_and_key(user_dir, extra, words):
+    text = BASE + "\n[[filter]]\n" + extra
+    assert text.splitlines()[33].startswith("formulation")  # the lines the messages cite
+    with pytest.raises(InputError) as err:
+        read_scenario(scenario(user_dir, text))
+    msg = str(err.value)
+    assert "s.toml" in msg
+    for w in words:
+        assert w in msg, msg
+
+
+def test_construction_errors_name_label_and_class_before_the_run(user_dir):
+    (user_dir / "user_bad_init.py").write_text(textwrap.dedent("""
+        from testbed.estimation.interface import Estimator
+        class Bad(Estimator):
+            stream = "pointmass"
+            def __init__(self, label, settings, context):
+                raise ValueError("no six-DOF channels")
+            def start(self, s, i): return {}
+            def step(self, s, i): return None
+            theta = None
+    """))  # fmt: skip
+    text = BASE + plugin_filter("RunningMean", "ok")
+    text = text.replace("user_estimators:RunningMean", "user_bad_init:Bad")
+    scn = read_scenario(scenario(user_dir, text))
+    with pytest.raises(InputError) as err:
+        simulate(scn, out_dir=user_dir / "run", plots=False)
+    assert ("filter 'ok' (python:user_bad_init:Bad): its construction failed: ValueError: "
+            "no six-DOF channels") in str(err.value)  # fmt: skip
+    sys.modules.pop("user_bad_init", None)
+
+
+def test_python_path_is_relative_to_the_scenario_file(tmp_path):
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "user_estimators_pp.py").write_text(PLUGIN_SOURCE)
+    text = BASE + plugin_filter("RunningMean", "m", 'python_path = "../lib"\n')
+    text = text.replace("user_estimators:", "user_estimators_pp:")
+    sub = tmp_path / "scenarios"
+    sub.mkdir()
+    scn = read_scenario(scenario(sub, text))
+    assert scn.filters[1].plugin.cls.__module__ == "user_estimators_pp"
+    assert scn.filters[1].stream == "pointmass"
+    sys.modules.pop("user_estimators_pp", None)
+
+
+def test_entry_point_names_resolve_lazily_and_a_name_offered_twice_is_an_error(
+    tmp_path, monkeypatch
+):
+    site = tmp_path / "site"
+    for dist, target in (("userpkg_a", "user_ep_mod:RunningMean"),
+                         ("userpkg_b", "user_ep_mod:Raises")):  # fmt: skip
+        info = site / f"{dist}-1.0.dist-info"
+        info.mkdir(parents=True)
+        (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 1.0\n")
+        name = "mean" if dist == "userpkg_a" else "twice"
+        (info / "entry_points.txt").write_text(f"[testbed.estimators]\n{name} = {target}\n"
+                                               f"twice = {target}\n")  # fmt: skip
+    (site / "user_ep_mod.py").write_text(PLUGIN_SOURCE)
+    monkeypatch.syspath_prepend(str(site))
+    scn = read_scenario(scenario(tmp_path, BASE + '\n[[filter]]\nformulation = "mean"\n'))
+    assert scn.filters[1].plugin.provider == "entry point mean = user_ep_mod:RunningMean"
+    with pytest.raises(InputError, match="'twice': offered twice, by user_ep_mod:"):
+        read_scenario(scenario(tmp_path, BASE + '\n[[filter]]\nformulation = "twice"\n'))
+    sys.modules.pop("user_ep_mod", None)
+
+
+def test_a_plugin_runs_in_a_campaign_on_workers(user_dir):
+    scenario(user_dir, BASE + plugin_filter("RunningMean", "mean"))
+    camp = user_dir / "c.toml"
+    camp.write_text('scenario = "s.toml"\nseeds = [1, 2]\n')
+    outcome = run_campaign(load_campaign(camp), user_dir / "out", workers=1)
+    assert outcome.ran == 2 and outcome.failed == 0
+    import pandas as pd  # noqa: PLC0415
+
+    rows = pd.read_parquet(outcome.results)
+    assert (rows["mean.status"] == "ok").all()
+    assert (rows["mean.identified.kind"] == "tip").all()
+    assert rows["mean.settings.gain"].eq(0.5).all()
+
+
+# -- the loop's shape --------------------------------------------------------------------
+LOOP = ROOT / "testbed" / "experiment" / "simulate.py"
+
+
+def test_the_run_loop_has_no_per_formulation_branches():
+    tree = ast.parse(LOOP.read_text(encoding="utf-8"))
+    names = set(FORMULATIONS) | {"F1"}
+    constants = [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
+                 and isinstance(n.value, str) and n.value in names]  # fmt: skip
+    assert constants == []
+    # it never decides by what an estimator is (its formulation appears in a message only)
+    decisions = [ast.unparse(n) for n in ast.walk(tree)
+                 if isinstance(n, ast.Compare | ast.Subscript | ast.Dict | ast.Match)]  # fmt: skip
+    decisions += [ast.unparse(n.test) for n in ast.walk(tree) if isinstance(n, ast.If | ast.IfExp)]
+    assert [d for d in decisions if "formulation" in d or "log_kind" in d] == []
+    imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)
+                for a in n.names}  # fmt: skip
+    for cls in ("PointMassEstimator", "SixDofEstimator", "DamageIdentifier", "DamageEKF",
+                "SixDofDamageEKF", "BUILDERS"):  # fmt: skip
+        assert cls not in imported
+    modules = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert not modules & {
+        "testbed.estimation.builtin",
+        "testbed.estimation.identifier",
+        "testbed.estimation.filters",
+        "testbed.estimation.sixdof_filter",
+    }
+    isinstance_targets = [
+        ast.unparse(n.args[1])
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "isinstance"
+    ]
+    assert all("Estimator" not in t or t == "EstimateReport" for t in isinstance_targets)
+
+
+# -- the example (examples/) ----------------------------------------------------------------
+EXAMPLE = ROOT / "examples" / "lsq-loads.toml"
+
+
+def test_the_example_estimator_flies_detects_and_fits_the_loads(tmp_path):
+    result = simulate(read_scenario(EXAMPLE), plots=False)
+    s = result.summary
+    lsq, f3 = s["filters"]["LSQ"], s["filters"]["F3"]
+    assert s["status"] == "completed" and lsq["status"] == "ok"
+    assert lsq["provider"] == "python:lsq_loads:WindowedLeastSquares"
+    assert lsq["settings"]["window_s"] == 4.0
+    # measured: detected at 8.06 s (onset 8 s); L, D, S RMS 4.8, 0.59, 0.90 kN; l, m, n
+    # 67, 67, 105 kN·m (F3 told the damage: 2.9, 0.07, 0.20 kN; 30, 11, 3.5 kN·m)
+    assert 8.0 <= lsq["detected_at_s"] <= 8.3
+    rf, rm = lsq["rms_force_error_N"], lsq["rms_moment_error_Nm"]
+    assert rf["L"] < 10e3 and rf["D"] < 1.5e3 and rf["S"] < 2e3
+    assert max(rm.values()) < 250e3
+    assert f3["theta_final"] == pytest.approx(15.0, abs=1.0)
+    # undamaged: no detection
+    text = EXAMPLE.read_text().replace("onset_s = 8.0", 'onset_s = "never"')
+    p = ROOT / "examples" / "_undamaged_test.toml"
+    try:
+        p.write_text(text)
+        calm = simulate(read_scenario(p), plots=False).summary["filters"]["LSQ"]
+    finally:
+        p.unlink()
+    assert calm["detected_at_s"] is None
+    assert calm["rms_force_error_N"]["L"] < 10e3
+
+
+def test_builtin_scenarios_name_no_plugin():
+    for p in scenario_dir().glob("*.toml"):
+        assert "python:" not in p.read_text()
