@@ -236,6 +236,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="use a results folder that holds files no campaign wrote")  # fmt: skip
     k.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    b = sub.add_parser("benchmark", help="score estimators on the versioned damage suite "
+                       "(docs/benchmark.md)")  # fmt: skip
+    b.add_argument("--estimator", nargs="+", metavar="NAME", default=None,
+                   help="[LABEL=]NAME: a built-in (F1-heavy F1-light F2 F3 F4, the default), "
+                   "an entry point of testbed.estimators or python:package.module:Class "
+                   "(found from the current folder first)")  # fmt: skip
+    b.add_argument("--suite", default="v1", help="the suite's version (default v1)")
+    b.add_argument("--only", metavar="CASE,...",
+                   help="a subset: case names (all their turbulence levels) or "
+                   "CASE@LEVEL")  # fmt: skip
+    b.add_argument("--list", action="store_true", help="print the suite's runs and exit")
+    b.add_argument("--workers", type=_WORKERS, help="LocalCluster processes (default: cores)")
+    b.add_argument("--out", type=nonempty_path, metavar="DIR",
+                   help="results folder (default benchmarks/SUITE); a re-run resumes "
+                   "it")  # fmt: skip
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+
     kr = sub.add_parser("campaign-report", help="a campaign folder's report and plots")
     kr.add_argument("folder", type=nonempty_path, help="the campaign's results folder")
 
@@ -618,6 +635,38 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    import sys
+    from pathlib import Path
+
+    from testbed.experiment.benchmark import BUILTIN_ESTIMATORS, load_suite, run_benchmark
+
+    suite = load_suite(args.suite)
+    if args.list:
+        print(f"suite {suite.version} (hash {suite.hash}): {len(suite.runs())} runs")
+        for c in suite.cases:
+            print(f"  {c.name:<22} {c.description}")
+        print(f"  turbulence: {', '.join(suite.turbulence)}; seeds: "
+              f"{', '.join(map(str, suite.seeds))}")  # fmt: skip
+        return 0
+    only = [x for x in args.only.split(",") if x] if args.only else None
+    out = Path(args.out) if args.out else Path("benchmarks") / suite.version
+    outcome, scores = run_benchmark(
+        suite, list(args.estimator or BUILTIN_ESTIMATORS), out, only=only,
+        workers=args.workers, search=Path.cwd(),
+        progress=not args.quiet and sys.stderr.isatty(),
+    )  # fmt: skip
+    print((out / "scores.md").read_text(encoding="utf-8"))
+    print(f"{outcome.total} runs: {outcome.skipped} already done, {outcome.ran} run now "
+          f"({outcome.failed} did not complete) in {outcome.wall_s:.1f} s; scores in "
+          f"{out / 'scores.json'}")  # fmt: skip
+    if outcome.interrupted:
+        print(f"testbed benchmark: interrupted ({outcome.interrupted}); the same command "
+              "continues it", file=sys.stderr)  # fmt: skip
+        return EXIT_SIGNAL.get(outcome.interrupted, 130)
+    return 0
+
+
 def cmd_campaign_report(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -793,6 +842,7 @@ COMMANDS = {
     "write-avl": cmd_write_avl,
     "campaign": cmd_campaign,
     "campaign-report": cmd_campaign_report,
+    "benchmark": cmd_benchmark,
     "envelope": cmd_envelope,
     "export-jsbsim": cmd_export_jsbsim,
 }

@@ -30,6 +30,11 @@ def _directory(package: str) -> Path:
     return root
 
 
+def suite_dir() -> Path:
+    """The benchmark suites' folder (``VERSION.toml`` per suite, docs/benchmark.md)."""
+    return _directory("testbed.experiment") / "suites"
+
+
 def aircraft_dir() -> Path:
     """The built-in aircraft folder (holds ``paper-wing.toml``, ``transport/``, …)."""
     return _directory("testbed.aircraft")

@@ -1,0 +1,152 @@
+"""The benchmark (docs/benchmark.md): the suite v1 as data, `testbed benchmark --list` and
+`--only`, a third-party estimator (and a broken one) scored beside a built-in, and the
+score table reproduced by a re-run and by a killed and resumed benchmark."""
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from testbed.cli import main
+from testbed.common.errors import InputError
+from testbed.common.resources import suite_dir
+from testbed.experiment.benchmark import estimator_tables, load_suite, run_benchmark, score
+from testbed.experiment.campaign import resolve_case
+from testbed.experiment.truth import lattice_and_damage
+
+CASES = [
+    "wing-tip-5-left", "wing-tip-5-right", "wing-tip-10-left", "wing-tip-10-right",
+    "wing-tip-15-left", "wing-tip-15-right", "wing-tip-25-left", "wing-tip-25-right",
+    "htail-tip-25", "htail-tip-50", "fin-tip-25", "fin-tip-50", "rudder-loss",
+    "aileron-loss-right", "wing-hole-inner", "wing-hole-middle", "wing-hole-outer", "undamaged",
+]  # fmt: skip
+
+
+def test_suite_v1_is_the_gtm_case_set_and_every_case_resolves(tmp_path):
+    suite = load_suite("v1")
+    assert suite.version == "v1" and [c.name for c in suite.cases] == CASES
+    assert suite.turbulence == ("none", "light", "moderate") and suite.seeds == (1,)
+    assert len(suite.runs()) == 54
+    folder = suite_dir()
+    digest = hashlib.sha256((folder / "v1.toml").read_bytes() + b"\0"
+                            + (folder / "v1-base.toml").read_bytes()).hexdigest()  # fmt: skip
+    assert suite.hash == digest[:16]
+    # each case's damage on the truth's lattice: the sizes the names promise
+    from testbed.experiment.benchmark import case_scenario  # noqa: PLC0415
+
+    sizes = {}
+    for case in suite.cases:
+        p = tmp_path / f"{case.name}.toml"
+        p.write_text(case_scenario(suite, case, "moderate", estimator_tables(["F3"], tmp_path)))
+        scn = resolve_case(p, {})
+        _, damage, _ = lattice_and_damage(scn)
+        sizes[case.name] = damage.size
+        assert scn.sixdof.turbulence == "moderate"
+    # the wing tips grow with the fraction and are mirror images; the 50 % tail tips are
+    # larger than the 25 % ones; the rudder and the aileron remove panels
+    assert [sizes[f"wing-tip-{f}-left"] for f in (5, 10, 15, 25)] == [
+        sizes[f"wing-tip-{f}-right"] for f in (5, 10, 15, 25)]  # fmt: skip
+    tips = [sizes[f"wing-tip-{f}-right"] for f in (5, 10, 15, 25)]
+    assert tips == sorted(tips) and len(set(tips)) == 4
+    assert sizes["htail-tip-50"] > sizes["htail-tip-25"] > 0
+    assert sizes["fin-tip-50"] > sizes["fin-tip-25"] > 0
+    assert sizes["rudder-loss"] > 0 and sizes["aileron-loss-right"] > 0
+
+
+def test_list_only_and_bad_names(capsys):
+    assert main(["benchmark", "--list"]) == 0
+    out = capsys.readouterr().out
+    assert "54 runs" in out and all(c in out for c in CASES)
+    suite = load_suite("v1")
+    assert [f"{c.name}@{t}" for c, t in suite.select(["fin-tip-25"])] == [
+        "fin-tip-25@none", "fin-tip-25@light", "fin-tip-25@moderate"]  # fmt: skip
+    assert len(suite.select(["undamaged@light", "rudder-loss"])) == 4
+    with pytest.raises(InputError, match="'fin-tip-75': not a case of suite v1"):
+        suite.select(["fin-tip-75"])
+    with pytest.raises(InputError, match="'undamaged@stormy'"):
+        suite.select(["undamaged@stormy"])
+    with pytest.raises(InputError, match="suite 'v9': not in the package"):
+        load_suite("v9")
+
+
+BROKEN = """
+from testbed.estimation.interface import EstimateReport, Estimator
+
+class Breaks(Estimator):
+    stream = "sixdof"
+    def __init__(self, label, settings, context):
+        pass
+    def start(self, sample, inputs):
+        return {}
+    def step(self, sample, inputs):
+        if sample.t > 8.0:
+            raise ZeroDivisionError("the user's bug")
+        return EstimateReport(sample.t, None, float("nan"), 6, False)
+    theta = None
+"""
+ONLY = "wing-tip-25-right@none,undamaged@light"
+
+
+def _table(scores):
+    """What reproduces: everything but the measured cost."""
+    return {k: v for k, v in scores.items() if k != "timing"}
+
+
+def test_a_benchmark_reproduces_its_table_and_a_killed_one_resumes_to_it(tmp_path, monkeypatch):
+    from conftest import ROOT  # noqa: PLC0415
+
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "user_breaks.py").write_text(BROKEN)
+    (user / "lsq_loads.py").write_text((ROOT / "examples" / "lsq_loads.py").read_text())
+    monkeypatch.chdir(user)
+    names = ["F3", "LSQ=python:lsq_loads:WindowedLeastSquares", "python:user_breaks:Breaks"]
+    suite = load_suite("v1")
+    outcome, a = run_benchmark(suite, names, tmp_path / "a", only=ONLY.split(","), workers=2,
+                               search=user)  # fmt: skip
+    assert outcome.ran == 2 and outcome.failed == 0
+    assert a["suite"] == {"version": "v1", "hash": suite.hash, "complete": True, "missing": [],
+                          "runs": ONLY.split(",")}  # fmt: skip
+    lsq, f3, broken = (a["estimators"][k] for k in ("LSQ", "F3", "Breaks"))
+    # the broken one: failed in each run with its error; the others scored
+    for r in broken["cases"].values():
+        assert r["status"] == "failed" and "ZeroDivisionError: the user's bug" in r["error"]
+    assert broken["overall"]["failed"] == 2
+    assert lsq["overall"]["failed"] == 0 and f3["overall"]["failed"] == 0
+    tip = f3["cases"]["wing-tip-25-right@none"]
+    assert tip["t_detect_s"] is not None and 0.0 <= tip["t_detect_s"] < 1.0
+    assert lsq["cases"]["wing-tip-25-right@none"]["force_rms_N"] > 0
+    assert a["timing"]["F3"]["us_per_sample_median"] > 0
+    md = (tmp_path / "a" / "scores.md").read_text()
+    assert f"suite v1 (hash {suite.hash})" in md and "| LSQ | 2 (0) |" in md
+    assert "| Breaks | 2 (2) |" in md and "ZeroDivisionError" in md
+    assert (tmp_path / "a" / "scores-force.png").is_file()
+    # scoring the same rows again writes the same table
+    again = score(suite, ["F3", "LSQ", "Breaks"], suite.select(ONLY.split(",")), tmp_path / "a")
+    assert again == a
+    # the same benchmark killed (SIGKILL, workers and all) after its first run, then resumed
+    out = tmp_path / "b"
+    cmd = [sys.executable, "-m", "testbed.cli", "benchmark", "--estimator", *names, "--only",
+           ONLY, "--workers", "1", "--out", str(out), "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=user, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)  # fmt: skip
+    rows = out / "campaign" / "rows"
+    t0 = time.time()
+    while time.time() - t0 < 300 and not (rows.is_dir() and list(rows.glob("*.json"))):
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert len(list(rows.glob("*.json"))) == 1
+    assert not (out / "scores.json").exists()
+    done = subprocess.run(cmd, cwd=user, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "1 already done, 1 run now" in done.stdout
+    b = json.loads((out / "scores.json").read_text())
+    assert _table(b) == json.loads(json.dumps(_table(a)))
+    main_table = lambda text: text.split("Medians")[0]  # noqa: E731
+    assert main_table((out / "scores.md").read_text()) == main_table(md)
