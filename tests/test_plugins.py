@@ -87,6 +87,13 @@ class Slow(RunningMean):
         return super().step(sample, inputs)
 
 
+class Diverges(RunningMean):
+    def report(self, sample):
+        gone = sample.t > 1.0
+        return EstimateReport(sample.t, math.nan if gone else 0.0, math.inf if gone else 1.0,
+                              9, gone)
+
+
 class NotAnEstimator:
     pass
 
@@ -152,7 +159,8 @@ def test_a_plugin_runs_beside_the_builtins_and_broken_ones_are_contained(user_di
     monkeypatch.setenv("TESTBED_MAX_ESTIMATOR_S_PER_S", "0.5")
     plugins = (plugin_filter("RunningMean", "mean", "gain = 1\n")
                + plugin_filter("Raises", "raises") + plugin_filter("ReturnsNaN", "nan")
-               + plugin_filter("WrongShape", "shape") + plugin_filter("Slow", "slow"))  # fmt: skip
+               + plugin_filter("WrongShape", "shape") + plugin_filter("Slow", "slow")
+               + plugin_filter("Diverges", "diverges"))  # fmt: skip
     scn = read_scenario(scenario(user_dir, BASE + plugins))
     out = user_dir / "run"
     result = simulate(scn, out_dir=out, plots=False)
@@ -186,6 +194,10 @@ def test_a_plugin_runs_beside_the_builtins_and_broken_ones_are_contained(user_di
     assert f["shape"]["status"] == "failed" and "shape (3,)" in f["shape"]["error"]
     assert f["slow"]["status"] == "failed" and "too slow" in f["slow"]["error"]
     assert 1.0 < f["slow"]["failed_at_s"] < 1.3
+    # one that says it diverged (its θ NaN from then on) is diverged, not failed
+    assert f["diverges"]["status"] == "diverged" and f["diverges"]["diverged_at_s"] == 1.05
+    assert f["diverges"]["consistent"] is False
+    assert f["diverges"]["inconsistent_since_s"] == pytest.approx(1.05)
     written = json.loads((out / "summary.json").read_text())
     assert written["filters"]["raises"]["error"] == f["raises"]["error"]
     # the raising one's log stops where it failed

@@ -416,12 +416,15 @@ class EstimatorFault(ValueError):
 def check_report(report: object, t: float) -> EstimateReport:
     """The report, checked (EstimatorFault): an :class:`EstimateReport` of this sample's
     time, a finite θ (or None), a NIS ≥ 0 (NaN: no update), loads (6,) finite, a damage
-    estimate of finite size."""
+    estimate of finite size — unless it says it diverged (a diverged filter's state may be
+    NaN: it is reported ``diverged``, not failed)."""
     if not isinstance(report, EstimateReport):
         raise EstimatorFault(f"step() returned {type(report).__name__}, expected an "
                              "EstimateReport")  # fmt: skip
     if not (isinstance(report.t, int | float) and abs(report.t - t) <= 1e-9 * max(1.0, t)):
         raise EstimatorFault(f"report time {report.t!r}, expected the sample's {t:g} s")
+    if report.diverged is True:  # what it says of itself is its summary's; NaN may follow
+        return report
     if report.theta is not None and not (isinstance(report.theta, int | float)
                                          and math.isfinite(report.theta)):  # fmt: skip
         raise EstimatorFault(f"theta = {report.theta!r}: expected a finite number or None")
@@ -471,10 +474,10 @@ def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record:
                  rates: dict, frame: InputFrame, sample, budget: float) -> None:  # fmt: skip
     """One sample of a stream for the estimators that subscribe to it: the first starts
     them, each later one steps them; each one's report goes to its consistency monitor and
-    its row to its log. Each call is guarded (docs/estimator-interface.md, "Containment"):
-    an estimator that raises, returns a malformed report or takes more than ``budget`` s of
-    wall time per simulated second is marked failed and not stepped again; the truth and
-    the others go on."""
+    its row to its log. Each call is guarded (docs/estimator-interface.md, "Your own
+    estimator"): an estimator that raises, returns a malformed report or takes more than
+    ``budget`` s of wall time per simulated second is marked failed and not stepped again;
+    the truth and the others go on."""
     if not estimators:
         return
     values = z.copy()
