@@ -107,7 +107,7 @@ def _plugin(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
         raise InputError(f"filter {spec.label!r} ({plugin.provider}): its construction "
                          f"failed: {type(exc).__name__}: {exc}") from None  # fmt: skip
     # what the loop and the summary need of it, whatever it set itself: its log is the
-    # generic one of its reports (docs/estimator-interface.md, "Logs")
+    # generic one of its reports (docs/estimator-interface.md, "Your own estimator")
     est.label, est.formulation, est.log_kind = spec.label, spec.formulation, "report"
     est.provider = plugin.provider
     est.resolved_settings = resolved_settings(spec.settings)

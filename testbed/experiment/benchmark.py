@@ -311,8 +311,8 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "force_rms_median_N": _median([r["force_rms_N"] for r in ok]),
         "moment_rms_median_Nm": _median([r["moment_rms_Nm"] for r in ok]),
         "envelope_vmin_error_median_pct": _median([r["envelope_vmin_error_pct"] for r in damaged]),
-        "false_alarms": {"runs": len(undamaged), "false": fa,
-                         "ci95": list(wilson(fa, len(undamaged)))},
+        "false_alarms": None if not any(r["detects"] or "success" in r for r in ok) else {
+            "runs": len(undamaged), "false": fa, "ci95": list(wilson(fa, len(undamaged)))},
     }  # fmt: skip
 
 
@@ -388,8 +388,10 @@ def score_lines(scores: dict) -> list[str]:
     for label, e in scores["estimators"].items():
         o = e["overall"]
         fa = o["false_alarms"]
-        lo, hi = fa["ci95"]
-        fa_cell = "–" if fa["runs"] == 0 else f"{fa['false']}/{fa['runs']} ({lo:.0%}..{hi:.0%})"
+        fa_cell = "–"
+        if fa is not None and fa["runs"]:
+            lo, hi = fa["ci95"]
+            fa_cell = f"{fa['false']}/{fa['runs']} ({lo:.0%}..{hi:.0%})"
         lines.append("| " + " | ".join([
             label, f"{o['runs']} ({o['failed']})", _rate(o["identification"]),
             _rate(o["detected"], "rate", "detected"),
@@ -403,6 +405,21 @@ def score_lines(scores: dict) -> list[str]:
               "| estimator | µs per sample (median) |", "|---|---|"]  # fmt: skip
     for label, t in scores["timing"].items():
         lines.append(f"| {label} | {_f(t['us_per_sample_median'], '.0f')} |")
+    labels = list(scores["estimators"])
+    lines += ["", "Per run: force RMS kN / time to detect s / identified (✓ judged right, ✗ "
+              "wrong, – none); ! failed", "", "| run | " + " | ".join(labels) + " |",
+              "|" + "---|" * (len(labels) + 1)]  # fmt: skip
+    for name in s["runs"]:
+        cells = [name]
+        for label in labels:
+            r = scores["estimators"][label]["cases"].get(name)
+            if r is None or r["status"] == "failed":
+                cells.append("!" if r is not None else "missing")
+                continue
+            mark = "–" if "success" not in r else "✓" if r["success"] else "✗"
+            cells.append(f"{_f(r.get('force_rms_N'), '.2f', 1e-3)} / "
+                         f"{_f(r.get('t_detect_s'), '.2f')} / {mark}")  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
     failed = [(label, name, r.get("error")) for label, e in scores["estimators"].items()
               for name, r in e["cases"].items() if r["status"] == "failed"]  # fmt: skip
     if failed:

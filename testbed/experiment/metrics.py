@@ -37,8 +37,9 @@ F3_COLUMNS = [
     "diverged",
 ]  # fmt: skip
 
-# a plugin's estimate log (docs/estimator-interface.md, "Logs"): what its reports say, its
-# loads against the truth's (L, D, S from its body-axis force at the true α, β)
+# a plugin's estimate log (docs/estimator-interface.md, "Your own estimator"): what its
+# reports say, its loads against the truth's (L, D, S from its body-axis force at the true
+# α, β)
 REPORT_COLUMNS = [
     "t", "theta_panels", "theta_true_panels", "nis", "n_innovation", "diverged", "changed",
     "detected", "size_panels", "station_m", "probability",
@@ -337,9 +338,9 @@ class Record:
 
     def _summary_report(self, est: Estimator, a: dict, info: dict, wall: float, status: str,
                         t_end: float) -> dict:  # fmt: skip
-        """A plugin's summary entry (docs/estimator-interface.md, "Logs"): its resolved
-        settings, its loads' RMS errors from the onset, its θ's figures (if it reports θ),
-        when it detected and what it identified (if it says)."""
+        """A plugin's summary entry (docs/estimator-interface.md, "Your own estimator"): its
+        resolved settings, its loads' RMS errors from the onset, its θ's figures (if it
+        reports θ), when it detected and what it identified (if it says)."""
         onset = self.scenario.damage_onset
         t = np.array(a["t"])
         m: dict = {"formulation": est.formulation, **info}
