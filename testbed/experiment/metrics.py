@@ -123,7 +123,7 @@ class Record:
         loads = _NAN6 if report.loads is None else [float(v) for v in report.loads]
         lds, f_err, m_err = [math.nan] * 3, [math.nan] * 3, [math.nan] * 3
         if report.loads is not None:
-            alpha, beta = (six.alpha, six.beta) if six is not None else frame.measured[0:2]
+            alpha, beta = (six.air.alpha, six.air.beta) if six is not None else frame.measured[0:2]
             lds = list(wind_components(*loads[0:3], float(alpha), float(beta)))
             true_lds = six.lds if six is not None else sample.forces
             f_err = [x - y for x, y in zip(lds, true_lds, strict=True)]
