@@ -127,8 +127,15 @@ def test_a_benchmark_reproduces_its_table_and_a_killed_one_resumes_to_it(tmp_pat
     assert "| Breaks | 2 (2) |" in md and "ZeroDivisionError" in md
     assert (tmp_path / "a" / "scores-force.png").is_file()
     # scoring the same rows again writes the same table
-    again = score(suite, ["F3", "LSQ", "Breaks"], suite.select(ONLY.split(",")), tmp_path / "a")
+    again = score(suite, ["F3", "LSQ", "Breaks"], tmp_path / "a")
     assert again == a
+    # another estimator set in the same folder: a campaign of its own runs, whose rows do
+    # not mix into the first set's scores (nor theirs into its)
+    _, other = run_benchmark(suite, ["python:user_breaks:Breaks"], tmp_path / "a",
+                             only=["undamaged@light"], workers=1, search=user)  # fmt: skip
+    assert list(other["estimators"]) == ["Breaks"]
+    assert other["suite"]["runs"] == ["undamaged@light"]
+    assert other["estimators"]["Breaks"]["overall"]["runs"] == 1
     # the same benchmark killed (SIGKILL, workers and all) after its first run, then resumed
     out = tmp_path / "b"
     cmd = [sys.executable, "-m", "testbed.cli", "benchmark", "--estimator", *names, "--only",

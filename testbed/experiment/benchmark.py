@@ -222,7 +222,7 @@ def run_benchmark(suite: Suite, estimators: list[str], out: Path, *, only: list[
     out.mkdir(parents=True, exist_ok=True)
     campaign = load_campaign(write_campaign(suite, tables, pairs, out))
     outcome = run_campaign(campaign, out / "campaign", workers=workers, progress=progress)
-    scores = score(suite, [t["label"] for t in tables], pairs, out)
+    scores = score(suite, [t["label"] for t in tables], out)
     return outcome, scores
 
 
@@ -316,26 +316,31 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def score(suite: Suite, labels: list[str], pairs: list[tuple[Case, str]], out: Path) -> dict:
-    """Score the benchmark in ``out`` (its campaign's rows) and write ``scores.json``,
-    ``scores.md`` and ``scores-*.png`` there; returns the scores. The figures that measure
-    time (µs per sample) are kept apart (``timing``): they vary by machine and load, the
-    rest reproduce number for number."""
+def score(suite: Suite, labels: list[str], out: Path) -> dict:
+    """Score the benchmark in ``out`` (the runs of its campaign file, by run id: rows of
+    other estimator sets in the same folder are not mixed in) and write ``scores.json``,
+    ``scores.md`` and ``scores-*.png`` there; returns the scores. A run is named
+    ``CASE@LEVEL`` (``#SEED`` appended when the suite has several seeds). The figures that
+    measure time (µs per sample) are kept apart (``timing``): they vary by machine and load,
+    the rest reproduce number for number."""
     import pandas as pd  # noqa: PLC0415
 
+    from testbed.experiment.campaign import load_campaign  # noqa: PLC0415
+
+    tasks = load_campaign(out / "campaign.toml").tasks
     results = out / "campaign" / "results.parquet"
     rows = pd.read_parquet(results).to_dict("records") if results.is_file() else []
-    by_name = {str(r["scenario"]): r for r in rows}
+    by_id = {str(r["run_id"]): r for r in rows}
+    several = len(suite.seeds) > 1
+    names = [t.scenario + (f"#{t.seed}" if several else "") for t in tasks]
     estimators: dict[str, Any] = {}
     timing: dict[str, Any] = {}
-    missing = []
+    missing = [n for n, t in zip(names, tasks, strict=True) if t.run_id not in by_id]
     for label in labels:
         per_case, runs, us = {}, [], []
-        for case, level in pairs:
-            name = f"{case.name}@{level}"
-            row = by_name.get(name)
+        for name, task in zip(names, tasks, strict=True):
+            row = by_id.get(task.run_id)
             if row is None:
-                missing.append(name)
                 continue
             if row.get("status") != "completed":
                 r = {"status": "failed", "error": row.get("error"), "detects": False,
@@ -349,9 +354,8 @@ def score(suite: Suite, labels: list[str], pairs: list[tuple[Case, str]], out: P
         estimators[label] = {"overall": summarise(runs), "cases": per_case}
         timing[label] = {"us_per_sample_median": _median(us)}
     scores = {
-        "suite": {"version": suite.version, "hash": suite.hash,
-                  "runs": [f"{c.name}@{t}" for c, t in pairs],
-                  "complete": not missing, "missing": sorted(set(missing))},
+        "suite": {"version": suite.version, "hash": suite.hash, "runs": names,
+                  "complete": not missing, "missing": missing},
         "estimators": estimators,
         "timing": timing,
     }  # fmt: skip
@@ -437,13 +441,16 @@ def _plots(scores: dict, out: Path) -> None:
 
     runs = scores["suite"]["runs"]
     fig, ax = plt.subplots(figsize=(max(6.0, 0.3 * len(runs)), 4.0))
+    positive = False
     for label, e in scores["estimators"].items():
         ys = [e["cases"].get(n, {}).get("force_rms_N") for n in runs]
-        ax.plot(range(len(runs)), [math.nan if y is None else y / 1e3 for y in ys], "o-",
-                label=label, ms=3)  # fmt: skip
+        ys = [math.nan if y is None else y / 1e3 for y in ys]
+        positive |= any(y > 0 for y in ys)
+        ax.plot(range(len(runs)), ys, "o-", label=label, ms=3)
     ax.set_xticks(range(len(runs)), runs, rotation=90, fontsize=6)
     ax.set_ylabel("force RMS error (kN)")
-    ax.set_yscale("log")
+    if positive:  # (none: every estimator failed or estimates no loads)
+        ax.set_yscale("log")
     ax.set_title(f"suite {scores['suite']['version']} ({scores['suite']['hash']})")
     ax.legend(fontsize=7)
     fig.tight_layout()
