@@ -61,7 +61,8 @@ def test_read_model_refuses_what_is_not_a_model(tmp_path):
 
 def test_callback_variant_replaces_the_aerodynamics_only(tmp_path):
     """The 737's variant: no <input>/<output>, six body-axis loads read from ext/aero/*, the
-    mass balance, propulsion, flight controls and ground reactions as the source's; the
+    mass balance (with a zero-weight point mass 0 at the CG added, the lost part's
+    placeholder), propulsion, flight controls and ground reactions as the source's; the
     source folder untouched; a second call reuses the cached variant."""
     src = find_model("737")
     before = sorted(p.name for p in src.xml.parent.iterdir())
@@ -73,6 +74,12 @@ def test_callback_variant_replaces_the_aerodynamics_only(tmp_path):
     assert [(a.get("name"), a.findtext("function/property").strip()) for a in axes] == list(
         LOAD_AXES
     )
+    placeholder = new.find("mass_balance/pointmass")
+    assert placeholder.get("name") == "testbed lost part"
+    assert float(placeholder.findtext("weight")) == 0.0
+    cg = old.find("mass_balance/location[@name='CG']")
+    assert [placeholder.findtext(f"location/{k}") for k in "xyz"] == [cg.findtext(k) for k in "xyz"]
+    new.find("mass_balance").remove(placeholder)
     for tag in ("mass_balance", "propulsion", "flight_control", "ground_reactions", "metrics"):
         assert ET.tostring(new.find(tag)) == ET.tostring(old.find(tag)), tag
     assert (root / "engine").resolve() == (jsbsim_package_root() / "engine").resolve()
@@ -216,9 +223,10 @@ def test_scenario_places_the_deck(tmp_path):
         read_scenario(placed)
 
 
-def test_scenario_names_the_model_it_cannot_fly(tmp_path):
-    """[sixdof] aircraft = "737" (JSBSim's own model, found) is refused saying so and
-    pointing at the guide; a name found nowhere lists where it was looked for."""
+def test_scenario_needs_the_controls_of_a_jsbsim_model(tmp_path):
+    """[sixdof] aircraft = "737" (JSBSim's own model, found) without [sixdof.controls] is
+    refused saying what is missing and pointing at the guide; a name found nowhere lists
+    where it was looked for."""
     from testbed.common.resources import scenario_dir
     from testbed.experiment.scenario import read_scenario
 
@@ -228,7 +236,8 @@ def test_scenario_names_the_model_it_cannot_fly(tmp_path):
     path.write_text(six.replace('aircraft = "transport"', 'aircraft = "737"'))
     with pytest.raises(InputError) as e:
         read_scenario(path)
-    assert "737.xml is found" in str(e.value) and "docs/aircraft.md" in str(e.value)
+    assert "[sixdof.controls]" in str(e.value) and "docs/aircraft.md" in str(e.value)
+    assert "737.xml" in str(e.value)
     assert e.value.line == six.splitlines().index('aircraft = "transport"') + 1
     path.write_text(six.replace('aircraft = "transport"', 'aircraft = "no-such-jet"'))
     with pytest.raises(InputError, match="no JSBSim model found .*jsbsim"):

@@ -14,7 +14,7 @@ beside them as the model's own error).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -24,7 +24,7 @@ import pandas as pd
 from testbed.common.errors import InputError
 from testbed.damage.descriptions import Damage, DamageError, ResolvedDamage
 from testbed.experiment.scenario import EnvelopeSpec, Scenario
-from testbed.flight.airframe import AirframeAero, DamageSizeAirframe
+from testbed.flight.airframe import AirframeAero, DamageSizeAirframe, ProfileModel
 from testbed.flight.envelope import (
     Envelope,
     EnvelopeConfig,
@@ -32,7 +32,7 @@ from testbed.flight.envelope import (
     envelope,
     envelope_points,
 )
-from testbed.flight.jsbsim_host import JSBSimHost
+from testbed.flight.jsbsim_host import ModelRef
 from testbed.flight.trim_model import (
     FlightEnvironment,
     StallModel,
@@ -50,15 +50,18 @@ POINT_KEYS = ("v_min_mps", "v_min_aero_mps", "v_min_control_mps", "bank_max_left
 
 
 @lru_cache(maxsize=16)
-def flight_environment(aircraft: str, altitude: float, ref_point: tuple[float, float, float]
-                       ) -> FlightEnvironment:  # fmt: skip
-    """The trim's environment of JSBSim model ``aircraft`` at ``altitude`` (m), measured
-    once per process (:func:`~testbed.flight.trim_model.environment_from_host`; a fresh
-    JSBSim instance, so a flying one is not disturbed)."""
-    return environment_from_host(JSBSimHost(aircraft), np.array(ref_point), altitude)
+def flight_environment(aircraft: str | ModelRef, altitude: float,
+                       ref_point: tuple[float, float, float]) -> FlightEnvironment:  # fmt: skip
+    """The trim's environment of JSBSim model ``aircraft`` (a built-in's name, or a model
+    and its control bindings) at ``altitude`` (m), measured once per process
+    (:func:`~testbed.flight.trim_model.environment_from_host`; a fresh JSBSim instance, so
+    a flying one is not disturbed)."""
+    ref = aircraft if isinstance(aircraft, ModelRef) else ModelRef(aircraft)
+    return environment_from_host(ref.open(), np.array(ref_point), altitude)
 
 
-def _environment(aircraft: str, altitude: float, aero: AirframeAero) -> FlightEnvironment:
+def _environment(aircraft: str | ModelRef, altitude: float, aero: AirframeAero
+                 ) -> FlightEnvironment:  # fmt: skip
     return flight_environment(aircraft, float(altitude), tuple(aero.system.ref_point.tolist()))
 
 
@@ -192,10 +195,14 @@ def scenario_envelope(
         raise InputError(f"lattice {lattice!r}: expected 'filters' or 'truth'")
     dmg = scenario_damage(scn, damage)
     system, removed = scenario_configuration(scn, dmg, lattice)
+    config = config or EnvelopeConfig(reference_speed=scn.speed)
+    if config.speeds == EnvelopeConfig().speeds:  # the default grid: the scenario's range
+        config = replace(config, speeds=tuple(np.linspace(*scn.envelope.speeds, 24).tolist()))
     study = aircraft_envelope(
-        system, scn.sixdof.aircraft, scn.altitude if altitude is None else float(altitude),
-        removed=removed, config=config or EnvelopeConfig(reference_speed=scn.speed),
+        system, scn.sixdof.model, scn.altitude if altitude is None else float(altitude),
+        removed=removed, config=config,
         stall=stall or _stall(scn.envelope), areal_mass=scn.sixdof.areal_mass, name=scn.name,
+        profile=scn.profile,
     )  # fmt: skip
     if dmg is not None:
         study.damage_label = _damage_label(dmg, int(removed.size))
@@ -204,7 +211,7 @@ def scenario_envelope(
 
 def aircraft_envelope(
     system: VLMSystem,
-    aircraft: str,
+    aircraft: str | ModelRef,
     altitude: float,
     *,
     damage: Damage | None = None,
@@ -213,12 +220,14 @@ def aircraft_envelope(
     stall: StallModel | None = None,
     areal_mass: float = 0.0,
     name: str = "",
+    profile: ProfileModel | None = None,
 ) -> EnvelopeStudy:
     """The envelope of the airframe ``system`` flown with the thrust and mass of JSBSim
     model ``aircraft`` at ``altitude`` (m), undamaged and with ``damage`` (resolved on
     ``system``'s lattice) or the 0-based panels ``removed``; ``areal_mass`` (kg/m²): the
-    removed planform's mass leaves with it (0: none). The lattice must be the whole
-    aircraft: an image plane (AVL's iYsym, iZsym) is refused."""
+    removed planform's mass leaves with it (0: none); ``profile``: the airframe's
+    non-lattice terms (default :class:`~testbed.flight.airframe.ProfileModel`'s). The
+    lattice must be the whole aircraft: an image plane (AVL's iYsym, iZsym) is refused."""
     geom = system.lattice.geometry
     if geom.symmetry.any:
         raise InputError("the envelope needs the whole aircraft in free air: the geometry "
@@ -227,8 +236,10 @@ def aircraft_envelope(
                          "(testbed.vlm.geometry.mirror_y_symmetry)", geom.source)  # fmt: skip
     if damage is not None and removed is not None:
         raise InputError("give damage or removed, not both")
-    aero = AirframeAero(system)
-    env = _environment(aircraft, altitude, aero)
+    ref = aircraft if isinstance(aircraft, ModelRef) else ModelRef(aircraft)
+    held = {c.control: c.held for c in ref.controls or () if c.held is not None}
+    aero = AirframeAero(system, profile, held=held)
+    env = _environment(ref, altitude, aero)
     cfg = config or EnvelopeConfig()
     stall = stall or StallModel()
     clean = envelope(TrimModel(aero, np.ones(system.n, dtype=bool), env, stall), cfg)
@@ -282,9 +293,11 @@ class LiveEnvelope:
     def __init__(self, scn: Scenario, aero: AirframeAero, damage: ResolvedDamage,
                  truth_aero: AirframeAero, truth_keep: np.ndarray, speed: float):  # fmt: skip
         self.spec = scn.envelope
+        self.config = replace(LIVE_CONFIG, speeds=tuple(np.linspace(*self.spec.speeds,
+                                                                    13).tolist()))  # fmt: skip
         self.aero, self.damage, self.speed = aero, damage, float(speed)
         self.stall = _stall(self.spec)
-        self.env = _environment(scn.sixdof.aircraft, scn.altitude, aero)
+        self.env = _environment(scn.sixdof.model, scn.altitude, aero)
         self.areal = scn.sixdof.areal_mass
         self.tracks: dict[str, _FilterTrack] = {}
         self.next_t = 0.0
@@ -297,7 +310,7 @@ class LiveEnvelope:
             "damaged": self._points(self._model(keep, None)),
         }
         # the same configuration on the truth's lattice: the model's own error
-        env_t = _environment(scn.sixdof.aircraft, scn.altitude, truth_aero)
+        env_t = _environment(scn.sixdof.model, scn.altitude, truth_aero)
         env_t = _with_lost_mass(env_t, truth_aero, truth_keep, self.areal)
         self.truth_lattice = self._points(TrimModel(truth_aero, truth_keep, env_t, self.stall))
 
@@ -309,7 +322,7 @@ class LiveEnvelope:
         return TrimModel(self.aero, keep, env, self.stall, blend=blend)
 
     def _points(self, model: TrimModel) -> EnvelopePoints:
-        return envelope_points(model, self.speed, config=LIVE_CONFIG)
+        return envelope_points(model, self.speed, config=self.config)
 
     def add_filter(self, label: str, grouped: bool) -> None:
         """Track a damage-size filter whose θ follows the damage's ordering with the

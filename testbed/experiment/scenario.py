@@ -29,7 +29,7 @@ from typing import Any
 
 from testbed.common.errors import InputError
 from testbed.common.limits import ENV, MAX_SEED, Limits
-from testbed.common.resources import aircraft_dir, geometry_path, scenario_dir
+from testbed.common.resources import geometry_path, scenario_dir
 from testbed.common.tomlsource import TomlSource, set_dotted
 from testbed.common.units import FT, IN, KNOT
 from testbed.damage.descriptions import Clusters, Damage, damage_from_table
@@ -46,10 +46,13 @@ from testbed.estimation.sixdof_sensors import (
     SixDofSensorConfig,
 )
 from testbed.experiment.names import safe_label
-from testbed.flight.airframe import WING_AREAL_MASS
+from testbed.flight.airframe import WING_AREAL_MASS, ProfileModel
 from testbed.flight.atmosphere import H_MAX, H_MIN
+from testbed.flight.envelope import SPEED_RANGE as ENVELOPE_SPEEDS
+from testbed.flight.fcs import ControlBinding, bind_controls
 from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
-from testbed.flight.jsbsim_model import check_metrics, find_model, read_model
+from testbed.flight.jsbsim_host import ModelRef
+from testbed.flight.jsbsim_model import ModelSource, check_metrics, find_model, read_model
 from testbed.flight.pointmass import phugoid_period
 from testbed.flight.turbulence import TURBULENCE_LEVELS
 from testbed.vlm.geometry import place_geometry, refine_geometry
@@ -81,6 +84,8 @@ class SixDofSpec:
     (docs/jsbsim.md, "Validity")."""
 
     aircraft: str = "transport"
+    jsbsim_root: Path | None = None  # a user's JSBSim root, searched first (find_model)
+    controls: tuple[ControlBinding, ...] | None = None  # None: the built-in aircraft's FCS
     dt: float = 1.0 / 120.0
     lag_fix: bool = True
     ramp: float = 0.0
@@ -104,6 +109,16 @@ class SixDofSpec:
             raise InputError(f"[sixdof] truth_refine {self.truth_refine}: expected two whole "
                              f"numbers 1..{MAX_REFINE}")  # fmt: skip
 
+    @property
+    def held(self) -> dict[str, float]:
+        """The deck controls held at a fixed deflection (rad), by name."""
+        return {c.control: c.held for c in self.controls or () if c.held is not None}
+
+    @property
+    def model(self) -> ModelRef:
+        """The JSBSim model and its control bindings (what a host is opened with)."""
+        return ModelRef(self.aircraft, self.jsbsim_root, self.controls)
+
 
 @dataclass(frozen=True)
 class EnvelopeSpec:
@@ -115,6 +130,7 @@ class EnvelopeSpec:
     every: float = 2.0
     cl_max: dict[str, float] | None = None
     stall_chord: str = "full"  # the strip c_l on the whole ("full") or the kept chord
+    speeds: tuple[float, float] = (50.0, 235.0)  # m/s TAS: the trim maps' and live range
 
 
 @dataclass(frozen=True)
@@ -150,6 +166,7 @@ class Scenario:
     prior: PriorSpec = field(default_factory=PriorSpec)  # what the estimators are told
     # the deck placed (docs/aircraft.md): (scale to metres, origin in the model's frame, m)
     placement: tuple[float, tuple[float, float, float]] = IDENTITY_PLACEMENT
+    profile: ProfileModel = field(default_factory=ProfileModel)  # [aircraft.profile]
 
     def with_seed(self, seed: int) -> Scenario:
         return replace(self, seed=seed)
@@ -187,10 +204,11 @@ _TOP = {"name", "description", "seed", "aircraft", "initial", "damage", "inputs"
         "simulation", "sensors", "filter", "sixdof", "sixdof_sensors", "envelope",
         "prior"}  # fmt: skip
 _PRIOR = {"mode", "station_sigma_m", "chord_sigma_xc", "kind_error", "damage"}
-_ENVELOPE = {"live", "every_s", "cl_max", "stall_chord"}
-_SIXDOF = {"aircraft", "dt_s", "lag_fix", "ramp_s", "filter_inputs", "filter_controls",
-           "mass_loss", "wing_areal_mass_kgpm2", "bank_limit_deg", "alpha_limits_deg",
-           "beta_limit_deg", "rate_limit_dps", "turbulence", "truth_refine"}  # fmt: skip
+_ENVELOPE = {"live", "every_s", "cl_max", "stall_chord", "speeds_mps"}
+_SIXDOF = {"aircraft", "jsbsim_root", "controls", "dt_s", "lag_fix", "ramp_s",
+           "filter_inputs", "filter_controls", "mass_loss", "wing_areal_mass_kgpm2",
+           "bank_limit_deg", "alpha_limits_deg", "beta_limit_deg", "rate_limit_dps",
+           "turbulence", "truth_refine"}  # fmt: skip
 MAX_REFINE = 8
 # a six-DOF sensor channel's error model, in the file's units (ChannelErrors.check)
 _CHANNEL_RANGES = {"scale": (-MAX_SCALE, MAX_SCALE), "lag_s": (0.0, MAX_LAG_S)}
@@ -199,7 +217,11 @@ _CHANNEL_RANGES = {"scale": (-MAX_SCALE, MAX_SCALE), "lag_s": (0.0, MAX_LAG_S)}
 _CHANNEL_LIMITS = {"rad": math.radians(10.0), "radps": math.radians(30.0), "mps2": 10.0,
                    "mps": 20.0, "m": 1000.0, "N": 1e5}  # fmt: skip
 _AIRCRAFT = {"geometry", "mass_kg", "thrust_max_N", "parasite_cd", "metrics_mismatch",
-             "length_unit", "geometry_origin_m"}  # fmt: skip
+             "length_unit", "geometry_origin_m", "profile"}  # fmt: skip
+# [aircraft.profile]: ProfileModel's fields (the six-DOF airframe's non-lattice terms)
+_PROFILE_RANGES = {"fuselage_cd": (0.0, 1.0), "fuselage_cm0": (-1.0, 1.0),
+                   "fuselage_cm_alpha": (-10.0, 10.0), "fuselage_cy_beta": (-10.0, 10.0),
+                   "fuselage_cn_beta": (-10.0, 10.0)}  # fmt: skip
 _INITIAL = {"altitude_m", "speed_mps", "speed_kt", "trim_speed", "gamma_deg", "heading_deg",
             "throttle"}  # fmt: skip
 _INPUTS = {"design", "alpha", "beta", "phi", "eta"}
@@ -298,7 +320,28 @@ def _aircraft(src: TomlSource, d: dict) -> dict[str, Any]:
         "mass": _ranged(src, ac, "mass_kg", 1.0, 1e7, "aircraft"),
         "thrust_max": _ranged(src, ac, "thrust_max_N", 0.0, 1e8, "aircraft"),
         "parasite_cd": _ranged(src, ac, "parasite_cd", 0.0, 1.0, "aircraft", default=0.0),
+        "profile": _profile(src, ac),
     }
+
+
+def _profile(src: TomlSource, ac: dict) -> ProfileModel:
+    """[aircraft.profile]: what the six-DOF airframe adds to the lattice
+    (:class:`~testbed.flight.airframe.ProfileModel`, docs/aircraft.md): ``section_cd``
+    (surface name → section profile drag coefficient, replacing the defaults' table) and
+    the fuselage's ``fuselage_cd``, ``fuselage_cm0`` and the per-radian
+    ``fuselage_cm_alpha``, ``fuselage_cy_beta``, ``fuselage_cn_beta`` (on the deck's Sref,
+    Cref, Bref); each key not given keeps the 737-class default."""
+    t = src.get(ac, "profile", dict, "aircraft", default=None)
+    if t is None:
+        return ProfileModel()
+    src.check_keys(t, {"section_cd", *_PROFILE_RANGES}, "aircraft", "profile")
+    kw: dict[str, Any] = {k: _ranged(src, t, k, lo, hi, "aircraft", "profile")
+                          for k, (lo, hi) in _PROFILE_RANGES.items() if k in t}  # fmt: skip
+    if "section_cd" in t:
+        cd = src.get(t, "section_cd", dict, "aircraft", "profile")
+        kw["section_cd"] = {str(k): _ranged(src, cd, k, 0.0, 0.2, "aircraft", "profile",
+                                            "section_cd") for k in cd}  # fmt: skip
+    return ProfileModel(**kw)
 
 
 def _placement(src: TomlSource, ac: dict, geom: Path) -> tuple[float, tuple[float, ...]]:
@@ -604,8 +647,18 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
                        f"{MIN_SIXDOF_ALTITUDE:g} m up (lower, its gear is on the ground, at "
                        "0 m)", "initial", "altitude_m")  # fmt: skip
     model = src.get(sx, "aircraft", str, "sixdof", default="transport")
-    if not _NAME.fullmatch(model) or not (aircraft_dir() / model / f"{model}.xml").is_file():
-        raise src.fail(_unflyable_model(model), "sixdof", "aircraft")
+    root = src.get(sx, "jsbsim_root", str, "sixdof", default=None)
+    if root is not None:
+        root = src.path.parent / root
+        if not (root / "aircraft").is_dir():
+            raise src.fail(f"jsbsim_root = {str(root)!r}: no aircraft/ folder there (a JSBSim "
+                           "root; paths are relative to the scenario file)", "sixdof",
+                           "jsbsim_root")  # fmt: skip
+    try:
+        found = find_model(model, root)
+    except InputError as exc:
+        raise src.fail(exc.reason, "sixdof", "aircraft") from None
+    controls = _controls(src, sx, fields["geometry"], found)
     turb = src.get(sx, "turbulence", str, "sixdof", default="none")
     if turb not in TURBULENCE_LEVELS:
         raise src.fail(f"turbulence = {turb!r}: expected one of "
@@ -620,11 +673,13 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
         raise src.fail("truth_rate_hz sets the point-mass truth's step; the six-DOF truth "
                        "steps at [sixdof] dt_s", "simulation", "truth_rate_hz")  # fmt: skip
     _check_truth_size(src, fields["geometry"], refine)
-    _check_model_metrics(src, d, fields["geometry"], model, fields["placement"])
+    _check_model_metrics(src, d, fields["geometry"], found, fields["placement"])
     sixdof = SixDofSpec(
         turbulence=turb,
         truth_refine=(refine[0], refine[1]),
         aircraft=model,
+        jsbsim_root=root,
+        controls=controls,
         dt=dt6,
         lag_fix=src.get(sx, "lag_fix", bool, "sixdof", default=True),
         ramp=_ranged(src, sx, "ramp_s", 0.0, 1e4, "sixdof", default=0.0),
@@ -641,7 +696,9 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpe
     damage-size filter), ``every_s`` (default 2, 0.1..1e4 s) and ``cl_max`` (surface name
     → section c_l,max, 0.1..5, added to the defaults; the names checked against the
     geometry's surfaces) and
-    ``stall_chord`` ("full", default, or "kept": the chord a damaged strip's c_l is on)."""
+    ``stall_chord`` ("full", default, or "kept": the chord a damaged strip's c_l is on) and
+    ``speeds_mps`` ([slowest, fastest] of the trim maps and the live envelope, default
+    [50, 235]: a transport's)."""
     t = src.get(d, "envelope", dict, default={})
     src.check_keys(t, _ENVELOPE, "envelope")
     if t and not sixdof:
@@ -662,7 +719,15 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpe
     if chord not in ("full", "kept"):
         raise src.fail(f"stall_chord = {chord!r}: expected 'full' or 'kept'", "envelope",
                        "stall_chord")  # fmt: skip
+    speeds = src.get(t, "speeds_mps", list, "envelope", default=[50.0, 235.0])
+    lo, hi = ENVELOPE_SPEEDS
+    if len(speeds) != 2 or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in speeds
+    ) or not lo <= speeds[0] < speeds[1] <= hi:  # fmt: skip
+        raise src.fail(f"speeds_mps = {speeds!r}: expected [slowest, fastest], true airspeeds "
+                       f"{lo:g}..{hi:g} m/s", "envelope", "speeds_mps")  # fmt: skip
     return EnvelopeSpec(
+        speeds=(float(speeds[0]), float(speeds[1])),
         stall_chord=chord,
         live=src.get(t, "live", bool, "envelope", default=sixdof),
         every=_ranged(src, t, "every_s", 0.1, 1e4, "envelope", default=2.0),
@@ -670,22 +735,42 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpe
     )
 
 
-def _unflyable_model(model: str) -> str:
-    """Why ``[sixdof] aircraft = model`` cannot fly: no such model, or one the six-DOF truth
-    cannot command yet (JSBSim's own models: docs/aircraft.md, "JSBSim's own models")."""
+def _controls(src: TomlSource, sx: dict, geom: Path, found: ModelSource
+              ) -> tuple[ControlBinding, ...] | None:  # fmt: skip
+    """[sixdof.controls] (docs/aircraft.md, "Controls"): the deck's controls bound to the
+    model's flight controls (:func:`~testbed.flight.fcs.bind_controls`), checked against
+    the model itself — a property it lacks, a command that does not move its surface, a
+    model without engines — so that an error names the key. None (the built-in
+    aircraft's FCS) for a built-in model without the table; any other model needs it."""
+    table = src.get(sx, "controls", dict, "sixdof", default=None)
+    if table is None:
+        if found.origin == "built-in":
+            return None
+        raise src.fail(f"aircraft = {found.name!r} ({found.xml}): a JSBSim model's flight "
+                       "controls need [sixdof.controls], each deck control mapped to the "
+                       "model's surface-position property (docs/aircraft.md)", "sixdof",
+                       "aircraft")  # fmt: skip
     try:
-        found = find_model(model) if _NAME.fullmatch(model) else None
+        names = load_geometry(geom).control_names
+    except InputError:
+        return None  # the geometry's own error comes when the truth is built
+    try:
+        controls = bind_controls(table, names, geom.name)
     except InputError as exc:
-        return f"{exc} (the six-DOF truth flies the built-in aircraft)"
-    if found is None:
-        return f"aircraft = {model!r}: no JSBSim model aircraft/{model}/{model}.xml"
-    return (f"aircraft = {model!r}: JSBSim's model {found.xml} is found, but the six-DOF "
-            "truth flies only the built-in aircraft so far (a model's own flight controls, "
-            "[sixdof.controls], are not commanded yet: docs/aircraft.md)")  # fmt: skip
+        key = next((k for k in table if f"control {k!r}" in exc.reason), None)
+        raise src.fail(exc.reason, "sixdof", "controls", *([key] if key else [])) from None
+    try:
+        ModelRef(found.name, found.root if found.origin == "jsbsim_root" else None,
+                 controls).open()  # fmt: skip
+    except InputError as exc:
+        key = next((k for k in table if f"control {k!r}" in exc.reason), None)
+        where = ("sixdof", "controls", key) if key else ("sixdof", "aircraft")
+        raise src.fail(exc.reason, *where) from None
+    return controls
 
 
 def _check_model_metrics(
-    src: TomlSource, d: dict, geom: Path, model: str, placement: tuple
+    src: TomlSource, d: dict, geom: Path, found: ModelSource, placement: tuple
 ) -> None:
     """The deck's reference span and area against the JSBSim model's ``<metrics>``
     (docs/aircraft.md): more than 10 % apart is an error naming both, unless ``[aircraft]
@@ -698,9 +783,9 @@ def _check_model_metrics(
         ref = place_geometry(load_geometry(geom), *placement).reference
     except InputError:
         return  # the geometry's own error comes when the truth is built
-    info = read_model(aircraft_dir() / model / f"{model}.xml")
+    info = read_model(found.xml)
     try:
-        check_metrics(ref.span, ref.area, info, model, confirmed=mode == "accept")
+        check_metrics(ref.span, ref.area, info, found.name, confirmed=mode == "accept")
     except InputError as exc:
         raise src.fail(str(exc), "aircraft", "geometry") from None
 

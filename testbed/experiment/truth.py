@@ -330,8 +330,8 @@ class SixDofTruth(Truth):
         # the truth flies two configurations: the damaged one by the low-rank update of the
         # undamaged LU factors ("update", docs/damage.md), which costs a fraction of a fresh
         # factorisation of the fine lattice and none of the exact method's inverse
-        aero = AirframeAero(truth_system, method="update")
-        host = JSBSimHost(spec.aircraft, dt=spec.dt, lag_fix=spec.lag_fix)
+        aero = AirframeAero(truth_system, scn.profile, method="update", held=spec.held)
+        host = spec.model.open(dt=spec.dt, lag_fix=spec.lag_fix)
         ac = SixDofAircraft(host, aero)
         trim = ac.trim(scn.speed, scn.altitude, scn.gamma, scn.heading)
         self.mass_before = ac.host.mass_properties()  # valid once JSBSim ran its IC
@@ -349,7 +349,8 @@ class SixDofTruth(Truth):
                         "removed": 0 if damage is None else int(damage.size)},
             "geometry": str(scn.geometry),
         }  # fmt: skip
-        self.loop = InnerLoop(ac.effectiveness(trim), trim.deflections)
+        self.gains = ac.loop_gains(trim)  # (moves the host: before the start below)
+        self.loop = InnerLoop(ac.effectiveness(trim), trim.deflections, self.gains)
         # the probing inputs are commands around the six-DOF trim (its α, not the scenario's
         # base α); explicit inputs are used as written
         if scn.inputs is None:
@@ -360,7 +361,7 @@ class SixDofTruth(Truth):
         # the filters' point-mass model: the airframe lattice with the trim deflections held
         # and the undamaged profile + fuselage drag as its CD0
         # (on the filters' lattice: the same airframe model as F3's, its own cache)
-        filter_aero = self.filter_aero = AirframeAero(system)
+        filter_aero = self.filter_aero = AirframeAero(system, scn.profile, held=spec.held)
         _, cd_area, _ = filter_aero.configuration(np.ones(system.n, dtype=bool))
         cd0 = cd_area / system.sref + filter_aero.profile.fuselage_cd
         controls = {k: math.degrees(v) for k, v in trim.deflections.items()}

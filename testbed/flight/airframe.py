@@ -83,7 +83,11 @@ def wind_components(
 class AirframeAero:
     """Loads of the airframe lattice for a keep-mask (damage), cached per configuration."""
 
-    def __init__(self, system: VLMSystem, profile: ProfileModel | None = None, method="exact"):
+    def __init__(self, system: VLMSystem, profile: ProfileModel | None = None, method="exact",
+                 held: dict[str, float] | None = None):  # fmt: skip
+        """``held``: controls of the lattice held at a fixed deflection (rad, by name; a
+        deck control the JSBSim model has no surface for, docs/aircraft.md), filled in
+        where the deflections given to :meth:`loads` do not name them."""
         self.system = system
         self.profile = profile or ProfileModel()
         self.method = method
@@ -95,6 +99,11 @@ class AirframeAero:
         self._cd_area = cd * la.area  # m², per panel
         self._arm = la.centroid - system.ref_point
         self._control_names = [c.name for c in la.controls]
+        self.held = dict(held or {})
+        unknown = [k for k in self.held if k not in self._control_names]
+        if unknown:
+            raise InputError(f"held controls {unknown}: not controls of the lattice "
+                             f"{self._control_names}")  # fmt: skip
         self._configs: dict[bytes, tuple[CirculationBasis, float, np.ndarray]] = {}
 
     @property
@@ -152,14 +161,15 @@ class AirframeAero:
         return Loads(out[0:3], out[3:6], lift, drag, side), (jac if jacobian else None)
 
     def control_vector(self, deflections: dict[str, float]) -> np.ndarray:
-        """e = [1, δ_1, …, δ_K] (rad, lattice order) from deflections by name; InputError
-        unless they name exactly the lattice's controls."""
-        names = self._control_names
+        """e = [1, δ_1, …, δ_K] (rad, lattice order) from deflections by name and the held
+        controls; InputError unless together they name exactly the lattice's controls."""
+        names, held = self._control_names, self.held
         try:
-            e = np.array([1.0] + [deflections[n] for n in names])
+            e = np.array([1.0] + [deflections[n] if n in deflections else held[n]
+                                  for n in names])  # fmt: skip
         except KeyError:
             e = None
-        if e is None or len(deflections) != len(names):
+        if e is None or len(deflections.keys() | held.keys()) != len(names):
             raise InputError(f"surface deflections {sorted(deflections)} do not match the "
                              f"lattice's controls {names}")  # fmt: skip
         return e

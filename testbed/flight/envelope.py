@@ -31,8 +31,8 @@ from testbed.common.errors import InputError
 from testbed.flight.trim_model import CLIMB, LEVEL, SURFACES, TURN, TrimModel, TrimPoint
 
 # the speeds an envelope may be asked about (m/s TAS): the thrust table's range
-# (environment_from_host: 30..300 m/s)
-SPEED_RANGE = (30.0, 300.0)
+# (environment_from_host: 15..300 m/s)
+SPEED_RANGE = (15.0, 300.0)
 # the map's speed nearest this (m/s) starts the level-trim continuation and is the default
 # speed of the headline figures
 MIDDLE_SPEED = 130.0
@@ -251,11 +251,12 @@ class EnvelopeSolver:
 
     # -- the whole envelope ----------------------------------------------------------------
     def level_map(self, speeds: np.ndarray) -> list[TrimPoint]:
-        """Straight level trims over ``speeds``, continued from the reference-like middle
-        outwards (a trim at the grid's slow end may not exist; its neighbours' guesses keep
-        the others on their branch)."""
+        """Straight level trims over ``speeds``, continued outwards from the map's speed
+        nearest the reference speed (default 130 m/s; a trim at the grid's slow end may not
+        exist; its neighbours' guesses keep the others on their branch)."""
         out: list[TrimPoint | None] = [None] * len(speeds)
-        mid = int(np.argmin(np.abs(speeds - MIDDLE_SPEED)))
+        start = self.config.reference_speed
+        mid = int(np.argmin(np.abs(speeds - (MIDDLE_SPEED if start is None else start))))
         out[mid] = self._level(float(speeds[mid]), None)
         for rng in (range(mid + 1, len(speeds)), range(mid - 1, -1, -1)):
             prev = out[mid]

@@ -42,6 +42,53 @@ class LoopGains:
     )
 
 
+@dataclass(frozen=True)
+class Modes:
+    """The rigid aircraft's short-period, roll and Dutch-roll modes at a trim (the trim
+    model's linearisation, :meth:`~testbed.flight.trim_model.TrimModel.modes`): natural
+    frequencies (rad/s), damping ratios, the roll mode's |λ| (1/s, one over its time
+    constant) and all eight eigenvalues (1/s)."""
+
+    short_period: float
+    short_period_damping: float
+    roll: float
+    dutch_roll: float
+    dutch_roll_damping: float
+    eigenvalues: tuple[complex, ...] = ()
+
+
+# the built-in transport's modes at 250 kt (128.6 m/s), 3000 m, level (measured with
+# TrimModel.modes; tests/test_sixdof_trim.py re-measures them): the aircraft its gains
+# (LoopGains' defaults) were tuned on
+REFERENCE_MODES = Modes(short_period=1.7902, short_period_damping=0.4403, roll=1.6204,
+                        dutch_roll=1.4258, dutch_roll_damping=0.1504)  # fmt: skip
+MAX_BANDWIDTH = 12.0  # rad/s: a scaled bandwidth stays below this (docs/aircraft.md)
+
+
+def scaled_gains(modes: Modes, limits: dict[str, float], base: LoopGains | None = None,
+                 reference: Modes = REFERENCE_MODES) -> LoopGains:  # fmt: skip
+    """The inner loop for another aircraft (docs/aircraft.md, "Inner loop"): ``base``'s
+    gains (default the transport's) with each axis's bandwidth scaled by the ratio of the
+    aircraft's mode to the transport's — α by the short period's natural frequency, φ by
+    the roll mode's |λ|, β by the Dutch roll's natural frequency — and its integral gain
+    by the cube of that ratio (the same closed-loop polynomial in scaled time), each
+    bandwidth capped at :data:`MAX_BANDWIDTH`; ``limits`` the aircraft's travel (rad)."""
+    b = base or LoopGains()
+    ratios = []
+    for omega, mode, ref in ((b.omega_alpha, modes.short_period, reference.short_period),
+                             (b.omega_phi, modes.roll, reference.roll),
+                             (b.omega_beta, modes.dutch_roll, reference.dutch_roll)):  # fmt: skip
+        k = mode / ref
+        if not (math.isfinite(k) and k > 0.0):
+            raise ValueError(f"mode {mode!r} against the reference {ref!r}: no scale")
+        ratios.append(min(k, MAX_BANDWIDTH / omega))
+    ka, kp, kb = ratios
+    return LoopGains(omega_alpha=b.omega_alpha * ka, omega_phi=b.omega_phi * kp,
+                     omega_beta=b.omega_beta * kb, zeta=b.zeta, ki_alpha=b.ki_alpha * ka**3,
+                     ki_phi=b.ki_phi * kp**3, ki_beta=b.ki_beta * kb**3,
+                     limits=dict(limits))  # fmt: skip
+
+
 @dataclass
 class Effectiveness:
     """Moment per radian of surface per unit dynamic pressure (N·m/rad/Pa) and the

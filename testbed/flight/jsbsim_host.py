@@ -32,6 +32,15 @@ import numpy as np
 from testbed.common.errors import InputError
 from testbed.common.resources import aircraft_dir
 from testbed.common.units import FT, IN, LB, LBF, SLUG, SLUG_FT2, SLUG_FT3
+from testbed.flight.fcs import (
+    BUILTIN_CONTROLS,
+    CALIBRATION_COMMANDS,
+    ROLES,
+    CommandMap,
+    ControlBinding,
+    check_map,
+    surface_travel,
+)
 from testbed.flight.turbulence import TurbulenceSpec, check_seed, generator_seed
 
 
@@ -79,11 +88,6 @@ _READ = {
     "east": "position/from-start-neu-e-ft",
     "h": "position/h-sl-ft",
     "rho": "atmosphere/rho-slugs_ft3",
-    "elevator": "fcs/elevator-pos-rad",
-    "aileron": "fcs/aileron-pos-rad",
-    "rudder": "fcs/rudder-pos-rad",
-    "thrust0": "propulsion/engine[0]/thrust-lbs",
-    "thrust1": "propulsion/engine[1]/thrust-lbs",
     "mass": "inertia/mass-slugs",
 }
 _WRITE = {
@@ -93,11 +97,6 @@ _WRITE = {
     "l": "ext/aero/l-ftlbs",
     "m": "ext/aero/m-ftlbs",
     "n": "ext/aero/n-ftlbs",
-    "elevator_cmd": "fcs/elevator-cmd-rad",
-    "aileron_cmd": "fcs/aileron-cmd-rad",
-    "rudder_cmd": "fcs/rudder-cmd-rad",
-    "throttle0": "fcs/throttle-cmd-norm[0]",
-    "throttle1": "fcs/throttle-cmd-norm[1]",
     "fcs_enabled": "simulation/models/FGFCS/enabled",
     "winds_enabled": "simulation/models/FGWinds/enabled",
     "turb_type": "atmosphere/turb-type",
@@ -227,6 +226,28 @@ def body_to_ned(phi: float, theta: float, psi: float) -> tuple[Vector3, Vector3,
     )
 
 
+@dataclass(frozen=True)
+class ModelRef:
+    """A six-DOF airframe: the JSBSim model's name (found by
+    :func:`~testbed.flight.jsbsim_model.find_model` — the user's ``jsbsim_root``, the
+    built-in aircraft, the jsbsim package), and the lattice's controls bound to its flight
+    controls (None: the built-in aircraft's). Hashable: a cache key."""
+
+    name: str = "transport"
+    jsbsim_root: Path | None = None
+    controls: tuple[ControlBinding, ...] | None = None
+
+    def open(self, **kwargs) -> JSBSimHost:  # noqa: ANN003 (JSBSimHost's keywords)
+        """A host flying the model: a built-in aircraft as it is, any other model's
+        callback-driven variant (:func:`~testbed.flight.jsbsim_model.callback_variant`,
+        built once in a cache)."""
+        from testbed.flight.jsbsim_model import callback_variant, find_model  # noqa: PLC0415
+
+        src = find_model(self.name, self.jsbsim_root)
+        root = None if src.origin == "built-in" else callback_variant(src)
+        return JSBSimHost(self.name, aircraft_root=root, controls=self.controls, **kwargs)
+
+
 class JSBSimHost:
     """A JSBSim instance flying the repository's aircraft on externally set loads."""
 
@@ -237,26 +258,37 @@ class JSBSimHost:
         dt: float = 1.0 / 120.0,
         lag_fix: bool = True,
         external_loads: bool = True,
+        controls: tuple[ControlBinding, ...] | None = None,
     ):
         """``aircraft_root``: the folder holding ``<aircraft>/<aircraft>.xml`` (default: the
         built-in aircraft), or a JSBSim root holding ``aircraft/<aircraft>/<aircraft>.xml``
-        (an export, docs/jsbsim-export.md). ``external_loads`` False: the aircraft computes
+        (an export, docs/jsbsim-export.md, or a model's callback-driven variant,
+        :func:`open_model`); its ``engine`` and ``systems`` folders are used where it has
+        them, else the jsbsim package's. ``external_loads`` False: the aircraft computes
         its own aerodynamics (no ``ext/aero/*`` properties); :meth:`set_loads` refuses and
-        :meth:`step` takes no loads callback."""
+        :meth:`step` takes no loads callback. ``controls``: the lattice's controls bound to
+        the model's flight controls (:mod:`testbed.flight.fcs`; default the built-in
+        aircraft's ``fcs/NAME-cmd-rad`` → ``fcs/NAME-pos-rad``); a ``-cmd-norm`` command is
+        calibrated here (:func:`~testbed.flight.fcs.check_map`)."""
         os.environ.setdefault("JSBSIM_DEBUG", "0")  # quiet, before the first FGFDMExec
         import jsbsim
 
         root = Path(aircraft_root) if aircraft_root is not None else aircraft_dir()
         path = root / aircraft / f"{aircraft}.xml"
+        jsbsim_root = None
         if not path.is_file() and (root / "aircraft" / aircraft / f"{aircraft}.xml").is_file():
-            root = root / "aircraft"  # a JSBSim root folder
+            jsbsim_root, root = root, root / "aircraft"  # a JSBSim root folder
             path = root / aircraft / f"{aircraft}.xml"
         if not path.is_file():
             raise HostError(f"JSBSim aircraft file not found: {path}")
         self.fdm = jsbsim.FGFDMExec(str(root))
         self.fdm.set_debug_level(0)
         self.fdm.set_aircraft_path(str(root))
-        self.fdm.set_engine_path(os.path.join(jsbsim.get_default_root_dir(), "engine"))
+        package = Path(jsbsim.get_default_root_dir())
+        for sub, setter in (("engine", self.fdm.set_engine_path),
+                            ("systems", self.fdm.set_systems_path)):  # fmt: skip
+            own = jsbsim_root / sub if jsbsim_root is not None else None
+            setter(str(own if own is not None and own.is_dir() else package / sub))
         try:
             ok = self.fdm.load_model(aircraft)
         except Exception as exc:  # JSBSim raises its own types for XML errors
@@ -285,11 +317,109 @@ class JSBSimHost:
                                 "conditions)")  # fmt: skip
             self._ic[k] = node
         self.path = path
+        self._engines(pm)
         self._lost_nodes: list | None = None  # point mass 0, resolved on first use
         # body-axis vector AERORP → the point the given moments are about (None: AERORP)
         self._moment_arm: np.ndarray | None = None
         self.turbulence = TurbulenceSpec()
         self._heading: tuple[float | None, float | None] = (None, None)  # last ψ, χ read
+        self._bind(pm, BUILTIN_CONTROLS if controls is None else tuple(controls))
+
+    def _engines(self, pm) -> None:  # noqa: ANN001 (JSBSim's property manager)
+        """The engines' thrust and throttle nodes (``propulsion/engine[i]``, every engine
+        the model has) and which are pistons (they need magnetos and mixture to run);
+        HostError for a model without engines."""
+        self._thrust, self._throttle, self._pistons = [], [], []
+        while True:
+            i = len(self._thrust)
+            node = pm.get_node(f"propulsion/engine[{i}]/thrust-lbs", False)
+            if node is None:
+                break
+            self._thrust.append(node)
+            self._throttle.append(pm.get_node(f"fcs/throttle-cmd-norm[{i}]", False))
+            if pm.get_node(f"propulsion/engine[{i}]/map-inhg", False) is not None:
+                self._pistons.append(i)
+        if not self._thrust:
+            raise HostError(f"{self.path}: the model has no engines (<propulsion><engine>): "
+                            "the six-DOF truth trims with the throttle")  # fmt: skip
+
+    def _bind(self, pm, controls: tuple[ControlBinding, ...]) -> None:  # noqa: ANN001
+        """Resolve the control bindings' nodes (HostError naming the control and the
+        property the model lacks) and calibrate the ``-cmd-norm`` commands."""
+        self.controls = controls
+        self._surfaces: list[tuple[str, object, float]] = []  # (control, node, scale)
+        self._commands: dict[str, tuple[object, float, CommandMap]] = {}
+        self._held = {c.control: c.held for c in controls if c.held is not None}
+        for c in controls:
+            if c.position is None:
+                continue
+            node = pm.get_node(c.position, False)
+            if node is None:
+                raise HostError(f"control {c.control!r}: the model {self.path.name} has no "
+                                f"property {c.position!r}")  # fmt: skip
+            cmd = pm.get_node(c.command_property, False)
+            if cmd is None:
+                raise HostError(f"control {c.control!r}: the model {self.path.name} has no "
+                                f"FCS input {c.command_property!r} (command)")  # fmt: skip
+            self._surfaces.append((c.control, node, c.scale))
+            self._commands[c.control] = (cmd, c.scale, CommandMap())
+        norm = [c for c in controls if c.position is not None
+                and c.command_property.endswith("-cmd-norm")]  # fmt: skip
+        if norm:
+            self._calibrate(norm)
+
+    def _calibrate(self, bindings: list[ControlBinding]) -> None:
+        """Each ``-cmd-norm`` binding's command → position map (:mod:`testbed.flight.fcs`):
+        the positions at the calibration commands, all commands set together, the FCS
+        stepped 1 s at a still state (integration suspended) to settle actuators."""
+        self.set_initial(60.0, 1000.0)
+        self.run_ic()
+        nodes = {c.control: self._commands[c.control][0] for c in bindings}
+        pos = {name: node for name, node, _ in self._surfaces}
+        measured: dict[str, list[float]] = {c.control: [] for c in bindings}
+        for value in CALIBRATION_COMMANDS:
+            for node in nodes.values():
+                node.set_double_value(value)
+            self._frozen_runs(max(1, int(round(1.0 / self.dt))), fcs=True)
+            for name in nodes:
+                measured[name].append(pos[name].get_double_value())
+        for c in bindings:
+            try:
+                m = check_map(c, measured[c.control])
+            except InputError as exc:
+                raise HostError(f"{self.path.name}: {exc.reason}") from None
+            node, scale, _ = self._commands[c.control]
+            self._commands[c.control] = (node, scale, m)
+            node.set_double_value(0.0)
+
+    def surface_limits(self) -> dict[str, float]:
+        """Travel limit (rad, symmetric) of each of the inner loop's controls (elevator,
+        aileron, rudder): a calibrated command's smaller side
+        (:func:`~testbed.flight.fcs.surface_travel`), a direct one's actuator ``<clipto>``
+        in the aircraft file (:func:`actuator_travel`, which must be symmetric);
+        HostError for a role no binding drives."""
+        calibrated = {k: m for k, (_, _, m) in self._commands.items() if not m.direct}
+        try:
+            out = surface_travel(calibrated)
+        except InputError as exc:
+            raise HostError(f"{self.path.name}: {exc.reason}") from None
+        clip = None
+        for c in self.controls:
+            if c.control not in self._commands or c.control in out:
+                continue
+            if clip is None:
+                clip = actuator_travel(ET.parse(self.path).getroot(), self.path)
+            surface = c.position.removeprefix("fcs/").rpartition("-pos")[0]
+            lo, hi = (c.scale * v for v in clip.get(surface, (math.nan, math.nan)))
+            lo, hi = min(lo, hi), max(lo, hi)
+            if c.control in ROLES and not (lo == -hi and hi > 0.0):
+                raise HostError(f"{self.path}: {c.control} travel {lo:g}..{hi:g} rad: "
+                                "expected a symmetric <clipto> range around zero")  # fmt: skip
+            out[c.control] = hi
+        missing = [k for k in ROLES if k not in out]
+        if missing:
+            raise HostError(f"{self.path}: no travel limit on the actuator of {missing}")
+        return {k: out[k] for k in ROLES}
 
     # -- mass properties ---------------------------------------------------------------
     def set_lost_mass(self, mass: float, location: np.ndarray) -> None:
@@ -381,13 +511,39 @@ class JSBSimHost:
             r[k].set_double_value(v / (LBF * FT))
 
     def set_surface_commands(self, elevator: float, aileron: float, rudder: float) -> None:
-        self.set("elevator_cmd", elevator)
-        self.set("aileron_cmd", aileron)
-        self.set("rudder_cmd", rudder)
+        """Command the inner loop's three controls (lattice deflections, rad)."""
+        self.set_controls({"elevator": elevator, "aileron": aileron, "rudder": rudder})
+
+    def set_controls(self, deflections: dict[str, float]) -> None:
+        """Command lattice deflections (rad, by control name) through each control's FCS
+        input (:mod:`testbed.flight.fcs`); a held control or an unknown name is an error."""
+        cmds = self._commands
+        for name, value in deflections.items():
+            entry = cmds.get(name)
+            if entry is None:
+                raise HostError(f"control {name!r}: not a commanded control of "
+                                f"{self.path.name} (commanded: {', '.join(cmds)})")  # fmt: skip
+            node, scale, m = entry
+            if m.direct:
+                node.set_double_value(float(value) / scale)
+            else:
+                node.set_double_value(m.command(float(value)))
 
     def set_throttle(self, eta: float) -> None:
-        self.set("throttle0", eta)
-        self.set("throttle1", eta)
+        """Every engine's throttle command (0..1)."""
+        for node in self._throttle:
+            node.set_double_value(float(eta))
+
+    def thrust(self) -> float:
+        """Total thrust of the engines (N, each along its own thruster)."""
+        return sum(node.get_double_value() for node in self._thrust) * LBF
+
+    def surfaces(self) -> dict[str, float]:
+        """The lattice's deflections (rad, by control name): the bound positions read back
+        times their scale, the held ones."""
+        out = {name: node.get_double_value() * scale for name, node, scale in self._surfaces}
+        out.update(self._held)
+        return out
 
     def set_turbulence(self, spec: TurbulenceSpec | str, seed: int) -> None:
         """Fly in ``spec``'s turbulence from the next :meth:`step` on (a level name is
@@ -442,8 +598,8 @@ class JSBSimHost:
             altitude=g("h") * FT,
             density=g("rho") * SLUG_FT3,
             gust_ned=(g("turb_n") * FT, g("turb_e") * FT, g("turb_d") * FT),
-            surfaces={"elevator": g("elevator"), "aileron": g("aileron"), "rudder": g("rudder")},
-            thrust=(g("thrust0") + g("thrust1")) * LBF,
+            surfaces=self.surfaces(),
+            thrust=self.thrust(),
             mass=mass * SLUG,
         )
 
@@ -529,6 +685,12 @@ class JSBSimHost:
                 r["fcs_enabled"].set_double_value(1.0)
 
     def start_engines(self) -> None:
+        """Every engine running at its throttle, settled (turbines spooled, propellers at
+        their steady speed); pistons with both magnetos on and the mixture full rich."""
+        for i in self._pistons:
+            self.fdm[f"fcs/mixture-cmd-norm[{i}]"] = 1.0
+        if self._pistons:
+            self.fdm["propulsion/magneto_cmd"] = 3
         self.fdm["propulsion/set-running"] = -1
         self.fdm["propulsion/fuel_freeze"] = 1  # constant mass, as the point-mass model
         # let the FCS pass the throttle command through, without moving the state

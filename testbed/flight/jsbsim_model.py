@@ -37,7 +37,7 @@ from testbed.common.units import FT, IN
 LENGTH = {"M": 1.0, "FT": FT, "IN": IN}
 AREA = {"M2": 1.0, "FT2": FT * FT}
 METRICS_TOLERANCE = 0.10  # relative span or area mismatch accepted without confirmation
-VARIANT_VERSION = 1  # bump when the variant's construction changes (cache key)
+VARIANT_VERSION = 2  # bump when the variant's construction changes (cache key)
 # the loads the testbed sets (body axes, lbf and ft·lbf about AERORP)
 LOAD_AXES = (("X", "ext/aero/fx-lbs"), ("Y", "ext/aero/fy-lbs"), ("Z", "ext/aero/fz-lbs"),
              ("ROLL", "ext/aero/l-ftlbs"), ("PITCH", "ext/aero/m-ftlbs"),
@@ -203,7 +203,29 @@ def _variant_tree(src: ModelSource) -> ET.ElementTree:
         ET.SubElement(f, "property").text = prop
     new.tail = "\n"
     root.insert(at, new)
+    _lost_part_placeholder(root)
     return tree
+
+
+def _lost_part_placeholder(root: ET.Element) -> None:
+    """Point mass 0 of the variant: a zero-weight placeholder at the CG that a damage's
+    mass loss sets to the lost part's negative weight (``[sixdof] mass_loss``,
+    :meth:`~testbed.flight.jsbsim_host.JSBSimHost.set_lost_mass`), inserted before the
+    model's own point masses."""
+    mb = root.find("mass_balance")
+    if mb is None:
+        return
+    cg = mb.find("location[@name='CG']")
+    pm = ET.Element("pointmass", name="testbed lost part")
+    w = ET.SubElement(pm, "weight", unit="LBS")
+    w.text = "0.0"
+    loc = ET.SubElement(pm, "location", unit=cg.get("unit", "IN") if cg is not None else "IN")
+    for k in "xyz":
+        ET.SubElement(loc, k).text = cg.findtext(k, "0") if cg is not None else "0"
+    pm.tail = "\n"
+    children = list(mb)
+    first = next((i for i, el in enumerate(children) if el.tag == "pointmass"), len(children))
+    mb.insert(first, pm)
 
 
 def default_cache() -> Path:

@@ -43,10 +43,11 @@ import pandas as pd
 from scipy.optimize import root
 
 from testbed.common.errors import InputError
+from testbed.common.resources import aircraft_dir
 from testbed.common.units import FT, G0
 from testbed.flight.airframe import AirframeAero, Loads
 from testbed.flight.atmosphere import H_MAX, H_MIN
-from testbed.flight.inner_loop import Effectiveness, InnerLoop, LoopGains
+from testbed.flight.inner_loop import Effectiveness, InnerLoop, LoopGains, Modes, scaled_gains
 from testbed.flight.jsbsim_host import (
     HostError,
     HostState,
@@ -144,7 +145,7 @@ class Trim:
         """The surfaces whose trim deflection exceeds its travel (``limits``, rad; default
         :data:`SURFACE_LIMITS`), with the deflection (rad)."""
         lim = SURFACE_LIMITS if limits is None else limits
-        return {k: v for k, v in self.deflections.items() if abs(v) > lim[k]}
+        return {k: v for k, v in self.deflections.items() if k in lim and abs(v) > lim[k]}
 
 
 @dataclass
@@ -280,9 +281,10 @@ class SixDofAircraft:
 
     @functools.cached_property
     def surface_limits(self) -> dict[str, float]:
-        """The actuators' travel (rad) from the host's aircraft file (:func:`surface_limits`;
-        read on first use)."""
-        return surface_limits(self.host.path)
+        """The travel (rad) of the inner loop's controls
+        (:meth:`~testbed.flight.jsbsim_host.JSBSimHost.surface_limits`: the built-in
+        aircraft's actuator ``<clipto>``, a model's calibrated FCS; read on first use)."""
+        return self.host.surface_limits()
 
     def set_damage(
         self, removed: np.ndarray, onset: float, ramp: float = 0.0, areal_mass: float = 0.0
@@ -415,7 +417,7 @@ class SixDofAircraft:
             host.set_surface_commands(de, da, dr)
             host.run_ic()
             host.start_engines()
-            self.override = {"elevator": de, "aileron": da, "rudder": dr}
+            self.override = {**self.aero.held, "elevator": de, "aileron": da, "rudder": dr}
             host.evaluate_frozen(self.loads)
             last["omega"], last["rates"] = omega, rates
             get = host.get
@@ -460,7 +462,8 @@ class SixDofAircraft:
                             "deg)")  # fmt: skip
         de, da, dr = (float(v) for v in sol.x[2:5])
         return Trim(speed, altitude, gam, alpha, phi, thr,
-                    {"elevator": de, "aileron": da, "rudder": dr}, res, count["n"],
+                    {**self.aero.held, "elevator": de, "aileron": da, "rudder": dr}, res,
+                    count["n"],
                     beta=bet, rates=tuple(float(v) for v in last["rates"]),
                     turn_rate=float(last["omega"]), heading=heading, gravity=g,
                     damaged=damaged)  # fmt: skip
@@ -489,6 +492,35 @@ class SixDofAircraft:
         c1 = s.coefficients(basis, FlightCondition(alpha=0.05)).CL
         alpha = (cl_req - c0) / ((c1 - c0) / 0.05)
         return np.array([alpha, 0.5, 0.0, 0.0, 0.0, 0.0])
+
+    def loop_gains(self, trim: Trim) -> LoopGains:
+        """The inner loop's gains at ``trim`` (docs/aircraft.md, "Inner loop"): the built-in
+        transport's as tuned (:class:`LoopGains`, the reference), any other aircraft's
+        scaled by its modes (:func:`~testbed.flight.inner_loop.scaled_gains`,
+        :meth:`modes`); the travel limits the host's."""
+        limits = dict(self.surface_limits)
+        if self.host.path.resolve() == (aircraft_dir() / "transport" / "transport.xml").resolve():
+            return LoopGains(limits=limits)
+        return scaled_gains(self.modes(trim), limits)
+
+    def modes(self, trim: Trim) -> Modes:
+        """The undamaged aircraft's modes at the trim's speed, altitude and γ: the trim
+        model's linearisation (:meth:`~testbed.flight.trim_model.TrimModel.modes`) with
+        this host's mass, gravity and a thrust table of 0.9, 1, 1.1 × the speed and
+        throttles 0, ½, 1; TrimError if the trim model finds no trim there. Moves the
+        host: not for use during a flight."""
+        from testbed.flight.trim_model import LEVEL, TrimModel, environment_from_host  # noqa: PLC0415
+
+        v = trim.speed
+        env = environment_from_host(self.host, self.aero.system.ref_point, trim.altitude,
+                                    speeds=np.array([0.9 * v, v, 1.1 * v]),
+                                    throttles=np.array([0.0, 0.5, 1.0]))  # fmt: skip
+        model = TrimModel(self.aero, self.keep_clean, env)
+        point = model.trim(LEVEL, v, gamma=trim.gamma)
+        if not point.converged:
+            raise TrimError(f"the trim model finds no level trim at {v:.1f} m/s, "
+                            f"{trim.altitude:.0f} m (for the inner loop's modes)")  # fmt: skip
+        return model.modes(point)
 
     def effectiveness(self, trim: Trim) -> Effectiveness:
         """Control moments per radian per unit dynamic pressure at the trim (finite
@@ -543,10 +575,10 @@ class SixDofAircraft:
         saved_onset = self.onset
         self.onset = -math.inf if trim.damaged else math.inf
         try:
+            if loop is None:  # before the start: the gains' modes move the host
+                loop = InnerLoop(self.effectiveness(trim), trim.deflections,
+                                 self.loop_gains(trim))  # fmt: skip
             s = self.start_from(trim)
-            if loop is None:
-                gains = LoopGains(limits=dict(self.surface_limits))
-                loop = InnerLoop(self.effectiveness(trim), trim.deflections, gains)
             _preset_integrals(loop, s)
             limits = dict(self.surface_limits)
             dt = host.dt

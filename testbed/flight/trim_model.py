@@ -37,6 +37,7 @@ import numpy as np
 
 from testbed.common.errors import InputError
 from testbed.flight.airframe import AirframeAero, DamageSizeAirframe, airframe_loads
+from testbed.flight.inner_loop import Modes
 from testbed.flight.jsbsim_host import JSBSimHost
 from testbed.flight.rigid_body import RigidBody
 from testbed.flight.sixdof import apparent_gravity
@@ -93,6 +94,7 @@ class FlightEnvironment:
     thrust: ThrustTable
     density: float
     gravity: float
+    surface_limits: dict[str, float] | None = None  # rad, the model's travel (None: Limits')
 
     def __post_init__(self) -> None:
         if not (self.density > 0.0 and self.gravity > 0.0 and self.body.mass > 0.0):
@@ -118,7 +120,8 @@ class FlightEnvironment:
 
         inertia = b.inertia - parallel(mass, r) - parallel(m1, shift)
         body = RigidBody(m1, inertia, b.ref_arm - shift, b.thrust_arm - shift)
-        return FlightEnvironment(self.altitude, body, self.thrust, self.density, self.gravity)
+        return FlightEnvironment(self.altitude, body, self.thrust, self.density, self.gravity,
+                                 self.surface_limits)  # fmt: skip
 
 
 def environment_from_host(
@@ -131,12 +134,13 @@ def environment_from_host(
     """Measure the trim's environment from a JSBSim model once (docs/envelope.md,
     "Thrust, gravity, mass"): its mass properties after an initial condition at
     ``altitude`` (m); the engines' steady-state thrust over true airspeed (m/s; default
-    30..300 every 5) and throttle (default 0..1 every 0.05); the density there; the
+    15..300 every 5) and throttle (default 0..1 every 0.05); the density there; the
     effective gravity (:func:`~testbed.flight.sixdof.apparent_gravity`, the JSBSim trim's:
     9.771 m/s² at 3000 m, the gravity model's 9.805 less the Earth's rotation at the
-    equator, where JSBSim starts). ``ref_point``: the lattice's moment reference
-    (structural frame, m)."""
-    speeds = np.arange(30.0, 301.0, 5.0) if speeds is None else np.asarray(speeds, float)
+    equator, where JSBSim starts); the travel of the inner loop's controls, where the host
+    binds them (:meth:`~testbed.flight.jsbsim_host.JSBSimHost.surface_limits`).
+    ``ref_point``: the lattice's moment reference (structural frame, m)."""
+    speeds = np.arange(15.0, 301.0, 5.0) if speeds is None else np.asarray(speeds, float)
     throttles = np.linspace(0.0, 1.0, 21) if throttles is None else np.asarray(throttles, float)
     table = np.empty((speeds.size, throttles.size))
     for i, v in enumerate(speeds):
@@ -151,7 +155,8 @@ def environment_from_host(
     body = RigidBody.from_mass_properties(host.mass_properties(), ref_point,
                                           host.thruster_locations().mean(axis=0))  # fmt: skip
     thrust = ThrustTable(altitude, speeds, throttles, table)
-    return FlightEnvironment(altitude, body, thrust, density, gravity)
+    limits = host.surface_limits() if host.controls else None
+    return FlightEnvironment(altitude, body, thrust, density, gravity, limits)
 
 
 @dataclass(frozen=True)
@@ -273,7 +278,10 @@ class TrimModel:
         self.body, self.thrust = env.body, env.thrust
         self.density, self.gravity = env.density, env.gravity
         self.stall = stall or StallModel()
-        self.limits = limits or Limits()
+        if limits is None:  # the model's own travel, where the environment measured it
+            travel = env.surface_limits
+            limits = Limits(surfaces=dict(travel)) if travel else Limits()
+        self.limits = limits
         parts = [(np.asarray(keep, dtype=bool), 1.0)]
         if blend is not None:
             w = float(blend[1])
@@ -290,9 +298,10 @@ class TrimModel:
             kept = kept + w * mask
         self._q = np.ascontiguousarray(q)
         self._cd_area, self._cd_moment = float(cd_area), np.asarray(cd_moment, dtype=float)
-        # e = [1, δ…] in lattice order; other controls than the three held at zero
+        # e = [1, δ…] in lattice order; other controls than the three at their held
+        # deflections (AirframeAero.held; zero unless held otherwise)
         self._slot = np.array([1 + names.index(s) for s in SURFACES], dtype=np.int64)
-        self._ne = 1 + len(names)
+        self._e0 = np.array([1.0] + [aero.held.get(n, 0.0) for n in names])
         s, pm = aero.system, aero.profile
         self._ref = np.array([s.sref, s.cref, s.bref, pm.fuselage_cd, pm.fuselage_cy_beta,
                               pm.fuselage_cm0, pm.fuselage_cm_alpha,
@@ -374,7 +383,7 @@ class TrimModel:
     def _args(self) -> tuple:
         t = self.thrust
         b = self.body
-        return (self._q, self._cd_area, self._cd_moment, self._slot, self._ne, self._ref,
+        return (self._q, self._cd_area, self._cd_moment, self._slot, self._e0, self._ref,
                 self.density, self.gravity, b.mass, b.inertia, self._jinv, b.ref_arm,
                 b.thrust_arm, t.speeds, t.throttles, t.thrust)  # fmt: skip
 
@@ -390,6 +399,88 @@ class TrimModel:
         slope = (lift[1] - lift[0]) / 0.05
         return (w / qs - lift[0]) / slope if slope > 0 else 0.05
 
+    def derivative(self, point: TrimPoint, x: np.ndarray) -> np.ndarray:
+        """ẋ of the rigid aircraft at state x = (u, v, w, p, q, r, φ, θ) (body axes, m/s,
+        rad/s, rad) with the throttle and surfaces of ``point`` held: the module
+        docstring's equations plus the Euler-angle kinematics φ̇ = p + tan θ (q sin φ +
+        r cos φ), θ̇ = q cos φ − r sin φ (ψ does not enter)."""
+        u, v, w, p, q, r, phi, theta = (float(a) for a in x)
+        speed = math.sqrt(u * u + v * v + w * w)
+        vals = point.values.copy()
+        vals[0], vals[1] = math.atan2(w, u), math.asin(v / speed)
+        a = self._args()
+        rates = np.array([p, q, r])
+        f = _loads(vals, speed, rates, *a[:6], self.density)
+        thrust = _thrust(a[13], a[14], a[15], speed, vals[4])
+        b = self.body
+        vb = np.array([u, v, w])
+        st, ct, sf, cf = math.sin(theta), math.cos(theta), math.sin(phi), math.cos(phi)
+        gb = self.gravity * np.array([-st, sf * ct, cf * ct])
+        force = f[0:3].copy()
+        force[0] += thrust
+        acc = force / b.mass + gb - np.cross(rates, vb)
+        m = (f[3:6] + np.cross(b.ref_arm, f[0:3]) + np.cross(b.thrust_arm, [thrust, 0.0, 0.0])
+             - np.cross(rates, b.inertia @ rates))  # fmt: skip
+        out = np.empty(8)
+        out[0:3], out[3:6] = acc, self._jinv @ m
+        out[6] = p + math.tan(theta) * (q * sf + r * cf)
+        out[7] = q * cf - r * sf
+        return out
+
+    def modes(self, point: TrimPoint) -> Modes:
+        """The short-period, roll and Dutch-roll modes (:class:`~testbed.flight.inner_loop.
+        Modes`) of the linearisation of :meth:`derivative` about a straight trim point
+        (central differences: 1e-3 of V in the velocities, 1e-4 rad/s and rad in the
+        rates and angles). The longitudinal (u, w, q, θ) and lateral (v, p, r, φ) blocks
+        are taken apart — exact for a symmetric aircraft in straight flight: the short
+        period is the longitudinal pair of largest magnitude (ω = √(λ₁λ₂), ζ =
+        −(λ₁+λ₂)/2ω, also when overdamped), the roll mode the lateral real root of largest
+        magnitude besides the Dutch roll — the oscillatory lateral pair, or (all roots
+        real) the middle two. InputError for a turn or an unconverged point."""
+        if point.mode == TURN or not point.converged:
+            raise InputError("modes: a converged straight-flight trim point is needed")
+        a, b = point.alpha, point.beta
+        x0 = np.array([point.speed * math.cos(a) * math.cos(b), point.speed * math.sin(b),
+                       point.speed * math.sin(a) * math.cos(b), *point.rates, point.phi,
+                       point.theta])  # fmt: skip
+        steps = np.array([1e-3 * point.speed] * 3 + [1e-4] * 5)
+        jac = np.empty((8, 8))
+        for k in range(8):
+            dx = np.zeros(8)
+            dx[k] = steps[k]
+            jac[:, k] = (self.derivative(point, x0 + dx) - self.derivative(point, x0 - dx)) / (
+                2.0 * steps[k]
+            )
+        lon, lat = [0, 2, 4, 7], [1, 3, 5, 6]
+        ev_lon = np.linalg.eigvals(jac[np.ix_(lon, lon)])
+        ev_lat = np.linalg.eigvals(jac[np.ix_(lat, lat)])
+        sp = sorted(ev_lon, key=abs)[-2:]
+        w_sp = math.sqrt(abs(sp[0] * sp[1]))
+        pairs = [e for e in ev_lat if e.imag > 1e-9]
+        reals = sorted((e for e in ev_lat if abs(e.imag) <= 1e-9), key=abs)
+        if pairs:  # the Dutch roll: the oscillatory lateral pair (the fastest, if two)
+            d = max(pairs, key=abs)
+            dr = [d, d.conjugate()]
+        elif len(reals) == 4:  # all real: roll the fastest, spiral the slowest
+            dr = reals[1:3]
+        else:
+            dr = []
+        rest = [e for e in reals if not any(e is x for x in dr)]
+        if len(dr) != 2 or not rest:
+            raise InputError("modes: no roll and Dutch-roll roots in the lateral "
+                             "linearisation")  # fmt: skip
+        roll = rest[-1]
+        w_dr = math.sqrt(abs(dr[0] * dr[1]))
+        rest = dr
+        return Modes(
+            short_period=w_sp,
+            short_period_damping=float(-(sp[0] + sp[1]).real / (2.0 * w_sp)),
+            roll=float(abs(roll.real)),
+            dutch_roll=w_dr,
+            dutch_roll_damping=float(-(rest[0] + rest[1]).real / (2.0 * w_dr)),
+            eigenvalues=tuple(complex(e) for e in (*ev_lon, *ev_lat)),
+        )
+
     def residuals(self, point: TrimPoint) -> np.ndarray:
         """The six steady-state residuals (m/s², rad/s²) of a trim point (module
         docstring), for checks."""
@@ -402,8 +493,7 @@ class TrimModel:
         u = np.array([math.cos(point.alpha) * math.cos(point.beta), -math.sin(point.beta),
                       math.sin(point.alpha) * math.cos(point.beta), -rates[0] / point.speed,
                       rates[1] / point.speed, -rates[2] / point.speed])  # fmt: skip
-        e = np.zeros(self._ne)
-        e[0] = 1.0
+        e = self._e0.copy()
         e[self._slot] = point.values[5:8]
         z = (e[:, None] * u[None, :]).ravel()  # e ⊗ U
         gs, scale = self._strips
@@ -446,9 +536,8 @@ def _kinematics(v, speed, gravity, turn):  # noqa: ANN001, ANN202
 
 
 @nb.njit(cache=True)
-def _loads(v, speed, rates, q_forms, cd_area, cd_moment, slot, ne, ref, density):  # noqa: ANN001, ANN202
-    e = np.zeros(ne)
-    e[0] = 1.0
+def _loads(v, speed, rates, q_forms, cd_area, cd_moment, slot, e0, ref, density):  # noqa: ANN001, ANN202
+    e = e0.copy()
     for k in range(3):
         e[slot[k]] = v[5 + k]
     out, _ = airframe_loads(q_forms, e, cd_area, cd_moment, speed, density, v[0], v[1],
@@ -458,11 +547,11 @@ def _loads(v, speed, rates, q_forms, cd_area, cd_moment, slot, ne, ref, density)
 
 
 @nb.njit(cache=True)
-def _residual(v, speed, turn, q_forms, cd_area, cd_moment, slot, ne, ref, density, gravity,  # noqa: ANN001, ANN202
+def _residual(v, speed, turn, q_forms, cd_area, cd_moment, slot, e0, ref, density, gravity,  # noqa: ANN001, ANN202
               mass, inertia, jinv, ref_arm, thrust_arm, t_speeds, t_throttles,
               t_table):  # fmt: skip
     theta, _, w = _kinematics(v, speed, gravity, turn)
-    f = _loads(v, speed, w, q_forms, cd_area, cd_moment, slot, ne, ref, density)
+    f = _loads(v, speed, w, q_forms, cd_area, cd_moment, slot, e0, ref, density)
     thrust = _thrust(t_speeds, t_throttles, t_table, speed, v[4])
     alpha, beta, phi = v[0], v[1], v[2]
     vb = speed * np.array([math.cos(alpha) * math.cos(beta), math.sin(beta),
