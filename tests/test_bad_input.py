@@ -952,3 +952,48 @@ def test_airfoil_or_body_file_that_is_a_folder(capsys, tmp_path, keyword):
     code, _, err = cli(capsys, "aero", tmp_path / "wing.avl")
     line = deck.splitlines().index("shape.dat") + 1
     assert code == 2 and f"wing.avl:{line}: {keyword}:" in err and "is a folder" in err, err
+
+
+C172 = (scenario_dir() / "c172-tip.toml").read_text()
+# JSBSim model and deck pairs that do not fit (docs/aircraft.md): (old, new, words, key)
+BAD_PAIRS = [
+    ('rudder = "fcs/rudder-pos-rad"\n', "", "control 'rudder' of the deck c172.avl has no "
+     "mapping", "[sixdof.controls]"),
+    ('aileron = "fcs/right-aileron-pos-rad"', 'aileron = "fcs/aileron-pos-rad"',
+     "no property 'fcs/aileron-pos-rad'", 'aileron = "fcs/aileron-pos-rad"'),
+    ('rudder = "fcs/rudder-pos-rad"', 'rudder = "fcs/rudder-pos-rad"\nslat = "fcs/slat-pos-rad"',
+     "'slat': the deck c172.avl has no such control", 'slat = "fcs/slat-pos-rad"'),
+    ('length_unit = "in"', 'length_unit = "ft"', "differs from the JSBSim model 'c172p'",
+     'length_unit = "ft"'),
+    ("geometry_origin_m = [0.72009, 0.0, 1.50876]", "geometry_origin_m = [30.0, 0.0, 1.5]",
+     "put the deck off the model", "geometry_origin_m = [30.0, 0.0, 1.5]"),
+    ('aircraft = "c172p"', 'aircraft = "c172p"\njsbsim_root = "jroot"', "has no engines",
+     'aircraft = "c172p"'),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("old", "new", "words", "line"), BAD_PAIRS,
+                         ids=[p[2][:28] for p in BAD_PAIRS])  # fmt: skip
+def test_bad_model_and_deck_pair(capsys, tmp_path, old, new, words, line):
+    """A deck and JSBSim model that do not fit: an unmapped control, a property the model
+    lacks, a control the deck lacks, a unit or an origin that puts the deck off the model,
+    a model without engines (a user's copy of the c172p in its jsbsim_root): exit status
+    2, no traceback, the message names the file, the line of the key and what is wrong."""
+    import xml.etree.ElementTree as ET
+
+    from testbed.flight.jsbsim_model import find_model
+
+    src = find_model("c172p").xml
+    tree = ET.parse(src)
+    prop = tree.getroot().find("propulsion")
+    for engine in prop.findall("engine"):
+        prop.remove(engine)
+    (tmp_path / "jroot" / "aircraft" / "c172p").mkdir(parents=True)
+    tree.write(tmp_path / "jroot" / "aircraft" / "c172p" / "c172p.xml")
+    path = tmp_path / "bad.toml"
+    text = edit(C172, old, new).replace("duration_s = 40.0", "duration_s = 1.0")
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--out", tmp_path / "out", "--quiet", "--no-plots")
+    assert code == 2 and "Traceback" not in err, err
+    assert words in err and f"bad.toml:{text.splitlines().index(line) + 1}:" in err, err
+    assert not (tmp_path / "out").exists()

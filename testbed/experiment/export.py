@@ -14,7 +14,6 @@ from testbed.experiment.performance import scenario_configuration, scenario_dama
 from testbed.experiment.scenario import Scenario
 from testbed.flight.airframe import AirframeAero
 from testbed.flight.jsbsim_export import ExportedAircraft, ExportGrid, export_jsbsim
-from testbed.flight.jsbsim_host import JSBSimHost
 from testbed.flight.sixdof import SixDofAircraft
 
 
@@ -41,12 +40,17 @@ def export_scenario(
                          "the JSBSim model to build on)", scn.source)  # fmt: skip
     system, removed = scenario_configuration(scn, scenario_damage(scn, damage), lattice)
     removed = np.zeros(0, dtype=int) if removed is None else removed
-    aero = AirframeAero(system, method="full")
+    aero = AirframeAero(system, scn.profile, method="full", held=spec.held)
     # the lost part's mass and centroid exactly as the six-DOF run computes them
-    ac = SixDofAircraft(JSBSimHost(spec.aircraft), aero)
+    host = spec.model.open()
+    ac = SixDofAircraft(host, aero)
     if removed.size:
         ac.set_damage(removed, onset=0.0, areal_mass=spec.areal_mass)
     label = name or f"{scn.name}-{'damaged' if removed.size else 'undamaged'}"
+    builtin = spec.controls is None  # the built-in FCS: its file and <clipto> travel as is
     return export_jsbsim(aero, ac.keep_damaged, Path(out_dir), name=label,
                          base_aircraft=spec.aircraft, lost_mass_kg=ac.lost_mass,
-                         lost_centroid_m=ac.lost_centroid, grid=grid, force=force)  # fmt: skip
+                         lost_centroid_m=ac.lost_centroid, grid=grid, force=force,
+                         base_xml=None if builtin else host.path, controls=spec.controls,
+                         travel=None if builtin else host.control_travel(),
+                         engine_dir=None if builtin else host.engine_dir)  # fmt: skip

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from testbed.common.errors import InputError
 from testbed.common.limits import ENV, MAX_SEED, Limits
 from testbed.common.resources import geometry_path, scenario_dir
@@ -72,6 +74,8 @@ _NAME = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")
 LENGTH_UNITS = {"m": 1.0, "ft": FT, "in": IN}  # [aircraft] length_unit: the deck's unit
 MAX_ORIGIN_M = 1e4  # |geometry_origin_m| components: beyond, no aircraft
 IDENTITY_PLACEMENT = (1.0, (0.0, 0.0, 0.0))
+# the placed deck's reference point within this fraction of the model's span of its AERORP
+MAX_REFERENCE_OFFSET = 0.25
 
 
 @dataclass(frozen=True)
@@ -773,8 +777,11 @@ def _check_model_metrics(
     src: TomlSource, d: dict, geom: Path, found: ModelSource, placement: tuple
 ) -> None:
     """The deck's reference span and area against the JSBSim model's ``<metrics>``
-    (docs/aircraft.md): more than 10 % apart is an error naming both, unless ``[aircraft]
-    metrics_mismatch = "accept"`` says the pair is meant ("check", the default, checks)."""
+    (docs/aircraft.md): more than 10 % apart is an error naming both (and the key
+    length_unit where it is given), unless ``[aircraft] metrics_mismatch = "accept"`` says
+    the pair is meant ("check", the default, checks); the placed deck's reference point
+    more than :data:`MAX_REFERENCE_OFFSET` of the model's span from its AERORP is an error
+    naming geometry_origin_m."""
     mode = src.get(d["aircraft"], "metrics_mismatch", str, "aircraft", default="check")
     if mode not in ("check", "accept"):
         raise src.fail(f"metrics_mismatch = {mode!r}: expected 'check' or 'accept'",
@@ -787,7 +794,16 @@ def _check_model_metrics(
     try:
         check_metrics(ref.span, ref.area, info, found.name, confirmed=mode == "accept")
     except InputError as exc:
-        raise src.fail(str(exc), "aircraft", "geometry") from None
+        key = "length_unit" if "length_unit" in d["aircraft"] else "geometry"
+        raise src.fail(str(exc), "aircraft", key) from None
+    off = float(np.linalg.norm(np.asarray(ref.point) - info.aerorp))
+    if off > MAX_REFERENCE_OFFSET * info.span:
+        raise src.fail(f"the deck's reference point {np.round(ref.point, 3).tolist()} m sits "
+                       f"{off:.3g} m from the JSBSim model {found.name!r}'s AERORP "
+                       f"{np.round(info.aerorp, 3).tolist()} m, more than "
+                       f"{MAX_REFERENCE_OFFSET:g} of its span: geometry_origin_m (and "
+                       "length_unit) put the deck off the model (docs/aircraft.md)",
+                       "aircraft", "geometry_origin_m")  # fmt: skip
 
 
 def _check_truth_size(src: TomlSource, geom: Path, refine: list[int]) -> None:

@@ -145,13 +145,12 @@ def check_map(binding: ControlBinding, positions: list[float]) -> CommandMap:
     return CommandMap(zero, down, up, direct=False)
 
 
-def surface_travel(maps: dict[str, CommandMap]) -> dict[str, float]:
-    """A symmetric travel limit (rad) per calibrated control: the smaller side of its
-    travel (the inner loop and the trim take one magnitude per surface); InputError if a
-    control's travel does not straddle zero."""
+def surface_travel(travel: dict[str, tuple[float, float]]) -> dict[str, float]:
+    """A symmetric travel limit (rad) per control of its travel (min, max; rad): the
+    smaller side (the inner loop and the trim take one magnitude per surface); InputError
+    if a control's travel does not straddle zero."""
     out = {}
-    for name, m in maps.items():
-        lo, hi = m.travel
+    for name, (lo, hi) in travel.items():
         if not lo < 0.0 < hi:
             raise InputError(f"control {name!r}: travel {math.degrees(lo):.3g}.."
                              f"{math.degrees(hi):.3g} deg does not straddle zero")  # fmt: skip

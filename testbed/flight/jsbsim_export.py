@@ -45,6 +45,7 @@ from testbed.common.errors import InputError
 from testbed.common.resources import aircraft_dir
 from testbed.common.units import FT, IN, LB
 from testbed.flight.airframe import AirframeAero
+from testbed.flight.fcs import ControlBinding
 from testbed.flight.jsbsim_host import actuator_travel
 
 AXES = ("X", "Y", "Z", "ROLL", "PITCH", "YAW")
@@ -247,11 +248,13 @@ def tabulate(
     refs: tuple[float, float, float],
     travel: dict[str, tuple[float, float]],
     grid: ExportGrid | None = None,
+    skip: list[str] | tuple[str, ...] = (),
 ) -> CoefficientTables:
     """The coefficient tables of the module docstring for the keep-mask ``keep`` on the
-    grid (deflection travels (lo, hi) in rad by control name)."""
+    grid (deflection travels (lo, hi) in rad by control name); the controls in ``skip``
+    held at zero and not tabulated."""
     grid = grid or ExportGrid()
-    names = aero.lattice_controls
+    names = [n for n in aero.lattice_controls if n not in skip]
     zero = dict.fromkeys(names, 0.0)
     al, be = grid.alphas, grid.betas
     base = np.empty((6, al.size, be.size))
@@ -412,20 +415,29 @@ def _fmt(v: float) -> str:
     return f"{v:.9g}"
 
 
-def _table_element(parent: ET.Element, t: Table2D, k: int, row: str, column: str) -> None:
-    """A ``<table>`` of coefficient k of ``t`` read at the properties ``row``, ``column``."""
+def _table_element(parent: ET.Element, t: Table2D, k: int, row: str, column: str,
+                   column_scale: float = 1.0) -> None:  # fmt: skip
+    """A ``<table>`` of coefficient k of ``t`` read at the properties ``row``, ``column``;
+    the column property is ``column_scale`` times less than the table's column variable (a
+    control bound to a position property in its own units, :mod:`testbed.flight.fcs`),
+    its breakpoints written in the property's units, increasing."""
     tab = ET.SubElement(parent, "table")
     ET.SubElement(tab, "independentVar", lookup="row").text = row
     ET.SubElement(tab, "independentVar", lookup="column").text = column
     pad = " " * 14
-    lines = ["", pad + " " * 16 + " ".join(f"{_fmt(c):>16s}" for c in t.columns)]
-    for r, vals in zip(t.rows, t.values[k], strict=True):
+    columns, values = t.columns / column_scale, t.values[k]
+    if column_scale < 0.0:
+        columns, values = columns[::-1], values[:, ::-1]
+    lines = ["", pad + " " * 16 + " ".join(f"{_fmt(c):>16s}" for c in columns)]
+    for r, vals in zip(t.rows, values, strict=True):
         lines.append(pad + " ".join(f"{_fmt(v):>16s}" for v in (r, *vals)))
     ET.SubElement(tab, "tableData").text = "\n".join(lines) + "\n" + " " * 12
 
 
-def _aerodynamics(tables: CoefficientTables) -> tuple[ET.Element, dict[str, list[str]]]:
-    """The ``<aerodynamics>`` element of the tables, and each axis's function names."""
+def _aerodynamics(tables: CoefficientTables, columns: dict[str, tuple[str, float]]
+                  ) -> tuple[ET.Element, dict[str, list[str]]]:  # fmt: skip
+    """The ``<aerodynamics>`` element of the tables, and each axis's function names;
+    ``columns``: each control's position property and scale (lattice rad per unit)."""
     aero = ET.Element("aerodynamics")
     lengths = ([], [], [], [SPAN], [CHORD], [SPAN])
     functions: dict[str, list[str]] = {}
@@ -450,14 +462,31 @@ def _aerodynamics(tables: CoefficientTables) -> tuple[ET.Element, dict[str, list
                         [RATE_SCALE[r], RATE_PROPERTY[r]])  # fmt: skip
             _table_element(prod, tables.rate[r], k, ALPHA, BETA)
         for name, per in tables.control.items():
-            pos = f"fcs/{name}-pos-rad"
+            pos, scale = columns[name]
             _table_element(term(name, f"delta {coef}(alpha, {name}) at beta = 0", []),
-                           per, k, ALPHA, pos)  # fmt: skip
+                           per, k, ALPHA, pos, scale)  # fmt: skip
             if name in tables.control_beta:
                 prod = term(f"{name}-beta", f"d(delta {coef})/dbeta(alpha, {name}) * beta",
                             [BETA])  # fmt: skip
-                _table_element(prod, tables.control_beta[name], k, ALPHA, pos)
+                _table_element(prod, tables.control_beta[name], k, ALPHA, pos, scale)
     return aero, functions
+
+
+def _to_aerorp(tables: CoefficientTables, d: np.ndarray) -> None:
+    """Carry every table's moment coefficients from the lattice's reference point to the
+    model's AERORP, ``d`` the structural vector AERORP → reference point (m): M_AERORP =
+    M + r × F with r = (−d_x, d_y, −d_z) in body axes, per coefficient (ΔCl = (r × C_F)_x
+    / b, ΔCm = … / c̄, ΔCn = … / b); nothing where the two coincide."""
+    r = np.array([-d[0], d[1], -d[2]], dtype=float)
+    if not r.any():
+        return
+    s, b, c = tables.refs
+    lengths = np.array([b, c, b])
+    parts = [tables.base, *tables.rate.values(), *tables.control.values(),
+             *tables.control_beta.values()]  # fmt: skip
+    for t in parts:
+        f = t.values[0:3]
+        t.values[3:6] += np.cross(r, f, axis=0) / lengths.reshape(3, *([1] * (f.ndim - 1)))
 
 
 def _engine_files(propulsion: ET.Element) -> list[str]:
@@ -480,6 +509,10 @@ def export_jsbsim(
     lost_centroid_m: np.ndarray | None = None,
     grid: ExportGrid | None = None,
     force: bool = False,
+    base_xml: Path | None = None,
+    controls: tuple[ControlBinding, ...] | None = None,
+    travel: dict[str, tuple[float, float]] | None = None,
+    engine_dir: Path | None = None,
 ) -> ExportedAircraft:
     """Write the airframe with the panels ``keep`` (bool mask of ``aero.system``, False on
     removed panels) as the JSBSim aircraft ``name`` under the JSBSim root ``out_dir``:
@@ -494,7 +527,17 @@ def export_jsbsim(
     wing part's placeholder) set to minus that mass at ``lost_centroid_m`` (structural
     frame, m), as :meth:`JSBSimHost.set_lost_mass` does at run time. InputError if the
     aircraft folder exists (unless ``force``), the base file lacks what the tables need,
-    or the arguments are out of range."""
+    or the arguments are out of range.
+
+    Any JSBSim model (docs/aircraft.md): ``base_xml`` its callback-driven variant (or any
+    model file; default the built-in ``base_aircraft``'s), ``controls`` the lattice's
+    control bindings (default the built-in ``fcs/NAME-pos-rad``; the tables read each
+    bound position property in its own units; a held control must be held at zero),
+    ``travel`` each control's (min, max) in lattice rad (default the ``<clipto>`` of the
+    actuator writing ``fcs/NAME-pos-rad``), ``engine_dir`` where its engine files are
+    (default the jsbsim wheel's). Where the lattice's reference point is not the model's
+    AERORP, the moment coefficients are carried to AERORP (M + d × F, exact: every table
+    term is linear in the force and moment)."""
     t0 = time.perf_counter()
     grid = grid or ExportGrid()
     n = aero.system.n
@@ -513,7 +556,8 @@ def export_jsbsim(
         lost_centroid_m = np.asarray(lost_centroid_m, dtype=float)
         if not np.all(np.isfinite(lost_centroid_m)):
             raise InputError(f"lost centroid {lost_centroid_m.tolist()}: not finite")
-    base_path = aircraft_dir() / base_aircraft / f"{base_aircraft}.xml"
+    base_path = (Path(base_xml) if base_xml is not None
+                 else aircraft_dir() / base_aircraft / f"{base_aircraft}.xml")  # fmt: skip
     if not base_path.is_file():
         raise InputError(f"base aircraft {base_aircraft!r}: no file {base_path}")
     out_dir = Path(out_dir)
@@ -530,12 +574,18 @@ def export_jsbsim(
     parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
     src = ET.parse(base_path, parser).getroot()
     refs, aerorp = _metrics(src, base_path)
-    if np.max(np.abs(aerorp - aero.system.ref_point)) > 1e-6:
-        raise InputError(f"{base_path}: AERORP {aerorp.tolist()} m is not the lattice's "
-                         f"reference point {aero.system.ref_point.tolist()} m (the moments "
-                         "are about it)")  # fmt: skip
-    travel = _travel(src, aero.lattice_controls, base_path)
-    tables = tabulate(aero, keep, refs, travel, grid)
+    bound = {c.control: c for c in controls or ()}
+    held = [k for k, c in bound.items() if c.held is not None]
+    if any(bound[k].held != 0.0 for k in held):
+        raise InputError(f"controls {held}: the export tabulates each control from zero; "
+                         "a control held at another deflection is not supported")  # fmt: skip
+    if travel is None:
+        travel = _travel(src, aero.lattice_controls, base_path)
+    travel = {k: v for k, v in travel.items() if k not in held}
+    tables = tabulate(aero, keep, refs, travel, grid, skip=held)
+    _to_aerorp(tables, aero.system.ref_point - aerorp)
+    columns = {k: ((bound[k].position, bound[k].scale) if k in bound
+                   else (f"fcs/{k}-pos-rad", 1.0)) for k in tables.control}  # fmt: skip
 
     fdm = ET.Element("fdm_config", {**src.attrib, "name": name})
     header = ET.SubElement(fdm, "fileheader")
@@ -566,8 +616,9 @@ def export_jsbsim(
         loc.set("unit", "M")
         for k, v in zip("xyz", lost_centroid_m, strict=True):
             loc.find(k).text = f" {_fmt(v)} "
-    _pilot_inputs(fdm.find("flight_control"), travel)
-    aero_el, functions = _aerodynamics(tables)
+    if controls is None:  # the built-in FCS: JSBSim's pilot commands added
+        _pilot_inputs(fdm.find("flight_control"), travel)
+    aero_el, functions = _aerodynamics(tables, columns)
     fdm.append(aero_el)
     # a top-level <input> is a network socket (an FCS component's <input> is its source)
     assert fdm.find("input") is None and fdm.find("output") is None
@@ -579,7 +630,7 @@ def export_jsbsim(
         el.tail = "\n  "
     aero_el.tail = "\n"
 
-    engines = Path(_jsbsim_root()) / "engine"
+    engines = Path(engine_dir) if engine_dir is not None else Path(_jsbsim_root()) / "engine"
     copies = []
     for f in _engine_files(fdm.find("propulsion")):
         source, target = engines / f"{f}.xml", out_dir / "engine" / f"{f}.xml"

@@ -273,7 +273,7 @@ class JSBSimHost:
         os.environ.setdefault("JSBSIM_DEBUG", "0")  # quiet, before the first FGFDMExec
         import jsbsim
 
-        root = Path(aircraft_root) if aircraft_root is not None else aircraft_dir()
+        root = Path(aircraft_root).resolve() if aircraft_root is not None else aircraft_dir()
         path = root / aircraft / f"{aircraft}.xml"
         jsbsim_root = None
         if not path.is_file() and (root / "aircraft" / aircraft / f"{aircraft}.xml").is_file():
@@ -285,10 +285,13 @@ class JSBSimHost:
         self.fdm.set_debug_level(0)
         self.fdm.set_aircraft_path(str(root))
         package = Path(jsbsim.get_default_root_dir())
+        folders = {}
         for sub, setter in (("engine", self.fdm.set_engine_path),
                             ("systems", self.fdm.set_systems_path)):  # fmt: skip
             own = jsbsim_root / sub if jsbsim_root is not None else None
-            setter(str(own if own is not None and own.is_dir() else package / sub))
+            folders[sub] = own if own is not None and own.is_dir() else package / sub
+            setter(str(folders[sub]))
+        self.engine_dir = folders["engine"]
         try:
             ok = self.fdm.load_model(aircraft)
         except Exception as exc:  # JSBSim raises its own types for XML errors
@@ -392,34 +395,48 @@ class JSBSimHost:
             self._commands[c.control] = (node, scale, m)
             node.set_double_value(0.0)
 
-    def surface_limits(self) -> dict[str, float]:
-        """Travel limit (rad, symmetric) of each of the inner loop's controls (elevator,
-        aileron, rudder): a calibrated command's smaller side
-        (:func:`~testbed.flight.fcs.surface_travel`), a direct one's actuator ``<clipto>``
-        in the aircraft file (:func:`actuator_travel`, which must be symmetric);
-        HostError for a role no binding drives."""
-        calibrated = {k: m for k, (_, _, m) in self._commands.items() if not m.direct}
-        try:
-            out = surface_travel(calibrated)
-        except InputError as exc:
-            raise HostError(f"{self.path.name}: {exc.reason}") from None
+    def control_travel(self) -> dict[str, tuple[float, float]]:
+        """Each commanded control's travel (min, max; lattice rad): a calibrated command's
+        (:attr:`~testbed.flight.fcs.CommandMap.travel`), a direct one's actuator
+        ``<clipto>`` times its scale; HostError where a direct one has none."""
+        out: dict[str, tuple[float, float]] = {}
         clip = None
         for c in self.controls:
-            if c.control not in self._commands or c.control in out:
+            if c.control not in self._commands:
+                continue
+            m = self._commands[c.control][2]
+            if not m.direct:
+                out[c.control] = m.travel
                 continue
             if clip is None:
                 clip = actuator_travel(ET.parse(self.path).getroot(), self.path)
             surface = c.position.removeprefix("fcs/").rpartition("-pos")[0]
-            lo, hi = (c.scale * v for v in clip.get(surface, (math.nan, math.nan)))
-            lo, hi = min(lo, hi), max(lo, hi)
-            if c.control in ROLES and not (lo == -hi and hi > 0.0):
-                raise HostError(f"{self.path}: {c.control} travel {lo:g}..{hi:g} rad: "
-                                "expected a symmetric <clipto> range around zero")  # fmt: skip
-            out[c.control] = hi
-        missing = [k for k in ROLES if k not in out]
+            if surface not in clip:
+                raise HostError(f"{self.path}: no <clipto> travel limit on the actuator of "
+                                f"{c.position}")  # fmt: skip
+            lo, hi = (c.scale * v for v in clip[surface])
+            out[c.control] = (min(lo, hi), max(lo, hi))
+        return out
+
+    def surface_limits(self) -> dict[str, float]:
+        """Travel limit (rad, symmetric) of each of the inner loop's controls (elevator,
+        aileron, rudder), from :meth:`control_travel`: a calibrated command's smaller side
+        (:func:`~testbed.flight.fcs.surface_travel`), a direct one's ``<clipto>``, which
+        must be symmetric; HostError for a role no binding drives."""
+        travel = self.control_travel()
+        missing = [k for k in ROLES if k not in travel]
         if missing:
             raise HostError(f"{self.path}: no travel limit on the actuator of {missing}")
-        return {k: out[k] for k in ROLES}
+        calibrated = {k for k, (_, _, m) in self._commands.items() if not m.direct}
+        for k in ROLES:
+            lo, hi = travel[k]
+            if k not in calibrated and not (lo == -hi and hi > 0.0):
+                raise HostError(f"{self.path}: {k} travel {lo:g}..{hi:g} rad: expected a "
+                                "symmetric <clipto> range around zero")  # fmt: skip
+        try:
+            return surface_travel({k: travel[k] for k in ROLES})
+        except InputError as exc:
+            raise HostError(f"{self.path.name}: {exc.reason}") from None
 
     # -- mass properties ---------------------------------------------------------------
     def set_lost_mass(self, mass: float, location: np.ndarray) -> None:

@@ -1,0 +1,174 @@
+"""Flying JSBSim's own models (docs/aircraft.md): the deck's controls bound to a model's
+FCS, its engines, the inner loop scaled by the trim model's modes, and real short flights
+of the built-in pairs c172-tip (JSBSim's c172p on a deck written here) and jsb737-tip
+(JSBSim's 737 on the transport lattice)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from testbed.common.errors import InputError
+from testbed.flight.fcs import ControlBinding, bind_controls, check_map, default_command
+from testbed.flight.inner_loop import REFERENCE_MODES, LoopGains, scaled_gains
+from testbed.flight.jsbsim_host import HostError, JSBSimHost, ModelRef
+
+C172 = (ControlBinding("elevator", "fcs/elevator-pos-rad"),
+        ControlBinding("aileron", "fcs/right-aileron-pos-rad"),
+        ControlBinding("rudder", "fcs/rudder-pos-rad"))  # fmt: skip
+DEG = math.pi / 180.0
+
+
+def test_default_command_follows_jsbsim_naming():
+    assert default_command("fcs/left-aileron-pos-rad") == "fcs/aileron-cmd-norm"
+    assert default_command("fcs/elevator-pos-deg") == "fcs/elevator-cmd-norm"
+    with pytest.raises(InputError, match="command ="):
+        default_command("fcs/elevator")
+
+
+def test_c172p_fcs_is_calibrated_from_its_aerosurface_scales():
+    """The c172p's elevator scale (−28..23 deg × 0.01745), its right aileron (−1 × the
+    left: 15 deg down at −1, 20 up at +1) and rudder (±16 deg): the calibrated maps are
+    the model's own to 1e-12; a commanded deflection reads back exactly; the inner loop's
+    travel is each surface's smaller side."""
+    h = ModelRef("c172p", controls=C172).open(dt=0.01)
+    m = {k: v[2] for k, v in h._commands.items()}
+    assert m["elevator"].down == pytest.approx(28 * 0.01745, abs=1e-12)
+    assert m["elevator"].up == pytest.approx(23 * 0.01745, abs=1e-12)
+    assert m["aileron"].travel == pytest.approx((-15 * 0.01745, 20 * 0.01745), abs=1e-12)
+    assert h.surface_limits() == pytest.approx(
+        {"elevator": 23 * 0.01745, "aileron": 15 * 0.01745, "rudder": 16 * 0.01745}, abs=1e-12
+    )
+    want = {"elevator": -0.1, "aileron": 0.05, "rudder": -0.02}
+    h.set_controls(want)
+    h.settle_actuators(0.1)
+    assert h.surfaces() == pytest.approx(want, abs=1e-12)
+    h.set_controls({"elevator": 1.0})  # beyond the travel: the model's stop
+    h.settle_actuators(0.1)
+    assert h.surfaces()["elevator"] == pytest.approx(23 * 0.01745, abs=1e-12)
+
+
+def test_engines_of_the_model():
+    """Every engine is throttled and summed: the c172p's one piston engine runs once
+    started (magnetos, mixture), the 737's two CFM56s; the transport as before."""
+    h = ModelRef("c172p", controls=C172).open()
+    h.set_initial(50.0, 1500.0)
+    h.set_throttle(0.8)
+    h.run_ic()
+    h.start_engines()
+    assert h._pistons == [0] and h.thrust() > 1000.0
+    assert h.fdm["propulsion/engine[0]/set-running"] == 1.0
+    j = ModelRef("737", controls=C172).open()
+    assert len(j._thrust) == 2 and j._pistons == []
+    assert len(JSBSimHost()._thrust) == 2
+
+
+def test_bad_bindings_name_the_control_and_the_property():
+    deck = ("aileron", "elevator", "rudder", "flap")
+    base = {"elevator": "fcs/elevator-pos-rad", "aileron": "fcs/right-aileron-pos-rad",
+            "rudder": "fcs/rudder-pos-rad"}  # fmt: skip
+    with pytest.raises(InputError, match="'flap' of the deck d.avl has no mapping"):
+        bind_controls(base, deck, "d.avl")
+    with pytest.raises(InputError, match="'slat': the deck d.avl has no such control"):
+        bind_controls({**base, "flap": {"held_deg": 0}, "slat": "fcs/x"}, deck, "d.avl")
+    with pytest.raises(InputError, match="holds \\['rudder'\\]"):
+        bind_controls({**base, "flap": {"held_deg": 0}, "rudder": {"held_deg": 0}}, deck, "d")
+    with pytest.raises(InputError, match="unit 'grad'"):
+        bind_controls({**base, "flap": {"property": "fcs/flap-pos-deg", "unit": "grad"}},
+                      deck, "d")  # fmt: skip
+    out = bind_controls({**base, "flap": {"property": "fcs/flap-pos-deg", "unit": "deg",
+                                          "gain": 0.5}}, deck, "d")  # fmt: skip
+    assert [b.control for b in out] == list(deck) and out[3].scale == pytest.approx(0.5 * DEG)
+    bad = (*C172[:2], ControlBinding("rudder", "fcs/rudder-position-rad"))
+    with pytest.raises(HostError, match="'rudder'.*no property 'fcs/rudder-position-rad'"):
+        ModelRef("c172p", controls=bad).open()
+    still = (*C172[:2], ControlBinding("rudder", "fcs/rudder-pos-rad",
+                                       command="fcs/speedbrake-cmd-norm"))  # fmt: skip
+    with pytest.raises(HostError, match="does not move the position"):
+        ModelRef("c172p", controls=still).open()
+
+
+def test_check_map_refuses_a_nonlinear_command():
+    b = ControlBinding("elevator", "fcs/elevator-pos-rad")
+    assert check_map(b, [-0.4, -0.2, 0.0, 0.1, 0.2]).up == pytest.approx(0.2)
+    with pytest.raises(InputError, match="not linear"):
+        check_map(b, [-0.4, -0.3, 0.0, 0.1, 0.2])
+
+
+def test_modes_of_the_transport_are_the_reference(transport_system):
+    """The transport's modes at 250 kt, 3000 m, measured by the trim model's linearisation,
+    are REFERENCE_MODES (rounded to 1e-4); scaled on them, the gains are the transport's
+    own (ratio 1 within the rounding)."""
+    from testbed.flight.airframe import AirframeAero
+    from testbed.flight.sixdof import SixDofAircraft
+
+    ac = SixDofAircraft(JSBSimHost(), AirframeAero(transport_system))
+    tr = ac.trim(250 * 0.514444, 3000.0)
+    m = ac.modes(tr)
+    for k in ("short_period", "short_period_damping", "roll", "dutch_roll",
+              "dutch_roll_damping"):  # fmt: skip
+        assert getattr(m, k) == pytest.approx(getattr(REFERENCE_MODES, k), abs=2e-4), k
+    g = scaled_gains(m, ac.surface_limits)
+    base = LoopGains()
+    assert g.omega_alpha == pytest.approx(base.omega_alpha, rel=1e-4)
+    assert g.ki_phi == pytest.approx(base.ki_phi, rel=5e-4)
+    assert ac.loop_gains(tr) == LoopGains()  # the reference aircraft keeps its gains
+
+
+def _short(name: str, duration: float = 16.0):
+    from testbed.experiment.simulate import simulate
+
+    return simulate(name, duration=duration, plots=False)
+
+
+@pytest.mark.parametrize(
+    ("name", "theta", "phi_max", "t_conv"),
+    [("c172-tip", 10.0, 0.5, 0.38), ("jsb737-tip", 15.0, 2.0, 0.44)],
+)
+def test_a_jsbsim_model_flies_the_tip_loss(name, theta, phi_max, t_conv):
+    """16 s of the built-in pairs (damage at 10 s): completed; the inner loop, with gains
+    scaled from the trim model's modes, holds φ within a bound near the measured error
+    from the onset + 5 s (0.18° c172p, 0.89° 737 in 16 s; 0.31°, 1.84° in the 40 s
+    runs); F3 within ±1 panel of the true size for good after the measured time from the
+    onset (0.38 s, 0.44 s), finally within a panel."""
+    res = _short(name)
+    s = res.summary
+    assert s["status"] == "completed", s.get("reason")
+    assert s["tracking"]["max_abs_phi_error_deg_from_onset_plus_5s"] < phi_max
+    f3 = s["filters"]["F3"]
+    assert f3["theta_true"] == theta
+    assert f3["t_converge_s"] is not None and f3["t_converge_s"] < 3 * t_conv
+    assert abs(f3["theta_final"] - theta) < 1.0
+
+
+def test_export_of_a_jsbsim_model_reads_its_own_properties(tmp_path):
+    """export-jsbsim on c172-tip: the tables read the c172p's own surface positions
+    (fcs/right-aileron-pos-rad …), its FCS untouched; JSBSim flying the file computes the
+    lattice model's body forces to 1e-3 of the largest (measured 4.3e-4) at a state with
+    sideslip, rates and deflections."""
+    from testbed.common.units import LBF
+    from testbed.experiment.export import export_scenario
+    from testbed.experiment.performance import scenario_configuration, scenario_damage
+    from testbed.experiment.scenario import load_scenario
+    from testbed.flight.airframe import AirframeAero
+
+    scn = load_scenario("c172-tip")
+    ex = export_scenario(scn, tmp_path)
+    text = ex.xml.read_text()
+    assert "fcs/right-aileron-pos-rad" in text and "fcs/aileron-cmd-rad" not in text
+    spec = scn.sixdof
+    system, removed = scenario_configuration(scn, scenario_damage(scn, None), "truth")
+    aero = AirframeAero(system, scn.profile, method="full", held=spec.held)
+    keep = np.ones(system.n, bool)
+    keep[removed] = False
+    h = JSBSimHost(ex.name, aircraft_root=ex.root, external_loads=False, controls=spec.controls)
+    h.set_initial(scn.speed, scn.altitude, alpha=3 * DEG, beta=2 * DEG, rates=(0.05, 0.02, -0.03))
+    h.run_ic()
+    h.set_controls({"elevator": -0.03, "aileron": 0.05, "rudder": 0.02})
+    h.settle_actuators(0.5)
+    h.evaluate_frozen(None)
+    s = h.read()
+    ld = aero.loads(keep, s.speed, s.density, s.alpha, s.beta, tuple(s.aero_rates), s.surfaces)
+    f = h.fdm
+    got = np.array([f[f"forces/fb{k}-aero-lbs"] for k in "xyz"]) * LBF
+    assert np.abs(got - ld.force).max() < 1e-3 * np.abs(ld.force).max()
