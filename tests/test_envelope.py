@@ -284,7 +284,7 @@ def test_hostile_input_is_refused_or_handled(tmp_path, capsys):
             tb.flight_envelope("sixdof-tip", **bad)
     with pytest.raises(InputError, match="JSBSim model"):
         tb.flight_envelope("transport", aircraft="../transport")
-    with pytest.raises(InputError, match="30..300"):
+    with pytest.raises(InputError, match="15..300"):
         EnvelopeConfig(speeds=(50.0, 1e6))
     with pytest.raises(InputError, match="whole number"):
         EnvelopeConfig(bisections=2.5)
