@@ -172,3 +172,31 @@ def test_export_of_a_jsbsim_model_reads_its_own_properties(tmp_path):
     f = h.fdm
     got = np.array([f[f"forces/fb{k}-aero-lbs"] for k in "xyz"]) * LBF
     assert np.abs(got - ld.force).max() < 1e-3 * np.abs(ld.force).max()
+
+
+def test_acceptance_pair_set_up_by_the_guide(tmp_path):
+    """The acceptance pair (tests/data/pa28-tip.toml: JSBSim's pa28 on tests/data/pa28.avl,
+    written following docs/aircraft.md, not tuned): trims, flies 40 s with a 2-strip tip
+    loss at 10 s, completed; φ within 2° from the onset + 5 s (measured 0.65°); F3 within
+    ±1 panel for good within 3 s of the onset (measured 0.20 s); the envelope and the
+    export work on it."""
+    from conftest import DATA
+
+    import testbed as tb
+    from testbed.experiment.export import export_scenario
+    from testbed.experiment.scenario import load_scenario
+    from testbed.experiment.simulate import simulate
+
+    path = DATA / "pa28-tip.toml"
+    s = simulate(path, plots=False).summary
+    assert s["status"] == "completed" and s["t_end_s"] == pytest.approx(40.0)
+    assert s["trim"]["throttle"] < 1.0
+    phi = s["tracking"]["max_abs_phi_error_deg_from_onset_plus_5s"]
+    assert phi <= 2.0 and phi < 1.3
+    f3 = s["filters"]["F3"]
+    assert f3["t_converge_s"] is not None and f3["t_converge_s"] <= 3.0
+    assert f3["t_converge_s"] < 0.6 and abs(f3["theta_final"] - 10.0) < 1.0
+    study = tb.flight_envelope(path)
+    assert 25.0 < study.undamaged.points.v_min < study.damaged.points.v_min < 40.0
+    ex = export_scenario(load_scenario(path), tmp_path)
+    assert ex.xml.is_file() and "flap" not in ex.tables.control

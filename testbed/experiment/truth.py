@@ -511,6 +511,12 @@ class SixDofTruth(Truth):
                 "before": self.mass_before,
                 "at_end": ac.host.mass_properties(),
             },  # fmt: skip
+            "inner_loop": {  # docs/aircraft.md, "The inner loop"
+                "omega_alpha_radps": self.gains.omega_alpha,
+                "omega_phi_radps": self.gains.omega_phi,
+                "omega_beta_radps": self.gains.omega_beta,
+                "limits_deg": {k: math.degrees(v) for k, v in self.gains.limits.items()},
+            },
             "filters_cd0": self.cd0,
             "trim_thrust_N": self.trim_thrust,
             "lattices": self.lattices,

@@ -582,6 +582,11 @@ def export_jsbsim(
     if travel is None:
         travel = _travel(src, aero.lattice_controls, base_path)
     travel = {k: v for k, v in travel.items() if k not in held}
+    untabulated = [k for k in aero.lattice_controls if k not in travel and k not in held]
+    if untabulated:
+        raise InputError(f"controls {untabulated}: no travel to tabulate over (a control "
+                         "only read back from the model; bind it with a command, or hold "
+                         "it)")  # fmt: skip
     tables = tabulate(aero, keep, refs, travel, grid, skip=held)
     _to_aerorp(tables, aero.system.ref_point - aerorp)
     columns = {k: ((bound[k].position, bound[k].scale) if k in bound

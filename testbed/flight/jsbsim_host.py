@@ -348,7 +348,10 @@ class JSBSimHost:
 
     def _bind(self, pm, controls: tuple[ControlBinding, ...]) -> None:  # noqa: ANN001
         """Resolve the control bindings' nodes (HostError naming the control and the
-        property the model lacks) and calibrate the ``-cmd-norm`` commands."""
+        property the model lacks) and calibrate the ``-cmd-norm`` commands. The inner
+        loop's controls (:data:`~testbed.flight.fcs.ROLES`) and any with an explicit
+        ``command`` are commanded; another bound control is only read back (the lattice
+        follows the model's own, e.g. its flaps at their setting)."""
         self.controls = controls
         self._surfaces: list[tuple[str, object, float]] = []  # (control, node, scale)
         self._commands: dict[str, tuple[object, float, CommandMap]] = {}
@@ -360,13 +363,15 @@ class JSBSimHost:
             if node is None:
                 raise HostError(f"control {c.control!r}: the model {self.path.name} has no "
                                 f"property {c.position!r}")  # fmt: skip
+            self._surfaces.append((c.control, node, c.scale))
+            if c.control not in ROLES and c.command is None:
+                continue  # read back only: the model's own (e.g. its flaps), not commanded
             cmd = pm.get_node(c.command_property, False)
             if cmd is None:
                 raise HostError(f"control {c.control!r}: the model {self.path.name} has no "
                                 f"FCS input {c.command_property!r} (command)")  # fmt: skip
-            self._surfaces.append((c.control, node, c.scale))
             self._commands[c.control] = (cmd, c.scale, CommandMap())
-        norm = [c for c in controls if c.position is not None
+        norm = [c for c in controls if c.control in self._commands
                 and c.command_property.endswith("-cmd-norm")]  # fmt: skip
         if norm:
             self._calibrate(norm)
