@@ -200,3 +200,51 @@ def test_acceptance_pair_set_up_by_the_guide(tmp_path):
     assert 25.0 < study.undamaged.points.v_min < study.damaged.points.v_min < 40.0
     ex = export_scenario(load_scenario(path), tmp_path)
     assert ex.xml.is_file() and "flap" not in ex.tables.control
+
+
+def test_export_carries_the_moments_to_aerorp(tmp_path):
+    """A deck placed with its reference point 0.2 m aft and 0.1 m above the model's AERORP
+    (c172-tip moved): JSBSim flying the export computes the lattice model's moments about
+    the CG to 1e-8 of the largest (measured 1.1e-9: the file's 9 digits) at a state on
+    the tables' grid (α = 3°, no
+    sideslip, rates or deflections) — the moments were carried from the reference point
+    to AERORP — and within 1e-2 elsewhere (measured 3.5e-3 with β = 2°, rates and
+    deflections: the table form's own error, the same as the unmoved deck's)."""
+    from testbed.common.resources import scenario_dir
+    from testbed.common.units import FT, IN, LBF
+    from testbed.experiment.export import export_scenario
+    from testbed.experiment.performance import scenario_configuration, scenario_damage
+    from testbed.experiment.scenario import read_scenario
+    from testbed.flight.airframe import AirframeAero
+
+    text = (scenario_dir() / "c172-tip.toml").read_text()
+    path = tmp_path / "moved.toml"
+    path.write_text(text.replace("[0.72009, 0.0, 1.50876]", "[0.92009, 0.0, 1.60876]"))
+    scn = read_scenario(path)
+    ex = export_scenario(scn, tmp_path / "out", damage=None)
+    system, removed = scenario_configuration(scn, scenario_damage(scn, None), "truth")
+    assert np.allclose(system.ref_point, [43.2 * IN + 0.2, 0.0, 59.4 * IN + 0.1])
+    aero = AirframeAero(system, scn.profile, method="full")
+    keep = np.ones(system.n, bool)
+    keep[removed] = False
+    h = JSBSimHost(ex.name, aircraft_root=ex.root, external_loads=False,
+                   controls=scn.sixdof.controls)  # fmt: skip
+    for beta, rates, defl, tol in (
+        (0.0, (0.0, 0.0, 0.0), {"elevator": 0.0, "aileron": 0.0, "rudder": 0.0}, 1e-8),
+        (2 * DEG, (0.05, 0.02, -0.03), {"elevator": -0.03, "aileron": 0.05, "rudder": 0.02},
+         1e-2),
+    ):  # fmt: skip
+        h.set_initial(scn.speed, scn.altitude, alpha=3 * DEG, beta=beta, rates=rates)
+        h.run_ic()
+        h.set_controls(defl)
+        h.settle_actuators(0.5)
+        h.evaluate_frozen(None)
+        s = h.read()
+        ld = aero.loads(keep, s.speed, s.density, s.alpha, s.beta, tuple(s.aero_rates),
+                        s.surfaces)  # fmt: skip
+        mp = h.mass_properties()
+        d = system.ref_point - np.array([mp["cg_x_m"], mp["cg_y_m"], mp["cg_z_m"]])
+        want = ld.moment + np.cross([-d[0], d[1], -d[2]], ld.force)  # about the CG, body
+        f = h.fdm
+        got = np.array([f[f"moments/{k}-aero-lbsft"] for k in "lmn"]) * LBF * FT
+        assert np.abs(got - want).max() < tol * np.abs(want).max(), (beta, got, want)

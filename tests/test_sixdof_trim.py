@@ -12,7 +12,7 @@ from testbed.common.errors import InputError
 from testbed.common.resources import aircraft_dir
 from testbed.common.units import KNOT
 from testbed.experiment.scenario import load_scenario
-from testbed.flight import sixdof
+from testbed.flight import jsbsim_host
 from testbed.flight.airframe import AirframeAero
 from testbed.flight.inner_loop import LoopGains
 from testbed.flight.jsbsim_host import HostError, JSBSimHost
@@ -188,7 +188,7 @@ def test_turn_rate_centres_the_ball_on_a_non_rotating_earth(aero, tmp_path, monk
         '<rotation_rate unit="RAD/SEC">0.0</rotation_rate>'
         '<GM unit="FT3/SEC2">14.0764417572E15</GM><J2>1.08262982E-03</J2></planet>'
     )
-    monkeypatch.setattr(sixdof, "EARTH_RATE", 0.0)
+    monkeypatch.setattr(jsbsim_host, "EARTH_RATE", 0.0)  # apparent_gravity's home
     ac = aircraft(aero)
     assert ac.host.fdm.load_planet(str(planet), False)
     tr = ac.trim(SPEED, ALTITUDE, bank=BANK)

@@ -43,6 +43,9 @@ from testbed.flight.fcs import (
 )
 from testbed.flight.turbulence import TurbulenceSpec, check_seed, generator_seed
 
+# the Earth's rotation rate JSBSim uses (FGInertial's default, not exposed as a property)
+EARTH_RATE = 7.292115e-5  # rad/s
+
 
 class HostError(InputError):
     """The JSBSim side cannot be set up (missing or broken aircraft file, trim failure)."""
@@ -263,7 +266,7 @@ class JSBSimHost:
         """``aircraft_root``: the folder holding ``<aircraft>/<aircraft>.xml`` (default: the
         built-in aircraft), or a JSBSim root holding ``aircraft/<aircraft>/<aircraft>.xml``
         (an export, docs/jsbsim-export.md, or a model's callback-driven variant,
-        :func:`open_model`); its ``engine`` and ``systems`` folders are used where it has
+        :meth:`ModelRef.open`); its ``engine`` and ``systems`` folders are used where it has
         them, else the jsbsim package's. ``external_loads`` False: the aircraft computes
         its own aerodynamics (no ``ext/aero/*`` properties); :meth:`set_loads` refuses and
         :meth:`step` takes no loads callback. ``controls``: the lattice's controls bound to
@@ -778,3 +781,17 @@ class JSBSimHost:
             state.accel_body = (g("udot") * FT, g("vdot") * FT, g("wdot") * FT)
             state.specific_force = self._specific_force(g("mass"))
         return state
+
+
+def apparent_gravity(host: JSBSimHost, altitude: float) -> float:
+    """JSBSim's apparent gravity (m/s²) at ``altitude``: the magnitude of its gravitation
+    (``accelerations/gravity-ft_sec2``, WGS84 with J2) less the centrifugal Ω²ρ of the
+    Earth's rotation (ρ the distance from the axis). Exact on the equator, where the host's
+    initial conditions are (no latitude is set): both act along the vertical there. At
+    3000 m 9.8049 − 0.0339 = 9.7710 m/s² (G0 = 9.80665). Runs JSBSim's initial condition
+    at that altitude: not for use during a flight."""
+    host.set_initial(100.0, altitude)
+    host.run_ic()
+    f = host.fdm
+    rho = math.hypot(f["position/ecef-x-ft"], f["position/ecef-y-ft"]) * FT
+    return f["accelerations/gravity-ft_sec2"] * FT - EARTH_RATE**2 * rho

@@ -44,7 +44,7 @@ from scipy.optimize import root
 
 from testbed.common.errors import InputError
 from testbed.common.resources import aircraft_dir
-from testbed.common.units import FT, G0
+from testbed.common.units import G0
 from testbed.flight.airframe import AirframeAero, Loads
 from testbed.flight.atmosphere import H_MAX, H_MIN
 from testbed.flight.inner_loop import Effectiveness, InnerLoop, LoopGains, Modes, scaled_gains
@@ -53,8 +53,10 @@ from testbed.flight.jsbsim_host import (
     HostState,
     JSBSimHost,
     actuator_travel,
+    apparent_gravity,
     pitch_attitude,
 )
+from testbed.flight.trim_model import LEVEL, TrimModel, environment_from_host
 from testbed.vlm.system import FlightCondition
 
 SURFACES = ("elevator", "aileron", "rudder")
@@ -62,8 +64,6 @@ TRIM_ALPHA = (-0.2, 0.35)  # rad: the range in which the attached-flow lattice h
 # travel limits (rad) of aircraft/transport/transport.xml's actuators (their <clipto>;
 # :func:`surface_limits` reads them from any aircraft file, a test checks these)
 SURFACE_LIMITS = {"elevator": 0.44, "aileron": 0.35, "rudder": 0.44}
-# the Earth's rotation rate JSBSim uses (FGInertial's default, not exposed as a property)
-EARTH_RATE = 7.292115e-5  # rad/s
 MAX_BANK = math.radians(80.0)  # a steady turn beyond this is not a meaningful request
 # the IC properties a trim evaluation writes (cached nodes, like the host's)
 
@@ -86,20 +86,6 @@ def surface_limits(path: str | Path) -> dict[str, float]:
     if missing:
         raise HostError(f"{path}: no <clipto> travel limit on the actuator of {missing}")
     return {k: out[k] for k in SURFACES}
-
-
-def apparent_gravity(host: JSBSimHost, altitude: float) -> float:
-    """JSBSim's apparent gravity (m/s²) at ``altitude``: the magnitude of its gravitation
-    (``accelerations/gravity-ft_sec2``, WGS84 with J2) less the centrifugal Ω²ρ of the
-    Earth's rotation (ρ the distance from the axis). Exact on the equator, where the host's
-    initial conditions are (no latitude is set): both act along the vertical there. At
-    3000 m 9.8049 − 0.0339 = 9.7710 m/s² (G0 = 9.80665). Runs JSBSim's initial condition
-    at that altitude: not for use during a flight."""
-    host.set_initial(100.0, altitude)
-    host.run_ic()
-    f = host.fdm
-    rho = math.hypot(f["position/ecef-x-ft"], f["position/ecef-y-ft"]) * FT
-    return f["accelerations/gravity-ft_sec2"] * FT - EARTH_RATE**2 * rho
 
 
 def turn_rates(omega: float, phi: float, theta: float) -> tuple[float, float, float]:
@@ -509,8 +495,6 @@ class SixDofAircraft:
         this host's mass, gravity and a thrust table of 0.9, 1, 1.1 × the speed and
         throttles 0, ½, 1; TrimError if the trim model finds no trim there. Moves the
         host: not for use during a flight."""
-        from testbed.flight.trim_model import LEVEL, TrimModel, environment_from_host  # noqa: PLC0415
-
         v = trim.speed
         env = environment_from_host(self.host, self.aero.system.ref_point, trim.altitude,
                                     speeds=np.array([0.9 * v, v, 1.1 * v]),

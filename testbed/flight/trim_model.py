@@ -38,9 +38,8 @@ import numpy as np
 from testbed.common.errors import InputError
 from testbed.flight.airframe import AirframeAero, DamageSizeAirframe, airframe_loads
 from testbed.flight.inner_loop import Modes
-from testbed.flight.jsbsim_host import JSBSimHost
+from testbed.flight.jsbsim_host import JSBSimHost, apparent_gravity
 from testbed.flight.rigid_body import RigidBody
-from testbed.flight.sixdof import apparent_gravity
 
 # the variable vector: α, β, φ, γ, throttle, δe, δa, δr
 VARIABLES = ("alpha", "beta", "phi", "gamma", "throttle", "elevator", "aileron", "rudder")
@@ -135,7 +134,7 @@ def environment_from_host(
     "Thrust, gravity, mass"): its mass properties after an initial condition at
     ``altitude`` (m); the engines' steady-state thrust over true airspeed (m/s; default
     15..300 every 5) and throttle (default 0..1 every 0.05); the density there; the
-    effective gravity (:func:`~testbed.flight.sixdof.apparent_gravity`, the JSBSim trim's:
+    effective gravity (:func:`~testbed.flight.jsbsim_host.apparent_gravity`, the JSBSim trim's:
     9.771 m/s² at 3000 m, the gravity model's 9.805 less the Earth's rotation at the
     equator, where JSBSim starts); the travel of the inner loop's controls, where the host
     binds them (:meth:`~testbed.flight.jsbsim_host.JSBSimHost.surface_limits`).
