@@ -248,3 +248,25 @@ def test_export_carries_the_moments_to_aerorp(tmp_path):
         f = h.fdm
         got = np.array([f[f"moments/{k}-aero-lbsft"] for k in "lmn"]) * LBF * FT
         assert np.abs(got - want).max() < tol * np.abs(want).max(), (beta, got, want)
+
+
+def test_mass_and_thrust_come_from_the_model(tmp_path):
+    """A six-DOF scenario without [aircraft] mass_kg and thrust_max_N takes the model's:
+    the c172p's mass (852.75 kg: 1500 lb empty, the 180 lb pilot, 200 lb of fuel) and its
+    full-throttle thrust at the initial condition (1988 N measured earlier at 100 kt,
+    1500 m); given, they are kept; a point-mass scenario still needs them."""
+    from testbed.common.resources import scenario_dir
+    from testbed.common.units import LB
+    from testbed.experiment.scenario import load_scenario, read_scenario
+
+    scn = load_scenario("c172-tip")
+    assert scn.mass == pytest.approx((1500 + 180 + 200) * LB, rel=1e-7)  # 1.4e-8: slugs
+    assert scn.thrust_max == pytest.approx(1988.0, rel=1e-3)
+    text = (scenario_dir() / "c172-tip.toml").read_text()
+    path = tmp_path / "s.toml"
+    path.write_text(text.replace('length_unit = "in"', 'length_unit = "in"\nmass_kg = 852.0'))
+    assert read_scenario(path).mass == 852.0
+    pm = (scenario_dir() / "flyable-tip.toml").read_text()
+    path.write_text("\n".join(line for line in pm.splitlines() if "mass_kg" not in line))
+    with pytest.raises(InputError, match="mass_kg"):
+        read_scenario(path)

@@ -318,11 +318,13 @@ def _aircraft(src: TomlSource, d: dict) -> dict[str, Any]:
     ac = src.get(d, "aircraft", dict)
     src.check_keys(ac, _AIRCRAFT, "aircraft")
     geom = _resolve_path(src, src.get(ac, "geometry", str, "aircraft"), "aircraft", "geometry")
+    optional = {"default": None} if "sixdof" in d else {}
     return {
         "geometry": geom,
         "placement": _placement(src, ac, geom),
-        "mass": _ranged(src, ac, "mass_kg", 1.0, 1e7, "aircraft"),
-        "thrust_max": _ranged(src, ac, "thrust_max_N", 0.0, 1e8, "aircraft"),
+        # six-DOF: the JSBSim model's unless given (_model_mass_thrust)
+        "mass": _ranged(src, ac, "mass_kg", 1.0, 1e7, "aircraft", **optional),
+        "thrust_max": _ranged(src, ac, "thrust_max_N", 0.0, 1e8, "aircraft", **optional),
         "parasite_cd": _ranged(src, ac, "parasite_cd", 0.0, 1.0, "aircraft", default=0.0),
         "profile": _profile(src, ac),
     }
@@ -692,7 +694,33 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
         areal_mass=areal if mass_loss else 0.0,
         **_validity(src, sx),
     )
-    return {"sixdof": sixdof, "sixdof_sensors": sensors6}
+    return {"sixdof": sixdof, "sixdof_sensors": sensors6,
+            **_model_mass_thrust(src, sixdof, fields)}  # fmt: skip
+
+
+def _model_mass_thrust(src: TomlSource, spec: SixDofSpec, fields: dict[str, Any]
+                       ) -> dict[str, float]:  # fmt: skip
+    """A six-DOF scenario's ``[aircraft] mass_kg`` and ``thrust_max_N`` where the file does
+    not give them (docs/aircraft.md, step 5): the JSBSim model's mass at the initial
+    condition and its full-throttle thrust there (engines settled) — what the point-mass
+    filters' model and η = T / T_max use; given, they are kept (the run checks the mass
+    against the model's)."""
+    out = {}
+    if fields["mass"] is not None and fields["thrust_max"] is not None:
+        return out
+    try:
+        host = spec.model.open(dt=spec.dt)
+        host.set_initial(fields["speed"], fields["altitude"], fields["gamma"])
+        host.set_throttle(1.0)
+        host.run_ic()
+        host.start_engines()
+    except InputError as exc:
+        raise src.fail(exc.reason, "sixdof", "aircraft") from None
+    if fields["mass"] is None:
+        out["mass"] = host.mass_properties()["mass_kg"]
+    if fields["thrust_max"] is None:
+        out["thrust_max"] = host.thrust()
+    return out
 
 
 def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpec:
