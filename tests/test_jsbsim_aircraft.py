@@ -270,3 +270,29 @@ def test_mass_and_thrust_come_from_the_model(tmp_path):
     path.write_text("\n".join(line for line in pm.splitlines() if "mass_kg" not in line))
     with pytest.raises(InputError, match="mass_kg"):
         read_scenario(path)
+
+
+@pytest.mark.parametrize(("name", "d_aileron"), [("jsb737-tip", 0.0), ("c172-tip", 0.214)])
+def test_fast_trim_model_agrees_with_the_jsbsim_trim(name, d_aileron):
+    """The fast trim model (thrust table, rigid body from the model) against JSBSim's own
+    trim of the same model and lattice, level at the scenario's condition: α to 1e-3°
+    (measured < 1e-4° on both), the throttle to 5e-3 (0.0006 jet, 0.0012 piston); the
+    aileron differs by what the model lacks — the propeller's torque: 0.214° on the
+    c172p, nothing on the 737's jets."""
+    from testbed.experiment.scenario import load_scenario
+    from testbed.experiment.truth import lattice_and_damage
+    from testbed.flight.airframe import AirframeAero
+    from testbed.flight.sixdof import SixDofAircraft
+    from testbed.flight.trim_model import LEVEL, TrimModel, environment_from_host
+
+    scn = load_scenario(name)
+    system, _, _ = lattice_and_damage(scn)
+    aero = AirframeAero(system, scn.profile, held=scn.sixdof.held)
+    ac = SixDofAircraft(scn.sixdof.model.open(dt=scn.sixdof.dt), aero)
+    tr = ac.trim(scn.speed, scn.altitude)
+    env = environment_from_host(scn.sixdof.model.open(), system.ref_point, scn.altitude)
+    p = TrimModel(aero, np.ones(system.n, bool), env).trim(LEVEL, scn.speed)
+    assert abs(math.degrees(p.alpha - tr.alpha)) < 1e-3
+    assert abs(p.throttle - tr.throttle) < 5e-3
+    da = math.degrees(p.deflections["aileron"] - tr.deflections["aileron"])
+    assert da == pytest.approx(d_aileron, abs=0.02)
