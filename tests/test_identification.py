@@ -2,6 +2,7 @@
 F4, the identifier (docs/estimator-interface.md, docs/prior.md, docs/identification.md)."""
 
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -120,6 +121,21 @@ def test_filter_prior_overrides_the_scenario(tmp_path):
     f4 = next(f for f in scn.filters if f.label == "F4-blind")
     assert f4.prior.mode == "none" and scn.prior.station_sigma_m == 2.0
     assert all(f.prior is None for f in scn.filters if f.label != "F4-blind")
+
+
+def test_control_blends_from_the_scenario(tmp_path, transport_system):
+    """`control_blends` in an F4 [[filter]] sets the lost controls' blended members (none
+    with an empty list); a weight outside (0, 1) is refused naming the file, line and key."""
+    path = tmp_path / "b.toml"
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nlabel = "F4-b"\nprior = { mode = "none" }\n'
+    path.write_text(base + "control_blends = []\n")
+    spec = next(f for f in read_scenario(path).filters if f.label == "F4-b")
+    assert spec.settings.control_blends == ()
+    assert not any(h.blend for h in hypotheses(transport_system.lattice, spec.settings))
+    path.write_text(base + "control_blends = [0.5, 1.5]\n")
+    with pytest.raises(InputError, match="control_blends") as exc:
+        read_scenario(path)
+    assert re.search(r"b\.toml:\d+", str(exc.value)), str(exc.value)
 
 
 def test_hypotheses_cover_every_surface_and_side(transport_system):

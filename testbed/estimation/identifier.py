@@ -4,7 +4,8 @@ without being told where it is (docs/identification.md derives it and gives the 
 A multiple-model bank over damage hypotheses generated from the filters' lattice
 (:func:`hypotheses`): for every lifting surface and side, tip losses of 1, 2, … strips
 from the outer end, diamond holes centred on a station grid (every strip and half strip)
-at mid chord, the loss of each control surface's moving panels, and "no damage". Each
+at mid chord, the loss of each control surface (its trailing-edge panels lost, the rest of
+it inert, and blends between depths), and "no damage". Each
 hypothesis h is a configuration of the lattice (its keep-mask), so its airframe loads at
 the measured condition are the quadratic forms of the configuration
 (:func:`~testbed.flight.airframe.airframe_loads`): one matrix product gives all of them

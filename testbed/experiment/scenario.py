@@ -259,7 +259,15 @@ _F4_RANGES = {"max_tip_fraction": (0.01, 1.0), "p_none": (1e-6, 1.0 - 1e-6),
               "tempering": (1e-3, 1e3), "detect_threshold": (0.1, 1e6),
               "warmup_s": (0.0, 1e4), "detect_window_s": (0.02, 10.0),
               "detect_drift_per_s": (0.0, 1e4)}  # fmt: skip
-_F4 = {"label", "formulation", "prior", "hole_sizes", "size_refinement", *_F4_RANGES}
+_F4 = {
+    "label",
+    "formulation",
+    "prior",
+    "hole_sizes",
+    "control_blends",
+    "size_refinement",
+    *_F4_RANGES,
+}
 
 
 def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -1050,6 +1058,12 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
             raise src.fail(f"hole_sizes = {sizes!r}: expected a list of diamond sizes in "
                            "panel units, 0..20", *p, "hole_sizes")  # fmt: skip
         values["hole_sizes"] = tuple(float(v) for v in sizes)
+    if "control_blends" in f:
+        blends = src.get(f, "control_blends", list, *p)
+        if not all(isinstance(v, int | float) and 0 < v < 1 for v in blends):
+            raise src.fail(f"control_blends = {blends!r}: expected a list of weights strictly "
+                           "between 0 and 1 (may be empty)", *p, "control_blends")  # fmt: skip
+        values["control_blends"] = tuple(float(v) for v in blends)
     if "size_refinement" in f:
         values["size_refinement"] = src.get(f, "size_refinement", bool, *p)
     return FilterSpec(
