@@ -573,6 +573,7 @@ def format_tracking(tracking: dict) -> str:
 
 def cmd_campaign(args: argparse.Namespace) -> int:
     import sys
+    import threading
     from pathlib import Path
 
     from testbed.experiment.campaign import (
@@ -581,7 +582,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         load_campaign,
         run_campaign,
     )
-    from testbed.experiment.campaign_report import write_report
+    from testbed.experiment.campaign_report import import_plotting, write_report
 
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
@@ -597,6 +598,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         workers = "" if args.scheduler else " worker(s)"
         print(f"dask: {where}{workers}; dashboard: {link or 'none (bokeh is not installed)'}",
               file=sys.stderr)  # fmt: skip
+        # the report's plotting imports while the workers run, not after the last run: this
+        # process only waits meanwhile (docs/campaigns.md, "Execution")
+        threading.Thread(target=import_plotting, name="import-plotting", daemon=True).start()
 
     outcome = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler,
                            keep_logs=args.keep_logs, progress=progress,

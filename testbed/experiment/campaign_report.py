@@ -172,6 +172,16 @@ def write_report(out: str | Path) -> Path:
     return md
 
 
+def import_plotting() -> None:
+    """Import what the report's plots need (matplotlib with its Agg backend: ~0.5–1 s) — for
+    a caller that has idle time before :func:`write_report`, e.g. while a campaign's
+    workers run, so that the report after the last run does not pay for it."""
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401, PLC0415
+
+
 def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
     """Convergence-time CDFs, force-error distributions and, over a two-key grid, a heat
     map of the first damage-size filter's success rate."""
