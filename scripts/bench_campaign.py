@@ -6,14 +6,25 @@ overhead per run — the workers' busy time outside the runs and outside the clu
 start and stop, over the number of runs — as a fraction of a run's own mean time, and the
 re-run's wall time.
 
+With ``--whole-command``: the commands as a user types them instead, each a fresh process
+timed from outside (its imports, the cluster's start and the workers' warm-up, the report
+and its plots included), interleaved over repeats: ``testbed campaign`` of ``paper-tip`` ×
+``--seeds`` seeds of ``--duration`` s (defaults here 8 and 20) on 1 and on 2 workers — the
+parallel efficiency of the whole command, and its serial part (the wall time outside the
+campaign's own, which the command prints) — and a 1-run campaign against the same
+``testbed run`` (with its plots).
+
     python scripts/bench_campaign.py [--seeds 8] [--duration 30] [--repeats 3] [--json]
+    python scripts/bench_campaign.py --whole-command [--seeds 8] [--duration 20] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -42,13 +53,84 @@ def cluster_fixed(workers: int) -> float:
     return time.perf_counter() - t0
 
 
+def _command(args: list[str]) -> tuple[float, float | None]:
+    """(wall time of a fresh ``testbed`` process, the campaign's own wall time it prints, or
+    None for a run); raises if the command fails."""
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "testbed.cli", *args], capture_output=True,
+                          text=True, check=False)  # fmt: skip
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        raise RuntimeError(f"testbed {' '.join(args)} failed: {done.stderr[-2000:]}")
+    own = re.search(r"run now \(\d+ did not complete\) in ([0-9.]+) s;", done.stdout)
+    return wall, float(own.group(1)) if own else None
+
+
+def whole_command(seeds: int, duration: float, repeats: int) -> dict:
+    """The whole-command figures of the module docstring (medians of interleaved repeats)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        files = {}
+        for n in (seeds, 1):
+            files[n] = folder / f"c{n}.toml"
+            files[n].write_text(f'scenario = "paper-tip"\nseeds = {n}\n[overrides]\n'
+                                f'"simulation.duration_s" = {duration}\n')  # fmt: skip
+        cases = {
+            "campaign, 1 worker": ["campaign", str(files[seeds]), "--workers", "1", "--quiet"],
+            "campaign, 2 workers": ["campaign", str(files[seeds]), "--workers", "2", "--quiet"],
+            "1-run campaign": ["campaign", str(files[1]), "--quiet"],
+            "testbed run": ["run", "paper-tip", "--duration", str(duration)],
+        }
+        _command([*cases["campaign, 2 workers"], "--out", str(folder / "warm")])
+        walls: dict[str, list[float]] = {k: [] for k in cases}
+        own: dict[str, list[float]] = {k: [] for k in cases}
+        for r in range(repeats):  # interleaved, so that the VM's drift cancels
+            for name, args in cases.items():
+                w, o = _command(
+                    [*args, "--out", str(folder / f"{r}-{len(walls[name])}-{name[:9]}")]
+                )
+                walls[name].append(w)
+                if o is not None:
+                    own[name].append(o)
+    med = {k: statistics.median(v) for k, v in walls.items()}
+    pairs = zip(walls["campaign, 1 worker"], walls["campaign, 2 workers"], strict=True)
+    return {
+        "seeds": seeds, "duration_s": duration, "repeats": repeats, "wall_median_s": med,
+        "wall_all_s": walls,
+        "serial_median_s": {k: statistics.median(w - o for w, o in zip(walls[k], v, strict=True))
+                            for k, v in own.items() if v},
+        "parallel_efficiency": statistics.median(a / (2.0 * b) for a, b in pairs),
+        "one_run_campaign_minus_run_s": statistics.median(
+            a - b for a, b in zip(walls["1-run campaign"], walls["testbed run"], strict=True)),
+    }  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seeds", type=int, default=8)
-    p.add_argument("--duration", type=float, default=30.0)
+    p.add_argument("--duration", type=float, default=None, help="s (default 30; 20 with "
+                   "--whole-command)")  # fmt: skip
     p.add_argument("--repeats", type=int, default=3, help="interleaved repeats (medians)")
+    p.add_argument("--whole-command", action="store_true")
     p.add_argument("--json", action="store_true")
     a = p.parse_args(argv)
+    if a.whole_command:
+        fig = whole_command(a.seeds, a.duration or 20.0, a.repeats)
+        if a.json:
+            print(json.dumps(fig, indent=1))
+            return 0
+        m, ser = fig["wall_median_s"], fig["serial_median_s"]
+        print(f"whole commands, {a.seeds} paper-tip runs of {fig['duration_s']:g} s, medians of "
+              f"{a.repeats} interleaved repeats")  # fmt: skip
+        for k, v in m.items():
+            extra = f" (outside the campaign's own wall time {ser[k]:.1f} s)" if k in ser else ""
+            print(f"  {k:<20} {v:6.1f} s{extra}")
+        print(
+            f"parallel efficiency of the whole command {fig['parallel_efficiency']:.1%}; "
+            f"1-run campaign - testbed run {fig['one_run_campaign_minus_run_s']:+.1f} s"
+        )
+        return 0
+    a.duration = a.duration or 30.0
     samples: dict[int, list[dict]] = {1: [], 2: []}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
