@@ -85,10 +85,8 @@ def whole_command(seeds: int, duration: float, repeats: int) -> dict:
         walls: dict[str, list[float]] = {k: [] for k in cases}
         own: dict[str, list[float]] = {k: [] for k in cases}
         for r in range(repeats):  # interleaved, so that the VM's drift cancels
-            for name, args in cases.items():
-                w, o = _command(
-                    [*args, "--out", str(folder / f"{r}-{len(walls[name])}-{name[:9]}")]
-                )
+            for k, (name, args) in enumerate(cases.items()):
+                w, o = _command([*args, "--out", str(folder / f"{r}-{k}")])  # a fresh folder
                 walls[name].append(w)
                 if o is not None:
                     own[name].append(o)
