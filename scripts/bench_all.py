@@ -198,6 +198,20 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             ),
         ],
     ),
+    "campaign-command": (
+        ["bench_campaign.py", "--whole-command", "--repeats", "1"],
+        [
+            Figure(
+                "whole `testbed campaign` command, 8 runs of 20 s, parallel efficiency",
+                "| campaign of 16",
+                "0.36 in 3 interleaved pairs",
+                0.36,
+                "",
+                True,
+                lambda d: d["parallel_efficiency"],
+            ),
+        ],
+    ),
 }
 
 
