@@ -176,8 +176,8 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             Figure(
                 "F4 beside the six-DOF truth, real-time factor",
                 "| F4 (the identifier",
-                "12.2× real time",
-                12.2,
+                "11.9× real time",
+                11.9,
                 "x",
                 True,
                 lambda d: d["results"]["F4 alone (prior none)"]["real_time_factor_median"],
@@ -192,6 +192,20 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
                 "| campaign of 16",
                 "90–93 %",
                 0.90,
+                "",
+                True,
+                lambda d: d["parallel_efficiency"],
+            ),
+        ],
+    ),
+    "campaign-command": (
+        ["bench_campaign.py", "--whole-command", "--repeats", "1"],
+        [
+            Figure(
+                "whole `testbed campaign` command, 8 runs of 20 s, parallel efficiency",
+                "| campaign of 16",
+                "0.36 in 3 interleaved pairs",
+                0.36,
                 "",
                 True,
                 lambda d: d["parallel_efficiency"],
