@@ -58,7 +58,7 @@ def aero(
     factorisation is cached), a file or a built-in name. Angles in degrees; rates
     non-dimensional (p b/2V, q c/2V, r b/2V) in body axes (``rate_axes="stability"``: AVL's);
     ``controls``: control variable → degrees. ``damage``: a :class:`~testbed.damage.
-    descriptions.TipLoss`, ``Hole`` or ``PanelSet``, solved
+    descriptions.TipLoss`, ``Hole``, ``PanelSet``, ``ControlLoss`` or ``Clusters``, solved
     with ``method`` ``full`` (fresh LU), ``dvlm`` (paper Eq. 19, ``rings``, ``sweeps``) or
     ``exact`` (docs/damage.md). Loads in body axes about the reference point, CL/CD/CS in
     wind axes (docs/conventions.md); JSON-ready (non-finite values as None). ``design``:
@@ -174,15 +174,14 @@ def flight_envelope(
     3000 m; 100..15000 m). Returns an :class:`~testbed.experiment.performance.
     EnvelopeStudy`: undamaged and, with a damage, damaged envelopes (trim maps as
     DataFrames, headline figures), ``.plot(path)``. ``speed_mps``: where the bank and
-    climb headline figures are taken (30..300 m/s; default the scenario's speed, else the
+    climb headline figures are taken (15..300 m/s; default the scenario's speed, else the
     map's speed nearest 130 m/s). ``lattice="truth"`` (scenarios): the truth's finer
     lattice, the damage carried over as the six-DOF truth carries it. ``stall``: a
     :class:`~testbed.flight.trim_model.StallModel` (default: a scenario's ``[envelope]``
     settings, else the defaults)."""
-    from testbed.damage.descriptions import Hole, PanelSet, TipLoss  # noqa: PLC0415
     from testbed.experiment.performance import aircraft_envelope, scenario_envelope  # noqa: PLC0415
     from testbed.experiment.scenario import MIN_SIXDOF_ALTITUDE, Scenario, load_scenario  # noqa: PLC0415
-    from testbed.flight.envelope import EnvelopeConfig  # noqa: PLC0415
+    from testbed.flight.envelope import SPEED_RANGE, EnvelopeConfig  # noqa: PLC0415
     from testbed.flight.trim_model import StallModel  # noqa: PLC0415
 
     def number(v: object, name: str, lo: float, hi: float, unit: str) -> None:
@@ -192,11 +191,12 @@ def flight_envelope(
             raise InputError(f"{name} = {v!r}: expected a number {lo:g}..{hi:g} {unit}")
 
     number(altitude_m, "altitude_m", MIN_SIXDOF_ALTITUDE, 15e3, "m")
-    number(speed_mps, "speed_mps", 30.0, 300.0, "m/s")
+    number(speed_mps, "speed_mps", *SPEED_RANGE, "m/s")
     if lattice not in ("filters", "truth"):
         raise InputError(f"lattice {lattice!r}: expected 'filters' or 'truth'")
-    if damage is not None and not isinstance(damage, TipLoss | Hole | PanelSet):
-        raise InputError(f"damage {damage!r}: expected a TipLoss, Hole or PanelSet")
+    if damage is not None and not isinstance(damage, Damage):
+        raise InputError(f"damage {damage!r}: expected a TipLoss, Hole, PanelSet, ControlLoss "
+                         "or Clusters")  # fmt: skip
     if stall is not None and not isinstance(stall, StallModel):
         raise InputError(f"stall {stall!r}: expected a StallModel")
     if aircraft is not None and not isinstance(aircraft, str):

@@ -258,6 +258,21 @@ def test_damaged_strips_whole_or_kept_chord(aero, env, transport_system):
     assert abs(v[0] - v[1]) < 1.0
 
 
+def test_api_envelope_of_a_lost_aileron():
+    """`flight_envelope` takes every damage kind, a control loss among them: the right
+    aileron torn off leaves the left roll acceleration at the reference speed at 0.28 of the
+    undamaged aircraft's (measured; the left aileron alone, less the trim it holds against
+    the lift lost aft of the hinge), and the right bank is limited by the aileron."""
+    import testbed as tb
+    from testbed.damage.descriptions import ControlLoss
+
+    study = tb.flight_envelope("sixdof-tip", damage=ControlLoss("aileron", "right"))
+    before, after = study.undamaged.points, study.damaged.points
+    assert abs(after.roll_accel_left) < 0.5 * abs(before.roll_accel_left)
+    assert abs(after.roll_accel_right) < abs(before.roll_accel_right)
+    assert after.bank_limit_right == "aileron" and before.bank_limit_right == "stall"
+
+
 def test_hostile_input_is_refused_or_handled(tmp_path, capsys):
     """What a hostile-input pass found: each refused with a message, or computed right."""
     import testbed as tb
@@ -276,6 +291,7 @@ def test_hostile_input_is_refused_or_handled(tmp_path, capsys):
         ({"altitude_m": 2.45}, "altitude_m"),
         ({"altitude_m": True}, "altitude"),
         ({"speed_mps": "fast"}, "speed_mps"),
+        ({"speed_mps": 10.0}, "15..300 m/s"),  # the envelope's own speed range
         ({"damage": "tip"}, "TipLoss"),
         ({"aircraft": "c172x"}, "own JSBSim model"),
         ({"lattice": "x"}, "'x'"),
