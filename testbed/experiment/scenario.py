@@ -615,6 +615,41 @@ def _table_at(d: dict, path: list) -> Any:
     return d
 
 
+def _sixdof_step(src: TomlSource, sx: dict, rate: float) -> float:
+    """[sixdof] dt_s (s): the truth's step, a whole fraction of the measurement interval
+    1/rate."""
+    dt6 = _positive(src, sx, "dt_s", "sixdof", default=0.01)
+    if dt6 < 1.0 / MAX_RATE_HZ:
+        raise src.fail(f"dt_s = {dt6:g}: expected at least {1 / MAX_RATE_HZ:g} s",
+                       "sixdof", "dt_s")  # fmt: skip
+    if dt6 > 1.0 / rate:
+        raise src.fail("dt_s is longer than the measurement interval", "sixdof", "dt_s")
+    steps = 1.0 / (rate * dt6)
+    if abs(steps - round(steps)) > 1e-6:
+        raise src.fail(f"dt_s = {dt6:g}: the measurement interval 1/{rate:g} s is not a "
+                       "whole number of steps", "sixdof", "dt_s")  # fmt: skip
+    return dt6
+
+
+def _sixdof_model(src: TomlSource, sx: dict) -> tuple[str, Path | None, ModelSource]:
+    """[sixdof] aircraft and jsbsim_root: the JSBSim model's name, the user's JSBSim root
+    (relative to the scenario file; None: none) and where the model was found
+    (docs/aircraft.md)."""
+    model = src.get(sx, "aircraft", str, "sixdof", default="transport")
+    root = src.get(sx, "jsbsim_root", str, "sixdof", default=None)
+    if root is not None:
+        root = src.path.parent / root
+        if not (root / "aircraft").is_dir():
+            raise src.fail(f"jsbsim_root = {str(root)!r}: no aircraft/ folder there (a JSBSim "
+                           "root; paths are relative to the scenario file)", "sixdof",
+                           "jsbsim_root")  # fmt: skip
+    try:
+        found = find_model(model, root)
+    except InputError as exc:
+        raise src.fail(exc.reason, "sixdof", "aircraft") from None
+    return model, root, found
+
+
 def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
     """[sixdof] (and [sixdof_sensors]): the JSBSim truth, its step, validity envelope,
     turbulence and finer lattice (None: the point-mass truth)."""
@@ -638,16 +673,7 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
     if fcn not in ("measured", "trim"):
         raise src.fail(f"filter_controls = {fcn!r}: expected 'measured' or 'trim'",
                        "sixdof", "filter_controls")  # fmt: skip
-    dt6 = _positive(src, sx, "dt_s", "sixdof", default=0.01)
-    if dt6 < 1.0 / MAX_RATE_HZ:
-        raise src.fail(f"dt_s = {dt6:g}: expected at least {1 / MAX_RATE_HZ:g} s",
-                       "sixdof", "dt_s")  # fmt: skip
-    if dt6 > 1.0 / rate:
-        raise src.fail("dt_s is longer than the measurement interval", "sixdof", "dt_s")
-    steps = 1.0 / (rate * dt6)
-    if abs(steps - round(steps)) > 1e-6:
-        raise src.fail(f"dt_s = {dt6:g}: the measurement interval 1/{rate:g} s is not a "
-                       "whole number of steps", "sixdof", "dt_s")  # fmt: skip
+    dt6 = _sixdof_step(src, sx, rate)
     mass_loss = src.get(sx, "mass_loss", bool, "sixdof", default=False)
     if not mass_loss and "wing_areal_mass_kgpm2" in sx:
         raise src.fail("wing_areal_mass_kgpm2 is set but mass_loss is false",
@@ -662,18 +688,7 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
         raise src.fail(f"altitude_m = {altitude:g}: the six-DOF aircraft flies from "
                        f"{MIN_SIXDOF_ALTITUDE:g} m up (lower, its gear is on the ground, at "
                        "0 m)", "initial", "altitude_m")  # fmt: skip
-    model = src.get(sx, "aircraft", str, "sixdof", default="transport")
-    root = src.get(sx, "jsbsim_root", str, "sixdof", default=None)
-    if root is not None:
-        root = src.path.parent / root
-        if not (root / "aircraft").is_dir():
-            raise src.fail(f"jsbsim_root = {str(root)!r}: no aircraft/ folder there (a JSBSim "
-                           "root; paths are relative to the scenario file)", "sixdof",
-                           "jsbsim_root")  # fmt: skip
-    try:
-        found = find_model(model, root)
-    except InputError as exc:
-        raise src.fail(exc.reason, "sixdof", "aircraft") from None
+    model, root, found = _sixdof_model(src, sx)
     controls = _controls(src, sx, fields["geometry"], found)
     turb = src.get(sx, "turbulence", str, "sixdof", default="none")
     if turb not in TURBULENCE_LEVELS:
