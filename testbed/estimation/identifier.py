@@ -782,8 +782,9 @@ def _stacked_forms(key: _BankKey) -> tuple:
     (H, 3), each configuration's (Q[0:6], Σ cd A, Σ cd A · arm)) of a bank (LoadBank)."""
     aero = key.aero
     qs, cds, cdm, configs = [], [], [], []
+    memo: dict[tuple, tuple] = {}  # a blend's members are hypotheses of the bank too
     for recipe in key._key[3]:
-        q, cd_area, cd_moment = _configuration(aero, recipe)
+        q, cd_area, cd_moment = _configuration(aero, recipe, memo)
         configs.append((q, cd_area, cd_moment))
         qs.append((q + np.swapaxes(q, 1, 2)) * 0.5)
         cds.append(cd_area)
@@ -811,20 +812,29 @@ def _recipe(h: Hypothesis) -> tuple:
     return (h.removed.tobytes(), inert)
 
 
-def _configuration(aero: AirframeAero, recipe: tuple) -> tuple[np.ndarray, float, np.ndarray]:
-    """(Q[0:6], Σ cd A, Σ cd A · arm) of a hypothesis's configuration (its recipe)."""
+def _configuration(aero: AirframeAero, recipe: tuple,
+                   memo: dict[tuple, tuple]) -> tuple[np.ndarray, float, np.ndarray]:  # fmt: skip
+    """(Q[0:6], Σ cd A, Σ cd A · arm) of a hypothesis's configuration (its recipe), each
+    recipe computed once (``memo``)."""
+    if recipe in memo:
+        return memo[recipe]
     if recipe[0] == "blend":
         _, a, b, w = recipe
-        qa, ca, ma = _configuration(aero, a)
-        qb, cb, mb = _configuration(aero, b)
-        return (1.0 - w) * qa + w * qb, (1.0 - w) * ca + w * cb, (1.0 - w) * ma + w * mb
-    removed, inert = recipe
-    keep = np.ones(aero.system.n, dtype=bool)
-    keep[np.frombuffer(removed, dtype=int)] = False
-    basis, cd_area, cd_moment = aero.configuration(keep)
-    if inert is not None:
-        basis = _inert_basis(aero, keep, inert[0], np.frombuffer(inert[1], dtype=int))
-    return np.ascontiguousarray(basis.Q[0:6]), cd_area, cd_moment
+        qa, ca, ma = _configuration(aero, a, memo)
+        qb, cb, mb = _configuration(aero, b, memo)
+        out = ((1.0 - w) * qa + w * qb, (1.0 - w) * ca + w * cb, (1.0 - w) * ma + w * mb)
+    else:
+        removed, inert = recipe
+        keep = np.ones(aero.system.n, dtype=bool)
+        keep[np.frombuffer(removed, dtype=int)] = False
+        if inert is None:
+            basis, cd_area, cd_moment = aero.configuration(keep)
+        else:  # its own basis: the plain configuration's would be computed for nothing
+            basis = _inert_basis(aero, keep, inert[0], np.frombuffer(inert[1], dtype=int))
+            cd_area, cd_moment = aero.profile_drag(keep)
+        out = (np.ascontiguousarray(basis.Q[0:6]), cd_area, cd_moment)
+    memo[recipe] = out
+    return out
 
 
 def _inert_basis(aero: AirframeAero, keep: np.ndarray, control: int, inert: np.ndarray):

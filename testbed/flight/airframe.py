@@ -140,9 +140,13 @@ class AirframeAero:
         key = np.packbits(keep).tobytes()
         if key not in self._configs:
             basis = damaged_basis(self.system, keep, self.method)
-            w = np.where(keep, self._cd_area, 0.0)
-            self._configs[key] = (basis, float(w.sum()), w @ self._arm)
+            self._configs[key] = (basis, *self.profile_drag(keep))
         return self._configs[key]
+
+    def profile_drag(self, keep: np.ndarray) -> tuple[float, np.ndarray]:
+        """(profile-drag area Σ cd A (m²), Σ cd A · arm (m³)) of the kept panels."""
+        w = np.where(keep, self._cd_area, 0.0)
+        return float(w.sum()), w @ self._arm
 
     def loads(self, keep: np.ndarray, air: AirState) -> Loads:
         """Loads of the configuration ``keep`` at the condition ``air``."""
