@@ -60,6 +60,58 @@ def test_consistency_monitor_flags_a_wrong_model_and_ignores_a_short_transient()
     assert mon.inconsistent_since == 1.5
 
 
+def _random_walk_filter(seed: int, slope: float, steps: int = 3000, dt: float = 0.02):
+    """Reports of a Kalman filter of a 2-D random walk b (q = 0.01 /s) measured directly
+    (R = I): its innovations' NIS and the drift part's slow states and information. The
+    measurements carry an unmodelled ramp of ``slope`` per second on the first component
+    from 20 s on (0: the filter's model is right)."""
+    rng = np.random.default_rng(seed)
+    q, b, est, p, info = 0.01 * dt, np.zeros(2), np.zeros(2), np.eye(2), np.zeros((2, 2))
+    out = []
+    for k in range(steps):
+        t = k * dt
+        b = b + rng.normal(0.0, math.sqrt(q), 2)
+        z = b + rng.normal(0.0, 1.0, 2) + [slope * max(0.0, t - 20.0), 0.0]
+        p_prior = p + q * np.eye(2)
+        s_inv = np.linalg.inv(p_prior + np.eye(2))
+        y = z - est
+        gain = p_prior @ s_inv
+        est, p = est + gain @ y, (np.eye(2) - gain) @ p_prior
+        info = info + (p_prior - p)
+        out.append(EstimateReport(t, None, float(y @ s_inv @ y), 2, False,
+                                  slow_states=est.copy(), slow_information=info))  # fmt: skip
+    return out
+
+
+def test_consistency_drift_part_is_chi_square_and_flags_a_slow_misfit():
+    """The drift part (ConsistencyMonitor's docstring) on a Kalman filter whose model is
+    right: never flagged over 20 seeds of 60 s, and dᵀC⁻¹d over 5 s windows averages its
+    dimension (2) within 10 %. With a slow unmodelled ramp (0.25 σ/s) that the NIS part
+    misses or flags later (the innovations' mean lags by 0.35 σ), the drift part flags it
+    within 16 s (at its default drift_alpha, 1e-7)."""
+    stats = []
+    for seed in range(20):
+        reports = _random_walk_filter(seed, 0.0)
+        mon = ConsistencyMonitor(ConsistencySettings(), 50.0, 2)
+        for r in reports:
+            mon.add(r)
+        assert mon.consistent, seed
+        for a, b in zip(reports[250:], reports, strict=False):
+            d = a.slow_states - b.slow_states
+            stats.append(d @ np.linalg.solve(a.slow_information - b.slow_information, d))
+    assert abs(np.mean(stats) - 2.0) < 0.2
+    for seed in range(5):
+        reports = _random_walk_filter(seed, 0.25)
+        nis_only = ConsistencyMonitor(ConsistencySettings(), 50.0, 2)
+        mon = ConsistencyMonitor(ConsistencySettings(), 50.0, 2)
+        for r in reports:
+            nis_only.add(replace(r, slow_states=None, slow_information=None))
+            mon.add(r)
+        assert not mon.consistent and mon.inconsistent_by == "drift", seed
+        assert 20.0 < mon.inconsistent_since <= 36.0, seed  # measured 24.1–34.7 s (10 seeds)
+        assert nis_only.consistent or nis_only.inconsistent_since > mon.inconsistent_since
+
+
 def test_consistency_moments_match_the_clipped_chi_square():
     """The monitor's E[min(X, c)] against a Monte-Carlo mean (2e6 draws, 3 σ)."""
     mon = ConsistencyMonitor(ConsistencySettings(clip_quantile=0.99), 50.0, 6)

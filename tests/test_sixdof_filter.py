@@ -14,7 +14,7 @@ import pytest
 import testbed as tb
 from testbed.damage.descriptions import Hole, TipLoss
 from testbed.estimation.factory import FilterSpec, build_sixdof_filter
-from testbed.estimation.sixdof_filter import ITHETA, N_STATE, Inputs
+from testbed.estimation.sixdof_filter import ITHETA, N_STATE, Inputs, ReplayBuffer
 from testbed.estimation.sixdof_sensors import (
     CHANNELS,
     INDEX,
@@ -125,6 +125,37 @@ def test_f3_jacobians_match_central_differences(f3_setup):
             scale_h = max(np.max(np.abs(dh)), 1e-12)
             assert np.max(np.abs(a[:, j] - da)) <= 1e-6 * scale_a + 1e-12, ("A", j, k_eff)
             assert np.max(np.abs(h[:, j] - dh)) <= 1e-6 * scale_h + 1e-12, ("H", j, k_eff)
+
+
+def test_f3_rewind_equals_a_reset_at_the_change(f3_setup):
+    """ReplayBuffer.rewind(t₀) leaves F3 exactly where a filter whose damage-size variance
+    was reset before the first sample after t₀ is (x, P and the drift part's information
+    bit for bit), and the rewound filter's θ differs from the unrewound one's."""
+    _, f3, z0 = f3_setup
+    rng = np.random.default_rng(5)
+    imu = [INDEX[k] for k in ("ax", "ay", "az", "p", "q", "r")]
+    samples = []
+    for k in range(1, 41):
+        z = z0.copy()
+        z[imu] += rng.normal(0.0, 0.02, 6) + (0.3 if k > 20 else 0.0) * np.array([0, 0, 1, 0, 0, 0])
+        samples.append((k * 0.02, z))
+    model = f3_setup[0].sixdof_model
+
+    def fresh():
+        return build_sixdof_filter(FilterSpec.default("F3"), model, z0)[0]
+
+    direct, rewound, buffer = fresh(), fresh(), ReplayBuffer(span_s=3.0)
+    for k, (t, z) in enumerate(samples, start=1):
+        if k == 20:  # t = 0.40 s, the first sample after t₀ = 0.38 s
+            direct.reset_size_covariance()
+        direct.step(z, 0.02, t)
+        buffer.record(rewound, z, 0.02, t)
+        rewound.step(z, 0.02, t)
+    plain_theta = rewound.theta
+    assert buffer.rewind(rewound, 0.38) == 21
+    assert np.array_equal(rewound.x, direct.x) and np.array_equal(rewound.P, direct.P)
+    assert np.array_equal(rewound.bias_information, direct.bias_information)
+    assert abs(rewound.theta - plain_theta) > 1e-6
 
 
 def test_rigid_body_reproduces_jsbsim_accelerations(airframe):

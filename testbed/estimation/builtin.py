@@ -19,7 +19,7 @@ from testbed.estimation.factory import (
 from testbed.estimation.filters import DamageEKF
 from testbed.estimation.identifier import OnsetDetector
 from testbed.estimation.interface import EstimateReport, Estimator, InputFrame, StreamSample
-from testbed.estimation.sixdof_filter import SixDofDamageEKF
+from testbed.estimation.sixdof_filter import IBIAS, ReplayBuffer, SixDofDamageEKF
 
 
 class PointMassEstimator(Estimator):
@@ -77,18 +77,26 @@ class SixDofEstimator(Estimator):
         if s.detect and s.bank_detect:
             self.detector = OnsetDetector(self.filter, self.model.damage, s.bank_threshold)
             self.detector.start(sample)
+        self.replay = ReplayBuffer(s.rewind_s) if self.detector and s.rewind_s > 0 else None
         return info
 
     def step(self, sample: StreamSample, inputs: InputFrame) -> EstimateReport:
-        resets = len(self.filter.resets)
-        self.filter.step(sample.values, sample.dt, sample.t)
+        f = self.filter
+        resets = len(f.resets)
+        if self.replay is not None:
+            self.replay.record(f, sample.values, sample.dt, sample.t)
+        f.step(sample.values, sample.dt, sample.t)
         if self.detector is not None:
-            self.detector.step(sample)
-        return self.report(sample.t, len(self.filter.resets) > resets)
+            start = self.detector.step(sample)
+            if start is not None and self.replay is not None:
+                self.replay.rewind(f, start)
+        return self.report(sample.t, len(f.resets) > resets)
 
     def report(self, t: float, changed: bool = False) -> EstimateReport:
         f = self.filter
-        return EstimateReport(t, f.theta, f.nis, f.R.shape[0], f.diverged, changed)
+        return EstimateReport(t, f.theta, f.nis, f.R.shape[0], f.diverged, changed,
+                              slow_states=f.x[IBIAS].copy(),
+                              slow_information=f.bias_information)  # fmt: skip
 
     @property
     def theta(self) -> float | None:

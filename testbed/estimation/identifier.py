@@ -722,32 +722,44 @@ class OnsetDetector:
         self.threshold = threshold
         self.armed_below = 0.5  # panels: armed while the filter's size is below this
         self._cusum = np.zeros(self.bank.n)
+        self._since = np.zeros(self.bank.n)  # each CUSUM's last time at zero, s
         self._history = StateHistory(lookback_s)
         self.detections: list[float] = []
+        self.change_starts: list[float] = []  # the detections' estimated change times, s
 
     def start(self, sample: StreamSample) -> None:
         self.bank.start(sample, self.filter)
         self._history.add(sample.t, self.filter.x)
 
-    def step(self, sample: StreamSample) -> None:
-        """After the filter's step at this sample."""
+    def step(self, sample: StreamSample) -> float | None:
+        """After the filter's step at this sample: the estimated change time (s; the
+        detecting CUSUM's last time at zero, after which the damage's evidence began) if a
+        change was detected and θ's variance reset, else None."""
         t, f = sample.t, self.filter
         x_c = self._history.lagged(t)
         self._history.add(t, f.x)
         scored = self.bank.score(sample, f, _with_size(x_c, 0.0))
         if scored is None or f.diverged:
-            return
+            return None
         if f.theta > self.armed_below:  # the filter already sees a damage: nothing to detect
             self._cusum[:] = 0.0
+            self._since[:] = t
             self.bank.restart(slice(None))
-            return
+            return None
         ell, _ = scored
         self._cusum = self.bank.cusum_step(self._cusum, ell - ell[0])
-        if self._cusum.max() > self.threshold:
-            self._cusum[:] = 0.0
-            self.bank.restart(slice(None))
-            if f.reset_size(t):
-                self.detections.append(t)
+        self._since[self._cusum == 0.0] = t
+        if self._cusum.max() <= self.threshold:
+            return None
+        start = float(self._since[int(np.argmax(self._cusum))])
+        self._cusum[:] = 0.0
+        self._since[:] = t
+        self.bank.restart(slice(None))
+        if not f.reset_size(t):
+            return None
+        self.detections.append(t)
+        self.change_starts.append(start)
+        return start
 
 
 def _with_size(x: np.ndarray, theta: float) -> np.ndarray:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -93,7 +94,10 @@ class EstimateReport:
     airframe's aerodynamic loads now, [X, Y, Z] (N) and [l, m, n] (N·m) about the
     aerodynamic reference point, body axes (6,); ``detected`` — it has detected a damage
     (from the first report that says so on, the time to detect); ``damage`` — its
-    identification (:class:`DamageEstimate`)."""
+    identification (:class:`DamageEstimate`); ``slow_states`` (k,) — its random-walk states
+    (F3: the force and moment biases), changed only by its updates, with
+    ``slow_information`` (k, k), the sum over its updates of their covariance reductions
+    P⁻ − P⁺: the consistency test's drift part (:class:`ConsistencyMonitor`)."""
 
     t: float
     theta: float | None
@@ -104,6 +108,8 @@ class EstimateReport:
     loads: np.ndarray | None = None
     detected: bool = False
     damage: DamageEstimate | None = None
+    slow_states: np.ndarray | None = None
+    slow_information: np.ndarray | None = None
 
 
 class Estimator(ABC):
@@ -175,6 +181,10 @@ class ConsistencySettings:
     alpha: float = 1e-4
     persist_s: float = 1.0
     grace_s: float = 1.5  # after a change the estimator reports, its NIS are not counted
+    drift_min_s: float = 1.0  # the drift part's shortest window (after a change's grace)
+    # the drift part's false-alarm probability per window: smaller than alpha because the
+    # slow states also learn the undamaged model's own errors (docs/estimator-interface.md)
+    drift_alpha: float = 1e-7
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.window_s) and self.window_s > 0.0):
@@ -182,12 +192,16 @@ class ConsistencySettings:
         if not 0.5 <= self.clip_quantile < 1.0:
             raise ValueError(f"consistency clip_quantile = {self.clip_quantile}: "
                              "expected 0.5..1")  # fmt: skip
-        if not 0.0 < self.alpha < 0.5:
-            raise ValueError(f"consistency alpha = {self.alpha}: expected 0..0.5")
+        for name in ("alpha", "drift_alpha"):
+            if not 0.0 < getattr(self, name) < 0.5:
+                raise ValueError(f"consistency {name} = {getattr(self, name)}: expected 0..0.5")
         if not (math.isfinite(self.persist_s) and self.persist_s >= 0.0):
             raise ValueError(f"consistency persist_s = {self.persist_s}: expected >= 0 s")
         if not (math.isfinite(self.grace_s) and self.grace_s >= 0.0):
             raise ValueError(f"consistency grace_s = {self.grace_s}: expected >= 0 s")
+        if not (math.isfinite(self.drift_min_s) and 0.0 < self.drift_min_s <= self.window_s):
+            raise ValueError(f"consistency drift_min_s = {self.drift_min_s}: expected "
+                             "0 < drift_min_s <= window_s")  # fmt: skip
 
 
 class ConsistencyMonitor:
@@ -207,12 +221,25 @@ class ConsistencyMonitor:
     makes it inconsistent at once. For ``grace_s`` after a change the estimator reports
     (``EstimateReport.changed``: it re-opened its model) its NIS are not counted: a right
     model takes about a second to settle on the new damage, and that transient is not a
-    misfit."""
+    misfit.
+
+    The drift part, for an estimator that reports its random-walk states s
+    (``EstimateReport.slow_states``, changed only by its updates, by K_s y) and the sum of
+    their covariance reductions I = Σ (P⁻_ss − P⁺_ss) (``slow_information``): under a right
+    model the innovations are white, so the corrections of different updates are
+    uncorrelated with covariances K_s S K_sᵀ = P⁻_ss − P⁺_ss, and their sum over the window,
+    d = s(t) − s(t₀), has covariance C = I(t) − I(t₀): dᵀ C⁻¹ d is χ²(k). A wrong model
+    shows in the innovations' low frequencies — its slow states keep moving one way to
+    absorb a misfit the other states cannot — while each NIS may stay near its
+    expectation. The window is ``window_s`` long, starts after a change's grace, and is
+    judged from ``drift_min_s`` on; it fails above χ²(k)'s 1 − ``drift_alpha`` quantile, and
+    failing drift windows count towards ``persist_s`` as failing NIS windows do."""
 
     def __init__(self, settings: ConsistencySettings, rate_hz: float, n_innovation: int):
         self.settings = s = settings
         self.n_innovation = m = int(n_innovation)
         self.inconsistent_since: float | None = None
+        self.inconsistent_by: str | None = None  # "nis", "drift" or "divergence"
         self._failing_since: float | None = None
         n = max(2, int(round(s.window_s * rate_hz)))
         self._window = np.zeros(n)
@@ -227,6 +254,33 @@ class ConsistencyMonitor:
         self._clip = c
         self._limit = mean + float(norm.ppf(1.0 - s.alpha)) * math.sqrt((second - mean**2) / n)
         self._mean = mean
+        self._drift_limits: dict[int, float] = {}
+        self._slow: deque = deque()  # (t, slow states, their information) since the window
+        self.drift_max = 0.0  # the largest drift statistic seen (the summary reports it)
+
+    def _drifting(self, report: EstimateReport) -> bool:
+        """The drift part (class docstring): whether the slow states moved more over the
+        window than a right model's corrections allow."""
+        if report.slow_states is None or report.slow_information is None:
+            return False
+        past, t = self._slow, report.t
+        if past and past[-1][0] >= t:  # (not expected: reports come in time order)
+            past.clear()
+        past.append((t, report.slow_states, report.slow_information))
+        while len(past) > 1 and past[1][0] <= t - self.settings.window_s:
+            past.popleft()
+        t0, s0, c0 = past[0]
+        if t - t0 < self.settings.drift_min_s - 1e-9:
+            return False
+        d = report.slow_states - s0
+        try:
+            stat = float(d @ np.linalg.solve(report.slow_information - c0, d))
+        except np.linalg.LinAlgError:
+            return False
+        self.drift_max = max(self.drift_max, stat)
+        if d.size not in self._drift_limits:
+            self._drift_limits[d.size] = float(chi2.ppf(1.0 - self.settings.drift_alpha, d.size))
+        return stat > self._drift_limits[d.size]
 
     @property
     def consistent(self) -> bool:
@@ -239,23 +293,30 @@ class ConsistencyMonitor:
         t = report.t
         if report.diverged:
             self.inconsistent_since = t
+            self.inconsistent_by = "divergence"
             return
         if report.changed:
             self._grace_until = t + self.settings.grace_s
-        if not math.isfinite(report.nis) or t < self._grace_until:
+        if t < self._grace_until:
+            self._slow.clear()  # the drift window starts after a change's grace
+            return
+        if not math.isfinite(report.nis):
             return
         y = min(report.nis, self._clip)
         self._sum += y - self._window[self._head]
         self._window[self._head] = y
         self._head = (self._head + 1) % self._window.size
         self._seen += 1
-        if self._seen < self._window.size:
+        drifting = self._drifting(report)
+        if self._seen < self._window.size and not drifting:
             return
-        if self._sum / self._window.size > self._limit:
+        nis_fails = self._seen >= self._window.size and self._sum / self._window.size > self._limit
+        if drifting or nis_fails:
             if self._failing_since is None:
                 self._failing_since = t
             if t - self._failing_since >= self.settings.persist_s - 1e-9:
                 self.inconsistent_since = self._failing_since
+                self.inconsistent_by = "drift" if drifting and not nis_fails else "nis"
         else:
             self._failing_since = None
 
@@ -266,11 +327,14 @@ class ConsistencyMonitor:
         return {
             "consistent": self.consistent,
             "inconsistent_since_s": self.inconsistent_since,
+            "inconsistent_by": self.inconsistent_by,
             "consistency_test": {
                 "window_s": s.window_s,
                 "window_samples": int(self._window.size),
                 "nis_clip": self._clip,
                 "expected_mean": self._mean,
                 "mean_limit": self._limit,
+                "drift_limit": next(iter(self._drift_limits.values()), None),
+                "drift_max": self.drift_max if self._drift_limits else None,
             },
         }

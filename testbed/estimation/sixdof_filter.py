@@ -41,6 +41,7 @@ clipped to [0, θ_max], the same divergence guards as the point-mass filters.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numba as nb
@@ -58,6 +59,7 @@ ITHETA = 3
 STATE_NAMES = ("p", "q", "r", "theta", "bX", "bY", "bZ", "bl", "bm", "bn", "ke", "ka", "kr",
                "pg", "qg", "rg")  # fmt: skip
 IGUST = slice(13, 16)
+IBIAS = slice(4, 10)
 _EYE = np.eye(N_STATE)
 SURFACES = ("elevator", "aileron", "rudder")
 _IMU_IDX = np.array([INDEX[n] for n in IMU])
@@ -106,6 +108,11 @@ class SixDofFilterSettings:
     # finds tail tip losses the NIS test misses but costs ~0.5 ms per sample
     bank_detect: bool = False
     bank_threshold: float = 25.0
+    # at a detection whose change time is known (the bank detector's CUSUM), the filter
+    # is rewound to its state before that time and the samples since replayed with θ's
+    # variance reset (ReplayBuffer): the corrections that absorbed the damage in between
+    # are undone; 0 keeps no history
+    rewind_s: float = 3.0
     detect_tau_s: float = 0.3
     baseline_tau_s: float = 10.0
     detect_ratio: float = 2.2
@@ -118,7 +125,7 @@ class SixDofFilterSettings:
     def __post_init__(self) -> None:
         for name in ("q_rate", "q_param", "q_bias_force", "q_bias_moment", "leakage",
                      "q_effectiveness", "sigma_force_model", "gust_scale", "gust_white",
-                     "holdoff_s"):  # fmt: skip
+                     "holdoff_s", "rewind_s"):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"F3 {name} = {v}: expected a finite number >= 0")
@@ -236,6 +243,9 @@ class SixDofDamageEKF(GuardedFilter):
         self.nis_average = float(self.R.shape[0])  # both start at its expectation
         self.nis_baseline = float(self.R.shape[0])
         self.resets: list[float] = []  # times θ's covariance was reset (change detected)
+        # Σ over the updates of the biases' covariance reduction P⁻ − P⁺: what the
+        # consistency test's drift part needs (EstimateReport.slow_information)
+        self.bias_information = np.zeros((6, 6))
 
     # -- noise ------------------------------------------------------------------------
     def _input_noise(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -388,6 +398,7 @@ class SixDofDamageEKF(GuardedFilter):
         hx = np.concatenate([self.x[0:3], spec])
         # z's order is [ax, ay, az, p, q, r]; the model's [p, q, r, ax, ay, az]
         self.y = np.concatenate([zi[3:6], zi[0:3]]) - hx
+        p_bias = self.P[IBIAS, IBIAS].copy()
         try:
             x, p, self.nis = joseph_update(self.x, self.P, self.y, h, self.R)
         except (np.linalg.LinAlgError, ValueError) as exc:
@@ -395,6 +406,7 @@ class SixDofDamageEKF(GuardedFilter):
             return
         self.x = x
         self.P = self._guard_covariance(p)
+        self.bias_information = self.bias_information + (p_bias - self.P[IBIAS, IBIAS])
         self._clip()
         self._detect(t)
         self._count_high_nis(t)
@@ -419,16 +431,42 @@ class SixDofDamageEKF(GuardedFilter):
         """A change detected at t: θ's variance reset to ``sigma_reset``² (None:
         (θ_max/2)²) and its correlations cleared — unless within ``holdoff_s`` of the last
         reset (False then)."""
-        s = self.settings
-        if self.resets and t - self.resets[-1] < s.holdoff_s:
+        if self.resets and t - self.resets[-1] < self.settings.holdoff_s:
             return False
+        self.reset_size_covariance()
+        self.resets.append(t)
+        return True
+
+    def reset_size_covariance(self) -> None:
+        """θ's variance set to ``sigma_reset``² (None: (θ_max/2)²), its correlations cleared."""
+        s = self.settings
         sigma = s.sigma_reset if s.sigma_reset is not None else 0.5 * self.theta_max
         p = self.P
         p[ITHETA, :] = 0.0
         p[:, ITHETA] = 0.0
         p[ITHETA, ITHETA] = sigma * sigma
-        self.resets.append(t)
-        return True
+
+    # the state a sample changes (ReplayBuffer); the settings, model and noise do not
+    _SNAPSHOT = (
+        "u",
+        "y",
+        "nis",
+        "_high_nis",
+        "_linearised",
+        "nis_average",
+        "nis_baseline",
+        "bias_information",
+    )
+
+    def snapshot(self) -> tuple:
+        """What :meth:`step` changes, copied: restored by :meth:`restore`."""
+        return (self.x.copy(), self.P.copy(), *(getattr(self, k) for k in self._SNAPSHOT))
+
+    def restore(self, snap: tuple) -> None:
+        """The filter as it was at :meth:`snapshot` (the change detections kept)."""
+        self.x, self.P = snap[0].copy(), snap[1].copy()
+        for k, v in zip(self._SNAPSHOT, snap[2:], strict=True):
+            setattr(self, k, v)
 
     # -- guards -----------------------------------------------------------------------
     def _clip(self) -> None:
@@ -459,6 +497,38 @@ class SixDofDamageEKF(GuardedFilter):
         e = self.x[0:3] - np.asarray(true_rates, dtype=float)
         block = np.ascontiguousarray(self.P[0:4, 0:4])
         return nees(block, e, np.array([self.x[ITHETA] - true_theta]))
+
+
+class ReplayBuffer:
+    """F3's recent samples, each with the filter's state before it, over ``span_s``: at a
+    detected change whose start t₀ is estimated, :meth:`rewind` restores the state before
+    the first sample after t₀, resets θ's variance there and replays the samples since —
+    so that the biases and effectiveness corrections, which absorb part of the damage
+    while it goes undetected (a tail tip's pitching moment into k_e and b_m), learn from
+    the damaged samples only with θ free to take them (docs/sixdof-estimation.md,
+    "Detecting the onset")."""
+
+    def __init__(self, span_s: float):
+        self.span_s = span_s
+        self._entries: deque = deque()  # (t, dt, z, the filter's state before the sample)
+
+    def record(self, filt: SixDofDamageEKF, z: np.ndarray, dt: float, t: float) -> None:
+        """Before the filter steps the sample z at t."""
+        self._entries.append((t, dt, z, filt.snapshot()))
+        while self._entries and self._entries[0][0] < t - self.span_s:
+            self._entries.popleft()
+
+    def rewind(self, filt: SixDofDamageEKF, t0: float) -> int:
+        """Replay from the first recorded sample after t₀ (the oldest kept if t₀ is older)
+        with θ's variance reset; returns the number of samples replayed."""
+        entries = [e for e in self._entries if e[0] > t0] or list(self._entries)
+        if not entries or filt.diverged:
+            return 0
+        filt.restore(entries[0][3])
+        filt.reset_size_covariance()
+        for t, dt, z, _ in entries:
+            filt.step(z, dt, t)
+        return len(entries)
 
 
 @nb.njit(cache=True, error_model="numpy")

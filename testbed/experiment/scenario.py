@@ -248,7 +248,7 @@ _F3_RANGES = {
     "detect_tau_s": (1e-3, 1e3), "baseline_tau_s": (1e-3, 1e6), "detect_ratio": (1.0, 1e6),
     "sigma_reset": (1e-9, 1e6),
     "holdoff_s": (0.0, 1e6), "gust_scale": (0.0, 100.0), "gust_white": (0.0, 1.0),
-    "nis_limit": (1e-3, 1e12), "bank_threshold": (0.1, 1e6),
+    "nis_limit": (1e-3, 1e12), "bank_threshold": (0.1, 1e6), "rewind_s": (0.0, 60.0),
 }  # fmt: skip
 _F3_FLAGS = ("grouped", "detect", "effectiveness_in_turbulence", "gust_states",
              "reuse_linearisation", "bank_detect")  # fmt: skip
