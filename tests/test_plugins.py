@@ -81,6 +81,12 @@ class WrongShape(RunningMean):
         return EstimateReport(sample.t, None, 1.0, 9, False, loads=np.zeros(3))
 
 
+class WrongSlowStates(RunningMean):
+    def report(self, sample):
+        return EstimateReport(sample.t, None, 1.0, 9, False, slow_states=np.zeros(3),
+                              slow_information=np.eye(2))  # fmt: skip
+
+
 class Slow(RunningMean):
     def step(self, sample, inputs):
         time.sleep(0.06)  # 1.2 s per simulated second at 20 Hz, against a limit of 0.5
@@ -160,6 +166,7 @@ def test_a_plugin_runs_beside_the_builtins_and_broken_ones_are_contained(user_di
     plugins = (plugin_filter("RunningMean", "mean", "gain = 1\n")
                + plugin_filter("Raises", "raises") + plugin_filter("ReturnsNaN", "nan")
                + plugin_filter("WrongShape", "shape") + plugin_filter("Slow", "slow")
+               + plugin_filter("WrongSlowStates", "slow-states")
                + plugin_filter("Diverges", "diverges"))  # fmt: skip
     scn = read_scenario(scenario(user_dir, BASE + plugins))
     out = user_dir / "run"
@@ -192,6 +199,8 @@ def test_a_plugin_runs_beside_the_builtins_and_broken_ones_are_contained(user_di
     assert f["nan"]["status"] == "failed" and "theta = nan" in f["nan"]["error"]
     assert f["nan"]["failed_at_s"] == 0.05
     assert f["shape"]["status"] == "failed" and "shape (3,)" in f["shape"]["error"]
+    assert f["slow-states"]["status"] == "failed"
+    assert "expected (k,) and (k, k)" in f["slow-states"]["error"]
     assert f["slow"]["status"] == "failed" and "too slow" in f["slow"]["error"]
     assert 1.0 < f["slow"]["failed_at_s"] < 1.3
     # one that says it diverged (its θ NaN from then on) is diverged, not failed

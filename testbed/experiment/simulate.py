@@ -439,11 +439,27 @@ def check_report(report: object, t: float) -> EstimateReport:
             raise EstimatorFault(f"loads of shape {loads.shape}: expected 6 finite values "
                                  "[X, Y, Z, l, m, n]" if loads.shape != (6,) else
                                  f"loads = {loads.tolist()}: not finite")  # fmt: skip
+    _check_slow_states(report.slow_states, report.slow_information)
     d = report.damage
     if d is not None and not (isinstance(d, DamageEstimate) and isinstance(d.kind, str)
                               and math.isfinite(d.size_panels)):  # fmt: skip
         raise EstimatorFault(f"damage = {d!r}: expected a DamageEstimate of finite size")
     return report
+
+
+def _check_slow_states(states: object, information: object) -> None:
+    """The consistency test's drift inputs (EstimateReport): both or neither, (k,) and
+    (k, k), finite (EstimatorFault)."""
+    if states is None and information is None:
+        return
+    if states is None or information is None:
+        raise EstimatorFault("slow_states and slow_information: give both or neither")
+    s, c = np.asarray(states), np.asarray(information)
+    if s.ndim != 1 or c.shape != (s.size, s.size):
+        raise EstimatorFault(f"slow_states of shape {s.shape} and slow_information of shape "
+                             f"{c.shape}: expected (k,) and (k, k)")  # fmt: skip
+    if not (np.isfinite(s).all() and np.isfinite(c).all()):
+        raise EstimatorFault("slow_states or slow_information not finite")
 
 
 class _Running:
