@@ -158,6 +158,29 @@ def test_f3_rewind_equals_a_reset_at_the_change(f3_setup):
     assert abs(rewound.theta - plain_theta) > 1e-6
 
 
+def test_f3_holds_its_effectiveness_corrections_at_a_change(f3_setup):
+    """hold_effectiveness_at_change: from the reset on, k keeps its estimate (its variance
+    and correlations zeroed, no process noise) while θ is free; without it k moves."""
+    truth, _, z0 = f3_setup
+    rng = np.random.default_rng(7)
+    imu = [INDEX[k] for k in ("ax", "ay", "az", "p", "q", "r")]
+    out = {}
+    for hold in (False, True):
+        spec = FilterSpec.default("F3")
+        settings = replace(spec.settings, hold_effectiveness_at_change=hold)
+        f3, _ = build_sixdof_filter(replace(spec, settings=settings), truth.sixdof_model, z0)
+        for k in range(1, 41):
+            if k == 10:
+                f3.reset_size_covariance()
+                k_at_reset = f3.x[10:13].copy()
+            z = z0.copy()
+            z[imu] += rng.normal(0.0, 0.02, 6) + (0.3 if k > 10 else 0.0) * np.eye(6)[2]
+            z[INDEX["elevator"]] += 0.02 * math.sin(0.5 * k)  # the surfaces move: k is seen
+            f3.step(z, 0.02, k * 0.02)
+        out[hold] = np.abs(f3.x[10:13] - k_at_reset).max()
+    assert out[True] < 1e-12 and out[False] > 1e-6  # held: σ 1e-9, so k moves by ~1e-16
+
+
 def test_rigid_body_reproduces_jsbsim_accelerations(airframe):
     """F3's equations of motion with JSBSim's mass properties and the loads JSBSim was given
     reproduce JSBSim's own ṗ, q̇, ṙ (to 2e-5 rad/s²: JSBSim flies a rotating Earth, the model

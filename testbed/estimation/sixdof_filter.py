@@ -60,6 +60,7 @@ STATE_NAMES = ("p", "q", "r", "theta", "bX", "bY", "bZ", "bl", "bm", "bn", "ke",
                "pg", "qg", "rg")  # fmt: skip
 IGUST = slice(13, 16)
 IBIAS = slice(4, 10)
+IEFF = slice(10, 13)
 _EYE = np.eye(N_STATE)
 SURFACES = ("elevator", "aileron", "rudder")
 _IMU_IDX = np.array([INDEX[n] for n in IMU])
@@ -113,6 +114,10 @@ class SixDofFilterSettings:
     # variance reset (ReplayBuffer): the corrections that absorbed the damage in between
     # are undone; 0 keeps no history
     rewind_s: float = 3.0
+    # at a detected change the effectiveness corrections k are held at their estimate (the
+    # undamaged model's error), so that θ alone takes the damage's change of the surfaces'
+    # effect (D(θ) knows it)
+    hold_effectiveness_at_change: bool = False
     detect_tau_s: float = 0.3
     baseline_tau_s: float = 10.0
     detect_ratio: float = 2.2
@@ -445,6 +450,13 @@ class SixDofDamageEKF(GuardedFilter):
         p[ITHETA, :] = 0.0
         p[:, ITHETA] = 0.0
         p[ITHETA, ITHETA] = sigma * sigma
+        if s.hold_effectiveness_at_change:
+            held = 1e-9**2
+            p[IEFF, :] = 0.0
+            p[:, IEFF] = 0.0
+            p[IEFF, IEFF] = np.diag([held] * 3)
+            self.q[IEFF] = 0.0
+            self._qd.clear()
 
     # the state a sample changes (ReplayBuffer); the settings, model and noise do not
     _SNAPSHOT = (
