@@ -67,7 +67,7 @@ def build(args: argparse.Namespace):
         dmg = Hole("Wing", args.side, *args.hole, args.shape, allow_whole=whole)
         option = "--hole " + ":".join(f"{v:g}" for v in args.hole)
     try:  # the damage comes from the command line: check it there, on the lattice it hits
-        dmg.resolve(build_lattice(load_geometry(scn.geometry)))
+        dmg.resolve(build_lattice(load_geometry(scn.geometry, scn.missing_airfoils)))
     except DamageError as exc:
         raise InputError(f"{option}: {exc.reason}") from None
     six = replace(scn.sixdof, ramp=args.ramp)

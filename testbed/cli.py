@@ -722,7 +722,8 @@ def cmd_envelope(args: argparse.Namespace) -> int:
             cl = {**(scn.envelope.cl_max or {}), **dict(args.cl_max)}
             scn = replace(scn, envelope=replace(scn.envelope, cl_max=cl))
         # the scenario's own cached system: the envelope solves on it too
-        source, lattice = scn, shared_system(scn.geometry, (1, 1), None, scn.placement).lattice
+        system = shared_system(scn.geometry, (1, 1), None, scn.placement, scn.missing_airfoils)
+        source, lattice = scn, system.lattice
     else:
         try:
             source = load_geometry(args.source)
@@ -805,7 +806,9 @@ def cmd_export_jsbsim(args: argparse.Namespace) -> int:
     scn = load_scenario(args.scenario)
     if args.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", args.name):
         raise InputError(f"--name {args.name!r}: expected letters, digits, - and _")
-    lattice = shared_system(scn.geometry, (1, 1), None, scn.placement).lattice  # the export's own
+    # the export's own lattice
+    system = shared_system(scn.geometry, (1, 1), None, scn.placement, scn.missing_airfoils)
+    lattice = system.lattice
     ex = export_scenario(scn, args.out, damage=_damage(args, lattice), lattice=args.lattice,
                          name=args.name, force=args.force)  # fmt: skip
     lo, hi = (math.degrees(v) for v in ex.alpha_range)

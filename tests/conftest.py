@@ -61,3 +61,20 @@ def elliptic_wing(n_sections: int, per_interval: int, span: float = 10.0, c0: fl
     area = np.pi * span * c0 / 4.0
     ref = Reference(area=area, chord=c0, span=span, point=(0.25 * c0, 0.0, 0.0))
     return Geometry("elliptic", ref, (Surface("Wing", secs, 4, 0.0, y_duplicate=0.0),))
+
+
+def without_afile(text: str, also: tuple[str, ...] = ()) -> str:
+    """The deck's text with every AFILE line and the file-name line after it removed (and
+    the keyword lines in ``also`` with the line after each): the deck as written without
+    those airfoil lines."""
+    out, skip = [], False
+    for line in text.splitlines():
+        if skip:
+            skip = False
+            continue
+        word = line.split()[0].upper() if line.split() else ""
+        if word.startswith("AFIL") or word in also:
+            skip = True
+            continue
+        out.append(line)
+    return "\n".join(out) + "\n"

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DATA
+from conftest import DATA, without_afile
 from scipy.interpolate import Akima1DInterpolator
 
 from testbed.common.errors import GeometryError
@@ -137,6 +137,71 @@ def test_afile_in_a_deck(tmp_path):
     with pytest.raises(GeometryError, match="naca4415.dat' not found") as e:
         load_geometry(p)
     assert e.value.line == 17  # the line naming the file
+
+
+def test_missing_airfoil_files_as_avl_reads_them(tmp_path):
+    """``missing_airfoils = "zero-camber"``: an AFILE naming a file that is not there gives
+    AVL 3.40's zero-camber section (ainput.f: "Using default zero-camber airfoil") — the
+    lattice of the same deck with those AFILE lines removed, panel for panel, and the same
+    loads; without the key it stays an error naming the line. A NACA line before the AFILE
+    of the same section is overwritten, as in AVL (the reference drops both)."""
+    from testbed.api import aero
+    from testbed.vlm.lattice import build_lattice
+
+    deck = (DATA / "afile_wing.avl").read_text()
+    moved = tmp_path / "moved.avl"  # its airfoils/ folder is not next to it
+    moved.write_text(deck)
+    plain = tmp_path / "plain.avl"
+    plain.write_text(without_afile(deck))
+    with pytest.raises(GeometryError, match="not found") as e:
+        load_geometry(moved)
+    assert e.value.line == 17
+    fallback = load_geometry(moved, missing_airfoils="zero-camber")
+    reference = load_geometry(plain)
+    a, b = build_lattice(fallback), build_lattice(reference)
+    assert a.n_panels == b.n_panels == 8 * 24 + 6 * 14  # the deck's counts, both sides
+    np.testing.assert_array_equal(a.normal, b.normal)
+    np.testing.assert_array_equal(a.corners, b.corners)
+    # the inline AIRFOIL keeps its camber; the files' sections are flat
+    tip = fallback.surfaces[0].sections[2].camber_table
+    assert tip is not None and tip.source.startswith("AIRFOIL at line")
+    assert fallback.surfaces[0].sections[0].camber_table is None
+    for kw in ({"alpha_deg": 4.0}, {"alpha_deg": 2.0, "beta_deg": 5.0, "pb2v": 0.05}):
+        assert aero(fallback, **kw)["CL"] == aero(reference, **kw)["CL"]
+        assert aero(fallback, **kw)["Cl"] == aero(reference, **kw)["Cl"]
+    # with its airfoil files the deck is cambered: the fallback is not a no-op
+    assert (
+        aero(DATA / "afile_wing.avl", alpha_deg=4.0)["CL"]
+        > aero(fallback, alpha_deg=4.0)["CL"] + 0.05
+    )
+
+    # a NACA line, then an AFILE whose file is missing, on one section: flat, as in AVL
+    naca_then_missing = deck.replace("AFILE\nairfoils/naca4415.dat", "NACA\n4415\nAFILE\nnone.dat")
+    p = tmp_path / "naca_then_missing.avl"
+    p.write_text(naca_then_missing)
+    q = tmp_path / "naca_then_missing_ref.avl"
+    q.write_text(
+        without_afile(naca_then_missing, also=("NACA",)).replace(
+            "0.3  1.8  0.0  0.5  -2.0\n", "0.3  1.8  0.0  0.5  -2.0\nNACA\n0012\n"
+        )
+    )
+    np.testing.assert_array_equal(
+        build_lattice(load_geometry(p, missing_airfoils="zero-camber")).normal,
+        build_lattice(load_geometry(q)).normal,
+    )
+
+
+@pytest.mark.parametrize("bad", ["zero_camber", "flat", "", "ERROR", 0, None])
+def test_missing_airfoils_values(bad):
+    """missing_airfoils takes "error" or "zero-camber" only: anything else is an error
+    naming both choices, for either reader entry."""
+    from testbed.common.errors import InputError
+    from testbed.vlm.avl import read_avl
+
+    with pytest.raises(InputError, match="expected one of 'error', 'zero-camber'"):
+        load_geometry(DATA / "afile_wing.avl", missing_airfoils=bad)
+    with pytest.raises(InputError, match="expected one of 'error', 'zero-camber'"):
+        read_avl(DATA / "afile_wing.avl", missing_airfoils=bad)
 
 
 def test_crossing_search_finds_what_every_pair_finds():

@@ -160,7 +160,7 @@ def scenario_configuration(
 
     if lattice not in ("filters", "truth"):
         raise InputError(f"lattice {lattice!r}: expected 'filters' or 'truth'")
-    system = shared_system(scn.geometry, (1, 1), None, scn.placement)
+    system = shared_system(scn.geometry, (1, 1), None, scn.placement, scn.missing_airfoils)
     resolved = None
     if damage is not None:
         try:

@@ -59,6 +59,7 @@ from testbed.flight.jsbsim_host import ModelRef
 from testbed.flight.jsbsim_model import ModelSource, check_metrics, find_model, read_model
 from testbed.flight.pointmass import phugoid_period
 from testbed.flight.turbulence import TURBULENCE_LEVELS
+from testbed.vlm.avl import check_missing_airfoils
 from testbed.vlm.geometry import place_geometry, refine_geometry
 from testbed.vlm.lattice import panel_count, solver_bytes
 from testbed.vlm.readers import load_geometry
@@ -172,6 +173,9 @@ class Scenario:
     prior: PriorSpec = field(default_factory=PriorSpec)  # what the estimators are told
     # the deck placed (docs/aircraft.md): (scale to metres, origin in the model's frame, m)
     placement: tuple[float, tuple[float, float, float]] = IDENTITY_PLACEMENT
+    # [aircraft] missing_airfoils: an AFILE naming a file that is not there — "error", or
+    # AVL's "zero-camber" section (testbed.vlm.avl, docs/aircraft.md)
+    missing_airfoils: str = "error"
     profile: ProfileModel = field(default_factory=ProfileModel)  # [aircraft.profile]
 
     def with_seed(self, seed: int) -> Scenario:
@@ -223,7 +227,7 @@ _CHANNEL_RANGES = {"scale": (-MAX_SCALE, MAX_SCALE), "lag_s": (0.0, MAX_LAG_S)}
 _CHANNEL_LIMITS = {"rad": math.radians(10.0), "radps": math.radians(30.0), "mps2": 10.0,
                    "mps": 20.0, "m": 1000.0, "N": 1e5}  # fmt: skip
 _AIRCRAFT = {"geometry", "mass_kg", "thrust_max_N", "parasite_cd", "metrics_mismatch",
-             "length_unit", "geometry_origin_m", "profile"}  # fmt: skip
+             "length_unit", "geometry_origin_m", "profile", "missing_airfoils"}  # fmt: skip
 # [aircraft.profile]: ProfileModel's fields (the six-DOF airframe's non-lattice terms)
 _PROFILE_RANGES = {"fuselage_cd": (0.0, 1.0), "fuselage_cm0": (-1.0, 1.0),
                    "fuselage_cm_alpha": (-10.0, 10.0), "fuselage_cy_beta": (-10.0, 10.0),
@@ -300,7 +304,8 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
         if f.stream == "sixdof" and fields["sixdof"] is None:
             raise src.fail(f"formulation {f.formulation!r} needs the six-DOF truth and its "
                            "sensors ([sixdof] table)", "filter", i, "formulation")  # fmt: skip
-    fields["envelope"] = _envelope(src, d, fields["sixdof"] is not None, fields["geometry"])
+    fields["envelope"] = _envelope(src, d, fields["sixdof"] is not None, fields["geometry"],
+                                   fields["missing_airfoils"])  # fmt: skip
     seed = src.get(d, "seed", int, default=1)
     if not 0 <= seed <= MAX_SEED:
         raise src.fail(f"seed = {seed}: expected a whole number 0..{MAX_SEED}", "seed")
@@ -329,9 +334,15 @@ def _aircraft(src: TomlSource, d: dict) -> dict[str, Any]:
     src.check_keys(ac, _AIRCRAFT, "aircraft")
     geom = _resolve_path(src, src.get(ac, "geometry", str, "aircraft"), "aircraft", "geometry")
     optional = {"default": None} if "sixdof" in d else {}
+    airfoils = src.get(ac, "missing_airfoils", str, "aircraft", default="error")
+    try:
+        check_missing_airfoils(airfoils)
+    except InputError as exc:
+        raise src.fail(str(exc), "aircraft", "missing_airfoils") from None
     return {
         "geometry": geom,
-        "placement": _placement(src, ac, geom),
+        "missing_airfoils": airfoils,
+        "placement": _placement(src, ac, geom, airfoils),
         # six-DOF: the JSBSim model's unless given (_model_mass_thrust)
         "mass": _ranged(src, ac, "mass_kg", 1.0, 1e7, "aircraft", **optional),
         "thrust_max": _ranged(src, ac, "thrust_max_N", 0.0, 1e8, "aircraft", **optional),
@@ -360,7 +371,9 @@ def _profile(src: TomlSource, ac: dict) -> ProfileModel:
     return ProfileModel(**kw)
 
 
-def _placement(src: TomlSource, ac: dict, geom: Path) -> tuple[float, tuple[float, ...]]:
+def _placement(
+    src: TomlSource, ac: dict, geom: Path, airfoils: str
+) -> tuple[float, tuple[float, ...]]:
     """[aircraft] ``length_unit`` ("m", default, "ft" or "in": the deck's unit) and
     ``geometry_origin_m`` (where the deck's origin sits, x aft, y right, z up, m; default
     the origin): the deck placed as :func:`~testbed.vlm.geometry.place_geometry` places it
@@ -380,7 +393,7 @@ def _placement(src: TomlSource, ac: dict, geom: Path) -> tuple[float, tuple[floa
     placement = (LENGTH_UNITS[unit], tuple(float(v) for v in origin))
     if placement != IDENTITY_PLACEMENT:
         try:
-            place_geometry(load_geometry(geom), *placement)
+            place_geometry(load_geometry(geom, airfoils), *placement)
         except InputError as exc:
             if "place_geometry" in str(exc) or "image plane" in str(exc):
                 raise src.fail(str(exc), "aircraft", "geometry_origin_m") from None
@@ -689,7 +702,8 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
                        f"{MIN_SIXDOF_ALTITUDE:g} m up (lower, its gear is on the ground, at "
                        "0 m)", "initial", "altitude_m")  # fmt: skip
     model, root, found = _sixdof_model(src, sx)
-    controls = _controls(src, sx, fields["geometry"], found)
+    airfoils = fields["missing_airfoils"]
+    controls = _controls(src, sx, fields["geometry"], found, airfoils)
     turb = src.get(sx, "turbulence", str, "sixdof", default="none")
     if turb not in TURBULENCE_LEVELS:
         raise src.fail(f"turbulence = {turb!r}: expected one of "
@@ -703,8 +717,8 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
     if "truth_rate_hz" in src.get(d, "simulation", dict, default={}):
         raise src.fail("truth_rate_hz sets the point-mass truth's step; the six-DOF truth "
                        "steps at [sixdof] dt_s", "simulation", "truth_rate_hz")  # fmt: skip
-    _check_truth_size(src, fields["geometry"], refine)
-    _check_model_metrics(src, d, fields["geometry"], found, fields["placement"])
+    _check_truth_size(src, fields["geometry"], refine, airfoils)
+    _check_model_metrics(src, d, fields["geometry"], found, fields["placement"], airfoils)
     sixdof = SixDofSpec(
         turbulence=turb,
         truth_refine=(refine[0], refine[1]),
@@ -748,7 +762,7 @@ def _model_mass_thrust(src: TomlSource, spec: SixDofSpec, fields: dict[str, Any]
     return out
 
 
-def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpec:
+def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path, airfoils: str) -> EnvelopeSpec:
     """[envelope]: ``live`` (default true: six-DOF runs log the live envelope of each
     damage-size filter), ``every_s`` (default 2, 0.1..1e4 s) and ``cl_max`` (surface name
     → section c_l,max, 0.1..5, added to the defaults; the names checked against the
@@ -764,7 +778,7 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpe
     cl = src.get(t, "cl_max", dict, "envelope", default=None)
     if cl is not None:
         try:
-            names = [s.name for s in load_geometry(geom).surfaces]
+            names = [s.name for s in load_geometry(geom, airfoils).surfaces]
         except InputError:
             names = None  # the geometry's own error comes when the truth is built
         for k in cl:
@@ -792,7 +806,7 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path) -> EnvelopeSpe
     )
 
 
-def _controls(src: TomlSource, sx: dict, geom: Path, found: ModelSource
+def _controls(src: TomlSource, sx: dict, geom: Path, found: ModelSource, airfoils: str
               ) -> tuple[ControlBinding, ...] | None:  # fmt: skip
     """[sixdof.controls] (docs/aircraft.md, "Controls"): the deck's controls bound to the
     model's flight controls (:func:`~testbed.flight.fcs.bind_controls`), checked against
@@ -807,10 +821,9 @@ def _controls(src: TomlSource, sx: dict, geom: Path, found: ModelSource
                        "controls need [sixdof.controls], each deck control mapped to the "
                        "model's surface-position property (docs/aircraft.md)", "sixdof",
                        "aircraft")  # fmt: skip
-    try:
-        names = load_geometry(geom).control_names
-    except InputError:
-        return None  # the geometry's own error comes when the truth is built
+    # the geometry's own error (its file and line) now: without the deck's controls the
+    # model would be opened on the built-in FCS inputs and refuse them, naming neither
+    names = load_geometry(geom, airfoils).control_names
     try:
         controls = bind_controls(table, names, geom.name)
     except InputError as exc:
@@ -827,7 +840,7 @@ def _controls(src: TomlSource, sx: dict, geom: Path, found: ModelSource
 
 
 def _check_model_metrics(
-    src: TomlSource, d: dict, geom: Path, found: ModelSource, placement: tuple
+    src: TomlSource, d: dict, geom: Path, found: ModelSource, placement: tuple, airfoils: str
 ) -> None:
     """The deck's reference span and area against the JSBSim model's ``<metrics>``
     (docs/aircraft.md): more than 10 % apart is an error naming both (and the key
@@ -840,7 +853,7 @@ def _check_model_metrics(
         raise src.fail(f"metrics_mismatch = {mode!r}: expected 'check' or 'accept'",
                        "aircraft", "metrics_mismatch")  # fmt: skip
     try:
-        ref = place_geometry(load_geometry(geom), *placement).reference
+        ref = place_geometry(load_geometry(geom, airfoils), *placement).reference
     except InputError:
         return  # the geometry's own error comes when the truth is built
     info = read_model(found.xml)
@@ -859,12 +872,12 @@ def _check_model_metrics(
                        "aircraft", "geometry_origin_m")  # fmt: skip
 
 
-def _check_truth_size(src: TomlSource, geom: Path, refine: list[int]) -> None:
+def _check_truth_size(src: TomlSource, geom: Path, refine: list[int], airfoils: str) -> None:
     """The refined truth lattice within the solver-memory limit (docs/limits.md), checked
     here so that the error names truth_refine's line."""
     lim = Limits.from_env()
     try:
-        n = panel_count(refine_geometry(load_geometry(geom), *refine))
+        n = panel_count(refine_geometry(load_geometry(geom, airfoils), *refine))
     except InputError:
         return  # the geometry's own error comes when the truth is built
     need = solver_bytes(n) / 2**30

@@ -173,23 +173,28 @@ def shared_system(
     refine: tuple[int, int],
     limits: Limits | None,
     placement: tuple[float, tuple[float, float, float]] = (1.0, (0.0, 0.0, 0.0)),
+    missing_airfoils: str = "error",
 ) -> VLMSystem:
     """The VLM system of a geometry file (refined ``refine`` = (spanwise, chordwise); placed
     by ``placement`` = (scale, origin), a scenario's ``placement``, as
-    :func:`~testbed.vlm.geometry.place_geometry` places it), shared by the runs of one
+    :func:`~testbed.vlm.geometry.place_geometry` places it; read with a scenario's
+    ``missing_airfoils``, :func:`~testbed.vlm.readers.load_geometry`), shared by the runs of one
     process: a campaign worker builds the lattice, its influence matrices, LU factors and
     inverse once per geometry (docs/campaigns.md, "Execution"). Everything cached depends on
     the file's content alone (the key has its path, size and modification time), so
     sharing changes no result (tested)."""
     st = Path(geometry).stat()
     lim = limits if limits is not None else Limits.from_env()
-    return _cached_system(str(geometry), st.st_size, st.st_mtime_ns, refine, lim, placement)
+    return _cached_system(str(geometry), st.st_size, st.st_mtime_ns, refine, lim, placement,
+                          missing_airfoils)  # fmt: skip
 
 
 @functools.lru_cache(maxsize=8)
-def _cached_system(path: str, size: int, mtime_ns: int, refine: tuple[int, int],
-                   limits: Limits, placement: tuple) -> VLMSystem:  # fmt: skip
-    geom = place_geometry(load_geometry(path), *placement)
+def _cached_system(
+    path: str, size: int, mtime_ns: int, refine: tuple[int, int], limits: Limits,
+    placement: tuple, missing_airfoils: str,
+) -> VLMSystem:  # fmt: skip
+    geom = place_geometry(load_geometry(path, missing_airfoils), *placement)
     if refine != (1, 1):
         geom = refine_geometry(geom, *refine)
     return VLMSystem(build_lattice(geom, limits))
@@ -200,7 +205,7 @@ def lattice_and_damage(
 ) -> tuple[VLMSystem, ResolvedDamage | None, np.ndarray]:
     """The scenario's VLM system (within ``limits``), its damage resolved on the lattice
     (InputError naming the [damage] table if it does not fit) and the mask of kept panels."""
-    system = shared_system(scn.geometry, (1, 1), limits, scn.placement)
+    system = shared_system(scn.geometry, (1, 1), limits, scn.placement, scn.missing_airfoils)
     damage = None
     keep = np.ones(system.n, dtype=bool)
     if scn.damage is not None:
@@ -529,7 +534,7 @@ def _truth_lattice(
     removed = np.zeros(0, dtype=int) if damage is None else damage.removed
     if (ks, kc) == (1, 1):
         return system, removed
-    fine = shared_system(scn.geometry, (ks, kc), limits, scn.placement)
+    fine = shared_system(scn.geometry, (ks, kc), limits, scn.placement, scn.missing_airfoils)
     if isinstance(scn.damage, ControlLoss):  # the panels aft of the hinge, on the truth's
         return fine, scn.damage.resolve(fine.lattice).removed  # own chordwise panelling
     if damage is not None:

@@ -21,12 +21,21 @@ zero hinge vector takes AVL's own arithmetic (below). Airfoil and body files res
 against the deck's folder.
 
 Refused with an error naming the file and line, never silently defaulted (where AVL goes
-on, with a note or without): a missing airfoil or body file (AVL: a flat plate, no body),
+on, with a note or without): a missing airfoil or body file (AVL: a flat plate, no body;
+``missing_airfoils="zero-camber"`` confirms AVL's flat section for a missing airfoil file,
+below),
 BSEC (read and never used by AVL 3.40), ANGLE in a body (no effect in AVL), a body without
 BFILE, YDUPLICATE 0.0 with iYsym ≠ 0 (AVL stops), a deck without surfaces, any word AVL
 does not know (AVL skips the line), airfoil and body points that are not a contour
 (testbed.vlm.airfoil.check_contour: repeated or scrambled points, ends away from the
 trailing edge) and CDCL values beyond a section's (|CL| > 10, CD > 2).
+
+A missing airfoil file in AVL 3.40 (ainput.f, the ``AFIL`` keyword: ``READBL`` cannot open
+it, NBL = 0) prints "Airfoil file not found" and "Using default zero-camber airfoil": the
+section's camber slopes are zero at 50 points, the same camber line as a section without
+any airfoil line. ``read_avl(path, missing_airfoils="zero-camber")`` reads such a deck as
+AVL does (docs/file-formats.md); the default, ``"error"``, refuses it. Only a file that is
+not there falls back; a folder in its place or a file that is not a contour stays an error.
 """
 
 from __future__ import annotations
@@ -37,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from testbed.common.errors import GeometryError
+from testbed.common.errors import GeometryError, InputError
 from testbed.common.textfile import read_text
 from testbed.vlm.airfoil import (
     CamberTable,
@@ -114,8 +123,25 @@ class _SurfaceDraft:
     sections: list[dict] = field(default_factory=list)
 
 
-def read_avl(path: str | Path) -> Geometry:
-    """Read an AVL geometry file into a :class:`Geometry` (SI, radians; lengths as given)."""
+# what an AFILE naming a file that is not there does (module docstring)
+MISSING_AIRFOILS = ("error", "zero-camber")
+
+
+def check_missing_airfoils(value: object) -> str:
+    """``value`` if it is one of :data:`MISSING_AIRFOILS`, else an InputError naming them."""
+    if value not in MISSING_AIRFOILS:
+        choices = ", ".join(repr(m) for m in MISSING_AIRFOILS)
+        raise InputError(f"missing_airfoils = {value!r}: expected one of {choices} (an "
+                         "AFILE naming a file that is not there: an error, or AVL's "
+                         "zero-camber section)")  # fmt: skip
+    return str(value)
+
+
+def read_avl(path: str | Path, missing_airfoils: str = "error") -> Geometry:
+    """Read an AVL geometry file into a :class:`Geometry` (SI, radians; lengths as given).
+    ``missing_airfoils``: "error" (default) or "zero-camber", AVL's flat section for an
+    AFILE naming a file that is not there (module docstring)."""
+    mode = check_missing_airfoils(missing_airfoils)
     path = Path(path)
     raw = read_text(path, GeometryError).splitlines()
     lines = []
@@ -128,7 +154,7 @@ def read_avl(path: str | Path) -> Geometry:
         text = text[:cut].strip()
         if text:
             lines.append(_Line(i, text))
-    return _Parser(path, lines).parse()
+    return _Parser(path, lines, mode).parse()
 
 
 MAX_POLAR_CL = 10.0  # |CL| of a CDCL point: beyond any section's lift
@@ -136,9 +162,10 @@ MAX_POLAR_CD = 2.0  # CD of a CDCL point: a flat plate normal to the flow
 
 
 class _Parser:
-    def __init__(self, path: Path, lines: list[_Line]):
+    def __init__(self, path: Path, lines: list[_Line], missing_airfoils: str = "error"):
         self.path = path
         self.lines = lines
+        self.missing_airfoils = missing_airfoils
         self.pos = 0
         self._airfoils: dict[tuple, CamberTable] = {}  # one table per file and x/c range
 
@@ -460,10 +487,11 @@ class _Parser:
                              head.number)  # fmt: skip
         return body
 
-    def _named_file(self, head: _Line, keyword: str, what: str) -> tuple[Path, _Line]:
+    def _named_file(self, head: _Line, keyword: str, what: str,
+                    missing_ok: bool = False) -> tuple[Path | None, _Line]:  # fmt: skip
         """The file named on the line after ``keyword`` (quoted if it has blanks), resolved
         against the deck's folder; an error naming the line if it is not there (AVL would
-        go on without it)."""
+        go on without it) — None instead with ``missing_ok``."""
         ln = self.next_line(f"the {what} file name after {keyword}")
         name = ln.text.strip()
         if name.startswith('"'):
@@ -477,17 +505,23 @@ class _Parser:
         if path.is_dir():
             raise self.error(f"{keyword}: {what} file {name!r} is a folder ({path}), expected "
                              "a file", ln.number)  # fmt: skip
+        if not path.is_file() and missing_ok and not path.exists():
+            return None, ln
         if not path.is_file():
             raise self.error(f"{keyword}: {what} file {name!r} not found (looked for {path}; "
                              "names are relative to the deck's folder)", ln.number)  # fmt: skip
         return path, ln
 
-    def afile(self, head: _Line) -> CamberTable:
+    def afile(self, head: _Line) -> CamberTable | None:
         """AFILE [X1 X2] and the airfoil file's name on the next line (quoted if it has
         blanks), resolved against the deck's folder. AVL falls back to a flat plate when the
-        file is missing; here that is an error naming the deck's line and the path."""
+        file is missing; here that is an error naming the deck's line and the path, unless
+        ``missing_airfoils = "zero-camber"`` confirms AVL's fallback (None: no camber)."""
         x1, x2 = self._chord_range(head)
-        path, _ = self._named_file(head, "AFILE", "airfoil")
+        path, _ = self._named_file(head, "AFILE", "airfoil",
+                                   missing_ok=self.missing_airfoils == "zero-camber")  # fmt: skip
+        if path is None:  # AVL: zero slope at every point, a section without camber
+            return None
         key = (path.resolve(), x1, x2)
         if key not in self._airfoils:
             self._airfoils[key] = airfoil_file_table(path, x1, x2)

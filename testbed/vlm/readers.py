@@ -12,16 +12,20 @@ from pathlib import Path
 
 from testbed.common.errors import GeometryError, InputError
 from testbed.common.resources import BUILTIN_GEOMETRIES, builtin_geometry
-from testbed.vlm.avl import read_avl
+from testbed.vlm.avl import check_missing_airfoils, read_avl
 from testbed.vlm.geometry import Geometry, validate_geometry
 from testbed.vlm.toml_geometry import read_toml_geometry
 
 READERS = {".toml": read_toml_geometry, ".avl": read_avl}
 
 
-def load_geometry(path_or_name: str | Path) -> Geometry:
+def load_geometry(path_or_name: str | Path, missing_airfoils: str = "error") -> Geometry:
     """Read a geometry file (``.toml`` or ``.avl``) or a built-in geometry by name
-    (``paper-wing``, ``transport``); GeometryError naming the file on any problem."""
+    (``paper-wing``, ``transport``); GeometryError naming the file on any problem.
+    ``missing_airfoils``: what an AVL deck's AFILE naming a file that is not there does —
+    "error" (default) or "zero-camber", AVL 3.40's flat section (:func:`~testbed.vlm.avl.
+    read_avl`); a TOML geometry names no airfoil files."""
+    mode = check_missing_airfoils(missing_airfoils)
     text = str(path_or_name)
     if not text.strip():
         raise InputError("empty geometry path")
@@ -37,6 +41,6 @@ def load_geometry(path_or_name: str | Path) -> Geometry:
         raise GeometryError(
             f"unknown geometry file extension {path.suffix!r}: expected .toml or .avl", path
         )
-    geom = reader(path)
+    geom = read_avl(path, mode) if reader is read_avl else reader(path)
     validate_geometry(geom)
     return geom
