@@ -16,7 +16,8 @@ from pathlib import Path
 import testbed as tb
 
 ROOT = Path(__file__).resolve().parent.parent
-DEFAULT = ["sixdof-tip", "jsb737-tip", "c172-tip", str(ROOT / "tests" / "data" / "pa28-tip.toml")]
+DEFAULT = ["sixdof-tip", "jsb737-tip", "b737-tip", "c172-tip",
+           str(ROOT / "tests" / "data" / "pa28-tip.toml")]  # fmt: skip
 
 
 def row(source: str, duration: float) -> dict:

@@ -271,13 +271,15 @@ def test_mass_and_thrust_come_from_the_model(tmp_path):
         read_scenario(path)
 
 
-@pytest.mark.parametrize(("name", "d_aileron"), [("jsb737-tip", 0.0), ("c172-tip", 0.214)])
+@pytest.mark.parametrize(
+    ("name", "d_aileron"), [("jsb737-tip", 0.0), ("c172-tip", 0.214), ("b737-tip", 0.0)]
+)
 def test_fast_trim_model_agrees_with_the_jsbsim_trim(name, d_aileron):
     """The fast trim model (thrust table, rigid body from the model) against JSBSim's own
     trim of the same model and lattice, level at the scenario's condition: α to 1e-3°
-    (measured < 1e-4° on both), the throttle to 5e-3 (0.0006 jet, 0.0012 piston); the
-    aileron differs by what the model lacks — the propeller's torque: 0.214° on the
-    c172p, nothing on the 737's jets."""
+    (measured < 1e-4° on all three), the throttle to 5e-3 (0.0006 jet, 0.0012 piston,
+    0.0005 the 737 on AVL's b737.avl at Mach 0.78); the aileron differs by what the model
+    lacks — the propeller's torque: 0.214° on the c172p, nothing on the 737's jets."""
     from testbed.experiment.scenario import load_scenario
     from testbed.experiment.truth import lattice_and_damage
     from testbed.flight.airframe import AirframeAero
