@@ -138,6 +138,32 @@ def test_quadratic_form_loads_equal_panel_by_panel_sum(paper_wing):
         assert v == pytest.approx(slow[k], rel=1e-10, abs=1e-14), k
 
 
+def test_crossflow_blocks_on_wing_tail_and_fin(transport_system):
+    """The load forms' cross-flow velocities (the two components normal to each bound
+    vortex, from surface blocks without the exactly zero ones) equal the full induced
+    velocities projected on the bound frames, and the forms equal the panel-by-panel
+    Kutta–Joukowski sum with controls and rates on a damaged wing + tail + fin."""
+    s = transport_system
+    keep = s.keep_mask(np.arange(40, 52))
+    b = s.solve_full(keep)
+    frames = s._bound_frames
+    np.testing.assert_allclose(np.einsum("nca,na->nc", frames, s.bound), 0.0, atol=1e-15)
+    np.testing.assert_allclose(np.einsum("nca,nda->ncd", frames, frames),
+                               np.broadcast_to(np.eye(2), (s.n, 2, 2)), atol=1e-15)  # fmt: skip
+    ref = np.einsum("nca,anw->cnw", frames, s.induced_basis(b.G))
+    got = s.crossflow_basis(b.G)
+    assert np.abs(got - ref).max() <= 1e-14 * np.abs(ref).max()
+    # the planar wing's and tail's own in-plane fields are exactly zero and left out
+    held = sum(m.shape[0] * m.shape[1] for *_, m, _ in s._crossflow_blocks)
+    assert held <= 0.75 * 2 * s.n**2  # measured 0.74 (a full 3N × N field: 0.49)
+    fc = FlightCondition(alpha=0.1, beta=0.04, pb2v=0.02, qc2v=-0.01, rb2v=0.03,
+                         controls={"aileron": 3.0, "elevator": -2.0, "rudder": 4.0})  # fmt: skip
+    fast = s.coefficients(b, fc).as_dict()
+    slow = s.coefficients(b, fc, gamma=b.G @ s.unknowns(fc)).as_dict()
+    for k, v in fast.items():
+        assert v == pytest.approx(slow[k], rel=1e-10, abs=1e-14), k
+
+
 def test_body_coefficients_fast_path_matches(paper_wing):
     s = paper_wing
     b = s.solve_full(s.keep_mask(np.arange(185, 200)))

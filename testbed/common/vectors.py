@@ -16,20 +16,6 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def cross_columns(a: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """a × m[..., :, j] for every column j: a (..., 3), m (..., 3, k) → (..., 3, k).
-
-    The same as [a]× @ m without forming the cross-product matrices.
-    """
-    a0, a1, a2 = a[..., 0, None], a[..., 1, None], a[..., 2, None]
-    m0, m1, m2 = m[..., 0, :], m[..., 1, :], m[..., 2, :]
-    out = np.empty(np.broadcast_shapes(a.shape[:-1] + (3, 1), m.shape))
-    np.subtract(a1 * m2, a2 * m1, out=out[..., 0, :])
-    np.subtract(a2 * m0, a0 * m2, out=out[..., 1, :])
-    np.subtract(a0 * m1, a1 * m0, out=out[..., 2, :])
-    return out
-
-
 def skew(a: np.ndarray) -> np.ndarray:
     """Cross-product matrices [a]× (..., 3, 3), [a]× b = a × b."""
     out = np.zeros(a.shape[:-1] + (3, 3))

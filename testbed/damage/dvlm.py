@@ -112,23 +112,23 @@ def factor_update(system: VLMSystem, keep: np.ndarray, gamma_u: np.ndarray) -> n
     removed = np.flatnonzero(~keep)
     if removed.size == 0:
         return gamma_u.copy()
-    sla = _sla()
+    trsm = _sla().blas.dtrsm  # in place on Fortran-ordered right-hand sides (no copies)
     lu = system.lu[0]
     n, m = system.n, removed.size
     pos = system.lu_rows[removed]
     k0, r0 = int(pos.min()), int(removed.min())
-    y = np.zeros((n - k0, m))  # rows k0.. of Y
+    y = np.zeros((n - k0, m), order="F")  # rows k0.. of Y
     y[pos - k0, np.arange(m)] = 1.0
-    y = sla.solve_triangular(lu[k0:, k0:], y, lower=True, unit_diagonal=True,
-                             check_finite=False)  # fmt: skip
-    tail = np.zeros((n - r0, m))  # rows r0.. of X
+    y = trsm(1.0, lu[k0:, k0:], y, lower=1, diag=1, overwrite_b=1)
+    tail = np.zeros((n - r0, m), order="F")  # rows r0.. of X
     lo = max(k0, r0)
     tail[lo - r0 :] = y[lo - k0 :]
-    tail = sla.solve_triangular(lu[r0:, r0:], tail, check_finite=False)
-    c = sla.solve(tail[removed - r0], gamma_u[removed], check_finite=False)
-    rhs = np.zeros(gamma_u.shape)
+    tail = trsm(1.0, lu[r0:, r0:], tail, overwrite_b=1)
+    g_u = gamma_u.reshape(n, -1)
+    c = _sla().solve(tail[removed - r0], g_u[removed], check_finite=False)
+    rhs = np.zeros(g_u.shape, order="F")
     rhs[k0:] = y @ c
-    gamma = gamma_u - sla.solve_triangular(lu, rhs, check_finite=False)
+    gamma = (g_u - trsm(1.0, lu, rhs, overwrite_b=1)).reshape(gamma_u.shape)
     gamma[removed] = 0.0
     return gamma
 

@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, partial
 
 import numpy as np
 
 from testbed.common.errors import GeometryError, InputError
-from testbed.common.vectors import cross, cross_columns, skew
+from testbed.common.vectors import cross, skew
 from testbed.vlm.body import body_lines, body_loads, body_velocity
 from testbed.vlm.influence import Cores, horseshoe_velocities, normalwash_matrix
 from testbed.vlm.lattice import Lattice
@@ -110,7 +110,9 @@ class CirculationBasis:
     """Γ = G z for every flight condition on one (possibly damaged) configuration.
 
     keep: boolean mask of panels that carry circulation; G: (N, nz) with zero rows on removed
-    panels; WG: (3, N, nz) induced velocity at the bound-vortex points per unit z.
+    panels; WG: (3, N, nz) induced velocity at the bound-vortex points per unit z, computed
+    by ``induced_velocities`` on first use (the load forms below need only its components
+    normal to the bound vortices, :meth:`VLMSystem.crossflow_basis`, a cheaper product).
     Q: (7, nz, nz) quadratic forms, zᵀ Q_k z = force / (q Sref) (k = 0..2, geometry frame),
     moment / (q Sref) (k = 3..5) and Trefftz CDi (k = 6); L: (2, nz) linear Trefftz CL, CY.
     Forces are bilinear in Γ and the velocities, both linear in z, so a new flight condition
@@ -119,10 +121,18 @@ class CirculationBasis:
 
     keep: np.ndarray
     G: np.ndarray
-    WG: np.ndarray
     Q: np.ndarray
     L: np.ndarray
     method: str = "full"
+    induced_velocities: Callable[[], np.ndarray] | None = field(default=None, repr=False)
+
+    @cached_property
+    def WG(self) -> np.ndarray:
+        """(3, N, nz) induced velocity at the bound vortices per unit z (m/s per m/s of
+        speed), computed on first use and kept."""
+        if self.induced_velocities is None:
+            raise InputError("this circulation basis was built without its induced velocities")
+        return self.induced_velocities()
 
 
 class VLMSystem:
@@ -394,22 +404,95 @@ class VLMSystem:
     def basis_from_G(
         self, keep: np.ndarray, g: np.ndarray, method: str, wg: np.ndarray | None = None
     ) -> CirculationBasis:
-        """Wrap a circulation basis with its induced velocities WG (3, N, nz) — computed here
-        unless given — and the load quadratic forms."""
+        """Wrap a circulation basis with its load quadratic forms and its induced velocities
+        WG (3, N, nz): ``wg`` if given, else computed from g when first asked for (the forms
+        need only the cross-flow components, :meth:`crossflow_basis`)."""
         if wg is None:
-            wg = self.induced_basis(g)  # removed panels have zero rows in g
-        q, lin = self._quadratic_forms(g, wg)
-        return CirculationBasis(keep, g, wg, q, lin, method)
+            q, lin = self._quadratic_forms(g, self.crossflow_basis(g))
+            # the velocity matrix, not the system: no reference cycle through basis_cache
+            return CirculationBasis(keep, g, q, lin, method, partial(_induced, self.wv_src, g))
+        q, lin = self._quadratic_forms(g, np.einsum("nca,anw->cnw", self._bound_frames, wg))
+        return CirculationBasis(keep, g, q, lin, method, partial(_given, wg))
 
     def induced_basis(self, g_rows: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """Induced velocities (3, N, nz) of a basis (N, nz), or of the basis rows ``g_rows``
         on panels ``rows`` only."""
-        n = self.n
-        if rows is None:
-            wg_t = g_rows.T @ self.wv_src.reshape(n, 3 * n)  # (nz, 3N)
-        else:
-            wg_t = g_rows.T @ self.wv_src[rows].reshape(len(rows), 3 * n)
-        return wg_t.reshape(-1, 3, n).transpose(1, 2, 0)
+        return _induced(self.wv_src if rows is None else self.wv_src[rows], g_rows)
+
+    @cached_property
+    def _bound_frames(self) -> np.ndarray:
+        """(N, 2, 3) unit vectors e_a, e_b = b̂ × e_a normal to each bound vortex b̂: e_a =
+        the unit of (the coordinate axis least aligned with b̂) × b̂, so that a vortex lying in
+        a coordinate plane gets frame vectors with exact zeros, e_b then exactly that plane's
+        normal axis (a planar surface's own field, normal to its plane, has no e_a
+        component)."""
+        b = self.bound
+        length = np.linalg.norm(b, axis=1)
+        bh = b / np.where(length > 0.0, length, 1.0)[:, None]
+        ref = np.zeros_like(bh)
+        ref[np.arange(self.n), np.argmin(np.abs(bh), axis=1)] = 1.0
+        ea = cross(ref, bh)
+        size = np.linalg.norm(ea, axis=1)
+        ea /= np.where(size > 0.0, size, 1.0)[:, None]
+        eb = cross(bh, ea)  # unit up to round-off; normalised, so that an axis is exactly one
+        eb /= np.where(size > 0.0, np.linalg.norm(eb, axis=1), 1.0)[:, None]
+        return np.stack([ea, eb], axis=1)
+
+    @cached_property
+    def _crossflow_blocks(self) -> list[tuple[slice | np.ndarray, int, slice | np.ndarray,
+                                              np.ndarray, np.ndarray | None]]:  # fmt: skip
+        """The induced velocities' components on the bound frames (:attr:`_bound_frames`) as
+        dense blocks (target panels t, component c, source panels s, matrix (|s|, |t|),
+        scale (|t|,) or None): e_c(t_i) · (velocity at t_i of unit Γ on s_j) = scale_i ·
+        matrix[j, i], by target surface.
+
+        Where e_c has one non-zero axis on a whole surface (a surface in a coordinate plane:
+        e_b is that plane's normal), the block is a view of that component of the induced
+        velocities, scaled after the product (no copy). Otherwise it is built, without the
+        surfaces whose field is exactly zero on the frame's axes: a planar surface induces
+        no velocity in its own plane, so a wing's and a tail's e_a components come from the
+        other surfaces alone. Panel sets are slices where contiguous."""
+        w, frames = self.wv_src, self._bound_frames
+        surface = self.lattice.surface
+        groups = [_index(np.flatnonzero(surface == k)) for k in np.unique(surface)]
+        index = np.arange(self.n)
+        blocks = []
+        for t in groups:
+            for c in range(2):
+                e = frames[t, c]
+                axes = [a for a in range(3) if e[:, a].any()]
+                if len(axes) == 1 and isinstance(t, slice):
+                    scale = e[:, axes[0]]
+                    blocks.append((t, c, slice(0, self.n), w[:, axes[0], t],
+                                   None if np.all(scale == 1.0) else scale))  # fmt: skip
+                    continue
+                on = [src for src in groups if any(_nonzero(w[src, a][:, t]) for a in axes)]
+                if not on:
+                    continue
+                rows = [index[src] for src in on]
+                matrix = np.empty((sum(r.size for r in rows), e.shape[0]))
+                i = 0
+                for src, r in zip(on, rows, strict=True):
+                    view = matrix[i : i + r.size]
+                    np.multiply(w[src, axes[0]][:, t], e[:, axes[0]], out=view)
+                    part = np.empty_like(view)
+                    for a in axes[1:]:
+                        view += np.multiply(w[src, a][:, t], e[:, a], out=part)
+                    i += r.size
+                blocks.append((t, c, _index(np.concatenate(rows)), matrix, None))
+        return blocks
+
+    def crossflow_basis(self, g: np.ndarray) -> np.ndarray:
+        """(2, N, nz) components on the bound frames e_a, e_b (:attr:`_bound_frames`) of the
+        induced velocity at the bound vortices of a basis g (N, nz), m/s per unit z: all the
+        Kutta–Joukowski loads need (v × l has no part along l), from the non-zero blocks of
+        :attr:`_crossflow_blocks`."""
+        gt = np.ascontiguousarray(g.T)  # (nz, N), C order: BLAS's fastest layout here
+        out = np.zeros((2, g.shape[1], self.n))  # (c, z, target): each block's rows at once
+        for t, c, src, matrix, scale in self._crossflow_blocks:
+            v = gt[:, src] @ matrix
+            out[c][:, t] = v if scale is None else v * scale
+        return out.transpose(0, 2, 1)
 
     def extended_quadratic_forms(
         self, basis: CirculationBasis, panels: np.ndarray
@@ -420,8 +503,7 @@ class VLMSystem:
         e = np.zeros((self.n, len(panels)))
         e[panels, np.arange(len(panels))] = 1.0
         g = np.hstack([basis.G, e])
-        wg = np.concatenate([basis.WG, self.induced_basis(e[panels], panels)], axis=2)
-        return self._quadratic_forms(g, wg)
+        return self._quadratic_forms(g, self.crossflow_basis(g))
 
     @cached_property
     def _geometric_load_rates(self) -> tuple[np.ndarray, np.ndarray]:
@@ -464,8 +546,20 @@ class VLMSystem:
         out[self.lattice.strip, np.arange(self.n)] = 1.0
         return out
 
-    def _quadratic_forms(self, g: np.ndarray, wg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Q, L of :class:`CirculationBasis`: Γ-independent rates plus the induced part.
+    @cached_property
+    def _crossflow_load_rates(self) -> tuple[np.ndarray, ...]:
+        """(N, 3) each: the force and the moment (about the reference point) on panel n per
+        unit Γ_n and unit cross-flow component v_a, v_b on its bound frame: v × l =
+        |l| (v_b e_a − v_a e_b) (e_b = l̂ × e_a); zero on NOLOAD surfaces."""
+        frames = self._bound_frames
+        scale = np.linalg.norm(self.bound, axis=1) * self.lattice.counts_load
+        fa, fb = -scale[:, None] * frames[:, 1], scale[:, None] * frames[:, 0]
+        return fa, fb, cross(self.arm, fa), cross(self.arm, fb)
+
+    def _quadratic_forms(self, g: np.ndarray, vperp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Q, L of :class:`CirculationBasis`: Γ-independent rates plus the induced part, from
+        the basis g (N, nz) and its cross-flow velocities vperp (2, N, nz)
+        (:meth:`crossflow_basis`).
 
         g may have columns beyond the nz flight-condition unknowns — circulation added on
         chosen panels (:meth:`extended_quadratic_forms`); they move no air, so their
@@ -476,10 +570,10 @@ class VLMSystem:
         if nz > self.nz:
             pad = ((0, 0), (0, 0), (0, nz - self.nz))
             p_f, p_m = np.pad(p_f, pad), np.pad(p_m, pad)
-        p_ind = -cross_columns(self.bound, wg.transpose(1, 0, 2))
-        p_ind = p_ind * self.lattice.counts_load[:, None, None]
-        p_f = p_f + p_ind
-        p_m = p_m + cross_columns(self.arm, p_ind)
+        fa, fb, ma, mb = self._crossflow_load_rates
+        va, vb = vperp[0][:, None, :], vperp[1][:, None, :]
+        p_f = p_f + fa[:, :, None] * va + fb[:, :, None] * vb
+        p_m = p_m + ma[:, :, None] * va + mb[:, :, None] * vb
         q = np.empty((7, nz, nz))
         n = g.shape[0]
         # Q_k[z, w] = Σ_n g[n, z] p[n, k, w], as one BLAS product (einsum: 20-30× slower)
@@ -780,6 +874,32 @@ class VLMSystem:
         cy = -2.0 * (gl * dz).sum() / self.sref
         cd = (gl * (dz * vys - dy * vzs)).sum() / self.sref
         return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}
+
+
+def _index(idx: np.ndarray) -> slice | np.ndarray:
+    """A sorted index array as the slice it spans when it has no gaps (views, not copies)."""
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+def _induced(wv_src: np.ndarray, g_rows: np.ndarray) -> np.ndarray:
+    """Induced velocities (3, N, nz) at the bound vortices of basis rows g_rows (k, nz) on
+    the sources of wv_src (k, 3, N) (:meth:`VLMSystem.induced_basis`)."""
+    k, _, n = wv_src.shape
+    wg_t = g_rows.T @ wv_src.reshape(k, 3 * n)  # (nz, 3N)
+    return wg_t.reshape(-1, 3, n).transpose(1, 2, 0)
+
+
+def _nonzero(block: np.ndarray) -> bool:
+    """Whether a block has a non-zero entry, its first row looked at first (a field that is
+    not structurally zero almost always shows it there)."""
+    return bool(block[0].any() or block.any())
+
+
+def _given(value: np.ndarray) -> np.ndarray:
+    """value (a basis' induced velocities given when it was built)."""
+    return value
 
 
 def _point_vortex_pairs(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
