@@ -126,9 +126,12 @@ def factor_update(system: VLMSystem, keep: np.ndarray, gamma_u: np.ndarray) -> n
     tail = trsm(1.0, lu[r0:, r0:], tail, overwrite_b=1)
     g_u = gamma_u.reshape(n, -1)
     c = _sla().solve(tail[removed - r0], g_u[removed], check_finite=False)
-    rhs = np.zeros(g_u.shape, order="F")
-    rhs[k0:] = y @ c
-    gamma = (g_u - trsm(1.0, lu, rhs, overwrite_b=1)).reshape(gamma_u.shape)
+    live = np.flatnonzero(c.any(axis=0))  # columns the damage changes (zero on R: none)
+    rhs = np.zeros((n, live.size), order="F")
+    rhs[k0:] = y @ c[:, live]
+    gamma = g_u.copy()
+    gamma[:, live] -= trsm(1.0, lu, rhs, overwrite_b=1)
+    gamma = gamma.reshape(gamma_u.shape)
     gamma[removed] = 0.0
     return gamma
 

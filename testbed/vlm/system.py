@@ -487,11 +487,18 @@ class VLMSystem:
         induced velocity at the bound vortices of a basis g (N, nz), m/s per unit z: all the
         Kutta–Joukowski loads need (v × l has no part along l), from the non-zero blocks of
         :attr:`_crossflow_blocks`."""
-        gt = np.ascontiguousarray(g.T)  # (nz, N), C order: BLAS's fastest layout here
-        out = np.zeros((2, g.shape[1], self.n))  # (c, z, target): each block's rows at once
+        # columns of g that are exactly zero (a right-hand side that is zero on every panel,
+        # e.g. a rudder's rolling-rate term) induce nothing: the products skip them
+        live = np.flatnonzero(g.any(axis=0))
+        gt = np.ascontiguousarray(g[:, live].T)  # (live, N), C order: BLAS's fastest layout
+        out = np.zeros((2, live.size, self.n))  # (c, z, target): each block's rows at once
         for t, c, src, matrix, scale in self._crossflow_blocks:
             v = gt[:, src] @ matrix
             out[c][:, t] = v if scale is None else v * scale
+        if live.size < g.shape[1]:
+            full = np.zeros((2, g.shape[1], self.n))
+            full[:, live] = out
+            out = full
         return out.transpose(0, 2, 1)
 
     def extended_quadratic_forms(
