@@ -154,9 +154,8 @@ def test_crossflow_blocks_on_wing_tail_and_fin(transport_system):
     got = s.crossflow_basis(b.G)
     assert np.abs(got - ref).max() <= 1e-14 * np.abs(ref).max()
     # the planar wing's and tail's own in-plane fields are exactly zero and left out
-    index = np.arange(s.n)
-    held = sum(index[t].size * (src.stop - src.start) for t, src, _, _ in s._crossflow_blocks)
-    assert held <= 0.7 * 3 * s.n**2  # measured 0.66 of the full field
+    held = sum(m.shape[0] * m.shape[1] for *_, m, _ in s._crossflow_blocks)
+    assert held <= 0.5 * 3 * s.n**2  # measured 0.495 of the full field's entries
     fc = FlightCondition(alpha=0.1, beta=0.04, pb2v=0.02, qc2v=-0.01, rb2v=0.03,
                          controls={"aileron": 3.0, "elevator": -2.0, "rudder": 4.0})  # fmt: skip
     fast = s.coefficients(b, fc).as_dict()

@@ -439,32 +439,38 @@ class VLMSystem:
         return np.stack([ea, eb], axis=1)
 
     @cached_property
-    def _crossflow_blocks(self) -> list[tuple[slice | np.ndarray, slice, int, np.ndarray]]:
-        """The induced velocities' non-zero blocks for the cross-flow product: (target panels
-        t, source panels s (a contiguous range), velocity component a, weights (2, |t|) =
-        e_a's and e_b's component a at the targets); the block is the view
-        ``wv_src[s, a][:, t]``. The source ranges of a target surface leave out the surfaces
-        whose component a on it is exactly zero: a planar surface induces no velocity in
-        its own plane, and the frames of a vortex in a coordinate plane have exact zeros
-        (:attr:`_bound_frames`), so a wing's and a tail's in-plane components come from the
-        other surfaces alone. Views, not copies: nothing is built but this list (the check
-        reads each zero block once); adjacent target surfaces with the same sources share
-        one block."""
+    def _crossflow_blocks(self) -> list[tuple[slice | np.ndarray, int, slice | np.ndarray,
+                                              np.ndarray, np.ndarray | None]]:  # fmt: skip
+        """The induced velocities' components on the bound frames (:attr:`_bound_frames`) as
+        dense blocks (target panels t, component c, source panels s, matrix (|s|, |t|),
+        scale (|t|,) or None): e_c(t_i) · (velocity at t_i of unit Γ on s_j) = scale_i ·
+        matrix[j, i], by target surface.
+
+        Where e_c has one non-zero axis on a whole surface (a surface in a coordinate plane:
+        e_b is that plane's normal), the block is a view of that component of the induced
+        velocities, scaled after the product (no copy). Otherwise it is built, without the
+        surfaces whose field is exactly zero on the frame's axes: a planar surface induces
+        no velocity in its own plane, so a wing's and a tail's e_a components come from the
+        other surfaces alone. Panel sets are slices where contiguous."""
         w, frames = self.wv_src, self._bound_frames
         surface = self.lattice.surface
         groups = [_index(np.flatnonzero(surface == k)) for k in np.unique(surface)]
-        blocks: list[tuple[slice | np.ndarray, slice, int, np.ndarray]] = []
-        for a in range(3):
-            for t in groups:
-                weights = frames[t, :, a].T  # (2, |t|)
-                if not weights.any():
+        index = np.arange(self.n)
+        blocks = []
+        for t in groups:
+            for c in range(2):
+                e = frames[t, c]
+                axes = [a for a in range(3) if e[:, a].any()]
+                if len(axes) == 1 and isinstance(t, slice):
+                    scale = np.ascontiguousarray(e[:, axes[0]])
+                    blocks.append((t, c, slice(0, self.n), w[:, axes[0], t],
+                                   None if np.all(scale == 1.0) else scale))  # fmt: skip
                     continue
-                for src in _runs([g for g in groups if _nonzero(w[g, a][:, t])], self.n):
-                    if blocks and _adjacent(blocks[-1], t, src, a):
-                        t0, _, _, w0 = blocks.pop()
-                        blocks.append((slice(t0.start, t.stop), src, a, np.hstack([w0, weights])))
-                    else:
-                        blocks.append((t, src, a, weights))
+                on = [src for src in groups if any(_nonzero(w[src, a][:, t]) for a in axes)]
+                if not on:
+                    continue
+                src = _index(np.concatenate([index[k] for k in on]))
+                blocks.append((t, c, src, _projected(w, index[src], t, e, axes), None))
         return blocks
 
     def crossflow_basis(self, g: np.ndarray) -> np.ndarray:
@@ -477,15 +483,9 @@ class VLMSystem:
         live = np.flatnonzero(g.any(axis=0))
         gt = np.ascontiguousarray(g[:, live].T)  # (live, N), C order: BLAS's fastest layout
         out = np.zeros((2, live.size, self.n))  # (c, z, target): each block's rows at once
-        w = self.wv_src
-        for t, src, a, weights in self._crossflow_blocks:
-            v = gt[:, src] @ w[src, a][:, t]  # a view when t is a range
-            for c in range(2):
-                wc = weights[c]
-                if np.all(wc == 1.0):
-                    out[c][:, t] += v
-                elif wc.any():
-                    out[c][:, t] += v * wc
+        for t, c, src, matrix, scale in self._crossflow_blocks:
+            v = gt[:, src] @ matrix
+            out[c][:, t] = v if scale is None else v * scale
         if live.size < g.shape[1]:
             full = np.zeros((2, g.shape[1], self.n))
             full[:, live] = out
@@ -895,21 +895,24 @@ def _nonzero(block: np.ndarray) -> bool:
     return bool(block[0].any() or block.any())
 
 
-def _runs(groups: list[slice | np.ndarray], n: int) -> list[slice]:
-    """The panels of some groups as contiguous ranges (adjacent ones merged)."""
-    mask = np.zeros(n, dtype=bool)
-    for g in groups:
-        mask[g] = True
-    edges = np.flatnonzero(np.diff(np.concatenate([[False], mask, [False]]).astype(np.int8)))
-    return [slice(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+def _projected(w: np.ndarray, rows: np.ndarray, t: slice | np.ndarray, e: np.ndarray,
+               axes: list[int]) -> np.ndarray:  # fmt: skip
+    """(len(rows), |t|): Σ_a w[rows, a, t] e[:, a] over the frame vector's non-zero axes,
+    in chunks of source rows (the weights contiguous: numpy broadcasts a strided vector
+    several times slower)."""
+    weights = [np.ascontiguousarray(e[:, a]) for a in axes]
+    out = np.empty((rows.size, e.shape[0]))
+    part = np.empty((_ROWS, e.shape[0]))
+    for i in range(0, rows.size, _ROWS):
+        r = _index(rows[i : i + _ROWS])
+        view = out[i : i + _ROWS]
+        np.multiply(w[r, axes[0]][:, t], weights[0], out=view)
+        for a, wa in zip(axes[1:], weights[1:], strict=True):
+            view += np.multiply(w[r, a][:, t], wa, out=part[: view.shape[0]])
+    return out
 
 
-def _adjacent(block: tuple, t: slice | np.ndarray, src: slice, axis: int) -> bool:
-    """Whether targets t follow a cross-flow block's targets with the same sources and
-    velocity component (then the two share one block)."""
-    t0, s0, a0, _ = block
-    return (isinstance(t, slice) and isinstance(t0, slice) and t0.stop == t.start
-            and s0 == src and a0 == axis)  # fmt: skip
+_ROWS = 32  # source rows per pass of _projected: its temporary stays in the cache
 
 
 def _given(value: np.ndarray) -> np.ndarray:
