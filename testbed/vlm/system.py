@@ -451,20 +451,29 @@ class VLMSystem:
         velocities, scaled after the product (no copy). Otherwise it is built, without the
         surfaces whose field is exactly zero on the frame's axes: a planar surface induces
         no velocity in its own plane, so a wing's and a tail's e_a components come from the
-        other surfaces alone. Panel sets are slices where contiguous."""
+        other surfaces alone. Panel sets are slices where contiguous; adjacent surfaces
+        with the same unscaled view share one (fewer BLAS calls: on OpenBLAS's two threads
+        each call waits for the second core)."""
         w, frames = self.wv_src, self._bound_frames
         surface = self.lattice.surface
         groups = [_index(np.flatnonzero(surface == k)) for k in np.unique(surface)]
         index = np.arange(self.n)
-        blocks = []
+        blocks: list = []
+        views: dict[tuple[int, int], tuple | None] = {}  # the last unscaled view per (c, axis)
         for t in groups:
             for c in range(2):
                 e = frames[t, c]
                 axes = [a for a in range(3) if e[:, a].any()]
                 if len(axes) == 1 and isinstance(t, slice):
                     scale = np.ascontiguousarray(e[:, axes[0]])
-                    blocks.append((t, c, slice(0, self.n), w[:, axes[0], t],
-                                   None if np.all(scale == 1.0) else scale))  # fmt: skip
+                    scale = None if np.all(scale == 1.0) else scale
+                    last = views.get((c, axes[0]))
+                    if scale is None and last is not None and last[0].stop == t.start:
+                        t = slice(last[0].start, t.stop)  # one product for both surfaces
+                        blocks = [b for b in blocks if b is not last]
+                    block = (t, c, slice(0, self.n), w[:, axes[0], t], scale)
+                    blocks.append(block)
+                    views[(c, axes[0])] = block if scale is None else None
                     continue
                 on = [src for src in groups if any(_nonzero(w[src, a][:, t]) for a in axes)]
                 if not on:
