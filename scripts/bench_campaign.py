@@ -32,7 +32,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from testbed.experiment.campaign import load_campaign, run_campaign, start_client
+from testbed.experiment.campaign import campaign_client, load_campaign, run_campaign
 
 
 def campaign_file(folder: Path, seeds: int, duration: float) -> Path:
@@ -46,10 +46,8 @@ def cluster_fixed(workers: int) -> float:
     """Wall time to start a warmed LocalCluster with its client and to stop it: the fixed
     cost of a campaign call, as run_campaign pays it."""
     t0 = time.perf_counter()
-    client, cluster = start_client(workers)
-    client.wait_for_workers(workers)  # the workers start (and warm) in the background
-    client.close()
-    cluster.close()
+    with campaign_client(workers) as (client, _):
+        client.wait_for_workers(workers)  # the workers start (and warm) in the background
     return time.perf_counter() - t0
 
 

@@ -601,6 +601,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         CampaignStore,
         check_scheduler_address,
         load_campaign,
+        prestart_workers,
         run_campaign,
     )
     from testbed.experiment.campaign_report import import_plotting, write_report
@@ -609,6 +610,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         check_scheduler_address(args.scheduler)
     if args.workers is not None and args.scheduler:
         raise InputError("--workers and --scheduler: give one (the scheduler has its workers)")
+    if args.scheduler is None:
+        # the process the workers are forked from imports the testbed while this one reads
+        # the campaign (docs/campaigns.md, "Execution")
+        prestart_workers()
     campaign = load_campaign(args.campaign)
     out = Path(args.out) if args.out else Path("campaigns") / Path(args.campaign).stem
     CampaignStore(out).check_folder(args.force)  # before any cluster starts

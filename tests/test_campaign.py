@@ -182,8 +182,6 @@ def test_a_killed_worker_loses_no_run(tmp_path):
     and every run has one completed row."""
     import threading
 
-    import psutil
-
     text = SMALL.replace('_s" = 4', '_s" = 30').replace("seeds = 2", "seeds = 4")
     c = load_campaign(write(tmp_path, text))
     assert len(c.tasks) == 8
@@ -193,13 +191,10 @@ def test_a_killed_worker_loses_no_run(tmp_path):
     th.start()
     rows, t0, killed = out / "rows", time.time(), None
     while time.time() - t0 < 120 and killed is None:
-        if rows.is_dir() and list(rows.glob("*.json")):
-            procs = [p for p in psutil.Process().children(recursive=True)
-                     if "spawn_main" in " ".join(p.cmdline())
-                     and "resource_tracker" not in " ".join(p.cmdline())]  # fmt: skip
-            if procs:  # a worker process (its nanny restarts it)
-                killed = procs[0].pid
-                procs[0].kill()
+        done = sorted(rows.glob("*.json")) if rows.is_dir() else []
+        if done:  # the worker process that wrote the first row (its nanny restarts it)
+            killed = int(json.loads(done[0].read_text())["worker"].rsplit(":", 1)[1])
+            os.kill(killed, signal.SIGKILL)
         time.sleep(0.1)
     th.join(timeout=300)
     assert killed is not None and result["o"].ran == 8
@@ -325,3 +320,33 @@ def test_report_has_the_live_envelope_errors():
     assert r["envelope_v_min_pct_median"] == pytest.approx(0.2)
     assert r["envelope_bank_deg_median"] == pytest.approx(0.2)  # max |·| per run: .2 .4 .1
     assert r["envelope_bank_deg_p95"] == pytest.approx(0.38)
+
+
+def _worker_view():
+    import sys as worker_sys
+
+    warm = worker_sys.modules.get("testbed.experiment.campaign_warm")
+    return (os.environ.get("OPENBLAS_NUM_THREADS"), hash("testbed campaign"),
+            getattr(warm, "WARM", None), os.getppid())  # fmt: skip
+
+
+def test_forked_workers_start_warm_in_a_spawned_workers_environment():
+    """LocalCluster workers are forked from a process that imported the testbed and flew the
+    warm-up run: each starts warm, with the one BLAS thread and the string hashes (Dask's
+    fixed hash seed) that a worker spawned by Dask's nanny has."""
+    import dask
+    import distributed  # noqa: F401 (its configuration)
+
+    from testbed.experiment.campaign import campaign_client
+
+    spawned = subprocess.run([sys.executable, "-c", "print(hash('testbed campaign'))"],
+                             env={**os.environ, "PYTHONHASHSEED": "6640"}, capture_output=True,
+                             text=True, check=True)  # fmt: skip
+    blas = str(dask.config.get("distributed.nanny.pre-spawn-environ")["OPENBLAS_NUM_THREADS"])
+    with campaign_client(2) as (client, _):
+        client.wait_for_workers(2)
+        views = list(client.run(_worker_view).values())
+    assert len(views) == 2
+    for threads, hashed, warm, parent in views:
+        assert (threads, hashed, warm) == (blas, int(spawned.stdout), True)
+        assert parent != os.getpid()  # forked by the forkserver, not by this process

@@ -14,6 +14,7 @@ not thread-safe — or an existing scheduler), each writing its row the moment i
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -23,10 +24,11 @@ import os
 import re
 import signal
 import socket
+import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -652,15 +654,15 @@ def run_campaign(
                 stop.disarm()
     elif pending:
         stop = _Stop()
-        with stop:
+        with stop, contextlib.ExitStack() as cluster_stack:
             try:
-                client, cluster = start_client(workers, scheduler)
+                client, _ = cluster_stack.enter_context(campaign_client(workers, scheduler))
             except Exception:
                 # a Ctrl-C reaches the workers too (the terminal signals the process group):
                 # the cluster's start then fails for that reason, not a fault
                 if stop.received is None:
                     raise
-                client = cluster = None
+                client = None
             bar = None
             try:
                 stop.arm()  # a signal noted while the cluster started interrupts here
@@ -697,43 +699,96 @@ def run_campaign(
                 stop.disarm()
                 if bar is not None:
                     bar.close()
-                if client is not None:
-                    client.close()
-                if cluster is not None:
-                    cluster.close()
     results = store.gather()
     return CampaignOutcome(len(campaign.tasks), skipped, ran, failed,
                            time.perf_counter() - t0, results, interrupted, dashboard)  # fmt: skip
 
 
-def start_client(workers: int | None = None, scheduler: str | None = None):  # noqa: ANN201
-    """A Dask client (and the LocalCluster it owns, else None): ``scheduler``'s address, or
-    ``workers`` single-threaded worker processes (default one per core).
+# what the process that LocalCluster workers are forked from imports (prestart_workers): Dask,
+# and the testbed with its warm-up run, once there rather than once per worker
+_WORKER_PRELOAD = ("distributed", "testbed.experiment.campaign_warm")
 
-    The LocalCluster's workers start in the background and warm themselves as they start
-    (this module is their preload: :func:`dask_setup`), in parallel with each other and with
-    whatever the caller does meanwhile; the client is returned at once, runs submitted now
-    wait in the scheduler's queue, and each worker takes its first run the moment it is
-    warm — no run waits for every worker. An existing scheduler's workers are warmed by a
-    WorkerPlugin (:class:`_WarmWorker`) before the client is returned."""
+
+def prestart_workers() -> None:
+    """Start, in the background, the process that a LocalCluster's workers are forked from
+    (multiprocessing's forkserver) and let it import Dask and the testbed and fly the
+    warm-up run (:mod:`testbed.experiment.campaign_warm`) — once, and while the caller goes
+    on (reading the campaign, starting the scheduler) — so that each worker starts warm
+    instead of importing and warming itself. It starts with the
+    environment Dask's nanny gives a spawned worker (``distributed.nanny.pre-spawn-environ``:
+    one BLAS thread; the nanny's fixed hash seed), which its forks inherit: a forked worker
+    runs in the environment a spawned one did. The calling process's own environment is
+    left as it was. Nothing happens if it is already running."""
+    import multiprocessing  # noqa: PLC0415
+    from multiprocessing import forkserver  # noqa: PLC0415
+
+    import dask  # noqa: PLC0415
+    import distributed  # noqa: F401, PLC0415 (its configuration's defaults: the nanny's env)
+
+    env = {k: str(v) for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()}
+    if env.get("PYTHONHASHSEED") in (None, "0"):
+        env["PYTHONHASHSEED"] = "6640"  # the seed distributed's Nanny sets (dask/dask#6640)
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(_WORKER_PRELOAD))
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        forkserver.ensure_running()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@contextlib.contextmanager
+def campaign_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
+    """A Dask client and the LocalCluster it owns (else None), closed on leaving:
+    ``scheduler``'s address, or ``workers`` single-threaded worker processes (default one
+    per core).
+
+    The LocalCluster's workers are forked from :func:`prestart_workers`'s process (Dask
+    imported and the testbed with it) and warm themselves as they start (this module is
+    their preload: :func:`dask_setup`), in parallel with each other; the client is returned
+    before any worker exists, runs submitted now wait in the scheduler's queue, and each
+    worker takes its first run the moment it is warm — no run waits for every worker. An
+    existing scheduler's workers are warmed by a WorkerPlugin (:class:`_WarmWorker`) before
+    the client is returned."""
+    import dask  # noqa: PLC0415
     from dask.distributed import Client, LocalCluster  # noqa: PLC0415
 
     if scheduler:
         client = connect_scheduler(scheduler)
-        client.register_plugin(_WarmWorker(), name="testbed-warm-worker")
-        return client, None
+        try:
+            client.register_plugin(_WarmWorker(), name="testbed-warm-worker")
+            yield client, None
+        finally:
+            client.close()
+        return
     n = workers or os.cpu_count() or 1
-    # no worker at first (the constructor would wait for every one), then n in the background;
-    # the scheduler's default queuing hands a single-threaded worker two runs at a time (one
-    # running, the next ready: no round trip between runs) and a worker that joins later
-    # its share of the rest
-    cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
-                           dashboard_address=_dashboard_address(), preload=[__name__])  # fmt: skip
-    cluster.scale(n)
-    return Client(cluster), cluster
+    prestart_workers()
+    # forked, not spawned: the whole cluster's life, a worker restarted after a crash too
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+        cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                               dashboard_address=_dashboard_address(),
+                               preload=[__name__])  # fmt: skip
+        try:
+            # the client first, on a cluster of no worker: Client(cluster) waits for every
+            # worker the cluster has (their warm-up included); the n workers then start in
+            # the background. The scheduler's default queuing hands a single-threaded
+            # worker two runs at a time (one running, the next ready: no round trip between
+            # runs) and a worker that joins later its share of the rest
+            client = Client(cluster)
+            try:
+                cluster.scale(n)
+                yield client, cluster
+            finally:
+                client.close()
+        finally:
+            cluster.close()
 
 
-def _warm() -> None:
+def warm_up() -> None:
     """Import the testbed and load its compiled kernels by flying one short point-mass run
     (numba's on-disk cache makes it a load, not a compilation), so that a worker's first real
     run does not pay for them and per-run time is the run's own."""
@@ -744,12 +799,15 @@ def _warm() -> None:
 
 
 def dask_setup(worker: Any) -> None:  # noqa: ARG001 (Dask's preload interface)
-    """Dask's preload hook: a LocalCluster worker (:func:`start_client`) runs it as it
+    """Dask's preload hook: a LocalCluster worker (:func:`campaign_client`) runs it as it
     starts, before it registers with the scheduler, so it takes runs warm. A warm-up that
     fails leaves the worker cold rather than unable to start (the cluster would wait for it
-    for ever): the runs then report the error in their rows."""
+    for ever): the runs then report the error in their rows. A worker forked from the
+    warmed process of :func:`prestart_workers` is warm already."""
+    if getattr(sys.modules.get("testbed.experiment.campaign_warm"), "WARM", False):
+        return
     try:
-        _warm()
+        warm_up()
     except Exception:  # noqa: BLE001, S110 — each run fails with its own, recorded error
         pass
 
@@ -762,7 +820,7 @@ def _warm_plugin_base():  # noqa: ANN202 (distributed's WorkerPlugin, imported l
 
 class _WarmWorker:
     """Worker set-up for an existing scheduler's workers, once per worker process (a Dask
-    WorkerPlugin running :func:`_warm`)."""
+    WorkerPlugin running :func:`warm_up`)."""
 
     name = "testbed-warm-worker"
 
@@ -773,7 +831,7 @@ class _WarmWorker:
             name = cls.name
 
             def setup(self, worker) -> None:  # noqa: ANN001, ARG002
-                _warm()
+                warm_up()
 
         return Warm()
 
