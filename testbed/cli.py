@@ -610,12 +610,16 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         check_scheduler_address(args.scheduler)
     if args.workers is not None and args.scheduler:
         raise InputError("--workers and --scheduler: give one (the scheduler has its workers)")
-    if args.scheduler is None:
-        # the process the workers are forked from imports the testbed while this one reads
-        # the campaign (docs/campaigns.md, "Execution")
-        prestart_workers()
-    campaign = load_campaign(args.campaign)
     out = Path(args.out) if args.out else Path("campaigns") / Path(args.campaign).stem
+
+    def counted(runs: int) -> None:
+        # a new campaign of several runs needs workers: the process they are forked from
+        # imports the testbed and warms while this one reads the scenarios (docs/campaigns.md,
+        # "Execution"); one run is run here, and a resumed one may have a single run left
+        if args.scheduler is None and runs > 1 and not (out / "rows").is_dir():
+            prestart_workers()
+
+    campaign = load_campaign(args.campaign, on_counted=counted)
     CampaignStore(out).check_folder(args.force)  # before any cluster starts
     progress = not args.quiet and sys.stderr.isatty()
 

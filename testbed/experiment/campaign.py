@@ -125,10 +125,12 @@ def _draws(src: TomlSource, table: dict) -> list[dict[str, Any]]:
     return [{k: columns[k][i] for k in keys} for i in range(n)]
 
 
-def load_campaign(path: str | Path) -> Campaign:
+def load_campaign(path: str | Path, on_counted: Callable[[int], None] | None = None) -> Campaign:
     """Read and check a campaign file and resolve its runs (InputError with file:line).
     Every distinct resolved scenario is read once here, so a bad override fails before
-    anything runs, naming the campaign key."""
+    anything runs, naming the campaign key. ``on_counted(runs)`` is called once the file's
+    runs are counted, before the scenarios are read (their reader's import and the
+    resolution are most of this function's time)."""
     src = TomlSource.read(path)
     d = src.data
     src.check_keys(d, _TOP)
@@ -186,6 +188,8 @@ def load_campaign(path: str | Path) -> Campaign:
         raise src.fail(f"{cases:.4g} distinct cases (scenario × grid point × draw): more "
                        f"than the limit of {MAX_CASES}, each resolved before anything "
                        "runs", "grid" if points > 1 else "random")  # fmt: skip
+    if on_counted is not None:
+        on_counted(total)
     # the scenarios resolved once the count is known (their reader is a heavy import)
     from testbed.experiment.scenario import scenario_path  # noqa: PLC0415
 
