@@ -722,8 +722,12 @@ def prestart_workers() -> None:
     environment Dask's nanny gives a spawned worker (``distributed.nanny.pre-spawn-environ``:
     one BLAS thread; the nanny's fixed hash seed), which its forks inherit: a forked worker
     runs in the environment a spawned one did. The calling process's own environment is
-    left as it was. Nothing happens if it is already running."""
+    left as it was. Nothing happens if it is already running, or where the platform has no
+    forkserver (Windows: the workers are then spawned and warm themselves)."""
     import multiprocessing  # noqa: PLC0415
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return
     from multiprocessing import forkserver  # noqa: PLC0415
 
     import dask  # noqa: PLC0415
@@ -731,7 +735,7 @@ def prestart_workers() -> None:
 
     env = {k: str(v) for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()}
     if env.get("PYTHONHASHSEED") in (None, "0"):
-        env["PYTHONHASHSEED"] = "6640"  # the seed distributed's Nanny sets (dask/dask#6640)
+        env["PYTHONHASHSEED"] = "6640"  # the fixed seed distributed's Nanny gives its workers
     multiprocessing.get_context("forkserver").set_forkserver_preload(list(_WORKER_PRELOAD))
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
@@ -758,6 +762,8 @@ def campaign_client(workers: int | None = None, scheduler: str | None = None) ->
     worker takes its first run the moment it is warm — no run waits for every worker. An
     existing scheduler's workers are warmed by a WorkerPlugin (:class:`_WarmWorker`) before
     the client is returned."""
+    import multiprocessing  # noqa: PLC0415
+
     import dask  # noqa: PLC0415
     from dask.distributed import Client, LocalCluster  # noqa: PLC0415
 
@@ -772,7 +778,8 @@ def campaign_client(workers: int | None = None, scheduler: str | None = None) ->
     n = workers or os.cpu_count() or 1
     prestart_workers()
     # forked, not spawned: the whole cluster's life, a worker restarted after a crash too
-    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    with dask.config.set({"distributed.worker.multiprocessing-method": method}):
         cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
                                dashboard_address=_dashboard_address(),
                                preload=[__name__])  # fmt: skip
