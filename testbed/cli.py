@@ -601,6 +601,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         CampaignStore,
         check_scheduler_address,
         load_campaign,
+        prestart_workers,
         run_campaign,
     )
     from testbed.experiment.campaign_report import import_plotting, write_report
@@ -609,8 +610,16 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         check_scheduler_address(args.scheduler)
     if args.workers is not None and args.scheduler:
         raise InputError("--workers and --scheduler: give one (the scheduler has its workers)")
-    campaign = load_campaign(args.campaign)
     out = Path(args.out) if args.out else Path("campaigns") / Path(args.campaign).stem
+
+    def counted(runs: int) -> None:
+        # a new campaign of several runs needs workers: the process they are forked from
+        # imports the testbed and warms while this one reads the scenarios (docs/campaigns.md,
+        # "Execution"); one run is run here, and a resumed one may have a single run left
+        if args.scheduler is None and runs > 1 and not (out / "rows").is_dir():
+            prestart_workers()
+
+    campaign = load_campaign(args.campaign, on_counted=counted)
     CampaignStore(out).check_folder(args.force)  # before any cluster starts
     progress = not args.quiet and sys.stderr.isatty()
 
