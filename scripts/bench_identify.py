@@ -2,12 +2,14 @@
 docs/identification.md, "Cost").
 
 Runs the identification campaigns' scenario (``scripts/campaigns/identify-base.toml``: the
-six-DOF transport, a 3-strip right wing-tip loss at 10 s, 25 s, no live envelope) three
+six-DOF transport, a 3-strip right wing-tip loss at 10 s, 25 s, no live envelope) four
 ways in one process, interleaved, each after a warm-up run that builds the shared lattices
 and F4's load bank (a campaign worker's later runs reuse them): without estimators (the
-baseline), with F3 alone, and with F4 alone (told nothing). Reports medians over repeats of
-the real-time factor (simulated / wall seconds of the whole run, set-up included), each
-estimator's cost per 50 Hz sample, and the ratio of each run's wall time to the baseline's.
+baseline), with F3 alone (its defaults), with F3 as the campaigns fly it (``bank_detect``:
+the bank's onset detector and its rewind) and with F4 alone (told nothing). Reports medians
+over repeats of the real-time factor (simulated / wall seconds of the whole run, set-up
+included), each estimator's cost per 50 Hz sample, and the ratio of each run's wall time to
+the baseline's.
 
     python scripts/bench_identify.py [--json] [--duration 25] [--repeats 3]
 """
@@ -37,9 +39,13 @@ def main() -> None:
     args = ap.parse_args()
     base = replace(read_scenario(BASE), duration=args.duration)
     by_label = {f.formulation: f for f in base.filters}
+    # the campaigns fly F3 with the bank detector and its rewind; F3's default has neither
+    f3_bank = replace(by_label["F3"], label="F3-bank")
+    f3 = replace(by_label["F3"], settings=replace(by_label["F3"].settings, bank_detect=False))
     cases = {
         "no estimators (baseline)": replace(base, filters=()),
-        "F3 alone": replace(base, filters=(by_label["F3"],)),
+        "F3 alone": replace(base, filters=(f3,)),
+        "F3 with bank_detect": replace(base, filters=(f3_bank,)),
         "F4 alone (prior none)": replace(base, filters=(by_label["F4"],)),
     }
     for scn in cases.values():  # warm-up: lattices, compiled kernels, F4's bank
