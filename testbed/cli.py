@@ -368,7 +368,11 @@ def cmd_aero(args: argparse.Namespace) -> int:
     )
     if args.control:
         print("  controls " + ", ".join(f"{n} {v:g} deg" for n, v in args.control))
-    print(f"  Sref {out['Sref']:g} m^2, Cref {out['Cref']:g} m, Bref {out['Bref']:g} m")
+    if str(args.geometry).lower().endswith(".avl"):  # an AVL deck carries no unit
+        print(f"  Sref {out['Sref']:g}, Cref {out['Cref']:g}, Bref {out['Bref']:g} "
+              "(the deck's length unit; Sref in its square)")  # fmt: skip
+    else:
+        print(f"  Sref {out['Sref']:g} m^2, Cref {out['Cref']:g} m, Bref {out['Bref']:g} m")
     rows = [
         ("CL", "lift, stability axes"),
         ("CD", "drag along the freestream (near field; induced + CDv)"),

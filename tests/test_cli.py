@@ -55,6 +55,10 @@ def test_aero_remove_panels_and_methods_agree(capsys):
 def test_aero_table_output(capsys):
     code, out, _ = run(capsys, "aero", WING, "--alpha", "4", "--beta", "2")
     assert code == 0 and "CL" in out and "Cn" in out and "CDi_trefftz" in out
+    # an AVL deck carries no length unit (b737.avl is in feet): none is printed for it
+    assert "(the deck's length unit; Sref in its square)" in out and "m^2" not in out
+    code, out, _ = run(capsys, "aero", "paper-wing", "--alpha", "4")
+    assert code == 0 and "m^2, Cref" in out  # a TOML geometry is in metres
 
 
 @pytest.mark.parametrize(
