@@ -725,7 +725,6 @@ class OnsetDetector:
         self._since = np.zeros(self.bank.n)  # each CUSUM's last time at zero, s
         self._history = StateHistory(lookback_s)
         self.detections: list[float] = []
-        self.change_starts: list[float] = []  # the detections' estimated change times, s
 
     def start(self, sample: StreamSample) -> None:
         self.bank.start(sample, self.filter)
@@ -758,7 +757,6 @@ class OnsetDetector:
         if not f.reset_size(t):
             return None
         self.detections.append(t)
-        self.change_starts.append(start)
         return start
 
 

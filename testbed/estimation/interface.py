@@ -264,8 +264,6 @@ class ConsistencyMonitor:
         if report.slow_states is None or report.slow_information is None:
             return False
         past, t = self._slow, report.t
-        if past and past[-1][0] >= t:  # (not expected: reports come in time order)
-            past.clear()
         past.append((t, report.slow_states, report.slow_information))
         while len(past) > 1 and past[1][0] <= t - self.settings.window_s:
             past.popleft()
