@@ -126,10 +126,11 @@ def test_moderate_turbulence_at_altitude(trimmed):
     diff = np.array([np.subtract(s.aero_rates, s.rates) for s in states])
     rms_p = math.sqrt(np.mean(diff[:, 0] ** 2))
     assert 0.015 < rms_p < 0.13
-    # the difference is FGWinds' rotary turbulence, uniform wind otherwise (last state)
+    # the difference is FGWinds' rotary turbulence, uniform wind otherwise (last state),
+    # the yaw gust with the frozen field's sign (docs/jsbsim.md, "Turbulence")
     f = ac.host.fdm
     turb = [f[f"atmosphere/{k}-turb-rad_sec"] for k in "pqr"]
-    np.testing.assert_allclose(diff[-1], -np.array(turb), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(diff[-1], -np.array(turb) * [1, 1, -1], rtol=0, atol=1e-15)
     alpha = np.array([s.alpha for s in states])
     assert np.std(alpha) > math.radians(0.2)  # the gusts reach α and the loads
     # the Tustin form runs too (no NaN from the frozen passes at dt = 0)
@@ -193,3 +194,42 @@ def test_specific_force_matches_the_motion(trimmed):
     # level flight: about 1 g up (m/s², body z down)
     s = fly(trimmed, "none", 1, 0.1)[1][-1]
     assert s.specific_force[2] == pytest.approx(-9.76, abs=0.05)
+
+
+def _high_pass_rate(x, tau, dt):
+    """s/(1 + τs) of a sampled signal (its low-passed rate of change), forward Euler."""
+    low, out = x[0], np.empty_like(x)
+    for k, v in enumerate(x):
+        low += dt / tau * (v - low)
+        out[k] = (v - low) / tau
+    return out
+
+
+@pytest.mark.parametrize("heading_deg", [0.0, 135.0])
+def test_rotary_gusts_follow_the_frozen_fields_kinematics(trimmed, heading_deg):
+    # a point x ahead of the CG moves relative to the air with w − q x − (w_g + x ∂w_g/∂x)
+    # and v + r x − (v_g + x ∂v_g/∂x): the gradients act as q_g = −∂w_g/∂x and
+    # r_g = +∂v_g/∂x, and flying through the frozen field ∂/∂x = (1/V) d/dt, low-passed
+    # over the span (MIL-F-8785C): q_g = −ẇ_g/V, r_g = +v̇_g/V about the body axes, at any
+    # heading (the host fixes FGWinds' turbulence axes along the flight path)
+    system, trim, eff = trimmed
+    ac = SixDofAircraft(JSBSimHost(), AirframeAero(system))
+    s = ac.start_from(trim, math.radians(heading_deg))
+    ac.host.set_turbulence("light", 5)
+    loop = InnerLoop(eff, trim.deflections)
+    states = []
+    for _ in range(int(round(12.0 / ac.host.dt))):
+        c = loop.commands(s, trim.alpha, 0.0, 0.0, ac.host.dt)
+        ac.host.set_surface_commands(c["elevator"], c["aileron"], c["rudder"])
+        s = ac.host.step(ac.loads)
+        states.append(s)
+    dt, speed, b = ac.host.dt, states[0].speed, system.bref
+    gust_body = np.array(
+        [np.array(body_to_ned(s.phi, s.theta, s.psi)).T @ s.gust_ned for s in states]
+    )
+    rotary = np.array([np.subtract(s.rates, s.aero_rates) for s in states])
+    q_kin = -_high_pass_rate(gust_body[:, 2], 4 * b / (math.pi * speed), dt) / speed
+    r_kin = _high_pass_rate(gust_body[:, 1], 3 * b / (math.pi * speed), dt) / speed
+    late = slice(200, None)
+    assert np.corrcoef(rotary[late, 1], q_kin[late])[0, 1] > 0.95
+    assert np.corrcoef(rotary[late, 2], r_kin[late])[0, 1] > 0.9

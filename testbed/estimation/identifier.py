@@ -415,16 +415,18 @@ class HypothesisBank:
         return (np.diag(2.0 * ref.gust_tau * d_m @ cov @ d_m.T),
                 np.diag(d_f @ cov @ d_f.T))  # fmt: skip
 
-    def score(self, sample: StreamSample, reference: SixDofDamageEKF,
-              x_corr: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
+    def score(self, sample: StreamSample, reference: SixDofDamageEKF, x_corr: np.ndarray,
+              gust: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
         """(log-likelihood of each hypothesis at this sample (H,), innovations (H, 6)), or
-        None during the warm-up (whose no-damage innovations calibrate the bank)."""
+        None during the warm-up (whose no-damage innovations calibrate the bank). ``gust``:
+        the rotary gusts observed from the vanes (rad/s, ω − ω_a), subtracted from the
+        measured rates the loads see."""
         z = sample.values
         u = Inputs.from_measurement(z)
         zi = z[_IMU_IDX]
         w_meas = zi[3:6]
         body = self.body
-        rates = tuple(w_meas.tolist())
+        rates = tuple((w_meas if gust is None else w_meas - gust).tolist())
         air = u.air(rates)
         fm = self.loads.loads(air)
         corrected = reference.model_loads(air, x=x_corr)
@@ -525,6 +527,7 @@ class DamageIdentifier(Estimator):
             None if window is None else deque(maxlen=max(1, int(round(window * 50))))
         )
         self.reference: SixDofDamageEKF | None = None
+        self._vane_state = None
         self.detected_at: float | None = None
         self._history = StateHistory(settings.lookback_s)
         self._frozen: np.ndarray | None = None
@@ -547,6 +550,9 @@ class DamageIdentifier(Estimator):
                                          m.gust_time_s)  # fmt: skip
         self.bank.start(sample, self.reference)
         self._history.add(sample.t, self.reference.x)
+        # the bank's own view of the vanes' gusts: the reference stops at the detection
+        vane = self.reference.vane
+        self._vane_state = vane.start(sample.values) if vane is not None else None
         return {"formulation": "F4", "hypotheses": len(self.hyps),
                 "families": len(self.families), "n_panels": int(m.aero.system.n),
                 "prior": self.prior.mode}  # fmt: skip
@@ -580,7 +586,11 @@ class DamageIdentifier(Estimator):
         """Every hypothesis's score (:class:`HypothesisBank`); the CUSUM of each against
         "no damage" detects the onset, then the scores accumulate into the posterior."""
         x_c = self._corrections_state(t)
-        scored = self.bank.score(sample, self.reference, x_c)
+        gust = None
+        if self._vane_state is not None:
+            self._vane_state, gust = self.reference.vane.step(self._vane_state, sample.values,
+                                                              sample.dt)  # fmt: skip
+        scored = self.bank.score(sample, self.reference, x_c, gust)
         if scored is None:
             return
         ell, e = scored
@@ -737,7 +747,7 @@ class OnsetDetector:
         t, f = sample.t, self.filter
         x_c = self._history.lagged(t)
         self._history.add(t, f.x)
-        scored = self.bank.score(sample, f, _with_size(x_c, 0.0))
+        scored = self.bank.score(sample, f, _with_size(x_c, 0.0), np.asarray(f.u.gust))
         if scored is None or f.diverged:
             return None
         if f.theta > self.armed_below:  # the filter already sees a damage: nothing to detect

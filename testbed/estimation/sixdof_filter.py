@@ -42,13 +42,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numba as nb
 import numpy as np
 
 from testbed.estimation.filters import GuardedFilter, joseph_update, nees
 from testbed.estimation.sixdof_sensors import IMU, INDEX, SixDofSensorConfig
+from testbed.estimation.vane_gusts import VaneGustObserver
 from testbed.flight.airframe import AirState, DamageSizeAirframe
 from testbed.flight.atmosphere import isa
 from testbed.flight.rigid_body import RigidBody, skew
@@ -94,6 +95,12 @@ class SixDofFilterSettings:
     # gust_white: the share of their moment variance also given to the rates as white noise
     gust_states: bool = True
     gust_white: float = 0.0
+    # the pitch and yaw gusts observed from the vanes (VaneGustObserver) and taken as
+    # known inputs, the gust states then modelling only the observation's error, whose σ is
+    # vane_gust_error times the told σ_g (docs/sixdof-estimation.md, "Rotary gusts from the
+    # vanes"); in turbulence only
+    vane_gusts: bool = True
+    vane_gust_error: float = 0.35
     sigma_force_model: float = 500.0
     substeps: int = 1
     reuse_linearisation: bool = True  # propagate from the update's model (see _propagate)
@@ -130,7 +137,7 @@ class SixDofFilterSettings:
     def __post_init__(self) -> None:
         for name in ("q_rate", "q_param", "q_bias_force", "q_bias_moment", "leakage",
                      "q_effectiveness", "sigma_force_model", "gust_scale", "gust_white",
-                     "holdoff_s", "rewind_s"):  # fmt: skip
+                     "holdoff_s", "rewind_s", "vane_gust_error"):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"F3 {name} = {v}: expected a finite number >= 0")
@@ -157,7 +164,8 @@ class SixDofFilterSettings:
 @dataclass(frozen=True)
 class Inputs:
     """What F3 takes as known over an interval (measured): airspeed (m/s), density
-    (kg/m³), α, β (rad), surface deflections (rad) and thrust (N)."""
+    (kg/m³), α, β (rad), surface deflections (rad), thrust (N) and the rotary gusts
+    observed from the vanes (rad/s, body axes, ω − ω_a; zero unless ``vane_gusts``)."""
 
     speed: float
     density: float
@@ -165,6 +173,7 @@ class Inputs:
     beta: float
     deflections: dict[str, float]
     thrust: float
+    gust: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def air(self, rates: tuple[float, float, float]) -> AirState:
         """The condition at these inputs with the airmass-relative body rates ``rates``
@@ -172,9 +181,11 @@ class Inputs:
         return AirState(self.speed, self.density, self.alpha, self.beta, rates, self.deflections)
 
     @classmethod
-    def from_measurement(cls, z: np.ndarray) -> Inputs:
+    def from_measurement(
+        cls, z: np.ndarray, gust: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    ) -> Inputs:
         """From a six-DOF sample (:data:`~testbed.estimation.sixdof_sensors.CHANNELS`);
-        the density from the barometric altitude (ISA)."""
+        the density from the barometric altitude (ISA); ``gust`` the observed rotary gusts."""
         i = INDEX
         return cls(
             float(z[i["V"]]),
@@ -183,6 +194,7 @@ class Inputs:
             float(z[i["beta"]]),
             {k: float(z[i[k]]) for k in SURFACES},
             float(z[i["thrust"]]),
+            gust,
         )
 
 
@@ -221,6 +233,13 @@ class SixDofDamageEKF(GuardedFilter):
         self.gust = s.gust_scale * np.asarray(rotary_gust_sigma, dtype=float)
         self.gust_tau = gust_time_s if gust_time_s > 0.0 else 1.0
         held = 1e-9**2  # a held state's variance (P stays definite)
+        # the vanes observe q_g and r_g: the gust states then model the observation's error
+        self.vane = (
+            VaneGustObserver(aero.aero.system.bref) if s.vane_gusts and self.gust.any() else None
+        )
+        self.vane_state = self.vane.start(z0) if self.vane is not None else None
+        if self.vane is not None:
+            self.gust = self.gust * np.array([1.0, s.vane_gust_error, s.vane_gust_error])
         if self.gust.any() and not s.effectiveness_in_turbulence:
             self.P[10:13, 10:13] = np.diag([held] * 3)
             self.q[10:13] = 0.0
@@ -276,6 +295,20 @@ class SixDofDamageEKF(GuardedFilter):
             da, dw = 0.5 * (fp - fm), 0.5 * (wp - wm)  # one σ's effect
             r_acc += np.outer(da, da)
             q_w += np.outer(dw, dw)
+        if self.vane is not None:
+            # the vanes' noise passes the observer's high-pass as white noise of σ_vane/τ on
+            # the observed gusts (docs/sixdof-estimation.md, "Rotary gusts from the vanes")
+            taus = self.vane.time_constants(float(z0[INDEX["V"]]))
+            for axis, name, tau in ((1, "alpha", taus[0]), (2, "beta", taus[1])):
+                sigma = cfg.channels[name].sigma / tau
+                gp, gm = np.zeros(3), np.zeros(3)
+                gp[axis], gm[axis] = sigma, -sigma
+                u0 = Inputs.from_measurement(z0)
+                fp, wp = self._outputs(x, replace(u0, gust=tuple(gp.tolist())))
+                fm, wm = self._outputs(x, replace(u0, gust=tuple(gm.tolist())))
+                da, dw = 0.5 * (fp - fm), 0.5 * (wp - wm)
+                r_acc += np.outer(da, da)
+                q_w += np.outer(dw, dw)
         r = np.zeros((6, 6))
         r[0:3, 0:3] = np.diag(gyro**2)
         r[3:6, 3:6] = r_acc
@@ -315,7 +348,8 @@ class SixDofDamageEKF(GuardedFilter):
     # -- model ------------------------------------------------------------------------
     def _model(self, x: np.ndarray, u: Inputs, jacobian: bool = True):
         """((ω̇, specific force, F, M_ref), (A, H)) at x for inputs u (module docstring)."""
-        w_air = x[0:3] - x[IGUST]  # the aerodynamic rates: inertial minus the rotary gusts
+        # the aerodynamic rates: inertial minus the rotary gusts (observed and estimated)
+        w_air = x[0:3] - x[IGUST] - np.asarray(u.gust)
         fm, d_theta, jac, djac = self.aero.loads(float(x[ITHETA]), u.air(tuple(w_air.tolist())))
         dd = self._deflection_change(u.deflections)
         body = self.body
@@ -354,7 +388,11 @@ class SixDofDamageEKF(GuardedFilter):
             self._diverge(t, f"model evaluation failed: {exc}")
             return
         try:
-            self.u = Inputs.from_measurement(z)
+            gust = (0.0, 0.0, 0.0)
+            if self.vane is not None:
+                self.vane_state, g = self.vane.step(self.vane_state, z, dt)
+                gust = tuple(g.tolist())
+            self.u = Inputs.from_measurement(z, gust)
         except ValueError as exc:  # the atmosphere's range (InputError is a ValueError)
             self._diverge(t, f"measured inputs outside the model: {exc}")
             return
@@ -468,6 +506,7 @@ class SixDofDamageEKF(GuardedFilter):
         "nis_average",
         "nis_baseline",
         "bias_information",
+        "vane_state",
     )
 
     def snapshot(self) -> tuple:

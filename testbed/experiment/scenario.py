@@ -253,9 +253,11 @@ _F3_RANGES = {
     "sigma_reset": (1e-9, 1e6),
     "holdoff_s": (0.0, 1e6), "gust_scale": (0.0, 100.0), "gust_white": (0.0, 1.0),
     "nis_limit": (1e-3, 1e12), "bank_threshold": (0.1, 1e6), "rewind_s": (0.0, 60.0),
+    "vane_gust_error": (0.0, 1.0),
 }  # fmt: skip
 _F3_FLAGS = ("grouped", "detect", "effectiveness_in_turbulence", "gust_states",
-             "reuse_linearisation", "bank_detect", "hold_effectiveness_at_change")  # fmt: skip
+             "reuse_linearisation", "bank_detect", "hold_effectiveness_at_change",
+             "vane_gusts")  # fmt: skip
 _F3 = {"label", "formulation", "theta0", "substeps", "prior", *_F3_FLAGS, *_F3_RANGES}
 # F4's keys (IdentifierSettings) with these ranges
 _F4_RANGES = {"max_tip_fraction": (0.01, 1.0), "p_none": (1e-6, 1.0 - 1e-6),
@@ -270,6 +272,8 @@ _F4 = {
     "hole_sizes",
     "control_blends",
     "size_refinement",
+    "vane_gusts",  # its reference's and bank's (SixDofFilterSettings.vane_gusts)
+    "vane_gust_error",
     *_F4_RANGES,
 }
 
@@ -1094,6 +1098,11 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
         values["control_blends"] = tuple(float(v) for v in blends)
     if "size_refinement" in f:
         values["size_refinement"] = src.get(f, "size_refinement", bool, *p)
+    ref = base.reference
+    if "vane_gusts" in f or "vane_gust_error" in f:
+        vane = src.get(f, "vane_gusts", bool, *p, default=ref.vane_gusts)
+        error = _ranged(src, f, "vane_gust_error", 0.0, 1.0, *p, default=ref.vane_gust_error)
+        values["reference"] = replace(ref, vane_gusts=vane, vane_gust_error=error)
     return FilterSpec(
         label=src.get(f, "label", str, *p, default="F4"),
         formulation="F4",

@@ -109,7 +109,12 @@ _WRITE = {
     # FGWinds' own generator (writing it replaces the FDM's shared one, which
     # simulation/randomseed seeds, for the winds only)
     "turb_seed": "atmosphere/randomseed",
+    # the steady wind, written only to fix the turbulence's axes (set_turbulence)
+    "wind_n": "atmosphere/wind-north-fps",
+    "wind_e": "atmosphere/wind-east-fps",
 }
+# the steady wind that fixes FGWinds' turbulence axes, ft/s: nothing to the flight
+TURBULENCE_AXIS_WIND_FPS = 1e-9
 
 
 _LOADS = ("fx", "fy", "fz", "l", "m", "n")  # the ext/aero/* properties of _WRITE
@@ -593,7 +598,15 @@ class JSBSimHost:
         private (only a full JSBSim reset clears them), so a host that flew turbulence
         carries them into the next history. "none" keeps the model with severity 0 —
         FGWinds then zeroes the gust velocities and rotary rates every pass, where its
-        ``ttNone`` would leave the rotary rates at their last values."""
+        ``ttNone`` would leave the rotary rates at their last values.
+
+        In turbulence the steady wind is set to 1e-9 ft/s towards π − ψ (ψ the heading
+        now): FGWinds lays its turbulence axes along the wind's azimuth ψ_w (rotated by
+        −ψ_w) and takes ψ_w from a wind that is otherwise the trim's round-off (~1e-13
+        ft/s, any direction), so its rotary gusts' axes and signs were arbitrary; with
+        ψ_w = π − ψ the longitudinal gust lies along the flight path and the rotary gusts
+        have the frozen field's sign about the body axes, q_g = −ẇ_g/V low-passed
+        (docs/jsbsim.md, "Turbulence")."""
         if isinstance(spec, str):
             spec = TurbulenceSpec(spec)
         elif not isinstance(spec, TurbulenceSpec):
@@ -604,6 +617,10 @@ class JSBSimHost:
         r["turb_w20"].set_double_value(spec.windspeed_20ft / FT)
         r["turb_severity"].set_double_value(float(spec.severity))
         r["turb_seed"].set_double_value(float(generator_seed(seed)))
+        if spec.severity > 0:
+            psi_w = math.pi - self._getters["psi"]()
+            r["wind_n"].set_double_value(TURBULENCE_AXIS_WIND_FPS * math.cos(psi_w))
+            r["wind_e"].set_double_value(TURBULENCE_AXIS_WIND_FPS * math.sin(psi_w))
         self.turbulence = spec
 
     def read(self) -> HostState:
@@ -618,6 +635,7 @@ class JSBSimHost:
             _continuous(g["chi"](), self._heading[1]),
         )
         self._heading = (psi, chi)
+        r_rate = g["r"]()
         return HostState(
             t=g["t"](),
             speed=g["vt"]() * FT,
@@ -626,8 +644,12 @@ class JSBSimHost:
             phi=g["phi"](),
             theta=g["theta"](),
             psi=psi,
-            rates=(g["p"](), g["q"](), g["r"]()),
-            aero_rates=(g["p_aero"](), g["q_aero"](), g["r_aero"]()),
+            rates=(g["p"](), g["q"](), r_rate),
+            # FGWinds gives r_turb the sign of q_turb's relation to its gust (+Δv as +Δw),
+            # where the frozen field's kinematics have q_g = −∂w_g/∂x but r_g = +∂v_g/∂x
+            # (MIL-F-8785C's ± and ∓): the yaw gust is taken with the physical sign,
+            # r_aero = r + r_turb (docs/jsbsim.md, "Turbulence")
+            aero_rates=(g["p_aero"](), g["q_aero"](), 2.0 * r_rate - g["r_aero"]()),
             velocity_body=(g["u"]() * FT, g["v"]() * FT, g["w"]() * FT),
             accel_body=(g["udot"]() * FT, g["vdot"]() * FT, g["wdot"]() * FT),
             specific_force=self._specific_force(mass),
