@@ -26,10 +26,12 @@ The accelerometers see the force equation directly (equation error: no velocity 
 the gyros see the moment equation through the rates' dynamics (output error). The air-data,
 surface-position and thrust noise enter through the model: their covariance is mapped
 through the model's sensitivities once, at the first sample, into R (accelerometers) and
-the rates' process noise. The rotary gusts (the gust field's gradients, which no onboard
-sensor measures) are Gauss–Markov states with the stationary σ_g of the turbulence level
-the filter is told, held at zero in calm air (``gust_states = false``: white noise on the
-rates instead, spectral density 2 τ σ_g²).
+the rates' process noise. The rotary gusts (the gust field's gradients) are Gauss–Markov
+states with the stationary σ_g of the turbulence level the filter is told, held at zero in
+calm air (``gust_states = false``: white noise on the rates instead, spectral density
+2 τ σ_g²); with ``vane_gusts`` the pitch and yaw gusts observed from the vanes
+(:class:`~testbed.estimation.vane_gusts.VaneGustObserver`) are known inputs, ω_a = ω − ω̂_g −
+ω_g, and the states model the observation's error.
 
 θ is constant between detected changes: an NIS short/long-ratio test resets its variance at
 an onset. Discrete EKF at the sensor rate: Euler propagation over the interval with the
