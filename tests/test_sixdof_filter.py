@@ -127,10 +127,12 @@ def test_f3_jacobians_match_central_differences(f3_setup):
             assert np.max(np.abs(h[:, j] - dh)) <= 1e-6 * scale_h + 1e-12, ("H", j, k_eff)
 
 
-def test_f3_rewind_equals_a_reset_at_the_change(f3_setup):
+@pytest.mark.parametrize("turbulence", [False, True])
+def test_f3_rewind_equals_a_reset_at_the_change(f3_setup, turbulence):
     """ReplayBuffer.rewind(t₀) leaves F3 exactly where a filter whose damage-size variance
     was reset before the first sample after t₀ is (x, P and the drift part's information
-    bit for bit), and the rewound filter's θ differs from the unrewound one's."""
+    bit for bit), and the rewound filter's θ differs from the unrewound one's — also in
+    turbulence, where the vanes' gust observer is part of the state rewound."""
     _, f3, z0 = f3_setup
     rng = np.random.default_rng(5)
     imu = [INDEX[k] for k in ("ax", "ay", "az", "p", "q", "r")]
@@ -138,8 +140,11 @@ def test_f3_rewind_equals_a_reset_at_the_change(f3_setup):
     for k in range(1, 41):
         z = z0.copy()
         z[imu] += rng.normal(0.0, 0.02, 6) + (0.3 if k > 20 else 0.0) * np.array([0, 0, 1, 0, 0, 0])
+        z[INDEX["alpha"]] += 0.002 * math.sin(0.4 * k)  # a vertical gust the vanes see
         samples.append((k * 0.02, z))
     model = f3_setup[0].sixdof_model
+    if turbulence:
+        model = replace(model, rotary_gust_sigma=(0.03, 0.02, 0.02), gust_time_s=0.29)
 
     def fresh():
         return build_sixdof_filter(FilterSpec.default("F3"), model, z0)[0]
@@ -152,10 +157,38 @@ def test_f3_rewind_equals_a_reset_at_the_change(f3_setup):
         buffer.record(rewound, z, 0.02, t)
         rewound.step(z, 0.02, t)
     plain_theta = rewound.theta
+    assert (rewound.vane is not None) == turbulence
+    if turbulence:
+        assert abs(rewound.u.gust[1]) > 1e-4  # the observer saw the gust
     assert buffer.rewind(rewound, 0.38) == 21
     assert np.array_equal(rewound.x, direct.x) and np.array_equal(rewound.P, direct.P)
     assert np.array_equal(rewound.bias_information, direct.bias_information)
     assert abs(rewound.theta - plain_theta) > 1e-6
+
+
+def test_f3_vane_gusts_change_nothing_in_calm_air_and_shrink_the_gust_states(f3_setup):
+    """vane_gusts: in calm air (no rotary gusts told) F3 is bit for bit the filter without
+    it; told a turbulence level, the observed q_g, r_g are inputs and the gust states'
+    stationary σ for them is vane_gust_error × σ_g (p_g's unchanged)."""
+    truth, _, z0 = f3_setup
+    spec = FilterSpec.default("F3")
+    rng = np.random.default_rng(3)
+    zs = [z0 + np.r_[rng.normal(0.0, 1e-3, len(z0))] for _ in range(30)]
+    states = []
+    for vane in (False, True):
+        s = replace(spec, settings=replace(spec.settings, vane_gusts=vane))
+        f3, _ = build_sixdof_filter(s, truth.sixdof_model, z0)
+        for k, z in enumerate(zs, start=1):
+            f3.step(z, 0.02, 0.02 * k)
+        states.append((f3.x.copy(), f3.P.copy()))
+    assert np.array_equal(states[0][0], states[1][0])
+    assert np.array_equal(states[0][1], states[1][1])
+    sigma_g = np.array([0.03, 0.02, 0.025])
+    model = replace(truth.sixdof_model, rotary_gust_sigma=tuple(sigma_g), gust_time_s=0.29)
+    f3, _ = build_sixdof_filter(spec, model, z0)
+    err = spec.settings.vane_gust_error
+    np.testing.assert_allclose(np.sqrt(np.diag(f3.P)[13:16]), sigma_g * [1.0, err, err],
+                               rtol=1e-12)  # fmt: skip
 
 
 def test_f3_holds_its_effectiveness_corrections_at_a_change(f3_setup):
