@@ -30,6 +30,7 @@ from testbed.common.resources import suite_dir
 from testbed.common.tomlsource import TomlSource
 from testbed.experiment.identification_report import IsolationCriteria, judge
 from testbed.experiment.intervals import wilson
+from testbed.experiment.truth import TRUTH_REVISION
 
 BUILTIN_ESTIMATORS = ("F1-heavy", "F1-light", "F2", "F3", "F4")
 # the built-ins' [[filter]] tables in a benchmark (one Euler step per point-mass interval,
@@ -109,7 +110,10 @@ def load_suite(version: str) -> Suite:
     names = [c.name for c in cases]
     if len(set(names)) != len(names):
         raise src.fail("case names must differ", "case")
-    digest = hashlib.sha256(path.read_bytes() + b"\0" + scenario.read_bytes()).hexdigest()
+    # the truths' revision too: the same files flown by other physics are another suite
+    stamp = f"truth revision {TRUTH_REVISION}".encode()
+    digest = hashlib.sha256(path.read_bytes() + b"\0" + scenario.read_bytes() + b"\0"
+                            + stamp).hexdigest()  # fmt: skip
     return Suite(
         version=src.get(d, "version", str),
         hash=digest[:16],

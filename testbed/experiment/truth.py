@@ -60,6 +60,11 @@ from testbed.vlm.lattice import build_lattice
 from testbed.vlm.readers import load_geometry
 from testbed.vlm.system import FlightCondition, VLMSystem
 
+# the truths' physics revision, bumped when a change alters what a truth flies (a benchmark
+# suite's hash includes it, docs/benchmark.md): 2 = the turbulence's axes along the flight
+# path and the yaw gust's sign (docs/jsbsim.md, "Turbulence")
+TRUTH_REVISION = 2
+
 GAMMA_LIMIT = math.radians(85.0)  # the point-mass model is singular at |γ| = 90°
 MASS_TOLERANCE = 0.01  # the scenario's (filters') mass against the JSBSim model's
 
