@@ -214,6 +214,30 @@ def test_f3_holds_its_effectiveness_corrections_at_a_change(f3_setup):
     assert out[True] < 1e-12 and out[False] > 1e-6  # held: σ 1e-9, so k moves by ~1e-16
 
 
+def test_f3_holds_only_the_affected_surfaces_corrections(f3_setup):
+    """hold_affected_effectiveness: at a change only the corrections of the surfaces whose
+    panels the told damage removes are held — sixdof-tip's 3 outer strips carry two of the
+    aileron's — and the others stay free."""
+    truth, _, z0 = f3_setup
+    rng = np.random.default_rng(7)
+    imu = [INDEX[k] for k in ("ax", "ay", "az", "p", "q", "r")]
+    spec = FilterSpec.default("F3")
+    settings = replace(spec.settings, hold_affected_effectiveness=True)
+    f3, _ = build_sixdof_filter(replace(spec, settings=settings), truth.sixdof_model, z0)
+    assert f3._affected_surfaces() == [1]  # elevator, aileron, rudder: the aileron
+    for k in range(1, 41):
+        if k == 10:
+            f3.reset_size_covariance()
+            k_at_reset = f3.x[10:13].copy()
+        z = z0.copy()
+        z[imu] += rng.normal(0.0, 0.02, 6) + (0.3 if k > 10 else 0.0) * np.eye(6)[2]
+        for name in ("elevator", "aileron", "rudder"):
+            z[INDEX[name]] += 0.02 * math.sin(0.5 * k)
+        f3.step(z, 0.02, k * 0.02)
+    moved = np.abs(f3.x[10:13] - k_at_reset)
+    assert moved[1] < 1e-12 and moved[0] > 1e-6 and moved[2] > 1e-6
+
+
 def test_rigid_body_reproduces_jsbsim_accelerations(airframe):
     """F3's equations of motion with JSBSim's mass properties and the loads JSBSim was given
     reproduce JSBSim's own ṗ, q̇, ṙ (to 2e-5 rad/s²: JSBSim flies a rotating Earth, the model

@@ -127,6 +127,9 @@ class SixDofFilterSettings:
     # undamaged model's error), so that θ alone takes the damage's change of the surfaces'
     # effect (D(θ) knows it)
     hold_effectiveness_at_change: bool = False
+    # at a detected change only the corrections of the surfaces whose panels the told
+    # damage removes are held (D(θ) carries their loss; a free k trades it with θ)
+    hold_affected_effectiveness: bool = False
     detect_tau_s: float = 0.3
     baseline_tau_s: float = 10.0
     detect_ratio: float = 2.2
@@ -490,13 +493,30 @@ class SixDofDamageEKF(GuardedFilter):
         p[ITHETA, :] = 0.0
         p[:, ITHETA] = 0.0
         p[ITHETA, ITHETA] = sigma * sigma
-        if s.hold_effectiveness_at_change:
-            held = 1e-9**2
-            p[IEFF, :] = 0.0
-            p[:, IEFF] = 0.0
-            p[IEFF, IEFF] = np.diag([held] * 3)
-            self.q[IEFF] = 0.0
+        held = [0, 1, 2] if s.hold_effectiveness_at_change else []
+        if s.hold_affected_effectiveness and not held:
+            held = self._affected_surfaces()
+        if held:
+            idx = IEFF.start + np.array(held)
+            p[idx, :] = 0.0
+            p[:, idx] = 0.0
+            p[idx, idx] = 1e-9**2
+            self.q[idx] = 0.0
             self._qd.clear()
+
+    def _affected_surfaces(self) -> list[int]:
+        """The indices (SURFACES order) of the surfaces of which the told damage removes
+        panels (their deflection moves a removed panel)."""
+        lattice = self.aero.aero.system.lattice
+        removed = self.aero.damage.removed
+        names = [c.name for c in lattice.controls]
+        out = []
+        for k, name in enumerate(SURFACES):
+            if name in names:
+                moved = np.abs(lattice.controls[names.index(name)].dnormal).max(axis=1) > 1e-9
+                if moved[removed].any():
+                    out.append(k)
+        return out
 
     # the state a sample changes (ReplayBuffer); the settings, model and noise do not
     _SNAPSHOT = (

@@ -257,7 +257,7 @@ _F3_RANGES = {
 }  # fmt: skip
 _F3_FLAGS = ("grouped", "detect", "effectiveness_in_turbulence", "gust_states",
              "reuse_linearisation", "bank_detect", "hold_effectiveness_at_change",
-             "vane_gusts")  # fmt: skip
+             "vane_gusts", "hold_affected_effectiveness")  # fmt: skip
 _F3 = {"label", "formulation", "theta0", "substeps", "prior", *_F3_FLAGS, *_F3_RANGES}
 # F4's keys (IdentifierSettings) with these ranges
 _F4_RANGES = {"max_tip_fraction": (0.01, 1.0), "p_none": (1e-6, 1.0 - 1e-6),
