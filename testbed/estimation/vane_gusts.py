@@ -5,10 +5,11 @@ In MIL-F-8785C's Dryden model (the form JSBSim's turbulence implements) the pitc
 yaw-rate gusts are the vertical and lateral gust velocities' rates of change, low-passed
 over the time the air takes to cross the span:
 
-    q_g = (1/V) · s / (1 + τ_q s) · w_g,   τ_q = 4b / (πV),
-    r_g = (1/V) · s / (1 + τ_r s) · v_g,   τ_r = 3b / (πV),
+    q_g = −(1/V) · s / (1 + τ_q s) · w_g,   τ_q = 4b / (πV),
+    r_g = +(1/V) · s / (1 + τ_r s) · v_g,   τ_r = 3b / (πV),
 
-up to each axis's sign convention. The vanes measure the airmass-relative angles, the
+with the frozen field's signs (q_g = −∂w_g/∂x, r_g = +∂v_g/∂x, ω_a = ω − ω_g; docs/jsbsim.md,
+"Turbulence"). The vanes measure the airmass-relative angles, the
 IMU and attitude the inertial ones' rates: with u, v, w the body velocity (from V, α, β)
 and a the specific force,
 
@@ -22,8 +23,8 @@ derivative, and the integral's drift (sensor bias, the constant) removed by the 
 Discretised as JSBSim's MIL-spec recurrence is, ĝ_k = (1 − Δt/τ) ĝ_{k−1} + (e_k − e_{k−1})/τ
 (the low-pass ē_k = ē_{k−1} + (Δt/τ)(e_{k−1} − ē_{k−1}), ĝ_k = (e_k − ē_k)/τ): unit gain at
 low frequency, where a low-pass of the current sample would give 1 − Δt/τ (7 % at 50 Hz).
-The sign is the one that makes ĝ the inertial minus the aerodynamic rate (ω − ω_a, as F3's
-gust states mean it), measured against JSBSim's read-back. p_g (the spanwise gradient of
+ĝ is the inertial minus the aerodynamic rate (ω − ω_a, as F3's gust states mean it): against
+the six-DOF truth's, correlation 0.94–0.96 in light turbulence. p_g (the spanwise gradient of
 w_g) is not seen by the vanes and stays zero.
 """
 
