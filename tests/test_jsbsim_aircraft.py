@@ -271,6 +271,53 @@ def test_mass_and_thrust_come_from_the_model(tmp_path):
         read_scenario(path)
 
 
+def test_f3_noise_defaults_scale_with_the_aircraft(tmp_path):
+    """F3's force and moment defaults (N, N·m) are the transport's scaled to the aircraft
+    flown (docs/sixdof-estimation.md, "Scaled to the aircraft"): on the transport's
+    scenarios exactly the defaults (F4's reference filter too); on the c172p (1880 lb, the
+    deck's span 433 in) forces by k_F = m / 45,941 kg, moments by k_M = k_F b / 28.88 m,
+    spectral densities by the squares; a key given is the user's, ``scale_to_aircraft =
+    false`` keeps the transport's, and F4's reference filter is scaled alike."""
+    from dataclasses import replace
+
+    from testbed.common.resources import scenario_dir
+    from testbed.common.units import IN, LB
+    from testbed.estimation.factory import DEFAULT_SETTINGS
+    from testbed.experiment.scenario import load_scenario, read_scenario
+
+    base = DEFAULT_SETTINGS["F3"]
+    for name in ("sixdof-tip", "sixdof-identify"):
+        for f in load_scenario(name).filters:
+            if f.formulation in ("F3", "F4"):
+                assert (f.settings if f.formulation == "F3" else f.settings.reference) == base
+    k_f = 1880 * LB / 45941.0
+    k_m = k_f * 433 * IN / 28.88
+    want = replace(base, q_bias_force=1e3 * k_f**2, q_bias_moment=1e5 * k_m**2,
+                   sigma0_bias_force=5e3 * k_f, sigma0_bias_moment=5e4 * k_m,
+                   sigma_force_model=500 * k_f)  # fmt: skip
+    text = (scenario_dir() / "c172-tip.toml").read_text()
+    assert text.rstrip().endswith('formulation = "F3"')  # F3 is the last table: keys added
+    scaled = ("q_bias_force", "q_bias_moment", "sigma0_bias_force", "sigma0_bias_moment",
+              "sigma_force_model")  # fmt: skip
+    path = tmp_path / "s.toml"
+    for extra, expected in (
+        ("", want),
+        ("q_bias_moment = 2.5\n", replace(want, q_bias_moment=2.5)),
+        ("scale_to_aircraft = false\n", base),
+        ("scale_to_aircraft = false\nsigma_force_model = 9.0\n",
+         replace(base, sigma_force_model=9.0)),
+    ):  # fmt: skip
+        path.write_text(text + extra)
+        got = next(f.settings for f in read_scenario(path).filters if f.formulation == "F3")
+        for k in scaled:
+            assert getattr(got, k) == pytest.approx(getattr(expected, k), rel=1e-7), (extra, k)
+        # every other field is the default's
+        assert replace(got, **{k: getattr(expected, k) for k in scaled}) == expected
+    path.write_text(text + '\n[[filter]]\nformulation = "F4"\n')
+    f4 = next(f.settings for f in read_scenario(path).filters if f.formulation == "F4")
+    assert f4.reference.sigma0_bias_moment == pytest.approx(5e4 * k_m, rel=1e-7)
+
+
 @pytest.mark.parametrize(
     ("name", "d_aileron"), [("jsb737-tip", 0.0), ("c172-tip", 0.214), ("b737-tip", 0.0)]
 )

@@ -61,6 +61,46 @@ DEFAULT_SETTINGS: dict[str, FilterSettings | SixDofFilterSettings | IdentifierSe
 }
 
 
+# The aircraft F3's absolute noise defaults were tuned on (docs/sixdof-estimation.md,
+# "Scaled to the aircraft"): the built-in transport's mass (kg) and its deck's reference
+# span (m). On it the scale is exactly 1: its settings are the defaults, bit for bit.
+REFERENCE_MASS_KG = 45941.0
+REFERENCE_SPAN_M = 28.88
+# F3's settings in N or N·m, by field: the scale (force or moment) and its power — 1 for a
+# standard deviation, 2 for a spectral density (a variance per second)
+SCALED_SETTINGS = {
+    "q_bias_force": ("force", 2),
+    "sigma0_bias_force": ("force", 1),
+    "sigma_force_model": ("force", 1),
+    "q_bias_moment": ("moment", 2),
+    "sigma0_bias_moment": ("moment", 1),
+}
+
+
+def aircraft_scales(mass_kg: float, span_m: float) -> dict[str, float]:
+    """The force and moment scales of an aircraft against the transport F3 was tuned on:
+    k_F = m / m_ref (forces go with the weight), k_M = k_F b / b_ref (moments with the
+    weight times the span); ``mass_kg`` its mass, ``span_m`` its lattice's reference span
+    in the model's frame. Both exactly 1 on the transport."""
+    if not (mass_kg > 0.0 and span_m > 0.0):
+        raise ValueError(f"aircraft scales: mass {mass_kg} kg, span {span_m} m: expected > 0")
+    k_force = mass_kg / REFERENCE_MASS_KG
+    return {"force": k_force, "moment": k_force * (span_m / REFERENCE_SPAN_M)}
+
+
+def scaled_sixdof_settings(
+    settings: SixDofFilterSettings, mass_kg: float, span_m: float
+) -> SixDofFilterSettings:
+    """``settings`` with the absolute force and moment fields (:data:`SCALED_SETTINGS`)
+    scaled from the transport to an aircraft of mass ``mass_kg`` (kg) and reference span
+    ``span_m`` (m) by :func:`aircraft_scales` — what a scenario's F3 takes where its
+    ``[[filter]]`` does not give a value (docs/sixdof-estimation.md). Every other field
+    is dimensionless, in panels, rad/s or seconds, or already the aircraft's own."""
+    k = aircraft_scales(mass_kg, span_m)
+    return replace(settings, **{name: getattr(settings, name) * k[kind] ** power
+                                for name, (kind, power) in SCALED_SETTINGS.items()})  # fmt: skip
+
+
 @dataclass(frozen=True)
 class FilterSpec:
     """One estimator of a run: its label, formulation (:data:`FORMULATIONS`), the aero method

@@ -35,7 +35,14 @@ from testbed.common.resources import geometry_path, scenario_dir
 from testbed.common.tomlsource import TomlSource, set_dotted
 from testbed.common.units import FT, IN, KNOT
 from testbed.damage.descriptions import Clusters, Damage, damage_from_table
-from testbed.estimation.factory import DEFAULT_SETTINGS, FILTER_METHODS, FORMULATIONS, FilterSpec
+from testbed.estimation.factory import (
+    DEFAULT_SETTINGS,
+    FILTER_METHODS,
+    FORMULATIONS,
+    SIXDOF_FORMULATIONS,
+    FilterSpec,
+    scaled_sixdof_settings,
+)
 from testbed.estimation.plugins import PluginError, build_settings
 from testbed.estimation.plugins import resolve as resolve_plugin
 from testbed.estimation.prior import PRIOR_MODES, PriorSpec
@@ -256,7 +263,11 @@ _F3_RANGES = {
 }  # fmt: skip
 _F3_FLAGS = ("grouped", "detect", "effectiveness_in_turbulence", "gust_states",
              "reuse_linearisation", "bank_detect", "hold_effectiveness_at_change")  # fmt: skip
-_F3 = {"label", "formulation", "theta0", "substeps", "prior", *_F3_FLAGS, *_F3_RANGES}
+# scale_to_aircraft: F3's force and moment defaults scaled from the transport to the
+# aircraft flown (docs/sixdof-estimation.md, "Scaled to the aircraft"); read here, not a
+# setting of the filter
+_F3 = {"label", "formulation", "theta0", "substeps", "prior", "scale_to_aircraft",
+       *_F3_FLAGS, *_F3_RANGES}  # fmt: skip
 # F4's keys (IdentifierSettings) with these ranges
 _F4_RANGES = {"max_tip_fraction": (0.01, 1.0), "p_none": (1e-6, 1.0 - 1e-6),
               "rate_q_scale": (1e-6, 1e6), "lookback_s": (0.02, 10.0),
@@ -267,6 +278,7 @@ _F4 = {
     "label",
     "formulation",
     "prior",
+    "scale_to_aircraft",
     "hole_sizes",
     "control_blends",
     "size_refinement",
@@ -298,8 +310,9 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
     fields.update(_simulation(src, d))
     fields.update(_sensors(src, d, fields["truth_rate_hz"]))
     fields["prior"] = prior = _prior(src, d, "prior")
-    fields["filters"] = _filters(src, d, damage["rings"], damage["damage"] is not None, prior)
-    fields.update(_sixdof(src, d, fields))
+    fields.update(_sixdof(src, d, fields))  # before the filters: F3's defaults need its mass
+    fields["filters"] = _filters(src, d, damage["rings"], damage["damage"] is not None, prior,
+                                 _f3_aircraft(src, fields))  # fmt: skip
     for i, f in enumerate(fields["filters"]):
         if f.stream == "sixdof" and fields["sixdof"] is None:
             raise src.fail(f"formulation {f.formulation!r} needs the six-DOF truth and its "
@@ -561,11 +574,13 @@ def _sensors(src: TomlSource, d: dict, truth_rate: float) -> dict[str, Any]:
     return {"sensors": SensorConfig(rate, sigma)}
 
 
-def _filters(src: TomlSource, d: dict, rings: int, has_damage: bool,
-             prior: PriorSpec) -> tuple[FilterSpec, ...]:  # fmt: skip
-    """[[filter]]: the estimators, each with its label, formulation, tuning and prior."""
+def _filters(src: TomlSource, d: dict, rings: int, has_damage: bool, prior: PriorSpec,
+             aircraft: tuple[float, float] | None) -> tuple[FilterSpec, ...]:  # fmt: skip
+    """[[filter]]: the estimators, each with its label, formulation, tuning and prior;
+    ``aircraft`` (mass kg, reference span m: :func:`_f3_aircraft`) what F3's defaults are
+    scaled to."""
     filt_t = src.get(d, "filter", list, default=[])
-    filters = tuple(_filter(src, f, i, rings) for i, f in enumerate(filt_t))
+    filters = tuple(_filter(src, f, i, rings, aircraft) for i, f in enumerate(filt_t))
     # the estimates file names, compared without case (case-insensitive file systems)
     files = [safe_label(f.label).lower() for f in filters]
     for i, file in enumerate(files):
@@ -1055,10 +1070,41 @@ def _channel_table(src, t, *p, angle: bool) -> Channel:
     return Channel(base, tuple(sines), tuple(steps))
 
 
-def _f3_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
-    """An F3 [[filter]]: its tuning keys (:class:`SixDofFilterSettings` field names)."""
-    src.check_keys(f, _F3, *p)
+def _f3_aircraft(src: TomlSource, fields: dict[str, Any]) -> tuple[float, float] | None:
+    """What F3's force and moment defaults are scaled to (docs/sixdof-estimation.md,
+    "Scaled to the aircraft"): the six-DOF aircraft's mass — ``[aircraft] mass_kg``, which
+    a run checks against the JSBSim model's to 1 %, else the model's at the initial
+    condition — and the placed deck's reference span (m). None without a six-DOF truth
+    (F3 is refused then) or an F3 or F4 [[filter]] (nothing to scale)."""
+    filters = src.data.get("filter", [])
+    if (
+        fields["sixdof"] is None
+        or not isinstance(filters, list)
+        or not any(
+            isinstance(f, dict) and f.get("formulation") in SIXDOF_FORMULATIONS for f in filters
+        )
+    ):
+        return None
+    geom = load_geometry(fields["geometry"], fields["missing_airfoils"])  # its own error
+    return fields["mass"], place_geometry(geom, *fields["placement"]).reference.span
+
+
+def _f3_defaults(src: TomlSource, f: dict, p: tuple,
+                 aircraft: tuple[float, float] | None) -> SixDofFilterSettings:  # fmt: skip
+    """F3's defaults for a [[filter]]: the transport's (:data:`DEFAULT_SETTINGS`) scaled to
+    ``aircraft`` unless its ``scale_to_aircraft = false``."""
     base = DEFAULT_SETTINGS["F3"]
+    if aircraft is None or not src.get(f, "scale_to_aircraft", bool, *p, default=True):
+        return base
+    return scaled_sixdof_settings(base, *aircraft)
+
+
+def _f3_filter(src: TomlSource, f: dict, p: tuple,
+               aircraft: tuple[float, float] | None) -> FilterSpec:  # fmt: skip
+    """An F3 [[filter]]: its tuning keys (:class:`SixDofFilterSettings` field names), each
+    not given the aircraft-scaled default (:func:`_f3_defaults`)."""
+    src.check_keys(f, _F3, *p)
+    base = _f3_defaults(src, f, p, aircraft)
     values = {k: _ranged(src, f, k, lo, hi, *p) for k, (lo, hi) in _F3_RANGES.items() if k in f}
     substeps = src.get(f, "substeps", int, *p, default=base.substeps)
     if not 1 <= substeps <= MAX_SUBSTEPS:
@@ -1076,9 +1122,11 @@ def _f3_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
     )
 
 
-def _f4_filter(src: TomlSource, f: dict, p: tuple) -> FilterSpec:
-    """An F4 [[filter]]: its settings (:class:`IdentifierSettings` field names)."""
-    base = DEFAULT_SETTINGS["F4"]
+def _f4_filter(src: TomlSource, f: dict, p: tuple,
+               aircraft: tuple[float, float] | None) -> FilterSpec:  # fmt: skip
+    """An F4 [[filter]]: its settings (:class:`IdentifierSettings` field names); its
+    reference filter takes F3's aircraft-scaled defaults (:func:`_f3_defaults`)."""
+    base = replace(DEFAULT_SETTINGS["F4"], reference=_f3_defaults(src, f, p, aircraft))
     values = {k: _ranged(src, f, k, lo, hi, *p) for k, (lo, hi) in _F4_RANGES.items() if k in f}
     if "hole_sizes" in f:
         sizes = src.get(f, "hole_sizes", list, *p)
@@ -1137,7 +1185,8 @@ def _filter_prior(src: TomlSource, f: dict, p: tuple) -> PriorSpec | None:
     return _prior(src, src.data, *p, "prior") if "prior" in f else None
 
 
-def _filter(src: TomlSource, f, i: int, rings_default: int) -> FilterSpec:
+def _filter(src: TomlSource, f, i: int, rings_default: int,
+            aircraft: tuple[float, float] | None) -> FilterSpec:  # fmt: skip
     p = ("filter", i)
     if not isinstance(f, dict):
         raise src.fail("each [[filter]] must be a table", *p)
@@ -1146,9 +1195,9 @@ def _filter(src: TomlSource, f, i: int, rings_default: int) -> FilterSpec:
         return _plugin_filter(src, f, p)
     src.check_keys(f, {"F3": _F3, "F4": _F4}.get(form, _FILTER), *p)
     if form == "F3":
-        return _f3_filter(src, f, p)
+        return _f3_filter(src, f, p, aircraft)
     if form == "F4":
-        return _f4_filter(src, f, p)
+        return _f4_filter(src, f, p, aircraft)
     method = src.get(f, "method", str, *p, default="dvlm")
     if method not in FILTER_METHODS:
         raise src.fail(f"method {method!r}: expected one of {', '.join(FILTER_METHODS)}", *p,
