@@ -271,6 +271,62 @@ def test_mass_and_thrust_come_from_the_model(tmp_path):
         read_scenario(path)
 
 
+def test_constant_speed_propellers_are_settled_by_marching():
+    """JSBSim's own steady state (0.5 s steps) leaves the c310's constant-speed propellers
+    anywhere in their governor's oscillation (5956 N at full throttle, 150 kt, 2000 m);
+    marched at the host's step they settle at 2991 N (measured) and stay there (2 s more
+    at the initial condition move the thrust by less than 1 N), the thrust rising with the
+    throttle. The c172p's fixed-pitch propeller is left to JSBSim's steady state."""
+    from testbed.common.units import KNOT
+
+    c310 = (ControlBinding("elevator", "fcs/elevator-pos-rad"),
+            ControlBinding("aileron", "fcs/right-aileron-pos-rad"),
+            ControlBinding("rudder", "fcs/rudder-pos-rad"))  # fmt: skip
+    h = ModelRef("c310", controls=c310).open(dt=0.01)
+    assert h.governed_engines == (0, 1)
+    h.set_initial(150 * KNOT, 2000.0, 0.0)
+    thrust = []
+    for eta in (0.4, 0.7, 1.0):
+        h.set_throttle(eta)
+        h.run_ic()
+        h.start_engines()
+        thrust.append(h.thrust())
+    assert thrust == sorted(thrust)
+    assert thrust[-1] == pytest.approx(2991.1, rel=2e-3)
+    for _ in range(200):
+        h.fdm.run()
+        h.fdm.run_ic()
+    assert abs(h.thrust() - thrust[-1]) < 1.0
+    assert ModelRef("c172p", controls=C172).open().governed_engines == ()
+
+
+def test_export_copies_the_models_systems_and_autopilot(tmp_path):
+    """JSBSim's c310 (here on the c172 deck: the export does not check the pair) has an
+    autopilot file whose ap/*_cmd outputs its flight control's summers read: the export
+    copies the model's <system> and <autopilot> elements with their files (GNCUtilities
+    into systems/, c310ap.xml beside the aircraft), and JSBSim loads and flies the export
+    (without them: "The property ap/elevator_cmd does not exist" at run_ic)."""
+    from testbed.common.resources import scenario_dir
+    from testbed.common.units import KNOT
+    from testbed.experiment.export import export_scenario
+    from testbed.experiment.scenario import read_scenario
+
+    text = (scenario_dir() / "c172-tip.toml").read_text()
+    path = tmp_path / "c310.toml"
+    path.write_text(text.replace('aircraft = "c172p"', 'aircraft = "c310"'))
+    scn = read_scenario(path)
+    ex = export_scenario(scn, tmp_path / "out", damage=None)
+    assert (ex.root / "systems" / "GNCUtilities.xml").is_file()
+    assert (ex.xml.parent / "c310ap.xml").is_file()
+    h = JSBSimHost(ex.name, aircraft_root=ex.root, external_loads=False,
+                   controls=scn.sixdof.controls)  # fmt: skip
+    h.set_initial(150 * KNOT, 2000.0, alpha=1 * DEG)
+    h.run_ic()
+    for _ in range(50):
+        h.fdm.run()
+    assert h.fdm["ap/elevator_cmd"] == 0.0  # the autopilot there, and off
+
+
 def test_f3_noise_defaults_scale_with_the_aircraft(tmp_path):
     """F3's force and moment defaults (N, N·m) are the transport's scaled to the aircraft
     flown (docs/sixdof-estimation.md, "Scaled to the aircraft"): on the transport's

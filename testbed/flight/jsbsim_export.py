@@ -54,6 +54,11 @@ RATES = ("p", "q", "r")
 # the elements of the base aircraft copied, in the file's order (the flight control with
 # JSBSim's pilot and trim commands added to the surfaces' inputs: _pilot_inputs)
 COPIED = ("metrics", "mass_balance", "ground_reactions", "propulsion", "flight_control")
+# the model's systems and autopilots, copied (before its flight control) with the files
+# they name: its flight control may read their outputs (the c310's summers read the
+# ap/*_cmd its autopilot writes), and JSBSim refuses a file reading a property nothing
+# defines
+SYSTEMS = ("system", "autopilot")
 # JSBSim properties the tables read (standard names, JSBSim 1.3.3)
 QBAR = "aero/qbar-psf"
 AREA, SPAN, CHORD = "metrics/Sw-sqft", "metrics/bw-ft", "metrics/cbarw-ft"
@@ -597,6 +602,8 @@ def export_jsbsim(
         el = src.find(tag)
         if el is None:
             raise InputError(f"{base_path}: no <{tag}> to copy", base_path)
+        if tag == "flight_control":
+            fdm.extend(copy.deepcopy(s) for s in src if s.tag in SYSTEMS)
         fdm.append(copy.deepcopy(el))
     if lost_mass_kg > 0.0:
         pm = fdm.find("mass_balance/pointmass")
@@ -639,11 +646,19 @@ def export_jsbsim(
             raise InputError(f"{target} exists and differs from the jsbsim wheel's: pass "
                              "force=True to overwrite it")  # fmt: skip
         copies.append((source, target))
+    for source, relative in _system_files(src, base_path, name):
+        target = out_dir / relative
+        if (relative.parts[0] == "systems" and target.exists() and not force
+                and target.read_bytes() != source.read_bytes()):  # fmt: skip
+            raise InputError(f"{target} exists and differs from {source}: pass force=True "
+                             "to overwrite it")  # fmt: skip
+        copies.append((source, target))
     if folder.exists():
         shutil.rmtree(folder)
     folder.mkdir(parents=True)
     (out_dir / "engine").mkdir(exist_ok=True)
     for source, target in copies:
+        target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, target)
     comment = ("\n  Exported by testbed.flight.jsbsim_export (docs/jsbsim-export.md) from "
                f"{base_path.name}:\n  {removed} of {n} lattice panels removed; coefficient "
@@ -664,6 +679,34 @@ def export_jsbsim(
         lost_mass_kg=float(lost_mass_kg),
         seconds=time.perf_counter() - t0,
     )
+
+
+def _system_files(src: ET.Element, base_path: Path, name: str) -> list[tuple[Path, Path]]:
+    """The files the model's ``<system file=…>`` and ``<autopilot file=…>`` name, found as
+    JSBSim finds them (FGFCS: the model's folder; for a system also its ``Systems``
+    folder, then the JSBSim root's ``systems`` folder; ``.xml`` added to a bare name):
+    (source, path in the export's root, whose aircraft is ``name``). InputError naming
+    the element if one is not there."""
+    folder = base_path.parent
+    roots = folder.parent.parent / "systems", Path(_jsbsim_root()) / "systems"
+    systems = next((r for r in roots if r.is_dir()), roots[-1])
+    out = []
+    own = Path("aircraft") / name
+    for el in src:
+        given = el.get("file", "").strip() if el.tag in SYSTEMS else ""
+        if not given:
+            continue
+        file = given if given.endswith(".xml") else f"{given}.xml"
+        places = [(folder / file, own / file)]
+        if el.tag == "system":
+            places += [(folder / "Systems" / file, own / "Systems" / file),
+                       (systems / file, Path("systems") / file)]  # fmt: skip
+        found = next(((s, t) for s, t in places if s.is_file()), None)
+        if found is None:
+            raise InputError(f"{base_path}: <{el.tag} file={given!r}>: no such file in "
+                             f"{', '.join(str(s.parent) for s, _ in places)}")  # fmt: skip
+        out.append(found)
+    return out
 
 
 def _jsbsim_root() -> str:

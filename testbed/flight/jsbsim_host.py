@@ -46,6 +46,13 @@ from testbed.flight.turbulence import TurbulenceSpec, check_seed, generator_seed
 
 # the Earth's rotation rate JSBSim uses (FGInertial's default, not exposed as a property)
 EARTH_RATE = 7.292115e-5  # rad/s
+# a governed propeller's engine settled by marching (JSBSimHost.start_engines): this many
+# steps between checks, until the total thrust moves less than SETTLE_TOLERANCE_N between
+# checks, within SETTLE_MAX_S of simulated time (measured on the c310's IO-470 and
+# constant-speed propeller at 0.01 s: settled in 3.2-9.4 s)
+SETTLE_CHUNK = 10
+SETTLE_TOLERANCE_N = 1e-3
+SETTLE_MAX_S = 60.0
 
 
 class HostError(InputError):
@@ -349,6 +356,34 @@ class JSBSimHost:
         if not self._thrust:
             raise HostError(f"{self.path}: the model has no engines (<propulsion><engine>): "
                             "the six-DOF truth trims with the throttle")  # fmt: skip
+        self._governed = self._governed_propellers()
+
+    @property
+    def governed_engines(self) -> tuple[int, ...]:
+        """The engines with a constant-speed propeller (settled by marching:
+        :meth:`start_engines`)."""
+        return tuple(self._governed)
+
+    def _governed_propellers(self) -> list[int]:
+        """The engines whose thruster is a constant-speed propeller: variable pitch
+        (``<minpitch>`` ≠ ``<maxpitch>``) with a governor (``<minrpm>`` ≠ ``<maxrpm>``),
+        the thruster file read from the engine folder (or the model's own)."""
+        out = []
+        engines = ET.parse(self.path).getroot().iterfind("./propulsion/engine")
+        for i, engine in enumerate(engines):
+            thruster = engine.find("thruster")
+            name = thruster.get("file", "") if thruster is not None else ""
+            for folder in (self.engine_dir, self.path.parent):
+                f = folder / f"{name}.xml"
+                if name and f.is_file():
+                    prop = ET.parse(f).getroot()
+                    if prop.tag == "propeller":
+                        v = {k: (prop.findtext(k) or "").strip()
+                             for k in ("minpitch", "maxpitch", "minrpm", "maxrpm")}  # fmt: skip
+                        if v["minpitch"] != v["maxpitch"] and v["minrpm"] != v["maxrpm"]:
+                            out.append(i)
+                    break
+        return out
 
     def _bind(self, pm, controls: tuple[ControlBinding, ...]) -> None:  # noqa: ANN001
         """Resolve the control bindings' nodes (HostError naming the control and the
@@ -726,7 +761,8 @@ class JSBSimHost:
 
     def start_engines(self) -> None:
         """Every engine running at its throttle, settled (turbines spooled, propellers at
-        their steady speed); pistons with both magnetos on and the mixture full rich."""
+        their steady speed); pistons with both magnetos on and the mixture full rich.
+        Called at the initial condition (after :meth:`run_ic`)."""
         for i in self._pistons:
             self.fdm[f"fcs/mixture-cmd-norm[{i}]"] = 1.0
         if self._pistons:
@@ -735,7 +771,38 @@ class JSBSimHost:
         self.fdm["propulsion/fuel_freeze"] = 1  # constant mass, as the point-mass model
         # let the FCS pass the throttle command through, without moving the state
         self._frozen_runs(1, fcs=True)
-        self.fdm.get_propulsion().get_steady_state()
+        if self._governed:
+            self._settle_engines()
+        else:
+            self.fdm.get_propulsion().get_steady_state()
+
+    def _settle_engines(self) -> None:
+        """The engines marched at the host's step to their steady state, the airframe held
+        at the initial condition (each step followed by ``run_ic``; the FCS and FGWinds
+        off). JSBSim's own steady state marches every engine at 0.5 s steps, at which a
+        constant-speed propeller's governor (pitch −= Δrpm · Δt) and a light propeller's
+        speed are unstable: it ends anywhere in the oscillation or with the engine stopped
+        (the c310 at 150 kt, 2000 m, full throttle: 5956 N against 2991 N settled).
+        HostError if the thrust has not settled within :data:`SETTLE_MAX_S`."""
+        r, fdm = self._r, self.fdm
+        r["fcs_enabled"].set_double_value(0.0)
+        r["winds_enabled"].set_double_value(0.0)
+        try:
+            last = math.inf
+            for _ in range(max(1, round(SETTLE_MAX_S / (self.dt * SETTLE_CHUNK)))):
+                for _ in range(SETTLE_CHUNK):
+                    fdm.run()
+                    fdm.run_ic()
+                thrust = self.thrust()
+                if abs(thrust - last) < SETTLE_TOLERANCE_N:
+                    return
+                last = thrust
+        finally:
+            r["winds_enabled"].set_double_value(1.0)
+            r["fcs_enabled"].set_double_value(1.0)
+        raise HostError(f"{self.path}: the engines' thrust did not settle within "
+                        f"{SETTLE_MAX_S:g} s at the initial condition (constant-speed "
+                        f"propellers on engines {self._governed})")  # fmt: skip
 
     def evaluate_frozen(self, loads: LoadsCallback | None):
         """Set the loads of the current state (None: the aircraft's own) and re-evaluate
