@@ -967,8 +967,13 @@ BAD_PAIRS = [
      'length_unit = "ft"'),
     ("geometry_origin_m = [0.72009, 0.0, 1.50876]", "geometry_origin_m = [30.0, 0.0, 1.5]",
      "put the deck off the model", "geometry_origin_m = [30.0, 0.0, 1.5]"),
-    ('aircraft = "c172p"', 'aircraft = "c172p"\njsbsim_root = "jroot"', "has no engines",
-     'aircraft = "c172p"'),
+    # the user's file named, not the cached callback variant's
+    ('aircraft = "c172p"', 'aircraft = "c172p"\njsbsim_root = "jroot"',
+     "jroot/aircraft/c172p/c172p.xml: the model has no engines", 'aircraft = "c172p"'),
+    # a position JSBSim names in degrees read as radians (57 times the deflection)
+    ('rudder = "fcs/rudder-pos-rad"', 'rudder = "fcs/rudder-pos-deg"',
+     "'fcs/rudder-pos-deg' is in deg but the binding reads it in rad: give unit = \"deg\"",
+     'rudder = "fcs/rudder-pos-deg"'),
 ]  # fmt: skip
 
 

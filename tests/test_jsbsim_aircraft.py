@@ -327,6 +327,32 @@ def test_export_copies_the_models_systems_and_autopilot(tmp_path):
     assert h.fdm["ap/elevator_cmd"] == 0.0  # the autopilot there, and off
 
 
+def test_a_control_only_read_back_is_held_at_the_models_setting(tmp_path):
+    """A deck control bound to a property alone (the pa28 deck's flap on the model's
+    fcs/flap-pos-deg: no command, not an inner-loop control) is held where the model has it
+    at the initial condition (the flap up: 0) — the trim, the filters and the envelope take
+    it as a held control; before, the trim failed ("surface deflections ... do not match
+    the lattice's controls") — and a short run completes."""
+    from conftest import DATA
+
+    from testbed.experiment.scenario import read_scenario
+    from testbed.experiment.simulate import simulate
+
+    text = (DATA / "pa28-tip.toml").read_text()
+    old = "flap = { held_deg = 0.0 }"
+    assert old in text
+    path = tmp_path / "pa28-flap.toml"
+    path.write_text(
+        text.replace(old, 'flap = { property = "fcs/flap-pos-deg", unit = "deg" }').replace(
+            'geometry = "pa28.avl"', f'geometry = "{DATA / "pa28.avl"}"'
+        )
+    )
+    scn = read_scenario(path)
+    assert scn.sixdof.held == {"flap": 0.0}
+    s = simulate(path, duration=1.0, plots=False).summary
+    assert s["status"] == "completed" and s["trim"]["deflections_deg"]["flap"] == 0.0
+
+
 def test_f3_noise_defaults_scale_with_the_aircraft(tmp_path):
     """F3's force and moment defaults (N, N·m) are the transport's scaled to the aircraft
     flown (docs/sixdof-estimation.md, "Scaled to the aircraft"): on the transport's

@@ -718,7 +718,7 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
                        "0 m)", "initial", "altitude_m")  # fmt: skip
     model, root, found = _sixdof_model(src, sx)
     airfoils = fields["missing_airfoils"]
-    controls = _controls(src, sx, fields["geometry"], found, airfoils)
+    controls = _controls(src, sx, fields, found, airfoils)
     turb = src.get(sx, "turbulence", str, "sixdof", default="none")
     if turb not in TURBULENCE_LEVELS:
         raise src.fail(f"turbulence = {turb!r}: expected one of "
@@ -821,13 +821,17 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path, airfoils: str)
     )
 
 
-def _controls(src: TomlSource, sx: dict, geom: Path, found: ModelSource, airfoils: str
-              ) -> tuple[ControlBinding, ...] | None:  # fmt: skip
+def _controls(src: TomlSource, sx: dict, fields: dict[str, Any], found: ModelSource,
+              airfoils: str) -> tuple[ControlBinding, ...] | None:  # fmt: skip
     """[sixdof.controls] (docs/aircraft.md, "Controls"): the deck's controls bound to the
     model's flight controls (:func:`~testbed.flight.fcs.bind_controls`), checked against
     the model itself — a property it lacks, a command that does not move its surface, a
     model without engines — so that an error names the key. None (the built-in
-    aircraft's FCS) for a built-in model without the table; any other model needs it."""
+    aircraft's FCS) for a built-in model without the table; any other model needs it.
+    A control bound to a property alone (not one the inner loop flies, and no
+    ``command``: nothing moves it) is held where the model has it at the initial
+    condition, as the trim, the filters and the envelope take a held control."""
+    geom = fields["geometry"]
     table = src.get(sx, "controls", dict, "sixdof", default=None)
     if table is None:
         if found.origin == "built-in":
@@ -845,12 +849,18 @@ def _controls(src: TomlSource, sx: dict, geom: Path, found: ModelSource, airfoil
         key = next((k for k in table if f"control {k!r}" in exc.reason), None)
         raise src.fail(exc.reason, "sixdof", "controls", *([key] if key else [])) from None
     try:
-        ModelRef(found.name, found.root if found.origin == "jsbsim_root" else None,
-                 controls).open()  # fmt: skip
+        host = ModelRef(found.name, found.root if found.origin == "jsbsim_root" else None,
+                        controls).open()  # fmt: skip
     except InputError as exc:
         key = next((k for k in table if f"control {k!r}" in exc.reason), None)
         where = ("sixdof", "controls", key) if key else ("sixdof", "aircraft")
         raise src.fail(exc.reason, *where) from None
+    if any(c.read_back for c in controls):
+        host.set_initial(fields["speed"], fields["altitude"], fields["gamma"])
+        host.run_ic()
+        now = host.surfaces()
+        controls = tuple(ControlBinding(c.control, held=now[c.control]) if c.read_back
+                         else c for c in controls)  # fmt: skip
     return controls
 
 

@@ -55,11 +55,24 @@ class ControlBinding:
         if not (math.isfinite(self.gain) and self.gain != 0.0):
             raise InputError(f"control {self.control!r}: gain {self.gain!r}: expected a "
                              "non-zero number")  # fmt: skip
+        # JSBSim names a position by its unit: a -deg property read as radians is 57 times
+        # the deflection (and a -rad one as degrees 1/57)
+        named = (self.position or "").rpartition("-")[2]
+        if named in UNITS and named != self.unit:
+            raise InputError(f"control {self.control!r}: property {self.position!r} is in "
+                             f"{named} but the binding reads it in {self.unit}: give unit = "
+                             f"\"{named}\"")  # fmt: skip
 
     @property
     def scale(self) -> float:
         """Lattice radians per unit of the position property."""
         return self.gain * UNITS[self.unit]
+
+    @property
+    def read_back(self) -> bool:
+        """Bound to a position with nothing to move it: not one of the inner loop's
+        :data:`ROLES` and no ``command`` (the scenario holds it where the model has it)."""
+        return self.position is not None and self.control not in ROLES and self.command is None
 
     @property
     def command_property(self) -> str | None:

@@ -255,8 +255,14 @@ class ModelRef:
         from testbed.flight.jsbsim_model import callback_variant, find_model  # noqa: PLC0415
 
         src = find_model(self.name, self.jsbsim_root)
-        root = None if src.origin == "built-in" else callback_variant(src)
-        return JSBSimHost(self.name, aircraft_root=root, controls=self.controls, **kwargs)
+        if src.origin == "built-in":
+            return JSBSimHost(self.name, controls=self.controls, **kwargs)
+        root = callback_variant(src)
+        try:
+            return JSBSimHost(self.name, aircraft_root=root, controls=self.controls, **kwargs)
+        except HostError as exc:  # named by the user's file, not by the cached variant's
+            variant = str((root / "aircraft" / self.name / f"{self.name}.xml").resolve())
+            raise HostError(exc.reason.replace(variant, str(src.xml))) from None
 
 
 class JSBSimHost:
@@ -771,20 +777,23 @@ class JSBSimHost:
         self.fdm["propulsion/fuel_freeze"] = 1  # constant mass, as the point-mass model
         # let the FCS pass the throttle command through, without moving the state
         self._frozen_runs(1, fcs=True)
+        self.fdm.get_propulsion().get_steady_state()
         if self._governed:
             self._settle_engines()
-        else:
-            self.fdm.get_propulsion().get_steady_state()
 
     def _settle_engines(self) -> None:
-        """The engines marched at the host's step to their steady state, the airframe held
-        at the initial condition (each step followed by ``run_ic``; the FCS and FGWinds
-        off). JSBSim's own steady state marches every engine at 0.5 s steps, at which a
-        constant-speed propeller's governor (pitch −= Δrpm · Δt) and a light propeller's
-        speed are unstable: it ends anywhere in the oscillation or with the engine stopped
-        (the c310 at 150 kt, 2000 m, full throttle: 5956 N against 2991 N settled).
-        HostError if the thrust has not settled within :data:`SETTLE_MAX_S`."""
+        """From JSBSim's steady state, the engines marched at the host's step until their
+        thrust settles, the airframe held at the initial condition (each step followed by
+        ``run_ic``; the FCS and FGWinds off). JSBSim's own steady state marches every engine
+        at 0.5 s steps, at which a constant-speed propeller's governor (pitch −= Δrpm · Δt)
+        and a light propeller's speed are unstable: it ends anywhere in the oscillation
+        (the c310 at 150 kt, 2000 m, full throttle: 5956 N against 2991 N settled) or, where
+        it is close (the pa28's), the march takes a few steps. An engine it left stopped is
+        started again. HostError if the thrust has not settled within
+        :data:`SETTLE_MAX_S`."""
         r, fdm = self._r, self.fdm
+        if any(fdm[f"propulsion/engine[{i}]/engine-rpm"] <= 0.0 for i in self._governed):
+            fdm["propulsion/set-running"] = -1
         r["fcs_enabled"].set_double_value(0.0)
         r["winds_enabled"].set_double_value(0.0)
         try:
