@@ -271,6 +271,135 @@ def test_mass_and_thrust_come_from_the_model(tmp_path):
         read_scenario(path)
 
 
+def test_constant_speed_propellers_are_settled_by_marching():
+    """JSBSim's own steady state (0.5 s steps) leaves the c310's constant-speed propellers
+    anywhere in their governor's oscillation (5956 N at full throttle, 150 kt, 2000 m);
+    marched at the host's step they settle at 2991 N (measured) and stay there (2 s more
+    at the initial condition move the thrust by less than 1 N), the thrust rising with the
+    throttle. The c172p's fixed-pitch propeller is left to JSBSim's steady state."""
+    from testbed.common.units import KNOT
+
+    c310 = (ControlBinding("elevator", "fcs/elevator-pos-rad"),
+            ControlBinding("aileron", "fcs/right-aileron-pos-rad"),
+            ControlBinding("rudder", "fcs/rudder-pos-rad"))  # fmt: skip
+    h = ModelRef("c310", controls=c310).open(dt=0.01)
+    assert h.governed_engines == (0, 1)
+    h.set_initial(150 * KNOT, 2000.0, 0.0)
+    thrust = []
+    for eta in (0.4, 0.7, 1.0):
+        h.set_throttle(eta)
+        h.run_ic()
+        h.start_engines()
+        thrust.append(h.thrust())
+    assert thrust == sorted(thrust)
+    assert thrust[-1] == pytest.approx(2991.1, rel=2e-3)
+    for _ in range(200):
+        h.fdm.run()
+        h.fdm.run_ic()
+    assert abs(h.thrust() - thrust[-1]) < 1.0
+    assert ModelRef("c172p", controls=C172).open().governed_engines == ()
+
+
+def test_export_copies_the_models_systems_and_autopilot(tmp_path):
+    """JSBSim's c310 (here on the c172 deck: the export does not check the pair) has an
+    autopilot file whose ap/*_cmd outputs its flight control's summers read: the export
+    copies the model's <system> and <autopilot> elements with their files (GNCUtilities
+    into systems/, c310ap.xml beside the aircraft), and JSBSim loads and flies the export
+    (without them: "The property ap/elevator_cmd does not exist" at run_ic)."""
+    from testbed.common.resources import scenario_dir
+    from testbed.common.units import KNOT
+    from testbed.experiment.export import export_scenario
+    from testbed.experiment.scenario import read_scenario
+
+    text = (scenario_dir() / "c172-tip.toml").read_text()
+    path = tmp_path / "c310.toml"
+    path.write_text(text.replace('aircraft = "c172p"', 'aircraft = "c310"'))
+    scn = read_scenario(path)
+    ex = export_scenario(scn, tmp_path / "out", damage=None)
+    assert (ex.root / "systems" / "GNCUtilities.xml").is_file()
+    assert (ex.xml.parent / "c310ap.xml").is_file()
+    h = JSBSimHost(ex.name, aircraft_root=ex.root, external_loads=False,
+                   controls=scn.sixdof.controls)  # fmt: skip
+    h.set_initial(150 * KNOT, 2000.0, alpha=1 * DEG)
+    h.run_ic()
+    for _ in range(50):
+        h.fdm.run()
+    assert h.fdm["ap/elevator_cmd"] == 0.0  # the autopilot there, and off
+
+
+def test_a_control_only_read_back_is_held_at_the_models_setting(tmp_path):
+    """A deck control bound to a property alone (the pa28 deck's flap on the model's
+    fcs/flap-pos-deg: no command, not an inner-loop control) is held where the model has it
+    at the initial condition (the flap up: 0) — the trim, the filters and the envelope take
+    it as a held control; before, the trim failed ("surface deflections ... do not match
+    the lattice's controls") — and a short run completes."""
+    from conftest import DATA
+
+    from testbed.experiment.scenario import read_scenario
+    from testbed.experiment.simulate import simulate
+
+    text = (DATA / "pa28-tip.toml").read_text()
+    old = "flap = { held_deg = 0.0 }"
+    assert old in text
+    path = tmp_path / "pa28-flap.toml"
+    path.write_text(
+        text.replace(old, 'flap = { property = "fcs/flap-pos-deg", unit = "deg" }').replace(
+            'geometry = "pa28.avl"', f'geometry = "{DATA / "pa28.avl"}"'
+        )
+    )
+    scn = read_scenario(path)
+    assert scn.sixdof.held == {"flap": 0.0}
+    s = simulate(path, duration=1.0, plots=False).summary
+    assert s["status"] == "completed" and s["trim"]["deflections_deg"]["flap"] == 0.0
+
+
+def test_f3_noise_defaults_scale_with_the_aircraft(tmp_path):
+    """F3's force and moment defaults (N, N·m) are the transport's scaled to the aircraft
+    flown (docs/sixdof-estimation.md, "Scaled to the aircraft"): on the transport's
+    scenarios exactly the defaults (F4's reference filter too); on the c172p (1880 lb, the
+    deck's span 433 in) forces by k_F = m / 45,941 kg, moments by k_M = k_F b / 28.88 m,
+    spectral densities by the squares; a key given is the user's, ``scale_to_aircraft =
+    false`` keeps the transport's, and F4's reference filter is scaled alike."""
+    from dataclasses import replace
+
+    from testbed.common.resources import scenario_dir
+    from testbed.common.units import IN, LB
+    from testbed.estimation.factory import DEFAULT_SETTINGS
+    from testbed.experiment.scenario import load_scenario, read_scenario
+
+    base = DEFAULT_SETTINGS["F3"]
+    for name in ("sixdof-tip", "sixdof-identify"):
+        for f in load_scenario(name).filters:
+            if f.formulation in ("F3", "F4"):
+                assert (f.settings if f.formulation == "F3" else f.settings.reference) == base
+    k_f = 1880 * LB / 45941.0
+    k_m = k_f * 433 * IN / 28.88
+    want = replace(base, q_bias_force=1e3 * k_f**2, q_bias_moment=1e5 * k_m**2,
+                   sigma0_bias_force=5e3 * k_f, sigma0_bias_moment=5e4 * k_m,
+                   sigma_force_model=500 * k_f)  # fmt: skip
+    text = (scenario_dir() / "c172-tip.toml").read_text()
+    assert text.rstrip().endswith('formulation = "F3"')  # F3 is the last table: keys added
+    scaled = ("q_bias_force", "q_bias_moment", "sigma0_bias_force", "sigma0_bias_moment",
+              "sigma_force_model")  # fmt: skip
+    path = tmp_path / "s.toml"
+    for extra, expected in (
+        ("", want),
+        ("q_bias_moment = 2.5\n", replace(want, q_bias_moment=2.5)),
+        ("scale_to_aircraft = false\n", base),
+        ("scale_to_aircraft = false\nsigma_force_model = 9.0\n",
+         replace(base, sigma_force_model=9.0)),
+    ):  # fmt: skip
+        path.write_text(text + extra)
+        got = next(f.settings for f in read_scenario(path).filters if f.formulation == "F3")
+        for k in scaled:
+            assert getattr(got, k) == pytest.approx(getattr(expected, k), rel=1e-7), (extra, k)
+        # every other field is the default's
+        assert replace(got, **{k: getattr(expected, k) for k in scaled}) == expected
+    path.write_text(text + '\n[[filter]]\nformulation = "F4"\n')
+    f4 = next(f.settings for f in read_scenario(path).filters if f.formulation == "F4")
+    assert f4.reference.sigma0_bias_moment == pytest.approx(5e4 * k_m, rel=1e-7)
+
+
 @pytest.mark.parametrize(
     ("name", "d_aileron"), [("jsb737-tip", 0.0), ("c172-tip", 0.214), ("b737-tip", 0.0)]
 )
