@@ -33,7 +33,7 @@ def run(samples):
     out = [np.zeros(3)]
     for z in samples[1:]:
         state, g = obs.step(state, z, DT)
-        out.append(g)
+        out.append(np.array(g))
     return np.array(out)
 
 

@@ -416,7 +416,8 @@ class HypothesisBank:
                 np.diag(d_f @ cov @ d_f.T))  # fmt: skip
 
     def score(self, sample: StreamSample, reference: SixDofDamageEKF, x_corr: np.ndarray,
-              gust: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
+              gust: tuple[float, float, float] | None = None,
+              ) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
         """(log-likelihood of each hypothesis at this sample (H,), innovations (H, 6)), or
         None during the warm-up (whose no-damage innovations calibrate the bank). ``gust``:
         the rotary gusts observed from the vanes (rad/s, ω − ω_a), subtracted from the
@@ -426,7 +427,7 @@ class HypothesisBank:
         zi = z[_IMU_IDX]
         w_meas = zi[3:6]
         body = self.body
-        rates = tuple((w_meas if gust is None else w_meas - gust).tolist())
+        rates = tuple((w_meas if gust is None else w_meas - np.asarray(gust)).tolist())
         air = u.air(rates)
         fm = self.loads.loads(air)
         corrected = reference.model_loads(air, x=x_corr)
@@ -747,7 +748,7 @@ class OnsetDetector:
         t, f = sample.t, self.filter
         x_c = self._history.lagged(t)
         self._history.add(t, f.x)
-        scored = self.bank.score(sample, f, _with_size(x_c, 0.0), np.asarray(f.u.gust))
+        scored = self.bank.score(sample, f, _with_size(x_c, 0.0), f.u.gust)
         if scored is None or f.diverged:
             return None
         if f.theta > self.armed_below:  # the filter already sees a damage: nothing to detect

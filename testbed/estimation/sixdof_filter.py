@@ -395,8 +395,7 @@ class SixDofDamageEKF(GuardedFilter):
         try:
             gust = (0.0, 0.0, 0.0)
             if self.vane is not None:
-                self.vane_state, g = self.vane.step(self.vane_state, z, dt)
-                gust = tuple(g.tolist())
+                self.vane_state, gust = self.vane.step(self.vane_state, z, dt)
             self.u = Inputs.from_measurement(z, gust)
         except ValueError as exc:  # the atmosphere's range (InputError is a ValueError)
             self._diverge(t, f"measured inputs outside the model: {exc}")

@@ -31,7 +31,7 @@ w_g) is not seen by the vanes and stays zero.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -39,13 +39,16 @@ from testbed.common.units import G0
 from testbed.estimation.sixdof_sensors import INDEX
 
 _I = INDEX
+# the channels the observer reads, in the order kinematic_angle_rates unpacks them
+_READ = np.array([INDEX[k] for k in ("V", "alpha", "beta", "p", "q", "r", "ax", "ay", "az",
+                                     "phi", "theta")])  # fmt: skip
 
 
-@dataclass(frozen=True, slots=True)
-class VaneGustState:
+class VaneGustState(NamedTuple):
     """The observer's memory between samples: the integrals of the kinematic α̇ and β̇
     (rad), the low-passed differences ē and the last differences e (rad), and the last
-    kinematic rates (rad/s, for the trapezoidal integral)."""
+    kinematic rates (rad/s, for the trapezoidal integral). A named tuple: one is made per
+    sample, and a frozen dataclass costs several times as much to build."""
 
     alpha_int: float
     beta_int: float
@@ -61,10 +64,10 @@ def kinematic_angle_rates(z: np.ndarray) -> tuple[float, float]:
     """(α̇, β̇) (rad/s) of the inertial velocity's angles from one six-DOF sample (the
     module docstring's kinematics; the body velocity from the measured V, α, β, which
     differ from the inertial by the gust, O(σ_w/V))."""
-    speed, alpha, beta = float(z[_I["V"]]), float(z[_I["alpha"]]), float(z[_I["beta"]])
-    p, q, r = float(z[_I["p"]]), float(z[_I["q"]]), float(z[_I["r"]])
-    ax, ay, az = float(z[_I["ax"]]), float(z[_I["ay"]]), float(z[_I["az"]])
-    phi, theta = float(z[_I["phi"]]), float(z[_I["theta"]])
+    return _angle_rates(*z[_READ].tolist())
+
+
+def _angle_rates(speed, alpha, beta, p, q, r, ax, ay, az, phi, theta) -> tuple[float, float]:
     cb = math.cos(beta)
     u = speed * math.cos(alpha) * cb
     v = speed * math.sin(beta)
@@ -101,17 +104,19 @@ class VaneGustObserver:
         return VaneGustState(0.0, 0.0, alpha, beta, alpha, beta, d_alpha, d_beta)
 
     def step(self, state: VaneGustState, z: np.ndarray,
-             dt: float) -> tuple[VaneGustState, np.ndarray]:  # fmt: skip
+             dt: float) -> tuple[VaneGustState, tuple[float, float, float]]:  # fmt: skip
         """(the state after the sample z taken dt (s) after the previous one, the gust
-        rates [0, q̂_g, r̂_g] (3,), rad/s)."""
-        d_alpha, d_beta = kinematic_angle_rates(z)
+        rates (0, q̂_g, r̂_g), rad/s)."""
+        values = z[_READ].tolist()
+        speed, alpha, beta = values[0:3]
+        d_alpha, d_beta = _angle_rates(*values)
         a_int = state.alpha_int + 0.5 * (d_alpha + state.alpha_rate) * dt
         b_int = state.beta_int + 0.5 * (d_beta + state.beta_rate) * dt
-        e_a = float(z[_I["alpha"]]) - a_int
-        e_b = float(z[_I["beta"]]) - b_int
-        tau_q, tau_r = self.time_constants(float(z[_I["V"]]))
+        e_a = alpha - a_int
+        e_b = beta - b_int
+        tau_q, tau_r = self.time_constants(speed)
         a_low = state.alpha_low + min(1.0, dt / tau_q) * (state.alpha_err - state.alpha_low)
         b_low = state.beta_low + min(1.0, dt / tau_r) * (state.beta_err - state.beta_low)
         # e = −w_g/V, −v_g/V: q_g = −ẇ_g/V and r_g = +v̇_g/V (module docstring)
-        gust = np.array([0.0, (e_a - a_low) / tau_q, -(e_b - b_low) / tau_r])
+        gust = (0.0, (e_a - a_low) / tau_q, -(e_b - b_low) / tau_r)
         return VaneGustState(a_int, b_int, a_low, b_low, e_a, e_b, d_alpha, d_beta), gust
