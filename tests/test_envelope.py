@@ -19,7 +19,14 @@ from testbed.flight.airframe import AirframeAero, AirState, DamageSizeAirframe
 from testbed.flight.envelope import EnvelopeConfig, envelope_points
 from testbed.flight.jsbsim_host import JSBSimHost
 from testbed.flight.sixdof import SixDofAircraft
-from testbed.flight.trim_model import CLIMB, LEVEL, TURN, StallModel, TrimModel
+from testbed.flight.trim_model import (
+    CLIMB,
+    LEVEL,
+    TURN,
+    VARIABLES,
+    StallModel,
+    TrimModel,
+)
 from testbed.vlm.system import FlightCondition
 
 ALT = 3000.0
@@ -108,6 +115,8 @@ def test_strip_cl_is_the_lattice_lift(transport_system, aero, env):
         aero, np.ones(s.n, dtype=bool), env, StallModel({"Wing": 1.0, "Htail": 5.0, "Fin": 5.0})
     )
     p = model.trim(LEVEL, 100.0)
+    # the variables by name are the values in VARIABLES order
+    assert [getattr(p, k) for k in VARIABLES] == p.values.tolist()
     fc = FlightCondition(alpha=p.alpha, controls={k: math.degrees(v) for k, v in
                                                    p.deflections.items()})  # fmt: skip
     gam = s.solve_full().G @ s.unknowns(fc)

@@ -131,6 +131,15 @@ def test_steady_unknowns_are_the_unknowns(transport_system):
     got = s.steady_unknowns(fc.alpha, fc.beta, CONTROLS)
     np.testing.assert_array_equal(got, s.unknowns(fc))
     assert abs(got[6:9]).max() > 0  # every control block is filled
+    # a condition asked again is served from the kept ones: the same values, in a copy the
+    # caller may change without changing the next answer
+    got[:] = 0.0
+    np.testing.assert_array_equal(s.steady_unknowns(fc.alpha, fc.beta, CONTROLS), s.unknowns(fc))
+    other = dict(CONTROLS, rudder=-1.5)
+    np.testing.assert_array_equal(
+        s.steady_unknowns(fc.alpha, fc.beta, other),
+        s.unknowns(FlightCondition(alpha=fc.alpha, beta=fc.beta, controls=other)),
+    )
 
 
 def test_filter_loads_with_controls_equal_the_full_models(transport_system):

@@ -212,8 +212,7 @@ class GuardedFilter:
 
     def _finite(self, where: str, t: float | None) -> bool:
         """False (and diverged) on a non-finite state or covariance."""
-        # one sum per array: a NaN or ±inf entry (or an overflow) makes it non-finite
-        if math.isfinite(float(self.x.sum())) and math.isfinite(float(self.P.sum())):
+        if finite_sums(self.x, self.P):
             return True
         self._diverge(t, f"non-finite state or covariance after {where}")
         return False
@@ -270,6 +269,8 @@ class DamageEKF(GuardedFilter):
         self.leak = np.full(p, settings.leakage)
         self._bounded = bool(np.isfinite(params.lower).any() or np.isfinite(params.upper).any())
         self._memo: tuple[tuple, tuple[np.ndarray, np.ndarray, Forces]] | None = None
+        self._memo_hit = False  # whether the last _model call was served by _memo
+        self._logged_reused = True  # whether the last propagation started from forces()'s
         self.diverged = False
         self.diverged_at: float | None = None
         self.divergence_reason = ""
@@ -287,7 +288,9 @@ class DamageEKF(GuardedFilter):
         update asks for h and H at the same state."""
         key = (xa.tobytes(), u.tobytes(), tuple(self.params.controls.items()))
         if self._memo is not None and self._memo[0] == key:
+            self._memo_hit = True
             return self._memo[1]
+        self._memo_hit = False
         atm = isa(float(xa[5]))
         forces, dforces = self.params.forces_and_jacobian(
             float(xa[0]), float(u[0]), float(u[1]), atm.density, xa[N_STATE:]
@@ -332,6 +335,8 @@ class DamageEKF(GuardedFilter):
         # the Jacobian F is evaluated once, at the start of the interval (Table 1: F at x̂),
         # the state derivative at every sub-step
         f, big_f, _ = self._model(x, inputs(t0))
+        # did the logged estimate's loads (:meth:`forces`) serve as this starting point?
+        self._logged_reused = self._memo_hit
         hq = h * self.Q
         for k in range(self.settings.substeps):
             if k:
@@ -379,9 +384,18 @@ class DamageEKF(GuardedFilter):
 
     def forces(self, u: np.ndarray) -> Forces:
         """(L, D, S) in N at the current estimate (NaN where the estimate lies outside the
-        model, e.g. above the atmosphere's range after a divergence)."""
+        model, e.g. above the atmosphere's range after a divergence).
+
+        The whole model (f, F) is evaluated and remembered while the next propagation
+        starts from it (the inputs and held deflections unchanged over the interval: the
+        point-mass truth); when the last one did not (the six-DOF truth's measured
+        deflections move every sample), the loads alone — the same values."""
+        x = self.x
         try:
-            return self._model(self.x, u)[2]
+            if self._logged_reused:
+                return self._model(x, u)[2]
+            rho = isa(float(x[5])).density
+            return self.params.forces(float(x[0]), float(u[0]), float(u[1]), rho, x[N_STATE:])
         except InputError:
             return (math.nan, math.nan, math.nan)
 
@@ -475,6 +489,23 @@ def nees(p: np.ndarray, e_state: np.ndarray, e_param: np.ndarray) -> tuple[float
             out[b] = acc
         lo += e.size
     return out[0], out[1]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def finite_sums(x: np.ndarray, p: np.ndarray) -> bool:
+    """Whether the sums of x (n,) and of p (n, n) are both finite: one running sum per
+    array, so a NaN or ±inf entry (or an overflow) makes it False (compiled: the guard runs
+    twice per filter step)."""
+    acc = 0.0
+    for i in range(x.size):
+        acc += x[i]
+    if not math.isfinite(acc):
+        return False
+    acc = 0.0
+    for i in range(p.shape[0]):
+        for j in range(p.shape[1]):
+            acc += p[i, j]
+    return math.isfinite(acc)
 
 
 @nb.njit(cache=True, error_model="numpy")

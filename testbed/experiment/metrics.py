@@ -59,6 +59,13 @@ class Record:
         self.acc: dict[str, dict[str, list]] = {}
         self._rows: dict[str, tuple[np.ndarray, ...]] = {}
 
+    def _acc(self, name: str, keys: tuple[str, ...]) -> dict[str, list]:
+        """The running metrics' lists of an estimator (made at its first row)."""
+        a = self.acc.get(name)
+        if a is None:
+            a = self.acc[name] = {k: [] for k in keys}
+        return a
+
     def theta_true(self, t: float) -> float:
         """The true damage size on the filters' lattice at time t (panels)."""
         ta = self.aero
@@ -89,7 +96,7 @@ class Record:
         lds = wind_components(*fm[0:3].tolist(), six.air.alpha, six.air.beta)
         f_err = [a - b for a, b in zip(lds, six.lds, strict=True)]
         m_err = (fm[3:6] - six.loads[3:6]).tolist()
-        a = self.acc.setdefault(est.label, {"t": [], "f": [], "m": [], "nis": []})
+        a = self._acc(est.label, ("t", "f", "m", "nis"))
         a["t"].append(t)
         a["f"].append(f_err)
         a["m"].append(m_err)
@@ -106,8 +113,7 @@ class Record:
                    report: EstimateReport | None) -> list[float]:  # fmt: skip
         """A plugin's estimate row (:data:`REPORT_COLUMNS`) from its report (None at its
         first sample: NaN but the time), its loads against the truth's."""
-        a = self.acc.setdefault(est.label, {k: [] for k in (
-            "t", "f", "m", "nis", "th", "th_true", "detected", "damage")})  # fmt: skip
+        a = self._acc(est.label, ("t", "f", "m", "nis", "th", "th_true", "detected", "damage"))
         th_true = self.theta_true(t)
         a["t"].append(t)
         a["th_true"].append(th_true)
@@ -167,8 +173,7 @@ class Record:
         m_err = (fm[3:6] - six.loads[3:6]).tolist()
         th_true = self.theta_true(t)
         nees_s, nees_p = ekf.nees(np.asarray(six.rates), th_true)
-        a = self.acc.setdefault(ekf.name, {k: [] for k in ("t", "f", "m", "nis", "nees", "th",
-                                                           "th_true", "nees_p")})  # fmt: skip
+        a = self._acc(ekf.name, ("t", "f", "m", "nis", "nees", "th", "th_true", "nees_p"))
         a["t"].append(t)
         a["f"].append(f_err)
         a["m"].append(m_err)
@@ -225,8 +230,7 @@ class Record:
         th_true = self._true_param(ekf, x_true, u, t)
         th = xe[N_STATE:]
         nees_s, nees_p = nees(ekf.P, e, th - th_true)
-        a = self.acc.setdefault(ekf.name, {k: [] for k in ("t", "e", "f", "nis", "nees",
-                                                           "th", "th_true", "nees_p")})  # fmt: skip
+        a = self._acc(ekf.name, ("t", "e", "f", "nis", "nees", "th", "th_true", "nees_p"))
         a["t"].append(t)
         a["e"].append(e)
         a["f"].append(err)

@@ -148,6 +148,16 @@ class EnvelopeSolver:
     def __init__(self, model: TrimModel, config: EnvelopeConfig | None = None):
         self.model = model
         self.config = config or EnvelopeConfig()
+        # the margins of the points judged more than once (the level map's, by each minimum
+        # speed; the reference speed's, by both banks), by id with the point kept alive
+        self._margins: dict[int, tuple[TrimPoint, dict[str, float]]] = {}
+
+    def margins(self, p: TrimPoint) -> dict[str, float]:
+        """:meth:`TrimModel.margins` of ``p``, computed once per point (do not change it)."""
+        hit = self._margins.get(id(p))
+        if hit is None:
+            hit = self._margins[id(p)] = (p, self.model.margins(p))
+        return hit[1]
 
     # -- one-dimensional searches --------------------------------------------------------
     def _level(self, speed: float, guess: TrimPoint | None) -> TrimPoint:
@@ -175,7 +185,7 @@ class EnvelopeSolver:
         range ends the run first (the limit lies where the lattice does not hold) or if no
         trim exists just below the crossing (the limit cannot be told)."""
         judged = tuple(dict.fromkeys((*keys, "alpha")))
-        ok = [p.converged and _worst(self.model.margins(p), judged)[0] >= 0.0 for p in level]
+        ok = [p.converged and _worst(self.margins(p), judged)[0] >= 0.0 for p in level]
         if not any(ok):
             return math.inf
         k = len(ok) - 1 - ok[::-1].index(True)  # the fastest feasible speed
@@ -202,7 +212,7 @@ class EnvelopeSolver:
         "no trim" when no turn trim exists just beyond, "ceiling" when none is reached by
         the ceiling; (NaN, "") if level flight itself is outside a limit."""
         model = self.model
-        if not level.converged or _worst(model.margins(level), _ALL)[0] < 0.0:
+        if not level.converged or _worst(self.margins(level), _ALL)[0] < 0.0:
             return math.nan, ""
         step, top = self.config.bank_step, self.config.bank_ceiling
         guess, phi = level, 0.0
@@ -277,7 +287,7 @@ def envelope(model: TrimModel, config: EnvelopeConfig | None = None) -> Envelope
     level = solver.level_map(speeds)
     rows = []
     for v, p in zip(speeds, level, strict=True):
-        m = model.margins(p)
+        m = solver.margins(p)
         left, lim_l = solver.max_bank(float(v), -1.0, p)
         right, lim_r = solver.max_bank(float(v), 1.0, p)
         gamma, rate, _ = solver.climb(float(v), p)

@@ -174,10 +174,39 @@ class TrimPoint:
     converged: bool
     iterations: int
 
-    def __getattr__(self, name: str) -> float:
-        if name in VARIABLES:
-            return float(self.values[VARIABLES.index(name)])
-        raise AttributeError(name)
+    # the variables by name (VARIABLES order): properties, read at every margin test of
+    # the envelope's searches (a __getattr__ fallback cost ~2 µs a read)
+    @property
+    def alpha(self) -> float:
+        return float(self.values[0])
+
+    @property
+    def beta(self) -> float:
+        return float(self.values[1])
+
+    @property
+    def phi(self) -> float:
+        return float(self.values[2])
+
+    @property
+    def gamma(self) -> float:
+        return float(self.values[3])
+
+    @property
+    def throttle(self) -> float:
+        return float(self.values[4])
+
+    @property
+    def elevator(self) -> float:
+        return float(self.values[5])
+
+    @property
+    def aileron(self) -> float:
+        return float(self.values[6])
+
+    @property
+    def rudder(self) -> float:
+        return float(self.values[7])
 
     @property
     def deflections(self) -> dict[str, float]:
@@ -488,10 +517,10 @@ class TrimModel:
     # -- limits ------------------------------------------------------------------------
     def strip_cl_ratio(self, point: TrimPoint) -> float:
         """max over the stall model's strips of |c_l| / c_l,max at a trim point."""
-        rates = point.rates
-        u = np.array([math.cos(point.alpha) * math.cos(point.beta), -math.sin(point.beta),
-                      math.sin(point.alpha) * math.cos(point.beta), -rates[0] / point.speed,
-                      rates[1] / point.speed, -rates[2] / point.speed])  # fmt: skip
+        rates, v = point.rates, point.values
+        ca, sa, cb, sb = math.cos(v[0]), math.sin(v[0]), math.cos(v[1]), math.sin(v[1])
+        u = np.array([ca * cb, -sb, sa * cb, -rates[0] / point.speed, rates[1] / point.speed,
+                      -rates[2] / point.speed])  # fmt: skip
         e = self._e0.copy()
         e[self._slot] = point.values[5:8]
         z = (e[:, None] * u[None, :]).ravel()  # e ⊗ U

@@ -39,6 +39,9 @@ from testbed.vlm.lattice import Lattice
 # geometry frame (x aft, y right, z up) -> body frame (x fwd, y right, z down)
 GEOM_TO_BODY = np.diag([-1.0, 1.0, -1.0])
 BODY_SIGNS = np.array([-1.0, 1.0, -1.0, -1.0, 1.0, -1.0])  # force and moment, geometry → body
+# conditions kept by VLMSystem.steady_unknowns: a six-DOF point-mass sample asks for two
+# (the interval's held inputs and the sample's), each several times
+_STEADY_KEPT = 4
 
 
 @dataclass(frozen=True)
@@ -185,6 +188,9 @@ class VLMSystem:
         # damaged configurations' bases by (method, packed keep-mask), for the methods whose
         # result depends on the mask alone (filled by testbed.damage.dvlm.damaged_basis)
         self.basis_cache: dict[tuple[str, bytes], CirculationBasis] = {}
+        # the last few (α, β, deflections) → z of :meth:`steady_unknowns`: at a point-mass
+        # sample every filter (and its log row) asks for the same condition several times
+        self._steady: dict[tuple, np.ndarray] = {}
 
     def _image_vortices(self) -> list[tuple[float, np.ndarray, np.ndarray]]:
         """AVL's image horseshoes (aic.f VVOR; docs/vlm.md, "Image planes"): (sign, A, B)
@@ -245,12 +251,21 @@ class VLMSystem:
         self, alpha: float, beta: float, controls: Mapping[str, float]
     ) -> np.ndarray:
         """:meth:`unknowns` at zero body rates (the point-mass model's case), controls in
-        degrees; the filters' hot path, without building a :class:`FlightCondition`."""
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        cb, sb = math.cos(beta), math.sin(beta)
-        return self.unknowns_from(
-            (ca * cb, -sb, sa * cb, 0.0, 0.0, 0.0), self.control_vector(controls)
-        )
+        degrees; the filters' hot path, without building a :class:`FlightCondition`. The
+        last few conditions' z are kept (a copy is returned: the caller may change it)."""
+        key = (alpha, beta, *controls.items())
+        memo = self._steady
+        z = memo.get(key)
+        if z is None:
+            ca, sa = math.cos(alpha), math.sin(alpha)
+            cb, sb = math.cos(beta), math.sin(beta)
+            z = self.unknowns_from(
+                (ca * cb, -sb, sa * cb, 0.0, 0.0, 0.0), self.control_vector(controls)
+            )
+            if len(memo) >= _STEADY_KEPT:
+                del memo[next(iter(memo))]  # the oldest
+            memo[key] = z
+        return z.copy()
 
     def control_vector(self, controls: Mapping[str, float]) -> list[float]:
         """e = [1, δ_1, …, δ_K] (radians, lattice order) from deflections in degrees by name;
