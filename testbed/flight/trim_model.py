@@ -517,15 +517,9 @@ class TrimModel:
     # -- limits ------------------------------------------------------------------------
     def strip_cl_ratio(self, point: TrimPoint) -> float:
         """max over the stall model's strips of |c_l| / c_l,max at a trim point."""
-        rates, v = point.rates, point.values
-        ca, sa, cb, sb = math.cos(v[0]), math.sin(v[0]), math.cos(v[1]), math.sin(v[1])
-        u = np.array([ca * cb, -sb, sa * cb, -rates[0] / point.speed, rates[1] / point.speed,
-                      -rates[2] / point.speed])  # fmt: skip
-        e = self._e0.copy()
-        e[self._slot] = point.values[5:8]
-        z = (e[:, None] * u[None, :]).ravel()  # e ⊗ U
         gs, scale = self._strips
-        return float(np.max(np.abs(2.0 * (gs @ z) * scale)))
+        z = _strip_unknowns(point.values, point.rates, point.speed, self._e0, self._slot)
+        return _largest_strip_cl(gs @ z, scale)
 
     def margins(self, point: TrimPoint) -> dict[str, float]:
         """Each limit's margin at a trim point, positive inside it (docs/envelope.md,
@@ -542,6 +536,35 @@ class TrimModel:
         out["throttle"] = min(point.throttle - lo, hi - point.throttle)
         out["alpha"] = min(point.alpha - lim.alpha[0], lim.alpha[1] - point.alpha)
         return out
+
+
+@nb.njit(cache=True)
+def _strip_unknowns(v, rates, speed, e0, slot):  # noqa: ANN001, ANN202
+    """z = e ⊗ U at a trim point's variables v, body rates and speed: U = (V∞, Ω/V) in the
+    geometry frame, e = e0 with the three surfaces (``slot``) at their trim deflections."""
+    ca, sa, cb, sb = math.cos(v[0]), math.sin(v[0]), math.cos(v[1]), math.sin(v[1])
+    u = np.array([ca * cb, -sb, sa * cb, -rates[0] / speed, rates[1] / speed, -rates[2] / speed])
+    e = e0.copy()
+    for k in range(3):
+        e[slot[k]] = v[5 + k]
+    z = np.empty(e.size * 6)
+    for i in range(e.size):
+        for k in range(6):
+            z[6 * i + k] = e[i] * u[k]
+    return z
+
+
+@nb.njit(cache=True)
+def _largest_strip_cl(g, scale):  # noqa: ANN001, ANN202
+    """max |2 Γ_strip / (c c_l,max)| from the strips' Γ per unit speed g and 1/(c c_l,max)."""
+    out = 0.0
+    for i in range(g.size):
+        c = abs(2.0 * g[i] * scale[i])
+        if c != c:  # NaN: the answer, as np.max's
+            return c
+        if c > out:
+            out = c
+    return out
 
 
 @nb.njit(cache=True)
