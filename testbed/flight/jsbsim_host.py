@@ -161,9 +161,14 @@ class HostState:
         (p, q, r), (u, v, w) = self.rates, self.velocity_body
         du, dv, dw = self.accel_body
         a_body = (du + q * w - r * v, dv + r * u - p * w, dw + p * v - q * u)
-        t = body_to_ned(self.phi, self.theta, self.psi)
-        vn, ve, vd = (row[0] * u + row[1] * v + row[2] * w for row in t)
-        an, ae, ad = (row[0] * a_body[0] + row[1] * a_body[1] + row[2] * a_body[2] for row in t)
+        t0, t1, t2 = body_to_ned(self.phi, self.theta, self.psi)
+        vn = t0[0] * u + t0[1] * v + t0[2] * w
+        ve = t1[0] * u + t1[1] * v + t1[2] * w
+        vd = t2[0] * u + t2[1] * v + t2[2] * w
+        a0, a1, a2 = a_body
+        an = t0[0] * a0 + t0[1] * a1 + t0[2] * a2
+        ae = t1[0] * a0 + t1[1] * a1 + t1[2] * a2
+        ad = t2[0] * a0 + t2[1] * a1 + t2[2] * a2
         v2 = vn * vn + ve * ve + vd * vd
         vh2 = vn * vn + ve * ve
         vh = math.sqrt(vh2)
