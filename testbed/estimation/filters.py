@@ -234,7 +234,7 @@ class GuardedFilter:
     @property
     def sigma(self) -> np.ndarray:
         """The standard deviations of the state (√ of P's diagonal)."""
-        return np.sqrt(np.maximum(np.diag(self.P), 0.0))
+        return np.sqrt(np.maximum(self.P.diagonal(), 0.0))
 
 
 class DamageEKF(GuardedFilter):
