@@ -191,40 +191,15 @@ def test_f3_vane_gusts_change_nothing_in_calm_air_and_shrink_the_gust_states(f3_
                                rtol=1e-12)  # fmt: skip
 
 
-def test_f3_holds_its_effectiveness_corrections_at_a_change(f3_setup):
-    """hold_effectiveness_at_change: from the reset on, k keeps its estimate (its variance
-    and correlations zeroed, no process noise) while θ is free; without it k moves."""
-    truth, _, z0 = f3_setup
-    rng = np.random.default_rng(7)
-    imu = [INDEX[k] for k in ("ax", "ay", "az", "p", "q", "r")]
-    out = {}
-    for hold in (False, True):
-        spec = FilterSpec.default("F3")
-        settings = replace(spec.settings, hold_effectiveness_at_change=hold)
-        f3, _ = build_sixdof_filter(replace(spec, settings=settings), truth.sixdof_model, z0)
-        for k in range(1, 41):
-            if k == 10:
-                f3.reset_size_covariance()
-                k_at_reset = f3.x[10:13].copy()
-            z = z0.copy()
-            z[imu] += rng.normal(0.0, 0.02, 6) + (0.3 if k > 10 else 0.0) * np.eye(6)[2]
-            z[INDEX["elevator"]] += 0.02 * math.sin(0.5 * k)  # the surfaces move: k is seen
-            f3.step(z, 0.02, k * 0.02)
-        out[hold] = np.abs(f3.x[10:13] - k_at_reset).max()
-    assert out[True] < 1e-12 and out[False] > 1e-6  # held: σ 1e-9, so k moves by ~1e-16
-
-
-def test_f3_holds_only_the_affected_surfaces_corrections(f3_setup):
-    """hold_affected_effectiveness: at a change only the corrections of the surfaces whose
-    panels the told damage removes are held — sixdof-tip's 3 outer strips carry two of the
-    aileron's — and the others stay free."""
+def _effectiveness_moved_after_reset(f3_setup, **setting) -> np.ndarray:
+    """|k − k at the reset| (3,) of an F3 with ``setting`` after 30 samples past a θ reset
+    at the 10th, the surfaces moving (so that k is observable) and the IMU offset."""
     truth, _, z0 = f3_setup
     rng = np.random.default_rng(7)
     imu = [INDEX[k] for k in ("ax", "ay", "az", "p", "q", "r")]
     spec = FilterSpec.default("F3")
-    settings = replace(spec.settings, hold_affected_effectiveness=True)
-    f3, _ = build_sixdof_filter(replace(spec, settings=settings), truth.sixdof_model, z0)
-    assert f3._affected_surfaces() == [1]  # elevator, aileron, rudder: the aileron
+    f3, _ = build_sixdof_filter(replace(spec, settings=replace(spec.settings, **setting)),
+                                truth.sixdof_model, z0)  # fmt: skip
     for k in range(1, 41):
         if k == 10:
             f3.reset_size_covariance()
@@ -234,7 +209,27 @@ def test_f3_holds_only_the_affected_surfaces_corrections(f3_setup):
         for name in ("elevator", "aileron", "rudder"):
             z[INDEX[name]] += 0.02 * math.sin(0.5 * k)
         f3.step(z, 0.02, k * 0.02)
-    moved = np.abs(f3.x[10:13] - k_at_reset)
+    return np.abs(f3.x[10:13] - k_at_reset)
+
+
+def test_f3_holds_its_effectiveness_corrections_at_a_change(f3_setup):
+    """hold_effectiveness_at_change: from the reset on, k keeps its estimate (its variance
+    and correlations zeroed, no process noise) while θ is free; without it k moves."""
+    held = _effectiveness_moved_after_reset(f3_setup, hold_effectiveness_at_change=True)
+    free = _effectiveness_moved_after_reset(f3_setup, hold_effectiveness_at_change=False)
+    assert held.max() < 1e-12 and free.min() > 1e-6  # held: σ 1e-9, so k moves by ~1e-16
+
+
+def test_f3_holds_only_the_affected_surfaces_corrections(f3_setup):
+    """hold_affected_effectiveness: at a change only the corrections of the surfaces whose
+    panels the told damage removes are held — sixdof-tip's 3 outer strips carry two of the
+    aileron's — and the others stay free."""
+    truth, _, z0 = f3_setup
+    spec = FilterSpec.default("F3")
+    settings = replace(spec.settings, hold_affected_effectiveness=True)
+    f3, _ = build_sixdof_filter(replace(spec, settings=settings), truth.sixdof_model, z0)
+    assert f3._affected_surfaces() == [1]  # elevator, aileron, rudder: the aileron
+    moved = _effectiveness_moved_after_reset(f3_setup, hold_affected_effectiveness=True)
     assert moved[1] < 1e-12 and moved[0] > 1e-6 and moved[2] > 1e-6
 
 
