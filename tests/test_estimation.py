@@ -258,3 +258,19 @@ def test_model_memo_sees_a_change_of_the_held_controls(transport_system):
     np.testing.assert_array_equal(logged.x, fresh.x)
     np.testing.assert_array_equal(logged.P, fresh.P)
     assert logged.forces(u) != make().forces(u)  # the deflections do change the loads
+
+
+def test_consistency_quantiles_are_scipy_stats_own():
+    """The consistency test's χ² and normal quantiles come from scipy.special (without
+    scipy.stats's import): the same numbers, bit for bit, as scipy.stats gives."""
+    from scipy.stats import chi2, norm  # noqa: PLC0415
+
+    from testbed.estimation.interface import _chi2_quantile  # noqa: PLC0415
+
+    for dof in (1, 3, 6, 9):
+        for q in (0.999, 0.9999, 1.0 - 1e-7):
+            assert _chi2_quantile(q, dof) == float(chi2.ppf(q, dof))
+    from scipy.special import chdtr, ndtri  # noqa: PLC0415
+
+    assert float(chdtr(8, 22.4)) == float(chi2.cdf(22.4, 8))
+    assert float(ndtri(1.0 - 1e-4)) == float(norm.ppf(1.0 - 1e-4))

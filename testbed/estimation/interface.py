@@ -27,9 +27,21 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2, norm
+
+# the χ² and normal quantiles from scipy.special: what scipy.stats's chi2 and norm compute,
+# without scipy.stats's import (0.6 s of every campaign worker's start)
+from scipy.special import chdtr, gammaincinv, ndtri
 
 INTERFACE_VERSION = 1
+
+
+def _chi2_quantile(q: float, dof: int) -> float:
+    """The χ² distribution's q-quantile with ``dof`` degrees of freedom (as
+    ``scipy.stats.chi2.ppf`` computes it: 2 P⁻¹(dof/2, q), the regularised incomplete gamma
+    function's inverse)."""
+    return float(2.0 * gammaincinv(0.5 * dof, q))
+
+
 STREAMS = ("pointmass", "sixdof")
 
 
@@ -247,12 +259,12 @@ class ConsistencyMonitor:
         self._sum = 0.0
         self._seen = 0
         self._grace_until = -math.inf
-        c = float(chi2.ppf(s.clip_quantile, m))
-        tail = 1.0 - float(chi2.cdf(c, m))
-        mean = m * float(chi2.cdf(c, m + 2)) + c * tail
-        second = m * (m + 2) * float(chi2.cdf(c, m + 4)) + c * c * tail
+        c = _chi2_quantile(s.clip_quantile, m)
+        tail = 1.0 - float(chdtr(m, c))
+        mean = m * float(chdtr(m + 2, c)) + c * tail
+        second = m * (m + 2) * float(chdtr(m + 4, c)) + c * c * tail
         self._clip = c
-        self._limit = mean + float(norm.ppf(1.0 - s.alpha)) * math.sqrt((second - mean**2) / n)
+        self._limit = mean + float(ndtri(1.0 - s.alpha)) * math.sqrt((second - mean**2) / n)
         self._mean = mean
         self._drift_limits: dict[int, float] = {}
         self._slow: deque = deque()  # (t, slow states, their information) since the window
@@ -277,7 +289,7 @@ class ConsistencyMonitor:
             return False
         self.drift_max = max(self.drift_max, stat)
         if d.size not in self._drift_limits:
-            self._drift_limits[d.size] = float(chi2.ppf(1.0 - self.settings.drift_alpha, d.size))
+            self._drift_limits[d.size] = _chi2_quantile(1.0 - self.settings.drift_alpha, d.size)
         return stat > self._drift_limits[d.size]
 
     @property
