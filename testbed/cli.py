@@ -604,7 +604,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from testbed.experiment.campaign import (
         CampaignStore,
         check_scheduler_address,
+        count_campaign,
         load_campaign,
+        load_campaign_forked,
         prestart_workers,
         run_campaign,
     )
@@ -615,16 +617,18 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if args.workers is not None and args.scheduler:
         raise InputError("--workers and --scheduler: give one (the scheduler has its workers)")
     out = Path(args.out) if args.out else Path("campaigns") / Path(args.campaign).stem
-
-    def counted(runs: int) -> None:
-        # a new campaign of several runs needs workers: the process they are forked from
-        # imports the testbed and warms while this one reads the scenarios (docs/campaigns.md,
-        # "Execution"); one run is run here, and a resumed one may have a single run left
-        if args.scheduler is None and runs > 1 and not (out / "rows").is_dir():
-            prestart_workers()
-
-    campaign = load_campaign(args.campaign, on_counted=counted)
+    runs = count_campaign(args.campaign)
     CampaignStore(out).check_folder(args.force)  # before any cluster starts
+    # a new campaign of several runs needs workers: the process they are forked from starts
+    # now, imports the testbed and warms, and the campaign is read and resolved in a fork
+    # of it while this process starts the cluster, so this one never imports the scenario
+    # reader (docs/campaigns.md, "Execution"); one run is run here, and a resumed campaign
+    # may have a single run left
+    fresh = args.scheduler is None and runs > 1 and not (out / "rows").is_dir()
+    if fresh and prestart_workers():
+        campaign = load_campaign_forked(args.campaign)
+    else:
+        campaign = load_campaign(args.campaign)
     progress = not args.quiet and sys.stderr.isatty()
 
     def started(link: str | None) -> None:
@@ -921,9 +925,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"testbed {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # outside a run's loop (set-up, plotting, a second signal)
-        print(f"testbed {args.command}: interrupted", file=sys.stderr)
-        return EXIT_SIGNAL["SIGINT"]
+    except KeyboardInterrupt as exc:  # outside a run's loop (set-up, plotting, a second signal)
+        # a campaign interrupted before it resolved names its signal (CampaignInterrupted)
+        name = getattr(exc, "signal", "SIGINT")
+        print(f"testbed {args.command}: interrupted ({name})", file=sys.stderr)
+        return EXIT_SIGNAL.get(name, EXIT_SIGNAL["SIGINT"])
     except MemoryError:
         print(f"testbed {args.command}: error: out of memory (docs/limits.md: the size "
               "limits and how to lower them)", file=sys.stderr)  # fmt: skip

@@ -350,3 +350,36 @@ def test_forked_workers_start_warm_in_a_spawned_workers_environment():
     for threads, hashed, warm, parent in views:
         assert (threads, hashed, warm) == (blas, int(spawned.stdout), True)
         assert parent != os.getpid()  # forked by the forkserver, not by this process
+
+
+def test_a_campaign_resolved_in_a_fork_of_the_warmed_process(tmp_path, monkeypatch):
+    """`testbed campaign` resolves a new campaign of several runs in a process forked from
+    the warmed one (load_campaign_forked): the same runs as load_campaign here, from a
+    relative path in this process's working folder; its warnings issued here and its
+    InputError whole (file, line, reason)."""
+    from conftest import AIRCRAFT
+
+    from testbed.common.resources import scenario_dir
+    from testbed.experiment.campaign import load_campaign_forked, prestart_workers
+
+    assert prestart_workers()
+    monkeypatch.chdir(tmp_path)
+    hinge = "0.0       0.0    0.0   5.796  0.0   20     0.0\n"  # a flap on one section
+    avl = (AIRCRAFT / "paper-wing.avl").read_text()
+    (tmp_path / "flap.avl").write_text(avl.replace(hinge, hinge + "CONTROL\nflap 1.0 0.7 0 0 "
+                                                   "0 1\n", 1))  # fmt: skip
+    scn = (scenario_dir() / "flyable-tip.toml").read_text()
+    (tmp_path / "s.toml").write_text(scn.replace('"paper-wing"', '"flap.avl"'))
+    write(tmp_path, SMALL.replace('"flyable-tip", "flyable-hole"', '"s.toml", "flyable-hole"'))
+    with pytest.warns(InputWarning, match="'flap' moves no panel") as here:
+        expected = load_campaign("c.toml")
+    with pytest.warns(InputWarning, match="'flap' moves no panel") as there:
+        assert load_campaign_forked("c.toml").result() == expected
+    assert [str(w.message) for w in there] == [str(w.message) for w in here]
+    write(tmp_path, SMALL + '[grid]\n"damage.side" = ["left", "middle"]\n', "bad.toml")
+    with pytest.raises(InputError) as forked:
+        load_campaign_forked("bad.toml").result()
+    with pytest.raises(InputError) as local:
+        load_campaign("bad.toml")
+    assert (forked.value.source, forked.value.line) == ("bad.toml", 7)
+    assert (str(forked.value), forked.value.reason) == (str(local.value), local.value.reason)

@@ -19,6 +19,11 @@ class InputError(ValueError):
             where = f"line {line}: "
         super().__init__(where + message)
 
+    def __reduce__(self):  # noqa: ANN204
+        # pickled with its parts (an error raised in another process: a campaign resolved
+        # in a forked one), not only its text, which would come back as the reason
+        return type(self), (self.reason, self.source, self.line)
+
 
 class GeometryError(InputError):
     """A geometry file or geometry object that cannot be used."""

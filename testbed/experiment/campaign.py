@@ -125,12 +125,30 @@ def _draws(src: TomlSource, table: dict) -> list[dict[str, Any]]:
     return [{k: columns[k][i] for k in keys} for i in range(n)]
 
 
-def load_campaign(path: str | Path, on_counted: Callable[[int], None] | None = None) -> Campaign:
-    """Read and check a campaign file and resolve its runs (InputError with file:line).
-    Every distinct resolved scenario is read once here, so a bad override fails before
-    anything runs, naming the campaign key. ``on_counted(runs)`` is called once the file's
-    runs are counted, before the scenarios are read (their reader's import and the
-    resolution are most of this function's time)."""
+@dataclass(frozen=True)
+class _CampaignFile:
+    """A campaign file read and checked, its runs counted, no scenario read yet."""
+
+    src: TomlSource
+    names: list[str]
+    seeds: list[int]
+    filters: tuple[str, ...] | None
+    overrides: dict[str, Any]
+    grid: dict[str, list[Any]]
+    draws: list[dict[str, Any]]
+    within_s: float
+    steady_after_s: float
+    runs: int
+
+
+def count_campaign(path: str | Path) -> int:
+    """The number of runs of a campaign file, read and checked as :func:`load_campaign`
+    checks it but without reading its scenarios (InputError with file:line): what the
+    caller needs to decide how to run it, without the scenario reader's import."""
+    return _read_campaign_file(path).runs
+
+
+def _read_campaign_file(path: str | Path) -> _CampaignFile:
     src = TomlSource.read(path)
     d = src.data
     src.check_keys(d, _TOP)
@@ -188,11 +206,22 @@ def load_campaign(path: str | Path, on_counted: Callable[[int], None] | None = N
         raise src.fail(f"{cases:.4g} distinct cases (scenario × grid point × draw): more "
                        f"than the limit of {MAX_CASES}, each resolved before anything "
                        "runs", "grid" if points > 1 else "random")  # fmt: skip
-    if on_counted is not None:
-        on_counted(total)
-    # the scenarios resolved once the count is known (their reader is a heavy import)
-    from testbed.experiment.scenario import scenario_path  # noqa: PLC0415
+    return _CampaignFile(src, names, seeds, filters, overrides, grid, draws, within, steady,
+                         total)  # fmt: skip
 
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read and check a campaign file and resolve its runs (InputError with file:line).
+    Every distinct resolved scenario is read once here, so a bad override fails before
+    anything runs, naming the campaign key (the scenario reader's import and the
+    resolution are most of this function's time: :func:`load_campaign_forked` does it in
+    a process that has imported them)."""
+    from testbed.experiment.scenario import scenario_path  # noqa: PLC0415 (heavy)
+
+    cf = _read_campaign_file(path)
+    src, names, seeds, filters, overrides, grid, draws = (
+        cf.src, cf.names, cf.seeds, cf.filters, cf.overrides, cf.grid, cf.draws)  # fmt: skip
+    within, steady = cf.within_s, cf.steady_after_s
     base = Path(path).parent
     files: list[Path] = []
     for n in names:
@@ -609,8 +638,16 @@ class CampaignOutcome:
     dashboard: str | None = None
 
 
+def _prepare(store: CampaignStore, campaign: Campaign, force: bool) -> list[RunTask]:
+    """The folder prepared for ``campaign`` (:meth:`CampaignStore.prepare`); its runs
+    without a row."""
+    store.prepare(campaign, force)
+    done = store.finished()
+    return [t for t in campaign.tasks if t.run_id not in done]
+
+
 def run_campaign(
-    campaign: Campaign,
+    campaign: Campaign | PendingCampaign,
     out: str | Path,
     *,
     workers: int | None = None,
@@ -627,22 +664,26 @@ def run_campaign(
     with ``interrupted`` set. ``on_start(dashboard_link)`` is called once a cluster is up.
     ``out`` must be absent, empty or a campaign folder unless ``force``
     (:meth:`CampaignStore.check_folder`); the scheduler's address is checked before
-    anything is written."""
-    from dask.distributed import as_completed  # noqa: PLC0415
+    anything is written.
 
+    A :class:`PendingCampaign` (being resolved in another process) has its cluster started
+    while it resolves, and its runs submitted once it has: its InputError is raised with
+    the cluster closed and nothing written, and a signal before it has resolved raises
+    :class:`CampaignInterrupted` (nothing written either)."""
     t0 = time.perf_counter()
     if scheduler is not None:
         check_scheduler_address(scheduler)
     store = CampaignStore(out)
-    store.prepare(campaign, force)
-    done = store.finished()
-    pending = [t for t in campaign.tasks if t.run_id not in done]
-    skipped = len(campaign.tasks) - len(pending)
     logs = str(store.out / "logs") if keep_logs else None
     ran = failed = 0
     interrupted: str | None = None
     dashboard = None
-    if len(pending) == 1 and scheduler is None:
+    if isinstance(campaign, Campaign):
+        pending = _prepare(store, campaign, force)
+    else:
+        store.check_folder(force)  # before the cluster starts
+        pending = []
+    if isinstance(campaign, Campaign) and len(pending) == 1 and scheduler is None:
         # one run: a cluster cannot make it faster, only start later (processes, imports,
         # warm-up): it runs here, as `testbed run` would
         stop = _Stop()
@@ -656,9 +697,13 @@ def run_campaign(
                 interrupted = stop.received or "SIGINT"
             finally:
                 stop.disarm()
-    elif pending:
+    elif pending or not isinstance(campaign, Campaign):
+        from dask.distributed import as_completed  # noqa: PLC0415
+
         stop = _Stop()
         with stop, contextlib.ExitStack() as cluster_stack:
+            if not isinstance(campaign, Campaign):
+                cluster_stack.callback(campaign.close)
             try:
                 client, _ = cluster_stack.enter_context(campaign_client(workers, scheduler))
             except Exception:
@@ -670,10 +715,18 @@ def run_campaign(
             bar = None
             try:
                 stop.arm()  # a signal noted while the cluster started interrupts here
+                if not isinstance(campaign, Campaign):
+                    try:
+                        campaign = campaign.result()  # it resolved while the cluster started
+                    except Exception:
+                        if stop.received is None:  # its own error, not the signal's doing
+                            raise
+                        raise _Interrupted(stop.received) from None
+                    pending = _prepare(store, campaign, force)
                 dashboard = _link(client)
                 if on_start:
                     on_start(dashboard)
-                bar = _bar(progress, len(campaign.tasks), skipped)
+                bar = _bar(progress, len(campaign.tasks), len(campaign.tasks) - len(pending))
                 futures = [client.submit(execute_run, t, logs, key=f"run-{t.run_id}",
                                          retries=1, pure=False) for t in pending]  # fmt: skip
                 by_key = {f.key: t for f, t in zip(futures, pending, strict=True)}
@@ -703,9 +756,75 @@ def run_campaign(
                 stop.disarm()
                 if bar is not None:
                     bar.close()
+    if not isinstance(campaign, Campaign):  # interrupted before it resolved
+        raise CampaignInterrupted(interrupted or "SIGINT")
     results = store.gather()
-    return CampaignOutcome(len(campaign.tasks), skipped, ran, failed,
+    return CampaignOutcome(len(campaign.tasks), len(campaign.tasks) - len(pending), ran, failed,
                            time.perf_counter() - t0, results, interrupted, dashboard)  # fmt: skip
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM (``signal``: its name) before a :class:`PendingCampaign` resolved:
+    no run started and nothing was written."""
+
+    def __init__(self, signal_name: str):
+        super().__init__(signal_name)
+        self.signal = signal_name
+
+
+class PendingCampaign:
+    """A campaign file being read and resolved (:func:`load_campaign`) in a process forked
+    from :func:`prestart_workers`' warmed one, which has the scenario reader and the
+    testbed imported: the caller imports neither, and goes on (starting the cluster)
+    meanwhile. Made by :func:`load_campaign_forked`."""
+
+    def __init__(self, path: str | Path):
+        from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
+
+        self.path = str(path)
+        # asking the forkserver for a process waits until its preload (the warm-up) is
+        # done: a thread waits for it, not the caller
+        self._thread = ThreadPoolExecutor(1, thread_name_prefix="campaign-resolve")
+        self._future = self._thread.submit(self._resolve)
+
+    def _resolve(self) -> tuple[Campaign, list[Warning]]:
+        import multiprocessing  # noqa: PLC0415
+        from concurrent.futures import ProcessPoolExecutor  # noqa: PLC0415
+
+        ctx = multiprocessing.get_context("forkserver")
+        with ProcessPoolExecutor(1, mp_context=ctx) as pool:
+            return pool.submit(_load_recording_warnings, self.path, os.getcwd()).result()
+
+    def result(self) -> Campaign:
+        """The resolved campaign, waiting for it; its InputError (file:line) raised here,
+        and its warnings issued here, as :func:`load_campaign` would have."""
+        try:
+            campaign, caught = self._future.result()
+        finally:
+            self.close()
+        for message in caught:
+            warnings.warn(message, stacklevel=2)
+        return campaign
+
+    def close(self) -> None:
+        """Let the resolving thread and process go (they end once they have finished)."""
+        self._thread.shutdown(wait=False)
+
+
+def _load_recording_warnings(path: str, cwd: str) -> tuple[Campaign, list[Warning]]:
+    """:func:`load_campaign` and the warnings it issued, in the resolving process (in the
+    caller's working folder: the forkserver's is the one it started in)."""
+    os.chdir(cwd)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        campaign = load_campaign(path)
+    return campaign, [w.message for w in caught if isinstance(w.message, Warning)]
+
+
+def load_campaign_forked(path: str | Path) -> PendingCampaign:
+    """:func:`load_campaign` of ``path`` in a process forked from the warmed process of
+    :func:`prestart_workers`, which must be running (it returns True)."""
+    return PendingCampaign(path)
 
 
 # what the process that LocalCluster workers are forked from imports (prestart_workers): Dask,
@@ -713,7 +832,7 @@ def run_campaign(
 _WORKER_PRELOAD = ("distributed", "testbed.experiment.campaign_warm")
 
 
-def prestart_workers() -> None:
+def prestart_workers() -> bool:
     """Start, in the background, the process that a LocalCluster's workers are forked from
     (multiprocessing's forkserver) and let it import Dask and the testbed and fly the
     warm-up run (:mod:`testbed.experiment.campaign_warm`) — once, and while the caller goes
@@ -723,11 +842,12 @@ def prestart_workers() -> None:
     one BLAS thread; the nanny's fixed hash seed), which its forks inherit: a forked worker
     runs in the environment a spawned one did. The calling process's own environment is
     left as it was. Nothing happens if it is already running, or where the platform has no
-    forkserver (Windows: the workers are then spawned and warm themselves)."""
+    forkserver (Windows: the workers are then spawned and warm themselves; False is
+    returned, True otherwise)."""
     import multiprocessing  # noqa: PLC0415
 
     if "forkserver" not in multiprocessing.get_all_start_methods():
-        return
+        return False
     from multiprocessing import forkserver  # noqa: PLC0415
 
     import dask  # noqa: PLC0415
@@ -747,6 +867,7 @@ def prestart_workers() -> None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+    return True
 
 
 @contextlib.contextmanager
