@@ -945,5 +945,47 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
+# commands whose process ends without tearing down its modules (entry): a campaign's calling
+# process holds ~1500 (Dask, pandas, matplotlib, bokeh, pyarrow), whose teardown took 0.4-1.9 s
+# after the last exit handler (docs/performance.md, "Campaigns")
+EXIT_AT_ONCE = frozenset({"campaign"})
+
+
+class _ExitAtOnce:
+    """The last exit handler (registered before any other): for a command of
+    :data:`EXIT_AT_ONCE`, once Python has joined the threads and run every other exit
+    handler (multiprocessing's, Dask's, the temporary folders'), the standard streams are
+    flushed and the process ends with ``status`` — without the module teardown that would
+    follow. Unset (an exception out of main, any other command): the usual exit."""
+
+    def __init__(self) -> None:
+        self.status: int | None = None
+
+    def __call__(self) -> None:
+        if self.status is None:
+            return
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                if stream is not None:  # None: started with it closed
+                    stream.flush()
+            except (OSError, ValueError):  # closed, or its reader gone: nothing to keep
+                pass
+        os._exit(self.status)
+
+
+def entry() -> None:
+    """The ``testbed`` program (and ``python -m testbed``): :func:`main` on the command
+    line, then the exit (:class:`_ExitAtOnce`)."""
+    import atexit
+
+    argv = sys.argv[1:]
+    at_once = _ExitAtOnce()
+    atexit.register(at_once)  # first, so it runs last
+    status = main(argv)
+    if argv and argv[0] in EXIT_AT_ONCE:  # the command is the first argument (no options
+        at_once.status = status  # before it: only --help, which exits in main)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -342,7 +342,9 @@ def test_forked_workers_start_warm_in_a_spawned_workers_environment():
     spawned = subprocess.run([sys.executable, "-c", "print(hash('testbed campaign'))"],
                              env={**os.environ, "PYTHONHASHSEED": "6640"}, capture_output=True,
                              text=True, check=True)  # fmt: skip
-    blas = str(dask.config.get("distributed.nanny.pre-spawn-environ")["OPENBLAS_NUM_THREADS"])
+    # the nanny's: its configuration's value unless this environment sets one
+    nanny = dask.config.get("distributed.nanny.pre-spawn-environ")
+    blas = os.environ.get("OPENBLAS_NUM_THREADS", str(nanny["OPENBLAS_NUM_THREADS"]))
     with campaign_client(2) as (client, _):
         client.wait_for_workers(2)
         views = list(client.run(_worker_view).values())
@@ -350,6 +352,21 @@ def test_forked_workers_start_warm_in_a_spawned_workers_environment():
     for threads, hashed, warm, parent in views:
         assert (threads, hashed, warm) == (blas, int(spawned.stdout), True)
         assert parent != os.getpid()  # forked by the forkserver, not by this process
+
+
+def test_the_workers_environment_is_known_before_distributed_is_imported():
+    """The forkserver starts before this process imports distributed: the environment it
+    gets from Dask's configuration then is the one read once distributed is imported."""
+    code = ("import sys\n"
+            "from testbed.experiment.campaign import _nanny_environ\n"
+            "before = _nanny_environ()\n"
+            "assert 'distributed' not in sys.modules\n"
+            "import distributed\n"
+            "print(before == _nanny_environ(), before['OPENBLAS_NUM_THREADS'])\n")  # fmt: skip
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "3"}  # the nanny keeps a value set here
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          check=True)  # fmt: skip
+    assert done.stdout.split() == ["True", "3"]
 
 
 def test_a_campaign_resolved_in_a_fork_of_the_warmed_process(tmp_path, monkeypatch):

@@ -850,12 +850,7 @@ def prestart_workers() -> bool:
         return False
     from multiprocessing import forkserver  # noqa: PLC0415
 
-    import dask  # noqa: PLC0415
-    import distributed  # noqa: F401, PLC0415 (its configuration's defaults: the nanny's env)
-
-    env = {k: str(v) for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()}
-    if env.get("PYTHONHASHSEED") in (None, "0"):
-        env["PYTHONHASHSEED"] = "6640"  # the fixed seed distributed's Nanny gives its workers
+    env = _nanny_environ()
     multiprocessing.get_context("forkserver").set_forkserver_preload(list(_WORKER_PRELOAD))
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
@@ -868,6 +863,32 @@ def prestart_workers() -> bool:
             else:
                 os.environ[k] = v
     return True
+
+
+def _nanny_environ() -> dict[str, str]:
+    """The environment Dask's nanny gives a worker it spawns: ``distributed.nanny.
+    pre-spawn-environ``, each variable already set in this process's environment keeping
+    its value, and the nanny's fixed hash seed unless one is set (as distributed's
+    ``Nanny`` computes it). Read without importing distributed when it is not imported
+    yet: its defaults file is loaded into Dask's configuration as its own config module
+    does on import, since the import (0.5 s of CPU) would delay the forkserver's start."""
+    import dask.config  # noqa: PLC0415
+
+    if "distributed" not in sys.modules:
+        import importlib.util  # noqa: PLC0415
+
+        import yaml  # noqa: PLC0415 (a dependency of Dask's)
+
+        spec = importlib.util.find_spec("distributed")
+        if spec is None or spec.origin is None:
+            raise ImportError("distributed is not installed: a campaign needs dask.distributed")
+        with open(Path(spec.origin).parent / "distributed.yaml", encoding="utf-8") as f:
+            dask.config.update_defaults(yaml.safe_load(f))
+    cfg = dask.config.get("distributed.nanny.pre-spawn-environ")
+    env = {k: os.environ.get(k, str(v)) for k, v in cfg.items() if v is not None}
+    if env.get("PYTHONHASHSEED") in (None, "0"):
+        env["PYTHONHASHSEED"] = "6640"  # the fixed seed distributed's Nanny gives its workers
+    return env
 
 
 @contextlib.contextmanager
