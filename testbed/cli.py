@@ -610,7 +610,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         prestart_workers,
         run_campaign,
     )
-    from testbed.experiment.campaign_report import import_plotting, write_report
+    from testbed.experiment.campaign_report import import_report_modules, write_report
 
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
@@ -625,8 +625,13 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     # reader (docs/campaigns.md, "Execution"); one run is run here, and a resumed campaign
     # may have a single run left
     fresh = args.scheduler is None and runs > 1 and not (out / "rows").is_dir()
+    # the gathering's and the report's imports while this process only waits, not after
+    # the last run (docs/campaigns.md, "Execution")
+    importing = threading.Thread(target=import_report_modules, name="import-report-modules",
+                                 daemon=True)  # fmt: skip
     if fresh and prestart_workers():
         campaign = load_campaign_forked(args.campaign)
+        importing.start()  # while the forkserver warms: this process has a core to spare
     else:
         campaign = load_campaign(args.campaign)
     progress = not args.quiet and sys.stderr.isatty()
@@ -636,9 +641,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         workers = "" if args.scheduler else " worker(s)"
         print(f"dask: {where}{workers}; dashboard: {link or 'none (bokeh is not installed)'}",
               file=sys.stderr)  # fmt: skip
-        # the report's plotting imports while the workers run, not after the last run: this
-        # process only waits meanwhile (docs/campaigns.md, "Execution")
-        threading.Thread(target=import_plotting, name="import-plotting", daemon=True).start()
+        if importing.ident is None:  # not started yet: while the workers run
+            importing.start()
 
     outcome = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler,
                            keep_logs=args.keep_logs, progress=progress,

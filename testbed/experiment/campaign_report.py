@@ -172,11 +172,15 @@ def write_report(out: str | Path) -> Path:
     return md
 
 
-def import_plotting() -> None:
-    """Import what the report's plots need (matplotlib with its Agg backend: ~0.5–1 s) — for
-    a caller that has idle time before :func:`write_report`, e.g. while a campaign's
-    workers run, so that the report after the last run does not pay for it."""
+def import_report_modules() -> None:
+    """Import what gathering the rows and the report need — pandas with pyarrow's parquet
+    writer (~0.5 s), matplotlib with its Agg backend (~0.5–1 s) — for a caller that has
+    idle time before :func:`write_report`, e.g. while a campaign's workers run, so that
+    the gathering and the report after the last run do not pay for them (the calling
+    process of a campaign resolved elsewhere has imported none of them)."""
     import matplotlib  # noqa: PLC0415
+    import pandas  # noqa: F401, PLC0415
+    import pyarrow.parquet  # noqa: F401, PLC0415
 
     matplotlib.use("Agg")
     import matplotlib.pyplot  # noqa: F401, PLC0415
