@@ -204,8 +204,8 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             Figure(
                 "whole `testbed campaign` command, 8 runs of 20 s, parallel efficiency",
                 "| campaign of 16",
-                "0.63 in 3 interleaved pairs",
-                0.63,
+                "0.50 in 3 interleaved pairs",
+                0.50,
                 "",
                 True,
                 lambda d: d["parallel_efficiency"],

@@ -11,7 +11,9 @@ timed from outside (its imports, the cluster's start and the workers' warm-up, t
 and its plots included), interleaved over repeats: ``testbed campaign`` of ``paper-tip`` ×
 ``--seeds`` seeds of ``--duration`` s (defaults here 8 and 20) on 1 and on 2 workers — the
 parallel efficiency of the whole command, and its serial part (the wall time outside the
-campaign's own, which the command prints) — and a 1-run campaign against the same
+campaign's own, which the command prints; for a new campaign of several runs that own time
+includes the wait for the campaign's resolution in a fork of the warmed process, which
+overlaps the cluster's start) — and a 1-run campaign against the same
 ``testbed run`` (with its plots).
 
     python scripts/bench_campaign.py [--seeds 8] [--duration 30] [--repeats 3] [--json]
