@@ -604,27 +604,36 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from testbed.experiment.campaign import (
         CampaignStore,
         check_scheduler_address,
+        count_campaign,
         load_campaign,
+        load_campaign_forked,
         prestart_workers,
         run_campaign,
     )
-    from testbed.experiment.campaign_report import import_plotting, write_report
+    from testbed.experiment.campaign_report import import_report_modules, write_report
 
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
     if args.workers is not None and args.scheduler:
         raise InputError("--workers and --scheduler: give one (the scheduler has its workers)")
     out = Path(args.out) if args.out else Path("campaigns") / Path(args.campaign).stem
-
-    def counted(runs: int) -> None:
-        # a new campaign of several runs needs workers: the process they are forked from
-        # imports the testbed and warms while this one reads the scenarios (docs/campaigns.md,
-        # "Execution"); one run is run here, and a resumed one may have a single run left
-        if args.scheduler is None and runs > 1 and not (out / "rows").is_dir():
-            prestart_workers()
-
-    campaign = load_campaign(args.campaign, on_counted=counted)
+    runs = count_campaign(args.campaign)
     CampaignStore(out).check_folder(args.force)  # before any cluster starts
+    # a new campaign of several runs needs workers: the process they are forked from starts
+    # now, imports the testbed and warms, and the campaign is read and resolved in a fork
+    # of it while this process starts the cluster, so this one never imports the scenario
+    # reader (docs/campaigns.md, "Execution"); one run is run here, and a resumed campaign
+    # may have a single run left
+    fresh = args.scheduler is None and runs > 1 and not (out / "rows").is_dir()
+    # the gathering's and the report's imports while this process only waits, not after
+    # the last run (docs/campaigns.md, "Execution")
+    importing = threading.Thread(target=import_report_modules, name="import-report-modules",
+                                 daemon=True)  # fmt: skip
+    if fresh and prestart_workers():
+        campaign = load_campaign_forked(args.campaign)
+        importing.start()  # while the forkserver warms: this process has a core to spare
+    else:
+        campaign = load_campaign(args.campaign)
     progress = not args.quiet and sys.stderr.isatty()
 
     def started(link: str | None) -> None:
@@ -632,9 +641,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         workers = "" if args.scheduler else " worker(s)"
         print(f"dask: {where}{workers}; dashboard: {link or 'none (bokeh is not installed)'}",
               file=sys.stderr)  # fmt: skip
-        # the report's plotting imports while the workers run, not after the last run: this
-        # process only waits meanwhile (docs/campaigns.md, "Execution")
-        threading.Thread(target=import_plotting, name="import-plotting", daemon=True).start()
+        if importing.ident is None:  # not started yet: while the workers run
+            importing.start()
 
     outcome = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler,
                            keep_logs=args.keep_logs, progress=progress,
@@ -921,9 +929,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"testbed {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # outside a run's loop (set-up, plotting, a second signal)
-        print(f"testbed {args.command}: interrupted", file=sys.stderr)
-        return EXIT_SIGNAL["SIGINT"]
+    except KeyboardInterrupt as exc:  # outside a run's loop (set-up, plotting, a second signal)
+        # a campaign interrupted before it resolved names its signal (CampaignInterrupted)
+        name = getattr(exc, "signal", "SIGINT")
+        print(f"testbed {args.command}: interrupted ({name})", file=sys.stderr)
+        return EXIT_SIGNAL.get(name, EXIT_SIGNAL["SIGINT"])
     except MemoryError:
         print(f"testbed {args.command}: error: out of memory (docs/limits.md: the size "
               "limits and how to lower them)", file=sys.stderr)  # fmt: skip
@@ -939,5 +949,47 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
+# commands whose process ends without tearing down its modules (entry): a campaign's calling
+# process holds ~1500 (Dask, pandas, matplotlib, bokeh, pyarrow), whose teardown took 0.4-1.9 s
+# after the last exit handler (docs/performance.md, "Campaigns")
+EXIT_AT_ONCE = frozenset({"campaign"})
+
+
+class _ExitAtOnce:
+    """The last exit handler (registered before any other): for a command of
+    :data:`EXIT_AT_ONCE`, once Python has joined the threads and run every other exit
+    handler (multiprocessing's, Dask's, the temporary folders'), the standard streams are
+    flushed and the process ends with ``status`` — without the module teardown that would
+    follow. Unset (an exception out of main, any other command): the usual exit."""
+
+    def __init__(self) -> None:
+        self.status: int | None = None
+
+    def __call__(self) -> None:
+        if self.status is None:
+            return
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                if stream is not None:  # None: started with it closed
+                    stream.flush()
+            except (OSError, ValueError):  # closed, or its reader gone: nothing to keep
+                pass
+        os._exit(self.status)
+
+
+def entry() -> None:
+    """The ``testbed`` program (and ``python -m testbed``): :func:`main` on the command
+    line, then the exit (:class:`_ExitAtOnce`)."""
+    import atexit
+
+    argv = sys.argv[1:]
+    at_once = _ExitAtOnce()
+    atexit.register(at_once)  # first, so it runs last
+    status = main(argv)
+    if argv and argv[0] in EXIT_AT_ONCE:  # the command is the first argument (no options
+        at_once.status = status  # before it: only --help, which exits in main)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
