@@ -61,6 +61,7 @@ from testbed.flight.airframe import WING_AREAL_MASS, ProfileModel
 from testbed.flight.atmosphere import H_MAX, H_MIN
 from testbed.flight.envelope import SPEED_RANGE as ENVELOPE_SPEEDS
 from testbed.flight.fcs import ControlBinding, bind_controls
+from testbed.flight.inner_loop import MAX_BANDWIDTH, Bandwidths
 from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
 from testbed.flight.jsbsim_host import ModelRef
 from testbed.flight.jsbsim_model import ModelSource, check_metrics, find_model, read_model
@@ -112,6 +113,7 @@ class SixDofSpec:
     rate_limit: float = math.radians(40.0)  # |p|, |q|, |r|, rad/s
     turbulence: str = "none"  # testbed.flight.turbulence.TURBULENCE_LEVELS
     truth_refine: tuple[int, int] = (2, 2)  # the truth lattice: (spanwise, chordwise) factors
+    bandwidths: Bandwidths | None = None  # the inner loop's set by hand (None: the rule's)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and 1.0 / MAX_RATE_HZ <= self.dt <= 0.1):
@@ -225,7 +227,7 @@ _ENVELOPE = {"live", "every_s", "cl_max", "stall_chord", "speeds_mps"}
 _SIXDOF = {"aircraft", "jsbsim_root", "controls", "dt_s", "lag_fix", "ramp_s",
            "filter_inputs", "filter_controls", "mass_loss", "wing_areal_mass_kgpm2",
            "bank_limit_deg", "alpha_limits_deg", "beta_limit_deg", "rate_limit_dps",
-           "turbulence", "truth_refine"}  # fmt: skip
+           "turbulence", "truth_refine", "bandwidths_radps"}  # fmt: skip
 MAX_REFINE = 8
 # a six-DOF sensor channel's error model, in the file's units (ChannelErrors.check)
 _CHANNEL_RANGES = {"scale": (-MAX_SCALE, MAX_SCALE), "lag_s": (0.0, MAX_LAG_S)}
@@ -750,10 +752,32 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
         filter_inputs=fi,
         filter_controls=fcn,
         areal_mass=areal if mass_loss else 0.0,
+        bandwidths=_bandwidths(src, sx),
         **_validity(src, sx),
     )
     return {"sixdof": sixdof, "sixdof_sensors": sensors6,
             **_model_mass_thrust(src, sixdof, fields)}  # fmt: skip
+
+
+def _bandwidths(src: TomlSource, sx: dict) -> Bandwidths | None:
+    """[sixdof] bandwidths_radps = { alpha = …, phi = …, beta = … } (rad/s, any of the
+    three): the inner loop's bandwidths set by hand (docs/aircraft.md, "The inner loop")."""
+    table = src.get(sx, "bandwidths_radps", dict, "sixdof", default=None)
+    if table is None:
+        return None
+    src.check_keys(table, {"alpha", "phi", "beta"}, "sixdof", "bandwidths_radps")
+    if not table:
+        raise src.fail("bandwidths_radps = {}: expected one or more of alpha, phi, beta",
+                       "sixdof", "bandwidths_radps")  # fmt: skip
+    values = {}
+    for axis in table:
+        v = _num(src, table, axis, "sixdof", "bandwidths_radps")
+        if not (math.isfinite(v) and 0.0 < v <= MAX_BANDWIDTH):
+            raise src.fail(f"bandwidths_radps.{axis} = {v:g} rad/s: expected > 0 and "
+                           f"<= {MAX_BANDWIDTH:g} (the inner loop's cap)", "sixdof",
+                           "bandwidths_radps", axis)  # fmt: skip
+        values[axis] = v
+    return Bandwidths(**values)
 
 
 def _model_mass_thrust(src: TomlSource, spec: SixDofSpec, fields: dict[str, Any]

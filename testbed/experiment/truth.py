@@ -354,14 +354,16 @@ class SixDofTruth(Truth):
                         "removed": 0 if damage is None else int(damage.size)},
             "geometry": str(scn.geometry),
         }  # fmt: skip
-        self.gains = ac.loop_gains(trim)  # (moves the host: before the start below)
-        self.loop = InnerLoop(ac.effectiveness(trim), trim.deflections, self.gains)
         # the probing inputs are commands around the six-DOF trim (its α, not the scenario's
         # base α); explicit inputs are used as written
         if scn.inputs is None:
             self.inputs = information_enhancing(trim.alpha, trim.throttle, trim.speed)
         else:
             self.inputs = default_inputs(scn, trim.speed, trim.throttle)
+        # the roll bandwidth is sized to the φ command flown (docs/aircraft.md, "The inner
+        # loop"); (moves the host: before the start below)
+        self.gains = ac.loop_gains(trim, self.inputs.phi, spec.bandwidths)
+        self.loop = InnerLoop(ac.effectiveness(trim), trim.deflections, self.gains)
         self.duration = scn.duration if scn.duration is not None else run_duration(scn, trim.speed)
         # the filters' point-mass model: the airframe lattice with the trim deflections held
         # and the undamaged profile + fuselage drag as its CD0

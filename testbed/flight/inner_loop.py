@@ -20,9 +20,10 @@ Integrators are frozen while their surface sits on its travel limit (anti-windup
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from testbed.common.units import G0
+from testbed.flight.inputs import Channel
 from testbed.flight.jsbsim_host import HostState
 
 
@@ -65,14 +66,103 @@ REFERENCE_MODES = Modes(short_period=1.7902, short_period_damping=0.4403, roll=1
 MAX_BANDWIDTH = 12.0  # rad/s: a scaled bandwidth stays below this (docs/aircraft.md)
 
 
+# the φ command's steady tracking error, as a fraction of its amplitude, that a roll
+# bandwidth must reach (docs/aircraft.md, "The inner loop"): the transport as tuned makes
+# 0.0496 on its ±10° command (period 29.1 s at 250 kt) by phi_tracking_error
+PHI_TRACKING_FRACTION = 0.05
+
+
+@dataclass(frozen=True)
+class Bandwidths:
+    """Bandwidths set by hand (rad/s; None: the rule's), ``[sixdof] bandwidths_radps``
+    (docs/file-formats.md); each integral gain follows by the cube of the bandwidth's ratio
+    to :class:`LoopGains`' default, as in :func:`scaled_gains`."""
+
+    alpha: float | None = None
+    phi: float | None = None
+    beta: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "phi", "beta"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and 0.0 < v <= MAX_BANDWIDTH):
+                raise ValueError(f"{name} = {v!r} rad/s: expected > 0 and <= {MAX_BANDWIDTH:g}")
+
+
+def phi_tracking_error(omega_phi: float, roll_mode: float, command: Channel,
+                       base: LoopGains | None = None) -> float:  # fmt: skip
+    """The roll loop's steady error (rad) on ``command``'s sinusoids, an upper bound
+    Σ Aᵢ |S(jωᵢ)| over its components (amplitude Aᵢ, rad; ωᵢ = 2π/periodᵢ, rad/s); steps
+    are left out (a step's error is its transient, not a bandwidth's steady figure).
+
+    The model: the law of the module docstring with the aileron's effectiveness inverted
+    exactly and the aircraft's own roll damping left in (ṗ = −|λ_roll| p + ṗ*; the roll
+    mode's |λ_roll| in 1/s), the gains of ``base`` (default the transport's) scaled to
+    ``omega_phi`` (rad/s) as :func:`scaled_gains` scales them (k_i by the cube), so
+
+        S(s) = s² (s + c) / (s³ + c s² + ω_φ² s + k_i),   c = 2 ζ ω_φ + |λ_roll|."""
+    b = base or LoopGains()
+    ki = b.ki_phi * (omega_phi / b.omega_phi) ** 3
+    c = 2.0 * b.zeta * omega_phi + roll_mode
+    total = 0.0
+    for sine in command.sinusoids:
+        s = 2j * math.pi / sine.period
+        total += abs(sine.amplitude) * abs(
+            s * s * (s + c) / (s**3 + c * s * s + omega_phi**2 * s + ki)
+        )
+    return total
+
+
+def phi_bandwidth(
+    omega_phi: float, roll_mode: float, command: Channel, base: LoopGains | None = None
+) -> float:
+    """ω_φ (rad/s) raised, if need be, to the smallest bandwidth whose
+    :func:`phi_tracking_error` on ``command`` is within :data:`PHI_TRACKING_FRACTION` of
+    its amplitude Σ|Aᵢ| (to 1e-6 rad/s), at most :data:`MAX_BANDWIDTH`; ``omega_phi``
+    itself when it already is (or the command has no sinusoid)."""
+    budget = PHI_TRACKING_FRACTION * sum(abs(s.amplitude) for s in command.sinusoids)
+    if phi_tracking_error(omega_phi, roll_mode, command, base) <= budget:
+        return omega_phi
+    lo, hi = omega_phi, MAX_BANDWIDTH
+    if phi_tracking_error(hi, roll_mode, command, base) > budget:
+        return hi  # the cap wins: docs/aircraft.md says what the aircraft then misses
+    while hi - lo > 1e-6:  # the error falls as ω_φ rises (a tighter loop, same shape)
+        mid = 0.5 * (lo + hi)
+        if phi_tracking_error(mid, roll_mode, command, base) > budget:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def with_bandwidths(gains: LoopGains, bandwidths: Bandwidths,
+                    base: LoopGains | None = None) -> LoopGains:  # fmt: skip
+    """``gains`` with the bandwidths ``bandwidths`` sets (the others kept), each of those
+    axes' integral gain ``base``'s (default the transport's) × the cube of the bandwidth's
+    ratio to ``base``'s."""
+    b = base or LoopGains()
+    out = {}
+    for axis in ("alpha", "phi", "beta"):
+        omega = getattr(bandwidths, axis)
+        if omega is not None:
+            k = omega / getattr(b, f"omega_{axis}")
+            out[f"omega_{axis}"] = omega
+            out[f"ki_{axis}"] = getattr(b, f"ki_{axis}") * k**3
+    return replace(gains, **out)
+
+
 def scaled_gains(modes: Modes, limits: dict[str, float], base: LoopGains | None = None,
-                 reference: Modes = REFERENCE_MODES) -> LoopGains:  # fmt: skip
+                 reference: Modes = REFERENCE_MODES,
+                 phi_command: Channel | None = None) -> LoopGains:  # fmt: skip
     """The inner loop for another aircraft (docs/aircraft.md, "Inner loop"): ``base``'s
     gains (default the transport's) with each axis's bandwidth scaled by the ratio of the
     aircraft's mode to the transport's — α by the short period's natural frequency, φ by
     the roll mode's |λ|, β by the Dutch roll's natural frequency — and its integral gain
     by the cube of that ratio (the same closed-loop polynomial in scaled time), each
-    bandwidth capped at :data:`MAX_BANDWIDTH`; ``limits`` the aircraft's travel (rad)."""
+    bandwidth capped at :data:`MAX_BANDWIDTH`; ``limits`` the aircraft's travel (rad).
+    With ``phi_command`` (the φ input channel flown) ω_φ is then raised where need be so
+    that command is tracked within :data:`PHI_TRACKING_FRACTION` (:func:`phi_bandwidth`):
+    a slow roll mode scales ω_φ down while the command stays as fast."""
     b = base or LoopGains()
     ratios = []
     for omega, mode, ref in ((b.omega_alpha, modes.short_period, reference.short_period),
@@ -83,6 +173,8 @@ def scaled_gains(modes: Modes, limits: dict[str, float], base: LoopGains | None 
             raise ValueError(f"mode {mode!r} against the reference {ref!r}: no scale")
         ratios.append(min(k, MAX_BANDWIDTH / omega))
     ka, kp, kb = ratios
+    if phi_command is not None:
+        kp = phi_bandwidth(b.omega_phi * kp, modes.roll, phi_command, b) / b.omega_phi
     return LoopGains(omega_alpha=b.omega_alpha * ka, omega_phi=b.omega_phi * kp,
                      omega_beta=b.omega_beta * kb, zeta=b.zeta, ki_alpha=b.ki_alpha * ka**3,
                      ki_phi=b.ki_phi * kp**3, ki_beta=b.ki_beta * kb**3,

@@ -47,7 +47,16 @@ from testbed.common.resources import aircraft_dir
 from testbed.common.units import G0
 from testbed.flight.airframe import AirframeAero, AirState, Loads
 from testbed.flight.atmosphere import H_MAX, H_MIN
-from testbed.flight.inner_loop import Effectiveness, InnerLoop, LoopGains, Modes, scaled_gains
+from testbed.flight.inner_loop import (
+    Bandwidths,
+    Effectiveness,
+    InnerLoop,
+    LoopGains,
+    Modes,
+    scaled_gains,
+    with_bandwidths,
+)
+from testbed.flight.inputs import Channel
 from testbed.flight.jsbsim_host import (
     HostError,
     HostState,
@@ -478,15 +487,21 @@ class SixDofAircraft:
         alpha = (cl_req - c0) / ((c1 - c0) / 0.05)
         return np.array([alpha, 0.5, 0.0, 0.0, 0.0, 0.0])
 
-    def loop_gains(self, trim: Trim) -> LoopGains:
-        """The inner loop's gains at ``trim`` (docs/aircraft.md, "Inner loop"): the built-in
-        transport's as tuned (:class:`LoopGains`, the reference), any other aircraft's
-        scaled by its modes (:func:`~testbed.flight.inner_loop.scaled_gains`,
-        :meth:`modes`); the travel limits the host's."""
+    def loop_gains(self, trim: Trim, phi_command: Channel | None = None,
+                   bandwidths: Bandwidths | None = None) -> LoopGains:  # fmt: skip
+        """The inner loop's gains at ``trim`` (docs/aircraft.md, "The inner loop"): the
+        built-in transport's as tuned (:class:`LoopGains`, the reference), any other
+        aircraft's scaled by its modes (:func:`~testbed.flight.inner_loop.scaled_gains`,
+        :meth:`modes`), ω_φ raised where need be to track ``phi_command`` (the φ input
+        channel to be flown; None: no such floor); then the bandwidths ``bandwidths`` sets
+        by hand (:func:`~testbed.flight.inner_loop.with_bandwidths`); the travel limits
+        the host's."""
         limits = dict(self.surface_limits)
         if self.host.path.resolve() == (aircraft_dir() / "transport" / "transport.xml").resolve():
-            return LoopGains(limits=limits)
-        return scaled_gains(self.modes(trim), limits)
+            gains = LoopGains(limits=limits)
+        else:
+            gains = scaled_gains(self.modes(trim), limits, phi_command=phi_command)
+        return gains if bandwidths is None else with_bandwidths(gains, bandwidths)
 
     def modes(self, trim: Trim) -> Modes:
         """The undamaged aircraft's modes at the trim's speed, altitude and γ: the trim
