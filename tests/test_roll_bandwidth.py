@@ -95,13 +95,17 @@ def test_a_slow_roll_mode_is_raised_to_track_its_command():
 
 
 def test_a_fast_roll_mode_keeps_its_scaled_bandwidth_exactly():
-    """c172p-like (roll 6.53 1/s at 100 kt, ω_φ capped at 12) and a slow command: the
-    scaled gains come back unchanged, bit for bit; a command no bandwidth up to the cap
-    tracks (10 s period on a roll mode of 0.1 1/s) gets the cap."""
+    """c172p-like (roll 6.53 1/s at 100 kt, ω_φ capped at 12) and pa28-like (5.52 1/s at
+    105 kt, ω_φ 10.2): the scaled gains come back unchanged, bit for bit; a command no
+    bandwidth up to the cap tracks (a 1.1 s period, on a roll mode of 0.1 1/s) gets the
+    cap."""
     modes = Modes(short_period=6.13, short_period_damping=0.58, roll=6.53, dutch_roll=1.78,
                   dutch_roll_damping=0.22)  # fmt: skip
     assert scaled_gains(modes, {}, phi_command=_phi_command(100 * KT)) == scaled_gains(modes, {})
-    fast = information_enhancing(0.0, 0.5, 5.0).phi  # period 2.3 s
+    pa28 = Modes(short_period=6.3, short_period_damping=0.6, roll=5.5153, dutch_roll=1.66,
+                 dutch_roll_damping=0.2)  # fmt: skip
+    assert scaled_gains(pa28, {}, phi_command=_phi_command(105 * KT)) == scaled_gains(pa28, {})
+    fast = information_enhancing(0.0, 0.5, 5.0).phi  # period 1.13 s
     assert phi_bandwidth(0.5, 0.1, fast) == MAX_BANDWIDTH
 
 

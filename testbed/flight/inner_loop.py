@@ -174,7 +174,9 @@ def scaled_gains(modes: Modes, limits: dict[str, float], base: LoopGains | None 
         ratios.append(min(k, MAX_BANDWIDTH / omega))
     ka, kp, kb = ratios
     if phi_command is not None:
-        kp = phi_bandwidth(b.omega_phi * kp, modes.roll, phi_command, b) / b.omega_phi
+        omega = phi_bandwidth(b.omega_phi * kp, modes.roll, phi_command, b)
+        if omega != b.omega_phi * kp:  # (kept as is otherwise: the same gains to the bit)
+            kp = omega / b.omega_phi
     return LoopGains(omega_alpha=b.omega_alpha * ka, omega_phi=b.omega_phi * kp,
                      omega_beta=b.omega_beta * kb, zeta=b.zeta, ki_alpha=b.ki_alpha * ka**3,
                      ki_phi=b.ki_phi * kp**3, ki_beta=b.ki_beta * kb**3,
