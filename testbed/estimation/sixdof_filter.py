@@ -287,6 +287,7 @@ class SixDofDamageEKF(GuardedFilter):
         r_acc = np.diag(acc**2 + (self.settings.sigma_force_model / body.mass) ** 2)
         q_w = np.zeros((3, 3))
         x = self.x.copy()
+        pairs = []  # the inputs one σ above and below the first sample's, per noise source
         for name in ("V", "alpha", "beta", "h_baro", *SURFACES, "thrust"):
             sigma = cfg.channels[name].sigma
             if sigma == 0.0:
@@ -295,25 +296,22 @@ class SixDofDamageEKF(GuardedFilter):
             zp, zm = z0.copy(), z0.copy()
             zp[k] += sigma
             zm[k] -= sigma
-            fp, wp = self._outputs(x, Inputs.from_measurement(zp))
-            fm, wm = self._outputs(x, Inputs.from_measurement(zm))
-            da, dw = 0.5 * (fp - fm), 0.5 * (wp - wm)  # one σ's effect
-            r_acc += np.outer(da, da)
-            q_w += np.outer(dw, dw)
+            pairs.append((Inputs.from_measurement(zp), Inputs.from_measurement(zm)))
         if self.vane is not None:
             # the vanes' noise passes the observer's high-pass as white noise of σ_vane/τ on
             # the observed gusts (docs/sixdof-estimation.md, "Rotary gusts from the vanes")
-            taus = self.vane.time_constants(float(z0[INDEX["V"]]))
+            u0 = Inputs.from_measurement(z0)
+            taus = self.vane.time_constants(u0.speed)
             for axis, name, tau in ((1, "alpha", taus[0]), (2, "beta", taus[1])):
-                sigma = cfg.channels[name].sigma / tau
-                gp, gm = np.zeros(3), np.zeros(3)
-                gp[axis], gm[axis] = sigma, -sigma
-                u0 = Inputs.from_measurement(z0)
-                fp, wp = self._outputs(x, replace(u0, gust=tuple(gp.tolist())))
-                fm, wm = self._outputs(x, replace(u0, gust=tuple(gm.tolist())))
-                da, dw = 0.5 * (fp - fm), 0.5 * (wp - wm)
-                r_acc += np.outer(da, da)
-                q_w += np.outer(dw, dw)
+                g = [0.0, 0.0, 0.0]
+                g[axis] = cfg.channels[name].sigma / tau
+                pairs.append((replace(u0, gust=tuple(g)), replace(u0, gust=tuple(-v for v in g))))
+        for up, um in pairs:
+            fp, wp = self._outputs(x, up)
+            fm, wm = self._outputs(x, um)
+            da, dw = 0.5 * (fp - fm), 0.5 * (wp - wm)  # one σ's effect
+            r_acc += np.outer(da, da)
+            q_w += np.outer(dw, dw)
         r = np.zeros((6, 6))
         r[0:3, 0:3] = np.diag(gyro**2)
         r[3:6, 3:6] = r_acc
