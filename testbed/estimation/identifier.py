@@ -551,7 +551,8 @@ class DamageIdentifier(Estimator):
                                          m.gust_time_s)  # fmt: skip
         self.bank.start(sample, self.reference)
         self._history.add(sample.t, self.reference.x)
-        # the bank's own view of the vanes' gusts: the reference stops at the detection
+        # the bank's view of the vanes' gusts: the reference's observer while it steps, a
+        # copy of its state carried on from the detection, when the reference stops
         vane = self.reference.vane
         self._vane_state = vane.start(sample.values) if vane is not None else None
         return {"formulation": "F4", "hypotheses": len(self.hyps),
@@ -587,11 +588,13 @@ class DamageIdentifier(Estimator):
         """Every hypothesis's score (:class:`HypothesisBank`); the CUSUM of each against
         "no damage" detects the onset, then the scores accumulate into the posterior."""
         x_c = self._corrections_state(t)
-        gust = None
-        if self._vane_state is not None:
-            self._vane_state, gust = self.reference.vane.step(self._vane_state, sample.values,
-                                                              sample.dt)  # fmt: skip
-        scored = self.bank.score(sample, self.reference, x_c, gust)
+        ref, gust = self.reference, None
+        if self._vane_state is not None and self.detected_at is None and not ref.diverged:
+            # the reference stepped this sample: its observer's answer (the same numbers)
+            self._vane_state, gust = ref.vane_state, ref.u.gust
+        elif self._vane_state is not None:  # it has stopped: the bank's own observer goes on
+            self._vane_state, gust = ref.vane.step(self._vane_state, sample.values, sample.dt)
+        scored = self.bank.score(sample, ref, x_c, gust)
         if scored is None:
             return
         ell, e = scored
