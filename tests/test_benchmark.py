@@ -35,7 +35,7 @@ def test_suite_v1_is_the_gtm_case_set_and_every_case_resolves(tmp_path):
     folder = suite_dir()
     digest = hashlib.sha256((folder / "v1.toml").read_bytes() + b"\0"
                             + (folder / "v1-base.toml").read_bytes()
-                            + b"\0truth revision 2").hexdigest()  # fmt: skip
+                            + b"\0truth revision 3").hexdigest()  # fmt: skip
     assert suite.hash == digest[:16]
     # each case's damage on the truth's lattice: the sizes the names promise
     from testbed.experiment.benchmark import case_scenario  # noqa: PLC0415

@@ -241,6 +241,30 @@ def test_a_fin_region_transfers(transport, transport_fine):
     assert list(transfer(d, transport_fine) + 1) == fine_ids([270], 2, 2, offset=264, n_chord=4)
 
 
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_a_lost_control_reaches_the_truth_as_the_filters_panels(side):
+    """A lost aileron on the six-DOF truth's 2 × 2 finer lattice: by default the filters'
+    panels it moves (60–100 % of chord: the hinge at 75 % lies inside their fourth panel)
+    carried over geometrically, four fine panels each, the same area; with
+    ``truth_panels = "own"`` the panels the fine lattice's own aileron moves (70–100 %),
+    three of the four (docs/damage.md, "A lost control on two lattices")."""
+    from testbed.experiment.scenario import load_scenario
+    from testbed.experiment.truth import _truth_lattice, lattice_and_damage
+
+    table = {"kind": "control", "control": "aileron", "side": side, "onset_s": 10.0}
+    got = {}
+    for truth in ("carried", "own"):
+        scn = load_scenario("sixdof-tip", {"damage": {**table, "truth_panels": truth}})
+        system, damage, _ = lattice_and_damage(scn)
+        fine, removed = _truth_lattice(scn, system, damage, None)
+        got[truth] = removed
+    coarse = damage.removed
+    assert coarse.size == 12
+    assert list(got["carried"] + 1) == fine_ids(list(coarse + 1), 2, 2)
+    check_subdivides(system.lattice, coarse, fine.lattice, got["carried"])
+    assert np.isin(got["own"], got["carried"]).all() and got["own"].size == 36
+
+
 # ---------------------------------------------------------------------------------------
 # transfer to a lattice that does not nest
 
@@ -350,6 +374,14 @@ def test_bad_geometric_toml_names_the_table(tmp_path, body, words):
     with pytest.raises(InputError, match=words) as e:
         damage_from_table(src, t, "damage")
     assert e.value.source is not None and e.value.line == 1, str(e.value)  # the [damage] line
+
+
+def test_a_bad_truth_panels_names_its_line(tmp_path):
+    src, t = damage_toml(tmp_path, 'kind = "control"\ncontrol = "aileron"\nside = "left"\n'
+                                   'truth_panels = "fine"\n')  # fmt: skip
+    with pytest.raises(InputError, match="truth_panels = 'fine': expected 'carried'") as e:
+        damage_from_table(src, t, "damage")
+    assert e.value.source is not None and e.value.line == 5, str(e.value)
 
 
 # ---------------------------------------------------------------------------------------

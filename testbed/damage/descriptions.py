@@ -604,11 +604,21 @@ class ControlLoss:
     """A control surface torn off on one side: the panels its deflection moves (those
     aft of its hinge, docs/damage.md) on that side of the surface that carries it. A
     control on a surface in the plane of symmetry (a rudder) has one side: ``side`` may be
-    None. The growth ordering is the lost panels themselves (no size to grow)."""
+    None. The growth ordering is the lost panels themselves (no size to grow).
+    ``truth_panels``: what a finer truth lattice loses — "carried", these panels carried
+    over geometrically as for every other kind, or "own", the panels its own chordwise
+    panelling moves (docs/damage.md, "A lost control on two lattices")."""
 
     control: str
     side: str | None = None
     allow_whole: bool = False
+    truth_panels: str = "carried"
+
+    def __post_init__(self) -> None:
+        if self.truth_panels not in ("carried", "own"):
+            raise DamageError(f"truth_panels = {self.truth_panels!r}: expected 'carried' (the "
+                              "filters' panels carried to the truth's lattice) or 'own' (the "
+                              "truth's own panels aft of the hinge)")  # fmt: skip
 
     def resolve(self, lattice: Lattice) -> ResolvedDamage:
         _check_whole_aircraft(lattice)
@@ -673,7 +683,7 @@ Damage = PanelSet | TipLoss | Hole | ControlLoss | Clusters
 
 _TOML_KEYS = {
     "panels": {"kind", "ids", "ordering", "allow_whole"},
-    "control": {"kind", "control", "side", "allow_whole"},
+    "control": {"kind", "control", "side", "allow_whole", "truth_panels"},
     "tip": {
         "kind", "surface", "side", "strips", "span_fraction", "station_m", "max_strips",
         "allow_whole",
@@ -714,7 +724,11 @@ def damage_from_table(src, table: dict, *path: str | int) -> Damage:
         side = src.get(table, "side", str, *path, default=None)
         if side is not None and side not in SIDES:
             raise src.fail(f"side = {side!r}: expected 'left' or 'right'", *path, "side")
-        return ControlLoss(src.get(table, "control", str, *path), side, allow)
+        truth = src.get(table, "truth_panels", str, *path, default="carried")
+        try:
+            return ControlLoss(src.get(table, "control", str, *path), side, allow, truth)
+        except DamageError as exc:
+            raise src.fail(exc.reason, *path, "truth_panels") from None
     if kind == "panels":
         order = ids_of("ordering") if "ordering" in table else None
         if order is not None:

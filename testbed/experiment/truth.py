@@ -62,8 +62,10 @@ from testbed.vlm.system import FlightCondition, VLMSystem
 
 # the truths' physics revision, bumped when a change alters what a truth flies (a benchmark
 # suite's hash includes it, docs/benchmark.md): 2 = the turbulence's axes along the flight
-# path and the yaw gust's sign (docs/jsbsim.md, "Turbulence")
-TRUTH_REVISION = 2
+# path and the yaw gust's sign (docs/jsbsim.md, "Turbulence"); 3 = a lost control's panels
+# on a finer truth lattice carried over from the filters' (docs/damage.md, "A lost control
+# on two lattices")
+TRUTH_REVISION = 3
 
 GAMMA_LIMIT = math.radians(85.0)  # the point-mass model is singular at |γ| = 90°
 MASS_TOLERANCE = 0.01  # the scenario's (filters') mass against the JSBSim model's
@@ -542,8 +544,9 @@ def _truth_lattice(
     if (ks, kc) == (1, 1):
         return system, removed
     fine = shared_system(scn.geometry, (ks, kc), limits, scn.placement, scn.missing_airfoils)
-    if isinstance(scn.damage, ControlLoss):  # the panels aft of the hinge, on the truth's
-        return fine, scn.damage.resolve(fine.lattice).removed  # own chordwise panelling
+    if isinstance(scn.damage, ControlLoss) and scn.damage.truth_panels == "own":
+        # the panels aft of the hinge on the truth's own chordwise panelling
+        return fine, scn.damage.resolve(fine.lattice).removed
     if damage is not None:
         try:
             removed = transfer(damage, fine.lattice)
