@@ -400,3 +400,19 @@ def test_a_campaign_resolved_in_a_fork_of_the_warmed_process(tmp_path, monkeypat
         load_campaign("bad.toml")
     assert (forked.value.source, forked.value.line) == ("bad.toml", 7)
     assert (str(forked.value), forked.value.reason) == (str(local.value), local.value.reason)
+
+
+def test_plots_of_many_cases_draw_one_curve_per_estimator():
+    """Up to MAX_CASES_PLOTTED cases a plot has a curve per case, labelled by the varied
+    values (a damage table by its set values, not its repr); beyond, one over all runs."""
+    from testbed.experiment.campaign_report import MAX_CASES_PLOTTED, _plotted_groups
+
+    damage = {"kind": "tip", "surface": "Wing", "side": "left", "strips": 1, "centre": None}
+    rows = pd.DataFrame({"case_id": [0, 0, 1], "value.damage": [damage] * 3,
+                         "value.seed": [1.0, 2.0, 3.5]})  # fmt: skip
+    groups = _plotted_groups(rows, ["damage"])
+    assert [name for name, _ in groups] == ["damage=tip Wing left strips=1"] * 2
+    assert [len(g) for _, g in groups] == [2, 1]
+    many = pd.DataFrame({"case_id": range(MAX_CASES_PLOTTED + 1), "value.seed": 1.0})
+    ((name, rows),) = _plotted_groups(many, ["seed"])
+    assert name == f"all {MAX_CASES_PLOTTED + 1} runs" and len(rows) == MAX_CASES_PLOTTED + 1

@@ -12,6 +12,10 @@ from testbed.experiment import identification_report as ident
 from testbed.experiment.campaign import read_campaign_info, row_problem
 from testbed.experiment.intervals import wilson
 
+# a plot draws one curve (or box) per case up to this many cases, else one per estimator
+# over all runs: 76 cases' legend hid the axes (and tight_layout gave up)
+MAX_CASES_PLOTTED = 8
+
 
 def _case_label(row: dict, varied: list[str]) -> str:
     parts = []
@@ -19,8 +23,21 @@ def _case_label(row: dict, varied: list[str]) -> str:
         col = "scenario" if key == "scenario" else f"value.{key}"
         if col in row:
             v = row[col]
+            if isinstance(v, dict):  # a table (a damage): its set values, not its repr
+                v = " ".join(str(x) if isinstance(x, str) else f"{k}={x:.4g}"
+                             for k, x in v.items() if x is not None)  # fmt: skip
             parts.append(f"{key}={v:.4g}" if isinstance(v, float) else f"{key}={v}")
     return ", ".join(parts) or str(row.get("scenario", "all"))
+
+
+def _plotted_groups(ok, varied: list[str]) -> list[tuple[str, Any]]:
+    """(name, rows) of each case, or one ("all N runs", rows) when there are more than
+    ``MAX_CASES_PLOTTED`` cases."""
+    cases = [(_case_label(g.iloc[0].to_dict(), varied), g)
+             for _, g in ok.groupby("case_id", sort=False)]  # fmt: skip
+    if len(cases) > MAX_CASES_PLOTTED:
+        return [(f"all {len(ok)} runs", ok)]
+    return cases
 
 
 def report_rows(results, varied: list[str], within_s: float) -> list[dict[str, Any]]:
@@ -201,8 +218,7 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
     labels = sorted({c.split(".")[0] for c in ok.columns if c.endswith(".t_converge_s")})
     if labels:
         fig, ax = plt.subplots(figsize=(7, 4))
-        for _, group in ok.groupby("case_id", sort=False):
-            name = _case_label(group.iloc[0].to_dict(), varied)
+        for name, group in _plotted_groups(ok, varied):
             for label in labels:
                 t = np.sort(group[f"{label}.t_converge_s"].astype(float).dropna().to_numpy())
                 if t.size:
@@ -222,12 +238,11 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
     if cols:
         fig, ax = plt.subplots(figsize=(7, 4))
         data, names = [], []
-        for _, group in ok.groupby("case_id", sort=False):
+        for case, group in _plotted_groups(ok, varied):
             for c in cols:
                 v = group[c].astype(float).dropna().to_numpy() / 1e3
                 if v.size:
                     data.append(v)
-                    case = _case_label(group.iloc[0].to_dict(), varied)
                     names.append(f"{case}\n{c.split('.')[0]}")
         ax.boxplot(data, tick_labels=names)
         ax.set(ylabel="lift error RMS (kN)", title="Lift-error distribution")
