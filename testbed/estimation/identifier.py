@@ -68,6 +68,13 @@ class IdentifierSettings:
 
     max_tip_fraction: float = 0.5
     hole_sizes: tuple[float, ...] = (1.0, 1.5)
+    # the holes' chordwise centres, panel units from mid chord (kept within the chord)
+    hole_chord_offsets: tuple[float, ...] = (0.0,)
+    # at the detection, holes centred at these further chordwise offsets on the most
+    # probable family's surface and side join the bank, their evidence replayed from the
+    # last refine_buffer_s (s) of samples (docs/identification.md, "Refinement"); () none
+    refine_hole_chord_offsets: tuple[float, ...] = (-0.5, 0.5)
+    refine_buffer_s: float = 10.0
     p_none: float = 0.5
     rate_q_scale: float = 1.0
     lookback_s: float = 0.5
@@ -91,6 +98,14 @@ class IdentifierSettings:
             raise ValueError(f"F4 max_tip_fraction = {self.max_tip_fraction}: expected 0..1")
         if not self.hole_sizes or not all(0.0 < s <= 20.0 for s in self.hole_sizes):
             raise ValueError(f"F4 hole_sizes = {self.hole_sizes}: expected sizes in 0..20")
+        for name in ("hole_chord_offsets", "refine_hole_chord_offsets"):
+            offsets = getattr(self, name)
+            if (name == "hole_chord_offsets" and not offsets) or not all(
+                math.isfinite(c) and abs(c) <= 20.0 for c in offsets
+            ):
+                raise ValueError(f"F4 {name} = {offsets}: expected offsets in -20..20 panels")
+        if not (math.isfinite(self.refine_buffer_s) and self.refine_buffer_s >= 0.0):
+            raise ValueError(f"F4 refine_buffer_s = {self.refine_buffer_s}: expected >= 0 s")
         if not (math.isfinite(self.warmup_s) and self.warmup_s >= 0.0):
             raise ValueError(f"F4 warmup_s = {self.warmup_s}: expected >= 0 s")
         if not all(0.0 < w < 1.0 for w in self.control_blends):
@@ -202,8 +217,9 @@ def _tip_losses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothes
 
 
 def _holes(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
-    """Diamond holes at mid chord centred at every strip and strip edge of every surface
-    and side, of the ``hole_sizes``; the station is the centre's. A hole through the tip
+    """Diamond holes centred at every strip and strip edge of every surface and side, at
+    mid chord moved by each of the ``hole_chord_offsets`` (panels; centres kept within the
+    chord), of the ``hole_sizes``; the station is the centre's. A hole through the tip
     strip is a notched tip loss, and one through a whole chord a cut that takes what is
     outboard with it: the tip families cover both (docs/identification.md)."""
     out = []
@@ -212,14 +228,16 @@ def _holes(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
             named = side or "right"
             grid, cells = side_cells(lattice, surface, named)
             n_s, n_c = grid.shape
+            chords = sorted({0.5 * (n_c + 1) + o for o in settings.hole_chord_offsets
+                             if 1.0 <= 0.5 * (n_c + 1) + o <= n_c})  # fmt: skip
             for c in np.arange(1.0, n_s + 0.25, 0.5):
                 i = int(round(c - 1.0)) if c == int(c) else int(c) - 1
                 station = float(0.5 * (cells[i, 0, 0] + cells[i, 0, 1]))
                 if c != int(c):  # between strips i and i + 1: on their shared edge
                     station = float(cells[i, 0, 1])
-                for size in settings.hole_sizes:
+                for chord, size in ((x, y) for x in chords for y in settings.hole_sizes):
                     try:
-                        hole = Hole(surface, named, float(c), 0.5 * (n_c + 1), float(size))
+                        hole = Hole(surface, named, float(c), chord, float(size))
                         removed = np.sort(hole.resolve(lattice).removed)
                     except DamageError:
                         continue
@@ -401,6 +419,15 @@ class HypothesisBank:
         w = sample.values[_IMU_IDX][3:6]
         self.w_hat = np.repeat(w[None, :], self.n, axis=0)
 
+    def sharing_noise_model(self, aero: AirframeAero, hyps: list[Hypothesis]) -> HypothesisBank:
+        """A bank over other hypotheses with this one's gain, noise model and calibration
+        (started and calibrated already); its rate predictors are the caller's to set."""
+        other = HypothesisBank(aero, hyps, self.body, self.warmup_s, self.rate_q_scale,
+                               self.tempering)  # fmt: skip
+        other._gain, other._s, other._t0 = self._gain, self._s, self._t0
+        other._weight, other.calibration = self._weight, self.calibration
+        return other
+
     def _gust_variances(self, sample: StreamSample,
                         ref: SixDofDamageEKF) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
         """The rotary gusts' share of the bank's noise, which the reference models as
@@ -517,9 +544,7 @@ class DamageIdentifier(Estimator):
         self.log_prior = log_prior(self.hyps, prior, model.damage, settings, lattice)
         self.bank = HypothesisBank(model.aero, self.hyps, model.body, settings.warmup_s,
                                    settings.rate_q_scale, settings.tempering)  # fmt: skip
-        fam = [h.family for h in self.hyps]
-        self.families = sorted(set(fam), key=fam.index)
-        self._family_of = np.array([self.families.index(f) for f in fam])
+        self._index_families()
         self.log_like = np.zeros(len(self.hyps))
         self._cusum = np.zeros(len(self.hyps))
         # the scores of the last detect_window_s before a detection (50 Hz: a deque bound)
@@ -527,6 +552,9 @@ class DamageIdentifier(Estimator):
         self._recent: deque | None = (
             None if window is None else deque(maxlen=max(1, int(round(window * 50))))
         )
+        # what the bank scored each sample with, for the refinement's replay
+        self._replay: deque | None = deque() if settings.refine_hole_chord_offsets else None
+        self.refined: list[dict] = []
         self.reference: SixDofDamageEKF | None = None
         self._vane_state = None
         self.detected_at: float | None = None
@@ -535,6 +563,13 @@ class DamageIdentifier(Estimator):
         self.answer: dict = self._answer_of(0, 1.0, 0.0)
         self.identified_since: float | None = None
         self.nis = math.nan
+
+    def _index_families(self) -> None:
+        """The families (in the order of their first member) and each hypothesis's one."""
+        fam = [h.family for h in self.hyps]
+        self.families = sorted(set(fam), key=fam.index)
+        index = {f: i for i, f in enumerate(self.families)}
+        self._family_of = np.array([index[f] for f in fam])
 
     # -- interface --------------------------------------------------------------------
     def start(self, sample: StreamSample, inputs: InputFrame) -> dict:
@@ -609,6 +644,10 @@ class DamageIdentifier(Estimator):
         self._cusum = self.bank.cusum_step(self._cusum, ratio - drift)
         if self._recent is not None:
             self._recent.append(ratio)
+        if self._replay is not None:
+            self._replay.append((sample, x_c, gust, self.bank.w_hat[0].copy(), float(ell[0])))
+            while self._replay[0][0].t < t - self.settings.refine_buffer_s:
+                self._replay.popleft()
         if self._cusum.max() > self.settings.detect_threshold:
             self.detected_at = t
             self._frozen = x_c.copy()
@@ -616,6 +655,53 @@ class DamageIdentifier(Estimator):
             # with detect_window_s, only the last seconds' (docs/identification.md)
             self.log_like = (self._cusum.copy() if self._recent is None
                              else np.sum(self._recent, axis=0))  # fmt: skip
+            self._refine(t)
+
+    def _refine(self, t: float) -> None:
+        """Holes centred at ``refine_hole_chord_offsets`` on the most probable family's
+        surface and side join the bank (docs/identification.md, "Refinement"): their rate
+        predictors and CUSUMs replayed over the buffered samples exactly as the bank ran
+        its own (restarting from the no-damage member's rates at each zero), so that their
+        evidence at the detection is what it would have been had they flown from the
+        start; the prior shared again over the larger families."""
+        s, records = self.settings, self._replay
+        self._replay = None  # once, at the detection
+        k = int(np.argmax(self.log_like + self.log_prior))
+        best = self.hyps[k]
+        if best.kind == "none" or not records or len(records) < 2:
+            return
+        lattice = self.model.aero.system.lattice
+        seen = {_recipe(h) for h in self.hyps}
+        extra = []
+        grid = replace(s, hole_chord_offsets=s.refine_hole_chord_offsets)
+        for h in _holes(lattice, grid):
+            key = _recipe(h)
+            if h.surface == best.surface and h.side == best.side and key not in seen:
+                seen.add(key)
+                extra.append(h)
+        if not extra:
+            return
+        aero = self.model.aero
+        new = self.bank.sharing_noise_model(aero, extra)
+        new.w_hat = np.repeat(records[0][3][None, :], len(extra), axis=0)
+        cusum = np.zeros(len(extra))
+        recent: deque = deque(maxlen=self._recent.maxlen if self._recent is not None else 1)
+        for sample, x_c, gust, w0, ell0 in list(records)[1:]:
+            ell, _ = new.score(sample, self.reference, x_c, gust)
+            cusum = np.maximum(0.0, cusum + (ell - ell0) - s.detect_drift_per_s * sample.dt)
+            new.w_hat[cusum == 0.0] = w0
+            recent.append(ell - ell0)
+        evidence = cusum if self._recent is None else np.sum(recent, axis=0)
+        bank = self.bank.sharing_noise_model(aero, self.hyps + extra)
+        bank.w_hat = np.concatenate([self.bank.w_hat, new.w_hat])
+        self.bank, self.hyps = bank, self.hyps + extra
+        self.log_like = np.concatenate([self.log_like, evidence])
+        self._cusum = np.concatenate([self._cusum, cusum])
+        self.log_prior = log_prior(self.hyps, self.prior, self.model.damage, s, lattice)
+        self._index_families()
+        self.refined.append({"t_s": t, "surface": best.surface, "side": best.side,
+                             "hypotheses": len(extra), "replayed_s": records[-1][0].t
+                             - records[0][0].t})  # fmt: skip
 
     def posterior(self) -> np.ndarray:
         """The hypotheses' posterior probabilities now (sum 1)."""

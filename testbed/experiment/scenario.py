@@ -277,13 +277,15 @@ _F4_RANGES = {"max_tip_fraction": (0.01, 1.0), "p_none": (1e-6, 1.0 - 1e-6),
               "rate_q_scale": (1e-6, 1e6), "lookback_s": (0.02, 10.0),
               "tempering": (1e-3, 1e3), "detect_threshold": (0.1, 1e6),
               "warmup_s": (0.0, 1e4), "detect_window_s": (0.02, 10.0),
-              "detect_drift_per_s": (0.0, 1e4)}  # fmt: skip
+              "detect_drift_per_s": (0.0, 1e4), "refine_buffer_s": (0.0, 60.0)}  # fmt: skip
 _F4 = {
     "label",
     "formulation",
     "prior",
     "scale_to_aircraft",
     "hole_sizes",
+    "hole_chord_offsets",
+    "refine_hole_chord_offsets",
     "control_blends",
     "size_refinement",
     "vane_gusts",  # its reference's and bank's (SixDofFilterSettings.vane_gusts)
@@ -1172,6 +1174,16 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple,
             raise src.fail(f"hole_sizes = {sizes!r}: expected a list of diamond sizes in "
                            "panel units, 0..20", *p, "hole_sizes")  # fmt: skip
         values["hole_sizes"] = tuple(float(v) for v in sizes)
+    for key in ("hole_chord_offsets", "refine_hole_chord_offsets"):
+        if key not in f:
+            continue
+        offsets = src.get(f, key, list, *p)
+        if (key == "hole_chord_offsets" and not offsets) or not all(
+            isinstance(v, int | float) and -20 <= v <= 20 for v in offsets
+        ):
+            raise src.fail(f"{key} = {offsets!r}: expected a list of chordwise offsets from "
+                           "mid chord in panels, -20..20", *p, key)  # fmt: skip
+        values[key] = tuple(float(v) for v in offsets)
     if "control_blends" in f:
         blends = src.get(f, "control_blends", list, *p)
         if not all(isinstance(v, int | float) and 0 < v < 1 for v in blends):
