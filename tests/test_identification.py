@@ -281,6 +281,66 @@ def test_holes_that_cut_a_whole_chord_are_left_to_the_tip_families(transport_sys
         assert {h.size for h in hyps if h.kind == "hole" and h.surface == surface} == {2, 4}
 
 
+def test_hole_chord_offsets_lay_a_station_by_chord_grid(tmp_path, transport_system):
+    """`hole_chord_offsets` moves the holes' centres from mid chord: with −0.5 and 0.5 on
+    the wing's 5-panel chord a hole centred at (12.5, 3.5) is a member (4 panels, two
+    chordwise in each of two strips) of the same family as the mid-chord holes there (2
+    and 8 panels: on a strip edge the unit diamond takes one chordwise panel a strip); centres
+    off the chord are left out; a bad list is refused naming the file, line and key."""
+    la = transport_system.lattice
+    mid = hypotheses(la, IdentifierSettings())
+    grid = hypotheses(la, IdentifierSettings(hole_chord_offsets=(-0.5, 0.0, 0.5, 9.0)))
+    want = np.sort(Hole("Wing", "right", 12.5, 3.5, 1.5).resolve(la).removed)
+    assert want.size == 4
+    found = [h for h in grid if h.kind == "hole" and np.array_equal(h.removed, want)]
+    assert len(found) == 1 and not any(np.array_equal(h.removed, want) for h in mid)
+    same = [h for h in mid if h.kind == "hole" and h.family == found[0].family]
+    assert same and {h.size for h in same} == {2, 8}
+    assert len({h.family for h in grid}) >= len({h.family for h in mid})
+    assert len(grid) == 525  # measured; mid chord alone 203
+    path = tmp_path / "o.toml"
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n'
+    path.write_text(base + "refine_hole_chord_offsets = [0.5, 25]\n")
+    with pytest.raises(InputError, match="refine_hole_chord_offsets") as exc:
+        read_scenario(path)
+    assert re.search(r"o\.toml:\d+", str(exc.value)), str(exc.value)
+    path.write_text(base + "hole_chord_offsets = []\n")
+    with pytest.raises(InputError, match="hole_chord_offsets = \\[\\]"):
+        read_scenario(path)
+
+
+@pytest.mark.slow
+def test_f4_refines_a_hole_off_mid_chord(tmp_path):
+    """A 4-panel hole behind mid chord (centre strip 12.5, chord 3.5, calm air, seed 5):
+    the bank's mid-chord holes alone place it 3.2 m outboard as 5 panels; with the
+    refinement at the detection (default) its chordwise neighbours join the bank, replayed,
+    and F4 places it within 0.75 m with the right size (measured 0.72 m, 4 panels)."""
+    from testbed.experiment.simulate import simulate
+
+    text = SIX_TIP[: SIX_TIP.index("[damage]")] + (
+        '[damage]\nkind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 12.5\n'
+        "centre_chord = 3.5\nsize = 1.5\nonset_s = 9.0\n\n"
+    ) + SIX_TIP[SIX_TIP.index("[sixdof]") : SIX_TIP.index("[[filter]]")]  # fmt: skip
+    text = text.replace("duration_s = 60.0", "duration_s = 13.0")
+    text += ('[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n\n[[filter]]\n'
+             'formulation = "F4"\nlabel = "F4-mid"\nprior = { mode = "none" }\n'
+             "refine_hole_chord_offsets = []\n")  # fmt: skip
+    path = tmp_path / "hole.toml"
+    path.write_text(text)
+    out = simulate(read_scenario(path), seed=5).summary
+    true = out["damage"]["family"]
+    refined, mid = out["filters"]["F4"], out["filters"]["F4-mid"]
+    assert (true["station_m"], true["size_panels"]) == (pytest.approx(8.664), 4)
+    for f in (refined, mid):
+        assert (f["identified"]["kind"], f["identified"]["side"]) == ("hole", "right")
+    assert abs(mid["identified"]["station_m"] - true["station_m"]) > 2.0
+    assert abs(refined["identified"]["station_m"] - true["station_m"]) <= 0.75
+    assert refined["identified"]["size_panels"] == 4
+    (r,) = refined["refined"]
+    assert (r["surface"], r["side"]) == ("Wing", "right") and r["hypotheses"] > 50
+    assert mid["refined"] == []
+
+
 @pytest.mark.slow
 def test_f4_identifies_a_tip_and_f3_flags_the_wrong_side(tmp_path):
     """Six-DOF truth, the right wing's 3 outer strips lost at 10 s: F4 told nothing
