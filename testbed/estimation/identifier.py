@@ -71,11 +71,10 @@ class IdentifierSettings:
     # the holes' chordwise centres, panel units from mid chord (kept within the chord)
     hole_chord_offsets: tuple[float, ...] = (0.0,)
     # when a hole is the most probable family at the detection, holes centred at these
-    # further chordwise offsets within refine_strips strips of its station, on both sides
-    # of its surface, join the bank, their evidence replayed from the last refine_buffer_s
-    # (s) of samples (docs/identification.md, "Refinement"); () for none
+    # further chordwise offsets on its surface (both sides) join the bank, their evidence
+    # replayed from the last refine_buffer_s (s) of samples (docs/identification.md,
+    # "Refinement"); () for none
     refine_hole_chord_offsets: tuple[float, ...] = (-0.5, 0.5)
-    refine_strips: float = 2.0
     refine_buffer_s: float = 10.0
     p_none: float = 0.5
     rate_q_scale: float = 1.0
@@ -106,10 +105,8 @@ class IdentifierSettings:
                 math.isfinite(c) and abs(c) <= 20.0 for c in offsets
             ):
                 raise ValueError(f"F4 {name} = {offsets}: expected offsets in -20..20 panels")
-        for name in ("refine_buffer_s", "refine_strips"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"F4 {name} = {v}: expected a finite number >= 0")
+        if not (math.isfinite(self.refine_buffer_s) and self.refine_buffer_s >= 0.0):
+            raise ValueError(f"F4 refine_buffer_s = {self.refine_buffer_s}: expected >= 0 s")
         if not (math.isfinite(self.warmup_s) and self.warmup_s >= 0.0):
             raise ValueError(f"F4 warmup_s = {self.warmup_s}: expected >= 0 s")
         if not all(0.0 < w < 1.0 for w in self.control_blends):
@@ -663,8 +660,8 @@ class DamageIdentifier(Estimator):
 
     def _refine(self, t: float) -> None:
         """When a hole is the most probable family, holes centred at
-        ``refine_hole_chord_offsets`` within ``refine_strips`` of its station on either
-        side of its surface join the bank (docs/identification.md, "Refinement"): their
+        ``refine_hole_chord_offsets`` on either side of its surface join the bank
+        (docs/identification.md, "Refinement"): their
         rate predictors and CUSUMs replayed over the buffered samples exactly as the bank
         ran its own (restarting from the no-damage member's rates at each zero), so that
         their evidence at the detection is what it would have been had they flown from the
@@ -676,20 +673,12 @@ class DamageIdentifier(Estimator):
         if best.kind != "hole" or not records or len(records) < 2:
             return
         lattice = self.model.aero.system.lattice
-        _, cells = side_cells(lattice, best.surface, best.side or "right")
-        edges = np.r_[cells[:, 0, 0], cells[-1, 0, 1]]  # strip edges, m from the root
-
-        def strips(station: float) -> float:  # the station in strip units
-            return float(np.interp(station, edges, np.arange(edges.size)))
-
-        near = strips(best.station_m)
         seen = {_recipe(h) for h in self.hyps}
         extra = []
         grid = replace(s, hole_chord_offsets=s.refine_hole_chord_offsets)
         for h in _holes(lattice, grid):
             key = _recipe(h)
-            if (h.surface == best.surface and key not in seen
-                    and abs(strips(h.station_m) - near) <= s.refine_strips):  # fmt: skip
+            if h.surface == best.surface and key not in seen:
                 seen.add(key)
                 extra.append(h)
         if not extra:
