@@ -1,5 +1,6 @@
 """The VLM against analytic results and textbook examples, and its symmetry properties."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -152,16 +153,48 @@ def test_crossflow_blocks_on_wing_tail_and_fin(transport_system):
                                np.broadcast_to(np.eye(2), (s.n, 2, 2)), atol=1e-15)  # fmt: skip
     ref = np.einsum("nca,anw->cnw", frames, s.induced_basis(b.G))
     got = s.crossflow_basis(b.G)
-    assert np.abs(got - ref).max() <= 1e-14 * np.abs(ref).max()
-    # the planar wing's and tail's own in-plane fields are exactly zero and left out
-    held = sum(m.shape[0] * m.shape[1] for *_, m, _ in s._crossflow_blocks)
-    assert held <= 0.5 * 3 * s.n**2  # measured 0.495 of the full field's entries
+    assert np.abs(got - ref).max() <= 1e-14 * np.abs(ref).max()  # measured 1.8e-15
+    # the lattice is mirror-symmetric: the blocks are its halves' (anti)symmetric parts,
+    # without the planar wing's and tail's own in-plane fields (exactly zero)
+    assert s._mirror is not None
+    held = sum(m.size for *_, m in s._mirror_blocks[4])
+    assert held <= 0.26 * 3 * s.n**2  # measured 0.249 of the full field's entries
     fc = FlightCondition(alpha=0.1, beta=0.04, pb2v=0.02, qc2v=-0.01, rb2v=0.03,
                          controls={"aileron": 3.0, "elevator": -2.0, "rudder": 4.0})  # fmt: skip
     fast = s.coefficients(b, fc).as_dict()
     slow = s.coefficients(b, fc, gamma=b.G @ s.unknowns(fc)).as_dict()
     for k, v in fast.items():
         assert v == pytest.approx(slow[k], rel=1e-10, abs=1e-14), k
+
+
+def test_mirror_map_of_the_transport_lattice(transport_system):
+    """The mirror symmetry the cross-flow blocks use: each panel's image π(i) about y = 0
+    (the fin's panels their own, with the horseshoe's sense σ = −1; the halves' σ = +1), and
+    the induced velocities obey w(x_π(i); π(j)) = σ_j S w(x_i; j), S = diag(1, −1, 1), to
+    round-off (measured 2e-16 of the largest entry)."""
+    s = transport_system
+    pi, sigma, _ = s._mirror
+    index = np.arange(s.n)
+    assert np.array_equal(pi[pi], index)
+    fin = s.lattice.surface == 2
+    assert np.array_equal(pi == index, fin)
+    assert np.all(sigma[fin] == -1.0) and np.all(sigma[~fin] == 1.0)
+    w = s.wv_src  # w[j, :, i]: at x_i from panel j
+    image = w[pi][:, :, pi] * (sigma[:, None, None] * np.array([1.0, -1.0, 1.0])[:, None])
+    assert np.abs(image - w).max() <= 1e-15 * np.abs(w).max()
+
+
+def test_crossflow_without_mirror_symmetry():
+    """A lattice without the mirror symmetry (a half wing with no image) takes the direct
+    blocks, equal to the projected induced velocities."""
+    half = straight_wing(10.0, 1.0, 20.0, 8, 4)
+    surface = dataclasses.replace(half.surfaces[0], y_duplicate=None)
+    s = VLMSystem(build_lattice(dataclasses.replace(half, surfaces=(surface,))))
+    assert s._mirror is None
+    g = s.solve_full().G
+    ref = np.einsum("nca,anw->cnw", s._bound_frames, s.induced_basis(g))
+    got = s.crossflow_basis(g)
+    assert np.abs(got - ref).max() <= 1e-15 * np.abs(ref).max()  # measured 1e-16
 
 
 def test_body_coefficients_fast_path_matches(paper_wing):

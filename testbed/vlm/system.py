@@ -490,31 +490,142 @@ class VLMSystem:
                     blocks.append(block)
                     views[(c, axes[0])] = block if scale is None else None
                     continue
-                on = [src for src in groups if any(_nonzero(w[src, a][:, t]) for a in axes)]
+                on = [src for src in groups if any(_nonzero(w, index[src], a, t) for a in axes)]
                 if not on:
                     continue
                 src = _index(np.concatenate([index[k] for k in on]))
                 blocks.append((t, c, src, _projected(w, index[src], t, e, axes), None))
         return blocks
 
+    @cached_property
+    def _mirror(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(π, σ, s) on a lattice with an exact mirror symmetry about y = 0
+        (:func:`_mirror_pairs`: π, σ), s (N, 2) = ±1 with S e_c(π(i)) = s_c(i) e_c(i) for
+        the bound frames (:attr:`_bound_frames`), S = diag(1, −1, 1); None without the
+        symmetry, with image planes (the induced velocities include the images' fields) or
+        if the frames do not show it exactly."""
+        pairs = None if self.symmetry.iy or self.symmetry.iz else _mirror_pairs(self.lattice)
+        if pairs is None:
+            return None
+        pi, sigma = pairs
+        frames = self._bound_frames
+        image = frames[pi] * _FLIP_Y
+        s = np.where((image * frames).sum(axis=2) < 0.0, -1.0, 1.0)
+        if not np.array_equal(image, s[..., None] * frames):
+            return None
+        return pi, sigma, s
+
+    @cached_property
+    def _mirror_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                      list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                                      list[tuple[int, int, slice | np.ndarray,
+                                                 slice | np.ndarray, np.ndarray]]]:  # fmt: skip
+        """:attr:`_crossflow_blocks` for a mirror-symmetric lattice (:attr:`_mirror`): half
+        the entries, for half the targets (T: the panels with π(i) ≥ i).
+
+        A basis column g splits into parts g± = (g ± T g) / 2, (T g)_j = σ_j g_π(j), whose
+        fields are (anti)symmetric: v±(x_π(i)) = ±S v±(x_i). So the field on T gives the
+        whole, v(x_i) = v+ + v−, e_c·v(x_π(i)) = s_c(i) e_c(x_i)·(v+ − v−), and each part's
+        field on T comes from half the sources: v±(x_i) = Σ_j g±_j (w(x_i; j) ± σ_j w(x_i;
+        π(j))) over the pairs' first panels (π(j) > j) and, for the + (−) part, the panels
+        in the plane with σ = +1 (−1), whose g± is g and whose term is w(x_i; j) alone: the
+        product has half the rows and half the columns. The combined rows are built once
+        per lattice. On a target in the plane the part whose sign is not
+        s_c(i) has no e_c component (the two expressions above agree there) and is left
+        out; so are the source surfaces whose field on a target surface and its mirror is
+        exactly zero (a planar surface's own, as in :attr:`_crossflow_blocks`).
+
+        Returns (T, the positions in T of the targets with a distinct mirror, those mirrors,
+        per part (+, −): (source panels, π of them, the input weight ±σ_j), the products
+        [(part, c, source positions in the part's sources, target positions in T, matrix
+        (sources, targets))], consecutive target surfaces with the same sources sharing
+        one)."""
+        pi, sigma, s = self._mirror
+        w, frames = self.wv_src, self._bound_frames
+        index = np.arange(self.n)
+        surface = self.lattice.surface
+        kinds = np.unique(surface)
+        targets = np.flatnonzero(pi >= index)
+        paired = pi[targets] > targets
+        signs = (1.0, -1.0)
+        sources = [np.flatnonzero((pi > index) | ((pi == index) & (sigma == part)))
+                   for part in signs]  # fmt: skip
+        by_surface = [np.flatnonzero((pi >= index) & (surface == k)) for k in kinds]
+        groups: dict[tuple[int, int], list] = {}  # (part, c) → [(source positions, [tpos])]
+        for c in range(2):
+            for k in kinds:
+                tpos_k = np.flatnonzero(surface[targets] == k)
+                t = targets[tpos_k]
+                axes = [a for a in range(3) if frames[t, c, a].any()]
+                cover = _index(np.union1d(t, pi[t]))  # the surface's targets and mirrors
+                on = kinds[[rows.size > 0 and any(_nonzero(w, rows, a, cover) for a in axes)
+                            for rows in by_surface]]  # fmt: skip
+                for p, part in enumerate(signs):
+                    tpos = tpos_k[paired[tpos_k] | (s[t, c] == part)]
+                    spos = np.flatnonzero(np.isin(surface[sources[p]], on))
+                    if tpos.size == 0 or spos.size == 0:
+                        continue
+                    merged = groups.setdefault((p, c), [])
+                    if merged and np.array_equal(merged[-1][0], spos):
+                        merged[-1][1].append(tpos)
+                    else:
+                        merged.append((spos, [tpos]))
+        products = []
+        for (p, c), merged in groups.items():
+            for spos, tposs in merged:
+                rows = sources[p][spos]
+                weight = np.where(pi[rows] != rows, signs[p] * sigma[rows], 0.0)
+                matrix = np.empty((rows.size, sum(t.size for t in tposs)))
+                col = 0
+                for tpos in tposs:
+                    t = targets[tpos]
+                    e = frames[t, c]
+                    axes = [a for a in range(3) if e[:, a].any()]
+                    _projected(w, rows, _index(t), e, axes, pi[rows], weight,
+                               matrix[:, col : col + t.size])  # fmt: skip
+                    col += t.size
+                products.append((p, c, _index(spos), _index(np.concatenate(tposs)), matrix))
+        parts = [
+            (src, pi[src], part * sigma[src]) for src, part in zip(sources, signs, strict=True)
+        ]
+        return targets, np.flatnonzero(paired), pi[targets[paired]], parts, products
+
     def crossflow_basis(self, g: np.ndarray) -> np.ndarray:
         """(2, N, nz) components on the bound frames e_a, e_b (:attr:`_bound_frames`) of the
         induced velocity at the bound vortices of a basis g (N, nz), m/s per unit z: all the
         Kutta–Joukowski loads need (v × l has no part along l), from the non-zero blocks of
+        :attr:`_mirror_blocks` on a mirror-symmetric lattice, else of
         :attr:`_crossflow_blocks`."""
         # columns of g that are exactly zero (a right-hand side that is zero on every panel,
         # e.g. a rudder's rolling-rate term) induce nothing: the products skip them
         live = np.flatnonzero(g.any(axis=0))
         gt = np.ascontiguousarray(g[:, live].T)  # (live, N), C order: BLAS's fastest layout
-        out = np.zeros((2, live.size, self.n))  # (c, z, target): each block's rows at once
-        for t, c, src, matrix, scale in self._crossflow_blocks:
-            v = gt[:, src] @ matrix
-            out[c][:, t] = v if scale is None else v * scale
+        if self._mirror is None:
+            out = np.zeros((2, live.size, self.n))  # (c, z, target): each block's rows at once
+            for t, c, src, matrix, scale in self._crossflow_blocks:
+                v = gt[:, src] @ matrix
+                out[c][:, t] = v if scale is None else v * scale
+        else:
+            out = self._mirror_crossflow(gt)
         if live.size < g.shape[1]:
             full = np.zeros((2, g.shape[1], self.n))
             full[:, live] = out
             out = full
         return out.transpose(0, 2, 1)
+
+    def _mirror_crossflow(self, gt: np.ndarray) -> np.ndarray:
+        """(2, k, N) cross-flow components of the basis columns gt (k, N) on a
+        mirror-symmetric lattice, by parts (:attr:`_mirror_blocks`)."""
+        targets, pairs, mirrors, parts, products = self._mirror_blocks
+        z = [0.5 * (gt[:, src] + weight * gt[:, partner]) for src, partner, weight in parts]
+        h = np.zeros((2, 2, gt.shape[0], targets.size))  # (part, c, z, target in T)
+        for p, c, spos, tpos, matrix in products:
+            h[p, c][:, tpos] = z[p][:, spos] @ matrix
+        out = np.empty((2, gt.shape[0], self.n))
+        out[:, :, targets] = h[0] + h[1]
+        sign = self._mirror[2][targets[pairs]].T[:, None, :]  # s_c of the pairs' targets
+        out[:, :, mirrors] = (h[0][..., pairs] - h[1][..., pairs]) * sign
+        return out
 
     def extended_quadratic_forms(
         self, basis: CirculationBasis, panels: np.ndarray
@@ -898,6 +1009,39 @@ class VLMSystem:
         return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}
 
 
+_FLIP_Y = np.array([1.0, -1.0, 1.0])  # S: the mirror about y = 0
+
+
+def _mirror_pairs(lattice: Lattice) -> tuple[np.ndarray, np.ndarray] | None:
+    """The lattice's exact mirror symmetry about y = 0, if it has one: (π, σ). π (N,) is
+    each panel's mirror image (π(π(i)) = i; π(i) = i in the plane y = 0); σ (N,) = +1 where
+    the image's bound vortex runs from the mirror of B to that of A (a mirrored half's
+    panels), −1 where from the mirror of A to that of B (a panel in the plane).
+
+    A mirrored filament's field at the mirrored point is −S times the original's, S =
+    diag(1, −1, 1) (Biot–Savart: dl × r of mirrored vectors), so a horseshoe's field obeys
+    w(S x; π(j)) = σ_j S w(x; j) — the cores too, as they are the same on a panel and its
+    image (same component, strip width and chord). None unless the vortex points, ends and
+    cores match their mirror images exactly.
+    """
+    la, n = lattice, lattice.n_panels
+    mirrored = la.rv * _FLIP_Y
+    a, b = np.lexsort(la.rv.T[::-1]), np.lexsort(mirrored.T[::-1])
+    if not np.array_equal(la.rv[a], mirrored[b]):
+        return None
+    pi = np.empty(n, dtype=np.intp)
+    pi[b] = a  # the vortex point of panel a[k] is the mirror of panel b[k]'s
+    if not (np.array_equal(pi[pi], np.arange(n)) and all(
+            np.array_equal(x[pi], x) for x in (la.component, la.width, la.chord))):  # fmt: skip
+        return None
+    ra, rb = la.ra[pi] * _FLIP_Y, la.rb[pi] * _FLIP_Y
+    rev = (ra == la.rb).all(axis=1) & (rb == la.ra).all(axis=1)
+    same = (ra == la.ra).all(axis=1) & (rb == la.rb).all(axis=1)
+    if not np.all(rev ^ same):
+        return None
+    return pi, np.where(rev, 1.0, -1.0)
+
+
 def _index(idx: np.ndarray) -> slice | np.ndarray:
     """A sorted index array as the slice it spans when it has no gaps (views, not copies)."""
     if idx.size and idx[-1] - idx[0] + 1 == idx.size:
@@ -913,30 +1057,68 @@ def _induced(wv_src: np.ndarray, g_rows: np.ndarray) -> np.ndarray:
     return wg_t.reshape(-1, 3, n).transpose(1, 2, 0)
 
 
-def _nonzero(block: np.ndarray) -> bool:
-    """Whether a block has a non-zero entry, its first row looked at first (a field that is
-    not structurally zero almost always shows it there)."""
-    return bool(block[0].any() or block.any())
+def _nonzero(w: np.ndarray, rows: np.ndarray, a: int, t: slice | np.ndarray) -> bool:
+    """Whether the block w[rows, a, t] has a non-zero entry, its first row looked at first
+    (a field that is not structurally zero almost always shows it there)."""
+    return bool(w[rows[0], a, t].any() or _take(w, rows, a, t).any())
+
+
+def _take(w: np.ndarray, rows: np.ndarray | slice, a: int, t: slice | np.ndarray) -> np.ndarray:
+    """w[rows, a, t] (|rows|, |t|), a view where both index sets are slices."""
+    rows = _index(rows) if isinstance(rows, np.ndarray) else rows
+    if isinstance(t, slice) or isinstance(rows, slice):
+        return w[rows, a, t] if isinstance(t, slice) else w[rows, a][:, t]
+    return w[np.ix_(rows, [a], t)][:, 0]
 
 
 def _projected(w: np.ndarray, rows: np.ndarray, t: slice | np.ndarray, e: np.ndarray,
-               axes: list[int]) -> np.ndarray:  # fmt: skip
-    """(len(rows), |t|): Σ_a w[rows, a, t] e[:, a] over the frame vector's non-zero axes,
-    in chunks of source rows (the weights contiguous: numpy broadcasts a strided vector
-    several times slower)."""
+               axes: list[int], partner: np.ndarray | None = None,
+               weight: np.ndarray | None = None,
+               out: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """(len(rows), |t|): Σ_a e[:, a] (w[rows, a, t] + weight w[partner, a, t]) over the
+    frame vector's non-zero axes (the partner rows' term only if given; weight per row,
+    ±1 or 0 for the mirror blocks), in chunks of source rows (the weights contiguous: numpy
+    broadcasts a strided vector several times slower; unit weights are not applied)."""
     weights = [np.ascontiguousarray(e[:, a]) for a in axes]
-    out = np.empty((rows.size, e.shape[0]))
-    part = np.empty((_ROWS, e.shape[0]))
-    for i in range(0, rows.size, _ROWS):
-        r = _index(rows[i : i + _ROWS])
-        view = out[i : i + _ROWS]
-        np.multiply(w[r, axes[0]][:, t], weights[0], out=view)
-        for a, wa in zip(axes[1:], weights[1:], strict=True):
-            view += np.multiply(w[r, a][:, t], wa, out=part[: view.shape[0]])
+    unit = [bool(np.all(wa == 1.0)) for wa in weights]
+    out = np.empty((rows.size, e.shape[0])) if out is None else out
+    step = _ROWS if partner is None else _MIRROR_ROWS
+    part, pair = np.empty((step, e.shape[0])), np.empty((step, e.shape[0]))
+    for i in range(0, rows.size, step):
+        r = _index(rows[i : i + step])
+        view = out[i : i + step]
+        k = view.shape[0]
+        for j, (a, wa) in enumerate(zip(axes, weights, strict=True)):
+            field = _take(w, r, a, t)
+            if partner is not None:
+                image = _take(w, partner[i : i + step], a, t)  # a view of w if contiguous
+                field = _paired(field, image, weight[i : i + step], pair[:k])
+            if j == 0:
+                np.copyto(view, field) if unit[j] else np.multiply(field, wa, out=view)
+            else:
+                view += field if unit[j] else np.multiply(field, wa, out=part[:k])
     return out
 
 
+def _paired(field: np.ndarray, image: np.ndarray, weight: np.ndarray,
+            out: np.ndarray) -> np.ndarray:  # fmt: skip
+    """field + weight image (weight per row) in out: an addition, a subtraction or field
+    itself for a block of weights +1, −1 or 0."""
+    if np.all(weight == weight[0]):
+        if weight[0] == 1.0:
+            return np.add(field, image, out=out)
+        if weight[0] == -1.0:
+            return np.subtract(field, image, out=out)
+        if weight[0] == 0.0:
+            return field
+    np.multiply(image, weight[:, None], out=out)
+    return np.add(field, out, out=out)
+
+
 _ROWS = 32  # source rows per pass of _projected: its temporary stays in the cache
+# the same with the partner rows (the mirror blocks): two gathers per pass, fewer larger ones
+# (measured: 128 rows 13–16 ms for the truth's blocks, 32 rows 16–19 ms)
+_MIRROR_ROWS = 128
 
 
 def _given(value: np.ndarray) -> np.ndarray:
