@@ -107,33 +107,57 @@ def factor_update(system: VLMSystem, keep: np.ndarray, gamma_u: np.ndarray) -> n
     Triangular solves only where they are needed: Y is zero above the first pivoted row k0
     the removed rows reach, X_R needs the back substitution from the first removed row r0
     down, and X X_R⁻¹ Γ_u,R = U⁻¹ (Y c) with c = X_R⁻¹ Γ_u,R is one back substitution with
-    nz right-hand sides instead of m: O((n − k0)² m + (n − r0)² m + n² nz) in all.
+    nz right-hand sides instead of m: O((n − k0)² m + (n − r0)² m + n² nz) in all. Both
+    partial solves run on the factors' trailing block from min(k0, r0) (the rows above k0 of
+    Y stay exactly zero, the rows above r0 of X are not used), by panels of rows
+    (:func:`_trailing_solve`: no copy of the block).
     """
     removed = np.flatnonzero(~keep)
     if removed.size == 0:
         return gamma_u.copy()
-    trsm = _sla().blas.dtrsm  # in place on Fortran-ordered right-hand sides (no copies)
     lu = system.lu[0]
     n, m = system.n, removed.size
     pos = system.lu_rows[removed]
-    k0, r0 = int(pos.min()), int(removed.min())
-    y = np.zeros((n - k0, m), order="F")  # rows k0.. of Y
-    y[pos - k0, np.arange(m)] = 1.0
-    y = trsm(1.0, lu[k0:, k0:], y, lower=1, diag=1, overwrite_b=1)
-    tail = np.zeros((n - r0, m), order="F")  # rows r0.. of X
-    lo = max(k0, r0)
-    tail[lo - r0 :] = y[lo - k0 :]
-    tail = trsm(1.0, lu[r0:, r0:], tail, overwrite_b=1)
+    lo = min(int(pos.min()), int(removed.min()))
+    y = np.zeros((n - lo, m), order="F")  # rows lo.. of Y
+    y[pos - lo, np.arange(m)] = 1.0
+    y = _trailing_solve(lu, lo, y, lower=True)
+    tail = _trailing_solve(lu, lo, y.copy(order="F"), lower=False)  # rows lo.. of X
     g_u = gamma_u.reshape(n, -1)
-    c = _sla().solve(tail[removed - r0], g_u[removed], check_finite=False)
+    c = _sla().solve(tail[removed - lo], g_u[removed], check_finite=False)
     live = np.flatnonzero(c.any(axis=0))  # columns the damage changes (zero on R: none)
     rhs = np.zeros((n, live.size), order="F")
-    rhs[k0:] = y @ c[:, live]
+    rhs[lo:] = y @ c[:, live]
     gamma = g_u.copy()
-    gamma[:, live] -= trsm(1.0, lu, rhs, overwrite_b=1)
+    # the whole factors: contiguous, so BLAS solves in place (no copy)
+    gamma[:, live] -= _sla().blas.dtrsm(1.0, lu, rhs, overwrite_b=1)
     gamma = gamma.reshape(gamma_u.shape)
     gamma[removed] = 0.0
     return gamma
+
+
+def _trailing_solve(lu: np.ndarray, lo: int, b: np.ndarray, lower: bool) -> np.ndarray:
+    """b ← T⁻¹ b in place for T the unit lower (lower) or the upper triangle of the LU
+    factors' trailing block lu[lo:, lo:], b (n − lo, k) Fortran-ordered: by panels of
+    _PANEL rows, each a product with the rows already solved (on views of the factors) and
+    a small triangular solve. BLAS's own solve would need the block as a contiguous copy,
+    up to n² entries whose first touch costs page faults (measured: 2.7 MB, 0.65 k faults,
+    ~2 ms on the 1184-panel lattice)."""
+    trsm = _sla().blas.dtrsm
+    a, k = lu[lo:, lo:], b.shape[0]
+    starts = range(0, k, _PANEL)
+    for s in starts if lower else reversed(starts):
+        e = min(s + _PANEL, k)
+        if lower and s:
+            b[s:e] -= a[s:e, :s] @ b[:s]
+        elif not lower and e < k:
+            b[s:e] -= a[s:e, e:] @ b[e:]
+        b[s:e] = trsm(1.0, np.asfortranarray(a[s:e, s:e]), np.asfortranarray(b[s:e]),
+                      lower=int(lower), diag=int(lower))  # fmt: skip
+    return b
+
+
+_PANEL = 64  # rows per panel of _trailing_solve (its diagonal block's copy: 32 kB)
 
 
 def solve_dvlm(

@@ -705,8 +705,15 @@ class VLMSystem:
             p_f, p_m = np.pad(p_f, pad), np.pad(p_m, pad)
         fa, fb, ma, mb = self._crossflow_load_rates
         va, vb = vperp[0][:, None, :], vperp[1][:, None, :]
-        p_f = p_f + fa[:, :, None] * va + fb[:, :, None] * vb
-        p_m = p_m + ma[:, :, None] * va + mb[:, :, None] * vb
+        # (p + fa va) + fb vb in three work arrays, not six (a new large array costs its
+        # first touch's page faults)
+        induced = np.multiply(fa[:, :, None], va)
+        p_f = np.add(p_f, induced, out=induced)
+        part = np.multiply(fb[:, :, None], vb)
+        p_f += part
+        induced = np.multiply(ma[:, :, None], va)
+        p_m = np.add(p_m, induced, out=induced)
+        p_m += np.multiply(mb[:, :, None], vb, out=part)
         q = np.empty((7, nz, nz))
         n = g.shape[0]
         # Q_k[z, w] = Σ_n g[n, z] p[n, k, w], as one BLAS product (einsum: 20-30× slower)
