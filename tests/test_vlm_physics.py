@@ -153,10 +153,15 @@ def test_crossflow_blocks_on_wing_tail_and_fin(transport_system):
                                np.broadcast_to(np.eye(2), (s.n, 2, 2)), atol=1e-15)  # fmt: skip
     ref = np.einsum("nca,anw->cnw", frames, s.induced_basis(b.G))
     got = s.crossflow_basis(b.G)
-    assert np.abs(got - ref).max() <= 1e-14 * np.abs(ref).max()  # measured 1.8e-15
-    # the lattice is mirror-symmetric: the blocks are its halves' (anti)symmetric parts,
-    # without the planar wing's and tail's own in-plane fields (exactly zero)
-    assert s._mirror is not None
+    assert np.abs(got - ref).max() <= 1e-14 * np.abs(ref).max()
+    # the planar wing's and tail's own in-plane fields are exactly zero and left out
+    held = sum(m.shape[0] * m.shape[1] for *_, m, _ in s._crossflow_blocks)
+    assert held <= 0.5 * 3 * s.n**2  # measured 0.495 of the full field's entries
+    # the lattice is mirror-symmetric (below MIRROR_PANELS, so the loads take the direct
+    # blocks): its halves' (anti)symmetric parts give the same components from a quarter
+    live = np.flatnonzero(b.G.any(axis=0))
+    mirrored = s._mirror_crossflow(np.ascontiguousarray(b.G[:, live].T)).transpose(0, 2, 1)
+    assert np.abs(mirrored - ref[:, :, live]).max() <= 1e-14 * np.abs(ref).max()  # 1.8e-15
     held = sum(m.size for *_, m in s._mirror_blocks[4])
     assert held <= 0.26 * 3 * s.n**2  # measured 0.249 of the full field's entries
     fc = FlightCondition(alpha=0.1, beta=0.04, pb2v=0.02, qc2v=-0.01, rb2v=0.03,

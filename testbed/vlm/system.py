@@ -36,6 +36,13 @@ from testbed.vlm.body import body_lines, body_loads, body_velocity
 from testbed.vlm.influence import Cores, horseshoe_velocities, normalwash_matrix
 from testbed.vlm.lattice import Lattice
 
+# from this many panels a mirror-symmetric lattice's load forms use its halves' blocks
+# (VLMSystem._mirror_blocks): below it their one-off build costs more than their products
+# save for the one or two bases a process solves per lattice (measured, one thread: 200
+# panels, build 0.60 ms against 0.13 ms for the direct blocks, product 0.075 against
+# 0.056 ms; 800 panels 2.1 / 1.0 ms, 0.41 / 0.55 ms; 1184 panels, the six-DOF truth's,
+# 10 / 6-9 ms and 2.4 / 4.4 ms)
+MIRROR_PANELS = 1000
 # geometry frame (x aft, y right, z up) -> body frame (x fwd, y right, z down)
 GEOM_TO_BODY = np.diag([-1.0, 1.0, -1.0])
 BODY_SIGNS = np.array([-1.0, 1.0, -1.0, -1.0, 1.0, -1.0])  # force and moment, geometry → body
@@ -602,13 +609,13 @@ class VLMSystem:
         """(2, N, nz) components on the bound frames e_a, e_b (:attr:`_bound_frames`) of the
         induced velocity at the bound vortices of a basis g (N, nz), m/s per unit z: all the
         Kutta–Joukowski loads need (v × l has no part along l), from the non-zero blocks of
-        :attr:`_mirror_blocks` on a mirror-symmetric lattice, else of
-        :attr:`_crossflow_blocks`."""
+        :attr:`_mirror_blocks` on a mirror-symmetric lattice of MIRROR_PANELS panels or
+        more, else of :attr:`_crossflow_blocks`."""
         # columns of g that are exactly zero (a right-hand side that is zero on every panel,
         # e.g. a rudder's rolling-rate term) induce nothing: the products skip them
         live = np.flatnonzero(g.any(axis=0))
         gt = np.ascontiguousarray(g[:, live].T)  # (live, N), C order: BLAS's fastest layout
-        if self._mirror is None:
+        if self.n < MIRROR_PANELS or self._mirror is None:
             out = np.zeros((2, live.size, self.n))  # (c, z, target): each block's rows at once
             for t, c, src, matrix, scale in self._crossflow_blocks:
                 v = gt[:, src] @ matrix
