@@ -249,6 +249,7 @@ def test_truth_damage_by_update_equals_fresh_solve(scenario):
     system, damage, _ = lattice_and_damage(scn)
     fine, removed = _truth_lattice(scn, system, damage, None)
     assert fine.n == 1184 and removed.size > 0
+    assert fine._mirror_pays  # its load forms by the mirror blocks (VLMSystem._mirror_blocks)
     keep = fine.keep_mask(removed)
     update = damaged_basis(fine, keep, "update")
     fine.basis_cache.clear()

@@ -609,13 +609,13 @@ class VLMSystem:
         """(2, N, nz) components on the bound frames e_a, e_b (:attr:`_bound_frames`) of the
         induced velocity at the bound vortices of a basis g (N, nz), m/s per unit z: all the
         Kutta–Joukowski loads need (v × l has no part along l), from the non-zero blocks of
-        :attr:`_mirror_blocks` on a mirror-symmetric lattice of MIRROR_PANELS panels or
-        more, else of :attr:`_crossflow_blocks`."""
+        :attr:`_mirror_blocks` where they pay (:attr:`_mirror_pays`), else of
+        :attr:`_crossflow_blocks`."""
         # columns of g that are exactly zero (a right-hand side that is zero on every panel,
         # e.g. a rudder's rolling-rate term) induce nothing: the products skip them
         live = np.flatnonzero(g.any(axis=0))
         gt = np.ascontiguousarray(g[:, live].T)  # (live, N), C order: BLAS's fastest layout
-        if self.n < MIRROR_PANELS or self._mirror is None:
+        if not self._mirror_pays:
             out = np.zeros((2, live.size, self.n))  # (c, z, target): each block's rows at once
             for t, c, src, matrix, scale in self._crossflow_blocks:
                 v = gt[:, src] @ matrix
@@ -627,6 +627,19 @@ class VLMSystem:
             full[:, live] = out
             out = full
         return out.transpose(0, 2, 1)
+
+    @cached_property
+    def _mirror_pays(self) -> bool:
+        """Whether the load forms take the mirror blocks (:attr:`_mirror_blocks`): on a
+        mirror-symmetric lattice of MIRROR_PANELS panels or more that is not planar. A
+        planar lattice's field is normal to its plane, so its direct blocks are one view of
+        that component, nothing to build, and the mirror blocks' build costs more than a
+        fresh solve's product saves (the 3200-panel paper wing: 26.6 ms against 13.5 ms for
+        the direct blocks' zero checks, product 6.9 against 10.4 ms)."""
+        if self.n < MIRROR_PANELS or self._mirror is None:
+            return False
+        ends = np.concatenate([self.lattice.ra, self.lattice.rb])
+        return not any(np.ptp(ends[:, a]) == 0.0 for a in range(3))
 
     def _mirror_crossflow(self, gt: np.ndarray) -> np.ndarray:
         """(2, k, N) cross-flow components of the basis columns gt (k, N) on a
