@@ -557,49 +557,78 @@ class VLMSystem:
         signs = (1.0, -1.0)
         sources = [np.flatnonzero((pi > index) | ((pi == index) & (sigma == part)))
                    for part in signs]  # fmt: skip
+        where = [np.full(self.n, -1), np.full(self.n, -1)]  # a panel's place in sources[p]
+        for p in range(2):
+            where[p][sources[p]] = np.arange(sources[p].size)
         by_surface = [np.flatnonzero((pi >= index) & (surface == k)) for k in kinds]
-        groups: dict[tuple[int, int], list] = {}  # (part, c) → [(source positions, [tpos])]
+        # per (c, target surface): its targets ordered [plane +, pairs, plane −] (the +
+        # part's columns a prefix, the − part's a suffix), the pairs' first panels and the
+        # plane's panels among the sources whose field there is not exactly zero
+        groups = []
+        merged: dict[tuple[int, int], list] = {}  # (part, c) → [[rows, [group, ...]], ...]
         for c in range(2):
             for k in kinds:
                 tpos_k = np.flatnonzero(surface[targets] == k)
                 t = targets[tpos_k]
                 axes = [a for a in range(3) if frames[t, c, a].any()]
                 cover = _index(np.union1d(t, pi[t]))  # the surface's targets and mirrors
-                on = kinds[[rows.size > 0 and any(_nonzero(w, rows, a, cover) for a in axes)
-                            for rows in by_surface]]  # fmt: skip
-                for p, part in enumerate(signs):
-                    tpos = tpos_k[paired[tpos_k] | (s[t, c] == part)]
-                    spos = np.flatnonzero(np.isin(surface[sources[p]], on))
-                    if tpos.size == 0 or spos.size == 0:
+                on = np.concatenate([rows for rows in by_surface if rows.size and any(
+                    _nonzero(w, rows, a, cover) for a in axes)] or [index[:0]])  # fmt: skip
+                on.sort()
+                plane = [tpos_k[~paired[tpos_k] & (s[t, c] == part)] for part in signs]
+                tord = np.concatenate([plane[0], tpos_k[paired[tpos_k]], plane[1]])
+                pairs = on[pi[on] > on]
+                fixed = [on[(pi[on] == on) & (sigma[on] == part)] for part in signs]
+                split = (plane[0].size, tord.size - plane[1].size)
+                g = {"c": c, "tord": tord, "axes": axes, "pairs": pairs, "fixed": fixed,
+                     "split": split, "off": [None, None]}  # fmt: skip
+                groups.append(g)
+                for p in range(2):
+                    rows = np.concatenate([pairs, fixed[p]])
+                    cols = tord[: g["split"][1]] if p == 0 else tord[g["split"][0] :]
+                    if rows.size == 0 or cols.size == 0:
                         continue
-                    merged = groups.setdefault((p, c), [])
-                    if merged and np.array_equal(merged[-1][0], spos):
-                        merged[-1][1].append(tpos)
+                    runs = merged.setdefault((p, c), [])
+                    if runs and np.array_equal(runs[-1][0], rows):
+                        runs[-1][1].append((g, cols))
                     else:
-                        merged.append((spos, [tpos]))
+                        runs.append([rows, [(g, cols)]])
         # the matrices share one buffer: numpy asks the kernel for huge pages for an
         # allocation of 4 MB or more, whose first touch then takes a fraction of the page
         # faults of separate ~2-3 MB arrays (measured: 8.4 MB, 0.6 k faults against 2 k)
-        sizes = [spos.size * sum(t.size for t in tposs)
-                 for merged in groups.values() for spos, tposs in merged]  # fmt: skip
+        sizes = [rows.size * sum(cols.size for _, cols in run)
+                 for runs in merged.values() for rows, run in runs]  # fmt: skip
         store, used = np.empty(sum(sizes)), 0
         products = []
-        for (p, c), merged in groups.items():
-            for spos, tposs in merged:
-                rows = sources[p][spos]
-                weight = np.where(pi[rows] != rows, signs[p] * sigma[rows], 0.0)
-                cols = sum(t.size for t in tposs)
-                matrix = store[used : used + rows.size * cols].reshape(rows.size, cols)
+        for (p, c), runs in merged.items():
+            for rows, run in runs:
+                width = sum(cols.size for _, cols in run)
+                matrix = store[used : used + rows.size * width].reshape(rows.size, width)
                 used += matrix.size
                 col = 0
-                for tpos in tposs:
-                    t = targets[tpos]
-                    e = frames[t, c]
-                    axes = [a for a in range(3) if e[:, a].any()]
-                    _projected(w, rows, _index(t), e, axes, pi[rows], weight,
-                               matrix[:, col : col + t.size])  # fmt: skip
-                    col += t.size
-                products.append((p, c, _index(spos), _index(np.concatenate(tposs)), matrix))
+                for g, cols in run:
+                    g["off"][p] = (matrix, col)
+                    col += cols.size
+                tpos = np.concatenate([cols for _, cols in run])
+                products.append((p, c, _index(where[p][rows]), _index(tpos), matrix))
+        for g in groups:  # fill: the pairs' rows of both parts from one read of the field
+            t = targets[g["tord"]]
+            e = frames[t, g["c"]]
+            lo, hi = g["split"]
+            pairs, blocks = g["pairs"], []
+            for p, (first, last) in enumerate(((0, hi), (lo, t.size))):
+                if g["off"][p] is not None:
+                    matrix, col = g["off"][p]
+                    blocks.append(matrix[:, col : col + last - first])
+                    fixed = g["fixed"][p]
+                    if fixed.size:  # the plane's panels: their own field alone
+                        _projected(w, fixed, _index(t[first:last]), e[first:last], g["axes"],
+                                   out=blocks[-1][pairs.size :])  # fmt: skip
+                else:
+                    blocks.append(None)
+            if pairs.size:
+                _mirror_pairs_rows(w, pairs, pi[pairs], sigma[pairs], _index(t), e, g["axes"],
+                                   (lo, hi), blocks)  # fmt: skip
         parts = [
             (src, pi[src], part * sigma[src]) for src, part in zip(sources, signs, strict=True)
         ]
@@ -1148,6 +1177,46 @@ def _paired(field: np.ndarray, image: np.ndarray, weight: np.ndarray,
             return field
     np.multiply(image, weight[:, None], out=out)
     return np.add(field, out, out=out)
+
+
+def _mirror_pairs_rows(w: np.ndarray, rows: np.ndarray, partner: np.ndarray,
+                       sigma: np.ndarray, t: slice | np.ndarray, e: np.ndarray,
+                       axes: list[int], split: tuple[int, int],
+                       out: list[np.ndarray | None]) -> None:  # fmt: skip
+    """Both parts' rows of mirror pairs (:attr:`VLMSystem._mirror_blocks`) from one read
+    of the field: out[0][j] = Σ_a e[:hi, a] (w[rows_j, a, t[:hi]] + σ_j w[partner_j, a,
+    t[:hi]]) and out[1][j] the same with − over t[lo:] ((lo, hi) = split; a part's out None
+    if it has no block here), in chunks of _MIRROR_ROWS source rows."""
+    lo, hi = split
+    weights = [np.ascontiguousarray(e[:, a]) for a in axes]
+    unit = [bool(np.all(wa == 1.0)) for wa in weights]
+    n = e.shape[0]
+    image, part, acc = (np.empty((_MIRROR_ROWS, n)) for _ in range(3))
+    for i in range(0, rows.size, _MIRROR_ROWS):
+        r = _index(rows[i : i + _MIRROR_ROWS])
+        k = min(_MIRROR_ROWS, rows.size - i)
+        sg = sigma[i : i + _MIRROR_ROWS]
+        for j, (a, wa) in enumerate(zip(axes, weights, strict=True)):
+            field = _take(w, r, a, t)
+            mirrored = _take(w, partner[i : i + _MIRROR_ROWS], a, t)
+            if not np.all(sg == 1.0):
+                mirrored = np.multiply(mirrored, sg[:, None], out=image[:k])
+            for view, first, last, combine in ((out[0], 0, hi, np.add),
+                                               (out[1], lo, n, np.subtract)):  # fmt: skip
+                if view is None:
+                    continue
+                block = view[i : i + k, : last - first]
+                sl = slice(first, last)
+                if j == 0 and unit[j]:
+                    combine(field[:, sl], mirrored[:, sl], out=block)
+                    continue
+                both = combine(field[:, sl], mirrored[:, sl], out=acc[:k, : last - first])
+                if not unit[j]:
+                    both *= wa[sl]
+                if j == 0:
+                    np.copyto(block, both)
+                else:
+                    block += both
 
 
 _ROWS = 32  # source rows per pass of _projected: its temporary stays in the cache
