@@ -623,7 +623,7 @@ class VLMSystem:
                     fixed = g["fixed"][p]
                     if fixed.size:  # the plane's panels: their own field alone
                         _projected(w, fixed, _index(t[first:last]), e[first:last], g["axes"],
-                                   out=blocks[-1][pairs.size :])  # fmt: skip
+                                   blocks[-1][pairs.size :])  # fmt: skip
                 else:
                     blocks.append(None)
             if pairs.size:
@@ -1136,47 +1136,20 @@ def _take(w: np.ndarray, rows: np.ndarray | slice, a: int, t: slice | np.ndarray
 
 
 def _projected(w: np.ndarray, rows: np.ndarray, t: slice | np.ndarray, e: np.ndarray,
-               axes: list[int], partner: np.ndarray | None = None,
-               weight: np.ndarray | None = None,
-               out: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
-    """(len(rows), |t|): Σ_a e[:, a] (w[rows, a, t] + weight w[partner, a, t]) over the
-    frame vector's non-zero axes (the partner rows' term only if given; weight per row,
-    ±1 or 0 for the mirror blocks), in chunks of source rows (the weights contiguous: numpy
-    broadcasts a strided vector several times slower; unit weights are not applied)."""
+               axes: list[int], out: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """(len(rows), |t|), in out if given: Σ_a w[rows, a, t] e[:, a] over the frame vector's
+    non-zero axes, in chunks of source rows (the weights contiguous: numpy broadcasts a
+    strided vector several times slower)."""
     weights = [np.ascontiguousarray(e[:, a]) for a in axes]
-    unit = [bool(np.all(wa == 1.0)) for wa in weights]
     out = np.empty((rows.size, e.shape[0])) if out is None else out
-    step = _ROWS if partner is None else _MIRROR_ROWS
-    part, pair = np.empty((step, e.shape[0])), np.empty((step, e.shape[0]))
-    for i in range(0, rows.size, step):
-        r = _index(rows[i : i + step])
-        view = out[i : i + step]
-        k = view.shape[0]
-        for j, (a, wa) in enumerate(zip(axes, weights, strict=True)):
-            field = _take(w, r, a, t)
-            if partner is not None:
-                image = _take(w, partner[i : i + step], a, t)  # a view of w if contiguous
-                field = _paired(field, image, weight[i : i + step], pair[:k])
-            if j == 0:
-                np.copyto(view, field) if unit[j] else np.multiply(field, wa, out=view)
-            else:
-                view += field if unit[j] else np.multiply(field, wa, out=part[:k])
+    part = np.empty((_ROWS, e.shape[0]))
+    for i in range(0, rows.size, _ROWS):
+        r = _index(rows[i : i + _ROWS])
+        view = out[i : i + _ROWS]
+        np.multiply(_take(w, r, axes[0], t), weights[0], out=view)
+        for a, wa in zip(axes[1:], weights[1:], strict=True):
+            view += np.multiply(_take(w, r, a, t), wa, out=part[: view.shape[0]])
     return out
-
-
-def _paired(field: np.ndarray, image: np.ndarray, weight: np.ndarray,
-            out: np.ndarray) -> np.ndarray:  # fmt: skip
-    """field + weight image (weight per row) in out: an addition, a subtraction or field
-    itself for a block of weights +1, −1 or 0."""
-    if np.all(weight == weight[0]):
-        if weight[0] == 1.0:
-            return np.add(field, image, out=out)
-        if weight[0] == -1.0:
-            return np.subtract(field, image, out=out)
-        if weight[0] == 0.0:
-            return field
-    np.multiply(image, weight[:, None], out=out)
-    return np.add(field, out, out=out)
 
 
 def _mirror_pairs_rows(w: np.ndarray, rows: np.ndarray, partner: np.ndarray,
@@ -1191,7 +1164,7 @@ def _mirror_pairs_rows(w: np.ndarray, rows: np.ndarray, partner: np.ndarray,
     weights = [np.ascontiguousarray(e[:, a]) for a in axes]
     unit = [bool(np.all(wa == 1.0)) for wa in weights]
     n = e.shape[0]
-    image, part, acc = (np.empty((_MIRROR_ROWS, n)) for _ in range(3))
+    image, acc = np.empty((_MIRROR_ROWS, n)), np.empty((_MIRROR_ROWS, n))
     for i in range(0, rows.size, _MIRROR_ROWS):
         r = _index(rows[i : i + _MIRROR_ROWS])
         k = min(_MIRROR_ROWS, rows.size - i)
@@ -1220,8 +1193,8 @@ def _mirror_pairs_rows(w: np.ndarray, rows: np.ndarray, partner: np.ndarray,
 
 
 _ROWS = 32  # source rows per pass of _projected: its temporary stays in the cache
-# the same with the partner rows (the mirror blocks): two gathers per pass, fewer larger ones
-# (measured: 128 rows 13–16 ms for the truth's blocks, 32 rows 16–19 ms)
+# the same for the mirror pairs' rows, a gather per pass: fewer, larger ones (measured on
+# the truth's blocks: 128 rows 13–16 ms, 32 rows 16–19 ms)
 _MIRROR_ROWS = 128
 
 
