@@ -536,11 +536,14 @@ class VLMSystem:
         field on T comes from half the sources: v±(x_i) = Σ_j g±_j (w(x_i; j) ± σ_j w(x_i;
         π(j))) over the pairs' first panels (π(j) > j) and, for the + (−) part, the panels
         in the plane with σ = +1 (−1), whose g± is g and whose term is w(x_i; j) alone: the
-        product has half the rows and half the columns. The combined rows are built once
-        per lattice. On a target in the plane the part whose sign is not
-        s_c(i) has no e_c component (the two expressions above agree there) and is left
-        out; so are the source surfaces whose field on a target surface and its mirror is
-        exactly zero (a planar surface's own, as in :attr:`_crossflow_blocks`).
+        product has half the rows and half the columns. On a target in the plane the part
+        whose sign is not s_c(i) has no e_c component (the two expressions above agree
+        there) and is left out; so are the source surfaces whose field on a target surface
+        and its mirror is exactly zero (a planar surface's own, as in
+        :attr:`_crossflow_blocks`). The combined rows are built once per lattice, both
+        parts' from one read of the field: a product's rows are the pairs' then the plane's,
+        its columns per target surface the plane's + targets, the pairs', the plane's −
+        targets (the + part's a prefix, the − part's a suffix).
 
         Returns (T, the positions in T of the targets with a distinct mirror, those mirrors,
         per part (+, −): (source panels, π of them, the input weight ±σ_j), the products
