@@ -111,8 +111,8 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             Figure(
                 "truth's damaged configuration (1184 panels, sixdof-tip), update",
                 "| six-DOF truth's damaged configuration",
-                "10.3 ms",
-                10.3e-3,
+                "7.4 ms",
+                7.4e-3,
                 "s",
                 False,
                 lambda d: d["sixdof-tip"]["median_s"]["update"],
