@@ -583,12 +583,11 @@ class VLMSystem:
                 pairs = on[pi[on] > on]
                 fixed = [on[(pi[on] == on) & (sigma[on] == part)] for part in signs]
                 split = (plane[0].size, tord.size - plane[1].size)
-                g = {"c": c, "tord": tord, "axes": axes, "pairs": pairs, "fixed": fixed,
-                     "split": split, "off": [None, None]}  # fmt: skip
+                g = _MirrorGroup(c, tord, axes, pairs, fixed, split)
                 groups.append(g)
                 for p in range(2):
                     rows = np.concatenate([pairs, fixed[p]])
-                    cols = tord[: g["split"][1]] if p == 0 else tord[g["split"][0] :]
+                    cols = tord[: split[1]] if p == 0 else tord[split[0] :]
                     if rows.size == 0 or cols.size == 0:
                         continue
                     runs = merged.setdefault((p, c), [])
@@ -610,28 +609,27 @@ class VLMSystem:
                 used += matrix.size
                 col = 0
                 for g, cols in run:
-                    g["off"][p] = (matrix, col)
+                    g.place[p] = (matrix, col)
                     col += cols.size
                 tpos = np.concatenate([cols for _, cols in run])
                 products.append((p, c, _index(where[p][rows]), _index(tpos), matrix))
         for g in groups:  # fill: the pairs' rows of both parts from one read of the field
-            t = targets[g["tord"]]
-            e = frames[t, g["c"]]
-            lo, hi = g["split"]
-            pairs, blocks = g["pairs"], []
+            t = targets[g.order]
+            e = frames[t, g.c]
+            lo, hi = g.split
+            blocks: list[np.ndarray | None] = []
             for p, (first, last) in enumerate(((0, hi), (lo, t.size))):
-                if g["off"][p] is not None:
-                    matrix, col = g["off"][p]
-                    blocks.append(matrix[:, col : col + last - first])
-                    fixed = g["fixed"][p]
-                    if fixed.size:  # the plane's panels: their own field alone
-                        _projected(w, fixed, _index(t[first:last]), e[first:last], g["axes"],
-                                   blocks[-1][pairs.size :])  # fmt: skip
-                else:
+                if g.place[p] is None:
                     blocks.append(None)
-            if pairs.size:
-                _mirror_pairs_rows(w, pairs, pi[pairs], sigma[pairs], _index(t), e, g["axes"],
-                                   (lo, hi), blocks)  # fmt: skip
+                    continue
+                matrix, col = g.place[p]
+                blocks.append(matrix[:, col : col + last - first])
+                if g.fixed[p].size:  # the plane's panels: their own field alone
+                    _projected(w, g.fixed[p], _index(t[first:last]), e[first:last], g.axes,
+                               blocks[-1][g.pairs.size :])  # fmt: skip
+            if g.pairs.size:
+                _mirror_pairs_rows(w, g.pairs, pi[g.pairs], sigma[g.pairs], _index(t), e,
+                                   g.axes, g.split, blocks)  # fmt: skip
         parts = [
             (src, pi[src], part * sigma[src]) for src, part in zip(sources, signs, strict=True)
         ]
@@ -1074,6 +1072,24 @@ class VLMSystem:
         cy = -2.0 * (gl * dz).sum() / self.sref
         cd = (gl * (dz * vys - dy * vzs)).sum() / self.sref
         return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}
+
+
+@dataclass
+class _MirrorGroup:
+    """One target surface's frame component c in :attr:`VLMSystem._mirror_blocks`: its
+    targets' positions in T ordered [plane +, pairs, plane −] (order), the frame's non-zero
+    axes there, the pairs' first panels and, per part, the plane's panels among the source
+    surfaces whose field there is not exactly zero, the + part's columns order[:split[1]]
+    and the − part's order[split[0]:], and where each part's block sits (matrix, first
+    column), None where the part has none."""
+
+    c: int
+    order: np.ndarray
+    axes: list[int]
+    pairs: np.ndarray
+    fixed: list[np.ndarray]
+    split: tuple[int, int]
+    place: list[tuple[np.ndarray, int] | None] = field(default_factory=lambda: [None, None])
 
 
 _FLIP_Y = np.array([1.0, -1.0, 1.0])  # S: the mirror about y = 0
