@@ -36,6 +36,13 @@ from testbed.vlm.body import body_lines, body_loads, body_velocity
 from testbed.vlm.influence import Cores, horseshoe_velocities, normalwash_matrix
 from testbed.vlm.lattice import Lattice
 
+# from this many panels a mirror-symmetric lattice's load forms use its halves' blocks
+# (VLMSystem._mirror_blocks): below it their one-off build costs more than their products
+# save for the one or two bases a process solves per lattice (measured, one thread: 200
+# panels, build 0.60 ms against 0.13 ms for the direct blocks, product 0.075 against
+# 0.056 ms; 800 panels 2.1 / 1.0 ms, 0.41 / 0.55 ms; 1184 panels, the six-DOF truth's,
+# 10 / 6-9 ms and 2.4 / 4.4 ms)
+MIRROR_PANELS = 1000
 # geometry frame (x aft, y right, z up) -> body frame (x fwd, y right, z down)
 GEOM_TO_BODY = np.diag([-1.0, 1.0, -1.0])
 BODY_SIGNS = np.array([-1.0, 1.0, -1.0, -1.0, 1.0, -1.0])  # force and moment, geometry → body
@@ -490,31 +497,193 @@ class VLMSystem:
                     blocks.append(block)
                     views[(c, axes[0])] = block if scale is None else None
                     continue
-                on = [src for src in groups if any(_nonzero(w[src, a][:, t]) for a in axes)]
+                on = [src for src in groups if any(_nonzero(w, index[src], a, t) for a in axes)]
                 if not on:
                     continue
                 src = _index(np.concatenate([index[k] for k in on]))
                 blocks.append((t, c, src, _projected(w, index[src], t, e, axes), None))
         return blocks
 
+    @cached_property
+    def _mirror(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(π, σ, s) on a lattice with an exact mirror symmetry about y = 0
+        (:func:`_mirror_pairs`: π, σ), s (N, 2) = ±1 with S e_c(π(i)) = s_c(i) e_c(i) for
+        the bound frames (:attr:`_bound_frames`), S = diag(1, −1, 1); None without the
+        symmetry, with image planes (the induced velocities include the images' fields) or
+        if the frames do not show it exactly."""
+        pairs = None if self.symmetry.iy or self.symmetry.iz else _mirror_pairs(self.lattice)
+        if pairs is None:
+            return None
+        pi, sigma = pairs
+        frames = self._bound_frames
+        image = frames[pi] * _FLIP_Y
+        s = np.where((image * frames).sum(axis=2) < 0.0, -1.0, 1.0)
+        if not np.array_equal(image, s[..., None] * frames):
+            return None
+        return pi, sigma, s
+
+    @cached_property
+    def _mirror_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                      list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                                      list[tuple[int, int, slice | np.ndarray,
+                                                 slice | np.ndarray, np.ndarray]]]:  # fmt: skip
+        """:attr:`_crossflow_blocks` for a mirror-symmetric lattice (:attr:`_mirror`): half
+        the entries, for half the targets (T: the panels with π(i) ≥ i).
+
+        A basis column g splits into parts g± = (g ± T g) / 2, (T g)_j = σ_j g_π(j), whose
+        fields are (anti)symmetric: v±(x_π(i)) = ±S v±(x_i). So the field on T gives the
+        whole, v(x_i) = v+ + v−, e_c·v(x_π(i)) = s_c(i) e_c(x_i)·(v+ − v−), and each part's
+        field on T comes from half the sources: v±(x_i) = Σ_j g±_j (w(x_i; j) ± σ_j w(x_i;
+        π(j))) over the pairs' first panels (π(j) > j) and, for the + (−) part, the panels
+        in the plane with σ = +1 (−1), whose g± is g and whose term is w(x_i; j) alone: the
+        product has half the rows and half the columns. On a target in the plane the part
+        whose sign is not s_c(i) has no e_c component (the two expressions above agree
+        there) and is left out; so are the source surfaces whose field on a target surface
+        and its mirror is exactly zero (a planar surface's own, as in
+        :attr:`_crossflow_blocks`). The combined rows are built once per lattice, both
+        parts' from one read of the field: a product's rows are the pairs' then the plane's,
+        its columns per target surface the plane's + targets, the pairs', the plane's −
+        targets (the + part's a prefix, the − part's a suffix).
+
+        Returns (T, the positions in T of the targets with a distinct mirror, those mirrors,
+        per part (+, −): (source panels, π of them, the input weight ±σ_j), the products
+        [(part, c, source positions in the part's sources, target positions in T, matrix
+        (sources, targets))], consecutive target surfaces with the same sources sharing
+        one)."""
+        pi, sigma, s = self._mirror
+        w, frames = self.wv_src, self._bound_frames
+        index = np.arange(self.n)
+        surface = self.lattice.surface
+        kinds = np.unique(surface)
+        targets = np.flatnonzero(pi >= index)
+        paired = pi[targets] > targets
+        signs = (1.0, -1.0)
+        sources = [np.flatnonzero((pi > index) | ((pi == index) & (sigma == part)))
+                   for part in signs]  # fmt: skip
+        where = [np.full(self.n, -1), np.full(self.n, -1)]  # a panel's place in sources[p]
+        for p in range(2):
+            where[p][sources[p]] = np.arange(sources[p].size)
+        by_surface = [np.flatnonzero((pi >= index) & (surface == k)) for k in kinds]
+        # per (c, target surface): its targets ordered [plane +, pairs, plane −] (the +
+        # part's columns a prefix, the − part's a suffix), the pairs' first panels and the
+        # plane's panels among the sources whose field there is not exactly zero
+        groups = []
+        merged: dict[tuple[int, int], list] = {}  # (part, c) → [[rows, [group, ...]], ...]
+        for c in range(2):
+            for k in kinds:
+                tpos_k = np.flatnonzero(surface[targets] == k)
+                t = targets[tpos_k]
+                axes = [a for a in range(3) if frames[t, c, a].any()]
+                cover = _index(np.union1d(t, pi[t]))  # the surface's targets and mirrors
+                on = np.concatenate([rows for rows in by_surface if rows.size and any(
+                    _nonzero(w, rows, a, cover) for a in axes)] or [index[:0]])  # fmt: skip
+                on.sort()
+                plane = [tpos_k[~paired[tpos_k] & (s[t, c] == part)] for part in signs]
+                tord = np.concatenate([plane[0], tpos_k[paired[tpos_k]], plane[1]])
+                pairs = on[pi[on] > on]
+                fixed = [on[(pi[on] == on) & (sigma[on] == part)] for part in signs]
+                split = (plane[0].size, tord.size - plane[1].size)
+                g = _MirrorGroup(c, tord, axes, pairs, fixed, split)
+                groups.append(g)
+                for p in range(2):
+                    rows = np.concatenate([pairs, fixed[p]])
+                    cols = tord[: split[1]] if p == 0 else tord[split[0] :]
+                    if rows.size == 0 or cols.size == 0:
+                        continue
+                    runs = merged.setdefault((p, c), [])
+                    if runs and np.array_equal(runs[-1][0], rows):
+                        runs[-1][1].append((g, cols))
+                    else:
+                        runs.append([rows, [(g, cols)]])
+        # the matrices share one buffer: numpy asks the kernel for huge pages for an
+        # allocation of 4 MB or more, whose first touch then takes a fraction of the page
+        # faults of separate ~2-3 MB arrays (measured: 8.4 MB, 0.6 k faults against 2 k)
+        sizes = [rows.size * sum(cols.size for _, cols in run)
+                 for runs in merged.values() for rows, run in runs]  # fmt: skip
+        store, used = np.empty(sum(sizes)), 0
+        products = []
+        for (p, c), runs in merged.items():
+            for rows, run in runs:
+                width = sum(cols.size for _, cols in run)
+                matrix = store[used : used + rows.size * width].reshape(rows.size, width)
+                used += matrix.size
+                col = 0
+                for g, cols in run:
+                    g.place[p] = (matrix, col)
+                    col += cols.size
+                tpos = np.concatenate([cols for _, cols in run])
+                products.append((p, c, _index(where[p][rows]), _index(tpos), matrix))
+        for g in groups:  # fill: the pairs' rows of both parts from one read of the field
+            t = targets[g.order]
+            e = frames[t, g.c]
+            lo, hi = g.split
+            blocks: list[np.ndarray | None] = []
+            for p, (first, last) in enumerate(((0, hi), (lo, t.size))):
+                if g.place[p] is None:
+                    blocks.append(None)
+                    continue
+                matrix, col = g.place[p]
+                blocks.append(matrix[:, col : col + last - first])
+                if g.fixed[p].size:  # the plane's panels: their own field alone
+                    _projected(w, g.fixed[p], _index(t[first:last]), e[first:last], g.axes,
+                               blocks[-1][g.pairs.size :])  # fmt: skip
+            if g.pairs.size:
+                _mirror_pairs_rows(w, g.pairs, pi[g.pairs], sigma[g.pairs], _index(t), e,
+                                   g.axes, g.split, blocks)  # fmt: skip
+        parts = [
+            (src, pi[src], part * sigma[src]) for src, part in zip(sources, signs, strict=True)
+        ]
+        return targets, np.flatnonzero(paired), pi[targets[paired]], parts, products
+
     def crossflow_basis(self, g: np.ndarray) -> np.ndarray:
         """(2, N, nz) components on the bound frames e_a, e_b (:attr:`_bound_frames`) of the
         induced velocity at the bound vortices of a basis g (N, nz), m/s per unit z: all the
         Kutta–Joukowski loads need (v × l has no part along l), from the non-zero blocks of
+        :attr:`_mirror_blocks` where they pay (:attr:`_mirror_pays`), else of
         :attr:`_crossflow_blocks`."""
         # columns of g that are exactly zero (a right-hand side that is zero on every panel,
         # e.g. a rudder's rolling-rate term) induce nothing: the products skip them
         live = np.flatnonzero(g.any(axis=0))
         gt = np.ascontiguousarray(g[:, live].T)  # (live, N), C order: BLAS's fastest layout
-        out = np.zeros((2, live.size, self.n))  # (c, z, target): each block's rows at once
-        for t, c, src, matrix, scale in self._crossflow_blocks:
-            v = gt[:, src] @ matrix
-            out[c][:, t] = v if scale is None else v * scale
+        if not self._mirror_pays:
+            out = np.zeros((2, live.size, self.n))  # (c, z, target): each block's rows at once
+            for t, c, src, matrix, scale in self._crossflow_blocks:
+                v = gt[:, src] @ matrix
+                out[c][:, t] = v if scale is None else v * scale
+        else:
+            out = self._mirror_crossflow(gt)
         if live.size < g.shape[1]:
             full = np.zeros((2, g.shape[1], self.n))
             full[:, live] = out
             out = full
         return out.transpose(0, 2, 1)
+
+    @cached_property
+    def _mirror_pays(self) -> bool:
+        """Whether the load forms take the mirror blocks (:attr:`_mirror_blocks`): on a
+        mirror-symmetric lattice of MIRROR_PANELS panels or more that is not planar. A
+        planar lattice's field is normal to its plane, so its direct blocks are one view of
+        that component, nothing to build, and the mirror blocks' build costs more than a
+        fresh solve's product saves (the 3200-panel paper wing: 26.6 ms against 13.5 ms for
+        the direct blocks' zero checks, product 6.9 against 10.4 ms)."""
+        if self.n < MIRROR_PANELS or self._mirror is None:
+            return False
+        ends = np.concatenate([self.lattice.ra, self.lattice.rb])
+        return not any(np.ptp(ends[:, a]) == 0.0 for a in range(3))
+
+    def _mirror_crossflow(self, gt: np.ndarray) -> np.ndarray:
+        """(2, k, N) cross-flow components of the basis columns gt (k, N) on a
+        mirror-symmetric lattice, by parts (:attr:`_mirror_blocks`)."""
+        targets, pairs, mirrors, parts, products = self._mirror_blocks
+        z = [0.5 * (gt[:, src] + weight * gt[:, partner]) for src, partner, weight in parts]
+        h = np.zeros((2, 2, gt.shape[0], targets.size))  # (part, c, z, target in T)
+        for p, c, spos, tpos, matrix in products:
+            h[p, c][:, tpos] = z[p][:, spos] @ matrix
+        out = np.empty((2, gt.shape[0], self.n))
+        out[:, :, targets] = h[0] + h[1]
+        sign = self._mirror[2][targets[pairs]].T[:, None, :]  # s_c of the pairs' targets
+        out[:, :, mirrors] = (h[0][..., pairs] - h[1][..., pairs]) * sign
+        return out
 
     def extended_quadratic_forms(
         self, basis: CirculationBasis, panels: np.ndarray
@@ -594,8 +763,15 @@ class VLMSystem:
             p_f, p_m = np.pad(p_f, pad), np.pad(p_m, pad)
         fa, fb, ma, mb = self._crossflow_load_rates
         va, vb = vperp[0][:, None, :], vperp[1][:, None, :]
-        p_f = p_f + fa[:, :, None] * va + fb[:, :, None] * vb
-        p_m = p_m + ma[:, :, None] * va + mb[:, :, None] * vb
+        # (p + fa va) + fb vb in three work arrays, not six (a new large array costs its
+        # first touch's page faults)
+        induced = np.multiply(fa[:, :, None], va)
+        p_f = np.add(p_f, induced, out=induced)
+        part = np.multiply(fb[:, :, None], vb)
+        p_f += part
+        induced = np.multiply(ma[:, :, None], va)
+        p_m = np.add(p_m, induced, out=induced)
+        p_m += np.multiply(mb[:, :, None], vb, out=part)
         q = np.empty((7, nz, nz))
         n = g.shape[0]
         # Q_k[z, w] = Σ_n g[n, z] p[n, k, w], as one BLAS product (einsum: 20-30× slower)
@@ -898,6 +1074,57 @@ class VLMSystem:
         return {"CDi_trefftz": float(cd), "CL_trefftz": float(cl), "CY_trefftz": float(cy)}
 
 
+@dataclass
+class _MirrorGroup:
+    """One target surface's frame component c in :attr:`VLMSystem._mirror_blocks`: its
+    targets' positions in T ordered [plane +, pairs, plane −] (order), the frame's non-zero
+    axes there, the pairs' first panels and, per part, the plane's panels among the source
+    surfaces whose field there is not exactly zero, the + part's columns order[:split[1]]
+    and the − part's order[split[0]:], and where each part's block sits (matrix, first
+    column), None where the part has none."""
+
+    c: int
+    order: np.ndarray
+    axes: list[int]
+    pairs: np.ndarray
+    fixed: list[np.ndarray]
+    split: tuple[int, int]
+    place: list[tuple[np.ndarray, int] | None] = field(default_factory=lambda: [None, None])
+
+
+_FLIP_Y = np.array([1.0, -1.0, 1.0])  # S: the mirror about y = 0
+
+
+def _mirror_pairs(lattice: Lattice) -> tuple[np.ndarray, np.ndarray] | None:
+    """The lattice's exact mirror symmetry about y = 0, if it has one: (π, σ). π (N,) is
+    each panel's mirror image (π(π(i)) = i; π(i) = i in the plane y = 0); σ (N,) = +1 where
+    the image's bound vortex runs from the mirror of B to that of A (a mirrored half's
+    panels), −1 where from the mirror of A to that of B (a panel in the plane).
+
+    A mirrored filament's field at the mirrored point is −S times the original's, S =
+    diag(1, −1, 1) (Biot–Savart: dl × r of mirrored vectors), so a horseshoe's field obeys
+    w(S x; π(j)) = σ_j S w(x; j) — the cores too, as they are the same on a panel and its
+    image (same component, strip width and chord). None unless the vortex points, ends and
+    cores match their mirror images exactly.
+    """
+    la, n = lattice, lattice.n_panels
+    mirrored = la.rv * _FLIP_Y
+    a, b = np.lexsort(la.rv.T[::-1]), np.lexsort(mirrored.T[::-1])
+    if not np.array_equal(la.rv[a], mirrored[b]):
+        return None
+    pi = np.empty(n, dtype=np.intp)
+    pi[b] = a  # the vortex point of panel a[k] is the mirror of panel b[k]'s
+    if not (np.array_equal(pi[pi], np.arange(n)) and all(
+            np.array_equal(x[pi], x) for x in (la.component, la.width, la.chord))):  # fmt: skip
+        return None
+    ra, rb = la.ra[pi] * _FLIP_Y, la.rb[pi] * _FLIP_Y
+    rev = (ra == la.rb).all(axis=1) & (rb == la.ra).all(axis=1)
+    same = (ra == la.ra).all(axis=1) & (rb == la.rb).all(axis=1)
+    if not np.all(rev ^ same):
+        return None
+    return pi, np.where(rev, 1.0, -1.0)
+
+
 def _index(idx: np.ndarray) -> slice | np.ndarray:
     """A sorted index array as the slice it spans when it has no gaps (views, not copies)."""
     if idx.size and idx[-1] - idx[0] + 1 == idx.size:
@@ -913,30 +1140,81 @@ def _induced(wv_src: np.ndarray, g_rows: np.ndarray) -> np.ndarray:
     return wg_t.reshape(-1, 3, n).transpose(1, 2, 0)
 
 
-def _nonzero(block: np.ndarray) -> bool:
-    """Whether a block has a non-zero entry, its first row looked at first (a field that is
-    not structurally zero almost always shows it there)."""
-    return bool(block[0].any() or block.any())
+def _nonzero(w: np.ndarray, rows: np.ndarray, a: int, t: slice | np.ndarray) -> bool:
+    """Whether the block w[rows, a, t] has a non-zero entry, its first row looked at first
+    (a field that is not structurally zero almost always shows it there)."""
+    return bool(w[rows[0], a, t].any() or _take(w, rows, a, t).any())
+
+
+def _take(w: np.ndarray, rows: np.ndarray | slice, a: int, t: slice | np.ndarray) -> np.ndarray:
+    """w[rows, a, t] (|rows|, |t|), a view where both index sets are slices."""
+    rows = _index(rows) if isinstance(rows, np.ndarray) else rows
+    if isinstance(t, slice) or isinstance(rows, slice):
+        return w[rows, a, t] if isinstance(t, slice) else w[rows, a][:, t]
+    return w[np.ix_(rows, [a], t)][:, 0]
 
 
 def _projected(w: np.ndarray, rows: np.ndarray, t: slice | np.ndarray, e: np.ndarray,
-               axes: list[int]) -> np.ndarray:  # fmt: skip
-    """(len(rows), |t|): Σ_a w[rows, a, t] e[:, a] over the frame vector's non-zero axes,
-    in chunks of source rows (the weights contiguous: numpy broadcasts a strided vector
-    several times slower)."""
+               axes: list[int], out: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """(len(rows), |t|), in out if given: Σ_a w[rows, a, t] e[:, a] over the frame vector's
+    non-zero axes, in chunks of source rows (the weights contiguous: numpy broadcasts a
+    strided vector several times slower)."""
     weights = [np.ascontiguousarray(e[:, a]) for a in axes]
-    out = np.empty((rows.size, e.shape[0]))
+    out = np.empty((rows.size, e.shape[0])) if out is None else out
     part = np.empty((_ROWS, e.shape[0]))
     for i in range(0, rows.size, _ROWS):
         r = _index(rows[i : i + _ROWS])
         view = out[i : i + _ROWS]
-        np.multiply(w[r, axes[0]][:, t], weights[0], out=view)
+        np.multiply(_take(w, r, axes[0], t), weights[0], out=view)
         for a, wa in zip(axes[1:], weights[1:], strict=True):
-            view += np.multiply(w[r, a][:, t], wa, out=part[: view.shape[0]])
+            view += np.multiply(_take(w, r, a, t), wa, out=part[: view.shape[0]])
     return out
 
 
+def _mirror_pairs_rows(w: np.ndarray, rows: np.ndarray, partner: np.ndarray,
+                       sigma: np.ndarray, t: slice | np.ndarray, e: np.ndarray,
+                       axes: list[int], split: tuple[int, int],
+                       out: list[np.ndarray | None]) -> None:  # fmt: skip
+    """Both parts' rows of mirror pairs (:attr:`VLMSystem._mirror_blocks`) from one read
+    of the field: out[0][j] = Σ_a e[:hi, a] (w[rows_j, a, t[:hi]] + σ_j w[partner_j, a,
+    t[:hi]]) and out[1][j] the same with − over t[lo:] ((lo, hi) = split; a part's out None
+    if it has no block here), in chunks of _MIRROR_ROWS source rows."""
+    lo, hi = split
+    weights = [np.ascontiguousarray(e[:, a]) for a in axes]
+    unit = [bool(np.all(wa == 1.0)) for wa in weights]
+    n = e.shape[0]
+    image, acc = np.empty((_MIRROR_ROWS, n)), np.empty((_MIRROR_ROWS, n))
+    for i in range(0, rows.size, _MIRROR_ROWS):
+        r = _index(rows[i : i + _MIRROR_ROWS])
+        k = min(_MIRROR_ROWS, rows.size - i)
+        sg = sigma[i : i + _MIRROR_ROWS]
+        for j, (a, wa) in enumerate(zip(axes, weights, strict=True)):
+            field = _take(w, r, a, t)
+            mirrored = _take(w, partner[i : i + _MIRROR_ROWS], a, t)
+            if not np.all(sg == 1.0):
+                mirrored = np.multiply(mirrored, sg[:, None], out=image[:k])
+            for view, first, last, combine in ((out[0], 0, hi, np.add),
+                                               (out[1], lo, n, np.subtract)):  # fmt: skip
+                if view is None:
+                    continue
+                block = view[i : i + k, : last - first]
+                sl = slice(first, last)
+                if j == 0 and unit[j]:
+                    combine(field[:, sl], mirrored[:, sl], out=block)
+                    continue
+                both = combine(field[:, sl], mirrored[:, sl], out=acc[:k, : last - first])
+                if not unit[j]:
+                    both *= wa[sl]
+                if j == 0:
+                    np.copyto(block, both)
+                else:
+                    block += both
+
+
 _ROWS = 32  # source rows per pass of _projected: its temporary stays in the cache
+# the same for the mirror pairs' rows, a gather per pass: fewer, larger ones (measured on
+# the truth's blocks: 128 rows 13–16 ms, 32 rows 16–19 ms)
+_MIRROR_ROWS = 128
 
 
 def _given(value: np.ndarray) -> np.ndarray:
