@@ -76,6 +76,10 @@ class IdentifierSettings:
     # "Refinement"); () for none
     refine_hole_chord_offsets: tuple[float, ...] = (-0.5, 0.5)
     refine_buffer_s: float = 10.0
+    # after the detection, every prune_every_s (s) the members whose log posterior lies
+    # more than prune_nats below the best's leave the bank (their probability < e^-prune)
+    prune_nats: float = 100.0
+    prune_every_s: float = 1.0
     p_none: float = 0.5
     rate_q_scale: float = 1.0
     lookback_s: float = 0.5
@@ -105,8 +109,10 @@ class IdentifierSettings:
                 math.isfinite(c) and abs(c) <= 20.0 for c in offsets
             ):
                 raise ValueError(f"F4 {name} = {offsets}: expected offsets in -20..20 panels")
-        if not (math.isfinite(self.refine_buffer_s) and self.refine_buffer_s >= 0.0):
-            raise ValueError(f"F4 refine_buffer_s = {self.refine_buffer_s}: expected >= 0 s")
+        for name in ("refine_buffer_s", "prune_nats", "prune_every_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"F4 {name} = {v}: expected a finite number >= 0")
         if not (math.isfinite(self.warmup_s) and self.warmup_s >= 0.0):
             raise ValueError(f"F4 warmup_s = {self.warmup_s}: expected >= 0 s")
         if not all(0.0 < w < 1.0 for w in self.control_blends):
@@ -548,6 +554,11 @@ class DamageIdentifier(Estimator):
         self._index_families()
         self.log_like = np.zeros(len(self.hyps))
         self._cusum = np.zeros(len(self.hyps))
+        # the hypotheses the bank scores (its rows, in order); pruned ones keep log_like −∞
+        self._active = np.arange(len(self.hyps))
+        self._row_of = {k: k for k in range(len(self.hyps))}
+        self._pruned_at: float | None = None
+        self.pruned = 0
         # the scores of the last detect_window_s before a detection (50 Hz: a deque bound)
         window = settings.detect_window_s
         self._recent: deque | None = (
@@ -637,9 +648,11 @@ class DamageIdentifier(Estimator):
         ratio = ell - ell[0]  # against "no damage"
         self.nis = self.bank.nis_of(e[0])
         if self.detected_at is not None:
-            self.log_like += ratio
+            self.log_like[self._active] += ratio
             k = int(np.argmax(self.log_like + self.log_prior))
-            self.nis = self.bank.nis_of(e[k])
+            self.nis = self.bank.nis_of(e[self._row_of[k]])
+            if t - self._pruned_at >= self.settings.prune_every_s:
+                self._prune(t)
             return
         drift = self.settings.detect_drift_per_s * sample.dt
         self._cusum = self.bank.cusum_step(self._cusum, ratio - drift)
@@ -657,6 +670,26 @@ class DamageIdentifier(Estimator):
             self.log_like = (self._cusum.copy() if self._recent is None
                              else np.sum(self._recent, axis=0))  # fmt: skip
             self._refine(t)
+            self._pruned_at = t
+
+    def _prune(self, t: float) -> None:
+        """The members more than ``prune_nats`` below the best in log posterior leave the
+        bank ("no damage" stays): their probability is below e^−prune_nats and the
+        evidence against them only grows while the damage stays; the bank's rows are
+        rebuilt over the rest, their rate predictors kept."""
+        self._pruned_at = t
+        lp = self.log_like + self.log_prior
+        keep = lp[self._active] >= lp.max() - self.settings.prune_nats
+        keep[0] = True
+        if keep.all():
+            return
+        active = self._active[keep]
+        bank = self.bank.sharing_noise_model(self.model.aero, [self.hyps[k] for k in active])
+        bank.w_hat = self.bank.w_hat[keep].copy()
+        self.log_like[self._active[~keep]] = -math.inf
+        self.bank, self._active = bank, active
+        self._row_of = {int(k): r for r, k in enumerate(active)}
+        self.pruned += int((~keep).sum())
 
     def _refine(self, t: float) -> None:
         """When a hole is the most probable family, holes centred at
@@ -697,6 +730,8 @@ class DamageIdentifier(Estimator):
         bank = self.bank.sharing_noise_model(aero, self.hyps + extra)
         bank.w_hat = np.concatenate([self.bank.w_hat, new.w_hat])
         self.bank, self.hyps = bank, self.hyps + extra
+        self._active = np.arange(len(self.hyps))
+        self._row_of = {k: k for k in range(len(self.hyps))}
         self.log_like = np.concatenate([self.log_like, evidence])
         self._cusum = np.concatenate([self._cusum, cusum])
         self.log_prior = log_prior(self.hyps, self.prior, self.model.damage, s, lattice)
@@ -726,7 +761,7 @@ class DamageIdentifier(Estimator):
         if 0 < j < len(members) - 1:  # a parabola through the log-probabilities
             lp = self.log_like[members[j - 1 : j + 2]] + self.log_prior[members[j - 1 : j + 2]]
             den = lp[0] - 2.0 * lp[1] + lp[2]
-            if den < 0.0:
+            if den < 0.0 and np.isfinite(lp).all():  # a pruned neighbour has −∞
                 shift = 0.5 * (lp[0] - lp[2]) / den
                 step = (sizes[j + 1] - sizes[j - 1]) / 2.0
                 refined = float(sizes[j] + max(-0.5, min(0.5, shift)) * step)
@@ -759,7 +794,8 @@ class DamageIdentifier(Estimator):
         k = self.answer["hypothesis"]
         if k == 0:
             return corrected
-        return corrected + self.bank.loads.one(k, air) - self.bank.loads.one(0, air)
+        one = self.bank.loads.one
+        return corrected + one(self._row_of[k], air) - one(self._row_of[0], air)
 
     def configuration(self) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The identified configuration on the filters' lattice: keep-masks of the two

@@ -406,6 +406,7 @@ class Record:
         m["calibration"] = est.calibration
         m["families"] = [_family_label(f) for f in est.families]
         m["refined"] = est.refined
+        m["pruned"] = est.pruned
         m["rms_force_error_N"] = _rms_after(t, np.array(a["f"]), onset, "LDS")
         m["rms_moment_error_Nm"] = _rms_after(t, np.array(a["m"]), onset, "lmn")
         m["nis_mean"] = _finite_mean(a["nis"][1:])

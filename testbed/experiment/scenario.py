@@ -277,7 +277,8 @@ _F4_RANGES = {"max_tip_fraction": (0.01, 1.0), "p_none": (1e-6, 1.0 - 1e-6),
               "rate_q_scale": (1e-6, 1e6), "lookback_s": (0.02, 10.0),
               "tempering": (1e-3, 1e3), "detect_threshold": (0.1, 1e6),
               "warmup_s": (0.0, 1e4), "detect_window_s": (0.02, 10.0),
-              "detect_drift_per_s": (0.0, 1e4), "refine_buffer_s": (0.0, 60.0)}  # fmt: skip
+              "detect_drift_per_s": (0.0, 1e4), "refine_buffer_s": (0.0, 60.0),
+              "prune_nats": (0.0, 1e9), "prune_every_s": (0.0, 1e4)}  # fmt: skip
 _F4 = {
     "label",
     "formulation",
