@@ -6,7 +6,8 @@ six-DOF transport, a 3-strip right wing-tip loss at 10 s, 25 s, no live envelope
 ways in one process, interleaved, each after a warm-up run that builds the shared lattices
 and F4's load bank (a campaign worker's later runs reuse them): without estimators (the
 baseline), with F3 alone (its defaults), with F3 as the campaigns fly it (``bank_detect``:
-the bank's onset detector and its rewind) and with F4 alone (told nothing). Reports medians
+the bank's onset detector and its rewind), with F4 alone (told nothing) and with F4 alone
+on a 4-panel hole behind mid chord (where it refines its holes at the detection). Reports medians
 over repeats of the real-time factor (simulated / wall seconds of the whole run, set-up
 included), each estimator's cost per 50 Hz sample, and the ratio of each run's wall time to
 the baseline's.
@@ -29,6 +30,8 @@ from testbed.experiment.scenario import read_scenario
 from testbed.experiment.simulate import simulate
 
 BASE = Path(__file__).resolve().parent / "campaigns" / "identify-base.toml"
+HOLE = {"kind": "hole", "surface": "Wing", "side": "right", "centre_strip": 12.5,
+        "centre_chord": 3.5, "size": 1.5, "onset_s": 10.0}  # fmt: skip
 
 
 def main() -> None:
@@ -42,11 +45,15 @@ def main() -> None:
     # the campaigns fly F3 with the bank detector and its rewind; F3's default has neither
     f3_bank = replace(by_label["F3"], label="F3-bank")
     f3 = replace(by_label["F3"], settings=replace(by_label["F3"].settings, bank_detect=False))
+    # a hole off mid chord: F4 refines its holes' chordwise positions at the detection
+    # (docs/identification.md, "Refinement"), which the tip does not call for
+    hole = replace(read_scenario(BASE, {"damage": HOLE}), duration=args.duration)
     cases = {
         "no estimators (baseline)": replace(base, filters=()),
         "F3 alone": replace(base, filters=(f3,)),
         "F3 with bank_detect": replace(base, filters=(f3_bank,)),
         "F4 alone (prior none)": replace(base, filters=(by_label["F4"],)),
+        "F4 alone, a hole (refined)": replace(hole, filters=(by_label["F4"],)),
     }
     for scn in cases.values():  # warm-up: lattices, compiled kernels, F4's bank
         simulate(replace(scn, duration=4.0))
@@ -61,7 +68,7 @@ def main() -> None:
             wall[name].append(w)
             rtf[name].append(s["t_end_s"] / w)
             for f, m in s["filters"].items():
-                per.setdefault(f, []).append(m["wall_s_per_step"])
+                per.setdefault(f"{f} ({name})", []).append(m["wall_s_per_step"])
     bare = statistics.median(wall["no estimators (baseline)"])
     res = {
         name: {
