@@ -694,11 +694,11 @@ class DamageIdentifier(Estimator):
     def _refine(self, t: float) -> None:
         """When a hole is the most probable family, holes centred at
         ``refine_hole_chord_offsets`` on either side of its surface join the bank
-        (docs/identification.md, "Refinement"): their
-        rate predictors and CUSUMs replayed over the buffered samples exactly as the bank
-        ran its own (restarting from the no-damage member's rates at each zero), so that
-        their evidence at the detection is what it would have been had they flown from the
-        start; the prior shared again over the larger families."""
+        (docs/identification.md, "Refinement"): their rate predictors and CUSUMs replayed
+        over the buffered samples exactly as the bank ran its own (restarting from the
+        no-damage member's rates at each zero), so that their evidence at the detection is
+        what it would have been had they flown from the start; the prior shared again over
+        the larger families."""
         s, records = self.settings, self._replay
         self._replay = None  # once, at the detection
         k = int(np.argmax(self.log_like + self.log_prior))
