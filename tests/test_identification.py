@@ -266,6 +266,21 @@ def test_load_bank_matches_the_airframe_kernel(transport_system):
     assert np.abs(_kernel_loads(aero, h.removed, cond) - bank.one(hyps.index(h), cond)).max() > 1.0
 
 
+def test_a_pruned_load_bank_is_the_bank_of_its_members(transport_system):
+    """F4's pruning slices its bank (LoadBank.subset): the same loads, bit for bit, as a
+    bank built afresh over the kept hypotheses, and each member's alone."""
+    aero = AirframeAero(transport_system)
+    hyps = hypotheses(transport_system.lattice, IdentifierSettings())
+    rows = np.array([0, 3, 17, 40, 41, 120, len(hyps) - 1])
+    cond = AirState(131.0, 0.91, 0.07, -0.02, (0.03, -0.01, 0.02),
+                    {"elevator": -0.02, "aileron": 0.03, "rudder": 0.01})  # fmt: skip
+    sliced = LoadBank(aero, hyps).subset(rows)
+    fresh = LoadBank(aero, [hyps[k] for k in rows])
+    np.testing.assert_array_equal(sliced.loads(cond), fresh.loads(cond))
+    for j in range(rows.size):
+        np.testing.assert_array_equal(sliced.one(j, cond), fresh.one(j, cond))
+
+
 def test_holes_that_cut_a_whole_chord_are_left_to_the_tip_families(transport_system):
     """No hole hypothesis takes every chordwise panel of a strip (docs/identification.md):
     on the 4-panel tail and fin chords the 1.5-unit diamonds are left out, the 1-unit kept."""

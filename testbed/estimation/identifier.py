@@ -32,6 +32,7 @@ the measured condition are the quadratic forms of the configuration
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 from collections import deque
@@ -223,14 +224,16 @@ def _tip_losses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothes
     return out
 
 
-def _holes(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
+def _holes(lattice: Lattice, settings: IdentifierSettings,
+           surfaces: tuple[str, ...] | None = None) -> list[Hypothesis]:  # fmt: skip
     """Diamond holes centred at every strip and strip edge of every surface and side, at
     mid chord moved by each of the ``hole_chord_offsets`` (panels; centres kept within the
-    chord), of the ``hole_sizes``; the station is the centre's. A hole through the tip
-    strip is a notched tip loss, and one through a whole chord a cut that takes what is
-    outboard with it: the tip families cover both (docs/identification.md)."""
+    chord), of the ``hole_sizes``, on ``surfaces`` (None: all); the station is the
+    centre's. A hole through the tip strip is a notched tip loss, and one through a whole
+    chord a cut that takes what is outboard with it: the tip families cover both
+    (docs/identification.md)."""
     out = []
-    for surface in lattice.surface_names:
+    for surface in surfaces or lattice.surface_names:
         for side in _sides(lattice, surface):
             named = side or "right"
             grid, cells = side_cells(lattice, surface, named)
@@ -248,10 +251,10 @@ def _holes(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothesis]:
                         removed = np.sort(hole.resolve(lattice).removed)
                     except DamageError:
                         continue
-                    if np.isin(removed, grid[-1]).any() or any(
-                        np.isin(row, removed).all() for row in grid
-                    ):
-                        continue
+                    lost = np.zeros(lattice.n_panels, dtype=bool)
+                    lost[removed] = True
+                    if lost[grid[-1]].any() or lost[grid].all(axis=1).any():
+                        continue  # a notched tip, or a cut through a whole chord
                     out.append(Hypothesis("hole", surface, side, station, int(removed.size),
                                           removed))  # fmt: skip
     return out
@@ -339,6 +342,27 @@ class LoadBank:
         key = _BankKey(aero, tuple(_recipe(h) for h in hyps))
         self._iu, self._w2, self._cd_area, self._cd_moment, self._configs = _stacked_forms(key)
 
+    def subset(self, rows: np.ndarray) -> LoadBank:
+        """The bank of the hypotheses ``rows`` (indices into this one's), its stacked forms
+        sliced from this one's (no configuration recomputed)."""
+        out = object.__new__(LoadBank)
+        out.aero, out._iu = self.aero, self._iu
+        picks = (6 * rows[:, None] + np.arange(6)).ravel()
+        out._w2 = np.ascontiguousarray(self._w2[picks])
+        out._cd_area, out._cd_moment = self._cd_area[rows], self._cd_moment[rows]
+        out._configs = [self._configs[int(r)] for r in rows]
+        return out
+
+    def joined(self, other: LoadBank) -> LoadBank:
+        """This bank's hypotheses followed by ``other``'s (the same airframe model)."""
+        out = object.__new__(LoadBank)
+        out.aero, out._iu = self.aero, self._iu
+        out._w2 = np.concatenate([self._w2, other._w2])
+        out._cd_area = np.concatenate([self._cd_area, other._cd_area])
+        out._cd_moment = np.concatenate([self._cd_moment, other._cd_moment])
+        out._configs = self._configs + other._configs
+        return out
+
     def one(self, k: int, air: AirState) -> np.ndarray:
         """[F; M] (6,) of hypothesis k alone (the compiled kernel on its configuration)."""
         e = self.aero.control_vector(air.deflections)
@@ -425,6 +449,24 @@ class HypothesisBank:
         self._t0 = sample.t
         w = sample.values[_IMU_IDX][3:6]
         self.w_hat = np.repeat(w[None, :], self.n, axis=0)
+
+    def joined(self, other: HypothesisBank) -> HypothesisBank:
+        """This bank followed by ``other``'s members (one sharing its noise model), their
+        stacked forms and rate predictors concatenated."""
+        out = copy.copy(self)
+        out.loads = self.loads.joined(other.loads)
+        out.n = self.n + other.n
+        out.w_hat = np.concatenate([self.w_hat, other.w_hat])
+        return out
+
+    def subset(self, rows: np.ndarray) -> HypothesisBank:
+        """This bank restricted to the hypotheses ``rows`` (indices into its own), its noise
+        model, calibration and those members' rate predictors kept."""
+        out = copy.copy(self)
+        out.loads = self.loads.subset(rows)
+        out.n = int(rows.size)
+        out.w_hat = self.w_hat[rows].copy()
+        return out
 
     def sharing_noise_model(self, aero: AirframeAero, hyps: list[Hypothesis]) -> HypothesisBank:
         """A bank over other hypotheses with this one's gain, noise model and calibration
@@ -684,10 +726,8 @@ class DamageIdentifier(Estimator):
         if keep.all():
             return
         active = self._active[keep]
-        bank = self.bank.sharing_noise_model(self.model.aero, [self.hyps[k] for k in active])
-        bank.w_hat = self.bank.w_hat[keep].copy()
         self.log_like[self._active[~keep]] = -math.inf
-        self.bank, self._active = bank, active
+        self.bank, self._active = self.bank.subset(np.flatnonzero(keep)), active
         self._row_of = {int(k): r for r, k in enumerate(active)}
         self.pruned += int((~keep).sum())
 
@@ -709,9 +749,9 @@ class DamageIdentifier(Estimator):
         seen = {_recipe(h) for h in self.hyps}
         extra = []
         grid = replace(s, hole_chord_offsets=s.refine_hole_chord_offsets)
-        for h in _holes(lattice, grid):
+        for h in _holes(lattice, grid, (best.surface,)):
             key = _recipe(h)
-            if h.surface == best.surface and key not in seen:
+            if key not in seen:
                 seen.add(key)
                 extra.append(h)
         if not extra:
@@ -727,9 +767,7 @@ class DamageIdentifier(Estimator):
             new.w_hat[cusum == 0.0] = w0
             recent.append(ell - ell0)
         evidence = cusum if self._recent is None else np.sum(recent, axis=0)
-        bank = self.bank.sharing_noise_model(aero, self.hyps + extra)
-        bank.w_hat = np.concatenate([self.bank.w_hat, new.w_hat])
-        self.bank, self.hyps = bank, self.hyps + extra
+        self.bank, self.hyps = self.bank.joined(new), self.hyps + extra
         self._active = np.arange(len(self.hyps))
         self._row_of = {k: k for k in range(len(self.hyps))}
         self.log_like = np.concatenate([self.log_like, evidence])
