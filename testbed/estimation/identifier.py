@@ -4,8 +4,9 @@ without being told where it is (docs/identification.md derives it and gives the 
 A multiple-model bank over damage hypotheses generated from the filters' lattice
 (:func:`hypotheses`): for every lifting surface and side, tip losses of 1, 2, … strips
 from the outer end, diamond holes centred on a station grid (every strip and half strip)
-at mid chord, the loss of each control surface (its trailing-edge panels lost, the rest of
-it inert, and blends between depths), and "no damage". Each
+at mid chord (and, refined at the detection when a hole leads, ahead of and behind it), the
+loss of each control surface (its trailing-edge panels lost, the rest of it inert, and
+blends between depths), and "no damage". Each
 hypothesis h is a configuration of the lattice (its keep-mask), so its airframe loads at
 the measured condition are the quadratic forms of the configuration
 (:func:`~testbed.flight.airframe.airframe_loads`): one matrix product gives all of them
@@ -25,7 +26,8 @@ the measured condition are the quadratic forms of the configuration
    the reference's corrections are frozen and the CUSUMs become the log-likelihoods the
    posterior accumulates from.
 3. The **posterior** is kept in log space (log-sum-exp), with the prior's weights
-   (:func:`log_prior`); a family's probability is the sum over its sizes. The answer is the
+   (:func:`log_prior`); a family's probability is the sum over its sizes. After the
+   detection, members far behind the best are pruned from the bank. The answer is the
    most probable family and, within it, the most probable size refined between
    neighbouring sizes by a parabola through their log-probabilities.
 """
