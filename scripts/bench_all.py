@@ -162,8 +162,8 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             Figure(
                 "six-DOF loop, four filters and logs, real-time factor",
                 "| six-DOF loop",
-                "10.0–11.6×",
-                10.0,
+                "17.8× and 17.3×",
+                17.3,
                 "x",
                 True,
                 lambda d: d["results"]["full loop (4 filters)"]["real_time_factor_median"],
