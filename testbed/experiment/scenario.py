@@ -279,15 +279,21 @@ _F4_RANGES = {"max_tip_fraction": (0.01, 1.0), "p_none": (1e-6, 1.0 - 1e-6),
               "warmup_s": (0.0, 1e4), "detect_window_s": (0.02, 10.0),
               "detect_drift_per_s": (0.0, 1e4), "refine_buffer_s": (0.0, 60.0),
               "prune_nats": (0.0, 1e9), "prune_every_s": (0.0, 1e4)}  # fmt: skip
+# F4's list keys: (an element's test, whether the list may be empty, what is expected)
+_OFFSETS = "a list of chordwise offsets from mid chord in panels, -20..20"
+_F4_LISTS = {
+    "hole_sizes": (lambda v: 0 < v <= 20, False, "a list of diamond sizes in panel units, 0..20"),
+    "hole_chord_offsets": (lambda v: -20 <= v <= 20, False, _OFFSETS),
+    "refine_hole_chord_offsets": (lambda v: -20 <= v <= 20, True, _OFFSETS),
+    "control_blends": (lambda v: 0 < v < 1, True,
+                       "a list of weights strictly between 0 and 1 (may be empty)"),
+}  # fmt: skip
 _F4 = {
     "label",
     "formulation",
     "prior",
     "scale_to_aircraft",
-    "hole_sizes",
-    "hole_chord_offsets",
-    "refine_hole_chord_offsets",
-    "control_blends",
+    *_F4_LISTS,
     "size_refinement",
     "vane_gusts",  # its reference's and bank's (SixDofFilterSettings.vane_gusts)
     "vane_gust_error",
@@ -1169,28 +1175,15 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple,
     reference filter takes F3's aircraft-scaled defaults (:func:`_f3_defaults`)."""
     base = replace(DEFAULT_SETTINGS["F4"], reference=_f3_defaults(src, f, p, aircraft))
     values = {k: _ranged(src, f, k, lo, hi, *p) for k, (lo, hi) in _F4_RANGES.items() if k in f}
-    if "hole_sizes" in f:
-        sizes = src.get(f, "hole_sizes", list, *p)
-        if not sizes or not all(isinstance(v, int | float) and 0 < v <= 20 for v in sizes):
-            raise src.fail(f"hole_sizes = {sizes!r}: expected a list of diamond sizes in "
-                           "panel units, 0..20", *p, "hole_sizes")  # fmt: skip
-        values["hole_sizes"] = tuple(float(v) for v in sizes)
-    for key in ("hole_chord_offsets", "refine_hole_chord_offsets"):
+    for key, (ok, may_be_empty, expected) in _F4_LISTS.items():
         if key not in f:
             continue
-        offsets = src.get(f, key, list, *p)
-        if (key == "hole_chord_offsets" and not offsets) or not all(
-            isinstance(v, int | float) and -20 <= v <= 20 for v in offsets
+        items = src.get(f, key, list, *p)
+        if (not items and not may_be_empty) or not all(
+            isinstance(v, int | float) and ok(v) for v in items
         ):
-            raise src.fail(f"{key} = {offsets!r}: expected a list of chordwise offsets from "
-                           "mid chord in panels, -20..20", *p, key)  # fmt: skip
-        values[key] = tuple(float(v) for v in offsets)
-    if "control_blends" in f:
-        blends = src.get(f, "control_blends", list, *p)
-        if not all(isinstance(v, int | float) and 0 < v < 1 for v in blends):
-            raise src.fail(f"control_blends = {blends!r}: expected a list of weights strictly "
-                           "between 0 and 1 (may be empty)", *p, "control_blends")  # fmt: skip
-        values["control_blends"] = tuple(float(v) for v in blends)
+            raise src.fail(f"{key} = {items!r}: expected {expected}", *p, key)
+        values[key] = tuple(float(v) for v in items)
     if "size_refinement" in f:
         values["size_refinement"] = src.get(f, "size_refinement", bool, *p)
     ref = base.reference
