@@ -598,9 +598,8 @@ class DamageIdentifier(Estimator):
         self._index_families()
         self.log_like = np.zeros(len(self.hyps))
         self._cusum = np.zeros(len(self.hyps))
-        # the hypotheses the bank scores (its rows, in order); pruned ones keep log_like −∞
+        # the hypotheses the bank scores (its rows, ascending); pruned ones keep log_like −∞
         self._active = np.arange(len(self.hyps))
-        self._row_of = {k: k for k in range(len(self.hyps))}
         self._pruned_at: float | None = None
         self.pruned = 0
         # the scores of the last detect_window_s before a detection (50 Hz: a deque bound)
@@ -694,7 +693,7 @@ class DamageIdentifier(Estimator):
         if self.detected_at is not None:
             self.log_like[self._active] += ratio
             k = int(np.argmax(self.log_like + self.log_prior))
-            self.nis = self.bank.nis_of(e[self._row_of[k]])
+            self.nis = self.bank.nis_of(e[self._row_of(k)])
             if t - self._pruned_at >= self.settings.prune_every_s:
                 self._prune(t)
             return
@@ -716,6 +715,10 @@ class DamageIdentifier(Estimator):
             self._refine(t)
             self._pruned_at = t
 
+    def _row_of(self, k: int) -> int:
+        """The bank's row of hypothesis k (one it still scores)."""
+        return int(np.searchsorted(self._active, k))
+
     def _prune(self, t: float) -> None:
         """The members more than ``prune_nats`` below the best in log posterior leave the
         bank ("no damage" stays): their probability is below e^−prune_nats and the
@@ -730,7 +733,6 @@ class DamageIdentifier(Estimator):
         active = self._active[keep]
         self.log_like[self._active[~keep]] = -math.inf
         self.bank, self._active = self.bank.subset(np.flatnonzero(keep)), active
-        self._row_of = {int(k): r for r, k in enumerate(active)}
         self.pruned += int((~keep).sum())
 
     def _refine(self, t: float) -> None:
@@ -771,7 +773,6 @@ class DamageIdentifier(Estimator):
         evidence = cusum if self._recent is None else np.sum(recent, axis=0)
         self.bank, self.hyps = self.bank.joined(new), self.hyps + extra
         self._active = np.arange(len(self.hyps))
-        self._row_of = {k: k for k in range(len(self.hyps))}
         self.log_like = np.concatenate([self.log_like, evidence])
         self._cusum = np.concatenate([self._cusum, cusum])
         self.log_prior = log_prior(self.hyps, self.prior, self.model.damage, s, lattice)
@@ -835,7 +836,7 @@ class DamageIdentifier(Estimator):
         if k == 0:
             return corrected
         one = self.bank.loads.one
-        return corrected + one(self._row_of[k], air) - one(self._row_of[0], air)
+        return corrected + one(self._row_of(k), air) - one(self._row_of(0), air)
 
     def configuration(self) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The identified configuration on the filters' lattice: keep-masks of the two
