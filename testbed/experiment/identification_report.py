@@ -166,7 +166,10 @@ def identification_plots(out: Path, summary: dict[str, dict]) -> list[Path]:
         cols = sorted({g for r in conf.values() for g in r} | set(rows))
         m = np.array([[conf[r].get(g, 0) for g in cols] for r in rows], dtype=float)
         frac = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
-        fig, ax = plt.subplots(figsize=(1.0 + 0.55 * len(cols), 1.0 + 0.45 * len(rows)))
+        # room for the labels (the columns' rotated 60°) and the title, even for one row
+        text = 0.075 * max(len(f) for f in cols)  # inches
+        fig, ax = plt.subplots(figsize=(1.0 + text + 0.55 * len(cols),
+                                        1.2 + text + 0.45 * len(rows)))  # fmt: skip
         ax.imshow(frac, cmap="Blues", vmin=0, vmax=1)
         for i in range(len(rows)):
             for j in range(len(cols)):
@@ -183,13 +186,14 @@ def identification_plots(out: Path, summary: dict[str, dict]) -> list[Path]:
         fig.savefig(path, dpi=110)
         plt.close(fig)
         made.append(path)
+    damaged = {label: s["t_isolate_s"] for label, s in summary.items() if s["t_isolate_s"]}
+    if not damaged:  # an undamaged campaign: no time to isolate to draw
+        return made
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    for label, s in summary.items():
-        t = np.sort([v for v in s["t_isolate_s"] if v is not None])
-        n = len(s["t_isolate_s"])
-        if n:
-            ax.step(np.concatenate([[0.0], t]), np.arange(len(t) + 1) / n, where="post",
-                    label=label)  # fmt: skip
+    for label, times in damaged.items():
+        t = np.sort([v for v in times if v is not None])
+        ax.step(np.concatenate([[0.0], t]), np.arange(len(t) + 1) / len(times), where="post",
+                label=label)  # fmt: skip
     ax.axvline(5.0, color="grey", lw=0.8, ls="--")
     ax.set_xlabel("time from the onset to the right family, staying (s)")
     ax.set_ylabel("fraction of damaged runs")
