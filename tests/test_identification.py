@@ -414,3 +414,50 @@ def test_run_prints_what_f4_identified(capsys, tmp_path):
     assert code == 0, out
     assert "consistent" in out and "F3-told-left" in out
     assert "F4 identified: tip Wing right" in out, out
+
+
+@pytest.mark.slow
+def test_f4_rescores_a_late_detection_from_its_change_point(tmp_path):
+    """A 2-strip horizontal-tail tip loss in calm air (left, onset 9.3 s, seed 2), detected
+    only 3.9 s after the onset: the reference's biases have by then taken part of the
+    damage, and with its corrections from just before the detection F4 sizes the loss 4
+    panels for 8; rescored from the change point its leading CUSUM estimates (0.44 s
+    after the onset), with the corrections from before it, F4 answers 8 panels
+    (docs/identification.md, "At the detection")."""
+    from testbed.experiment.simulate import simulate
+
+    text = SIX_TIP[: SIX_TIP.index("[damage]")] + (
+        '[damage]\nkind = "tip"\nsurface = "Htail"\nside = "left"\nstrips = 2\nonset_s = 9.3\n\n'
+    ) + SIX_TIP[SIX_TIP.index("[sixdof]") : SIX_TIP.index("[[filter]]")]  # fmt: skip
+    text = text.replace("duration_s = 60.0", "duration_s = 18.0")
+    text += ('[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n\n[[filter]]\n'
+             'formulation = "F4"\nlabel = "F4-at-detection"\nprior = { mode = "none" }\n'
+             "rescore_from_change = false\n")  # fmt: skip
+    path = tmp_path / "htail2.toml"
+    path.write_text(text)
+    out = simulate(read_scenario(path), seed=2).summary["filters"]
+    new, old = out["F4"], out["F4-at-detection"]
+    for f in (new, old):
+        assert (f["identified"]["kind"], f["identified"]["surface"]) == ("tip", "Htail")
+        assert f["identified"]["side"] == "left" and f["t_detect_s"] > 2.0
+    assert 9.3 <= new["change_at_s"] <= 10.3  # measured 9.74
+    assert new["identified"]["size_panels"] == 8
+    assert old["identified"]["size_panels"] == 4
+
+
+def test_rescore_from_change_is_read_from_the_filter(tmp_path):
+    """`rescore_from_change` in an F4 [[filter]] is a switch (default on); anything but a
+    boolean is refused naming the file, line and key."""
+    path = tmp_path / "r.toml"
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nlabel = "F4-r"\nprior = { mode = "none" }\n'
+    path.write_text(base)
+    assert next(
+        f for f in read_scenario(path).filters if f.label == "F4-r"
+    ).settings.rescore_from_change
+    path.write_text(base + "rescore_from_change = false\n")
+    spec = next(f for f in read_scenario(path).filters if f.label == "F4-r")
+    assert spec.settings.rescore_from_change is False
+    path.write_text(base + 'rescore_from_change = "yes"\n')
+    with pytest.raises(InputError, match="rescore_from_change") as exc:
+        read_scenario(path)
+    assert re.search(r"r\.toml:\d+", str(exc.value)), str(exc.value)

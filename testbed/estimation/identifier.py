@@ -86,6 +86,11 @@ class IdentifierSettings:
     p_none: float = 0.5
     rate_q_scale: float = 1.0
     lookback_s: float = 0.5
+    # at the detection, the bank's evidence rescored from the change point its leading
+    # CUSUM estimates, with the reference's corrections from lookback_s before it
+    # (docs/identification.md, "At the detection"); False: the CUSUMs as they stand, with
+    # the corrections from lookback_s before the detection
+    rescore_from_change: bool = True
     tempering: float = 1.0
     detect_threshold: float = 25.0  # nats: the CUSUM of the best hypothesis against none
     warmup_s: float = 6.0  # no detection before (the reference's corrections settle)
@@ -402,14 +407,16 @@ class StateHistory:
     """A filter's recent states, to read its corrections (biases, effectiveness) as they
     were ``lookback_s`` ago — before a damage just detected could leak into them."""
 
-    def __init__(self, lookback_s: float):
+    def __init__(self, lookback_s: float, keep_s: float = 0.0):
         self.lookback_s = lookback_s
+        self.keep_s = max(2.0 * lookback_s, keep_s)
         self._states: deque = deque()
 
     def add(self, t: float, x: np.ndarray) -> None:
-        """Record the state at t (copied); states older than twice the look-back go."""
+        """Record the state at t (copied); states older than ``keep_s`` (at least twice the
+        look-back) go."""
         self._states.append((t, x.copy()))
-        while self._states and self._states[0][0] < t - 2.0 * self.lookback_s:
+        while self._states and self._states[0][0] < t - self.keep_s:
             self._states.popleft()
 
     def lagged(self, t: float) -> np.ndarray:
@@ -608,12 +615,21 @@ class DamageIdentifier(Estimator):
             None if window is None else deque(maxlen=max(1, int(round(window * 50))))
         )
         # what the bank scored each sample with, for the refinement's replay
-        self._replay: deque | None = deque() if settings.refine_hole_chord_offsets else None
+        self._replay: deque | None = (
+            deque() if settings.refine_hole_chord_offsets or settings.rescore_from_change
+            else None
+        )  # fmt: skip
+        # the time each hypothesis's CUSUM was last at zero: the change point it estimates
+        self._left_zero = np.zeros(len(self.hyps))
         self.refined: list[dict] = []
         self.reference: SixDofDamageEKF | None = None
         self._vane_state = None
         self.detected_at: float | None = None
-        self._history = StateHistory(settings.lookback_s)
+        self.change_at: float | None = None  # the leading CUSUM's last zero at the detection
+        self._history = StateHistory(
+            settings.lookback_s,
+            settings.refine_buffer_s + settings.lookback_s if settings.rescore_from_change else 0.0,
+        )
         self._frozen: np.ndarray | None = None
         self.answer: dict = self._answer_of(0, 1.0, 0.0)
         self.identified_since: float | None = None
@@ -699,6 +715,7 @@ class DamageIdentifier(Estimator):
             return
         drift = self.settings.detect_drift_per_s * sample.dt
         self._cusum = self.bank.cusum_step(self._cusum, ratio - drift)
+        self._left_zero[self._cusum == 0.0] = t
         if self._recent is not None:
             self._recent.append(ratio)
         if self._replay is not None:
@@ -712,8 +729,32 @@ class DamageIdentifier(Estimator):
             # with detect_window_s, only the last seconds' (docs/identification.md)
             self.log_like = (self._cusum.copy() if self._recent is None
                              else np.sum(self._recent, axis=0))  # fmt: skip
-            self._refine(t)
+            records, self._replay = self._replay, None  # once, at the detection
+            self.change_at = float(self._left_zero[int(np.argmax(self._cusum))])
+            self._refine(t, records)
+            if self.settings.rescore_from_change and records:
+                self._rescore(records, self.change_at)
             self._pruned_at = t
+
+    def _rescore(self, records: deque, t_change: float) -> None:
+        """Every member's evidence replayed over the buffered samples since the change
+        point ``t_change`` (the last zero of the leading CUSUM), with the reference's
+        corrections frozen ``lookback_s`` before it (docs/identification.md, "At the
+        detection"): before a late detection the reference's biases have taken part of the
+        damage, and corrections read after the change would hand every member that part."""
+        if len(records) < 2:
+            return
+        # from the change point's sample on, and at least the detecting one
+        recs = [r for r in records if r[0].t >= t_change]
+        recs = list(records)[-2:] if len(recs) < 2 else recs
+        self._frozen = self._history.lagged(t_change).copy()
+        bank = self.bank
+        bank.w_hat[:] = recs[0][3]
+        evidence = np.zeros(bank.n)
+        for sample, _x, gust, _w0, _ell0 in recs[1:]:
+            ell, _ = bank.score(sample, self.reference, self._frozen, gust)
+            evidence += ell - ell[0]
+        self.log_like[self._active] = evidence
 
     def _row_of(self, k: int) -> int:
         """The bank's row of hypothesis k (one it still scores)."""
@@ -735,19 +776,20 @@ class DamageIdentifier(Estimator):
         self.bank, self._active = self.bank.subset(np.flatnonzero(keep)), active
         self.pruned += int((~keep).sum())
 
-    def _refine(self, t: float) -> None:
+    def _refine(self, t: float, records: deque | None) -> None:
         """When a hole is the most probable family, holes centred at
         ``refine_hole_chord_offsets`` on either side of its surface join the bank
-        (docs/identification.md, "Refinement"): their rate predictors and CUSUMs replayed
-        over the buffered samples exactly as the bank ran its own (restarting from the
-        no-damage member's rates at each zero), so that their evidence at the detection is
-        what it would have been had they flown from the start; the prior shared again over
-        the larger families."""
-        s, records = self.settings, self._replay
-        self._replay = None  # once, at the detection
+        (docs/identification.md, "Refinement"); their evidence is the rescoring's
+        (:meth:`_rescore`) or, without it, their rate predictors and CUSUMs replayed over
+        the buffered samples exactly as the bank ran its own (restarting from the no-damage
+        member's rates at each zero), so that their evidence at the detection is what it
+        would have been had they flown from the start; the prior shared again over the
+        larger families."""
+        s = self.settings
         k = int(np.argmax(self.log_like + self.log_prior))
         best = self.hyps[k]
-        if best.kind != "hole" or not records or len(records) < 2:
+        if (not s.refine_hole_chord_offsets or best.kind != "hole" or not records
+                or len(records) < 2):  # fmt: skip
             return
         lattice = self.model.aero.system.lattice
         seen = {_recipe(h) for h in self.hyps}
@@ -760,17 +802,12 @@ class DamageIdentifier(Estimator):
                 extra.append(h)
         if not extra:
             return
-        aero = self.model.aero
-        new = self.bank.sharing_noise_model(aero, extra)
+        new = self.bank.sharing_noise_model(self.model.aero, extra)
         new.w_hat = np.repeat(records[0][3][None, :], len(extra), axis=0)
-        cusum = np.zeros(len(extra))
-        recent: deque = deque(maxlen=self._recent.maxlen if self._recent is not None else 1)
-        for sample, x_c, gust, w0, ell0 in list(records)[1:]:
-            ell, _ = new.score(sample, self.reference, x_c, gust)
-            cusum = np.maximum(0.0, cusum + (ell - ell0) - s.detect_drift_per_s * sample.dt)
-            new.w_hat[cusum == 0.0] = w0
-            recent.append(ell - ell0)
-        evidence = cusum if self._recent is None else np.sum(recent, axis=0)
+        if s.rescore_from_change:
+            evidence = cusum = np.zeros(len(extra))  # the rescoring replays them
+        else:
+            evidence, cusum = self._replayed_cusums(new, records)
         self.bank, self.hyps = self.bank.joined(new), self.hyps + extra
         self._active = np.arange(len(self.hyps))
         self.log_like = np.concatenate([self.log_like, evidence])
@@ -780,6 +817,21 @@ class DamageIdentifier(Estimator):
         self.refined.append({"t_s": t, "surface": best.surface, "side": best.side,
                              "hypotheses": len(extra), "replayed_s": records[-1][0].t
                              - records[0][0].t})  # fmt: skip
+
+    def _replayed_cusums(self, new: HypothesisBank,
+                         records: deque) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        """(evidence, CUSUMs) of ``new``'s members after the buffered samples, scored with
+        the corrections and gusts each was scored with and restarting from the no-damage
+        member's rates at each zero (the bank's own rule, :meth:`HypothesisBank.cusum_step`)."""
+        s = self.settings
+        cusum = np.zeros(new.n)
+        recent: deque = deque(maxlen=self._recent.maxlen if self._recent is not None else 1)
+        for sample, x_c, gust, w0, ell0 in list(records)[1:]:
+            ell, _ = new.score(sample, self.reference, x_c, gust)
+            cusum = np.maximum(0.0, cusum + (ell - ell0) - s.detect_drift_per_s * sample.dt)
+            new.w_hat[cusum == 0.0] = w0
+            recent.append(ell - ell0)
+        return (cusum if self._recent is None else np.sum(recent, axis=0)), cusum
 
     def posterior(self) -> np.ndarray:
         """The hypotheses' posterior probabilities now (sum 1)."""

@@ -397,6 +397,7 @@ class Record:
         m["identified"] = est.identified()
         m["identified_since_s"] = est.identified_since
         m["detected_at_s"] = est.detected_at
+        m["change_at_s"] = est.change_at  # the onset the detecting CUSUM estimates
         m["t_detect_s"] = (None if est.detected_at is None or not math.isfinite(onset)
                            else est.detected_at - onset)  # fmt: skip
         damage = self.truth.aero.damage

@@ -288,13 +288,15 @@ _F4_LISTS = {
     "control_blends": (lambda v: 0 < v < 1, True,
                        "a list of weights strictly between 0 and 1 (may be empty)"),
 }  # fmt: skip
+# F4's switches (IdentifierSettings booleans)
+_F4_FLAGS = ("size_refinement", "rescore_from_change")
 _F4 = {
     "label",
     "formulation",
     "prior",
     "scale_to_aircraft",
     *_F4_LISTS,
-    "size_refinement",
+    *_F4_FLAGS,
     "vane_gusts",  # its reference's and bank's (SixDofFilterSettings.vane_gusts)
     "vane_gust_error",
     *_F4_RANGES,
@@ -1184,8 +1186,7 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple,
         ):
             raise src.fail(f"{key} = {items!r}: expected {expected}", *p, key)
         values[key] = tuple(float(v) for v in items)
-    if "size_refinement" in f:
-        values["size_refinement"] = src.get(f, "size_refinement", bool, *p)
+    values.update({k: src.get(f, k, bool, *p) for k in _F4_FLAGS if k in f})
     ref = base.reference
     if "vane_gusts" in f or "vane_gust_error" in f:
         vane = src.get(f, "vane_gusts", bool, *p, default=ref.vane_gusts)
