@@ -11,7 +11,7 @@ import pytest
 from testbed.common.errors import InputError
 from testbed.common.resources import scenario_dir
 from testbed.damage.descriptions import Hole, TipLoss
-from testbed.estimation.identifier import IdentifierSettings, LoadBank, hypotheses
+from testbed.estimation.identifier import IdentifierSettings, LoadBank, hypotheses, log_prior
 from testbed.estimation.interface import ConsistencyMonitor, ConsistencySettings, EstimateReport
 from testbed.estimation.prior import PriorSpec, prior_rng, told_damage
 from testbed.experiment.scenario import read_scenario
@@ -461,3 +461,40 @@ def test_rescore_from_change_is_read_from_the_filter(tmp_path):
     with pytest.raises(InputError, match="rescore_from_change") as exc:
         read_scenario(path)
     assert re.search(r"r\.toml:\d+", str(exc.value)), str(exc.value)
+
+
+def test_prior_shared_by_kind_or_by_family(transport_system, tmp_path):
+    """Told nothing, F4's prior gives "no damage" p_none and shares the rest equally among
+    the kinds of damage on each surface and side (``prior_share`` "kind", the default), then
+    among a kind's stations and sizes; "family" shares it among the families, so that the
+    wing's many hole stations hold most of it (docs/identification.md, "Prior")."""
+    lattice = transport_system.lattice
+    mass = {}
+    for share in ("kind", "family"):
+        s = IdentifierSettings(prior_share=share)
+        hyps = hypotheses(lattice, s)
+        p = np.exp(log_prior(hyps, PriorSpec("none"), None, s, lattice))
+        assert p.sum() == pytest.approx(1.0) and p[0] == pytest.approx(s.p_none)
+        groups: dict = {}
+        families: dict = {}
+        for h, q in zip(hyps[1:], p[1:], strict=True):
+            groups[h.family[:3]] = groups.get(h.family[:3], 0.0) + q
+            families[h.family] = families.get(h.family, 0.0) + q
+        mass[share] = (groups, families)
+    groups, _ = mass["kind"]
+    # tip, hole and lost control on the wing, tail and fin, each side
+    assert len(groups) == 15
+    assert np.allclose(list(groups.values()), 0.5 / 15)
+    _, families = mass["family"]
+    assert np.allclose(list(families.values()), 0.5 / len(families))
+    holes = sum(q for f, q in families.items() if f[0] == "hole")
+    assert holes > 0.4  # of 0.5: the hole stations are most of the families
+    path = tmp_path / "s.toml"
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nlabel = "F4-s"\nprior = { mode = "none" }\n'
+    path.write_text(base + 'prior_share = "family"\n')
+    spec = next(f for f in read_scenario(path).filters if f.label == "F4-s")
+    assert spec.settings.prior_share == "family"
+    path.write_text(base + 'prior_share = "station"\n')
+    with pytest.raises(InputError, match="prior_share") as exc:
+        read_scenario(path)
+    assert re.search(r"s\.toml:\d+", str(exc.value)), str(exc.value)

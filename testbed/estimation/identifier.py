@@ -60,6 +60,9 @@ KINDS = ("tip", "hole", "control", "none")
 _IMU_IDX = np.array([INDEX[n] for n in IMU])
 
 
+PRIOR_SHARES = ("kind", "family")  # IdentifierSettings.prior_share
+
+
 @dataclass(frozen=True)
 class IdentifierSettings:
     """F4's settings (docs/identification.md): the largest tip loss as a fraction of a
@@ -73,17 +76,25 @@ class IdentifierSettings:
     hole_sizes: tuple[float, ...] = (1.0, 1.5)
     # the holes' chordwise centres, panel units from mid chord (kept within the chord)
     hole_chord_offsets: tuple[float, ...] = (0.0,)
-    # when a hole is the most probable family at the detection, holes centred at these
+    # when holes lead at the detection (the most probable kind on a surface and side,
+    # summed over its stations and sizes, is a hole), holes centred at these
     # further chordwise offsets on its surface (both sides) join the bank, their evidence
     # replayed from the last refine_buffer_s (s) of samples (docs/identification.md,
     # "Refinement"); () for none
     refine_hole_chord_offsets: tuple[float, ...] = (-0.5, 0.5)
     refine_buffer_s: float = 10.0
+    # with the rescoring, how long after the detection holes may still come to lead (s)
+    refine_window_s: float = 1.0
     # after the detection, every prune_every_s (s) the members whose log posterior lies
     # more than prune_nats below the best's leave the bank (their probability < e^-prune)
     prune_nats: float = 100.0
     prune_every_s: float = 1.0
     p_none: float = 0.5
+    # how the prior is shared before any report weights it: "kind", equally among the
+    # kinds of damage on each surface and side (tip, hole, each control), then among a
+    # kind's stations and sizes; "family", equally among the families, so that the many
+    # hole stations hold most of it (docs/identification.md, "Prior")
+    prior_share: str = "kind"
     rate_q_scale: float = 1.0
     lookback_s: float = 0.5
     # at the detection, the bank's evidence rescored from the change point its leading
@@ -117,7 +128,7 @@ class IdentifierSettings:
                 math.isfinite(c) and abs(c) <= 20.0 for c in offsets
             ):
                 raise ValueError(f"F4 {name} = {offsets}: expected offsets in -20..20 panels")
-        for name in ("refine_buffer_s", "prune_nats", "prune_every_s"):
+        for name in ("refine_buffer_s", "refine_window_s", "prune_nats", "prune_every_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"F4 {name} = {v}: expected a finite number >= 0")
@@ -126,6 +137,9 @@ class IdentifierSettings:
         if not all(0.0 < w < 1.0 for w in self.control_blends):
             raise ValueError(f"F4 control_blends = {self.control_blends}: expected weights "
                              "strictly between 0 and 1")  # fmt: skip
+        if self.prior_share not in PRIOR_SHARES:
+            raise ValueError(f"F4 prior_share = {self.prior_share!r}: expected one of "
+                             f"{', '.join(PRIOR_SHARES)}")  # fmt: skip
         if not 0.0 < self.p_none < 1.0:
             raise ValueError(f"F4 p_none = {self.p_none}: expected 0..1")
         for name in ("rate_q_scale", "lookback_s", "tempering", "detect_threshold"):
@@ -303,16 +317,20 @@ def _control_losses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypo
 def log_prior(hyps: list[Hypothesis], prior: PriorSpec, told: ResolvedDamage | None,
               settings: IdentifierSettings, lattice: Lattice) -> np.ndarray:  # fmt: skip
     """Log prior probabilities of the hypotheses (docs/identification.md, "Prior"): "no
-    damage" ``p_none``, the rest shared equally among the families and, within one, among
-    its sizes; an approximate or given report weights the families by a Gaussian in the
-    station (σ ``station_sigma_m``; a given report: one strip width), the reported kind
-    against the others (1 − ``kind_error`` : ``kind_error``) and the reported surface and
-    side against the others (0.99 : 0.01)."""
+    damage" ``p_none``, the rest shared equally among the kinds of damage on each surface
+    and side (``prior_share`` "kind"; "family": among the families) and, within one,
+    among its stations and sizes; an approximate or given report weights the families by
+    a Gaussian in the station (σ ``station_sigma_m``; a given report: one strip width),
+    the reported kind against the others (1 − ``kind_error`` : ``kind_error``) and the
+    reported surface and side against the others (0.99 : 0.01)."""
     fam = [h.family for h in hyps[1:]]
     families = sorted(set(fam), key=fam.index)
     index = {f: i for i, f in enumerate(families)}
     counts = np.bincount([index[f] for f in fam], minlength=len(families))
     weights = np.ones(len(families))
+    if settings.prior_share == "kind":  # each (kind, surface, side) its equal share
+        groups = [f[:3] for f in families]
+        weights = np.array([1.0 / groups.count(g) for g in groups])
     if prior.mode in ("approximate", "given", "exact") and told is not None and told.regions:
         region = told.regions[0]
         cells = np.asarray(region.cells)
@@ -326,7 +344,7 @@ def log_prior(hyps: list[Hypothesis], prior: PriorSpec, told: ResolvedDamage | N
             w *= (1.0 - kind_error) if kind == told.kind else max(kind_error, 1e-3)
             same = surface == region.surface and (side is None or side == region.side)
             w *= 0.99 if same else 0.01
-            weights[i] = w
+            weights[i] *= w
     weights /= weights.sum()
     out = np.empty(len(hyps))
     out[0] = math.log(settings.p_none)
@@ -708,6 +726,9 @@ class DamageIdentifier(Estimator):
         self.nis = self.bank.nis_of(e[0])
         if self.detected_at is not None:
             self.log_like[self._active] += ratio
+            if self._replay is not None:  # a refinement may still come ("Refinement")
+                self._record(sample, x_c, gust, ell, t)
+                self._refine(t)
             k = int(np.argmax(self.log_like + self.log_prior))
             self.nis = self.bank.nis_of(e[self._row_of(k)])
             if t - self._pruned_at >= self.settings.prune_every_s:
@@ -719,9 +740,7 @@ class DamageIdentifier(Estimator):
         if self._recent is not None:
             self._recent.append(ratio)
         if self._replay is not None:
-            self._replay.append((sample, x_c, gust, self.bank.w_hat[0].copy(), float(ell[0])))
-            while self._replay[0][0].t < t - self.settings.refine_buffer_s:
-                self._replay.popleft()
+            self._record(sample, x_c, gust, ell, t)
         if self._cusum.max() > self.settings.detect_threshold:
             self.detected_at = t
             self._frozen = x_c.copy()
@@ -729,12 +748,35 @@ class DamageIdentifier(Estimator):
             # with detect_window_s, only the last seconds' (docs/identification.md)
             self.log_like = (self._cusum.copy() if self._recent is None
                              else np.sum(self._recent, axis=0))  # fmt: skip
-            records, self._replay = self._replay, None  # once, at the detection
             self.change_at = float(self._left_zero[int(np.argmax(self._cusum))])
-            self._refine(t, records)
-            if self.settings.rescore_from_change and records:
-                self._rescore(records, self.change_at)
+            if self.settings.rescore_from_change and self._replay:
+                self._rescore(self._replay, self.change_at)
+            self._refine(t)
             self._pruned_at = t
+
+    def _record(self, sample: StreamSample, x_c: np.ndarray, gust, ell: np.ndarray,
+                t: float) -> None:  # fmt: skip
+        """Buffer what the bank scored this sample with, for the replays, over the last
+        ``refine_buffer_s``."""
+        self._replay.append((sample, x_c, gust, self.bank.w_hat[0].copy(), float(ell[0])))
+        while self._replay[0][0].t < t - self.settings.refine_buffer_s:
+            self._replay.popleft()
+
+    def _since_change(self, records: deque) -> list:
+        """The buffered samples from the change point's on (at least the last two)."""
+        recs = [r for r in records if r[0].t >= self.change_at]
+        return list(records)[-2:] if len(recs) < 2 else recs
+
+    def _replayed(self, bank: HypothesisBank, recs: list) -> np.ndarray:
+        """Each of ``bank``'s members' evidence against its first ("no damage") over the
+        samples ``recs``, their rates started from the no-damage member's at the first,
+        scored with the frozen corrections and the recorded gusts."""
+        bank.w_hat = np.repeat(recs[0][3][None, :], bank.n, axis=0)
+        evidence = np.zeros(bank.n)
+        for sample, _x, gust, _w0, _ell0 in recs[1:]:
+            ell, _ = bank.score(sample, self.reference, self._frozen, gust)
+            evidence += ell - ell[0]
+        return evidence
 
     def _rescore(self, records: deque, t_change: float) -> None:
         """Every member's evidence replayed over the buffered samples since the change
@@ -744,17 +786,8 @@ class DamageIdentifier(Estimator):
         damage, and corrections read after the change would hand every member that part."""
         if len(records) < 2:
             return
-        # from the change point's sample on, and at least the detecting one
-        recs = [r for r in records if r[0].t >= t_change]
-        recs = list(records)[-2:] if len(recs) < 2 else recs
         self._frozen = self._history.lagged(t_change).copy()
-        bank = self.bank
-        bank.w_hat[:] = recs[0][3]
-        evidence = np.zeros(bank.n)
-        for sample, _x, gust, _w0, _ell0 in recs[1:]:
-            ell, _ = bank.score(sample, self.reference, self._frozen, gust)
-            evidence += ell - ell[0]
-        self.log_like[self._active] = evidence
+        self.log_like[self._active] = self._replayed(self.bank, self._since_change(records))
 
     def _row_of(self, k: int) -> int:
         """The bank's row of hypothesis k (one it still scores)."""
@@ -776,21 +809,32 @@ class DamageIdentifier(Estimator):
         self.bank, self._active = self.bank.subset(np.flatnonzero(keep)), active
         self.pruned += int((~keep).sum())
 
-    def _refine(self, t: float, records: deque | None) -> None:
-        """When a hole is the most probable family, holes centred at
-        ``refine_hole_chord_offsets`` on either side of its surface join the bank
-        (docs/identification.md, "Refinement"); their evidence is the rescoring's
-        (:meth:`_rescore`) or, without it, their rate predictors and CUSUMs replayed over
-        the buffered samples exactly as the bank ran its own (restarting from the no-damage
-        member's rates at each zero), so that their evidence at the detection is what it
-        would have been had they flown from the start; the prior shared again over the
-        larger families."""
-        s = self.settings
-        k = int(np.argmax(self.log_like + self.log_prior))
-        best = self.hyps[k]
-        if (not s.refine_hole_chord_offsets or best.kind != "hole" or not records
-                or len(records) < 2):  # fmt: skip
+    def _refine(self, t: float) -> None:
+        """When holes lead — the most probable kind of damage on a surface and side, its
+        stations and sizes summed, is a hole (the prior's groups, :func:`log_prior`) — at
+        the detection or, with the rescoring, within ``refine_window_s`` after it, holes
+        centred at ``refine_hole_chord_offsets`` on either side of its surface join the
+        bank (docs/identification.md, "Refinement"). Their evidence is replayed from the
+        change point beside the no-damage member's, with the frozen corrections; without
+        the rescoring, their rate predictors and CUSUMs are replayed over the buffered
+        samples exactly as the bank ran its own (restarting from the no-damage member's
+        rates at each zero). The prior is then shared again over the larger families."""
+        s, records = self.settings, self._replay
+        if not s.rescore_from_change or t - self.detected_at >= s.refine_window_s:
+            self._replay = None  # this is the last chance
+        if not s.refine_hole_chord_offsets or records is None or len(records) < 2:
+            self._replay = None
             return
+        post = self.posterior()
+        groups = [h.family[:3] for h in self.hyps]
+        mass: dict[tuple, float] = {}
+        for g, p in zip(groups, post, strict=True):
+            mass[g] = mass.get(g, 0.0) + p
+        lead = max((g for g in mass if g[0] != "none"), key=mass.__getitem__)
+        if lead[0] != "hole":
+            return
+        self._replay = None  # once
+        best = self.hyps[max((k for k, g in enumerate(groups) if g == lead), key=post.__getitem__)]
         lattice = self.model.aero.system.lattice
         seen = {_recipe(h) for h in self.hyps}
         extra = []
@@ -802,21 +846,26 @@ class DamageIdentifier(Estimator):
                 extra.append(h)
         if not extra:
             return
-        new = self.bank.sharing_noise_model(self.model.aero, extra)
-        new.w_hat = np.repeat(records[0][3][None, :], len(extra), axis=0)
+        aero = self.model.aero
         if s.rescore_from_change:
-            evidence = cusum = np.zeros(len(extra))  # the rescoring replays them
+            both = self.bank.sharing_noise_model(aero, [self.hyps[0], *extra])
+            evidence = self._replayed(both, self._since_change(records))[1:]
+            new, cusum = both.subset(np.arange(1, both.n)), np.zeros(len(extra))
         else:
+            new = self.bank.sharing_noise_model(aero, extra)
+            new.w_hat = np.repeat(records[0][3][None, :], len(extra), axis=0)
             evidence, cusum = self._replayed_cusums(new, records)
+        n = len(self.hyps)
         self.bank, self.hyps = self.bank.joined(new), self.hyps + extra
-        self._active = np.arange(len(self.hyps))
+        self._active = np.concatenate([self._active, np.arange(n, n + len(extra))])
         self.log_like = np.concatenate([self.log_like, evidence])
         self._cusum = np.concatenate([self._cusum, cusum])
         self.log_prior = log_prior(self.hyps, self.prior, self.model.damage, s, lattice)
         self._index_families()
+        since = max(self.change_at if s.rescore_from_change else -math.inf, records[0][0].t)
         self.refined.append({"t_s": t, "surface": best.surface, "side": best.side,
-                             "hypotheses": len(extra), "replayed_s": records[-1][0].t
-                             - records[0][0].t})  # fmt: skip
+                             "hypotheses": len(extra),
+                             "replayed_s": records[-1][0].t - since})  # fmt: skip
 
     def _replayed_cusums(self, new: HypothesisBank,
                          records: deque) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip

@@ -43,6 +43,7 @@ from testbed.estimation.factory import (
     FilterSpec,
     scaled_sixdof_settings,
 )
+from testbed.estimation.identifier import PRIOR_SHARES
 from testbed.estimation.plugins import PluginError, build_settings
 from testbed.estimation.plugins import resolve as resolve_plugin
 from testbed.estimation.prior import PRIOR_MODES, PriorSpec
@@ -278,6 +279,7 @@ _F4_RANGES = {"max_tip_fraction": (0.01, 1.0), "p_none": (1e-6, 1.0 - 1e-6),
               "tempering": (1e-3, 1e3), "detect_threshold": (0.1, 1e6),
               "warmup_s": (0.0, 1e4), "detect_window_s": (0.02, 10.0),
               "detect_drift_per_s": (0.0, 1e4), "refine_buffer_s": (0.0, 60.0),
+              "refine_window_s": (0.0, 60.0),
               "prune_nats": (0.0, 1e9), "prune_every_s": (0.0, 1e4)}  # fmt: skip
 # F4's list keys: (an element's test, whether the list may be empty, what is expected)
 _OFFSETS = "a list of chordwise offsets from mid chord in panels, -20..20"
@@ -297,6 +299,7 @@ _F4 = {
     "scale_to_aircraft",
     *_F4_LISTS,
     *_F4_FLAGS,
+    "prior_share",
     "vane_gusts",  # its reference's and bank's (SixDofFilterSettings.vane_gusts)
     "vane_gust_error",
     *_F4_RANGES,
@@ -1187,6 +1190,12 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple,
             raise src.fail(f"{key} = {items!r}: expected {expected}", *p, key)
         values[key] = tuple(float(v) for v in items)
     values.update({k: src.get(f, k, bool, *p) for k in _F4_FLAGS if k in f})
+    if "prior_share" in f:
+        share = src.get(f, "prior_share", str, *p)
+        if share not in PRIOR_SHARES:
+            raise src.fail(f"prior_share = {share!r}: expected one of {', '.join(PRIOR_SHARES)}",
+                           *p, "prior_share")  # fmt: skip
+        values["prior_share"] = share
     ref = base.reference
     if "vane_gusts" in f or "vane_gust_error" in f:
         vane = src.get(f, "vane_gusts", bool, *p, default=ref.vane_gusts)
