@@ -498,3 +498,28 @@ def test_prior_shared_by_kind_or_by_family(transport_system, tmp_path):
     with pytest.raises(InputError, match="prior_share") as exc:
         read_scenario(path)
     assert re.search(r"s\.toml:\d+", str(exc.value)), str(exc.value)
+
+
+@pytest.mark.slow
+def test_f4_refines_when_holes_come_to_lead_after_the_detection(tmp_path):
+    """The benchmark's middle wing hole (suite v1, calm air, onset 7.7 s): at the detection
+    another kind leads, and the holes lead a few samples later, within refine_window_s;
+    the refined members then join a bank already scoring (its rows grow mid-run; this
+    failed with an IndexError once) and F4 places the hole within 0.75 m."""
+    from testbed.experiment.simulate import simulate
+
+    text = SIX_TIP[: SIX_TIP.index("[damage]")] + (
+        '[damage]\nkind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 10.5\n'
+        "centre_chord = 3.0\nsize = 1.5\nonset_s = 7.7\n\n"
+    ) + SIX_TIP[SIX_TIP.index("[sixdof]") : SIX_TIP.index("[[filter]]")]  # fmt: skip
+    text = text.replace("duration_s = 60.0", "duration_s = 12.0")
+    text += '[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n'
+    path = tmp_path / "hole-middle.toml"
+    path.write_text(text)
+    out = simulate(read_scenario(path)).summary
+    f4, true = out["filters"]["F4"], out["damage"]["family"]
+    assert f4["status"] == "ok"
+    (r,) = f4["refined"]
+    assert f4["detected_at_s"] < r["t_s"] <= f4["detected_at_s"] + 1.0
+    assert (f4["identified"]["kind"], f4["identified"]["side"]) == ("hole", "right")
+    assert abs(f4["identified"]["station_m"] - true["station_m"]) <= 0.75

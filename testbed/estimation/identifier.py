@@ -79,8 +79,8 @@ class IdentifierSettings:
     # when holes lead at the detection (the most probable kind on a surface and side,
     # summed over its stations and sizes, is a hole), holes centred at these
     # further chordwise offsets on its surface (both sides) join the bank, their evidence
-    # replayed from the last refine_buffer_s (s) of samples (docs/identification.md,
-    # "Refinement"); () for none
+    # replayed from the change point, at most refine_buffer_s (s) of samples back
+    # (docs/identification.md, "Refinement"); () for none
     refine_hole_chord_offsets: tuple[float, ...] = (-0.5, 0.5)
     refine_buffer_s: float = 10.0
     # with the rescoring, how long after the detection holes may still come to lead (s)
@@ -726,11 +726,11 @@ class DamageIdentifier(Estimator):
         self.nis = self.bank.nis_of(e[0])
         if self.detected_at is not None:
             self.log_like[self._active] += ratio
-            if self._replay is not None:  # a refinement may still come ("Refinement")
-                self._record(sample, x_c, gust, ell, t)
-                self._refine(t)
             k = int(np.argmax(self.log_like + self.log_prior))
             self.nis = self.bank.nis_of(e[self._row_of(k)])
+            if self._replay is not None:  # a refinement may still come ("Refinement")
+                self._record(sample, x_c, gust, ell, t)
+                self._refine(t)  # after this sample's NIS: it adds rows this e lacks
             if t - self._pruned_at >= self.settings.prune_every_s:
                 self._prune(t)
             return
@@ -763,7 +763,7 @@ class DamageIdentifier(Estimator):
             self._replay.popleft()
 
     def _since_change(self, records: deque) -> list:
-        """The buffered samples from the change point's on (at least the last two)."""
+        """The buffered samples from the change point on (at least the last two)."""
         recs = [r for r in records if r[0].t >= self.change_at]
         return list(records)[-2:] if len(recs) < 2 else recs
 
