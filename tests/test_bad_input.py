@@ -326,6 +326,47 @@ def test_six_dof_sensor_and_turbulence_keys(capsys, tmp_path):
         assert f"six.toml:{line}" in err, (new, line, err)
 
 
+# [[damage]] clusters and a prior's damage are resolved on the lattice after the file is read:
+# the error still names the line of the table at fault
+SHORT_DAMAGE = SHORT[SHORT.index("[damage]") : SHORT.index("[inputs]")]
+LEFT_TIP = 'kind = "tip"\nsurface = "Wing"\nside = "left"\nstrips = 2\n'
+CLUSTERS = [
+    # (the second cluster, words, whether the line is the second cluster's)
+    (LEFT_TIP.replace('"left"', '"middle"'), "side 'middle'", True),
+    (LEFT_TIP.replace("strips = 2", "strips = 30"), "that side has 1..20 strips", True),
+]
+
+
+@pytest.mark.parametrize(("second", "words", "own_line"), CLUSTERS,
+                         ids=["side", "strips"])  # fmt: skip
+def test_damage_cluster_errors_name_the_cluster_line(capsys, tmp_path, second, words, own_line):
+    clusters = SHORT_DAMAGE.replace("[damage]", "[[damage]]") + "[[damage]]\n" + second + "\n"
+    text = SHORT.replace(SHORT_DAMAGE, clusters)
+    first = text.index("[[damage]]")
+    at = text.index("[[damage]]", first + 1) if own_line else first
+    path = tmp_path / "clusters.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    assert code == 2 and words in err and "Traceback" not in err, err
+    assert f"clusters.toml:{text[:at].count(chr(10)) + 1}: [damage]" in err, err
+
+
+def test_prior_damage_errors_name_the_prior_line(capsys, tmp_path):
+    told = '{ kind = "tip", surface = "Canard", side = "left", strips = 3 }'
+    for text, key in (
+        (SHORT + f"\n[prior]\nmode = \"given\"\ndamage = {told}\n", "damage = {"),
+        (edit(SHORT, 'formulation = "F1-heavy"',
+              f'formulation = "F1-heavy"\nprior = {{ mode = "given", damage = {told} }}'),
+         "prior = {"),
+    ):  # fmt: skip
+        path = tmp_path / "prior.toml"
+        path.write_text(text)
+        code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+        line = text[: text.index(key)].count("\n") + 1
+        assert code == 2 and "Traceback" not in err, err
+        assert f"prior.toml:{line}: filter 'F1-heavy': the prior's damage: unknown surface" in err
+
+
 def test_f3_theta0_beyond_the_ordering(capsys, tmp_path):
     """theta0 is checked against the damage's growth ordering once the lattice is known."""
     six = (scenario_dir() / "sixdof-tip.toml").read_text()

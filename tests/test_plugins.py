@@ -270,6 +270,9 @@ def test_construction_errors_name_label_and_class_before_the_run(user_dir):
         simulate(scn, out_dir=user_dir / "run", plots=False)
     assert ("filter 'ok' (python:user_bad_init:Bad): its construction failed: ValueError: "
             "no six-DOF channels") in str(err.value)  # fmt: skip
+    # at the line of its [[filter]] table
+    assert err.value.line == text[: text.rindex("[[filter]]")].count("\n") + 1
+    assert f"s.toml:{err.value.line}: " in str(err.value)
     sys.modules.pop("user_bad_init", None)
 
 

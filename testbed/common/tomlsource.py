@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -50,12 +50,7 @@ class TomlSource:
 
     def line_of(self, *path: str | int) -> int | None:
         """Line of a key (or table header) at ``path``; falls back to the enclosing table."""
-        p: Path_ = tuple(path)
-        while p:
-            if p in self.lines:
-                return self.lines[p]
-            p = p[:-1]
-        return None
+        return line_at(self.lines, path)
 
     def fail(self, message: str, *path: str | int) -> Exception:
         """An error for the key at ``path`` (to be raised by the caller)."""
@@ -99,6 +94,17 @@ class TomlSource:
             got = _KIND_NAMES.get(type(value), type(value).__name__)
             raise self.fail(f"key {key!r} = {shown}: expected {names}, got {got}", *path, key)
         return value
+
+
+def line_at(lines: Mapping[Path_, int], path: Path_) -> int | None:
+    """The line of ``path`` in a :attr:`TomlSource.lines` map, else of the nearest enclosing
+    table that has one (None: none)."""
+    p = tuple(path)
+    while p:
+        if p in lines:
+            return lines[p]
+        p = p[:-1]
+    return None
 
 
 def _scan_lines(text: str) -> dict[Path_, int]:

@@ -32,7 +32,7 @@ import numpy as np
 from testbed.common.errors import InputError
 from testbed.common.limits import ENV, MAX_SEED, Limits
 from testbed.common.resources import geometry_path, scenario_dir
-from testbed.common.tomlsource import TomlSource, set_dotted
+from testbed.common.tomlsource import TomlSource, line_at, set_dotted
 from testbed.common.units import FT, IN, KNOT
 from testbed.damage.descriptions import Clusters, Damage, damage_from_table
 from testbed.estimation.factory import (
@@ -187,9 +187,18 @@ class Scenario:
     # AVL's "zero-camber" section (testbed.vlm.avl, docs/aircraft.md)
     missing_airfoils: str = "error"
     profile: ProfileModel = field(default_factory=ProfileModel)  # [aircraft.profile]
+    # the file's key → line map (TomlSource.lines): errors found once the lattice is known
+    # (a [[damage]] cluster, a prior's damage, a plugin's construction) name their line
+    lines: Mapping[tuple[str | int, ...], int] = field(default_factory=dict, compare=False,
+                                                       repr=False)  # fmt: skip
 
     def with_seed(self, seed: int) -> Scenario:
         return replace(self, seed=seed)
+
+    def line_of(self, *path: str | int) -> int | None:
+        """The file's line of the key at ``path`` (or of its enclosing table; None without
+        a file)."""
+        return line_at(self.lines, path)
 
 
 def builtin_scenarios() -> list[str]:
@@ -348,7 +357,8 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
         description=src.get(d, "description", str, default=""),
         seed=seed,
         source=str(path),
-        damage_line=src.line_of("damage"),
+        damage_line=src.line_of("damage", 0),  # a [[damage]] array: its first cluster's
+        lines=src.lines,
     )
 
 

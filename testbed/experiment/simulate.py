@@ -387,13 +387,15 @@ def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
                     prior, truth.aero.damage, lattice, prior_rng(scn.seed, key)
                 )
             except DamageError as exc:
+                where = ("prior", "damage") if spec.prior is None else ("filter", i, "prior")
                 raise InputError(f"filter {spec.label!r}: the prior's damage: {exc.reason}",
-                                 scn.source) from None  # fmt: skip
+                                 scn.source, scn.line_of(*where)) from None  # fmt: skip
         told = cache[key]
         top = told.ordering.size if told is not None else 0
         if spec.sized and told is not None and not 0.0 <= spec.theta0 <= top:
             raise InputError(f"filter {spec.label!r}: theta0 = {spec.theta0:g} outside the "
-                             f"damage's growth ordering, 0..{top} panels", scn.source)  # fmt: skip
+                             f"damage's growth ordering, 0..{top} panels", scn.source,
+                             scn.line_of("filter", i, "theta0"))  # fmt: skip
         six = truth.sixdof_model
         ctx = EstimationContext(
             replace(truth.filter_model, damage=told),
@@ -405,7 +407,7 @@ def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
         try:
             out.append(build_estimator(spec, ctx))
         except InputError as exc:
-            raise InputError(exc.reason, scn.source) from None
+            raise InputError(exc.reason, scn.source, scn.line_of("filter", i)) from None
     return out
 
 

@@ -32,7 +32,7 @@ import pandas as pd
 from testbed.common.errors import DamageError, InputError
 from testbed.common.limits import Limits
 from testbed.common.units import G0
-from testbed.damage.descriptions import ControlLoss, ResolvedDamage, transfer
+from testbed.damage.descriptions import Clusters, ControlLoss, ResolvedDamage, transfer
 from testbed.damage.dvlm import damaged_basis
 from testbed.estimation.factory import FilterModel, SixDofFilterModel
 from testbed.estimation.sixdof_sensors import SixDofSensorConfig
@@ -56,7 +56,7 @@ from testbed.flight.rigid_body import RigidBody
 from testbed.flight.sixdof import SixDofAircraft
 from testbed.flight.turbulence import TurbulenceSpec
 from testbed.vlm.geometry import place_geometry, refine_geometry
-from testbed.vlm.lattice import build_lattice
+from testbed.vlm.lattice import Lattice, build_lattice
 from testbed.vlm.readers import load_geometry
 from testbed.vlm.system import FlightCondition, VLMSystem
 
@@ -219,9 +219,23 @@ def lattice_and_damage(
         try:
             damage = scn.damage.resolve(system.lattice)
         except DamageError as exc:
-            raise InputError(f"[damage]: {exc.reason}", scn.source, scn.damage_line) from None
+            raise InputError(f"[damage]: {exc.reason}", scn.source,
+                             damage_line(scn, system.lattice)) from None  # fmt: skip
         keep[damage.removed] = False
     return system, damage, keep
+
+
+def damage_line(scn: Scenario, lattice: Lattice) -> int | None:
+    """The line of the scenario's [damage] table that does not fit ``lattice``: with
+    several clusters ([[damage]]), of the first that does not resolve alone (the first
+    cluster's when only their union is refused)."""
+    if isinstance(scn.damage, Clusters):
+        for k, part in enumerate(scn.damage.parts):
+            try:
+                part.resolve(lattice)
+            except DamageError:
+                return scn.line_of("damage", k) or scn.damage_line
+    return scn.damage_line
 
 
 def _filter_model(
