@@ -334,11 +334,13 @@ CLUSTERS = [
     # (the second cluster, words, whether the line is the second cluster's)
     (LEFT_TIP.replace('"left"', '"middle"'), "side 'middle'", True),
     (LEFT_TIP.replace("strips = 2", "strips = 30"), "that side has 1..20 strips", True),
+    # repeats the first (the right tip): it adds nothing
+    (LEFT_TIP.replace('"left"', '"right"'), "cluster 2 of [[damage]] removes no panel", False),
 ]
 
 
 @pytest.mark.parametrize(("second", "words", "own_line"), CLUSTERS,
-                         ids=["side", "strips"])  # fmt: skip
+                         ids=["side", "strips", "repeated"])  # fmt: skip
 def test_damage_cluster_errors_name_the_cluster_line(capsys, tmp_path, second, words, own_line):
     clusters = SHORT_DAMAGE.replace("[damage]", "[[damage]]") + "[[damage]]\n" + second + "\n"
     text = SHORT.replace(SHORT_DAMAGE, clusters)
@@ -349,6 +351,22 @@ def test_damage_cluster_errors_name_the_cluster_line(capsys, tmp_path, second, w
     code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
     assert code == 2 and words in err and "Traceback" not in err, err
     assert f"clusters.toml:{text[:at].count(chr(10)) + 1}: [damage]" in err, err
+
+
+def test_damage_clusters_that_together_remove_a_whole_side(capsys, tmp_path):
+    """Each cluster alone keeps part of the right wing, their union none of it: refused
+    unless a cluster says allow_whole (as a single table that removes the whole side)."""
+    halves = ('[[damage]]\nkind = "panels"\nids = "101-150"\n'
+              '[[damage]]\nkind = "panels"\nids = "151-200"\n')  # fmt: skip
+    text = SHORT.replace(SHORT_DAMAGE, halves)
+    path = tmp_path / "halves.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text[: text.index("[[damage]]")].count("\n") + 1
+    assert code == 2 and f"halves.toml:{line}: [damage]: the damage removes every panel" in err
+    path.write_text(text.replace('ids = "151-200"', 'ids = "151-200"\nallow_whole = true'))
+    assert tb.load_scenario(path).damage.resolve(tb.build_lattice(tb.load_geometry(
+        "paper-wing"))).removed.size == 100  # fmt: skip
 
 
 def test_prior_damage_errors_name_the_prior_line(capsys, tmp_path):

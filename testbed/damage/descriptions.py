@@ -662,8 +662,17 @@ class Clusters:
             raise DamageError("several damage clusters: expected at least two")
 
     def resolve(self, lattice: Lattice) -> ResolvedDamage:
+        """The union on ``lattice``; DamageError if a cluster removes no panel the earlier
+        ones do not (a repeated table, rarely meant) or the union takes a whole surface
+        side without any cluster's ``allow_whole``."""
         resolved = [p.resolve(lattice) for p in self.parts]
+        for k in range(1, len(resolved)):
+            earlier = np.concatenate([r.removed for r in resolved[:k]])
+            if np.isin(resolved[k].removed, earlier).all():
+                raise DamageError(f"cluster {k + 1} of [[damage]] removes no panel that the "
+                                  "clusters before it do not: remove it or move it")  # fmt: skip
         removed = np.unique(np.concatenate([r.removed for r in resolved]))
+        _check_not_whole(removed, lattice, any(p.allow_whole for p in self.parts))
         seen: set[int] = set()
         order: list[int] = []
         for seq in [r.ordering[: r.size] for r in resolved] + [
