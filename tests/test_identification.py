@@ -190,6 +190,28 @@ def test_control_blends_from_the_scenario(tmp_path, transport_system):
     assert re.search(r"b\.toml:\d+", str(exc.value)), str(exc.value)
 
 
+@pytest.mark.parametrize(
+    ("line", "words"),
+    [
+        ("hole_sizes = [true]", "hole_sizes = [True]: expected a list of diamond sizes"),
+        ("hole_sizes = [1.5, 1.5]", "a value is listed twice"),
+        ("hole_chord_offsets = [0, 0]", "a value is listed twice"),
+        ("refine_hole_chord_offsets = [0.5, 0.5]", "a value is listed twice"),
+        ("control_blends = [0.5, 0.5]", "a value is listed twice"),
+        ("control_blends = [false]", "control_blends = [False]: expected a list of weights"),
+    ],
+)
+def test_f4_list_keys_refuse_booleans_and_repeats(tmp_path, line, words):
+    """A boolean is not a number (true read as 1 panel before) and a repeated value is
+    refused as campaigns refuse a repeated seed: an error at the key's line."""
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n'
+    path = tmp_path / "l.toml"
+    path.write_text(base + line + "\n")
+    with pytest.raises(InputError) as exc:
+        read_scenario(path)
+    assert f"l.toml:{base.count(chr(10)) + 1}: " in str(exc.value) and words in str(exc.value)
+
+
 def test_hypotheses_cover_every_surface_and_side(transport_system):
     hyps = hypotheses(transport_system.lattice, IdentifierSettings())
     assert hyps[0].kind == "none" and hyps[0].size == 0

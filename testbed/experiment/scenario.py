@@ -1195,9 +1195,12 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple,
             continue
         items = src.get(f, key, list, *p)
         if (not items and not may_be_empty) or not all(
-            isinstance(v, int | float) and ok(v) for v in items
+            isinstance(v, int | float) and not isinstance(v, bool) and ok(v) for v in items
         ):
             raise src.fail(f"{key} = {items!r}: expected {expected}", *p, key)
+        if len(set(items)) != len(items):  # a repeated size or blend: its members twice
+            raise src.fail(f"{key} = {items!r}: a value is listed twice (expected {expected}, "
+                           "each once)", *p, key)  # fmt: skip
         values[key] = tuple(float(v) for v in items)
     values.update({k: src.get(f, k, bool, *p) for k in _F4_FLAGS if k in f})
     if "prior_share" in f:
