@@ -212,6 +212,24 @@ def test_f4_list_keys_refuse_booleans_and_repeats(tmp_path, line, words):
     assert f"l.toml:{base.count(chr(10)) + 1}: " in str(exc.value) and words in str(exc.value)
 
 
+def test_f4_chord_offsets_off_every_chord(tmp_path):
+    """Offsets that put no hole centre on any surface's chord (the transport's have 5
+    panels or fewer: mid chord ± 2) would leave F4 without holes, or its refinement without
+    any: an error before the run naming the filter and the key."""
+    from testbed.experiment.simulate import simulate
+
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n'
+    for line in ("hole_chord_offsets = [15]", "refine_hole_chord_offsets = [-9.5, 9.5]"):
+        path = tmp_path / "c.toml"
+        path.write_text(base + line + "\n")
+        with pytest.raises(InputError) as exc:
+            simulate(read_scenario(path), duration=0.05, plots=False)
+        key = line.split(" =")[0]
+        assert f"filter 'F4': {key} = " in str(exc.value), str(exc.value)
+        assert "no hole centre on any surface's chord" in str(exc.value)
+        assert exc.value.line == base[: base.rindex("[[filter]]")].count("\n") + 1
+
+
 def test_hypotheses_cover_every_surface_and_side(transport_system):
     hyps = hypotheses(transport_system.lattice, IdentifierSettings())
     assert hyps[0].kind == "none" and hyps[0].size == 0

@@ -245,6 +245,24 @@ def _tip_losses(lattice: Lattice, settings: IdentifierSettings) -> list[Hypothes
     return out
 
 
+def hole_chords(n_chord: int, offsets: tuple[float, ...]) -> list[float]:
+    """The holes' chordwise centres (panel units, 1 … ``n_chord`` from the leading edge) on
+    a side of ``n_chord`` chordwise panels: mid chord moved by each offset, those within
+    the chord, ascending."""
+    mid = 0.5 * (n_chord + 1)
+    return sorted({mid + o for o in offsets if 1.0 <= mid + o <= n_chord})
+
+
+def off_every_chord(lattice: Lattice, offsets: tuple[float, ...]) -> bool:
+    """Whether ``offsets`` put no hole centre on the chord of any surface side of
+    ``lattice`` (F4's bank would then have no holes at all)."""
+    return not any(
+        hole_chords(side_cells(lattice, surface, side or "right")[0].shape[1], offsets)
+        for surface in lattice.surface_names
+        for side in _sides(lattice, surface)
+    )
+
+
 def _holes(lattice: Lattice, settings: IdentifierSettings,
            surfaces: tuple[str, ...] | None = None) -> list[Hypothesis]:  # fmt: skip
     """Diamond holes centred at every strip and strip edge of every surface and side, at
@@ -259,8 +277,7 @@ def _holes(lattice: Lattice, settings: IdentifierSettings,
             named = side or "right"
             grid, cells = side_cells(lattice, surface, named)
             n_s, n_c = grid.shape
-            chords = sorted({0.5 * (n_c + 1) + o for o in settings.hole_chord_offsets
-                             if 1.0 <= 0.5 * (n_c + 1) + o <= n_c})  # fmt: skip
+            chords = hole_chords(n_c, settings.hole_chord_offsets)
             for c in np.arange(1.0, n_s + 0.25, 0.5):
                 i = int(round(c - 1.0)) if c == int(c) else int(c) - 1
                 station = float(0.5 * (cells[i, 0, 0] + cells[i, 0, 1]))

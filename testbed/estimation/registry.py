@@ -12,7 +12,7 @@ import numpy as np
 from testbed.common.errors import InputError
 from testbed.estimation.builtin import PointMassEstimator, SixDofEstimator
 from testbed.estimation.factory import FilterModel, FilterSpec, SixDofFilterModel
-from testbed.estimation.identifier import DamageIdentifier, describe
+from testbed.estimation.identifier import DamageIdentifier, describe, off_every_chord
 from testbed.estimation.interface import Estimator, PluginContext
 from testbed.estimation.plugins import resolved_settings
 from testbed.estimation.prior import PriorSpec
@@ -61,7 +61,14 @@ def _sixdof(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
 
 
 def _identifier(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
-    return DamageIdentifier(spec.label, _sixdof_model(spec, ctx), spec.settings, ctx.prior)
+    model = _sixdof_model(spec, ctx)
+    for key in ("hole_chord_offsets", "refine_hole_chord_offsets"):
+        offsets = getattr(spec.settings, key)
+        if offsets and off_every_chord(model.aero.system.lattice, offsets):
+            raise InputError(f"filter {spec.label!r}: {key} = {list(offsets)} put no hole "
+                             "centre on any surface's chord (offsets from mid chord, in "
+                             "chordwise panels): they would add no hole to its bank")  # fmt: skip
+    return DamageIdentifier(spec.label, model, spec.settings, ctx.prior)
 
 
 def plugin_context(spec: FilterSpec, ctx: EstimationContext) -> PluginContext:
