@@ -276,6 +276,67 @@ def test_construction_errors_name_label_and_class_before_the_run(user_dir):
     sys.modules.pop("user_bad_init", None)
 
 
+HOSTILE_SOURCE = """
+import sys
+from dataclasses import dataclass
+from testbed.estimation.interface import EstimateReport, Estimator
+
+@dataclass(frozen=True)
+class Checked:
+    width: float = 1.0
+    def __post_init__(self):
+        assert self.width > 0
+
+class Base(Estimator):
+    stream = "pointmass"
+    def __init__(self, label, settings, context): pass
+    def start(self, sample, inputs): return {}
+    def step(self, sample, inputs): return EstimateReport(sample.t, None, 1.0, 9, False)
+    theta = None
+
+class Asserts(Base):
+    Settings = Checked
+
+class ExitsInStep(Base):
+    def step(self, sample, inputs): sys.exit(5)
+
+class StartsWithAnObject(Base):
+    def start(self, sample, inputs): return {"model": object()}
+"""
+
+
+def test_a_plugin_that_asserts_or_exits_is_reported_not_a_traceback(tmp_path):
+    """Whatever a plugin raises — an AssertionError in its settings' checks, SystemExit at
+    import — is a scenario error at its [[filter]]; SystemExit in a step, or a start() whose
+    dict the summary cannot hold (JSON), fails that estimator alone, the run completing."""
+    (tmp_path / "user_hostile.py").write_text(HOSTILE_SOURCE)
+    try:
+        text = BASE + plugin_filter("Asserts", "a", "width = -1.0\n")
+        text = text.replace("user_estimators", "user_hostile")
+        line = text[: text.rindex("[[filter]]")].count("\n") + 1
+        with pytest.raises(InputError) as err:
+            read_scenario(scenario(tmp_path, text))
+        assert f"s.toml:{line}: settings of python:user_hostile:Asserts: AssertionError" in str(
+            err.value
+        )
+        broken = (plugin_filter("ExitsInStep", "exits")
+                  + plugin_filter("StartsWithAnObject", "object"))  # fmt: skip
+        scn = read_scenario(scenario(tmp_path, BASE + broken.replace("user_estimators",
+                                                                      "user_hostile")))  # fmt: skip
+        f = simulate(scn, duration=0.5, out_dir=tmp_path / "run", plots=False).summary["filters"]
+        assert f["exits"]["status"] == "failed" and f["exits"]["error"] == "SystemExit: 5"
+        assert f["object"]["status"] == "failed" and f["object"]["failed_at_s"] == 0.0
+        assert "start() returned a dict that is not JSON" in f["object"]["error"]
+        assert f["F2"]["status"] == "ok"
+        assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "completed"
+    finally:
+        sys.modules.pop("user_hostile", None)
+    (tmp_path / "user_exits.py").write_text("import sys\nsys.exit(3)\n")
+    text = (BASE + plugin_filter("Base", "b")).replace("user_estimators", "user_exits")
+    with pytest.raises(InputError, match=r"cannot import it \(SystemExit: 3;"):
+        read_scenario(scenario(tmp_path, text, "exit.toml"))
+
+
 def test_python_path_is_relative_to_the_scenario_file(tmp_path):
     lib = tmp_path / "lib"
     lib.mkdir()

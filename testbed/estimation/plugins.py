@@ -96,11 +96,10 @@ def resolve(name: str, folders: list[Path] | None = None,
         try:
             with _search_path(folders or []):
                 obj = pkgutil.resolve_name(target)
-        except Exception as exc:  # noqa: BLE001 — any import failure is the plugin's
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 — any import failure is the plugin's
             where = ", ".join(str(f) for f in folders or []) or "the import path"
-            raise PluginError(f"formulation {name!r}: cannot import it ({type(exc).__name__}: "
-                              f"{exc}; searched {where} first)",
-                              "formulation") from None  # fmt: skip
+            raise PluginError(f"formulation {name!r}: cannot import it ({_failure(exc)}; "
+                              f"searched {where} first)", "formulation") from None  # fmt: skip
         provider = name
     else:
         eps = _entry_points(name)
@@ -114,10 +113,9 @@ def resolve(name: str, folders: list[Path] | None = None,
         ep = eps[0]
         try:
             obj = ep.load()
-        except Exception as exc:  # noqa: BLE001
+        except (Exception, SystemExit) as exc:  # noqa: BLE001
             raise PluginError(f"formulation {name!r}: entry point {ep.value} cannot be loaded "
-                              f"({type(exc).__name__}: {exc})",
-                              "formulation") from None  # fmt: skip
+                              f"({_failure(exc)})", "formulation") from None  # fmt: skip
         provider = f"entry point {name} = {ep.value}"
     check_class(name, obj)
     return PluginClass(name, obj, provider)
@@ -184,6 +182,12 @@ def _convert(hint: Any, value: Any) -> Any:
     return value
 
 
+def _failure(exc: BaseException) -> str:
+    """A plugin's exception as ``Type: message`` (an empty message, as a bare assert
+    gives, left out)."""
+    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+
+
 def _type_name(hint: Any) -> str:
     return getattr(hint, "__name__", None) or str(hint).replace("typing.", "")
 
@@ -215,9 +219,10 @@ def build_settings(plugin: PluginClass, table: dict[str, Any]) -> Any:
         raise PluginError(f"{', '.join(missing)}: required by {plugin.name}'s settings", None)
     try:
         return schema(**values)
-    except (ValueError, TypeError) as exc:
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 — its checks may raise anything
         key = next((k for k in values if k in str(exc)), None)
-        raise PluginError(f"settings of {plugin.name}: {exc}", key) from None
+        detail = str(exc) if isinstance(exc, ValueError | TypeError) else _failure(exc)
+        raise PluginError(f"settings of {plugin.name}: {detail}", key) from None
 
 
 def resolved_settings(settings: Any) -> dict[str, Any] | None:

@@ -110,7 +110,7 @@ def _plugin(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
         _located(spec, ctx.sixdof if plugin.stream == "sixdof" else ctx.pointmass)
     try:
         est = plugin.cls(spec.label, spec.settings, plugin_context(spec, ctx))
-    except Exception as exc:  # noqa: BLE001 — the plugin's own failure, reported as input
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 — the plugin's own failure, reported as input
         raise InputError(f"filter {spec.label!r} ({plugin.provider}): its construction "
                          f"failed: {type(exc).__name__}: {exc}") from None  # fmt: skip
     # what the loop and the summary need of it, whatever it set itself: its log is the

@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from testbed.common.errors import DamageError, InputError
+from testbed.common.jsonio import dumps
 from testbed.common.limits import MAX_SEED, Limits, check
 from testbed.damage.descriptions import ResolvedDamage
 from testbed.estimation.interface import (
@@ -449,6 +450,19 @@ def check_report(report: object, t: float) -> EstimateReport:
     return report
 
 
+def _check_start(info: object) -> None:
+    """What ``start`` returned: a dict that the summary can hold (JSON: numbers, strings,
+    lists, tables; EstimatorFault otherwise, before it could break the summary's writing
+    at the run's end)."""
+    if not isinstance(info, dict):
+        raise EstimatorFault(f"start() returned {type(info).__name__}, expected a dict")
+    try:
+        dumps(info)
+    except (TypeError, ValueError) as exc:
+        raise EstimatorFault(f"start() returned a dict that is not JSON ({exc}): expected "
+                             "numbers, strings, lists and tables") from None  # fmt: skip
+
+
 def _check_slow_states(states: object, information: object) -> None:
     """The consistency test's drift inputs (EstimateReport): both or neither, (k,) and
     (k, k), finite (EstimatorFault)."""
@@ -510,9 +524,7 @@ def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record:
         try:
             if first:
                 info = est.start(sample_in, frame)
-                if not isinstance(info, dict):
-                    raise EstimatorFault(f"start() returned {type(info).__name__}, expected a "
-                                         "dict")  # fmt: skip
+                _check_start(info)
                 write = tables.open(f"estimates/{est.label}", record.columns(est))
                 n = record.innovation_size(est)
                 monitor = ConsistencyMonitor(ConsistencySettings(), rates[stream], n) if n else None
@@ -534,7 +546,7 @@ def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record:
                 if run.monitor is not None:
                     run.monitor.add(report)
             row = record.row(est, t, frame, sample, report)
-        except Exception as exc:  # noqa: BLE001 — contained: the run goes on without it
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 — contained: the run goes on
             if run is None:
                 run = runs[est.label] = _Running(est, {}, None, None, t)
             run.fail(t, exc)
