@@ -6,6 +6,7 @@ at the end."""
 
 import json
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -1069,3 +1070,25 @@ def test_bad_model_and_deck_pair(capsys, tmp_path, old, new, words, line):
     assert code == 2 and "Traceback" not in err, err
     assert words in err and f"bad.toml:{text.splitlines().index(line) + 1}:" in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_broken_model_file_in_jsbsim_root(capsys, tmp_path):
+    """A user's model cut short, or with a metric that is not a number: the scenario's
+    [sixdof] aircraft line and the model file's own line (the parser's), no traceback."""
+    from testbed.flight.jsbsim_model import find_model
+
+    model = find_model("c172p").xml.read_text()
+    folder = tmp_path / "jroot" / "aircraft" / "c172p"
+    folder.mkdir(parents=True)
+    text = edit(C172, 'aircraft = "c172p"', 'aircraft = "c172p"\njsbsim_root = "jroot"')
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    line = text.splitlines().index('aircraft = "c172p"') + 1
+    cut = model[: model.index("</metrics>")]
+    for xml, words in ((cut, f"c172p.xml:{cut.count(chr(10)) + 1}: not a readable JSBSim model"),
+                       (re.sub(r"<wingspan([^>]*)>[^<]*<", r"<wingspan\1> wide <", model),
+                        "c172p.xml: <wingspan> = 'wide': expected a finite number")):  # fmt: skip
+        (folder / "c172p.xml").write_text(xml)
+        code, out, err = cli(capsys, "run", path, "--out", tmp_path / "o", "--quiet")
+        assert code == 2 and "Traceback" not in err, err
+        assert f"bad.toml:{line}: " in err and words in err, err

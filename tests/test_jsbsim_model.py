@@ -59,6 +59,31 @@ def test_read_model_refuses_what_is_not_a_model(tmp_path):
         read_model(bad)
 
 
+def test_read_model_refuses_broken_xml_and_bad_numbers(tmp_path):
+    """A model file cut short is an error at the parser's line (the variant's builder reads
+    it the same way); a metric that is not a finite number names its element."""
+    bad = tmp_path / "x.xml"
+    bad.write_text("<fdm_config>\n<metrics>\n")
+    for read in (read_model, lambda xml: callback_variant(find_model("x", tmp_path), tmp_path)):
+        (tmp_path / "aircraft" / "x").mkdir(parents=True, exist_ok=True)
+        shutil.copy(bad, tmp_path / "aircraft" / "x" / "x.xml")
+        with pytest.raises(InputError, match="not a readable JSBSim model") as e:
+            read(bad)
+        assert e.value.line == 3 and e.value.source.endswith("x.xml")
+    metrics = ("<fdm_config><metrics><wingarea>{area}</wingarea><wingspan>{span}</wingspan>"
+               "<location name='AERORP'><x>{x}</x></location></metrics></fdm_config>")  # fmt: skip
+    for values, words in (
+        ({"area": "10", "span": "abc", "x": "1"}, "<wingspan> = 'abc': expected a finite number"),
+        ({"area": "", "span": "3", "x": "1"}, "<wingarea> is empty: expected a finite number"),
+        ({"area": "10", "span": "nan", "x": "1"}, "<wingspan> = 'nan'"),
+        ({"area": "10", "span": "3", "x": "one"}, "<location name='AERORP'> <x> = 'one'"),
+    ):  # fmt: skip
+        bad.write_text(metrics.format(**values))
+        with pytest.raises(InputError, match="expected a finite number") as e:
+            read_model(bad)
+        assert words in str(e.value) and "x.xml" in str(e.value)
+
+
 def test_callback_variant_replaces_the_aerodynamics_only(tmp_path):
     """The 737's variant: no <input>/<output>, six body-axis loads read from ext/aero/*, the
     mass balance (with a zero-weight point mass 0 at the CG added, the lost part's

@@ -703,8 +703,9 @@ def _sixdof_model(src: TomlSource, sx: dict) -> tuple[str, Path | None, ModelSou
                            "jsbsim_root")  # fmt: skip
     try:
         found = find_model(model, root)
+        read_model(found.xml)  # its own errors before JSBSim's, which only point at its log
     except InputError as exc:
-        raise src.fail(exc.reason, "sixdof", "aircraft") from None
+        raise src.fail(str(exc) if exc.source else exc.reason, "sixdof", "aircraft") from None
     return model, root, found
 
 

@@ -100,13 +100,36 @@ def find_model(name: str, jsbsim_root: Path | None = None) -> ModelSource:
     raise InputError(f"aircraft = {name!r}: no JSBSim model found (looked in {looked})")
 
 
+def parse_model(xml: Path) -> ET.ElementTree:
+    """The model file's XML tree; InputError naming the file and the line (where the parser
+    says) if it cannot be read or parsed."""
+    try:
+        return ET.parse(xml)
+    except ET.ParseError as exc:
+        raise InputError(f"not a readable JSBSim model ({exc})", xml, exc.position[0]) from None
+    except OSError as exc:
+        raise InputError(f"not a readable JSBSim model ({exc.strerror or exc})", xml) from None
+
+
+def _number(text: str | None, what: str, path: Path) -> float:
+    """An element's text as a finite number (InputError naming the element otherwise)."""
+    try:
+        value = float(text) if text is not None else math.nan
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        shown = f"{what} = {text.strip()!r}" if text and text.strip() else f"{what} is empty"
+        raise InputError(f"{path}: {shown}: expected a finite number")
+    return value
+
+
 def _length(el: ET.Element | None, what: str, path: Path) -> float | None:
     if el is None:
         return None
     unit = el.get("unit", "FT").upper()
     if unit not in LENGTH:
         raise InputError(f"{path}: {what} unit {unit!r}: expected one of {', '.join(LENGTH)}")
-    return float(el.text) * LENGTH[unit]
+    return _number(el.text, f"<{what}>", path) * LENGTH[unit]
 
 
 def _location(el: ET.Element | None, path: Path) -> np.ndarray | None:
@@ -116,16 +139,16 @@ def _location(el: ET.Element | None, path: Path) -> np.ndarray | None:
     unit = el.get("unit", "IN").upper()
     if unit not in LENGTH:
         raise InputError(f"{path}: location unit {unit!r}: expected one of {', '.join(LENGTH)}")
-    return np.array([float(el.findtext(k, "0")) for k in "xyz"]) * LENGTH[unit]
+    name = el.get("name", "")
+    xyz = [_number(el.findtext(k, "0"), f"<location name={name!r}> <{k}>", path) for k in "xyz"]
+    return np.array(xyz) * LENGTH[unit]
 
 
 def read_model(xml: Path) -> ModelInfo:
     """The model's metrics, CG and engines (:class:`ModelInfo`); InputError if the file is
-    not a JSBSim model or lacks its wing area, span or AERORP."""
-    try:
-        root = ET.parse(xml).getroot()
-    except (ET.ParseError, OSError) as exc:
-        raise InputError(f"{xml}: not a readable JSBSim model ({exc})") from None
+    not a JSBSim model or lacks its wing area, span or AERORP, or one of their numbers is
+    not a finite number."""
+    root = parse_model(xml).getroot()
     if root.tag != "fdm_config":
         raise InputError(f"{xml}: not a JSBSim model (root element <{root.tag}>, expected "
                          "<fdm_config>)")  # fmt: skip
@@ -150,7 +173,7 @@ def read_model(xml: Path) -> ModelInfo:
         return np.array(rows).reshape(-1, 3)
 
     return ModelInfo(
-        wing_area=float(area_el.text) * AREA[unit],
+        wing_area=_number(area_el.text, "<wingarea>", xml) * AREA[unit],
         span=span,
         chord=chord if chord is not None else math.nan,
         aerorp=aerorp,
@@ -184,7 +207,7 @@ def check_metrics(
 
 def _variant_tree(src: ModelSource) -> ET.ElementTree:
     """The source model with the callback-driven aerodynamics (module docstring)."""
-    tree = ET.parse(src.xml)
+    tree = parse_model(src.xml)
     root = tree.getroot()
     for tag in ("input", "output"):  # network and file outputs: none in a test run
         for el in root.findall(tag):
