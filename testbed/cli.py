@@ -421,8 +421,10 @@ def cmd_panels(args: argparse.Namespace) -> int:
     from testbed.vlm.lattice import build_lattice
 
     geom = _geometry(args)
-    la = build_lattice(geom)
     plot = _plot_file(args.plot, "--plot") if args.plot else None
+    if plot is not None:
+        check_writable(plot, "--plot")  # before the lattice is built and drawn
+    la = build_lattice(geom)
     damage = _damage(args, la)
     removed = damage.resolve(la).removed if damage is not None else []
     gone = set(int(i) for i in removed)

@@ -223,6 +223,12 @@ def test_panels_damage_and_plot(capsys, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     code, _, err = run(capsys, "panels", WING, "--plot", str(tmp_path / "x.txt"))
     assert code == 2 and ".png, .pdf or .svg" in err and "Traceback" not in err
+    # a plot that cannot be written: refused before anything is listed (--json too)
+    for args in ([], ["--json"]):
+        code, out, err = run(capsys, "panels", WING, "--plot", str(tmp_path / "no" / "a.png"),
+                             *args)  # fmt: skip
+        assert code == 2 and out == "" and "Traceback" not in err, err
+        assert f"--plot {tmp_path / 'no' / 'a.png'}: cannot write: the folder" in err, err
 
 
 def test_lattice_plot_colours():
