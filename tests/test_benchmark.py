@@ -75,6 +75,41 @@ def test_list_only_and_bad_names(capsys):
         load_suite("v9")
 
 
+def test_an_output_folder_that_cannot_take_the_suite(capsys, tmp_path):
+    """--out a file, a folder holding another suite's (or suite version's) scores or
+    campaign, an unreadable scores.json, an empty label: exit 2 before anything runs, the
+    folder untouched."""
+    suite = load_suite("v1")
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    other = tmp_path / "other"
+    other.mkdir()
+    scores = {"suite": {"version": "v0", "hash": "0123456789abcdef"}, "estimators": {}}
+    (other / "scores.json").write_text(json.dumps(scores))
+    killed = tmp_path / "killed"  # a benchmark killed before it scored: its campaign file
+    killed.mkdir()
+    (killed / "campaign.toml").write_text(f"# testbed benchmark, suite v1 (ffff{suite.hash[4:]})\n")
+    garbled = tmp_path / "garbled"
+    garbled.mkdir()
+    (garbled / "scores.json").write_text("{")
+    for out, words in (
+        (a_file, f"--out {a_file}: not a folder"),
+        (other, f"holds the results of suite v0 (hash 0123456789abcdef), not of suite v1 "
+                f"({suite.hash}): give another --out"),
+        (killed, f"holds the results of suite v1 (hash ffff{suite.hash[4:]})"),
+        (garbled, "its scores.json is not a benchmark's"),
+    ):  # fmt: skip
+        before = sorted(p.name for p in out.iterdir()) if out.is_dir() else None
+        code = main(["benchmark", "--estimator", "F1-light", "--only", "undamaged@none",
+                     "--out", str(out), "--quiet"])  # fmt: skip
+        err = capsys.readouterr().err
+        assert code == 2 and words in err and "Traceback" not in err, err
+        assert before is None or sorted(p.name for p in out.iterdir()) == before
+    code = main(["benchmark", "--estimator", "=F2", "--out", str(tmp_path / "new")])
+    assert code == 2 and "an empty label before '='" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+
+
 BROKEN = """
 from testbed.estimation.interface import EstimateReport, Estimator
 

@@ -148,7 +148,9 @@ def estimator_tables(names: list[str], search: Path) -> list[dict[str, Any]]:
 
     tables, labels = [], []
     for item in names:
-        label, _, name = item.rpartition("=") if "=" in item.split(":")[0] else ("", "", item)
+        label, eq, name = item.rpartition("=") if "=" in item.split(":")[0] else ("", "", item)
+        if eq and not label.strip():
+            raise InputError(f"--estimator {item!r}: an empty label before '=' (LABEL=NAME)")
         if name in _BUILTIN_TABLES:
             table = {"formulation": name, "label": label or name, **_BUILTIN_TABLES[name]}
         else:
@@ -215,6 +217,41 @@ def write_campaign(suite: Suite, tables: list[dict[str, Any]], pairs: list[tuple
     return camp
 
 
+def _suite_of(out: Path) -> tuple[str, str] | None:
+    """The suite (version, hash) whose benchmark wrote ``out``: its scores.json's, else its
+    campaign file's header (a benchmark killed before scoring); None if neither is there.
+    InputError if they are there but unreadable."""
+    scores, camp = out / "scores.json", out / "campaign.toml"
+    try:
+        if scores.is_file():
+            suite = json.loads(scores.read_text(encoding="utf-8"))["suite"]
+            return str(suite["version"]), str(suite["hash"])
+        if camp.is_file():
+            head = camp.read_text(encoding="utf-8").partition("\n")[0]
+            version, _, digest = head.removeprefix("# testbed benchmark, suite ").partition(" (")
+            if head.startswith("# testbed benchmark, suite ") and digest.endswith(")"):
+                return version, digest[:-1]
+            raise ValueError(f"its first line {head!r} is not a benchmark's")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        name = scores.name if scores.is_file() else camp.name
+        raise InputError(f"--out {out}: its {name} is not a benchmark's ({exc}): give "
+                         "another folder") from None  # fmt: skip
+    return None
+
+
+def check_out(suite: Suite, out: Path) -> None:
+    """InputError unless ``out`` can take this suite's benchmark: a folder (or none yet),
+    not holding the results of another suite or suite version (a score table compares
+    one suite's runs; docs/benchmark.md, "Version and hash")."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: not a folder")
+    found = _suite_of(out) if out.is_dir() else None
+    if found is not None and found != (suite.version, suite.hash):
+        raise InputError(f"--out {out}: holds the results of suite {found[0]} (hash "
+                         f"{found[1]}), not of suite {suite.version} ({suite.hash}): give "
+                         "another --out (default benchmarks/SUITE)")  # fmt: skip
+
+
 def run_benchmark(suite: Suite, estimators: list[str], out: Path, *, only: list[str] | None,
                   workers: int | None, search: Path, progress: bool = False):  # fmt: skip  # noqa: ANN201
     """Fly the suite's selected runs with the estimators into ``out`` (module docstring)
@@ -223,7 +260,11 @@ def run_benchmark(suite: Suite, estimators: list[str], out: Path, *, only: list[
 
     tables = estimator_tables(estimators, search)
     pairs = suite.select(only)
-    out.mkdir(parents=True, exist_ok=True)
+    check_out(suite, out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot write ({exc.strerror or exc})") from None
     campaign = load_campaign(write_campaign(suite, tables, pairs, out))
     outcome = run_campaign(campaign, out / "campaign", workers=workers, progress=progress)
     scores = score(suite, [t["label"] for t in tables], out)
