@@ -386,6 +386,21 @@ def test_prior_damage_errors_name_the_prior_line(capsys, tmp_path):
         assert f"prior.toml:{line}: filter 'F1-heavy': the prior's damage: unknown surface" in err
 
 
+def test_an_approximate_report_that_does_not_fit_names_its_sigma(capsys, tmp_path):
+    """A station σ far beyond the wing: seed 3's draw cuts the tip at the root (the whole
+    side). The error says the report was drawn, with which σ, at the [prior] table."""
+    text = edit(SHORT, "seed = 1", "seed = 3") + (
+        '\n[prior]\nmode = "approximate"\nstation_sigma_m = 1000\n'
+    )
+    path = tmp_path / "approx.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text[: text.index("[prior]")].count("\n") + 1
+    assert code == 2 and "Traceback" not in err, err
+    assert (f"approx.toml:{line}: filter 'F1-heavy': the prior's approximate report, drawn "
+            "with station_sigma_m = 1000: the damage removes every panel") in err, err  # fmt: skip
+
+
 def test_f3_theta0_beyond_the_ordering(capsys, tmp_path):
     """theta0 is checked against the damage's growth ordering once the lattice is known."""
     six = (scenario_dir() / "sixdof-tip.toml").read_text()

@@ -389,7 +389,11 @@ def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
                 )
             except DamageError as exc:
                 where = ("prior", "damage") if spec.prior is None else ("filter", i, "prior")
-                raise InputError(f"filter {spec.label!r}: the prior's damage: {exc.reason}",
+                what = "the prior's damage"
+                if prior.mode == "approximate":  # drawn, not written: say from what
+                    what = ("the prior's approximate report, drawn with station_sigma_m = "
+                            f"{prior.station_sigma_m:g}")  # fmt: skip
+                raise InputError(f"filter {spec.label!r}: {what}: {exc.reason}",
                                  scn.source, scn.line_of(*where)) from None  # fmt: skip
         told = cache[key]
         top = told.ordering.size if told is not None else 0
