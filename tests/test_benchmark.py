@@ -110,6 +110,43 @@ def test_an_output_folder_that_cannot_take_the_suite(capsys, tmp_path):
     assert not (tmp_path / "new").exists()
 
 
+SUITE_HEAD = ('version = "vx"\nscenario = "v1-base.toml"\nseeds = [1]\nturbulence = ["none"]\n'
+              "within_s = 5.0\n")  # fmt: skip
+SUITE_CASE = '[[case]]\nname = "t"\ndamage = { kind = "tip", side = "left", strips = 2 }\n'
+BAD_SUITES = [
+    # (old, new, words, line)
+    ("within_s = 5.0\n", "within_s = 5.0\ncase = [1]\n", "each [[case]] must be a table", 6),
+    ("seeds = [1]", 'seeds = ["1"]', "seeds = ['1']: expected distinct whole numbers", 3),
+    ("seeds = [1]", "seeds = [1, 1]", "expected distinct whole numbers", 3),
+    ('["none"]', '["stormy"]', "expected distinct levels of none, light, moderate", 4),
+    ('["none"]', "[]", "turbulence = []", 4),
+    ("within_s = 5.0", "within_s = nan", "within_s = nan: expected a finite time > 0", 5),
+    ('name = "t"', 'name = "a@b"', "name = 'a@b': expected letters", 7),
+    ('version = "vx"', 'version = "v7"', "version = 'v7': expected 'vx', the file's name", 1),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("old", "new", "words", "line"), BAD_SUITES,
+                         ids=[b[2][:24] for b in BAD_SUITES])  # fmt: skip
+def test_a_suite_file_with_bad_entries(capsys, tmp_path, monkeypatch, old, new, words, line):
+    """A suite (the package's data, but read as input) with a case that is not a table,
+    bad seeds or turbulence levels, a non-finite within_s, a case name that cannot name a
+    run or a version other than its file's: exit 2 at the file's line, nothing written."""
+    import testbed.experiment.benchmark as benchmark
+
+    (tmp_path / "v1-base.toml").write_bytes((suite_dir() / "v1-base.toml").read_bytes())
+    text = SUITE_HEAD + ("" if "case = [1]" in new else SUITE_CASE)
+    (tmp_path / "vx.toml").write_text(text.replace(old, new, 1))
+    monkeypatch.setattr(benchmark, "suite_dir", lambda: tmp_path)
+    code = main(["benchmark", "--suite", "vx", "--estimator", "F2", "--out",
+                 str(tmp_path / "out"), "--quiet"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and f"vx.toml:{line}: " in err and words in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+    assert main(["benchmark", "--suite", "../suites/v1", "--list"]) == 2  # a name, not a path
+    assert "not in the package" in capsys.readouterr().err
+
+
 BROKEN = """
 from testbed.estimation.interface import EstimateReport, Estimator
 

@@ -26,11 +26,14 @@ from typing import Any
 
 from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
+from testbed.common.limits import MAX_SEED
 from testbed.common.resources import suite_dir
 from testbed.common.tomlsource import TomlSource
 from testbed.experiment.identification_report import IsolationCriteria, judge
 from testbed.experiment.intervals import wilson
+from testbed.experiment.scenario import NAME_PATTERN
 from testbed.experiment.truth import TRUTH_REVISION
+from testbed.flight.turbulence import TURBULENCE_LEVELS
 
 BUILTIN_ESTIMATORS = ("F1-heavy", "F1-light", "F2", "F3", "F4")
 # the built-ins' [[filter]] tables in a benchmark (one Euler step per point-mass interval,
@@ -92,7 +95,7 @@ class Suite:
 def load_suite(version: str) -> Suite:
     """The suite ``version`` from the package (InputError naming the file and line)."""
     path = suite_dir() / f"{version}.toml"
-    if not path.is_file():
+    if not NAME_PATTERN.fullmatch(version) or not path.is_file():  # a name, not a path
         known = sorted(p.stem for p in suite_dir().glob("*.toml") if not p.stem.endswith("-base"))
         raise InputError(f"suite {version!r}: not in the package (suites: {', '.join(known)})")
     src = TomlSource.read(path)
@@ -101,28 +104,52 @@ def load_suite(version: str) -> Suite:
     scenario = path.parent / src.get(d, "scenario", str)
     if not scenario.is_file():
         raise src.fail(f"scenario {scenario.name!r}: no such file beside the suite", "scenario")
-    cases = []
-    for i, c in enumerate(src.get(d, "case", list)):
-        src.check_keys(c, _CASE_KEYS, "case", i)
-        cases.append(Case(src.get(c, "name", str, "case", i),
-                          src.get(c, "description", str, "case", i, default=""),
-                          src.get(c, "damage", dict, "case", i)))  # fmt: skip
-    names = [c.name for c in cases]
-    if len(set(names)) != len(names):
-        raise src.fail("case names must differ", "case")
+    version = src.get(d, "version", str)
+    if version != path.stem:
+        raise src.fail(f"version = {version!r}: expected {path.stem!r}, the file's name (the "
+                       "scores name the suite by it)", "version")  # fmt: skip
+    cases = _suite_cases(src, d)
     # the truths' revision too: the same files flown by other physics are another suite
     stamp = f"truth revision {TRUTH_REVISION}".encode()
     digest = hashlib.sha256(path.read_bytes() + b"\0" + scenario.read_bytes() + b"\0"
                             + stamp).hexdigest()  # fmt: skip
-    return Suite(
-        version=src.get(d, "version", str),
-        hash=digest[:16],
-        scenario=scenario,
-        seeds=tuple(src.get(d, "seeds", list)),
-        turbulence=tuple(src.get(d, "turbulence", list)),
-        within_s=float(src.get(d, "within_s", (int, float), default=5.0)),
-        cases=tuple(cases),
-    )
+    within = src.get(d, "within_s", float, default=5.0)
+    if not (math.isfinite(within) and within > 0):
+        raise src.fail(f"within_s = {within}: expected a finite time > 0 (s)", "within_s")
+    seeds = _suite_list(src, d, "seeds", lambda v: type(v) is int and 0 <= v <= MAX_SEED,
+                        f"distinct whole numbers 0..{MAX_SEED}")  # fmt: skip
+    levels = _suite_list(src, d, "turbulence", lambda v: v in TURBULENCE_LEVELS,
+                         f"distinct levels of {', '.join(TURBULENCE_LEVELS)}")  # fmt: skip
+    return Suite(version=version, hash=digest[:16], scenario=scenario, seeds=seeds,
+                 turbulence=levels, within_s=within, cases=cases)  # fmt: skip
+
+
+def _suite_cases(src: TomlSource, d: dict) -> tuple[Case, ...]:
+    """A suite's [[case]] tables: each a table with a distinct name that can name a run's
+    scenario and file (``CASE@LEVEL``), a description and a damage table."""
+    cases = []
+    for i, c in enumerate(src.get(d, "case", list)):
+        if not isinstance(c, dict):
+            raise src.fail("each [[case]] must be a table", "case", i)
+        src.check_keys(c, _CASE_KEYS, "case", i)
+        name = src.get(c, "name", str, "case", i)
+        if not NAME_PATTERN.fullmatch(name):
+            raise src.fail(f"name = {name!r}: expected letters, digits, '.', '_' or '-' "
+                           "(it names the run's file, CASE@LEVEL)", "case", i, "name")  # fmt: skip
+        cases.append(Case(name, src.get(c, "description", str, "case", i, default=""),
+                          src.get(c, "damage", dict, "case", i)))  # fmt: skip
+    names = [c.name for c in cases]
+    if not cases or len(set(names)) != len(names):
+        raise src.fail("case names must differ (and there must be a case)", "case")
+    return tuple(cases)
+
+
+def _suite_list(src: TomlSource, d: dict, key: str, ok: Any, expected: str) -> tuple:
+    """A suite's non-empty list ``key`` of distinct values that pass ``ok``."""
+    values = src.get(d, key, list)
+    if not values or not all(ok(v) for v in values) or len(set(values)) != len(values):
+        raise src.fail(f"{key} = {values!r}: expected {expected}", key)
+    return tuple(values)
 
 
 def _toml_value(v: Any) -> str:

@@ -82,7 +82,7 @@ MAX_RINGS, MAX_SWEEPS, MAX_SUBSTEPS = 100, 1000, 1000
 # angle limits of the scheduled inputs, deg: beyond them the attached-flow lattice and the
 # point-mass model's inner-loop assumption mean nothing
 INPUT_LIMITS_DEG = {"alpha": 30.0, "beta": 30.0, "phi": 80.0}
-_NAME = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")  # scenario names (run folders)
 LENGTH_UNITS = {"m": 1.0, "ft": FT, "in": IN}  # [aircraft] length_unit: the deck's unit
 MAX_ORIGIN_M = 1e4  # |geometry_origin_m| components: beyond, no aircraft
 IDENTITY_PLACEMENT = (1.0, (0.0, 0.0, 0.0))
@@ -364,7 +364,7 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
 
 def _name(src: TomlSource, d: dict, path: str | Path) -> str:
     name = src.get(d, "name", str, default=Path(path).stem)
-    if not _NAME.fullmatch(name):
+    if not NAME_PATTERN.fullmatch(name):
         raise src.fail(f"name = {name!r}: expected letters, digits, '.', '_' or '-' (it names "
                        "the default output folder runs/NAME), not starting with '.'",
                        "name")  # fmt: skip
