@@ -972,6 +972,19 @@ def test_out_at_a_folder_that_is_not_a_campaign_folder(capsys, tmp_path):
     assert code == 2 and "no campaign.json" in err
 
 
+def test_out_that_cannot_be_made(capsys, tmp_path):
+    """An --out below a file, or where no folder can be made: an error naming --out before
+    any scenario is read or any worker starts (before: the OSError's bare text)."""
+    (tmp_path / "c.toml").write_text(CAMPAIGN)
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    for out, words in ((a_file / "sub" / "dir", f"--out {a_file / 'sub'}: cannot write: "
+                        f"{a_file} is a file, not a folder"),
+                       ("/proc/no/such", "--out /proc/no: cannot write (")):  # fmt: skip
+        code, _, err = cli(capsys, "campaign", tmp_path / "c.toml", "--out", out, "--quiet")
+        assert code == 2 and words in err and "Traceback" not in err, err
+
+
 SCHEDULERS = [
     ("", "expected a Dask scheduler address"),
     ("  ", "expected a Dask scheduler address"),

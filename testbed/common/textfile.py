@@ -46,7 +46,9 @@ def check_writable(path: str | Path, option: str) -> None:
     if path.is_dir():
         raise InputError(f"{option} {path}: cannot write: is a folder, expected a file name")
     if not parent.is_dir():
-        raise InputError(f"{option} {path}: cannot write: the folder {parent} does not exist")
+        what = f"{parent} is a file, not a folder" if parent.exists() else (
+            f"the folder {parent} does not exist")  # fmt: skip
+        raise InputError(f"{option} {path}: cannot write: {what}")
     try:
         if path.exists():
             with open(path, "ab"):  # opened for appending, nothing written: unchanged

@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import write_json
-from testbed.common.textfile import read_text
+from testbed.common.textfile import check_writable, read_text
 from testbed.common.tomlsource import TomlSource
 
 if TYPE_CHECKING:
@@ -545,6 +545,10 @@ class CampaignStore:
         ``force``: a folder of other files is then used, its files left alone except those
         of a campaign's names."""
         if not self.out.exists():
+            first = self.out  # the first folder that would be made: its parent must take it
+            while not first.parent.exists() and first.parent != first:
+                first = first.parent
+            check_writable(first, "--out")
             return
         if not self.out.is_dir():
             raise InputError(f"--out {self.out}: not a folder")
