@@ -270,6 +270,30 @@ def test_a_single_run_runs_in_this_process(tmp_path):
         assert v == (pytest.approx(b[k], rel=1e-12) if isinstance(v, float) else b[k]), k
 
 
+def test_a_grid_of_nested_tables_and_cluster_arrays(tmp_path):
+    """A grid over whole tables that nest (a [prior] with the damage it tells) or over
+    [[damage]] arrays: the runs' rows hold such a value as its JSON text, so the results
+    file and the report read back what the campaign wrote (before: "not a campaign row",
+    after every run had flown)."""
+    told = {"mode": "given", "damage": {"kind": "tip", "surface": "Wing", "side": "left",
+                                        "strips": 1}}  # fmt: skip
+    clusters = [{"kind": "tip", "surface": "Wing", "side": side, "strips": 3}
+                for side in ("left", "right")]  # fmt: skip
+    text = ('scenario = "flyable-tip"\nseeds = 1\nfilters = ["F2"]\n[overrides]\n'
+            '"simulation.duration_s" = 1\n[grid]\n'
+            'prior = [{ mode = "given", damage = { kind = "tip", surface = "Wing", '
+            'side = "left", strips = 1 } }]\n'
+            'damage = [[{ kind = "tip", surface = "Wing", side = "left", strips = 3 }, '
+            '{ kind = "tip", surface = "Wing", side = "right", strips = 3 }]]\n')  # fmt: skip
+    outcome = run_campaign(load_campaign(write(tmp_path, text)), tmp_path / "out")
+    assert (outcome.ran, outcome.failed) == (1, 0)
+    row = pd.read_parquet(outcome.results).iloc[0]
+    assert json.loads(row["value.prior"]) == told
+    assert json.loads(row["value.damage"]) == clusters
+    write_report(tmp_path / "out")  # reads the rows back
+    assert " | F2 | 1 | 0 | " in (tmp_path / "out" / "report.md").read_text()  # 1 run, 0 failed
+
+
 def test_damaged_folders_fail_clearly(tmp_path):
     """A campaign folder whose files were damaged: the report says which file and what to
     do (no traceback); a row this code did not write is done again; a malformed scheduler

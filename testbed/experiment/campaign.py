@@ -329,6 +329,15 @@ def _flat(prefix: str, value: Any, out: dict[str, Any]) -> None:
         out[prefix] = value
 
 
+def _row_value(value: Any) -> Any:
+    """A varied value as its row holds it: a single value or a table of them as it is; a
+    nested table (a whole [prior] with its damage) or an array (of [[damage]] clusters) as
+    its JSON text, which the results file and :func:`row_problem` take as a single value."""
+    if isinstance(value, dict | list) and not _is_table(value):
+        return json.dumps(value, sort_keys=True)
+    return value
+
+
 def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
     """Run one task and return its row (on a worker). A run that raises is a row with status
     ``failed`` and its error, never an exception (which Dask would retry)."""
@@ -341,7 +350,7 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
     row: dict[str, Any] = {"run_id": task.run_id, "case_id": task.case_id,
                            "scenario": task.scenario, "seed": task.seed,
                            "worker": f"{socket.gethostname()}:{os.getpid()}"}  # fmt: skip
-    row.update({f"value.{k}": v for k, v in task.values.items()})
+    row.update({f"value.{k}": _row_value(v) for k, v in task.values.items()})
     try:
         scn = read_scenario(task.scenario_file, task.values)
         if task.filters is not None:
