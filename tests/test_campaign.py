@@ -48,6 +48,10 @@ def write(tmp_path, text, name="c.toml"):
          '{ uniform = [5, 1] }\n', 5, "lo < hi"),
         ('scenario = "flyable-tip"\nseeds = 2\n[random]\ndraws = 2\n"x.y" = { poisson = [1] }\n',
          5, "expected one of"),
+        # a told damage the lattice refuses: before anything runs (before: each run failed)
+        ('scenario = "flyable-tip"\nseeds = 2\n[grid]\nprior = [{ mode = "given", damage = '
+         '{ kind = "tip", surface = "Fin", side = "left", strips = 1 } }]\n', 4,
+         "filter 'F1-heavy': the prior's damage: unknown surface 'Fin'"),
     ],
 )  # fmt: skip
 def test_campaign_file_errors_name_the_line(tmp_path, text, line, words):

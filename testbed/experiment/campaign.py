@@ -287,14 +287,16 @@ def _attributed(src: TomlSource, file: Path, values: dict, grid: dict, overrides
 
 def resolve_case(file: Path, values: dict[str, Any]) -> Scenario:
     """The scenario ``file`` with the dotted ``values`` set, read and checked as a run's
-    start-up would check it: the file's keys, and its damage resolved on its lattice
-    (InputError, naming the scenario's [damage] table, for a value only the lattice
-    refuses, such as a side the surface does not have)."""
+    start-up would check it: the file's keys, and its damage and any prior's given damage
+    resolved on its lattice (InputError, naming the scenario's table, for a value only the
+    lattice refuses, such as a side the surface does not have)."""
     from testbed.experiment.scenario import read_scenario  # noqa: PLC0415 (heavy)
+    from testbed.experiment.simulate import check_given_priors  # noqa: PLC0415
     from testbed.experiment.truth import lattice_and_damage  # noqa: PLC0415
 
     scn = read_scenario(file, values)
-    lattice_and_damage(scn)
+    system, _, _ = lattice_and_damage(scn)
+    check_given_priors(scn, system.lattice)
     return scn
 
 

@@ -50,6 +50,7 @@ from testbed.experiment.result import RunResult
 from testbed.experiment.scenario import Scenario, load_scenario
 from testbed.experiment.truth import Truth, make_truth
 from testbed.flight.sixdof import TrimError
+from testbed.vlm.lattice import Lattice
 
 MEASUREMENT_COLUMNS = ["t"] + [
     f"{n}_{u}" for n, u in zip(MEASUREMENT_NAMES, MEASUREMENT_UNITS, strict=True)
@@ -371,6 +372,34 @@ def _run(
     )
 
 
+def told_for(scn: Scenario, i: int, truth: ResolvedDamage | None,
+             lattice: Lattice) -> ResolvedDamage | None:  # fmt: skip
+    """The damage the scenario's filter ``i`` is told, on ``lattice`` (``truth``: the
+    truth's damage there; the approximate report drawn from the run's seed, docs/prior.md);
+    InputError at the prior's line if it does not fit."""
+    spec = scn.filters[i]
+    prior = spec.prior or scn.prior
+    key = 0 if spec.prior is None else i + 1
+    try:
+        return told_damage(prior, truth, lattice, prior_rng(scn.seed, key))
+    except DamageError as exc:
+        where = ("prior", "damage") if spec.prior is None else ("filter", i, "prior")
+        what = "the prior's damage"
+        if prior.mode == "approximate":  # drawn, not written: say from what
+            what = ("the prior's approximate report, drawn with station_sigma_m = "
+                    f"{prior.station_sigma_m:g}")  # fmt: skip
+        raise InputError(f"filter {spec.label!r}: {what}: {exc.reason}", scn.source,
+                         scn.line_of(*where)) from None  # fmt: skip
+
+
+def check_given_priors(scn: Scenario, lattice: Lattice) -> None:
+    """InputError (:func:`told_for`) if a prior of mode "given" tells a damage that does not
+    fit ``lattice`` — what a campaign checks of each case before anything runs."""
+    for i, spec in enumerate(scn.filters):
+        if (spec.prior or scn.prior).mode == "given":
+            told_for(scn, i, None, lattice)
+
+
 def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
     """The run's estimators, one per [[filter]], each told the damage its prior says
     (docs/prior.md): the scenario's [prior] is drawn once for all that share it, a
@@ -382,19 +411,7 @@ def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
     for i, spec in enumerate(scn.filters):
         key = 0 if spec.prior is None else i + 1
         if key not in cache:
-            prior = spec.prior or scn.prior
-            try:
-                cache[key] = told_damage(
-                    prior, truth.aero.damage, lattice, prior_rng(scn.seed, key)
-                )
-            except DamageError as exc:
-                where = ("prior", "damage") if spec.prior is None else ("filter", i, "prior")
-                what = "the prior's damage"
-                if prior.mode == "approximate":  # drawn, not written: say from what
-                    what = ("the prior's approximate report, drawn with station_sigma_m = "
-                            f"{prior.station_sigma_m:g}")  # fmt: skip
-                raise InputError(f"filter {spec.label!r}: {what}: {exc.reason}",
-                                 scn.source, scn.line_of(*where)) from None  # fmt: skip
+            cache[key] = told_for(scn, i, truth.aero.damage, lattice)
         told = cache[key]
         top = told.ordering.size if told is not None else 0
         if spec.sized and told is not None and not 0.0 <= spec.theta0 <= top:
