@@ -279,7 +279,7 @@ def test_construction_errors_name_label_and_class_before_the_run(user_dir):
 HOSTILE_SOURCE = """
 import sys
 from dataclasses import dataclass
-from testbed.estimation.interface import EstimateReport, Estimator
+from testbed.estimation.interface import DamageEstimate, EstimateReport, Estimator
 
 @dataclass(frozen=True)
 class Checked:
@@ -302,13 +302,19 @@ class ExitsInStep(Base):
 
 class StartsWithAnObject(Base):
     def start(self, sample, inputs): return {"model": object()}
+
+class Answers(Base):  # an answer whose probability is text: the summary cannot hold it
+    def step(self, sample, inputs):
+        answer = DamageEstimate("tip", "Wing", "right", 3.0, 12.0, "sure")
+        return EstimateReport(sample.t, None, 1.0, 9, False, damage=answer)
 """
 
 
 def test_a_plugin_that_asserts_or_exits_is_reported_not_a_traceback(tmp_path):
     """Whatever a plugin raises — an AssertionError in its settings' checks, SystemExit at
-    import — is a scenario error at its [[filter]]; SystemExit in a step, or a start() whose
-    dict the summary cannot hold (JSON), fails that estimator alone, the run completing."""
+    import — is a scenario error at its [[filter]]; SystemExit in a step, a start() whose
+    dict the summary cannot hold (JSON) or an answer with a probability that is not one
+    fails that estimator alone, the run completing."""
     (tmp_path / "user_hostile.py").write_text(HOSTILE_SOURCE)
     try:
         text = BASE + plugin_filter("Asserts", "a", "width = -1.0\n")
@@ -319,7 +325,7 @@ def test_a_plugin_that_asserts_or_exits_is_reported_not_a_traceback(tmp_path):
         assert f"s.toml:{line}: settings of python:user_hostile:Asserts: AssertionError" in str(
             err.value
         )
-        broken = (plugin_filter("ExitsInStep", "exits")
+        broken = (plugin_filter("ExitsInStep", "exits") + plugin_filter("Answers", "answers")
                   + plugin_filter("StartsWithAnObject", "object"))  # fmt: skip
         scn = read_scenario(scenario(tmp_path, BASE + broken.replace("user_estimators",
                                                                       "user_hostile")))  # fmt: skip
@@ -327,6 +333,8 @@ def test_a_plugin_that_asserts_or_exits_is_reported_not_a_traceback(tmp_path):
         assert f["exits"]["status"] == "failed" and f["exits"]["error"] == "SystemExit: 5"
         assert f["object"]["status"] == "failed" and f["object"]["failed_at_s"] == 0.0
         assert "start() returned a dict that is not JSON" in f["object"]["error"]
+        assert f["answers"]["status"] == "failed" and f["answers"]["failed_at_s"] == 0.05
+        assert "damage probability = 'sure': expected 0..1" in f["answers"]["error"]
         assert f["F2"]["status"] == "ok"
         assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "completed"
     finally:

@@ -464,11 +464,33 @@ def check_report(report: object, t: float) -> EstimateReport:
                                  "[X, Y, Z, l, m, n]" if loads.shape != (6,) else
                                  f"loads = {loads.tolist()}: not finite")  # fmt: skip
     _check_slow_states(report.slow_states, report.slow_information)
-    d = report.damage
-    if d is not None and not (isinstance(d, DamageEstimate) and isinstance(d.kind, str)
-                              and math.isfinite(d.size_panels)):  # fmt: skip
-        raise EstimatorFault(f"damage = {d!r}: expected a DamageEstimate of finite size")
+    if report.damage is not None:
+        _check_damage(report.damage)
     return report
+
+
+def _real(v: object) -> bool:
+    return isinstance(v, int | float | np.floating | np.integer) and not isinstance(v, bool)
+
+
+def _check_damage(d: object) -> None:
+    """A report's :class:`DamageEstimate`, checked (EstimatorFault): its kind and surface
+    text (the surface None only for "none"), its side "left", "right" or None, a finite
+    size, a finite station or None, a probability 0..1 or NaN — what the summary and the
+    identification score read of it."""
+    if not (isinstance(d, DamageEstimate) and isinstance(d.kind, str)
+            and _real(d.size_panels) and math.isfinite(d.size_panels)):  # fmt: skip
+        raise EstimatorFault(f"damage = {d!r}: expected a DamageEstimate of finite size")
+    if not (isinstance(d.surface, str) or (d.surface is None and d.kind == "none")):
+        raise EstimatorFault(f"damage surface = {d.surface!r}: expected the surface's name")
+    if d.side not in ("left", "right", None):
+        raise EstimatorFault(f"damage side = {d.side!r}: expected 'left', 'right' or None")
+    if d.station_m is not None and not (_real(d.station_m) and math.isfinite(d.station_m)):
+        raise EstimatorFault(f"damage station_m = {d.station_m!r}: expected a finite number "
+                             "or None")  # fmt: skip
+    p = d.probability
+    if not (_real(p) and (math.isnan(p) or 0.0 <= p <= 1.0)):
+        raise EstimatorFault(f"damage probability = {p!r}: expected 0..1 (NaN: none)")
 
 
 def _check_start(info: object) -> None:
