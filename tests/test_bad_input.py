@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from dataclasses import replace
 
 import pandas as pd
@@ -19,6 +20,7 @@ from conftest import AIRCRAFT, ROOT
 
 import testbed as tb
 from testbed.cli import main
+from testbed.common.errors import InputWarning
 from testbed.common.resources import scenario_dir
 
 WING_TOML = (AIRCRAFT / "paper-wing.toml").read_text()
@@ -399,6 +401,26 @@ def test_an_approximate_report_that_does_not_fit_names_its_sigma(capsys, tmp_pat
     assert code == 2 and "Traceback" not in err, err
     assert (f"approx.toml:{line}: filter 'F1-heavy': the prior's approximate report, drawn "
             "with station_sigma_m = 1000: the damage removes every panel") in err, err  # fmt: skip
+
+
+def test_truth_panels_own_where_the_truth_flies_the_filters_lattice(tmp_path):
+    """A lost control's truth_panels = "own" on a point-mass truth (or truth_refine [1, 1])
+    changes nothing: a warning at its line, not silence; on a finer truth lattice none."""
+    control = 'kind = "control"\ncontrol = "aileron"\nside = "right"\ntruth_panels = "own"\n'
+    text = SHORT.replace(SHORT_DAMAGE, "[damage]\n" + control + "\n")
+    text = edit(text, 'geometry = "paper-wing"', 'geometry = "transport"')
+    path = tmp_path / "own.toml"
+    path.write_text(text)
+    line = text.splitlines().index('truth_panels = "own"') + 1
+    with pytest.warns(InputWarning, match=f"own.toml:{line}: truth_panels = 'own' changes "
+                      "nothing here"):  # fmt: skip
+        tb.load_scenario(path)
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    six = six[: six.index("[damage]")] + "[damage]\n" + control + six[six.index("\n[sixdof]") :]
+    path.write_text(six)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InputWarning)
+        assert tb.load_scenario(path).sixdof.truth_refine == (2, 2)
 
 
 def test_f3_theta0_beyond_the_ordering(capsys, tmp_path):

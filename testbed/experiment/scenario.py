@@ -22,6 +22,7 @@ from __future__ import annotations
 import copy
 import math
 import re
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -29,12 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
 from testbed.common.limits import ENV, MAX_SEED, Limits
 from testbed.common.resources import geometry_path, scenario_dir
 from testbed.common.tomlsource import TomlSource, line_at, set_dotted
 from testbed.common.units import FT, IN, KNOT
-from testbed.damage.descriptions import Clusters, Damage, damage_from_table
+from testbed.damage.descriptions import Clusters, ControlLoss, Damage, damage_from_table
 from testbed.estimation.factory import (
     DEFAULT_SETTINGS,
     FILTER_METHODS,
@@ -340,6 +341,7 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
     fields.update(_sensors(src, d, fields["truth_rate_hz"]))
     fields["prior"] = prior = _prior(src, d, "prior")
     fields.update(_sixdof(src, d, fields))  # before the filters: F3's defaults need its mass
+    _check_truth_panels(src, fields["damage"], fields["sixdof"])
     fields["filters"] = _filters(src, d, damage["rings"], damage["damage"] is not None, prior,
                                  _f3_aircraft(src, fields))  # fmt: skip
     for i, f in enumerate(fields["filters"]):
@@ -519,6 +521,22 @@ def _damage(src: TomlSource, d: dict) -> dict[str, Any]:
         parts.append(damage_from_table(src, dt, *p))
     damage = parts[0] if len(parts) == 1 else Clusters(tuple(parts))
     return {"damage": damage, "damage_onset": onset, "rings": rings}
+
+
+def _check_truth_panels(src: TomlSource, damage: Damage | None, six: SixDofSpec | None) -> None:
+    """An InputWarning for a lost control's ``truth_panels = "own"`` where the truth flies
+    the filters' lattice itself (a point-mass truth, or ``truth_refine = [1, 1]``): there
+    "own" and "carried" are the same panels, so the key changes nothing."""
+    parts = damage.parts if isinstance(damage, Clusters) else (damage,)
+    if six is not None and six.truth_refine != (1, 1):
+        return
+    for k, part in enumerate(parts):
+        if isinstance(part, ControlLoss) and part.truth_panels == "own":
+            where = ("damage", k) if isinstance(damage, Clusters) else ("damage",)
+            why = ("truth_panels = 'own' changes nothing here: the truth flies the filters' "
+                   "lattice (no [sixdof] truth_refine finer than [1, 1])")  # fmt: skip
+            line = src.line_of(*where, "truth_panels")
+            warnings.warn(InputWarning(why, src.path, line), stacklevel=2)
 
 
 def _inputs(src: TomlSource, d: dict) -> dict[str, Any]:
