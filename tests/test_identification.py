@@ -230,6 +230,25 @@ def test_f4_chord_offsets_off_every_chord(tmp_path):
         assert exc.value.line == base[: base.rindex("[[filter]]")].count("\n") + 1
 
 
+def test_a_report_certainly_of_the_wrong_kind(transport_system):
+    """kind_error = 1 (the approximate report's kind always wrong): F4's prior gives the
+    reported kind's families probability 0 (log −∞, as a pruned member's) and shares the
+    rest — not a math domain error at the filter's construction."""
+    from testbed.estimation.identifier import log_prior
+
+    lattice = transport_system.lattice
+    settings = IdentifierSettings()
+    hyps = hypotheses(lattice, settings)
+    told = Hole("Wing", "right", 10.5, 3.0, 1.5).resolve(lattice)
+    lp = log_prior(hyps, PriorSpec("approximate", kind_error=1.0), told, settings, lattice)
+    holes = np.array([h.kind == "hole" for h in hyps])
+    assert np.isneginf(lp[holes]).all() and np.isfinite(lp[~holes]).all()
+    assert np.exp(lp).sum() == pytest.approx(1.0)
+    # just below 1 nothing changes: every prior finite, as before
+    near = log_prior(hyps, PriorSpec("approximate", kind_error=0.999), told, settings, lattice)
+    assert np.isfinite(near).all() and np.exp(near).sum() == pytest.approx(1.0)
+
+
 def test_hypotheses_cover_every_surface_and_side(transport_system):
     hyps = hypotheses(transport_system.lattice, IdentifierSettings())
     assert hyps[0].kind == "none" and hyps[0].size == 0

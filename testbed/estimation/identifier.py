@@ -362,12 +362,15 @@ def log_prior(hyps: list[Hypothesis], prior: PriorSpec, told: ResolvedDamage | N
             same = surface == region.surface and (side is None or side == region.side)
             w *= 0.99 if same else 0.01
             weights[i] *= w
-    weights /= weights.sum()
+    total = weights.sum()
+    weights = weights / total if total > 0 else np.full(len(families), 1.0 / len(families))
     out = np.empty(len(hyps))
     out[0] = math.log(settings.p_none)
     for k, f in enumerate(fam, start=1):
-        i = index[f]
-        out[k] = math.log(1.0 - settings.p_none) + math.log(weights[i] / counts[i])
+        # kind_error = 1 makes the reported kind certainly wrong: its families' prior is 0
+        # (log −∞, as a pruned member's likelihood), not a domain error
+        share = weights[index[f]] / counts[index[f]]
+        out[k] = math.log(1.0 - settings.p_none) + (math.log(share) if share > 0 else -math.inf)
     return out
 
 
