@@ -230,6 +230,22 @@ def test_f4_chord_offsets_off_every_chord(tmp_path):
         assert exc.value.line == base[: base.rindex("[[filter]]")].count("\n") + 1
 
 
+def test_f4_hole_sizes_that_fit_nowhere_warn_at_the_filter(tmp_path):
+    """Diamonds of 5 panels cut a whole chord of every transport surface (5 chordwise
+    panels at most): F4 flies without holes, as asked, but says so at its [[filter]] line
+    (before: silently)."""
+    from testbed.common.errors import InputWarning
+    from testbed.experiment.simulate import simulate
+
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n'
+    path = tmp_path / "h.toml"
+    path.write_text(base + "hole_sizes = [5]\n")
+    line = base[: base.rindex("[[filter]]")].count("\n") + 1
+    with pytest.warns(InputWarning, match=f"h.toml:{line}: filter 'F4': no hole of hole_sizes "
+                      r"= \[5.0\] fits this lattice"):  # fmt: skip
+        simulate(read_scenario(path), duration=0.05, plots=False)
+
+
 def test_a_report_certainly_of_the_wrong_kind(transport_system):
     """kind_error = 1 (the approximate report's kind always wrong): F4's prior gives the
     reported kind's families probability 0 (log −∞, as a pruned member's) and shares the

@@ -4,12 +4,13 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
 from testbed.estimation.builtin import PointMassEstimator, SixDofEstimator
 from testbed.estimation.factory import FilterModel, FilterSpec, SixDofFilterModel
 from testbed.estimation.identifier import DamageIdentifier, describe, off_every_chord
@@ -68,7 +69,13 @@ def _identifier(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
             raise InputError(f"filter {spec.label!r}: {key} = {list(offsets)} put no hole "
                              "centre on any surface's chord (offsets from mid chord, in "
                              "chordwise panels): they would add no hole to its bank")  # fmt: skip
-    return DamageIdentifier(spec.label, model, spec.settings, ctx.prior)
+    est = DamageIdentifier(spec.label, model, spec.settings, ctx.prior)
+    if not any(h.kind == "hole" for h in est.hyps):
+        warnings.warn(InputWarning(f"filter {spec.label!r}: no hole of hole_sizes = "
+                                   f"{list(spec.settings.hole_sizes)} fits this lattice (each "
+                                   "would cut a whole chord or notch a tip): its bank has no "
+                                   "holes"), stacklevel=2)  # fmt: skip
+    return est
 
 
 def plugin_context(spec: FilterSpec, ctx: EstimationContext) -> PluginContext:

@@ -17,6 +17,7 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 from collections.abc import Callable
 from dataclasses import replace
 from itertools import chain
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from testbed.common.errors import DamageError, InputError
+from testbed.common.errors import DamageError, InputError, InputWarning
 from testbed.common.jsonio import dumps
 from testbed.common.limits import MAX_SEED, Limits, check
 from testbed.damage.descriptions import ResolvedDamage
@@ -426,11 +427,26 @@ def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
             spec.prior or scn.prior,
             1.0 / scn.sensors.rate_hz,
         )
-        try:
-            out.append(build_estimator(spec, ctx))
-        except InputError as exc:
-            raise InputError(exc.reason, scn.source, scn.line_of("filter", i)) from None
+        out.append(_built(scn, i, ctx))
     return out
+
+
+def _built(scn: Scenario, i: int, ctx: EstimationContext) -> Estimator:
+    """Filter ``i`` built (:func:`build_estimator`); its InputError, and any InputWarning
+    its construction gives, at the line of its [[filter]] table."""
+    where = scn.source, scn.line_of("filter", i)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InputWarning)
+        try:
+            est = build_estimator(scn.filters[i], ctx)
+        except InputError as exc:
+            raise InputError(exc.reason, *where) from None
+    for w in caught:  # re-issued outside the recording, an InputWarning at the table's line
+        if issubclass(w.category, InputWarning):
+            warnings.warn(InputWarning(str(w.message), *where), stacklevel=3)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return est
 
 
 class EstimatorFault(ValueError):
