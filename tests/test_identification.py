@@ -199,11 +199,14 @@ def test_control_blends_from_the_scenario(tmp_path, transport_system):
         ("refine_hole_chord_offsets = [0.5, 0.5]", "a value is listed twice"),
         ("control_blends = [0.5, 0.5]", "a value is listed twice"),
         ("control_blends = [false]", "control_blends = [False]: expected a list of weights"),
+        # no samples to replay: the refinement would be off without a word
+        ("refine_buffer_s = 0", "refine_buffer_s = 0 leaves the refinement no samples"),
     ],
 )
 def test_f4_list_keys_refuse_booleans_and_repeats(tmp_path, line, words):
     """A boolean is not a number (true read as 1 panel before) and a repeated value is
-    refused as campaigns refuse a repeated seed: an error at the key's line."""
+    refused as campaigns refuse a repeated seed; a refinement with no buffer to replay too
+    (refine_hole_chord_offsets = [] turns it off): an error at the key's line."""
     base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n'
     path = tmp_path / "l.toml"
     path.write_text(base + line + "\n")
