@@ -423,6 +423,26 @@ def test_truth_panels_own_where_the_truth_flies_the_filters_lattice(tmp_path):
         assert tb.load_scenario(path).sixdof.truth_refine == (2, 2)
 
 
+def test_section_cd_of_a_surface_the_deck_lacks(tmp_path):
+    """[aircraft.profile] section_cd names surfaces: a name the deck has not (a typo, a
+    lower-case "wing") is an error at its line, as [envelope] cl_max's (before: ignored,
+    the deck's surface flying without profile drag)."""
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    for table in ("{ Canard = 0.01 }", "{ wing = 0.0065, Htail = 0.008, Fin = 0.008 }"):
+        text = edit(
+            six,
+            "thrust_max_N = 242000.0\n",
+            f"thrust_max_N = 242000.0\n[aircraft.profile]\nsection_cd = {table}\n",
+        )
+        path = tmp_path / "cd.toml"
+        path.write_text(text)
+        with pytest.raises(tb.InputError) as e:
+            tb.load_scenario(path)
+        line = text.splitlines().index(f"section_cd = {table}") + 1
+        assert e.value.line == line and "section_cd: no surface" in str(e.value)
+        assert "(surfaces: Wing, Htail, Fin)" in str(e.value)
+
+
 def test_f3_theta0_beyond_the_ordering(capsys, tmp_path):
     """theta0 is checked against the damage's growth ordering once the lattice is known."""
     six = (scenario_dir() / "sixdof-tip.toml").read_text()

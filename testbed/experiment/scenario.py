@@ -392,11 +392,11 @@ def _aircraft(src: TomlSource, d: dict) -> dict[str, Any]:
         "mass": _ranged(src, ac, "mass_kg", 1.0, 1e7, "aircraft", **optional),
         "thrust_max": _ranged(src, ac, "thrust_max_N", 0.0, 1e8, "aircraft", **optional),
         "parasite_cd": _ranged(src, ac, "parasite_cd", 0.0, 1.0, "aircraft", default=0.0),
-        "profile": _profile(src, ac),
+        "profile": _profile(src, ac, geom, airfoils),
     }
 
 
-def _profile(src: TomlSource, ac: dict) -> ProfileModel:
+def _profile(src: TomlSource, ac: dict, geom: Path, airfoils: str) -> ProfileModel:
     """[aircraft.profile]: what the six-DOF airframe adds to the lattice
     (:class:`~testbed.flight.airframe.ProfileModel`, docs/aircraft.md): ``section_cd``
     (surface name → section profile drag coefficient, replacing the defaults' table) and
@@ -411,9 +411,25 @@ def _profile(src: TomlSource, ac: dict) -> ProfileModel:
                           for k, (lo, hi) in _PROFILE_RANGES.items() if k in t}  # fmt: skip
     if "section_cd" in t:
         cd = src.get(t, "section_cd", dict, "aircraft", "profile")
+        _check_surfaces(src, cd, geom, airfoils, "aircraft", "profile", "section_cd")
         kw["section_cd"] = {str(k): _ranged(src, cd, k, 0.0, 0.2, "aircraft", "profile",
                                             "section_cd") for k in cd}  # fmt: skip
     return ProfileModel(**kw)
+
+
+def _check_surfaces(src: TomlSource, table: dict, geom: Path, airfoils: str,
+                    *path: str) -> None:  # fmt: skip
+    """InputError at its key for a key of ``table`` (a per-surface table: ``cl_max``,
+    ``section_cd``) that names no surface of the geometry (a typo would leave the surface
+    its default silently)."""
+    try:
+        names = [s.name for s in load_geometry(geom, airfoils).surfaces]
+    except InputError:
+        return  # the geometry's own error comes when the truth is built
+    for k in table:
+        if k not in names:
+            raise src.fail(f"{path[-1]}: no surface {k!r} in {geom.name} (surfaces: "
+                           f"{', '.join(names)})", *path, k)  # fmt: skip
 
 
 def _placement(
@@ -863,14 +879,7 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path, airfoils: str)
                        "thrust and mass come from its JSBSim model", "envelope")  # fmt: skip
     cl = src.get(t, "cl_max", dict, "envelope", default=None)
     if cl is not None:
-        try:
-            names = [s.name for s in load_geometry(geom, airfoils).surfaces]
-        except InputError:
-            names = None  # the geometry's own error comes when the truth is built
-        for k in cl:
-            if names is not None and k not in names:
-                raise src.fail(f"cl_max: no surface {k!r} in {geom.name} (surfaces: "
-                               f"{', '.join(names)})", "envelope", "cl_max", k)  # fmt: skip
+        _check_surfaces(src, cl, geom, airfoils, "envelope", "cl_max")
         cl = {str(k): _ranged(src, cl, k, 0.1, 5.0, "envelope", "cl_max") for k in cl}
     chord = src.get(t, "stall_chord", str, "envelope", default="full")
     if chord not in ("full", "kept"):
