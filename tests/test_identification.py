@@ -199,8 +199,9 @@ def test_control_blends_from_the_scenario(tmp_path, transport_system):
         ("refine_hole_chord_offsets = [0.5, 0.5]", "a value is listed twice"),
         ("control_blends = [0.5, 0.5]", "a value is listed twice"),
         ("control_blends = [false]", "control_blends = [False]: expected a list of weights"),
-        # no samples to replay: the refinement would be off without a word
-        ("refine_buffer_s = 0", "refine_buffer_s = 0 leaves the refinement no samples"),
+        # no samples to replay: the refinement and the rescoring would be off without a word
+        ("refine_buffer_s = 0", "refine_buffer_s = 0 leaves the refinement and the rescoring"),
+        ("refine_buffer_s = 0\nrefine_hole_chord_offsets = []", "no samples to replay"),
     ],
 )
 def test_f4_list_keys_refuse_booleans_and_repeats(tmp_path, line, words):
@@ -213,6 +214,10 @@ def test_f4_list_keys_refuse_booleans_and_repeats(tmp_path, line, words):
     with pytest.raises(InputError) as exc:
         read_scenario(path)
     assert f"l.toml:{base.count(chr(10)) + 1}: " in str(exc.value) and words in str(exc.value)
+    if line.startswith("refine_buffer_s"):  # both replays off: nothing to replay for
+        path.write_text(base + "refine_buffer_s = 0\nrefine_hole_chord_offsets = []\n"
+                        "rescore_from_change = false\n")  # fmt: skip
+        assert read_scenario(path).filters[-1].settings.refine_buffer_s == 0.0
 
 
 def test_f4_chord_offsets_off_every_chord(tmp_path):

@@ -1243,10 +1243,11 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple,
         error = _ranged(src, f, "vane_gust_error", 0.0, 1.0, *p, default=ref.vane_gust_error)
         values["reference"] = replace(ref, vane_gusts=vane, vane_gust_error=error)
     settings = replace(base, **values)
-    if settings.refine_hole_chord_offsets and settings.refine_buffer_s == 0.0:
-        raise src.fail("refine_buffer_s = 0 leaves the refinement no samples to replay: give "
-                       "it seconds, or refine_hole_chord_offsets = [] to turn it off", *p,
-                       "refine_buffer_s")  # fmt: skip
+    replays = settings.refine_hole_chord_offsets or settings.rescore_from_change
+    if replays and settings.refine_buffer_s == 0.0:
+        raise src.fail("refine_buffer_s = 0 leaves the refinement and the rescoring no samples "
+                       "to replay: give it seconds, or turn them off (refine_hole_chord_offsets "
+                       "= [], rescore_from_change = false)", *p, "refine_buffer_s")  # fmt: skip
     return FilterSpec(
         label=src.get(f, "label", str, *p, default="F4"),
         formulation="F4",
