@@ -6,10 +6,12 @@ at the end."""
 
 import json
 import math
+import re
 import signal
 import subprocess
 import sys
 import time
+import warnings
 from dataclasses import replace
 
 import pandas as pd
@@ -18,6 +20,7 @@ from conftest import AIRCRAFT, ROOT
 
 import testbed as tb
 from testbed.cli import main
+from testbed.common.errors import InputWarning
 from testbed.common.resources import scenario_dir
 
 WING_TOML = (AIRCRAFT / "paper-wing.toml").read_text()
@@ -324,6 +327,120 @@ def test_six_dof_sensor_and_turbulence_keys(capsys, tmp_path):
         code, out, err = cli(capsys, "run", path, "--quiet", "--out", tmp_path / "o")
         assert code == 2 and words in err and "Traceback" not in err, (new, err)
         assert f"six.toml:{line}" in err, (new, line, err)
+
+
+# [[damage]] clusters and a prior's damage are resolved on the lattice after the file is read:
+# the error still names the line of the table at fault
+SHORT_DAMAGE = SHORT[SHORT.index("[damage]") : SHORT.index("[inputs]")]
+LEFT_TIP = 'kind = "tip"\nsurface = "Wing"\nside = "left"\nstrips = 2\n'
+CLUSTERS = [
+    # (the second cluster, words, whether the line is the second cluster's)
+    (LEFT_TIP.replace('"left"', '"middle"'), "side 'middle'", True),
+    (LEFT_TIP.replace("strips = 2", "strips = 30"), "that side has 1..20 strips", True),
+    # repeats the first (the right tip): it adds nothing
+    (LEFT_TIP.replace('"left"', '"right"'), "cluster 2 of [[damage]] removes no panel", False),
+]
+
+
+@pytest.mark.parametrize(("second", "words", "own_line"), CLUSTERS,
+                         ids=["side", "strips", "repeated"])  # fmt: skip
+def test_damage_cluster_errors_name_the_cluster_line(capsys, tmp_path, second, words, own_line):
+    clusters = SHORT_DAMAGE.replace("[damage]", "[[damage]]") + "[[damage]]\n" + second + "\n"
+    text = SHORT.replace(SHORT_DAMAGE, clusters)
+    first = text.index("[[damage]]")
+    at = text.index("[[damage]]", first + 1) if own_line else first
+    path = tmp_path / "clusters.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    assert code == 2 and words in err and "Traceback" not in err, err
+    assert f"clusters.toml:{text[:at].count(chr(10)) + 1}: [damage]" in err, err
+
+
+def test_damage_clusters_that_together_remove_a_whole_side(capsys, tmp_path):
+    """Each cluster alone keeps part of the right wing, their union none of it: refused
+    unless a cluster says allow_whole (as a single table that removes the whole side)."""
+    halves = ('[[damage]]\nkind = "panels"\nids = "101-150"\n'
+              '[[damage]]\nkind = "panels"\nids = "151-200"\n')  # fmt: skip
+    text = SHORT.replace(SHORT_DAMAGE, halves)
+    path = tmp_path / "halves.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text[: text.index("[[damage]]")].count("\n") + 1
+    assert code == 2 and f"halves.toml:{line}: [damage]: the damage removes every panel" in err
+    path.write_text(text.replace('ids = "151-200"', 'ids = "151-200"\nallow_whole = true'))
+    assert tb.load_scenario(path).damage.resolve(tb.build_lattice(tb.load_geometry(
+        "paper-wing"))).removed.size == 100  # fmt: skip
+
+
+def test_prior_damage_errors_name_the_prior_line(capsys, tmp_path):
+    told = '{ kind = "tip", surface = "Canard", side = "left", strips = 3 }'
+    for text, key in (
+        (SHORT + f"\n[prior]\nmode = \"given\"\ndamage = {told}\n", "damage = {"),
+        (edit(SHORT, 'formulation = "F1-heavy"',
+              f'formulation = "F1-heavy"\nprior = {{ mode = "given", damage = {told} }}'),
+         "prior = {"),
+    ):  # fmt: skip
+        path = tmp_path / "prior.toml"
+        path.write_text(text)
+        code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+        line = text[: text.index(key)].count("\n") + 1
+        assert code == 2 and "Traceback" not in err, err
+        assert f"prior.toml:{line}: filter 'F1-heavy': the prior's damage: unknown surface" in err
+
+
+def test_an_approximate_report_that_does_not_fit_names_its_sigma(capsys, tmp_path):
+    """A station σ far beyond the wing: seed 3's draw cuts the tip at the root (the whole
+    side). The error says the report was drawn, with which σ, at the [prior] table."""
+    text = edit(SHORT, "seed = 1", "seed = 3") + (
+        '\n[prior]\nmode = "approximate"\nstation_sigma_m = 1000\n'
+    )
+    path = tmp_path / "approx.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text[: text.index("[prior]")].count("\n") + 1
+    assert code == 2 and "Traceback" not in err, err
+    assert (f"approx.toml:{line}: filter 'F1-heavy': the prior's approximate report, drawn "
+            "with station_sigma_m = 1000: the damage removes every panel") in err, err  # fmt: skip
+
+
+def test_truth_panels_own_where_the_truth_flies_the_filters_lattice(tmp_path):
+    """A lost control's truth_panels = "own" on a point-mass truth (or truth_refine [1, 1])
+    changes nothing: a warning at its line, not silence; on a finer truth lattice none."""
+    control = 'kind = "control"\ncontrol = "aileron"\nside = "right"\ntruth_panels = "own"\n'
+    text = SHORT.replace(SHORT_DAMAGE, "[damage]\n" + control + "\n")
+    text = edit(text, 'geometry = "paper-wing"', 'geometry = "transport"')
+    path = tmp_path / "own.toml"
+    path.write_text(text)
+    line = text.splitlines().index('truth_panels = "own"') + 1
+    with pytest.warns(InputWarning, match=f"own.toml:{line}: truth_panels = 'own' changes "
+                      "nothing here"):  # fmt: skip
+        tb.load_scenario(path)
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    six = six[: six.index("[damage]")] + "[damage]\n" + control + six[six.index("\n[sixdof]") :]
+    path.write_text(six)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InputWarning)
+        assert tb.load_scenario(path).sixdof.truth_refine == (2, 2)
+
+
+def test_section_cd_of_a_surface_the_deck_lacks(tmp_path):
+    """[aircraft.profile] section_cd names surfaces: a name the deck has not (a typo, a
+    lower-case "wing") is an error at its line, as [envelope] cl_max's (before: ignored,
+    the deck's surface flying without profile drag)."""
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    for table in ("{ Canard = 0.01 }", "{ wing = 0.0065, Htail = 0.008, Fin = 0.008 }"):
+        text = edit(
+            six,
+            "thrust_max_N = 242000.0\n",
+            f"thrust_max_N = 242000.0\n[aircraft.profile]\nsection_cd = {table}\n",
+        )
+        path = tmp_path / "cd.toml"
+        path.write_text(text)
+        with pytest.raises(tb.InputError) as e:
+            tb.load_scenario(path)
+        line = text.splitlines().index(f"section_cd = {table}") + 1
+        assert e.value.line == line and "section_cd: no surface" in str(e.value)
+        assert "(surfaces: Wing, Htail, Fin)" in str(e.value)
 
 
 def test_f3_theta0_beyond_the_ordering(capsys, tmp_path):
@@ -897,6 +1014,19 @@ def test_out_at_a_folder_that_is_not_a_campaign_folder(capsys, tmp_path):
     assert code == 2 and "no campaign.json" in err
 
 
+def test_out_that_cannot_be_made(capsys, tmp_path):
+    """An --out below a file, or where no folder can be made: an error naming --out before
+    any scenario is read or any worker starts (before: the OSError's bare text)."""
+    (tmp_path / "c.toml").write_text(CAMPAIGN)
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    for out, words in ((a_file / "sub" / "dir", f"--out {a_file / 'sub'}: cannot write: "
+                        f"{a_file} is a file, not a folder"),
+                       ("/proc/no/such", "--out /proc/no: cannot write (")):  # fmt: skip
+        code, _, err = cli(capsys, "campaign", tmp_path / "c.toml", "--out", out, "--quiet")
+        assert code == 2 and words in err and "Traceback" not in err, err
+
+
 SCHEDULERS = [
     ("", "expected a Dask scheduler address"),
     ("  ", "expected a Dask scheduler address"),
@@ -1010,3 +1140,25 @@ def test_bad_model_and_deck_pair(capsys, tmp_path, old, new, words, line):
     assert code == 2 and "Traceback" not in err, err
     assert words in err and f"bad.toml:{text.splitlines().index(line) + 1}:" in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_broken_model_file_in_jsbsim_root(capsys, tmp_path):
+    """A user's model cut short, or with a metric that is not a number: the scenario's
+    [sixdof] aircraft line and the model file's own line (the parser's), no traceback."""
+    from testbed.flight.jsbsim_model import find_model
+
+    model = find_model("c172p").xml.read_text()
+    folder = tmp_path / "jroot" / "aircraft" / "c172p"
+    folder.mkdir(parents=True)
+    text = edit(C172, 'aircraft = "c172p"', 'aircraft = "c172p"\njsbsim_root = "jroot"')
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    line = text.splitlines().index('aircraft = "c172p"') + 1
+    cut = model[: model.index("</metrics>")]
+    for xml, words in ((cut, f"c172p.xml:{cut.count(chr(10)) + 1}: not a readable JSBSim model"),
+                       (re.sub(r"<wingspan([^>]*)>[^<]*<", r"<wingspan\1> wide <", model),
+                        "c172p.xml: <wingspan> = 'wide': expected a finite number")):  # fmt: skip
+        (folder / "c172p.xml").write_text(xml)
+        code, out, err = cli(capsys, "run", path, "--out", tmp_path / "o", "--quiet")
+        assert code == 2 and "Traceback" not in err, err
+        assert f"bad.toml:{line}: " in err and words in err, err

@@ -48,6 +48,10 @@ def write(tmp_path, text, name="c.toml"):
          '{ uniform = [5, 1] }\n', 5, "lo < hi"),
         ('scenario = "flyable-tip"\nseeds = 2\n[random]\ndraws = 2\n"x.y" = { poisson = [1] }\n',
          5, "expected one of"),
+        # a told damage the lattice refuses: before anything runs (before: each run failed)
+        ('scenario = "flyable-tip"\nseeds = 2\n[grid]\nprior = [{ mode = "given", damage = '
+         '{ kind = "tip", surface = "Fin", side = "left", strips = 1 } }]\n', 4,
+         "filter 'F1-heavy': the prior's damage: unknown surface 'Fin'"),
     ],
 )  # fmt: skip
 def test_campaign_file_errors_name_the_line(tmp_path, text, line, words):
@@ -268,6 +272,30 @@ def test_a_single_run_runs_in_this_process(tmp_path):
     assert a.keys() == b.keys()
     for k, v in a.items():
         assert v == (pytest.approx(b[k], rel=1e-12) if isinstance(v, float) else b[k]), k
+
+
+def test_a_grid_of_nested_tables_and_cluster_arrays(tmp_path):
+    """A grid over whole tables that nest (a [prior] with the damage it tells) or over
+    [[damage]] arrays: the runs' rows hold such a value as its JSON text, so the results
+    file and the report read back what the campaign wrote (before: "not a campaign row",
+    after every run had flown)."""
+    told = {"mode": "given", "damage": {"kind": "tip", "surface": "Wing", "side": "left",
+                                        "strips": 1}}  # fmt: skip
+    clusters = [{"kind": "tip", "surface": "Wing", "side": side, "strips": 3}
+                for side in ("left", "right")]  # fmt: skip
+    text = ('scenario = "flyable-tip"\nseeds = 1\nfilters = ["F2"]\n[overrides]\n'
+            '"simulation.duration_s" = 1\n[grid]\n'
+            'prior = [{ mode = "given", damage = { kind = "tip", surface = "Wing", '
+            'side = "left", strips = 1 } }]\n'
+            'damage = [[{ kind = "tip", surface = "Wing", side = "left", strips = 3 }, '
+            '{ kind = "tip", surface = "Wing", side = "right", strips = 3 }]]\n')  # fmt: skip
+    outcome = run_campaign(load_campaign(write(tmp_path, text)), tmp_path / "out")
+    assert (outcome.ran, outcome.failed) == (1, 0)
+    row = pd.read_parquet(outcome.results).iloc[0]
+    assert json.loads(row["value.prior"]) == told
+    assert json.loads(row["value.damage"]) == clusters
+    write_report(tmp_path / "out")  # reads the rows back
+    assert " | F2 | 1 | 0 | " in (tmp_path / "out" / "report.md").read_text()  # 1 run, 0 failed
 
 
 def test_damaged_folders_fail_clearly(tmp_path):

@@ -190,6 +190,89 @@ def test_control_blends_from_the_scenario(tmp_path, transport_system):
     assert re.search(r"b\.toml:\d+", str(exc.value)), str(exc.value)
 
 
+@pytest.mark.parametrize(
+    ("line", "words"),
+    [
+        ("hole_sizes = [true]", "hole_sizes = [True]: expected a list of diamond sizes"),
+        ("hole_sizes = [1.5, 1.5]", "a value is listed twice"),
+        ("hole_chord_offsets = [0, 0]", "a value is listed twice"),
+        ("refine_hole_chord_offsets = [0.5, 0.5]", "a value is listed twice"),
+        ("control_blends = [0.5, 0.5]", "a value is listed twice"),
+        ("control_blends = [false]", "control_blends = [False]: expected a list of weights"),
+        # no samples to replay: the refinement and the rescoring would be off without a word
+        ("refine_buffer_s = 0", "refine_buffer_s = 0 leaves the refinement and the rescoring"),
+        ("refine_buffer_s = 0\nrefine_hole_chord_offsets = []", "no samples to replay"),
+    ],
+)
+def test_f4_list_keys_refuse_booleans_and_repeats(tmp_path, line, words):
+    """A boolean is not a number (true read as 1 panel before) and a repeated value is
+    refused as campaigns refuse a repeated seed; a refinement with no buffer to replay too
+    (refine_hole_chord_offsets = [] turns it off): an error at the key's line."""
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n'
+    path = tmp_path / "l.toml"
+    path.write_text(base + line + "\n")
+    with pytest.raises(InputError) as exc:
+        read_scenario(path)
+    assert f"l.toml:{base.count(chr(10)) + 1}: " in str(exc.value) and words in str(exc.value)
+    if line.startswith("refine_buffer_s"):  # both replays off: nothing to replay for
+        path.write_text(base + "refine_buffer_s = 0\nrefine_hole_chord_offsets = []\n"
+                        "rescore_from_change = false\n")  # fmt: skip
+        assert read_scenario(path).filters[-1].settings.refine_buffer_s == 0.0
+
+
+def test_f4_chord_offsets_off_every_chord(tmp_path):
+    """Offsets that put no hole centre on any surface's chord (the transport's have 5
+    panels or fewer: mid chord ± 2) would leave F4 without holes, or its refinement without
+    any: an error before the run naming the filter and the key."""
+    from testbed.experiment.simulate import simulate
+
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n'
+    for line in ("hole_chord_offsets = [15]", "refine_hole_chord_offsets = [-9.5, 9.5]"):
+        path = tmp_path / "c.toml"
+        path.write_text(base + line + "\n")
+        with pytest.raises(InputError) as exc:
+            simulate(read_scenario(path), duration=0.05, plots=False)
+        key = line.split(" =")[0]
+        assert f"filter 'F4': {key} = " in str(exc.value), str(exc.value)
+        assert "no hole centre on any surface's chord" in str(exc.value)
+        assert exc.value.line == base[: base.rindex("[[filter]]")].count("\n") + 1
+
+
+def test_f4_hole_sizes_that_fit_nowhere_warn_at_the_filter(tmp_path):
+    """Diamonds of 5 panels cut a whole chord of every transport surface (5 chordwise
+    panels at most): F4 flies without holes, as asked, but says so at its [[filter]] line
+    (before: silently)."""
+    from testbed.common.errors import InputWarning
+    from testbed.experiment.simulate import simulate
+
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n'
+    path = tmp_path / "h.toml"
+    path.write_text(base + "hole_sizes = [5]\n")
+    line = base[: base.rindex("[[filter]]")].count("\n") + 1
+    with pytest.warns(InputWarning, match=f"h.toml:{line}: filter 'F4': no hole of hole_sizes "
+                      r"= \[5.0\] fits this lattice"):  # fmt: skip
+        simulate(read_scenario(path), duration=0.05, plots=False)
+
+
+def test_a_report_certainly_of_the_wrong_kind(transport_system):
+    """kind_error = 1 (the approximate report's kind always wrong): F4's prior gives the
+    reported kind's families probability 0 (log −∞, as a pruned member's) and shares the
+    rest — not a math domain error at the filter's construction."""
+    from testbed.estimation.identifier import log_prior
+
+    lattice = transport_system.lattice
+    settings = IdentifierSettings()
+    hyps = hypotheses(lattice, settings)
+    told = Hole("Wing", "right", 10.5, 3.0, 1.5).resolve(lattice)
+    lp = log_prior(hyps, PriorSpec("approximate", kind_error=1.0), told, settings, lattice)
+    holes = np.array([h.kind == "hole" for h in hyps])
+    assert np.isneginf(lp[holes]).all() and np.isfinite(lp[~holes]).all()
+    assert np.exp(lp).sum() == pytest.approx(1.0)
+    # just below 1 nothing changes: every prior finite, as before
+    near = log_prior(hyps, PriorSpec("approximate", kind_error=0.999), told, settings, lattice)
+    assert np.isfinite(near).all() and np.exp(near).sum() == pytest.approx(1.0)
+
+
 def test_hypotheses_cover_every_surface_and_side(transport_system):
     hyps = hypotheses(transport_system.lattice, IdentifierSettings())
     assert hyps[0].kind == "none" and hyps[0].size == 0

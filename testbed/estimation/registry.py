@@ -4,15 +4,16 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
 from testbed.estimation.builtin import PointMassEstimator, SixDofEstimator
 from testbed.estimation.factory import FilterModel, FilterSpec, SixDofFilterModel
-from testbed.estimation.identifier import DamageIdentifier, describe
+from testbed.estimation.identifier import DamageIdentifier, describe, off_every_chord
 from testbed.estimation.interface import Estimator, PluginContext
 from testbed.estimation.plugins import resolved_settings
 from testbed.estimation.prior import PriorSpec
@@ -61,7 +62,20 @@ def _sixdof(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
 
 
 def _identifier(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
-    return DamageIdentifier(spec.label, _sixdof_model(spec, ctx), spec.settings, ctx.prior)
+    model = _sixdof_model(spec, ctx)
+    for key in ("hole_chord_offsets", "refine_hole_chord_offsets"):
+        offsets = getattr(spec.settings, key)
+        if offsets and off_every_chord(model.aero.system.lattice, offsets):
+            raise InputError(f"filter {spec.label!r}: {key} = {list(offsets)} put no hole "
+                             "centre on any surface's chord (offsets from mid chord, in "
+                             "chordwise panels): they would add no hole to its bank")  # fmt: skip
+    est = DamageIdentifier(spec.label, model, spec.settings, ctx.prior)
+    if not any(h.kind == "hole" for h in est.hyps):
+        warnings.warn(InputWarning(f"filter {spec.label!r}: no hole of hole_sizes = "
+                                   f"{list(spec.settings.hole_sizes)} fits this lattice (each "
+                                   "would cut a whole chord or notch a tip): its bank has no "
+                                   "holes"), stacklevel=2)  # fmt: skip
+    return est
 
 
 def plugin_context(spec: FilterSpec, ctx: EstimationContext) -> PluginContext:
@@ -103,7 +117,7 @@ def _plugin(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
         _located(spec, ctx.sixdof if plugin.stream == "sixdof" else ctx.pointmass)
     try:
         est = plugin.cls(spec.label, spec.settings, plugin_context(spec, ctx))
-    except Exception as exc:  # noqa: BLE001 — the plugin's own failure, reported as input
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 — the plugin's own failure, reported as input
         raise InputError(f"filter {spec.label!r} ({plugin.provider}): its construction "
                          f"failed: {type(exc).__name__}: {exc}") from None  # fmt: skip
     # what the loop and the summary need of it, whatever it set itself: its log is the

@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import write_json
-from testbed.common.textfile import read_text
+from testbed.common.textfile import check_writable, read_text
 from testbed.common.tomlsource import TomlSource
 
 if TYPE_CHECKING:
@@ -287,14 +287,16 @@ def _attributed(src: TomlSource, file: Path, values: dict, grid: dict, overrides
 
 def resolve_case(file: Path, values: dict[str, Any]) -> Scenario:
     """The scenario ``file`` with the dotted ``values`` set, read and checked as a run's
-    start-up would check it: the file's keys, and its damage resolved on its lattice
-    (InputError, naming the scenario's [damage] table, for a value only the lattice
-    refuses, such as a side the surface does not have)."""
+    start-up would check it: the file's keys, and its damage and any prior's given damage
+    resolved on its lattice (InputError, naming the scenario's table, for a value only the
+    lattice refuses, such as a side the surface does not have)."""
     from testbed.experiment.scenario import read_scenario  # noqa: PLC0415 (heavy)
+    from testbed.experiment.simulate import check_given_priors  # noqa: PLC0415
     from testbed.experiment.truth import lattice_and_damage  # noqa: PLC0415
 
     scn = read_scenario(file, values)
-    lattice_and_damage(scn)
+    system, _, _ = lattice_and_damage(scn)
+    check_given_priors(scn, system.lattice)
     return scn
 
 
@@ -329,6 +331,15 @@ def _flat(prefix: str, value: Any, out: dict[str, Any]) -> None:
         out[prefix] = value
 
 
+def _row_value(value: Any) -> Any:
+    """A varied value as its row holds it: a single value or a table of them as it is; a
+    nested table (a whole [prior] with its damage) or an array (of [[damage]] clusters) as
+    its JSON text, which the results file and :func:`row_problem` take as a single value."""
+    if isinstance(value, dict | list) and not _is_table(value):
+        return json.dumps(value, sort_keys=True)
+    return value
+
+
 def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
     """Run one task and return its row (on a worker). A run that raises is a row with status
     ``failed`` and its error, never an exception (which Dask would retry)."""
@@ -341,7 +352,7 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
     row: dict[str, Any] = {"run_id": task.run_id, "case_id": task.case_id,
                            "scenario": task.scenario, "seed": task.seed,
                            "worker": f"{socket.gethostname()}:{os.getpid()}"}  # fmt: skip
-    row.update({f"value.{k}": v for k, v in task.values.items()})
+    row.update({f"value.{k}": _row_value(v) for k, v in task.values.items()})
     try:
         scn = read_scenario(task.scenario_file, task.values)
         if task.filters is not None:
@@ -545,6 +556,10 @@ class CampaignStore:
         ``force``: a folder of other files is then used, its files left alone except those
         of a campaign's names."""
         if not self.out.exists():
+            first = self.out  # the first folder that would be made: its parent must take it
+            while not first.parent.exists() and first.parent != first:
+                first = first.parent
+            check_writable(first, "--out")
             return
         if not self.out.is_dir():
             raise InputError(f"--out {self.out}: not a folder")

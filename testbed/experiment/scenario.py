@@ -22,6 +22,7 @@ from __future__ import annotations
 import copy
 import math
 import re
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -29,12 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
 from testbed.common.limits import ENV, MAX_SEED, Limits
 from testbed.common.resources import geometry_path, scenario_dir
-from testbed.common.tomlsource import TomlSource, set_dotted
+from testbed.common.tomlsource import TomlSource, line_at, set_dotted
 from testbed.common.units import FT, IN, KNOT
-from testbed.damage.descriptions import Clusters, Damage, damage_from_table
+from testbed.damage.descriptions import Clusters, ControlLoss, Damage, damage_from_table
 from testbed.estimation.factory import (
     DEFAULT_SETTINGS,
     FILTER_METHODS,
@@ -82,7 +83,7 @@ MAX_RINGS, MAX_SWEEPS, MAX_SUBSTEPS = 100, 1000, 1000
 # angle limits of the scheduled inputs, deg: beyond them the attached-flow lattice and the
 # point-mass model's inner-loop assumption mean nothing
 INPUT_LIMITS_DEG = {"alpha": 30.0, "beta": 30.0, "phi": 80.0}
-_NAME = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")  # scenario names (run folders)
 LENGTH_UNITS = {"m": 1.0, "ft": FT, "in": IN}  # [aircraft] length_unit: the deck's unit
 MAX_ORIGIN_M = 1e4  # |geometry_origin_m| components: beyond, no aircraft
 IDENTITY_PLACEMENT = (1.0, (0.0, 0.0, 0.0))
@@ -187,9 +188,18 @@ class Scenario:
     # AVL's "zero-camber" section (testbed.vlm.avl, docs/aircraft.md)
     missing_airfoils: str = "error"
     profile: ProfileModel = field(default_factory=ProfileModel)  # [aircraft.profile]
+    # the file's key → line map (TomlSource.lines): errors found once the lattice is known
+    # (a [[damage]] cluster, a prior's damage, a plugin's construction) name their line
+    lines: Mapping[tuple[str | int, ...], int] = field(default_factory=dict, compare=False,
+                                                       repr=False)  # fmt: skip
 
     def with_seed(self, seed: int) -> Scenario:
         return replace(self, seed=seed)
+
+    def line_of(self, *path: str | int) -> int | None:
+        """The file's line of the key at ``path`` (or of its enclosing table; None without
+        a file)."""
+        return line_at(self.lines, path)
 
 
 def builtin_scenarios() -> list[str]:
@@ -331,6 +341,7 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
     fields.update(_sensors(src, d, fields["truth_rate_hz"]))
     fields["prior"] = prior = _prior(src, d, "prior")
     fields.update(_sixdof(src, d, fields))  # before the filters: F3's defaults need its mass
+    _check_truth_panels(src, fields["damage"], fields["sixdof"])
     fields["filters"] = _filters(src, d, damage["rings"], damage["damage"] is not None, prior,
                                  _f3_aircraft(src, fields))  # fmt: skip
     for i, f in enumerate(fields["filters"]):
@@ -348,13 +359,14 @@ def read_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) 
         description=src.get(d, "description", str, default=""),
         seed=seed,
         source=str(path),
-        damage_line=src.line_of("damage"),
+        damage_line=src.line_of("damage", 0),  # a [[damage]] array: its first cluster's
+        lines=src.lines,
     )
 
 
 def _name(src: TomlSource, d: dict, path: str | Path) -> str:
     name = src.get(d, "name", str, default=Path(path).stem)
-    if not _NAME.fullmatch(name):
+    if not NAME_PATTERN.fullmatch(name):
         raise src.fail(f"name = {name!r}: expected letters, digits, '.', '_' or '-' (it names "
                        "the default output folder runs/NAME), not starting with '.'",
                        "name")  # fmt: skip
@@ -380,11 +392,11 @@ def _aircraft(src: TomlSource, d: dict) -> dict[str, Any]:
         "mass": _ranged(src, ac, "mass_kg", 1.0, 1e7, "aircraft", **optional),
         "thrust_max": _ranged(src, ac, "thrust_max_N", 0.0, 1e8, "aircraft", **optional),
         "parasite_cd": _ranged(src, ac, "parasite_cd", 0.0, 1.0, "aircraft", default=0.0),
-        "profile": _profile(src, ac),
+        "profile": _profile(src, ac, geom, airfoils),
     }
 
 
-def _profile(src: TomlSource, ac: dict) -> ProfileModel:
+def _profile(src: TomlSource, ac: dict, geom: Path, airfoils: str) -> ProfileModel:
     """[aircraft.profile]: what the six-DOF airframe adds to the lattice
     (:class:`~testbed.flight.airframe.ProfileModel`, docs/aircraft.md): ``section_cd``
     (surface name → section profile drag coefficient, replacing the defaults' table) and
@@ -399,9 +411,25 @@ def _profile(src: TomlSource, ac: dict) -> ProfileModel:
                           for k, (lo, hi) in _PROFILE_RANGES.items() if k in t}  # fmt: skip
     if "section_cd" in t:
         cd = src.get(t, "section_cd", dict, "aircraft", "profile")
+        _check_surfaces(src, cd, geom, airfoils, "aircraft", "profile", "section_cd")
         kw["section_cd"] = {str(k): _ranged(src, cd, k, 0.0, 0.2, "aircraft", "profile",
                                             "section_cd") for k in cd}  # fmt: skip
     return ProfileModel(**kw)
+
+
+def _check_surfaces(src: TomlSource, table: dict, geom: Path, airfoils: str,
+                    *path: str) -> None:  # fmt: skip
+    """InputError at its key for a key of ``table`` (a per-surface table: ``cl_max``,
+    ``section_cd``) that names no surface of the geometry (a typo would leave the surface
+    its default silently)."""
+    try:
+        names = [s.name for s in load_geometry(geom, airfoils).surfaces]
+    except InputError:
+        return  # the geometry's own error comes when the truth is built
+    for k in table:
+        if k not in names:
+            raise src.fail(f"{path[-1]}: no surface {k!r} in {geom.name} (surfaces: "
+                           f"{', '.join(names)})", *path, k)  # fmt: skip
 
 
 def _placement(
@@ -509,6 +537,22 @@ def _damage(src: TomlSource, d: dict) -> dict[str, Any]:
         parts.append(damage_from_table(src, dt, *p))
     damage = parts[0] if len(parts) == 1 else Clusters(tuple(parts))
     return {"damage": damage, "damage_onset": onset, "rings": rings}
+
+
+def _check_truth_panels(src: TomlSource, damage: Damage | None, six: SixDofSpec | None) -> None:
+    """An InputWarning for a lost control's ``truth_panels = "own"`` where the truth flies
+    the filters' lattice itself (a point-mass truth, or ``truth_refine = [1, 1]``): there
+    "own" and "carried" are the same panels, so the key changes nothing."""
+    parts = damage.parts if isinstance(damage, Clusters) else (damage,)
+    if six is not None and six.truth_refine != (1, 1):
+        return
+    for k, part in enumerate(parts):
+        if isinstance(part, ControlLoss) and part.truth_panels == "own":
+            where = ("damage", k) if isinstance(damage, Clusters) else ("damage",)
+            why = ("truth_panels = 'own' changes nothing here: the truth flies the filters' "
+                   "lattice (no [sixdof] truth_refine finer than [1, 1])")  # fmt: skip
+            line = src.line_of(*where, "truth_panels")
+            warnings.warn(InputWarning(why, src.path, line), stacklevel=2)
 
 
 def _inputs(src: TomlSource, d: dict) -> dict[str, Any]:
@@ -693,8 +737,9 @@ def _sixdof_model(src: TomlSource, sx: dict) -> tuple[str, Path | None, ModelSou
                            "jsbsim_root")  # fmt: skip
     try:
         found = find_model(model, root)
+        read_model(found.xml)  # its own errors before JSBSim's, which only point at its log
     except InputError as exc:
-        raise src.fail(exc.reason, "sixdof", "aircraft") from None
+        raise src.fail(str(exc) if exc.source else exc.reason, "sixdof", "aircraft") from None
     return model, root, found
 
 
@@ -834,14 +879,7 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path, airfoils: str)
                        "thrust and mass come from its JSBSim model", "envelope")  # fmt: skip
     cl = src.get(t, "cl_max", dict, "envelope", default=None)
     if cl is not None:
-        try:
-            names = [s.name for s in load_geometry(geom, airfoils).surfaces]
-        except InputError:
-            names = None  # the geometry's own error comes when the truth is built
-        for k in cl:
-            if names is not None and k not in names:
-                raise src.fail(f"cl_max: no surface {k!r} in {geom.name} (surfaces: "
-                               f"{', '.join(names)})", "envelope", "cl_max", k)  # fmt: skip
+        _check_surfaces(src, cl, geom, airfoils, "envelope", "cl_max")
         cl = {str(k): _ranged(src, cl, k, 0.1, 5.0, "envelope", "cl_max") for k in cl}
     chord = src.get(t, "stall_chord", str, "envelope", default="full")
     if chord not in ("full", "kept"):
@@ -1185,9 +1223,12 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple,
             continue
         items = src.get(f, key, list, *p)
         if (not items and not may_be_empty) or not all(
-            isinstance(v, int | float) and ok(v) for v in items
+            isinstance(v, int | float) and not isinstance(v, bool) and ok(v) for v in items
         ):
             raise src.fail(f"{key} = {items!r}: expected {expected}", *p, key)
+        if len(set(items)) != len(items):  # a repeated size or blend: its members twice
+            raise src.fail(f"{key} = {items!r}: a value is listed twice (expected {expected}, "
+                           "each once)", *p, key)  # fmt: skip
         values[key] = tuple(float(v) for v in items)
     values.update({k: src.get(f, k, bool, *p) for k in _F4_FLAGS if k in f})
     if "prior_share" in f:
@@ -1201,11 +1242,17 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple,
         vane = src.get(f, "vane_gusts", bool, *p, default=ref.vane_gusts)
         error = _ranged(src, f, "vane_gust_error", 0.0, 1.0, *p, default=ref.vane_gust_error)
         values["reference"] = replace(ref, vane_gusts=vane, vane_gust_error=error)
+    settings = replace(base, **values)
+    replays = settings.refine_hole_chord_offsets or settings.rescore_from_change
+    if replays and settings.refine_buffer_s == 0.0:
+        raise src.fail("refine_buffer_s = 0 leaves the refinement and the rescoring no samples "
+                       "to replay: give it seconds, or turn them off (refine_hole_chord_offsets "
+                       "= [], rescore_from_change = false)", *p, "refine_buffer_s")  # fmt: skip
     return FilterSpec(
         label=src.get(f, "label", str, *p, default="F4"),
         formulation="F4",
         method="exact",
-        settings=replace(base, **values),
+        settings=settings,
         prior=_filter_prior(src, f, p),
     )
 

@@ -17,6 +17,7 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 from collections.abc import Callable
 from dataclasses import replace
 from itertools import chain
@@ -25,7 +26,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from testbed.common.errors import DamageError, InputError
+from testbed.common.errors import DamageError, InputError, InputWarning
+from testbed.common.jsonio import dumps
 from testbed.common.limits import MAX_SEED, Limits, check
 from testbed.damage.descriptions import ResolvedDamage
 from testbed.estimation.interface import (
@@ -49,6 +51,7 @@ from testbed.experiment.result import RunResult
 from testbed.experiment.scenario import Scenario, load_scenario
 from testbed.experiment.truth import Truth, make_truth
 from testbed.flight.sixdof import TrimError
+from testbed.vlm.lattice import Lattice
 
 MEASUREMENT_COLUMNS = ["t"] + [
     f"{n}_{u}" for n, u in zip(MEASUREMENT_NAMES, MEASUREMENT_UNITS, strict=True)
@@ -370,6 +373,34 @@ def _run(
     )
 
 
+def told_for(scn: Scenario, i: int, truth: ResolvedDamage | None,
+             lattice: Lattice) -> ResolvedDamage | None:  # fmt: skip
+    """The damage the scenario's filter ``i`` is told, on ``lattice`` (``truth``: the
+    truth's damage there; the approximate report drawn from the run's seed, docs/prior.md);
+    InputError at the prior's line if it does not fit."""
+    spec = scn.filters[i]
+    prior = spec.prior or scn.prior
+    key = 0 if spec.prior is None else i + 1
+    try:
+        return told_damage(prior, truth, lattice, prior_rng(scn.seed, key))
+    except DamageError as exc:
+        where = ("prior", "damage") if spec.prior is None else ("filter", i, "prior")
+        what = "the prior's damage"
+        if prior.mode == "approximate":  # drawn, not written: say from what
+            what = ("the prior's approximate report, drawn with station_sigma_m = "
+                    f"{prior.station_sigma_m:g}")  # fmt: skip
+        raise InputError(f"filter {spec.label!r}: {what}: {exc.reason}", scn.source,
+                         scn.line_of(*where)) from None  # fmt: skip
+
+
+def check_given_priors(scn: Scenario, lattice: Lattice) -> None:
+    """InputError (:func:`told_for`) if a prior of mode "given" tells a damage that does not
+    fit ``lattice`` — what a campaign checks of each case before anything runs."""
+    for i, spec in enumerate(scn.filters):
+        if (spec.prior or scn.prior).mode == "given":
+            told_for(scn, i, None, lattice)
+
+
 def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
     """The run's estimators, one per [[filter]], each told the damage its prior says
     (docs/prior.md): the scenario's [prior] is drawn once for all that share it, a
@@ -381,19 +412,13 @@ def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
     for i, spec in enumerate(scn.filters):
         key = 0 if spec.prior is None else i + 1
         if key not in cache:
-            prior = spec.prior or scn.prior
-            try:
-                cache[key] = told_damage(
-                    prior, truth.aero.damage, lattice, prior_rng(scn.seed, key)
-                )
-            except DamageError as exc:
-                raise InputError(f"filter {spec.label!r}: the prior's damage: {exc.reason}",
-                                 scn.source) from None  # fmt: skip
+            cache[key] = told_for(scn, i, truth.aero.damage, lattice)
         told = cache[key]
         top = told.ordering.size if told is not None else 0
         if spec.sized and told is not None and not 0.0 <= spec.theta0 <= top:
             raise InputError(f"filter {spec.label!r}: theta0 = {spec.theta0:g} outside the "
-                             f"damage's growth ordering, 0..{top} panels", scn.source)  # fmt: skip
+                             f"damage's growth ordering, 0..{top} panels", scn.source,
+                             scn.line_of("filter", i, "theta0"))  # fmt: skip
         six = truth.sixdof_model
         ctx = EstimationContext(
             replace(truth.filter_model, damage=told),
@@ -402,11 +427,26 @@ def build_estimators(scn: Scenario, truth: Truth) -> list[Estimator]:
             spec.prior or scn.prior,
             1.0 / scn.sensors.rate_hz,
         )
-        try:
-            out.append(build_estimator(spec, ctx))
-        except InputError as exc:
-            raise InputError(exc.reason, scn.source) from None
+        out.append(_built(scn, i, ctx))
     return out
+
+
+def _built(scn: Scenario, i: int, ctx: EstimationContext) -> Estimator:
+    """Filter ``i`` built (:func:`build_estimator`); its InputError, and any InputWarning
+    its construction gives, at the line of its [[filter]] table."""
+    where = scn.source, scn.line_of("filter", i)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InputWarning)
+        try:
+            est = build_estimator(scn.filters[i], ctx)
+        except InputError as exc:
+            raise InputError(exc.reason, *where) from None
+    for w in caught:  # re-issued outside the recording, an InputWarning at the table's line
+        if issubclass(w.category, InputWarning):
+            warnings.warn(InputWarning(str(w.message), *where), stacklevel=3)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return est
 
 
 class EstimatorFault(ValueError):
@@ -440,11 +480,46 @@ def check_report(report: object, t: float) -> EstimateReport:
                                  "[X, Y, Z, l, m, n]" if loads.shape != (6,) else
                                  f"loads = {loads.tolist()}: not finite")  # fmt: skip
     _check_slow_states(report.slow_states, report.slow_information)
-    d = report.damage
-    if d is not None and not (isinstance(d, DamageEstimate) and isinstance(d.kind, str)
-                              and math.isfinite(d.size_panels)):  # fmt: skip
-        raise EstimatorFault(f"damage = {d!r}: expected a DamageEstimate of finite size")
+    if report.damage is not None:
+        _check_damage(report.damage)
     return report
+
+
+def _real(v: object) -> bool:
+    return isinstance(v, int | float | np.floating | np.integer) and not isinstance(v, bool)
+
+
+def _check_damage(d: object) -> None:
+    """A report's :class:`DamageEstimate`, checked (EstimatorFault): its kind and surface
+    text (the surface None only for "none"), its side "left", "right" or None, a finite
+    size, a finite station or None, a probability 0..1 or NaN — what the summary and the
+    identification score read of it."""
+    if not (isinstance(d, DamageEstimate) and isinstance(d.kind, str)
+            and _real(d.size_panels) and math.isfinite(d.size_panels)):  # fmt: skip
+        raise EstimatorFault(f"damage = {d!r}: expected a DamageEstimate of finite size")
+    if not (isinstance(d.surface, str) or (d.surface is None and d.kind == "none")):
+        raise EstimatorFault(f"damage surface = {d.surface!r}: expected the surface's name")
+    if d.side not in ("left", "right", None):
+        raise EstimatorFault(f"damage side = {d.side!r}: expected 'left', 'right' or None")
+    if d.station_m is not None and not (_real(d.station_m) and math.isfinite(d.station_m)):
+        raise EstimatorFault(f"damage station_m = {d.station_m!r}: expected a finite number "
+                             "or None")  # fmt: skip
+    p = d.probability
+    if not (_real(p) and (math.isnan(p) or 0.0 <= p <= 1.0)):
+        raise EstimatorFault(f"damage probability = {p!r}: expected 0..1 (NaN: none)")
+
+
+def _check_start(info: object) -> None:
+    """What ``start`` returned: a dict that the summary can hold (JSON: numbers, strings,
+    lists, tables; EstimatorFault otherwise, before it could break the summary's writing
+    at the run's end)."""
+    if not isinstance(info, dict):
+        raise EstimatorFault(f"start() returned {type(info).__name__}, expected a dict")
+    try:
+        dumps(info)
+    except (TypeError, ValueError) as exc:
+        raise EstimatorFault(f"start() returned a dict that is not JSON ({exc}): expected "
+                             "numbers, strings, lists and tables") from None  # fmt: skip
 
 
 def _check_slow_states(states: object, information: object) -> None:
@@ -508,9 +583,7 @@ def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record:
         try:
             if first:
                 info = est.start(sample_in, frame)
-                if not isinstance(info, dict):
-                    raise EstimatorFault(f"start() returned {type(info).__name__}, expected a "
-                                         "dict")  # fmt: skip
+                _check_start(info)
                 write = tables.open(f"estimates/{est.label}", record.columns(est))
                 n = record.innovation_size(est)
                 monitor = ConsistencyMonitor(ConsistencySettings(), rates[stream], n) if n else None
@@ -532,7 +605,7 @@ def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record:
                 if run.monitor is not None:
                     run.monitor.add(report)
             row = record.row(est, t, frame, sample, report)
-        except Exception as exc:  # noqa: BLE001 — contained: the run goes on without it
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 — contained: the run goes on
             if run is None:
                 run = runs[est.label] = _Running(est, {}, None, None, t)
             run.fail(t, exc)
