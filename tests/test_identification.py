@@ -21,6 +21,15 @@ from testbed.vlm.system import VLMSystem
 SIX_TIP = (scenario_dir() / "sixdof-tip.toml").read_text()
 
 
+def _six_dof_case(damage: str, duration_s: float, filters: str) -> str:
+    """The built-in sixdof-tip scenario with another [damage] table (its lines), run length
+    and [[filter]] tables."""
+    head = SIX_TIP[: SIX_TIP.index("[damage]")]
+    tail = SIX_TIP[SIX_TIP.index("[sixdof]") : SIX_TIP.index("[[filter]]")]
+    text = head + "[damage]\n" + damage + "\n" + tail + filters
+    return text.replace("duration_s = 60.0", f"duration_s = {duration_s}")
+
+
 def _reports(nis: np.ndarray, rate: float = 50.0):
     return [EstimateReport(k / rate, None, float(v), 6, False) for k, v in enumerate(nis)]
 
@@ -415,14 +424,13 @@ def test_f4_refines_a_hole_off_mid_chord(tmp_path):
     and F4 places it within 0.75 m with the right size (measured 0.72 m, 4 panels)."""
     from testbed.experiment.simulate import simulate
 
-    text = SIX_TIP[: SIX_TIP.index("[damage]")] + (
-        '[damage]\nkind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 12.5\n'
-        "centre_chord = 3.5\nsize = 1.5\nonset_s = 9.0\n\n"
-    ) + SIX_TIP[SIX_TIP.index("[sixdof]") : SIX_TIP.index("[[filter]]")]  # fmt: skip
-    text = text.replace("duration_s = 60.0", "duration_s = 13.0")
-    text += ('[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n\n[[filter]]\n'
-             'formulation = "F4"\nlabel = "F4-mid"\nprior = { mode = "none" }\n'
-             "refine_hole_chord_offsets = []\n")  # fmt: skip
+    text = _six_dof_case(
+        'kind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 12.5\n'
+        "centre_chord = 3.5\nsize = 1.5\nonset_s = 9.0\n", 13.0,
+        '[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n\n[[filter]]\n'
+        'formulation = "F4"\nlabel = "F4-mid"\nprior = { mode = "none" }\n'
+        "refine_hole_chord_offsets = []\n",
+    )  # fmt: skip
     path = tmp_path / "hole.toml"
     path.write_text(text)
     out = simulate(read_scenario(path), seed=5).summary
@@ -509,13 +517,12 @@ def test_f4_rescores_a_late_detection_from_its_change_point(tmp_path):
     (docs/identification.md, "At the detection")."""
     from testbed.experiment.simulate import simulate
 
-    text = SIX_TIP[: SIX_TIP.index("[damage]")] + (
-        '[damage]\nkind = "tip"\nsurface = "Htail"\nside = "left"\nstrips = 2\nonset_s = 9.3\n\n'
-    ) + SIX_TIP[SIX_TIP.index("[sixdof]") : SIX_TIP.index("[[filter]]")]  # fmt: skip
-    text = text.replace("duration_s = 60.0", "duration_s = 18.0")
-    text += ('[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n\n[[filter]]\n'
-             'formulation = "F4"\nlabel = "F4-at-detection"\nprior = { mode = "none" }\n'
-             "rescore_from_change = false\n")  # fmt: skip
+    text = _six_dof_case(
+        'kind = "tip"\nsurface = "Htail"\nside = "left"\nstrips = 2\nonset_s = 9.3\n', 18.0,
+        '[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n\n[[filter]]\n'
+        'formulation = "F4"\nlabel = "F4-at-detection"\nprior = { mode = "none" }\n'
+        "rescore_from_change = false\n",
+    )  # fmt: skip
     path = tmp_path / "htail2.toml"
     path.write_text(text)
     out = simulate(read_scenario(path), seed=2).summary["filters"]
@@ -591,12 +598,11 @@ def test_f4_refines_when_holes_come_to_lead_after_the_detection(tmp_path):
     failed with an IndexError once) and F4 places the hole within 0.75 m."""
     from testbed.experiment.simulate import simulate
 
-    text = SIX_TIP[: SIX_TIP.index("[damage]")] + (
-        '[damage]\nkind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 10.5\n'
-        "centre_chord = 3.0\nsize = 1.5\nonset_s = 7.7\n\n"
-    ) + SIX_TIP[SIX_TIP.index("[sixdof]") : SIX_TIP.index("[[filter]]")]  # fmt: skip
-    text = text.replace("duration_s = 60.0", "duration_s = 12.0")
-    text += '[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n'
+    text = _six_dof_case(
+        'kind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 10.5\n'
+        "centre_chord = 3.0\nsize = 1.5\nonset_s = 7.7\n", 12.0,
+        '[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n',
+    )  # fmt: skip
     path = tmp_path / "hole-middle.toml"
     path.write_text(text)
     out = simulate(read_scenario(path)).summary
