@@ -43,6 +43,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from testbed.common.errors import DamageError
+from testbed.common.vectors import cross
 from testbed.damage.descriptions import Hole, ResolvedDamage, TipLoss, side_cells
 from testbed.estimation.interface import EstimateReport, Estimator, InputFrame, StreamSample
 from testbed.estimation.prior import PriorSpec
@@ -422,14 +423,14 @@ class LoadBank:
         ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
         p, q, r = rates
         u = np.array([ca * cb, -sb, sa * cb, -p / speed, q / speed, -r / speed])
-        z = np.kron(e, u)
+        z = (e[:, None] * u).ravel()  # e ⊗ U (np.kron's general path costs more than the product)
         c = (self._w2 @ (z[self._iu[0]] * z[self._iu[1]])).reshape(-1, 6)
         c *= np.array([-1.0, 1.0, -1.0, -1.0, 1.0, -1.0])
         qbar = 0.5 * density * speed * speed
         qs = qbar * s.sref
         d = np.array([ca * cb, -sb, sa * cb])
         drag = qbar * (self._cd_area + pm.fuselage_cd * s.sref)
-        arm = np.cross(self._cd_moment, d)  # Σ cd A (centroid − ref) × d
+        arm = cross(self._cd_moment, d)  # Σ cd A (centroid − ref) × d
         out = np.empty_like(c)
         out[:, 0] = qs * c[:, 0] - drag * d[0]
         out[:, 1] = qs * c[:, 1] + drag * d[1] + qs * pm.fuselage_cy_beta * beta
@@ -473,6 +474,7 @@ class HypothesisBank:
                  rate_q_scale: float = 1.0, tempering: float = 1.0):  # fmt: skip
         self.loads = LoadBank(aero, hyps)
         self.body = body
+        self._inertia_inv_t = body.inertia_inv.T  # the body's property inverts on each read
         self.n = len(hyps)
         self.warmup_s, self.rate_q_scale, self.tempering = warmup_s, rate_q_scale, tempering
         self._calibration: list[np.ndarray] = []
@@ -557,9 +559,10 @@ class HypothesisBank:
         fm += corrected - fm[0]  # the reference's corrections, the same for every hypothesis
         force, moment = fm[:, 0:3], fm[:, 3:6]
         thrust = np.array([u.thrust, 0.0, 0.0])
-        m_cg = moment + np.cross(body.ref_arm, force) + np.cross(body.thrust_arm, thrust)
+        # testbed.common.vectors.cross: np.cross's axis handling cost ~65 µs a call here
+        m_cg = moment + cross(body.ref_arm, force) + cross(body.thrust_arm, thrust)
         jw = body.inertia @ w_meas
-        wdot = (m_cg - np.cross(w_meas, jw)) @ body.inertia_inv.T
+        wdot = (m_cg - cross(w_meas, jw)) @ self._inertia_inv_t
         w_pred = self.w_hat + sample.dt * wdot
         e_w = w_meas - w_pred
         e_a = zi[0:3] - (force + thrust) / body.mass
