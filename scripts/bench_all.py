@@ -176,8 +176,8 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             Figure(
                 "F4 beside the six-DOF truth, real-time factor",
                 "| F4 (the identifier",
-                "9.4–14.9× real time",
-                10.7,  # the median of the four runs the README quotes
+                "12.6–17.4× real time",
+                15.7,  # the median of the three runs the README quotes
                 "x",
                 True,
                 lambda d: d["results"]["F4 alone (prior none)"]["real_time_factor_median"],
