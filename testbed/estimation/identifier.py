@@ -677,11 +677,16 @@ class DamageIdentifier(Estimator):
         self.nis = math.nan
 
     def _index_families(self) -> None:
-        """The families (in the order of their first member) and each hypothesis's one."""
+        """The families and the kinds of damage on a surface and side (the prior's groups,
+        :func:`log_prior`), each in the order of its first member, and each hypothesis's."""
         fam = [h.family for h in self.hyps]
         self.families = sorted(set(fam), key=fam.index)
         index = {f: i for i, f in enumerate(self.families)}
         self._family_of = np.array([index[f] for f in fam])
+        groups = [f[:3] for f in fam]
+        self._groups = sorted(set(groups), key=groups.index)
+        index = {g: i for i, g in enumerate(self._groups)}
+        self._group_of = np.array([index[g] for g in groups])
 
     # -- interface --------------------------------------------------------------------
     def start(self, sample: StreamSample, inputs: InputFrame) -> dict:
@@ -773,7 +778,7 @@ class DamageIdentifier(Estimator):
                              else np.sum(self._recent, axis=0))  # fmt: skip
             self.change_at = float(self._left_zero[int(np.argmax(self._cusum))])
             if self.settings.rescore_from_change and self._replay:
-                self._rescore(self._replay, self.change_at)
+                self._rescore(self._replay)
             self._refine(t)
             self._pruned_at = t
 
@@ -801,15 +806,15 @@ class DamageIdentifier(Estimator):
             evidence += ell - ell[0]
         return evidence
 
-    def _rescore(self, records: deque, t_change: float) -> None:
+    def _rescore(self, records: deque) -> None:
         """Every member's evidence replayed over the buffered samples since the change
-        point ``t_change`` (the last zero of the leading CUSUM), with the reference's
+        point ``change_at`` (the last zero of the leading CUSUM), with the reference's
         corrections frozen ``lookback_s`` before it (docs/identification.md, "At the
         detection"): before a late detection the reference's biases have taken part of the
         damage, and corrections read after the change would hand every member that part."""
         if len(records) < 2:
             return
-        self._frozen = self._history.lagged(t_change).copy()
+        self._frozen = self._history.lagged(self.change_at).copy()
         self.log_like[self._active] = self._replayed(self.bank, self._since_change(records))
 
     def _row_of(self, k: int) -> int:
@@ -849,15 +854,14 @@ class DamageIdentifier(Estimator):
             self._replay = None
             return
         post = self.posterior()
-        groups = [h.family[:3] for h in self.hyps]
-        mass: dict[tuple, float] = {}
-        for g, p in zip(groups, post, strict=True):
-            mass[g] = mass.get(g, 0.0) + p
-        lead = max((g for g in mass if g[0] != "none"), key=mass.__getitem__)
-        if lead[0] != "hole":
+        mass = np.bincount(self._group_of, weights=post, minlength=len(self._groups))
+        mass[self._group_of[0]] = -1.0  # "no damage" is no kind of damage
+        lead = int(np.argmax(mass))
+        if self._groups[lead][0] != "hole":
             return
         self._replay = None  # once
-        best = self.hyps[max((k for k, g in enumerate(groups) if g == lead), key=post.__getitem__)]
+        members = np.flatnonzero(self._group_of == lead)
+        best = self.hyps[int(members[np.argmax(post[members])])]
         lattice = self.model.aero.system.lattice
         seen = {_recipe(h) for h in self.hyps}
         extra = []
