@@ -64,7 +64,14 @@ from testbed.flight.atmosphere import H_MAX, H_MIN
 from testbed.flight.envelope import SPEED_RANGE as ENVELOPE_SPEEDS
 from testbed.flight.fcs import ControlBinding, bind_controls
 from testbed.flight.inner_loop import MAX_BANDWIDTH, Bandwidths
-from testbed.flight.inputs import Channel, InputSchedule, Sinusoid, Step, information_enhancing
+from testbed.flight.inputs import (
+    AddedComponents,
+    Channel,
+    InputSchedule,
+    Sinusoid,
+    Step,
+    information_enhancing,
+)
 from testbed.flight.jsbsim_host import ModelRef
 from testbed.flight.jsbsim_model import ModelSource, check_metrics, find_model, read_model
 from testbed.flight.pointmass import phugoid_period
@@ -188,6 +195,8 @@ class Scenario:
     # AVL's "zero-camber" section (testbed.vlm.avl, docs/aircraft.md)
     missing_airfoils: str = "error"
     profile: ProfileModel = field(default_factory=ProfileModel)  # [aircraft.profile]
+    # [inputs] added: components on top of the information-enhancing design (None: none)
+    inputs_added: AddedComponents | None = None
     # the file's key → line map (TomlSource.lines): errors found once the lattice is known
     # (a [[damage]] cluster, a prior's damage, a plugin's construction) name their line
     lines: Mapping[tuple[str | int, ...], int] = field(default_factory=dict, compare=False,
@@ -254,7 +263,8 @@ _PROFILE_RANGES = {"fuselage_cd": (0.0, 1.0), "fuselage_cm0": (-1.0, 1.0),
                    "fuselage_cn_beta": (-10.0, 10.0)}  # fmt: skip
 _INITIAL = {"altitude_m", "speed_mps", "speed_kt", "trim_speed", "gamma_deg", "heading_deg",
             "throttle"}  # fmt: skip
-_INPUTS = {"design", "alpha", "beta", "phi", "eta"}
+_INPUTS = {"design", "alpha", "beta", "phi", "eta", "added"}
+_ADDED = {"alpha", "beta", "phi"}
 _CHANNEL = {"base", "base_deg", "sinusoids", "steps"}
 _SINE = {"amplitude", "amplitude_deg", "period_s", "phase_deg", "start_s"}
 _STEP = {"time_s", "size", "size_deg"}
@@ -559,6 +569,7 @@ def _inputs(src: TomlSource, d: dict) -> dict[str, Any]:
     """[inputs]: the information-enhancing design (default) or explicit channels."""
     alpha0 = math.radians(6.0)
     inputs: InputSchedule | None = None
+    added: AddedComponents | None = None
     if "inputs" in d:
         inp = src.get(d, "inputs", dict)
         src.check_keys(inp, _INPUTS, "inputs")
@@ -583,10 +594,30 @@ def _inputs(src: TomlSource, d: dict) -> dict[str, Any]:
         elif any(k in inp for k in ("beta", "phi", "eta")):
             raise src.fail(
                 "beta/phi/eta channels need design = 'explicit' (the information-enhancing "
-                "design generates them)",
+                "design generates them; [inputs] added puts components on top of it)",
                 "inputs",
             )
-    return {"alpha0": alpha0, "inputs": inputs}
+        if "added" in inp:
+            if design == "explicit":
+                raise src.fail("added: only with design = 'information-enhancing' (explicit "
+                               "channels take their own sinusoids and steps)", "inputs",
+                               "added")  # fmt: skip
+            added = _added_components(src, src.get(inp, "added", dict, "inputs"))
+    return {"alpha0": alpha0, "inputs": inputs, "inputs_added": added}
+
+
+def _added_components(src: TomlSource, t: dict) -> AddedComponents:
+    """[inputs] added = { alpha = {...}, beta = {...}, phi = {...} }: each a channel table
+    of sinusoids and steps (degrees) without a base, added to the generated design's."""
+    src.check_keys(t, _ADDED, "inputs", "added")
+    chans = {}
+    for name, table in t.items():
+        p = ("inputs", "added", name)
+        if isinstance(table, dict) and "base_deg" in table:
+            raise src.fail("an added component has no base (the design's base holds): give "
+                           "sinusoids and steps", *p, "base_deg")  # fmt: skip
+        chans[name] = _channel(src, table, *p, angle=True)
+    return AddedComponents(**chans)
 
 
 def _simulation(src: TomlSource, d: dict) -> dict[str, Any]:
@@ -1052,10 +1083,13 @@ def _validity(src: TomlSource, sx: dict) -> dict:
     return out
 
 
-def default_inputs(scn: Scenario, speed: float, throttle: float) -> InputSchedule:
-    """The scenario's inputs, generating the information-enhancing design if asked."""
+def default_inputs(scn: Scenario, speed: float, throttle: float,
+                   alpha: float | None = None) -> InputSchedule:  # fmt: skip
+    """The scenario's inputs, generating the information-enhancing design if asked — around
+    ``alpha`` (rad; None: the scenario's base α), with its added components."""
     if scn.inputs is None:
-        return information_enhancing(scn.alpha0, throttle, speed)
+        return information_enhancing(scn.alpha0 if alpha is None else alpha, throttle, speed,
+                                     scn.inputs_added)  # fmt: skip
     if scn.inputs.eta is None:
         return replace(scn.inputs, eta=Channel(throttle))
     return scn.inputs

@@ -40,7 +40,7 @@ from testbed.experiment.scenario import Scenario, default_inputs, run_duration
 from testbed.flight.airframe import AirframeAero, AirState
 from testbed.flight.atmosphere import H_MAX, H_MIN, isa
 from testbed.flight.inner_loop import InnerLoop
-from testbed.flight.inputs import InputSchedule, information_enhancing
+from testbed.flight.inputs import InputSchedule
 from testbed.flight.jsbsim_host import HostState, JSBSimHost
 from testbed.flight.loads import ConfigurationAero
 from testbed.flight.pointmass import (
@@ -372,10 +372,7 @@ class SixDofTruth(Truth):
         }  # fmt: skip
         # the probing inputs are commands around the six-DOF trim (its α, not the scenario's
         # base α); explicit inputs are used as written
-        if scn.inputs is None:
-            self.inputs = information_enhancing(trim.alpha, trim.throttle, trim.speed)
-        else:
-            self.inputs = default_inputs(scn, trim.speed, trim.throttle)
+        self.inputs = default_inputs(scn, trim.speed, trim.throttle, alpha=trim.alpha)
         # the roll bandwidth is sized to the φ command flown (docs/aircraft.md, "The inner
         # loop"); (moves the host: before the start below)
         self.gains = ac.loop_gains(trim, self.inputs.phi, spec.bandwidths)

@@ -5,7 +5,10 @@ Default design (:func:`information_enhancing`), from the phugoid period T_ph = �
 (the paper chooses frequencies and run length from it but gives no numbers): α ± 1° with
 period T_ph/4, β ± 2° with period T_ph/6, φ ± 10° with period T_ph/2, throttle constant;
 different frequencies so the three channels are distinguishable, and a run of one phugoid
-period. All of it is configuration.
+period. All of it is configuration: :class:`AddedComponents` puts further sinusoids and steps
+on the design's α, β and φ (``[inputs] added``) — the identification campaigns add α and β
+components near the short-period and Dutch-roll frequencies, which the phugoid-based design
+leaves unexcited (docs/identification.md, "Inputs").
 """
 
 from __future__ import annotations
@@ -54,6 +57,11 @@ class Channel:
     sinusoids: tuple[Sinusoid, ...] = ()
     steps: tuple[Step, ...] = ()
 
+    def plus(self, other: Channel) -> Channel:
+        """This channel with ``other``'s base, sinusoids and steps added."""
+        return Channel(self.base + other.base, self.sinusoids + other.sinusoids,
+                       self.steps + other.steps)  # fmt: skip
+
     def __call__(self, t: float) -> float:
         value = self.base
         for s in self.sinusoids:
@@ -79,12 +87,28 @@ class InputSchedule:
         return np.array([self.alpha(t), self.beta(t), self.phi(t), self.eta(t)])
 
 
-def information_enhancing(alpha0: float, eta0: float, speed: float) -> InputSchedule:
-    """The default probing inputs (module docstring) around α0 (rad) and η0."""
+@dataclass(frozen=True)
+class AddedComponents:
+    """Sinusoids and steps added to the generated design's α, β and φ channels (rad; each
+    channel's base 0)."""
+
+    alpha: Channel = field(default_factory=lambda: Channel(0.0))
+    beta: Channel = field(default_factory=lambda: Channel(0.0))
+    phi: Channel = field(default_factory=lambda: Channel(0.0))
+
+
+def information_enhancing(alpha0: float, eta0: float, speed: float,
+                          added: AddedComponents | None = None) -> InputSchedule:  # fmt: skip
+    """The default probing inputs (module docstring) around α0 (rad) and η0, with the
+    ``added`` components on top (None: none)."""
     tp = phugoid_period(speed)
-    return InputSchedule(
+    schedule = InputSchedule(
         alpha=Channel(alpha0, (Sinusoid(math.radians(1.0), tp / 4.0),)),
         beta=Channel(0.0, (Sinusoid(math.radians(2.0), tp / 6.0),)),
         phi=Channel(0.0, (Sinusoid(math.radians(10.0), tp / 2.0),)),
         eta=Channel(eta0),
     )
+    if added is None:
+        return schedule
+    return InputSchedule(schedule.alpha.plus(added.alpha), schedule.beta.plus(added.beta),
+                         schedule.phi.plus(added.phi), schedule.eta)  # fmt: skip
