@@ -497,6 +497,196 @@ def _engine_files(propulsion: ET.Element) -> list[str]:
     return sorted(f for f in files if f)
 
 
+@dataclass(frozen=True)
+class _Target:
+    """Where an export writes: the JSBSim root ``root``, the aircraft's folder
+    ``root/aircraft/<name>`` and its file ``<name>.xml`` there; ``force``: existing files
+    of these names may be replaced."""
+
+    root: Path
+    folder: Path
+    xml: Path
+    force: bool
+
+
+def _checked_damage(
+    aero: AirframeAero,
+    keep: np.ndarray,
+    name: str,
+    lost_mass_kg: float,
+    lost_centroid_m: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The keep-mask and the lost part's centroid (structural frame, m) as arrays, after
+    checking them, the aircraft name and the lost mass (kg); InputError naming the one
+    out of range."""
+    n = aero.system.n
+    keep = np.asarray(keep)
+    if keep.shape != (n,) or keep.dtype != bool:
+        raise InputError(f"keep-mask of shape {keep.shape} ({keep.dtype}): expected ({n},) "
+                         "bool, False on removed panels")  # fmt: skip
+    if not _NAME.fullmatch(name):
+        raise InputError(f"aircraft name {name!r}: letters, digits, '_', '.', '-' only")
+    if not (math.isfinite(lost_mass_kg) and lost_mass_kg >= 0.0):
+        raise InputError(f"lost mass {lost_mass_kg} kg: expected >= 0")
+    if lost_mass_kg > 0.0:
+        if lost_centroid_m is None or np.shape(lost_centroid_m) != (3,):
+            raise InputError("a lost mass needs lost_centroid_m (x, y, z in m, structural "
+                             "frame)")  # fmt: skip
+        lost_centroid_m = np.asarray(lost_centroid_m, dtype=float)
+        if not np.all(np.isfinite(lost_centroid_m)):
+            raise InputError(f"lost centroid {lost_centroid_m.tolist()}: not finite")
+    return keep, lost_centroid_m
+
+
+def _target(out_dir: Path, name: str, force: bool) -> _Target:
+    """The export's :class:`_Target`; InputError if ``out_dir`` is a file or the built-in
+    aircraft folder's root, or if the aircraft's folder exists (unless ``force``)."""
+    out_dir = Path(out_dir)
+    folder = out_dir / "aircraft" / name
+    target = _Target(out_dir, folder, folder / f"{name}.xml", force)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"{out_dir}: exists and is not a folder")
+    if (out_dir / "aircraft").resolve() == aircraft_dir().resolve():
+        raise InputError(f"{out_dir}: would write into the built-in aircraft folder "
+                         f"{aircraft_dir()}; export to another folder")  # fmt: skip
+    if folder.exists() and not force:
+        raise InputError(f"{folder} exists: force=True (--force) replaces it")
+    return target
+
+
+def _export_tables(
+    aero: AirframeAero,
+    keep: np.ndarray,
+    src: ET.Element,
+    base_path: Path,
+    grid: ExportGrid,
+    controls: tuple[ControlBinding, ...] | None,
+    travel: dict[str, tuple[float, float]] | None,
+) -> tuple[CoefficientTables, dict[str, tuple[float, float]], dict[str, tuple[str, float]]]:
+    """The coefficient tables of the model file ``src`` (:func:`tabulate`, the moments
+    carried to its AERORP: :func:`_to_aerorp`); the travel (rad) of each tabulated control
+    (given, else the ``<clipto>`` of its actuator; held controls left out); and the
+    position property and scale (lattice rad per unit) each control's table reads.
+    InputError for a control held away from zero or one with no travel."""
+    refs, aerorp = _metrics(src, base_path)
+    bound = {c.control: c for c in controls or ()}
+    held = [k for k, c in bound.items() if c.held is not None]
+    if any(bound[k].held != 0.0 for k in held):
+        raise InputError(f"controls {held}: the export tabulates each control from zero; "
+                         "a control held at another deflection is not supported")  # fmt: skip
+    if travel is None:
+        travel = _travel(src, aero.lattice_controls, base_path)
+    travel = {k: v for k, v in travel.items() if k not in held}
+    untabulated = [k for k in aero.lattice_controls if k not in travel and k not in held]
+    if untabulated:
+        raise InputError(f"controls {untabulated}: no travel to tabulate over (a control "
+                         "only read back from the model; bind it with a command, or hold "
+                         "it)")  # fmt: skip
+    tables = tabulate(aero, keep, refs, travel, grid, skip=held)
+    _to_aerorp(tables, aero.system.ref_point - aerorp)
+    columns = {k: ((bound[k].position, bound[k].scale) if k in bound
+                   else (f"fcs/{k}-pos-rad", 1.0)) for k in tables.control}  # fmt: skip
+    return tables, travel, columns
+
+
+def _copied_model(src: ET.Element, base_path: Path, name: str, description: str
+                  ) -> tuple[ET.Element, ET.Element]:  # fmt: skip
+    """The new ``<fdm_config>`` named ``name`` and its ``<fileheader>`` (``description``):
+    the elements :data:`COPIED` of the base file ``src``, in that order, its systems and
+    autopilots (:data:`SYSTEMS`) before its flight control. InputError if one is missing."""
+    fdm = ET.Element("fdm_config", {**src.attrib, "name": name})
+    header = ET.SubElement(fdm, "fileheader")
+    ET.SubElement(header, "author").text = "impaired-aircraft testbed (jsbsim_export)"
+    ET.SubElement(header, "description").text = description
+    for tag in COPIED:
+        el = src.find(tag)
+        if el is None:
+            raise InputError(f"{base_path}: no <{tag}> to copy", base_path)
+        if tag == "flight_control":
+            fdm.extend(copy.deepcopy(s) for s in src if s.tag in SYSTEMS)
+        fdm.append(copy.deepcopy(el))
+    return fdm, header
+
+
+def _remove_lost_mass(fdm: ET.Element, base_path: Path, lost_mass_kg: float,
+                      lost_centroid_m: np.ndarray) -> None:  # fmt: skip
+    """Set the copied point mass 0 (the lost wing part's placeholder) to minus
+    ``lost_mass_kg`` (written in lb) at ``lost_centroid_m`` (structural frame, m), as
+    :meth:`JSBSimHost.set_lost_mass` does at run time, and reword the base file's comment
+    on it; InputError if the base file has no placeholder."""
+    pm = fdm.find("mass_balance/pointmass")
+    if pm is None or pm.find("weight") is None or pm.find("location") is None:
+        raise InputError(f"{base_path}: no <pointmass> placeholder for the lost mass")
+    pm.set("name", "lost wing part (removed)")
+    mb = list(fdm.find("mass_balance"))
+    i = mb.index(pm)
+    if i > 0 and mb[i - 1].tag is ET.Comment:  # the base file's note on the placeholder
+        mb[i - 1].text = (" pointmass 0: the lost part of the damaged wing, removed by "
+                          "the export (negative weight at its area centroid) ")  # fmt: skip
+    w = pm.find("weight")
+    w.set("unit", "LBS")
+    w.text = f" {_fmt(-lost_mass_kg / LB)} "
+    loc = pm.find("location")
+    loc.set("unit", "M")
+    for k, v in zip("xyz", lost_centroid_m, strict=True):
+        loc.find(k).text = f" {_fmt(v)} "
+
+
+def _lay_out(fdm: ET.Element, new: tuple[ET.Element, ...]) -> None:
+    """Indent the ``new`` elements of ``fdm`` (the copied ones keep their text as
+    written) and put each top-level element on its own line."""
+    fdm.text = "\n  "
+    for el in new:
+        ET.indent(el, space="  ", level=1)
+    for el in fdm:
+        el.tail = "\n  "
+    new[-1].tail = "\n"
+
+
+def _file_copies(fdm: ET.Element, src: ET.Element, base_path: Path, target: _Target,
+                 engine_dir: Path | None) -> list[tuple[Path, Path]]:  # fmt: skip
+    """(source, target) of every file the export copies beside its aircraft: the engine
+    and thruster files ``fdm`` names (from ``engine_dir``, default the jsbsim wheel's
+    ``engine/``) and the system files of :func:`_system_files`. InputError if one is
+    missing, or if a shared file (``engine/``, ``systems/``) exists with other content
+    (unless ``target.force``)."""
+    engines = Path(engine_dir) if engine_dir is not None else Path(_jsbsim_root()) / "engine"
+    out_dir, force = target.root, target.force
+    copies = []
+    for f in _engine_files(fdm.find("propulsion")):
+        source, dest = engines / f"{f}.xml", out_dir / "engine" / f"{f}.xml"
+        if not source.is_file():
+            raise InputError(f"engine file {f!r} not in the jsbsim wheel ({engines})")
+        if dest.exists() and not force and dest.read_bytes() != source.read_bytes():
+            raise InputError(f"{dest} exists and differs from the jsbsim wheel's: pass "
+                             "force=True to overwrite it")  # fmt: skip
+        copies.append((source, dest))
+    for source, relative in _system_files(src, base_path, target.folder.name):
+        dest = out_dir / relative
+        if (relative.parts[0] == "systems" and dest.exists() and not force
+                and dest.read_bytes() != source.read_bytes()):  # fmt: skip
+            raise InputError(f"{dest} exists and differs from {source}: pass force=True "
+                             "to overwrite it")  # fmt: skip
+        copies.append((source, dest))
+    return copies
+
+
+def _write_export(target: _Target, fdm: ET.Element, copies: list[tuple[Path, Path]],
+                  comment: str) -> None:  # fmt: skip
+    """Write the export: the aircraft's folder made anew, ``engine/`` made, the
+    ``copies`` copied, and the XML file (UTF-8): the declaration, ``comment``, ``fdm``."""
+    if target.folder.exists():
+        shutil.rmtree(target.folder)
+    target.folder.mkdir(parents=True)
+    (target.root / "engine").mkdir(exist_ok=True)
+    for source, dest in copies:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(source, dest)
+    text = ET.tostring(fdm, encoding="unicode")
+    target.xml.write_text(f'<?xml version="1.0"?>\n<!--{comment}-->\n{text}\n',
+                          encoding="utf-8")  # fmt: skip
+
+
 def export_jsbsim(
     aero: AirframeAero,
     keep: np.ndarray,
@@ -539,146 +729,43 @@ def export_jsbsim(
     term is linear in the force and moment)."""
     t0 = time.perf_counter()
     grid = grid or ExportGrid()
-    n = aero.system.n
-    keep = np.asarray(keep)
-    if keep.shape != (n,) or keep.dtype != bool:
-        raise InputError(f"keep-mask of shape {keep.shape} ({keep.dtype}): expected ({n},) "
-                         "bool, False on removed panels")  # fmt: skip
-    if not _NAME.fullmatch(name):
-        raise InputError(f"aircraft name {name!r}: letters, digits, '_', '.', '-' only")
-    if not (math.isfinite(lost_mass_kg) and lost_mass_kg >= 0.0):
-        raise InputError(f"lost mass {lost_mass_kg} kg: expected >= 0")
-    if lost_mass_kg > 0.0:
-        if lost_centroid_m is None or np.shape(lost_centroid_m) != (3,):
-            raise InputError("a lost mass needs lost_centroid_m (x, y, z in m, structural "
-                             "frame)")  # fmt: skip
-        lost_centroid_m = np.asarray(lost_centroid_m, dtype=float)
-        if not np.all(np.isfinite(lost_centroid_m)):
-            raise InputError(f"lost centroid {lost_centroid_m.tolist()}: not finite")
+    keep, lost_centroid_m = _checked_damage(aero, keep, name, lost_mass_kg, lost_centroid_m)
     base_path = (Path(base_xml) if base_xml is not None
                  else aircraft_dir() / base_aircraft / f"{base_aircraft}.xml")  # fmt: skip
     if not base_path.is_file():
         raise InputError(f"base aircraft {base_aircraft!r}: no file {base_path}")
-    out_dir = Path(out_dir)
-    folder = out_dir / "aircraft" / name
-    xml_path = folder / f"{name}.xml"
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"{out_dir}: exists and is not a folder")
-    if (out_dir / "aircraft").resolve() == aircraft_dir().resolve():
-        raise InputError(f"{out_dir}: would write into the built-in aircraft folder "
-                         f"{aircraft_dir()}; export to another folder")  # fmt: skip
-    if folder.exists() and not force:
-        raise InputError(f"{folder} exists: force=True (--force) replaces it")
+    target = _target(out_dir, name, force)
 
     parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
     src = ET.parse(base_path, parser).getroot()
-    refs, aerorp = _metrics(src, base_path)
-    bound = {c.control: c for c in controls or ()}
-    held = [k for k, c in bound.items() if c.held is not None]
-    if any(bound[k].held != 0.0 for k in held):
-        raise InputError(f"controls {held}: the export tabulates each control from zero; "
-                         "a control held at another deflection is not supported")  # fmt: skip
-    if travel is None:
-        travel = _travel(src, aero.lattice_controls, base_path)
-    travel = {k: v for k, v in travel.items() if k not in held}
-    untabulated = [k for k in aero.lattice_controls if k not in travel and k not in held]
-    if untabulated:
-        raise InputError(f"controls {untabulated}: no travel to tabulate over (a control "
-                         "only read back from the model; bind it with a command, or hold "
-                         "it)")  # fmt: skip
-    tables = tabulate(aero, keep, refs, travel, grid, skip=held)
-    _to_aerorp(tables, aero.system.ref_point - aerorp)
-    columns = {k: ((bound[k].position, bound[k].scale) if k in bound
-                   else (f"fcs/{k}-pos-rad", 1.0)) for k in tables.control}  # fmt: skip
+    tables, travel, columns = _export_tables(aero, keep, src, base_path, grid, controls, travel)
 
-    fdm = ET.Element("fdm_config", {**src.attrib, "name": name})
-    header = ET.SubElement(fdm, "fileheader")
-    ET.SubElement(header, "author").text = "impaired-aircraft testbed (jsbsim_export)"
+    n = aero.system.n
     removed = int(n - keep.sum())
-    ET.SubElement(header, "description").text = (
+    fdm, header = _copied_model(src, base_path, name, (
         f"{base_aircraft} with tabulated lattice aerodynamics, {removed} of {n} panels "
-        f"removed, lost mass {lost_mass_kg:g} kg")  # fmt: skip
-    for tag in COPIED:
-        el = src.find(tag)
-        if el is None:
-            raise InputError(f"{base_path}: no <{tag}> to copy", base_path)
-        if tag == "flight_control":
-            fdm.extend(copy.deepcopy(s) for s in src if s.tag in SYSTEMS)
-        fdm.append(copy.deepcopy(el))
+        f"removed, lost mass {lost_mass_kg:g} kg"))  # fmt: skip
     if lost_mass_kg > 0.0:
-        pm = fdm.find("mass_balance/pointmass")
-        if pm is None or pm.find("weight") is None or pm.find("location") is None:
-            raise InputError(f"{base_path}: no <pointmass> placeholder for the lost mass")
-        pm.set("name", "lost wing part (removed)")
-        mb = list(fdm.find("mass_balance"))
-        i = mb.index(pm)
-        if i > 0 and mb[i - 1].tag is ET.Comment:  # the base file's note on the placeholder
-            mb[i - 1].text = (" pointmass 0: the lost part of the damaged wing, removed by "
-                              "the export (negative weight at its area centroid) ")  # fmt: skip
-        w = pm.find("weight")
-        w.set("unit", "LBS")
-        w.text = f" {_fmt(-lost_mass_kg / LB)} "
-        loc = pm.find("location")
-        loc.set("unit", "M")
-        for k, v in zip("xyz", lost_centroid_m, strict=True):
-            loc.find(k).text = f" {_fmt(v)} "
+        _remove_lost_mass(fdm, base_path, lost_mass_kg, lost_centroid_m)
     if controls is None:  # the built-in FCS: JSBSim's pilot commands added
         _pilot_inputs(fdm.find("flight_control"), travel)
     aero_el, functions = _aerodynamics(tables, columns)
     fdm.append(aero_el)
     # a top-level <input> is a network socket (an FCS component's <input> is its source)
     assert fdm.find("input") is None and fdm.find("output") is None
-    # the new elements indented; the copied ones keep their text as written
-    fdm.text = "\n  "
-    for el in (header, aero_el):
-        ET.indent(el, space="  ", level=1)
-    for el in fdm:
-        el.tail = "\n  "
-    aero_el.tail = "\n"
+    _lay_out(fdm, (header, aero_el))
 
-    engines = Path(engine_dir) if engine_dir is not None else Path(_jsbsim_root()) / "engine"
-    copies = []
-    for f in _engine_files(fdm.find("propulsion")):
-        source, target = engines / f"{f}.xml", out_dir / "engine" / f"{f}.xml"
-        if not source.is_file():
-            raise InputError(f"engine file {f!r} not in the jsbsim wheel ({engines})")
-        if target.exists() and not force and target.read_bytes() != source.read_bytes():
-            raise InputError(f"{target} exists and differs from the jsbsim wheel's: pass "
-                             "force=True to overwrite it")  # fmt: skip
-        copies.append((source, target))
-    for source, relative in _system_files(src, base_path, name):
-        target = out_dir / relative
-        if (relative.parts[0] == "systems" and target.exists() and not force
-                and target.read_bytes() != source.read_bytes()):  # fmt: skip
-            raise InputError(f"{target} exists and differs from {source}: pass force=True "
-                             "to overwrite it")  # fmt: skip
-        copies.append((source, target))
-    if folder.exists():
-        shutil.rmtree(folder)
-    folder.mkdir(parents=True)
-    (out_dir / "engine").mkdir(exist_ok=True)
-    for source, target in copies:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(source, target)
-    comment = ("\n  Exported by testbed.flight.jsbsim_export (docs/jsbsim-export.md) from "
-               f"{base_path.name}:\n  {removed} of {n} lattice panels removed; coefficient "
-               "tables in body axes about AERORP;\n  no network <input> elements.\n")  # fmt: skip
-    text = ET.tostring(fdm, encoding="unicode")
-    xml_path.write_text(f'<?xml version="1.0"?>\n<!--{comment}-->\n{text}\n', encoding="utf-8")
+    copies = _file_copies(fdm, src, base_path, target, engine_dir)
+    _write_export(target, fdm, copies, (
+        "\n  Exported by testbed.flight.jsbsim_export (docs/jsbsim-export.md) from "
+        f"{base_path.name}:\n  {removed} of {n} lattice panels removed; coefficient "
+        "tables in body axes about AERORP;\n  no network <input> elements.\n"))  # fmt: skip
     return ExportedAircraft(
-        name=name,
-        root=out_dir,
-        aircraft_dir=out_dir / "aircraft",
-        xml=xml_path,
+        name=name, root=target.root, aircraft_dir=target.root / "aircraft", xml=target.xml,
         alpha_range=(float(grid.alphas[0]), float(grid.alphas[-1])),
-        beta_range=(float(grid.betas[0]), float(grid.betas[-1])),
-        control_ranges=travel,
-        functions=functions,
-        tables=tables,
-        grid=grid,
-        lost_mass_kg=float(lost_mass_kg),
-        seconds=time.perf_counter() - t0,
-    )
+        beta_range=(float(grid.betas[0]), float(grid.betas[-1])), control_ranges=travel,
+        functions=functions, tables=tables, grid=grid, lost_mass_kg=float(lost_mass_kg),
+        seconds=time.perf_counter() - t0)  # fmt: skip
 
 
 def _system_files(src: ET.Element, base_path: Path, name: str) -> list[tuple[Path, Path]]:
