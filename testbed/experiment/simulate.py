@@ -19,7 +19,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from itertools import chain
 from pathlib import Path
 
@@ -255,17 +255,40 @@ def _no_trim(scn: Scenario, reason: str, wall0: float) -> RunResult:
     return RunResult(empty, empty, {}, empty, summary, scn)
 
 
-def _run(
-    scn: Scenario,
-    truth: Truth,
-    n_steps: int,
-    sinks: list[RunSink],
-    wall0: float,
-    stop: _StopOnSignal,
-    budget: float = math.inf,
-) -> RunResult:
-    """The loop itself (module docstring); returns the result with its summary. ``budget``:
-    an estimator's wall time per simulated second beyond which it is stopped."""
+@dataclass
+class _Loop:
+    """What the run loop reads and fills, made before its first step (:func:`_set_up`):
+    the sample intervals in truth steps (``k_meas`` the point-mass sensors', ``k6`` the
+    six-DOF sensors', 0 without them; ``k_flush`` the sinks' flush), the sensors, the
+    tables and their row writers, the sinks that step and flush, the metrics ``record``,
+    the streams' rates (Hz) and intervals (s), the estimators (also by stream), the ones
+    running (by label), the live envelope (or None) and its tables' writers (by label)."""
+
+    k_meas: int
+    k6: int
+    k_flush: int
+    sensors: Sensors
+    sensors6: SixDofSensors | None
+    tables: _Tables
+    steppers: list[RunSink]
+    flushers: list[RunSink]
+    write_truth: Callable[[list], None]
+    write_measurement: Callable[[list], None]
+    write_six: Callable[[list], None] | None
+    record: Record
+    rates: dict[str, float]
+    intervals: dict[str, float]
+    estimators: list[Estimator]
+    by_stream: dict[str, list[Estimator]]
+    runs: dict[str, _Running] = field(default_factory=dict)
+    live: LiveEnvelope | None = None
+    write_envelope: dict[str, Callable[[list], None]] = field(default_factory=dict)
+
+
+def _set_up(scn: Scenario, truth: Truth, sinks: list[RunSink]) -> _Loop:
+    """The loop's :class:`_Loop`: the sensors seeded from the scenario, the truth's and
+    the measurements' tables opened (and the six-DOF measurements' with the six-DOF
+    truth), the estimators built and the live envelope set up."""
     k_meas = int(round(1.0 / (scn.sensors.rate_hz * truth.dt)))
     interval = k_meas * truth.dt
     sensors = Sensors(scn.sensors, scn.seed)
@@ -282,14 +305,30 @@ def _run(
         k6 = int(round(1.0 / (six_cfg.rate_hz * truth.dt)))
         sensors6 = SixDofSensors(six_cfg, scn.seed)
         write_six = tables.open("sixdof_measurements", six_cfg.columns)
-    k_flush = max(k_meas, k6)
     rates = {"pointmass": scn.sensors.rate_hz, "sixdof": six_cfg.rate_hz if six_cfg else 0.0}
     intervals = {"pointmass": interval, "sixdof": k6 * truth.dt}
     estimators = build_estimators(scn, truth)
     by_stream = {name: [e for e in estimators if e.stream == name] for name in rates}
-    runs: dict[str, _Running] = {}
-    live = _live_envelope(scn, truth)
-    write_envelope: dict[str, Callable[[list], None]] = {}
+    return _Loop(k_meas, k6, max(k_meas, k6), sensors, sensors6, tables, steppers, flushers,
+                 write_truth, write_measurement, write_six, record, rates, intervals,
+                 estimators, by_stream, live=_live_envelope(scn, truth))  # fmt: skip
+
+
+def _fly(
+    loop: _Loop, truth: Truth, n_steps: int, stop: _StopOnSignal, budget: float
+) -> tuple[str, str | None, float]:
+    """Step the truth over ``n_steps`` steps (module docstring), recording each step's
+    rows; returns the status (``completed``, ``interrupted``, or the truth's reason to end
+    when it leaves its model's validity), the reason (None when completed) and the time of
+    the last truth row recorded (s)."""
+    # the loop's set-up as locals: the loop body reads them as the single function did
+    k_meas, k6, k_flush = loop.k_meas, loop.k6, loop.k_flush
+    sensors, sensors6, tables, record = loop.sensors, loop.sensors6, loop.tables, loop.record
+    steppers, flushers = loop.steppers, loop.flushers
+    write_truth, write_measurement = loop.write_truth, loop.write_measurement
+    write_six, rates, intervals = loop.write_six, loop.rates, loop.intervals
+    by_stream, runs, live = loop.by_stream, loop.runs, loop.live
+    write_envelope = loop.write_envelope
     status, reason = "completed", None
     u_held = None
     i = 0
@@ -340,10 +379,19 @@ def _run(
     except KeyboardInterrupt:
         status = "interrupted"
         reason = f"{stop.received or 'SIGINT'} at t = {t_last:.2f} s"
-    t_end = t_last
-    ran = [runs[e.label] for e in estimators if e.label in runs]
+    return status, reason, t_last
+
+
+def _result(scn: Scenario, truth: Truth, loop: _Loop, status: str, reason: str | None,
+            t_end: float, stop: _StopOnSignal, wall0: float) -> RunResult:  # fmt: skip
+    """The run's result once the loop has ended at ``t_end`` (s) with ``status`` and
+    ``reason``: the summary (the metrics of the estimators that ran, the truth's, the live
+    envelope's errors, the wall time since ``wall0`` and the real-time factor) and the
+    tables as frames; the final circulations of the estimators that did not fail."""
+    tables, live = loop.tables, loop.live
+    ran = [loop.runs[e.label] for e in loop.estimators if e.label in loop.runs]
     logged = [r for r in ran if r.write is not None]
-    summary = record.summary(ran, status, t_end)
+    summary = loop.record.summary(ran, status, t_end)
     summary["reason"] = reason
     summary["signal"] = stop.received if status == "interrupted" else None
     truth_table = tables.frame("truth")
@@ -367,10 +415,27 @@ def _run(
         summary=summary,
         scenario=scn,
         sixdof_measurements=(
-            tables.frame("sixdof_measurements") if six_cfg is not None else pd.DataFrame()
+            tables.frame("sixdof_measurements") if loop.sensors6 is not None else pd.DataFrame()
         ),
-        envelopes={k: tables.frame(f"envelope/{k}") for k in write_envelope},
+        envelopes={k: tables.frame(f"envelope/{k}") for k in loop.write_envelope},
     )
+
+
+def _run(
+    scn: Scenario,
+    truth: Truth,
+    n_steps: int,
+    sinks: list[RunSink],
+    wall0: float,
+    stop: _StopOnSignal,
+    budget: float = math.inf,
+) -> RunResult:
+    """The loop itself (module docstring): its set-up (:func:`_set_up`), its steps
+    (:func:`_fly`) and its result with the summary (:func:`_result`). ``budget``: an
+    estimator's wall time per simulated second beyond which it is stopped."""
+    loop = _set_up(scn, truth, sinks)
+    status, reason, t_end = _fly(loop, truth, n_steps, stop, budget)
+    return _result(scn, truth, loop, status, reason, t_end, stop, wall0)
 
 
 def told_for(scn: Scenario, i: int, truth: ResolvedDamage | None,
