@@ -661,6 +661,135 @@ def _prepare(store: CampaignStore, campaign: Campaign, force: bool) -> list[RunT
     return [t for t in campaign.tasks if t.run_id not in done]
 
 
+@dataclass
+class _Tally:
+    """What a campaign call has done so far: the runs it ran and, of them, those that did
+    not complete; the signal that interrupted it (None: none) and the cluster's dashboard
+    address (None: no cluster, or none)."""
+
+    ran: int = 0
+    failed: int = 0
+    interrupted: str | None = None
+    dashboard: str | None = None
+
+
+@dataclass(frozen=True)
+class _Submission:
+    """How a campaign call runs its pending runs (:func:`run_campaign`'s options): ``logs``
+    the folder keeping each run's logs (None: not kept), the cluster (``workers``,
+    ``scheduler``: :func:`campaign_client`), ``progress`` a progress bar, ``on_start``
+    called with the dashboard's link once the cluster is up, and ``force`` for the folder
+    of a campaign that resolves only once the cluster has started."""
+
+    logs: str | None
+    workers: int | None
+    scheduler: str | None
+    progress: bool
+    on_start: Callable[[str | None], None] | None
+    force: bool
+
+
+def _run_here(store: CampaignStore, task: RunTask, logs: str | None, tally: _Tally) -> None:
+    """Run a single pending run in this process (no cluster: it could only start later),
+    as ``testbed run`` would, and write its row; a signal interrupts it (``tally``)."""
+    stop = _Stop()
+    with stop:
+        try:
+            stop.arm()
+            row = execute_run(task, logs)
+            store.write_row(row)
+            tally.ran, tally.failed = 1, int(row["status"] != "completed")
+        except (_Interrupted, KeyboardInterrupt):
+            tally.interrupted = stop.received or "SIGINT"
+        finally:
+            stop.disarm()
+
+
+def _lost_row(task: RunTask, exc: Exception) -> dict[str, Any]:
+    """The row of a run whose worker was lost twice (status ``lost``: run again by a
+    re-run)."""
+    return {"run_id": task.run_id, "case_id": task.case_id, "scenario": task.scenario,
+            "seed": task.seed, "status": "lost",
+            "error": f"{type(exc).__name__}: {exc}"}  # fmt: skip
+
+
+def _collect(client: Any, store: CampaignStore, pending: list[RunTask], logs: str | None,
+             bar: Any, stop: _Stop, tally: _Tally) -> None:  # fmt: skip
+    """Submit the pending runs to the cluster and write each row as its run finishes
+    (counted in ``tally``, shown on ``bar`` if any), ``results.parquet`` gathered every
+    :data:`GATHER_EVERY_S` seconds; :class:`_Interrupted` once ``stop`` has a signal."""
+    from dask.distributed import as_completed  # noqa: PLC0415
+
+    futures = [client.submit(execute_run, t, logs, key=f"run-{t.run_id}",
+                             retries=1, pure=False) for t in pending]  # fmt: skip
+    by_key = {f.key: t for f, t in zip(futures, pending, strict=True)}
+    last_gather = time.perf_counter()
+    for fut in as_completed(futures):
+        if stop.received:  # the signal's exception was swallowed somewhere
+            raise _Interrupted(stop.received)
+        try:
+            row = fut.result()
+        except Exception as exc:  # noqa: BLE001 — the worker was lost twice
+            row = _lost_row(by_key[fut.key], exc)
+        store.write_row(row)
+        tally.ran += 1
+        tally.failed += row["status"] not in ("completed",)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(failed=tally.failed, remaining=len(pending) - tally.ran)
+        if time.perf_counter() - last_gather > GATHER_EVERY_S:
+            store.gather()
+            last_gather = time.perf_counter()
+
+
+def _run_on_cluster(
+    campaign: Campaign | PendingCampaign,
+    store: CampaignStore,
+    pending: list[RunTask],
+    how: _Submission,
+    tally: _Tally,
+) -> tuple[Campaign | PendingCampaign, list[RunTask]]:
+    """Start the cluster, resolve a :class:`PendingCampaign` meanwhile (its folder then
+    prepared), and run the pending runs there (:func:`_collect`); a signal stops it with
+    every finished row kept (``tally``). Returns the campaign (still pending if the signal
+    came before it resolved) and its pending runs."""
+    stop = _Stop()
+    with stop, contextlib.ExitStack() as cluster_stack:
+        if not isinstance(campaign, Campaign):
+            cluster_stack.callback(campaign.close)
+        try:
+            client, _ = cluster_stack.enter_context(campaign_client(how.workers, how.scheduler))
+        except Exception:
+            # a Ctrl-C reaches the workers too (the terminal signals the process group):
+            # the cluster's start then fails for that reason, not a fault
+            if stop.received is None:
+                raise
+            client = None
+        bar = None
+        try:
+            stop.arm()  # a signal noted while the cluster started interrupts here
+            if not isinstance(campaign, Campaign):
+                try:
+                    campaign = campaign.result()  # it resolved while the cluster started
+                except Exception:
+                    if stop.received is None:  # its own error, not the signal's doing
+                        raise
+                    raise _Interrupted(stop.received) from None
+                pending = _prepare(store, campaign, how.force)
+            tally.dashboard = _link(client)
+            if how.on_start:
+                how.on_start(tally.dashboard)
+            bar = _bar(how.progress, len(campaign.tasks), len(campaign.tasks) - len(pending))
+            _collect(client, store, pending, how.logs, bar, stop, tally)
+        except (_Interrupted, KeyboardInterrupt):
+            tally.interrupted = stop.received or "SIGINT"
+        finally:
+            stop.disarm()
+            if bar is not None:
+                bar.close()
+    return campaign, pending
+
+
 def run_campaign(
     campaign: Campaign | PendingCampaign,
     out: str | Path,
@@ -690,92 +819,23 @@ def run_campaign(
         check_scheduler_address(scheduler)
     store = CampaignStore(out)
     logs = str(store.out / "logs") if keep_logs else None
-    ran = failed = 0
-    interrupted: str | None = None
-    dashboard = None
+    tally = _Tally()
     if isinstance(campaign, Campaign):
         pending = _prepare(store, campaign, force)
     else:
         store.check_folder(force)  # before the cluster starts
         pending = []
     if isinstance(campaign, Campaign) and len(pending) == 1 and scheduler is None:
-        # one run: a cluster cannot make it faster, only start later (processes, imports,
-        # warm-up): it runs here, as `testbed run` would
-        stop = _Stop()
-        with stop:
-            try:
-                stop.arm()
-                row = execute_run(pending[0], logs)
-                store.write_row(row)
-                ran, failed = 1, int(row["status"] != "completed")
-            except (_Interrupted, KeyboardInterrupt):
-                interrupted = stop.received or "SIGINT"
-            finally:
-                stop.disarm()
+        _run_here(store, pending[0], logs, tally)
     elif pending or not isinstance(campaign, Campaign):
-        from dask.distributed import as_completed  # noqa: PLC0415
-
-        stop = _Stop()
-        with stop, contextlib.ExitStack() as cluster_stack:
-            if not isinstance(campaign, Campaign):
-                cluster_stack.callback(campaign.close)
-            try:
-                client, _ = cluster_stack.enter_context(campaign_client(workers, scheduler))
-            except Exception:
-                # a Ctrl-C reaches the workers too (the terminal signals the process group):
-                # the cluster's start then fails for that reason, not a fault
-                if stop.received is None:
-                    raise
-                client = None
-            bar = None
-            try:
-                stop.arm()  # a signal noted while the cluster started interrupts here
-                if not isinstance(campaign, Campaign):
-                    try:
-                        campaign = campaign.result()  # it resolved while the cluster started
-                    except Exception:
-                        if stop.received is None:  # its own error, not the signal's doing
-                            raise
-                        raise _Interrupted(stop.received) from None
-                    pending = _prepare(store, campaign, force)
-                dashboard = _link(client)
-                if on_start:
-                    on_start(dashboard)
-                bar = _bar(progress, len(campaign.tasks), len(campaign.tasks) - len(pending))
-                futures = [client.submit(execute_run, t, logs, key=f"run-{t.run_id}",
-                                         retries=1, pure=False) for t in pending]  # fmt: skip
-                by_key = {f.key: t for f, t in zip(futures, pending, strict=True)}
-                last_gather = time.perf_counter()
-                for fut in as_completed(futures):
-                    if stop.received:  # the signal's exception was swallowed somewhere
-                        raise _Interrupted(stop.received)
-                    try:
-                        row = fut.result()
-                    except Exception as exc:  # noqa: BLE001 — the worker was lost twice
-                        t = by_key[fut.key]
-                        row = {"run_id": t.run_id, "case_id": t.case_id, "scenario": t.scenario,
-                               "seed": t.seed, "status": "lost",
-                               "error": f"{type(exc).__name__}: {exc}"}  # fmt: skip
-                    store.write_row(row)
-                    ran += 1
-                    failed += row["status"] not in ("completed",)
-                    if bar is not None:
-                        bar.update(1)
-                        bar.set_postfix(failed=failed, remaining=len(pending) - ran)
-                    if time.perf_counter() - last_gather > GATHER_EVERY_S:
-                        store.gather()
-                        last_gather = time.perf_counter()
-            except (_Interrupted, KeyboardInterrupt):
-                interrupted = stop.received or "SIGINT"
-            finally:
-                stop.disarm()
-                if bar is not None:
-                    bar.close()
+        how = _Submission(logs, workers, scheduler, progress, on_start, force)
+        campaign, pending = _run_on_cluster(campaign, store, pending, how, tally)
     if not isinstance(campaign, Campaign):  # interrupted before it resolved
-        raise CampaignInterrupted(interrupted or "SIGINT")
+        raise CampaignInterrupted(tally.interrupted or "SIGINT")
     results = store.gather()
-    return CampaignOutcome(len(campaign.tasks), len(campaign.tasks) - len(pending), ran, failed,
-                           time.perf_counter() - t0, results, interrupted, dashboard)  # fmt: skip
+    return CampaignOutcome(len(campaign.tasks), len(campaign.tasks) - len(pending), tally.ran,
+                           tally.failed, time.perf_counter() - t0, results, tally.interrupted,
+                           tally.dashboard)  # fmt: skip
 
 
 class CampaignInterrupted(KeyboardInterrupt):
