@@ -154,15 +154,10 @@ def _damage(args: argparse.Namespace, lattice):  # noqa: ANN202 (a Damage or Non
     return damage
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="testbed",
-        description="Impaired-aircraft aerodynamics: vortex lattice, differential VLM, "
-        "EKF damage estimation and a JSBSim six-DOF testbed.",
-    )
-    sub = p.add_subparsers(dest="command", required=True)
-
-    a = sub.add_parser("aero", help="one steady VLM solution (like AVL's OPER x)")
+def _aero_arguments(a: argparse.ArgumentParser) -> None:
+    """``testbed aero``'s arguments: the geometry, the flight condition (α, β in deg; the
+    non-dimensional rates and their axes; control and AVL DESIGN values in deg), the
+    damage and the damaged-solution method, and the output's form."""
     _geometry_arguments(a)
     a.add_argument("--alpha", type=_angle, default=0.0, help="angle of attack, deg")
     a.add_argument("--beta", type=_angle, default=0.0, help="sideslip, deg (+ wind from right)")
@@ -199,8 +194,11 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--sweeps", type=_SWEEPS, default=0, help="DVLM smoothing sweeps")
     a.add_argument("--json", action="store_true", help="print one JSON object")
 
-    r = sub.add_parser("run", help="run a scenario (point-mass truth, sensors, estimators)")
-    builtins = ", ".join(sorted(p.stem for p in scenario_dir().glob("*.toml")))
+
+def _run_arguments(r: argparse.ArgumentParser) -> None:
+    """``testbed run``'s arguments: the scenario (the built-in names listed in its help),
+    the output folder, the seed and duration overrides, and what it shows."""
+    builtins = ", ".join(sorted(f.stem for f in scenario_dir().glob("*.toml")))
     r.add_argument("scenario", help=f"built-in name ({builtins}) or a scenario .toml file")
     r.add_argument(
         "--out", type=nonempty_path, metavar="DIR", help="output directory (default runs/NAME)"
@@ -214,7 +212,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     r.add_argument("--quiet", action="store_true", help="no progress bar or table")
 
-    c = sub.add_parser("compare", help="fly a six-DOF scenario with both truths and compare")
+
+def _compare_arguments(c: argparse.ArgumentParser) -> None:
+    """``testbed compare``'s arguments: the six-DOF scenario, the output folder, the seed
+    and the duration."""
     c.add_argument("scenario", help="six-DOF scenario: built-in name (sixdof-tip) or .toml")
     c.add_argument("--out", type=nonempty_path, metavar="DIR",
                    help="output directory (default runs/compare-NAME)")  # fmt: skip
@@ -224,7 +225,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--duration", type=duration_option, help="run length, s")
     c.add_argument("--quiet", action="store_true")
 
-    k = sub.add_parser("campaign", help="many seeded runs on Dask, resumable (docs/campaigns.md)")
+
+def _campaign_arguments(k: argparse.ArgumentParser) -> None:
+    """``testbed campaign``'s arguments: the campaign file, the results folder and the
+    cluster (worker count or an existing scheduler)."""
     k.add_argument("campaign", type=nonempty_path, help="campaign .toml file")
     k.add_argument("--out", type=nonempty_path, metavar="DIR",
                    help="results folder (default campaigns/NAME); a re-run resumes it")  # fmt: skip
@@ -236,8 +240,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="use a results folder that holds files no campaign wrote")  # fmt: skip
     k.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    b = sub.add_parser("benchmark", help="score estimators on the versioned damage suite "
-                       "(docs/benchmark.md)")  # fmt: skip
+
+def _benchmark_arguments(b: argparse.ArgumentParser) -> None:
+    """``testbed benchmark``'s arguments: the estimators scored, the suite's version and
+    a subset of its cases, the worker count and the results folder."""
     b.add_argument("--estimator", nargs="+", metavar="NAME", default=None,
                    help="[LABEL=]NAME: a built-in (F1-heavy F1-light F2 F3 F4, the default), "
                    "an entry point of testbed.estimators or python:package.module:Class "
@@ -253,11 +259,16 @@ def build_parser() -> argparse.ArgumentParser:
                    "it")  # fmt: skip
     b.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    kr = sub.add_parser("campaign-report", help="a campaign folder's report and plots")
+
+def _campaign_report_arguments(kr: argparse.ArgumentParser) -> None:
+    """``testbed campaign-report``'s argument: the campaign's results folder."""
     kr.add_argument("folder", type=nonempty_path, help="the campaign's results folder")
 
-    e = sub.add_parser("envelope", help="the steady-flight envelope, undamaged and damaged "
-                       "(docs/envelope.md)")  # fmt: skip
+
+def _envelope_arguments(e: argparse.ArgumentParser) -> None:
+    """``testbed envelope``'s arguments: the scenario or geometry, the damage, the flight
+    condition (altitude m, speed m/s), the JSBSim model, the stall criterion's section
+    c_l,max, the lattice, and the plot and output's form."""
     e.add_argument("source", type=nonempty_path,
                    help="a six-DOF scenario (built-in name or .toml) or a geometry")  # fmt: skip
     e.add_argument("--mirror-symmetry", action="store_true",
@@ -288,8 +299,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", action="store_true",
                    help="print one JSON object (headline figures and trim maps)")  # fmt: skip
 
-    x = sub.add_parser("export-jsbsim", help="a scenario's damaged aircraft as a stock JSBSim "
-                       "aircraft (coefficient tables; docs/jsbsim-export.md)")  # fmt: skip
+
+def _export_jsbsim_arguments(x: argparse.ArgumentParser) -> None:
+    """``testbed export-jsbsim``'s arguments: the six-DOF scenario, the damage, the JSBSim
+    root written, the aircraft's name and the lattice tabulated."""
     x.add_argument("scenario", help="six-DOF scenario: built-in name (sixdof-tip) or .toml")
     _damage_arguments(x)
     x.add_argument(
@@ -304,7 +317,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the truth's lattice (default) or the filters' coarser one")  # fmt: skip
     x.add_argument("--force", action="store_true", help="replace an existing aircraft folder")
 
-    q = sub.add_parser("panels", help="list the lattice's panels (docs/conventions.md numbering)")
+
+def _panels_arguments(q: argparse.ArgumentParser) -> None:
+    """``testbed panels``'s arguments: the geometry, the damage, the plot (with a JSBSim
+    model's reference points marked) and the output's form."""
     _geometry_arguments(q)
     _damage_arguments(q)
     q.add_argument("--plot", type=nonempty_path, metavar="PNG",
@@ -318,11 +334,54 @@ def build_parser() -> argparse.ArgumentParser:
                    "--aircraft")  # fmt: skip
     q.add_argument("--json", action="store_true", help="print a JSON list")
 
-    w = sub.add_parser("write-avl", help="write a geometry (TOML or AVL) as an AVL deck")
+
+def _write_avl_arguments(w: argparse.ArgumentParser) -> None:
+    """``testbed write-avl``'s arguments: the geometry, the deck written and the damage."""
     _geometry_arguments(w)
     w.add_argument("--out", type=nonempty_path, required=True, help="the .avl file to write")
     _damage_arguments(w)
     w.add_argument("--force", action="store_true", help="overwrite an existing file")
+
+
+# each subcommand, in the order of the help: its one-line help and the function adding
+# its arguments
+_SUBCOMMANDS = {
+    "aero": ("one steady VLM solution (like AVL's OPER x)", _aero_arguments),
+    "run": ("run a scenario (point-mass truth, sensors, estimators)", _run_arguments),
+    "compare": ("fly a six-DOF scenario with both truths and compare", _compare_arguments),
+    "campaign": (
+        "many seeded runs on Dask, resumable (docs/campaigns.md)",
+        _campaign_arguments,
+    ),
+    "benchmark": (
+        "score estimators on the versioned damage suite (docs/benchmark.md)",
+        _benchmark_arguments,
+    ),
+    "campaign-report": ("a campaign folder's report and plots", _campaign_report_arguments),
+    "envelope": (
+        "the steady-flight envelope, undamaged and damaged (docs/envelope.md)",
+        _envelope_arguments,
+    ),
+    "export-jsbsim": (
+        "a scenario's damaged aircraft as a stock JSBSim aircraft "
+        "(coefficient tables; docs/jsbsim-export.md)",
+        _export_jsbsim_arguments,
+    ),
+    "panels": ("list the lattice's panels (docs/conventions.md numbering)", _panels_arguments),
+    "write-avl": ("write a geometry (TOML or AVL) as an AVL deck", _write_avl_arguments),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``testbed`` command's parser: a subcommand each (:data:`_SUBCOMMANDS`)."""
+    p = argparse.ArgumentParser(
+        prog="testbed",
+        description="Impaired-aircraft aerodynamics: vortex lattice, differential VLM, "
+        "EKF damage estimation and a JSBSim six-DOF testbed.",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    for name, (text, add_arguments) in _SUBCOMMANDS.items():
+        add_arguments(sub.add_parser(name, help=text))
     return p
 
 
