@@ -444,3 +444,35 @@ def test_plots_of_many_cases_draw_one_curve_per_estimator():
     many = pd.DataFrame({"case_id": range(MAX_CASES_PLOTTED + 1), "value.seed": 1.0})
     ((name, rows),) = _plotted_groups(many, ["seed"])
     assert name == f"all {MAX_CASES_PLOTTED + 1} runs" and len(rows) == MAX_CASES_PLOTTED + 1
+
+
+def _report_folder(path, rows):
+    """A campaign folder by hand: its campaign.json (one scenario, no grid) and the rows."""
+    path.mkdir()
+    info = {
+        "source": "c.toml",
+        "varied": [],
+        "within_s": 10.0,
+        "runs": len(rows),
+        "settings": {"overrides": {}, "grid": {}, "seeds": [1, 2], "steady_after_s": 10.0},
+    }
+    (path / "campaign.json").write_text(json.dumps(info))
+    pd.DataFrame(rows).to_parquet(path / "results.parquet")
+    return path
+
+
+def test_a_report_of_runs_without_a_lift_error_draws_no_error_plot(tmp_path):
+    """Every run stopped (status other than completed) or none with a lift error: the
+    report lists them and draws no lift-error box plot (before: matplotlib's 'number of
+    labels (0) must match' traceback)."""
+    row = {"run_id": "a", "case_id": "c", "scenario": "flyable-tip", "seed": 1,
+           "status": "no_trim", "error": "no trim", "wall_s": 1.0, "F2.diverged": False,
+           "F2.rms_force_error_N.L": 12e3}  # fmt: skip
+    out = _report_folder(tmp_path / "stopped", [row, {**row, "run_id": "b", "seed": 2}])
+    md = write_report(out).read_text()
+    assert "flyable-tip seed 2 (b): no_trim: no trim" in md
+    assert not (out / "report-errors.png").exists() and "report-errors" not in md
+    nan = {**row, "status": "completed", "error": None, "F2.rms_force_error_N.L": None}
+    out = _report_folder(tmp_path / "nan", [nan, {**nan, "run_id": "b", "seed": 2}])
+    assert "| flyable-tip | F2 | 2 | 0 |" in write_report(out).read_text()
+    assert not (out / "report-errors.png").exists()

@@ -235,15 +235,15 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
         fig.savefig(made[-1], dpi=110)
         plt.close(fig)
     cols = [c for c in ok.columns if c.endswith(".rms_force_error_N.L")]
-    if cols:
+    data, names = [], []
+    for case, group in _plotted_groups(ok, varied) if cols else []:
+        for c in cols:
+            v = group[c].astype(float).dropna().to_numpy() / 1e3
+            if v.size:
+                data.append(v)
+                names.append(f"{case}\n{c.split('.')[0]}")
+    if data:  # (none: no completed run has a lift error, e.g. every run failed)
         fig, ax = plt.subplots(figsize=(7, 4))
-        data, names = [], []
-        for case, group in _plotted_groups(ok, varied):
-            for c in cols:
-                v = group[c].astype(float).dropna().to_numpy() / 1e3
-                if v.size:
-                    data.append(v)
-                    names.append(f"{case}\n{c.split('.')[0]}")
         ax.boxplot(data, tick_labels=names)
         ax.set(ylabel="lift error RMS (kN)", title="Lift-error distribution")
         ax.tick_params(axis="x", labelsize=6, rotation=30)
