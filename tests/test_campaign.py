@@ -476,3 +476,56 @@ def test_a_report_of_runs_without_a_lift_error_draws_no_error_plot(tmp_path):
     out = _report_folder(tmp_path / "nan", [nan, {**nan, "run_id": "b", "seed": 2}])
     assert "| flyable-tip | F2 | 2 | 0 |" in write_report(out).read_text()
     assert not (out / "report-errors.png").exists()
+
+
+_F4_ROW = {"run_id": "a", "case_id": "c", "scenario": "sixdof-tip", "seed": 1,
+           "status": "completed", "error": None, "wall_s": 1.0, "damage.injected": True,
+           "damage.onset_s": 10.0, "damage.kind": "tip", "damage.surface": "Wing",
+           "damage.side": "right", "damage.size_panels": 3, "damage.station_m": 15.0,
+           "F4.v2.diverged": False, "F4.v2.t_converge_s": 1.0, "F4.v2.theta_final": 3.0,
+           "F4.v2.rms_force_error_N.L": 1e3, "F4.v2.identified.kind": "tip",
+           "F4.v2.identified.surface": "Wing", "F4.v2.identified.side": "right",
+           "F4.v2.identified.size_panels": 3.0, "F4.v2.identified.station_m": 15.1,
+           "F4.v2.identified_since_s": 11.0}  # fmt: skip
+
+
+def test_a_label_with_dots_is_reported_whole(tmp_path):
+    """A filter label may hold dots ("F4.v2"): the report takes the label as the column's
+    name less the figure's (before: 'F4', then a KeyError traceback on 'F4.t_converge_s')."""
+    out = _report_folder(tmp_path / "dots", [_F4_ROW, {**_F4_ROW, "run_id": "b", "seed": 2}])
+    md = write_report(out).read_text()
+    assert "| sixdof-tip | F4.v2 | 2 | 0 | 2 |" in md and "## Identification: F4.v2" in md
+    assert (out / "report-confusion-F4.v2.png").is_file()
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "expected"),
+    [
+        ("F4.v2.identified.size_panels", "big", "expected a number"),
+        ("F4.v2.identified_since_s", "later", "expected a number"),
+        ("F4.v2.identified.station_m", "x", "expected a number"),
+        ("damage.onset_s", "never", "expected a number"),
+        ("damage.size_panels", "x", "expected a number"),
+        ("F4.v2.identified.kind", 3, "expected text"),
+        ("damage.surface", 1.5, "expected text"),
+        ("damage.injected", "no", "expected true or false"),
+    ],
+)  # fmt: skip
+def test_identification_figures_of_the_wrong_type_name_the_row(tmp_path, key, value, expected):
+    """A hand-edited results.parquet whose identification figures or true damage are of the
+    wrong type: an error naming the file, the row and the key (before: a TypeError
+    traceback from a subtraction, or silently: kind 3 judged as a family "3 Wing right",
+    "no" as injected)."""
+    out = _report_folder(tmp_path / "bad", [{**_F4_ROW, key: value}])
+    with pytest.raises(InputError, match=rf"results.parquet: row 1 \(run 'a'\).*'{key}'.*"
+                                         rf"{expected}"):  # fmt: skip
+        write_report(out)
+
+
+def test_an_identifier_without_a_completed_run_is_said_so(tmp_path):
+    """Every run of an identifier stopped: its section says there is nothing to judge and
+    no confusion matrix is drawn (before: numpy's AxisError traceback drawing it)."""
+    rows = [{**_F4_ROW, "status": "no_trim"}, {**_F4_ROW, "run_id": "b", "status": "no_trim"}]
+    md = write_report(_report_folder(tmp_path / "stopped", rows)).read_text()
+    assert "## Identification: F4.v2\n\nNo completed run to judge." in md
+    assert not (tmp_path / "stopped" / "report-confusion-F4.v2.png").exists()

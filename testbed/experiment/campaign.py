@@ -392,9 +392,15 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
 ROW_KEYS: dict[str, type] = {"run_id": str, "case_id": str, "scenario": str, "seed": int,
                              "status": str}  # fmt: skip
 # figures the report computes with (label.figure columns): a number, true/false or none
-_FIGURES = re.compile(r"[^.]+\.(t_converge_s|theta_final|theta_true|nees_state_mean|diverged|"
+_FIGURES = re.compile(r".+\.(t_converge_s|theta_final|theta_true|nees_state_mean|diverged|"
                       r"(rms_force_error(_steady|_whole_run)?_N|rms_state_error|"
-                      r"envelope\.max_after_converged|envelope\.final)\..+)")  # fmt: skip
+                      r"envelope\.max_after_converged|envelope\.final)\..+|"
+                      # an identifier's (docs/identification.md) and the truth's damage
+                      r"identified\.(size_panels|station_m|probability)|identified_since_s|"
+                      r"detected_at_s)|damage\.(onset_s|size_panels|station_m)")  # fmt: skip
+# what the identification report and the benchmark compare as text, and as true/false
+_TEXTS = re.compile(r"(damage|.+\.identified)\.(kind|surface|side)")
+_BOOLS = re.compile(r"damage\.injected")
 # what a campaign writes in its folder (CampaignStore, campaign_report.write_report)
 _OWN_NAMES = re.compile(r"campaign\.json|results\.parquet|report\.(md|json)|report-.*\.png|"
                         r"rows|logs|\..*\.tmp")  # fmt: skip
@@ -450,6 +456,10 @@ def row_problem(row: Any, run_id: str | None = None) -> str | None:
             return f"{key!r} is {v!r}: expected a single value"
         if _FIGURES.fullmatch(key) and not (_is_number(v) or _is_bool(v)):
             return f"{key!r} is {v!r}: expected a number"
+        if _TEXTS.fullmatch(key) and not isinstance(v, str):
+            return f"{key!r} is {v!r}: expected text"
+        if _BOOLS.fullmatch(key) and not _is_bool(v):
+            return f"{key!r} is {v!r}: expected true or false"
     return None
 
 

@@ -40,12 +40,18 @@ def _plotted_groups(ok, varied: list[str]) -> list[tuple[str, Any]]:
     return cases
 
 
+def _labels(results, figure: str) -> list[str]:
+    """The filter labels with a column ``LABEL<figure>`` (a label may hold dots: the
+    column's name less the figure's, not its first part)."""
+    return sorted({c.removesuffix(figure) for c in results.columns if c.endswith(figure)})
+
+
 def report_rows(results, varied: list[str], within_s: float) -> list[dict[str, Any]]:
     """One dict per case and filter (module docstring). ``results``: the campaign's rows
     (a DataFrame)."""
     import numpy as np  # noqa: PLC0415
 
-    labels = sorted({c.split(".")[0] for c in results.columns if c.endswith(".diverged")})
+    labels = _labels(results, ".diverged")
     out = []
     for _, group in results.groupby("case_id", sort=False):
         first = group.iloc[0].to_dict()
@@ -215,7 +221,7 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
     varied = info["varied"]
     ok = results[results["status"] == "completed"]
     made = []
-    labels = sorted({c.split(".")[0] for c in ok.columns if c.endswith(".t_converge_s")})
+    labels = _labels(ok, ".t_converge_s")
     if labels:
         fig, ax = plt.subplots(figsize=(7, 4))
         for name, group in _plotted_groups(ok, varied):
@@ -241,7 +247,7 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
             v = group[c].astype(float).dropna().to_numpy() / 1e3
             if v.size:
                 data.append(v)
-                names.append(f"{case}\n{c.split('.')[0]}")
+                names.append(f"{case}\n{c.removesuffix('.rms_force_error_N.L')}")
     if data:  # (none: no completed run has a lift error, e.g. every run failed)
         fig, ax = plt.subplots(figsize=(7, 4))
         ax.boxplot(data, tick_labels=names)

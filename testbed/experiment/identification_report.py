@@ -85,7 +85,8 @@ def identification_summary(results, c: IsolationCriteria | None = None) -> dict[
 
     c = c or IsolationCriteria()
     ok = results[results["status"] == "completed"]
-    labels = sorted({col.split(".")[0] for col in ok.columns if col.endswith(".identified.kind")})
+    labels = sorted({col.removesuffix(".identified.kind") for col in ok.columns
+                     if col.endswith(".identified.kind")})  # fmt: skip
     out: dict[str, dict] = {}
     for label in labels:
         verdicts = [judge(r, label, c) for r in ok.to_dict("records")]
@@ -129,6 +130,9 @@ def identification_lines(summary: dict[str, dict]) -> list[str]:
     for label, s in summary.items():
         o, f = s["overall"], s["false_identifications"]
         lines += ["", f"## Identification: {label}", ""]
+        if not s["by_family"]:
+            lines.append("No completed run to judge.")
+            continue
         if o["runs"]:
             lines.append(f"Damaged runs identified (kind, surface, side within 5 s and staying; "
                          f"size, station): {o['success']}/{o['runs']} = {o['rate']:.1%}, "
@@ -162,6 +166,8 @@ def identification_plots(out: Path, summary: dict[str, dict]) -> list[Path]:
     made = []
     for label, s in summary.items():
         conf = s["confusion"]
+        if not conf:  # no completed run: nothing to draw (the report lists the runs)
+            continue
         rows = sorted(conf)
         cols = sorted({g for r in conf.values() for g in r} | set(rows))
         m = np.array([[conf[r].get(g, 0) for g in cols] for r in rows], dtype=float)
