@@ -529,3 +529,11 @@ def test_an_identifier_without_a_completed_run_is_said_so(tmp_path):
     md = write_report(_report_folder(tmp_path / "stopped", rows)).read_text()
     assert "## Identification: F4.v2\n\nNo completed run to judge." in md
     assert not (tmp_path / "stopped" / "report-confusion-F4.v2.png").exists()
+
+
+def test_rows_without_a_case_id_are_named(tmp_path):
+    """A results.parquet whose rows lack the case_id column: the first row's problem is
+    named (before: 'no finished run yet', which its rows contradict)."""
+    row = {k: v for k, v in _F4_ROW.items() if k != "case_id"}
+    with pytest.raises(InputError, match=r"row 1 \(run 'a'\).*'case_id' is missing"):
+        write_report(_report_folder(tmp_path / "nocase", [row]))

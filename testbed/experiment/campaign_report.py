@@ -127,7 +127,7 @@ def write_report(out: str | Path) -> Path:
         raise InputError(f"{out / 'results.parquet'}: unreadable ({exc}); re-run the "
                          "campaign into this folder to gather its rows "
                          "again") from None  # fmt: skip
-    if results.empty or "case_id" not in results:
+    if results.empty:  # (rows without a case_id: named by the rows' check below)
         raise InputError(f"{out / 'results.parquet'}: no finished run yet (re-run the "
                          "campaign into this folder to continue it)")  # fmt: skip
     for k, rec in enumerate(results.to_dict(orient="records")):  # the rows' own schema
