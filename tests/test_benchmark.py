@@ -230,3 +230,31 @@ def test_a_benchmark_reproduces_its_table_and_a_killed_one_resumes_to_it(tmp_pat
     assert _table(b) == json.loads(json.dumps(_table(a)))
     main_table = lambda text: text.split("Medians")[0]  # noqa: E731
     assert main_table((out / "scores.md").read_text()) == main_table(md)
+
+
+def test_an_output_folder_of_something_else(capsys, tmp_path):
+    """--out a folder of other files (no benchmark's scores.json or campaign.toml), or one
+    where a name the benchmark writes is of the other kind (a folder scores.json, a file
+    cases): exit 2 naming it before anything runs, the folder untouched (before: the
+    benchmark wrote into the foreign folder; or it ran, then failed writing its scores,
+    'Is a directory (.scores.json.tmp)', or stopped on 'File exists (cases)')."""
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "thesis.tex").write_text("x")
+    dir_scores = tmp_path / "dir-scores"
+    (dir_scores / "scores.json").mkdir(parents=True)
+    file_cases = tmp_path / "file-cases"
+    file_cases.mkdir()
+    (file_cases / "cases").write_text("")
+    for out, words in (
+        (notes, "not a benchmark's folder (no scores.json or campaign.toml) and it holds "
+                "thesis.tex: give another --out"),
+        (dir_scores, "its scores.json is a folder, where the benchmark writes its file"),
+        (file_cases, "its cases is a file, where the benchmark writes its folder"),
+    ):  # fmt: skip
+        before = sorted(p.name for p in out.iterdir())
+        code = main(["benchmark", "--estimator", "F1-light", "--only", "undamaged@none",
+                     "--out", str(out), "--quiet"])  # fmt: skip
+        err = capsys.readouterr().err
+        assert code == 2 and f"--out {out}: {words}" in err and "Traceback" not in err, err
+        assert sorted(p.name for p in out.iterdir()) == before

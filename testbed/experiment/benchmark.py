@@ -266,17 +266,43 @@ def _suite_of(out: Path) -> tuple[str, str] | None:
     return None
 
 
+# what a benchmark writes in its folder, each a folder (True) or a file
+_OWN = {"cases": True, "campaign": True, "campaign.toml": False, "scores.json": False,
+        "scores.md": False, "scores-force.png": False}  # fmt: skip
+
+
 def check_out(suite: Suite, out: Path) -> None:
     """InputError unless ``out`` can take this suite's benchmark: a folder (or none yet),
     not holding the results of another suite or suite version (a score table compares
-    one suite's runs; docs/benchmark.md, "Version and hash")."""
+    one suite's runs; docs/benchmark.md, "Version and hash"), nor, without a benchmark's
+    scores or campaign file, other files (a folder of something else), nor a folder where
+    the benchmark writes a file or the reverse."""
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: not a folder")
-    found = _suite_of(out) if out.is_dir() else None
+    if not out.is_dir():
+        return
+    found = _suite_of(out)
     if found is not None and found != (suite.version, suite.hash):
         raise InputError(f"--out {out}: holds the results of suite {found[0]} (hash "
                          f"{found[1]}), not of suite {suite.version} ({suite.hash}): give "
                          "another --out (default benchmarks/SUITE)")  # fmt: skip
+    for name, folder in _OWN.items():
+        p = out / name
+        if p.exists() and p.is_dir() != folder:
+            raise InputError(f"--out {out}: its {name} is {'a folder' if p.is_dir() else 'a file'}"
+                             f", where the benchmark writes its {'folder' if folder else 'file'} "
+                             f"{name}: give another --out")  # fmt: skip
+    try:
+        foreign = sorted(p.name for p in out.iterdir()
+                         if p.name not in _OWN and not p.name.startswith("."))  # fmt: skip
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot read the folder ({exc.strerror})") from None
+    if found is None and foreign:
+        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5
+                                           else "")  # fmt: skip
+        raise InputError(f"--out {out}: not a benchmark's folder (no scores.json or "
+                         f"campaign.toml) and it holds {shown}: give another --out (default "
+                         "benchmarks/SUITE)")  # fmt: skip
 
 
 def run_benchmark(suite: Suite, estimators: list[str], out: Path, *, only: list[str] | None,
