@@ -23,7 +23,8 @@ from testbed.experiment.simulate import simulate
 # the four ways of breaking the interface the loop must contain
 PLUGIN_SOURCE = '''
 import math, time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Literal
 import numpy as np
 from testbed.estimation.interface import (DamageEstimate, EstimateReport, Estimator)
 
@@ -106,6 +107,33 @@ class NotAnEstimator:
 
 class OldVersion(RunningMean):
     interface_version = 0
+
+
+class TextVersion(RunningMean):
+    interface_version = "1"
+
+
+@dataclass(frozen=True)
+class TypedSettings:
+    mode: Literal["fast", "slow"] = "fast"
+    gains: dict[str, float] = field(default_factory=dict)
+
+
+class Typed(RunningMean):
+    Settings = TypedSettings
+
+
+@dataclass(frozen=True)
+class UnreadableSettings:
+    x: "Unknown" = 1.0
+
+
+class UnreadableTypes(RunningMean):
+    Settings = UnreadableSettings
+
+
+class SettingsInstance(RunningMean):
+    Settings = MeanSettings()
 '''
 
 BASE = """
@@ -239,6 +267,23 @@ def test_a_plugin_runs_beside_the_builtins_and_broken_ones_are_contained(user_di
                                   "testbed.estimators"]),
         ('formulation = "python:user_estimators:RunningMean"\npython_path = "nope"\n',
          ["python_path 'nope': no such folder"]),
+        # before: accepted silently (a Literal or dict field was not checked)
+        ('formulation = "python:user_estimators:Typed"\nlabel = "m"\nmode = "medium"\n',
+         ["s.toml:36", "mode = 'medium': expected Literal['fast', 'slow']"]),
+        ('formulation = "python:user_estimators:Typed"\nlabel = "m"\ngains = 3\n',
+         ["s.toml:36", "gains = 3: expected dict[str, float]"]),
+        ('formulation = "python:user_estimators:Typed"\nlabel = "m"\ngains = { a = "b" }\n',
+         ["s.toml:36", "expected dict[str, float]"]),
+        # before: a NameError traceback
+        ('formulation = "python:user_estimators:UnreadableTypes"\n',
+         ["s.toml:34", "the types of its Settings' fields cannot be read", "NameError"]),
+        # before: "'MeanSettings' object is not callable"
+        ('formulation = "python:user_estimators:SettingsInstance"\n',
+         ["s.toml:34", "Settings = MeanSettings(", "expected a dataclass (the class, not an "
+          "instance)"]),
+        # before: "written for estimator interface version 1, this testbed has 1"
+        ('formulation = "python:user_estimators:TextVersion"\n',
+         ["s.toml:34", "interface version '1', this testbed has 1"]),
     ],
 )  # fmt: skip
 def test_plugin_settings_and_loading_errors_name_file_line_and_key(user_dir, extra, words):
@@ -462,3 +507,11 @@ def test_the_example_estimator_flies_detects_and_fits_the_loads(tmp_path):
 def test_builtin_scenarios_name_no_plugin():
     for p in scenario_dir().glob("*.toml"):
         assert "python:" not in p.read_text()
+
+
+def test_literal_and_dict_settings_of_the_declared_type_are_taken(user_dir):
+    text = BASE + ('\n[[filter]]\nformulation = "python:user_estimators:Typed"\nlabel = "m"\n'
+                   'mode = "slow"\ngains = { a = 1.0, b = 2 }\n')  # fmt: skip
+    (spec,) = [f for f in read_scenario(scenario(user_dir, text)).filters if f.label == "m"]
+    assert spec.settings.mode == "slow" and spec.settings.gains == {"a": 1.0, "b": 2.0}
+    assert type(spec.settings.gains["b"]) is float  # a float field takes an integer as one

@@ -129,14 +129,23 @@ def check_class(name: str, obj: Any) -> None:
                           "testbed.estimation.interface.Estimator", "formulation")  # fmt: skip
     if obj.interface_version != INTERFACE_VERSION:
         raise PluginError(f"formulation {name!r}: written for estimator interface version "
-                          f"{obj.interface_version}, this testbed has {INTERFACE_VERSION}",
+                          f"{obj.interface_version!r}, this testbed has {INTERFACE_VERSION}",
                           "formulation")  # fmt: skip
     stream = getattr(obj, "stream", None)
     if stream not in STREAMS:
         raise PluginError(f"formulation {name!r}: stream = {stream!r}: expected one of "
                           f"{', '.join(STREAMS)}", "formulation")  # fmt: skip
-    if obj.Settings is not None and not dataclasses.is_dataclass(obj.Settings):
-        raise PluginError(f"formulation {name!r}: Settings must be a dataclass", "formulation")
+    settings = obj.Settings
+    if settings is not None and not (isinstance(settings, type)
+                                     and dataclasses.is_dataclass(settings)):  # fmt: skip
+        raise PluginError(f"formulation {name!r}: Settings = {settings!r}: expected a dataclass "
+                          "(the class, not an instance) or None", "formulation")  # fmt: skip
+    try:  # its fields' types, which the settings are checked against (build_settings)
+        if settings is not None:
+            typing.get_type_hints(settings)
+    except Exception as exc:  # noqa: BLE001 — an annotation naming what its module lacks
+        raise PluginError(f"formulation {name!r}: the types of its Settings' fields cannot be "
+                          f"read ({_failure(exc)})", "formulation") from None  # fmt: skip
 
 
 def _accepts(hint: Any, value: Any) -> bool:
@@ -156,6 +165,13 @@ def _accepts(hint: Any, value: Any) -> bool:
         return isinstance(value, int | float) and not isinstance(value, bool)
     if hint is str:
         return isinstance(value, str)
+    if origin is typing.Literal:
+        return any(type(value) is type(a) and value == a for a in typing.get_args(hint))
+    if origin is dict:
+        key, inner = typing.get_args(hint) or (Any, Any)
+        return isinstance(value, dict) and all(
+            _accepts(key, k) and _accepts(inner, v) for k, v in value.items()
+        )
     if origin in (tuple, list):
         args = typing.get_args(hint)
         if not isinstance(value, list):
@@ -179,6 +195,11 @@ def _convert(hint: Any, value: Any) -> Any:
         if args and args[-1] is Ellipsis:
             return tuple(_convert(args[0], v) for v in value)
         return tuple(_convert(h, v) for h, v in zip(args, value, strict=False))
+    if origin is list and isinstance(value, list) and typing.get_args(hint):
+        return [_convert(typing.get_args(hint)[0], v) for v in value]
+    if origin is dict and isinstance(value, dict) and typing.get_args(hint):
+        inner = typing.get_args(hint)[1]
+        return {k: _convert(inner, v) for k, v in value.items()}
     return value
 
 
@@ -189,6 +210,8 @@ def _failure(exc: BaseException) -> str:
 
 
 def _type_name(hint: Any) -> str:
+    if typing.get_origin(hint) is not None:  # with its arguments: dict[str, float], Literal[…]
+        return str(hint).replace("typing.", "")
     return getattr(hint, "__name__", None) or str(hint).replace("typing.", "")
 
 
