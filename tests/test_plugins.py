@@ -134,6 +134,10 @@ class UnreadableTypes(RunningMean):
 
 class SettingsInstance(RunningMean):
     Settings = MeanSettings()
+
+
+class TextFlag(RunningMean):
+    needs_location = "no"
 '''
 
 BASE = """
@@ -281,6 +285,9 @@ def test_a_plugin_runs_beside_the_builtins_and_broken_ones_are_contained(user_di
         ('formulation = "python:user_estimators:SettingsInstance"\n',
          ["s.toml:34", "Settings = MeanSettings(", "expected a dataclass (the class, not an "
           "instance)"]),
+        # before: silently a located estimator ("no" is true)
+        ('formulation = "python:user_estimators:TextFlag"\n',
+         ["s.toml:34", "needs_location = 'no': expected True or False"]),
         # before: "written for estimator interface version 1, this testbed has 1"
         ('formulation = "python:user_estimators:TextVersion"\n',
          ["s.toml:34", "interface version '1', this testbed has 1"]),

@@ -135,6 +135,10 @@ def check_class(name: str, obj: Any) -> None:
     if stream not in STREAMS:
         raise PluginError(f"formulation {name!r}: stream = {stream!r}: expected one of "
                           f"{', '.join(STREAMS)}", "formulation")  # fmt: skip
+    for flag in ("needs_location", "sized"):  # (a text "no" would read as true)
+        if not isinstance(getattr(obj, flag), bool):
+            raise PluginError(f"formulation {name!r}: {flag} = {getattr(obj, flag)!r}: expected "
+                              "True or False", "formulation")  # fmt: skip
     settings = obj.Settings
     if settings is not None and not (isinstance(settings, type)
                                      and dataclasses.is_dataclass(settings)):  # fmt: skip
