@@ -457,6 +457,9 @@ def cmd_panels(args: argparse.Namespace) -> int:
             root = Path(args.jsbsim_root) if args.jsbsim_root else None
             if root is not None and not root.is_dir():
                 raise InputError(f"--jsbsim-root {args.jsbsim_root}: not a folder")
+            if root is not None and not (root / "aircraft").is_dir():  # as [sixdof] jsbsim_root
+                raise InputError(f"--jsbsim-root {args.jsbsim_root}: no aircraft/ folder there "
+                                 "(a JSBSim root holds aircraft/NAME/NAME.xml)")  # fmt: skip
             model = read_model(find_model(args.aircraft, root).xml)
         label = f"{geom.title}: {la.n_panels} panels"
         if gone:
@@ -485,7 +488,9 @@ def _plot_file(text: str, option: str):  # noqa: ANN202 (a Path, imported lazily
     from pathlib import Path
 
     path = Path(text)
-    if path.is_dir() or path.suffix.lower() not in (".png", ".pdf", ".svg"):
+    if path.is_dir():  # (a folder named x.png: its name alone would pass)
+        raise InputError(f"{option} {text}: is a folder, expected a .png, .pdf or .svg file name")
+    if path.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise InputError(f"{option} {text}: expected a .png, .pdf or .svg file name")
     return path
 

@@ -1162,3 +1162,18 @@ def test_a_broken_model_file_in_jsbsim_root(capsys, tmp_path):
         code, out, err = cli(capsys, "run", path, "--out", tmp_path / "o", "--quiet")
         assert code == 2 and "Traceback" not in err, err
         assert f"bad.toml:{line}: " in err and words in err, err
+
+
+def test_panels_plot_into_a_folder_and_a_root_without_aircraft(capsys, tmp_path):
+    """testbed panels --plot naming a folder says it is one (before: 'expected a .png, .pdf
+    or .svg file name' of a name ending .png); --jsbsim-root without an aircraft/ folder is
+    refused as [sixdof] jsbsim_root is (before: silently ignored, the model found
+    elsewhere)."""
+    (tmp_path / "d.png").mkdir()
+    code, _, err = cli(capsys, "panels", "paper-wing", "--plot", tmp_path / "d.png")
+    assert code == 2 and f"--plot {tmp_path / 'd.png'}: is a folder" in err, err
+    (tmp_path / "root").mkdir()
+    code, _, err = cli(capsys, "panels", "transport", "--plot", tmp_path / "p.png", "--aircraft",
+                       "transport", "--jsbsim-root", tmp_path / "root")  # fmt: skip
+    assert code == 2 and f"--jsbsim-root {tmp_path / 'root'}: no aircraft/ folder" in err, err
+    assert not (tmp_path / "p.png").exists()
