@@ -307,3 +307,36 @@ def test_jsbsims_own_trim_of_the_export_matches_the_testbed_trim(aero, keep, exp
     for k, v in ref.items():
         assert math.degrees(abs(got[k] - v)) < 0.02, k
     assert abs(fdm["fcs/throttle-cmd-norm[0]"] - want.throttle) < 2e-3
+
+
+@pytest.mark.parametrize("where", ["parent-file", "engine-file", "aircraft-file", "name-file",
+                                   "proc"])  # fmt: skip
+def test_export_command_into_odd_places(tmp_path, capsys, monkeypatch, where):
+    """export-jsbsim --out where a folder it writes is a file (--out's parent, engine/,
+    aircraft/, aircraft/NAME/ even with --force) or cannot be made: exit 2 naming it before
+    the tables are computed (before: 'Not a directory' or 'File exists' after them)."""
+    import testbed.experiment.export
+    from testbed.cli import main
+
+    def never(*a, **k):
+        raise AssertionError("the tables were computed")
+
+    monkeypatch.setattr(testbed.experiment.export, "scenario_configuration", never)
+    (tmp_path / "afile").write_text("")
+    root = tmp_path / "root"
+    (root / "aircraft").mkdir(parents=True)
+    (root / "engine").write_text("")
+    (tmp_path / "r2").mkdir()
+    (tmp_path / "r2" / "aircraft").write_text("")
+    (tmp_path / "r3" / "aircraft").mkdir(parents=True)
+    (tmp_path / "r3" / "aircraft" / "sixdof-tip-damaged").write_text("")
+    out, words = {
+        "parent-file": (tmp_path / "afile" / "x", f"cannot write: {tmp_path / 'afile'} is a file"),
+        "engine-file": (root, f"{root / 'engine'} is a file, where the export writes a folder"),
+        "aircraft-file": (tmp_path / "r2", "aircraft is a file, where the export writes a folder"),
+        "name-file": (tmp_path / "r3", "sixdof-tip-damaged is a file, where the export writes"),
+        "proc": ("/proc/testbed-export", "cannot write"),
+    }[where]  # fmt: skip
+    code = main(["export-jsbsim", "sixdof-tip", "--out", str(out), "--force"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"--out {out}: " in err and words in err and "Traceback" not in err, err

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from testbed.common.errors import InputError
+from testbed.common.textfile import check_writable
 from testbed.damage.descriptions import Damage
 from testbed.experiment.performance import scenario_configuration, scenario_damage
 from testbed.experiment.scenario import Scenario
@@ -38,6 +39,7 @@ def export_scenario(
     if spec is None:
         raise InputError("export-jsbsim needs a six-DOF scenario (its [sixdof] table names "
                          "the JSBSim model to build on)", scn.source)  # fmt: skip
+    check_root(Path(out_dir), [name] if name else [f"{scn.name}-damaged", f"{scn.name}-undamaged"])
     system, removed = scenario_configuration(scn, scenario_damage(scn, damage), lattice)
     removed = np.zeros(0, dtype=int) if removed is None else removed
     aero = AirframeAero(system, scn.profile, method="full", held=spec.held)
@@ -54,3 +56,19 @@ def export_scenario(
                          base_xml=None if builtin else host.path, controls=spec.controls,
                          travel=None if builtin else host.control_travel(),
                          engine_dir=None if builtin else host.engine_dir)  # fmt: skip
+
+
+def check_root(out: Path, names: list[str]) -> None:
+    """InputError, before the tables are computed, unless the JSBSim root ``out`` can take
+    an export of one of ``names``: ``out``, ``out/aircraft``, ``out/aircraft/<name>`` and
+    ``out/engine`` not files (the export writes folders there), and a missing ``out`` one
+    that can be made (its nearest existing parent a folder that can be written)."""
+    for folder in (out, out / "aircraft", out / "engine", *(out / "aircraft" / n for n in names)):
+        if folder.exists() and not folder.is_dir():
+            raise InputError(f"--out {out}: {folder} is a file, where the export writes a "
+                             "folder")  # fmt: skip
+    if not out.exists():
+        first = out  # the first folder that would be made: its parent must take it
+        while not first.parent.exists() and first.parent != first:
+            first = first.parent
+        check_writable(first, "--out")
