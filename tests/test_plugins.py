@@ -522,3 +522,18 @@ def test_literal_and_dict_settings_of_the_declared_type_are_taken(user_dir):
     (spec,) = [f for f in read_scenario(scenario(user_dir, text)).filters if f.label == "m"]
     assert spec.settings.mode == "slow" and spec.settings.gains == {"a": 1.0, "b": 2.0}
     assert type(spec.settings.gains["b"]) is float  # a float field takes an integer as one
+
+
+def test_a_run_with_plugins_draws_its_plots(user_dir, tmp_path):
+    """`testbed run` draws its plots (as the CLI does) with plugins in the run: on a
+    point-mass truth beside F2, one without θ and one reporting θ (its log has no σ); on the
+    six-DOF truth the example (before: an AttributeError traceback on sigma_theta_panels
+    after every such run, and a KeyError on the point-mass truth's missing moments)."""
+    text = BASE + plugin_filter("RunningMean", "mean") + plugin_filter("Diverges", "theta")
+    result = simulate(read_scenario(scenario(user_dir, text)), duration=1.0,
+                      out_dir=tmp_path / "pm", plots=True)  # fmt: skip
+    files = result.summary["files"]
+    assert {"theta.png", "forces.png", "states.png"} <= set(files)
+    assert "moments.png" not in files and (tmp_path / "pm" / "theta.png").is_file()
+    six = simulate(read_scenario(EXAMPLE), duration=0.5, out_dir=tmp_path / "six", plots=True)
+    assert {"moments.png", "forces.png"} <= set(six.summary["files"])

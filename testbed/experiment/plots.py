@@ -82,14 +82,17 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
     fig = values_and_errors(truth, est, FORCES, f"Aerodynamic forces and their errors — {title}")
     out.append(save_figure(fig, png["forces"]))
 
-    f2 = {n: d for n, d in est.items() if "theta_panels" in d}
+    # the estimates of θ: a plugin's log has the column whether it reports θ or not (NaN),
+    # and no σ (docs/estimator-interface.md, "Logs")
+    f2 = {n: d for n, d in est.items() if "theta_panels" in d and d.theta_panels.notna().any()}
     if f2:
         fig, ax = subplots(1, 1, figsize=(8, 4))
         for name, d in f2.items():
             (line,) = ax.plot(d.t, d.theta_panels, label=name)
-            ax.fill_between(d.t, d.theta_panels - d.sigma_theta_panels,
-                            d.theta_panels + d.sigma_theta_panels,
-                            color=line.get_color(), alpha=0.15)  # fmt: skip
+            if "sigma_theta_panels" in d:
+                ax.fill_between(d.t, d.theta_panels - d.sigma_theta_panels,
+                                d.theta_panels + d.sigma_theta_panels,
+                                color=line.get_color(), alpha=0.15)  # fmt: skip
         dmg = summary.get("damage")
         if dmg is not None:
             # the truth on the filters' lattice: 0 before the onset (or if never injected)
@@ -105,8 +108,10 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
         fig.suptitle(f"Estimated number of impaired panels (±1σ) — {title}")
         out.append(save_figure(fig, png["theta"]))
 
-    f3 = {n: d for n, d in est.items() if "l_Nm" in d}
-    if f3:
+    # the moments against the six-DOF truth's (a point-mass truth has none; a plugin's log
+    # has the columns, NaN where it reports no loads)
+    f3 = {n: d for n, d in est.items() if "l_Nm" in d and d.l_Nm.notna().any()}
+    if f3 and "roll_moment_Nm" in truth:
         fig = values_and_errors(truth, f3, MOMENTS, "Aerodynamic moments (body axes, about "
                                 f"the reference point) — {title}")  # fmt: skip
         out.append(save_figure(fig, png["moments"]))
