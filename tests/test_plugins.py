@@ -537,3 +537,66 @@ def test_a_run_with_plugins_draws_its_plots(user_dir, tmp_path):
     assert "moments.png" not in files and (tmp_path / "pm" / "theta.png").is_file()
     six = simulate(read_scenario(EXAMPLE), duration=0.5, out_dir=tmp_path / "six", plots=True)
     assert {"moments.png", "forces.png"} <= set(six.summary["files"])
+
+
+ODD_SOURCE = """
+import numpy as np
+from testbed.estimation.interface import DamageEstimate, EstimateReport, Estimator
+
+class Base(Estimator):
+    stream = "pointmass"
+    def __init__(self, label, settings, context): pass
+    def start(self, sample, inputs): return {}
+    theta = None
+
+class TextDetected(Base):
+    def step(self, s, i): return EstimateReport(s.t, None, 1.0, 9, False, detected="no")
+
+class TextDiverged(Base):
+    def step(self, s, i): return EstimateReport(s.t, None, 1.0, 9, "no")
+
+class NegativeSize(Base):
+    def step(self, s, i):
+        return EstimateReport(s.t, None, 1.0, 9, False,
+                              damage=DamageEstimate("tip", "Wing", "right", -3.0, 1.0, 0.5))
+
+class EmptyKind(Base):
+    def step(self, s, i):
+        return EstimateReport(s.t, None, 1.0, 9, False,
+                              damage=DamageEstimate("", "Wing", "right", 3.0, 1.0, 0.5))
+
+class NumpyScalars(Base):  # numpy's bools, integers and floats are numbers and flags too
+    def step(self, s, i):
+        return EstimateReport(np.float64(s.t), np.float32(2.0), np.float32(1.0), np.int64(9),
+                              np.bool_(False), detected=np.bool_(s.t > 0.2))
+
+class NumpyDiverges(Base):  # diverged as numpy's True: diverged, not failed, its θ NaN
+    def step(self, s, i):
+        gone = np.bool_(s.t > 0.2)
+        return EstimateReport(s.t, float("nan") if gone else 0.0, 1.0, 9, gone)
+"""
+
+
+def test_a_plugins_flags_and_numbers_are_checked_by_type(tmp_path):
+    """detected/diverged/changed must be True or False (numpy's too), n_innovation a whole
+    number (numpy's too), a DamageEstimate's kind text and its size >= 0 (before: "no"
+    failed the estimator with "could not convert string to float: 'no'", numpy's int64 and
+    float32 were refused as not whole numbers or numbers, numpy's True for diverged failed
+    the estimator on its NaN θ instead of marking it diverged, a negative size and an empty
+    kind were scored)."""
+    (tmp_path / "user_odd.py").write_text(ODD_SOURCE)
+    try:
+        names = ["TextDetected", "TextDiverged", "NegativeSize", "EmptyKind", "NumpyScalars",
+                 "NumpyDiverges"]  # fmt: skip
+        text = BASE + "".join(plugin_filter(n, n, 'prior = { mode = "none" }\n') for n in names)
+        scn = read_scenario(scenario(tmp_path, text.replace("user_estimators", "user_odd")))
+        f = simulate(scn, duration=0.5, plots=False).summary["filters"]
+    finally:
+        sys.modules.pop("user_odd", None)
+    assert f["TextDetected"]["error"] == "EstimatorFault: detected = 'no': expected True or False"
+    assert f["TextDiverged"]["error"] == "EstimatorFault: diverged = 'no': expected True or False"
+    assert "expected a DamageEstimate of finite size >= 0" in f["NegativeSize"]["error"]
+    assert "expected a DamageEstimate" in f["EmptyKind"]["error"]
+    assert f["NumpyScalars"]["status"] == "ok" and f["NumpyScalars"]["detected_at_s"] == 0.25
+    assert f["NumpyDiverges"]["status"] == "diverged" and f["F2"]["status"] == "ok"
+    assert f["NumpyDiverges"]["diverged_at_s"] == 0.25

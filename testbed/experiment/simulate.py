@@ -461,18 +461,26 @@ def check_report(report: object, t: float) -> EstimateReport:
     if not isinstance(report, EstimateReport):
         raise EstimatorFault(f"step() returned {type(report).__name__}, expected an "
                              "EstimateReport")  # fmt: skip
-    if not (isinstance(report.t, int | float) and abs(report.t - t) <= 1e-9 * max(1.0, t)):
+    if not (_real(report.t) and abs(report.t - t) <= 1e-9 * max(1.0, t)):
         raise EstimatorFault(f"report time {report.t!r}, expected the sample's {t:g} s")
-    if report.diverged is True:  # what it says of itself is its summary's; NaN may follow
-        return report
-    if report.theta is not None and not (isinstance(report.theta, int | float)
-                                         and math.isfinite(report.theta)):  # fmt: skip
-        raise EstimatorFault(f"theta = {report.theta!r}: expected a finite number or None")
-    if not isinstance(report.nis, int | float) or math.isinf(report.nis) or report.nis < 0:
-        raise EstimatorFault(f"nis = {report.nis!r}: expected a number >= 0 (NaN: no update)")
-    if not (isinstance(report.n_innovation, int) and report.n_innovation >= 0):
+    for flag in ("diverged", "changed", "detected"):  # (a text "no" would read as true)
+        if not isinstance(getattr(report, flag), bool | np.bool_):
+            raise EstimatorFault(f"{flag} = {getattr(report, flag)!r}: expected True or False")
+    if not (isinstance(report.n_innovation, int | np.integer)
+            and not isinstance(report.n_innovation, bool | np.bool_)
+            and report.n_innovation >= 0):  # fmt: skip
         raise EstimatorFault(f"n_innovation = {report.n_innovation!r}: expected a whole "
                              "number >= 0")  # fmt: skip
+    # numpy's scalars as Python's (what the logs, the summary and the rows write)
+    report = replace(report, diverged=bool(report.diverged), changed=bool(report.changed),
+                     detected=bool(report.detected),
+                     n_innovation=int(report.n_innovation))  # fmt: skip
+    if report.diverged:  # what it says of itself is its summary's; NaN may follow
+        return report
+    if report.theta is not None and not (_real(report.theta) and math.isfinite(report.theta)):
+        raise EstimatorFault(f"theta = {report.theta!r}: expected a finite number or None")
+    if not _real(report.nis) or math.isinf(report.nis) or report.nis < 0:
+        raise EstimatorFault(f"nis = {report.nis!r}: expected a number >= 0 (NaN: no update)")
     if report.loads is not None:
         loads = np.asarray(report.loads)
         if loads.shape != (6,) or not np.isfinite(loads).all():
@@ -494,9 +502,10 @@ def _check_damage(d: object) -> None:
     text (the surface None only for "none"), its side "left", "right" or None, a finite
     size, a finite station or None, a probability 0..1 or NaN — what the summary and the
     identification score read of it."""
-    if not (isinstance(d, DamageEstimate) and isinstance(d.kind, str)
-            and _real(d.size_panels) and math.isfinite(d.size_panels)):  # fmt: skip
-        raise EstimatorFault(f"damage = {d!r}: expected a DamageEstimate of finite size")
+    if not (isinstance(d, DamageEstimate) and isinstance(d.kind, str) and d.kind.strip()
+            and _real(d.size_panels) and math.isfinite(d.size_panels)
+            and d.size_panels >= 0):  # fmt: skip
+        raise EstimatorFault(f"damage = {d!r}: expected a DamageEstimate of finite size >= 0")
     if not (isinstance(d.surface, str) or (d.surface is None and d.kind == "none")):
         raise EstimatorFault(f"damage surface = {d.surface!r}: expected the surface's name")
     if d.side not in ("left", "right", None):
