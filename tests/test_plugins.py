@@ -565,6 +565,10 @@ class EmptyKind(Base):
         return EstimateReport(s.t, None, 1.0, 9, False,
                               damage=DamageEstimate("", "Wing", "right", 3.0, 1.0, 0.5))
 
+class TextLoads(Base):
+    def step(self, s, i):
+        return EstimateReport(s.t, None, 1.0, 9, False, loads=["1"] * 6)
+
 class NumpyScalars(Base):  # numpy's bools, integers and floats are numbers and flags too
     def step(self, s, i):
         return EstimateReport(np.float64(s.t), np.float32(2.0), np.float32(1.0), np.int64(9),
@@ -583,11 +587,11 @@ def test_a_plugins_flags_and_numbers_are_checked_by_type(tmp_path):
     failed the estimator with "could not convert string to float: 'no'", numpy's int64 and
     float32 were refused as not whole numbers or numbers, numpy's True for diverged failed
     the estimator on its NaN θ instead of marking it diverged, a negative size and an empty
-    kind were scored)."""
+    kind were scored, loads of text failed with numpy's 'isfinite not supported')."""
     (tmp_path / "user_odd.py").write_text(ODD_SOURCE)
     try:
         names = ["TextDetected", "TextDiverged", "NegativeSize", "EmptyKind", "NumpyScalars",
-                 "NumpyDiverges"]  # fmt: skip
+                 "NumpyDiverges", "TextLoads"]  # fmt: skip
         text = BASE + "".join(plugin_filter(n, n, 'prior = { mode = "none" }\n') for n in names)
         scn = read_scenario(scenario(tmp_path, text.replace("user_estimators", "user_odd")))
         f = simulate(scn, duration=0.5, plots=False).summary["filters"]
@@ -600,3 +604,8 @@ def test_a_plugins_flags_and_numbers_are_checked_by_type(tmp_path):
     assert f["NumpyScalars"]["status"] == "ok" and f["NumpyScalars"]["detected_at_s"] == 0.25
     assert f["NumpyDiverges"]["status"] == "diverged" and f["F2"]["status"] == "ok"
     assert f["NumpyDiverges"]["diverged_at_s"] == 0.25
+    # before: "TypeError: ufunc 'isfinite' not supported for the input types"
+    assert (
+        "loads = ['1', '1', '1', '1', '1', '1']: expected 6 finite numbers"
+        in f["TextLoads"]["error"]
+    )

@@ -483,6 +483,9 @@ def check_report(report: object, t: float) -> EstimateReport:
         raise EstimatorFault(f"nis = {report.nis!r}: expected a number >= 0 (NaN: no update)")
     if report.loads is not None:
         loads = np.asarray(report.loads)
+        if loads.dtype.kind not in "fiu":  # (text or objects: isfinite cannot judge them)
+            raise EstimatorFault(f"loads = {report.loads!r}: expected 6 finite numbers "
+                                 "[X, Y, Z, l, m, n]")  # fmt: skip
         if loads.shape != (6,) or not np.isfinite(loads).all():
             raise EstimatorFault(f"loads of shape {loads.shape}: expected 6 finite values "
                                  "[X, Y, Z, l, m, n]" if loads.shape != (6,) else
