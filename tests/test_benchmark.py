@@ -112,7 +112,8 @@ def test_an_output_folder_that_cannot_take_the_suite(capsys, tmp_path):
 
 SUITE_HEAD = ('version = "vx"\nscenario = "v1-base.toml"\nseeds = [1]\nturbulence = ["none"]\n'
               "within_s = 5.0\n")  # fmt: skip
-SUITE_CASE = '[[case]]\nname = "t"\ndamage = { kind = "tip", side = "left", strips = 2 }\n'
+SUITE_CASE = ('[[case]]\nname = "t"\ndamage = { kind = "tip", surface = "Wing", side = "left", '
+              "strips = 2, onset_s = 8.0 }\n")  # fmt: skip
 BAD_SUITES = [
     # (old, new, words, line)
     ("within_s = 5.0\n", "within_s = 5.0\ncase = [1]\n", "each [[case]] must be a table", 6),
@@ -123,6 +124,14 @@ BAD_SUITES = [
     ("within_s = 5.0", "within_s = nan", "within_s = nan: expected a finite time > 0", 5),
     ('name = "t"', 'name = "a@b"', "name = 'a@b': expected letters", 7),
     ('version = "vx"', 'version = "v7"', "version = 'v7': expected 'vx', the file's name", 1),
+    # before: flown from t = 0 (the scenarios' default onset)
+    (", onset_s = 8.0", "", "damage: expected its onset_s", 8),
+    # before: flown, the never-injected damage scored as an undamaged run
+    ("onset_s = 8.0", "onset_s = 80.0", "case 't': onset_s = 80: expected before the flight's "
+                                        "end (18 s, v1-base.toml)", 8),
+    # before: the generated scenario's and campaign file's lines, the out folder written
+    ('kind = "tip"', 'kind = "tipp"', "case 't': damage kind 'tipp': expected one of", 8),
+    ("strips = 2", "strips = 99", "case 't': [damage]: tip loss of 99 strips", 8),
 ]  # fmt: skip
 
 
@@ -131,7 +140,9 @@ BAD_SUITES = [
 def test_a_suite_file_with_bad_entries(capsys, tmp_path, monkeypatch, old, new, words, line):
     """A suite (the package's data, but read as input) with a case that is not a table,
     bad seeds or turbulence levels, a non-finite within_s, a case name that cannot name a
-    run or a version other than its file's: exit 2 at the file's line, nothing written."""
+    run, a version other than its file's, a damage without its onset, with an onset after
+    the flight's end, or that the scenario reader or the lattice refuses: exit 2 at the
+    file's line, nothing written."""
     import testbed.experiment.benchmark as benchmark
 
     (tmp_path / "v1-base.toml").write_bytes((suite_dir() / "v1-base.toml").read_bytes())

@@ -56,6 +56,7 @@ class Case:
     name: str
     description: str
     damage: dict[str, Any]
+    line: int | None = None  # its damage's line in the suite file
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,7 @@ class Suite:
     version: str
     hash: str
     scenario: Path
+    path: Path  # the suite file
     seeds: tuple[int, ...]
     turbulence: tuple[str, ...]
     within_s: float
@@ -120,7 +122,7 @@ def load_suite(version: str) -> Suite:
                         f"distinct whole numbers 0..{MAX_SEED}")  # fmt: skip
     levels = _suite_list(src, d, "turbulence", lambda v: v in TURBULENCE_LEVELS,
                          f"distinct levels of {', '.join(TURBULENCE_LEVELS)}")  # fmt: skip
-    return Suite(version=version, hash=digest[:16], scenario=scenario, seeds=seeds,
+    return Suite(version=version, hash=digest[:16], scenario=scenario, path=path, seeds=seeds,
                  turbulence=levels, within_s=within, cases=cases)  # fmt: skip
 
 
@@ -136,8 +138,12 @@ def _suite_cases(src: TomlSource, d: dict) -> tuple[Case, ...]:
         if not NAME_PATTERN.fullmatch(name):
             raise src.fail(f"name = {name!r}: expected letters, digits, '.', '_' or '-' "
                            "(it names the run's file, CASE@LEVEL)", "case", i, "name")  # fmt: skip
+        damage = src.get(c, "damage", dict, "case", i)
+        if "onset_s" not in damage:  # (a scenario's default, 0 s, is no case's fixed onset)
+            raise src.fail("damage: expected its onset_s (s, or \"never\" for an undamaged "
+                           "case): each case has a fixed onset", "case", i, "damage")  # fmt: skip
         cases.append(Case(name, src.get(c, "description", str, "case", i, default=""),
-                          src.get(c, "damage", dict, "case", i)))  # fmt: skip
+                          damage, src.line_of("case", i, "damage")))  # fmt: skip
     names = [c.name for c in cases]
     if not cases or len(set(names)) != len(names):
         raise src.fail("case names must differ (and there must be a case)", "case")
@@ -305,6 +311,39 @@ def check_out(suite: Suite, out: Path) -> None:
                          "benchmarks/SUITE)")  # fmt: skip
 
 
+def check_cases(suite: Suite, tables: list[dict[str, Any]], pairs: list[tuple[Case, str]]) -> None:
+    """InputError, before anything is written, unless each selected run's scenario reads
+    and its damage fits the truth's lattice (the campaign's own check, ``resolve_case``)
+    with the onset within the flight: an error in a case's damage names the suite file and
+    the case's line, one in the suite's flight its scenario file's."""
+    import tempfile  # noqa: PLC0415
+
+    from testbed.experiment.campaign import resolve_case  # noqa: PLC0415
+    from testbed.experiment.scenario import read_scenario  # noqa: PLC0415
+
+    read_scenario(suite.scenario)  # the flight alone first: its errors at its own lines
+    with tempfile.TemporaryDirectory(prefix="testbed-suite-") as tmp:
+        for case, level in pairs:
+            text = case_scenario(suite, case, level, tables)
+            path = Path(tmp) / f"{case.name}@{level}.toml"
+            path.write_text(text, encoding="utf-8")
+            head = text.splitlines().index("[damage]") + 1  # the table's lines in the file
+            try:
+                scn = resolve_case(path, {})
+            except InputError as exc:
+                if exc.line is not None and head <= exc.line <= head + len(case.damage):
+                    raise InputError(f"case {case.name!r}: {exc.reason}", suite.path,
+                                     case.line) from None  # fmt: skip
+                raise InputError(f"case {case.name!r} in {level} turbulence: {exc.reason}",
+                                 suite.path) from None  # fmt: skip
+            end = scn.duration
+            if math.isfinite(scn.damage_onset) and end is not None and scn.damage_onset >= end:
+                raise InputError(f"case {case.name!r}: onset_s = {scn.damage_onset:g}: expected "
+                                 f"before the flight's end ({end:g} s, {suite.scenario.name}): "
+                                 'a damaged case\'s damage must happen ("never": an undamaged '
+                                 "case)", suite.path, case.line)  # fmt: skip
+
+
 def run_benchmark(suite: Suite, estimators: list[str], out: Path, *, only: list[str] | None,
                   workers: int | None, search: Path, progress: bool = False):  # fmt: skip  # noqa: ANN201
     """Fly the suite's selected runs with the estimators into ``out`` (module docstring)
@@ -314,6 +353,7 @@ def run_benchmark(suite: Suite, estimators: list[str], out: Path, *, only: list[
     tables = estimator_tables(estimators, search)
     pairs = suite.select(only)
     check_out(suite, out)
+    check_cases(suite, tables, pairs)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
