@@ -537,3 +537,17 @@ def test_rows_without_a_case_id_are_named(tmp_path):
     row = {k: v for k, v in _F4_ROW.items() if k != "case_id"}
     with pytest.raises(InputError, match=r"row 1 \(run 'a'\).*'case_id' is missing"):
         write_report(_report_folder(tmp_path / "nocase", [row]))
+
+
+def test_a_report_of_a_folder_whose_rows_were_removed_keeps_its_results(tmp_path, capsys):
+    """testbed campaign-report on a folder whose rows/ was emptied (a copy kept for its
+    results file): the report is of results.parquet as it is (before: the empty rows/ was
+    gathered over it, the results lost, then 'no finished run yet')."""
+    from testbed.cli import main
+
+    out = _report_folder(tmp_path / "kept", [_F4_ROW, {**_F4_ROW, "run_id": "b", "seed": 2}])
+    (out / "rows").mkdir()
+    before = (out / "results.parquet").read_bytes()
+    assert main(["campaign-report", str(out)]) == 0, capsys.readouterr().err
+    assert (out / "results.parquet").read_bytes() == before
+    assert "| sixdof-tip | F4.v2 | 2 | 0 |" in (out / "report.md").read_text()
