@@ -551,3 +551,23 @@ def test_a_report_of_a_folder_whose_rows_were_removed_keeps_its_results(tmp_path
     assert main(["campaign-report", str(out)]) == 0, capsys.readouterr().err
     assert (out / "results.parquet").read_bytes() == before
     assert "| sixdof-tip | F4.v2 | 2 | 0 |" in (out / "report.md").read_text()
+
+
+def test_no_heat_map_over_a_grid_of_cluster_arrays(tmp_path):
+    """A two-key grid whose one key is [[damage]] cluster arrays (rows hold them as JSON
+    text): no heat map (before: one drawn with every cell empty and the arrays' reprs as
+    overlapping tick labels)."""
+    clusters = [[{"kind": "tip", "surface": "Wing", "side": "left", "strips": 1}],
+                [{"kind": "tip", "surface": "Wing", "side": "right", "strips": 2}]]  # fmt: skip
+    rows = [{"run_id": f"r{i}{j}", "case_id": f"c{i}{j}", "scenario": "flyable-tip", "seed": 1,
+             "status": "completed", "error": None, "wall_s": 1.0,
+             "value.damage": json.dumps(c, sort_keys=True), "value.initial.altitude_m": h,
+             "F2.diverged": False, "F2.t_converge_s": 2.0, "F2.theta_final": 3.0}
+            for i, c in enumerate(clusters) for j, h in enumerate([3000, 3500])]  # fmt: skip
+    out = _report_folder(tmp_path / "grid", rows)
+    info = json.loads((out / "campaign.json").read_text())
+    info["varied"] = ["damage", "initial.altitude_m"]
+    info["settings"]["grid"] = {"damage": clusters, "initial.altitude_m": [3000, 3500]}
+    (out / "campaign.json").write_text(json.dumps(info))
+    md = write_report(out).read_text()
+    assert md.count("| F2 | 1 | 0 | 1 |") == 4 and not (out / "report-heatmap.png").exists()

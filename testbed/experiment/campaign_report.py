@@ -261,8 +261,9 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
     within = f"within_1_panel_by_{info['within_s']:g}s"
     with_theta = [r for r in rows if within in r]
     # a heat map over two scalar grid keys (a table-valued grid, e.g. whole [damage]
-    # tables, comes back from the parquet as merged structs: no axis to draw)
-    scalar = all(not isinstance(v, dict) for k in grid_keys
+    # tables, comes back from the parquet as merged structs, an array-valued one — [[damage]]
+    # clusters — as JSON text: no axis to draw)
+    scalar = all(not isinstance(v, dict | list) for k in grid_keys
                  for v in info["settings"]["grid"][k])  # fmt: skip
     if len(grid_keys) == 2 and with_theta and scalar:
         label = with_theta[0]["filter"]
