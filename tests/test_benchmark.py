@@ -269,3 +269,20 @@ def test_an_output_folder_of_something_else(capsys, tmp_path):
         err = capsys.readouterr().err
         assert code == 2 and f"--out {out}: {words}" in err and "Traceback" not in err, err
         assert sorted(p.name for p in out.iterdir()) == before
+
+
+def test_an_estimator_whose_settings_have_no_defaults(tmp_path):
+    """A plugin whose Settings has a field without a default: refused at its --estimator
+    (before: at each run's generated scenario, as if the suite were wrong)."""
+    (tmp_path / "bench_required.py").write_text(
+        "from dataclasses import dataclass\n"
+        "from testbed.estimation.interface import Estimator\n"
+        "@dataclass\nclass S:\n    gain: float\n"
+        "class Req(Estimator):\n    stream = 'sixdof'\n    Settings = S\n"
+    )
+    try:
+        with pytest.raises(InputError, match=r"--estimator 'python:bench_required:Req': gain: "
+                           r"required by .*give every field one"):  # fmt: skip
+            estimator_tables(["python:bench_required:Req"], tmp_path)
+    finally:
+        sys.modules.pop("bench_required", None)

@@ -176,7 +176,7 @@ def estimator_tables(names: list[str], search: Path) -> list[dict[str, Any]]:
     from ``search``, the folder the command runs in, or the import path), each optionally
     ``LABEL=NAME``. A plugin is told the damage exactly if it needs a location, nothing
     otherwise."""
-    from testbed.estimation.plugins import PluginError  # noqa: PLC0415
+    from testbed.estimation.plugins import PluginError, build_settings  # noqa: PLC0415
     from testbed.estimation.plugins import resolve as resolve_plugin  # noqa: PLC0415
 
     tables, labels = [], []
@@ -189,8 +189,11 @@ def estimator_tables(names: list[str], search: Path) -> list[dict[str, Any]]:
         else:
             try:
                 plugin = resolve_plugin(name, [search], BUILTIN_ESTIMATORS)
+                build_settings(plugin, {})  # its defaults: a benchmark gives it no settings
             except PluginError as exc:
-                raise InputError(f"--estimator {item!r}: {exc}") from None
+                raise InputError(f"--estimator {item!r}: {exc}" + (
+                    " (a benchmark flies an estimator on its settings' defaults: give every "
+                    "field one)" if exc.key != "formulation" else "")) from None  # fmt: skip
             table = {"formulation": name, "label": label or name.rsplit(":", 1)[-1],
                      "python_path": str(search.resolve())}  # fmt: skip
             if not plugin.cls.needs_location:
