@@ -681,7 +681,12 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         print(f"  turbulence: {', '.join(suite.turbulence)}; seeds: "
               f"{', '.join(map(str, suite.seeds))}")  # fmt: skip
         return 0
-    only = [x for x in args.only.split(",") if x] if args.only else None
+    only = None
+    if args.only is not None:  # an empty list is no "every run" (that is no --only)
+        only = [x.strip() for x in args.only.split(",")]
+        if not all(only):
+            raise InputError(f"--only {args.only!r}: expected case names or CASE@LEVEL, "
+                             "comma-separated, none empty (testbed benchmark --list)")  # fmt: skip
     out = Path(args.out) if args.out else Path("benchmarks") / suite.version
     outcome, scores = run_benchmark(
         suite, list(args.estimator or BUILTIN_ESTIMATORS), out, only=only,

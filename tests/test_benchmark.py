@@ -73,6 +73,21 @@ def test_list_only_and_bad_names(capsys):
         suite.select(["undamaged@stormy"])
     with pytest.raises(InputError, match="suite 'v9': not in the package"):
         load_suite("v9")
+    # before: "undamaged@" ran every level; "v1-base" was read as a suite ("unknown key")
+    with pytest.raises(InputError, match="'undamaged@': not a case of suite v1"):
+        suite.select(["undamaged@"])
+    with pytest.raises(InputError, match="suite 'v1-base': not in the package"):
+        load_suite("v1-base")
+
+
+@pytest.mark.parametrize("only", ["", ",", "undamaged,,fin-tip-25"])
+def test_an_empty_only_runs_nothing(capsys, tmp_path, only):
+    """--only with an empty name (or none at all): exit 2 before anything runs (before: the
+    empty names were dropped and an empty --only ran the whole suite, 54 runs)."""
+    code = main(["benchmark", "--only", only, "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"--only {only!r}: expected case names" in err, err
+    assert not (tmp_path / "o").exists()
 
 
 def test_an_output_folder_that_cannot_take_the_suite(capsys, tmp_path):

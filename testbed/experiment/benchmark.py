@@ -86,8 +86,8 @@ class Suite:
         names = {c.name for c in self.cases}
         chosen = []
         for item in only:
-            case, _, level = item.partition("@")
-            if case not in names or (level and level not in self.turbulence):
+            case, at, level = item.partition("@")
+            if case not in names or (at and level not in self.turbulence):
                 raise InputError(f"--only {item!r}: not a case of suite {self.version} (see "
                                  "testbed benchmark --list)")  # fmt: skip
             chosen += [(c, t) for c, t in pairs if c.name == case and (not level or t == level)]
@@ -97,7 +97,8 @@ class Suite:
 def load_suite(version: str) -> Suite:
     """The suite ``version`` from the package (InputError naming the file and line)."""
     path = suite_dir() / f"{version}.toml"
-    if not NAME_PATTERN.fullmatch(version) or not path.is_file():  # a name, not a path
+    if (not NAME_PATTERN.fullmatch(version) or not path.is_file()  # a name, not a path
+            or version.endswith("-base")):  # a suite's flight, not a suite  # fmt: skip
         known = sorted(p.stem for p in suite_dir().glob("*.toml") if not p.stem.endswith("-base"))
         raise InputError(f"suite {version!r}: not in the package (suites: {', '.join(known)})")
     src = TomlSource.read(path)
