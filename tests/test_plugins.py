@@ -5,6 +5,7 @@ examples/ (run here, so in CI)."""
 
 import ast
 import json
+import re
 import sys
 import textwrap
 
@@ -609,3 +610,82 @@ def test_a_plugins_flags_and_numbers_are_checked_by_type(tmp_path):
         "loads = ['1', '1', '1', '1', '1', '1']: expected 6 finite numbers"
         in f["TextLoads"]["error"]
     )
+
+
+SIZED_SOURCE = """
+import math
+from testbed.estimation.interface import EstimateReport, Estimator
+
+class Base(Estimator):
+    stream = "sixdof"
+    sized = True
+    needs_location = True
+    def __init__(self, label, settings, context): self.t = 0.0
+    def start(self, sample, inputs): return {}
+    def step(self, s, i):
+        self.t = s.t
+        return EstimateReport(s.t, self.theta, 1.0, 6, False)
+    theta = 2.0
+
+class ThetaMethod(Base):
+    def step(self, s, i): return EstimateReport(s.t, 2.0, 1.0, 6, False)
+    def theta(self): return 2.0
+
+class ThetaRaises(Base):
+    def step(self, s, i): return EstimateReport(s.t, 2.0, 1.0, 6, False)
+    @property
+    def theta(self): raise RuntimeError("theta boom")
+
+class ThetaNaN(Base):
+    def step(self, s, i): return EstimateReport(s.t, 2.0, 1.0, 6, False)
+    theta = math.nan
+
+class Diverges(Base):  # says it diverged, its θ NaN from then on: no estimate to fly
+    @property
+    def theta(self): return math.nan if self.t > 0.5 else 2.0
+    def step(self, s, i):
+        self.t = s.t
+        return EstimateReport(s.t, self.theta, 1.0, 6, self.t > 0.5)
+
+class ReadOnlyLabel(Base):
+    @property
+    def label(self): return "mine"
+"""
+
+
+def _sixdof_live(folder, plugins):
+    """sixdof-tip for 2 s, the damage at 1 s, the live envelope every second, with the
+    plugins of user_sized."""
+    text = (scenario_dir() / "sixdof-tip.toml").read_text()
+    text = re.sub(r"duration_s = [0-9.]+", "duration_s = 2.0", text)
+    text = re.sub(r"onset_s = [0-9.]+", "onset_s = 1.0", text)
+    text = re.sub(r"\[envelope\][^\[]*", "", text)
+    text = text[: text.index("[[filter]]")] + "[envelope]\nlive = true\nevery_s = 1.0\n"
+    text += "".join(f'\n[[filter]]\nformulation = "python:user_sized:{c}"\nlabel = "{c}"\n'
+                    for c in plugins)  # fmt: skip
+    return scenario(folder, text)
+
+
+def test_a_sized_plugins_theta_is_checked_where_the_live_envelope_reads_it(tmp_path):
+    """A sized plugin whose theta property is a method, raises or is NaN fails alone, the
+    run and the live envelope going on; one that diverges (θ NaN) pauses its envelope track
+    (before: each a traceback from the live envelope's refresh — 'float() argument must
+    be ... not method', the plugin's RuntimeError, 'cannot convert float NaN to
+    integer'). A plugin whose label the loop cannot set is a scenario error (before: an
+    AttributeError traceback)."""
+    (tmp_path / "user_sized.py").write_text(SIZED_SOURCE)
+    try:
+        scn = read_scenario(_sixdof_live(tmp_path, ["ThetaMethod", "ThetaRaises", "ThetaNaN",
+                                                    "Diverges"]))  # fmt: skip
+        result = simulate(scn, plots=False)
+        with pytest.raises(InputError, match="ReadOnlyLabel.*the run loop sets its label"):
+            simulate(read_scenario(_sixdof_live(tmp_path, ["ReadOnlyLabel"])), plots=False)
+    finally:
+        sys.modules.pop("user_sized", None)
+    f = result.summary["filters"]
+    assert result.summary["status"] == "completed" and result.summary["envelope"]
+    assert "its theta property is <bound method" in f["ThetaMethod"]["error"]
+    assert f["ThetaRaises"]["error"] == "RuntimeError: theta boom"
+    assert "its theta property is nan: expected a finite number" in f["ThetaNaN"]["error"]
+    assert f["Diverges"]["status"] == "diverged"
+    assert all(f[k]["failed_at_s"] == 0.0 for k in ("ThetaMethod", "ThetaRaises", "ThetaNaN"))

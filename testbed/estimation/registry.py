@@ -122,9 +122,14 @@ def _plugin(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
                          f"failed: {type(exc).__name__}: {exc}") from None  # fmt: skip
     # what the loop and the summary need of it, whatever it set itself: its log is the
     # generic one of its reports (docs/estimator-interface.md, "Your own estimator")
-    est.label, est.formulation, est.log_kind = spec.label, spec.formulation, "report"
-    est.provider = plugin.provider
-    est.resolved_settings = resolved_settings(spec.settings)
+    try:
+        est.label, est.formulation, est.log_kind = spec.label, spec.formulation, "report"
+        est.provider = plugin.provider
+        est.resolved_settings = resolved_settings(spec.settings)
+    except AttributeError as exc:  # a read-only property of the same name, or __slots__
+        raise InputError(f"filter {spec.label!r} ({plugin.provider}): the run loop sets its "
+                         "label, formulation, log_kind, provider and resolved_settings, "
+                         f"which it does not allow ({exc})") from None  # fmt: skip
     return est
 
 

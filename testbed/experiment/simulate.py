@@ -496,6 +496,17 @@ def check_report(report: object, t: float) -> EstimateReport:
     return report
 
 
+def check_theta(est: Estimator) -> None:
+    """A sized estimator's ``theta`` property, checked (EstimatorFault): a finite number or
+    None — the live envelope reads it between steps, outside the run loop's guard."""
+    theta = est.theta
+    if theta is not None and not (_real(theta) and math.isfinite(theta)):
+        raise EstimatorFault(
+            f"its theta property is {theta!r}: expected a finite number or "
+            "None (a sized estimator's θ: the live envelope flies it)"
+        )
+
+
 def _real(v: object) -> bool:
     return isinstance(v, int | float | np.floating | np.integer) and not isinstance(v, bool)
 
@@ -596,6 +607,8 @@ def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record:
             if first:
                 info = est.start(sample_in, frame)
                 _check_start(info)
+                if est.sized:
+                    check_theta(est)
                 write = tables.open(f"estimates/{est.label}", record.columns(est))
                 n = record.innovation_size(est)
                 monitor = ConsistencyMonitor(ConsistencySettings(), rates[stream], n) if n else None
@@ -605,6 +618,8 @@ def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record:
                 step = est.step(sample_in, frame)
                 run.wall += time.perf_counter() - w0
                 report = check_report(step, t)
+                if est.sized and not report.diverged:
+                    check_theta(est)  # what the live envelope flies, read outside this guard
             if t - run.t0 > 1.0 and run.wall > budget * (t - run.t0):
                 raise EstimatorFault(f"too slow: {run.wall:.1f} s of wall time for "
                                      f"{t - run.t0:.1f} s simulated (the limit is {budget:g} "
@@ -646,9 +661,11 @@ def _live_envelope(scn: Scenario, truth: Truth) -> LiveEnvelope | None:
 def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth,
                       tables: _Tables, writers: dict) -> None:  # fmt: skip
     """One live-envelope refresh, its rows recorded (tables ``envelope/<label>``)."""
+    # (a diverged filter's θ may be NaN: it has no estimate to fly, its track pauses)
     thetas = {f.label: (f.configuration() if hasattr(f, "configuration") else float(f.theta))
               for f in everyone if f.label in live.tracks
-              and (hasattr(f, "configuration") or f.theta is not None)}  # fmt: skip
+              and (hasattr(f, "configuration")
+                   or (f.theta is not None and math.isfinite(f.theta)))}  # fmt: skip
     if not thetas:
         return
     rows = live.refresh(t, thetas, truth.aero.at(t) is truth.aero.damaged)
