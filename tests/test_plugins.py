@@ -650,6 +650,15 @@ class Diverges(Base):  # says it diverged, its θ NaN from then on: no estimate 
 class ReadOnlyLabel(Base):
     @property
     def label(self): return "mine"
+
+class Unsized(Base):  # told nothing, no θ to fly: its theta and circulation are its own
+    sized = False
+    needs_location = False
+    def step(self, s, i): return EstimateReport(s.t, None, 1.0, 6, False)
+    @property
+    def theta(self): raise RuntimeError("unsized theta boom")
+    def circulation(self, u): raise RuntimeError("circulation boom")
+    def configuration(self): raise RuntimeError("configuration boom")
 """
 
 
@@ -671,12 +680,14 @@ def test_a_sized_plugins_theta_is_checked_where_the_live_envelope_reads_it(tmp_p
     run and the live envelope going on; one that diverges (θ NaN) pauses its envelope track
     (before: each a traceback from the live envelope's refresh — 'float() argument must
     be ... not method', the plugin's RuntimeError, 'cannot convert float NaN to
-    integer'). A plugin whose label the loop cannot set is a scenario error (before: an
-    AttributeError traceback)."""
+    integer'). A plugin told nothing is not flown by the envelope as F4 is, and its own
+    theta, circulation and configuration are not the interface's (before: tracebacks, the
+    envelope and the final circulation calling them). A plugin whose label the loop cannot
+    set is a scenario error (before: an AttributeError traceback)."""
     (tmp_path / "user_sized.py").write_text(SIZED_SOURCE)
     try:
         scn = read_scenario(_sixdof_live(tmp_path, ["ThetaMethod", "ThetaRaises", "ThetaNaN",
-                                                    "Diverges"]))  # fmt: skip
+                                                    "Diverges", "Unsized"]))  # fmt: skip
         result = simulate(scn, plots=False)
         with pytest.raises(InputError, match="ReadOnlyLabel.*the run loop sets its label"):
             simulate(read_scenario(_sixdof_live(tmp_path, ["ReadOnlyLabel"])), plots=False)
@@ -688,4 +699,6 @@ def test_a_sized_plugins_theta_is_checked_where_the_live_envelope_reads_it(tmp_p
     assert f["ThetaRaises"]["error"] == "RuntimeError: theta boom"
     assert "its theta property is nan: expected a finite number" in f["ThetaNaN"]["error"]
     assert f["Diverges"]["status"] == "diverged"
+    assert f["Unsized"]["status"] == "ok" and "Unsized" not in result.summary["envelope"]["filters"]
+    assert "Unsized_Gamma_m2ps" not in result.circulation
     assert all(f[k]["failed_at_s"] == 0.0 for k in ("ThetaMethod", "ThetaRaises", "ThetaNaN"))

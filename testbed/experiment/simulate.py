@@ -644,7 +644,8 @@ def _live_envelope(scn: Scenario, truth: Truth) -> LiveEnvelope | None:
     """The run's live envelope (docs/envelope.md, "Live"): six-DOF truth with a damage,
     ``[envelope] live`` on and at least one damage-size filter (F2, F3)."""
     sized = [f for f in scn.filters if f.sized]
-    identifiers = [f for f in scn.filters if not f.needs_location]
+    # F4 (a plugin told nothing is no identifier the envelope can fly: no configuration)
+    identifiers = [f for f in scn.filters if not f.needs_location and f.plugin is None]
     if (scn.sixdof is None or not scn.envelope.live or truth.aero.damage is None
             or not (sized or identifiers)):  # fmt: skip
         return None
@@ -661,11 +662,15 @@ def _live_envelope(scn: Scenario, truth: Truth) -> LiveEnvelope | None:
 def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth,
                       tables: _Tables, writers: dict) -> None:  # fmt: skip
     """One live-envelope refresh, its rows recorded (tables ``envelope/<label>``)."""
-    # (a diverged filter's θ may be NaN: it has no estimate to fly, its track pauses)
-    thetas = {f.label: (f.configuration() if hasattr(f, "configuration") else float(f.theta))
-              for f in everyone if f.label in live.tracks
-              and (hasattr(f, "configuration")
-                   or (f.theta is not None and math.isfinite(f.theta)))}  # fmt: skip
+    thetas = {}
+    for f in everyone:
+        if f.label not in live.tracks:
+            continue
+        if hasattr(f, "configuration") and not _is_plugin(f):  # F4's (a built-in's hook)
+            thetas[f.label] = f.configuration()
+        elif f.theta is not None and math.isfinite(f.theta):
+            # (a diverged filter's θ may be NaN: it has no estimate to fly, its track pauses)
+            thetas[f.label] = float(f.theta)
     if not thetas:
         return
     rows = live.refresh(t, thetas, truth.aero.at(t) is truth.aero.damaged)
@@ -673,6 +678,11 @@ def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth
         if label not in writers:
             writers[label] = tables.open(f"envelope/{label}", LiveEnvelope.COLUMNS)
         writers[label](row)
+
+
+def _is_plugin(est: Estimator) -> bool:
+    """An estimator from outside the package (its log is the generic one of its reports)."""
+    return getattr(est, "log_kind", None) == "report"
 
 
 def _final_circulation(truth: Truth, estimators: list[Estimator], t_end: float) -> pd.DataFrame:
@@ -684,6 +694,7 @@ def _final_circulation(truth: Truth, estimators: list[Estimator], t_end: float) 
         "truth_Gamma_m2ps": truth.aero.damaged.circulation(speed, float(u[0]), float(u[1])),
     }
     for f in estimators:
-        if hasattr(f, "circulation"):
+        # the built-ins' hook: a plugin's own attribute of that name is not the interface's
+        if hasattr(f, "circulation") and not _is_plugin(f):
             cols[f"{safe_label(f.label)}_Gamma_m2ps"] = f.circulation(u)
     return pd.DataFrame(cols)
