@@ -164,6 +164,12 @@ class FilterSpec:
         return self.formulation in SIZE_FORMULATIONS
 
     @property
+    def identifies(self) -> bool:
+        """Whether it offers the live envelope an identified configuration to fly (F4's
+        ``configuration()``; a plugin does not: that is no part of its interface)."""
+        return self.plugin is None and self.formulation in IDENTIFIER_FORMULATIONS
+
+    @property
     def grouped(self) -> bool:
         """Whether its θ's loads are interpolated between whole groups (docs/damage.md)."""
         return bool(getattr(self.settings, "grouped", False))

@@ -133,6 +133,16 @@ def _plugin(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
     return est
 
 
+def builtin_hook(est: Estimator, name: str) -> Callable | None:
+    """A built-in estimator's hook ``name`` — ``circulation(u)`` (the final circulation of
+    F1–F3), ``configuration()`` (F4's identified configuration, which the live envelope
+    flies) — or None: a plugin's attribute of that name is its own, not the interface's
+    (docs/estimator-interface.md)."""
+    if type(est).__module__.partition(".")[0] != "testbed":
+        return None
+    return getattr(est, name, None)
+
+
 BUILDERS: dict[str, Callable[[FilterSpec, EstimationContext], Estimator]] = {
     "F1-heavy": _point_mass,
     "F1-light": _point_mass,

@@ -40,7 +40,7 @@ from testbed.estimation.interface import (
     StreamSample,
 )
 from testbed.estimation.prior import prior_rng, told_damage
-from testbed.estimation.registry import EstimationContext, build_estimator
+from testbed.estimation.registry import EstimationContext, build_estimator, builtin_hook
 from testbed.estimation.sensors import MEASUREMENT_NAMES, MEASUREMENT_UNITS, Sensors
 from testbed.estimation.sixdof_sensors import SixDofSensors
 from testbed.experiment.logs import ProgressSink, RunDirectory, RunSink
@@ -644,8 +644,7 @@ def _live_envelope(scn: Scenario, truth: Truth) -> LiveEnvelope | None:
     """The run's live envelope (docs/envelope.md, "Live"): six-DOF truth with a damage,
     ``[envelope] live`` on and at least one damage-size filter (F2, F3)."""
     sized = [f for f in scn.filters if f.sized]
-    # F4 (a plugin told nothing is no identifier the envelope can fly: no configuration)
-    identifiers = [f for f in scn.filters if not f.needs_location and f.plugin is None]
+    identifiers = [f for f in scn.filters if f.identifies]
     if (scn.sixdof is None or not scn.envelope.live or truth.aero.damage is None
             or not (sized or identifiers)):  # fmt: skip
         return None
@@ -666,8 +665,9 @@ def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth
     for f in everyone:
         if f.label not in live.tracks:
             continue
-        if hasattr(f, "configuration") and not _is_plugin(f):  # F4's (a built-in's hook)
-            thetas[f.label] = f.configuration()
+        configuration = builtin_hook(f, "configuration")  # F4's
+        if configuration is not None:
+            thetas[f.label] = configuration()
         elif f.theta is not None and math.isfinite(f.theta):
             # (a diverged filter's θ may be NaN: it has no estimate to fly, its track pauses)
             thetas[f.label] = float(f.theta)
@@ -680,11 +680,6 @@ def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth
         writers[label](row)
 
 
-def _is_plugin(est: Estimator) -> bool:
-    """An estimator from outside the package (its log is the generic one of its reports)."""
-    return getattr(est, "log_kind", None) == "report"
-
-
 def _final_circulation(truth: Truth, estimators: list[Estimator], t_end: float) -> pd.DataFrame:
     """Final circulation vectors (m²/s): the truth's (full VLM, damaged, on the filters'
     lattice) and each circulation estimator's (those with a ``circulation(u)``)."""
@@ -694,7 +689,7 @@ def _final_circulation(truth: Truth, estimators: list[Estimator], t_end: float) 
         "truth_Gamma_m2ps": truth.aero.damaged.circulation(speed, float(u[0]), float(u[1])),
     }
     for f in estimators:
-        # the built-ins' hook: a plugin's own attribute of that name is not the interface's
-        if hasattr(f, "circulation") and not _is_plugin(f):
-            cols[f"{safe_label(f.label)}_Gamma_m2ps"] = f.circulation(u)
+        circulation = builtin_hook(f, "circulation")  # (a plugin's attribute is its own)
+        if circulation is not None:
+            cols[f"{safe_label(f.label)}_Gamma_m2ps"] = circulation(u)
     return pd.DataFrame(cols)
