@@ -495,7 +495,7 @@ def test_a_label_with_dots_is_reported_whole(tmp_path):
     out = _report_folder(tmp_path / "dots", [_F4_ROW, {**_F4_ROW, "run_id": "b", "seed": 2}])
     md = write_report(out).read_text()
     assert "| sixdof-tip | F4.v2 | 2 | 0 | 2 |" in md and "## Identification: F4.v2" in md
-    assert (out / "report-confusion-F4.v2.png").is_file()
+    assert (out / "report-confusion-F4_v2.png").is_file()
 
 
 @pytest.mark.parametrize(
@@ -528,7 +528,7 @@ def test_an_identifier_without_a_completed_run_is_said_so(tmp_path):
     rows = [{**_F4_ROW, "status": "no_trim"}, {**_F4_ROW, "run_id": "b", "status": "no_trim"}]
     md = write_report(_report_folder(tmp_path / "stopped", rows)).read_text()
     assert "## Identification: F4.v2\n\nNo completed run to judge." in md
-    assert not (tmp_path / "stopped" / "report-confusion-F4.v2.png").exists()
+    assert not (tmp_path / "stopped" / "report-confusion-F4_v2.png").exists()
 
 
 def test_rows_without_a_case_id_are_named(tmp_path):
@@ -571,3 +571,13 @@ def test_no_heat_map_over_a_grid_of_cluster_arrays(tmp_path):
     (out / "campaign.json").write_text(json.dumps(info))
     md = write_report(out).read_text()
     assert md.count("| F2 | 1 | 0 | 1 |") == 4 and not (out / "report-heatmap.png").exists()
+
+
+def test_a_label_with_a_slash_names_its_plot_safely(tmp_path):
+    """An identifier labelled "F4/x": its confusion matrix is report-confusion-F4_x.png, as
+    its estimates file is estimates_F4_x.csv (before: 'No such file or directory
+    (report-confusion-F4/x.png)')."""
+    row = {k.replace("F4.v2.", "F4/x.", 1): v for k, v in _F4_ROW.items()}
+    out = _report_folder(tmp_path / "slash", [row])
+    assert "## Identification: F4/x" in write_report(out).read_text()
+    assert (out / "report-confusion-F4_x.png").is_file()

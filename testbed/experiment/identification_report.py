@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed.experiment.intervals import wilson
+from testbed.experiment.names import safe_label
 
 
 @dataclass(frozen=True)
@@ -188,7 +189,7 @@ def identification_plots(out: Path, summary: dict[str, dict]) -> list[Path]:
         ax.set_ylabel("true")
         ax.set_title(f"{label}: true vs identified family (runs)")
         fig.tight_layout()
-        path = out / f"report-confusion-{label}.png"
+        path = out / f"report-confusion-{safe_label(label)}.png"  # (a label may hold a /)
         fig.savefig(path, dpi=110)
         plt.close(fig)
         made.append(path)
