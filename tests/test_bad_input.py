@@ -1112,6 +1112,10 @@ BAD_PAIRS = [
     ('rudder = "fcs/rudder-pos-rad"', 'rudder = "fcs/rudder-pos-deg"',
      "'fcs/rudder-pos-deg' is in deg but the binding reads it in rad: give unit = \"deg\"",
      'rudder = "fcs/rudder-pos-deg"'),
+    # a position not named fcs/NAME-pos-…: at its control's line (before: at [sixdof]'s
+    # aircraft, the message naming no control)
+    ('elevator = "fcs/elevator-pos-rad"', 'elevator = ""',
+     "control 'elevator': position '': not fcs/NAME-pos-", 'elevator = ""'),
 ]  # fmt: skip
 
 

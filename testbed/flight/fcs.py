@@ -81,7 +81,10 @@ class ControlBinding:
             return None
         if self.command is not None:
             return self.command
-        return default_command(self.position)
+        try:
+            return default_command(self.position)
+        except InputError as exc:  # named by its control (the scenario finds its line by it)
+            raise InputError(f"control {self.control!r}: {exc.reason}") from None
 
 
 def default_command(position: str) -> str:
