@@ -570,6 +570,16 @@ class TextLoads(Base):
     def step(self, s, i):
         return EstimateReport(s.t, None, 1.0, 9, False, loads=["1"] * 6)
 
+class TextSlowStates(Base):
+    def step(self, s, i):
+        return EstimateReport(s.t, None, 1.0, 9, False, slow_states=["a", "b"],
+                              slow_information=np.eye(2))
+
+class NoSlowStates(Base):  # k = 0: a drift test of nothing
+    def step(self, s, i):
+        return EstimateReport(s.t, None, 1.0, 9, False, slow_states=np.zeros(0),
+                              slow_information=np.zeros((0, 0)))
+
 class NumpyScalars(Base):  # numpy's bools, integers and floats are numbers and flags too
     def step(self, s, i):
         return EstimateReport(np.float64(s.t), np.float32(2.0), np.float32(1.0), np.int64(9),
@@ -592,7 +602,7 @@ def test_a_plugins_flags_and_numbers_are_checked_by_type(tmp_path):
     (tmp_path / "user_odd.py").write_text(ODD_SOURCE)
     try:
         names = ["TextDetected", "TextDiverged", "NegativeSize", "EmptyKind", "NumpyScalars",
-                 "NumpyDiverges", "TextLoads"]  # fmt: skip
+                 "NumpyDiverges", "TextLoads", "TextSlowStates", "NoSlowStates"]  # fmt: skip
         text = BASE + "".join(plugin_filter(n, n, 'prior = { mode = "none" }\n') for n in names)
         scn = read_scenario(scenario(tmp_path, text.replace("user_estimators", "user_odd")))
         f = simulate(scn, duration=0.5, plots=False).summary["filters"]
@@ -605,7 +615,10 @@ def test_a_plugins_flags_and_numbers_are_checked_by_type(tmp_path):
     assert f["NumpyScalars"]["status"] == "ok" and f["NumpyScalars"]["detected_at_s"] == 0.25
     assert f["NumpyDiverges"]["status"] == "diverged" and f["F2"]["status"] == "ok"
     assert f["NumpyDiverges"]["diverged_at_s"] == 0.25
-    # before: "TypeError: ufunc 'isfinite' not supported for the input types"
+    # before: "TypeError: ufunc 'isfinite' not supported for the input types"; k = 0 taken
+    assert "slow_states of <U1 and slow_information of float64: expected numbers" in f[
+        "TextSlowStates"]["error"]  # fmt: skip
+    assert "expected (k,) and (k, k), k >= 1" in f["NoSlowStates"]["error"]
     assert (
         "loads = ['1', '1', '1', '1', '1', '1']: expected 6 finite numbers"
         in f["TextLoads"]["error"]

@@ -553,9 +553,12 @@ def _check_slow_states(states: object, information: object) -> None:
     if states is None or information is None:
         raise EstimatorFault("slow_states and slow_information: give both or neither")
     s, c = np.asarray(states), np.asarray(information)
-    if s.ndim != 1 or c.shape != (s.size, s.size):
+    if s.dtype.kind not in "fiu" or c.dtype.kind not in "fiu":  # (isfinite cannot judge text)
+        raise EstimatorFault(f"slow_states of {s.dtype} and slow_information of {c.dtype}: "
+                             "expected numbers")  # fmt: skip
+    if s.ndim != 1 or s.size == 0 or c.shape != (s.size, s.size):
         raise EstimatorFault(f"slow_states of shape {s.shape} and slow_information of shape "
-                             f"{c.shape}: expected (k,) and (k, k)")  # fmt: skip
+                             f"{c.shape}: expected (k,) and (k, k), k >= 1")  # fmt: skip
     if not (np.isfinite(s).all() and np.isfinite(c).all()):
         raise EstimatorFault("slow_states or slow_information not finite")
 
