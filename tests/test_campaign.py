@@ -501,14 +501,15 @@ def test_a_label_with_dots_is_reported_whole(tmp_path):
 @pytest.mark.parametrize(
     ("key", "value", "expected"),
     [
-        ("F4.v2.identified.size_panels", "big", "expected a number"),
-        ("F4.v2.identified_since_s", "later", "expected a number"),
-        ("F4.v2.identified.station_m", "x", "expected a number"),
+        ("F4.identified.size_panels", "big", "expected a number"),
+        ("F4.identified_since_s", "later", "expected a number"),
+        ("F4.identified.station_m", "x", "expected a number"),
         ("damage.onset_s", "never", "expected a number"),
         ("damage.size_panels", "x", "expected a number"),
-        ("F4.v2.identified.kind", 3, "expected text"),
+        ("F4.identified.kind", 3, "expected text"),
         ("damage.surface", 1.5, "expected text"),
         ("damage.injected", "no", "expected true or false"),
+        ("F4.diverged", 3.5, "expected true or false"),  # before: counted as diverged
     ],
 )  # fmt: skip
 def test_identification_figures_of_the_wrong_type_name_the_row(tmp_path, key, value, expected):
@@ -516,7 +517,8 @@ def test_identification_figures_of_the_wrong_type_name_the_row(tmp_path, key, va
     wrong type: an error naming the file, the row and the key (before: a TypeError
     traceback from a subtraction, or silently: kind 3 judged as a family "3 Wing right",
     "no" as injected)."""
-    out = _report_folder(tmp_path / "bad", [{**_F4_ROW, key: value}])
+    row = {k.replace("F4.v2.", "F4.", 1): v for k, v in _F4_ROW.items()}
+    out = _report_folder(tmp_path / "bad", [{**row, key: value}])
     with pytest.raises(InputError, match=rf"results.parquet: row 1 \(run 'a'\).*'{key}'.*"
                                          rf"{expected}"):  # fmt: skip
         write_report(out)

@@ -392,15 +392,17 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
 ROW_KEYS: dict[str, type] = {"run_id": str, "case_id": str, "scenario": str, "seed": int,
                              "status": str}  # fmt: skip
 # figures the report computes with (label.figure columns): a number, true/false or none
-_FIGURES = re.compile(r".+\.(t_converge_s|theta_final|theta_true|nees_state_mean|diverged|"
+# (LABEL a top-level label: a plugin's start() info nests its own keys under it, which this
+# code did not write and must not refuse; a label holding dots goes unchecked)
+_FIGURES = re.compile(r"[^.]+\.(t_converge_s|theta_final|theta_true|nees_state_mean|"
                       r"(rms_force_error(_steady|_whole_run)?_N|rms_state_error|"
                       r"envelope\.max_after_converged|envelope\.final)\..+|"
                       # an identifier's (docs/identification.md) and the truth's damage
                       r"identified\.(size_panels|station_m|probability)|identified_since_s|"
                       r"detected_at_s)|damage\.(onset_s|size_panels|station_m)")  # fmt: skip
 # what the identification report and the benchmark compare as text, and as true/false
-_TEXTS = re.compile(r"(damage|.+\.identified)\.(kind|surface|side)")
-_BOOLS = re.compile(r"damage\.injected")
+_TEXTS = re.compile(r"(damage|[^.]+\.identified)\.(kind|surface|side)")
+_BOOLS = re.compile(r"damage\.injected|[^.]+\.diverged")
 # what a campaign writes in its folder (CampaignStore, campaign_report.write_report)
 _OWN_NAMES = re.compile(r"campaign\.json|results\.parquet|report\.(md|json)|report-.*\.png|"
                         r"rows|logs|\..*\.tmp")  # fmt: skip
