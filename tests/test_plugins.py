@@ -118,6 +118,7 @@ class TextVersion(RunningMean):
 class TypedSettings:
     mode: Literal["fast", "slow"] = "fast"
     gains: dict[str, float] = field(default_factory=dict)
+    window: tuple = ()
 
 
 class Typed(RunningMean):
@@ -519,10 +520,11 @@ def test_builtin_scenarios_name_no_plugin():
 
 def test_literal_and_dict_settings_of_the_declared_type_are_taken(user_dir):
     text = BASE + ('\n[[filter]]\nformulation = "python:user_estimators:Typed"\nlabel = "m"\n'
-                   'mode = "slow"\ngains = { a = 1.0, b = 2 }\n')  # fmt: skip
+                   'mode = "slow"\ngains = { a = 1.0, b = 2 }\nwindow = [1, 2]\n')  # fmt: skip
     (spec,) = [f for f in read_scenario(scenario(user_dir, text)).filters if f.label == "m"]
     assert spec.settings.mode == "slow" and spec.settings.gains == {"a": 1.0, "b": 2.0}
     assert type(spec.settings.gains["b"]) is float  # a float field takes an integer as one
+    assert spec.settings.window == (1, 2)  # before: "window = [1, 2]: expected tuple"
 
 
 def test_a_run_with_plugins_draws_its_plots(user_dir, tmp_path):

@@ -169,6 +169,8 @@ def _accepts(hint: Any, value: Any) -> bool:
         return isinstance(value, int | float) and not isinstance(value, bool)
     if hint is str:
         return isinstance(value, str)
+    if hint in (tuple, list):  # bare: TOML's arrays (a tuple field takes one as a tuple)
+        return isinstance(value, list)
     if origin is typing.Literal:
         return any(type(value) is type(a) and value == a for a in typing.get_args(hint))
     if origin is dict:
@@ -193,6 +195,8 @@ def _convert(hint: Any, value: Any) -> Any:
     """A TOML value as the field's type (a float field gets a float, a tuple a tuple)."""
     if hint is float and isinstance(value, int):
         return float(value)
+    if hint is tuple and isinstance(value, list):
+        return tuple(value)
     origin = typing.get_origin(hint)
     if origin is tuple and isinstance(value, list):
         args = typing.get_args(hint)
