@@ -516,6 +516,9 @@ def cmd_panels(args: argparse.Namespace) -> int:
             root = Path(args.jsbsim_root) if args.jsbsim_root else None
             if root is not None and not root.is_dir():
                 raise InputError(f"--jsbsim-root {args.jsbsim_root}: not a folder")
+            if root is not None and not (root / "aircraft").is_dir():  # as [sixdof] jsbsim_root
+                raise InputError(f"--jsbsim-root {args.jsbsim_root}: no aircraft/ folder there "
+                                 "(a JSBSim root holds aircraft/NAME/NAME.xml)")  # fmt: skip
             model = read_model(find_model(args.aircraft, root).xml)
         label = f"{geom.title}: {la.n_panels} panels"
         if gone:
@@ -544,7 +547,9 @@ def _plot_file(text: str, option: str):  # noqa: ANN202 (a Path, imported lazily
     from pathlib import Path
 
     path = Path(text)
-    if path.is_dir() or path.suffix.lower() not in (".png", ".pdf", ".svg"):
+    if path.is_dir():  # (a folder named x.png: its name alone would pass)
+        raise InputError(f"{option} {text}: is a folder, expected a .png, .pdf or .svg file name")
+    if path.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise InputError(f"{option} {text}: expected a .png, .pdf or .svg file name")
     return path
 
@@ -735,7 +740,12 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         print(f"  turbulence: {', '.join(suite.turbulence)}; seeds: "
               f"{', '.join(map(str, suite.seeds))}")  # fmt: skip
         return 0
-    only = [x for x in args.only.split(",") if x] if args.only else None
+    only = None
+    if args.only is not None:  # an empty list is no "every run" (that is no --only)
+        only = [x.strip() for x in args.only.split(",")]
+        if not all(only):
+            raise InputError(f"--only {args.only!r}: expected case names or CASE@LEVEL, "
+                             "comma-separated, none empty (testbed benchmark --list)")  # fmt: skip
     out = Path(args.out) if args.out else Path("benchmarks") / suite.version
     outcome, scores = run_benchmark(
         suite, list(args.estimator or BUILTIN_ESTIMATORS), out, only=only,
@@ -765,8 +775,10 @@ def cmd_campaign_report(args: argparse.Namespace) -> int:
     if not (folder / "campaign.json").is_file():
         raise InputError(f"{folder}: no campaign.json (not a campaign folder)")
     read_campaign_info(folder)  # a foreign campaign.json: nothing is written
-    if (folder / "rows").is_dir():
-        CampaignStore(folder).gather()  # the rows as they are now (a killed campaign's too)
+    if (folder / "rows").is_dir() and any((folder / "rows").glob("*.json")):
+        # the rows as they are now (a killed campaign's too); an emptied rows/ (a copy kept
+        # for its results file) would gather into an empty results.parquet
+        CampaignStore(folder).gather()
     if not (folder / "results.parquet").is_file():
         raise InputError(f"{folder}: no results.parquet (not a campaign folder)")
     print(write_report(folder))

@@ -73,6 +73,21 @@ def test_list_only_and_bad_names(capsys):
         suite.select(["undamaged@stormy"])
     with pytest.raises(InputError, match="suite 'v9': not in the package"):
         load_suite("v9")
+    # before: "undamaged@" ran every level; "v1-base" was read as a suite ("unknown key")
+    with pytest.raises(InputError, match="'undamaged@': not a case of suite v1"):
+        suite.select(["undamaged@"])
+    with pytest.raises(InputError, match="suite 'v1-base': not in the package"):
+        load_suite("v1-base")
+
+
+@pytest.mark.parametrize("only", ["", ",", "undamaged,,fin-tip-25"])
+def test_an_empty_only_runs_nothing(capsys, tmp_path, only):
+    """--only with an empty name (or none at all): exit 2 before anything runs (before: the
+    empty names were dropped and an empty --only ran the whole suite, 54 runs)."""
+    code = main(["benchmark", "--only", only, "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"--only {only!r}: expected case names" in err, err
+    assert not (tmp_path / "o").exists()
 
 
 def test_an_output_folder_that_cannot_take_the_suite(capsys, tmp_path):
@@ -112,7 +127,8 @@ def test_an_output_folder_that_cannot_take_the_suite(capsys, tmp_path):
 
 SUITE_HEAD = ('version = "vx"\nscenario = "v1-base.toml"\nseeds = [1]\nturbulence = ["none"]\n'
               "within_s = 5.0\n")  # fmt: skip
-SUITE_CASE = '[[case]]\nname = "t"\ndamage = { kind = "tip", side = "left", strips = 2 }\n'
+SUITE_CASE = ('[[case]]\nname = "t"\ndamage = { kind = "tip", surface = "Wing", side = "left", '
+              "strips = 2, onset_s = 8.0 }\n")  # fmt: skip
 BAD_SUITES = [
     # (old, new, words, line)
     ("within_s = 5.0\n", "within_s = 5.0\ncase = [1]\n", "each [[case]] must be a table", 6),
@@ -123,6 +139,14 @@ BAD_SUITES = [
     ("within_s = 5.0", "within_s = nan", "within_s = nan: expected a finite time > 0", 5),
     ('name = "t"', 'name = "a@b"', "name = 'a@b': expected letters", 7),
     ('version = "vx"', 'version = "v7"', "version = 'v7': expected 'vx', the file's name", 1),
+    # before: flown from t = 0 (the scenarios' default onset)
+    (", onset_s = 8.0", "", "damage: expected its onset_s", 8),
+    # before: flown, the never-injected damage scored as an undamaged run
+    ("onset_s = 8.0", "onset_s = 80.0", "case 't': onset_s = 80: expected before the flight's "
+                                        "end (18 s, v1-base.toml)", 8),
+    # before: the generated scenario's and campaign file's lines, the out folder written
+    ('kind = "tip"', 'kind = "tipp"', "case 't': damage kind 'tipp': expected one of", 8),
+    ("strips = 2", "strips = 99", "case 't': [damage]: tip loss of 99 strips", 8),
 ]  # fmt: skip
 
 
@@ -131,7 +155,9 @@ BAD_SUITES = [
 def test_a_suite_file_with_bad_entries(capsys, tmp_path, monkeypatch, old, new, words, line):
     """A suite (the package's data, but read as input) with a case that is not a table,
     bad seeds or turbulence levels, a non-finite within_s, a case name that cannot name a
-    run or a version other than its file's: exit 2 at the file's line, nothing written."""
+    run, a version other than its file's, a damage without its onset, with an onset after
+    the flight's end, or that the scenario reader or the lattice refuses: exit 2 at the
+    file's line, nothing written."""
     import testbed.experiment.benchmark as benchmark
 
     (tmp_path / "v1-base.toml").write_bytes((suite_dir() / "v1-base.toml").read_bytes())
@@ -230,3 +256,48 @@ def test_a_benchmark_reproduces_its_table_and_a_killed_one_resumes_to_it(tmp_pat
     assert _table(b) == json.loads(json.dumps(_table(a)))
     main_table = lambda text: text.split("Medians")[0]  # noqa: E731
     assert main_table((out / "scores.md").read_text()) == main_table(md)
+
+
+def test_an_output_folder_of_something_else(capsys, tmp_path):
+    """--out a folder of other files (no benchmark's scores.json or campaign.toml), or one
+    where a name the benchmark writes is of the other kind (a folder scores.json, a file
+    cases): exit 2 naming it before anything runs, the folder untouched (before: the
+    benchmark wrote into the foreign folder; or it ran, then failed writing its scores,
+    'Is a directory (.scores.json.tmp)', or stopped on 'File exists (cases)')."""
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "thesis.tex").write_text("x")
+    dir_scores = tmp_path / "dir-scores"
+    (dir_scores / "scores.json").mkdir(parents=True)
+    file_cases = tmp_path / "file-cases"
+    file_cases.mkdir()
+    (file_cases / "cases").write_text("")
+    for out, words in (
+        (notes, "not a benchmark's folder (no scores.json or campaign.toml) and it holds "
+                "thesis.tex: give another --out"),
+        (dir_scores, "its scores.json is a folder, where the benchmark writes its file"),
+        (file_cases, "its cases is a file, where the benchmark writes its folder"),
+    ):  # fmt: skip
+        before = sorted(p.name for p in out.iterdir())
+        code = main(["benchmark", "--estimator", "F1-light", "--only", "undamaged@none",
+                     "--out", str(out), "--quiet"])  # fmt: skip
+        err = capsys.readouterr().err
+        assert code == 2 and f"--out {out}: {words}" in err and "Traceback" not in err, err
+        assert sorted(p.name for p in out.iterdir()) == before
+
+
+def test_an_estimator_whose_settings_have_no_defaults(tmp_path):
+    """A plugin whose Settings has a field without a default: refused at its --estimator
+    (before: at each run's generated scenario, as if the suite were wrong)."""
+    (tmp_path / "bench_required.py").write_text(
+        "from dataclasses import dataclass\n"
+        "from testbed.estimation.interface import Estimator\n"
+        "@dataclass\nclass S:\n    gain: float\n"
+        "class Req(Estimator):\n    stream = 'sixdof'\n    Settings = S\n"
+    )
+    try:
+        with pytest.raises(InputError, match=r"--estimator 'python:bench_required:Req': gain: "
+                           r"required by .*give every field one"):  # fmt: skip
+            estimator_tables(["python:bench_required:Req"], tmp_path)
+    finally:
+        sys.modules.pop("bench_required", None)

@@ -444,3 +444,142 @@ def test_plots_of_many_cases_draw_one_curve_per_estimator():
     many = pd.DataFrame({"case_id": range(MAX_CASES_PLOTTED + 1), "value.seed": 1.0})
     ((name, rows),) = _plotted_groups(many, ["seed"])
     assert name == f"all {MAX_CASES_PLOTTED + 1} runs" and len(rows) == MAX_CASES_PLOTTED + 1
+
+
+def _report_folder(path, rows):
+    """A campaign folder by hand: its campaign.json (one scenario, no grid) and the rows."""
+    path.mkdir()
+    info = {
+        "source": "c.toml",
+        "varied": [],
+        "within_s": 10.0,
+        "runs": len(rows),
+        "settings": {"overrides": {}, "grid": {}, "seeds": [1, 2], "steady_after_s": 10.0},
+    }
+    (path / "campaign.json").write_text(json.dumps(info))
+    pd.DataFrame(rows).to_parquet(path / "results.parquet")
+    return path
+
+
+def test_a_report_of_runs_without_a_lift_error_draws_no_error_plot(tmp_path):
+    """Every run stopped (status other than completed) or none with a lift error: the
+    report lists them and draws no lift-error box plot (before: matplotlib's 'number of
+    labels (0) must match' traceback)."""
+    row = {"run_id": "a", "case_id": "c", "scenario": "flyable-tip", "seed": 1,
+           "status": "no_trim", "error": "no trim", "wall_s": 1.0, "F2.diverged": False,
+           "F2.rms_force_error_N.L": 12e3}  # fmt: skip
+    out = _report_folder(tmp_path / "stopped", [row, {**row, "run_id": "b", "seed": 2}])
+    md = write_report(out).read_text()
+    assert "flyable-tip seed 2 (b): no_trim: no trim" in md
+    assert not (out / "report-errors.png").exists() and "report-errors" not in md
+    nan = {**row, "status": "completed", "error": None, "F2.rms_force_error_N.L": None}
+    out = _report_folder(tmp_path / "nan", [nan, {**nan, "run_id": "b", "seed": 2}])
+    assert "| flyable-tip | F2 | 2 | 0 |" in write_report(out).read_text()
+    assert not (out / "report-errors.png").exists()
+
+
+_F4_ROW = {"run_id": "a", "case_id": "c", "scenario": "sixdof-tip", "seed": 1,
+           "status": "completed", "error": None, "wall_s": 1.0, "damage.injected": True,
+           "damage.onset_s": 10.0, "damage.kind": "tip", "damage.surface": "Wing",
+           "damage.side": "right", "damage.size_panels": 3, "damage.station_m": 15.0,
+           "F4.v2.diverged": False, "F4.v2.t_converge_s": 1.0, "F4.v2.theta_final": 3.0,
+           "F4.v2.rms_force_error_N.L": 1e3, "F4.v2.identified.kind": "tip",
+           "F4.v2.identified.surface": "Wing", "F4.v2.identified.side": "right",
+           "F4.v2.identified.size_panels": 3.0, "F4.v2.identified.station_m": 15.1,
+           "F4.v2.identified_since_s": 11.0}  # fmt: skip
+
+
+def test_a_label_with_dots_is_reported_whole(tmp_path):
+    """A filter label may hold dots ("F4.v2"): the report takes the label as the column's
+    name less the figure's (before: 'F4', then a KeyError traceback on 'F4.t_converge_s')."""
+    out = _report_folder(tmp_path / "dots", [_F4_ROW, {**_F4_ROW, "run_id": "b", "seed": 2}])
+    md = write_report(out).read_text()
+    assert "| sixdof-tip | F4.v2 | 2 | 0 | 2 |" in md and "## Identification: F4.v2" in md
+    assert (out / "report-confusion-F4_v2.png").is_file()
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "expected"),
+    [
+        ("F4.identified.size_panels", "big", "expected a number"),
+        ("F4.identified_since_s", "later", "expected a number"),
+        ("F4.identified.station_m", "x", "expected a number"),
+        ("damage.onset_s", "never", "expected a number"),
+        ("damage.size_panels", "x", "expected a number"),
+        ("F4.identified.kind", 3, "expected text"),
+        ("damage.surface", 1.5, "expected text"),
+        ("damage.injected", "no", "expected true or false"),
+        ("F4.diverged", 3.5, "expected true or false"),  # before: counted as diverged
+    ],
+)  # fmt: skip
+def test_identification_figures_of_the_wrong_type_name_the_row(tmp_path, key, value, expected):
+    """A hand-edited results.parquet whose identification figures or true damage are of the
+    wrong type: an error naming the file, the row and the key (before: a TypeError
+    traceback from a subtraction, or silently: kind 3 judged as a family "3 Wing right",
+    "no" as injected)."""
+    row = {k.replace("F4.v2.", "F4.", 1): v for k, v in _F4_ROW.items()}
+    out = _report_folder(tmp_path / "bad", [{**row, key: value}])
+    with pytest.raises(InputError, match=rf"results.parquet: row 1 \(run 'a'\).*'{key}'.*"
+                                         rf"{expected}"):  # fmt: skip
+        write_report(out)
+
+
+def test_an_identifier_without_a_completed_run_is_said_so(tmp_path):
+    """Every run of an identifier stopped: its section says there is nothing to judge and
+    no confusion matrix is drawn (before: numpy's AxisError traceback drawing it)."""
+    rows = [{**_F4_ROW, "status": "no_trim"}, {**_F4_ROW, "run_id": "b", "status": "no_trim"}]
+    md = write_report(_report_folder(tmp_path / "stopped", rows)).read_text()
+    assert "## Identification: F4.v2\n\nNo completed run to judge." in md
+    assert not (tmp_path / "stopped" / "report-confusion-F4_v2.png").exists()
+
+
+def test_rows_without_a_case_id_are_named(tmp_path):
+    """A results.parquet whose rows lack the case_id column: the first row's problem is
+    named (before: 'no finished run yet', which its rows contradict)."""
+    row = {k: v for k, v in _F4_ROW.items() if k != "case_id"}
+    with pytest.raises(InputError, match=r"row 1 \(run 'a'\).*'case_id' is missing"):
+        write_report(_report_folder(tmp_path / "nocase", [row]))
+
+
+def test_a_report_of_a_folder_whose_rows_were_removed_keeps_its_results(tmp_path, capsys):
+    """testbed campaign-report on a folder whose rows/ was emptied (a copy kept for its
+    results file): the report is of results.parquet as it is (before: the empty rows/ was
+    gathered over it, the results lost, then 'no finished run yet')."""
+    from testbed.cli import main
+
+    out = _report_folder(tmp_path / "kept", [_F4_ROW, {**_F4_ROW, "run_id": "b", "seed": 2}])
+    (out / "rows").mkdir()
+    before = (out / "results.parquet").read_bytes()
+    assert main(["campaign-report", str(out)]) == 0, capsys.readouterr().err
+    assert (out / "results.parquet").read_bytes() == before
+    assert "| sixdof-tip | F4.v2 | 2 | 0 |" in (out / "report.md").read_text()
+
+
+def test_no_heat_map_over_a_grid_of_cluster_arrays(tmp_path):
+    """A two-key grid whose one key is [[damage]] cluster arrays (rows hold them as JSON
+    text): no heat map (before: one drawn with every cell empty and the arrays' reprs as
+    overlapping tick labels)."""
+    clusters = [[{"kind": "tip", "surface": "Wing", "side": "left", "strips": 1}],
+                [{"kind": "tip", "surface": "Wing", "side": "right", "strips": 2}]]  # fmt: skip
+    rows = [{"run_id": f"r{i}{j}", "case_id": f"c{i}{j}", "scenario": "flyable-tip", "seed": 1,
+             "status": "completed", "error": None, "wall_s": 1.0,
+             "value.damage": json.dumps(c, sort_keys=True), "value.initial.altitude_m": h,
+             "F2.diverged": False, "F2.t_converge_s": 2.0, "F2.theta_final": 3.0}
+            for i, c in enumerate(clusters) for j, h in enumerate([3000, 3500])]  # fmt: skip
+    out = _report_folder(tmp_path / "grid", rows)
+    info = json.loads((out / "campaign.json").read_text())
+    info["varied"] = ["damage", "initial.altitude_m"]
+    info["settings"]["grid"] = {"damage": clusters, "initial.altitude_m": [3000, 3500]}
+    (out / "campaign.json").write_text(json.dumps(info))
+    md = write_report(out).read_text()
+    assert md.count("| F2 | 1 | 0 | 1 |") == 4 and not (out / "report-heatmap.png").exists()
+
+
+def test_a_label_with_a_slash_names_its_plot_safely(tmp_path):
+    """An identifier labelled "F4/x": its confusion matrix is report-confusion-F4_x.png, as
+    its estimates file is estimates_F4_x.csv (before: 'No such file or directory
+    (report-confusion-F4/x.png)')."""
+    row = {k.replace("F4.v2.", "F4/x.", 1): v for k, v in _F4_ROW.items()}
+    out = _report_folder(tmp_path / "slash", [row])
+    assert "## Identification: F4/x" in write_report(out).read_text()
+    assert (out / "report-confusion-F4_x.png").is_file()

@@ -5,6 +5,7 @@ examples/ (run here, so in CI)."""
 
 import ast
 import json
+import re
 import sys
 import textwrap
 
@@ -23,7 +24,8 @@ from testbed.experiment.simulate import simulate
 # the four ways of breaking the interface the loop must contain
 PLUGIN_SOURCE = '''
 import math, time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Literal
 import numpy as np
 from testbed.estimation.interface import (DamageEstimate, EstimateReport, Estimator)
 
@@ -106,6 +108,38 @@ class NotAnEstimator:
 
 class OldVersion(RunningMean):
     interface_version = 0
+
+
+class TextVersion(RunningMean):
+    interface_version = "1"
+
+
+@dataclass(frozen=True)
+class TypedSettings:
+    mode: Literal["fast", "slow"] = "fast"
+    gains: dict[str, float] = field(default_factory=dict)
+    window: tuple = ()
+
+
+class Typed(RunningMean):
+    Settings = TypedSettings
+
+
+@dataclass(frozen=True)
+class UnreadableSettings:
+    x: "Unknown" = 1.0
+
+
+class UnreadableTypes(RunningMean):
+    Settings = UnreadableSettings
+
+
+class SettingsInstance(RunningMean):
+    Settings = MeanSettings()
+
+
+class TextFlag(RunningMean):
+    needs_location = "no"
 '''
 
 BASE = """
@@ -239,6 +273,26 @@ def test_a_plugin_runs_beside_the_builtins_and_broken_ones_are_contained(user_di
                                   "testbed.estimators"]),
         ('formulation = "python:user_estimators:RunningMean"\npython_path = "nope"\n',
          ["python_path 'nope': no such folder"]),
+        # before: accepted silently (a Literal or dict field was not checked)
+        ('formulation = "python:user_estimators:Typed"\nlabel = "m"\nmode = "medium"\n',
+         ["s.toml:36", "mode = 'medium': expected Literal['fast', 'slow']"]),
+        ('formulation = "python:user_estimators:Typed"\nlabel = "m"\ngains = 3\n',
+         ["s.toml:36", "gains = 3: expected dict[str, float]"]),
+        ('formulation = "python:user_estimators:Typed"\nlabel = "m"\ngains = { a = "b" }\n',
+         ["s.toml:36", "expected dict[str, float]"]),
+        # before: a NameError traceback
+        ('formulation = "python:user_estimators:UnreadableTypes"\n',
+         ["s.toml:34", "the types of its Settings' fields cannot be read", "NameError"]),
+        # before: "'MeanSettings' object is not callable"
+        ('formulation = "python:user_estimators:SettingsInstance"\n',
+         ["s.toml:34", "Settings = MeanSettings(", "expected a dataclass (the class, not an "
+          "instance)"]),
+        # before: silently a located estimator ("no" is true)
+        ('formulation = "python:user_estimators:TextFlag"\n',
+         ["s.toml:34", "needs_location = 'no': expected True or False"]),
+        # before: "written for estimator interface version 1, this testbed has 1"
+        ('formulation = "python:user_estimators:TextVersion"\n',
+         ["s.toml:34", "interface version '1', this testbed has 1"]),
     ],
 )  # fmt: skip
 def test_plugin_settings_and_loading_errors_name_file_line_and_key(user_dir, extra, words):
@@ -462,3 +516,204 @@ def test_the_example_estimator_flies_detects_and_fits_the_loads(tmp_path):
 def test_builtin_scenarios_name_no_plugin():
     for p in scenario_dir().glob("*.toml"):
         assert "python:" not in p.read_text()
+
+
+def test_literal_and_dict_settings_of_the_declared_type_are_taken(user_dir):
+    text = BASE + ('\n[[filter]]\nformulation = "python:user_estimators:Typed"\nlabel = "m"\n'
+                   'mode = "slow"\ngains = { a = 1.0, b = 2 }\nwindow = [1, 2]\n')  # fmt: skip
+    (spec,) = [f for f in read_scenario(scenario(user_dir, text)).filters if f.label == "m"]
+    assert spec.settings.mode == "slow" and spec.settings.gains == {"a": 1.0, "b": 2.0}
+    assert type(spec.settings.gains["b"]) is float  # a float field takes an integer as one
+    assert spec.settings.window == (1, 2)  # before: "window = [1, 2]: expected tuple"
+
+
+def test_a_run_with_plugins_draws_its_plots(user_dir, tmp_path):
+    """`testbed run` draws its plots (as the CLI does) with plugins in the run: on a
+    point-mass truth beside F2, one without θ and one reporting θ (its log has no σ); on the
+    six-DOF truth the example (before: an AttributeError traceback on sigma_theta_panels
+    after every such run, and a KeyError on the point-mass truth's missing moments)."""
+    text = BASE + plugin_filter("RunningMean", "mean") + plugin_filter("Diverges", "theta")
+    result = simulate(read_scenario(scenario(user_dir, text)), duration=1.0,
+                      out_dir=tmp_path / "pm", plots=True)  # fmt: skip
+    files = result.summary["files"]
+    assert {"theta.png", "forces.png", "states.png"} <= set(files)
+    assert "moments.png" not in files and (tmp_path / "pm" / "theta.png").is_file()
+    six = simulate(read_scenario(EXAMPLE), duration=0.5, out_dir=tmp_path / "six", plots=True)
+    assert {"moments.png", "forces.png"} <= set(six.summary["files"])
+
+
+ODD_SOURCE = """
+import numpy as np
+from testbed.estimation.interface import DamageEstimate, EstimateReport, Estimator
+
+class Base(Estimator):
+    stream = "pointmass"
+    def __init__(self, label, settings, context): pass
+    def start(self, sample, inputs): return {}
+    theta = None
+
+class TextDetected(Base):
+    def step(self, s, i): return EstimateReport(s.t, None, 1.0, 9, False, detected="no")
+
+class TextDiverged(Base):
+    def step(self, s, i): return EstimateReport(s.t, None, 1.0, 9, "no")
+
+class NegativeSize(Base):
+    def step(self, s, i):
+        return EstimateReport(s.t, None, 1.0, 9, False,
+                              damage=DamageEstimate("tip", "Wing", "right", -3.0, 1.0, 0.5))
+
+class EmptyKind(Base):
+    def step(self, s, i):
+        return EstimateReport(s.t, None, 1.0, 9, False,
+                              damage=DamageEstimate("", "Wing", "right", 3.0, 1.0, 0.5))
+
+class TextLoads(Base):
+    def step(self, s, i):
+        return EstimateReport(s.t, None, 1.0, 9, False, loads=["1"] * 6)
+
+class TextSlowStates(Base):
+    def step(self, s, i):
+        return EstimateReport(s.t, None, 1.0, 9, False, slow_states=["a", "b"],
+                              slow_information=np.eye(2))
+
+class NoSlowStates(Base):  # k = 0: a drift test of nothing
+    def step(self, s, i):
+        return EstimateReport(s.t, None, 1.0, 9, False, slow_states=np.zeros(0),
+                              slow_information=np.zeros((0, 0)))
+
+class NumpyScalars(Base):  # numpy's bools, integers and floats are numbers and flags too
+    def step(self, s, i):
+        return EstimateReport(np.float64(s.t), np.float32(2.0), np.float32(1.0), np.int64(9),
+                              np.bool_(False), detected=np.bool_(s.t > 0.2))
+
+class NumpyDiverges(Base):  # diverged as numpy's True: diverged, not failed, its θ NaN
+    def step(self, s, i):
+        gone = np.bool_(s.t > 0.2)
+        return EstimateReport(s.t, float("nan") if gone else 0.0, 1.0, 9, gone)
+"""
+
+
+def test_a_plugins_flags_and_numbers_are_checked_by_type(tmp_path):
+    """detected/diverged/changed must be True or False (numpy's too), n_innovation a whole
+    number (numpy's too), a DamageEstimate's kind text and its size >= 0 (before: "no"
+    failed the estimator with "could not convert string to float: 'no'", numpy's int64 and
+    float32 were refused as not whole numbers or numbers, numpy's True for diverged failed
+    the estimator on its NaN θ instead of marking it diverged, a negative size and an empty
+    kind were scored, loads of text failed with numpy's 'isfinite not supported')."""
+    (tmp_path / "user_odd.py").write_text(ODD_SOURCE)
+    try:
+        names = ["TextDetected", "TextDiverged", "NegativeSize", "EmptyKind", "NumpyScalars",
+                 "NumpyDiverges", "TextLoads", "TextSlowStates", "NoSlowStates"]  # fmt: skip
+        text = BASE + "".join(plugin_filter(n, n, 'prior = { mode = "none" }\n') for n in names)
+        scn = read_scenario(scenario(tmp_path, text.replace("user_estimators", "user_odd")))
+        f = simulate(scn, duration=0.5, plots=False).summary["filters"]
+    finally:
+        sys.modules.pop("user_odd", None)
+    assert f["TextDetected"]["error"] == "EstimatorFault: detected = 'no': expected True or False"
+    assert f["TextDiverged"]["error"] == "EstimatorFault: diverged = 'no': expected True or False"
+    assert "expected a DamageEstimate of finite size >= 0" in f["NegativeSize"]["error"]
+    assert "expected a DamageEstimate" in f["EmptyKind"]["error"]
+    assert f["NumpyScalars"]["status"] == "ok" and f["NumpyScalars"]["detected_at_s"] == 0.25
+    assert f["NumpyDiverges"]["status"] == "diverged" and f["F2"]["status"] == "ok"
+    assert f["NumpyDiverges"]["diverged_at_s"] == 0.25
+    # before: "TypeError: ufunc 'isfinite' not supported for the input types"; k = 0 taken
+    assert "slow_states of <U1 and slow_information of float64: expected numbers" in f[
+        "TextSlowStates"]["error"]  # fmt: skip
+    assert "expected (k,) and (k, k), k >= 1" in f["NoSlowStates"]["error"]
+    assert (
+        "loads = ['1', '1', '1', '1', '1', '1']: expected 6 finite numbers"
+        in f["TextLoads"]["error"]
+    )
+
+
+SIZED_SOURCE = """
+import math
+from testbed.estimation.interface import EstimateReport, Estimator
+
+class Base(Estimator):
+    stream = "sixdof"
+    sized = True
+    needs_location = True
+    def __init__(self, label, settings, context): self.t = 0.0
+    def start(self, sample, inputs): return {}
+    def step(self, s, i):
+        self.t = s.t
+        return EstimateReport(s.t, self.theta, 1.0, 6, False)
+    theta = 2.0
+
+class ThetaMethod(Base):
+    def step(self, s, i): return EstimateReport(s.t, 2.0, 1.0, 6, False)
+    def theta(self): return 2.0
+
+class ThetaRaises(Base):
+    def step(self, s, i): return EstimateReport(s.t, 2.0, 1.0, 6, False)
+    @property
+    def theta(self): raise RuntimeError("theta boom")
+
+class ThetaNaN(Base):
+    def step(self, s, i): return EstimateReport(s.t, 2.0, 1.0, 6, False)
+    theta = math.nan
+
+class Diverges(Base):  # says it diverged, its θ NaN from then on: no estimate to fly
+    @property
+    def theta(self): return math.nan if self.t > 0.5 else 2.0
+    def step(self, s, i):
+        self.t = s.t
+        return EstimateReport(s.t, self.theta, 1.0, 6, self.t > 0.5)
+
+class ReadOnlyLabel(Base):
+    @property
+    def label(self): return "mine"
+
+class Unsized(Base):  # told nothing, no θ to fly: its theta and circulation are its own
+    sized = False
+    needs_location = False
+    def step(self, s, i): return EstimateReport(s.t, None, 1.0, 6, False)
+    @property
+    def theta(self): raise RuntimeError("unsized theta boom")
+    def circulation(self, u): raise RuntimeError("circulation boom")
+    def configuration(self): raise RuntimeError("configuration boom")
+"""
+
+
+def _sixdof_live(folder, plugins):
+    """sixdof-tip for 2 s, the damage at 1 s, the live envelope every second, with the
+    plugins of user_sized."""
+    text = (scenario_dir() / "sixdof-tip.toml").read_text()
+    text = re.sub(r"duration_s = [0-9.]+", "duration_s = 2.0", text)
+    text = re.sub(r"onset_s = [0-9.]+", "onset_s = 1.0", text)
+    text = re.sub(r"\[envelope\][^\[]*", "", text)
+    text = text[: text.index("[[filter]]")] + "[envelope]\nlive = true\nevery_s = 1.0\n"
+    text += "".join(f'\n[[filter]]\nformulation = "python:user_sized:{c}"\nlabel = "{c}"\n'
+                    for c in plugins)  # fmt: skip
+    return scenario(folder, text)
+
+
+def test_a_sized_plugins_theta_is_checked_where_the_live_envelope_reads_it(tmp_path):
+    """A sized plugin whose theta property is a method, raises or is NaN fails alone, the
+    run and the live envelope going on; one that diverges (θ NaN) pauses its envelope track
+    (before: each a traceback from the live envelope's refresh — 'float() argument must
+    be ... not method', the plugin's RuntimeError, 'cannot convert float NaN to
+    integer'). A plugin told nothing is not flown by the envelope as F4 is, and its own
+    theta, circulation and configuration are not the interface's (before: tracebacks, the
+    envelope and the final circulation calling them). A plugin whose label the loop cannot
+    set is a scenario error (before: an AttributeError traceback)."""
+    (tmp_path / "user_sized.py").write_text(SIZED_SOURCE)
+    try:
+        scn = read_scenario(_sixdof_live(tmp_path, ["ThetaMethod", "ThetaRaises", "ThetaNaN",
+                                                    "Diverges", "Unsized"]))  # fmt: skip
+        result = simulate(scn, plots=False)
+        with pytest.raises(InputError, match="ReadOnlyLabel.*the run loop sets its label"):
+            simulate(read_scenario(_sixdof_live(tmp_path, ["ReadOnlyLabel"])), plots=False)
+    finally:
+        sys.modules.pop("user_sized", None)
+    f = result.summary["filters"]
+    assert result.summary["status"] == "completed" and result.summary["envelope"]
+    assert "its theta property is <bound method" in f["ThetaMethod"]["error"]
+    assert f["ThetaRaises"]["error"] == "RuntimeError: theta boom"
+    assert "its theta property is nan: expected a finite number" in f["ThetaNaN"]["error"]
+    assert f["Diverges"]["status"] == "diverged"
+    assert f["Unsized"]["status"] == "ok" and "Unsized" not in result.summary["envelope"]["filters"]
+    assert "Unsized_Gamma_m2ps" not in result.circulation
+    assert all(f[k]["failed_at_s"] == 0.0 for k in ("ThetaMethod", "ThetaRaises", "ThetaNaN"))

@@ -122,10 +122,25 @@ def _plugin(spec: FilterSpec, ctx: EstimationContext) -> Estimator:
                          f"failed: {type(exc).__name__}: {exc}") from None  # fmt: skip
     # what the loop and the summary need of it, whatever it set itself: its log is the
     # generic one of its reports (docs/estimator-interface.md, "Your own estimator")
-    est.label, est.formulation, est.log_kind = spec.label, spec.formulation, "report"
-    est.provider = plugin.provider
-    est.resolved_settings = resolved_settings(spec.settings)
+    try:
+        est.label, est.formulation, est.log_kind = spec.label, spec.formulation, "report"
+        est.provider = plugin.provider
+        est.resolved_settings = resolved_settings(spec.settings)
+    except AttributeError as exc:  # a read-only property of the same name, or __slots__
+        raise InputError(f"filter {spec.label!r} ({plugin.provider}): the run loop sets its "
+                         "label, formulation, log_kind, provider and resolved_settings, "
+                         f"which it does not allow ({exc})") from None  # fmt: skip
     return est
+
+
+def builtin_hook(est: Estimator, name: str) -> Callable | None:
+    """A built-in estimator's hook ``name`` — ``circulation(u)`` (the final circulation of
+    F1–F3), ``configuration()`` (F4's identified configuration, which the live envelope
+    flies) — or None: a plugin's attribute of that name is its own, not the interface's
+    (docs/estimator-interface.md)."""
+    if type(est).__module__.partition(".")[0] != "testbed":
+        return None
+    return getattr(est, name, None)
 
 
 BUILDERS: dict[str, Callable[[FilterSpec, EstimationContext], Estimator]] = {

@@ -56,6 +56,7 @@ class Case:
     name: str
     description: str
     damage: dict[str, Any]
+    line: int | None = None  # its damage's line in the suite file
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,7 @@ class Suite:
     version: str
     hash: str
     scenario: Path
+    path: Path  # the suite file
     seeds: tuple[int, ...]
     turbulence: tuple[str, ...]
     within_s: float
@@ -84,8 +86,8 @@ class Suite:
         names = {c.name for c in self.cases}
         chosen = []
         for item in only:
-            case, _, level = item.partition("@")
-            if case not in names or (level and level not in self.turbulence):
+            case, at, level = item.partition("@")
+            if case not in names or (at and level not in self.turbulence):
                 raise InputError(f"--only {item!r}: not a case of suite {self.version} (see "
                                  "testbed benchmark --list)")  # fmt: skip
             chosen += [(c, t) for c, t in pairs if c.name == case and (not level or t == level)]
@@ -95,7 +97,8 @@ class Suite:
 def load_suite(version: str) -> Suite:
     """The suite ``version`` from the package (InputError naming the file and line)."""
     path = suite_dir() / f"{version}.toml"
-    if not NAME_PATTERN.fullmatch(version) or not path.is_file():  # a name, not a path
+    if (not NAME_PATTERN.fullmatch(version) or not path.is_file()  # a name, not a path
+            or version.endswith("-base")):  # a suite's flight, not a suite  # fmt: skip
         known = sorted(p.stem for p in suite_dir().glob("*.toml") if not p.stem.endswith("-base"))
         raise InputError(f"suite {version!r}: not in the package (suites: {', '.join(known)})")
     src = TomlSource.read(path)
@@ -120,7 +123,7 @@ def load_suite(version: str) -> Suite:
                         f"distinct whole numbers 0..{MAX_SEED}")  # fmt: skip
     levels = _suite_list(src, d, "turbulence", lambda v: v in TURBULENCE_LEVELS,
                          f"distinct levels of {', '.join(TURBULENCE_LEVELS)}")  # fmt: skip
-    return Suite(version=version, hash=digest[:16], scenario=scenario, seeds=seeds,
+    return Suite(version=version, hash=digest[:16], scenario=scenario, path=path, seeds=seeds,
                  turbulence=levels, within_s=within, cases=cases)  # fmt: skip
 
 
@@ -136,8 +139,12 @@ def _suite_cases(src: TomlSource, d: dict) -> tuple[Case, ...]:
         if not NAME_PATTERN.fullmatch(name):
             raise src.fail(f"name = {name!r}: expected letters, digits, '.', '_' or '-' "
                            "(it names the run's file, CASE@LEVEL)", "case", i, "name")  # fmt: skip
+        damage = src.get(c, "damage", dict, "case", i)
+        if "onset_s" not in damage:  # (a scenario's default, 0 s, is no case's fixed onset)
+            raise src.fail("damage: expected its onset_s (s, or \"never\" for an undamaged "
+                           "case): each case has a fixed onset", "case", i, "damage")  # fmt: skip
         cases.append(Case(name, src.get(c, "description", str, "case", i, default=""),
-                          src.get(c, "damage", dict, "case", i)))  # fmt: skip
+                          damage, src.line_of("case", i, "damage")))  # fmt: skip
     names = [c.name for c in cases]
     if not cases or len(set(names)) != len(names):
         raise src.fail("case names must differ (and there must be a case)", "case")
@@ -170,7 +177,7 @@ def estimator_tables(names: list[str], search: Path) -> list[dict[str, Any]]:
     from ``search``, the folder the command runs in, or the import path), each optionally
     ``LABEL=NAME``. A plugin is told the damage exactly if it needs a location, nothing
     otherwise."""
-    from testbed.estimation.plugins import PluginError  # noqa: PLC0415
+    from testbed.estimation.plugins import PluginError, build_settings  # noqa: PLC0415
     from testbed.estimation.plugins import resolve as resolve_plugin  # noqa: PLC0415
 
     tables, labels = [], []
@@ -183,8 +190,11 @@ def estimator_tables(names: list[str], search: Path) -> list[dict[str, Any]]:
         else:
             try:
                 plugin = resolve_plugin(name, [search], BUILTIN_ESTIMATORS)
+                build_settings(plugin, {})  # its defaults: a benchmark gives it no settings
             except PluginError as exc:
-                raise InputError(f"--estimator {item!r}: {exc}") from None
+                raise InputError(f"--estimator {item!r}: {exc}" + (
+                    " (a benchmark flies an estimator on its settings' defaults: give every "
+                    "field one)" if exc.key != "formulation" else "")) from None  # fmt: skip
             table = {"formulation": name, "label": label or name.rsplit(":", 1)[-1],
                      "python_path": str(search.resolve())}  # fmt: skip
             if not plugin.cls.needs_location:
@@ -266,17 +276,76 @@ def _suite_of(out: Path) -> tuple[str, str] | None:
     return None
 
 
+# what a benchmark writes in its folder, each a folder (True) or a file
+_OWN = {"cases": True, "campaign": True, "campaign.toml": False, "scores.json": False,
+        "scores.md": False, "scores-force.png": False}  # fmt: skip
+
+
 def check_out(suite: Suite, out: Path) -> None:
     """InputError unless ``out`` can take this suite's benchmark: a folder (or none yet),
     not holding the results of another suite or suite version (a score table compares
-    one suite's runs; docs/benchmark.md, "Version and hash")."""
+    one suite's runs; docs/benchmark.md, "Version and hash"), nor, without a benchmark's
+    scores or campaign file, other files (a folder of something else), nor a folder where
+    the benchmark writes a file or the reverse."""
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: not a folder")
-    found = _suite_of(out) if out.is_dir() else None
+    if not out.is_dir():
+        return
+    found = _suite_of(out)
     if found is not None and found != (suite.version, suite.hash):
         raise InputError(f"--out {out}: holds the results of suite {found[0]} (hash "
                          f"{found[1]}), not of suite {suite.version} ({suite.hash}): give "
                          "another --out (default benchmarks/SUITE)")  # fmt: skip
+    for name, folder in _OWN.items():
+        p = out / name
+        if p.exists() and p.is_dir() != folder:
+            raise InputError(f"--out {out}: its {name} is {'a folder' if p.is_dir() else 'a file'}"
+                             f", where the benchmark writes its {'folder' if folder else 'file'} "
+                             f"{name}: give another --out")  # fmt: skip
+    try:
+        foreign = sorted(p.name for p in out.iterdir()
+                         if p.name not in _OWN and not p.name.startswith("."))  # fmt: skip
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot read the folder ({exc.strerror})") from None
+    if found is None and foreign:
+        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5
+                                           else "")  # fmt: skip
+        raise InputError(f"--out {out}: not a benchmark's folder (no scores.json or "
+                         f"campaign.toml) and it holds {shown}: give another --out (default "
+                         "benchmarks/SUITE)")  # fmt: skip
+
+
+def check_cases(suite: Suite, tables: list[dict[str, Any]], pairs: list[tuple[Case, str]]) -> None:
+    """InputError, before anything is written, unless each selected run's scenario reads
+    and its damage fits the truth's lattice (the campaign's own check, ``resolve_case``)
+    with the onset within the flight: an error in a case's damage names the suite file and
+    the case's line, one in the suite's flight its scenario file's."""
+    import tempfile  # noqa: PLC0415
+
+    from testbed.experiment.campaign import resolve_case  # noqa: PLC0415
+    from testbed.experiment.scenario import read_scenario  # noqa: PLC0415
+
+    read_scenario(suite.scenario)  # the flight alone first: its errors at its own lines
+    with tempfile.TemporaryDirectory(prefix="testbed-suite-") as tmp:
+        for case, level in pairs:
+            text = case_scenario(suite, case, level, tables)
+            path = Path(tmp) / f"{case.name}@{level}.toml"
+            path.write_text(text, encoding="utf-8")
+            head = text.splitlines().index("[damage]") + 1  # the table's lines in the file
+            try:
+                scn = resolve_case(path, {})
+            except InputError as exc:
+                if exc.line is not None and head <= exc.line <= head + len(case.damage):
+                    raise InputError(f"case {case.name!r}: {exc.reason}", suite.path,
+                                     case.line) from None  # fmt: skip
+                raise InputError(f"case {case.name!r} in {level} turbulence: {exc.reason}",
+                                 suite.path) from None  # fmt: skip
+            end = scn.duration
+            if math.isfinite(scn.damage_onset) and end is not None and scn.damage_onset >= end:
+                raise InputError(f"case {case.name!r}: onset_s = {scn.damage_onset:g}: expected "
+                                 f"before the flight's end ({end:g} s, {suite.scenario.name}): "
+                                 'a damaged case\'s damage must happen ("never": an undamaged '
+                                 "case)", suite.path, case.line)  # fmt: skip
 
 
 def run_benchmark(suite: Suite, estimators: list[str], out: Path, *, only: list[str] | None,
@@ -288,6 +357,7 @@ def run_benchmark(suite: Suite, estimators: list[str], out: Path, *, only: list[
     tables = estimator_tables(estimators, search)
     pairs = suite.select(only)
     check_out(suite, out)
+    check_cases(suite, tables, pairs)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -40,12 +40,18 @@ def _plotted_groups(ok, varied: list[str]) -> list[tuple[str, Any]]:
     return cases
 
 
+def _labels(results, figure: str) -> list[str]:
+    """The filter labels with a column ``LABEL<figure>`` (a label may hold dots: the
+    column's name less the figure's, not its first part)."""
+    return sorted({c.removesuffix(figure) for c in results.columns if c.endswith(figure)})
+
+
 def report_rows(results, varied: list[str], within_s: float) -> list[dict[str, Any]]:
     """One dict per case and filter (module docstring). ``results``: the campaign's rows
     (a DataFrame)."""
     import numpy as np  # noqa: PLC0415
 
-    labels = sorted({c.split(".")[0] for c in results.columns if c.endswith(".diverged")})
+    labels = _labels(results, ".diverged")
     out = []
     for _, group in results.groupby("case_id", sort=False):
         first = group.iloc[0].to_dict()
@@ -121,7 +127,7 @@ def write_report(out: str | Path) -> Path:
         raise InputError(f"{out / 'results.parquet'}: unreadable ({exc}); re-run the "
                          "campaign into this folder to gather its rows "
                          "again") from None  # fmt: skip
-    if results.empty or "case_id" not in results:
+    if results.empty:  # (rows without a case_id: named by the rows' check below)
         raise InputError(f"{out / 'results.parquet'}: no finished run yet (re-run the "
                          "campaign into this folder to continue it)")  # fmt: skip
     for k, rec in enumerate(results.to_dict(orient="records")):  # the rows' own schema
@@ -215,7 +221,7 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
     varied = info["varied"]
     ok = results[results["status"] == "completed"]
     made = []
-    labels = sorted({c.split(".")[0] for c in ok.columns if c.endswith(".t_converge_s")})
+    labels = _labels(ok, ".t_converge_s")
     if labels:
         fig, ax = plt.subplots(figsize=(7, 4))
         for name, group in _plotted_groups(ok, varied):
@@ -235,15 +241,15 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
         fig.savefig(made[-1], dpi=110)
         plt.close(fig)
     cols = [c for c in ok.columns if c.endswith(".rms_force_error_N.L")]
-    if cols:
+    data, names = [], []
+    for case, group in _plotted_groups(ok, varied) if cols else []:
+        for c in cols:
+            v = group[c].astype(float).dropna().to_numpy() / 1e3
+            if v.size:
+                data.append(v)
+                names.append(f"{case}\n{c.removesuffix('.rms_force_error_N.L')}")
+    if data:  # (none: no completed run has a lift error, e.g. every run failed)
         fig, ax = plt.subplots(figsize=(7, 4))
-        data, names = [], []
-        for case, group in _plotted_groups(ok, varied):
-            for c in cols:
-                v = group[c].astype(float).dropna().to_numpy() / 1e3
-                if v.size:
-                    data.append(v)
-                    names.append(f"{case}\n{c.split('.')[0]}")
         ax.boxplot(data, tick_labels=names)
         ax.set(ylabel="lift error RMS (kN)", title="Lift-error distribution")
         ax.tick_params(axis="x", labelsize=6, rotation=30)
@@ -255,8 +261,9 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
     within = f"within_1_panel_by_{info['within_s']:g}s"
     with_theta = [r for r in rows if within in r]
     # a heat map over two scalar grid keys (a table-valued grid, e.g. whole [damage]
-    # tables, comes back from the parquet as merged structs: no axis to draw)
-    scalar = all(not isinstance(v, dict) for k in grid_keys
+    # tables, comes back from the parquet as merged structs, an array-valued one — [[damage]]
+    # clusters — as JSON text: no axis to draw)
+    scalar = all(not isinstance(v, dict | list) for k in grid_keys
                  for v in info["settings"]["grid"][k])  # fmt: skip
     if len(grid_keys) == 2 and with_theta and scalar:
         label = with_theta[0]["filter"]

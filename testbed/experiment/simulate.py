@@ -40,7 +40,7 @@ from testbed.estimation.interface import (
     StreamSample,
 )
 from testbed.estimation.prior import prior_rng, told_damage
-from testbed.estimation.registry import EstimationContext, build_estimator
+from testbed.estimation.registry import EstimationContext, build_estimator, builtin_hook
 from testbed.estimation.sensors import MEASUREMENT_NAMES, MEASUREMENT_UNITS, Sensors
 from testbed.estimation.sixdof_sensors import SixDofSensors
 from testbed.experiment.logs import ProgressSink, RunDirectory, RunSink
@@ -526,20 +526,31 @@ def check_report(report: object, t: float) -> EstimateReport:
     if not isinstance(report, EstimateReport):
         raise EstimatorFault(f"step() returned {type(report).__name__}, expected an "
                              "EstimateReport")  # fmt: skip
-    if not (isinstance(report.t, int | float) and abs(report.t - t) <= 1e-9 * max(1.0, t)):
+    if not (_real(report.t) and abs(report.t - t) <= 1e-9 * max(1.0, t)):
         raise EstimatorFault(f"report time {report.t!r}, expected the sample's {t:g} s")
-    if report.diverged is True:  # what it says of itself is its summary's; NaN may follow
-        return report
-    if report.theta is not None and not (isinstance(report.theta, int | float)
-                                         and math.isfinite(report.theta)):  # fmt: skip
-        raise EstimatorFault(f"theta = {report.theta!r}: expected a finite number or None")
-    if not isinstance(report.nis, int | float) or math.isinf(report.nis) or report.nis < 0:
-        raise EstimatorFault(f"nis = {report.nis!r}: expected a number >= 0 (NaN: no update)")
-    if not (isinstance(report.n_innovation, int) and report.n_innovation >= 0):
+    for flag in ("diverged", "changed", "detected"):  # (a text "no" would read as true)
+        if not isinstance(getattr(report, flag), bool | np.bool_):
+            raise EstimatorFault(f"{flag} = {getattr(report, flag)!r}: expected True or False")
+    if not (isinstance(report.n_innovation, int | np.integer)
+            and not isinstance(report.n_innovation, bool | np.bool_)
+            and report.n_innovation >= 0):  # fmt: skip
         raise EstimatorFault(f"n_innovation = {report.n_innovation!r}: expected a whole "
                              "number >= 0")  # fmt: skip
+    # numpy's scalars as Python's (what the logs, the summary and the rows write)
+    report = replace(report, diverged=bool(report.diverged), changed=bool(report.changed),
+                     detected=bool(report.detected),
+                     n_innovation=int(report.n_innovation))  # fmt: skip
+    if report.diverged:  # what it says of itself is its summary's; NaN may follow
+        return report
+    if report.theta is not None and not (_real(report.theta) and math.isfinite(report.theta)):
+        raise EstimatorFault(f"theta = {report.theta!r}: expected a finite number or None")
+    if not _real(report.nis) or math.isinf(report.nis) or report.nis < 0:
+        raise EstimatorFault(f"nis = {report.nis!r}: expected a number >= 0 (NaN: no update)")
     if report.loads is not None:
         loads = np.asarray(report.loads)
+        if loads.dtype.kind not in "fiu":  # (text or objects: isfinite cannot judge them)
+            raise EstimatorFault(f"loads = {report.loads!r}: expected 6 finite numbers "
+                                 "[X, Y, Z, l, m, n]")  # fmt: skip
         if loads.shape != (6,) or not np.isfinite(loads).all():
             raise EstimatorFault(f"loads of shape {loads.shape}: expected 6 finite values "
                                  "[X, Y, Z, l, m, n]" if loads.shape != (6,) else
@@ -548,6 +559,17 @@ def check_report(report: object, t: float) -> EstimateReport:
     if report.damage is not None:
         _check_damage(report.damage)
     return report
+
+
+def check_theta(est: Estimator) -> None:
+    """A sized estimator's ``theta`` property, checked (EstimatorFault): a finite number or
+    None — the live envelope reads it between steps, outside the run loop's guard."""
+    theta = est.theta
+    if theta is not None and not (_real(theta) and math.isfinite(theta)):
+        raise EstimatorFault(
+            f"its theta property is {theta!r}: expected a finite number or "
+            "None (a sized estimator's θ: the live envelope flies it)"
+        )
 
 
 def _real(v: object) -> bool:
@@ -559,9 +581,10 @@ def _check_damage(d: object) -> None:
     text (the surface None only for "none"), its side "left", "right" or None, a finite
     size, a finite station or None, a probability 0..1 or NaN — what the summary and the
     identification score read of it."""
-    if not (isinstance(d, DamageEstimate) and isinstance(d.kind, str)
-            and _real(d.size_panels) and math.isfinite(d.size_panels)):  # fmt: skip
-        raise EstimatorFault(f"damage = {d!r}: expected a DamageEstimate of finite size")
+    if not (isinstance(d, DamageEstimate) and isinstance(d.kind, str) and d.kind.strip()
+            and _real(d.size_panels) and math.isfinite(d.size_panels)
+            and d.size_panels >= 0):  # fmt: skip
+        raise EstimatorFault(f"damage = {d!r}: expected a DamageEstimate of finite size >= 0")
     if not (isinstance(d.surface, str) or (d.surface is None and d.kind == "none")):
         raise EstimatorFault(f"damage surface = {d.surface!r}: expected the surface's name")
     if d.side not in ("left", "right", None):
@@ -595,9 +618,12 @@ def _check_slow_states(states: object, information: object) -> None:
     if states is None or information is None:
         raise EstimatorFault("slow_states and slow_information: give both or neither")
     s, c = np.asarray(states), np.asarray(information)
-    if s.ndim != 1 or c.shape != (s.size, s.size):
+    if s.dtype.kind not in "fiu" or c.dtype.kind not in "fiu":  # (isfinite cannot judge text)
+        raise EstimatorFault(f"slow_states of {s.dtype} and slow_information of {c.dtype}: "
+                             "expected numbers")  # fmt: skip
+    if s.ndim != 1 or s.size == 0 or c.shape != (s.size, s.size):
         raise EstimatorFault(f"slow_states of shape {s.shape} and slow_information of shape "
-                             f"{c.shape}: expected (k,) and (k, k)")  # fmt: skip
+                             f"{c.shape}: expected (k,) and (k, k), k >= 1")  # fmt: skip
     if not (np.isfinite(s).all() and np.isfinite(c).all()):
         raise EstimatorFault("slow_states or slow_information not finite")
 
@@ -649,6 +675,8 @@ def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record:
             if first:
                 info = est.start(sample_in, frame)
                 _check_start(info)
+                if est.sized:
+                    check_theta(est)
                 write = tables.open(f"estimates/{est.label}", record.columns(est))
                 n = record.innovation_size(est)
                 monitor = ConsistencyMonitor(ConsistencySettings(), rates[stream], n) if n else None
@@ -658,6 +686,8 @@ def _step_stream(estimators: list[Estimator], runs: dict[str, _Running], record:
                 step = est.step(sample_in, frame)
                 run.wall += time.perf_counter() - w0
                 report = check_report(step, t)
+                if est.sized and not report.diverged:
+                    check_theta(est)  # what the live envelope flies, read outside this guard
             if t - run.t0 > 1.0 and run.wall > budget * (t - run.t0):
                 raise EstimatorFault(f"too slow: {run.wall:.1f} s of wall time for "
                                      f"{t - run.t0:.1f} s simulated (the limit is {budget:g} "
@@ -682,7 +712,7 @@ def _live_envelope(scn: Scenario, truth: Truth) -> LiveEnvelope | None:
     """The run's live envelope (docs/envelope.md, "Live"): six-DOF truth with a damage,
     ``[envelope] live`` on and at least one damage-size filter (F2, F3)."""
     sized = [f for f in scn.filters if f.sized]
-    identifiers = [f for f in scn.filters if not f.needs_location]
+    identifiers = [f for f in scn.filters if f.identifies]
     if (scn.sixdof is None or not scn.envelope.live or truth.aero.damage is None
             or not (sized or identifiers)):  # fmt: skip
         return None
@@ -699,9 +729,16 @@ def _live_envelope(scn: Scenario, truth: Truth) -> LiveEnvelope | None:
 def _refresh_envelope(live: LiveEnvelope, t: float, everyone: list, truth: Truth,
                       tables: _Tables, writers: dict) -> None:  # fmt: skip
     """One live-envelope refresh, its rows recorded (tables ``envelope/<label>``)."""
-    thetas = {f.label: (f.configuration() if hasattr(f, "configuration") else float(f.theta))
-              for f in everyone if f.label in live.tracks
-              and (hasattr(f, "configuration") or f.theta is not None)}  # fmt: skip
+    thetas = {}
+    for f in everyone:
+        if f.label not in live.tracks:
+            continue
+        configuration = builtin_hook(f, "configuration")  # F4's
+        if configuration is not None:
+            thetas[f.label] = configuration()
+        elif f.theta is not None and math.isfinite(f.theta):
+            # (a diverged filter's θ may be NaN: it has no estimate to fly, its track pauses)
+            thetas[f.label] = float(f.theta)
     if not thetas:
         return
     rows = live.refresh(t, thetas, truth.aero.at(t) is truth.aero.damaged)
@@ -720,6 +757,7 @@ def _final_circulation(truth: Truth, estimators: list[Estimator], t_end: float) 
         "truth_Gamma_m2ps": truth.aero.damaged.circulation(speed, float(u[0]), float(u[1])),
     }
     for f in estimators:
-        if hasattr(f, "circulation"):
-            cols[f"{safe_label(f.label)}_Gamma_m2ps"] = f.circulation(u)
+        circulation = builtin_hook(f, "circulation")  # (a plugin's attribute is its own)
+        if circulation is not None:
+            cols[f"{safe_label(f.label)}_Gamma_m2ps"] = circulation(u)
     return pd.DataFrame(cols)
