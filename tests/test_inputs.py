@@ -79,6 +79,9 @@ def test_the_six_dof_truth_flies_the_added_components_around_its_trim():
          "= 40.0, period_s = 4.0 }] } }", "at most 30 deg"),
         ('design = "information-enhancing"\nadded = { beta = { sinusoids = [{ amplitude_deg '
          "= 1.0 }] } }", "period_s"),
+        ('design = "information-enhancing"\nadded = { phi = { sinusoids = [{ amplitude_deg '
+         "= 60.0, period_s = 8.0 }], steps = [{ time_s = 3.0, size_deg = 15.0 }] } }",
+         "with the design's ±10 deg reaches 85.0 deg: expected at most 80 deg"),
         ('design = "explicit"\nadded = { alpha = { steps = [] } }',
          "only with design = 'information-enhancing'"),
         ('design = "information-enhancing"\nadded = 3', "expected"),

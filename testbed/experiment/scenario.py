@@ -65,6 +65,7 @@ from testbed.flight.envelope import SPEED_RANGE as ENVELOPE_SPEEDS
 from testbed.flight.fcs import ControlBinding, bind_controls
 from testbed.flight.inner_loop import MAX_BANDWIDTH, Bandwidths
 from testbed.flight.inputs import (
+    DESIGN_AMPLITUDES_DEG,
     AddedComponents,
     Channel,
     InputSchedule,
@@ -616,7 +617,16 @@ def _added_components(src: TomlSource, t: dict) -> AddedComponents:
         if isinstance(table, dict) and "base_deg" in table:
             raise src.fail("an added component has no base (the design's base holds): give "
                            "sinusoids and steps", *p, "base_deg")  # fmt: skip
-        chans[name] = _channel(src, table, *p, angle=True)
+        chans[name] = channel = _channel(src, table, *p, angle=True)
+        # with the design's own sinusoid (α: about its base, the trim α)
+        reach = DESIGN_AMPLITUDES_DEG[name] + math.degrees(
+            sum(abs(s.amplitude) for s in channel.sinusoids)
+            + sum(abs(s.size) for s in channel.steps)
+        )
+        if reach > INPUT_LIMITS_DEG[name]:
+            raise src.fail(f"the {name} channel with the design's ±{DESIGN_AMPLITUDES_DEG[name]:g} "
+                           f"deg reaches {reach:.1f} deg: expected at most "
+                           f"{INPUT_LIMITS_DEG[name]:g} deg", *p)  # fmt: skip
     return AddedComponents(**chans)
 
 

@@ -97,15 +97,21 @@ class AddedComponents:
     phi: Channel = field(default_factory=lambda: Channel(0.0))
 
 
+# the design's amplitudes (deg): α, β and φ sinusoids of periods T_ph/4, T_ph/6, T_ph/2
+DESIGN_AMPLITUDES_DEG = {"alpha": 1.0, "beta": 2.0, "phi": 10.0}
+DESIGN_PERIODS = {"alpha": 4.0, "beta": 6.0, "phi": 2.0}  # T_ph divided by these
+
+
 def information_enhancing(alpha0: float, eta0: float, speed: float,
                           added: AddedComponents | None = None) -> InputSchedule:  # fmt: skip
     """The default probing inputs (module docstring) around α0 (rad) and η0, with the
     ``added`` components on top (None: none)."""
     tp = phugoid_period(speed)
+    amp, div = DESIGN_AMPLITUDES_DEG, DESIGN_PERIODS
     schedule = InputSchedule(
-        alpha=Channel(alpha0, (Sinusoid(math.radians(1.0), tp / 4.0),)),
-        beta=Channel(0.0, (Sinusoid(math.radians(2.0), tp / 6.0),)),
-        phi=Channel(0.0, (Sinusoid(math.radians(10.0), tp / 2.0),)),
+        alpha=Channel(alpha0, (Sinusoid(math.radians(amp["alpha"]), tp / div["alpha"]),)),
+        beta=Channel(0.0, (Sinusoid(math.radians(amp["beta"]), tp / div["beta"]),)),
+        phi=Channel(0.0, (Sinusoid(math.radians(amp["phi"]), tp / div["phi"]),)),
         eta=Channel(eta0),
     )
     if added is None:
