@@ -536,10 +536,13 @@ def check_report(report: object, t: float) -> EstimateReport:
             and report.n_innovation >= 0):  # fmt: skip
         raise EstimatorFault(f"n_innovation = {report.n_innovation!r}: expected a whole "
                              "number >= 0")  # fmt: skip
-    # numpy's scalars as Python's (what the logs, the summary and the rows write)
-    report = replace(report, diverged=bool(report.diverged), changed=bool(report.changed),
-                     detected=bool(report.detected),
-                     n_innovation=int(report.n_innovation))  # fmt: skip
+    # numpy's scalars as Python's (what the logs, the summary and the rows write); a copy
+    # only when one is numpy's — the built-ins report Python's, every step
+    if not (type(report.diverged) is type(report.changed) is type(report.detected) is bool
+            and type(report.n_innovation) is int):  # fmt: skip
+        report = replace(report, diverged=bool(report.diverged), changed=bool(report.changed),
+                         detected=bool(report.detected),
+                         n_innovation=int(report.n_innovation))  # fmt: skip
     if report.diverged:  # what it says of itself is its summary's; NaN may follow
         return report
     if report.theta is not None and not (_real(report.theta) and math.isfinite(report.theta)):
