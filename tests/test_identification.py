@@ -612,3 +612,34 @@ def test_f4_refines_when_holes_come_to_lead_after_the_detection(tmp_path):
     assert f4["detected_at_s"] < r["t_s"] <= f4["detected_at_s"] + 1.0
     assert (f4["identified"]["kind"], f4["identified"]["side"]) == ("hole", "right")
     assert abs(f4["identified"]["station_m"] - true["station_m"]) <= 0.75
+
+
+@pytest.mark.slow
+def test_f3s_bank_detector_stays_armed_after_a_false_detection(tmp_path):
+    """A 2-strip fin tip loss at 10.5 s, calm air, seed 9, under the identification
+    scenario's inputs (scripts/campaigns/identify-base.toml): the bank detector fires 3.6 s
+    before the onset on the undamaged model's own yaw error and F3's size settles near 1
+    panel. Armed only below half a panel (``bank_armed_fraction = 0``), it then misses the
+    onset and F3, its size lagging, is flagged inconsistent; armed below half the family's
+    smallest size (the default, 2 of 4 panels), it detects the onset within 1 s and F3
+    stays consistent and ends within the bound (8 panels, the bound 1)."""
+    from conftest import ROOT
+
+    from testbed.experiment.simulate import simulate
+
+    base = ROOT / "scripts" / "campaigns" / "identify-base.toml"
+    text = base.read_text().replace("seed = 1", "seed = 9")
+    text = re.sub(r"\[damage\][^\[]*", '[damage]\nkind = "tip"\nsurface = "Fin"\nside = "right"\n'
+                  "strips = 2\nonset_s = 10.5\n\n", text, count=1)  # fmt: skip
+    text = text.replace('[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n', "")
+    text += ('\n[[filter]]\nformulation = "F3"\nlabel = "F3-armed-below-half-a-panel"\n'
+             "bank_detect = true\nbank_armed_fraction = 0.0\n")  # fmt: skip
+    path = tmp_path / "fin.toml"
+    path.write_text(text)
+    out = simulate(read_scenario(path), out_dir=tmp_path / "o", plots=False).summary["filters"]
+    f3, old = out["F3"], out["F3-armed-below-half-a-panel"]
+    assert f3["theta_true"] == 8 and set(out) == {"F3", "F3-armed-below-half-a-panel"}
+    assert old["change_detected_at_s"][0] < 8.0 and f3["change_detected_at_s"][0] < 8.0
+    assert len(old["change_detected_at_s"]) == 1 and not old["consistent"]
+    assert any(10.5 <= t <= 11.5 for t in f3["change_detected_at_s"])
+    assert f3["consistent"] and abs(f3["theta_final"] - 8) <= 1.0

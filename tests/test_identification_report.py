@@ -100,3 +100,29 @@ def test_plots_of_an_undamaged_campaign_draw_no_empty_isolation_figure(tmp_path)
         assert [p.name for p in made] == ["report-confusion-F4.png"]
         names = [p.name for p in identification_plots(tmp_path, damaged)]
     assert names == ["report-confusion-F4.png", "report-isolation.png"]
+
+
+def test_the_size_bound_is_one_panel_or_a_tenth_of_the_true_size():
+    from testbed.experiment.identification_report import size_bound
+
+    assert size_bound(8.0) == 1.0 and size_bound(10.0) == 1.0
+    assert size_bound(16.0) == pytest.approx(1.6) and size_bound(-20.0) == pytest.approx(2.0)
+    # F4's size is judged by it: 16 panels sized 17.5 is inside, 17.7 outside
+    assert judge(_row(size=16, got={"size": 17.5}), "F4", C)["success"]
+    assert not judge(_row(size=16, got={"size": 17.7}), "F4", C)["success"]
+
+
+def test_a_size_estimate_enters_the_bound_sooner_than_one_panel_on_a_large_damage():
+    """F3's t_within_bound_s: the first time from the onset after which |θ − θ_true| stays
+    within max(1 panel, 10 %); t_converge_s: within ±1 panel (16 true: 1.6 against 1)."""
+    import numpy as np
+
+    from testbed.experiment.metrics import _theta_summary
+
+    t = np.arange(0.0, 20.0, 0.5)
+    th = np.where(t < 10.0, 0.0, np.where(t < 12.0, 10.0, 17.3))  # onset 10 s, 17.3 from 12 s
+    true = np.where(t < 10.0, 0.0, 16.0)
+    out = _theta_summary(t, th, true, 10.0)
+    assert out["t_within_bound_s"] == pytest.approx(2.0) and out["t_converge_s"] is None
+    out = _theta_summary(t, np.where(t < 12.0, th, 16.4), true, 10.0)
+    assert out["t_within_bound_s"] == pytest.approx(2.0) == out["t_converge_s"]

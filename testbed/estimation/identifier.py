@@ -1018,16 +1018,20 @@ class OnsetDetector:
     :class:`HypothesisBank`, with F3's own corrections as they were ``lookback_s`` before;
     when the largest passes ``threshold`` nats the filter's damage-size variance is reset
     (as F3's NIS ratio test does) and the CUSUM starts again. It is armed only while the
-    filter's size is below half a panel: once the filter sees a damage, its own
-    innovations follow it."""
+    filter's size is below ``armed_below`` panels — half a panel, or with
+    ``armed_fraction`` > 0 that share of the family's smallest size if larger —: once the
+    filter sees a damage, its own innovations follow it; a size closer to "no damage" than
+    to any member (after a false detection) leaves it armed."""
 
     def __init__(self, filt: SixDofDamageEKF, damage: ResolvedDamage, threshold: float,
-                 lookback_s: float = 0.5, warmup_s: float = 3.0):  # fmt: skip
+                 lookback_s: float = 0.5, warmup_s: float = 3.0,
+                 drift_per_s: float = 0.0, armed_fraction: float = 0.5):  # fmt: skip
         self.filter = filt
-        self.bank = HypothesisBank(filt.aero.aero, family_hypotheses(damage), filt.body,
-                                   warmup_s)  # fmt: skip
-        self.threshold = threshold
-        self.armed_below = 0.5  # panels: armed while the filter's size is below this
+        hyps = family_hypotheses(damage)
+        self.bank = HypothesisBank(filt.aero.aero, hyps, filt.body, warmup_s)
+        self.threshold, self.drift_per_s = threshold, drift_per_s
+        smallest = min((h.size for h in hyps[1:]), default=0.0)
+        self.armed_below = max(0.5, armed_fraction * smallest)  # panels
         self._cusum = np.zeros(self.bank.n)
         self._since = np.zeros(self.bank.n)  # each CUSUM's last time at zero, s
         self._history = StateHistory(lookback_s)
@@ -1053,7 +1057,7 @@ class OnsetDetector:
             self.bank.restart(slice(None))
             return None
         ell, _ = scored
-        self._cusum = self.bank.cusum_step(self._cusum, ell - ell[0])
+        self._cusum = self.bank.cusum_step(self._cusum, ell - ell[0] - self.drift_per_s * sample.dt)
         self._since[self._cusum == 0.0] = t
         if self._cusum.max() <= self.threshold:
             return None

@@ -118,6 +118,15 @@ class SixDofFilterSettings:
     # finds tail tip losses the NIS test misses but costs ~0.5 ms per sample
     bank_detect: bool = False
     bank_threshold: float = 25.0
+    # the bank detector's warm-up (s: no detection before; its second half calibrates the
+    # bank's noise model) and its CUSUM's reference value (nats/s: evidence gained more
+    # slowly than this is taken for the model's own error, as F4's detect_drift_per_s)
+    bank_warmup_s: float = 3.0
+    bank_drift_per_s: float = 0.0
+    # the bank detector is armed while θ is below half a panel, or below this share of the
+    # told family's smallest size if larger (0.5: while θ is nearer "no damage" than any
+    # member, as after a false detection; docs/sixdof-estimation.md, "Detecting the onset")
+    bank_armed_fraction: float = 0.5
     # at a detection whose change time is known (the bank detector's CUSUM), the filter
     # is rewound to its state before that time and the samples since replayed with θ's
     # variance reset (ReplayBuffer): the corrections that absorbed the damage in between
@@ -142,7 +151,8 @@ class SixDofFilterSettings:
     def __post_init__(self) -> None:
         for name in ("q_rate", "q_param", "q_bias_force", "q_bias_moment", "leakage",
                      "q_effectiveness", "sigma_force_model", "gust_scale", "gust_white",
-                     "holdoff_s", "rewind_s", "vane_gust_error"):  # fmt: skip
+                     "holdoff_s", "rewind_s", "vane_gust_error", "bank_warmup_s",
+                     "bank_drift_per_s", "bank_armed_fraction"):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"F3 {name} = {v}: expected a finite number >= 0")

@@ -394,7 +394,8 @@ ROW_KEYS: dict[str, type] = {"run_id": str, "case_id": str, "scenario": str, "se
 # figures the report computes with (label.figure columns): a number, true/false or none
 # (LABEL a top-level label: a plugin's start() info nests its own keys under it, which this
 # code did not write and must not refuse; a label holding dots goes unchecked)
-_FIGURES = re.compile(r"[^.]+\.(t_converge_s|theta_final|theta_true|nees_state_mean|"
+_FIGURES = re.compile(r"[^.]+\.(t_converge_s|t_within_bound_s|theta_final|theta_true|"
+                      r"nees_state_mean|"
                       r"(rms_force_error(_steady|_whole_run)?_N|rms_state_error|"
                       r"envelope\.max_after_converged|envelope\.final)\..+|"
                       # an identifier's (docs/identification.md) and the truth's damage

@@ -77,6 +77,12 @@ def report_rows(results, varied: list[str], within_s: float) -> list[dict[str, A
                     "t_converge_median_s": float(np.median(conv)) if conv.size else None,
                     "t_converge_p95_s": float(np.percentile(conv, 95)) if conv.size else None,
                 })  # fmt: skip
+            tb = f"{label}.t_within_bound_s"  # the bound max(1 panel, 10 % of the true size)
+            if tb in ok:
+                t = ok[tb].astype(float)
+                k = int(((t <= within_s) & t.notna()).sum())
+                rec[f"within_bound_by_{within_s:g}s"] = k
+                rec["within_bound_ci95"] = wilson(k, n)
             for comp in "LDS":
                 col = f"{label}.rms_force_error_N.{comp}"
                 if col in ok and ok[col].notna().any():
@@ -140,11 +146,13 @@ def write_report(out: str | Path) -> Path:
     rows = report_rows(results, info["varied"], info["within_s"])
     write_json(out / "report.json", rows)  # strict JSON: a NaN figure is null
     within = f"within_1_panel_by_{info['within_s']:g}s"
-    head = ["case", "filter", "runs", "failed", within, "within_ci95", "diverged",
+    bound = f"within_bound_by_{info['within_s']:g}s"
+    head = ["case", "filter", "runs", "failed", within, "within_ci95", bound, "diverged",
             "t_converge_median_s", "t_converge_p95_s", "L_rms_median_N", "L_rms_p95_N"]  # fmt: skip
     lines = [f"# Campaign report: {info['source']}", "",
              f"{len(results)} runs; Wilson 95 % intervals; convergence = within ±1 panel of "
-             f"θ_true and staying, by {info['within_s']:g} s after the onset.", "",
+             f"θ_true and staying, by {info['within_s']:g} s after the onset; the bound = "
+             "within max(1 panel, 10 % of θ_true) and staying, by then.", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]  # fmt: skip
     for r in rows:
         lines.append("| " + " | ".join(_fmt(r.get(h)) for h in head) + " |")

@@ -27,6 +27,14 @@ class IsolationCriteria:
     station_m: float = 0.75
 
 
+def size_bound(size_true: float, panels: float = 1.0, fraction: float = 0.1) -> float:
+    """The bound on a damage size's error (panels on the filters' lattice): max(``panels``,
+    ``fraction`` × the true size) — the acceptance's "within max(1 panel, 10 %)"
+    (docs/identification.md, "Campaigns"); F3's ``t_within_bound_s`` and F4's size are
+    judged by it."""
+    return max(panels, fraction * abs(size_true))
+
+
 def _family(kind: Any, surface: Any, side: Any) -> str:
     if kind in (None, "none") or (isinstance(kind, float) and math.isnan(kind)):
         return "none"
@@ -68,8 +76,8 @@ def judge(row: dict, label: str, c: IsolationCriteria) -> dict[str, Any]:
     ok = got == true and out["t_isolate_s"] is not None and out["t_isolate_s"] <= c.within_s
     kind = _value(row, "damage.kind")
     if ok and kind != "control":
-        ok = out["size_error"] is not None and abs(out["size_error"]) <= max(
-            c.size_panels, c.size_fraction * size_true
+        ok = out["size_error"] is not None and abs(out["size_error"]) <= size_bound(
+            size_true, c.size_panels, c.size_fraction
         )
     if ok and kind == "hole":
         ok = out["station_error_m"] is not None and abs(out["station_error_m"]) <= c.station_m

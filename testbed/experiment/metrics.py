@@ -18,6 +18,7 @@ from testbed.estimation.identifier import describe
 from testbed.estimation.identifier import family_label as _family_label
 from testbed.estimation.interface import EstimateReport, Estimator, InputFrame
 from testbed.estimation.sixdof_filter import SixDofDamageEKF
+from testbed.experiment.identification_report import size_bound
 from testbed.experiment.scenario import Scenario
 from testbed.experiment.truth import Sample, SixDofSample, Truth
 from testbed.flight.airframe import wind_components
@@ -462,18 +463,23 @@ def _rms_after(t: np.ndarray, err: np.ndarray, onset: float, keys: str) -> dict[
 
 
 def _theta_summary(t: np.ndarray, th: np.ndarray, true: np.ndarray, onset: float) -> dict:
-    """A damage-size estimate's figures: the true and final θ, its RMS error and the time
-    from the onset to entering ±1 panel of the truth for good (None: never, or no onset)."""
+    """A damage-size estimate's figures: the true and final θ, its RMS error and the times
+    from the onset to entering for good ±1 panel of the truth (``t_converge_s``) and the
+    size bound max(1 panel, 10 % of the true size) (``t_within_bound_s``; None: never, or
+    no onset)."""
     out = {
         "theta_true": float(true[-1]),
         "theta_final": float(th[-1]),
         "theta_rms_error": float(np.sqrt(np.mean((th - true) ** 2))),
         "t_converge_s": None,
+        "t_within_bound_s": None,
     }
     if np.isfinite(onset):
         after = t >= onset
-        tc = converge_time(t[after], th[after], float(true[-1]), 1.0)
-        out["t_converge_s"] = None if tc is None else tc - onset  # time from the damage onset
+        target = float(true[-1])
+        for key, band in (("t_converge_s", 1.0), ("t_within_bound_s", size_bound(target))):
+            tc = converge_time(t[after], th[after], target, band)
+            out[key] = None if tc is None else tc - onset  # time from the damage onset
     return out
 
 

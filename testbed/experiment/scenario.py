@@ -284,7 +284,8 @@ _F3_RANGES = {
     "sigma_reset": (1e-9, 1e6),
     "holdoff_s": (0.0, 1e6), "gust_scale": (0.0, 100.0), "gust_white": (0.0, 1.0),
     "nis_limit": (1e-3, 1e12), "bank_threshold": (0.1, 1e6), "rewind_s": (0.0, 60.0),
-    "vane_gust_error": (0.0, 1.0),
+    "vane_gust_error": (0.0, 1.0), "bank_warmup_s": (0.0, 600.0),
+    "bank_drift_per_s": (0.0, 1e6), "bank_armed_fraction": (0.0, 1.0),
 }  # fmt: skip
 _F3_FLAGS = ("grouped", "detect", "effectiveness_in_turbulence", "gust_states",
              "reuse_linearisation", "bank_detect", "hold_effectiveness_at_change",
