@@ -14,7 +14,9 @@ parallel efficiency of the whole command, and its serial part (the wall time out
 campaign's own, which the command prints; for a new campaign of several runs that own time
 includes the wait for the campaign's resolution in a fork of the warmed process, which
 overlaps the cluster's start) — and a 1-run campaign against the same
-``testbed run`` (with its plots).
+``testbed run`` (with its plots); beside them, in each repeat, this machine's own
+two-process scaling (``machine_scaling``: a pure-Python loop in 1 and in 2 fresh
+processes), the ceiling of any 2-worker efficiency on it at that moment.
 
     python scripts/bench_campaign.py [--seeds 8] [--duration 30] [--repeats 3] [--json]
     python scripts/bench_campaign.py --whole-command [--seeds 8] [--duration 20] [--json]
@@ -66,6 +68,24 @@ def _command(args: list[str]) -> tuple[float, float | None]:
     return wall, float(own.group(1)) if own else None
 
 
+# a CPU-bound pure-Python loop of about a second: what two processes on this machine's
+# cores can do at best side by side (the ceiling of a 2-worker efficiency, measured beside it)
+_SPIN = "s = 0\nfor i in range(20_000_000):\n    s += i * i"
+
+
+def machine_scaling() -> float:
+    """This machine's own two-process scaling, now: the wall time of one fresh process
+    running ``_SPIN`` over that of two running it side by side (1.0: two full cores)."""
+    walls = []
+    for n in (1, 2):
+        t0 = time.perf_counter()
+        procs = [subprocess.Popen([sys.executable, "-c", _SPIN]) for _ in range(n)]
+        for proc in procs:
+            proc.wait()
+        walls.append(time.perf_counter() - t0)
+    return walls[0] / walls[1]
+
+
 def whole_command(seeds: int, duration: float, repeats: int) -> dict:
     """The whole-command figures of the module docstring (medians of interleaved repeats)."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -84,7 +104,9 @@ def whole_command(seeds: int, duration: float, repeats: int) -> dict:
         _command([*cases["campaign, 2 workers"], "--out", str(folder / "warm")])
         walls: dict[str, list[float]] = {k: [] for k in cases}
         own: dict[str, list[float]] = {k: [] for k in cases}
+        scaling = []
         for r in range(repeats):  # interleaved, so that the VM's drift cancels
+            scaling.append(machine_scaling())
             for k, (name, args) in enumerate(cases.items()):
                 w, o = _command([*args, "--out", str(folder / f"{r}-{k}")])  # a fresh folder
                 walls[name].append(w)
@@ -98,6 +120,8 @@ def whole_command(seeds: int, duration: float, repeats: int) -> dict:
         "serial_median_s": {k: statistics.median(w - o for w, o in zip(walls[k], v, strict=True))
                             for k, v in own.items() if v},
         "parallel_efficiency": statistics.median(a / (2.0 * b) for a, b in pairs),
+        "machine_two_process_scaling": statistics.median(scaling),
+        "machine_two_process_scaling_all": scaling,
         "one_run_campaign_minus_run_s": statistics.median(
             a - b for a, b in zip(walls["1-run campaign"], walls["testbed run"], strict=True)),
     }  # fmt: skip
@@ -127,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
             f"parallel efficiency of the whole command {fig['parallel_efficiency']:.1%}; "
             f"1-run campaign - testbed run {fig['one_run_campaign_minus_run_s']:+.1f} s"
         )
+        print(f"this machine's own two-process scaling in the same run (a pure-Python loop "
+              f"in 1 and 2 fresh processes): {fig['machine_two_process_scaling']:.1%}")  # fmt: skip
         return 0
     a.duration = a.duration or 30.0
     samples: dict[int, list[dict]] = {1: [], 2: []}
