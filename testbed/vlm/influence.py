@@ -196,6 +196,33 @@ def _pairs_numpy(
     result does not depend on which one built it. One (m, n) array per intermediate and
     in-place ufuncs: no (m, n, 3) temporaries, whose reductions over a length-3 axis cost
     most of the time of the vector form."""
+    a, b, rc2 = _pair_vectors(points, ra, rb, c, beta, vortex_major)
+    t1, t2 = np.empty_like(a[0]), np.empty_like(a[0])
+    asq = _dot3(*a, *a, t1)
+    bsq = _dot3(*b, *b, t1)
+    u, v, w, spare = _bound_segments(a, b, asq, bsq, rc2, diag_offset, t1, t2)
+    _add_trailing_legs(v, w, a, b, asq, bsq, rc2, spare, t1, t2)
+    u *= 1.0 / beta
+    u *= _INV_FOUR_PI
+    v *= _INV_FOUR_PI
+    w *= _INV_FOUR_PI
+    return u, v, w
+
+
+_Triple = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _pair_vectors(
+    points: np.ndarray,
+    ra: np.ndarray,
+    rb: np.ndarray,
+    c: Cores,
+    beta: float,
+    vortex_major: bool,
+) -> tuple[_Triple, _Triple, np.ndarray]:
+    """(a, b, r_c²) of every point–vortex pair, the layout of :func:`_pairs_numpy`: a = A − P
+    and b = B − P by component (three (m, n) arrays each, m, x divided by β: Prandtl–Glauert)
+    and the squared core radius of the pair (m², :class:`Cores`: same component or not)."""
     p = np.asarray(points, dtype=float)
     qa = np.asarray(ra, dtype=float)
     qb = np.asarray(rb, dtype=float)
@@ -212,28 +239,53 @@ def _pairs_numpy(
     bx, by, bz = vb[0] - pt[0], vb[1] - pt[1], vb[2] - pt[2]
     ax *= inv_beta
     bx *= inv_beta
-    t1, t2 = np.empty_like(ax), np.empty_like(ax)
+    return (ax, ay, az), (bx, by, bz), rc2
 
-    def dot3(x1, y1, z1, x2, y2, z2):  # ((x1 x2 + y1 y2) + z1 z2), the kernel's order
-        out = np.multiply(x1, x2)
-        out += np.multiply(y1, y2, out=t1)
-        out += np.multiply(z1, z2, out=t1)
-        return out
 
-    def diff_of_products(p1, p2, q1, q2):  # p1 p2 - q1 q2
-        out = np.multiply(p1, p2)
-        out -= np.multiply(q1, q2, out=t1)
-        return out
+def _dot3(
+    x1: np.ndarray, y1: np.ndarray, z1: np.ndarray,
+    x2: np.ndarray, y2: np.ndarray, z2: np.ndarray, tmp: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """((x1 x2 + y1 y2) + z1 z2) element by element, the compiled kernel's order, in a new
+    array; ``tmp`` a work array of the same shape (overwritten)."""
+    out = np.multiply(x1, x2)
+    out += np.multiply(y1, y2, out=tmp)
+    out += np.multiply(z1, z2, out=tmp)
+    return out
 
-    asq = dot3(ax, ay, az, ax, ay, az)
-    bsq = dot3(bx, by, bz, bx, by, bz)
-    adb = dot3(ax, ay, az, bx, by, bz)
-    cx = diff_of_products(ay, bz, az, by)
-    cy = diff_of_products(az, bx, ax, bz)
-    cz = diff_of_products(ax, by, ay, bx)
+
+def _diff_of_products(
+    p1: np.ndarray, p2: np.ndarray, q1: np.ndarray, q2: np.ndarray, tmp: np.ndarray
+) -> np.ndarray:
+    """p1 p2 − q1 q2 element by element in a new array; ``tmp`` a work array (overwritten)."""
+    out = np.multiply(p1, p2)
+    out -= np.multiply(q1, q2, out=tmp)
+    return out
+
+
+def _bound_segments(
+    a: _Triple,
+    b: _Triple,
+    asq: np.ndarray,
+    bsq: np.ndarray,
+    rc2: np.ndarray,
+    diag_offset: int | None,
+    t1: np.ndarray,
+    t2: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(u, v, w, spare): 4π × the velocity of the pairs' bound segments A → B (module
+    docstring, r1 = a, r2 = b, |a|² = asq, |b|² = bsq; u still to be divided by β), zero on
+    a segment's line and at the pairs diag_offset leaves out (:func:`_pairs_numpy`); spare:
+    a free work array of the same shape. t1, t2: work arrays (overwritten)."""
+    ax, ay, az = a
+    bx, by, bz = b
+    adb = _dot3(ax, ay, az, bx, by, bz, t1)
+    cx = _diff_of_products(ay, bz, az, by, t1)
+    cy = _diff_of_products(az, bx, ax, bz, t1)
+    cz = _diff_of_products(ax, by, ay, bx, t1)
     lx, ly, lz = np.subtract(ax, bx), np.subtract(ay, by), np.subtract(az, bz)
-    den = dot3(cx, cy, cz, cx, cy, cz)
-    lsq = dot3(lx, ly, lz, lx, ly, lz)
+    den = _dot3(cx, cy, cz, cx, cy, cz, t1)
+    lsq = _dot3(lx, ly, lz, lx, ly, lz, t1)
     lsq *= rc2
     den += lsq
     # num = (|b|² − a·b)/√(|b|² + r_c²) + (|a|² − a·b)/√(|a|² + r_c²)
@@ -249,9 +301,27 @@ def _pairs_numpy(
         k = np.arange(min(t.shape[0], t.shape[1] - diag_offset))
         t[k, k + diag_offset] = 0.0
     u, v, w = np.multiply(cx, t, out=cx), np.multiply(cy, t, out=cy), np.multiply(cz, t, out=cz)
-    for qx, qy, qz, qsq, sign in ((bx, by, bz, bsq, 1.0), (ax, ay, az, asq, -1.0)):
+    return u, v, w, lz
+
+
+def _add_trailing_legs(
+    v: np.ndarray,
+    w: np.ndarray,
+    a: _Triple,
+    b: _Triple,
+    asq: np.ndarray,
+    bsq: np.ndarray,
+    rc2: np.ndarray,
+    d: np.ndarray,
+    t1: np.ndarray,
+    t2: np.ndarray,
+) -> None:
+    """Add to v, w (in place) 4π × the velocity of the pairs' trailing legs (module
+    docstring: the leg out of B to +∞ and the one from +∞ into A; a leg induces no u), zero
+    on a leg's line. d, t1, t2: work arrays (overwritten)."""
+    for (qx, qy, qz), qsq, sign in ((b, bsq, 1.0), (a, asq, -1.0)):
         # leg out of B (+1), into A (−1): g = (1 − q_x/|q|)/(q_y² + q_z² + r_c²)
-        d = np.multiply(qy, qy, out=lz)
+        np.multiply(qy, qy, out=d)
         d += np.multiply(qz, qz, out=t1)
         d += rc2
         fine = np.greater(d, np.multiply(qsq, 1e-24, out=t2))
@@ -266,8 +336,3 @@ def _pairs_numpy(
         else:
             v -= np.multiply(g, qz, out=t1)
             w += np.multiply(g, qy, out=t1)
-    u *= inv_beta
-    u *= _INV_FOUR_PI
-    v *= _INV_FOUR_PI
-    w *= _INV_FOUR_PI
-    return u, v, w
