@@ -525,8 +525,7 @@ class VLMSystem:
     @cached_property
     def _mirror_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                       list[tuple[np.ndarray, np.ndarray, np.ndarray]],
-                                      list[tuple[int, int, slice | np.ndarray,
-                                                 slice | np.ndarray, np.ndarray]]]:  # fmt: skip
+                                      list[_MirrorProduct]]:  # fmt: skip
         """:attr:`_crossflow_blocks` for a mirror-symmetric lattice (:attr:`_mirror`): half
         the entries, for half the targets (T: the panels with π(i) ≥ i).
 
@@ -550,25 +549,34 @@ class VLMSystem:
         [(part, c, source positions in the part's sources, target positions in T, matrix
         (sources, targets))], consecutive target surfaces with the same sources sharing
         one)."""
+        pi, sigma, _ = self._mirror
+        index = np.arange(self.n)
+        targets = np.flatnonzero(pi >= index)
+        paired = pi[targets] > targets
+        sources = [np.flatnonzero((pi > index) | ((pi == index) & (sigma == part)))
+                   for part in _MIRROR_SIGNS]  # fmt: skip
+        groups = self._mirror_groups(targets, paired)
+        products = _mirror_products(groups, sources, self.n)
+        for g in groups:  # fill: the pairs' rows of both parts from one read of the field
+            self._fill_mirror_group(g, targets)
+        parts = [(src, pi[src], part * sigma[src])
+                 for src, part in zip(sources, _MIRROR_SIGNS, strict=True)]  # fmt: skip
+        return targets, np.flatnonzero(paired), pi[targets[paired]], parts, products
+
+    def _mirror_groups(self, targets: np.ndarray, paired: np.ndarray) -> list[_MirrorGroup]:
+        """The :class:`_MirrorGroup` of each frame component c and target surface of
+        :attr:`_mirror_blocks` (c outer, surfaces in number order), their blocks not placed
+        yet. targets: T (panel indices); paired: whether each has a distinct mirror."""
         pi, sigma, s = self._mirror
         w, frames = self.wv_src, self._bound_frames
         index = np.arange(self.n)
         surface = self.lattice.surface
         kinds = np.unique(surface)
-        targets = np.flatnonzero(pi >= index)
-        paired = pi[targets] > targets
-        signs = (1.0, -1.0)
-        sources = [np.flatnonzero((pi > index) | ((pi == index) & (sigma == part)))
-                   for part in signs]  # fmt: skip
-        where = [np.full(self.n, -1), np.full(self.n, -1)]  # a panel's place in sources[p]
-        for p in range(2):
-            where[p][sources[p]] = np.arange(sources[p].size)
         by_surface = [np.flatnonzero((pi >= index) & (surface == k)) for k in kinds]
         # per (c, target surface): its targets ordered [plane +, pairs, plane −] (the +
         # part's columns a prefix, the − part's a suffix), the pairs' first panels and the
         # plane's panels among the sources whose field there is not exactly zero
         groups = []
-        merged: dict[tuple[int, int], list] = {}  # (part, c) → [[rows, [group, ...]], ...]
         for c in range(2):
             for k in kinds:
                 tpos_k = np.flatnonzero(surface[targets] == k)
@@ -578,62 +586,37 @@ class VLMSystem:
                 on = np.concatenate([rows for rows in by_surface if rows.size and any(
                     _nonzero(w, rows, a, cover) for a in axes)] or [index[:0]])  # fmt: skip
                 on.sort()
-                plane = [tpos_k[~paired[tpos_k] & (s[t, c] == part)] for part in signs]
+                plane = [tpos_k[~paired[tpos_k] & (s[t, c] == part)] for part in _MIRROR_SIGNS]
                 tord = np.concatenate([plane[0], tpos_k[paired[tpos_k]], plane[1]])
                 pairs = on[pi[on] > on]
-                fixed = [on[(pi[on] == on) & (sigma[on] == part)] for part in signs]
+                fixed = [on[(pi[on] == on) & (sigma[on] == part)] for part in _MIRROR_SIGNS]
                 split = (plane[0].size, tord.size - plane[1].size)
-                g = _MirrorGroup(c, tord, axes, pairs, fixed, split)
-                groups.append(g)
-                for p in range(2):
-                    rows = np.concatenate([pairs, fixed[p]])
-                    cols = tord[: split[1]] if p == 0 else tord[split[0] :]
-                    if rows.size == 0 or cols.size == 0:
-                        continue
-                    runs = merged.setdefault((p, c), [])
-                    if runs and np.array_equal(runs[-1][0], rows):
-                        runs[-1][1].append((g, cols))
-                    else:
-                        runs.append([rows, [(g, cols)]])
-        # the matrices share one buffer: numpy asks the kernel for huge pages for an
-        # allocation of 4 MB or more, whose first touch then takes a fraction of the page
-        # faults of separate ~2-3 MB arrays (measured: 8.4 MB, 0.6 k faults against 2 k)
-        sizes = [rows.size * sum(cols.size for _, cols in run)
-                 for runs in merged.values() for rows, run in runs]  # fmt: skip
-        store, used = np.empty(sum(sizes)), 0
-        products = []
-        for (p, c), runs in merged.items():
-            for rows, run in runs:
-                width = sum(cols.size for _, cols in run)
-                matrix = store[used : used + rows.size * width].reshape(rows.size, width)
-                used += matrix.size
-                col = 0
-                for g, cols in run:
-                    g.place[p] = (matrix, col)
-                    col += cols.size
-                tpos = np.concatenate([cols for _, cols in run])
-                products.append((p, c, _index(where[p][rows]), _index(tpos), matrix))
-        for g in groups:  # fill: the pairs' rows of both parts from one read of the field
-            t = targets[g.order]
-            e = frames[t, g.c]
-            lo, hi = g.split
-            blocks: list[np.ndarray | None] = []
-            for p, (first, last) in enumerate(((0, hi), (lo, t.size))):
-                if g.place[p] is None:
-                    blocks.append(None)
-                    continue
-                matrix, col = g.place[p]
-                blocks.append(matrix[:, col : col + last - first])
-                if g.fixed[p].size:  # the plane's panels: their own field alone
-                    _projected(w, g.fixed[p], _index(t[first:last]), e[first:last], g.axes,
-                               blocks[-1][g.pairs.size :])  # fmt: skip
-            if g.pairs.size:
-                _mirror_pairs_rows(w, g.pairs, pi[g.pairs], sigma[g.pairs], _index(t), e,
-                                   g.axes, g.split, blocks)  # fmt: skip
-        parts = [
-            (src, pi[src], part * sigma[src]) for src, part in zip(sources, signs, strict=True)
-        ]
-        return targets, np.flatnonzero(paired), pi[targets[paired]], parts, products
+                groups.append(_MirrorGroup(c, tord, axes, pairs, fixed, split))
+        return groups
+
+    def _fill_mirror_group(self, g: _MirrorGroup, targets: np.ndarray) -> None:
+        """Write a group's blocks of :attr:`_mirror_blocks` (placed by
+        :func:`_mirror_products`): the plane's source panels' rows, their own field alone,
+        then the pairs' rows of both parts from one read of the field (m/s per unit Γ on
+        the frame vector e_c). targets: T."""
+        pi, sigma, _ = self._mirror
+        w = self.wv_src
+        t = targets[g.order]
+        e = self._bound_frames[t, g.c]
+        lo, hi = g.split
+        blocks: list[np.ndarray | None] = []
+        for p, (first, last) in enumerate(((0, hi), (lo, t.size))):
+            if g.place[p] is None:
+                blocks.append(None)
+                continue
+            matrix, col = g.place[p]
+            blocks.append(matrix[:, col : col + last - first])
+            if g.fixed[p].size:  # the plane's panels: their own field alone
+                _projected(w, g.fixed[p], _index(t[first:last]), e[first:last], g.axes,
+                           blocks[-1][g.pairs.size :])  # fmt: skip
+        if g.pairs.size:
+            _mirror_pairs_rows(w, g.pairs, pi[g.pairs], sigma[g.pairs], _index(t), e,
+                               g.axes, g.split, blocks)  # fmt: skip
 
     def crossflow_basis(self, g: np.ndarray) -> np.ndarray:
         """(2, N, nz) components on the bound frames e_a, e_b (:attr:`_bound_frames`) of the
@@ -1090,6 +1073,54 @@ class _MirrorGroup:
     fixed: list[np.ndarray]
     split: tuple[int, int]
     place: list[tuple[np.ndarray, int] | None] = field(default_factory=lambda: [None, None])
+
+
+_MIRROR_SIGNS = (1.0, -1.0)  # the parts g+, g− of VLMSystem._mirror_blocks
+# (part, c, source positions, target positions in T, matrix): VLMSystem._mirror_blocks
+_MirrorProduct = tuple[int, int, slice | np.ndarray, slice | np.ndarray, np.ndarray]
+
+
+def _mirror_products(groups: list[_MirrorGroup], sources: list[np.ndarray],
+                     n: int) -> list[_MirrorProduct]:  # fmt: skip
+    """The products of :attr:`VLMSystem._mirror_blocks` for its groups (their matrices
+    allocated, not filled; each group's ``place`` set): per (part, c), consecutive groups
+    whose rows (the pairs' first panels, then the part's plane panels) are the same share
+    one matrix, their columns side by side. sources: each part's source panels; n: the
+    lattice's panel count."""
+    merged: dict[tuple[int, int], list] = {}  # (part, c) → [[rows, [group, ...]], ...]
+    for g in groups:
+        for p in range(2):
+            rows = np.concatenate([g.pairs, g.fixed[p]])
+            cols = g.order[: g.split[1]] if p == 0 else g.order[g.split[0] :]
+            if rows.size == 0 or cols.size == 0:
+                continue
+            runs = merged.setdefault((p, g.c), [])
+            if runs and np.array_equal(runs[-1][0], rows):
+                runs[-1][1].append((g, cols))
+            else:
+                runs.append([rows, [(g, cols)]])
+    where = [np.full(n, -1), np.full(n, -1)]  # a panel's place in sources[p]
+    for p in range(2):
+        where[p][sources[p]] = np.arange(sources[p].size)
+    # the matrices share one buffer: numpy asks the kernel for huge pages for an
+    # allocation of 4 MB or more, whose first touch then takes a fraction of the page
+    # faults of separate ~2-3 MB arrays (measured: 8.4 MB, 0.6 k faults against 2 k)
+    sizes = [rows.size * sum(cols.size for _, cols in run)
+             for runs in merged.values() for rows, run in runs]  # fmt: skip
+    store, used = np.empty(sum(sizes)), 0
+    products = []
+    for (p, c), runs in merged.items():
+        for rows, run in runs:
+            width = sum(cols.size for _, cols in run)
+            matrix = store[used : used + rows.size * width].reshape(rows.size, width)
+            used += matrix.size
+            col = 0
+            for g, cols in run:
+                g.place[p] = (matrix, col)
+                col += cols.size
+            tpos = np.concatenate([cols for _, cols in run])
+            products.append((p, c, _index(where[p][rows]), _index(tpos), matrix))
+    return products
 
 
 _FLIP_Y = np.array([1.0, -1.0, 1.0])  # S: the mirror about y = 0
