@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import root
+from scipy.optimize import OptimizeResult, root
 
 from testbed.common.errors import InputError
 from testbed.common.resources import aircraft_dir
@@ -110,6 +110,105 @@ def coordinated_turn_rate(g: float, phi: float, theta: float, u: float, w: float
     ω (u cos θ cos φ + w sin θ) = g sin φ cos θ (u, w body velocities, m/s)."""
     lateral = u * math.cos(theta) * math.cos(phi) + w * math.sin(theta)
     return g * math.sin(phi) * math.cos(theta) / lateral
+
+
+# the trim residual's weights: body accelerations in ft/s², angular ones (rad/s²) × 10
+_TRIM_SCALE = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])
+
+
+def _check_trim_request(bank: float | None, beta: float, throttle: float | None) -> None:
+    """InputError for a trim request (:meth:`SixDofAircraft.trim`, angles in rad) that asks
+    for no steady flight: both a bank and a sideslip, a turn at MAX_BANK or more, a
+    sideslip of 90° or more, a throttle outside 0..1."""
+    if bank is not None and beta != 0.0:
+        raise InputError("trim: give the bank (a turn, beta free) or the sideslip "
+                         "(straight flight, bank free), not both")  # fmt: skip
+    if bank is not None and not abs(bank) < MAX_BANK:
+        raise InputError(f"trim: bank {math.degrees(bank):g} deg: a steady turn needs "
+                         f"|bank| < {math.degrees(MAX_BANK):g} deg")  # fmt: skip
+    if not abs(beta) < 0.5 * math.pi:
+        raise InputError(f"trim: sideslip {math.degrees(beta):g} deg outside ±90 deg")
+    if throttle is not None and not 0.0 <= throttle <= 1.0:
+        raise InputError(f"trim: throttle {throttle:g} outside 0..1")
+
+
+@dataclass(frozen=True)
+class _TrimRequest:
+    """What :meth:`SixDofAircraft.trim` is asked for: speed (m/s), altitude (m), flight
+    path γ (rad; the starting guess with a throttle), JSBSim's heading ψ (rad), the bank
+    (rad, + right; None: straight flight, φ free), the sideslip β (rad) of straight
+    flight, the throttle (None: free, γ given) and the g (m/s²) of a turn's rate."""
+
+    speed: float
+    altitude: float
+    gamma: float
+    heading: float
+    bank: float | None
+    beta: float
+    throttle: float | None
+    gravity: float
+
+    @property
+    def turn(self) -> bool:
+        """A steady coordinated turn at the bank (β free)."""
+        return self.bank is not None
+
+    @property
+    def fixed_throttle(self) -> bool:
+        """The throttle given, γ free."""
+        return self.throttle is not None
+
+    def unpack(self, xv: np.ndarray) -> tuple[float, ...]:
+        """(α, γ, throttle, φ, β) of the unknowns xv = (α, γ or throttle, δe, δa, δr, φ or
+        β), the given ones from the request (rad, throttle 0..1)."""
+        alpha, x2, _, _, _, x6 = (float(v) for v in xv)
+        gam, thr = (x2, self.throttle) if self.fixed_throttle else (self.gamma, x2)
+        phi, bet = (self.bank, x6) if self.turn else (x6, self.beta)
+        return alpha, gam, thr, phi, bet
+
+    def describe(self) -> str:
+        """What was asked for, in words, for the error messages."""
+        if self.bank is not None:
+            side = "right" if self.bank > 0 else "left"
+            return f"a {abs(math.degrees(self.bank)):g} deg {side} turn"
+        if self.throttle is not None:
+            return f"flight at throttle {self.throttle:g}"
+        if self.beta != 0.0:
+            return f"straight flight at sideslip {math.degrees(self.beta):g} deg"
+        return "level flight"
+
+    def check_solution(self, sol: OptimizeResult, res: float, alpha: float, gam: float,
+                       thr: float) -> None:  # fmt: skip
+        """TrimError unless the solver's result ``sol`` (max scaled residual ``res``;
+        α, γ in rad, throttle ``thr``) is a trim: converged, α within TRIM_ALPHA, the
+        throttle within 0..1 (when free), the flight path short of vertical (when free)."""
+        bank, throttle = self.bank, self.throttle
+        what = self.describe()
+        where = (f"no trim at {self.speed:.1f} m/s, {self.altitude:.0f} m, gamma "
+                 f"{math.degrees(self.gamma):g} deg")  # fmt: skip
+        if self.turn:
+            where += f", bank {math.degrees(bank):g} deg"
+        if self.fixed_throttle:
+            where = (f"no trim at {self.speed:.1f} m/s, {self.altitude:.0f} m, throttle "
+                     f"{throttle:g}" + (f", bank {math.degrees(bank):g} deg" if self.turn
+                                        else ""))  # fmt: skip
+        found = f"alpha {math.degrees(alpha):.2f} deg, " + (
+            f"gamma {math.degrees(gam):.2f} deg" if self.fixed_throttle else f"throttle {thr:.3f}"
+        )
+        if not sol.success or res > 1e-4:
+            raise TrimError(f"{where}: the solver did not converge ({sol.message.rstrip('.')};"
+                            f" {found}, max residual {res:.2e})")  # fmt: skip
+        if not TRIM_ALPHA[0] < alpha < TRIM_ALPHA[1]:
+            lo, hi = (math.degrees(v) for v in TRIM_ALPHA)
+            raise TrimError(f"{where}: {what} needs alpha {math.degrees(alpha):.1f} deg, "
+                            f"outside the lattice's {lo:.1f}..{hi:.1f} deg (too slow or too "
+                            "fast for this aircraft)")  # fmt: skip
+        if not self.fixed_throttle and not 0.0 < thr <= 1.0:
+            raise TrimError(f"{where}: {what} needs throttle {thr:.2f}, outside "
+                            "0..1 (not enough thrust)")  # fmt: skip
+        if self.fixed_throttle and not abs(gam) < 0.5 * math.pi - 1e-3:
+            raise TrimError(f"{where}: no steady flight path (gamma {math.degrees(gam):.1f} "
+                            "deg)")  # fmt: skip
 
 
 @dataclass
@@ -367,61 +466,16 @@ class SixDofAircraft:
         is JSBSim's ψ at the start (the Earth's rotation makes the trim depend on it at
         the 1e-5 level); ``damaged`` trims the damaged configuration. Leaves JSBSim at the
         trimmed state (override deflections: call :meth:`start_from` to fly it)."""
-        turn, fixed_throttle = bank is not None, throttle is not None
-        if turn and beta != 0.0:
-            raise InputError("trim: give the bank (a turn, beta free) or the sideslip "
-                             "(straight flight, bank free), not both")  # fmt: skip
-        if turn and not abs(bank) < MAX_BANK:
-            raise InputError(f"trim: bank {math.degrees(bank):g} deg: a steady turn needs "
-                             f"|bank| < {math.degrees(MAX_BANK):g} deg")  # fmt: skip
-        if not abs(beta) < 0.5 * math.pi:
-            raise InputError(f"trim: sideslip {math.degrees(beta):g} deg outside ±90 deg")
-        if fixed_throttle and not 0.0 <= throttle <= 1.0:
-            raise InputError(f"trim: throttle {throttle:g} outside 0..1")
-        host = self.host
+        _check_trim_request(bank, beta, throttle)
         saved_onset = self.onset
         self.onset = -math.inf if damaged else math.inf
-        count = {"n": 0}
-        scale = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])
         g = self.gravity(altitude)  # the turn rate's (reported for any trim)
-        last = {}
-
-        def unpack(xv: np.ndarray) -> tuple[float, ...]:
-            """(α, γ, throttle, φ, β) of the unknowns."""
-            alpha, x2, _, _, _, x6 = (float(v) for v in xv)
-            gam, thr = (x2, throttle) if fixed_throttle else (gamma, x2)
-            phi, bet = (bank, x6) if turn else (x6, beta)
-            return alpha, gam, thr, phi, bet
-
-        def residual(xv: np.ndarray) -> np.ndarray:
-            count["n"] += 1
-            alpha, gam, thr, phi, bet = unpack(xv)
-            de, da, dr = (float(v) for v in xv[2:5])
-            ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(bet)
-            try:
-                theta = pitch_attitude(alpha, bet, phi, gam)
-            except InputError:  # an unknown outside any attitude: steer the solver back
-                return np.full(6, 1e6)
-            omega = 0.0
-            if turn:
-                omega = coordinated_turn_rate(g, phi, theta, speed * ca * cb, speed * sa * cb)
-            rates = turn_rates(omega, phi, theta)
-            host.set_initial(speed, altitude, gam, heading, alpha, phi, bet, rates)
-            host.set_throttle(thr)
-            host.set_surface_commands(de, da, dr)
-            host.run_ic()
-            host.start_engines()
-            self.override = {**self.aero.held, "elevator": de, "aileron": da, "rudder": dr}
-            host.evaluate_frozen(self.loads)
-            last["omega"], last["rates"] = omega, rates
-            get = host.get
-            acc = np.array([get("udot"), get("vdot"), get("wdot"),
-                            get("pdot"), get("qdot"), get("rdot")])  # fmt: skip
-            return acc * scale
-
-        load_factor = 1.0 / math.cos(bank) if turn else 1.0
+        ask = _TrimRequest(speed, altitude, gamma, heading, bank, beta, throttle, g)
+        last = {"n": 0}  # the residual's evaluations, the last one's turn and body rates
+        residual = functools.partial(self._trim_residual, ask, last)
+        load_factor = 1.0 / math.cos(bank) if ask.turn else 1.0
         x0 = self._initial_guess(speed, altitude, load_factor)
-        if fixed_throttle:
+        if ask.fixed_throttle:
             x0[1] = gamma
         try:
             sol = root(residual, x0, method="hybr", options={"xtol": tol})
@@ -429,50 +483,48 @@ class SixDofAircraft:
         finally:
             self.override = None
             self.onset = saved_onset
-        alpha, gam, thr, phi, bet = unpack(sol.x)
-        what = self._describe(gamma, bank, throttle, beta)
-        where = f"no trim at {speed:.1f} m/s, {altitude:.0f} m, gamma {math.degrees(gamma):g} deg"
-        if turn:
-            where += f", bank {math.degrees(bank):g} deg"
-        if fixed_throttle:
-            where = (f"no trim at {speed:.1f} m/s, {altitude:.0f} m, throttle {throttle:g}"
-                     + (f", bank {math.degrees(bank):g} deg" if turn else ""))  # fmt: skip
-        found = f"alpha {math.degrees(alpha):.2f} deg, " + (
-            f"gamma {math.degrees(gam):.2f} deg" if fixed_throttle else f"throttle {thr:.3f}"
-        )
-        if not sol.success or res > 1e-4:
-            raise TrimError(f"{where}: the solver did not converge ({sol.message.rstrip('.')};"
-                            f" {found}, max residual {res:.2e})")  # fmt: skip
-        if not TRIM_ALPHA[0] < alpha < TRIM_ALPHA[1]:
-            lo, hi = (math.degrees(v) for v in TRIM_ALPHA)
-            raise TrimError(f"{where}: {what} needs alpha {math.degrees(alpha):.1f} deg, "
-                            f"outside the lattice's {lo:.1f}..{hi:.1f} deg (too slow or too "
-                            "fast for this aircraft)")  # fmt: skip
-        if not fixed_throttle and not 0.0 < thr <= 1.0:
-            raise TrimError(f"{where}: {what} needs throttle {thr:.2f}, outside "
-                            "0..1 (not enough thrust)")  # fmt: skip
-        if fixed_throttle and not abs(gam) < 0.5 * math.pi - 1e-3:
-            raise TrimError(f"{where}: no steady flight path (gamma {math.degrees(gam):.1f} "
-                            "deg)")  # fmt: skip
+        alpha, gam, thr, phi, bet = ask.unpack(sol.x)
+        ask.check_solution(sol, res, alpha, gam, thr)
         de, da, dr = (float(v) for v in sol.x[2:5])
         return Trim(speed, altitude, gam, alpha, phi, thr,
                     {**self.aero.held, "elevator": de, "aileron": da, "rudder": dr}, res,
-                    count["n"],
+                    last["n"],
                     beta=bet, rates=tuple(float(v) for v in last["rates"]),
                     turn_rate=float(last["omega"]), heading=heading, gravity=g,
                     damaged=damaged)  # fmt: skip
 
-    @staticmethod
-    def _describe(gamma: float, bank: float | None, throttle: float | None, beta: float) -> str:
-        """What was asked for, in words, for the error messages."""
-        if bank is not None:
-            side = "right" if bank > 0 else "left"
-            return f"a {abs(math.degrees(bank)):g} deg {side} turn"
-        if throttle is not None:
-            return f"flight at throttle {throttle:g}"
-        if beta != 0.0:
-            return f"straight flight at sideslip {math.degrees(beta):g} deg"
-        return "level flight"
+    def _trim_residual(self, ask: _TrimRequest, last: dict, xv: np.ndarray) -> np.ndarray:
+        """The trim's residual at the unknowns xv (:meth:`_TrimRequest.unpack`; xv[2:5] =
+        δe, δa, δr, rad): JSBSim's body accelerations u̇, v̇, ẇ (ft/s²) and 10 × ṗ, q̇, ṙ
+        (rad/s²) at the state they make, with the loads of the configuration ``onset``
+        selects; 1e6 everywhere for angles no attitude has. Counts the calls in
+        ``last["n"]`` and keeps the turn rate ω (rad/s) and body rates of the last there."""
+        last["n"] += 1
+        alpha, gam, thr, phi, bet = ask.unpack(xv)
+        de, da, dr = (float(v) for v in xv[2:5])
+        ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(bet)
+        try:
+            theta = pitch_attitude(alpha, bet, phi, gam)
+        except InputError:  # an unknown outside any attitude: steer the solver back
+            return np.full(6, 1e6)
+        omega = 0.0
+        if ask.turn:
+            u, w = ask.speed * ca * cb, ask.speed * sa * cb
+            omega = coordinated_turn_rate(ask.gravity, phi, theta, u, w)
+        rates = turn_rates(omega, phi, theta)
+        host = self.host
+        host.set_initial(ask.speed, ask.altitude, gam, ask.heading, alpha, phi, bet, rates)
+        host.set_throttle(thr)
+        host.set_surface_commands(de, da, dr)
+        host.run_ic()
+        host.start_engines()
+        self.override = {**self.aero.held, "elevator": de, "aileron": da, "rudder": dr}
+        host.evaluate_frozen(self.loads)
+        last["omega"], last["rates"] = omega, rates
+        get = host.get
+        acc = np.array([get("udot"), get("vdot"), get("wdot"),
+                        get("pdot"), get("qdot"), get("rdot")])  # fmt: skip
+        return acc * _TRIM_SCALE
 
     def _initial_guess(self, speed: float, altitude: float, load_factor: float = 1.0):
         from testbed.flight.atmosphere import isa
