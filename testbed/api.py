@@ -17,10 +17,10 @@ from testbed.damage.descriptions import Damage
 from testbed.damage.dvlm import METHODS, damaged_basis
 from testbed.damage.panelset import format_panel_list
 from testbed.vlm.geometry import Geometry
-from testbed.vlm.lattice import build_lattice
+from testbed.vlm.lattice import Lattice, build_lattice
 from testbed.vlm.readers import load_geometry
 from testbed.vlm.stability import stability_derivatives
-from testbed.vlm.system import FlightCondition, VLMSystem
+from testbed.vlm.system import CirculationBasis, FlightCondition, VLMSystem
 
 # the coefficients that must be finite for a solution to mean anything (the span efficiency
 # e_span, undefined at zero lift, may be null)
@@ -66,23 +66,9 @@ def aero(
     :class:`VLMSystem`). ``derivatives``: also AVL's stability derivatives at the condition
     (key ``derivatives``; :func:`~testbed.vlm.stability.stability_derivatives`).
     """
-    if method not in METHODS:
-        raise InputError(f"method {method!r}: expected one of {', '.join(METHODS)}")
-    if rate_axes not in ("body", "stability"):
-        raise InputError(f"rate_axes {rate_axes!r}: expected 'body' or 'stability'")
-    if design:
-        if isinstance(geometry, VLMSystem):
-            raise InputError("design values need a geometry (a file, a name or a Geometry), "
-                             "not a solved VLMSystem: they change the lattice")  # fmt: skip
-        geom = geometry if isinstance(geometry, Geometry) else load_geometry(geometry)
-        geometry = replace(geom, design_values={**geom.design_values, **design})
-    system = _system(geometry)
+    system = _requested_system(geometry, method, rate_axes, design)
     lattice = system.lattice
-    controls = dict(controls or {})
-    for c, value in controls.items():
-        lattice.control_index(c)
-        if value != 0.0:
-            lattice.check_deflectable(c)
+    controls = _checked_controls(lattice, controls)
     removed = np.array([], dtype=int)
     if damage is not None:
         removed = damage.resolve(lattice).removed
@@ -98,43 +84,92 @@ def aero(
     )
     basis = damaged_basis(system, keep, method, rings=rings, sweeps=sweeps)
     coeffs = system.coefficients(basis, fc).as_dict()
+    _check_finite(coeffs, lattice)
+    out = {**coeffs, **_lattice_entries(system, removed), "method": method}
+    out |= {"alpha_deg": alpha_deg, "beta_deg": beta_deg, "pb2v": pb2v, "qc2v": qc2v,
+            "rb2v": rb2v, "rate_axes": rate_axes, "controls_deg": controls}  # fmt: skip
+    out |= _reference_entries(system)
+    out["geometry"] = str(geometry) if isinstance(geometry, str | Path) else lattice.geometry.source
+    if method == "dvlm":
+        out["rings"] = rings
+        out["sweeps"] = sweeps
+    if derivatives:
+        out["derivatives"] = _derivatives(system, basis, fc)
+    return to_jsonable(out)
+
+
+def _requested_system(
+    geometry: Geometry | VLMSystem | str | Path,
+    method: str,
+    rate_axes: str,
+    design: Mapping[str, float] | None,
+) -> VLMSystem:
+    """The system :func:`aero` solves: InputError for an unknown ``method`` or
+    ``rate_axes`` or ``design`` values with a solved system; the geometry with the design
+    values (degrees) applied, else as given (:func:`_system`)."""
+    if method not in METHODS:
+        raise InputError(f"method {method!r}: expected one of {', '.join(METHODS)}")
+    if rate_axes not in ("body", "stability"):
+        raise InputError(f"rate_axes {rate_axes!r}: expected 'body' or 'stability'")
+    if design:
+        if isinstance(geometry, VLMSystem):
+            raise InputError("design values need a geometry (a file, a name or a Geometry), "
+                             "not a solved VLMSystem: they change the lattice")  # fmt: skip
+        geom = geometry if isinstance(geometry, Geometry) else load_geometry(geometry)
+        geometry = replace(geom, design_values={**geom.design_values, **design})
+    return _system(geometry)
+
+
+def _checked_controls(lattice: Lattice, controls: Mapping[str, float] | None) -> dict:
+    """The control values (variable → degrees) as a dict, each variable one of the
+    lattice's and each non-zero one deflectable (the lattice's errors otherwise)."""
+    controls = dict(controls or {})
+    for c, value in controls.items():
+        lattice.control_index(c)
+        if value != 0.0:
+            lattice.check_deflectable(c)
+    return controls
+
+
+def _check_finite(coeffs: dict, lattice: Lattice) -> None:
+    """InputError naming the geometry's file unless the CHECKED coefficients are finite."""
     bad = [k for k in CHECKED if not math.isfinite(coeffs[k])]
     if bad:
         raise InputError(f"the solution is not finite ({bad[0]} = {coeffs[bad[0]]}): check the "
                          "geometry's dimensions and the reference quantities",
                          lattice.geometry.source)  # fmt: skip
-    out = {
-        **coeffs,
-        "n_panels": lattice.n_panels,
+
+
+def _lattice_entries(system: VLMSystem, removed: np.ndarray) -> dict:
+    """:func:`aero`'s panel counts and the removed panels' ids (1-based, a LIST string)."""
+    return {
+        "n_panels": system.lattice.n_panels,
         "n_removed": int(removed.size),
         "removed": format_panel_list(np.sort(removed) + 1) if removed.size else "",
-        "method": method,
-        "alpha_deg": alpha_deg,
-        "beta_deg": beta_deg,
-        "pb2v": pb2v,
-        "qc2v": qc2v,
-        "rb2v": rb2v,
-        "rate_axes": rate_axes,
-        "controls_deg": controls,
+    }
+
+
+def _reference_entries(system: VLMSystem) -> dict:
+    """:func:`aero`'s reference area (m²), chord and span (m) and point (geometry frame, m)."""
+    return {
         "Sref": system.sref,
         "Cref": system.cref,
         "Bref": system.bref,
         "ref_point": list(system.ref_point),
-        "geometry": str(geometry) if isinstance(geometry, str | Path) else lattice.geometry.source,
     }
-    if method == "dvlm":
-        out["rings"] = rings
-        out["sweeps"] = sweeps
-    if derivatives:
-        a = fc.alpha
-        if rate_axes == "stability":
-            rates = (pb2v, qc2v, rb2v)
-        else:  # body rates → AVL's stability-axis rates at α
-            rates = (pb2v * math.cos(a) + rb2v * math.sin(a), qc2v,
-                     rb2v * math.cos(a) - pb2v * math.sin(a))  # fmt: skip
-        out["derivatives"] = stability_derivatives(system, basis, a, fc.beta, rates,
-                                                   controls)  # fmt: skip
-    return to_jsonable(out)
+
+
+def _derivatives(system: VLMSystem, basis: CirculationBasis, fc: FlightCondition) -> dict:
+    """AVL's stability derivatives at the condition fc
+    (:func:`~testbed.vlm.stability.stability_derivatives`), fc's rates (p b/2V, q c/2V,
+    r b/2V) turned into AVL's stability axes at α where they are body rates."""
+    a = fc.alpha
+    if fc.rate_axes == "stability":
+        rates = (fc.pb2v, fc.qc2v, fc.rb2v)
+    else:  # body rates → AVL's stability-axis rates at α
+        rates = (fc.pb2v * math.cos(a) + fc.rb2v * math.sin(a), fc.qc2v,
+                 fc.rb2v * math.cos(a) - fc.pb2v * math.sin(a))  # fmt: skip
+    return stability_derivatives(system, basis, a, fc.beta, rates, fc.controls)
 
 
 def _is_scenario(source: str | Path) -> bool:
