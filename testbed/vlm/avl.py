@@ -95,6 +95,8 @@ _REFUSED = {
     # AVL 3.40 reads BSEC lines into arrays its body model never uses
     "BSEC": "BSEC (body sections have no effect in AVL 3.40; give the body's shape with BFILE)",
 }
+# the SURFACE keywords that act on the last SECTION (an error before any)
+_SECTION_KEYWORDS = ("NACA", "AFILE", "AIRFOIL", "CLAF", "DESIGN", "CONTROL")
 
 
 @dataclass
@@ -291,6 +293,22 @@ class _Parser:
         """One SURFACE block; ``number`` (1-based, in file order) is its component unless
         a COMPONENT line says otherwise — AVL's default, so surfaces without COMPONENT lines
         interact through the between-component vortex core."""
+        draft = self._surface_head(head, number)
+        while self.pos < len(self.lines):
+            ln = self.lines[self.pos]
+            kw = _keyword(ln.text)
+            if kw in ("SURFACE", "BODY", "END"):
+                break
+            self.pos += 1
+            if kw in _SECTION_KEYWORDS:
+                self._section_keyword(draft, kw, ln)
+            else:
+                self._surface_keyword(draft, kw, ln)
+        return _finish(draft)
+
+    def _surface_head(self, head: _Line, number: int) -> _SurfaceDraft:
+        """A SURFACE block's name and panelling lines (Nchord Cspace [Nspan Sspace]) as a
+        draft, component ``number`` (:meth:`surface`)."""
         name = self.next_line("surface name").text
         vals, ln = self.numbers("surface panelling line", 2, 4, "Nchord Cspace [Nspan Sspace]")
         if len(vals) == 3:
@@ -305,79 +323,78 @@ class _Parser:
                 raise self.error(f"Nspan = {n_span}: expected >= 0", ln)
             # AVL reads a surface Nspan of 0 as "not given": the sections' counts apply
             n_span, s_space = (None, None) if n_span == 0 else (n_span, vals[3])
-        draft = _SurfaceDraft(name, head.number, n_chord, vals[1], n_span, s_space,
-                              component=number)  # fmt: skip
-        while self.pos < len(self.lines):
-            ln = self.lines[self.pos]
-            kw = _keyword(ln.text)
-            if kw in ("SURFACE", "BODY", "END"):
-                break
-            self.pos += 1
-            if kw in ("YDUPLICATE", "SCALE", "TRANSLATE"):
-                name, value = self.transform(kw)
-                setattr(draft, "y_duplicate" if name == "ydup" else name, value)
-            elif kw == "ANGLE":
-                (a,), _ = self.numbers("ANGLE value", 1, 1, "dAinc (deg)")
-                draft.angle = math.radians(a)
-            elif kw in ("COMPONENT", "INDEX"):
-                (c,), cl = self.numbers(f"{kw} value", 1, 1, "Lcomp")
-                draft.component = self.integer(c, kw, cl)
-            elif kw == "SECTION":
-                draft.sections.append(self.section(ln))
-                draft.sections[-1]["polar"] = draft.polar  # AVL: CLCDSEC = CLCDSRF
-            elif kw == "NACA":
-                if not draft.sections:
-                    raise self.error("NACA before any SECTION", ln.number)
-                draft.sections[-1]["camber_range"] = self._chord_range(ln)
-                code_ln = self.next_line("NACA designation")
-                parts = code_ln.text.split()
-                if len(parts) > 1:
-                    raise self.error(
-                        "NACA: give only the 4 digits on this line (an x/c range X1 X2 goes on "
-                        "the NACA keyword line, as in AVL 3.40)",
-                        code_ln.number,
-                    )
-                draft.sections[-1]["camber"] = check_naca_code(
-                    parts[0], str(self.path), code_ln.number
-                )
-                draft.sections[-1]["camber_table"] = None  # the last airfoil line wins
-            elif kw in ("AFILE", "AIRFOIL"):
-                if not draft.sections:
-                    raise self.error(f"{kw} before any SECTION", ln.number)
-                table = self.afile(ln) if kw == "AFILE" else self.airfoil(ln)
-                draft.sections[-1]["camber_table"] = table
-                draft.sections[-1]["camber"] = None
-            elif kw == "CLAF":
-                if not draft.sections:
-                    raise self.error("CLAF before any SECTION", ln.number)
-                (claf,), cl = self.numbers("CLAF value", 1, 1, "CLaf (lift-slope factor)")
-                if not 0.0 < claf < 2.0:  # AVL resets such a value to 1 with a message
-                    raise self.error(f"CLAF = {claf:g}: expected 0 < CLAF < 2 (the section's "
-                                     "lift slope over 2π)", cl)  # fmt: skip
-                draft.sections[-1]["claf"] = claf
-            elif kw == "CDCL":
-                polar = self.polar()
-                if draft.sections:
-                    draft.sections[-1]["polar"] = polar
-                else:  # before any section: the surface's polar, copied to its sections
-                    draft.polar = polar
-            elif kw == "NOLOAD":
-                draft.load = False
-            elif kw == "NOALBE":
-                draft.albe = False
-            elif kw == "NOWAKE":
-                draft.wake = False
-            elif kw == "DESIGN":
-                if not draft.sections:
-                    raise self.error("DESIGN before any SECTION", ln.number)
-                draft.sections[-1]["design"].append(self.design())
-            elif kw == "CONTROL":
-                if not draft.sections:
-                    raise self.error("CONTROL before any SECTION", ln.number)
-                draft.sections[-1]["controls"].append(self.control())
-            else:
-                raise self._unexpected(ln, "a SURFACE keyword")
-        return _finish(draft)
+        return _SurfaceDraft(name, head.number, n_chord, vals[1], n_span, s_space,
+                             component=number)  # fmt: skip
+
+    def _surface_keyword(self, draft: _SurfaceDraft, kw: str | None, ln: _Line) -> None:
+        """A keyword of the surface as a whole (its line ``ln`` read, its data lines next)
+        into ``draft``: transforms, ANGLE (deg), COMPONENT/INDEX, a SECTION, CDCL (the last
+        section's, else the surface's), the NOLOAD/NOALBE/NOWAKE flags; an error for any
+        other line."""
+        if kw in ("YDUPLICATE", "SCALE", "TRANSLATE"):
+            name, value = self.transform(kw)
+            setattr(draft, "y_duplicate" if name == "ydup" else name, value)
+        elif kw == "ANGLE":
+            (a,), _ = self.numbers("ANGLE value", 1, 1, "dAinc (deg)")
+            draft.angle = math.radians(a)
+        elif kw in ("COMPONENT", "INDEX"):
+            (c,), cl = self.numbers(f"{kw} value", 1, 1, "Lcomp")
+            draft.component = self.integer(c, kw, cl)
+        elif kw == "SECTION":
+            draft.sections.append(self.section(ln))
+            draft.sections[-1]["polar"] = draft.polar  # AVL: CLCDSEC = CLCDSRF
+        elif kw == "CDCL":
+            polar = self.polar()
+            if draft.sections:
+                draft.sections[-1]["polar"] = polar
+            else:  # before any section: the surface's polar, copied to its sections
+                draft.polar = polar
+        elif kw == "NOLOAD":
+            draft.load = False
+        elif kw == "NOALBE":
+            draft.albe = False
+        elif kw == "NOWAKE":
+            draft.wake = False
+        else:
+            raise self._unexpected(ln, "a SURFACE keyword")
+
+    def _section_keyword(self, draft: _SurfaceDraft, kw: str, ln: _Line) -> None:
+        """A keyword of _SECTION_KEYWORDS (its line ``ln`` read, its data lines next) into
+        the draft's last section: the camber line (NACA, AFILE, AIRFOIL: the last one
+        wins), CLAF, a DESIGN or CONTROL line; an error before any SECTION."""
+        if not draft.sections:
+            raise self.error(f"{kw} before any SECTION", ln.number)
+        section = draft.sections[-1]
+        if kw == "NACA":
+            section["camber_range"] = self._chord_range(ln)
+            section["camber"] = self._naca_code()
+            section["camber_table"] = None  # the last airfoil line wins
+        elif kw in ("AFILE", "AIRFOIL"):
+            table = self.afile(ln) if kw == "AFILE" else self.airfoil(ln)
+            section["camber_table"] = table
+            section["camber"] = None
+        elif kw == "CLAF":
+            (claf,), cl = self.numbers("CLAF value", 1, 1, "CLaf (lift-slope factor)")
+            if not 0.0 < claf < 2.0:  # AVL resets such a value to 1 with a message
+                raise self.error(f"CLAF = {claf:g}: expected 0 < CLAF < 2 (the section's "
+                                 "lift slope over 2π)", cl)  # fmt: skip
+            section["claf"] = claf
+        elif kw == "DESIGN":
+            section["design"].append(self.design())
+        else:  # CONTROL
+            section["controls"].append(self.control())
+
+    def _naca_code(self) -> str:
+        """The 4-digit designation on the line after a NACA keyword line, checked."""
+        code_ln = self.next_line("NACA designation")
+        parts = code_ln.text.split()
+        if len(parts) > 1:
+            raise self.error(
+                "NACA: give only the 4 digits on this line (an x/c range X1 X2 goes on "
+                "the NACA keyword line, as in AVL 3.40)",
+                code_ln.number,
+            )
+        return check_naca_code(parts[0], str(self.path), code_ln.number)
 
     def section(self, head: _Line) -> dict:
         v, ln = self.numbers("SECTION line", 5, 7, "Xle Yle Zle Chord Ainc [Nspan Sspace]")
