@@ -37,8 +37,36 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
     truth, est, summary = result.truth, result.estimates, result.summary
     png = {name: run / f"{name}.png" for name in PLOT_NAMES}
     title = f"{summary['scenario']} (seed {summary['seed']})"
-    out = []
+    # the point-mass filters' motion states (F3's are the body rates: its moments plot)
+    pm = {n: d for n, d in est.items() if "V_mps" in d}
+    out = [
+        save_figure(_inputs_figure(truth, title), png["inputs"]),
+        save_figure(_states_figure(truth, pm, title), png["states"]),
+        save_figure(_state_errors_figure(truth, pm, title), png["state_errors"]),
+    ]
+    fig = values_and_errors(truth, est, FORCES, f"Aerodynamic forces and their errors — {title}")
+    out.append(save_figure(fig, png["forces"]))
+    # the estimates of θ: a plugin's log has the column whether it reports θ or not (NaN),
+    # and no σ (docs/estimator-interface.md, "Logs")
+    f2 = {n: d for n, d in est.items() if "theta_panels" in d and d.theta_panels.notna().any()}
+    if f2:
+        fig = _theta_figure(truth, f2, summary.get("damage"), title)
+        out.append(save_figure(fig, png["theta"]))
+    # the moments against the six-DOF truth's (a point-mass truth has none; a plugin's log
+    # has the columns, NaN where it reports no loads)
+    f3 = {n: d for n, d in est.items() if "l_Nm" in d and d.l_Nm.notna().any()}
+    if f3 and "roll_moment_Nm" in truth:
+        fig = values_and_errors(truth, f3, MOMENTS, "Aerodynamic moments (body axes, about "
+                                f"the reference point) — {title}")  # fmt: skip
+        out.append(save_figure(fig, png["moments"]))
+    out.append(save_figure(_circulation_figure(result.circulation, title), png["circulation"]))
+    if result.envelopes:
+        out.append(save_figure(live_envelope_figure(result.envelopes, title), png["envelope"]))
+    return out
 
+
+def _inputs_figure(truth, title: str) -> Figure:
+    """The inputs against time: α, β, φ (deg) and the throttle η."""
     fig, axs = subplots(4, 1, figsize=(8, 8), sharex=True)
     for ax, (col, lab, k) in zip(axs, [("alpha_rad", "α [deg]", 180 / np.pi),
                                        ("beta_rad", "β [deg]", 180 / np.pi),
@@ -49,10 +77,12 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
         ax.grid(alpha=0.3)
     axs[-1].set_xlabel("t [s]")
     fig.suptitle(f"Inputs — {title}")
-    out.append(save_figure(fig, png["inputs"]))
+    return fig
 
-    # the point-mass filters' motion states (F3's are the body rates: its moments plot)
-    pm = {n: d for n, d in est.items() if "V_mps" in d}
+
+def _states_figure(truth, pm: dict, title: str) -> Figure:
+    """The motion states (STATES, in their plotted units): the truth and each point-mass
+    filter's estimate (``pm``: label → estimates) against time (Figs. 12, 14)."""
     fig, axs = subplots(3, 2, figsize=(11, 8), sharex=True)
     for ax, (col, lab, k) in zip(axs.ravel(), STATES, strict=True):
         ax.plot(truth.t, truth[col] * k, "k", lw=2, label="truth (full VLM)")
@@ -64,8 +94,12 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
     for ax in axs[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(f"Motion states — {title}")
-    out.append(save_figure(fig, png["states"]))
+    return fig
 
+
+def _state_errors_figure(truth, pm: dict, title: str) -> Figure:
+    """Each point-mass filter's motion-state errors (the truth interpolated to its times)
+    with its ±1σ band, in the plotted units of STATES (Figs. 13, 15)."""
     fig, axs = subplots(3, 2, figsize=(11, 8), sharex=True)
     for ax, (col, lab, k) in zip(axs.ravel(), STATES, strict=True):
         for name, d in pm.items():
@@ -77,46 +111,37 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
         ax.grid(alpha=0.3)
     _legend(axs[0, 0])
     fig.suptitle(f"Motion-state errors (bands ±1σ) — {title}")
-    out.append(save_figure(fig, png["state_errors"]))
+    return fig
 
-    fig = values_and_errors(truth, est, FORCES, f"Aerodynamic forces and their errors — {title}")
-    out.append(save_figure(fig, png["forces"]))
 
-    # the estimates of θ: a plugin's log has the column whether it reports θ or not (NaN),
-    # and no σ (docs/estimator-interface.md, "Logs")
-    f2 = {n: d for n, d in est.items() if "theta_panels" in d and d.theta_panels.notna().any()}
-    if f2:
-        fig, ax = subplots(1, 1, figsize=(8, 4))
-        for name, d in f2.items():
-            (line,) = ax.plot(d.t, d.theta_panels, label=name)
-            if "sigma_theta_panels" in d:
-                ax.fill_between(d.t, d.theta_panels - d.sigma_theta_panels,
-                                d.theta_panels + d.sigma_theta_panels,
-                                color=line.get_color(), alpha=0.15)  # fmt: skip
-        dmg = summary.get("damage")
-        if dmg is not None:
-            # the truth on the filters' lattice: 0 before the onset (or if never injected)
-            t = np.asarray(truth.t)
-            onset = dmg.get("onset_s")
-            true = np.where(t >= onset, dmg["n_panels"], 0) if onset is not None else 0 * t
-            ax.plot(t, true, "k--", label=f"truth ({dmg['n_panels'] if onset is not None else 0})")
-            ax.fill_between(t, true - 1, true + 1, color="k", alpha=0.07, label="±1 panel")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("impaired panels θ")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-        fig.suptitle(f"Estimated number of impaired panels (±1σ) — {title}")
-        out.append(save_figure(fig, png["theta"]))
+def _theta_figure(truth, f2: dict, dmg: dict | None, title: str) -> Figure:
+    """The estimated number of impaired panels θ of each damage-size filter (``f2``) with
+    its ±1σ where logged, and the truth on the filters' lattice (the summary's ``damage``
+    entry ``dmg``: 0 before the onset) with ±1 panel (Fig. 20)."""
+    fig, ax = subplots(1, 1, figsize=(8, 4))
+    for name, d in f2.items():
+        (line,) = ax.plot(d.t, d.theta_panels, label=name)
+        if "sigma_theta_panels" in d:
+            ax.fill_between(d.t, d.theta_panels - d.sigma_theta_panels,
+                            d.theta_panels + d.sigma_theta_panels,
+                            color=line.get_color(), alpha=0.15)  # fmt: skip
+    if dmg is not None:
+        # the truth on the filters' lattice: 0 before the onset (or if never injected)
+        t = np.asarray(truth.t)
+        onset = dmg.get("onset_s")
+        true = np.where(t >= onset, dmg["n_panels"], 0) if onset is not None else 0 * t
+        ax.plot(t, true, "k--", label=f"truth ({dmg['n_panels'] if onset is not None else 0})")
+        ax.fill_between(t, true - 1, true + 1, color="k", alpha=0.07, label="±1 panel")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("impaired panels θ")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.suptitle(f"Estimated number of impaired panels (±1σ) — {title}")
+    return fig
 
-    # the moments against the six-DOF truth's (a point-mass truth has none; a plugin's log
-    # has the columns, NaN where it reports no loads)
-    f3 = {n: d for n, d in est.items() if "l_Nm" in d and d.l_Nm.notna().any()}
-    if f3 and "roll_moment_Nm" in truth:
-        fig = values_and_errors(truth, f3, MOMENTS, "Aerodynamic moments (body axes, about "
-                                f"the reference point) — {title}")  # fmt: skip
-        out.append(save_figure(fig, png["moments"]))
 
-    circ = result.circulation
+def _circulation_figure(circ, title: str) -> Figure:
+    """The final circulation Γ (m²/s) per panel id: the truth and each filter's (Fig. 21)."""
     fig, ax = subplots(1, 1, figsize=(11, 4))
     ax.plot(circ.panel_id, circ.truth_Gamma_m2ps, "k", lw=2, label="truth (full VLM)")
     for col in circ.columns[2:]:
@@ -126,10 +151,7 @@ def plot_run(result: RunResult, out_dir: str | Path) -> list[Path]:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.suptitle(f"Final circulation vector — {title}")
-    out.append(save_figure(fig, png["circulation"]))
-    if result.envelopes:
-        out.append(save_figure(live_envelope_figure(result.envelopes, title), png["envelope"]))
-    return out
+    return fig
 
 
 def live_envelope_figure(envelopes: dict, title: str) -> Figure:
