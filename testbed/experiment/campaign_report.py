@@ -4,13 +4,16 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
 from testbed.experiment import identification_report as ident
 from testbed.experiment.campaign import read_campaign_info, row_problem
 from testbed.experiment.intervals import wilson
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 # a plot draws one curve (or box) per case up to this many cases, else one per estimator
 # over all runs: 76 cases' legend hid the axes (and tight_layout gave up)
@@ -215,31 +218,60 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-    import numpy as np  # noqa: PLC0415
 
     varied = info["varied"]
     ok = results[results["status"] == "completed"]
-    made = []
+    made: list[Path] = []
+    fig = _convergence_figure(ok, varied, info["within_s"])
+    _save(fig, out / "report-convergence.png", made)
+    _save(_lift_error_figure(ok, varied), out / "report-errors.png", made)
+    _save(_success_heatmap(ok, rows, varied, info), out / "report-heatmap.png", made)
+    return made
+
+
+def _save(fig: Figure | None, path: Path, made: list[Path]) -> None:
+    """Write a report figure (none: nothing to draw) to ``path``, listed in ``made``, and
+    close it."""
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    if fig is None:
+        return
+    fig.tight_layout()
+    made.append(path)
+    fig.savefig(made[-1], dpi=110)
+    plt.close(fig)
+
+
+def _convergence_figure(ok, varied: list[str], within_s: float) -> Figure | None:
+    """The fraction of each case's completed runs (``ok``) within ±1 panel by each time
+    from the onset (s), per damage-size filter; None without a convergence column."""
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
+
     labels = _labels(ok, ".t_converge_s")
-    if labels:
-        fig, ax = plt.subplots(figsize=(7, 4))
-        for name, group in _plotted_groups(ok, varied):
-            for label in labels:
-                t = np.sort(group[f"{label}.t_converge_s"].astype(float).dropna().to_numpy())
-                if t.size:
-                    frac = np.arange(1, t.size + 1) / len(group)
-                    ax.step(np.r_[0.0, t], np.r_[0.0, frac], where="post",
-                            label=f"{name} / {label}")  # fmt: skip
-        ax.axvline(info["within_s"], color="0.5", lw=0.8, ls="--")
-        ax.set(xlabel="time from the onset to within ±1 panel (s)", ylabel="fraction of runs",
-               ylim=(0, 1.02), title="Convergence-time distribution")  # fmt: skip
-        if ax.get_legend_handles_labels()[0]:  # no run converged: nothing to label
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        made.append(out / "report-convergence.png")
-        fig.savefig(made[-1], dpi=110)
-        plt.close(fig)
+    if not labels:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, group in _plotted_groups(ok, varied):
+        for label in labels:
+            t = np.sort(group[f"{label}.t_converge_s"].astype(float).dropna().to_numpy())
+            if t.size:
+                frac = np.arange(1, t.size + 1) / len(group)
+                ax.step(np.r_[0.0, t], np.r_[0.0, frac], where="post",
+                        label=f"{name} / {label}")  # fmt: skip
+    ax.axvline(within_s, color="0.5", lw=0.8, ls="--")
+    ax.set(xlabel="time from the onset to within ±1 panel (s)", ylabel="fraction of runs",
+           ylim=(0, 1.02), title="Convergence-time distribution")  # fmt: skip
+    if ax.get_legend_handles_labels()[0]:  # no run converged: nothing to label
+        ax.legend(fontsize=7)
+    return fig
+
+
+def _lift_error_figure(ok, varied: list[str]) -> Figure | None:
+    """Box plots of the lift error's RMS (kN) per case and filter over the completed runs
+    ``ok``; None where no completed run has one (e.g. every run failed)."""
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
     cols = [c for c in ok.columns if c.endswith(".rms_force_error_N.L")]
     data, names = [], []
     for case, group in _plotted_groups(ok, varied) if cols else []:
@@ -248,45 +280,48 @@ def _plots(out: Path, results, rows: list[dict], info: dict) -> list[Path]:
             if v.size:
                 data.append(v)
                 names.append(f"{case}\n{c.removesuffix('.rms_force_error_N.L')}")
-    if data:  # (none: no completed run has a lift error, e.g. every run failed)
-        fig, ax = plt.subplots(figsize=(7, 4))
-        ax.boxplot(data, tick_labels=names)
-        ax.set(ylabel="lift error RMS (kN)", title="Lift-error distribution")
-        ax.tick_params(axis="x", labelsize=6, rotation=30)
-        fig.tight_layout()
-        made.append(out / "report-errors.png")
-        fig.savefig(made[-1], dpi=110)
-        plt.close(fig)
-    grid_keys = [k for k in varied if k != "scenario" and k in info["settings"].get("grid", {})]
+    if not data:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.boxplot(data, tick_labels=names)
+    ax.set(ylabel="lift error RMS (kN)", title="Lift-error distribution")
+    ax.tick_params(axis="x", labelsize=6, rotation=30)
+    return fig
+
+
+def _success_heatmap(ok, rows: list[dict], varied: list[str], info: dict) -> Figure | None:
+    """Over a grid of two scalar keys, the fraction of each cell's completed runs (``ok``)
+    in which the first damage-size filter with a success figure in ``rows`` is within ±1
+    panel by ``within_s`` from the onset; None for any other campaign."""
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
+
+    grid = info["settings"].get("grid", {})
+    grid_keys = [k for k in varied if k != "scenario" and k in grid]
     within = f"within_1_panel_by_{info['within_s']:g}s"
     with_theta = [r for r in rows if within in r]
     # a heat map over two scalar grid keys (a table-valued grid, e.g. whole [damage]
     # tables, comes back from the parquet as merged structs, an array-valued one — [[damage]]
     # clusters — as JSON text: no axis to draw)
-    scalar = all(not isinstance(v, dict | list) for k in grid_keys
-                 for v in info["settings"]["grid"][k])  # fmt: skip
-    if len(grid_keys) == 2 and with_theta and scalar:
-        label = with_theta[0]["filter"]
-        kx, ky = grid_keys
-        xs = list(info["settings"]["grid"][kx])
-        ys = list(info["settings"]["grid"][ky])
-        rate = np.full((len(ys), len(xs)), np.nan)
-        for _, group in ok.groupby("case_id", sort=False):
-            g0 = group.iloc[0]
-            vx, vy = g0.get(f"value.{kx}"), g0.get(f"value.{ky}")
-            if vx not in xs or vy not in ys:  # a run of an earlier grid in the same folder
-                continue
-            i, j = ys.index(vy), xs.index(vx)
-            t = group[f"{label}.t_converge_s"].astype(float)
-            rate[i, j] = float(((t <= info["within_s"]) & t.notna()).mean())
-        fig, ax = plt.subplots(figsize=(6, 4))
-        im = ax.imshow(rate, vmin=0, vmax=1, cmap="viridis", origin="lower", aspect="auto")
-        ax.set_xticks(range(len(xs)), [str(x) for x in xs])
-        ax.set_yticks(range(len(ys)), [str(y) for y in ys])
-        ax.set(xlabel=kx, ylabel=ky, title=f"{label}: within ±1 panel by {info['within_s']:g} s")
-        fig.colorbar(im, ax=ax, label="fraction of runs")
-        fig.tight_layout()
-        made.append(out / "report-heatmap.png")
-        fig.savefig(made[-1], dpi=110)
-        plt.close(fig)
-    return made
+    scalar = all(not isinstance(v, dict | list) for k in grid_keys for v in grid[k])
+    if not (len(grid_keys) == 2 and with_theta and scalar):
+        return None
+    label = with_theta[0]["filter"]
+    kx, ky = grid_keys
+    xs, ys = list(grid[kx]), list(grid[ky])
+    rate = np.full((len(ys), len(xs)), np.nan)
+    for _, group in ok.groupby("case_id", sort=False):
+        g0 = group.iloc[0]
+        vx, vy = g0.get(f"value.{kx}"), g0.get(f"value.{ky}")
+        if vx not in xs or vy not in ys:  # a run of an earlier grid in the same folder
+            continue
+        i, j = ys.index(vy), xs.index(vx)
+        t = group[f"{label}.t_converge_s"].astype(float)
+        rate[i, j] = float(((t <= info["within_s"]) & t.notna()).mean())
+    fig, ax = plt.subplots(figsize=(6, 4))
+    im = ax.imshow(rate, vmin=0, vmax=1, cmap="viridis", origin="lower", aspect="auto")
+    ax.set_xticks(range(len(xs)), [str(x) for x in xs])
+    ax.set_yticks(range(len(ys)), [str(y) for y in ys])
+    ax.set(xlabel=kx, ylabel=ky, title=f"{label}: within ±1 panel by {info['within_s']:g} s")
+    fig.colorbar(im, ax=ax, label="fraction of runs")
+    return fig
