@@ -6,6 +6,7 @@ at the end."""
 
 import json
 import math
+import os
 import re
 import signal
 import subprocess
@@ -214,6 +215,17 @@ def test_empty_and_missing_geometry_paths(capsys, tmp_path):
                        (tmp_path, "folder"), ("no-such-wing", "built-in")):  # fmt: skip
         code, out, err = cli(capsys, "aero", arg)
         assert code == 2 and words in err and "Traceback" not in err, (arg, err)
+
+
+def test_a_pipe_given_as_an_input_file_is_refused(tmp_path):
+    """A named pipe (or a device) where an input file is expected: refused at once, naming
+    it (before: a campaign file that was a FIFO blocked the command forever, reading it)."""
+    fifo = tmp_path / "c.toml"
+    os.mkfifo(fifo)
+    run = subprocess.run([sys.executable, "-m", "testbed", "campaign", str(fifo), "--quiet"],
+                         capture_output=True, text=True, cwd=tmp_path, timeout=60)  # fmt: skip
+    assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
+    assert f"{fifo}: not a regular file" in run.stderr, run.stderr
 
 
 # -- scenario files: (old text, new text, words)

@@ -21,6 +21,8 @@ def read_text(path: str | Path, error: Callable[..., Exception] = InputError) ->
     try:
         if path.is_dir():
             raise error("is a folder, expected a file", path)
+        if path.exists() and not path.is_file():  # reading a pipe would wait for a writer
+            raise error("not a regular file (a pipe or a device): expected a file", path)
         size = path.stat().st_size
         if size > MAX_INPUT_BYTES:
             raise error(f"file of {size / 2**20:.0f} MiB: larger than any input file this "
