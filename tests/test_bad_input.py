@@ -260,6 +260,11 @@ SCENARIOS = [
         'kind = "panels"\nids = "190-201"',
         "outside 1..200",
     ),
+    (  # before: an OverflowError traceback expanding the range (a long one: memory)
+        'kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = 3',
+        'kind = "panels"\nids = "1-99999999999999999999"',
+        "beyond any lattice's",
+    ),
     (
         'kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = 3',
         'kind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 12.5\n'

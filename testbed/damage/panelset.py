@@ -10,6 +10,9 @@ import numpy as np
 from testbed.common.errors import InputError
 
 _TOKEN = re.compile(r"^\s*(\d+)\s*(?:-\s*(\d+)\s*)?$")
+# no lattice has this many panels (its solver would need 64 TB, docs/limits.md): the bound of
+# a list checked before its lattice is known, so that a range is never expanded beyond it
+MAX_PANEL_ID = 10**6
 
 
 def parse_panel_list(text: str, n_panels: int | None, what: str = "panel list") -> np.ndarray:
@@ -37,6 +40,9 @@ def parse_panel_list(text: str, n_panels: int | None, what: str = "panel list") 
                 raise InputError(f"{what}: panel id {v} is outside 1..{n_panels}")
             if v < 1:
                 raise InputError(f"{what}: panel id {v}: ids start at 1")
+            if v > MAX_PANEL_ID:
+                raise InputError(f"{what}: panel id {v} is beyond any lattice's (at most "
+                                 f"{MAX_PANEL_ID} panels)")  # fmt: skip
         ids.extend(range(lo, hi + 1))
     return np.unique(np.asarray(ids, dtype=int))
 
