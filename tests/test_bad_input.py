@@ -271,6 +271,12 @@ SCENARIOS = [
         "centre_chord = 3.0\nsize = 1e9",
         "allowed only when asked",
     ),
+    (  # before: 'damage size -1 outside 0..0', naming no file (its ordering reached nothing)
+        'kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = 3',
+        'kind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 12.5\n'
+        "centre_chord = 3.0\nsize = 1.5\nmax_size = nan",
+        "hole max_size = nan: expected a number at least its size 1.5",
+    ),
     ("rings = 2", "rings = 0", "rings"),
     ('design = "information-enhancing"', 'design = "random"', "design"),
 ]

@@ -284,8 +284,9 @@ class Hole:
             raise DamageError(f"hole size {self.size:g} and aspect {self.aspect:g}: expected a "
                               "positive size and an aspect of 0.01..100")  # fmt: skip
         max_size = self.max_size if self.max_size is not None else 2.0 * self.size
-        if max_size < self.size:
-            raise DamageError(f"hole max_size = {max_size} is smaller than its size")
+        if not max_size >= self.size:  # (NaN too: its ordering would reach no panel)
+            raise DamageError(f"hole max_size = {max_size}: expected a number at least its "
+                              f"size {self.size:g}")  # fmt: skip
         s_idx, c_idx = np.meshgrid(np.arange(1, n_s + 1), np.arange(1, n_c + 1), indexing="ij")
         return s_idx - self.centre_strip, c_idx - self.centre_chord, self.size, max_size
 
