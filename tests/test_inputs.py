@@ -93,3 +93,34 @@ def test_bad_added_components_are_errors_at_their_line(tmp_path, inputs, words):
         read_scenario(path)
     assert words in str(e.value)
     assert str(path) in str(e.value) and e.value.line is not None
+
+
+EXPLICIT = 'design = "explicit"\nalpha = { base_deg = 6.0 }\neta = '
+
+
+@pytest.mark.parametrize(
+    ("inputs", "words"),
+    [
+        # before: the plain amplitude (size) was ignored beside the one in degrees
+        ('design = "information-enhancing"\nadded = { alpha = { sinusoids = [{ amplitude = 0.5, '
+         "amplitude_deg = 1.0, period_s = 4.0 }] } }",
+         "amplitude in inputs.added.alpha.sinusoids.0: angles are given in degrees: use "
+         "amplitude_deg"),
+        ('design = "information-enhancing"\nadded = { beta = { steps = [{ time_s = 1.0, '
+         "size_deg = 1.0, size = 3.0 }] } }", "size in inputs.added.beta.steps.0"),
+        # before: the throttle's base_deg was ignored and its base silently 1.0
+        (EXPLICIT + "{ base_deg = 0.5 }", "base_deg in inputs.eta: the throttle is a fraction: "
+         "use base"),
+        (EXPLICIT + "{ base = 0.5, sinusoids = [{ amplitude = 0.1, amplitude_deg = 0.1, "
+         "period_s = 3.0 }] }", "amplitude_deg in inputs.eta.sinusoids.0"),
+    ],
+)  # fmt: skip
+def test_a_value_in_the_other_unit_is_an_error_not_ignored(tmp_path, inputs, words):
+    text = BASE.replace('design = "information-enhancing"\nalpha = { base_deg = 6.0 }', inputs, 1)
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as e:
+        read_scenario(path)
+    # at the line of the channel (the inputs' last)
+    line = text.count("\n", 0, text.index(inputs) + len(inputs)) + 1
+    assert words in str(e.value) and e.value.line == line, str(e.value)

@@ -266,9 +266,11 @@ _INITIAL = {"altitude_m", "speed_mps", "speed_kt", "trim_speed", "gamma_deg", "h
             "throttle"}  # fmt: skip
 _INPUTS = {"design", "alpha", "beta", "phi", "eta", "added"}
 _ADDED = {"alpha", "beta", "phi"}
-_CHANNEL = {"base", "base_deg", "sinusoids", "steps"}
-_SINE = {"amplitude", "amplitude_deg", "period_s", "phase_deg", "start_s"}
-_STEP = {"time_s", "size", "size_deg"}
+# a channel's, a sinusoid's and a step's keys; an angle's values in degrees (``_deg``)
+_CHANNEL = {"base", "sinusoids", "steps"}
+_SINE = {"amplitude", "period_s", "phase_deg", "start_s"}
+_STEP = {"time_s", "size"}
+_VALUES = ("base", "amplitude", "size")  # those an angle channel gives in degrees
 _SIM = {"duration_s", "truth_rate_hz"}
 _SENS = {"rate_hz", "sigma"}
 _FILTER = {"label", "formulation", "method", "rings", "sweeps", "q_param", "leakage",
@@ -1168,21 +1170,33 @@ def _channel(src, t, *p, angle: bool) -> Channel:
     return channel
 
 
+def _channel_keys(src, t, keys: set[str], *p, angle: bool) -> None:
+    """The keys of a channel, sinusoid or step table (``keys``: their plain names): an angle
+    channel's values in degrees (``base_deg``, ``amplitude_deg``, ``size_deg``), the
+    throttle's plain; a value in the other unit is an error at its line, not ignored
+    beside the one read."""
+    for key in t:
+        plain = key.removesuffix("_deg")
+        if plain in _VALUES and plain in keys and (key == plain) == angle:
+            why = "angles are given in degrees" if angle else "the throttle is a fraction"
+            raise src.fail(f"{key} in {'.'.join(str(k) for k in p)}: {why}: use "
+                           f"{plain + '_deg' if angle else plain}", *p, key)  # fmt: skip
+    src.check_keys(t, {f"{k}_deg" if angle and k in _VALUES else k for k in keys}, *p)
+
+
 def _channel_table(src, t, *p, angle: bool) -> Channel:
     if not isinstance(t, dict):
         raise src.fail("expected a table", *p)
-    src.check_keys(t, _CHANNEL, *p)
+    _channel_keys(src, t, _CHANNEL, *p, angle=angle)
     scale = math.radians(1.0) if angle else 1.0
     bkey = "base_deg" if angle else "base"
-    if angle and "base" in t:
-        raise src.fail("angles are given in degrees: use base_deg", *p, "base")
     base = _num(src, t, bkey, *p, default=0.0 if angle else 1.0) * scale
     sines = []
     for i, s in enumerate(src.get(t, "sinusoids", list, *p, default=[])):
         q = (*p, "sinusoids", i)
         if not isinstance(s, dict):
             raise src.fail("each sinusoid is an inline table", *p, "sinusoids")
-        src.check_keys(s, _SINE, *p)
+        _channel_keys(src, s, _SINE, *q, angle=angle)
         akey = "amplitude_deg" if angle else "amplitude"
         sines.append(
             Sinusoid(
@@ -1197,7 +1211,7 @@ def _channel_table(src, t, *p, angle: bool) -> Channel:
         q = (*p, "steps", i)
         if not isinstance(s, dict):
             raise src.fail("each step is an inline table", *p, "steps")
-        src.check_keys(s, _STEP, *p)
+        _channel_keys(src, s, _STEP, *q, angle=angle)
         skey = "size_deg" if angle else "size"
         steps.append(Step(_ranged(src, s, "time_s", 0.0, 1e7, *q),
                           _num(src, s, skey, *q) * scale))  # fmt: skip
