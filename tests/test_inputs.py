@@ -124,3 +124,19 @@ def test_a_value_in_the_other_unit_is_an_error_not_ignored(tmp_path, inputs, wor
     # at the line of the channel (the inputs' last)
     line = text.count("\n", 0, text.index(inputs) + len(inputs)) + 1
     assert words in str(e.value) and e.value.line == line, str(e.value)
+
+
+@pytest.mark.parametrize("key", ["sinusoids", "steps"])
+def test_the_designs_alpha_takes_its_base_only(tmp_path, key):
+    """The information-enhancing design with [inputs.alpha] sinusoids or steps: an error
+    pointing at [inputs] added (before: they were dropped, α flying the design alone)."""
+    extra = ("sinusoids = [{ amplitude_deg = 2.0, period_s = 4.0 }]" if key == "sinusoids"
+             else "steps = [{ time_s = 1.0, size_deg = 2.0 }]")  # fmt: skip
+    path = tmp_path / "s.toml"
+    path.write_text(BASE.replace("alpha = { base_deg = 6.0 }",
+                                 f"alpha = {{ base_deg = 6.0, {extra} }}", 1))  # fmt: skip
+    with pytest.raises(InputError) as e:
+        read_scenario(path)
+    assert f"alpha {key}: the information-enhancing design takes α's base_deg only" in str(e.value)
+    assert "[inputs] added" in str(e.value) and e.value.line == BASE.count("\n", 0, BASE.index(
+        "alpha = { base_deg")) + 1  # fmt: skip

@@ -584,7 +584,14 @@ def _inputs(src: TomlSource, d: dict) -> dict[str, Any]:
                 "design",
             )
         if "alpha" in inp:
-            alpha0 = _channel(src, inp["alpha"], "inputs", "alpha", angle=True).base
+            alpha = _channel(src, inp["alpha"], "inputs", "alpha", angle=True)
+            if design != "explicit" and (alpha.sinusoids or alpha.steps):
+                key = "sinusoids" if alpha.sinusoids else "steps"
+                raise src.fail(f"alpha {key}: the information-enhancing design takes α's "
+                               "base_deg only (it makes its own sinusoid): put further "
+                               "components in [inputs] added, or give design = 'explicit'",
+                               "inputs", "alpha", key)  # fmt: skip
+            alpha0 = alpha.base
         if design == "explicit":
             chans = {
                 k: _channel(src, inp[k], "inputs", k, angle=k != "eta")
