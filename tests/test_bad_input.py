@@ -293,6 +293,20 @@ def test_bad_scenario_file(capsys, tmp_path, old, new, words):
     assert not out_dir.exists()  # nothing ran
 
 
+@pytest.mark.parametrize("table", ["prior", "simulation", "sensors"])
+def test_an_array_of_tables_where_a_table_is_expected_names_its_line(capsys, tmp_path, table):
+    """[[prior]] for [prior]: the error at its header's line (before: the file alone, as the
+    line map keeps an array's elements only)."""
+    text = (SHORT + "\n[[prior]]\nmode = 'exact'\n" if table == "prior"
+            else edit(SHORT, f"[{table}]", f"[[{table}]]"))  # fmt: skip
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text.count("\n", 0, text.index(f"[[{table}]]")) + 1
+    assert code == 2 and "Traceback" not in err, err
+    assert f"bad.toml:{line}: key '{table}' = " in err and "expected a table, got an array" in err
+
+
 def test_six_dof_keys(capsys, tmp_path):
     six = (scenario_dir() / "sixdof-tip.toml").read_text()
     for old, new, words in (

@@ -98,11 +98,13 @@ class TomlSource:
 
 def line_at(lines: Mapping[Path_, int], path: Path_) -> int | None:
     """The line of ``path`` in a :attr:`TomlSource.lines` map, else of the nearest enclosing
-    table that has one (None: none)."""
+    table that has one — an array of tables by its first element's header (None: none)."""
     p = tuple(path)
     while p:
         if p in lines:
             return lines[p]
+        if (*p, 0) in lines:  # [[name]] where a table (or a value) is expected
+            return lines[(*p, 0)]
         p = p[:-1]
     return None
 
