@@ -60,6 +60,21 @@ def test_the_pair_is_refused_until_confirmed(tmp_path):
     assert scn.missing_airfoils == "error"
 
 
+@pytest.mark.parametrize("held", ["100.0", "-1e300"])
+def test_a_held_deflection_beyond_90_deg_is_an_error_at_its_control(tmp_path, held):
+    """[sixdof.controls] flap = { held_deg = 100 }: an error at the flap's line (before:
+    read, then the trim failed with 'no trim … max residual inf', naming no key)."""
+    text = _b737_text().replace('"b737/b737.avl"', f'"{B737 / "b737.avl"}"')
+    old = "flap = { held_deg = 0.0 }"
+    path = tmp_path / "s.toml"
+    path.write_text(text.replace(old, f"flap = {{ held_deg = {held} }}"))
+    with pytest.raises(InputError) as e:
+        read_scenario(path)
+    words = f"control 'flap': held_deg = {float(held):g}: expected a deflection of -90..90 deg"
+    assert words in str(e.value), str(e.value)
+    assert e.value.line == text[: text.index(old)].count("\n") + 1
+
+
 def test_a_scenario_reads_the_deck_without_its_airfoil_as_avl_does(tmp_path):
     """b737.avl alone (a1.dat not beside it): the scenario is an error naming the deck's
     first AFILE file-name line (49); with ``[aircraft] missing_airfoils =

@@ -175,6 +175,9 @@ def surface_travel(travel: dict[str, tuple[float, float]]) -> dict[str, float]:
 
 
 BINDING_KEYS = {"property", "gain", "unit", "command", "held_deg"}
+# a held control's largest deflection (deg), as testbed aero's --control: beyond it the
+# lattice's hinge rotation means nothing (before, 100 deg flew into a trim that diverged)
+MAX_HELD_DEG = 90.0
 
 
 def bind_controls(
@@ -211,6 +214,10 @@ def bind_controls(
             if len(value) != 1 or not _number(value["held_deg"]):
                 raise InputError(f"control {name!r}: held_deg takes a number and no other "
                                  "key")  # fmt: skip
+            if not -MAX_HELD_DEG <= value["held_deg"] <= MAX_HELD_DEG:
+                raise InputError(f"control {name!r}: held_deg = {value['held_deg']:g}: expected "
+                                 f"a deflection of -{MAX_HELD_DEG:g}..{MAX_HELD_DEG:g} "
+                                 "deg")  # fmt: skip
             out.append(ControlBinding(name, held=math.radians(float(value["held_deg"]))))
             continue
         prop, cmd = value.get("property"), value.get("command")
