@@ -48,6 +48,18 @@ def write(tmp_path, text, name="c.toml"):
          '{ uniform = [5, 1] }\n', 5, "lo < hi"),
         ('scenario = "flyable-tip"\nseeds = 2\n[random]\ndraws = 2\n"x.y" = { poisson = [1] }\n',
          5, "expected one of"),
+        # before: read and ignored (each run's seed is one of seeds), or the same runs twice
+        ('scenario = "flyable-tip"\nseeds = 2\n[overrides]\nseed = 5\n', 4,
+         "overrides 'seed': each run's noise seed is one of the campaign's seeds"),
+        ('scenario = "flyable-tip"\nseeds = 2\n[grid]\nseed = [1, 2]\n', 4, "grid 'seed'"),
+        # before: two runs of one id, run twice (at once on two workers) into one row
+        ('scenario = "flyable-tip"\nseeds = 2\n[grid]\n"simulation.duration_s" = [4, 5, 4.0]\n',
+         4, "grid 'simulation.duration_s': the value 4.0 is listed twice"),
+        ('scenario = "flyable-tip"\nseeds = 2\n[grid]\ndamage = [{ kind = "tip", surface = '
+         '"Wing", side = "left", strips = 2 }, { kind = "tip", surface = "Wing", side = '
+         '"left", strips = 2 }]\n', 4, "is listed twice"),
+        ('scenario = "flyable-tip"\nseeds = 2\nfilters = ["F2", "F2"]\n', 3,
+         "filters: 'F2' is listed twice"),
         # a told damage the lattice refuses: before anything runs (before: each run failed)
         ('scenario = "flyable-tip"\nseeds = 2\n[grid]\nprior = [{ mode = "given", damage = '
          '{ kind = "tip", surface = "Fin", side = "left", strips = 1 } }]\n', 4,

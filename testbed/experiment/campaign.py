@@ -141,6 +141,15 @@ class _CampaignFile:
     runs: int
 
 
+def _repeated(values: list[Any]) -> int | None:
+    """The index of the first value of ``values`` equal to an earlier one (1 and 1.0 are
+    one value, true and 1 are not), None if they all differ."""
+    for i, v in enumerate(values):
+        if any(v == w and isinstance(v, bool) == isinstance(w, bool) for w in values[:i]):
+            return i
+    return None
+
+
 def count_campaign(path: str | Path) -> int:
     """The number of runs of a campaign file, read and checked as :func:`load_campaign`
     checks it but without reading its scenarios (InputError with file:line): what the
@@ -172,14 +181,27 @@ def _read_campaign_file(path: str | Path) -> _CampaignFile:
         fl = src.get(d, "filters", list)
         if not fl or not all(isinstance(f, str) for f in fl):
             raise src.fail("filters: expected a list of filter labels", "filters")
+        twice = _repeated(fl)
+        if twice is not None:
+            raise src.fail(f"filters: {fl[twice]!r} is listed twice", "filters")
         filters = tuple(fl)
     overrides = src.get(d, "overrides", dict, default={})
     grid = src.get(d, "grid", dict, default={})
+    for table, keys in (("overrides", overrides), ("grid", grid)):
+        if "seed" in keys:  # a run's seed replaces the scenario's: the value would be ignored
+            raise src.fail(f"{table} 'seed': each run's noise seed is one of the campaign's "
+                           "seeds (it replaces the scenario's seed): give them in seeds",
+                           table, "seed")  # fmt: skip
     for key, values in grid.items():
         if not isinstance(values, list) or not values:
             raise src.fail(f"grid {key!r}: expected a non-empty list of values", "grid", key)
         if key in overrides:
             raise src.fail(f"grid {key!r} is also in [overrides]", "grid", key)
+        twice = _repeated(values)
+        if twice is not None:  # the same runs twice (one id: run twice into one row)
+            raise src.fail(f"grid {key!r}: the value {values[twice]!r} is listed twice (the "
+                           "same runs twice, as a repeated seed would be)", "grid",
+                           key)  # fmt: skip
     draws = _draws(src, src.get(d, "random", dict)) if "random" in d else [{}]
     for key in draws[0]:
         if key in grid or key in overrides:
