@@ -307,6 +307,20 @@ def test_an_array_of_tables_where_a_table_is_expected_names_its_line(capsys, tmp
     assert f"bad.toml:{line}: key '{table}' = " in err and "expected a table, got an array" in err
 
 
+def test_an_onset_after_the_runs_end_is_a_warning_at_its_line(capsys, tmp_path):
+    """onset_s beyond the flight: the run flies undamaged, and says so (before: silently)."""
+    text = edit(SHORT, "onset_s = 0.0", "onset_s = 2.0")
+    path = tmp_path / "late.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text[: text.index("onset_s = 2.0")].count("\n") + 1
+    assert code == 0, err
+    assert f"warning: {path}:{line}: onset_s = 2 s is not before the run's end (1 s)" in err, err
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o2",
+                         "--duration", "2.5")  # fmt: skip
+    assert code == 0 and "warning" not in err, err
+
+
 def test_six_dof_keys(capsys, tmp_path):
     six = (scenario_dir() / "sixdof-tip.toml").read_text()
     for old, new, words in (

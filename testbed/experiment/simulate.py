@@ -223,6 +223,13 @@ def duration_check(scn: Scenario, truth: Truth, lim: Limits) -> None:
     if not (scn.damage_onset >= 0.0):  # NaN included; inf: never injected
         raise InputError(f"damage onset {scn.damage_onset} s: expected a time >= 0 or "
                          "infinity (never)", scn.source)  # fmt: skip
+    if scn.damage is not None and truth.duration <= scn.damage_onset < math.inf:
+        # (a --duration shorter than the onset may be meant: a warning, the run flies)
+        at = ("damage", 0, "onset_s") if ("damage", 0) in scn.lines else ("damage", "onset_s")
+        warnings.warn(InputWarning(f"onset_s = {scn.damage_onset:g} s is not before the run's "
+                                   f"end ({truth.duration:g} s): nothing is damaged (onset_s = "
+                                   '"never" says so)', scn.source, scn.line_of(*at)),
+                      stacklevel=2)  # fmt: skip
     rates = [("[sensors] rate_hz", scn.sensors.rate_hz)]
     if truth.sensor_config is not None:
         rates.append(("[sixdof_sensors] rate_hz", truth.sensor_config.rate_hz))
