@@ -85,6 +85,13 @@ def nonempty_path(text: str) -> str:
     return text
 
 
+def model_name(text: str) -> str:
+    """A JSBSim model's name (an empty one would be no model: the default, silently)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty name: expected a JSBSim model's, e.g. c172p")
+    return text
+
+
 # |p b/2V| = 1: the wing tip moves at the flight speed from the rotation alone, far beyond
 # the small-disturbance range of a vortex lattice (AVL's own cases stay below ~0.3)
 _RATE = bounded(-1.0, 1.0, "non-dimensional rate; 1 means a tip speed of V from the rotation")
@@ -279,7 +286,8 @@ def _envelope_arguments(e: argparse.ArgumentParser) -> None:
     e.add_argument("--speed", type=bounded(30.0, 300.0, "m/s"), metavar="MPS",
                    help="speed of the bank and climb figures, m/s TAS (default: the "
                    "scenario's)")  # fmt: skip
-    e.add_argument("--aircraft", help="JSBSim model for thrust and mass with a geometry "
+    e.add_argument("--aircraft", type=model_name,
+                   help="JSBSim model for thrust and mass with a geometry "
                    "(default transport; a scenario flies its own)")  # fmt: skip
     e.add_argument("--cl-max", type=_control, action="append", default=[],
                    metavar="SURFACE=CL",
@@ -326,7 +334,7 @@ def _panels_arguments(q: argparse.ArgumentParser) -> None:
     q.add_argument("--plot", type=nonempty_path, metavar="PNG",
                    help="also draw the lattice (3-D and plan; controls shaded, removed panels "
                    "red) into this .png/.pdf/.svg file")  # fmt: skip
-    q.add_argument("--aircraft", metavar="NAME",
+    q.add_argument("--aircraft", type=model_name, metavar="NAME",
                    help="with --plot: mark this JSBSim model's AERORP, CG, thrusters and "
                    "gear (built-in, jsbsim package, or under --jsbsim-root)")  # fmt: skip
     q.add_argument("--jsbsim-root", type=nonempty_path, metavar="DIR",

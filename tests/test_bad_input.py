@@ -1232,3 +1232,13 @@ def test_panels_plot_into_a_folder_and_a_root_without_aircraft(capsys, tmp_path)
                        "transport", "--jsbsim-root", tmp_path / "root")  # fmt: skip
     assert code == 2 and f"--jsbsim-root {tmp_path / 'root'}: no aircraft/ folder" in err, err
     assert not (tmp_path / "p.png").exists()
+
+
+@pytest.mark.parametrize("command", ["panels", "envelope"])
+def test_an_empty_aircraft_name_is_refused(capsys, tmp_path, command):
+    """--aircraft '' (before: taken as no --aircraft — panels drew no model, envelope flew
+    the default transport — silently)."""
+    code, out, err = cli(capsys, command, "paper-wing", "--plot", tmp_path / "p.png",
+                         "--aircraft", "")  # fmt: skip
+    assert code == 2 and "argument --aircraft: empty name" in err and "Traceback" not in err, err
+    assert not (tmp_path / "p.png").exists()
