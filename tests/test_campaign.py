@@ -60,6 +60,16 @@ def write(tmp_path, text, name="c.toml"):
          '"left", strips = 2 }]\n', 4, "is listed twice"),
         ('scenario = "flyable-tip"\nseeds = 2\nfilters = ["F2", "F2"]\n', 3,
          "filters: 'F2' is listed twice"),
+        # an unquoted dotted key is TOML's table of its own (before: as an override it
+        # replaced the scenario's whole [simulation]; in [grid] 'expected a non-empty list')
+        ('scenario = "flyable-tip"\nseeds = 2\n[overrides]\nsimulation.duration_s = 4\n', 4,
+         'overrides: simulation.duration_s = … unquoted is TOML\'s dotted key, a table '
+         "'simulation' of its own (it would replace the scenario's whole [simulation]): quote "
+         'the scenario key, "simulation.duration_s" = …'),
+        ('scenario = "flyable-tip"\nseeds = 2\n[grid]\nx = [1]\ninitial . altitude_m = [3000]\n',
+         5, '"initial.altitude_m" = …'),
+        ('scenario = "flyable-tip"\nseeds = 2\n[random]\ndraws = 2\ndamage.strips = { choice '
+         "= [2, 3] }\n", 5, "random: damage.strips = … unquoted"),
         # a told damage the lattice refuses: before anything runs (before: each run failed)
         ('scenario = "flyable-tip"\nseeds = 2\n[grid]\nprior = [{ mode = "given", damage = '
          '{ kind = "tip", surface = "Fin", side = "left", strips = 1 } }]\n', 4,

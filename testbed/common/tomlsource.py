@@ -4,8 +4,8 @@
 name the file and line (which key, what was expected). :class:`TomlSource` parses the file
 and keeps a map from each key's table path to its line, found by a light scan of the text.
 The scan understands ``[table]`` and ``[[array.of.tables]]`` headers and ``key = value`` lines
-(dotted keys and inline tables are located by their first line); that is all our input
-files use.
+(inline tables are located by their first line, a dotted key ``a.b = …`` at its full path
+alone); that is all our input files use.
 """
 
 from __future__ import annotations
@@ -22,6 +22,9 @@ from testbed.common.textfile import read_text
 
 _HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\"' ]+?)\s*\]\]?\s*(#.*)?$")
 _KEY = re.compile(r"^\s*([A-Za-z0-9_\-]+|\"[^\"]*\")\s*=")
+# a dotted key, a.b = … (TOML's nested tables): located at its full path
+_PART = r"(?:[A-Za-z0-9_\-]+|\"[^\"]*\")"
+_DOTTED = re.compile(rf"^\s*({_PART}(?:\s*\.\s*{_PART})+)\s*=")
 
 Path_ = tuple[str | int, ...]
 # TOML's words for the Python types tomllib gives
@@ -143,6 +146,9 @@ def _scan_lines(text: str) -> dict[Path_, int]:
         k = _KEY.match(raw)
         if k:
             lines.setdefault(current + (k.group(1).strip('"'),), lineno)
+        elif dotted := _DOTTED.match(raw):
+            parts = re.findall(_PART, dotted.group(1))
+            lines.setdefault(current + tuple(q.strip('"') for q in parts), lineno)
     return lines
 
 

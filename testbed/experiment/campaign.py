@@ -141,6 +141,25 @@ class _CampaignFile:
     runs: int
 
 
+def _check_quoted(src: TomlSource, table: str) -> None:
+    """InputError for a bare dotted key in ``table`` (``[overrides]``, ``[grid]``,
+    ``[random]``): TOML reads ``simulation.duration_s = 4`` as a table ``simulation`` of its
+    own, which as an override would replace the scenario's whole [simulation] (its other keys
+    gone, silently); the campaign's dotted keys are quoted, ``"simulation.duration_s" = 4``."""
+    t = src.data.get(table)
+    if not isinstance(t, dict):
+        return  # (its own type error comes when it is read)
+    for key, value in t.items():
+        if not isinstance(value, dict) or (table, key) in src.lines:
+            continue  # a value, an inline table or a [table.key] header: as written
+        at = next((p for p in src.lines if p[:2] == (table, key) and len(p) > 2), None)
+        if at is not None:
+            dotted = ".".join(str(k) for k in at[1:])
+            raise src.fail(f"{table}: {dotted} = … unquoted is TOML's dotted key, a table "
+                           f"{key!r} of its own (it would replace the scenario's whole "
+                           f"[{key}]): quote the scenario key, \"{dotted}\" = …", *at)  # fmt: skip
+
+
 def _repeated(values: list[Any]) -> int | None:
     """The index of the first value of ``values`` equal to an earlier one (1 and 1.0 are
     one value, true and 1 are not), None if they all differ."""
@@ -187,6 +206,8 @@ def _read_campaign_file(path: str | Path) -> _CampaignFile:
         filters = tuple(fl)
     overrides = src.get(d, "overrides", dict, default={})
     grid = src.get(d, "grid", dict, default={})
+    for table in ("overrides", "grid", "random"):
+        _check_quoted(src, table)
     for table, keys in (("overrides", overrides), ("grid", grid)):
         if "seed" in keys:  # a run's seed replaces the scenario's: the value would be ignored
             raise src.fail(f"{table} 'seed': each run's noise seed is one of the campaign's "
