@@ -321,6 +321,26 @@ def test_an_onset_after_the_runs_end_is_a_warning_at_its_line(capsys, tmp_path):
     assert code == 0 and "warning" not in err, err
 
 
+@pytest.mark.parametrize(("old", "new", "speed"), [
+    ('geometry = "paper-wing"', 'geometry = "paper-wing"\nlength_unit = "in"', "5473"),
+    ("mass_kg = 45941.0", "mass_kg = 10.0", "2.051"),
+])  # fmt: skip
+def test_a_trimmed_speed_outside_the_lattices_range(capsys, tmp_path, old, new, speed):
+    """trim_speed = true: the trimmed speed is checked as a given speed_mps is (before: the
+    paper wing read in inches trimmed at 5473 m/s and flew, silently)."""
+    text = edit(SHORT, old, new)
+    path = tmp_path / "fast.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text[: text.index("trim_speed = true")].count("\n") + 1
+    assert code == 2 and "Traceback" not in err, err
+    assert (
+        f"fast.toml:{line}: trim_speed: the speed at which alpha = 6 deg holds the weight is "
+        in err
+    )
+    assert f"{speed} m/s, outside 10..400 m/s" in err and f"fast.toml:{line}: " in err, err
+
+
 def test_six_dof_keys(capsys, tmp_path):
     six = (scenario_dir() / "sixdof-tip.toml").read_text()
     for old, new, words in (

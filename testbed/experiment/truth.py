@@ -36,7 +36,7 @@ from testbed.damage.descriptions import Clusters, ControlLoss, ResolvedDamage, t
 from testbed.damage.dvlm import damaged_basis
 from testbed.estimation.factory import FilterModel, SixDofFilterModel
 from testbed.estimation.sixdof_sensors import SixDofSensorConfig
-from testbed.experiment.scenario import Scenario, default_inputs, run_duration
+from testbed.experiment.scenario import SPEED_RANGE, Scenario, default_inputs, run_duration
 from testbed.flight.airframe import AirframeAero, AirState
 from testbed.flight.atmosphere import H_MAX, H_MIN, isa
 from testbed.flight.inner_loop import InnerLoop
@@ -268,6 +268,13 @@ class PointMassTruth(Truth):
                 raise InputError(f"cannot trim the speed: CL = {cl:.4f} at alpha = "
                                  f"{math.degrees(scn.alpha0):g} deg", scn.source)  # fmt: skip
             speed = math.sqrt(2.0 * weight * math.cos(scn.gamma) / (atm.density * system.sref * cl))
+            lo, hi = SPEED_RANGE  # as a given speed_mps is checked
+            if not lo <= speed <= hi:
+                raise InputError(f"trim_speed: the speed at which alpha = "
+                                 f"{math.degrees(scn.alpha0):g} deg holds the weight is "
+                                 f"{speed:.4g} m/s, outside {lo:g}..{hi:g} m/s (the lattice's "
+                                 "range): check mass_kg, the deck's size and length_unit",
+                                 scn.source, scn.line_of("initial", "trim_speed"))  # fmt: skip
         throttle = scn.throttle
         if throttle is None:
             if scn.thrust_max <= 0:
