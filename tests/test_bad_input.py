@@ -341,6 +341,23 @@ def test_a_trimmed_speed_outside_the_lattices_range(capsys, tmp_path, old, new, 
     assert f"{speed} m/s, outside 10..400 m/s" in err and f"fast.toml:{line}: " in err, err
 
 
+@pytest.mark.parametrize(("old", "new", "words"), [
+    ("gamma_deg = 0.0", "gamma_deg = -10.0", "gamma = -10 deg takes -0.2113 × thrust_max_N"),
+    ("thrust_max_N = 242000.0", "thrust_max_N = 1000.0", "gamma = 0 deg takes 27.51 ×"),
+])  # fmt: skip
+def test_a_level_throttle_outside_0_to_1(capsys, tmp_path, old, new, words):
+    """throttle = "level" is checked as a given throttle is (before: a 10° descent flew at
+    throttle -0.21, a 1 kN engine at 27.5 times its thrust, silently)."""
+    text = edit(SHORT, old, new)
+    path = tmp_path / "thr.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text[: text.index('throttle = "level"')].count("\n") + 1
+    assert code == 2 and "Traceback" not in err, err
+    assert f"thr.toml:{line}: throttle = 'level': holding the speed at {words}" in err, err
+    assert "outside 0..1" in err
+
+
 def test_six_dof_keys(capsys, tmp_path):
     six = (scenario_dir() / "sixdof-tip.toml").read_text()
     for old, new, words in (

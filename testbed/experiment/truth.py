@@ -281,6 +281,12 @@ class PointMassTruth(Truth):
                 raise InputError("throttle = 'level' needs thrust_max_N > 0", scn.source)
             drag = clean.forces(speed, scn.alpha0, 0.0, atm.density)[1]
             throttle = (drag + weight * math.sin(scn.gamma)) / scn.thrust_max
+            if not 0.0 <= throttle <= 1.0:  # as a given throttle is checked
+                raise InputError(f"throttle = 'level': holding the speed at gamma = "
+                                 f"{math.degrees(scn.gamma):g} deg takes {throttle:.4g} × "
+                                 "thrust_max_N, outside 0..1 (more than the engines give, or "
+                                 "negative thrust): change gamma_deg or thrust_max_N",
+                                 scn.source, scn.line_of("initial", "throttle"))  # fmt: skip
         self.scenario = scn
         self.airframe = Airframe(scn.mass, scn.thrust_max)
         self.inputs: InputSchedule = default_inputs(scn, speed, throttle)
