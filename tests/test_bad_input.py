@@ -406,6 +406,11 @@ def test_six_dof_sensor_and_turbulence_keys(capsys, tmp_path):
         ('formulation = "F3"', 'formulation = "F3"\nlabel = " "', "label is empty"),
         ("duration_s = 60.0", "duration_s = 60.0\ntruth_rate_hz = 200.0", "dt_s"),
         ("onset_s = 10.0", 'onset_s = "Never"', '"never"'),
+        # the point-mass trim's keys (before: ignored, the six-DOF truth trimming its own)
+        ("altitude_m = 3000.0", "altitude_m = 3000.0\nthrottle = 0.3",
+         "throttle sets the point-mass truth's; the six-DOF truth trims its own"),
+        (rate, rate + "\n[inputs]\nalpha = { base_deg = 3.0 }",
+         "flies the information-enhancing design around its own trim α, not base_deg"),
     ):  # fmt: skip
         text = edit(six, old, new)
         # the offending key is the edit's last line

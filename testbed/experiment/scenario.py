@@ -826,6 +826,15 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
     if fields["speed"] is None:
         raise src.fail("six-DOF scenarios need speed_mps or speed_kt (the trim speed), "
                        "not trim_speed", "initial")  # fmt: skip
+    # the point-mass truth's trim keys: the six-DOF truth trims its own throttle and α
+    if fields["throttle"] is not None:
+        raise src.fail("throttle sets the point-mass truth's; the six-DOF truth trims its "
+                       "own (its JSBSim engines at the initial condition): remove it",
+                       "initial", "throttle")  # fmt: skip
+    if fields["inputs"] is None and "alpha" in d.get("inputs", {}):
+        raise src.fail("alpha: the six-DOF truth flies the information-enhancing design "
+                       "around its own trim α, not base_deg: remove it (or give design = "
+                       "'explicit' channels)", "inputs", "alpha")  # fmt: skip
     altitude = fields["altitude"]
     if altitude < MIN_SIXDOF_ALTITUDE:
         raise src.fail(f"altitude_m = {altitude:g}: the six-DOF aircraft flies from "
