@@ -85,6 +85,9 @@ def test_the_six_dof_truth_flies_the_added_components_around_its_trim():
         ('design = "explicit"\nadded = { alpha = { steps = [] } }',
          "only with design = 'information-enhancing'"),
         ('design = "information-enhancing"\nadded = 3', "expected"),
+        # (before: the reach written out in 309 digits)
+        ('design = "information-enhancing"\nadded = { beta = { sinusoids = [{ amplitude_deg '
+         "= 1e308, period_s = 3.0 }] } }", "the beta channel reaches 1e+308 deg: expected"),
     ],
 )  # fmt: skip
 def test_bad_added_components_are_errors_at_their_line(tmp_path, inputs, words):

@@ -634,7 +634,7 @@ def _added_components(src: TomlSource, t: dict) -> AddedComponents:
         )
         if reach > INPUT_LIMITS_DEG[name]:
             raise src.fail(f"the {name} channel with the design's ±{DESIGN_AMPLITUDES_DEG[name]:g} "
-                           f"deg reaches {reach:.1f} deg: expected at most "
+                           f"deg reaches {_reach(reach)} deg: expected at most "
                            f"{INPUT_LIMITS_DEG[name]:g} deg", *p)  # fmt: skip
     return AddedComponents(**chans)
 
@@ -1178,12 +1178,19 @@ def _channel(src, t, *p, angle: bool) -> Channel:
     if angle:
         limit = INPUT_LIMITS_DEG.get(name, 80.0)
         if math.degrees(reach) > limit:
-            raise src.fail(f"the {name} channel reaches {math.degrees(reach):.1f} deg: expected "
-                           f"at most {limit:g} deg (base + amplitudes + steps)", *p)  # fmt: skip
+            raise src.fail(f"the {name} channel reaches {_reach(math.degrees(reach))} deg: "
+                           f"expected at most {limit:g} deg (base + amplitudes + steps)",
+                           *p)  # fmt: skip
     elif reach > 1.5:
         raise src.fail(f"the {name} channel reaches {reach:g}: expected at most 1.5 "
                        "(base + amplitudes + steps)", *p)  # fmt: skip
     return channel
+
+
+def _reach(deg: float) -> str:
+    """A channel's reach (deg) as its error shows it: one decimal, a huge one in powers of ten
+    (amplitude_deg = 1e308 is not written out in 309 digits)."""
+    return f"{deg:.1f}" if abs(deg) < 1e6 else f"{deg:.3g}"
 
 
 def _channel_keys(src, t, keys: set[str], *p, angle: bool) -> None:
