@@ -6,6 +6,7 @@ at the end."""
 
 import json
 import math
+import os
 import re
 import signal
 import subprocess
@@ -216,6 +217,17 @@ def test_empty_and_missing_geometry_paths(capsys, tmp_path):
         assert code == 2 and words in err and "Traceback" not in err, (arg, err)
 
 
+def test_a_pipe_given_as_an_input_file_is_refused(tmp_path):
+    """A named pipe (or a device) where an input file is expected: refused at once, naming
+    it (before: a campaign file that was a FIFO blocked the command forever, reading it)."""
+    fifo = tmp_path / "c.toml"
+    os.mkfifo(fifo)
+    run = subprocess.run([sys.executable, "-m", "testbed", "campaign", str(fifo), "--quiet"],
+                         capture_output=True, text=True, cwd=tmp_path, timeout=60)  # fmt: skip
+    assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
+    assert f"{fifo}: not a regular file" in run.stderr, run.stderr
+
+
 # -- scenario files: (old text, new text, words)
 SCENARIOS = [
     ("seed = 1", "seed = -1", "seed = -1"),
@@ -248,11 +260,22 @@ SCENARIOS = [
         'kind = "panels"\nids = "190-201"',
         "outside 1..200",
     ),
+    (  # before: an OverflowError traceback expanding the range (a long one: memory)
+        'kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = 3',
+        'kind = "panels"\nids = "1-99999999999999999999"',
+        "beyond any lattice's",
+    ),
     (
         'kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = 3',
         'kind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 12.5\n'
         "centre_chord = 3.0\nsize = 1e9",
         "allowed only when asked",
+    ),
+    (  # before: 'damage size -1 outside 0..0', naming no file (its ordering reached nothing)
+        'kind = "tip"\nsurface = "Wing"\nside = "right"\nstrips = 3',
+        'kind = "hole"\nsurface = "Wing"\nside = "right"\ncentre_strip = 12.5\n'
+        "centre_chord = 3.0\nsize = 1.5\nmax_size = nan",
+        "hole max_size = nan: expected a number at least its size 1.5",
     ),
     ("rings = 2", "rings = 0", "rings"),
     ('design = "information-enhancing"', 'design = "random"', "design"),
@@ -268,6 +291,71 @@ def test_bad_scenario_file(capsys, tmp_path, old, new, words):
     assert code == 2 and "Traceback" not in err, err
     assert words in err and "bad.toml" in err, err
     assert not out_dir.exists()  # nothing ran
+
+
+@pytest.mark.parametrize("table", ["prior", "simulation", "sensors"])
+def test_an_array_of_tables_where_a_table_is_expected_names_its_line(capsys, tmp_path, table):
+    """[[prior]] for [prior]: the error at its header's line (before: the file alone, as the
+    line map keeps an array's elements only)."""
+    text = (SHORT + "\n[[prior]]\nmode = 'exact'\n" if table == "prior"
+            else edit(SHORT, f"[{table}]", f"[[{table}]]"))  # fmt: skip
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text.count("\n", 0, text.index(f"[[{table}]]")) + 1
+    assert code == 2 and "Traceback" not in err, err
+    assert f"bad.toml:{line}: key '{table}' = " in err and "expected a table, got an array" in err
+
+
+def test_an_onset_after_the_runs_end_is_a_warning_at_its_line(capsys, tmp_path):
+    """onset_s beyond the flight: the run flies undamaged, and says so (before: silently)."""
+    text = edit(SHORT, "onset_s = 0.0", "onset_s = 2.0")
+    path = tmp_path / "late.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text[: text.index("onset_s = 2.0")].count("\n") + 1
+    assert code == 0, err
+    assert f"warning: {path}:{line}: onset_s = 2 s is not before the run's end (1 s)" in err, err
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o2",
+                         "--duration", "2.5")  # fmt: skip
+    assert code == 0 and "warning" not in err, err
+
+
+@pytest.mark.parametrize(("old", "new", "speed"), [
+    ('geometry = "paper-wing"', 'geometry = "paper-wing"\nlength_unit = "in"', "5473"),
+    ("mass_kg = 45941.0", "mass_kg = 10.0", "2.051"),
+])  # fmt: skip
+def test_a_trimmed_speed_outside_the_lattices_range(capsys, tmp_path, old, new, speed):
+    """trim_speed = true: the trimmed speed is checked as a given speed_mps is (before: the
+    paper wing read in inches trimmed at 5473 m/s and flew, silently)."""
+    text = edit(SHORT, old, new)
+    path = tmp_path / "fast.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text[: text.index("trim_speed = true")].count("\n") + 1
+    assert code == 2 and "Traceback" not in err, err
+    assert (
+        f"fast.toml:{line}: trim_speed: the speed at which alpha = 6 deg holds the weight is "
+        in err
+    )
+    assert f"{speed} m/s, outside 10..400 m/s" in err and f"fast.toml:{line}: " in err, err
+
+
+@pytest.mark.parametrize(("old", "new", "words"), [
+    ("gamma_deg = 0.0", "gamma_deg = -10.0", "gamma = -10 deg takes -0.2113 × thrust_max_N"),
+    ("thrust_max_N = 242000.0", "thrust_max_N = 1000.0", "gamma = 0 deg takes 27.51 ×"),
+])  # fmt: skip
+def test_a_level_throttle_outside_0_to_1(capsys, tmp_path, old, new, words):
+    """throttle = "level" is checked as a given throttle is (before: a 10° descent flew at
+    throttle -0.21, a 1 kN engine at 27.5 times its thrust, silently)."""
+    text = edit(SHORT, old, new)
+    path = tmp_path / "thr.toml"
+    path.write_text(text)
+    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    line = text[: text.index('throttle = "level"')].count("\n") + 1
+    assert code == 2 and "Traceback" not in err, err
+    assert f"thr.toml:{line}: throttle = 'level': holding the speed at {words}" in err, err
+    assert "outside 0..1" in err
 
 
 def test_six_dof_keys(capsys, tmp_path):
@@ -318,6 +406,11 @@ def test_six_dof_sensor_and_turbulence_keys(capsys, tmp_path):
         ('formulation = "F3"', 'formulation = "F3"\nlabel = " "', "label is empty"),
         ("duration_s = 60.0", "duration_s = 60.0\ntruth_rate_hz = 200.0", "dt_s"),
         ("onset_s = 10.0", 'onset_s = "Never"', '"never"'),
+        # the point-mass trim's keys (before: ignored, the six-DOF truth trimming its own)
+        ("altitude_m = 3000.0", "altitude_m = 3000.0\nthrottle = 0.3",
+         "throttle sets the point-mass truth's; the six-DOF truth trims its own"),
+        (rate, rate + "\n[inputs]\nalpha = { base_deg = 3.0 }",
+         "flies the information-enhancing design around its own trim α, not base_deg"),
     ):  # fmt: skip
         text = edit(six, old, new)
         # the offending key is the edit's last line
@@ -1180,4 +1273,14 @@ def test_panels_plot_into_a_folder_and_a_root_without_aircraft(capsys, tmp_path)
     code, _, err = cli(capsys, "panels", "transport", "--plot", tmp_path / "p.png", "--aircraft",
                        "transport", "--jsbsim-root", tmp_path / "root")  # fmt: skip
     assert code == 2 and f"--jsbsim-root {tmp_path / 'root'}: no aircraft/ folder" in err, err
+    assert not (tmp_path / "p.png").exists()
+
+
+@pytest.mark.parametrize("command", ["panels", "envelope"])
+def test_an_empty_aircraft_name_is_refused(capsys, tmp_path, command):
+    """--aircraft '' (before: taken as no --aircraft — panels drew no model, envelope flew
+    the default transport — silently)."""
+    code, out, err = cli(capsys, command, "paper-wing", "--plot", tmp_path / "p.png",
+                         "--aircraft", "")  # fmt: skip
+    assert code == 2 and "argument --aircraft: empty name" in err and "Traceback" not in err, err
     assert not (tmp_path / "p.png").exists()

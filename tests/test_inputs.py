@@ -85,6 +85,9 @@ def test_the_six_dof_truth_flies_the_added_components_around_its_trim():
         ('design = "explicit"\nadded = { alpha = { steps = [] } }',
          "only with design = 'information-enhancing'"),
         ('design = "information-enhancing"\nadded = 3', "expected"),
+        # (before: the reach written out in 309 digits)
+        ('design = "information-enhancing"\nadded = { beta = { sinusoids = [{ amplitude_deg '
+         "= 1e308, period_s = 3.0 }] } }", "the beta channel reaches 1e+308 deg: expected"),
     ],
 )  # fmt: skip
 def test_bad_added_components_are_errors_at_their_line(tmp_path, inputs, words):
@@ -93,3 +96,50 @@ def test_bad_added_components_are_errors_at_their_line(tmp_path, inputs, words):
         read_scenario(path)
     assert words in str(e.value)
     assert str(path) in str(e.value) and e.value.line is not None
+
+
+EXPLICIT = 'design = "explicit"\nalpha = { base_deg = 6.0 }\neta = '
+
+
+@pytest.mark.parametrize(
+    ("inputs", "words"),
+    [
+        # before: the plain amplitude (size) was ignored beside the one in degrees
+        ('design = "information-enhancing"\nadded = { alpha = { sinusoids = [{ amplitude = 0.5, '
+         "amplitude_deg = 1.0, period_s = 4.0 }] } }",
+         "amplitude in inputs.added.alpha.sinusoids.0: angles are given in degrees: use "
+         "amplitude_deg"),
+        ('design = "information-enhancing"\nadded = { beta = { steps = [{ time_s = 1.0, '
+         "size_deg = 1.0, size = 3.0 }] } }", "size in inputs.added.beta.steps.0"),
+        # before: the throttle's base_deg was ignored and its base silently 1.0
+        (EXPLICIT + "{ base_deg = 0.5 }", "base_deg in inputs.eta: the throttle is a fraction: "
+         "use base"),
+        (EXPLICIT + "{ base = 0.5, sinusoids = [{ amplitude = 0.1, amplitude_deg = 0.1, "
+         "period_s = 3.0 }] }", "amplitude_deg in inputs.eta.sinusoids.0"),
+    ],
+)  # fmt: skip
+def test_a_value_in_the_other_unit_is_an_error_not_ignored(tmp_path, inputs, words):
+    text = BASE.replace('design = "information-enhancing"\nalpha = { base_deg = 6.0 }', inputs, 1)
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as e:
+        read_scenario(path)
+    # at the line of the channel (the inputs' last)
+    line = text.count("\n", 0, text.index(inputs) + len(inputs)) + 1
+    assert words in str(e.value) and e.value.line == line, str(e.value)
+
+
+@pytest.mark.parametrize("key", ["sinusoids", "steps"])
+def test_the_designs_alpha_takes_its_base_only(tmp_path, key):
+    """The information-enhancing design with [inputs.alpha] sinusoids or steps: an error
+    pointing at [inputs] added (before: they were dropped, α flying the design alone)."""
+    extra = ("sinusoids = [{ amplitude_deg = 2.0, period_s = 4.0 }]" if key == "sinusoids"
+             else "steps = [{ time_s = 1.0, size_deg = 2.0 }]")  # fmt: skip
+    path = tmp_path / "s.toml"
+    path.write_text(BASE.replace("alpha = { base_deg = 6.0 }",
+                                 f"alpha = {{ base_deg = 6.0, {extra} }}", 1))  # fmt: skip
+    with pytest.raises(InputError) as e:
+        read_scenario(path)
+    assert f"alpha {key}: the information-enhancing design takes α's base_deg only" in str(e.value)
+    assert "[inputs] added" in str(e.value) and e.value.line == BASE.count("\n", 0, BASE.index(
+        "alpha = { base_deg")) + 1  # fmt: skip

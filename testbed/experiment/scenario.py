@@ -266,9 +266,11 @@ _INITIAL = {"altitude_m", "speed_mps", "speed_kt", "trim_speed", "gamma_deg", "h
             "throttle"}  # fmt: skip
 _INPUTS = {"design", "alpha", "beta", "phi", "eta", "added"}
 _ADDED = {"alpha", "beta", "phi"}
-_CHANNEL = {"base", "base_deg", "sinusoids", "steps"}
-_SINE = {"amplitude", "amplitude_deg", "period_s", "phase_deg", "start_s"}
-_STEP = {"time_s", "size", "size_deg"}
+# a channel's, a sinusoid's and a step's keys; an angle's values in degrees (``_deg``)
+_CHANNEL = {"base", "sinusoids", "steps"}
+_SINE = {"amplitude", "period_s", "phase_deg", "start_s"}
+_STEP = {"time_s", "size"}
+_VALUES = ("base", "amplitude", "size")  # those an angle channel gives in degrees
 _SIM = {"duration_s", "truth_rate_hz"}
 _SENS = {"rate_hz", "sigma"}
 _FILTER = {"label", "formulation", "method", "rings", "sweeps", "q_param", "leakage",
@@ -583,7 +585,14 @@ def _inputs(src: TomlSource, d: dict) -> dict[str, Any]:
                 "design",
             )
         if "alpha" in inp:
-            alpha0 = _channel(src, inp["alpha"], "inputs", "alpha", angle=True).base
+            alpha = _channel(src, inp["alpha"], "inputs", "alpha", angle=True)
+            if design != "explicit" and (alpha.sinusoids or alpha.steps):
+                key = "sinusoids" if alpha.sinusoids else "steps"
+                raise src.fail(f"alpha {key}: the information-enhancing design takes α's "
+                               "base_deg only (it makes its own sinusoid): put further "
+                               "components in [inputs] added, or give design = 'explicit'",
+                               "inputs", "alpha", key)  # fmt: skip
+            alpha0 = alpha.base
         if design == "explicit":
             chans = {
                 k: _channel(src, inp[k], "inputs", k, angle=k != "eta")
@@ -626,7 +635,7 @@ def _added_components(src: TomlSource, t: dict) -> AddedComponents:
         )
         if reach > INPUT_LIMITS_DEG[name]:
             raise src.fail(f"the {name} channel with the design's ±{DESIGN_AMPLITUDES_DEG[name]:g} "
-                           f"deg reaches {reach:.1f} deg: expected at most "
+                           f"deg reaches {_reach(reach)} deg: expected at most "
                            f"{INPUT_LIMITS_DEG[name]:g} deg", *p)  # fmt: skip
     return AddedComponents(**chans)
 
@@ -818,6 +827,15 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
     if fields["speed"] is None:
         raise src.fail("six-DOF scenarios need speed_mps or speed_kt (the trim speed), "
                        "not trim_speed", "initial")  # fmt: skip
+    # the point-mass truth's trim keys: the six-DOF truth trims its own throttle and α
+    if fields["throttle"] is not None:
+        raise src.fail("throttle sets the point-mass truth's; the six-DOF truth trims its "
+                       "own (its JSBSim engines at the initial condition): remove it",
+                       "initial", "throttle")  # fmt: skip
+    if fields["inputs"] is None and "alpha" in d.get("inputs", {}):
+        raise src.fail("alpha: the six-DOF truth flies the information-enhancing design "
+                       "around its own trim α, not base_deg: remove it (or give design = "
+                       "'explicit' channels)", "inputs", "alpha")  # fmt: skip
     altitude = fields["altitude"]
     if altitude < MIN_SIXDOF_ALTITUDE:
         raise src.fail(f"altitude_m = {altitude:g}: the six-DOF aircraft flies from "
@@ -1161,29 +1179,48 @@ def _channel(src, t, *p, angle: bool) -> Channel:
     if angle:
         limit = INPUT_LIMITS_DEG.get(name, 80.0)
         if math.degrees(reach) > limit:
-            raise src.fail(f"the {name} channel reaches {math.degrees(reach):.1f} deg: expected "
-                           f"at most {limit:g} deg (base + amplitudes + steps)", *p)  # fmt: skip
+            raise src.fail(f"the {name} channel reaches {_reach(math.degrees(reach))} deg: "
+                           f"expected at most {limit:g} deg (base + amplitudes + steps)",
+                           *p)  # fmt: skip
     elif reach > 1.5:
         raise src.fail(f"the {name} channel reaches {reach:g}: expected at most 1.5 "
                        "(base + amplitudes + steps)", *p)  # fmt: skip
     return channel
 
 
+def _reach(deg: float) -> str:
+    """A channel's reach (deg) as its error shows it: one decimal, a huge one in powers of ten
+    (amplitude_deg = 1e308 is not written out in 309 digits)."""
+    return f"{deg:.1f}" if abs(deg) < 1e6 else f"{deg:.3g}"
+
+
+def _channel_keys(src, t, keys: set[str], *p, angle: bool) -> None:
+    """The keys of a channel, sinusoid or step table (``keys``: their plain names): an angle
+    channel's values in degrees (``base_deg``, ``amplitude_deg``, ``size_deg``), the
+    throttle's plain; a value in the other unit is an error at its line, not ignored
+    beside the one read."""
+    for key in t:
+        plain = key.removesuffix("_deg")
+        if plain in _VALUES and plain in keys and (key == plain) == angle:
+            why = "angles are given in degrees" if angle else "the throttle is a fraction"
+            raise src.fail(f"{key} in {'.'.join(str(k) for k in p)}: {why}: use "
+                           f"{plain + '_deg' if angle else plain}", *p, key)  # fmt: skip
+    src.check_keys(t, {f"{k}_deg" if angle and k in _VALUES else k for k in keys}, *p)
+
+
 def _channel_table(src, t, *p, angle: bool) -> Channel:
     if not isinstance(t, dict):
         raise src.fail("expected a table", *p)
-    src.check_keys(t, _CHANNEL, *p)
+    _channel_keys(src, t, _CHANNEL, *p, angle=angle)
     scale = math.radians(1.0) if angle else 1.0
     bkey = "base_deg" if angle else "base"
-    if angle and "base" in t:
-        raise src.fail("angles are given in degrees: use base_deg", *p, "base")
     base = _num(src, t, bkey, *p, default=0.0 if angle else 1.0) * scale
     sines = []
     for i, s in enumerate(src.get(t, "sinusoids", list, *p, default=[])):
         q = (*p, "sinusoids", i)
         if not isinstance(s, dict):
             raise src.fail("each sinusoid is an inline table", *p, "sinusoids")
-        src.check_keys(s, _SINE, *p)
+        _channel_keys(src, s, _SINE, *q, angle=angle)
         akey = "amplitude_deg" if angle else "amplitude"
         sines.append(
             Sinusoid(
@@ -1198,7 +1235,7 @@ def _channel_table(src, t, *p, angle: bool) -> Channel:
         q = (*p, "steps", i)
         if not isinstance(s, dict):
             raise src.fail("each step is an inline table", *p, "steps")
-        src.check_keys(s, _STEP, *p)
+        _channel_keys(src, s, _STEP, *q, angle=angle)
         skey = "size_deg" if angle else "size"
         steps.append(Step(_ranged(src, s, "time_s", 0.0, 1e7, *q),
                           _num(src, s, skey, *q) * scale))  # fmt: skip
