@@ -23,9 +23,11 @@ import os
 import platform
 import statistics
 import time
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
+from testbed.common.errors import InputWarning
 from testbed.experiment.scenario import read_scenario
 from testbed.experiment.simulate import simulate
 
@@ -55,8 +57,10 @@ def main() -> None:
         "F4 alone (prior none)": replace(base, filters=(by_label["F4"],)),
         "F4 alone, a hole (refined)": replace(hole, filters=(by_label["F4"],)),
     }
-    for scn in cases.values():  # warm-up: lattices, compiled kernels, F4's bank
-        simulate(replace(scn, duration=4.0))
+    with warnings.catch_warnings():  # the warm-up ends before the onset, on purpose
+        warnings.simplefilter("ignore", InputWarning)
+        for scn in cases.values():  # warm-up: lattices, compiled kernels, F4's bank
+            simulate(replace(scn, duration=4.0))
     rtf: dict[str, list[float]] = {k: [] for k in cases}
     wall: dict[str, list[float]] = {k: [] for k in cases}
     per: dict[str, list[float]] = {}

@@ -20,8 +20,10 @@ import platform
 import statistics
 import tempfile
 import time
+import warnings
 from dataclasses import replace
 
+from testbed.common.errors import InputWarning
 from testbed.experiment.scenario import load_scenario
 from testbed.experiment.simulate import simulate
 
@@ -37,7 +39,9 @@ def main() -> None:
              "no estimators (baseline)": replace(base, filters=())}  # fmt: skip
     res = {}
     with tempfile.TemporaryDirectory() as tmp:
-        simulate(replace(base, duration=2.0), out_dir=f"{tmp}/warm", plots=False)
+        with warnings.catch_warnings():  # the warm-up ends before the onset, on purpose
+            warnings.simplefilter("ignore", InputWarning)
+            simulate(replace(base, duration=2.0), out_dir=f"{tmp}/warm", plots=False)
         for name, scn in cases.items():
             rtf, per = [], {}
             for k in range(args.repeats):
