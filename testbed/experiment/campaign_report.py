@@ -126,67 +126,13 @@ def _fmt(v: Any) -> str:
 def write_report(out: str | Path) -> Path:
     """``report.md``, ``report.json`` and the plots (``report-*.png``) of a campaign folder;
     returns the Markdown file."""
-    import pandas as pd  # noqa: PLC0415
-
     out = Path(out)
     info = read_campaign_info(out)  # the schema campaign.json is written with
-    try:
-        results = pd.read_parquet(out / "results.parquet")
-    except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
-        raise InputError(f"{out / 'results.parquet'}: unreadable ({exc}); re-run the "
-                         "campaign into this folder to gather its rows "
-                         "again") from None  # fmt: skip
-    if results.empty:  # (rows without a case_id: named by the rows' check below)
-        raise InputError(f"{out / 'results.parquet'}: no finished run yet (re-run the "
-                         "campaign into this folder to continue it)")  # fmt: skip
-    for k, rec in enumerate(results.to_dict(orient="records")):  # the rows' own schema
-        problem = row_problem(rec)
-        if problem is not None:
-            raise InputError(f"{out / 'results.parquet'}: row {k + 1} (run "
-                             f"{rec.get('run_id')!r}) is not a campaign row ({problem}); "
-                             "re-run the campaign into this folder to gather its rows "
-                             "again")  # fmt: skip
+    results = _read_results(out)
     rows = report_rows(results, info["varied"], info["within_s"])
     write_json(out / "report.json", rows)  # strict JSON: a NaN figure is null
-    within = f"within_1_panel_by_{info['within_s']:g}s"
-    bound = f"within_bound_by_{info['within_s']:g}s"
-    head = ["case", "filter", "runs", "failed", within, "within_ci95", bound, "diverged",
-            "t_converge_median_s", "t_converge_p95_s", "L_rms_median_N", "L_rms_p95_N"]  # fmt: skip
-    lines = [f"# Campaign report: {info['source']}", "",
-             f"{len(results)} runs; Wilson 95 % intervals; convergence = within ±1 panel of "
-             f"θ_true and staying, by {info['within_s']:g} s after the onset; the bound = "
-             "within max(1 panel, 10 % of θ_true) and staying, by then.", "",
-             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]  # fmt: skip
-    for r in rows:
-        lines.append("| " + " | ".join(_fmt(r.get(h)) for h in head) + " |")
-    steady = info.get("settings", {}).get("steady_after_s", 10.0)
-    if any("L_rms_steady_mean_N" in r for r in rows):
-        cols = ["case/filter", "L rms kN", "D rms kN", "S rms kN", "NEES",
-                f"within ±1 panel by {info['within_s']:g} s", "t_conv median s"]  # fmt: skip
-        lines += ["", f"Steady state (t ≥ {steady:g} s; means over the completed runs):", "",
-                  "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]  # fmt: skip
-        for r in rows:
-            if "L_rms_steady_mean_N" not in r:
-                continue
-            k = r.get(within)
-            cells = [f"{r['case']}/{r['filter']}",
-                     *(f"{r[f'{c}_rms_steady_mean_N'] / 1e3:.2f}" for c in "LDS"),
-                     f"{r.get('nees_state_mean', float('nan')):.1f}",
-                     "–" if k is None else f"{k}/{r['completed']}",
-                     _fmt(r.get("t_converge_median_s"))]  # fmt: skip
-            lines.append("| " + " | ".join(cells) + " |")
-    if any("envelope_v_min_pct_median" in r for r in rows):
-        cols = ["case/filter", "v_min error % median", "p95", "bank error ° median", "p95"]
-        lines += ["", "Live envelope from the estimate (the largest error from convergence "
-                  "+ 5 s on, per run; docs/envelope.md):", "",
-                  "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]  # fmt: skip
-        for r in rows:
-            if "envelope_v_min_pct_median" not in r:
-                continue
-            cells = [f"{r['case']}/{r['filter']}",
-                     *(_fmt(r.get(f"envelope_{k}_{q}")) for k in ("v_min_pct", "bank_deg")
-                       for q in ("median", "p95"))]  # fmt: skip
-            lines.append("| " + " | ".join(cells) + " |")
+    lines = [*_summary_lines(results, rows, info), *_steady_lines(rows, info),
+             *_envelope_lines(rows)]  # fmt: skip
     failed = results[results["status"] != "completed"]
     if len(failed):
         lines += ["", "Runs that did not complete:", ""]
@@ -204,6 +150,89 @@ def write_report(out: str | Path) -> Path:
     md = out / "report.md"
     md.write_text("\n".join(lines) + "\n")
     return md
+
+
+def _read_results(out: Path):  # noqa: ANN202 (a pandas DataFrame; pandas is imported lazily)
+    """The folder's ``results.parquet``, every row checked against the rows' own schema;
+    InputError for an unreadable or empty table or a row this code did not write."""
+    import pandas as pd  # noqa: PLC0415
+
+    try:
+        results = pd.read_parquet(out / "results.parquet")
+    except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+        raise InputError(f"{out / 'results.parquet'}: unreadable ({exc}); re-run the "
+                         "campaign into this folder to gather its rows "
+                         "again") from None  # fmt: skip
+    if results.empty:  # (rows without a case_id: named by the rows' check below)
+        raise InputError(f"{out / 'results.parquet'}: no finished run yet (re-run the "
+                         "campaign into this folder to continue it)")  # fmt: skip
+    for k, rec in enumerate(results.to_dict(orient="records")):  # the rows' own schema
+        problem = row_problem(rec)
+        if problem is not None:
+            raise InputError(f"{out / 'results.parquet'}: row {k + 1} (run "
+                             f"{rec.get('run_id')!r}) is not a campaign row ({problem}); "
+                             "re-run the campaign into this folder to gather its rows "
+                             "again")  # fmt: skip
+    return results
+
+
+def _summary_lines(results, rows: list[dict], info: dict) -> list[str]:
+    """The report's title and its table per case and filter: runs, convergence within ±1
+    panel and within the bound max(1 panel, 10 %) by ``within_s``, divergences, times and
+    lift errors."""
+    within = f"within_1_panel_by_{info['within_s']:g}s"
+    bound = f"within_bound_by_{info['within_s']:g}s"
+    head = ["case", "filter", "runs", "failed", within, "within_ci95", bound, "diverged",
+            "t_converge_median_s", "t_converge_p95_s", "L_rms_median_N", "L_rms_p95_N"]  # fmt: skip
+    lines = [f"# Campaign report: {info['source']}", "",
+             f"{len(results)} runs; Wilson 95 % intervals; convergence = within ±1 panel of "
+             f"θ_true and staying, by {info['within_s']:g} s after the onset; the bound = "
+             "within max(1 panel, 10 % of θ_true) and staying, by then.", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]  # fmt: skip
+    return lines + ["| " + " | ".join(_fmt(r.get(h)) for h in head) + " |" for r in rows]
+
+
+def _steady_lines(rows: list[dict], info: dict) -> list[str]:
+    """The steady-state table (means over the completed runs from ``steady_after_s`` on),
+    none if no row has steady figures."""
+    if not any("L_rms_steady_mean_N" in r for r in rows):
+        return []
+    within = f"within_1_panel_by_{info['within_s']:g}s"
+    steady = info.get("settings", {}).get("steady_after_s", 10.0)
+    cols = ["case/filter", "L rms kN", "D rms kN", "S rms kN", "NEES",
+            f"within ±1 panel by {info['within_s']:g} s", "t_conv median s"]  # fmt: skip
+    lines = ["", f"Steady state (t ≥ {steady:g} s; means over the completed runs):", "",
+             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]  # fmt: skip
+    for r in rows:
+        if "L_rms_steady_mean_N" not in r:
+            continue
+        k = r.get(within)
+        cells = [f"{r['case']}/{r['filter']}",
+                 *(f"{r[f'{c}_rms_steady_mean_N'] / 1e3:.2f}" for c in "LDS"),
+                 f"{r.get('nees_state_mean', float('nan')):.1f}",
+                 "–" if k is None else f"{k}/{r['completed']}",
+                 _fmt(r.get("t_converge_median_s"))]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _envelope_lines(rows: list[dict]) -> list[str]:
+    """The live envelope's table (the largest error from convergence + 5 s on), none if no
+    row has envelope figures."""
+    if not any("envelope_v_min_pct_median" in r for r in rows):
+        return []
+    cols = ["case/filter", "v_min error % median", "p95", "bank error ° median", "p95"]
+    lines = ["", "Live envelope from the estimate (the largest error from convergence "
+             "+ 5 s on, per run; docs/envelope.md):", "",
+             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]  # fmt: skip
+    for r in rows:
+        if "envelope_v_min_pct_median" not in r:
+            continue
+        cells = [f"{r['case']}/{r['filter']}",
+                 *(_fmt(r.get(f"envelope_{k}_{q}")) for k in ("v_min_pct", "bank_deg")
+                   for q in ("median", "p95"))]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
 
 
 def import_report_modules() -> None:

@@ -794,6 +794,31 @@ def _sixdof_model(src: TomlSource, sx: dict) -> tuple[str, Path | None, ModelSou
     return model, root, found
 
 
+def _check_sixdof_initial(src: TomlSource, d: dict, fields: dict[str, Any]) -> None:
+    """InputError for the point-mass truth's initial-condition and step keys in a six-DOF
+    scenario (the six-DOF truth trims its own throttle and α at the given speed, and steps
+    at [sixdof] dt_s), and for an altitude below the six-DOF aircraft's floor."""
+    if fields["speed"] is None:
+        raise src.fail("six-DOF scenarios need speed_mps or speed_kt (the trim speed), "
+                       "not trim_speed", "initial")  # fmt: skip
+    if fields["throttle"] is not None:
+        raise src.fail("throttle sets the point-mass truth's; the six-DOF truth trims its "
+                       "own (its JSBSim engines at the initial condition): remove it",
+                       "initial", "throttle")  # fmt: skip
+    if fields["inputs"] is None and "alpha" in d.get("inputs", {}):
+        raise src.fail("alpha: the six-DOF truth flies the information-enhancing design "
+                       "around its own trim α, not base_deg: remove it (or give design = "
+                       "'explicit' channels)", "inputs", "alpha")  # fmt: skip
+    altitude = fields["altitude"]
+    if altitude < MIN_SIXDOF_ALTITUDE:
+        raise src.fail(f"altitude_m = {altitude:g}: the six-DOF aircraft flies from "
+                       f"{MIN_SIXDOF_ALTITUDE:g} m up (lower, its gear is on the ground, at "
+                       "0 m)", "initial", "altitude_m")  # fmt: skip
+    if "truth_rate_hz" in src.get(d, "simulation", dict, default={}):
+        raise src.fail("truth_rate_hz sets the point-mass truth's step; the six-DOF truth "
+                       "steps at [sixdof] dt_s", "simulation", "truth_rate_hz")  # fmt: skip
+
+
 def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
     """[sixdof] (and [sixdof_sensors]): the JSBSim truth, its step, validity envelope,
     turbulence and finer lattice (None: the point-mass truth)."""
@@ -824,23 +849,7 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
                        "sixdof", "wing_areal_mass_kgpm2")  # fmt: skip
     areal = _ranged(src, sx, "wing_areal_mass_kgpm2", 1.0, 1000.0, "sixdof",
                     default=WING_AREAL_MASS)  # fmt: skip
-    if fields["speed"] is None:
-        raise src.fail("six-DOF scenarios need speed_mps or speed_kt (the trim speed), "
-                       "not trim_speed", "initial")  # fmt: skip
-    # the point-mass truth's trim keys: the six-DOF truth trims its own throttle and α
-    if fields["throttle"] is not None:
-        raise src.fail("throttle sets the point-mass truth's; the six-DOF truth trims its "
-                       "own (its JSBSim engines at the initial condition): remove it",
-                       "initial", "throttle")  # fmt: skip
-    if fields["inputs"] is None and "alpha" in d.get("inputs", {}):
-        raise src.fail("alpha: the six-DOF truth flies the information-enhancing design "
-                       "around its own trim α, not base_deg: remove it (or give design = "
-                       "'explicit' channels)", "inputs", "alpha")  # fmt: skip
-    altitude = fields["altitude"]
-    if altitude < MIN_SIXDOF_ALTITUDE:
-        raise src.fail(f"altitude_m = {altitude:g}: the six-DOF aircraft flies from "
-                       f"{MIN_SIXDOF_ALTITUDE:g} m up (lower, its gear is on the ground, at "
-                       "0 m)", "initial", "altitude_m")  # fmt: skip
+    _check_sixdof_initial(src, d, fields)
     model, root, found = _sixdof_model(src, sx)
     airfoils = fields["missing_airfoils"]
     controls = _controls(src, sx, fields, found, airfoils)
@@ -854,9 +863,6 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
                        f"numbers 1..{MAX_REFINE} (the truth lattice's panels per filter "
                        "panel, each way)", "sixdof", "truth_refine")  # fmt: skip
     sensors6 = _sixdof_sensors(src, d, dt6)
-    if "truth_rate_hz" in src.get(d, "simulation", dict, default={}):
-        raise src.fail("truth_rate_hz sets the point-mass truth's step; the six-DOF truth "
-                       "steps at [sixdof] dt_s", "simulation", "truth_rate_hz")  # fmt: skip
     _check_truth_size(src, fields["geometry"], refine, airfoils)
     _check_model_metrics(src, d, fields["geometry"], found, fields["placement"], airfoils)
     sixdof = SixDofSpec(
