@@ -1284,3 +1284,18 @@ def test_an_empty_aircraft_name_is_refused(capsys, tmp_path, command):
                          "--aircraft", "")  # fmt: skip
     assert code == 2 and "argument --aircraft: empty name" in err and "Traceback" not in err, err
     assert not (tmp_path / "p.png").exists()
+
+
+@pytest.mark.parametrize("cmd", [
+    ("run",), ("aero",), ("panels",),
+])  # fmt: skip
+def test_a_pipe_or_device_given_as_a_scenario_or_geometry_says_so(capsys, tmp_path, cmd):
+    """A path that exists but is not a regular file (a FIFO, /dev/null) is named as such,
+    not as missing (before: 'no such file' / 'not found')."""
+    fifo = tmp_path / "in.toml"
+    os.mkfifo(fifo)
+    for path in (fifo, "/dev/null"):
+        code, out, err = cli(capsys, *cmd, path)
+        assert code == 2 and "Traceback" not in err, err
+        assert "not a regular file (a pipe or a device)" in err, err
+        assert "no such file" not in err and "not found" not in err, err

@@ -143,3 +143,18 @@ def test_the_designs_alpha_takes_its_base_only(tmp_path, key):
     assert f"alpha {key}: the information-enhancing design takes α's base_deg only" in str(e.value)
     assert "[inputs] added" in str(e.value) and e.value.line == BASE.count("\n", 0, BASE.index(
         "alpha = { base_deg")) + 1  # fmt: skip
+
+
+def test_an_alpha_table_without_base_deg_keeps_the_designs_alpha(tmp_path):
+    """The information-enhancing design's [inputs.alpha] gives only its base α: a table
+    without base_deg keeps the design's 6°, as no table does (before: 0°, and the trim at
+    α = 0 failed naming no line); base_deg = 4 gives 4°."""
+    line = "alpha = { base_deg = 6.0 }"
+    assert line in BASE
+    scns = []
+    for alpha in ("alpha = {}", "", "alpha = { base_deg = 4.0 }"):
+        path = tmp_path / f"s{len(scns)}.toml"
+        path.write_text(BASE.replace(line, alpha, 1))
+        scns.append(read_scenario(path))
+    assert scns[0].alpha0 == pytest.approx(math.radians(6.0)) == scns[1].alpha0
+    assert scns[2].alpha0 == pytest.approx(math.radians(4.0))

@@ -66,5 +66,8 @@ def geometry_path(name_or_path: str | Path, base: Path | None = None) -> Path:
     for q in candidates:
         if q.is_file():
             return q.resolve()
+        if q.exists() and not q.is_dir():
+            raise InputError(f"geometry {text!r}: not a regular file (a pipe or a device), "
+                             "expected a geometry file (.toml or .avl)")  # fmt: skip
     raise InputError(f"geometry {text!r}: no such file and not a built-in "
                      f"(built-ins: {', '.join(BUILTIN_GEOMETRIES)})")  # fmt: skip

@@ -226,6 +226,9 @@ def scenario_path(name_or_path: str | Path) -> Path:
     if p.is_dir():
         raise InputError(f"scenario {str(name_or_path)!r}: is a folder, expected a scenario "
                          ".toml file or a built-in name")  # fmt: skip
+    if p.exists() and not p.is_file():
+        raise InputError(f"scenario {str(name_or_path)!r}: not a regular file (a pipe or a "
+                         "device), expected a scenario .toml file")  # fmt: skip
     if not p.is_file():
         raise InputError(
             f"scenario {str(name_or_path)!r}: no such file and not a built-in "
@@ -592,7 +595,8 @@ def _inputs(src: TomlSource, d: dict) -> dict[str, Any]:
                                "base_deg only (it makes its own sinusoid): put further "
                                "components in [inputs] added, or give design = 'explicit'",
                                "inputs", "alpha", key)  # fmt: skip
-            alpha0 = alpha.base
+            if "base_deg" in inp["alpha"] or design == "explicit":
+                alpha0 = alpha.base  # (an [inputs.alpha] without base_deg: the design's 6°)
         if design == "explicit":
             chans = {
                 k: _channel(src, inp[k], "inputs", k, angle=k != "eta")

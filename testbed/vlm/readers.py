@@ -33,6 +33,9 @@ def load_geometry(path_or_name: str | Path, missing_airfoils: str = "error") -> 
     path = builtin if builtin is not None else Path(text)
     if path.is_dir():
         raise GeometryError("is a folder, expected a geometry file (.toml or .avl)", path)
+    if path.exists() and not path.is_file():
+        raise GeometryError("not a regular file (a pipe or a device): expected a geometry "
+                            "file (.toml or .avl)", path)  # fmt: skip
     if not path.is_file():
         hint = "" if path.suffix else f" and not a built-in ({', '.join(BUILTIN_GEOMETRIES)})"
         raise GeometryError(f"geometry file not found{hint}", path)
