@@ -13,6 +13,7 @@ from importlib.resources import files
 from pathlib import Path
 
 from testbed.common.errors import InputError
+from testbed.common.textfile import NOT_REGULAR, is_special
 
 BUILTIN_GEOMETRIES = {
     "paper-wing": "paper-wing.toml",
@@ -66,8 +67,8 @@ def geometry_path(name_or_path: str | Path, base: Path | None = None) -> Path:
     for q in candidates:
         if q.is_file():
             return q.resolve()
-        if q.exists() and not q.is_dir():
-            raise InputError(f"geometry {text!r}: not a regular file (a pipe or a device), "
-                             "expected a geometry file (.toml or .avl)")  # fmt: skip
+        if is_special(q):
+            raise InputError(f"geometry {text!r}: {NOT_REGULAR}, expected a geometry file "
+                             "(.toml or .avl)")  # fmt: skip
     raise InputError(f"geometry {text!r}: no such file and not a built-in "
                      f"(built-ins: {', '.join(BUILTIN_GEOMETRIES)})")  # fmt: skip

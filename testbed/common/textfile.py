@@ -13,6 +13,14 @@ from pathlib import Path
 from testbed.common.errors import InputError
 
 MAX_INPUT_BYTES = 64 * 2**20  # an input deck or scenario larger than this is not a deck
+# what a path that exists but is neither a file nor a folder is called in errors
+NOT_REGULAR = "not a regular file (a pipe or a device)"
+
+
+def is_special(path: Path) -> bool:
+    """Whether ``path`` exists but is neither a regular file nor a folder (a named pipe, a
+    device): reading it would wait for a writer, and "not found" would be wrong."""
+    return path.exists() and not path.is_file() and not path.is_dir()
 
 
 def read_text(path: str | Path, error: Callable[..., Exception] = InputError) -> str:
@@ -21,8 +29,8 @@ def read_text(path: str | Path, error: Callable[..., Exception] = InputError) ->
     try:
         if path.is_dir():
             raise error("is a folder, expected a file", path)
-        if path.exists() and not path.is_file():  # reading a pipe would wait for a writer
-            raise error("not a regular file (a pipe or a device): expected a file", path)
+        if is_special(path):
+            raise error(f"{NOT_REGULAR}: expected a file", path)
         size = path.stat().st_size
         if size > MAX_INPUT_BYTES:
             raise error(f"file of {size / 2**20:.0f} MiB: larger than any input file this "

@@ -33,6 +33,7 @@ import numpy as np
 from testbed.common.errors import InputError, InputWarning
 from testbed.common.limits import ENV, MAX_SEED, Limits
 from testbed.common.resources import geometry_path, scenario_dir
+from testbed.common.textfile import NOT_REGULAR, is_special
 from testbed.common.tomlsource import TomlSource, line_at, set_dotted
 from testbed.common.units import FT, IN, KNOT
 from testbed.damage.descriptions import Clusters, ControlLoss, Damage, damage_from_table
@@ -226,9 +227,9 @@ def scenario_path(name_or_path: str | Path) -> Path:
     if p.is_dir():
         raise InputError(f"scenario {str(name_or_path)!r}: is a folder, expected a scenario "
                          ".toml file or a built-in name")  # fmt: skip
-    if p.exists() and not p.is_file():
-        raise InputError(f"scenario {str(name_or_path)!r}: not a regular file (a pipe or a "
-                         "device), expected a scenario .toml file")  # fmt: skip
+    if is_special(p):
+        raise InputError(f"scenario {str(name_or_path)!r}: {NOT_REGULAR}, expected a "
+                         "scenario .toml file")  # fmt: skip
     if not p.is_file():
         raise InputError(
             f"scenario {str(name_or_path)!r}: no such file and not a built-in "
@@ -632,11 +633,8 @@ def _added_components(src: TomlSource, t: dict) -> AddedComponents:
             raise src.fail("an added component has no base (the design's base holds): give "
                            "sinusoids and steps", *p, "base_deg")  # fmt: skip
         chans[name] = channel = _channel(src, table, *p, angle=True)
-        # with the design's own sinusoid (α: about its base, the trim α)
-        reach = DESIGN_AMPLITUDES_DEG[name] + math.degrees(
-            sum(abs(s.amplitude) for s in channel.sinusoids)
-            + sum(abs(s.size) for s in channel.steps)
-        )
+        # with the design's own sinusoid (α: about its base, the trim α; its own base 0)
+        reach = DESIGN_AMPLITUDES_DEG[name] + math.degrees(channel.reach)
         if reach > INPUT_LIMITS_DEG[name]:
             raise src.fail(f"the {name} channel with the design's ±{DESIGN_AMPLITUDES_DEG[name]:g} "
                            f"deg reaches {_reach(reach)} deg: expected at most "
@@ -1183,8 +1181,7 @@ def _channel(src, t, *p, angle: bool) -> Channel:
     """One input channel; its largest excursion |base| + Σ|amplitude| + Σ|step| stays within
     the channel's limit (:data:`INPUT_LIMITS_DEG`; throttle 0..1.5)."""
     channel = _channel_table(src, t, *p, angle=angle)
-    reach = abs(channel.base) + sum(abs(s.amplitude) for s in channel.sinusoids)
-    reach += sum(abs(s.size) for s in channel.steps)
+    reach = channel.reach
     name = p[-1]
     if angle:
         limit = INPUT_LIMITS_DEG.get(name, 80.0)

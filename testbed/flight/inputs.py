@@ -57,6 +57,13 @@ class Channel:
     sinusoids: tuple[Sinusoid, ...] = ()
     steps: tuple[Step, ...] = ()
 
+    @property
+    def reach(self) -> float:
+        """The channel's largest excursion from zero, |base| + Σ|amplitude| + Σ|step size|
+        (its unit: rad, or the throttle's fraction)."""
+        return (abs(self.base) + sum(abs(s.amplitude) for s in self.sinusoids)
+                + sum(abs(s.size) for s in self.steps))  # fmt: skip
+
     def plus(self, other: Channel) -> Channel:
         """This channel with ``other``'s base, sinusoids and steps added."""
         return Channel(self.base + other.base, self.sinusoids + other.sinusoids,

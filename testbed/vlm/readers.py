@@ -12,6 +12,7 @@ from pathlib import Path
 
 from testbed.common.errors import GeometryError, InputError
 from testbed.common.resources import BUILTIN_GEOMETRIES, builtin_geometry
+from testbed.common.textfile import NOT_REGULAR, is_special
 from testbed.vlm.avl import check_missing_airfoils, read_avl
 from testbed.vlm.geometry import Geometry, validate_geometry
 from testbed.vlm.toml_geometry import read_toml_geometry
@@ -33,9 +34,8 @@ def load_geometry(path_or_name: str | Path, missing_airfoils: str = "error") -> 
     path = builtin if builtin is not None else Path(text)
     if path.is_dir():
         raise GeometryError("is a folder, expected a geometry file (.toml or .avl)", path)
-    if path.exists() and not path.is_file():
-        raise GeometryError("not a regular file (a pipe or a device): expected a geometry "
-                            "file (.toml or .avl)", path)  # fmt: skip
+    if is_special(path):
+        raise GeometryError(f"{NOT_REGULAR}: expected a geometry file (.toml or .avl)", path)
     if not path.is_file():
         hint = "" if path.suffix else f" and not a built-in ({', '.join(BUILTIN_GEOMETRIES)})"
         raise GeometryError(f"geometry file not found{hint}", path)
