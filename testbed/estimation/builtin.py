@@ -75,10 +75,7 @@ class SixDofEstimator(Estimator):
         s = self.filter.settings
         self.detector = None
         if s.detect and s.bank_detect:
-            self.detector = OnsetDetector(self.filter, self.model.damage, s.bank_threshold,
-                                          warmup_s=s.bank_warmup_s,
-                                          drift_per_s=s.bank_drift_per_s,
-                                          armed_fraction=s.bank_armed_fraction)  # fmt: skip
+            self.detector = OnsetDetector(self.filter, self.model.damage)
             self.detector.start(sample)
         self.replay = ReplayBuffer(s.rewind_s) if self.detector and s.rewind_s > 0 else None
         return info

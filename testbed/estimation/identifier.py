@@ -1016,22 +1016,23 @@ class OnsetDetector:
     """F3's second onset detector (``bank_detect``, docs/sixdof-estimation.md, "Detecting
     the onset"): the CUSUM of the told family's sizes against "no damage" on a
     :class:`HypothesisBank`, with F3's own corrections as they were ``lookback_s`` before;
-    when the largest passes ``threshold`` nats the filter's damage-size variance is reset
-    (as F3's NIS ratio test does) and the CUSUM starts again. It is armed only while the
-    filter's size is below ``armed_below`` panels — half a panel, or with
-    ``armed_fraction`` > 0 that share of the family's smallest size if larger —: once the
-    filter sees a damage, its own innovations follow it; a size closer to "no damage" than
-    to any member (after a false detection) leaves it armed."""
+    its threshold, warm-up, reference value and arming are the filter's settings
+    (``bank_threshold``, ``bank_warmup_s``, ``bank_drift_per_s``, ``bank_armed_fraction``).
+    When the largest CUSUM passes the threshold (nats) the filter's damage-size variance is
+    reset (as F3's NIS ratio test does) and the CUSUM starts again. It is armed only while
+    the filter's size is below ``armed_below`` panels — half a panel, or that share of the
+    family's smallest size if larger —: once the filter sees a damage, its own innovations
+    follow it; a size closer to "no damage" than to any member (after a false detection)
+    leaves it armed."""
 
-    def __init__(self, filt: SixDofDamageEKF, damage: ResolvedDamage, threshold: float,
-                 lookback_s: float = 0.5, warmup_s: float = 3.0,
-                 drift_per_s: float = 0.0, armed_fraction: float = 0.5):  # fmt: skip
+    def __init__(self, filt: SixDofDamageEKF, damage: ResolvedDamage, lookback_s: float = 0.5):
         self.filter = filt
+        s = filt.settings
         hyps = family_hypotheses(damage)
-        self.bank = HypothesisBank(filt.aero.aero, hyps, filt.body, warmup_s)
-        self.threshold, self.drift_per_s = threshold, drift_per_s
+        self.bank = HypothesisBank(filt.aero.aero, hyps, filt.body, s.bank_warmup_s)
+        self.threshold, self.drift_per_s = s.bank_threshold, s.bank_drift_per_s
         smallest = min((h.size for h in hyps[1:]), default=0.0)
-        self.armed_below = max(0.5, armed_fraction * smallest)  # panels
+        self.armed_below = max(0.5, s.bank_armed_fraction * smallest)  # panels
         self._cusum = np.zeros(self.bank.n)
         self._since = np.zeros(self.bank.n)  # each CUSUM's last time at zero, s
         self._history = StateHistory(lookback_s)

@@ -552,7 +552,7 @@ def check_report(report: object, t: float) -> EstimateReport:
                          n_innovation=int(report.n_innovation))  # fmt: skip
     if report.diverged:  # what it says of itself is its summary's; NaN may follow
         return report
-    if report.theta is not None and not (_real(report.theta) and math.isfinite(report.theta)):
+    if not _finite_or_none(report.theta):
         raise EstimatorFault(f"theta = {report.theta!r}: expected a finite number or None")
     if not _real(report.nis) or math.isinf(report.nis) or report.nis < 0:
         raise EstimatorFault(f"nis = {report.nis!r}: expected a number >= 0 (NaN: no update)")
@@ -575,7 +575,7 @@ def check_theta(est: Estimator) -> None:
     """A sized estimator's ``theta`` property, checked (EstimatorFault): a finite number or
     None — the live envelope reads it between steps, outside the run loop's guard."""
     theta = est.theta
-    if theta is not None and not (_real(theta) and math.isfinite(theta)):
+    if not _finite_or_none(theta):
         raise EstimatorFault(
             f"its theta property is {theta!r}: expected a finite number or "
             "None (a sized estimator's θ: the live envelope flies it)"
@@ -584,6 +584,11 @@ def check_theta(est: Estimator) -> None:
 
 def _real(v: object) -> bool:
     return isinstance(v, int | float | np.floating | np.integer) and not isinstance(v, bool)
+
+
+def _finite_or_none(v: object) -> bool:
+    """Whether ``v`` is None or a finite real number (what a θ may be)."""
+    return v is None or (_real(v) and math.isfinite(v))
 
 
 def _check_damage(d: object) -> None:
