@@ -41,6 +41,7 @@ not there falls back; a folder in its place or a file that is not a contour stay
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -289,17 +290,25 @@ class _Parser:
             return self.error(f"keyword {ln.text.split()[0]!r} is not allowed here", ln.number)
         return self.error(f"unknown keyword or stray line {ln.text!r}: expected {where}", ln.number)
 
+    def _block_lines(self) -> Iterator[tuple[str | None, _Line]]:
+        """The lines of the current SURFACE or BODY block with their keywords (None: a line
+        of data), each consumed as it is given, up to the next SURFACE, BODY or END, which
+        is left for the deck's own loop; a keyword's reader may consume its data lines
+        between two of them."""
+        while self.pos < len(self.lines):
+            ln = self.lines[self.pos]
+            kw = _keyword(ln.text)
+            if kw in ("SURFACE", "BODY", "END"):
+                return
+            self.pos += 1
+            yield kw, ln
+
     def surface(self, head: _Line, number: int) -> Surface:
         """One SURFACE block; ``number`` (1-based, in file order) is its component unless
         a COMPONENT line says otherwise — AVL's default, so surfaces without COMPONENT lines
         interact through the between-component vortex core."""
         draft = self._surface_head(head, number)
-        while self.pos < len(self.lines):
-            ln = self.lines[self.pos]
-            kw = _keyword(ln.text)
-            if kw in ("SURFACE", "BODY", "END"):
-                break
-            self.pos += 1
+        for kw, ln in self._block_lines():
             if kw in _SECTION_KEYWORDS:
                 self._section_keyword(draft, kw, ln)
             else:
@@ -471,12 +480,7 @@ class _Parser:
             raise self.error(f"Nbody = {n_nodes}: expected 3..100 (AVL's limit)", ln)
         d: dict = {"scale": (1.0, 1.0, 1.0), "translate": (0.0, 0.0, 0.0), "ydup": None}
         contour = source = None
-        while self.pos < len(self.lines):
-            ln = self.lines[self.pos]
-            kw = _keyword(ln.text)
-            if kw in ("SURFACE", "BODY", "END"):
-                break
-            self.pos += 1
+        for kw, ln in self._block_lines():
             if kw in ("YDUPLICATE", "SCALE", "TRANSLATE"):
                 key, value = self.transform(kw)
                 d[key] = value
