@@ -57,14 +57,15 @@ from testbed.flight.atmosphere import isa
 from testbed.flight.rigid_body import RigidBody, skew
 
 N_RATES = 3
-N_STATE = 16  # p, q, r, θ, b_F (3), b_M (3), k (3), ω_g (3)
+N_STATE = 16  # p, q, r, θ, b_F (3), b_M (3), k (3), ω_g (3); + c (5) with angle corrections
 ITHETA = 3
 STATE_NAMES = ("p", "q", "r", "theta", "bX", "bY", "bZ", "bl", "bm", "bn", "ke", "ka", "kr",
                "pg", "qg", "rg")  # fmt: skip
 IGUST = slice(13, 16)
+IANGLE = slice(16, 21)  # the flow-angle corrections c (SixDofFilterSettings.angle_corrections)
+ANGLE_NAMES = ("cZa", "cma", "cYb", "clb", "cnb")
 IBIAS = slice(4, 10)
 IEFF = slice(10, 13)
-_EYE = np.eye(N_STATE)
 SURFACES = ("elevator", "aileron", "rudder")
 _IMU_IDX = np.array([INDEX[n] for n in IMU])
 
@@ -92,6 +93,15 @@ class SixDofFilterSettings:
     # in turbulence the inner loop moves the surfaces against the gusts, so their motion
     # correlates with the unmodelled gust moments and k would learn those: held at 0
     effectiveness_in_turbulence: bool = False
+    # corrections of the lattice's flow-angle derivatives, c = [ΔC_Zα, ΔC_mα, ΔC_Yβ, ΔC_lβ,
+    # ΔC_nβ] (per rad; body axes, moments about the reference point): what the coarser
+    # lattice gets wrong about the static stability, learned before any damage, which a
+    # tail's or fin's tip loss would otherwise take into θ (docs/sixdof-estimation.md,
+    # "Flow-angle corrections"); σ₀ (per rad) and random-walk density q_angle (1/rad²/s)
+    angle_corrections: bool = False
+    sigma0_angle: float = 0.05
+    q_angle: float = 1e-8
+    angle_in_turbulence: bool = True
     gust_scale: float = 1.0  # the told rotary gusts' σ is multiplied by this
     # the rotary gusts as Gauss–Markov states (True), or only as white noise on the rates;
     # gust_white: the share of their moment variance also given to the rates as white noise
@@ -152,7 +162,7 @@ class SixDofFilterSettings:
         for name in ("q_rate", "q_param", "q_bias_force", "q_bias_moment", "leakage",
                      "q_effectiveness", "sigma_force_model", "gust_scale", "gust_white",
                      "holdoff_s", "rewind_s", "vane_gust_error", "bank_warmup_s",
-                     "bank_drift_per_s", "bank_armed_fraction"):  # fmt: skip
+                     "bank_drift_per_s", "bank_armed_fraction", "q_angle"):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"F3 {name} = {v}: expected a finite number >= 0")
@@ -162,6 +172,7 @@ class SixDofFilterSettings:
             "sigma0_bias_force",
             "sigma0_bias_moment",
             "sigma0_effectiveness",
+            "sigma0_angle",
             "detect_tau_s",
             "baseline_tau_s",
             "nis_limit",
@@ -235,16 +246,18 @@ class SixDofDamageEKF(GuardedFilter):
         self.body = body
         self.settings = s = settings
         self.j_inv = body.inertia_inv
-        self.x = np.zeros(N_STATE)
+        n_angle = len(ANGLE_NAMES) if s.angle_corrections else 0
+        self.x = np.zeros(N_STATE + n_angle)
         self.x[0:3] = z0[_IMU_IDX[3:6]]
         self.x[ITHETA] = theta0
         sig = np.array([s.sigma0_rate] * 3 + [s.sigma0_param] + [s.sigma0_bias_force] * 3
                        + [s.sigma0_bias_moment] * 3 + [s.sigma0_effectiveness] * 3
-                       + [1e-9] * 3)  # fmt: skip
+                       + [1e-9] * 3 + [s.sigma0_angle] * n_angle)  # fmt: skip
         self.P = np.diag(sig**2)
         self.q = np.array([s.q_rate] * 3 + [s.q_param] + [s.q_bias_force] * 3
                           + [s.q_bias_moment] * 3 + [s.q_effectiveness] * 3
-                          + [0.0] * 3)  # fmt: skip
+                          + [0.0] * 3 + [s.q_angle] * n_angle)  # fmt: skip
+        self._eye = np.eye(self.x.size)
         self.gust = s.gust_scale * np.asarray(rotary_gust_sigma, dtype=float)
         self.gust_tau = gust_time_s if gust_time_s > 0.0 else 1.0
         held = 1e-9**2  # a held state's variance (P stays definite)
@@ -258,12 +271,19 @@ class SixDofDamageEKF(GuardedFilter):
         if self.gust.any() and not s.effectiveness_in_turbulence:
             self.P[10:13, 10:13] = np.diag([held] * 3)
             self.q[10:13] = 0.0
+        if n_angle and self.gust.any() and not s.angle_in_turbulence:
+            self.P[IANGLE, IANGLE] = np.diag([held] * n_angle)
+            self.q[IANGLE] = 0.0
         if self.gust.any() and s.gust_states:  # stationary Gauss–Markov: P = σ², q = 2σ²/τ
             self.P[IGUST, IGUST] = np.diag(np.maximum(self.gust**2, held))
             self.q[IGUST] = 2.0 * self.gust**2 / self.gust_tau
         self.sensors = sensors
         self.u = Inputs.from_measurement(z0)
         self.delta0 = np.array([self.u.deflections[k] for k in SURFACES])
+        system = aero.aero.system
+        # the flow angles' reference (the first sample's) and the coefficients' dimensions
+        self._angle_ref = (self.u.alpha, self.u.beta, n_angle)
+        self._angle_dims = (system.sref, system.cref, system.bref)
         names = aero.aero.lattice_controls
         # columns of the lattice's control derivatives in SURFACES order
         self._surface_cols = np.array([3 + names.index(k) for k in SURFACES])
@@ -331,6 +351,23 @@ class SixDofDamageEKF(GuardedFilter):
         """δ − δ₀ (3,), rad, in SURFACES order."""
         return np.array([deflections[k] for k in SURFACES]) - self.delta0
 
+    def _angle_regressors(self, air: Inputs | AirState) -> np.ndarray:
+        """∂[F; M]/∂c (6, n_c): the flow-angle corrections' load per unit coefficient, q̄ S
+        (α − α₀) on Z, q̄ S c̄ (α − α₀) on m, q̄ S (β − β₀) on Y and q̄ S b (β − β₀) on l
+        and n (N, N·m per rad⁻¹; (6, 0) without the corrections)."""
+        alpha0, beta0, n = self._angle_ref
+        out = np.zeros((6, n))
+        if n:
+            sref, cref, bref = self._angle_dims
+            qs = 0.5 * air.density * air.speed * air.speed * sref
+            da, db = air.alpha - alpha0, air.beta - beta0
+            out[2, 0] = qs * da
+            out[4, 1] = qs * cref * da
+            out[1, 2] = qs * db
+            out[3, 3] = qs * bref * db
+            out[5, 4] = qs * bref * db
+        return out
+
     def _gust_noise(self, tau: float) -> np.ndarray:
         """The rotary gusts' effect (module docstring): adds their force variance to R
         (accelerometers) and returns the rates' process-noise spectral density (3, 3),
@@ -367,17 +404,17 @@ class SixDofDamageEKF(GuardedFilter):
         dd = self._deflection_change(u.deflections)
         body = self.body
         wdot, spec, force, moment, a, h = f3_model(
-            x, fm, d_theta, jac, djac, self._surface_cols, dd, float(u.thrust), body.inertia,
-            self.j_inv, body.ref_arm, body.thrust_arm, body.mass, self.settings.leakage,
-            self.gust_tau, jacobian,
+            x, fm, d_theta, jac, djac, self._surface_cols, dd, self._angle_regressors(u),
+            float(u.thrust), body.inertia, self.j_inv, body.ref_arm, body.thrust_arm, body.mass,
+            self.settings.leakage, self.gust_tau, jacobian,
         )  # fmt: skip
         out = (wdot, spec, force, moment)
         return out, ((a, h) if jacobian else None)
 
     def state_derivative(self, x: np.ndarray, u: Inputs) -> np.ndarray:
-        """ẋ (N_STATE,) of the module docstring (the biases' mean derivative is zero)."""
+        """ẋ (n,) of the module docstring (the biases' mean derivative is zero)."""
         (wdot, *_), _ = self._model(x, u, jacobian=False)
-        f = np.zeros(N_STATE)
+        f = np.zeros(x.size)
         f[0:3] = wdot
         f[ITHETA] = -self.settings.leakage * x[ITHETA]
         f[IGUST] = -x[IGUST] / self.gust_tau
@@ -425,7 +462,7 @@ class SixDofDamageEKF(GuardedFilter):
             wdot = wdot_prior + a[0:3] @ (x - x_prior)
         else:
             (wdot, *_), (a, _) = self._model(x, self.u)
-        phi = _EYE + h * a
+        phi = self._eye + h * a
         qd = self._qd.get(h)
         if qd is None:  # the discrete process noise of an interval (constant per step size)
             qd = np.diag(self.q * h)
@@ -569,7 +606,8 @@ class SixDofDamageEKF(GuardedFilter):
         theta = min(max(float(x[ITHETA]), 0.0), self.theta_max)
         fm, jac = self.aero.loads_at(theta, air)
         dd = self._deflection_change(air.deflections)
-        return fm + x[4:10] + (jac[:, self._surface_cols] * dd) @ x[10:13]
+        return (fm + x[4:10] + (jac[:, self._surface_cols] * dd) @ x[10:13]
+                + self._angle_regressors(air) @ x[IANGLE])  # fmt: skip
 
     def nees(self, true_rates: np.ndarray, true_theta: float) -> tuple[float, float]:
         """NEES of the motion states (the body rates) and of θ, each against its own block of
@@ -613,16 +651,17 @@ class ReplayBuffer:
 
 @nb.njit(cache=True, error_model="numpy")
 def f3_model(
-    x, fm, d_theta, jac, djac, cols, dd, thrust, inertia, j_inv, ref_arm, thrust_arm, mass,
-    leakage, gust_tau, jacobian,
+    x, fm, d_theta, jac, djac, cols, dd, ang, thrust, inertia, j_inv, ref_arm, thrust_arm,
+    mass, leakage, gust_tau, jacobian,
 ):  # fmt: skip
     """F3's model (module docstring) from the airframe's loads at the state's θ and
     aerodynamic rates — fm = [F; M] (6,), d_theta = ∂fm/∂θ, jac = ∂fm/∂(p, q, r, δ…) and
     djac = ∂jac/∂θ — compiled (it runs twice per sample): (ω̇, specific force, F, M_ref, A,
     H). The effectiveness corrections D(θ) diag(k) (δ − δ₀) use the deflection columns
     ``cols`` of jac; their rate dependence (∂²[F; M]/∂δ∂ω · k, second order) is left out of
-    A and H."""
+    A and H. ``ang`` (6, n − 16): the flow-angle corrections' regressors (states 16…)."""
     n = x.size
+    na = ang.shape[1]
     jk = np.empty((6, 3))
     for m in range(6):
         for k in range(3):
@@ -637,6 +676,8 @@ def f3_model(
             corr += jk[m, k] * x[10 + k]
             dcorr += djac[m, cols[k]] * dd[k] * x[10 + k]
         dth[m] = d_theta[m] + dcorr
+        for k in range(na):
+            corr += ang[m, k] * x[16 + k]
         if m < 3:
             force[m] = fm[m] + x[4 + m] + corr
         else:
@@ -661,6 +702,8 @@ def f3_model(
     a[0:3, 7:10] = j_inv
     a[0:3, 10:13] = _mm(j_inv, jk[3:6] + _mm(arm, jk[0:3]))
     a[0:3, 13:16] = -_mm(j_inv, dm_dw)
+    if na:
+        a[0:3, 16:n] = _mm(j_inv, ang[3:6] + _mm(arm, ang[0:3]))
     a[3, 3] = -leakage
     for k in range(3):
         a[13 + k, 13 + k] = -1.0 / gust_tau
@@ -672,6 +715,8 @@ def f3_model(
             h[3 + m, k] = d_w[m, k] / mass
             h[3 + m, 10 + k] = jk[m, k] / mass
             h[3 + m, 13 + k] = -d_w[m, k] / mass
+        for k in range(na):
+            h[3 + m, 16 + k] = ang[m, k] / mass
     return wdot, spec, force, moment, a, h
 
 

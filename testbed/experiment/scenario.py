@@ -292,10 +292,12 @@ _F3_RANGES = {
     "nis_limit": (1e-3, 1e12), "bank_threshold": (0.1, 1e6), "rewind_s": (0.0, 60.0),
     "vane_gust_error": (0.0, 1.0), "bank_warmup_s": (0.0, 600.0),
     "bank_drift_per_s": (0.0, 1e6), "bank_armed_fraction": (0.0, 1.0),
+    "sigma0_angle": (1e-9, 10.0), "q_angle": (0.0, 1e3),
 }  # fmt: skip
 _F3_FLAGS = ("grouped", "detect", "effectiveness_in_turbulence", "gust_states",
              "reuse_linearisation", "bank_detect", "hold_effectiveness_at_change",
-             "vane_gusts", "hold_affected_effectiveness")  # fmt: skip
+             "vane_gusts", "hold_affected_effectiveness", "angle_corrections",
+             "angle_in_turbulence")  # fmt: skip
 # scale_to_aircraft: F3's force and moment defaults scaled from the transport to the
 # aircraft flown (docs/sixdof-estimation.md, "Scaled to the aircraft"); read here, not a
 # setting of the filter
