@@ -127,6 +127,51 @@ def test_f3_jacobians_match_central_differences(f3_setup):
             assert np.max(np.abs(h[:, j] - dh)) <= 1e-6 * scale_h + 1e-12, ("H", j, k_eff)
 
 
+def test_f3_flow_angle_corrections_jacobians_and_loads(f3_setup):
+    """angle_corrections: five more states c = [ΔC_Zα, ΔC_mα, ΔC_Yβ, ΔC_lβ, ΔC_nβ] whose
+    load is q̄ S (α − α₀) on Z, q̄ S c̄ (α − α₀) on m, q̄ S (β − β₀) on Y, q̄ S b (β − β₀)
+    on l and n (written out here from the reference dimensions); A's and H's columns for
+    them (and all others) against central differences; without the setting F3 keeps its 16
+    states."""
+    truth, f3_plain, z0 = f3_setup
+    assert f3_plain.x.size == N_STATE == 16
+    spec = FilterSpec.default("F3")
+    spec = replace(spec, settings=replace(spec.settings, angle_corrections=True))
+    f3, _ = build_sixdof_filter(spec, truth.sixdof_model, z0)
+    assert f3.x.size == 21 and np.allclose(np.sqrt(f3.P.diagonal()[16:21]), 0.05)
+    u0 = Inputs.from_measurement(z0)
+    u = replace(u0, alpha=u0.alpha + 0.02, beta=u0.beta - 0.015)
+    x = np.zeros(21)
+    x[0:3] = (0.03, -0.02, 0.01)
+    x[ITHETA] = 12.3
+    x[4:10] = (300.0, -200.0, 1500.0, 4e3, -6e3, 2e3)
+    c = np.array([0.03, -0.05, 0.02, 0.004, -0.012])
+    air = u.air((0.03, -0.02, 0.01))
+    x0 = x.copy()
+    x[16:21] = c
+    system = truth.sixdof_model.aero.system
+    qs = 0.5 * u.density * u.speed**2 * system.sref
+    expected = np.zeros(6)
+    expected[2] = qs * c[0] * 0.02
+    expected[4] = qs * system.cref * c[1] * 0.02
+    expected[1] = qs * c[2] * -0.015
+    expected[3] = qs * system.bref * c[3] * -0.015
+    expected[5] = qs * system.bref * c[4] * -0.015
+    np.testing.assert_allclose(f3.model_loads(air, x) - f3.model_loads(air, x0), expected,
+                               rtol=1e-9, atol=1e-6)  # fmt: skip
+    _, (a, h) = f3._model(x, u)
+    for j in range(21):
+        step = 1e-3 if j == ITHETA else 1e-6 * max(1.0, abs(x[j]))
+        xp, xm = x.copy(), x.copy()
+        xp[j] += step
+        xm[j] -= step
+        da = (f3.state_derivative(xp, u) - f3.state_derivative(xm, u)) / (2 * step)
+        dh = (f3.measurement(xp, u) - f3.measurement(xm, u)) / (2 * step)
+        assert np.max(np.abs(a[:, j] - da)) <= 1e-6 * max(np.max(np.abs(da)), 1e-12) + 1e-12
+        assert np.max(np.abs(h[:, j] - dh)) <= 1e-6 * max(np.max(np.abs(dh)), 1e-12) + 1e-12
+    assert np.abs(a[0:3, 16:21]).max(axis=0).min() > 0.0  # each correction moves the rates
+
+
 @pytest.mark.parametrize("turbulence", [False, True])
 def test_f3_rewind_equals_a_reset_at_the_change(f3_setup, turbulence):
     """ReplayBuffer.rewind(t₀) leaves F3 exactly where a filter whose damage-size variance

@@ -17,6 +17,7 @@ from testbed.estimation.filters import DamageEKF, DamageSizeParameters, nees
 from testbed.estimation.identifier import describe
 from testbed.estimation.identifier import family_label as _family_label
 from testbed.estimation.interface import EstimateReport, Estimator, InputFrame
+from testbed.estimation.sixdof_filter import N_STATE as F3_N_STATE
 from testbed.estimation.sixdof_filter import SixDofDamageEKF
 from testbed.experiment.identification_report import size_bound
 from testbed.experiment.scenario import Scenario
@@ -37,6 +38,9 @@ F3_COLUMNS = [
     "l_Nm", "m_Nm", "n_Nm", "l_err_Nm", "m_err_Nm", "n_err_Nm", "nis", "nees_state",
     "diverged",
 ]  # fmt: skip
+# F3's flow-angle corrections (SixDofFilterSettings.angle_corrections), after its columns
+F3_ANGLE_COLUMNS = ["dCZ_alpha_prad", "dCm_alpha_prad", "dCY_beta_prad", "dCl_beta_prad",
+                    "dCn_beta_prad"]  # fmt: skip
 
 # a plugin's estimate log (docs/estimator-interface.md, "Your own estimator"): what its
 # reports say, its loads against the truth's (L, D, S from its body-axis force at the true
@@ -79,7 +83,8 @@ class Record:
         if _log_kind(est) == "report":
             return list(REPORT_COLUMNS)
         if est.stream == "sixdof":
-            return list(F3_COLUMNS)
+            angles = F3_ANGLE_COLUMNS if est.filter.x.size > F3_N_STATE else []
+            return list(F3_COLUMNS) + angles
         return self._columns_pm(est.filter)
 
     def innovation_size(self, est: Estimator) -> int:
@@ -185,7 +190,8 @@ class Record:
         a["nees_p"].append(nees_p)
         x, sig = ekf.x.tolist(), ekf.sigma.tolist()
         return [t, *x[0:3], *sig[0:3], x[3], sig[3], *x[4:13], *lds, *f_err,
-                *fm[3:6].tolist(), *m_err, ekf.nis, nees_s, ekf.diverged]  # fmt: skip
+                *fm[3:6].tolist(), *m_err, ekf.nis, nees_s, ekf.diverged,
+                *x[F3_N_STATE:]]  # fmt: skip
 
     def _columns_pm(self, ekf: DamageEKF) -> list[str]:
         names = [f"{n}_{u}" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)]

@@ -332,6 +332,7 @@ _F4 = {
     "prior_share",
     "vane_gusts",  # its reference's and bank's (SixDofFilterSettings.vane_gusts)
     "vane_gust_error",
+    "angle_corrections",  # its reference's (SixDofFilterSettings.angle_corrections)
     *_F4_RANGES,
 }
 
@@ -1328,11 +1329,15 @@ def _f4_filter(src: TomlSource, f: dict, p: tuple,
             raise src.fail(f"prior_share = {share!r}: expected one of {', '.join(PRIOR_SHARES)}",
                            *p, "prior_share")  # fmt: skip
         values["prior_share"] = share
-    ref = base.reference
+    ref, ref_values = base.reference, {}
     if "vane_gusts" in f or "vane_gust_error" in f:
-        vane = src.get(f, "vane_gusts", bool, *p, default=ref.vane_gusts)
-        error = _ranged(src, f, "vane_gust_error", 0.0, 1.0, *p, default=ref.vane_gust_error)
-        values["reference"] = replace(ref, vane_gusts=vane, vane_gust_error=error)
+        ref_values["vane_gusts"] = src.get(f, "vane_gusts", bool, *p, default=ref.vane_gusts)
+        ref_values["vane_gust_error"] = _ranged(src, f, "vane_gust_error", 0.0, 1.0, *p,
+                                                default=ref.vane_gust_error)  # fmt: skip
+    if "angle_corrections" in f:
+        ref_values["angle_corrections"] = src.get(f, "angle_corrections", bool, *p)
+    if ref_values:
+        values["reference"] = replace(ref, **ref_values)
     settings = replace(base, **values)
     replays = settings.refine_hole_chord_offsets or settings.rescore_from_change
     if replays and settings.refine_buffer_s == 0.0:
