@@ -102,6 +102,10 @@ class SixDofFilterSettings:
     sigma0_angle: float = 0.05
     q_angle: float = 1e-8
     angle_in_turbulence: bool = True
+    # at a detected change the flow-angle corrections are held at their estimate (the
+    # undamaged lattice's error), so that θ alone takes the damage's change of the
+    # derivatives
+    hold_angle_at_change: bool = False
     gust_scale: float = 1.0  # the told rotary gusts' σ is multiplied by this
     # the rotary gusts as Gauss–Markov states (True), or only as white noise on the rates;
     # gust_white: the share of their moment variance also given to the rates as white noise
@@ -540,8 +544,10 @@ class SixDofDamageEKF(GuardedFilter):
         held = [0, 1, 2] if s.hold_effectiveness_at_change else []
         if s.hold_affected_effectiveness and not held:
             held = self._affected_surfaces()
-        if held:
-            idx = IEFF.start + np.array(held)
+        idx = IEFF.start + np.array(held, dtype=int)
+        if s.hold_angle_at_change and self.x.size > N_STATE:
+            idx = np.r_[idx, np.arange(IANGLE.start, self.x.size)]
+        if idx.size:
             p[idx, :] = 0.0
             p[:, idx] = 0.0
             p[idx, idx] = 1e-9**2

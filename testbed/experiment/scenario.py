@@ -297,7 +297,7 @@ _F3_RANGES = {
 _F3_FLAGS = ("grouped", "detect", "effectiveness_in_turbulence", "gust_states",
              "reuse_linearisation", "bank_detect", "hold_effectiveness_at_change",
              "vane_gusts", "hold_affected_effectiveness", "angle_corrections",
-             "angle_in_turbulence")  # fmt: skip
+             "angle_in_turbulence", "hold_angle_at_change")  # fmt: skip
 # scale_to_aircraft: F3's force and moment defaults scaled from the transport to the
 # aircraft flown (docs/sixdof-estimation.md, "Scaled to the aircraft"); read here, not a
 # setting of the filter
