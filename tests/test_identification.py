@@ -631,7 +631,10 @@ def test_f3s_bank_detector_stays_armed_after_a_false_detection(tmp_path):
     text = base.read_text().replace("seed = 1", "seed = 9")
     text = re.sub(r"\[damage\][^\[]*", '[damage]\nkind = "tip"\nsurface = "Fin"\nside = "right"\n'
                   "strips = 2\nonset_s = 10.5\n\n", text, count=1)  # fmt: skip
-    text = text.replace('[[filter]]\nformulation = "F4"\nprior = { mode = "none" }\n', "")
+    text = text[: text.index('[[filter]]\nformulation = "F4"')]
+    # the setting under test alone, in the run as it was measured (before the scenario's
+    # flow-angle corrections)
+    text = text.replace("\nangle_corrections = true", "")
     text += ('\n[[filter]]\nformulation = "F3"\nlabel = "F3-armed-below-half-a-panel"\n'
              "bank_detect = true\nbank_armed_fraction = 0.0\n")  # fmt: skip
     path = tmp_path / "fin.toml"

@@ -97,11 +97,13 @@ class SixDofFilterSettings:
     # ΔC_nβ] (per rad; body axes, moments about the reference point): what the coarser
     # lattice gets wrong about the static stability, learned before any damage, which a
     # tail's or fin's tip loss would otherwise take into θ (docs/sixdof-estimation.md,
-    # "Flow-angle corrections"); σ₀ (per rad) and random-walk density q_angle (1/rad²/s)
+    # "Flow-angle corrections"); σ₀ (per rad) and random-walk density q_angle (1/rad²/s).
+    # Off by default: they need inputs that move α and β (the identification scenario's)
     angle_corrections: bool = False
     sigma0_angle: float = 0.05
     q_angle: float = 1e-8
-    angle_in_turbulence: bool = True
+    # in turbulence the gusts move α and β with loads the model lacks: held at 0, as k
+    angle_in_turbulence: bool = False
     # at a detected change the flow-angle corrections are held at their estimate (the
     # undamaged lattice's error), so that θ alone takes the damage's change of the
     # derivatives
