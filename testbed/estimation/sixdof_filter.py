@@ -9,7 +9,10 @@ what the filter's coarser lattice, profile model and inertia get wrong about the
 aircraft, learned in flight before any damage — and the rotary gusts. The corrections scale
 each surface's load derivative of the current configuration, D(θ) = ∂[F; M]/∂δ (6 × 3):
 [F; M] += D(θ) diag(k) (δ − δ₀), δ₀ the first measured deflections (a lost tip takes part
-of the aileron with it, and D(θ) knows); they are held at zero in turbulence.
+of the aileron with it, and D(θ) knows); they are held at zero in turbulence. With
+``angle_corrections`` five more states c = [ΔC_Zα, ΔC_mα, ΔC_Yβ, ΔC_lβ, ΔC_nβ] (per rad)
+correct the lattice's flow-angle derivatives: [F; M] += q̄ S [0, ΔC_Yβ Δβ, ΔC_Zα Δα,
+b ΔC_lβ Δβ, c̄ ΔC_mα Δα, b ΔC_nβ Δβ] (Δ from the first sample's α, β; ċ = w_c).
 
 Model (:mod:`testbed.flight.rigid_body`), with the loads F(θ, ω_a), M(θ, ω_a) of the whole
 airframe lattice (every surface, the aerodynamic rates ω_a = ω − ω_g, the measured surface
@@ -68,6 +71,7 @@ IBIAS = slice(4, 10)
 IEFF = slice(10, 13)
 SURFACES = ("elevator", "aileron", "rudder")
 _IMU_IDX = np.array([INDEX[n] for n in IMU])
+_NO_ANGLES = np.zeros((6, 0))  # the regressors without flow-angle corrections (empty)
 
 
 @dataclass(frozen=True)
@@ -358,20 +362,22 @@ class SixDofDamageEKF(GuardedFilter):
         return np.array([deflections[k] for k in SURFACES]) - self.delta0
 
     def _angle_regressors(self, air: Inputs | AirState) -> np.ndarray:
-        """∂[F; M]/∂c (6, n_c): the flow-angle corrections' load per unit coefficient, q̄ S
-        (α − α₀) on Z, q̄ S c̄ (α − α₀) on m, q̄ S (β − β₀) on Y and q̄ S b (β − β₀) on l
-        and n (N, N·m per rad⁻¹; (6, 0) without the corrections)."""
+        """∂[F; M]/∂c (6, n_c), body axes, about the reference point: the flow-angle
+        corrections' load per unit of c (c per rad, so N·rad and N·m·rad), q̄ S (α − α₀) on
+        Z, q̄ S c̄ (α − α₀) on m, q̄ S (β − β₀) on Y and q̄ S b (β − β₀) on l and n
+        (docs/sixdof-estimation.md, "Flow-angle corrections"); (6, 0) without them."""
         alpha0, beta0, n = self._angle_ref
+        if not n:
+            return _NO_ANGLES
         out = np.zeros((6, n))
-        if n:
-            sref, cref, bref = self._angle_dims
-            qs = 0.5 * air.density * air.speed * air.speed * sref
-            da, db = air.alpha - alpha0, air.beta - beta0
-            out[2, 0] = qs * da
-            out[4, 1] = qs * cref * da
-            out[1, 2] = qs * db
-            out[3, 3] = qs * bref * db
-            out[5, 4] = qs * bref * db
+        sref, cref, bref = self._angle_dims
+        qs = 0.5 * air.density * air.speed * air.speed * sref
+        da, db = air.alpha - alpha0, air.beta - beta0
+        out[2, 0] = qs * da
+        out[4, 1] = qs * cref * da
+        out[1, 2] = qs * db
+        out[3, 3] = qs * bref * db
+        out[5, 4] = qs * bref * db
         return out
 
     def _gust_noise(self, tau: float) -> np.ndarray:
