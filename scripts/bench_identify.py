@@ -6,11 +6,11 @@ six-DOF transport, a 3-strip right wing-tip loss at 10 s, 25 s, no live envelope
 ways in one process, interleaved, each after a warm-up run that builds the shared lattices
 and F4's load bank (a campaign worker's later runs reuse them): without estimators (the
 baseline), with F3 alone (its defaults), with F3 as the campaigns fly it (``bank_detect``:
-the bank's onset detector and its rewind), with F4 alone (told nothing) and with F4 alone
-on a 4-panel hole behind mid chord (where it refines its holes at the detection). Reports medians
-over repeats of the real-time factor (simulated / wall seconds of the whole run, set-up
-included), each estimator's cost per 50 Hz sample, and the ratio of each run's wall time to
-the baseline's.
+the bank's onset detector and its rewind; ``angle_corrections``), with F4 alone (told
+nothing) and with F4 alone on a 4-panel hole behind mid chord (where it refines its holes
+at the detection). Reports medians over repeats of the real-time factor (simulated / wall
+seconds of the whole run, set-up included), each estimator's cost per 50 Hz sample, and the
+ratio of each run's wall time to the baseline's.
 
     python scripts/bench_identify.py [--json] [--duration 25] [--repeats 3]
 """
@@ -46,7 +46,8 @@ def main() -> None:
     by_label = {f.formulation: f for f in base.filters}
     # the campaigns fly F3 with the bank detector and its rewind; F3's default has neither
     f3_bank = replace(by_label["F3"], label="F3-bank")
-    f3 = replace(by_label["F3"], settings=replace(by_label["F3"].settings, bank_detect=False))
+    f3 = replace(by_label["F3"], settings=replace(by_label["F3"].settings, bank_detect=False,
+                                                   angle_corrections=False))  # fmt: skip
     # a hole off mid chord: F4 refines its holes' chordwise positions at the detection
     # (docs/identification.md, "Refinement"), which the tip does not call for
     hole = replace(read_scenario(BASE, {"damage": HOLE}), duration=args.duration)
