@@ -113,18 +113,24 @@ def test_f3_jacobians_match_central_differences(f3_setup):
     for k_eff, cols in (((0.0, 0.0, 0.0), range(N_STATE)), ((0.05, -0.04, 0.03), range(3, 13))):
         x = base.copy()
         x[10:13] = k_eff
-        _, (a, h) = f3._model(x, u)
-        for j in cols:
-            step = 1e-3 if j == ITHETA else 1e-6 * max(1.0, abs(x[j]))
-            xp, xm = x.copy(), x.copy()
-            xp[j] += step
-            xm[j] -= step
-            da = (f3.state_derivative(xp, u) - f3.state_derivative(xm, u)) / (2 * step)
-            dh = (f3.measurement(xp, u) - f3.measurement(xm, u)) / (2 * step)
-            scale_a = max(np.max(np.abs(da)), 1e-12)
-            scale_h = max(np.max(np.abs(dh)), 1e-12)
-            assert np.max(np.abs(a[:, j] - da)) <= 1e-6 * scale_a + 1e-12, ("A", j, k_eff)
-            assert np.max(np.abs(h[:, j] - dh)) <= 1e-6 * scale_h + 1e-12, ("H", j, k_eff)
+        _assert_jacobian_columns(f3, x, u, cols)
+
+
+def _assert_jacobian_columns(f3, x: np.ndarray, u: Inputs, cols) -> None:
+    """A's and H's columns ``cols`` of F3's model at x against central differences of
+    state_derivative and measurement (to 1e-6 of each column's largest entry)."""
+    _, (a, h) = f3._model(x, u)
+    for j in cols:
+        step = 1e-3 if j == ITHETA else 1e-6 * max(1.0, abs(x[j]))
+        xp, xm = x.copy(), x.copy()
+        xp[j] += step
+        xm[j] -= step
+        da = (f3.state_derivative(xp, u) - f3.state_derivative(xm, u)) / (2 * step)
+        dh = (f3.measurement(xp, u) - f3.measurement(xm, u)) / (2 * step)
+        scale_a = max(np.max(np.abs(da)), 1e-12)
+        scale_h = max(np.max(np.abs(dh)), 1e-12)
+        assert np.max(np.abs(a[:, j] - da)) <= 1e-6 * scale_a + 1e-12, ("A", j)
+        assert np.max(np.abs(h[:, j] - dh)) <= 1e-6 * scale_h + 1e-12, ("H", j)
 
 
 def test_f3_flow_angle_corrections_jacobians_and_loads(f3_setup):
@@ -159,16 +165,8 @@ def test_f3_flow_angle_corrections_jacobians_and_loads(f3_setup):
     expected[5] = qs * system.bref * c[4] * -0.015
     np.testing.assert_allclose(f3.model_loads(air, x) - f3.model_loads(air, x0), expected,
                                rtol=1e-9, atol=1e-6)  # fmt: skip
-    _, (a, h) = f3._model(x, u)
-    for j in range(21):
-        step = 1e-3 if j == ITHETA else 1e-6 * max(1.0, abs(x[j]))
-        xp, xm = x.copy(), x.copy()
-        xp[j] += step
-        xm[j] -= step
-        da = (f3.state_derivative(xp, u) - f3.state_derivative(xm, u)) / (2 * step)
-        dh = (f3.measurement(xp, u) - f3.measurement(xm, u)) / (2 * step)
-        assert np.max(np.abs(a[:, j] - da)) <= 1e-6 * max(np.max(np.abs(da)), 1e-12) + 1e-12
-        assert np.max(np.abs(h[:, j] - dh)) <= 1e-6 * max(np.max(np.abs(dh)), 1e-12) + 1e-12
+    _assert_jacobian_columns(f3, x, u, range(21))
+    _, (a, _) = f3._model(x, u)
     assert np.abs(a[0:3, 16:21]).max(axis=0).min() > 0.0  # each correction moves the rates
 
 
