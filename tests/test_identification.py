@@ -184,6 +184,27 @@ def test_filter_prior_overrides_the_scenario(tmp_path):
     assert all(f.prior is None for f in scn.filters if f.label != "F4-blind")
 
 
+def test_angle_corrections_from_the_scenario(tmp_path):
+    """`angle_corrections` in an F3 [[filter]] sets F3's flow-angle corrections and in an F4
+    one its reference filter's (the identification scenario has both); off otherwise; a
+    non-boolean is refused naming the file, line and key."""
+    from conftest import ROOT
+
+    scn = read_scenario(ROOT / "scripts" / "campaigns" / "identify-base.toml")
+    f3, f4 = (next(f for f in scn.filters if f.formulation == k) for k in ("F3", "F4"))
+    assert f3.settings.angle_corrections and f4.settings.reference.angle_corrections
+    assert not f3.settings.angle_in_turbulence  # held in turbulence by default
+    path = tmp_path / "a.toml"
+    base = SIX_TIP + '\n[[filter]]\nformulation = "F4"\nlabel = "F4-a"\nprior = { mode = "none" }\n'
+    path.write_text(base)
+    (spec,) = [f for f in read_scenario(path).filters if f.label == "F4-a"]
+    assert not spec.settings.reference.angle_corrections
+    path.write_text(base + "angle_corrections = 1\n")
+    with pytest.raises(InputError, match="angle_corrections") as exc:
+        read_scenario(path)
+    assert re.search(r"a\.toml:\d+", str(exc.value)), str(exc.value)
+
+
 def test_control_blends_from_the_scenario(tmp_path, transport_system):
     """`control_blends` in an F4 [[filter]] sets the lost controls' blended members (none
     with an empty list); a weight outside (0, 1) is refused naming the file, line and key."""
