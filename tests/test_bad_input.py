@@ -46,6 +46,18 @@ def edit(text, old, new):
     return text.replace(old, new, 1)
 
 
+def line_of(text, needle):
+    """The 1-based line of ``needle``'s first occurrence in ``text``."""
+    return text[: text.index(needle)].count("\n") + 1
+
+
+def run_text(capsys, path, text):
+    """The scenario ``text`` written to ``path`` and flown (``testbed run --quiet --no-plots``,
+    the output beside it): (path, (exit status, stdout, stderr))."""
+    path.write_text(text)
+    return path, cli(capsys, "run", path, "--quiet", "--no-plots", "--out", path.parent / "o")
+
+
 # -- geometry files: (file name, content (str or bytes), words the message must contain)
 GEOMETRY = [
     ("latin1.toml", WING_TOML.replace("Paper wing", "Ailé").encode("latin-1"), "not UTF-8"),
@@ -299,10 +311,8 @@ def test_an_array_of_tables_where_a_table_is_expected_names_its_line(capsys, tmp
     line map keeps an array's elements only)."""
     text = (SHORT + "\n[[prior]]\nmode = 'exact'\n" if table == "prior"
             else edit(SHORT, f"[{table}]", f"[[{table}]]"))  # fmt: skip
-    path = tmp_path / "bad.toml"
-    path.write_text(text)
-    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
-    line = text.count("\n", 0, text.index(f"[[{table}]]")) + 1
+    path, (code, out, err) = run_text(capsys, tmp_path / "bad.toml", text)
+    line = line_of(text, f"[[{table}]]")
     assert code == 2 and "Traceback" not in err, err
     assert f"bad.toml:{line}: key '{table}' = " in err and "expected a table, got an array" in err
 
@@ -310,10 +320,8 @@ def test_an_array_of_tables_where_a_table_is_expected_names_its_line(capsys, tmp
 def test_an_onset_after_the_runs_end_is_a_warning_at_its_line(capsys, tmp_path):
     """onset_s beyond the flight: the run flies undamaged, and says so (before: silently)."""
     text = edit(SHORT, "onset_s = 0.0", "onset_s = 2.0")
-    path = tmp_path / "late.toml"
-    path.write_text(text)
-    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
-    line = text[: text.index("onset_s = 2.0")].count("\n") + 1
+    path, (code, out, err) = run_text(capsys, tmp_path / "late.toml", text)
+    line = line_of(text, "onset_s = 2.0")
     assert code == 0, err
     assert f"warning: {path}:{line}: onset_s = 2 s is not before the run's end (1 s)" in err, err
     code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o2",
@@ -329,10 +337,8 @@ def test_a_trimmed_speed_outside_the_lattices_range(capsys, tmp_path, old, new, 
     """trim_speed = true: the trimmed speed is checked as a given speed_mps is (before: the
     paper wing read in inches trimmed at 5473 m/s and flew, silently)."""
     text = edit(SHORT, old, new)
-    path = tmp_path / "fast.toml"
-    path.write_text(text)
-    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
-    line = text[: text.index("trim_speed = true")].count("\n") + 1
+    path, (code, out, err) = run_text(capsys, tmp_path / "fast.toml", text)
+    line = line_of(text, "trim_speed = true")
     assert code == 2 and "Traceback" not in err, err
     assert (
         f"fast.toml:{line}: trim_speed: the speed at which alpha = 6 deg holds the weight is "
@@ -349,10 +355,8 @@ def test_a_level_throttle_outside_0_to_1(capsys, tmp_path, old, new, words):
     """throttle = "level" is checked as a given throttle is (before: a 10° descent flew at
     throttle -0.21, a 1 kN engine at 27.5 times its thrust, silently)."""
     text = edit(SHORT, old, new)
-    path = tmp_path / "thr.toml"
-    path.write_text(text)
-    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
-    line = text[: text.index('throttle = "level"')].count("\n") + 1
+    path, (code, out, err) = run_text(capsys, tmp_path / "thr.toml", text)
+    line = line_of(text, 'throttle = "level"')
     assert code == 2 and "Traceback" not in err, err
     assert f"thr.toml:{line}: throttle = 'level': holding the speed at {words}" in err, err
     assert "outside 0..1" in err
@@ -442,9 +446,7 @@ def test_damage_cluster_errors_name_the_cluster_line(capsys, tmp_path, second, w
     text = SHORT.replace(SHORT_DAMAGE, clusters)
     first = text.index("[[damage]]")
     at = text.index("[[damage]]", first + 1) if own_line else first
-    path = tmp_path / "clusters.toml"
-    path.write_text(text)
-    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
+    path, (code, out, err) = run_text(capsys, tmp_path / "clusters.toml", text)
     assert code == 2 and words in err and "Traceback" not in err, err
     assert f"clusters.toml:{text[:at].count(chr(10)) + 1}: [damage]" in err, err
 
@@ -455,10 +457,8 @@ def test_damage_clusters_that_together_remove_a_whole_side(capsys, tmp_path):
     halves = ('[[damage]]\nkind = "panels"\nids = "101-150"\n'
               '[[damage]]\nkind = "panels"\nids = "151-200"\n')  # fmt: skip
     text = SHORT.replace(SHORT_DAMAGE, halves)
-    path = tmp_path / "halves.toml"
-    path.write_text(text)
-    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
-    line = text[: text.index("[[damage]]")].count("\n") + 1
+    path, (code, out, err) = run_text(capsys, tmp_path / "halves.toml", text)
+    line = line_of(text, "[[damage]]")
     assert code == 2 and f"halves.toml:{line}: [damage]: the damage removes every panel" in err
     path.write_text(text.replace('ids = "151-200"', 'ids = "151-200"\nallow_whole = true'))
     assert tb.load_scenario(path).damage.resolve(tb.build_lattice(tb.load_geometry(
@@ -473,10 +473,8 @@ def test_prior_damage_errors_name_the_prior_line(capsys, tmp_path):
               f'formulation = "F1-heavy"\nprior = {{ mode = "given", damage = {told} }}'),
          "prior = {"),
     ):  # fmt: skip
-        path = tmp_path / "prior.toml"
-        path.write_text(text)
-        code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
-        line = text[: text.index(key)].count("\n") + 1
+        path, (code, out, err) = run_text(capsys, tmp_path / "prior.toml", text)
+        line = line_of(text, key)
         assert code == 2 and "Traceback" not in err, err
         assert f"prior.toml:{line}: filter 'F1-heavy': the prior's damage: unknown surface" in err
 
@@ -487,10 +485,8 @@ def test_an_approximate_report_that_does_not_fit_names_its_sigma(capsys, tmp_pat
     text = edit(SHORT, "seed = 1", "seed = 3") + (
         '\n[prior]\nmode = "approximate"\nstation_sigma_m = 1000\n'
     )
-    path = tmp_path / "approx.toml"
-    path.write_text(text)
-    code, out, err = cli(capsys, "run", path, "--quiet", "--no-plots", "--out", tmp_path / "o")
-    line = text[: text.index("[prior]")].count("\n") + 1
+    path, (code, out, err) = run_text(capsys, tmp_path / "approx.toml", text)
+    line = line_of(text, "[prior]")
     assert code == 2 and "Traceback" not in err, err
     assert (f"approx.toml:{line}: filter 'F1-heavy': the prior's approximate report, drawn "
             "with station_sigma_m = 1000: the damage removes every panel") in err, err  # fmt: skip
@@ -585,7 +581,7 @@ def test_f3_needs_the_six_dof_truth(capsys, tmp_path):
 def test_non_utf8_scenario(capsys, tmp_path):
     path = tmp_path / "latin.toml"
     path.write_bytes(SHORT.replace("Paper case 1", "Cas numéro 1").encode("latin-1"))
-    line = SHORT[: SHORT.index("Paper case 1")].count("\n") + 1
+    line = line_of(SHORT, "Paper case 1")
     code, out, err = cli(capsys, "run", path, "--quiet")
     assert code == 2 and "not UTF-8" in err and f"latin.toml:{line}:" in err
 
