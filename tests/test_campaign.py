@@ -97,6 +97,23 @@ def test_runs_are_the_product_with_stable_ids(tmp_path):
     assert len(more.tasks) - len(c.tasks) == 2 * 3 * 2
 
 
+def test_a_repeated_random_draw_is_a_case_of_its_own(tmp_path):
+    """`choice` draws repeat values (six draws of two): each draw keeps its own runs, with
+    ids stable on a re-read, and the first occurrence of a value keeps the id it has in a
+    campaign where it is not repeated."""
+    text = ('scenario = "flyable-tip"\nseeds = [3]\n[random]\ndraws = 6\nseed = 1\n'
+            '"damage.strips" = { choice = [2, 3] }\n')  # fmt: skip
+    c = load_campaign(write(tmp_path, text))
+    values = [t.values["damage.strips"] for t in c.tasks]
+    assert len(set(values)) == 2 and len(c.tasks) == 6
+    assert len({t.run_id for t in c.tasks}) == 6 and len({t.case_id for t in c.tasks}) == 6
+    again = load_campaign(write(tmp_path, text))
+    assert [t.run_id for t in again.tasks] == [t.run_id for t in c.tasks]
+    once = load_campaign(write(tmp_path, text.replace("draws = 6", "draws = 1")))
+    first = next(t for t in c.tasks if t.values == once.tasks[0].values)
+    assert once.tasks[0].run_id == first.run_id
+
+
 def test_wilson_interval():
     """Wilson (1927): 0 of 10 → [0, 0.278], 10 of 10 → [0.722, 1], 5 of 10 → [0.237, 0.763]."""
     assert wilson(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)

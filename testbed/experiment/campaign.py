@@ -28,6 +28,7 @@ import sys
 import threading
 import time
 import warnings
+from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -283,9 +284,11 @@ def load_campaign(path: str | Path) -> Campaign:
     combos = [dict(zip(grid_keys, v, strict=True)) for v in itertools.product(*grid.values())]
     tasks = []
     checked: dict[str, Any] = {}
+    drawn: Counter[tuple[str, str]] = Counter()  # how often each case was drawn so far
     for file, combo, draw in itertools.product(files, combos, draws):
         values = {**overrides, **combo, **draw}
         case_key = (str(file), json.dumps(values, sort_keys=True, default=str))
+        drawn[case_key] += 1
         if case_key not in checked:
             try:
                 scn = resolve_case(file, values)
@@ -300,8 +303,11 @@ def load_campaign(path: str | Path) -> Campaign:
             checked[case_key] = TomlSource.read(file).data
         resolved = checked[case_key]
         name = Path(file).stem
-        case_id = _hash({"scenario": resolved, "values": values, "filters": filters,
-                         "steady_after_s": steady})  # fmt: skip
+        identity = {"scenario": resolved, "values": values, "filters": filters,
+                    "steady_after_s": steady}  # fmt: skip
+        if drawn[case_key] > 1:  # a [random] draw repeating an earlier one: its own runs
+            identity["repeat"] = drawn[case_key] - 1
+        case_id = _hash(identity)
         for seed in seeds:
             run_id = _hash({"case": case_id, "seed": seed})
             tasks.append(RunTask(run_id, case_id, name, str(file), values, seed, filters,
