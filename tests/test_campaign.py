@@ -13,7 +13,13 @@ import pandas as pd
 import pytest
 
 from testbed.common.errors import InputError, InputWarning
-from testbed.experiment.campaign import load_campaign, run_campaign
+from testbed.experiment.campaign import (
+    execute_run,
+    issue_run_warnings,
+    load_campaign,
+    row_problem,
+    run_campaign,
+)
 from testbed.experiment.campaign_report import wilson, write_report
 
 SMALL = """scenario = ["flyable-tip", "flyable-hole"]
@@ -112,6 +118,22 @@ def test_a_repeated_random_draw_is_a_case_of_its_own(tmp_path):
     once = load_campaign(write(tmp_path, text.replace("draws = 6", "draws = 1")))
     first = next(t for t in c.tasks if t.values == once.tasks[0].values)
     assert once.tasks[0].run_id == first.run_id
+
+
+def test_a_runs_warnings_are_in_its_row_and_issued_once(tmp_path, recwarn):
+    """The onset after the run's end: the worker's run records the warning in its row
+    (not printed there), the calling process issues it once for two runs."""
+    text = ('scenario = "flyable-tip"\nseeds = 2\n[overrides]\n"simulation.duration_s" = 1\n'
+            '"damage.onset_s" = 5\n')  # fmt: skip
+    rows = [execute_run(t) for t in load_campaign(write(tmp_path, text)).tasks]
+    assert not [w for w in recwarn if issubclass(w.category, InputWarning)]
+    assert all("onset_s = 5 s is not before the run's end" in r["warnings"] for r in rows)
+    assert all(r["status"] == "completed" and row_problem(r) is None for r in rows)
+    issued: set[str] = set()
+    with pytest.warns(InputWarning) as shown:
+        for r in rows:
+            issue_run_warnings(r, issued)
+    assert len(shown) == 1 and rows[0]["run_id"] in str(shown[0].message)
 
 
 def test_wilson_interval():

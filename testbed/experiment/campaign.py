@@ -403,11 +403,17 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
                            "worker": f"{socket.gethostname()}:{os.getpid()}"}  # fmt: skip
     row.update({f"value.{k}": _row_value(v) for k, v in task.values.items()})
     try:
-        scn = read_scenario(task.scenario_file, task.values)
-        if task.filters is not None:
-            scn = replace(scn, filters=tuple(f for f in scn.filters if f.label in task.filters))
-        out = None if logs_dir is None else str(Path(logs_dir) / task.run_id)
-        result = simulate(scn, seed=task.seed, out_dir=out, plots=False, force=True)
+        # the run's InputWarnings go into its row, issued once by the calling process
+        # (issue_run_warnings), not printed raw on the worker's stderr once per run
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", InputWarning)
+            scn = read_scenario(task.scenario_file, task.values)
+            if task.filters is not None:
+                kept = tuple(f for f in scn.filters if f.label in task.filters)
+                scn = replace(scn, filters=kept)
+            out = None if logs_dir is None else str(Path(logs_dir) / task.run_id)
+            result = simulate(scn, seed=task.seed, out_dir=out, plots=False, force=True)
+        _record_warnings(caught, row)
         summary = result.summary
         row["status"] = summary.get("status", "completed")
         row["error"] = summary.get("reason") if row["status"] != "completed" else None
@@ -434,6 +440,35 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
         row["error"] = f"{type(exc).__name__}: {exc}"
     row["wall_s"] = time.perf_counter() - t0
     return row
+
+
+def _record_warnings(caught: list[warnings.WarningMessage], row: dict[str, Any]) -> None:
+    """A run's InputWarnings as its row's ``warnings`` (their messages, one per line; the
+    key absent without any); any other warning re-issued as it came."""
+    texts = []
+    for w in caught:
+        if issubclass(w.category, InputWarning):
+            if str(w.message) not in texts:
+                texts.append(str(w.message))
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if texts:
+        row["warnings"] = "\n".join(texts)
+
+
+def issue_run_warnings(row: dict[str, Any], issued: set[str]) -> None:
+    """The InputWarnings of a run's row (:func:`execute_run`) issued in this process, each
+    message once per campaign call (``issued``: those issued so far), naming the first run
+    that gave it."""
+    text = row.get("warnings")
+    if not isinstance(text, str):
+        return
+    for message in text.split("\n"):
+        if message not in issued:
+            issued.add(message)
+            warnings.warn(InputWarning(f"{message} (run {row['run_id']}, seed "
+                                       f"{row['seed']}; each warning shown once per "
+                                       "campaign call)"), stacklevel=2)  # fmt: skip
 
 
 # -- the campaign folder's schema: what this module writes is all it reads back ----------
@@ -759,6 +794,7 @@ def _run_here(store: CampaignStore, task: RunTask, logs: str | None, tally: _Tal
         try:
             stop.arm()
             row = execute_run(task, logs)
+            issue_run_warnings(row, set())
             store.write_row(row)
             tally.ran, tally.failed = 1, int(row["status"] != "completed")
         except (_Interrupted, KeyboardInterrupt):
@@ -786,6 +822,7 @@ def _collect(client: Any, store: CampaignStore, pending: list[RunTask], logs: st
                              retries=1, pure=False) for t in pending]  # fmt: skip
     by_key = {f.key: t for f, t in zip(futures, pending, strict=True)}
     last_gather = time.perf_counter()
+    issued: set[str] = set()
     for fut in as_completed(futures):
         if stop.received:  # the signal's exception was swallowed somewhere
             raise _Interrupted(stop.received)
@@ -793,6 +830,7 @@ def _collect(client: Any, store: CampaignStore, pending: list[RunTask], logs: st
             row = fut.result()
         except Exception as exc:  # noqa: BLE001 — the worker was lost twice
             row = _lost_row(by_key[fut.key], exc)
+        issue_run_warnings(row, issued)
         store.write_row(row)
         tally.ran += 1
         tally.failed += row["status"] not in ("completed",)
