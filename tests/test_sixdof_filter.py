@@ -170,6 +170,48 @@ def test_f3_flow_angle_corrections_jacobians_and_loads(f3_setup):
     assert np.abs(a[0:3, 16:21]).max(axis=0).min() > 0.0  # each correction moves the rates
 
 
+def test_f3_slow_states_include_the_free_flow_angle_corrections(f3_setup):
+    """The consistency test's drift part judges the random walks F3 estimates: the six
+    biases, and the five flow-angle corrections while they are estimated (calm air, before
+    a change held by hold_angle_at_change); their information is Σ (P⁻ − P⁺) over the
+    updates, summed here from each update's own covariances."""
+    truth, _, z0 = f3_setup
+    spec = FilterSpec.default("F3")
+    spec = replace(spec, settings=replace(spec.settings, angle_corrections=True))
+    f3, _ = build_sixdof_filter(spec, truth.sixdof_model, z0)
+    slow = np.r_[4:10, 16:21]
+    assert np.array_equal(f3.slow_index, slow)
+    summed = np.zeros((11, 11))
+    update = f3._update
+
+    def counted(z, t):
+        before = f3.P[np.ix_(slow, slow)].copy()
+        update(z, t)
+        nonlocal summed
+        summed = summed + before - f3.P[np.ix_(slow, slow)]
+
+    f3._update = counted
+    rng = np.random.default_rng(3)
+    for k in range(1, 31):
+        z = z0.copy()
+        z[INDEX["beta"]] += 0.01 * math.sin(0.5 * k)  # the corrections' regressors move
+        z[INDEX["alpha"]] += 0.01 * math.cos(0.3 * k)
+        z[[INDEX[c] for c in ("ax", "ay", "az", "p", "q", "r")]] += rng.normal(0.0, 0.02, 6)
+        f3.step(z, 0.02, k * 0.02)
+    np.testing.assert_allclose(f3.slow_information(), summed, rtol=1e-12, atol=0.0)
+    assert np.linalg.eigvalsh(summed[6:, 6:]).min() > 0.0  # the corrections were learnt
+    f3.reset_size_covariance()  # a change, without hold_angle_at_change: still estimated
+    assert np.array_equal(f3.slow_index, slow)
+    spec = replace(spec, settings=replace(spec.settings, hold_angle_at_change=True))
+    f3, _ = build_sixdof_filter(spec, truth.sixdof_model, z0)
+    f3.reset_size_covariance()  # a change: the corrections held from now on
+    assert np.array_equal(f3.slow_index, slow[:6])
+    assert f3.slow_information().shape == (6, 6)
+    gusty = replace(truth.sixdof_model, rotary_gust_sigma=(0.03, 0.02, 0.02), gust_time_s=0.29)
+    held, _ = build_sixdof_filter(spec, gusty, z0)  # held in turbulence (angle_in_turbulence)
+    assert np.array_equal(held.slow_index, slow[:6])
+
+
 @pytest.mark.parametrize("turbulence", [False, True])
 def test_f3_rewind_equals_a_reset_at_the_change(f3_setup, turbulence):
     """ReplayBuffer.rewind(t₀) leaves F3 exactly where a filter whose damage-size variance
@@ -205,7 +247,7 @@ def test_f3_rewind_equals_a_reset_at_the_change(f3_setup, turbulence):
         assert abs(rewound.u.gust[1]) > 1e-4  # the observer saw the gust
     assert buffer.rewind(rewound, 0.38) == 21
     assert np.array_equal(rewound.x, direct.x) and np.array_equal(rewound.P, direct.P)
-    assert np.array_equal(rewound.bias_information, direct.bias_information)
+    assert np.array_equal(rewound.slow_information_all, direct.slow_information_all)
     assert abs(rewound.theta - plain_theta) > 1e-6
 
 

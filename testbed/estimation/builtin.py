@@ -19,7 +19,7 @@ from testbed.estimation.factory import (
 from testbed.estimation.filters import DamageEKF
 from testbed.estimation.identifier import OnsetDetector
 from testbed.estimation.interface import EstimateReport, Estimator, InputFrame, StreamSample
-from testbed.estimation.sixdof_filter import IBIAS, ReplayBuffer, SixDofDamageEKF
+from testbed.estimation.sixdof_filter import ReplayBuffer, SixDofDamageEKF
 
 
 class PointMassEstimator(Estimator):
@@ -95,8 +95,8 @@ class SixDofEstimator(Estimator):
     def report(self, t: float, changed: bool = False) -> EstimateReport:
         f = self.filter
         return EstimateReport(t, f.theta, f.nis, f.R.shape[0], f.diverged, changed,
-                              slow_states=f.x[IBIAS].copy(),
-                              slow_information=f.bias_information)  # fmt: skip
+                              slow_states=f.x[f.slow_index],
+                              slow_information=f.slow_information())  # fmt: skip
 
     @property
     def theta(self) -> float | None:

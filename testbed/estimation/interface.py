@@ -107,7 +107,8 @@ class EstimateReport:
     aerodynamic reference point, body axes (6,); ``detected`` — it has detected a damage
     (from the first report that says so on, the time to detect); ``damage`` — its
     identification (:class:`DamageEstimate`); ``slow_states`` (k,) — its random-walk states
-    (F3: the force and moment biases), changed only by its updates, with
+    (F3: the force and moment biases, and its flow-angle corrections while it estimates
+    them), changed only by its updates, with
     ``slow_information`` (k, k), the sum over its updates of their covariance reductions
     P⁻ − P⁺: the consistency test's drift part (:class:`ConsistencyMonitor`)."""
 

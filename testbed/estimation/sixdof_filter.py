@@ -281,9 +281,13 @@ class SixDofDamageEKF(GuardedFilter):
         if self.gust.any() and not s.effectiveness_in_turbulence:
             self.P[10:13, 10:13] = np.diag([held] * 3)
             self.q[10:13] = 0.0
+        # the random-walk states the consistency test's drift part judges (slow_index)
+        self._slow = np.r_[np.arange(IBIAS.start, IBIAS.stop), IANGLE.start + np.arange(n_angle)]
+        self._angles_free = n_angle > 0
         if n_angle and self.gust.any() and not s.angle_in_turbulence:
             self.P[IANGLE, IANGLE] = np.diag([held] * n_angle)
             self.q[IANGLE] = 0.0
+            self._angles_free = False
         if self.gust.any() and s.gust_states:  # stationary Gauss–Markov: P = σ², q = 2σ²/τ
             self.P[IGUST, IGUST] = np.diag(np.maximum(self.gust**2, held))
             self.q[IGUST] = 2.0 * self.gust**2 / self.gust_tau
@@ -312,9 +316,9 @@ class SixDofDamageEKF(GuardedFilter):
         self.nis_average = float(self.R.shape[0])  # both start at its expectation
         self.nis_baseline = float(self.R.shape[0])
         self.resets: list[float] = []  # times θ's covariance was reset (change detected)
-        # Σ over the updates of the biases' covariance reduction P⁻ − P⁺: what the
+        # Σ over the updates of the slow states' covariance reduction P⁻ − P⁺: what the
         # consistency test's drift part needs (EstimateReport.slow_information)
-        self.bias_information = np.zeros((6, 6))
+        self.slow_information_all = np.zeros((self._slow.size, self._slow.size))
 
     # -- noise ------------------------------------------------------------------------
     def _input_noise(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -502,7 +506,7 @@ class SixDofDamageEKF(GuardedFilter):
         hx = np.concatenate([self.x[0:3], spec])
         # z's order is [ax, ay, az, p, q, r]; the model's [p, q, r, ax, ay, az]
         self.y = np.concatenate([zi[3:6], zi[0:3]]) - hx
-        p_bias = self.P[IBIAS, IBIAS].copy()
+        p_slow = self.P[np.ix_(self._slow, self._slow)]
         try:
             x, p, self.nis = joseph_update(self.x, self.P, self.y, h, self.R)
         except (np.linalg.LinAlgError, ValueError) as exc:
@@ -510,7 +514,9 @@ class SixDofDamageEKF(GuardedFilter):
             return
         self.x = x
         self.P = self._guard_covariance(p)
-        self.bias_information = self.bias_information + (p_bias - self.P[IBIAS, IBIAS])
+        self.slow_information_all = self.slow_information_all + (
+            p_slow - self.P[np.ix_(self._slow, self._slow)]
+        )
         self._clip()
         self._detect(t)
         self._count_high_nis(t)
@@ -555,6 +561,7 @@ class SixDofDamageEKF(GuardedFilter):
         idx = IEFF.start + np.array(held, dtype=int)
         if s.hold_angle_at_change and self.x.size > N_STATE:
             idx = np.r_[idx, np.arange(IANGLE.start, self.x.size)]
+            self._angles_free = False
         if idx.size:
             p[idx, :] = 0.0
             p[:, idx] = 0.0
@@ -585,7 +592,7 @@ class SixDofDamageEKF(GuardedFilter):
         "_linearised",
         "nis_average",
         "nis_baseline",
-        "bias_information",
+        "slow_information_all",
         "vane_state",
     )
 
@@ -607,6 +614,19 @@ class SixDofDamageEKF(GuardedFilter):
         self._finite(where, t)
 
     # -- outputs ----------------------------------------------------------------------
+    @property
+    def slow_index(self) -> np.ndarray:
+        """The state indices of the random walks the consistency test's drift part judges
+        (EstimateReport.slow_states): the force and moment biases, and the flow-angle
+        corrections while they are estimated (not held in turbulence or at a change).
+        docs/sixdof-estimation.md, "Flow-angle corrections"."""
+        return self._slow if self._angles_free else self._slow[:6]
+
+    def slow_information(self) -> np.ndarray:
+        """Σ over the updates of P⁻ − P⁺ of :attr:`slow_index`'s states (k × k)."""
+        k = self.slow_index.size
+        return self.slow_information_all[:k, :k]
+
     @property
     def theta(self) -> float:
         return float(self.x[ITHETA])
