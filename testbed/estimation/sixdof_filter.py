@@ -283,6 +283,8 @@ class SixDofDamageEKF(GuardedFilter):
             self.q[10:13] = 0.0
         # the random-walk states the consistency test's drift part judges (slow_index)
         self._slow = np.r_[np.arange(IBIAS.start, IBIAS.stop), IANGLE.start + np.arange(n_angle)]
+        # their block of P: slices without the corrections (a fancy index costs ~3× more)
+        self._slow_block = (IBIAS, IBIAS) if not n_angle else np.ix_(self._slow, self._slow)
         self._angles_free = n_angle > 0
         if n_angle and self.gust.any() and not s.angle_in_turbulence:
             self.P[IANGLE, IANGLE] = np.diag([held] * n_angle)
@@ -506,7 +508,7 @@ class SixDofDamageEKF(GuardedFilter):
         hx = np.concatenate([self.x[0:3], spec])
         # z's order is [ax, ay, az, p, q, r]; the model's [p, q, r, ax, ay, az]
         self.y = np.concatenate([zi[3:6], zi[0:3]]) - hx
-        p_slow = self.P[np.ix_(self._slow, self._slow)]
+        p_slow = self.P[self._slow_block].copy()
         try:
             x, p, self.nis = joseph_update(self.x, self.P, self.y, h, self.R)
         except (np.linalg.LinAlgError, ValueError) as exc:
@@ -514,9 +516,7 @@ class SixDofDamageEKF(GuardedFilter):
             return
         self.x = x
         self.P = self._guard_covariance(p)
-        self.slow_information_all = self.slow_information_all + (
-            p_slow - self.P[np.ix_(self._slow, self._slow)]
-        )
+        self.slow_information_all = self.slow_information_all + (p_slow - self.P[self._slow_block])
         self._clip()
         self._detect(t)
         self._count_high_nis(t)
