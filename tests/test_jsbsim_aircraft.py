@@ -301,6 +301,32 @@ def test_constant_speed_propellers_are_settled_by_marching():
     assert ModelRef("c172p", controls=C172).open().governed_engines == ()
 
 
+def test_turboprops_keep_their_spool_through_zero_time_passes():
+    """JSBSim's FGTurboProp restarts from idle N1 at the first pass with time moving after
+    any pass at dt = 0 (run_ic, the lag fix's frozen pass): the DHC6's PT6A-27s, started at
+    throttle 0.8 (N1 92 %), were held at idle by the lag fix (N1 60.3 %, thrust 956 N after
+    1 s for 4336 N). Held out of those passes they keep their N1 exactly; the thrust moves
+    only with the airspeed (3.3 % in 1 s of flight on zero aerodynamic loads, measured)."""
+    from testbed.common.units import KNOT
+
+    h = ModelRef("DHC6", controls=C172).open(dt=0.01)
+    assert h._turboprops == [0, 1]
+    h.set_initial(150 * KNOT, 3000.0, 0.0)
+
+    def no_loads(state):  # noqa: ANN001, ANN202 (the host's state)
+        return np.zeros(3), np.zeros(3)
+
+    h.start(0.8, (0.0, 0.0, 0.0), no_loads)
+    n1, thrust = h.fdm["propulsion/engine[0]/n1"], h.thrust()
+    assert n1 == pytest.approx(92.0, abs=1e-9)
+    for _ in range(100):
+        h.step(no_loads)
+    assert h.fdm["propulsion/engine[0]/n1"] == pytest.approx(n1, abs=1e-9)
+    assert h.thrust() == pytest.approx(thrust, rel=0.05)
+    assert h.fdm["simulation/models/FGPropulsion/enabled"] == 1.0
+    assert ModelRef("c172p", controls=C172).open()._turboprops == []
+
+
 def test_export_copies_the_models_systems_and_autopilot(tmp_path):
     """JSBSim's c310 (here on the c172 deck: the export does not check the pair) has an
     autopilot file whose ap/*_cmd outputs its flight control's summers read: the export

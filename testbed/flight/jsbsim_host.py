@@ -16,6 +16,13 @@ dt = 0: the lag fix, the trim's evaluations, the actuator settling) skips FGWind
 gusts stay those of the state — FGWinds would otherwise draw new random numbers, and its
 Tustin filter divides by dt and turns NaN for good — and :meth:`JSBSimHost.run_ic` is
 gust-free: trims and starts are in still air, the first gust comes with the first step.
+
+A turboprop (JSBSim's FGTurboProp) takes every pass at dt = 0 for a trim and, at the next
+pass with time moving, restarts from idle N1 (its "trimming is finished" branch): the lag
+fix's pass every step held the DHC6's PT6As at idle, its thrust falling from 4.5 kN to zero
+in 3 s. With turboprops on board FGPropulsion is therefore skipped in every zero-time pass
+(``run_ic``, the frozen passes, the propellers' settling; docs/aircraft.md, step 1): the
+engines keep the state of their last pass with time moving, or of JSBSim's steady state.
 """
 
 from __future__ import annotations
@@ -110,6 +117,7 @@ _WRITE = {
     "n": "ext/aero/n-ftlbs",
     "fcs_enabled": "simulation/models/FGFCS/enabled",
     "winds_enabled": "simulation/models/FGWinds/enabled",
+    "propulsion_enabled": "simulation/models/FGPropulsion/enabled",
     "turb_type": "atmosphere/turb-type",
     "turb_w20": "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps",
     "turb_severity": "atmosphere/turbulence/milspec/severity",
@@ -357,9 +365,11 @@ class JSBSimHost:
 
     def _engines(self, pm) -> None:  # noqa: ANN001 (JSBSim's property manager)
         """The engines' thrust and throttle nodes (``propulsion/engine[i]``, every engine
-        the model has) and which are pistons (they need magnetos and mixture to run);
-        HostError for a model without engines."""
-        self._thrust, self._throttle, self._pistons = [], [], []
+        the model has), which are pistons (they need magnetos and mixture to run) and
+        which turboprops (FGTurboProp, the only engine with ``ielu_intervent``: kept out
+        of the zero-time passes, module docstring); HostError for a model without
+        engines."""
+        self._thrust, self._throttle, self._pistons, self._turboprops = [], [], [], []
         while True:
             i = len(self._thrust)
             node = pm.get_node(f"propulsion/engine[{i}]/thrust-lbs", False)
@@ -369,6 +379,8 @@ class JSBSimHost:
             self._throttle.append(pm.get_node(f"fcs/throttle-cmd-norm[{i}]", False))
             if pm.get_node(f"propulsion/engine[{i}]/map-inhg", False) is not None:
                 self._pistons.append(i)
+            if pm.get_node(f"propulsion/engine[{i}]/ielu_intervent", False) is not None:
+                self._turboprops.append(i)
         if not self._thrust:
             raise HostError(f"{self.path}: the model has no engines (<propulsion><engine>): "
                             "the six-DOF truth trims with the throttle")  # fmt: skip
@@ -766,7 +778,7 @@ class JSBSimHost:
         r["turb_type"].set_double_value(float(TurbulenceSpec().turb_type))
         r["turb_severity"].set_double_value(0.0)
         try:
-            ok = self.fdm.run_ic()
+            ok = self._run_ic_engines_held()
         finally:
             r["turb_type"].set_double_value(saved[0])
             r["turb_severity"].set_double_value(saved[1])
@@ -774,20 +786,36 @@ class JSBSimHost:
             raise HostError("JSBSim run_ic failed")
         self._heading = (None, None)  # a new initial condition: JSBSim's heading as it is
 
+    def _hold_turboprops(self, held: bool) -> None:
+        """Skip FGPropulsion (``held``) or run it again, on a model with turboprops (a
+        no-op on any other): around every zero-time pass (module docstring)."""
+        if self._turboprops:
+            self._r["propulsion_enabled"].set_double_value(0.0 if held else 1.0)
+
+    def _run_ic_engines_held(self) -> bool:
+        """JSBSim's ``run_ic()`` (a pass at dt = 0), turboprops held."""
+        self._hold_turboprops(True)
+        try:
+            return self.fdm.run_ic()
+        finally:
+            self._hold_turboprops(False)
+
     def _frozen_runs(self, passes: int = 1, fcs: bool = True) -> None:
         """``passes`` runs at the current state: integration suspended (dt = 0), FGWinds
-        skipped (module docstring), the FCS optionally off (it would step its actuators
-        and integrators)."""
+        skipped and turboprops held (module docstring), the FCS optionally off (it would
+        step its actuators and integrators)."""
         r, fdm = self._r, self.fdm
         if not fcs:
             r["fcs_enabled"].set_double_value(0.0)
         r["winds_enabled"].set_double_value(0.0)
+        self._hold_turboprops(True)
         fdm.suspend_integration()
         try:
             for _ in range(passes):
                 fdm.run()
         finally:
             fdm.resume_integration()
+            self._hold_turboprops(False)
             r["winds_enabled"].set_double_value(1.0)
             if not fcs:
                 r["fcs_enabled"].set_double_value(1.0)
@@ -828,7 +856,7 @@ class JSBSimHost:
             for _ in range(max(1, round(SETTLE_MAX_S / (self.dt * SETTLE_CHUNK)))):
                 for _ in range(SETTLE_CHUNK):
                     fdm.run()
-                    fdm.run_ic()
+                    self._run_ic_engines_held()
                 thrust = self.thrust()
                 if abs(thrust - last) < SETTLE_TOLERANCE_N:
                     return
