@@ -354,6 +354,38 @@ def test_export_copies_the_models_systems_and_autopilot(tmp_path):
     assert h.fdm["ap/elevator_cmd"] == 0.0  # the autopilot there, and off
 
 
+def test_export_copies_the_engine_files_from_the_models_engines_folder(tmp_path):
+    """JSBSim's DHC6 keeps its engine and propeller files in aircraft/DHC6/Engines (its
+    Propeller.xml is in no engine folder): the export copies them from where JSBSim reads
+    them to the same place beside the exported aircraft (before: "engine file 'Propeller'
+    not in the jsbsim wheel"), and JSBSim loads the export and runs its PT6As (here on the
+    c172 deck, the pair confirmed: the export does not check it)."""
+    from testbed.common.resources import scenario_dir
+    from testbed.common.units import KNOT
+    from testbed.experiment.export import export_scenario
+    from testbed.experiment.scenario import read_scenario
+
+    text = (scenario_dir() / "c172-tip.toml").read_text()
+    path = tmp_path / "dhc6.toml"
+    path.write_text(
+        text.replace('aircraft = "c172p"', 'aircraft = "DHC6"').replace(
+            'length_unit = "in"', 'length_unit = "in"\nmetrics_mismatch = "accept"'
+        )
+    )
+    scn = read_scenario(path)
+    ex = export_scenario(scn, tmp_path / "out", damage=None)
+    engines = ex.xml.parent / "Engines"
+    assert sorted(f.name for f in engines.iterdir()) == ["PT6A-27.xml", "Propeller.xml"]
+    assert not (ex.root / "engine" / "Propeller.xml").exists()
+    h = JSBSimHost(ex.name, aircraft_root=ex.root, external_loads=False,
+                   controls=scn.sixdof.controls)  # fmt: skip
+    h.set_initial(150 * KNOT, 3000.0, alpha=1 * DEG)
+    h.set_throttle(0.8)
+    h.run_ic()
+    h.start_engines()
+    assert h.fdm["propulsion/engine[0]/n1"] == pytest.approx(92.0, abs=1e-9)
+
+
 def test_a_control_only_read_back_is_held_at_the_models_setting(tmp_path):
     """A deck control bound to a property alone (the pa28 deck's flap on the model's
     fcs/flap-pos-deg: no command, not an inner-loop control) is held where the model has it

@@ -47,6 +47,7 @@ from testbed.common.units import FT, IN, LB
 from testbed.flight.airframe import AirframeAero, AirState
 from testbed.flight.fcs import ControlBinding
 from testbed.flight.jsbsim_host import actuator_travel
+from testbed.flight.jsbsim_model import find_engine_file
 
 AXES = ("X", "Y", "Z", "ROLL", "PITCH", "YAW")
 COEFFICIENTS = ("CX", "CY", "CZ", "Cl", "Cm", "Cn")
@@ -646,17 +647,25 @@ def _lay_out(fdm: ET.Element, new: tuple[ET.Element, ...]) -> None:
 def _file_copies(fdm: ET.Element, src: ET.Element, base_path: Path, target: _Target,
                  engine_dir: Path | None) -> list[tuple[Path, Path]]:  # fmt: skip
     """(source, target) of every file the export copies beside its aircraft: the engine
-    and thruster files ``fdm`` names (from ``engine_dir``, default the jsbsim wheel's
-    ``engine/``) and the system files of :func:`_system_files`. InputError if one is
-    missing, or if a shared file (``engine/``, ``systems/``) exists with other content
-    (unless ``target.force``)."""
+    and thruster files ``fdm`` names, found where JSBSim finds them
+    (:func:`~testbed.flight.jsbsim_model.find_engine_file`: the model folder's
+    ``Engines/`` …, then ``engine_dir``, default the jsbsim wheel's ``engine/``) and
+    copied to the same place in the export (the DHC6's ``Engines/Propeller.xml`` to the
+    exported aircraft's ``Engines/``, a wheel's file to ``engine/``), and the system files
+    of :func:`_system_files`. InputError if one is missing, or if a shared file
+    (``engine/``, ``systems/``) exists with other content (unless ``target.force``)."""
     engines = Path(engine_dir) if engine_dir is not None else Path(_jsbsim_root()) / "engine"
     out_dir, force = target.root, target.force
     copies = []
     for f in _engine_files(fdm.find("propulsion")):
-        source, dest = engines / f"{f}.xml", out_dir / "engine" / f"{f}.xml"
-        if not source.is_file():
-            raise InputError(f"engine file {f!r} not in the jsbsim wheel ({engines})")
+        source = find_engine_file(f, base_path.parent, engines)
+        if source is None:
+            raise InputError(f"engine file {f!r} neither in the model's folder "
+                             f"({base_path.parent}/Engines, …) nor in {engines}")  # fmt: skip
+        if source.parent == engines:
+            dest = out_dir / "engine" / f"{f}.xml"
+        else:  # the model's own: beside the exported aircraft, as the model has it
+            dest = target.folder / source.parent.name / f"{f}.xml"
         if dest.exists() and not force and dest.read_bytes() != source.read_bytes():
             raise InputError(f"{dest} exists and differs from the jsbsim wheel's: pass "
                              "force=True to overwrite it")  # fmt: skip

@@ -100,6 +100,23 @@ def find_model(name: str, jsbsim_root: Path | None = None) -> ModelSource:
     raise InputError(f"aircraft = {name!r}: no JSBSim model found (looked in {looked})")
 
 
+# the model folder's subfolders JSBSim 1.3 reads engine and thruster files from, in its
+# order, before the engine folder (FGPropulsion::FindFullPathName while reading an engine)
+MODEL_ENGINE_FOLDERS = ("Engines", "engines", "Engine", "engine")
+
+
+def find_engine_file(name: str, model_dir: Path, engine_dir: Path) -> Path | None:
+    """Where JSBSim finds the engine or thruster file ``name`` (no ``.xml``) of a model in
+    ``model_dir``: the first of :data:`MODEL_ENGINE_FOLDERS` there that has it, else the
+    engine folder ``engine_dir`` (the DHC6's ``PT6A-27`` and ``Propeller`` are in
+    ``aircraft/DHC6/Engines``); None if neither has it."""
+    for folder in (*(model_dir / d for d in MODEL_ENGINE_FOLDERS), engine_dir):
+        f = folder / f"{name}.xml"
+        if f.is_file():
+            return f
+    return None
+
+
 def parse_model(xml: Path) -> ET.ElementTree:
     """The model file's XML tree; InputError naming the file and the line (where the parser
     says) if it cannot be read or parsed."""
