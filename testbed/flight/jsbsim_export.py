@@ -667,8 +667,8 @@ def _file_copies(fdm: ET.Element, src: ET.Element, base_path: Path, target: _Tar
         else:  # the model's own: beside the exported aircraft, as the model has it
             dest = target.folder / source.parent.name / f"{f}.xml"
         if dest.exists() and not force and dest.read_bytes() != source.read_bytes():
-            raise InputError(f"{dest} exists and differs from the jsbsim wheel's: pass "
-                             "force=True to overwrite it")  # fmt: skip
+            raise InputError(f"{dest} exists and differs from {source}: pass force=True "
+                             "to overwrite it")  # fmt: skip
         copies.append((source, dest))
     for source, relative in _system_files(src, base_path, target.folder.name):
         dest = out_dir / relative
@@ -715,7 +715,8 @@ def export_jsbsim(
     """Write the airframe with the panels ``keep`` (bool mask of ``aero.system``, False on
     removed panels) as the JSBSim aircraft ``name`` under the JSBSim root ``out_dir``:
     ``out_dir/aircraft/<name>/<name>.xml`` and the engine files it names, copied from the
-    jsbsim wheel's ``engine/`` folder to ``out_dir/engine/`` — so ``FGFDMExec(out_dir)`` +
+    jsbsim wheel's ``engine/`` folder to ``out_dir/engine/`` (a model's own, from its
+    ``Engines/`` folder, to the exported aircraft's) — so ``FGFDMExec(out_dir)`` +
     ``load_model(name)`` loads it, and ``JSBSimHost(name, aircraft_root=out_dir,
     external_loads=False)`` flies it.
 
