@@ -301,6 +301,32 @@ def test_constant_speed_propellers_are_settled_by_marching():
     assert ModelRef("c172p", controls=C172).open().governed_engines == ()
 
 
+def test_turboprops_keep_their_spool_through_zero_time_passes():
+    """JSBSim's FGTurboProp restarts from idle N1 at the first pass with time moving after
+    any pass at dt = 0 (run_ic, the lag fix's frozen pass): the DHC6's PT6A-27s, started at
+    throttle 0.8 (N1 92 %), were held at idle by the lag fix (N1 60.3 %, thrust 956 N after
+    1 s for 4336 N). Held out of those passes they keep their N1 exactly; the thrust moves
+    only with the airspeed (3.3 % in 1 s of flight on zero aerodynamic loads, measured)."""
+    from testbed.common.units import KNOT
+
+    h = ModelRef("DHC6", controls=C172).open(dt=0.01)
+    assert h._turboprops == [0, 1]
+    h.set_initial(150 * KNOT, 3000.0, 0.0)
+
+    def no_loads(state):  # noqa: ANN001, ANN202 (the host's state)
+        return np.zeros(3), np.zeros(3)
+
+    h.start(0.8, (0.0, 0.0, 0.0), no_loads)
+    n1, thrust = h.fdm["propulsion/engine[0]/n1"], h.thrust()
+    assert n1 == pytest.approx(92.0, abs=1e-9)
+    for _ in range(100):
+        h.step(no_loads)
+    assert h.fdm["propulsion/engine[0]/n1"] == pytest.approx(n1, abs=1e-9)
+    assert h.thrust() == pytest.approx(thrust, rel=0.05)
+    assert h.fdm["simulation/models/FGPropulsion/enabled"] == 1.0
+    assert ModelRef("c172p", controls=C172).open()._turboprops == []
+
+
 def test_export_copies_the_models_systems_and_autopilot(tmp_path):
     """JSBSim's c310 (here on the c172 deck: the export does not check the pair) has an
     autopilot file whose ap/*_cmd outputs its flight control's summers read: the export
@@ -326,6 +352,38 @@ def test_export_copies_the_models_systems_and_autopilot(tmp_path):
     for _ in range(50):
         h.fdm.run()
     assert h.fdm["ap/elevator_cmd"] == 0.0  # the autopilot there, and off
+
+
+def test_export_copies_the_engine_files_from_the_models_engines_folder(tmp_path):
+    """JSBSim's DHC6 keeps its engine and propeller files in aircraft/DHC6/Engines (its
+    Propeller.xml is in no engine folder): the export copies them from where JSBSim reads
+    them to the same place beside the exported aircraft (before: "engine file 'Propeller'
+    not in the jsbsim wheel"), and JSBSim loads the export and runs its PT6As (here on the
+    c172 deck, the pair confirmed: the export does not check it)."""
+    from testbed.common.resources import scenario_dir
+    from testbed.common.units import KNOT
+    from testbed.experiment.export import export_scenario
+    from testbed.experiment.scenario import read_scenario
+
+    text = (scenario_dir() / "c172-tip.toml").read_text()
+    path = tmp_path / "dhc6.toml"
+    path.write_text(
+        text.replace('aircraft = "c172p"', 'aircraft = "DHC6"').replace(
+            'length_unit = "in"', 'length_unit = "in"\nmetrics_mismatch = "accept"'
+        )
+    )
+    scn = read_scenario(path)
+    ex = export_scenario(scn, tmp_path / "out", damage=None)
+    engines = ex.xml.parent / "Engines"
+    assert sorted(f.name for f in engines.iterdir()) == ["PT6A-27.xml", "Propeller.xml"]
+    assert not (ex.root / "engine" / "Propeller.xml").exists()
+    h = JSBSimHost(ex.name, aircraft_root=ex.root, external_loads=False,
+                   controls=scn.sixdof.controls)  # fmt: skip
+    h.set_initial(150 * KNOT, 3000.0, alpha=1 * DEG)
+    h.set_throttle(0.8)
+    h.run_ic()
+    h.start_engines()
+    assert h.fdm["propulsion/engine[0]/n1"] == pytest.approx(92.0, abs=1e-9)
 
 
 def test_a_control_only_read_back_is_held_at_the_models_setting(tmp_path):
