@@ -585,6 +585,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"{scn.name}: {summary['status']}, {summary['t_end_s']:.1f} s simulated in "
               f"{summary['wall_s']:.1f} s; logs and plots in {out}")  # fmt: skip
+        loss = (summary.get("lattices") or {}).get("loss_at_trim")
+        if loss is not None:
+            print(_loss_line(loss, summary["lattices"]["truth"]["refine"]))
         print(f"{'filter':<12} {'rms L kN':>9} {'rms D kN':>9} {'rms S kN':>9} {'theta':>7} "
               f"{'t_conv s':>8} {'NIS':>6} {'ms/step':>8}  {'consistent':<16} status")  # fmt: skip
         for name, m in summary["filters"].items():
@@ -608,6 +611,24 @@ def cmd_run(args: argparse.Namespace) -> int:
             if "identified" in m:
                 print(_identified_line(name, m))
     return EXIT_STATUS.get(summary["status"], 1)
+
+
+def _loss_line(loss: dict, refine: list) -> str:
+    """The damage's loss at the trim on the filters' and the truth's lattice (the model
+    error F3's θ lives with; docs/aircraft.md, "Check the damage on both lattices")."""
+    parts, worst = [], 0.0
+    for k in ("CL", "Cl"):
+        a, b = loss["filters"][k], loss["truth"][k]
+        rel = f" ({100 * (b / a - 1.0):+.1f} %)" if a != 0.0 else ""
+        worst = max(worst, abs(b / a - 1.0) if a != 0.0 else 0.0)
+        parts.append(f"{k} {a:+.5f} / {b:+.5f}{rel}")
+    line = (f"damage's loss at the trim, filters' lattice / truth's ({refine[0]} x "
+            f"{refine[1]} finer): " + ", ".join(parts))  # fmt: skip
+    if worst > 0.1:  # what a damage size estimated on the filters' lattice inherits
+        line += ("; more than 10 % apart: a damage size estimated on the filters' lattice "
+                 "(F3's θ) will be off by about as much (docs/aircraft.md, \"Check the "
+                 "damage on both lattices\")")  # fmt: skip
+    return line
 
 
 def _identified_line(name: str, m: dict) -> str:

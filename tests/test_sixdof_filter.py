@@ -22,7 +22,7 @@ from testbed.estimation.sixdof_sensors import (
     SixDofSensorConfig,
     SixDofSensors,
 )
-from testbed.experiment.truth import make_truth, rigid_body
+from testbed.experiment.truth import _truth_lattice, make_truth, rigid_body
 from testbed.flight.airframe import AirframeAero, AirState, DamageSizeAirframe
 from testbed.flight.jsbsim_host import JSBSimHost
 from testbed.flight.sixdof import SixDofAircraft
@@ -96,6 +96,26 @@ def f3_setup():
     z0 = sensors.measure(truth.sixdof_outputs())
     f3, _ = build_sixdof_filter(FilterSpec.default("F3"), truth.sixdof_model, z0)
     return truth, f3, z0
+
+
+def test_the_truth_reports_the_damages_loss_on_both_lattices(f3_setup):
+    """lattices.loss_at_trim: the lift and rolling moment the damage takes at the trim on
+    the filters' lattice and on the truth's (2 × 2 finer), against fresh LU solves of the
+    damaged configurations (api.aero, method "full") at the trim's α and deflections."""
+    truth = f3_setup[0]
+    scn = truth.scenario
+    loss = truth.lattices["loss_at_trim"]
+    removed = _truth_lattice(scn, truth.filter_aero.system, truth.aero.damage, None)[1]
+    systems = {"filters": (truth.filter_aero.system, scn.damage),
+               "truth": (truth.ac.aero.system, tb.PanelSet(removed + 1))}  # fmt: skip
+    for name, (system, damage) in systems.items():
+        kw = {"alpha_deg": math.degrees(truth.trim.alpha), "controls": truth.controls}
+        clean = tb.aero(system, **kw)
+        hurt = tb.aero(system, damage=damage, method="full", **kw)
+        for k in ("CL", "Cl", "Cm", "Cn"):
+            assert loss[name][k] == pytest.approx(hurt[k] - clean[k], rel=1e-9, abs=1e-12)
+    # the finer lattice loses more with the same area (docs/aircraft.md)
+    assert 1.005 < loss["truth"]["CL"] / loss["filters"]["CL"] < 1.03
 
 
 def test_f3_jacobians_match_central_differences(f3_setup):

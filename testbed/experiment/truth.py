@@ -58,7 +58,7 @@ from testbed.flight.turbulence import TurbulenceSpec
 from testbed.vlm.geometry import place_geometry, refine_geometry
 from testbed.vlm.lattice import Lattice, build_lattice
 from testbed.vlm.readers import load_geometry
-from testbed.vlm.system import FlightCondition, VLMSystem
+from testbed.vlm.system import CirculationBasis, FlightCondition, VLMSystem
 
 # the truths' physics revision, bumped when a change alters what a truth flies (a benchmark
 # suite's hash includes it, docs/benchmark.md): 2 = the turbulence's axes along the flight
@@ -400,6 +400,13 @@ class SixDofTruth(Truth):
         controls = {k: math.degrees(v) for k, v in trim.deflections.items()}
         clean = ConfigurationAero(system, system.solve_full(), cd0, controls)
         dmg = ConfigurationAero(system, filter_aero.configuration(keep)[0], cd0, controls)
+        if damage is not None:  # the model error a damage-size estimate lives with
+            fc = FlightCondition(alpha=trim.alpha, controls=controls)
+            truth_keep = truth_system.keep_mask(truth_removed)
+            self.lattices["loss_at_trim"] = {
+                "filters": damage_loss(system, dmg.basis, fc),
+                "truth": damage_loss(truth_system, aero.configuration(truth_keep)[0], fc),
+            }
         self.aero = TruthAero(system, damage, clean, dmg, scn.damage_onset)
         self.filter_model = _filter_model(system, damage, scn, controls, cd0)
         self.sensor_config = scn.sixdof_sensors or SixDofSensorConfig()
@@ -555,6 +562,16 @@ class SixDofTruth(Truth):
             "lattices": self.lattices,
             "turbulence": self.spec.turbulence,
         }
+
+
+def damage_loss(system: VLMSystem, damaged: CirculationBasis, fc: FlightCondition) -> dict:
+    """The lattice's coefficients lost to a damage at ``fc``: damaged − undamaged CL, CY,
+    Cl, Cm, Cn (wind-axis lift; body-axis moments about the reference point,
+    docs/conventions.md). Compared between the filters' and the truth's lattice it is the
+    damage's model error that a damage-size estimate such as F3's θ cannot tell from a size
+    (docs/aircraft.md, "Check the damage on both lattices")."""
+    clean, hurt = system.coefficients(system.solve_full(), fc), system.coefficients(damaged, fc)
+    return {k: getattr(hurt, k) - getattr(clean, k) for k in ("CL", "CY", "Cl", "Cm", "Cn")}
 
 
 def _truth_lattice(
