@@ -115,17 +115,18 @@ def test_a_scenario_reads_the_deck_without_its_airfoil_as_avl_does(tmp_path):
 @pytest.mark.slow
 def test_the_pair_flies_the_loss():
     """16 s of b737-tip (the wing outboard of y = 47 ft lost at 10 s): completed; trimmed at
-    Mach 0.78, 35,000 ft at α 0.538°, throttle 0.629, elevator 0.548° (measured); φ within
-    0.5° from the onset + 5 s (measured 0.18°; 0.57° in 40 s); F3's θ within 1.5 panels of
-    the 96 lost (measured 97.06: the truth's lattice, 2 x 2 finer, loses 5 % more lift with
-    the same area, docs/aircraft.md, "A third-party pair")."""
+    Mach 0.78, 35,000 ft at α 0.560°, throttle 0.632, elevator 0.502° (measured, on the
+    truth's lattice with its strips nested in the deck's); φ within 0.5° from the onset + 5 s
+    (0.58° in 40 s); F3's θ within 1.5 panels of the 96 lost (measured 96.76 in 40 s: the
+    truth's lattice, 2 x 2 finer, loses 2.9 % more lift with the same area, docs/aircraft.md,
+    "A third-party pair")."""
     from testbed.experiment.simulate import simulate
 
     s = simulate("b737-tip", duration=16.0, plots=False).summary
     assert s["status"] == "completed", s.get("reason")
-    assert s["trim"]["alpha_deg"] == pytest.approx(0.538, abs=0.01)
-    assert s["trim"]["throttle"] == pytest.approx(0.629, abs=0.005)
-    assert s["trim"]["deflections_deg"]["elevator"] == pytest.approx(0.548, abs=0.01)
+    assert s["trim"]["alpha_deg"] == pytest.approx(0.560, abs=0.01)
+    assert s["trim"]["throttle"] == pytest.approx(0.632, abs=0.005)
+    assert s["trim"]["deflections_deg"]["elevator"] == pytest.approx(0.502, abs=0.01)
     assert s["trim"]["deflections_deg"]["slat"] == 0.0 == s["trim"]["deflections_deg"]["flap"]
     assert s["tracking"]["max_abs_phi_error_deg_from_onset_plus_5s"] < 0.5
     f3 = s["filters"]["F3"]

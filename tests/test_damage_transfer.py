@@ -146,6 +146,29 @@ def test_refine_a_surface_level_count():
     assert build_lattice(f).n_panels == 2 * 14 * 3
 
 
+def test_a_surface_level_count_over_sections_nests_when_refined():
+    """One cosine Nspan over three sections (AVL's usual way; the node nearest each interior
+    section snapped onto it): refined 2 x spanwise, each strip splits in two equal ones, so
+    every coarse strip edge is a fine one and the tip's last two strips are the fine
+    lattice's last four (doubling Nspan instead snaps afresh: a different cut)."""
+    secs = (Section(le=(0.0, 0.0, 0.0), chord=2.0), Section(le=(0.3, 6.4, 0.0), chord=1.6),
+            Section(le=(0.5, 9.9, 0.0), chord=1.2))  # fmt: skip
+    surf = Surface("Wing", secs, n_chord=4, n_span=14, s_space=1.0, y_duplicate=0.0)
+    g = replace(load_geometry(AIRCRAFT / "paper-wing.toml"), surfaces=(surf,))
+    coarse = build_lattice(g)
+    fine_geom = refine_geometry(g, 2, 1)
+    assert fine_geom.surfaces[0].n_span == 14 and fine_geom.surfaces[0].span_subdivide == 2
+    fine = build_lattice(fine_geom)
+    assert fine.n_panels == panel_count(fine_geom) == 2 * coarse.n_panels
+
+    def edges(lat):  # the right half's strip edges (y of the leading-edge corners)
+        return np.unique(np.round(lat.corners[:, :, 1][lat.corners[:, :, 1] > 0], 9))
+
+    assert np.isin(edges(coarse), edges(fine)).all()
+    doubled = build_lattice(replace(g, surfaces=(replace(surf, n_span=28),)))
+    assert not np.isin(edges(coarse), edges(doubled)).all()
+
+
 def corner_set(lattice) -> np.ndarray:
     return np.unique(np.round(lattice.corners.reshape(-1, 3), 9), axis=0)
 

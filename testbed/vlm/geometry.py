@@ -126,6 +126,9 @@ class Surface:
     # AVL's NOWAKE (wake = False): each strip's trailing-edge condition is replaced by
     # ΣΓ_strip = 0, so the surface sheds no net vorticity
     wake: bool = True
+    # each strip of a surface-level spanwise count split into this many equal-width
+    # strips (refine_geometry: a finer lattice whose strips nest in the deck's)
+    span_subdivide: int = 1
 
 
 @dataclass(frozen=True)
@@ -263,11 +266,14 @@ def refine_geometry(geom: Geometry, spanwise: int = 2, chordwise: int = 2) -> Ge
     ``chordwise``; sections, controls, spacing kinds and reference quantities unchanged.
 
     Nesting (what damage transfer between the two lattices relies on,
-    docs/damage.md): spanwise, AVL's spacing is a function of i/n alone, so each coarse
-    strip edge is a fine one for any spacing parameter — with per-section counts; a surface
-    count over several sections snaps its nodes to the sections afresh and need not nest.
-    Chordwise, equal spacing nests; cosine and sine spacing do not (the panel edges are laid
-    on a 4n + 2 or 4n + 1 point distribution). InputError unless both factors are ints >= 1.
+    docs/damage.md): spanwise, AVL's spacing is a function of i/n alone, so with per-section
+    counts each coarse strip edge is a fine one for any spacing parameter. A surface-level
+    count over several sections would snap its nodes to the sections afresh and need not
+    nest, so such a surface keeps its count and has each of its strips split into
+    ``spanwise`` equal ones instead (``Surface.span_subdivide``; each fine strip's control
+    station where the coarse strip has its own, in proportion). Chordwise, equal spacing
+    nests; cosine and sine spacing do not (the panel edges are laid on a 4n + 2 or 4n + 1
+    point distribution). InputError unless both factors are ints >= 1.
     """
     for name, k in (("spanwise", spanwise), ("chordwise", chordwise)):
         # bool is an int subclass: True would silently mean a factor of 1
@@ -279,15 +285,15 @@ def refine_geometry(geom: Geometry, spanwise: int = 2, chordwise: int = 2) -> Ge
     def times(n: int | None) -> int | None:
         return None if n is None else n * ks
 
-    surfaces = tuple(
-        replace(
-            surf,
-            n_chord=surf.n_chord * kc,
-            n_span=times(surf.n_span),
-            sections=tuple(replace(sec, n_span=times(sec.n_span)) for sec in surf.sections),
-        )
-        for surf in geom.surfaces
-    )
+    def finer(surf: Surface) -> Surface:
+        if surf.n_span is not None and len(surf.sections) > 2:  # would not nest: split
+            return replace(surf, n_chord=surf.n_chord * kc,
+                           span_subdivide=surf.span_subdivide * ks)  # fmt: skip
+        return replace(surf, n_chord=surf.n_chord * kc, n_span=times(surf.n_span),
+                       sections=tuple(replace(sec, n_span=times(sec.n_span))
+                                      for sec in surf.sections))  # fmt: skip
+
+    surfaces = tuple(finer(surf) for surf in geom.surfaces)
     title = f"{geom.title} (refined {ks}x spanwise, {kc}x chordwise)"
     return replace(geom, title=title, surfaces=surfaces)
 

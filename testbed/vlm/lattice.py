@@ -303,8 +303,22 @@ def _interval_fractions(surf: Surface, source: str | None) -> list[tuple[np.ndar
             )
         e = edges[i0 : i1 + 1]
         c = stations[i0:i1]
-        out.append(((e - e[0]) / (e[-1] - e[0]), (c - e[0]) / (e[-1] - e[0])))
+        e, c = (e - e[0]) / (e[-1] - e[0]), (c - e[0]) / (e[-1] - e[0])
+        out.append(_subdivided(e, c, surf.span_subdivide))
     return out
+
+
+def _subdivided(edges: np.ndarray, stations: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
+    """Each strip [edges[j], edges[j+1]] split into ``k`` equal strips, each with its
+    control station at the fraction of its width the strip's ``stations[j]`` has
+    (``Surface.span_subdivide``; k = 1: unchanged)."""
+    if k == 1:
+        return edges, stations
+    lo, width = edges[:-1], np.diff(edges)
+    rel = (stations - lo) / width
+    fine_lo = (lo[:, None] + width[:, None] * (np.arange(k) / k)).ravel()
+    fine_stations = fine_lo + np.repeat(width * rel / k, k)
+    return np.append(fine_lo, edges[-1]), fine_stations
 
 
 def _slope(sec: Section, xcp: np.ndarray) -> np.ndarray:
@@ -566,7 +580,7 @@ def panel_count(geom: Geometry) -> int:
     """The number of panels :func:`build_lattice` makes of a (validated) geometry."""
     n = 0
     for surf in geom.surfaces:
-        strips = surf.n_span if surf.n_span is not None else sum(
+        strips = surf.n_span * surf.span_subdivide if surf.n_span is not None else sum(
             sec.n_span or 0 for sec in surf.sections[:-1]
         )  # fmt: skip
         n += surf.n_chord * strips * (2 if surf.y_duplicate is not None else 1)
