@@ -66,3 +66,15 @@ def test_avl_on_the_written_deck_matches_the_toml_geometry():
             want = c["avl"][theirs]
             got = getattr(co, ours)
             assert abs(got - want) <= 1e-6 * abs(want) + 1e-9, (c["name"], ours, got, want)
+
+
+def test_a_refined_surface_level_count_is_not_written():
+    """refine_geometry splits the strips of a surface-level Nspan over several sections
+    (b737.avl's wing): no AVL keyword lays them out, so writing it is an error naming the
+    surface, not a deck with other strips."""
+    from testbed.common.errors import GeometryError
+    from testbed.vlm.geometry import refine_geometry
+
+    fine = refine_geometry(load_geometry(AIRCRAFT / "b737" / "b737.avl"), 2, 1)
+    with pytest.raises(GeometryError, match="surface 'Wing': its strips are split 2 ways"):
+        avl_text(fine)

@@ -75,6 +75,10 @@ def _body_file(body: Body) -> str:
 
 
 def _surface(surf: Surface) -> list[str]:
+    if surf.span_subdivide != 1:  # refine_geometry's split strips: no AVL keyword lays them
+        msg = (f"its strips are split {surf.span_subdivide} ways (a refined lattice), which "
+               "an AVL deck cannot express: write the geometry before refining it")  # fmt: skip
+        raise GeometryError(f"surface {surf.name!r}: {msg}")
     out = ["#", "SURFACE", surf.name]
     panelling = [surf.n_chord, _num(surf.c_space)]
     if surf.n_span is not None:
