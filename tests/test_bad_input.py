@@ -1201,6 +1201,12 @@ BAD_PAIRS = [
     ('rudder = "fcs/rudder-pos-rad"', 'rudder = "fcs/rudder-pos-deg"',
      "'fcs/rudder-pos-deg' is in deg but the binding reads it in rad: give unit = \"deg\"",
      'rudder = "fcs/rudder-pos-deg"'),
+    # a normalised position (no unit) read as radians: 57.3 deg at 1 (before: it flew,
+    # the inner loop inverting whatever the lattice read, with the aileron's travel 2.9
+    # times the surface's on JSBSim's A320)
+    ('aileron = "fcs/right-aileron-pos-rad"', 'aileron = "fcs/right-aileron-pos-norm"',
+     "'fcs/right-aileron-pos-norm' is a normalised position",
+     'aileron = "fcs/right-aileron-pos-norm"'),
     # a position not named fcs/NAME-pos-…: at its control's line (before: at [sixdof]'s
     # aircraft, the message naming no control)
     ('elevator = "fcs/elevator-pos-rad"', 'elevator = ""',

@@ -79,6 +79,14 @@ def test_bad_bindings_name_the_control_and_the_property():
     out = bind_controls({**base, "flap": {"property": "fcs/flap-pos-deg", "unit": "deg",
                                           "gain": 0.5}}, deck, "d")  # fmt: skip
     assert [b.control for b in out] == list(deck) and out[3].scale == pytest.approx(0.5 * DEG)
+    # a normalised position says nothing of its angle: refused without a gain, as a string
+    # or a table, and taken with one (the deflection at 1)
+    for flap in ("fcs/flap-pos-norm", {"property": "fcs/flap-pos-norm", "unit": "deg"}):
+        with pytest.raises(InputError, match="'flap'.*normalised position.*fcs/flap-pos-deg"):
+            bind_controls({**base, "flap": flap}, deck, "d")
+    out = bind_controls({**base, "flap": {"property": "fcs/flap-pos-norm", "unit": "deg",
+                                          "gain": 30}}, deck, "d")  # fmt: skip
+    assert out[3].scale == pytest.approx(30 * DEG)
     bad = (*C172[:2], ControlBinding("rudder", "fcs/rudder-position-rad"))
     with pytest.raises(HostError, match="'rudder'.*no property 'fcs/rudder-position-rad'"):
         ModelRef("c172p", controls=bad).open()

@@ -187,8 +187,9 @@ def bind_controls(
     name → the model's position property (a string), or a table with ``property``,
     ``gain``, ``unit``, ``command`` — or ``held_deg`` alone (held at that deflection). Every
     deck control must be bound and every key must be a deck control; the inner loop's
-    :data:`ROLES` must be deck controls the model drives. In the deck's control order;
-    InputError naming the control (and ``deck``, the geometry's name) otherwise."""
+    :data:`ROLES` must be deck controls the model drives; a normalised position
+    (``…-norm``) needs its ``gain``. In the deck's control order; InputError naming the
+    control (and ``deck``, the geometry's name) otherwise."""
     unknown = [k for k in table if k not in deck_controls]
     if unknown:
         raise InputError(f"control {unknown[0]!r}: the deck {deck} has no such control (its "
@@ -201,6 +202,7 @@ def bind_controls(
                              "{ held_deg = … })")  # fmt: skip
         value = table[name]
         if isinstance(value, str):
+            _check_normalised(name, value, {})
             out.append(ControlBinding(name, value))
             continue
         if not isinstance(value, dict):
@@ -228,6 +230,7 @@ def bind_controls(
         if not _number(gain):
             raise InputError(f"control {name!r}: gain {gain!r}: expected a number")
         unit = value.get("unit", "rad")
+        _check_normalised(name, prop, value)
         out.append(ControlBinding(name, prop, float(gain), str(unit), cmd))
     held = [b.control for b in out if b.control in ROLES and b.held is not None]
     missing = [k for k in ROLES if k not in deck_controls]
@@ -236,6 +239,21 @@ def bind_controls(
                          f"deck {deck} " + (f"has no {missing}" if missing else
                          f"holds {held}") + " (docs/aircraft.md)")  # fmt: skip
     return tuple(out)
+
+
+def _check_normalised(name: str, prop: str, table: dict[str, object]) -> None:
+    """InputError for a normalised position (JSBSim's ``…-norm``: a fraction of the
+    travel, no unit) bound without the ``gain`` that says what its 1 is: read as radians
+    it would put 57.3° at 1, and no run shows it — the inner loop inverts whatever the
+    lattice reads, so only the travel limits and the envelope would be wrong
+    (docs/aircraft.md, step 4)."""
+    stem, _, unit = prop.rpartition("-")
+    if unit != "norm" or "gain" in table:
+        return
+    raise InputError(f"control {name!r}: property {prop!r} is a normalised position (JSBSim's "
+                     "-norm: a fraction of the travel, no unit; read as radians its 1 would be "
+                     f"a 57.3 deg deflection): bind the model's angle ({stem}-rad or "
+                     f"{stem}-deg) or give gain, the deflection at 1 (in unit)")  # fmt: skip
 
 
 def _number(v: object) -> bool:
