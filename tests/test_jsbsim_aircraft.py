@@ -131,15 +131,15 @@ def _short(name: str, duration: float = 16.0):
 
 @pytest.mark.parametrize(
     ("name", "theta", "phi_max", "t_conv"),
-    [("c172-tip", 10.0, 0.5, 0.38), ("jsb737-tip", 15.0, 2.0, 0.44)],
+    [("c172-tip", 10.0, 0.5, 0.06), ("jsb737-tip", 15.0, 2.0, 0.44)],
 )
 def test_a_jsbsim_model_flies_the_tip_loss(name, theta, phi_max, t_conv):
     """16 s of the built-in pairs (damage at 10 s): completed; the inner loop, with gains
     scaled from the trim model's modes (the 737's ω_φ raised to track its φ command),
     holds φ within a bound near the measured error from the onset + 5 s (0.18° c172p,
     0.83° 737 in 16 s; 0.31°, 1.61° in the 40 s runs); F3 within ±1 panel of the true
-    size for good after the measured time from the onset (0.38 s, 0.44 s), finally
-    within a panel."""
+    size for good after the measured time from the onset (0.06 s with c172-tip's bank
+    detector, 0.38 s before it; 0.44 s), finally within a panel."""
     res = _short(name)
     s = res.summary
     assert s["status"] == "completed", s.get("reason")
