@@ -281,6 +281,31 @@ def test_two_key_grid_report_has_a_heat_map(tmp_path):
     assert (tmp_path / "g" / "report-heatmap.png").is_file()
 
 
+def test_a_grid_of_onsets_with_never_gathers_and_maps(tmp_path):
+    """A grid (or [random] choice) mixing onset times and "never": the results file holds
+    the varied column as text and the heat map finds every cell (before: a pyarrow
+    ArrowTypeError traceback when gathering the rows, the campaign's results never
+    written)."""
+    from testbed.experiment.campaign_report import _success_heatmap  # noqa: PLC0415
+
+    text = ('scenario = "flyable-tip"\nseeds = 1\nfilters = ["F2"]\n[overrides]\n'
+            '"simulation.duration_s" = 1\n[grid]\n"damage.onset_s" = [0.5, "never"]\n'
+            '"damage.strips" = [2, 3]\n')  # fmt: skip
+    outcome = run_campaign(load_campaign(write(tmp_path, text)), tmp_path / "g", workers=1)
+    assert outcome.ran == 4 and outcome.failed == 0
+    table = pd.read_parquet(tmp_path / "g" / "results.parquet")
+    assert sorted(table["value.damage.onset_s"]) == ["0.5", "0.5", "never", "never"]
+    assert set(table["value.damage.strips"]) == {2, 3}  # one kind: as it was
+    md = write_report(tmp_path / "g").read_text()
+    assert "damage.onset_s=never, damage.strips=2 | F2 |" in md, md
+    assert "damage.onset_s=0.5, damage.strips=3 | F2 |" in md, md
+    info = json.loads((tmp_path / "g" / "campaign.json").read_text())
+    rows = json.loads((tmp_path / "g" / "report.json").read_text())
+    fig = _success_heatmap(table[table["status"] == "completed"], rows, info["varied"], info)
+    cells = fig.axes[0].images[0].get_array().filled(float("nan"))
+    assert cells.shape == (2, 2) and not pd.isna(cells).any(), cells  # each cell found
+
+
 def test_an_existing_scheduler(tmp_path):
     """--scheduler: the campaign runs on a cluster it did not start (and leaves it up)."""
     from dask.distributed import LocalCluster

@@ -513,6 +513,31 @@ def _is_table(v: Any) -> bool:
     )
 
 
+def _kind(v: Any) -> str:
+    """A row value's kind as a parquet column holds it: text, true/false, a number or a
+    table (missing values fit any)."""
+    if isinstance(v, str):
+        return "text"
+    if _is_bool(v):
+        return "bool"
+    return "table" if isinstance(v, dict) else "number"
+
+
+def _mixed(column: Any) -> bool:
+    """Whether the (pandas) ``column``'s values are of more than one :func:`_kind`."""
+    return len({_kind(v) for v in column if not _missing(v)}) > 1
+
+
+def value_text(v: Any) -> Any:
+    """A varied value as text (missing values and text as they are, others as JSON): how
+    ``results.parquet`` holds a ``value.`` column whose values are of several kinds — a
+    grid or ``[random]`` choice of onsets ``[8.0, "never"]``, say — where a column holds
+    one kind."""
+    if _missing(v) or isinstance(v, str):
+        return v
+    return json.dumps(v.item() if hasattr(v, "item") else v, sort_keys=True)
+
+
 def row_problem(row: Any, run_id: str | None = None) -> str | None:
     """Why ``row`` is not a row this module writes (:func:`execute_run`'s, or a lost run's),
     None if it is one: the keys of :data:`ROW_KEYS` with their types (``run_id`` the file's
@@ -727,6 +752,9 @@ class CampaignStore:
         import pandas as pd  # noqa: PLC0415
 
         frame = pd.DataFrame(list(self._all().values()))
+        for col in frame.columns:  # a parquet column holds one kind of value
+            if isinstance(col, str) and col.startswith("value.") and _mixed(frame[col]):
+                frame[col] = frame[col].map(value_text)
         if "run_id" in frame:
             frame = frame.sort_values(["case_id", "seed", "run_id"]).reset_index(drop=True)
         target = self.out / "results.parquet"

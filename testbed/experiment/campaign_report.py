@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
 from testbed.experiment import identification_report as ident
-from testbed.experiment.campaign import read_campaign_info, row_problem
+from testbed.experiment.campaign import read_campaign_info, row_problem, value_text
 from testbed.experiment.intervals import wilson
 
 if TYPE_CHECKING:
@@ -326,6 +326,15 @@ def _lift_error_figure(ok, varied: list[str]) -> Figure | None:
     return fig
 
 
+def _grid_index(values: list, v: Any) -> int | None:
+    """The index of a run's value ``v`` among a grid key's ``values`` (compared as given,
+    else as :func:`value_text`), None if not among them."""
+    if v in values:
+        return values.index(v)
+    texts = [value_text(x) for x in values]
+    return texts.index(value_text(v)) if value_text(v) in texts else None
+
+
 def _success_heatmap(ok, rows: list[dict], varied: list[str], info: dict) -> Figure | None:
     """Over a grid of two scalar keys, the fraction of each cell's completed runs (``ok``)
     in which the first damage-size filter with a success figure in ``rows`` is within ±1
@@ -349,10 +358,10 @@ def _success_heatmap(ok, rows: list[dict], varied: list[str], info: dict) -> Fig
     rate = np.full((len(ys), len(xs)), np.nan)
     for _, group in ok.groupby("case_id", sort=False):
         g0 = group.iloc[0]
-        vx, vy = g0.get(f"value.{kx}"), g0.get(f"value.{ky}")
-        if vx not in xs or vy not in ys:  # a run of an earlier grid in the same folder
+        # a key whose values are of several kinds is text in the results (value_text)
+        i, j = _grid_index(ys, g0.get(f"value.{ky}")), _grid_index(xs, g0.get(f"value.{kx}"))
+        if i is None or j is None:  # a run of an earlier grid in the same folder
             continue
-        i, j = ys.index(vy), xs.index(vx)
         t = group[f"{label}.t_converge_s"].astype(float)
         rate[i, j] = float(((t <= info["within_s"]) & t.notna()).mean())
     fig, ax = plt.subplots(figsize=(6, 4))
