@@ -1019,6 +1019,11 @@ ROW_EDITS = [  # what the row holds instead, the words of the warning
     ("seed-as-text", lambda r: r.update(seed="1"), "'seed' is '1'"),
     ("figure-a-list", lambda r: r.update({"F2.theta_final": [1, 2]}), "single value"),
     ("another-run-id", lambda r: r.update(run_id="abc"), "not the file's name"),
+    # before: gathered (a seed beyond int64 then stopped it on an OverflowError traceback)
+    ("seed-beyond-any", lambda r: r.update(seed=10**30), "'seed' is 10000000000000000000000"),
+    ("seed-negative", lambda r: r.update(seed=-5), "'seed' is -5: expected 0..9223372036854775807"),
+    ("warnings-a-number", lambda r: r.update(warnings=5), "'warnings' is 5: expected text"),
+    ("wall-negative", lambda r: r.update(wall_s=-1.0), "'wall_s' is -1.0"),
 ]  # fmt: skip
 
 
@@ -1030,6 +1035,27 @@ def test_a_row_this_code_did_not_write_is_left_out(capsys, tmp_path, campaign_fo
     code, out, err = cli(capsys, "campaign-report", folder)
     assert code == 0 and f"warning: {row_file}" in err and words in err, err
     assert json.loads((folder / "report.json").read_text())[0]["runs"] == 1  # the good one
+
+
+@pytest.mark.parametrize(("key", "value", "kinds"), [
+    ("F2.nis_mean", "lots", "'lots' (text)"), ("F2.consistent", "yes", "'yes' (text)"),
+    ("theta_true", "x", "'x' (text)"), ("F2.status", 5, "5 (number)"),
+])  # fmt: skip
+def test_rows_that_disagree_on_a_columns_kind_name_the_files(capsys, tmp_path, campaign_folder,
+                                                             key, value, kinds):  # fmt: skip
+    """A row whose figure the report does not check is of another kind than the other
+    rows' (text for a number, a number for text): exit 2 naming the column and each
+    kind's row file, nothing written (before: a pyarrow ArrowInvalid traceback)."""
+    folder = _copy(campaign_folder, tmp_path)
+    row_file = _edit_row(folder, lambda r: r.update({key: value}))
+    other = next(p for p in (folder / "rows").glob("*.json") if p != row_file)
+    before = (folder / "results.parquet").read_bytes()
+    code, out, err = cli(capsys, "campaign-report", folder)
+    assert code == 2 and "Traceback" not in err, err
+    assert f"{folder / 'rows'}: {key!r} is of several kinds" in err, err
+    assert f"{row_file} {kinds}" in err and str(other) in err, err
+    assert (folder / "results.parquet").read_bytes() == before
+    assert not (folder / "report.md").exists()
 
 
 def test_a_stub_row_is_run_again(tmp_path, campaign_folder):

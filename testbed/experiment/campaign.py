@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import write_json
+from testbed.common.limits import MAX_SEED
 from testbed.common.textfile import check_writable, read_text
 from testbed.common.tomlsource import TomlSource
 
@@ -552,13 +553,18 @@ def row_problem(row: Any, run_id: str | None = None) -> str | None:
             isinstance(v, numbers.Integral) and not _is_bool(v))  # fmt: skip
         if not good:
             return f"{key!r} is {'missing' if _missing(v) else repr(v)}: expected {kind.__name__}"
+    if not 0 <= row["seed"] <= MAX_SEED:
+        return f"'seed' is {row['seed']}: expected 0..{MAX_SEED}"
     if run_id is not None and row["run_id"] != run_id:
         return f"run_id {row['run_id']!r} is not the file's name"
     if row["status"] != "lost" and not (_is_number(row.get("wall_s"))
-                                        and math.isfinite(row["wall_s"])):  # fmt: skip
+                                        and 0 <= row["wall_s"] < math.inf):  # fmt: skip
         return f"'wall_s' is {row.get('wall_s')!r}: expected the run's seconds"
     if not (_missing(row.get("error")) or isinstance(row.get("error"), str)):
         return f"'error' is {row.get('error')!r}: expected text or null"
+    if not (_missing(row.get("warnings")) or isinstance(row.get("warnings"), str)):
+        return (f"'warnings' is {row.get('warnings')!r}: expected text (the run's input "
+                "warnings, one a line) or none")  # fmt: skip
     for key, v in row.items():
         if _missing(v):
             continue
@@ -753,15 +759,36 @@ class CampaignStore:
 
         frame = pd.DataFrame(list(self._all().values()))
         for col in frame.columns:  # a parquet column holds one kind of value
-            if isinstance(col, str) and col.startswith("value.") and _mixed(frame[col]):
+            if not _mixed(frame[col]):
+                continue
+            if isinstance(col, str) and col.startswith("value."):
                 frame[col] = frame[col].map(value_text)
+            else:  # a figure this code writes as one kind: a row edited, or foreign
+                raise InputError(self._mixed_problem(frame, col))
         if "run_id" in frame:
             frame = frame.sort_values(["case_id", "seed", "run_id"]).reset_index(drop=True)
         target = self.out / "results.parquet"
         tmp = self.out / ".results.parquet.tmp"
-        frame.to_parquet(tmp, engine="pyarrow", index=False)
+        try:
+            frame.to_parquet(tmp, engine="pyarrow", index=False)
+        except (OverflowError, TypeError, ValueError) as exc:  # pyarrow's errors are these
+            tmp.unlink(missing_ok=True)
+            raise InputError(f"{self.rows}: the rows cannot be gathered into {target.name} "
+                             f"({exc}): a row was edited or written by other code; remove "
+                             "its file (a re-run does its run again)") from None  # fmt: skip
         os.replace(tmp, target)
         return target
+
+    def _mixed_problem(self, frame: Any, col: str) -> str:
+        """Why the rows of ``frame`` cannot share the column ``col``: its first value of
+        each kind, with the row file holding it."""
+        seen: dict[str, str] = {}
+        for run_id, v in zip(frame.get("run_id", frame.index), frame[col], strict=True):
+            if not _missing(v):
+                seen.setdefault(_kind(v), f"{self.rows / f'{run_id}.json'} {v!r} ({_kind(v)})")
+        return (f"{self.rows}: {col!r} is of several kinds — {'; '.join(seen.values())} — "
+                "where this code writes one: a row was edited or written by other code; "
+                "remove the file that is wrong (a re-run does its run again)")  # fmt: skip
 
 
 @dataclass
