@@ -1129,6 +1129,36 @@ def test_out_at_a_folder_that_is_not_a_campaign_folder(capsys, tmp_path):
     assert code == 2 and "no campaign.json" in err
 
 
+@pytest.mark.parametrize("name", ["results.parquet", "report.md", "report.json", "rows",
+                                  "row"])  # fmt: skip
+def test_a_name_the_campaign_writes_of_the_other_kind(capsys, tmp_path, campaign_folder, name):
+    """A folder where the campaign writes a file (results.parquet, report.md, a row), or a
+    file where it writes rows/: exit 2 naming it before any run (before: the pending run
+    flown, then 'Is a directory (….report.json.tmp)' naming a temporary file, or 'File
+    exists (rows)'); campaign-report refuses a folder at a name it writes."""
+    import shutil
+
+    folder = _copy(campaign_folder, tmp_path)
+    target = sorted((folder / "rows").glob("*.json"))[0] if name == "row" else folder / name
+    if target.is_dir():
+        shutil.rmtree(target)
+        target.write_text("x")
+    else:
+        target.unlink(missing_ok=True)
+        target.mkdir()
+    (tmp_path / "c3.toml").write_text(CAMPAIGN.replace("seeds = 1", "seeds = 3"))
+    rows = sorted(folder.glob("rows/*"))
+    code, _, err = cli(capsys, "campaign", tmp_path / "c3.toml", "--out", folder, "--quiet",
+                       "--workers", "1")  # fmt: skip
+    kind = "a file, where a campaign writes its folder" if name == "rows" else (
+        "a folder, where a campaign writes its file")  # fmt: skip
+    assert code == 2 and f"--out {folder}" in err and f"its {target.name} is {kind}" in err, err
+    assert sorted(folder.glob("rows/*")) == rows  # the third run was not flown
+    if name in ("report.md", "report.json"):
+        code, _, err = cli(capsys, "campaign-report", folder)
+        assert code == 2 and f"{folder}: its {name} is a folder" in err, err
+
+
 def test_out_that_cannot_be_made(capsys, tmp_path):
     """An --out below a file, or where no folder can be made: an error naming --out before
     any scenario is read or any worker starts (before: the OSError's bare text)."""

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from testbed.common.errors import InputError
@@ -69,3 +69,16 @@ def check_writable(path: str | Path, option: str) -> None:
             os.unlink(trial)
     except OSError as exc:
         raise InputError(f"{option} {path}: cannot write ({exc.strerror or exc})") from None
+
+
+def check_own_names(folder: Path, names: Mapping[str, bool], where: str, writer: str) -> None:
+    """InputError (``where``: e.g. ``--out DIR``) if a name that ``writer`` writes in
+    ``folder`` is there as the other kind: a folder where it writes a file (``names[name]``
+    False) or a file where it writes a folder (True) — found before anything is done, not
+    when the write fails."""
+    for name, is_folder in names.items():
+        p = folder / name
+        if p.exists() and p.is_dir() != is_folder:
+            raise InputError(f"{where}: its {name} is {'a folder' if p.is_dir() else 'a file'}, "
+                             f"where {writer} writes its {'folder' if is_folder else 'file'} "
+                             f"{name}: move it away or give another folder")  # fmt: skip

@@ -28,6 +28,7 @@ from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
 from testbed.common.limits import MAX_SEED
 from testbed.common.resources import suite_dir
+from testbed.common.textfile import check_own_names
 from testbed.common.tomlsource import TomlSource
 from testbed.experiment.identification_report import IsolationCriteria, judge
 from testbed.experiment.intervals import wilson
@@ -296,12 +297,7 @@ def check_out(suite: Suite, out: Path) -> None:
         raise InputError(f"--out {out}: holds the results of suite {found[0]} (hash "
                          f"{found[1]}), not of suite {suite.version} ({suite.hash}): give "
                          "another --out (default benchmarks/SUITE)")  # fmt: skip
-    for name, folder in _OWN.items():
-        p = out / name
-        if p.exists() and p.is_dir() != folder:
-            raise InputError(f"--out {out}: its {name} is {'a folder' if p.is_dir() else 'a file'}"
-                             f", where the benchmark writes its {'folder' if folder else 'file'} "
-                             f"{name}: give another --out")  # fmt: skip
+    check_own_names(out, _OWN, f"--out {out}", "the benchmark")
     try:
         foreign = sorted(p.name for p in out.iterdir()
                          if p.name not in _OWN and not p.name.startswith("."))  # fmt: skip

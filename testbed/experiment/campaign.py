@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import write_json
 from testbed.common.limits import MAX_SEED
-from testbed.common.textfile import check_writable, read_text
+from testbed.common.textfile import check_own_names, check_writable, read_text
 from testbed.common.tomlsource import TomlSource
 
 if TYPE_CHECKING:
@@ -489,6 +489,12 @@ _FIGURES = re.compile(r"[^.]+\.(t_converge_s|t_within_bound_s|theta_final|theta_
 # what the identification report and the benchmark compare as text, and as true/false
 _TEXTS = re.compile(r"(damage|[^.]+\.identified)\.(kind|surface|side)")
 _BOOLS = re.compile(r"damage\.injected|[^.]+\.diverged")
+# the names a campaign writes in its folder, and whether each is a folder (its plots of
+# other names — per case or estimator — are not checked)
+_OWN_KINDS = {"campaign.json": False, "results.parquet": False, "report.md": False,
+              "report.json": False, "report-identification.json": False,
+              "report-convergence.png": False, "report-errors.png": False,
+              "report-heatmap.png": False, "rows": True}  # fmt: skip
 # what a campaign writes in its folder (CampaignStore, campaign_report.write_report)
 _OWN_NAMES = re.compile(r"campaign\.json|results\.parquet|report\.(md|json)|report-.*\.png|"
                         r"rows|logs|\..*\.tmp")  # fmt: skip
@@ -691,6 +697,7 @@ class CampaignStore:
             return
         if not self.out.is_dir():
             raise InputError(f"--out {self.out}: not a folder")
+        self.check_names(f"--out {self.out}")
         try:
             entries = sorted(p.name for p in self.out.iterdir())
         except OSError as exc:
@@ -711,6 +718,17 @@ class CampaignStore:
                          "folder, or --force to use it (a campaign's files — campaign.json, "
                          "results.parquet, report.md, report-*.png, rows/ — are then written "
                          "there)")  # fmt: skip
+
+    def check_names(self, where: str, rows: bool = True) -> None:
+        """InputError (``where``: how the folder is named) if a file the campaign writes is
+        there as a folder, or (``rows``: the runs' rows are to be written) ``rows`` as a
+        file or a row file as a folder (:func:`check_own_names`): found before any run,
+        not when its write fails."""
+        names = _OWN_KINDS if rows else {k: v for k, v in _OWN_KINDS.items() if k != "rows"}
+        check_own_names(self.out, names, where, "a campaign")
+        if rows and self.rows.is_dir():
+            files = dict.fromkeys((p.name for p in self.rows.glob("*.json")), False)
+            check_own_names(self.rows, files, f"{where} (rows/)", "a campaign")
 
     def prepare(self, campaign: Campaign, force: bool = False) -> None:
         """Check the folder (:meth:`check_folder`), then write ``campaign.json`` (strict
