@@ -426,6 +426,41 @@ def test_six_dof_sensor_and_turbulence_keys(capsys, tmp_path):
         assert f"six.toml:{line}" in err, (new, line, err)
 
 
+@pytest.mark.parametrize(("keys", "inert", "why"), [
+    ("detect = false\nbank_detect = true\nholdoff_s = 1.0", ["holdoff_s", "bank_detect"],
+     "detect = false: no change is detected"),
+    ("bank_threshold = 20.0\nrewind_s = 2.0", ["bank_threshold", "rewind_s"],
+     "bank_detect = false: the bank detector is off"),
+    ("q_angle = 1e-7\nhold_angle_at_change = true", ["q_angle", "hold_angle_at_change"],
+     "angle_corrections = false: the filter has no flow-angle corrections"),
+])  # fmt: skip
+def test_f3_keys_that_their_switch_makes_change_nothing(tmp_path, keys, inert, why):
+    """An F3 key that acts only through a switch that is off — the detector's with detect =
+    false, the bank detector's without bank_detect, the flow-angle corrections' without
+    angle_corrections —: a warning at its line (before: read and silently unused, the bank
+    detector never built with detect = false); a switch turned off, or the keys with their
+    switch on, warn of nothing."""
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    text = edit(six, 'formulation = "F3"', f'formulation = "F3"\n{keys}')
+    path = tmp_path / "inert.toml"
+    path.write_text(text)
+    with pytest.warns(InputWarning) as caught:
+        tb.load_scenario(path)
+    said = [str(w.message) for w in caught if "changes nothing" in str(w.message)]
+    assert said == [f"{path}:{line_of(text, key + ' =')}: filter 'F3': {key} changes nothing "
+                    f"with {why}" for key in inert]  # fmt: skip
+    switched = {"detect = false\n": "", "bank_threshold": "bank_detect = true\nbank_threshold",
+                "q_angle": "angle_corrections = true\nq_angle"}  # fmt: skip
+    on = next(k for k in switched if k in keys)
+    path.write_text(edit(text, on, switched[on]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InputWarning)
+        tb.load_scenario(path)
+        path.write_text(edit(six, 'formulation = "F3"', 'formulation = "F3"\nbank_detect = false'
+                             "\nhold_angle_at_change = false"))  # fmt: skip
+        tb.load_scenario(path)
+
+
 # [[damage]] clusters and a prior's damage are resolved on the lattice after the file is read:
 # the error still names the line of the table at fault
 SHORT_DAMAGE = SHORT[SHORT.index("[damage]") : SHORT.index("[inputs]")]

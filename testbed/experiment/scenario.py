@@ -1294,6 +1294,7 @@ def _f3_filter(src: TomlSource, f: dict, p: tuple,
     for key in _F3_FLAGS:
         values[key] = src.get(f, key, bool, *p, default=getattr(base, key))
     settings: SixDofFilterSettings = replace(base, substeps=substeps, **values)
+    _warn_inert_f3_keys(src, f, p, settings)
     return FilterSpec(
         label=src.get(f, "label", str, *p, default="F3"),
         formulation="F3",
@@ -1302,6 +1303,42 @@ def _f3_filter(src: TomlSource, f: dict, p: tuple,
         theta0=_ranged(src, f, "theta0", 0.0, 1e6, *p, default=0.0),
         prior=_filter_prior(src, f, p),
     )
+
+
+# F3 keys that act only through another setting (docs/sixdof-estimation.md, "Tuning"): the
+# change detector's (every reset and what it holds), the bank detector's and the flow-angle
+# corrections'
+_F3_BANK_KEYS = ("bank_threshold", "bank_warmup_s", "bank_drift_per_s", "bank_armed_fraction",
+                 "rewind_s")  # fmt: skip
+_F3_DETECT_KEYS = ("detect_tau_s", "baseline_tau_s", "detect_ratio", "holdoff_s", "sigma_reset",
+                   "bank_detect", "hold_effectiveness_at_change", "hold_affected_effectiveness",
+                   "hold_angle_at_change", *_F3_BANK_KEYS)  # fmt: skip
+_F3_ANGLE_KEYS = ("sigma0_angle", "q_angle", "angle_in_turbulence", "hold_angle_at_change")
+
+
+def _warn_inert_f3_keys(src: TomlSource, f: dict, p: tuple, s: SixDofFilterSettings) -> None:
+    """An InputWarning at the line of each key of an F3 [[filter]] that its other settings
+    make change nothing — a number given, or a switch turned on: the detector's keys with
+    ``detect = false`` (no change is detected, so nothing is reset, held or rewound), the
+    bank detector's with ``bank_detect = false``, the flow-angle corrections' with
+    ``angle_corrections = false``. A warning, not an error: a campaign may vary the switch
+    under a file that sets the keys."""
+    rules = []
+    if not s.detect:
+        rules.append((_F3_DETECT_KEYS, "detect = false: no change is detected"))
+    elif not s.bank_detect:
+        rules.append((_F3_BANK_KEYS, "bank_detect = false: the bank detector is off"))
+    if not s.angle_corrections:
+        rules.append((_F3_ANGLE_KEYS, "angle_corrections = false: the filter has no flow-angle "
+                                      "corrections"))  # fmt: skip
+    label = f.get("label", "F3")
+    warned = set()
+    for keys, why in rules:
+        for key in keys:
+            if key in f and f[key] is not False and key not in warned:
+                warned.add(key)
+                message = f"filter {label!r}: {key} changes nothing with {why}"
+                warnings.warn(InputWarning(message, src.path, src.line_of(*p, key)), stacklevel=2)
 
 
 def _f4_filter(src: TomlSource, f: dict, p: tuple,
