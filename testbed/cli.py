@@ -43,13 +43,40 @@ def _angle(text: str) -> float:
     return v
 
 
-def _control(text: str) -> tuple[str, float]:
+def _name_and_value(text: str, expected: str, what: str) -> tuple[str, str]:
+    """``NAME=VALUE`` split, the name not empty (``expected``: the form, ``what``: what
+    the name names, for the errors)."""
     if "=" not in text:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=DEG, e.g. aileron=5")
+        raise argparse.ArgumentTypeError(f"{text!r}: expected {expected}")
     name, value = text.split("=", 1)
     if not name:
-        raise argparse.ArgumentTypeError(f"{text!r}: empty control name")
+        raise argparse.ArgumentTypeError(f"{text!r}: empty {what} name")
+    return name, value
+
+
+def _control(text: str) -> tuple[str, float]:
+    name, value = _name_and_value(text, "NAME=DEG, e.g. aileron=5", "control")
     return name, _angle(value)
+
+
+def _cl_max(text: str) -> tuple[str, float]:
+    """``--cl-max SURFACE=CL``: a surface's name and its section c_l,max (the stall
+    model checks the value's range against its surfaces)."""
+    name, value = _name_and_value(text, "SURFACE=CL, e.g. Wing=1.5", "surface")
+    return name, finite(value)
+
+
+class _EachNameOnce(argparse.Action):
+    """A repeatable ``NAME=VALUE`` option (a list of (name, value)) that refuses a name
+    given twice: a dict of them would keep the last, silently."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # noqa: ANN001
+        items = list(getattr(namespace, self.dest) or [])
+        earlier = dict(items)
+        if values[0] in earlier:
+            raise argparse.ArgumentError(self, f"{values[0]!r} given twice ({earlier[values[0]]:g} "
+                                               f"and {values[1]:g})")  # fmt: skip
+        setattr(namespace, self.dest, [*items, values])
 
 
 def bounded(lo: float, hi: float, what: str):
@@ -180,7 +207,7 @@ def _aero_arguments(a: argparse.ArgumentParser) -> None:
     a.add_argument(
         "--control",
         type=_control,
-        action="append",
+        action=_EachNameOnce,
         default=[],
         metavar="NAME=DEG",
         help="control variable value, deg (repeatable)",
@@ -190,7 +217,7 @@ def _aero_arguments(a: argparse.ArgumentParser) -> None:
     a.add_argument(
         "--design",
         type=_control,
-        action="append",
+        action=_EachNameOnce,
         default=[],
         metavar="NAME=DEG",
         help="AVL DESIGN variable value, deg (repeatable; unset ones are 0)",
@@ -289,7 +316,7 @@ def _envelope_arguments(e: argparse.ArgumentParser) -> None:
     e.add_argument("--aircraft", type=model_name,
                    help="JSBSim model for thrust and mass with a geometry "
                    "(default transport; a scenario flies its own)")  # fmt: skip
-    e.add_argument("--cl-max", type=_control, action="append", default=[],
+    e.add_argument("--cl-max", type=_cl_max, action=_EachNameOnce, default=[],
                    metavar="SURFACE=CL",
                    help="section c_l,max of a surface for the stall criterion (repeatable; "
                    "defaults Wing 1.5, Htail 1.2, Fin 1.2)")  # fmt: skip

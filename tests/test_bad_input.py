@@ -163,6 +163,9 @@ AERO_OPTIONS = [
     (["--control", "flap=10"], "unknown control 'flap'"),
     (["--control", "aileron"], "NAME=DEG"),
     (["--control", "=3"], "empty control name"),
+    # before: the last kept, silently (the table printed both)
+    (["--control", "flap=5", "--control", "flap=-5"], "'flap' given twice (5 and -5)"),
+    (["--design", "d=1", "--design", "d=2"], "argument --design: 'd' given twice"),
     (["--method", "magic"], "--method"),
     (["--qc2v", "-1e300"], "-1..1"),  # a negative number with an exponent, as a value
 ]
@@ -175,6 +178,24 @@ def test_bad_aero_option(capsys, args, words):
     code, out, err = cli(capsys, "aero", "paper-wing", *args)
     assert code == 2 and out == "" and "Traceback" not in err, err
     assert words in err, err
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (["--cl-max", "Wing=1.5", "--cl-max", "Wing=1.6"], "'Wing' given twice (1.5 and 1.6)"),
+    # before: "expected NAME=DEG, e.g. aileron=5", "95 deg is outside -90..90 deg"
+    (["--cl-max", "Wing"], "'Wing': expected SURFACE=CL, e.g. Wing=1.5"),
+    (["--cl-max", "=1.5"], "'=1.5': empty surface name"),
+    (["--cl-max", "Wing=95"], "c_l,max of 'Wing' = 95.0: expected a number 0.1..5"),
+])  # fmt: skip
+def test_bad_cl_max(capsys, monkeypatch, args, words):
+    import testbed.api
+
+    def never(*a, **k):
+        raise AssertionError("the envelope was computed")
+
+    monkeypatch.setattr(testbed.api, "flight_envelope", never)
+    code, out, err = cli(capsys, "envelope", "transport", "--json", *args)
+    assert code == 2 and out == "" and "Traceback" not in err and words in err, err
 
 
 def test_control_that_moves_no_panel(capsys, tmp_path):
