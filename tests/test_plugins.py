@@ -399,6 +399,51 @@ def test_a_plugin_that_asserts_or_exits_is_reported_not_a_traceback(tmp_path):
         read_scenario(scenario(tmp_path, text, "exit.toml"))
 
 
+HUGE_SOURCE = """
+import numpy as np
+from testbed.estimation.interface import EstimateReport, Estimator
+
+class Base(Estimator):
+    stream = "pointmass"
+    def __init__(self, label, settings, context): pass
+    def start(self, sample, inputs): return {}
+    def step(self, sample, inputs): return self.answer(sample.t)
+    theta = None
+
+class HugeTheta(Base):
+    def answer(self, t): return EstimateReport(t, 1e300, 1.0, 9, False)
+
+class HugeNis(Base):
+    def answer(self, t): return EstimateReport(t, None, 1e308, 9, False)
+
+class HugeLoads(Base):
+    def answer(self, t): return EstimateReport(t, None, 1.0, 9, False, loads=np.full(6, 1e200))
+"""
+
+
+def test_finite_reports_too_large_to_score_fail_the_estimator(tmp_path):
+    """A θ, NIS or loads finite but so large that their squares overflow (1e300 panels):
+    that estimator fails with the bound in its error, the run completing (before: "ok",
+    numpy's overflow RuntimeWarning printed raw from the scoring code and the figure null)."""
+    import warnings  # noqa: PLC0415
+
+    (tmp_path / "user_huge.py").write_text(HUGE_SOURCE)
+    try:
+        broken = "".join(plugin_filter(c, c) for c in ("HugeTheta", "HugeNis", "HugeLoads"))
+        scn = read_scenario(scenario(tmp_path, BASE + broken.replace("user_estimators",
+                                                                      "user_huge")))  # fmt: skip
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            f = simulate(scn, duration=1.5, plots=False).summary["filters"]
+    finally:
+        sys.modules.pop("user_huge", None)
+    for label, words in (("HugeTheta", "theta = 1e+300: expected a finite number (within "
+                          "±1e+150) or None"), ("HugeNis", "nis = 1e+308: expected a number "
+                          "0..1e+150"), ("HugeLoads", "beyond ±1e+150")):  # fmt: skip
+        assert f[label]["status"] == "failed" and words in f[label]["error"], f[label]
+    assert f["F2"]["status"] == "ok"
+
+
 def test_python_path_is_relative_to_the_scenario_file(tmp_path):
     lib = tmp_path / "lib"
     lib.mkdir()

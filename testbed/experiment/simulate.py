@@ -521,6 +521,12 @@ def _built(scn: Scenario, i: int, ctx: EstimationContext) -> Estimator:
     return est
 
 
+# the largest magnitude a report's θ, NIS or loads may have: the scores square and sum
+# them over up to 10⁶ samples, which stays finite below (1e150)² · 1e6 = 1e306 (beyond
+# it a finite report scored as an overflow warning and a null figure)
+MAX_REPORTED = 1e150
+
+
 class EstimatorFault(ValueError):
     """An estimator's return that breaks the interface (docs/estimator-interface.md)."""
 
@@ -553,9 +559,12 @@ def check_report(report: object, t: float) -> EstimateReport:
     if report.diverged:  # what it says of itself is its summary's; NaN may follow
         return report
     if not _finite_or_none(report.theta):
-        raise EstimatorFault(f"theta = {report.theta!r}: expected a finite number or None")
-    if not _real(report.nis) or math.isinf(report.nis) or report.nis < 0:
-        raise EstimatorFault(f"nis = {report.nis!r}: expected a number >= 0 (NaN: no update)")
+        raise EstimatorFault(f"theta = {report.theta!r}: expected a finite number (within "
+                             f"±{MAX_REPORTED:g}) or None")  # fmt: skip
+    nis = float(report.nis) if _real(report.nis) else None  # (numpy's float32 as Python's)
+    if nis is None or not (math.isnan(nis) or 0 <= nis <= MAX_REPORTED):
+        raise EstimatorFault(f"nis = {report.nis!r}: expected a number 0..{MAX_REPORTED:g} "
+                             "(NaN: no update)")  # fmt: skip
     if report.loads is not None:
         loads = np.asarray(report.loads)
         if loads.dtype.kind not in "fiu":  # (text or objects: isfinite cannot judge them)
@@ -565,6 +574,8 @@ def check_report(report: object, t: float) -> EstimateReport:
             raise EstimatorFault(f"loads of shape {loads.shape}: expected 6 finite values "
                                  "[X, Y, Z, l, m, n]" if loads.shape != (6,) else
                                  f"loads = {loads.tolist()}: not finite")  # fmt: skip
+        if float(np.abs(loads).max()) > MAX_REPORTED:
+            raise EstimatorFault(f"loads = {loads.tolist()}: beyond ±{MAX_REPORTED:g}")
     _check_slow_states(report.slow_states, report.slow_information)
     if report.damage is not None:
         _check_damage(report.damage)
@@ -577,8 +588,8 @@ def check_theta(est: Estimator) -> None:
     theta = est.theta
     if not _finite_or_none(theta):
         raise EstimatorFault(
-            f"its theta property is {theta!r}: expected a finite number or "
-            "None (a sized estimator's θ: the live envelope flies it)"
+            f"its theta property is {theta!r}: expected a finite number (within "
+            f"±{MAX_REPORTED:g}) or None (a sized estimator's θ: the live envelope flies it)"
         )
 
 
@@ -587,8 +598,9 @@ def _real(v: object) -> bool:
 
 
 def _finite_or_none(v: object) -> bool:
-    """Whether ``v`` is None or a finite real number (what a θ may be)."""
-    return v is None or (_real(v) and math.isfinite(v))
+    """Whether ``v`` is None or a finite real number within ±:data:`MAX_REPORTED` (what a
+    θ may be)."""
+    return v is None or (_real(v) and abs(float(v)) <= MAX_REPORTED)
 
 
 def _check_damage(d: object) -> None:
