@@ -1080,6 +1080,13 @@ ROW_EDITS = [  # what the row holds instead, the words of the warning
     ("seed-negative", lambda r: r.update(seed=-5), "'seed' is -5: expected 0..9223372036854775807"),
     ("warnings-a-number", lambda r: r.update(warnings=5), "'warnings' is 5: expected text"),
     ("wall-negative", lambda r: r.update(wall_s=-1.0), "'wall_s' is -1.0"),
+    # before: read by the benchmark as none (its µs per sample, moment RMS), silently
+    ("step-time-as-text", lambda r: r.update({"F2.wall_s_per_step": "slow"}),
+     "'F2.wall_s_per_step' is 'slow': expected a number"),
+    ("moment-error-as-text", lambda r: r.update({"F2.rms_moment_error_Nm.l": "big"}),
+     "'F2.rms_moment_error_Nm.l' is 'big': expected a number"),
+    ("filter-status-a-number", lambda r: r.update({"F2.status": 5}),
+     "'F2.status' is 5: expected text"),
 ]  # fmt: skip
 
 
@@ -1095,7 +1102,7 @@ def test_a_row_this_code_did_not_write_is_left_out(capsys, tmp_path, campaign_fo
 
 @pytest.mark.parametrize(("key", "value", "kinds"), [
     ("F2.nis_mean", "lots", "'lots' (text)"), ("F2.consistent", "yes", "'yes' (text)"),
-    ("theta_true", "x", "'x' (text)"), ("F2.status", 5, "5 (number)"),
+    ("theta_true", "x", "'x' (text)"), ("F2.formulation", 5, "5 (number)"),
 ])  # fmt: skip
 def test_rows_that_disagree_on_a_columns_kind_name_the_files(capsys, tmp_path, campaign_folder,
                                                              key, value, kinds):  # fmt: skip

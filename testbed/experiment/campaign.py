@@ -480,14 +480,15 @@ ROW_KEYS: dict[str, type] = {"run_id": str, "case_id": str, "scenario": str, "se
 # (LABEL a top-level label: a plugin's start() info nests its own keys under it, which this
 # code did not write and must not refuse; a label holding dots goes unchecked)
 _FIGURES = re.compile(r"[^.]+\.(t_converge_s|t_within_bound_s|theta_final|theta_true|"
-                      r"nees_state_mean|"
-                      r"(rms_force_error(_steady|_whole_run)?_N|rms_state_error|"
+                      r"nees_state_mean|wall_s_per_step|"
+                      r"(rms_force_error(_steady|_whole_run)?_N|rms_moment_error_Nm|"
+                      r"rms_state_error|"
                       r"envelope\.max_after_converged|envelope\.final)\..+|"
                       # an identifier's (docs/identification.md) and the truth's damage
                       r"identified\.(size_panels|station_m|probability)|identified_since_s|"
                       r"detected_at_s)|damage\.(onset_s|size_panels|station_m)")  # fmt: skip
 # what the identification report and the benchmark compare as text, and as true/false
-_TEXTS = re.compile(r"(damage|[^.]+\.identified)\.(kind|surface|side)")
+_TEXTS = re.compile(r"(damage|[^.]+\.identified)\.(kind|surface|side)|[^.]+\.status")
 _BOOLS = re.compile(r"damage\.injected|[^.]+\.diverged")
 # the names a campaign writes in its folder, and whether each is a folder (its plots of
 # other names — per case or estimator — are not checked)
