@@ -482,6 +482,22 @@ def test_f3_keys_that_their_switch_makes_change_nothing(tmp_path, keys, inert, w
         tb.load_scenario(path)
 
 
+def test_a_live_envelope_interval_without_the_live_envelope(tmp_path):
+    """[envelope] every_s with live = false: a warning at its line (before: silently
+    unused); with live = true none."""
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    text = six + "\n[envelope]\nlive = false\nevery_s = 1.0\n"
+    path = tmp_path / "env.toml"
+    path.write_text(text)
+    with pytest.warns(InputWarning, match=f"env.toml:{line_of(text, 'every_s')}: every_s "
+                      "changes nothing with live = false"):  # fmt: skip
+        tb.load_scenario(path)
+    path.write_text(text.replace("live = false", "live = true"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InputWarning)
+        assert tb.load_scenario(path).envelope.every == 1.0
+
+
 # [[damage]] clusters and a prior's damage are resolved on the lattice after the file is read:
 # the error still names the line of the table at fault
 SHORT_DAMAGE = SHORT[SHORT.index("[damage]") : SHORT.index("[inputs]")]

@@ -963,11 +963,17 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path, airfoils: str)
     ) or not lo <= speeds[0] < speeds[1] <= hi:  # fmt: skip
         raise src.fail(f"speeds_mps = {speeds!r}: expected [slowest, fastest], true airspeeds "
                        f"{lo:g}..{hi:g} m/s", "envelope", "speeds_mps")  # fmt: skip
+    live = src.get(t, "live", bool, "envelope", default=sixdof)
+    every = _ranged(src, t, "every_s", 0.1, 1e4, "envelope", default=2.0)
+    if not live and "every_s" in t:  # the refresh interval of a live envelope not computed
+        warnings.warn(InputWarning("every_s changes nothing with live = false: no live "
+                                   "envelope is computed", src.path,
+                                   src.line_of("envelope", "every_s")), stacklevel=2)  # fmt: skip
     return EnvelopeSpec(
         speeds=(float(speeds[0]), float(speeds[1])),
         stall_chord=chord,
-        live=src.get(t, "live", bool, "envelope", default=sixdof),
-        every=_ranged(src, t, "every_s", 0.1, 1e4, "envelope", default=2.0),
+        live=live,
+        every=every,
         cl_max=cl,
     )
 
