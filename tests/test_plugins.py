@@ -269,6 +269,10 @@ def test_a_plugin_runs_beside_the_builtins_and_broken_ones_are_contained(user_di
          ["s.toml:34", "cannot import it", "AttributeError"]),
         ('formulation = "python:nowhere_at_all:Missing"\n', ["ModuleNotFoundError"]),
         ('formulation = "python:user_estimators.RunningMean"\n', ["a colon before the class"]),
+        # before: "cannot import it (ValueError: invalid format: ':RunningMean'", and
+        # "<module 'user_estimators' …> is not a subclass of …Estimator"
+        ('formulation = "python::RunningMean"\n', ["s.toml:34", "a colon before the class"]),
+        ('formulation = "python:user_estimators:"\n', ["s.toml:34", "a colon before the class"]),
         ('formulation = "F9"\n', ["'F9'", "F1-heavy", "python:package.module:Class",
                                   "testbed.estimators"]),
         ('formulation = "python:user_estimators:RunningMean"\npython_path = "nope"\n',

@@ -90,7 +90,8 @@ def resolve(name: str, folders: list[Path] | None = None,
     built-in names, for the message)."""
     if name.startswith(PREFIX):
         target = name[len(PREFIX) :]
-        if ":" not in target:
+        module, _, cls = target.partition(":")
+        if not (module.strip() and cls.strip()):  # (an empty name: "python::X", "python:m:")
             raise PluginError(f"formulation {name!r}: expected python:package.module:Class "
                               "(a colon before the class)", "formulation")  # fmt: skip
         try:
