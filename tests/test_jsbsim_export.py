@@ -225,6 +225,29 @@ def test_bad_input_fails_clearly(aero, keep, exported):
     assert not (exported.root / "aircraft" / "x").exists()
 
 
+def test_an_engine_file_that_is_a_folder_or_differs(aero, keep, tmp_path, monkeypatch):
+    """An engine file the export copies that is a folder (even with force) or differs from
+    the wheel's (without force): an error naming it before the tables are computed
+    (before: 'Is a directory (…/CFM56.xml)' from the copy, after the tables; the other
+    said 'pass force=True' only)."""
+    import testbed.flight.jsbsim_export as export
+
+    def never(*a, **k):
+        raise AssertionError("the tables were computed")
+
+    monkeypatch.setattr(export, "_export_tables", never)
+    (tmp_path / "engine" / "CFM56.xml").mkdir(parents=True)
+    with pytest.raises(InputError, match=r"CFM56.xml: is a folder, where the export writes a "
+                       "file of that name"):  # fmt: skip
+        export_jsbsim(aero, keep, tmp_path, name="x", force=True)
+    (tmp_path / "engine" / "CFM56.xml").rmdir()
+    (tmp_path / "engine" / "CFM56.xml").write_text("<mine/>")
+    with pytest.raises(InputError, match=r"differs from the jsbsim wheel's: pass force=True "
+                       r"\(--force\) to overwrite it"):  # fmt: skip
+        export_jsbsim(aero, keep, tmp_path, name="x")
+    assert (tmp_path / "engine" / "CFM56.xml").read_text() == "<mine/>"
+
+
 def test_host_without_external_loads(exported):
     h = JSBSimHost(exported.name, aircraft_root=exported.root, external_loads=False)
     with pytest.raises(HostError, match="external_loads=False"):

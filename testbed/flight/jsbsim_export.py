@@ -657,18 +657,28 @@ def _file_copies(fdm: ET.Element, src: ET.Element, base_path: Path, target: _Tar
         source, dest = engines / f"{f}.xml", out_dir / "engine" / f"{f}.xml"
         if not source.is_file():
             raise InputError(f"engine file {f!r} not in the jsbsim wheel ({engines})")
+        _not_a_folder(dest)
         if dest.exists() and not force and dest.read_bytes() != source.read_bytes():
             raise InputError(f"{dest} exists and differs from the jsbsim wheel's: pass "
-                             "force=True to overwrite it")  # fmt: skip
+                             "force=True (--force) to overwrite it")  # fmt: skip
         copies.append((source, dest))
     for source, relative in _system_files(src, base_path, target.folder.name):
         dest = out_dir / relative
+        _not_a_folder(dest)
         if (relative.parts[0] == "systems" and dest.exists() and not force
                 and dest.read_bytes() != source.read_bytes()):  # fmt: skip
             raise InputError(f"{dest} exists and differs from {source}: pass force=True "
-                             "to overwrite it")  # fmt: skip
+                             "(--force) to overwrite it")  # fmt: skip
         copies.append((source, dest))
     return copies
+
+
+def _not_a_folder(dest: Path) -> None:
+    """InputError if a file the export copies is there as a folder (even ``force`` cannot
+    replace a folder by a file; before: 'Is a directory', raised by the copy)."""
+    if dest.is_dir():
+        raise InputError(f"{dest}: is a folder, where the export writes a file of that name: "
+                         "move it away or export to another folder")  # fmt: skip
 
 
 def _write_export(target: _Target, fdm: ET.Element, copies: list[tuple[Path, Path]],
@@ -738,6 +748,7 @@ def export_jsbsim(
 
     parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
     src = ET.parse(base_path, parser).getroot()
+    _file_copies(src, src, base_path, target, engine_dir)  # its errors before the tables
     tables, travel, columns = _export_tables(aero, keep, src, base_path, grid, controls, travel)
 
     n = aero.system.n
