@@ -134,6 +134,10 @@ BAD_SUITES = [
     ("within_s = 5.0\n", "within_s = 5.0\ncase = [1]\n", "each [[case]] must be a table", 6),
     ("seeds = [1]", 'seeds = ["1"]', "seeds = ['1']: expected distinct whole numbers", 3),
     ("seeds = [1]", "seeds = [1, 1]", "expected distinct whole numbers", 3),
+    # before: accepted, then refused as the generated campaign.toml's seeds, out written
+    ("seeds = [1]", "seeds = [2147483648]", "expected distinct whole numbers 0..2147483647", 3),
+    # before: "scenario 'suite'", the suite's folder's name
+    ('scenario = "v1-base.toml"', 'scenario = ""', "scenario '': no such file beside", 2),
     ('["none"]', '["stormy"]', "expected distinct levels of none, light, moderate", 4),
     ('["none"]', "[]", "turbulence = []", 4),
     ("within_s = 5.0", "within_s = nan", "within_s = nan: expected a finite time > 0", 5),

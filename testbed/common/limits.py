@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from testbed.common.errors import InputError
 
 MAX_SEED = 2**63 - 1  # noise seeds: numpy's generators take 0..2⁶³−1 here
+MAX_CAMPAIGN_SEED = 2**31 - 1  # a campaign's (and a benchmark suite's) seeds: 0..2³¹−1
 
 ENV = {
     "max_memory_gb": "TESTBED_MAX_MEMORY_GB",

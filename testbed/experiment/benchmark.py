@@ -26,7 +26,7 @@ from typing import Any
 
 from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
-from testbed.common.limits import MAX_SEED
+from testbed.common.limits import MAX_CAMPAIGN_SEED
 from testbed.common.resources import suite_dir
 from testbed.common.textfile import check_own_names
 from testbed.common.tomlsource import TomlSource
@@ -105,9 +105,10 @@ def load_suite(version: str) -> Suite:
     src = TomlSource.read(path)
     d = src.data
     src.check_keys(d, _SUITE_KEYS)
-    scenario = path.parent / src.get(d, "scenario", str)
+    given = src.get(d, "scenario", str)
+    scenario = path.parent / given
     if not scenario.is_file():
-        raise src.fail(f"scenario {scenario.name!r}: no such file beside the suite", "scenario")
+        raise src.fail(f"scenario {given!r}: no such file beside the suite", "scenario")
     version = src.get(d, "version", str)
     if version != path.stem:
         raise src.fail(f"version = {version!r}: expected {path.stem!r}, the file's name (the "
@@ -120,8 +121,9 @@ def load_suite(version: str) -> Suite:
     within = src.get(d, "within_s", float, default=5.0)
     if not (math.isfinite(within) and within > 0):
         raise src.fail(f"within_s = {within}: expected a finite time > 0 (s)", "within_s")
-    seeds = _suite_list(src, d, "seeds", lambda v: type(v) is int and 0 <= v <= MAX_SEED,
-                        f"distinct whole numbers 0..{MAX_SEED}")  # fmt: skip
+    # (its runs are a campaign's: the campaign's seeds)
+    seeds = _suite_list(src, d, "seeds", lambda v: type(v) is int and 0 <= v <= MAX_CAMPAIGN_SEED,
+                        f"distinct whole numbers 0..{MAX_CAMPAIGN_SEED}")  # fmt: skip
     levels = _suite_list(src, d, "turbulence", lambda v: v in TURBULENCE_LEVELS,
                          f"distinct levels of {', '.join(TURBULENCE_LEVELS)}")  # fmt: skip
     return Suite(version=version, hash=digest[:16], scenario=scenario, path=path, seeds=seeds,

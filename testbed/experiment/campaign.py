@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import write_json
-from testbed.common.limits import MAX_SEED
+from testbed.common.limits import MAX_CAMPAIGN_SEED, MAX_SEED
 from testbed.common.textfile import check_own_names, check_writable, read_text
 from testbed.common.tomlsource import TomlSource
 
@@ -192,7 +192,8 @@ def _read_campaign_file(path: str | Path) -> _CampaignFile:
             raise src.fail(f"seeds = {seeds_v}: expected a count 1..100000", "seeds")
         seeds = list(range(1, seeds_v + 1))
     else:
-        if not seeds_v or not all(type(s) is int and 0 <= s < 2**31 for s in seeds_v):
+        if not seeds_v or not all(type(s) is int and 0 <= s <= MAX_CAMPAIGN_SEED
+                                  for s in seeds_v):  # fmt: skip
             raise src.fail("seeds: expected whole numbers 0..2^31-1", "seeds")
         if len(set(seeds_v)) != len(seeds_v):
             raise src.fail("seeds: a seed is listed twice", "seeds")
