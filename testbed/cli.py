@@ -810,7 +810,7 @@ def cmd_campaign_report(args: argparse.Namespace) -> int:
     if not (folder / "campaign.json").is_file():
         raise InputError(f"{folder}: no campaign.json (not a campaign folder)")
     read_campaign_info(folder)  # a foreign campaign.json: nothing is written
-    CampaignStore(folder).check_names(str(folder), rows=False)  # what the report writes
+    CampaignStore(folder).check_writes(str(folder), rows=False)  # what the report writes
     if (folder / "rows").is_dir() and any((folder / "rows").glob("*.json")):
         # the rows as they are now (a killed campaign's too); an emptied rows/ (a copy kept
         # for its results file) would gather into an empty results.parquet

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,38 @@ from testbed.vlm.geometry import Geometry, Reference, Section, Surface
 from testbed.vlm.lattice import build_lattice
 from testbed.vlm.readers import load_geometry
 from testbed.vlm.system import VLMSystem
+
+
+@contextlib.contextmanager
+def read_only(*folders: Path):
+    """The folders made unwritable for the block: mode 0o555, or, where that does not stop
+    this user (root), the immutable attribute (chattr +i); the test is skipped if neither
+    works here."""
+    made = []
+    try:
+        for folder in folders:
+            folder.chmod(0o555)
+            made.append(folder)
+            if _writable(folder) and subprocess.run(["chattr", "+i", str(folder)],
+                                                    capture_output=True).returncode:  # fmt: skip
+                pytest.skip("no way to make a folder read-only here")
+            if _writable(folder):
+                pytest.skip("no way to make a folder read-only here")
+        yield
+    finally:
+        for folder in made:
+            subprocess.run(["chattr", "-i", str(folder)], capture_output=True)
+            folder.chmod(0o755)
+
+
+def _writable(folder: Path) -> bool:
+    try:
+        (folder / ".probe").write_text("")
+    except OSError:
+        return False
+    (folder / ".probe").unlink()
+    return True
+
 
 ROOT = Path(__file__).resolve().parents[1]
 AIRCRAFT = ROOT / "aircraft"

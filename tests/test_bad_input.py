@@ -1238,6 +1238,28 @@ def test_a_name_the_campaign_writes_of_the_other_kind(capsys, tmp_path, campaign
         assert code == 2 and f"{folder}: its {name} is a folder" in err, err
 
 
+@pytest.mark.parametrize("which", ["folder", "rows"])
+def test_a_campaign_folder_that_cannot_be_written(capsys, tmp_path, campaign_folder, which):
+    """A read-only campaign folder (or its rows/): exit 2 naming it before any run, and
+    campaign-report refuses a folder it cannot write its report in (before: 'Operation not
+    permitted (….campaign.json.tmp)', a temporary file's name; a read-only rows/ failed
+    after the run, writing its row)."""
+    from conftest import read_only  # noqa: PLC0415
+
+    folder = _copy(campaign_folder, tmp_path)
+    (tmp_path / "c3.toml").write_text(CAMPAIGN.replace("seeds = 1", "seeds = 3"))
+    rows = sorted(folder.glob("rows/*"))
+    with read_only(folder if which == "folder" else folder / "rows"):
+        code, _, err = cli(capsys, "campaign", tmp_path / "c3.toml", "--out", folder, "--quiet",
+                           "--workers", "1")  # fmt: skip
+        where = f"--out {folder}" + ("" if which == "folder" else " (rows/)")
+        assert code == 2 and f"{where}: cannot write (" in err and "Traceback" not in err, err
+        if which == "folder":
+            code, _, err = cli(capsys, "campaign-report", folder)
+            assert code == 2 and f"{folder}: cannot write (" in err, err
+    assert sorted(folder.glob("rows/*")) == rows  # the third run was not flown
+
+
 def test_out_that_cannot_be_made(capsys, tmp_path):
     """An --out below a file, or where no folder can be made: an error naming --out before
     any scenario is read or any worker starts (before: the OSError's bare text)."""

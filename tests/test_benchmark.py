@@ -290,6 +290,21 @@ def test_an_output_folder_of_something_else(capsys, tmp_path):
         assert sorted(p.name for p in out.iterdir()) == before
 
 
+def test_an_output_folder_that_cannot_be_written(capsys, tmp_path):
+    """A read-only --out: exit 2 naming it before any run (before: the runs flown, then
+    'Operation not permitted (…/.scores.json.tmp)')."""
+    from conftest import read_only  # noqa: PLC0415
+
+    out = tmp_path / "ro"
+    out.mkdir()
+    with read_only(out):
+        code = main(["benchmark", "--estimator", "F1-light", "--only", "undamaged@none",
+                     "--out", str(out), "--quiet"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and f"--out {out}: cannot write (" in err and "Traceback" not in err, err
+    assert list(out.iterdir()) == []
+
+
 def test_an_estimator_whose_settings_have_no_defaults(tmp_path):
     """A plugin whose Settings has a field without a default: refused at its --estimator
     (before: at each run's generated scenario, as if the suite were wrong)."""

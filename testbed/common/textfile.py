@@ -59,16 +59,26 @@ def check_writable(path: str | Path, option: str) -> None:
         what = f"{parent} is a file, not a folder" if parent.exists() else (
             f"the folder {parent} does not exist")  # fmt: skip
         raise InputError(f"{option} {path}: cannot write: {what}")
+    if not path.exists():
+        check_folder_writable(parent, f"{option} {path}", path.name)
+        return
     try:
-        if path.exists():
-            with open(path, "ab"):  # opened for appending, nothing written: unchanged
-                pass
-        else:  # a trial file beside it, removed at once (permissions alone can mislead)
-            fd, trial = tempfile.mkstemp(prefix=f".{path.name}.", dir=parent)
-            os.close(fd)
-            os.unlink(trial)
+        with open(path, "ab"):  # opened for appending, nothing written: unchanged
+            pass
     except OSError as exc:
         raise InputError(f"{option} {path}: cannot write ({exc.strerror or exc})") from None
+
+
+def check_folder_writable(folder: Path, where: str, name: str = "testbed") -> None:
+    """InputError (``where``: what names the folder, e.g. ``--out DIR``) unless a file can
+    be made in ``folder``: a trial file (``.NAME.…``), removed at once — permissions alone
+    can mislead (root, an immutable or read-only mounted folder)."""
+    try:
+        fd, trial = tempfile.mkstemp(prefix=f".{name}.", dir=folder)
+        os.close(fd)
+        os.unlink(trial)
+    except OSError as exc:
+        raise InputError(f"{where}: cannot write ({exc.strerror or exc})") from None
 
 
 def check_own_names(folder: Path, names: Mapping[str, bool], where: str, writer: str) -> None:

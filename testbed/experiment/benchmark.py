@@ -28,7 +28,7 @@ from testbed.common.errors import InputError
 from testbed.common.jsonio import write_json
 from testbed.common.limits import MAX_CAMPAIGN_SEED
 from testbed.common.resources import suite_dir
-from testbed.common.textfile import check_own_names
+from testbed.common.textfile import check_folder_writable, check_own_names
 from testbed.common.tomlsource import TomlSource
 from testbed.experiment.identification_report import IsolationCriteria, judge
 from testbed.experiment.intervals import wilson
@@ -299,6 +299,7 @@ def check_out(suite: Suite, out: Path) -> None:
         raise InputError(f"--out {out}: holds the results of suite {found[0]} (hash "
                          f"{found[1]}), not of suite {suite.version} ({suite.hash}): give "
                          "another --out (default benchmarks/SUITE)")  # fmt: skip
+    check_folder_writable(out, f"--out {out}")  # before the runs, not at the scores
     check_own_names(out, _OWN, f"--out {out}", "the benchmark")
     try:
         foreign = sorted(p.name for p in out.iterdir()

@@ -37,7 +37,12 @@ from typing import TYPE_CHECKING, Any
 from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import write_json
 from testbed.common.limits import MAX_CAMPAIGN_SEED, MAX_SEED
-from testbed.common.textfile import check_own_names, check_writable, read_text
+from testbed.common.textfile import (
+    check_folder_writable,
+    check_own_names,
+    check_writable,
+    read_text,
+)
 from testbed.common.tomlsource import TomlSource
 
 if TYPE_CHECKING:
@@ -699,7 +704,7 @@ class CampaignStore:
             return
         if not self.out.is_dir():
             raise InputError(f"--out {self.out}: not a folder")
-        self.check_names(f"--out {self.out}")
+        self.check_writes(f"--out {self.out}")
         try:
             entries = sorted(p.name for p in self.out.iterdir())
         except OSError as exc:
@@ -721,14 +726,17 @@ class CampaignStore:
                          "results.parquet, report.md, report-*.png, rows/ — are then written "
                          "there)")  # fmt: skip
 
-    def check_names(self, where: str, rows: bool = True) -> None:
-        """InputError (``where``: how the folder is named) if a file the campaign writes is
-        there as a folder, or (``rows``: the runs' rows are to be written) ``rows`` as a
-        file or a row file as a folder (:func:`check_own_names`): found before any run,
-        not when its write fails."""
+    def check_writes(self, where: str, rows: bool = True) -> None:
+        """InputError (``where``: how the folder is named) if the folder cannot be written
+        in, or a file the campaign writes is there as a folder, or (``rows``: the runs'
+        rows are to be written) ``rows/`` cannot be written in, is a file, or a row file is
+        a folder (:func:`check_own_names`): found before any run, not when its write
+        fails."""
+        check_folder_writable(self.out, where)
         names = _OWN_KINDS if rows else {k: v for k, v in _OWN_KINDS.items() if k != "rows"}
         check_own_names(self.out, names, where, "a campaign")
         if rows and self.rows.is_dir():
+            check_folder_writable(self.rows, f"{where} (rows/)")
             files = dict.fromkeys((p.name for p in self.rows.glob("*.json")), False)
             check_own_names(self.rows, files, f"{where} (rows/)", "a campaign")
 
