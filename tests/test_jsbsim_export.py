@@ -225,6 +225,33 @@ def test_bad_input_fails_clearly(aero, keep, exported):
     assert not (exported.root / "aircraft" / "x").exists()
 
 
+@pytest.mark.parametrize("which", ["aircraft", "engine", "root"])
+def test_export_command_into_a_root_it_cannot_write(tmp_path, capsys, monkeypatch, which):
+    """A JSBSim root whose aircraft/ or engine/ folder cannot be written in (or the root,
+    when it must make them): exit 2 naming it before the tables are computed (before:
+    'Operation not permitted (…/aircraft/sixdof-tip-damaged)' after them)."""
+    from conftest import read_only
+
+    import testbed.experiment.export
+    from testbed.cli import main
+
+    def never(*a, **k):
+        raise AssertionError("the tables were computed")
+
+    monkeypatch.setattr(testbed.experiment.export, "scenario_configuration", never)
+    root = tmp_path / "root"
+    for sub in ("aircraft", "engine"):
+        if which != "root":
+            (root / sub).mkdir(parents=True)
+    root.mkdir(exist_ok=True)
+    locked = root if which == "root" else root / which
+    with read_only(locked):
+        code = main(["export-jsbsim", "sixdof-tip", "--out", str(root)])
+    err = capsys.readouterr().err
+    where = f"--out {root}" + ("" if which == "root" else f": {locked}")
+    assert code == 2 and f"{where}: cannot write (" in err and "Traceback" not in err, err
+
+
 def test_an_engine_file_that_is_a_folder_or_differs(aero, keep, tmp_path, monkeypatch):
     """An engine file the export copies that is a folder (even with force) or differs from
     the wheel's (without force): an error naming it before the tables are computed

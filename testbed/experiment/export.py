@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from testbed.common.errors import InputError
-from testbed.common.textfile import check_writable
+from testbed.common.textfile import check_folder_writable, check_writable
 from testbed.damage.descriptions import Damage
 from testbed.experiment.performance import scenario_configuration, scenario_damage
 from testbed.experiment.scenario import Scenario
@@ -61,12 +61,19 @@ def export_scenario(
 def check_root(out: Path, names: list[str]) -> None:
     """InputError, before the tables are computed, unless the JSBSim root ``out`` can take
     an export of one of ``names``: ``out``, ``out/aircraft``, ``out/aircraft/<name>`` and
-    ``out/engine`` not files (the export writes folders there), and a missing ``out`` one
-    that can be made (its nearest existing parent a folder that can be written)."""
+    ``out/engine`` not files (the export writes folders there), ``out/aircraft`` and
+    ``out/engine`` if they exist folders it can write in (and ``out`` if it makes one of
+    them), and a missing ``out`` one that can be made (its nearest existing parent a folder
+    that can be written)."""
     for folder in (out, out / "aircraft", out / "engine", *(out / "aircraft" / n for n in names)):
         if folder.exists() and not folder.is_dir():
             raise InputError(f"--out {out}: {folder} is a file, where the export writes a "
                              "folder")  # fmt: skip
+    subfolders = (out / "aircraft", out / "engine")  # what it writes in (out: to make them)
+    for folder in (out, *subfolders) if out.is_dir() else ():
+        if folder.is_dir() and (folder != out or not all(f.is_dir() for f in subfolders)):
+            check_folder_writable(folder, f"--out {out}" + ("" if folder == out else
+                                                            f": {folder}"))  # fmt: skip
     if not out.exists():
         first = out  # the first folder that would be made: its parent must take it
         while not first.parent.exists() and first.parent != first:
