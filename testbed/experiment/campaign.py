@@ -815,8 +815,9 @@ class CampaignStore:
             if not _missing(v):
                 seen.setdefault(_kind(v), f"{self.rows / f'{run_id}.json'} {v!r} ({_kind(v)})")
         return (f"{self.rows}: {col!r} is of several kinds — {'; '.join(seen.values())} — "
-                "where this code writes one: a row was edited or written by other code; "
-                "remove the file that is wrong (a re-run does its run again)")  # fmt: skip
+                "where a column holds one: a row was edited or written by other code (or "
+                "an estimator's start() gave this key values of several kinds); remove the "
+                "file that is wrong (a re-run does its run again)")  # fmt: skip
 
 
 @dataclass
