@@ -1238,6 +1238,21 @@ def test_a_name_the_campaign_writes_of_the_other_kind(capsys, tmp_path, campaign
         assert code == 2 and f"{folder}: its {name} is a folder" in err, err
 
 
+def test_keep_logs_where_logs_is_a_file(capsys, tmp_path, campaign_folder):
+    """--keep-logs into a campaign folder whose logs is a file: exit 2 naming it before any
+    run (before: each pending run failed, its row saying 'cannot write there (Not a
+    directory)'); without --keep-logs the file is left alone."""
+    folder = _copy(campaign_folder, tmp_path)
+    (folder / "logs").write_text("mine")
+    (tmp_path / "c3.toml").write_text(CAMPAIGN.replace("seeds = 1", "seeds = 3"))
+    rows = sorted(folder.glob("rows/*"))
+    code, _, err = cli(capsys, "campaign", tmp_path / "c3.toml", "--out", folder, "--quiet",
+                       "--workers", "1", "--keep-logs")  # fmt: skip
+    assert code == 2 and f"--out {folder}: its logs is a file, where --keep-logs writes its " \
+        "folder logs" in err and "Traceback" not in err, err  # fmt: skip
+    assert sorted(folder.glob("rows/*")) == rows and (folder / "logs").read_text() == "mine"
+
+
 @pytest.mark.parametrize("which", ["folder", "rows"])
 def test_a_campaign_folder_that_cannot_be_written(capsys, tmp_path, campaign_folder, which):
     """A read-only campaign folder (or its rows/): exit 2 naming it before any run, and

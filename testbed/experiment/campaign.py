@@ -1003,6 +1003,10 @@ def run_campaign(
         check_scheduler_address(scheduler)
     store = CampaignStore(out)
     logs = str(store.out / "logs") if keep_logs else None
+    if logs is not None and store.out.is_dir():  # where each run writes: before any run
+        check_own_names(store.out, {"logs": True}, f"--out {store.out}", "--keep-logs")
+        if Path(logs).is_dir():
+            check_folder_writable(Path(logs), f"--out {store.out} (logs/)")
     tally = _Tally()
     if isinstance(campaign, Campaign):
         pending = _prepare(store, campaign, force)
