@@ -163,6 +163,9 @@ AERO_OPTIONS = [
     (["--control", "flap=10"], "unknown control 'flap'"),
     (["--control", "aileron"], "NAME=DEG"),
     (["--control", "=3"], "empty control name"),
+    # before: the last kept, silently (the table printed both)
+    (["--control", "flap=5", "--control", "flap=-5"], "'flap' given twice (5 and -5)"),
+    (["--design", "d=1", "--design", "d=2"], "argument --design: 'd' given twice"),
     (["--method", "magic"], "--method"),
     (["--qc2v", "-1e300"], "-1..1"),  # a negative number with an exponent, as a value
 ]
@@ -175,6 +178,24 @@ def test_bad_aero_option(capsys, args, words):
     code, out, err = cli(capsys, "aero", "paper-wing", *args)
     assert code == 2 and out == "" and "Traceback" not in err, err
     assert words in err, err
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (["--cl-max", "Wing=1.5", "--cl-max", "Wing=1.6"], "'Wing' given twice (1.5 and 1.6)"),
+    # before: "expected NAME=DEG, e.g. aileron=5", "95 deg is outside -90..90 deg"
+    (["--cl-max", "Wing"], "'Wing': expected SURFACE=CL, e.g. Wing=1.5"),
+    (["--cl-max", "=1.5"], "'=1.5': empty surface name"),
+    (["--cl-max", "Wing=95"], "c_l,max of 'Wing' = 95.0: expected a number 0.1..5"),
+])  # fmt: skip
+def test_bad_cl_max(capsys, monkeypatch, args, words):
+    import testbed.api
+
+    def never(*a, **k):
+        raise AssertionError("the envelope was computed")
+
+    monkeypatch.setattr(testbed.api, "flight_envelope", never)
+    code, out, err = cli(capsys, "envelope", "transport", "--json", *args)
+    assert code == 2 and out == "" and "Traceback" not in err and words in err, err
 
 
 def test_control_that_moves_no_panel(capsys, tmp_path):
@@ -424,6 +445,57 @@ def test_six_dof_sensor_and_turbulence_keys(capsys, tmp_path):
         code, out, err = cli(capsys, "run", path, "--quiet", "--out", tmp_path / "o")
         assert code == 2 and words in err and "Traceback" not in err, (new, err)
         assert f"six.toml:{line}" in err, (new, line, err)
+
+
+@pytest.mark.parametrize(("keys", "inert", "why"), [
+    ("detect = false\nbank_detect = true\nholdoff_s = 1.0", ["holdoff_s", "bank_detect"],
+     "detect = false: no change is detected"),
+    ("bank_threshold = 20.0\nrewind_s = 2.0", ["bank_threshold", "rewind_s"],
+     "bank_detect = false: the bank detector is off"),
+    ("q_angle = 1e-7\nhold_angle_at_change = true", ["q_angle", "hold_angle_at_change"],
+     "angle_corrections = false: the filter has no flow-angle corrections"),
+])  # fmt: skip
+def test_f3_keys_that_their_switch_makes_change_nothing(tmp_path, keys, inert, why):
+    """An F3 key that acts only through a switch that is off — the detector's with detect =
+    false, the bank detector's without bank_detect, the flow-angle corrections' without
+    angle_corrections —: a warning at its line (before: read and silently unused, the bank
+    detector never built with detect = false); a switch turned off, or the keys with their
+    switch on, warn of nothing."""
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    text = edit(six, 'formulation = "F3"', f'formulation = "F3"\n{keys}')
+    path = tmp_path / "inert.toml"
+    path.write_text(text)
+    with pytest.warns(InputWarning) as caught:
+        tb.load_scenario(path)
+    said = [str(w.message) for w in caught if "changes nothing" in str(w.message)]
+    assert said == [f"{path}:{line_of(text, key + ' =')}: filter 'F3': {key} changes nothing "
+                    f"with {why}" for key in inert]  # fmt: skip
+    switched = {"detect = false\n": "", "bank_threshold": "bank_detect = true\nbank_threshold",
+                "q_angle": "angle_corrections = true\nq_angle"}  # fmt: skip
+    on = next(k for k in switched if k in keys)
+    path.write_text(edit(text, on, switched[on]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InputWarning)
+        tb.load_scenario(path)
+        path.write_text(edit(six, 'formulation = "F3"', 'formulation = "F3"\nbank_detect = false'
+                             "\nhold_angle_at_change = false"))  # fmt: skip
+        tb.load_scenario(path)
+
+
+def test_a_live_envelope_interval_without_the_live_envelope(tmp_path):
+    """[envelope] every_s with live = false: a warning at its line (before: silently
+    unused); with live = true none."""
+    six = (scenario_dir() / "sixdof-tip.toml").read_text()
+    text = six + "\n[envelope]\nlive = false\nevery_s = 1.0\n"
+    path = tmp_path / "env.toml"
+    path.write_text(text)
+    with pytest.warns(InputWarning, match=f"env.toml:{line_of(text, 'every_s')}: every_s "
+                      "changes nothing with live = false"):  # fmt: skip
+        tb.load_scenario(path)
+    path.write_text(text.replace("live = false", "live = true"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InputWarning)
+        assert tb.load_scenario(path).envelope.every == 1.0
 
 
 # [[damage]] clusters and a prior's damage are resolved on the lattice after the file is read:
@@ -1019,6 +1091,18 @@ ROW_EDITS = [  # what the row holds instead, the words of the warning
     ("seed-as-text", lambda r: r.update(seed="1"), "'seed' is '1'"),
     ("figure-a-list", lambda r: r.update({"F2.theta_final": [1, 2]}), "single value"),
     ("another-run-id", lambda r: r.update(run_id="abc"), "not the file's name"),
+    # before: gathered (a seed beyond int64 then stopped it on an OverflowError traceback)
+    ("seed-beyond-any", lambda r: r.update(seed=10**30), "'seed' is 10000000000000000000000"),
+    ("seed-negative", lambda r: r.update(seed=-5), "'seed' is -5: expected 0..9223372036854775807"),
+    ("warnings-a-number", lambda r: r.update(warnings=5), "'warnings' is 5: expected text"),
+    ("wall-negative", lambda r: r.update(wall_s=-1.0), "'wall_s' is -1.0"),
+    # before: read by the benchmark as none (its µs per sample, moment RMS), silently
+    ("step-time-as-text", lambda r: r.update({"F2.wall_s_per_step": "slow"}),
+     "'F2.wall_s_per_step' is 'slow': expected a number"),
+    ("moment-error-as-text", lambda r: r.update({"F2.rms_moment_error_Nm.l": "big"}),
+     "'F2.rms_moment_error_Nm.l' is 'big': expected a number"),
+    ("filter-status-a-number", lambda r: r.update({"F2.status": 5}),
+     "'F2.status' is 5: expected text"),
 ]  # fmt: skip
 
 
@@ -1030,6 +1114,27 @@ def test_a_row_this_code_did_not_write_is_left_out(capsys, tmp_path, campaign_fo
     code, out, err = cli(capsys, "campaign-report", folder)
     assert code == 0 and f"warning: {row_file}" in err and words in err, err
     assert json.loads((folder / "report.json").read_text())[0]["runs"] == 1  # the good one
+
+
+@pytest.mark.parametrize(("key", "value", "kinds"), [
+    ("F2.nis_mean", "lots", "'lots' (text)"), ("F2.consistent", "yes", "'yes' (text)"),
+    ("theta_true", "x", "'x' (text)"), ("F2.formulation", 5, "5 (number)"),
+])  # fmt: skip
+def test_rows_that_disagree_on_a_columns_kind_name_the_files(capsys, tmp_path, campaign_folder,
+                                                             key, value, kinds):  # fmt: skip
+    """A row whose figure the report does not check is of another kind than the other
+    rows' (text for a number, a number for text): exit 2 naming the column and each
+    kind's row file, nothing written (before: a pyarrow ArrowInvalid traceback)."""
+    folder = _copy(campaign_folder, tmp_path)
+    row_file = _edit_row(folder, lambda r: r.update({key: value}))
+    other = next(p for p in (folder / "rows").glob("*.json") if p != row_file)
+    before = (folder / "results.parquet").read_bytes()
+    code, out, err = cli(capsys, "campaign-report", folder)
+    assert code == 2 and "Traceback" not in err, err
+    assert f"{folder / 'rows'}: {key!r} is of several kinds" in err, err
+    assert f"{row_file} {kinds}" in err and str(other) in err, err
+    assert (folder / "results.parquet").read_bytes() == before
+    assert not (folder / "report.md").exists()
 
 
 def test_a_stub_row_is_run_again(tmp_path, campaign_folder):
@@ -1101,6 +1206,73 @@ def test_out_at_a_folder_that_is_not_a_campaign_folder(capsys, tmp_path):
         assert sorted(p.name for p in mine.iterdir()) == [name]
     code, _, err = cli(capsys, "campaign-report", tmp_path / "report-md")
     assert code == 2 and "no campaign.json" in err
+
+
+@pytest.mark.parametrize("name", ["results.parquet", "report.md", "report.json", "rows",
+                                  "row"])  # fmt: skip
+def test_a_name_the_campaign_writes_of_the_other_kind(capsys, tmp_path, campaign_folder, name):
+    """A folder where the campaign writes a file (results.parquet, report.md, a row), or a
+    file where it writes rows/: exit 2 naming it before any run (before: the pending run
+    flown, then 'Is a directory (….report.json.tmp)' naming a temporary file, or 'File
+    exists (rows)'); campaign-report refuses a folder at a name it writes."""
+    import shutil
+
+    folder = _copy(campaign_folder, tmp_path)
+    target = sorted((folder / "rows").glob("*.json"))[0] if name == "row" else folder / name
+    if target.is_dir():
+        shutil.rmtree(target)
+        target.write_text("x")
+    else:
+        target.unlink(missing_ok=True)
+        target.mkdir()
+    (tmp_path / "c3.toml").write_text(CAMPAIGN.replace("seeds = 1", "seeds = 3"))
+    rows = sorted(folder.glob("rows/*"))
+    code, _, err = cli(capsys, "campaign", tmp_path / "c3.toml", "--out", folder, "--quiet",
+                       "--workers", "1")  # fmt: skip
+    kind = "a file, where a campaign writes its folder" if name == "rows" else (
+        "a folder, where a campaign writes its file")  # fmt: skip
+    assert code == 2 and f"--out {folder}" in err and f"its {target.name} is {kind}" in err, err
+    assert sorted(folder.glob("rows/*")) == rows  # the third run was not flown
+    if name in ("report.md", "report.json"):
+        code, _, err = cli(capsys, "campaign-report", folder)
+        assert code == 2 and f"{folder}: its {name} is a folder" in err, err
+
+
+def test_keep_logs_where_logs_is_a_file(capsys, tmp_path, campaign_folder):
+    """--keep-logs into a campaign folder whose logs is a file: exit 2 naming it before any
+    run (before: each pending run failed, its row saying 'cannot write there (Not a
+    directory)'); without --keep-logs the file is left alone."""
+    folder = _copy(campaign_folder, tmp_path)
+    (folder / "logs").write_text("mine")
+    (tmp_path / "c3.toml").write_text(CAMPAIGN.replace("seeds = 1", "seeds = 3"))
+    rows = sorted(folder.glob("rows/*"))
+    code, _, err = cli(capsys, "campaign", tmp_path / "c3.toml", "--out", folder, "--quiet",
+                       "--workers", "1", "--keep-logs")  # fmt: skip
+    assert code == 2 and f"--out {folder}: its logs is a file, where --keep-logs writes its " \
+        "folder logs" in err and "Traceback" not in err, err  # fmt: skip
+    assert sorted(folder.glob("rows/*")) == rows and (folder / "logs").read_text() == "mine"
+
+
+@pytest.mark.parametrize("which", ["folder", "rows"])
+def test_a_campaign_folder_that_cannot_be_written(capsys, tmp_path, campaign_folder, which):
+    """A read-only campaign folder (or its rows/): exit 2 naming it before any run, and
+    campaign-report refuses a folder it cannot write its report in (before: 'Operation not
+    permitted (….campaign.json.tmp)', a temporary file's name; a read-only rows/ failed
+    after the run, writing its row)."""
+    from conftest import read_only  # noqa: PLC0415
+
+    folder = _copy(campaign_folder, tmp_path)
+    (tmp_path / "c3.toml").write_text(CAMPAIGN.replace("seeds = 1", "seeds = 3"))
+    rows = sorted(folder.glob("rows/*"))
+    with read_only(folder if which == "folder" else folder / "rows"):
+        code, _, err = cli(capsys, "campaign", tmp_path / "c3.toml", "--out", folder, "--quiet",
+                           "--workers", "1")  # fmt: skip
+        where = f"--out {folder}" + ("" if which == "folder" else " (rows/)")
+        assert code == 2 and f"{where}: cannot write (" in err and "Traceback" not in err, err
+        if which == "folder":
+            code, _, err = cli(capsys, "campaign-report", folder)
+            assert code == 2 and f"{folder}: cannot write (" in err, err
+    assert sorted(folder.glob("rows/*")) == rows  # the third run was not flown
 
 
 def test_out_that_cannot_be_made(capsys, tmp_path):

@@ -134,6 +134,10 @@ BAD_SUITES = [
     ("within_s = 5.0\n", "within_s = 5.0\ncase = [1]\n", "each [[case]] must be a table", 6),
     ("seeds = [1]", 'seeds = ["1"]', "seeds = ['1']: expected distinct whole numbers", 3),
     ("seeds = [1]", "seeds = [1, 1]", "expected distinct whole numbers", 3),
+    # before: accepted, then refused as the generated campaign.toml's seeds, out written
+    ("seeds = [1]", "seeds = [2147483648]", "expected distinct whole numbers 0..2147483647", 3),
+    # before: "scenario 'suite'", the suite's folder's name
+    ('scenario = "v1-base.toml"', 'scenario = ""', "scenario '': no such file beside", 2),
     ('["none"]', '["stormy"]', "expected distinct levels of none, light, moderate", 4),
     ('["none"]', "[]", "turbulence = []", 4),
     ("within_s = 5.0", "within_s = nan", "within_s = nan: expected a finite time > 0", 5),
@@ -284,6 +288,21 @@ def test_an_output_folder_of_something_else(capsys, tmp_path):
         err = capsys.readouterr().err
         assert code == 2 and f"--out {out}: {words}" in err and "Traceback" not in err, err
         assert sorted(p.name for p in out.iterdir()) == before
+
+
+def test_an_output_folder_that_cannot_be_written(capsys, tmp_path):
+    """A read-only --out: exit 2 naming it before any run (before: the runs flown, then
+    'Operation not permitted (…/.scores.json.tmp)')."""
+    from conftest import read_only  # noqa: PLC0415
+
+    out = tmp_path / "ro"
+    out.mkdir()
+    with read_only(out):
+        code = main(["benchmark", "--estimator", "F1-light", "--only", "undamaged@none",
+                     "--out", str(out), "--quiet"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and f"--out {out}: cannot write (" in err and "Traceback" not in err, err
+    assert list(out.iterdir()) == []
 
 
 def test_an_estimator_whose_settings_have_no_defaults(tmp_path):

@@ -439,13 +439,15 @@ def test_f3_noise_defaults_scale_with_the_aircraft(tmp_path):
         for f in load_scenario(name).filters:
             if f.formulation in ("F3", "F4"):
                 assert (f.settings if f.formulation == "F3" else f.settings.reference) == base
+    base = replace(base, bank_detect=True)  # c172-tip's F3 has its bank detector on
     k_f = 1880 * LB / 45941.0
     k_m = k_f * 433 * IN / 28.88
     want = replace(base, q_bias_force=1e3 * k_f**2, q_bias_moment=1e5 * k_m**2,
                    sigma0_bias_force=5e3 * k_f, sigma0_bias_moment=5e4 * k_m,
                    sigma_force_model=500 * k_f)  # fmt: skip
     text = (scenario_dir() / "c172-tip.toml").read_text()
-    assert text.rstrip().endswith('formulation = "F3"')  # F3 is the last table: keys added
+    # F3 is the last table (keys added), with its bank detector (docs/aircraft.md)
+    assert text.rstrip().endswith('formulation = "F3"\nbank_detect = true')
     scaled = ("q_bias_force", "q_bias_moment", "sigma0_bias_force", "sigma0_bias_moment",
               "sigma_force_model")  # fmt: skip
     path = tmp_path / "s.toml"

@@ -36,7 +36,13 @@ from typing import TYPE_CHECKING, Any
 
 from testbed.common.errors import InputError, InputWarning
 from testbed.common.jsonio import write_json
-from testbed.common.textfile import check_writable, read_text
+from testbed.common.limits import MAX_CAMPAIGN_SEED, MAX_SEED
+from testbed.common.textfile import (
+    check_folder_writable,
+    check_own_names,
+    check_writable,
+    read_text,
+)
 from testbed.common.tomlsource import TomlSource
 
 if TYPE_CHECKING:
@@ -191,7 +197,8 @@ def _read_campaign_file(path: str | Path) -> _CampaignFile:
             raise src.fail(f"seeds = {seeds_v}: expected a count 1..100000", "seeds")
         seeds = list(range(1, seeds_v + 1))
     else:
-        if not seeds_v or not all(type(s) is int and 0 <= s < 2**31 for s in seeds_v):
+        if not seeds_v or not all(type(s) is int and 0 <= s <= MAX_CAMPAIGN_SEED
+                                  for s in seeds_v):  # fmt: skip
             raise src.fail("seeds: expected whole numbers 0..2^31-1", "seeds")
         if len(set(seeds_v)) != len(seeds_v):
             raise src.fail("seeds: a seed is listed twice", "seeds")
@@ -479,15 +486,22 @@ ROW_KEYS: dict[str, type] = {"run_id": str, "case_id": str, "scenario": str, "se
 # (LABEL a top-level label: a plugin's start() info nests its own keys under it, which this
 # code did not write and must not refuse; a label holding dots goes unchecked)
 _FIGURES = re.compile(r"[^.]+\.(t_converge_s|t_within_bound_s|theta_final|theta_true|"
-                      r"nees_state_mean|"
-                      r"(rms_force_error(_steady|_whole_run)?_N|rms_state_error|"
+                      r"nees_state_mean|wall_s_per_step|"
+                      r"(rms_force_error(_steady|_whole_run)?_N|rms_moment_error_Nm|"
+                      r"rms_state_error|"
                       r"envelope\.max_after_converged|envelope\.final)\..+|"
                       # an identifier's (docs/identification.md) and the truth's damage
                       r"identified\.(size_panels|station_m|probability)|identified_since_s|"
                       r"detected_at_s)|damage\.(onset_s|size_panels|station_m)")  # fmt: skip
 # what the identification report and the benchmark compare as text, and as true/false
-_TEXTS = re.compile(r"(damage|[^.]+\.identified)\.(kind|surface|side)")
+_TEXTS = re.compile(r"(damage|[^.]+\.identified)\.(kind|surface|side)|[^.]+\.status")
 _BOOLS = re.compile(r"damage\.injected|[^.]+\.diverged")
+# the names a campaign writes in its folder, and whether each is a folder (its plots of
+# other names — per case or estimator — are not checked)
+_OWN_KINDS = {"campaign.json": False, "results.parquet": False, "report.md": False,
+              "report.json": False, "report-identification.json": False,
+              "report-convergence.png": False, "report-errors.png": False,
+              "report-heatmap.png": False, "rows": True}  # fmt: skip
 # what a campaign writes in its folder (CampaignStore, campaign_report.write_report)
 _OWN_NAMES = re.compile(r"campaign\.json|results\.parquet|report\.(md|json)|report-.*\.png|"
                         r"rows|logs|\..*\.tmp")  # fmt: skip
@@ -513,6 +527,31 @@ def _is_table(v: Any) -> bool:
     )
 
 
+def _kind(v: Any) -> str:
+    """A row value's kind as a parquet column holds it: text, true/false, a number or a
+    table (missing values fit any)."""
+    if isinstance(v, str):
+        return "text"
+    if _is_bool(v):
+        return "bool"
+    return "table" if isinstance(v, dict) else "number"
+
+
+def _mixed(column: Any) -> bool:
+    """Whether the (pandas) ``column``'s values are of more than one :func:`_kind`."""
+    return len({_kind(v) for v in column if not _missing(v)}) > 1
+
+
+def value_text(v: Any) -> Any:
+    """A varied value as text (missing values and text as they are, others as JSON): how
+    ``results.parquet`` holds a ``value.`` column whose values are of several kinds — a
+    grid or ``[random]`` choice of onsets ``[8.0, "never"]``, say — where a column holds
+    one kind."""
+    if _missing(v) or isinstance(v, str):
+        return v
+    return json.dumps(v.item() if hasattr(v, "item") else v, sort_keys=True)
+
+
 def row_problem(row: Any, run_id: str | None = None) -> str | None:
     """Why ``row`` is not a row this module writes (:func:`execute_run`'s, or a lost run's),
     None if it is one: the keys of :data:`ROW_KEYS` with their types (``run_id`` the file's
@@ -527,13 +566,18 @@ def row_problem(row: Any, run_id: str | None = None) -> str | None:
             isinstance(v, numbers.Integral) and not _is_bool(v))  # fmt: skip
         if not good:
             return f"{key!r} is {'missing' if _missing(v) else repr(v)}: expected {kind.__name__}"
+    if not 0 <= row["seed"] <= MAX_SEED:
+        return f"'seed' is {row['seed']}: expected 0..{MAX_SEED}"
     if run_id is not None and row["run_id"] != run_id:
         return f"run_id {row['run_id']!r} is not the file's name"
     if row["status"] != "lost" and not (_is_number(row.get("wall_s"))
-                                        and math.isfinite(row["wall_s"])):  # fmt: skip
+                                        and 0 <= row["wall_s"] < math.inf):  # fmt: skip
         return f"'wall_s' is {row.get('wall_s')!r}: expected the run's seconds"
     if not (_missing(row.get("error")) or isinstance(row.get("error"), str)):
         return f"'error' is {row.get('error')!r}: expected text or null"
+    if not (_missing(row.get("warnings")) or isinstance(row.get("warnings"), str)):
+        return (f"'warnings' is {row.get('warnings')!r}: expected text (the run's input "
+                "warnings, one a line) or none")  # fmt: skip
     for key, v in row.items():
         if _missing(v):
             continue
@@ -660,6 +704,7 @@ class CampaignStore:
             return
         if not self.out.is_dir():
             raise InputError(f"--out {self.out}: not a folder")
+        self.check_writes(f"--out {self.out}")
         try:
             entries = sorted(p.name for p in self.out.iterdir())
         except OSError as exc:
@@ -680,6 +725,20 @@ class CampaignStore:
                          "folder, or --force to use it (a campaign's files — campaign.json, "
                          "results.parquet, report.md, report-*.png, rows/ — are then written "
                          "there)")  # fmt: skip
+
+    def check_writes(self, where: str, rows: bool = True) -> None:
+        """InputError (``where``: how the folder is named) if the folder cannot be written
+        in, or a file the campaign writes is there as a folder, or (``rows``: the runs'
+        rows are to be written) ``rows/`` cannot be written in, is a file, or a row file is
+        a folder (:func:`check_own_names`): found before any run, not when its write
+        fails."""
+        check_folder_writable(self.out, where)
+        names = _OWN_KINDS if rows else {k: v for k, v in _OWN_KINDS.items() if k != "rows"}
+        check_own_names(self.out, names, where, "a campaign")
+        if rows and self.rows.is_dir():
+            check_folder_writable(self.rows, f"{where} (rows/)")
+            files = dict.fromkeys((p.name for p in self.rows.glob("*.json")), False)
+            check_own_names(self.rows, files, f"{where} (rows/)", "a campaign")
 
     def prepare(self, campaign: Campaign, force: bool = False) -> None:
         """Check the folder (:meth:`check_folder`), then write ``campaign.json`` (strict
@@ -727,13 +786,38 @@ class CampaignStore:
         import pandas as pd  # noqa: PLC0415
 
         frame = pd.DataFrame(list(self._all().values()))
+        for col in frame.columns:  # a parquet column holds one kind of value
+            if not _mixed(frame[col]):
+                continue
+            if isinstance(col, str) and col.startswith("value."):
+                frame[col] = frame[col].map(value_text)
+            else:  # a figure this code writes as one kind: a row edited, or foreign
+                raise InputError(self._mixed_problem(frame, col))
         if "run_id" in frame:
             frame = frame.sort_values(["case_id", "seed", "run_id"]).reset_index(drop=True)
         target = self.out / "results.parquet"
         tmp = self.out / ".results.parquet.tmp"
-        frame.to_parquet(tmp, engine="pyarrow", index=False)
+        try:
+            frame.to_parquet(tmp, engine="pyarrow", index=False)
+        except (OverflowError, TypeError, ValueError) as exc:  # pyarrow's errors are these
+            tmp.unlink(missing_ok=True)
+            raise InputError(f"{self.rows}: the rows cannot be gathered into {target.name} "
+                             f"({exc}): a row was edited or written by other code; remove "
+                             "its file (a re-run does its run again)") from None  # fmt: skip
         os.replace(tmp, target)
         return target
+
+    def _mixed_problem(self, frame: Any, col: str) -> str:
+        """Why the rows of ``frame`` cannot share the column ``col``: its first value of
+        each kind, with the row file holding it."""
+        seen: dict[str, str] = {}
+        for run_id, v in zip(frame.get("run_id", frame.index), frame[col], strict=True):
+            if not _missing(v):
+                seen.setdefault(_kind(v), f"{self.rows / f'{run_id}.json'} {v!r} ({_kind(v)})")
+        return (f"{self.rows}: {col!r} is of several kinds — {'; '.join(seen.values())} — "
+                "where a column holds one: a row was edited or written by other code (or "
+                "an estimator's start() gave this key values of several kinds); remove the "
+                "file that is wrong (a re-run does its run again)")  # fmt: skip
 
 
 @dataclass
@@ -919,6 +1003,10 @@ def run_campaign(
         check_scheduler_address(scheduler)
     store = CampaignStore(out)
     logs = str(store.out / "logs") if keep_logs else None
+    if logs is not None and store.out.is_dir():  # where each run writes: before any run
+        check_own_names(store.out, {"logs": True}, f"--out {store.out}", "--keep-logs")
+        if Path(logs).is_dir():
+            check_folder_writable(Path(logs), f"--out {store.out} (logs/)")
     tally = _Tally()
     if isinstance(campaign, Campaign):
         pending = _prepare(store, campaign, force)
