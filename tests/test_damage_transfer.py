@@ -264,6 +264,39 @@ def test_a_fin_region_transfers(transport, transport_fine):
     assert list(transfer(d, transport_fine) + 1) == fine_ids([270], 2, 2, offset=264, n_chord=4)
 
 
+def test_the_fin_has_no_side(transport, tmp_path):
+    """SPEC §4.9 ("the fin has no side"): a tip or hole on the fin given without a side is the
+    one the fin has (either name gives the same panels), from Python and from a scenario's
+    [damage]; on a mirrored surface a missing side is an error naming its two sides, at the
+    table's line."""
+    from testbed.common.resources import scenario_dir
+    from testbed.experiment.scenario import read_scenario
+    from testbed.experiment.truth import lattice_and_damage
+
+    tip = TipLoss("Fin", None, strips=2).resolve(transport).removed
+    assert list(tip + 1) == list(range(289, 297))  # its two top strips of 4 panels
+    assert np.array_equal(tip, TipLoss("Fin", "left", strips=2).resolve(transport).removed)
+    hole = Hole("Fin", None, centre_strip=4.0, centre_chord=2.0, size=1.0).resolve(transport)
+    same = Hole("Fin", "right", centre_strip=4.0, centre_chord=2.0, size=1.0).resolve(transport)
+    assert np.array_equal(hole.removed, same.removed) and hole.size > 0
+    with pytest.raises(DamageError, match="surface 'Wing' has two sides: give side"):
+        TipLoss("Wing", None, strips=2).resolve(transport)
+    body = (scenario_dir() / "sixdof-tip.toml").read_text()
+    start = body.index("[damage]")
+    end = body.index("[", start + 1)
+    path = tmp_path / "fin.toml"
+    for surface in ("Fin", "Wing"):
+        damage = f'[damage]\nkind = "tip"\nsurface = "{surface}"\nstrips = 2\nonset_s = 10.0\n\n'
+        path.write_text(body[:start] + damage + body[end:])
+        if surface == "Fin":
+            _, resolved, _ = lattice_and_damage(read_scenario(path))
+            assert np.array_equal(resolved.removed, tip)
+        else:
+            with pytest.raises(InputError, match="has two sides") as e:
+                lattice_and_damage(read_scenario(path))
+            assert e.value.line == body[:start].count("\n") + 1
+
+
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_a_lost_control_reaches_the_truth_as_the_filters_panels(side):
     """A lost aileron on the six-DOF truth's 2 × 2 finer lattice: by default the filters'

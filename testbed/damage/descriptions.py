@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -105,10 +105,11 @@ class TipLoss:
     damage on any lattice) those whose centre lies outboard of ``station_m`` — metres along
     the side's y–z trace from its root (module docstring; a centre exactly on the station is
     lost). Give exactly one of the three. ``max_strips`` bounds the growth ordering (default:
-    twice the damage, at most the side's strips)."""
+    twice the damage, at most the side's strips). ``side`` None: the surface's one side, for
+    a surface that is not mirrored (a fin has no side)."""
 
     surface: str
-    side: str
+    side: str | None
     strips: int | None = None
     span_fraction: float | None = None
     max_strips: int | None = None
@@ -126,6 +127,8 @@ class TipLoss:
 
     def resolve(self, lattice: Lattice) -> ResolvedDamage:
         _check_whole_aircraft(lattice)
+        if self.side is None:
+            return replace(self, side=_only_side(lattice, self.surface)).resolve(lattice)
         grid, side_strips = _side_grid(lattice, self.surface, self.side)
         n_side = grid.shape[0]
         if self.station_m is not None:
@@ -199,7 +202,7 @@ class Hole:
     """
 
     surface: str
-    side: str
+    side: str | None  # None: the one side of a surface that is not mirrored (a fin)
     centre_strip: float | None = None
     centre_chord: float | None = None
     size: float | None = None
@@ -247,6 +250,8 @@ class Hole:
 
     def resolve(self, lattice: Lattice) -> ResolvedDamage:
         _check_whole_aircraft(lattice)
+        if self.side is None:
+            return replace(self, side=_only_side(lattice, self.surface)).resolve(lattice)
         grid, _ = _side_grid(lattice, self.surface, self.side)
         if self.geometric:
             ds, dc, size, max_size = self._geometric_offsets(lattice, grid)
@@ -564,6 +569,21 @@ def _check_not_whole(removed: np.ndarray, lattice: Lattice, allowed: bool) -> No
                 )
 
 
+def _only_side(lattice: Lattice, surface: str) -> str:
+    """The side a damage given without one takes: that of a surface that is not mirrored
+    (on the plane of symmetry, a fin, either name takes it: "right"); DamageError naming
+    both for a mirrored surface."""
+    if surface not in lattice.surface_names:
+        raise DamageError(
+            f"unknown surface {surface!r}: this geometry has {list(lattice.surface_names)}"
+        )
+    si = lattice.surface_names.index(surface)
+    grid, _ = surface_grid_index(lattice, si)
+    if lattice.image[grid[:, 0]].any():
+        raise DamageError(f"surface {surface!r} has two sides: give side = 'left' or 'right'")
+    return "left" if lattice.rc[grid[:, 0], 1].mean() < -1e-9 else "right"
+
+
 def _side_grid(lattice: Lattice, surface: str, side: str) -> tuple[np.ndarray, int]:
     """Panel grid (strips root → tip, chordwise LE → TE) of one side of a surface."""
     if side not in SIDES:
@@ -711,7 +731,8 @@ def damage_from_table(src, table: dict, *path: str | int) -> Damage:
     for line numbers). ``kind`` is "panels" (``ids = "153,157-159"``), "control"
     (``control = "aileron"``, ``side``: the control surface torn off), "tip" (``surface``,
     ``side``, one of ``strips``, ``span_fraction`` or ``station_m``) or "hole" (``surface``,
-    ``side``, ``centre_strip``, ``centre_chord``, ``size`` — or the geometric
+    ``side`` — left out on a surface that is not mirrored, a fin —, ``centre_strip``,
+    ``centre_chord``, ``size`` — or the geometric
     ``centre_station_m``, ``centre_xc``, ``half_span_m``, ``half_chord_xc`` — optional
     ``shape``, ``aspect``, ``max_size``); any kind takes ``allow_whole = true`` to accept a
     damage that removes a whole surface side. A missing or doubled form is an error naming
@@ -747,7 +768,8 @@ def damage_from_table(src, table: dict, *path: str | int) -> Damage:
     try:
         common = {
             "surface": src.get(table, "surface", str, *path),
-            "side": src.get(table, "side", str, *path),
+            # a surface that is not mirrored (a fin) has no side to give
+            "side": src.get(table, "side", str, *path, default=None),
             "allow_whole": allow,
         }
         if kind == "tip":
