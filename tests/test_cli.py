@@ -110,6 +110,11 @@ def test_aero_tip_loss_and_hole_options(capsys):
     assert code == 0 and json.loads(out)["removed"] == "186-200"
     code, out, _ = run(capsys, "aero", WING, "--tip-loss", "Wing:right:15%", "--json")
     assert code == 0 and json.loads(out)["removed"] == "186-200"
+    # the transport's fin (ids 265-296, 8 strips of 4) is not mirrored: it has no side
+    code, out, _ = run(capsys, "aero", "transport", "--tip-loss", "Fin::2", "--json")
+    assert code == 0 and json.loads(out)["removed"] == "289-296"
+    code, out, _ = run(capsys, "aero", "transport", "--hole", "Fin::4:2:1", "--json")
+    assert code == 0 and json.loads(out)["removed"] == "274,277-279,282"
 
 
 @pytest.mark.parametrize(
@@ -118,6 +123,7 @@ def test_aero_tip_loss_and_hole_options(capsys):
         (["--tip-loss", "Wing:up:3"], "side 'up'"),
         (["--tip-loss", "Fin:right:3"], "unknown surface 'Fin'"),
         (["--tip-loss", "Wing:right"], "SURFACE:SIDE"),
+        (["--tip-loss", "Wing::3"], "surface 'Wing' has two sides"),
         (["--hole", "Wing:right:40:3:1"], "outside"),
         (["--hole", "Wing:right:a:3:1"], "numbers"),
     ],

@@ -802,6 +802,7 @@ def parse_tip_option(text: str) -> TipLoss:
     if len(parts) != 3:
         raise InputError(f"--tip-loss {text!r}: expected SURFACE:SIDE:STRIPS or SURFACE:SIDE:F%")
     surface, side, size = parts
+    side = side or None  # "Fin::2": a surface that is not mirrored has no side
     try:
         if size.endswith("%"):
             return TipLoss(surface, side, span_fraction=float(size[:-1]) / 100.0)
@@ -824,4 +825,4 @@ def parse_hole_option(text: str) -> Hole:
     except ValueError:
         raise InputError(f"--hole {text!r}: strip, chord, size and aspect are numbers") from None
     shape = parts[5] if len(parts) >= 6 else "diamond"
-    return Hole(parts[0], parts[1], nums[0], nums[1], nums[2], shape, aspect)
+    return Hole(parts[0], parts[1] or None, nums[0], nums[1], nums[2], shape, aspect)
