@@ -258,7 +258,9 @@ def flight_envelope(
     valid = re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_-]*", model)
     if not valid or not (aircraft_dir() / model / f"{model}.xml").is_file():
         raise InputError(f"aircraft {model!r}: no JSBSim model aircraft/{model}/{model}.xml "
-                         "among the built-in aircraft")  # fmt: skip
+                         "among the built-in aircraft (a deck alone flies a built-in model; "
+                         "any other JSBSim model needs a scenario, which places the deck and "
+                         "binds its controls: docs/aircraft.md)")  # fmt: skip
     system = _system(source)
     altitude = 3000.0 if altitude_m is None else float(altitude_m)
     return aircraft_envelope(system, model, altitude, damage=damage, stall=stall,

@@ -1473,3 +1473,12 @@ def test_a_pipe_or_device_given_as_a_scenario_or_geometry_says_so(capsys, tmp_pa
         assert code == 2 and "Traceback" not in err, err
         assert "not a regular file (a pipe or a device)" in err, err
         assert "no such file" not in err and "not found" not in err, err
+
+
+def test_envelope_of_a_deck_on_a_jsbsim_package_model_points_to_a_scenario(capsys):
+    """testbed envelope DECK --aircraft NAME flies a built-in model only (the deck unplaced,
+    its controls unbound); a JSBSim package model (the A320) is refused saying that a
+    scenario places and binds it (before: only 'not among the built-in aircraft')."""
+    code, _, err = cli(capsys, "envelope", "transport", "--aircraft", "A320")
+    assert code == 2 and "any other JSBSim model needs a scenario" in err, err
+    assert "Traceback" not in err
