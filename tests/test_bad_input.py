@@ -1263,6 +1263,36 @@ def test_a_broken_model_file_in_jsbsim_root(capsys, tmp_path):
         assert f"bad.toml:{line}: " in err and words in err, err
 
 
+def test_a_model_reading_a_property_only_its_host_program_sets(capsys, tmp_path):
+    """A model whose system reads a property nothing in JSBSim defines (JSBSim's own
+    fokker100: its pushback system reads FlightGear's /sim/model/pushback/position-norm and
+    /gear/gear/wow, and JSBSim's run_ic raises): an error at the scenario's [sixdof]
+    aircraft line naming the user's file and the property, no traceback (before: JSBSim's
+    LogExceptionError as a traceback from the controls' calibration)."""
+    from testbed.flight.jsbsim_model import find_model
+
+    folder = tmp_path / "jroot" / "aircraft" / "c172p"
+    (folder / "Systems").mkdir(parents=True)
+    model = find_model("c172p").xml.read_text()
+    at = model.index("<flight_control")
+    (folder / "c172p.xml").write_text(model[:at] + '<system file="tow"/>\n' + model[at:])
+    (folder / "Systems" / "tow.xml").write_text(
+        '<?xml version="1.0"?>\n<system name="tow">\n <channel name="Tow">\n'
+        '  <switch name="systems/tow/linked">\n   <default value="0"/>\n'
+        '   <test value="1">\n    /sim/model/tow/position-norm gt 0.95\n   </test>\n'
+        "  </switch>\n </channel>\n</system>\n")  # fmt: skip
+    text = edit(C172, 'aircraft = "c172p"', 'aircraft = "c172p"\njsbsim_root = "jroot"')
+    text = text.replace("duration_s = 40.0", "duration_s = 1.0")
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    line = text.splitlines().index('aircraft = "c172p"') + 1
+    code, out, err = cli(capsys, "run", path, "--out", tmp_path / "out", "--quiet", "--no-plots")
+    assert code == 2 and "Traceback" not in err, err
+    assert f"bad.toml:{line}: {folder / 'c172p.xml'}: JSBSim's run_ic failed" in err, err
+    assert "/sim/model/tow/position-norm does not exist" in err and "jsbsim_root" in err, err
+    assert not (tmp_path / "out").exists()
+
+
 def test_panels_plot_into_a_folder_and_a_root_without_aircraft(capsys, tmp_path):
     """testbed panels --plot naming a folder says it is one (before: 'expected a .png, .pdf
     or .svg file name' of a name ending .png); --jsbsim-root without an aircraft/ folder is

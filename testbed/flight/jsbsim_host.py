@@ -777,8 +777,19 @@ class JSBSimHost:
         saved = r["turb_type"].get_double_value(), r["turb_severity"].get_double_value()
         r["turb_type"].set_double_value(float(TurbulenceSpec().turb_type))
         r["turb_severity"].set_double_value(0.0)
+        import jsbsim  # noqa: PLC0415 (imported where a host is made, as in __init__)
+
         try:
             ok = self._run_ic_engines_held()
+        except jsbsim.BaseError as exc:  # e.g. a property nothing defines
+            # a model written for a host program reads properties only it sets (JSBSim's
+            # fokker100: FlightGear's /sim/model/pushback/*, /gear/gear/wow)
+            why = str(exc).strip()
+            raise HostError(f"{self.path}: JSBSim's run_ic failed: {why} (a property no "
+                            "JSBSim model defines is set by the model's host program, e.g. "
+                            "FlightGear; declare it, <property>NAME</property>, in a copy "
+                            "of the model under [sixdof] jsbsim_root: docs/aircraft.md, "
+                            "step 1)") from None  # fmt: skip
         finally:
             r["turb_type"].set_double_value(saved[0])
             r["turb_severity"].set_double_value(saved[1])
