@@ -64,7 +64,8 @@ from testbed.vlm.system import CirculationBasis, FlightCondition, VLMSystem
 # suite's hash includes it, docs/benchmark.md): 2 = the turbulence's axes along the flight
 # path and the yaw gust's sign (docs/jsbsim.md, "Turbulence"); 3 = a lost control's panels
 # on a finer truth lattice carried over from the filters' (docs/damage.md, "A lost control
-# on two lattices")
+# on two lattices"); not bumped for the split strips of a surface-level Nspan, which leave
+# the suite's transport bit for bit as it was (docs/benchmark.md)
 TRUTH_REVISION = 3
 
 GAMMA_LIMIT = math.radians(85.0)  # the point-mass model is singular at |γ| = 90°
