@@ -103,6 +103,31 @@ def test_check_map_refuses_a_nonlinear_command():
         check_map(b, [-0.4, -0.3, 0.0, 0.1, 0.2])
 
 
+def test_a_command_clipped_inside_its_range_is_calibrated_to_its_clip():
+    """A command the model clips at ±0.35 before the surface's scale (JSBSim's fokker100
+    rudder: ±7.02° at ±0.35 of a ±20° scale): linear to the clip, flat beyond — the map's
+    ends are the clip, its travel the clipped positions, and a deflection inside it is
+    commanded on the slope; a map of another shape (a curve) or one not clipped (a line:
+    check_map's) gives None."""
+    from testbed.flight.fcs import CLIP_COMMANDS, clipped_map
+
+    b = ControlBinding("rudder", "fcs/rudder-pos-rad")
+    slope = math.radians(20.0)
+
+    def pos(c):
+        return slope * max(-0.35, min(0.35, c))
+
+    m = clipped_map(b, [pos(c) for c in CLIP_COMMANDS])
+    assert (m.low, m.high) == (pytest.approx(0.35), pytest.approx(0.35))
+    assert m.travel == (pytest.approx(-0.35 * slope), pytest.approx(0.35 * slope))
+    assert m.command(0.1 * slope) == pytest.approx(0.1)
+    assert m.command(0.9 * slope) == pytest.approx(0.35)  # beyond the travel: the clip
+    assert clipped_map(b, [slope * c * abs(c) for c in CLIP_COMMANDS]) is None  # a curve
+    assert clipped_map(b, [slope * c for c in CLIP_COMMANDS]) is None  # not clipped
+    with pytest.raises(InputError, match="not linear"):
+        check_map(b, [pos(c) for c in (-1.0, -0.5, 0.0, 0.5, 1.0)])
+
+
 def test_modes_of_the_transport_are_the_reference(transport_system):
     """The transport's modes at 250 kt, 3000 m, measured by the trim model's linearisation,
     are REFERENCE_MODES (rounded to 1e-4); scaled on them, the gains are the transport's

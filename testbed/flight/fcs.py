@@ -15,9 +15,14 @@ actuators, summers and travel limits act, and the host reads the positions back.
 A ``-cmd-norm`` command is calibrated once per host (:func:`calibrate`): the position at
 commands −1, −½, 0, ½, 1 with the FCS settled at a still state — a JSBSim
 ``aerosurface_scale`` maps −1..0 and 0..1 linearly onto its range's two sides, so the map
-is linear on each half (piecewise-linear; a map that is not, or a command that does not
-move its position, is an error naming both properties). Any other command (the built-in
-transport's ``fcs/*-cmd-rad``) is the position demand itself, in the position's units.
+is linear on each half (piecewise-linear; a command that does not move its position is an
+error naming both properties). A map that is not is measured again at
+:data:`CLIP_COMMANDS`: a command the model clips inside its range before the surface's
+scale (JSBSim's fokker100 clips its rudder command at ±0.35) is linear up to its clip and
+flat beyond, and the clip is then the command's end (:func:`clipped_map`: the slopes from
+±⅛, the clips where they reach the positions at ±1); any other shape is an error. Any other
+command (the built-in transport's ``fcs/*-cmd-rad``) is the position demand itself, in the
+position's units.
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ from testbed.common.errors import InputError
 
 UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 CALIBRATION_COMMANDS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+# a map that is not piecewise linear measured again here (a clip inside the range)
+CLIP_COMMANDS = (-1.0, -0.5, -0.25, -0.125, 0.0, 0.125, 0.25, 0.5, 1.0)
 LINEARITY_TOLERANCE = 0.02  # of the travel: a -cmd-norm map further from piecewise-linear
 ROLES = ("elevator", "aileron", "rudder")  # the inner loop's pitch, roll, yaw controls
 
@@ -118,26 +125,29 @@ class CommandMap:
     demand, in the property's units)."""
 
     zero: float = 0.0
-    down: float = 1.0  # δ(0) − δ(−1), rad
-    up: float = 1.0  # δ(1) − δ(0), rad
+    down: float = 1.0  # δ(0) − δ(−1), rad (per unit command below a clip)
+    up: float = 1.0  # δ(1) − δ(0), rad (per unit command below a clip)
     direct: bool = True
+    # the command's ends: the model clips the command at −low and high (1: its range's)
+    low: float = 1.0
+    high: float = 1.0
 
     @property
     def travel(self) -> tuple[float, float]:
         """(min, max) lattice deflection (rad) the command reaches (±inf: direct)."""
         if self.direct:
             return (-math.inf, math.inf)
-        a, b = self.zero - self.down, self.zero + self.up
+        a, b = self.zero - self.down * self.low, self.zero + self.up * self.high
         return (min(a, b), max(a, b))
 
     def command(self, deflection: float) -> float:
-        """The command that gives ``deflection`` (rad): −1..1, clipped (norm), or the
-        deflection itself (direct; the caller divides by the binding's scale)."""
+        """The command that gives ``deflection`` (rad): −low..high, clipped (norm), or
+        the deflection itself (direct; the caller divides by the binding's scale)."""
         if self.direct:
             return deflection
         d = deflection - self.zero
         slope = self.up if d * self.up > 0.0 else self.down
-        return min(1.0, max(-1.0, d / slope))
+        return min(self.high, max(-self.low, d / slope))
 
 
 def check_map(binding: ControlBinding, positions: list[float]) -> CommandMap:
@@ -159,6 +169,29 @@ def check_map(binding: ControlBinding, positions: list[float]) -> CommandMap:
         raise InputError(f"{who}: not linear in the command ({off / span:.1%} of the travel "
                          "off at ±0.5): the inner loop cannot invert it")  # fmt: skip
     return CommandMap(zero, down, up, direct=False)
+
+
+def clipped_map(binding: ControlBinding, positions: list[float]) -> CommandMap | None:
+    """The :class:`CommandMap` of a ``-cmd-norm`` command the model clips inside its range,
+    from the positions (property units) at :data:`CLIP_COMMANDS` (module docstring): the
+    slope on each side from ±⅛, the clip where it reaches the position at ±1 (0 < clip < 1),
+    every position on that line or flat at its end within :data:`LINEARITY_TOLERANCE` of
+    the travel; None for any other shape."""
+    d = [binding.scale * p for p in positions]
+    zero = d[4]
+    up, down = (d[5] - zero) / 0.125, (zero - d[3]) / 0.125
+    if up == 0.0 or down == 0.0 or up * down < 0.0:
+        return None
+    high, low = (d[8] - zero) / up, (zero - d[0]) / down
+    if not (0.125 < high <= 1.0 and 0.125 < low <= 1.0) or (high == 1.0 and low == 1.0):
+        return None
+    m = CommandMap(zero, down, up, direct=False, low=low, high=high)
+    span = abs(down) * low + abs(up) * high
+    for c, v in zip(CLIP_COMMANDS, d, strict=True):
+        want = zero + (up * min(c, high) if c > 0.0 else down * max(c, -low))
+        if abs(v - want) > LINEARITY_TOLERANCE * span:
+            return None
+    return m
 
 
 def surface_travel(travel: dict[str, tuple[float, float]]) -> dict[str, float]:

@@ -43,10 +43,12 @@ from testbed.common.units import FT, IN, LB, LBF, SLUG, SLUG_FT2, SLUG_FT3
 from testbed.flight.fcs import (
     BUILTIN_CONTROLS,
     CALIBRATION_COMMANDS,
+    CLIP_COMMANDS,
     ROLES,
     CommandMap,
     ControlBinding,
     check_map,
+    clipped_map,
     surface_travel,
 )
 from testbed.flight.turbulence import TurbulenceSpec, check_seed, generator_seed
@@ -458,14 +460,30 @@ class JSBSimHost:
             self._frozen_runs(max(1, int(round(1.0 / self.dt))), fcs=True)
             for name in nodes:
                 measured[name].append(pos[name].get_double_value())
+        for node in nodes.values():  # (a clipped command is measured again alone)
+            node.set_double_value(0.0)
         for c in bindings:
             try:
                 m = check_map(c, measured[c.control])
             except InputError as exc:
-                raise HostError(f"{self.path.name}: {exc.reason}") from None
+                m = self._clipped(c, nodes[c.control], pos[c.control])
+                if m is None:
+                    raise HostError(f"{self.path.name}: {exc.reason}") from None
             node, scale, _ = self._commands[c.control]
             self._commands[c.control] = (node, scale, m)
             node.set_double_value(0.0)
+
+    def _clipped(self, binding: ControlBinding, node, position) -> CommandMap | None:  # noqa: ANN001
+        """A command the model clips inside its range, measured again at
+        :data:`~testbed.flight.fcs.CLIP_COMMANDS` (:func:`~testbed.flight.fcs.clipped_map`);
+        None if it is not one."""
+        measured = []
+        for value in CLIP_COMMANDS:
+            node.set_double_value(value)
+            self._frozen_runs(max(1, int(round(1.0 / self.dt))), fcs=True)
+            measured.append(position.get_double_value())
+        node.set_double_value(0.0)
+        return clipped_map(binding, measured)
 
     def control_travel(self) -> dict[str, tuple[float, float]]:
         """Each commanded control's travel (min, max; lattice rad): a calibrated command's
