@@ -128,6 +128,20 @@ def test_a_command_clipped_inside_its_range_is_calibrated_to_its_clip():
         check_map(b, [pos(c) for c in (-1.0, -0.5, 0.0, 0.5, 1.0)])
 
 
+def test_an_unstable_mode_is_named():
+    """unstable_modes: none on the transport's reference modes; the fokker100's first deck's
+    Dutch roll (+0.12 ± 0.25j 1/s: 0.277 rad/s, damping ratio −0.43, from which ω_β was
+    scaled to 0.29 rad/s and the pair lost control) is named with its figures."""
+    from dataclasses import replace
+
+    from testbed.flight.inner_loop import REFERENCE_MODES, unstable_modes
+
+    assert unstable_modes(REFERENCE_MODES) == []
+    w = math.hypot(0.12, 0.25)
+    bad = replace(REFERENCE_MODES, dutch_roll=w, dutch_roll_damping=-0.12 / w)
+    assert unstable_modes(bad) == ["Dutch roll (0.277 rad/s, damping ratio -0.43)"]
+
+
 def test_modes_of_the_transport_are_the_reference(transport_system):
     """The transport's modes at 250 kt, 3000 m, measured by the trim model's linearisation,
     are REFERENCE_MODES (rounded to 1e-4); scaled on them, the gains are the transport's

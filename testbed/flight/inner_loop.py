@@ -151,6 +151,20 @@ def with_bandwidths(gains: LoopGains, bandwidths: Bandwidths,
     return replace(gains, **out)
 
 
+def unstable_modes(modes: Modes) -> list[str]:
+    """The oscillatory modes (short period, Dutch roll) that are unstable at a trim (their
+    damping ratio negative), described for a warning: the inner loop's bandwidths scaled
+    from an unstable mode's frequency mean nothing (docs/aircraft.md, "The inner loop": the
+    fokker100's first deck, ω_β 0.29 rad/s from a diverging Dutch roll, lost control)."""
+    out = []
+    pairs = (("short period", modes.short_period, modes.short_period_damping),
+             ("Dutch roll", modes.dutch_roll, modes.dutch_roll_damping))  # fmt: skip
+    for name, omega, zeta in pairs:
+        if zeta < 0.0:
+            out.append(f"{name} ({omega:.3g} rad/s, damping ratio {zeta:.2f})")
+    return out
+
+
 def scaled_gains(modes: Modes, limits: dict[str, float], base: LoopGains | None = None,
                  reference: Modes = REFERENCE_MODES,
                  phi_command: Channel | None = None) -> LoopGains:  # fmt: skip

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,7 +43,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import OptimizeResult, root
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
 from testbed.common.resources import aircraft_dir
 from testbed.common.units import G0
 from testbed.flight.airframe import AirframeAero, AirState, Loads
@@ -54,6 +55,7 @@ from testbed.flight.inner_loop import (
     LoopGains,
     Modes,
     scaled_gains,
+    unstable_modes,
     with_bandwidths,
 )
 from testbed.flight.inputs import Channel
@@ -552,7 +554,16 @@ class SixDofAircraft:
         if self.host.path.resolve() == (aircraft_dir() / "transport" / "transport.xml").resolve():
             gains = LoopGains(limits=limits)
         else:
-            gains = scaled_gains(self.modes(trim), limits, phi_command=phi_command)
+            modes = self.modes(trim)
+            gains = scaled_gains(modes, limits, phi_command=phi_command)
+            bad = unstable_modes(modes)
+            if bad and bandwidths is None:  # scaled from a diverging mode: say so
+                warnings.warn(InputWarning(
+                    f"the trim model's {' and '.join(bad)} is unstable at the trim, and the "
+                    f"inner loop's bandwidths are scaled from it (ω_α, ω_φ, ω_β "
+                    f"{gains.omega_alpha:.2f}, {gains.omega_phi:.2f}, {gains.omega_beta:.2f} "
+                    "rad/s): check the deck's fin and [aircraft.profile] (docs/aircraft.md, "
+                    "step 6), or set [sixdof] bandwidths_radps"), stacklevel=2)  # fmt: skip
         return gains if bandwidths is None else with_bandwidths(gains, bandwidths)
 
     def modes(self, trim: Trim) -> Modes:
