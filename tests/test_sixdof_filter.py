@@ -101,7 +101,8 @@ def f3_setup():
 def test_the_truth_reports_the_damages_loss_on_both_lattices(f3_setup):
     """lattices.loss_at_trim: the lift and rolling moment the damage takes at the trim on
     the filters' lattice and on the truth's (2 × 2 finer), against fresh LU solves of the
-    damaged configurations (api.aero, method "full") at the trim's α and deflections."""
+    damaged configurations (api.aero, method "full") at the trim's α and deflections; none
+    for a damage that never comes (onset "never": nothing flies it)."""
     truth = f3_setup[0]
     scn = truth.scenario
     loss = truth.lattices["loss_at_trim"]
@@ -116,6 +117,8 @@ def test_the_truth_reports_the_damages_loss_on_both_lattices(f3_setup):
             assert loss[name][k] == pytest.approx(hurt[k] - clean[k], rel=1e-9, abs=1e-12)
     # the finer lattice loses more with the same area (docs/aircraft.md)
     assert 1.005 < loss["truth"]["CL"] / loss["filters"]["CL"] < 1.03
+    never = make_truth(replace(scn, damage_onset=math.inf, duration=1.0))
+    assert "loss_at_trim" not in never.lattices
 
 
 def test_f3_jacobians_match_central_differences(f3_setup):

@@ -375,7 +375,8 @@ class SixDofTruth(Truth):
             raise InputError(f"[aircraft] mass_kg = {scn.mass:g}, but the JSBSim model "
                              f"{spec.aircraft!r} weighs {model_mass:.0f} kg: the filters' "
                              "model would fly another aircraft", scn.source)  # fmt: skip
-        if damage is not None and math.isfinite(scn.damage_onset):
+        injected = damage is not None and math.isfinite(scn.damage_onset)
+        if injected:
             ac.set_damage(truth_removed, scn.damage_onset, spec.ramp, spec.areal_mass)
         self.lattices = {
             "truth": {"n_panels": int(truth_system.n), "refine": list(spec.truth_refine),
@@ -401,7 +402,9 @@ class SixDofTruth(Truth):
         controls = {k: math.degrees(v) for k, v in trim.deflections.items()}
         clean = ConfigurationAero(system, system.solve_full(), cd0, controls)
         dmg = ConfigurationAero(system, filter_aero.configuration(keep)[0], cd0, controls)
-        if damage is not None:  # the model error a damage-size estimate lives with
+        # the damage flown on both lattices: the model error a damage-size estimate lives
+        # with (not for onset "never": the filters' hypothesis only, nothing flies it)
+        if injected:
             fc = FlightCondition(alpha=trim.alpha, controls=controls)
             truth_keep = truth_system.keep_mask(truth_removed)
             self.lattices["loss_at_trim"] = {
