@@ -452,38 +452,34 @@ class JSBSimHost:
         self.set_initial(60.0, 1000.0)
         self.run_ic()
         nodes = {c.control: self._commands[c.control][0] for c in bindings}
+        measured = self._settled_positions(nodes, CALIBRATION_COMMANDS)
+        for c in bindings:
+            try:
+                m = check_map(c, measured[c.control])
+            except InputError as exc:  # measured again alone: a clip inside its range?
+                again = self._settled_positions({c.control: nodes[c.control]}, CLIP_COMMANDS)
+                m = clipped_map(c, again[c.control])
+                if m is None:
+                    raise HostError(f"{self.path.name}: {exc.reason}") from None
+            node, scale, _ = self._commands[c.control]
+            self._commands[c.control] = (node, scale, m)
+
+    def _settled_positions(self, nodes: dict, commands: tuple[float, ...]) -> dict:
+        """The surface positions (property units) of the commands ``nodes`` (control →
+        command node), all set together to each of ``commands`` with the FCS stepped 1 s at
+        a still state (integration suspended) to settle the actuators; the commands left
+        at 0."""
         pos = {name: node for name, node, _ in self._surfaces}
-        measured: dict[str, list[float]] = {c.control: [] for c in bindings}
-        for value in CALIBRATION_COMMANDS:
+        measured: dict[str, list[float]] = {name: [] for name in nodes}
+        for value in commands:
             for node in nodes.values():
                 node.set_double_value(value)
             self._frozen_runs(max(1, int(round(1.0 / self.dt))), fcs=True)
             for name in nodes:
                 measured[name].append(pos[name].get_double_value())
-        for node in nodes.values():  # (a clipped command is measured again alone)
+        for node in nodes.values():
             node.set_double_value(0.0)
-        for c in bindings:
-            try:
-                m = check_map(c, measured[c.control])
-            except InputError as exc:
-                m = self._clipped(c, nodes[c.control], pos[c.control])
-                if m is None:
-                    raise HostError(f"{self.path.name}: {exc.reason}") from None
-            node, scale, _ = self._commands[c.control]
-            self._commands[c.control] = (node, scale, m)
-            node.set_double_value(0.0)
-
-    def _clipped(self, binding: ControlBinding, node, position) -> CommandMap | None:  # noqa: ANN001
-        """A command the model clips inside its range, measured again at
-        :data:`~testbed.flight.fcs.CLIP_COMMANDS` (:func:`~testbed.flight.fcs.clipped_map`);
-        None if it is not one."""
-        measured = []
-        for value in CLIP_COMMANDS:
-            node.set_double_value(value)
-            self._frozen_runs(max(1, int(round(1.0 / self.dt))), fcs=True)
-            measured.append(position.get_double_value())
-        node.set_double_value(0.0)
-        return clipped_map(binding, measured)
+        return measured
 
     def control_travel(self) -> dict[str, tuple[float, float]]:
         """Each commanded control's travel (min, max; lattice rad): a calibrated command's
