@@ -178,12 +178,13 @@ def clipped_map(binding: ControlBinding, positions: list[float]) -> CommandMap |
     every position on that line or flat at its end within :data:`LINEARITY_TOLERANCE` of
     the travel; None for any other shape."""
     d = [binding.scale * p for p in positions]
-    zero = d[4]
-    up, down = (d[5] - zero) / 0.125, (zero - d[3]) / 0.125
+    i0 = CLIP_COMMANDS.index(0.0)
+    zero, step = d[i0], CLIP_COMMANDS[i0 + 1]  # the slopes from the smallest commands, ±⅛
+    up, down = (d[i0 + 1] - zero) / step, (zero - d[i0 - 1]) / step
     if up == 0.0 or down == 0.0 or up * down < 0.0:
         return None
-    high, low = (d[8] - zero) / up, (zero - d[0]) / down
-    if not (0.125 < high <= 1.0 and 0.125 < low <= 1.0) or (high == 1.0 and low == 1.0):
+    high, low = (d[-1] - zero) / up, (zero - d[0]) / down
+    if not (step < high <= 1.0 and step < low <= 1.0) or (high == 1.0 and low == 1.0):
         return None
     m = CommandMap(zero, down, up, direct=False, low=low, high=high)
     span = abs(down) * low + abs(up) * high
