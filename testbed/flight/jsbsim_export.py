@@ -644,10 +644,11 @@ def _lay_out(fdm: ET.Element, new: tuple[ET.Element, ...]) -> None:
     new[-1].tail = "\n"
 
 
-def _file_copies(fdm: ET.Element, src: ET.Element, base_path: Path, target: _Target,
+def _file_copies(src: ET.Element, base_path: Path, target: _Target,
                  engine_dir: Path | None) -> list[tuple[Path, Path]]:  # fmt: skip
     """(source, target) of every file the export copies beside its aircraft: the engine
-    and thruster files ``fdm`` names, found where JSBSim finds them
+    and thruster files the base model ``src`` names (its propulsion is copied as it is),
+    found where JSBSim finds them
     (:func:`~testbed.flight.jsbsim_model.find_engine_file`: the model folder's
     ``Engines/`` …, then ``engine_dir``, default the jsbsim wheel's ``engine/``) and
     copied to the same place in the export (the DHC6's ``Engines/Propeller.xml`` to the
@@ -657,7 +658,7 @@ def _file_copies(fdm: ET.Element, src: ET.Element, base_path: Path, target: _Tar
     engines = Path(engine_dir) if engine_dir is not None else Path(_jsbsim_root()) / "engine"
     out_dir, force = target.root, target.force
     copies = []
-    for f in _engine_files(fdm.find("propulsion")):
+    for f in _engine_files(src.find("propulsion")):
         source = find_engine_file(f, base_path.parent, engines)
         if source is None:
             raise InputError(f"engine file {f!r} neither in the model's folder "
@@ -758,7 +759,7 @@ def export_jsbsim(
 
     parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
     src = ET.parse(base_path, parser).getroot()
-    _file_copies(src, src, base_path, target, engine_dir)  # its errors before the tables
+    copies = _file_copies(src, base_path, target, engine_dir)  # its errors before the tables
     tables, travel, columns = _export_tables(aero, keep, src, base_path, grid, controls, travel)
 
     n = aero.system.n
@@ -776,7 +777,6 @@ def export_jsbsim(
     assert fdm.find("input") is None and fdm.find("output") is None
     _lay_out(fdm, (header, aero_el))
 
-    copies = _file_copies(fdm, src, base_path, target, engine_dir)
     _write_export(target, fdm, copies, (
         "\n  Exported by testbed.flight.jsbsim_export (docs/jsbsim-export.md) from "
         f"{base_path.name}:\n  {removed} of {n} lattice panels removed; coefficient "
