@@ -1436,11 +1436,12 @@ def test_a_broken_model_file_in_jsbsim_root(capsys, tmp_path):
 
 
 def test_a_model_reading_a_property_only_its_host_program_sets(capsys, tmp_path):
-    """A model whose system reads a property nothing in JSBSim defines (JSBSim's own
-    fokker100: its pushback system reads FlightGear's /sim/model/pushback/position-norm and
-    /gear/gear/wow, and JSBSim's run_ic raises): an error at the scenario's [sixdof]
-    aircraft line naming the user's file and the property, no traceback (before: JSBSim's
-    LogExceptionError as a traceback from the controls' calibration)."""
+    """A model whose system reads a property nothing in JSBSim defines (as JSBSim's own
+    fokker100's pushback system reads FlightGear's /sim/model/pushback/position-norm, and
+    JSBSim's run_ic raises): the property is declared at 0 and the run flies, with one
+    warning at the scenario's [sixdof] aircraft line naming it (before: an error asking
+    for a copy of the model that declares it; before that, JSBSim's LogExceptionError as a
+    traceback from the controls' calibration)."""
     from testbed.flight.jsbsim_model import find_model
 
     folder = tmp_path / "jroot" / "aircraft" / "c172p"
@@ -1459,10 +1460,14 @@ def test_a_model_reading_a_property_only_its_host_program_sets(capsys, tmp_path)
     path.write_text(text)
     line = text.splitlines().index('aircraft = "c172p"') + 1
     code, out, err = cli(capsys, "run", path, "--out", tmp_path / "out", "--quiet", "--no-plots")
-    assert code == 2 and "Traceback" not in err, err
-    assert f"bad.toml:{line}: {folder / 'c172p.xml'}: JSBSim's run_ic failed" in err, err
-    assert "/sim/model/tow/position-norm does not exist" in err and "jsbsim_root" in err, err
-    assert not (tmp_path / "out").exists()
+    assert code == 0, err
+    warned = [w for w in err.splitlines() if "declared at 0" in w]
+    assert len(warned) == 1, err
+    where = f"bad.toml:{line}: {folder / 'c172p.xml'}: "
+    assert where + "the model reads 1 property no JSBSim" in warned[0], warned
+    assert "/sim/model/tow/position-norm" in warned[0]
+    assert "does not exist" not in out + err
+    assert (tmp_path / "out" / "truth.csv").is_file()
 
 
 def test_panels_plot_into_a_folder_and_a_root_without_aircraft(capsys, tmp_path):

@@ -433,6 +433,83 @@ def test_export_copies_the_engine_files_from_the_models_engines_folder(tmp_path)
     assert h.fdm["propulsion/engine[0]/n1"] == pytest.approx(92.0, abs=1e-9)
 
 
+PUSHBACK = {"/sim/model/pushback/position-norm", "/gear/gear/wow", "/sim/model/pushback/kp",
+            "/sim/model/pushback/ki", "/sim/model/pushback/kd"}  # fmt: skip
+
+
+def test_a_host_programs_properties_are_declared_at_zero(capfd):
+    """JSBSim's fokker100, as the jsbsim package ships it: its pushback system reads five
+    properties only FlightGear sets, and JSBSim's run_ic stops at the first ("The property
+    /sim/model/pushback/position-norm does not exist"). The host declares each at 0 (the
+    pushback unlinked, no force), a warning names them, JSBSim's own report of them is not
+    printed, and the model initialises."""
+    from testbed.common.errors import InputWarning
+    from testbed.flight.jsbsim_model import jsbsim_package_root
+
+    with pytest.warns(InputWarning, match=r"reads 5 properties .* declared at 0: .*pushback/kp"):
+        h = JSBSimHost("fokker100", aircraft_root=jsbsim_package_root(), external_loads=False,
+                       controls=())  # fmt: skip
+    assert set(h.host_properties) == PUSHBACK
+    assert all(h.fdm[name] == 0.0 for name in PUSHBACK)
+    h.set_initial(120.0, 3000.0, alpha=2 * DEG)
+    h.run_ic()
+    assert "does not exist" not in capfd.readouterr().out
+
+
+def test_a_model_reading_flightgears_throttle_follows_the_throttle():
+    """JSBSim's fokker50 computes fcs/throttle-cmd-norm[i] from FlightGear's pilot throttle
+    /controls/engines/engine[i]/throttle (times its EEC's multiplier): the host writes the
+    throttle there too, as FlightGear does, so the engines follow it (declared at 0 alone,
+    they would idle whatever the trim asked)."""
+    from testbed.common.errors import InputWarning
+    from testbed.flight.jsbsim_model import jsbsim_package_root
+
+    with pytest.warns(InputWarning, match="set to the throttle, as FlightGear sets it"):
+        h = JSBSimHost("fokker50", aircraft_root=jsbsim_package_root(), external_loads=False,
+                       controls=())  # fmt: skip
+    h.set_initial(100.0, 3000.0, alpha=2 * DEG)
+    h.run_ic()
+    for eta in (0.3, 0.7):
+        h.set_throttle(eta)
+        for _ in range(3):
+            h.fdm.run()
+        gain = h.fdm["fcs/eec-throttle-multiplier"]
+        assert gain > 0.5
+        for i in range(2):
+            assert h.fdm[f"fcs/throttle-cmd-norm[{i}]"] == pytest.approx(gain * eta, rel=1e-12)
+
+
+def test_export_declares_the_host_programs_properties(tmp_path):
+    """The export of the fokker100 (here on the c172 deck, placed at its AERORP, the pair
+    confirmed) declares the five pushback properties in its <aerodynamics>: JSBSim alone
+    loads it and runs its initial condition, with nothing left to declare."""
+    import jsbsim
+
+    from testbed.common.errors import InputWarning
+    from testbed.common.resources import scenario_dir
+    from testbed.experiment.export import export_scenario
+    from testbed.experiment.scenario import read_scenario
+
+    text = (scenario_dir() / "c172-tip.toml").read_text()
+    path = tmp_path / "f100.toml"
+    path.write_text(text.replace('aircraft = "c172p"', 'aircraft = "fokker100"').replace(
+        "geometry_origin_m = [0.72009, 0.0, 1.50876]",
+        'geometry_origin_m = [17.39, 0.0, 0.965]\nmetrics_mismatch = "accept"'))  # fmt: skip
+    with pytest.warns(InputWarning, match=r"f100.toml:\d+: .*fokker100.xml: .*declared at 0"):
+        scn = read_scenario(path)
+    assert set(scn.sixdof.host_properties) == PUSHBACK
+    ex = export_scenario(scn, tmp_path / "out", damage=None)
+    aero = ex.xml.read_text()
+    for name in PUSHBACK:
+        assert f'<property value="0">{name}</property>' in aero
+    fdm = jsbsim.FGFDMExec(str(ex.root))
+    assert fdm.load_model(ex.name)
+    assert fdm.run_ic()
+    h = JSBSimHost(ex.name, aircraft_root=ex.root, external_loads=False,
+                   controls=scn.sixdof.controls)  # fmt: skip
+    assert h.host_properties == ()
+
+
 def test_a_control_only_read_back_is_held_at_the_models_setting(tmp_path):
     """A deck control bound to a property alone (the pa28 deck's flap on the model's
     fcs/flap-pos-deg: no command, not an inner-loop control) is held where the model has it

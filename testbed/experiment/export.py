@@ -55,7 +55,8 @@ def export_scenario(
                          lost_centroid_m=ac.lost_centroid, grid=grid, force=force,
                          base_xml=None if builtin else host.path, controls=spec.controls,
                          travel=None if builtin else host.control_travel(),
-                         engine_dir=None if builtin else host.engine_dir)  # fmt: skip
+                         engine_dir=None if builtin else host.engine_dir,
+                         host_properties=host.host_properties)  # fmt: skip
 
 
 def check_root(out: Path, names: list[str]) -> None:

@@ -125,6 +125,8 @@ class SixDofSpec:
     turbulence: str = "none"  # testbed.flight.turbulence.TURBULENCE_LEVELS
     truth_refine: tuple[int, int] = (2, 2)  # the truth lattice: (spanwise, chordwise) factors
     bandwidths: Bandwidths | None = None  # the inner loop's set by hand (None: the rule's)
+    # the model's properties only its host program sets (JSBSimHost.host_properties)
+    host_properties: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and 1.0 / MAX_RATE_HZ <= self.dt <= 0.1):
@@ -144,7 +146,7 @@ class SixDofSpec:
     @property
     def model(self) -> ModelRef:
         """The JSBSim model and its control bindings (what a host is opened with)."""
-        return ModelRef(self.aircraft, self.jsbsim_root, self.controls)
+        return ModelRef(self.aircraft, self.jsbsim_root, self.controls, self.host_properties)
 
 
 @dataclass(frozen=True)
@@ -857,7 +859,7 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
     _check_sixdof_initial(src, d, fields)
     model, root, found = _sixdof_model(src, sx)
     airfoils = fields["missing_airfoils"]
-    controls = _controls(src, sx, fields, found, airfoils)
+    controls, host_properties = _controls(src, sx, fields, found, airfoils)
     turb = src.get(sx, "turbulence", str, "sixdof", default="none")
     if turb not in TURBULENCE_LEVELS:
         raise src.fail(f"turbulence = {turb!r}: expected one of "
@@ -883,6 +885,7 @@ def _sixdof(src: TomlSource, d: dict, fields: dict[str, Any]) -> dict[str, Any]:
         filter_controls=fcn,
         areal_mass=areal if mass_loss else 0.0,
         bandwidths=_bandwidths(src, sx),
+        host_properties=host_properties,
         **_validity(src, sx),
     )
     return {"sixdof": sixdof, "sixdof_sensors": sensors6,
@@ -978,13 +981,16 @@ def _envelope(src: TomlSource, d: dict, sixdof: bool, geom: Path, airfoils: str)
     )
 
 
-def _controls(src: TomlSource, sx: dict, fields: dict[str, Any], found: ModelSource,
-              airfoils: str) -> tuple[ControlBinding, ...] | None:  # fmt: skip
-    """[sixdof.controls] (docs/aircraft.md, "Controls"): the deck's controls bound to the
-    model's flight controls (:func:`~testbed.flight.fcs.bind_controls`), checked against
-    the model itself — a property it lacks, a command that does not move its surface, a
-    model without engines — so that an error names the key. None (the built-in
-    aircraft's FCS) for a built-in model without the table; any other model needs it.
+def _controls(
+    src: TomlSource, sx: dict, fields: dict[str, Any], found: ModelSource, airfoils: str
+) -> tuple[tuple[ControlBinding, ...] | None, tuple[str, ...]]:
+    """[sixdof.controls] (docs/aircraft.md, "Controls"), and the properties the model reads
+    that only its host program sets (declared at 0, a warning at ``[sixdof] aircraft``:
+    :attr:`~testbed.flight.jsbsim_host.JSBSimHost.host_properties`): the deck's controls
+    bound to the model's flight controls (:func:`~testbed.flight.fcs.bind_controls`),
+    checked against the model itself — a property it lacks, a command that does not move
+    its surface, a model without engines — so that an error names the key. None (the
+    built-in aircraft's FCS) for a built-in model without the table; any other model needs it.
     A control bound to a property alone (not one the inner loop flies, and no
     ``command``: nothing moves it) is held where the model has it at the initial
     condition, as the trim, the filters and the envelope take a held control."""
@@ -992,7 +998,7 @@ def _controls(src: TomlSource, sx: dict, fields: dict[str, Any], found: ModelSou
     table = src.get(sx, "controls", dict, "sixdof", default=None)
     if table is None:
         if found.origin == "built-in":
-            return None
+            return None, ()
         raise src.fail(f"aircraft = {found.name!r} ({found.xml}): a JSBSim model's flight "
                        "controls need [sixdof.controls], each deck control mapped to the "
                        "model's surface-position property (docs/aircraft.md)", "sixdof",
@@ -1006,19 +1012,27 @@ def _controls(src: TomlSource, sx: dict, fields: dict[str, Any], found: ModelSou
         key = next((k for k in table if f"control {k!r}" in exc.reason), None)
         raise src.fail(exc.reason, "sixdof", "controls", *([key] if key else [])) from None
     try:
-        host = ModelRef(found.name, found.root if found.origin == "jsbsim_root" else None,
-                        controls).open()  # fmt: skip
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", InputWarning)
+            host = ModelRef(found.name, found.root if found.origin == "jsbsim_root" else None,
+                            controls).open()  # fmt: skip
     except InputError as exc:
         key = next((k for k in table if f"control {k!r}" in exc.reason), None)
         where = ("sixdof", "controls", key) if key else ("sixdof", "aircraft")
         raise src.fail(exc.reason, *where) from None
+    for w in caught:  # the host's warnings (its host program's properties) at the key's line
+        if issubclass(w.category, InputWarning):
+            line = src.line_of("sixdof", "aircraft")
+            warnings.warn(InputWarning(str(w.message), src.path, line), stacklevel=2)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if any(c.read_back for c in controls):
         host.set_initial(fields["speed"], fields["altitude"], fields["gamma"])
         host.run_ic()
         now = host.surfaces()
         controls = tuple(ControlBinding(c.control, held=now[c.control]) if c.read_back
                          else c for c in controls)  # fmt: skip
-    return controls
+    return controls, host.host_properties
 
 
 def _check_model_metrics(

@@ -722,6 +722,7 @@ def export_jsbsim(
     controls: tuple[ControlBinding, ...] | None = None,
     travel: dict[str, tuple[float, float]] | None = None,
     engine_dir: Path | None = None,
+    host_properties: tuple[str, ...] = (),
 ) -> ExportedAircraft:
     """Write the airframe with the panels ``keep`` (bool mask of ``aero.system``, False on
     removed panels) as the JSBSim aircraft ``name`` under the JSBSim root ``out_dir``:
@@ -745,9 +746,11 @@ def export_jsbsim(
     bound position property in its own units; a held control must be held at zero),
     ``travel`` each control's (min, max) in lattice rad (default the ``<clipto>`` of the
     actuator writing ``fcs/NAME-pos-rad``), ``engine_dir`` where its engine files are
-    (default the jsbsim wheel's). Where the lattice's reference point is not the model's
-    AERORP, the moment coefficients are carried to AERORP (M + d × F, exact: every table
-    term is linear in the force and moment)."""
+    (default the jsbsim wheel's), ``host_properties`` the properties it reads that only a
+    host program sets (:attr:`JSBSimHost.host_properties`), declared at 0 in the tables'
+    ``<aerodynamics>`` so that JSBSim alone initialises it. Where the lattice's reference
+    point is not the model's AERORP, the moment coefficients are carried to AERORP
+    (M + d × F, exact: every table term is linear in the force and moment)."""
     t0 = time.perf_counter()
     grid = grid or ExportGrid()
     keep, lost_centroid_m = _checked_damage(aero, keep, name, lost_mass_kg, lost_centroid_m)
@@ -772,6 +775,10 @@ def export_jsbsim(
     if controls is None:  # the built-in FCS: JSBSim's pilot commands added
         _pilot_inputs(fdm.find("flight_control"), travel)
     aero_el, functions = _aerodynamics(tables, columns)
+    for i, prop in enumerate(host_properties):  # before the axes
+        declared = ET.Element("property", value="0")
+        declared.text = prop
+        aero_el.insert(i, declared)
     fdm.append(aero_el)
     # a top-level <input> is a network socket (an FCS component's <input> is its source)
     assert fdm.find("input") is None and fdm.find("output") is None

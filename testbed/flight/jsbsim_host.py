@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -37,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
 from testbed.common.resources import aircraft_dir
 from testbed.common.units import FT, IN, LB, LBF, SLUG, SLUG_FT2, SLUG_FT3
 from testbed.flight.fcs import (
@@ -62,6 +64,52 @@ EARTH_RATE = 7.292115e-5  # rad/s
 SETTLE_CHUNK = 10
 SETTLE_TOLERANCE_N = 1e-3
 SETTLE_MAX_S = 60.0
+# a property a model reads and no JSBSim model defines (FGPropertyValue::GetValue's message)
+_UNDEFINED = re.compile(r"The property (\S+) does not exist")
+MAX_HOST_PROPERTIES = 64  # declared by JSBSimHost._declare_host_properties at most
+# FlightGear's pilot throttle of engine i, which it copies to fcs/throttle-cmd-norm[i]; a
+# model may read it instead (JSBSim's fokker50, p51d)
+PILOT_THROTTLE = "/controls/engines/engine[{}]/throttle"
+_PILOT_THROTTLE = re.compile(r"^/controls/engines/engine(\[\d+\])?/throttle$")
+
+
+def _undefined_property(exc: Exception) -> str | None:
+    """The property JSBSim's error ``exc`` says does not exist, or None."""
+    m = _UNDEFINED.search(str(exc))
+    return m.group(1) if m else None
+
+
+def _logger_without_undefined(jsbsim, previous):  # noqa: ANN001, ANN202 (JSBSim's types)
+    """A JSBSim logger passing each record on to ``previous`` but those saying a property
+    does not exist (:meth:`JSBSimHost._declare_host_properties` declares it and warns); a
+    class made here because jsbsim is imported only where a host is made."""
+
+    class WithoutUndefined(jsbsim.FGLogger):
+        def __init__(self) -> None:
+            super().__init__()
+            self.calls: list[tuple[str, tuple]] = []
+
+        def set_level(self, level) -> None:  # noqa: ANN001
+            self.calls = [("set_level", (level,))]
+
+        def file_location(self, filename: str, line: int) -> None:
+            self.calls.append(("file_location", (filename, line)))
+
+        def message(self, message: str) -> None:
+            self.calls.append(("message", (message,)))
+
+        def format(self, format) -> None:  # noqa: ANN001, A002 (JSBSim's name)
+            self.calls.append(("format", (format,)))
+
+        def flush(self) -> None:
+            text = "".join(a[0] for name, a in self.calls if name == "message")
+            if not _UNDEFINED.search(text):
+                for name, args in self.calls:
+                    getattr(previous, name)(*args)
+                previous.flush()
+            self.calls = []
+
+    return WithoutUndefined()
 
 
 class HostError(InputError):
@@ -267,6 +315,7 @@ class ModelRef:
     name: str = "transport"
     jsbsim_root: Path | None = None
     controls: tuple[ControlBinding, ...] | None = None
+    host_properties: tuple[str, ...] = ()  # JSBSimHost's, known (declared without warning)
 
     def open(self, **kwargs) -> JSBSimHost:  # noqa: ANN003 (JSBSimHost's keywords)
         """A host flying the model: a built-in aircraft as it is, any other model's
@@ -278,11 +327,22 @@ class ModelRef:
         if src.origin == "built-in":
             return JSBSimHost(self.name, controls=self.controls, **kwargs)
         root = callback_variant(src)
+        # errors and warnings named by the user's file, not by the cached variant's
+        variant = str((root / "aircraft" / self.name / f"{self.name}.xml").resolve())
         try:
-            return JSBSimHost(self.name, aircraft_root=root, controls=self.controls, **kwargs)
-        except HostError as exc:  # named by the user's file, not by the cached variant's
-            variant = str((root / "aircraft" / self.name / f"{self.name}.xml").resolve())
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", InputWarning)
+                host = JSBSimHost(self.name, aircraft_root=root, controls=self.controls,
+                                  host_properties=self.host_properties, **kwargs)  # fmt: skip
+        except HostError as exc:
             raise HostError(exc.reason.replace(variant, str(src.xml))) from None
+        for w in caught:
+            if isinstance(w.message, InputWarning):
+                warnings.warn(InputWarning(str(w.message).replace(variant, str(src.xml))),
+                              stacklevel=2)  # fmt: skip
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return host
 
 
 class JSBSimHost:
@@ -296,6 +356,7 @@ class JSBSimHost:
         lag_fix: bool = True,
         external_loads: bool = True,
         controls: tuple[ControlBinding, ...] | None = None,
+        host_properties: tuple[str, ...] = (),
     ):
         """``aircraft_root``: the folder holding ``<aircraft>/<aircraft>.xml`` (default: the
         built-in aircraft), or a JSBSim root holding ``aircraft/<aircraft>/<aircraft>.xml``
@@ -306,7 +367,9 @@ class JSBSimHost:
         :meth:`step` takes no loads callback. ``controls``: the lattice's controls bound to
         the model's flight controls (:mod:`testbed.flight.fcs`; default the built-in
         aircraft's ``fcs/NAME-cmd-rad`` → ``fcs/NAME-pos-rad``); a ``-cmd-norm`` command is
-        calibrated here (:func:`~testbed.flight.fcs.check_map`)."""
+        calibrated here (:func:`~testbed.flight.fcs.check_map`). ``host_properties``: the
+        properties only the model's host program sets, known from an earlier host of the
+        same model (:meth:`_declare_host_properties`: declared at 0 without a warning)."""
         os.environ.setdefault("JSBSIM_DEBUG", "0")  # quiet, before the first FGFDMExec
         import jsbsim
 
@@ -358,12 +421,63 @@ class JSBSimHost:
             self._ic[k] = node
         self.path = path
         self._engines(pm)
+        self.host_properties = self._declare_host_properties(pm, host_properties)
+        # FlightGear's pilot throttles where the model reads them (fokker50, p51d)
+        self._throttle += [node for i in range(len(self._thrust))
+                           if (node := pm.get_node(PILOT_THROTTLE.format(i), False))]  # fmt: skip
         self._lost_nodes: list | None = None  # point mass 0, resolved on first use
         # body-axis vector AERORP → the point the given moments are about (None: AERORP)
         self._moment_arm: np.ndarray | None = None
         self.turbulence = TurbulenceSpec()
         self._heading: tuple[float | None, float | None] = (None, None)  # last ψ, χ read
         self._bind(pm, BUILTIN_CONTROLS if controls is None else tuple(controls))
+
+    def _declare_host_properties(self, pm, known: tuple[str, ...]) -> tuple[str, ...]:  # noqa: ANN001
+        """Declare, at 0, each property the model reads that no JSBSim model defines — one
+        its host program sets (FlightGear's ``/sim/model/pushback/*``, ``/gear/gear/wow``,
+        ``/controls/engines/engine/throttle``: 7 of the jsbsim package's ~60 models) —
+        found as JSBSim's ``run_ic()`` reports them, one at a time; an InputWarning names
+        those not ``known`` (docs/aircraft.md, step 1). Returns all their names, the
+        ``known`` first; HostError for any other failure of ``run_ic()``, or for more than
+        :data:`MAX_HOST_PROPERTIES`."""
+        import jsbsim  # noqa: PLC0415 (imported where a host is made, as in __init__)
+
+        for name in known:
+            pm.get_node(name, True).set_double_value(0.0)
+        declared: list[str] = []
+        previous = getattr(jsbsim, "get_logger", lambda: None)()
+        if previous is not None:  # JSBSim >= 1.3: its own report of each one left out
+            jsbsim.set_logger(_logger_without_undefined(jsbsim, previous))
+        try:
+            while True:
+                try:
+                    self._run_ic_engines_held()
+                    break
+                except jsbsim.BaseError as exc:
+                    name = _undefined_property(exc)
+                    if (
+                        name is None
+                        or name in declared
+                        or name in known
+                        or len(declared) + len(known) >= MAX_HOST_PROPERTIES
+                    ):
+                        raise HostError(f"{self.path}: JSBSim's run_ic failed: "
+                                        f"{str(exc).strip()}") from None  # fmt: skip
+                    pm.get_node(name, True).set_double_value(0.0)
+                    declared.append(name)
+        finally:
+            if previous is not None:
+                jsbsim.set_logger(previous)
+        if declared:
+            pilot = [n for n in declared if _PILOT_THROTTLE.match(n)]
+            warnings.warn(InputWarning(
+                f"the model reads {len(declared)} propert{'y' if len(declared) == 1 else 'ies'}"
+                " no JSBSim model defines (its "
+                f"host program's, e.g. FlightGear's), declared at 0: {', '.join(declared)}"
+                + (f"; {', '.join(pilot)} set to the throttle, as FlightGear sets it"
+                   if pilot else "") + " (docs/aircraft.md, step 1)",
+                self.path), stacklevel=3)  # fmt: skip
+        return (*known, *declared)
 
     def _engines(self, pm) -> None:  # noqa: ANN001 (JSBSim's property manager)
         """The engines' thrust and throttle nodes (``propulsion/engine[i]``, every engine
@@ -795,15 +909,9 @@ class JSBSimHost:
 
         try:
             ok = self._run_ic_engines_held()
-        except jsbsim.BaseError as exc:  # e.g. a property nothing defines
-            # a model written for a host program reads properties only it sets (JSBSim's
-            # fokker100: FlightGear's /sim/model/pushback/*, /gear/gear/wow)
-            why = str(exc).strip()
-            raise HostError(f"{self.path}: JSBSim's run_ic failed: {why} (a property no "
-                            "JSBSim model defines is set by the model's host program, e.g. "
-                            "FlightGear; declare it, <property>NAME</property>, in a copy "
-                            "of the model under [sixdof] jsbsim_root: docs/aircraft.md, "
-                            "step 1)") from None  # fmt: skip
+        except jsbsim.BaseError as exc:  # the host's properties were declared at start-up
+            raise HostError(f"{self.path}: JSBSim's run_ic failed: {str(exc).strip()}"
+                            ) from None  # fmt: skip
         finally:
             r["turb_type"].set_double_value(saved[0])
             r["turb_severity"].set_double_value(saved[1])
