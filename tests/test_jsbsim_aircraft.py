@@ -358,6 +358,7 @@ def test_turboprops_keep_their_spool_through_zero_time_passes():
 
     h = ModelRef("DHC6", controls=C172).open(dt=0.01)
     assert h._turboprops == [0, 1]
+    assert h.governed_engines == (0, 1)  # its Propeller.xml in aircraft/DHC6/Engines/
     h.set_initial(150 * KNOT, 3000.0, 0.0)
 
     def no_loads(state):  # noqa: ANN001, ANN202 (the host's state)

@@ -53,6 +53,7 @@ from testbed.flight.fcs import (
     clipped_map,
     surface_travel,
 )
+from testbed.flight.jsbsim_model import find_engine_file
 from testbed.flight.turbulence import TurbulenceSpec, check_seed, generator_seed
 
 # the Earth's rotation rate JSBSim uses (FGInertial's default, not exposed as a property)
@@ -511,22 +512,20 @@ class JSBSimHost:
     def _governed_propellers(self) -> list[int]:
         """The engines whose thruster is a constant-speed propeller: variable pitch
         (``<minpitch>`` ≠ ``<maxpitch>``) with a governor (``<minrpm>`` ≠ ``<maxrpm>``),
-        the thruster file read from the engine folder (or the model's own)."""
+        the thruster file found where JSBSim finds it (the model folder's ``Engines/``
+        first: :func:`~testbed.flight.jsbsim_model.find_engine_file`)."""
         out = []
         engines = ET.parse(self.path).getroot().iterfind("./propulsion/engine")
         for i, engine in enumerate(engines):
             thruster = engine.find("thruster")
             name = thruster.get("file", "") if thruster is not None else ""
-            for folder in (self.engine_dir, self.path.parent):
-                f = folder / f"{name}.xml"
-                if name and f.is_file():
-                    prop = ET.parse(f).getroot()
-                    if prop.tag == "propeller":
-                        v = {k: (prop.findtext(k) or "").strip()
-                             for k in ("minpitch", "maxpitch", "minrpm", "maxrpm")}  # fmt: skip
-                        if v["minpitch"] != v["maxpitch"] and v["minrpm"] != v["maxrpm"]:
-                            out.append(i)
-                    break
+            f = find_engine_file(name, self.path.parent, self.engine_dir) if name else None
+            prop = ET.parse(f).getroot() if f is not None else None
+            if prop is not None and prop.tag == "propeller":
+                v = {k: (prop.findtext(k) or "").strip()
+                     for k in ("minpitch", "maxpitch", "minrpm", "maxrpm")}  # fmt: skip
+                if v["minpitch"] != v["maxpitch"] and v["minrpm"] != v["maxrpm"]:
+                    out.append(i)
         return out
 
     def _bind(self, pm, controls: tuple[ControlBinding, ...]) -> None:  # noqa: ANN001
