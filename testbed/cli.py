@@ -646,8 +646,9 @@ def _loss_line(loss: dict, refine: list) -> str:
     parts, worst = [], 0.0
     for k in ("CL", "Cl"):
         a, b = loss["filters"][k], loss["truth"][k]
-        rel = f" ({100 * (b / a - 1.0):+.1f} %)" if a != 0.0 else ""
-        worst = max(worst, abs(b / a - 1.0) if a != 0.0 else 0.0)
+        ratio = b / a - 1.0 if a != 0.0 else None  # the truth's loss beyond the filters'
+        rel = f" ({100 * ratio:+.1f} %)" if ratio is not None else ""
+        worst = max(worst, abs(ratio or 0.0))
         parts.append(f"{k} {a:+.5f} / {b:+.5f}{rel}")
     line = (f"damage's loss at the trim, filters' lattice / truth's ({refine[0]} x "
             f"{refine[1]} finer): " + ", ".join(parts))  # fmt: skip

@@ -502,9 +502,6 @@ _OWN_KINDS = {"campaign.json": False, "results.parquet": False, "report.md": Fal
               "report.json": False, "report-identification.json": False,
               "report-convergence.png": False, "report-errors.png": False,
               "report-heatmap.png": False, "rows": True}  # fmt: skip
-# what a campaign writes in its folder (CampaignStore, campaign_report.write_report)
-_OWN_NAMES = re.compile(r"campaign\.json|results\.parquet|report\.(md|json)|report-.*\.png|"
-                        r"rows|logs|\..*\.tmp")  # fmt: skip
 
 
 def _missing(v: Any) -> bool:
