@@ -283,3 +283,18 @@ def test_panels_plot_marks_a_jsbsim_model(capsys, tmp_path):
     assert code == 2 and "give --plot" in err
     code, _, err = run(capsys, "panels", "transport", "--plot", str(png), "--aircraft", "nope")
     assert code == 2 and "no JSBSim model found" in err and "Traceback" not in err
+
+
+def test_the_loss_line_names_the_lattices_gap():
+    """`testbed run`'s loss line: the truth's loss against the filters', in per cent, and
+    the caution beyond 10 % (a +15 % gap in CL, by hand); none for a zero loss."""
+    from testbed.cli import _loss_line
+
+    loss = {"filters": {"CL": -0.0100, "Cl": 0.0020}, "truth": {"CL": -0.0115, "Cl": 0.0021}}
+    line = _loss_line(loss, [2, 2])
+    assert "CL -0.01000 / -0.01150 (+15.0 %)" in line and "Cl +0.00200 / +0.00210 (+5.0 %)" in line
+    assert "more than 10 % apart" in line
+    loss["truth"]["CL"] = -0.0105
+    assert "more than 10 % apart" not in _loss_line(loss, [2, 2])
+    loss["filters"]["Cl"] = 0.0
+    assert _loss_line(loss, [2, 2]).endswith("Cl +0.00000 / +0.00210")  # no ratio of a zero
