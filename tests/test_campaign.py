@@ -417,6 +417,25 @@ def test_damaged_folders_fail_clearly(tmp_path):
         run_campaign(c, tmp_path / "s", scheduler="notanaddress")
 
 
+def test_a_row_whose_seed_was_edited_is_done_again(tmp_path):
+    """A row whose seed (or case) was edited by hand no longer names its run: taken as
+    done, the run of its file's name would never be flown and the results would hold a
+    seed no run had. It is left out with a warning, and the run is done again."""
+    c = load_campaign(write(tmp_path, 'scenario = "flyable-tip"\nseeds = 1\nfilters = ["F2"]\n'
+                            '[overrides]\n"simulation.duration_s" = 1\n'))  # fmt: skip
+    out = tmp_path / "out"
+    run_campaign(c, out, workers=1)
+    row = next((out / "rows").glob("*.json"))
+    edited = json.loads(row.read_text())
+    edited["seed"] += 1
+    row.write_text(json.dumps(edited))
+    with pytest.warns(InputWarning, match=r"is not that of its case_id .* and seed") as caught:
+        again = run_campaign(c, out, workers=1)
+    assert [str(w.message).split(":")[0] for w in caught] == [str(row)]
+    assert (again.ran, again.skipped) == (1, 0)
+    assert json.loads(row.read_text())["seed"] == edited["seed"] - 1
+
+
 def test_report_has_the_live_envelope_errors():
     """The live envelope's per-run largest errors become the report's median and 95th
     percentile per case and filter (the larger of the two banks per run)."""

@@ -88,6 +88,11 @@ def _hash(obj: Any) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
+def run_key(case_id: str, seed: int) -> str:
+    """A run's id: a hash of its case and its seed (its row's file name, ``rows/ID.json``)."""
+    return _hash({"case": case_id, "seed": int(seed)})
+
+
 def _draws(src: TomlSource, table: dict) -> list[dict[str, Any]]:
     """``[random]``: ``draws`` sets of values, each key from its distribution, reproducibly
     from the table's own ``seed``."""
@@ -316,7 +321,7 @@ def load_campaign(path: str | Path) -> Campaign:
             identity["repeat"] = drawn[case_key] - 1
         case_id = _hash(identity)
         for seed in seeds:
-            run_id = _hash({"case": case_id, "seed": seed})
+            run_id = run_key(case_id, seed)
             tasks.append(RunTask(run_id, case_id, name, str(file), values, seed, filters,
                                  steady))  # fmt: skip
     varied = [k for k in grid_keys if len(grid[k]) > 1]
@@ -552,7 +557,8 @@ def value_text(v: Any) -> Any:
 def row_problem(row: Any, run_id: str | None = None) -> str | None:
     """Why ``row`` is not a row this module writes (:func:`execute_run`'s, or a lost run's),
     None if it is one: the keys of :data:`ROW_KEYS` with their types (``run_id`` the file's
-    name when ``run_id`` is given), ``wall_s`` a number unless the run was lost, ``error``
+    name when ``run_id`` is given, and the id of the row's case and seed,
+    :func:`run_key`), ``wall_s`` a number unless the run was lost, ``error``
     text or none, every figure the report reads a number (or true/false, or none), and
     every value a scalar. Rows from a parquet file may hold NaN for "none"."""
     if not isinstance(row, dict):
@@ -567,6 +573,10 @@ def row_problem(row: Any, run_id: str | None = None) -> str | None:
         return f"'seed' is {row['seed']}: expected 0..{MAX_SEED}"
     if run_id is not None and row["run_id"] != run_id:
         return f"run_id {row['run_id']!r} is not the file's name"
+    if run_id is not None and run_id != run_key(row["case_id"], row["seed"]):
+        # an edited case or seed: taken as done, the run it names would never be flown
+        return (f"run_id {row['run_id']!r} is not that of its case_id {row['case_id']!r} "
+                f"and seed {row['seed']}")  # fmt: skip
     if row["status"] != "lost" and not (_is_number(row.get("wall_s"))
                                         and 0 <= row["wall_s"] < math.inf):  # fmt: skip
         return f"'wall_s' is {row.get('wall_s')!r}: expected the run's seconds"
