@@ -177,6 +177,23 @@ def test_a_failing_run_is_a_row(tmp_path):
     assert out.failed == 1
 
 
+def test_a_sixdof_row_has_the_tracking_and_the_trim(tmp_path):
+    """A six-DOF run's row carries the inner loop's tracking and the trim, the summary's
+    figures as `testbed run` prints them (the same run flown alone, compared exactly)."""
+    from testbed.experiment.scenario import load_scenario
+    from testbed.experiment.simulate import simulate
+
+    text = 'scenario = "sixdof-tip"\nseeds = 1\n[overrides]\n"simulation.duration_s" = 2\n'
+    out = run_campaign(load_campaign(write(tmp_path, text)), tmp_path / "six", workers=1)
+    row = pd.read_parquet(out.results).iloc[0]
+    alone = simulate(load_scenario("sixdof-tip", {"simulation.duration_s": 2.0}),
+                     seed=int(row["seed"]), plots=False).summary  # fmt: skip
+    for key in ("rms_phi_error_deg", "rms_alpha_error_deg", "rms_beta_error_deg"):
+        assert row[f"tracking.{key}"] == alone["tracking"][key] > 0.0
+    assert row["trim.alpha_deg"] == alone["trim"]["alpha_deg"]
+    assert row["trim.deflections_deg.elevator"] == alone["trim"]["deflections_deg"]["elevator"]
+
+
 def test_sigterm_half_way_then_resume(tmp_path):
     """SIGTERM to `testbed campaign` while runs are in flight: the finished rows stay; the
     re-run completes the campaign with no duplicate and no missing row."""

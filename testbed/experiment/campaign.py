@@ -447,6 +447,10 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
                                             entry.get("max_abs_after_converged")}, row)  # fmt: skip
         if live:
             _flat("envelope.true", live.get("true"), row)
+        # the six-DOF truth's inner-loop tracking and trim (absent on the point-mass truth)
+        for key in ("tracking", "trim"):
+            if summary.get("truth") == "jsbsim" and key in summary:
+                _flat(key, summary[key], row)
     except Exception as exc:  # noqa: BLE001 — the row records it; the campaign goes on
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"
