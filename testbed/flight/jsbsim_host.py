@@ -436,7 +436,7 @@ class JSBSimHost:
     def _declare_host_properties(self, pm, known: tuple[str, ...]) -> tuple[str, ...]:  # noqa: ANN001
         """Declare, at 0, each property the model reads that no JSBSim model defines — one
         its host program sets (FlightGear's ``/sim/model/pushback/*``, ``/gear/gear/wow``,
-        ``/controls/engines/engine/throttle``: 7 of the jsbsim package's ~60 models) —
+        ``/controls/engines/engine/throttle``: 6 of the jsbsim package's 60 models) —
         found as JSBSim's ``run_ic()`` reports them, one at a time; an InputWarning names
         those not ``known`` (docs/aircraft.md, step 1). Returns all their names, the
         ``known`` first; HostError for any other failure of ``run_ic()``, or for more than
