@@ -612,3 +612,16 @@ def test_fast_trim_model_agrees_with_the_jsbsim_trim(name, d_aileron):
     assert abs(p.throttle - tr.throttle) < 5e-3
     da = math.degrees(p.deflections["aileron"] - tr.deflections["aileron"])
     assert da == pytest.approx(d_aileron, abs=0.02)
+
+
+def test_a_model_reading_too_many_undefined_properties_is_refused(tmp_path, monkeypatch):
+    """Past MAX_HOST_PROPERTIES declarations the host stops and says why (here the
+    fokker100's five pushback properties against a limit of 3), naming the model's file."""
+    from testbed.flight import jsbsim_host
+    from testbed.flight.jsbsim_model import jsbsim_package_root
+
+    monkeypatch.setattr(jsbsim_host, "MAX_HOST_PROPERTIES", 3)
+    with pytest.raises(HostError, match=r"fokker100.xml: JSBSim's run_ic failed: .* does not "
+                       r"exist \(after 3 properties no JSBSim model defines"):  # fmt: skip
+        JSBSimHost("fokker100", aircraft_root=jsbsim_package_root(), external_loads=False,
+                   controls=())  # fmt: skip

@@ -456,14 +456,13 @@ class JSBSimHost:
                     break
                 except jsbsim.BaseError as exc:
                     name = _undefined_property(exc)
-                    if (
-                        name is None
-                        or name in declared
-                        or name in known
-                        or len(declared) + len(known) >= MAX_HOST_PROPERTIES
-                    ):
+                    full = len(declared) + len(known) >= MAX_HOST_PROPERTIES
+                    if name is None or name in (*declared, *known) or full:
+                        more = (f" (after {MAX_HOST_PROPERTIES} properties no JSBSim model "
+                                "defines, declared at 0: a model for another host program)"
+                                if full else "")  # fmt: skip
                         raise HostError(f"{self.path}: JSBSim's run_ic failed: "
-                                        f"{str(exc).strip()}") from None  # fmt: skip
+                                        f"{str(exc).strip()}{more}") from None  # fmt: skip
                     pm.get_node(name, True).set_double_value(0.0)
                     declared.append(name)
         finally:
