@@ -371,8 +371,30 @@ class JSBSimHost:
         calibrated here (:func:`~testbed.flight.fcs.check_map`). ``host_properties``: the
         properties only the model's host program sets, known from an earlier host of the
         same model (:meth:`_declare_host_properties`: declared at 0 without a warning)."""
+        self.path = self._load(aircraft, aircraft_root)
+        self.fdm.set_dt(dt)
+        self.dt = dt
+        self.lag_fix = lag_fix
+        self.external_loads = external_loads
+        pm = self.fdm.get_property_manager()
+        self._resolve_nodes(pm)
+        self._engines(pm)
+        self.host_properties = self._declare_host_properties(pm, host_properties)
+        # FlightGear's pilot throttles where the model reads them (fokker50, p51d)
+        self._throttle += [node for i in range(len(self._thrust))
+                           if (node := pm.get_node(PILOT_THROTTLE.format(i), False))]  # fmt: skip
+        self._lost_nodes: list | None = None  # point mass 0, resolved on first use
+        # body-axis vector AERORP → the point the given moments are about (None: AERORP)
+        self._moment_arm: np.ndarray | None = None
+        self.turbulence = TurbulenceSpec()
+        self._heading: tuple[float | None, float | None] = (None, None)  # last ψ, χ read
+        self._bind(pm, BUILTIN_CONTROLS if controls is None else tuple(controls))
+
+    def _load(self, aircraft: str, aircraft_root: Path | None) -> Path:
+        """Make ``self.fdm`` and load the model (:meth:`__init__`'s folders); returns the
+        model file. HostError if it is not there or JSBSim cannot load it."""
         os.environ.setdefault("JSBSIM_DEBUG", "0")  # quiet, before the first FGFDMExec
-        import jsbsim
+        import jsbsim  # noqa: PLC0415 (imported where a host is made: start-up)
 
         root = Path(aircraft_root).resolve() if aircraft_root is not None else aircraft_dir()
         path = root / aircraft / f"{aircraft}.xml"
@@ -399,39 +421,28 @@ class JSBSimHost:
             raise HostError(f"JSBSim could not load {path}: {exc}") from None
         if not ok:
             raise HostError(f"JSBSim could not load {path} (see its messages above)")
-        self.fdm.set_dt(dt)
-        self.dt = dt
-        self.lag_fix = lag_fix
-        self.external_loads = external_loads
-        pm = self.fdm.get_property_manager()
+        return path
+
+    def _resolve_nodes(self, pm) -> None:  # noqa: ANN001 (JSBSim's property manager)
+        """The state, load and initial-condition nodes (the loads' only with
+        ``external_loads``); HostError naming a property the model lacks."""
         self._r = {}
-        skip = () if external_loads else _LOADS
+        skip = () if self.external_loads else _LOADS
         for k, name in {**_READ, **_WRITE}.items():
             if k in skip:
                 continue
             node = pm.get_node(name, False)
             if node is None:
-                raise HostError(f"{path}: property {name!r} missing (expected in the model)")
+                raise HostError(f"{self.path}: property {name!r} missing (expected in the "
+                                "model)")  # fmt: skip
             self._r[k] = node
         self._ic = {}
         for k, name in _IC.items():
             node = pm.get_node(name, False)
             if node is None:
-                raise HostError(f"{path}: property {name!r} missing (JSBSim's initial "
+                raise HostError(f"{self.path}: property {name!r} missing (JSBSim's initial "
                                 "conditions)")  # fmt: skip
             self._ic[k] = node
-        self.path = path
-        self._engines(pm)
-        self.host_properties = self._declare_host_properties(pm, host_properties)
-        # FlightGear's pilot throttles where the model reads them (fokker50, p51d)
-        self._throttle += [node for i in range(len(self._thrust))
-                           if (node := pm.get_node(PILOT_THROTTLE.format(i), False))]  # fmt: skip
-        self._lost_nodes: list | None = None  # point mass 0, resolved on first use
-        # body-axis vector AERORP → the point the given moments are about (None: AERORP)
-        self._moment_arm: np.ndarray | None = None
-        self.turbulence = TurbulenceSpec()
-        self._heading: tuple[float | None, float | None] = (None, None)  # last ψ, χ read
-        self._bind(pm, BUILTIN_CONTROLS if controls is None else tuple(controls))
 
     def _declare_host_properties(self, pm, known: tuple[str, ...]) -> tuple[str, ...]:  # noqa: ANN001
         """Declare, at 0, each property the model reads that no JSBSim model defines — one
