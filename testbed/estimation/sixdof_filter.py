@@ -260,6 +260,45 @@ class SixDofDamageEKF(GuardedFilter):
         self.x = np.zeros(N_STATE + n_angle)
         self.x[0:3] = z0[_IMU_IDX[3:6]]
         self.x[ITHETA] = theta0
+        self._covariances(n_angle, z0, rotary_gust_sigma, gust_time_s)
+        self.sensors = sensors
+        self.u = Inputs.from_measurement(z0)
+        self.delta0 = np.array([self.u.deflections[k] for k in SURFACES])
+        system = aero.aero.system
+        # the flow angles' reference (the first sample's) and the coefficients' dimensions
+        self._angle_ref = (self.u.alpha, self.u.beta, n_angle)
+        self._angle_dims = (system.sref, system.cref, system.bref)
+        names = aero.aero.lattice_controls
+        # columns of the lattice's control derivatives in SURFACES order
+        self._surface_cols = np.array([3 + names.index(k) for k in SURFACES])
+        self.R, self.q_input = self._input_noise(z0)
+        self.q_gust = self._gust_noise(gust_time_s)
+        self.theta_max = aero.theta_max
+        self.y = np.zeros(6)
+        self.nis = math.nan
+        self._high_nis = 0
+        self.diverged = False
+        self.diverged_at: float | None = None
+        self.divergence_reason = ""
+        self.floor_events = 0
+        self._linearised: tuple | None = None  # the last update's (x⁻, ω̇, A)
+        self._qd: dict[float, np.ndarray] = {}
+        self.nis_average = float(self.R.shape[0])  # both start at its expectation
+        self.nis_baseline = float(self.R.shape[0])
+        self.resets: list[float] = []  # times θ's covariance was reset (change detected)
+        # Σ over the updates of the slow states' covariance reduction P⁻ − P⁺: what the
+        # consistency test's drift part needs (EstimateReport.slow_information)
+        self.slow_information_all = np.zeros((self._slow.size, self._slow.size))
+
+    def _covariances(self, n_angle: int, z0: np.ndarray, rotary_gust_sigma: tuple,
+                     gust_time_s: float) -> None:  # fmt: skip
+        """The initial covariance ``P`` and the random walks' intensities ``q`` (diagonal,
+        the settings' σ₀ and q), the rotary gusts' σ (``gust``, rad/s) and the vanes'
+        observer; in turbulence the states the settings hold (the effectiveness, the flow
+        angles' corrections) held, and the gust states stationary Gauss–Markov
+        (docs/sixdof-estimation.md); the slow states the drift test judges."""
+        s = self.settings
+        aero = self.aero
         sig = np.array([s.sigma0_rate] * 3 + [s.sigma0_param] + [s.sigma0_bias_force] * 3
                        + [s.sigma0_bias_moment] * 3 + [s.sigma0_effectiveness] * 3
                        + [1e-9] * 3 + [s.sigma0_angle] * n_angle)  # fmt: skip
@@ -293,34 +332,6 @@ class SixDofDamageEKF(GuardedFilter):
         if self.gust.any() and s.gust_states:  # stationary Gauss–Markov: P = σ², q = 2σ²/τ
             self.P[IGUST, IGUST] = np.diag(np.maximum(self.gust**2, held))
             self.q[IGUST] = 2.0 * self.gust**2 / self.gust_tau
-        self.sensors = sensors
-        self.u = Inputs.from_measurement(z0)
-        self.delta0 = np.array([self.u.deflections[k] for k in SURFACES])
-        system = aero.aero.system
-        # the flow angles' reference (the first sample's) and the coefficients' dimensions
-        self._angle_ref = (self.u.alpha, self.u.beta, n_angle)
-        self._angle_dims = (system.sref, system.cref, system.bref)
-        names = aero.aero.lattice_controls
-        # columns of the lattice's control derivatives in SURFACES order
-        self._surface_cols = np.array([3 + names.index(k) for k in SURFACES])
-        self.R, self.q_input = self._input_noise(z0)
-        self.q_gust = self._gust_noise(gust_time_s)
-        self.theta_max = aero.theta_max
-        self.y = np.zeros(6)
-        self.nis = math.nan
-        self._high_nis = 0
-        self.diverged = False
-        self.diverged_at: float | None = None
-        self.divergence_reason = ""
-        self.floor_events = 0
-        self._linearised: tuple | None = None  # the last update's (x⁻, ω̇, A)
-        self._qd: dict[float, np.ndarray] = {}
-        self.nis_average = float(self.R.shape[0])  # both start at its expectation
-        self.nis_baseline = float(self.R.shape[0])
-        self.resets: list[float] = []  # times θ's covariance was reset (change detected)
-        # Σ over the updates of the slow states' covariance reduction P⁻ − P⁺: what the
-        # consistency test's drift part needs (EstimateReport.slow_information)
-        self.slow_information_all = np.zeros((self._slow.size, self._slow.size))
 
     # -- noise ------------------------------------------------------------------------
     def _input_noise(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
