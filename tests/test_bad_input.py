@@ -1470,6 +1470,36 @@ def test_a_model_reading_a_property_only_its_host_program_sets(capsys, tmp_path)
     assert (tmp_path / "out" / "truth.csv").is_file()
 
 
+def test_a_model_whose_engines_do_not_push_at_full_throttle(tmp_path):
+    """JSBSim's fokker50 as the jsbsim package ships it, at 200 kt: its PW125BX turboprops,
+    started by JSBSim's steady state, are left below idle with their torque limiter
+    (<ielumaxtorque>, 640 ft·lb) holding the throttle, their windmilling propellers
+    dragging: the thrust at full throttle, measured for [aircraft] thrust_max_N, is
+    negative. A warning at the [sixdof] aircraft line names it and the engines' state
+    (before: thrust_max -10.1 kN taken silently, then "no trim ... the solver did not
+    converge ... max residual inf"); the export, which needs no trim, still reads it."""
+    from testbed.experiment.scenario import read_scenario
+
+    text = edit(C172, 'aircraft = "c172p"', 'aircraft = "fokker50"')
+    # the c172 deck's reference point (14.85 in) on the fokker50's AERORP (497.1 in, 0, 0)
+    placed = 'geometry_origin_m = [12.24915, 0.0, 0.0]\nmetrics_mismatch = "accept"'
+    text = edit(text, "geometry_origin_m = [0.72009, 0.0, 1.50876]", placed)
+    text = edit(text, "speed_kt = 100.0", "speed_kt = 200.0")
+    path = tmp_path / "f50.toml"
+    path.write_text(text)
+    line = text.splitlines().index('aircraft = "fokker50"') + 1
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        scn = read_scenario(path)
+    said = [str(w.message) for w in caught if "full-throttle thrust" in str(w.message)]
+    assert len(said) == 1, [str(w.message) for w in caught]
+    assert said[0].startswith(f"{path}:{line}: aircraft = 'fokker50': the engines' full-throttle")
+    assert re.search(r"engines started, is -\d+\.\d kN, not positive \(engine 0 \(PW125BX\): "
+                     r"N1 [\d.]+ %, [\d.]+ hp, its torque limiter \(<ielumaxtorque>\) holding",
+                     said[0]), said[0]  # fmt: skip
+    assert scn.thrust_max < 0.0
+
+
 def test_panels_plot_into_a_folder_and_a_root_without_aircraft(capsys, tmp_path):
     """testbed panels --plot naming a folder says it is one (before: 'expected a .png, .pdf
     or .svg file name' of a name ending .png); --jsbsim-root without an aircraft/ folder is

@@ -935,6 +935,19 @@ def _model_mass_thrust(src: TomlSource, spec: SixDofSpec, fields: dict[str, Any]
         out["mass"] = host.mass_properties()["mass_kg"]
     if fields["thrust_max"] is None:
         out["thrust_max"] = host.thrust()
+        if not out["thrust_max"] > 0.0:  # no trim solves for a throttle that cannot push
+            states = "; ".join(
+                f"engine {i} ({name}): N1 {n1:.1f} %, {hp:.1f} hp"
+                + (", its torque limiter (<ielumaxtorque>) holding the throttle" if ielu else "")
+                for i, (name, n1, hp, ielu) in host.turboprop_states().items())  # fmt: skip
+            # a warning, not an error: the export needs neither a trim nor the thrust
+            warnings.warn(InputWarning(
+                f"aircraft = {spec.aircraft!r}: the engines' full-throttle thrust at the "
+                f"initial condition ({fields['speed']:.1f} m/s, {fields['altitude']:.0f} m), "
+                f"engines started, is {out['thrust_max'] / 1e3:.1f} kN, not positive"
+                + (f" ({states})" if states else "") + ": no trim solving for the throttle "
+                "can be found, and thrust_max_N is meaningless (docs/aircraft.md, step 1)",
+                src.path, src.line_of("sixdof", "aircraft")), stacklevel=2)  # fmt: skip
     return out
 
 

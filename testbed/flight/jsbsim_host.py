@@ -766,6 +766,17 @@ class JSBSimHost:
         """Total thrust of the engines (N, each along its own thruster)."""
         return sum(node.get_double_value() for node in self._thrust) * LBF
 
+    def turboprop_states(self) -> dict[int, tuple[str, float, float, bool]]:
+        """Each turboprop's (FGTurboProp's) engine file name, N1 (%), power (hp) and whether
+        its torque limiter (the IELU, ``<ielumaxtorque>`` in the engine file) is holding its
+        throttle down, now, by engine index (the warning of a thrust that is not positive)."""
+        engines = list(ET.parse(self.path).getroot().iterfind("./propulsion/engine"))
+        f = self.fdm
+        return {i: (engines[i].get("file", ""), f[f"propulsion/engine[{i}]/n1"],
+                    f[f"propulsion/engine[{i}]/power-hp"],
+                    f[f"propulsion/engine[{i}]/ielu_intervent"] > 0.5)
+                for i in self._turboprops}  # fmt: skip
+
     def surfaces(self) -> dict[str, float]:
         """The lattice's deflections (rad, by control name): the bound positions read back
         times their scale, the held ones."""
