@@ -348,6 +348,21 @@ def test_constant_speed_propellers_are_settled_by_marching():
     assert ModelRef("c172p", controls=C172).open().governed_engines == ()
 
 
+def test_a_variants_later_errors_name_the_models_own_file():
+    """A host on a model's callback-driven variant (written to the cache) names the model's
+    own file in its errors, those raised after it is made too (before: only the
+    construction's; the stock fokker50's "the engines' thrust did not settle" named
+    ~/.cache/testbed/jsbsim/fokker50-…/aircraft/fokker50/fokker50.xml)."""
+    from testbed.flight.jsbsim_model import find_model
+
+    h = ModelRef("c172p", controls=C172).open()
+    own = find_model("c172p").xml
+    assert h.source == own and h.path != own
+    with pytest.raises(HostError) as err:
+        h.step(None)
+    assert err.value.reason.startswith(f"{own}: flies on external loads"), err.value.reason
+
+
 def test_turboprops_keep_their_spool_through_zero_time_passes():
     """JSBSim's FGTurboProp restarts from idle N1 at the first pass with time moving after
     any pass at dt = 0 (run_ic, the lag fix's frozen pass): the DHC6's PT6A-27s, started at

@@ -342,6 +342,7 @@ class ModelRef:
                               stacklevel=2)  # fmt: skip
             else:
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        host.source = src.xml  # later errors name the user's file too
         return host
 
 
@@ -420,6 +421,8 @@ class JSBSimHost:
                                 "conditions)")  # fmt: skip
             self._ic[k] = node
         self.path = path
+        # the file the messages name: the model's own for a variant (ModelRef.open)
+        self.source = path
         self._engines(pm)
         self.host_properties = self._declare_host_properties(pm, host_properties)
         # FlightGear's pilot throttles where the model reads them (fokker50, p51d)
@@ -461,7 +464,7 @@ class JSBSimHost:
                         or name in known
                         or len(declared) + len(known) >= MAX_HOST_PROPERTIES
                     ):
-                        raise HostError(f"{self.path}: JSBSim's run_ic failed: "
+                        raise HostError(f"{self.source}: JSBSim's run_ic failed: "
                                         f"{str(exc).strip()}") from None  # fmt: skip
                     pm.get_node(name, True).set_double_value(0.0)
                     declared.append(name)
@@ -498,7 +501,7 @@ class JSBSimHost:
             if pm.get_node(f"propulsion/engine[{i}]/ielu_intervent", False) is not None:
                 self._turboprops.append(i)
         if not self._thrust:
-            raise HostError(f"{self.path}: the model has no engines (<propulsion><engine>): "
+            raise HostError(f"{self.source}: the model has no engines (<propulsion><engine>): "
                             "the six-DOF truth trims with the throttle")  # fmt: skip
         self._governed = self._governed_propellers()
 
@@ -612,7 +615,7 @@ class JSBSimHost:
                 clip = actuator_travel(ET.parse(self.path).getroot(), self.path)
             surface = c.position.removeprefix("fcs/").rpartition("-pos")[0]
             if surface not in clip:
-                raise HostError(f"{self.path}: no <clipto> travel limit on the actuator of "
+                raise HostError(f"{self.source}: no <clipto> travel limit on the actuator of "
                                 f"{c.position}")  # fmt: skip
             lo, hi = (c.scale * v for v in clip[surface])
             out[c.control] = (min(lo, hi), max(lo, hi))
@@ -626,12 +629,12 @@ class JSBSimHost:
         travel = self.control_travel()
         missing = [k for k in ROLES if k not in travel]
         if missing:
-            raise HostError(f"{self.path}: no travel limit on the actuator of {missing}")
+            raise HostError(f"{self.source}: no travel limit on the actuator of {missing}")
         calibrated = {k for k, (_, _, m) in self._commands.items() if not m.direct}
         for k in ROLES:
             lo, hi = travel[k]
             if k not in calibrated and not (lo == -hi and hi > 0.0):
-                raise HostError(f"{self.path}: {k} travel {lo:g}..{hi:g} rad: expected a "
+                raise HostError(f"{self.source}: {k} travel {lo:g}..{hi:g} rad: expected a "
                                 "symmetric <clipto> range around zero")  # fmt: skip
         try:
             return surface_travel({k: travel[k] for k in ROLES})
@@ -650,12 +653,12 @@ class JSBSimHost:
                      "inertia/pointmass-location-Z-inches[0]")  # fmt: skip
             nodes = [pm.get_node(n, False) for n in names]
             if any(n is None for n in nodes):
-                raise HostError(f"{self.path}: no <pointmass> in <mass_balance> to carry the "
+                raise HostError(f"{self.source}: no <pointmass> in <mass_balance> to carry the "
                                 "lost wing part's mass (mass_loss needs one; see "
                                 "aircraft/transport)")  # fmt: skip
             w0 = nodes[0].get_double_value()
             if w0 != 0.0:
-                raise HostError(f"{self.path}: point mass 0 weighs {w0:g} lbs; mass_loss needs "
+                raise HostError(f"{self.source}: point mass 0 weighs {w0:g} lbs; mass_loss needs "
                                 "it as a zero-weight placeholder for the lost part")  # fmt: skip
             self._lost_nodes = nodes
         weight, *xyz = self._lost_nodes
@@ -687,11 +690,11 @@ class JSBSimHost:
         for loc in ET.parse(self.path).getroot().iterfind("./propulsion/engine/thruster/location"):
             unit = loc.get("unit", "IN").upper()
             if unit not in to_m:
-                raise HostError(f"{self.path}: thruster location unit {unit!r}: expected "
+                raise HostError(f"{self.source}: thruster location unit {unit!r}: expected "
                                 "M, IN or FT")  # fmt: skip
             rows.append([float(loc.findtext(k)) * to_m[unit] for k in ("x", "y", "z")])
         if not rows:
-            raise HostError(f"{self.path}: no <thruster><location> in <propulsion>")
+            raise HostError(f"{self.source}: no <thruster><location> in <propulsion>")
         return np.array(rows)
 
     # -- properties ------------------------------------------------------------------
@@ -728,7 +731,7 @@ class JSBSimHost:
         """Body-axis aerodynamic force (N) and moment (N·m about AERORP, or about the point
         :meth:`set_moment_reference` gave)."""
         if not self.external_loads:
-            raise HostError(f"{self.path}: the aircraft computes its own aerodynamics "
+            raise HostError(f"{self.source}: the aircraft computes its own aerodynamics "
                             "(external_loads=False): there are no loads to set")  # fmt: skip
         if self._moment_arm is not None:
             moment_body = moment_body + np.cross(self._moment_arm, force_body)
@@ -921,7 +924,7 @@ class JSBSimHost:
         try:
             ok = self._run_ic_engines_held()
         except jsbsim.BaseError as exc:  # the host's properties were declared at start-up
-            raise HostError(f"{self.path}: JSBSim's run_ic failed: {str(exc).strip()}"
+            raise HostError(f"{self.source}: JSBSim's run_ic failed: {str(exc).strip()}"
                             ) from None  # fmt: skip
         finally:
             r["turb_type"].set_double_value(saved[0])
@@ -1008,7 +1011,7 @@ class JSBSimHost:
         finally:
             r["winds_enabled"].set_double_value(1.0)
             r["fcs_enabled"].set_double_value(1.0)
-        raise HostError(f"{self.path}: the engines' thrust did not settle within "
+        raise HostError(f"{self.source}: the engines' thrust did not settle within "
                         f"{SETTLE_MAX_S:g} s at the initial condition (constant-speed "
                         f"propellers on engines {self._governed})")  # fmt: skip
 
@@ -1053,12 +1056,12 @@ class JSBSimHost:
         so there is no lag to fix."""
         if loads is None:  # both checks before time moves
             if self.external_loads:
-                raise HostError(f"{self.path}: flies on external loads: step needs a loads "
+                raise HostError(f"{self.source}: flies on external loads: step needs a loads "
                                 "callback")  # fmt: skip
             self.fdm.run()
             return self.read()
         if not self.external_loads:
-            raise HostError(f"{self.path}: the aircraft computes its own aerodynamics "
+            raise HostError(f"{self.source}: the aircraft computes its own aerodynamics "
                             "(external_loads=False): there are no loads to set")  # fmt: skip
         self.fdm.run()
         state = self.read()
