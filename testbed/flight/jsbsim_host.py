@@ -343,6 +343,7 @@ class ModelRef:
                               stacklevel=2)  # fmt: skip
             else:
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        host.source = src.xml  # later errors name the user's file too
         return host
 
 
@@ -372,6 +373,8 @@ class JSBSimHost:
         properties only the model's host program sets, known from an earlier host of the
         same model (:meth:`_declare_host_properties`: declared at 0 without a warning)."""
         self.path = self._load(aircraft, aircraft_root)
+        # the file the messages name: the model's own for a variant (ModelRef.open)
+        self.source = self.path
         self.fdm.set_dt(dt)
         self.dt = dt
         self.lag_fix = lag_fix
@@ -472,7 +475,7 @@ class JSBSimHost:
                         more = (f" (after {MAX_HOST_PROPERTIES} properties no JSBSim model "
                                 "defines, declared at 0: a model for another host program)"
                                 if full else "")  # fmt: skip
-                        raise HostError(f"{self.path}: JSBSim's run_ic failed: "
+                        raise HostError(f"{self.source}: JSBSim's run_ic failed: "
                                         f"{str(exc).strip()}{more}") from None  # fmt: skip
                     pm.get_node(name, True).set_double_value(0.0)
                     declared.append(name)
@@ -480,14 +483,14 @@ class JSBSimHost:
             if previous is not None:
                 jsbsim.set_logger(previous)
         if declared:
-            pilot = [n for n in declared if _PILOT_THROTTLE.match(n)]
+            n = len(declared)
+            pilot = sum(bool(_PILOT_THROTTLE.match(name)) for name in declared)
             warnings.warn(InputWarning(
-                f"the model reads {len(declared)} propert{'y' if len(declared) == 1 else 'ies'}"
-                " no JSBSim model defines (its "
-                f"host program's, e.g. FlightGear's), declared at 0: {', '.join(declared)}"
-                + (f"; {', '.join(pilot)} set to the throttle, as FlightGear sets it"
-                   if pilot else "") + " (docs/aircraft.md, step 1)",
-                self.path), stacklevel=3)  # fmt: skip
+                f"the model reads {n} propert{'y' if n == 1 else 'ies'} no JSBSim model "
+                "defines (its host program's, e.g. FlightGear's), declared at 0: "
+                f"{', '.join(declared)}" + (f"; the pilot throttle{'s' if pilot > 1 else ''} "
+                "among them set to the throttle, as FlightGear sets it" if pilot else "")
+                + " (docs/aircraft.md, step 1)", self.path), stacklevel=3)  # fmt: skip
         return (*known, *declared)
 
     def _engines(self, pm) -> None:  # noqa: ANN001 (JSBSim's property manager)
@@ -509,7 +512,7 @@ class JSBSimHost:
             if pm.get_node(f"propulsion/engine[{i}]/ielu_intervent", False) is not None:
                 self._turboprops.append(i)
         if not self._thrust:
-            raise HostError(f"{self.path}: the model has no engines (<propulsion><engine>): "
+            raise HostError(f"{self.source}: the model has no engines (<propulsion><engine>): "
                             "the six-DOF truth trims with the throttle")  # fmt: skip
         self._governed = self._governed_propellers()
 
@@ -621,7 +624,7 @@ class JSBSimHost:
                 clip = actuator_travel(ET.parse(self.path).getroot(), self.path)
             surface = c.position.removeprefix("fcs/").rpartition("-pos")[0]
             if surface not in clip:
-                raise HostError(f"{self.path}: no <clipto> travel limit on the actuator of "
+                raise HostError(f"{self.source}: no <clipto> travel limit on the actuator of "
                                 f"{c.position}")  # fmt: skip
             lo, hi = (c.scale * v for v in clip[surface])
             out[c.control] = (min(lo, hi), max(lo, hi))
@@ -635,12 +638,12 @@ class JSBSimHost:
         travel = self.control_travel()
         missing = [k for k in ROLES if k not in travel]
         if missing:
-            raise HostError(f"{self.path}: no travel limit on the actuator of {missing}")
+            raise HostError(f"{self.source}: no travel limit on the actuator of {missing}")
         calibrated = {k for k, (_, _, m) in self._commands.items() if not m.direct}
         for k in ROLES:
             lo, hi = travel[k]
             if k not in calibrated and not (lo == -hi and hi > 0.0):
-                raise HostError(f"{self.path}: {k} travel {lo:g}..{hi:g} rad: expected a "
+                raise HostError(f"{self.source}: {k} travel {lo:g}..{hi:g} rad: expected a "
                                 "symmetric <clipto> range around zero")  # fmt: skip
         try:
             return surface_travel({k: travel[k] for k in ROLES})
@@ -659,12 +662,12 @@ class JSBSimHost:
                      "inertia/pointmass-location-Z-inches[0]")  # fmt: skip
             nodes = [pm.get_node(n, False) for n in names]
             if any(n is None for n in nodes):
-                raise HostError(f"{self.path}: no <pointmass> in <mass_balance> to carry the "
+                raise HostError(f"{self.source}: no <pointmass> in <mass_balance> to carry the "
                                 "lost wing part's mass (mass_loss needs one; see "
                                 "aircraft/transport)")  # fmt: skip
             w0 = nodes[0].get_double_value()
             if w0 != 0.0:
-                raise HostError(f"{self.path}: point mass 0 weighs {w0:g} lbs; mass_loss needs "
+                raise HostError(f"{self.source}: point mass 0 weighs {w0:g} lbs; mass_loss needs "
                                 "it as a zero-weight placeholder for the lost part")  # fmt: skip
             self._lost_nodes = nodes
         weight, *xyz = self._lost_nodes
@@ -696,11 +699,11 @@ class JSBSimHost:
         for loc in ET.parse(self.path).getroot().iterfind("./propulsion/engine/thruster/location"):
             unit = loc.get("unit", "IN").upper()
             if unit not in to_m:
-                raise HostError(f"{self.path}: thruster location unit {unit!r}: expected "
+                raise HostError(f"{self.source}: thruster location unit {unit!r}: expected "
                                 "M, IN or FT")  # fmt: skip
             rows.append([float(loc.findtext(k)) * to_m[unit] for k in ("x", "y", "z")])
         if not rows:
-            raise HostError(f"{self.path}: no <thruster><location> in <propulsion>")
+            raise HostError(f"{self.source}: no <thruster><location> in <propulsion>")
         return np.array(rows)
 
     # -- properties ------------------------------------------------------------------
@@ -737,7 +740,7 @@ class JSBSimHost:
         """Body-axis aerodynamic force (N) and moment (N·m about AERORP, or about the point
         :meth:`set_moment_reference` gave)."""
         if not self.external_loads:
-            raise HostError(f"{self.path}: the aircraft computes its own aerodynamics "
+            raise HostError(f"{self.source}: the aircraft computes its own aerodynamics "
                             "(external_loads=False): there are no loads to set")  # fmt: skip
         if self._moment_arm is not None:
             moment_body = moment_body + np.cross(self._moment_arm, force_body)
@@ -774,6 +777,17 @@ class JSBSimHost:
     def thrust(self) -> float:
         """Total thrust of the engines (N, each along its own thruster)."""
         return sum(node.get_double_value() for node in self._thrust) * LBF
+
+    def turboprop_states(self) -> dict[int, tuple[str, float, float, bool]]:
+        """Each turboprop's (FGTurboProp's) engine file name, N1 (%), power (hp) and whether
+        its torque limiter (the IELU, ``<ielumaxtorque>`` in the engine file) is holding its
+        throttle down, now, by engine index (the warning of a thrust that is not positive)."""
+        engines = list(ET.parse(self.path).getroot().iterfind("./propulsion/engine"))
+        f = self.fdm
+        return {i: (engines[i].get("file", ""), f[f"propulsion/engine[{i}]/n1"],
+                    f[f"propulsion/engine[{i}]/power-hp"],
+                    f[f"propulsion/engine[{i}]/ielu_intervent"] > 0.5)
+                for i in self._turboprops}  # fmt: skip
 
     def surfaces(self) -> dict[str, float]:
         """The lattice's deflections (rad, by control name): the bound positions read back
@@ -919,7 +933,7 @@ class JSBSimHost:
         try:
             ok = self._run_ic_engines_held()
         except jsbsim.BaseError as exc:  # the host's properties were declared at start-up
-            raise HostError(f"{self.path}: JSBSim's run_ic failed: {str(exc).strip()}"
+            raise HostError(f"{self.source}: JSBSim's run_ic failed: {str(exc).strip()}"
                             ) from None  # fmt: skip
         finally:
             r["turb_type"].set_double_value(saved[0])
@@ -1006,7 +1020,7 @@ class JSBSimHost:
         finally:
             r["winds_enabled"].set_double_value(1.0)
             r["fcs_enabled"].set_double_value(1.0)
-        raise HostError(f"{self.path}: the engines' thrust did not settle within "
+        raise HostError(f"{self.source}: the engines' thrust did not settle within "
                         f"{SETTLE_MAX_S:g} s at the initial condition (constant-speed "
                         f"propellers on engines {self._governed})")  # fmt: skip
 
@@ -1051,12 +1065,12 @@ class JSBSimHost:
         so there is no lag to fix."""
         if loads is None:  # both checks before time moves
             if self.external_loads:
-                raise HostError(f"{self.path}: flies on external loads: step needs a loads "
+                raise HostError(f"{self.source}: flies on external loads: step needs a loads "
                                 "callback")  # fmt: skip
             self.fdm.run()
             return self.read()
         if not self.external_loads:
-            raise HostError(f"{self.path}: the aircraft computes its own aerodynamics "
+            raise HostError(f"{self.source}: the aircraft computes its own aerodynamics "
                             "(external_loads=False): there are no loads to set")  # fmt: skip
         self.fdm.run()
         state = self.read()
