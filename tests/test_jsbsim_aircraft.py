@@ -475,8 +475,8 @@ def test_a_host_programs_properties_are_declared_at_zero(capfd):
 def test_a_model_reading_flightgears_throttle_follows_the_throttle():
     """JSBSim's fokker50 computes fcs/throttle-cmd-norm[i] from FlightGear's pilot throttle
     /controls/engines/engine[i]/throttle (times its EEC's multiplier): the host writes the
-    throttle there too, as FlightGear does, so the engines follow it (declared at 0 alone,
-    they would idle whatever the trim asked)."""
+    throttle there too, as FlightGear does, so the engines' command follows it (declared at
+    0 alone, it would stay at 0 whatever the trim asked)."""
     from testbed.common.errors import InputWarning
     from testbed.flight.jsbsim_model import jsbsim_package_root
 
