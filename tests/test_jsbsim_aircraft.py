@@ -363,6 +363,42 @@ def test_a_variants_later_errors_name_the_models_own_file():
     assert err.value.reason.startswith(f"{own}: flies on external loads"), err.value.reason
 
 
+def test_a_governor_limit_cycle_is_named_and_a_thrust_table_takes_its_mean():
+    """JSBSim's pc7 (a PT6A turboprop on a constant-speed propeller) at 250 m/s, 3000 m and
+    throttle 0.05 has no steady thrust: its governor stays in a limit cycle (-637 to 750 N
+    over the last second, measured), so start_engines fails naming the condition. A thrust
+    table (the trim's environment: 15..300 m/s, every throttle, whatever the scenario's
+    speeds) takes the mean of that last second there, with one warning, instead of
+    failing the run; the points that settle are start_engines' thrust."""
+    from testbed.common.errors import InputWarning
+    from testbed.flight.jsbsim_host import EnginesNotSettled
+    from testbed.flight.trim_model import environment_from_host
+
+    h = ModelRef("pc7", controls=C172).open(dt=0.01)
+    assert h.governed_engines == (0,) and h._turboprops == [0]
+    h.set_initial(250.0, 3000.0, 0.0)
+    h.set_throttle(0.05)
+    h.run_ic()
+    with pytest.raises(EnginesNotSettled, match=r"pc7.xml: .* \(250.0 m/s TAS, 3000 m, throttle "
+                       r"0.05; .* the governor in a limit cycle\)"):  # fmt: skip
+        h.start_engines()
+    h.set_initial(80.0, 3000.0, 0.0)
+    h.set_throttle(1.0)
+    h.run_ic()
+    h.start_engines()
+    settled = h.thrust()
+    with pytest.warns(InputWarning, match=r"'pc7': the engines' thrust has no steady state at 1 "
+                      r"of the thrust table's 4 points at 3000 m \(250 to 250 m/s TAS, throttle "
+                      r"0.05 to 0.05\)"):  # fmt: skip
+        env = environment_from_host(h, np.zeros(3), 3000.0, speeds=np.array([80.0, 250.0]),
+                                    throttles=np.array([0.05, 1.0]))  # fmt: skip
+    table = env.thrust.thrust
+    assert np.isfinite(table).all()
+    assert table[0, 1] == pytest.approx(settled, rel=1e-4)
+    assert -700.0 < table[1, 0] < 800.0  # within the cycle's range
+    assert table[1, 0] < table[1, 1]  # and below full throttle's
+
+
 def test_turboprops_keep_their_spool_through_zero_time_passes():
     """JSBSim's FGTurboProp restarts from idle N1 at the first pass with time moving after
     any pass at dt = 0 (run_ic, the lag fix's frozen pass): the DHC6's PT6A-27s, started at

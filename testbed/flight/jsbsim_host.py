@@ -117,6 +117,15 @@ class HostError(InputError):
     """The JSBSim side cannot be set up (missing or broken aircraft file, trim failure)."""
 
 
+class EnginesNotSettled(HostError):
+    """A governed propeller's thrust did not settle at the initial condition
+    (:meth:`JSBSimHost.start_engines`): its governor in a limit cycle. ``thrust_N`` is the
+    total thrust at the last second's checks (N; their mean is what a thrust table takes:
+    :func:`~testbed.flight.trim_model.environment_from_host`); not kept through pickling."""
+
+    thrust_N: tuple[float, ...] = ()
+
+
 _READ = {
     "t": "simulation/sim-time-sec",
     "vt": "velocities/vt-fps",
@@ -1007,6 +1016,7 @@ class JSBSimHost:
             fdm["propulsion/set-running"] = -1
         r["fcs_enabled"].set_double_value(0.0)
         r["winds_enabled"].set_double_value(0.0)
+        checks = []
         try:
             last = math.inf
             for _ in range(max(1, round(SETTLE_MAX_S / (self.dt * SETTLE_CHUNK)))):
@@ -1017,12 +1027,20 @@ class JSBSimHost:
                 if abs(thrust - last) < SETTLE_TOLERANCE_N:
                     return
                 last = thrust
+                checks.append(thrust)
         finally:
             r["winds_enabled"].set_double_value(1.0)
             r["fcs_enabled"].set_double_value(1.0)
-        raise HostError(f"{self.source}: the engines' thrust did not settle within "
-                        f"{SETTLE_MAX_S:g} s at the initial condition (constant-speed "
-                        f"propellers on engines {self._governed})")  # fmt: skip
+        tail = tuple(checks[-max(1, round(1.0 / (self.dt * SETTLE_CHUNK))) :])  # the last 1 s
+        v, h = fdm["velocities/vt-fps"] * FT, fdm["position/h-sl-ft"] * FT
+        eta = self._throttle[0].get_double_value()
+        exc = EnginesNotSettled(
+            f"{self.source}: the engines' thrust did not settle within {SETTLE_MAX_S:g} s at "
+            f"the initial condition ({v:.1f} m/s TAS, {h:.0f} m, throttle {eta:.2f}; "
+            f"constant-speed propellers on engines {self._governed}: {min(tail):.0f} to "
+            f"{max(tail):.0f} N over the last second, the governor in a limit cycle)")  # fmt: skip
+        exc.thrust_N = tail
+        raise exc
 
     def evaluate_frozen(self, loads: LoadsCallback | None):
         """Set the loads of the current state (None: the aircraft's own) and re-evaluate

@@ -30,15 +30,16 @@ is a trim, and its margins (:meth:`TrimModel.margins`) say which limit it breaks
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numba as nb
 import numpy as np
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
 from testbed.flight.airframe import AirframeAero, DamageSizeAirframe, airframe_loads
 from testbed.flight.inner_loop import Modes
-from testbed.flight.jsbsim_host import JSBSimHost, apparent_gravity
+from testbed.flight.jsbsim_host import EnginesNotSettled, JSBSimHost, apparent_gravity
 from testbed.flight.rigid_body import RigidBody
 
 # the variable vector: α, β, φ, γ, throttle, δe, δa, δr
@@ -133,8 +134,11 @@ def environment_from_host(
     """Measure the trim's environment from a JSBSim model once (docs/envelope.md,
     "Thrust, gravity, mass"): its mass properties after an initial condition at
     ``altitude`` (m); the engines' steady-state thrust over true airspeed (m/s; default
-    15..300 every 5) and throttle (default 0..1 every 0.05); the density there; the
-    effective gravity (:func:`~testbed.flight.jsbsim_host.apparent_gravity`, the JSBSim trim's:
+    15..300 every 5) and throttle (default 0..1 every 0.05) — where a governed propeller
+    does not settle (its governor in a limit cycle: JSBSim's pc7 from 185 m/s,
+    idle), the mean of the last second of its march, and an InputWarning naming them; the
+    density there; the effective gravity
+    (:func:`~testbed.flight.jsbsim_host.apparent_gravity`, the JSBSim trim's:
     9.771 m/s² at 3000 m, the gravity model's 9.805 less the Earth's rotation at the
     equator, where JSBSim starts); the travel of the inner loop's controls, where the host
     binds them (:meth:`~testbed.flight.jsbsim_host.JSBSimHost.surface_limits`).
@@ -142,13 +146,30 @@ def environment_from_host(
     speeds = np.arange(15.0, 301.0, 5.0) if speeds is None else np.asarray(speeds, float)
     throttles = np.linspace(0.0, 1.0, 21) if throttles is None else np.asarray(throttles, float)
     table = np.empty((speeds.size, throttles.size))
+    unsettled = []  # (speed, throttle, lowest, highest thrust of the last second)
     for i, v in enumerate(speeds):
         for j, eta in enumerate(throttles):
             host.set_initial(float(v), altitude)
             host.set_throttle(float(eta))
             host.run_ic()
-            host.start_engines()
+            try:
+                host.start_engines()
+            except EnginesNotSettled as exc:  # a governor's limit cycle: its mean thrust
+                table[i, j] = float(np.mean(exc.thrust_N))
+                unsettled.append((float(v), float(eta), min(exc.thrust_N), max(exc.thrust_N)))
+                continue
             table[i, j] = host.read().thrust
+    if unsettled:
+        sp = sorted({u[0] for u in unsettled})
+        th = sorted({u[1] for u in unsettled})
+        warnings.warn(InputWarning(
+            f"the JSBSim model {host.path.stem!r}: the engines' thrust has no steady state "
+            f"at {len(unsettled)} of the thrust table's {table.size} points at "
+            f"{altitude:.0f} m ({sp[0]:g} to {sp[-1]:g} m/s TAS, throttle {th[0]:g} to "
+            f"{th[-1]:g}): a constant-speed propeller's governor in a limit cycle "
+            f"({min(u[2] for u in unsettled):.0f} to {max(u[3] for u in unsettled):.0f} N); "
+            "the table takes the thrust's mean over its last second there (docs/aircraft.md, "
+            "step 1)"), stacklevel=2)  # fmt: skip
     gravity = apparent_gravity(host, altitude)  # leaves the host at the altitude's IC
     density = host.read().density
     body = RigidBody.from_mass_properties(host.mass_properties(), ref_point,
