@@ -1470,6 +1470,65 @@ def test_a_model_reading_a_property_only_its_host_program_sets(capsys, tmp_path)
     assert (tmp_path / "out" / "truth.csv").is_file()
 
 
+def _c172p_with_system(tmp_path, body):
+    """A JSBSim root under ``tmp_path`` holding a copy of the c172p with the system
+    ``body`` (a channel's elements), and the C172 scenario flying it for 2 s."""
+    from testbed.flight.jsbsim_model import find_model
+
+    folder = tmp_path / "jroot" / "aircraft" / "c172p"
+    (folder / "Systems").mkdir(parents=True)
+    model = find_model("c172p").xml.read_text()
+    at = model.index("<flight_control")
+    (folder / "c172p.xml").write_text(model[:at] + '<system file="x"/>\n' + model[at:])
+    (folder / "Systems" / "x.xml").write_text(
+        '<?xml version="1.0"?>\n<system name="x">\n <channel name="X">\n' + body
+        + " </channel>\n</system>\n")  # fmt: skip
+    text = edit(C172, 'aircraft = "c172p"', 'aircraft = "c172p"\njsbsim_root = "jroot"')
+    text = text.replace("duration_s = 40.0", "duration_s = 2.0")
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    return folder / "c172p.xml", path
+
+
+def test_a_model_reading_a_host_property_only_after_the_start(capsys, tmp_path):
+    """A property no JSBSim model defines, read only from t = 1 s (a channel whose
+    ``execute`` a switch on the time turns on): the declaration at start-up's run_ic does
+    not see it, and the flight's run() raises. An error naming the model and the property,
+    exit 2 (before: JSBSim's LogExceptionError as a traceback out of JSBSimHost.step)."""
+    xml, path = _c172p_with_system(tmp_path, (
+        '  <switch name="systems/x/on"><default value="0"/>\n'
+        '   <test value="1">simulation/sim-time-sec gt 1.0</test></switch>\n </channel>\n'
+        ' <channel name="Late" execute="systems/x/on">\n'
+        '  <fcs_function name="systems/x/f"><function><property>/sim/late/a</property>'
+        "</function></fcs_function>\n"))  # fmt: skip
+    code, out, err = cli(capsys, "run", path, "--out", tmp_path / "out", "--quiet", "--no-plots")
+    assert code == 2, err
+    assert "Traceback" not in err
+    line = [w for w in err.splitlines() if w.startswith("testbed run: error:")]
+    assert len(line) == 1, err
+    assert f"{xml}: at t = 1.0" in line[0] and "reads /sim/late/a, which no JSBSim" in line[0]
+
+
+def test_a_pilot_throttle_of_an_engine_the_model_does_not_have(tmp_path):
+    """The one-engine c172p reading FlightGear's pilot throttle of engine 5: declared at 0,
+    and nothing sets it (the host sets the pilot throttles of the model's engines). The
+    warning says so (before: "the pilot throttle among them set to the throttle")."""
+    from testbed.experiment.scenario import read_scenario
+
+    _, path = _c172p_with_system(tmp_path, (
+        '  <fcs_function name="systems/x/f"><function>'
+        "<property>/controls/engines/engine[5]/throttle</property></function>"
+        "</fcs_function>\n"))  # fmt: skip
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        read_scenario(path)
+    texts = [str(w.message) for w in caught if issubclass(w.category, InputWarning)]
+    assert len(texts) == 1, texts
+    assert "/controls/engines/engine[5]/throttle" in texts[0]
+    assert "set to the throttle" not in texts[0]
+    assert "engine 5 held at 0: the model has 1 engine" in texts[0]
+
+
 def test_a_model_whose_engines_do_not_push_at_full_throttle(tmp_path):
     """JSBSim's fokker50 as the jsbsim package ships it, at 200 kt: its PW125BX turboprops,
     started by JSBSim's steady state, are left below idle with their torque limiter

@@ -493,12 +493,22 @@ class JSBSimHost:
                 jsbsim.set_logger(previous)
         if declared:
             n = len(declared)
-            pilot = sum(bool(_PILOT_THROTTLE.match(name)) for name in declared)
+            # the pilot throttles of the model's engines (set to the throttle), and of
+            # engines it does not have (left at 0: nothing sets them)
+            index = [int((m.group(1) or "[0]")[1:-1]) for name in declared
+                     if (m := _PILOT_THROTTLE.match(name))]  # fmt: skip
+            pilot = sum(i < len(self._thrust) for i in index)
+            stray = [i for i in index if i >= len(self._thrust)]
+            n_eng = len(self._thrust)
             warnings.warn(InputWarning(
                 f"the model reads {n} propert{'y' if n == 1 else 'ies'} no JSBSim model "
                 "defines (its host program's, e.g. FlightGear's), declared at 0: "
                 f"{', '.join(declared)}" + (f"; the pilot throttle{'s' if pilot > 1 else ''} "
                 "among them set to the throttle, as FlightGear sets it" if pilot else "")
+                + (f"; the pilot throttle{'s' if len(stray) > 1 else ''} of engine"
+                   f"{'s' if len(stray) > 1 else ''} {', '.join(map(str, stray))} held at 0: "
+                   f"the model has {n_eng} engine{'s' if n_eng > 1 else ''} (0.."
+                   f"{n_eng - 1})" if stray else "")
                 + " (docs/aircraft.md, step 1)", self.path), stacklevel=3)  # fmt: skip
         return (*known, *declared)
 
@@ -1021,7 +1031,10 @@ class JSBSimHost:
             last = math.inf
             for _ in range(max(1, round(SETTLE_MAX_S / (self.dt * SETTLE_CHUNK)))):
                 for _ in range(SETTLE_CHUNK):
-                    fdm.run()
+                    try:
+                        fdm.run()
+                    except RuntimeError as exc:  # e.g. a property read only now
+                        raise self._run_failed(exc) from None
                     self._run_ic_engines_held()
                 thrust = self.thrust()
                 if abs(thrust - last) < SETTLE_TOLERANCE_N:
@@ -1085,11 +1098,41 @@ class JSBSimHost:
             if self.external_loads:
                 raise HostError(f"{self.source}: flies on external loads: step needs a loads "
                                 "callback")  # fmt: skip
-            self.fdm.run()
+            try:
+                self.fdm.run()
+            except RuntimeError as exc:  # JSBSim's BaseError: e.g. a property read only now
+                raise self._run_failed(exc) from None
             return self.read()
         if not self.external_loads:
             raise HostError(f"{self.source}: the aircraft computes its own aerodynamics "
                             "(external_loads=False): there are no loads to set")  # fmt: skip
+        try:
+            return self._step(loads)
+        except RuntimeError as exc:  # JSBSim's BaseError: e.g. a property read only now
+            raise self._run_failed(exc) from None
+
+    def _run_failed(self, exc: RuntimeError) -> Exception:
+        """The error to raise for JSBSim's ``exc`` out of a ``run()`` in flight: a
+        HostError naming the model's file (and the property no JSBSim model defines, read
+        only after the start, where the declaration at start-up did not find it), or
+        ``exc`` itself if it is not JSBSim's."""
+        import jsbsim  # noqa: PLC0415 (imported where a host is made, as in __init__)
+
+        if not isinstance(exc, jsbsim.BaseError):
+            return exc
+        name = _undefined_property(exc)
+        if name is None:
+            return HostError(f"{self.source}: JSBSim's run failed at t = "
+                             f"{self.fdm.get_sim_time():.2f} s: {str(exc).strip()}")  # fmt: skip
+        return HostError(f"{self.source}: at t = {self.fdm.get_sim_time():.2f} s the model "
+                         f"reads {name}, which no JSBSim model defines and it had not read "
+                         "at the initial condition (e.g. a channel or a condition that "
+                         "reaches it later): declare it, <property>NAME</property>, in a "
+                         "copy of the model under [sixdof] jsbsim_root (docs/aircraft.md, "
+                         "step 1)")  # fmt: skip
+
+    def _step(self, loads: LoadsCallback) -> HostState:
+        """:meth:`step` on external loads."""
         self.fdm.run()
         state = self.read()
         force, moment = loads(state)
