@@ -1470,6 +1470,23 @@ def test_a_model_reading_a_property_only_its_host_program_sets(capsys, tmp_path)
     assert (tmp_path / "out" / "truth.csv").is_file()
 
 
+def test_a_campaign_row_whose_tracking_or_trim_is_not_a_number():
+    """A row's tracking.* and trim.* (the six-DOF truth's, as testbed run prints them) are
+    numbers or none: a row with text there is not one this code writes (before: taken,
+    and the text carried into results.parquet, where every row was edited alike)."""
+    from testbed.experiment.campaign import row_problem, run_key
+
+    row = {"run_id": run_key("c", 1), "case_id": "c", "scenario": "s", "seed": 1,
+           "status": "completed", "wall_s": 1.0, "error": None,
+           "tracking.rms_phi_error_deg": 0.4, "trim.throttle": 0.6,
+           "trim.deflections_deg.elevator": -1.5,
+           "tracking.max_abs_phi_error_deg_from_onset_plus_5s": None}  # fmt: skip
+    assert row_problem(row, row["run_id"]) is None
+    for key in ("tracking.rms_phi_error_deg", "trim.throttle", "trim.deflections_deg.elevator"):
+        why = row_problem({**row, key: "abc"}, row["run_id"])
+        assert why == f"{key!r} is 'abc': expected a number", why
+
+
 def _c172p_with_system(tmp_path, body):
     """A JSBSim root under ``tmp_path`` holding a copy of the c172p with the system
     ``body`` (a channel's elements), and the C172 scenario flying it for 2 s."""

@@ -501,7 +501,9 @@ _FIGURES = re.compile(r"[^.]+\.(t_converge_s|t_within_bound_s|theta_final|theta_
                       r"envelope\.max_after_converged|envelope\.final)\..+|"
                       # an identifier's (docs/identification.md) and the truth's damage
                       r"identified\.(size_panels|station_m|probability)|identified_since_s|"
-                      r"detected_at_s)|damage\.(onset_s|size_panels|station_m)")  # fmt: skip
+                      r"detected_at_s)|damage\.(onset_s|size_panels|station_m)|"
+                      # the six-DOF truth's tracking and trim (execute_run)
+                      r"tracking\..+|trim\..+")  # fmt: skip
 # what the identification report and the benchmark compare as text, and as true/false
 _TEXTS = re.compile(r"(damage|[^.]+\.identified)\.(kind|surface|side)|[^.]+\.status")
 _BOOLS = re.compile(r"damage\.injected|[^.]+\.diverged")
