@@ -1487,6 +1487,40 @@ def test_a_campaign_row_whose_tracking_or_trim_is_not_a_number():
         assert why == f"{key!r} is 'abc': expected a number", why
 
 
+def test_an_unsettled_governor_at_a_trim_trial_is_no_trim(capsys, tmp_path, monkeypatch):
+    """A governed propeller that does not settle at one of the six-DOF trim solver's trials
+    (JSBSim's pc7 at 250 m/s, 3000 m: a trial throttle of 27.6, the governor in a limit
+    cycle there) is the run's no_trim, naming the trial, not an error naming a throttle
+    the user never gave as "the initial condition's" (emulated here on the c172p: its
+    start_engines fails at every throttle off the thrust table's 0.05 steps)."""
+    from testbed.flight.jsbsim_host import EnginesNotSettled, JSBSimHost
+
+    set_throttle, start_engines = JSBSimHost.set_throttle, JSBSimHost.start_engines
+
+    def remember(self, eta):
+        self.trial = eta
+        set_throttle(self, eta)
+
+    def unsettled(self):
+        eta = getattr(self, "trial", 1.0)
+        if abs(20.0 * eta - round(20.0 * eta)) > 1e-9:  # a trim's trial
+            exc = EnginesNotSettled(f"{self.source}: the engines' thrust did not settle")
+            exc.thrust_N = (0.0,)
+            raise exc
+        start_engines(self)
+
+    monkeypatch.setattr(JSBSimHost, "set_throttle", remember)
+    monkeypatch.setattr(JSBSimHost, "start_engines", unsettled)
+    path = tmp_path / "c172.toml"
+    path.write_text(C172.replace("duration_s = 40.0", "duration_s = 1.0"))
+    code, out, err = cli(capsys, "run", path, "--out", tmp_path / "out", "--quiet", "--no-plots")
+    assert code == 2, err
+    assert "c172.toml: no trim at 51.4 m/s, 1500 m: at one of the trim solver's trials, " in err, (
+        err
+    )
+    assert "c172p.xml: the engines' thrust did not settle" in err
+
+
 def _c172p_with_system(tmp_path, body):
     """A JSBSim root under ``tmp_path`` holding a copy of the c172p with the system
     ``body`` (a channel's elements), and the C172 scenario flying it for 2 s."""

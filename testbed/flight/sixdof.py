@@ -60,6 +60,7 @@ from testbed.flight.inner_loop import (
 )
 from testbed.flight.inputs import Channel
 from testbed.flight.jsbsim_host import (
+    EnginesNotSettled,
     HostError,
     HostState,
     JSBSimHost,
@@ -482,6 +483,13 @@ class SixDofAircraft:
         try:
             sol = root(residual, x0, method="hybr", options={"xtol": tol})
             res = float(np.max(np.abs(residual(sol.x)))) if sol.success else math.inf
+        except EnginesNotSettled as exc:  # at one of the solver's trials, not a trim
+            thr = last["throttle"]
+            beyond = (f" (the trial's throttle {thr:.2f} is outside 0..1: the condition may "
+                      "need more thrust than the engines give)" if not 0.0 <= thr <= 1.0
+                      else "")  # fmt: skip
+            raise TrimError(f"no trim at {speed:.1f} m/s, {altitude:.0f} m: at one of the "
+                            f"trim solver's trials{beyond}, {exc.reason}") from None  # fmt: skip
         finally:
             self.override = None
             self.onset = saved_onset
@@ -503,6 +511,7 @@ class SixDofAircraft:
         ``last["n"]`` and keeps the turn rate ω (rad/s) and body rates of the last there."""
         last["n"] += 1
         alpha, gam, thr, phi, bet = ask.unpack(xv)
+        last["throttle"] = thr
         de, da, dr = (float(v) for v in xv[2:5])
         ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(bet)
         try:
