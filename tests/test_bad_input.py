@@ -1560,6 +1560,25 @@ def test_a_model_reading_a_host_property_only_after_the_start(capsys, tmp_path):
     assert f"{xml}: at t = 1.0" in line[0] and "reads /sim/late/a, which no JSBSim" in line[0]
 
 
+@pytest.mark.parametrize("seeds", [1, 2])  # one run here, two on the cluster
+def test_a_campaign_issues_a_model_warning_once(capsys, tmp_path, seeds):
+    """A campaign of a scenario whose model reads a property no JSBSim model defines: the
+    warning once, as the campaign is read (before: again from the first run, "(run ...,
+    seed 1; each warning shown once per campaign call)", the run's not known to be the
+    same as the reading's)."""
+    _, path = _c172p_with_system(tmp_path, (
+        '  <fcs_function name="systems/x/f"><function><property>/sim/x/a</property>'
+        "</function></fcs_function>\n"))  # fmt: skip
+    camp = tmp_path / "camp.toml"
+    camp.write_text(f'scenario = "bad.toml"\nseeds = {seeds}\nfilters = ["F2"]\n[overrides]\n'
+                    '"simulation.duration_s" = 0.5\n')  # fmt: skip
+    code, out, err = cli(capsys, "campaign", camp, "--out", tmp_path / "c", "--workers", "1",
+                         "--quiet")  # fmt: skip
+    assert code == 0, err
+    warned = [w for w in err.splitlines() if "/sim/x/a" in w]
+    assert len(warned) == 1, err
+
+
 def test_a_pilot_throttle_of_an_engine_the_model_does_not_have(tmp_path):
     """The one-engine c172p reading FlightGear's pilot throttle of engine 5: declared at 0,
     and nothing sets it (the host sets the pilot throttles of the model's engines). The

@@ -82,6 +82,9 @@ class Campaign:
     varied: tuple[str, ...]  # the dotted keys that take more than one value
     within_s: float = 10.0  # the report's "within ±1 panel by T s"
     settings: dict[str, Any] = field(default_factory=dict)
+    # the InputWarnings its scenarios gave as they were read (issued then): its runs' same
+    # ones are not issued again (issue_run_warnings)
+    warned: tuple[str, ...] = ()
 
 
 def _hash(obj: Any) -> str:
@@ -296,6 +299,7 @@ def load_campaign(path: str | Path) -> Campaign:
     combos = [dict(zip(grid_keys, v, strict=True)) for v in itertools.product(*grid.values())]
     tasks = []
     checked: dict[str, Any] = {}
+    warned: list[str] = []
     drawn: Counter[tuple[str, str]] = Counter()  # how often each case was drawn so far
     for file, combo, draw in itertools.product(files, combos, draws):
         values = {**overrides, **combo, **draw}
@@ -303,9 +307,17 @@ def load_campaign(path: str | Path) -> Campaign:
         drawn[case_key] += 1
         if case_key not in checked:
             try:
-                scn = resolve_case(file, values)
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always", InputWarning)
+                    scn = resolve_case(file, values)
             except InputError as exc:
                 raise _attributed(src, file, values, grid, overrides, exc) from None
+            for w in caught:  # issued here, and remembered: a run's are not issued again
+                if issubclass(w.category, InputWarning) and str(w.message) not in warned:
+                    warned.append(str(w.message))
+                    warnings.warn(w.message, stacklevel=2)
+                elif not issubclass(w.category, InputWarning):
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
             labels = [f.label for f in scn.filters]
             if filters is not None:
                 unknown = [f for f in filters if f not in labels]
@@ -330,7 +342,7 @@ def load_campaign(path: str | Path) -> Campaign:
         varied.insert(0, "scenario")
     return Campaign(str(path), tuple(tasks), tuple(varied), within,
                     {"overrides": overrides, "grid": grid, "seeds": seeds,
-                     "steady_after_s": steady})  # fmt: skip
+                     "steady_after_s": steady}, tuple(warned))  # fmt: skip
 
 
 def _attributed(src: TomlSource, file: Path, values: dict, grid: dict, overrides: dict,
@@ -883,15 +895,17 @@ class _Submission:
     force: bool
 
 
-def _run_here(store: CampaignStore, task: RunTask, logs: str | None, tally: _Tally) -> None:
+def _run_here(store: CampaignStore, task: RunTask, logs: str | None, tally: _Tally,
+              warned: tuple[str, ...] = ()) -> None:  # fmt: skip
     """Run a single pending run in this process (no cluster: it could only start later),
-    as ``testbed run`` would, and write its row; a signal interrupts it (``tally``)."""
+    as ``testbed run`` would, and write its row; a signal interrupts it (``tally``). Its
+    InputWarnings are issued but those in ``warned`` (:attr:`Campaign.warned`)."""
     stop = _Stop()
     with stop:
         try:
             stop.arm()
             row = execute_run(task, logs)
-            issue_run_warnings(row, set())
+            issue_run_warnings(row, set(warned))
             store.write_row(row)
             tally.ran, tally.failed = 1, int(row["status"] != "completed")
         except (_Interrupted, KeyboardInterrupt):
@@ -909,17 +923,20 @@ def _lost_row(task: RunTask, exc: Exception) -> dict[str, Any]:
 
 
 def _collect(client: Any, store: CampaignStore, pending: list[RunTask], logs: str | None,
-             bar: Any, stop: _Stop, tally: _Tally) -> None:  # fmt: skip
+             bar: Any, stop: _Stop, tally: _Tally,
+             warned: tuple[str, ...] = ()) -> None:  # fmt: skip
     """Submit the pending runs to the cluster and write each row as its run finishes
     (counted in ``tally``, shown on ``bar`` if any), ``results.parquet`` gathered every
-    :data:`GATHER_EVERY_S` seconds; :class:`_Interrupted` once ``stop`` has a signal."""
+    :data:`GATHER_EVERY_S` seconds; :class:`_Interrupted` once ``stop`` has a signal. A
+    run's InputWarnings are issued once (:func:`issue_run_warnings`), none of ``warned``
+    (the campaign's, issued as it was read: :attr:`Campaign.warned`)."""
     from dask.distributed import as_completed  # noqa: PLC0415
 
     futures = [client.submit(execute_run, t, logs, key=f"run-{t.run_id}",
                              retries=1, pure=False) for t in pending]  # fmt: skip
     by_key = {f.key: t for f, t in zip(futures, pending, strict=True)}
     last_gather = time.perf_counter()
-    issued: set[str] = set()
+    issued: set[str] = set(warned)  # those issued as the campaign was read
     for fut in as_completed(futures):
         if stop.received:  # the signal's exception was swallowed somewhere
             raise _Interrupted(stop.received)
@@ -977,7 +994,7 @@ def _run_on_cluster(
             if how.on_start:
                 how.on_start(tally.dashboard)
             bar = _bar(how.progress, len(campaign.tasks), len(campaign.tasks) - len(pending))
-            _collect(client, store, pending, how.logs, bar, stop, tally)
+            _collect(client, store, pending, how.logs, bar, stop, tally, campaign.warned)
         except (_Interrupted, KeyboardInterrupt):
             tally.interrupted = stop.received or "SIGINT"
         finally:
@@ -1027,7 +1044,7 @@ def run_campaign(
         store.check_folder(force)  # before the cluster starts
         pending = []
     if isinstance(campaign, Campaign) and len(pending) == 1 and scheduler is None:
-        _run_here(store, pending[0], logs, tally)
+        _run_here(store, pending[0], logs, tally, campaign.warned)
     elif pending or not isinstance(campaign, Campaign):
         how = _Submission(logs, workers, scheduler, progress, on_start, force)
         campaign, pending = _run_on_cluster(campaign, store, pending, how, tally)
