@@ -1442,28 +1442,18 @@ def test_a_model_reading_a_property_only_its_host_program_sets(capsys, tmp_path)
     warning at the scenario's [sixdof] aircraft line naming it (before: an error asking
     for a copy of the model that declares it; before that, JSBSim's LogExceptionError as a
     traceback from the controls' calibration)."""
-    from testbed.flight.jsbsim_model import find_model
-
-    folder = tmp_path / "jroot" / "aircraft" / "c172p"
-    (folder / "Systems").mkdir(parents=True)
-    model = find_model("c172p").xml.read_text()
-    at = model.index("<flight_control")
-    (folder / "c172p.xml").write_text(model[:at] + '<system file="tow"/>\n' + model[at:])
-    (folder / "Systems" / "tow.xml").write_text(
-        '<?xml version="1.0"?>\n<system name="tow">\n <channel name="Tow">\n'
+    xml, path = _c172p_with_system(
+        tmp_path,
         '  <switch name="systems/tow/linked">\n   <default value="0"/>\n'
         '   <test value="1">\n    /sim/model/tow/position-norm gt 0.95\n   </test>\n'
-        "  </switch>\n </channel>\n</system>\n")  # fmt: skip
-    text = edit(C172, 'aircraft = "c172p"', 'aircraft = "c172p"\njsbsim_root = "jroot"')
-    text = text.replace("duration_s = 40.0", "duration_s = 1.0")
-    path = tmp_path / "bad.toml"
-    path.write_text(text)
+        "  </switch>\n", duration=1.0)  # fmt: skip
+    text = path.read_text()
     line = text.splitlines().index('aircraft = "c172p"') + 1
     code, out, err = cli(capsys, "run", path, "--out", tmp_path / "out", "--quiet", "--no-plots")
     assert code == 0, err
     warned = [w for w in err.splitlines() if "declared at 0" in w]
     assert len(warned) == 1, err
-    where = f"bad.toml:{line}: {folder / 'c172p.xml'}: "
+    where = f"bad.toml:{line}: {xml}: "
     assert where + "the model reads 1 property no JSBSim" in warned[0], warned
     assert "/sim/model/tow/position-norm" in warned[0]
     assert "does not exist" not in out + err
@@ -1521,9 +1511,9 @@ def test_an_unsettled_governor_at_a_trim_trial_is_no_trim(capsys, tmp_path, monk
     assert "c172p.xml: the engines' thrust did not settle" in err
 
 
-def _c172p_with_system(tmp_path, body):
+def _c172p_with_system(tmp_path, body, duration=2.0):
     """A JSBSim root under ``tmp_path`` holding a copy of the c172p with the system
-    ``body`` (a channel's elements), and the C172 scenario flying it for 2 s."""
+    ``body`` (a channel's elements), and the C172 scenario flying it for ``duration`` s."""
     from testbed.flight.jsbsim_model import find_model
 
     folder = tmp_path / "jroot" / "aircraft" / "c172p"
@@ -1535,7 +1525,7 @@ def _c172p_with_system(tmp_path, body):
         '<?xml version="1.0"?>\n<system name="x">\n <channel name="X">\n' + body
         + " </channel>\n</system>\n")  # fmt: skip
     text = edit(C172, 'aircraft = "c172p"', 'aircraft = "c172p"\njsbsim_root = "jroot"')
-    text = text.replace("duration_s = 40.0", "duration_s = 2.0")
+    text = text.replace("duration_s = 40.0", f"duration_s = {duration}")
     path = tmp_path / "bad.toml"
     path.write_text(text)
     return folder / "c172p.xml", path

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 
@@ -42,3 +44,17 @@ class InputWarning(UserWarning):
         if source is not None:
             where = str(source) + (f":{line}" if line is not None else "") + ": "
         super().__init__(where + message)
+
+
+def reissue_warnings(caught: list[warnings.WarningMessage],
+                     remake: Callable[[InputWarning], InputWarning | None]) -> None:  # fmt: skip
+    """Issue again the warnings ``caught`` (``warnings.catch_warnings(record=True)``): each
+    InputWarning as ``remake`` gives it (named by another file or line, say; None: not
+    again), any other as it came."""
+    for w in caught:
+        if isinstance(w.message, InputWarning):
+            again = remake(w.message)
+            if again is not None:
+                warnings.warn(again, stacklevel=3)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from testbed.common.errors import InputError, InputWarning
+from testbed.common.errors import InputError, InputWarning, reissue_warnings
 from testbed.common.jsonio import write_json
 from testbed.common.limits import MAX_CAMPAIGN_SEED, MAX_SEED
 from testbed.common.textfile import (
@@ -312,12 +312,8 @@ def load_campaign(path: str | Path) -> Campaign:
                     scn = resolve_case(file, values)
             except InputError as exc:
                 raise _attributed(src, file, values, grid, overrides, exc) from None
-            for w in caught:  # issued here, and remembered: a run's are not issued again
-                if issubclass(w.category, InputWarning) and str(w.message) not in warned:
-                    warned.append(str(w.message))
-                    warnings.warn(w.message, stacklevel=2)
-                elif not issubclass(w.category, InputWarning):
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            # issued here, each once, and remembered: a run's are not issued again
+            reissue_warnings(caught, lambda w: _first_time(w, warned))
             labels = [f.label for f in scn.filters]
             if filters is not None:
                 unknown = [f for f in filters if f not in labels]
@@ -343,6 +339,14 @@ def load_campaign(path: str | Path) -> Campaign:
     return Campaign(str(path), tuple(tasks), tuple(varied), within,
                     {"overrides": overrides, "grid": grid, "seeds": seeds,
                      "steady_after_s": steady}, tuple(warned))  # fmt: skip
+
+
+def _first_time(w: InputWarning, warned: list[str]) -> InputWarning | None:
+    """``w`` if its message is not in ``warned`` (then added to it), else None."""
+    if str(w) in warned:
+        return None
+    warned.append(str(w))
+    return w
 
 
 def _attributed(src: TomlSource, file: Path, values: dict, grid: dict, overrides: dict,

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.common.errors import InputError, InputWarning
+from testbed.common.errors import InputError, InputWarning, reissue_warnings
 from testbed.common.limits import ENV, MAX_SEED, Limits
 from testbed.common.resources import geometry_path, scenario_dir
 from testbed.common.textfile import NOT_REGULAR, is_special
@@ -1033,12 +1033,9 @@ def _controls(
         key = next((k for k in table if f"control {k!r}" in exc.reason), None)
         where = ("sixdof", "controls", key) if key else ("sixdof", "aircraft")
         raise src.fail(exc.reason, *where) from None
-    for w in caught:  # the host's warnings (its host program's properties) at the key's line
-        if issubclass(w.category, InputWarning):
-            line = src.line_of("sixdof", "aircraft")
-            warnings.warn(InputWarning(str(w.message), src.path, line), stacklevel=2)
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    # the host's warnings (its host program's properties) at the key's line
+    line = src.line_of("sixdof", "aircraft")
+    reissue_warnings(caught, lambda w: InputWarning(str(w), src.path, line))
     if any(c.read_back for c in controls):
         host.set_initial(fields["speed"], fields["altitude"], fields["gamma"])
         host.run_ic()

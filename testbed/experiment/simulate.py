@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from testbed.common.errors import DamageError, InputError, InputWarning
+from testbed.common.errors import DamageError, InputError, InputWarning, reissue_warnings
 from testbed.common.jsonio import dumps
 from testbed.common.limits import MAX_SEED, Limits, check
 from testbed.damage.descriptions import ResolvedDamage
@@ -513,11 +513,8 @@ def _built(scn: Scenario, i: int, ctx: EstimationContext) -> Estimator:
             est = build_estimator(scn.filters[i], ctx)
         except InputError as exc:
             raise InputError(exc.reason, *where) from None
-    for w in caught:  # re-issued outside the recording, an InputWarning at the table's line
-        if issubclass(w.category, InputWarning):
-            warnings.warn(InputWarning(str(w.message), *where), stacklevel=3)
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    # re-issued outside the recording, an InputWarning at the table's line
+    reissue_warnings(caught, lambda w: InputWarning(str(w), *where))
     return est
 
 

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from testbed.common.errors import InputError, InputWarning
+from testbed.common.errors import InputError, InputWarning, reissue_warnings
 from testbed.common.resources import aircraft_dir
 from testbed.common.units import FT, IN, LB, LBF, SLUG, SLUG_FT2, SLUG_FT3
 from testbed.flight.fcs import (
@@ -346,12 +346,7 @@ class ModelRef:
                                   host_properties=self.host_properties, **kwargs)  # fmt: skip
         except HostError as exc:
             raise HostError(exc.reason.replace(variant, str(src.xml))) from None
-        for w in caught:
-            if isinstance(w.message, InputWarning):
-                warnings.warn(InputWarning(str(w.message).replace(variant, str(src.xml))),
-                              stacklevel=2)  # fmt: skip
-            else:
-                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        reissue_warnings(caught, lambda w: InputWarning(str(w).replace(variant, str(src.xml))))
         host.source = src.xml  # later errors name the user's file too
         return host
 
