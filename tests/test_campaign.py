@@ -3,6 +3,7 @@ expansion and stable ids, and end to end on a Dask LocalCluster — resume, a fa
 results independent of the worker count, and a SIGTERM half-way."""
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -453,6 +454,26 @@ def test_a_row_whose_seed_was_edited_is_done_again(tmp_path):
     assert json.loads(row.read_text())["seed"] == edited["seed"] - 1
 
 
+def test_a_row_with_an_infinite_figure_is_done_again(tmp_path):
+    """A row file whose figure was edited to JSON's 1e999 (which Python reads as inf; this
+    code writes a non-finite figure as null): not a row this code writes, left out with a
+    warning and the run done again (before: taken as done, its inf in the results)."""
+    c = load_campaign(write(tmp_path, 'scenario = "flyable-tip"\nseeds = 1\nfilters = ["F2"]\n'
+                            '[overrides]\n"simulation.duration_s" = 1\n'))  # fmt: skip
+    out = tmp_path / "out"
+    run_campaign(c, out, workers=1)
+    row = next((out / "rows").glob("*.json"))
+    text = row.read_text()
+    figure = json.loads(text)["F2.theta_final"]
+    row.write_text(text.replace(f'"F2.theta_final": {json.dumps(figure)}',
+                                '"F2.theta_final": 1e999'))  # fmt: skip
+    assert json.loads(row.read_text())["F2.theta_final"] == math.inf
+    with pytest.warns(InputWarning, match=r"'F2.theta_final' is inf: expected a finite"):
+        again = run_campaign(c, out, workers=1)
+    assert (again.ran, again.skipped) == (1, 0)
+    assert math.isfinite(pd.read_parquet(again.results)["F2.theta_final"].iloc[0])
+
+
 def test_report_has_the_live_envelope_errors():
     """The live envelope's per-run largest errors become the report's median and 95th
     percentile per case and filter (the larger of the two banks per run)."""
@@ -632,6 +653,10 @@ def test_a_label_with_dots_is_reported_whole(tmp_path):
         ("damage.surface", 1.5, "expected text"),
         ("damage.injected", "no", "expected true or false"),
         ("F4.diverged", 3.5, "expected true or false"),  # before: counted as diverged
+        ("wall_s", math.inf, "expected the run's seconds"),
+        # before: accepted, and the report's medians and the benchmark's scores inf or NaN
+        ("F4.identified.size_panels", math.inf, "expected a finite number"),
+        ("F4.t_converge_s", -math.inf, "expected a finite number"),
     ],
 )  # fmt: skip
 def test_identification_figures_of_the_wrong_type_name_the_row(tmp_path, key, value, expected):
