@@ -361,3 +361,35 @@ def test_limits_broken_everywhere_and_infeasible_trims(aero, env, transport_syst
     pts = envelope_points(short, 250 * KNOT)
     assert pts.v_min_limit == "control" and pts.v_min > 250 * KNOT
     assert math.isnan(pts.roll_accel_left) and math.isnan(pts.roll_accel_right)
+
+
+@pytest.mark.parametrize(("lo", "hi", "first", "last"),
+                         [(50.0, 235.0, 45.0, 240.0), (52.0, 233.0, 45.0, 240.0),
+                          (25.0, 110.0, 20.0, 115.0), (16.0, 40.0, 15.0, 45.0),
+                          (15.0, 300.0, 15.0, 300.0), (77.2, 77.2, 70.0, 85.0)])  # fmt: skip
+def test_thrust_table_brackets_the_speeds_asked(lo, hi, first, last):
+    """The table's nodes bracket lo..hi with one more each side (clipped to 15..300): a
+    search's trial just outside still interpolates between measured nodes."""
+    from testbed.flight.trim_model import THRUST_SPEEDS, thrust_table_speeds
+
+    v = thrust_table_speeds(lo, hi)
+    assert (v[0], v[-1]) == (first, last) and np.all(np.diff(v) == 5.0)
+    assert np.isin(v, THRUST_SPEEDS).all()
+
+
+def test_a_thrust_table_over_fewer_speeds_is_the_whole_tables(transport_system):
+    """Each node is measured on its own (an initial condition, the engines settled): a table
+    over 45..120 m/s holds exactly the whole 15..300 table's values at those speeds, so the
+    envelopes that ask only for those speeds are unchanged."""
+    from testbed.flight.jsbsim_host import ModelRef
+    from testbed.flight.trim_model import environment_from_host, thrust_table_speeds
+
+    ref = transport_system.ref_point
+    whole = environment_from_host(ModelRef("transport").open(), ref, ALT).thrust
+    speeds = thrust_table_speeds(50.0, 115.0)
+    part = environment_from_host(ModelRef("transport").open(), ref, ALT, speeds=speeds).thrust
+    rows = np.searchsorted(whole.speeds, speeds)
+    assert np.array_equal(whole.speeds[rows], speeds)
+    assert np.array_equal(part.thrust, whole.thrust[rows])
+    for v, eta in [(50.0, 0.5), (87.3, 0.72), (115.0, 1.0)]:
+        assert part(v, eta) == whole(v, eta)

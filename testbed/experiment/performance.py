@@ -26,6 +26,7 @@ from testbed.damage.descriptions import Damage, DamageError, ResolvedDamage
 from testbed.experiment.scenario import EnvelopeSpec, Scenario
 from testbed.flight.airframe import AirframeAero, DamageSizeAirframe, ProfileModel
 from testbed.flight.envelope import (
+    SPEED_RANGE,
     Envelope,
     EnvelopeConfig,
     EnvelopePoints,
@@ -38,6 +39,7 @@ from testbed.flight.trim_model import (
     StallModel,
     TrimModel,
     environment_from_host,
+    thrust_table_speeds,
 )
 from testbed.vlm.system import VLMSystem
 
@@ -51,18 +53,26 @@ POINT_KEYS = ("v_min_mps", "v_min_aero_mps", "v_min_control_mps", "bank_max_left
 
 @lru_cache(maxsize=16)
 def flight_environment(aircraft: str | ModelRef, altitude: float,
-                       ref_point: tuple[float, float, float]) -> FlightEnvironment:  # fmt: skip
+                       ref_point: tuple[float, float, float],
+                       speeds: tuple[float, float] = SPEED_RANGE) -> FlightEnvironment:  # fmt: skip
     """The trim's environment of JSBSim model ``aircraft`` (a built-in's name, or a model
-    and its control bindings) at ``altitude`` (m), measured once per process
+    and its control bindings) at ``altitude`` (m) for trims at ``speeds`` (lowest, highest
+    m/s TAS: the thrust table's nodes that bracket them,
+    :func:`~testbed.flight.trim_model.thrust_table_speeds`), measured once per process
     (:func:`~testbed.flight.trim_model.environment_from_host`; a fresh JSBSim instance, so
     a flying one is not disturbed)."""
     ref = aircraft if isinstance(aircraft, ModelRef) else ModelRef(aircraft)
-    return environment_from_host(ref.open(), np.array(ref_point), altitude)
+    return environment_from_host(ref.open(), np.array(ref_point), altitude,
+                                 speeds=thrust_table_speeds(*speeds))  # fmt: skip
 
 
-def _environment(aircraft: str | ModelRef, altitude: float, aero: AirframeAero
-                 ) -> FlightEnvironment:  # fmt: skip
-    return flight_environment(aircraft, float(altitude), tuple(aero.system.ref_point.tolist()))
+def _environment(aircraft: str | ModelRef, altitude: float, aero: AirframeAero,
+                 speeds: list[float]) -> FlightEnvironment:  # fmt: skip
+    """:func:`flight_environment` for trims at ``speeds`` (m/s TAS): a propeller's table
+    costs about 50 ms a node (the governor marched to its steady speed at each throttle),
+    so a table spans only the speeds asked about (docs/envelope.md)."""
+    return flight_environment(aircraft, float(altitude), tuple(aero.system.ref_point.tolist()),
+                              (float(min(speeds)), float(max(speeds))))  # fmt: skip
 
 
 def _with_lost_mass(env: FlightEnvironment, aero: AirframeAero, kept: np.ndarray,
@@ -239,8 +249,10 @@ def aircraft_envelope(
     ref = aircraft if isinstance(aircraft, ModelRef) else ModelRef(aircraft)
     held = {c.control: c.held for c in ref.controls or () if c.held is not None}
     aero = AirframeAero(system, profile, held=held)
-    env = _environment(ref, altitude, aero)
     cfg = config or EnvelopeConfig()
+    # the map's speeds and the headline figures' (by default one of the map's)
+    asked = [*cfg.speeds, *([] if cfg.reference_speed is None else [cfg.reference_speed])]
+    env = _environment(ref, altitude, aero, asked)
     stall = stall or StallModel()
     clean = envelope(TrimModel(aero, np.ones(system.n, dtype=bool), env, stall), cfg)
     name = name or Path(str(geom.source or "aircraft")).stem
@@ -297,7 +309,8 @@ class LiveEnvelope:
                                                                     13).tolist()))  # fmt: skip
         self.aero, self.damage, self.speed = aero, damage, float(speed)
         self.stall = _stall(self.spec)
-        self.env = _environment(scn.sixdof.model, scn.altitude, aero)
+        asked = [*self.config.speeds, self.speed]  # the refreshes' map and headline speeds
+        self.env = _environment(scn.sixdof.model, scn.altitude, aero, asked)
         self.areal = scn.sixdof.areal_mass
         self.tracks: dict[str, _FilterTrack] = {}
         self.next_t = 0.0
@@ -310,7 +323,7 @@ class LiveEnvelope:
             "damaged": self._points(self._model(keep, None)),
         }
         # the same configuration on the truth's lattice: the model's own error
-        env_t = _environment(scn.sixdof.model, scn.altitude, truth_aero)
+        env_t = _environment(scn.sixdof.model, scn.altitude, truth_aero, asked)
         env_t = _with_lost_mass(env_t, truth_aero, truth_keep, self.areal)
         self.truth_lattice = self._points(TrimModel(truth_aero, truth_keep, env_t, self.stall))
 

@@ -51,6 +51,9 @@ _UNKNOWNS = {
     CLIMB: (0, 3, 5, 6, 7, 2),
 }
 SURFACES = ("elevator", "aileron", "rudder")
+# the thrust table's speed nodes (m/s TAS; docs/envelope.md, "Gravity, thrust, mass"): every
+# 5 m/s over the envelope's speeds, a table taking those that bracket its trims
+THRUST_SPEEDS = np.arange(15.0, 301.0, 5.0)
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,18 @@ class FlightEnvironment:
                                  self.surface_limits)  # fmt: skip
 
 
+def thrust_table_speeds(lo: float, hi: float) -> np.ndarray:
+    """The thrust table's speed nodes (m/s TAS) for trims at ``lo``..``hi`` m/s: those of
+    :data:`THRUST_SPEEDS` from the last at or below ``lo`` to the first at or above ``hi``,
+    and one more each side (a search's trial a hair beyond its range stays interpolated
+    between the same nodes, not held at the table's end). Each node is measured on its
+    own, so a trim inside the range sees the thrust of the whole table."""
+    g = THRUST_SPEEDS
+    i = max(int(np.searchsorted(g, lo, side="right")) - 2, 0)
+    j = min(int(np.searchsorted(g, hi, side="left")) + 1, g.size - 1)
+    return g[i : j + 1].copy()
+
+
 def environment_from_host(
     host: JSBSimHost,
     ref_point: np.ndarray,
@@ -132,9 +147,10 @@ def environment_from_host(
     throttles: np.ndarray | None = None,
 ) -> FlightEnvironment:
     """Measure the trim's environment from a JSBSim model once (docs/envelope.md,
-    "Thrust, gravity, mass"): its mass properties after an initial condition at
+    "Gravity, thrust, mass"): its mass properties after an initial condition at
     ``altitude`` (m); the engines' steady-state thrust over true airspeed (m/s; default
-    15..300 every 5) and throttle (default 0..1 every 0.05) — where a governed propeller
+    :data:`THRUST_SPEEDS`, 15..300 every 5; :func:`thrust_table_speeds` those a range of
+    trims needs) and throttle (default 0..1 every 0.05) — where a governed propeller
     does not settle (its governor in a limit cycle: JSBSim's pc7 from 185 m/s,
     idle), the mean of the last second of its march, and an InputWarning naming them; the
     density there; the effective gravity
@@ -143,7 +159,7 @@ def environment_from_host(
     equator, where JSBSim starts); the travel of the inner loop's controls, where the host
     binds them (:meth:`~testbed.flight.jsbsim_host.JSBSimHost.surface_limits`).
     ``ref_point``: the lattice's moment reference (structural frame, m)."""
-    speeds = np.arange(15.0, 301.0, 5.0) if speeds is None else np.asarray(speeds, float)
+    speeds = THRUST_SPEEDS if speeds is None else np.asarray(speeds, float)
     throttles = np.linspace(0.0, 1.0, 21) if throttles is None else np.asarray(throttles, float)
     table = np.empty((speeds.size, throttles.size))
     unsettled = []  # (speed, throttle, lowest, highest thrust of the last second)
