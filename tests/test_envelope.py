@@ -393,3 +393,30 @@ def test_a_thrust_table_over_fewer_speeds_is_the_whole_tables(transport_system):
     assert np.array_equal(part.thrust, whole.thrust[rows])
     for v, eta in [(50.0, 0.5), (87.3, 0.72), (115.0, 1.0)]:
         assert part(v, eta) == whole(v, eta)
+
+
+def test_no_level_flight_names_what_breaks_it(aero, env, transport_system):
+    """More than one minimum speed +inf (no level flight at any speed of the map): the
+    limit names what the level trims break at every speed, or "no trim" where none exists
+    (before: the first of the tied three, "stall", whatever the cause — a model whose
+    engines give no thrust was said to be limited by stall)."""
+    from dataclasses import replace
+
+    from testbed.flight.rigid_body import RigidBody
+    from testbed.flight.trim_model import Limits
+
+    clean = np.ones(transport_system.n, dtype=bool)
+    short = Limits(throttle=(0.0, 0.3), surfaces={"elevator": 0.001, "aileron": 0.44,
+                                                  "rudder": 0.44})  # fmt: skip
+    pts = envelope_points(TrimModel(aero, clean, env, limits=short), 250 * KNOT)
+    assert (pts.v_min, pts.v_min_control, pts.v_min_thrust) == (math.inf,) * 3
+    assert pts.v_min_limit == "control and thrust"
+    b = env.body  # 15 times the mass: α beyond the lattice's range and stalled everywhere
+    heavy = replace(env, body=RigidBody(15 * b.mass, 15 * b.inertia, b.ref_arm, b.thrust_arm))
+    pts = envelope_points(TrimModel(aero, clean, heavy, limits=Limits(throttle=(0.0, 20.0))),
+                          250 * KNOT)  # fmt: skip
+    assert pts.v_min == math.inf and pts.v_min_limit == "alpha range and stall"
+    dead = replace(env, thrust=replace(env.thrust, thrust=np.full_like(env.thrust.thrust,
+                                                                        np.nan)))  # fmt: skip
+    pts = envelope_points(TrimModel(aero, clean, dead), 250 * KNOT)
+    assert pts.v_min == math.inf and pts.v_min_limit == "no trim"

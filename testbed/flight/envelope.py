@@ -80,7 +80,9 @@ class EnvelopeConfig:
 class EnvelopePoints:
     """The envelope's headline figures (SI, rad): minimum speeds and which limit sets the
     overall one ("stall", "alpha range" — the lattice's attached-flow α, reached before
-    the stall criterion — "control" or "thrust"), maximum bank each way and climb at
+    the stall criterion — "control" or "thrust"; when several are broken at every speed of the
+    map, the limits the level trims break there joined by "and", or "no trim" when no
+    level trim exists), maximum bank each way and climb at
     ``speed``; NaN where a figure lies outside the searched range, a minimum speed +inf
     where its limit is broken at every speed of the map (docs/envelope.md)."""
 
@@ -140,6 +142,9 @@ def _worst(margins: dict[str, float], keys: tuple[str, ...]) -> tuple[float, str
 
 
 _ALL = ("stall", *SURFACES, "throttle", "alpha")
+# a margin's minimum-speed limit (EnvelopePoints.v_min_limit)
+_LIMIT_OF = {"stall": "stall", "alpha": "alpha range", "throttle": "thrust",
+             **dict.fromkeys(SURFACES, "control")}  # fmt: skip
 
 
 class EnvelopeSolver:
@@ -313,6 +318,21 @@ def envelope(model: TrimModel, config: EnvelopeConfig | None = None) -> Envelope
     return Envelope(model.env.altitude, table, pts, config)
 
 
+def _broken_everywhere(solver: EnvelopeSolver, level: list[TrimPoint]) -> str:
+    """The limits (:data:`_LIMIT_OF`'s names, joined by "and") whose margins the level
+    trims break at every speed of the map — the α range is judged with each minimum
+    speed, so it alone makes all three +inf; "no trim" if no level trim converged; ""
+    if no limit is broken at every speed (each speed breaks another)."""
+    trims = [p for p in level if p.converged]
+    if not trims:
+        return "no trim"
+    margins = [solver.margins(p) for p in trims]
+    broken = {name for name in set(_LIMIT_OF.values())
+              if all(any(m[k] < 0.0 for k, c in _LIMIT_OF.items() if c == name)
+                     for m in margins)}  # fmt: skip
+    return " and ".join(sorted(broken))
+
+
 def envelope_points(
     model: TrimModel,
     speed: float,
@@ -338,6 +358,9 @@ def envelope_points(
     known = {k: v for k, v in named.items() if not math.isnan(v)}  # +inf: broken everywhere
     limit = max(known, key=known.get) if known else ""
     v_min = known[limit] if known else math.nan
+    tied = [k for k, v in known.items() if v == math.inf]
+    if len(tied) > 1:  # no level flight at any speed, several limits +inf
+        limit = _broken_everywhere(solver, level) or " and ".join(tied)
     if limit == "stall" and math.isfinite(v_min):  # the stall criterion or the α range
         out = model.trim(LEVEL, v_min - 1e-3, guess=level[int(np.argmin(np.abs(speeds - v_min)))])
         if out.converged and _worst(model.margins(out), ("stall", "alpha"))[1] == "alpha":
