@@ -65,6 +65,7 @@ EARTH_RATE = 7.292115e-5  # rad/s
 SETTLE_CHUNK = 10
 SETTLE_TOLERANCE_N = 1e-3
 SETTLE_MAX_S = 60.0
+THROTTLE_PROBE = 0.5  # the throttle of JSBSimHost._fcs_sets_throttle's pass
 # a property a model reads and no JSBSim model defines (FGPropertyValue::GetValue's message)
 _UNDEFINED = re.compile(r"The property (\S+) does not exist")
 MAX_HOST_PROPERTIES = 64  # declared by JSBSimHost._declare_host_properties at most
@@ -390,6 +391,7 @@ class JSBSimHost:
         # FlightGear's pilot throttles where the model reads them (fokker50, p51d)
         self._throttle += [node for i in range(len(self._thrust))
                            if (node := pm.get_node(PILOT_THROTTLE.format(i), False))]  # fmt: skip
+        self._fcs_throttle = self._fcs_sets_throttle(pm)
         self._lost_nodes: list | None = None  # point mass 0, resolved on first use
         # body-axis vector AERORP → the point the given moments are about (None: AERORP)
         self._moment_arm: np.ndarray | None = None
@@ -529,6 +531,25 @@ class JSBSimHost:
             raise HostError(f"{self.source}: the model has no engines (<propulsion><engine>): "
                             "the six-DOF truth trims with the throttle")  # fmt: skip
         self._governed = self._governed_propellers()
+
+    def _fcs_sets_throttle(self, pm) -> bool:  # noqa: ANN001 (JSBSim's property manager)
+        """Whether the model's FCS sets an engine's throttle position other than its
+        command (``fcs/throttle-pos-norm[i]`` from a channel: the p51d's manifold-pressure
+        hold, a governor that moves it with time): one ``run_ic`` at every throttle
+        :data:`THROTTLE_PROBE`, the throttles then put back. Such an FCS runs in the
+        propellers' settling march (:meth:`_settle_engines`)."""
+        saved = [node.get_double_value() for node in self._throttle]
+        for node in self._throttle:
+            node.set_double_value(THROTTLE_PROBE)
+        try:
+            self._run_ic_engines_held()
+            positions = [pm.get_node(f"fcs/throttle-pos-norm[{i}]", False)
+                         for i in range(len(self._thrust))]  # fmt: skip
+            return any(p is not None and abs(p.get_double_value() - THROTTLE_PROBE) > 1e-9
+                       for p in positions)  # fmt: skip
+        finally:
+            for node, value in zip(self._throttle, saved, strict=True):
+                node.set_double_value(value)
 
     @property
     def governed_engines(self) -> tuple[int, ...]:
@@ -1013,13 +1034,23 @@ class JSBSimHost:
         at 0.5 s steps, at which a constant-speed propeller's governor (pitch −= Δrpm · Δt)
         and a light propeller's speed are unstable: it ends anywhere in the oscillation
         (the c310 at 150 kt, 2000 m, full throttle: 5956 N against 2991 N settled) or, where
-        it is close (the pa28's), the march takes a few steps. An engine it left stopped is
-        started again. HostError if the thrust has not settled within
+        it is close (the pa28's), the march takes a few steps. Where it ends stopped (the
+        p51d's Merlin at 100 m/s, 2000 m: marched at 0.5 s from its start, 849 propeller rpm
+        after the first step, then the governor puts the blades on their 65° stop and the
+        engine stalls at 0 rpm, from which JSBSim's propeller, its power Cp ρ n³ D⁵, never
+        windmills, and below 200 rpm the pitch cannot move), the engine is started again by
+        its own ``InitRunning`` alone (twice its idle rpm; ``propulsion/set-running`` would
+        march the same steady state again) and settled here. The FCS is off in the march,
+        unless it sets the throttle position itself (:meth:`_fcs_sets_throttle`: the p51d's
+        manifold-pressure hold, which JSBSim's steady state, FGPropulsion alone, leaves
+        where it was). HostError if the thrust has not settled within
         :data:`SETTLE_MAX_S`."""
         r, fdm = self._r, self.fdm
-        if any(fdm[f"propulsion/engine[{i}]/engine-rpm"] <= 0.0 for i in self._governed):
-            fdm["propulsion/set-running"] = -1
-        r["fcs_enabled"].set_double_value(0.0)
+        for i in self._governed:
+            if fdm[f"propulsion/engine[{i}]/engine-rpm"] <= 0.0:
+                fdm.get_propulsion().get_engine(i).init_running()
+        if not self._fcs_throttle:
+            r["fcs_enabled"].set_double_value(0.0)
         r["winds_enabled"].set_double_value(0.0)
         checks = []
         try:
