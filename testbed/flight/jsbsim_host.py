@@ -73,6 +73,10 @@ MAX_HOST_PROPERTIES = 64  # declared by JSBSimHost._declare_host_properties at m
 # model may read it instead (JSBSim's fokker50, p51d)
 PILOT_THROTTLE = "/controls/engines/engine[{}]/throttle"
 _PILOT_THROTTLE = re.compile(r"^/controls/engines/engine(\[\d+\])?/throttle$")
+# FlightGear's copy of piston engine i's manifold pressure (inHg), which it writes from
+# propulsion/engine[i]/map-inhg after every FDM pass; a model may read it (JSBSim's p51d: the
+# Merlin's boost control holds it at the pilot throttle's target)
+FG_MANIFOLD_PRESSURE = "/engines/engine[{}]/mp-inhg"
 
 
 def _undefined_property(exc: Exception) -> str | None:
@@ -387,7 +391,14 @@ class JSBSimHost:
         pm = self.fdm.get_property_manager()
         self._resolve_nodes(pm)
         self._engines(pm)
+        self._fg_engine_outputs: list[tuple] = []  # (JSBSim's node, FlightGear's copy)
         self.host_properties = self._declare_host_properties(pm, host_properties)
+        # FlightGear's engine outputs where the model has them (declared or read: p51d)
+        self._fg_engine_outputs = [
+            (pm.get_node(f"propulsion/engine[{i}]/map-inhg", False), node)
+            for i in self._pistons
+            if (node := pm.get_node(FG_MANIFOLD_PRESSURE.format(i), False))
+        ]
         # FlightGear's pilot throttles where the model reads them (fokker50, p51d)
         self._throttle += [node for i in range(len(self._thrust))
                            if (node := pm.get_node(PILOT_THROTTLE.format(i), False))]  # fmt: skip
@@ -983,8 +994,16 @@ class JSBSimHost:
         if self._turboprops:
             self._r["propulsion_enabled"].set_double_value(0.0 if held else 1.0)
 
+    def _copy_engine_outputs(self) -> None:
+        """FlightGear's copies of the engines' outputs the model has (each piston's
+        manifold pressure, :data:`FG_MANIFOLD_PRESSURE`) set from JSBSim's, as FlightGear
+        sets them after every pass: called before every pass."""
+        for source, copy in self._fg_engine_outputs:
+            copy.set_double_value(source.get_double_value())
+
     def _run_ic_engines_held(self) -> bool:
         """JSBSim's ``run_ic()`` (a pass at dt = 0), turboprops held."""
+        self._copy_engine_outputs()
         self._hold_turboprops(True)
         try:
             return self.fdm.run_ic()
@@ -1003,6 +1022,7 @@ class JSBSimHost:
         fdm.suspend_integration()
         try:
             for _ in range(passes):
+                self._copy_engine_outputs()
                 fdm.run()
         finally:
             fdm.resume_integration()
@@ -1058,6 +1078,7 @@ class JSBSimHost:
             for _ in range(max(1, round(SETTLE_MAX_S / (self.dt * SETTLE_CHUNK)))):
                 for _ in range(SETTLE_CHUNK):
                     try:
+                        self._copy_engine_outputs()
                         fdm.run()
                     except RuntimeError as exc:  # e.g. a property read only now
                         raise self._run_failed(exc) from None
@@ -1125,6 +1146,7 @@ class JSBSimHost:
                 raise HostError(f"{self.source}: flies on external loads: step needs a loads "
                                 "callback")  # fmt: skip
             try:
+                self._copy_engine_outputs()
                 self.fdm.run()
             except RuntimeError as exc:  # JSBSim's BaseError: e.g. a property read only now
                 raise self._run_failed(exc) from None
@@ -1159,6 +1181,7 @@ class JSBSimHost:
 
     def _step(self, loads: LoadsCallback) -> HostState:
         """:meth:`step` on external loads."""
+        self._copy_engine_outputs()
         self.fdm.run()
         state = self.read()
         force, moment = loads(state)
