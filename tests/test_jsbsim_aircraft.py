@@ -348,6 +348,40 @@ def test_constant_speed_propellers_are_settled_by_marching():
     assert ModelRef("c172p", controls=C172).open().governed_engines == ()
 
 
+def test_a_governed_engine_stopped_by_the_steady_state_starts_and_follows_the_throttle():
+    """JSBSim's p51d, as the jsbsim package ships it: JSBSim's 0.5 s steady state stalls its
+    Merlin (0 rpm, the blades on the 65° stop; propulsion/set-running again did the same),
+    and its FCS sets the throttle position itself, a manifold-pressure hold on FlightGear's
+    copy of the manifold pressure (/engines/engine/mp-inhg, 0 in JSBSim alone: the throttle
+    went full whatever the pilot throttle). Started by its own InitRunning, marched with
+    its FCS, the copy set as FlightGear sets it, it runs at the governor's 1800 rpm, holds
+    the pilot throttle's manifold pressure, and its thrust rises with the throttle (3.01,
+    6.57, 9.82 kN at 100 m/s, 2000 m, measured)."""
+    p51d = (ControlBinding("elevator", "fcs/elevator-pos-rad"),
+            ControlBinding("aileron", "fcs/right-aileron-pos-rad"),
+            ControlBinding("rudder", "fcs/rudder-pos-rad"))  # fmt: skip
+    h = ModelRef("p51d", controls=p51d).open(dt=1.0 / 120.0)
+    assert h.governed_engines == (0,)
+    h.set_initial(100.0, 2000.0, 0.0)
+    f, thrust = h.fdm, []
+    for eta in (0.2, 0.5, 0.8):
+        h.set_throttle(eta)
+        h.run_ic()
+        h.start_engines()
+        assert f["propulsion/engine/set-running"] == 1.0
+        assert f["propulsion/engine/engine-rpm"] == pytest.approx(1800.0, abs=2.0)
+        # the last pass's input: the pass before's manifold pressure
+        assert f["/engines/engine/mp-inhg"] == pytest.approx(f["propulsion/engine/map-inhg"])
+        if eta < 0.8:  # at 0.8 the throttle is open (0.99) short of the target
+            assert f["propulsion/engine/map-inhg"] == pytest.approx(
+                f["systems/engine/target-mp-inhg"], abs=0.01
+            )
+        thrust.append(h.thrust())
+    assert 0.0 < thrust[0] < thrust[1] < thrust[2]
+    assert thrust[1] == pytest.approx(6574.0, rel=2e-3)
+    assert h._fcs_throttle and not ModelRef("c310", controls=p51d).open()._fcs_throttle
+
+
 def test_a_variants_later_errors_name_the_models_own_file():
     """A host on a model's callback-driven variant (written to the cache) names the model's
     own file in its errors, those raised after it is made too (before: only the
