@@ -65,6 +65,7 @@ EARTH_RATE = 7.292115e-5  # rad/s
 SETTLE_CHUNK = 10
 SETTLE_TOLERANCE_N = 1e-3
 SETTLE_MAX_S = 60.0
+THROTTLE_PROBE = 0.5  # the throttle of JSBSimHost._fcs_sets_throttle's pass
 # a property a model reads and no JSBSim model defines (FGPropertyValue::GetValue's message)
 _UNDEFINED = re.compile(r"The property (\S+) does not exist")
 MAX_HOST_PROPERTIES = 64  # declared by JSBSimHost._declare_host_properties at most
@@ -72,6 +73,10 @@ MAX_HOST_PROPERTIES = 64  # declared by JSBSimHost._declare_host_properties at m
 # model may read it instead (JSBSim's fokker50, p51d)
 PILOT_THROTTLE = "/controls/engines/engine[{}]/throttle"
 _PILOT_THROTTLE = re.compile(r"^/controls/engines/engine(\[\d+\])?/throttle$")
+# FlightGear's copy of piston engine i's manifold pressure (inHg), which it writes from
+# propulsion/engine[i]/map-inhg after every FDM pass; a model may read it (JSBSim's p51d: the
+# Merlin's boost control holds it at the pilot throttle's target)
+FG_MANIFOLD_PRESSURE = "/engines/engine[{}]/mp-inhg"
 
 
 def _undefined_property(exc: Exception) -> str | None:
@@ -386,10 +391,18 @@ class JSBSimHost:
         pm = self.fdm.get_property_manager()
         self._resolve_nodes(pm)
         self._engines(pm)
+        self._fg_engine_outputs: list[tuple] = []  # (JSBSim's node, FlightGear's copy)
         self.host_properties = self._declare_host_properties(pm, host_properties)
+        # FlightGear's engine outputs where the model has them (declared or read: p51d)
+        self._fg_engine_outputs = [
+            (pm.get_node(f"propulsion/engine[{i}]/map-inhg", False), node)
+            for i in self._pistons
+            if (node := pm.get_node(FG_MANIFOLD_PRESSURE.format(i), False))
+        ]
         # FlightGear's pilot throttles where the model reads them (fokker50, p51d)
         self._throttle += [node for i in range(len(self._thrust))
                            if (node := pm.get_node(PILOT_THROTTLE.format(i), False))]  # fmt: skip
+        self._fcs_throttle = self._fcs_sets_throttle(pm)
         self._lost_nodes: list | None = None  # point mass 0, resolved on first use
         # body-axis vector AERORP → the point the given moments are about (None: AERORP)
         self._moment_arm: np.ndarray | None = None
@@ -529,6 +542,25 @@ class JSBSimHost:
             raise HostError(f"{self.source}: the model has no engines (<propulsion><engine>): "
                             "the six-DOF truth trims with the throttle")  # fmt: skip
         self._governed = self._governed_propellers()
+
+    def _fcs_sets_throttle(self, pm) -> bool:  # noqa: ANN001 (JSBSim's property manager)
+        """Whether the model's FCS sets an engine's throttle position other than its
+        command (``fcs/throttle-pos-norm[i]`` from a channel: the p51d's manifold-pressure
+        hold, a governor that moves it with time): one ``run_ic`` at every throttle
+        :data:`THROTTLE_PROBE`, the throttles then put back. Such an FCS runs in the
+        propellers' settling march (:meth:`_settle_engines`)."""
+        saved = [node.get_double_value() for node in self._throttle]
+        for node in self._throttle:
+            node.set_double_value(THROTTLE_PROBE)
+        try:
+            self._run_ic_engines_held()
+            positions = [pm.get_node(f"fcs/throttle-pos-norm[{i}]", False)
+                         for i in range(len(self._thrust))]  # fmt: skip
+            return any(p is not None and abs(p.get_double_value() - THROTTLE_PROBE) > 1e-9
+                       for p in positions)  # fmt: skip
+        finally:
+            for node, value in zip(self._throttle, saved, strict=True):
+                node.set_double_value(value)
 
     @property
     def governed_engines(self) -> tuple[int, ...]:
@@ -962,8 +994,16 @@ class JSBSimHost:
         if self._turboprops:
             self._r["propulsion_enabled"].set_double_value(0.0 if held else 1.0)
 
+    def _copy_engine_outputs(self) -> None:
+        """FlightGear's copies of the engines' outputs the model has (each piston's
+        manifold pressure, :data:`FG_MANIFOLD_PRESSURE`) set from JSBSim's, as FlightGear
+        sets them after every pass: called before every pass."""
+        for source, copy in self._fg_engine_outputs:
+            copy.set_double_value(source.get_double_value())
+
     def _run_ic_engines_held(self) -> bool:
         """JSBSim's ``run_ic()`` (a pass at dt = 0), turboprops held."""
+        self._copy_engine_outputs()
         self._hold_turboprops(True)
         try:
             return self.fdm.run_ic()
@@ -982,6 +1022,7 @@ class JSBSimHost:
         fdm.suspend_integration()
         try:
             for _ in range(passes):
+                self._copy_engine_outputs()
                 fdm.run()
         finally:
             fdm.resume_integration()
@@ -1013,13 +1054,23 @@ class JSBSimHost:
         at 0.5 s steps, at which a constant-speed propeller's governor (pitch −= Δrpm · Δt)
         and a light propeller's speed are unstable: it ends anywhere in the oscillation
         (the c310 at 150 kt, 2000 m, full throttle: 5956 N against 2991 N settled) or, where
-        it is close (the pa28's), the march takes a few steps. An engine it left stopped is
-        started again. HostError if the thrust has not settled within
+        it is close (the pa28's), the march takes a few steps. Where it ends stopped (the
+        p51d's Merlin at 100 m/s, 2000 m: marched at 0.5 s from its start, 849 propeller rpm
+        after the first step, then the governor puts the blades on their 65° stop and the
+        engine stalls at 0 rpm, from which JSBSim's propeller, its power Cp ρ n³ D⁵, never
+        windmills, and below 200 rpm the pitch cannot move), the engine is started again by
+        its own ``InitRunning`` alone (twice its idle rpm; ``propulsion/set-running`` would
+        march the same steady state again) and settled here. The FCS is off in the march,
+        unless it sets the throttle position itself (:meth:`_fcs_sets_throttle`: the p51d's
+        manifold-pressure hold, which JSBSim's steady state, FGPropulsion alone, leaves
+        where it was). HostError if the thrust has not settled within
         :data:`SETTLE_MAX_S`."""
         r, fdm = self._r, self.fdm
-        if any(fdm[f"propulsion/engine[{i}]/engine-rpm"] <= 0.0 for i in self._governed):
-            fdm["propulsion/set-running"] = -1
-        r["fcs_enabled"].set_double_value(0.0)
+        for i in self._governed:
+            if fdm[f"propulsion/engine[{i}]/engine-rpm"] <= 0.0:
+                fdm.get_propulsion().get_engine(i).init_running()
+        if not self._fcs_throttle:
+            r["fcs_enabled"].set_double_value(0.0)
         r["winds_enabled"].set_double_value(0.0)
         checks = []
         try:
@@ -1027,6 +1078,7 @@ class JSBSimHost:
             for _ in range(max(1, round(SETTLE_MAX_S / (self.dt * SETTLE_CHUNK)))):
                 for _ in range(SETTLE_CHUNK):
                     try:
+                        self._copy_engine_outputs()
                         fdm.run()
                     except RuntimeError as exc:  # e.g. a property read only now
                         raise self._run_failed(exc) from None
@@ -1094,6 +1146,7 @@ class JSBSimHost:
                 raise HostError(f"{self.source}: flies on external loads: step needs a loads "
                                 "callback")  # fmt: skip
             try:
+                self._copy_engine_outputs()
                 self.fdm.run()
             except RuntimeError as exc:  # JSBSim's BaseError: e.g. a property read only now
                 raise self._run_failed(exc) from None
@@ -1128,6 +1181,7 @@ class JSBSimHost:
 
     def _step(self, loads: LoadsCallback) -> HostState:
         """:meth:`step` on external loads."""
+        self._copy_engine_outputs()
         self.fdm.run()
         state = self.read()
         force, moment = loads(state)
