@@ -174,6 +174,10 @@ def compare_flights(
     seconds["flight_b"] = time.perf_counter() - t0
     keys = ("altitude", "speed", "alpha", "beta", "phi", "theta", "psi", "thrust")
     start = {k: abs(getattr(start_b, k) - getattr(start_a, k)) for k in keys}
+    # headings as angles: each host keeps ψ continuous from its own first reading, so one
+    # may start at 2π − ε where the other reads −ε (the hole's trim, heading just left of
+    # north: a difference of 2π that is none)
+    start["psi"] = abs(math.remainder(start_b.psi - start_a.psi, 2.0 * math.pi))
     start["accel"] = float(np.max(np.abs(np.subtract(start_b.accel_body, start_a.accel_body))))
     return Flights(damage, a, b, trim, ex, int(removed.size), ac.lost_mass,
                    np.array(err).reshape(-1, 6), np.array(model).reshape(-1, 6), seconds,
