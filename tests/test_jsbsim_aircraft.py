@@ -710,3 +710,53 @@ def test_a_model_reading_too_many_undefined_properties_is_refused(tmp_path, monk
                        r"exist \(after 3 properties no JSBSim model defines"):  # fmt: skip
         JSBSimHost("fokker100", aircraft_root=jsbsim_package_root(), external_loads=False,
                    controls=())  # fmt: skip
+
+
+def test_a_trim_the_first_throttle_guess_misses_starts_again(monkeypatch, transport_system):
+    """A solve that fails from the first throttle guess (0.5) starts again from the next
+    (0.3, …): the trim found is the one a first solve finds (the transport, its first
+    solve made to fail)."""
+    import testbed.flight.sixdof as sixdof
+    from testbed.flight.airframe import AirframeAero
+    from testbed.flight.sixdof import SixDofAircraft
+
+    ac = SixDofAircraft(JSBSimHost(), AirframeAero(transport_system))
+    first = ac.trim(128.6, 3000.0)
+    tried = []
+
+    def failing_once(fun, x0, **kw):  # noqa: ANN001, ANN202
+        tried.append(float(x0[1]))
+        sol = sixdof_root(fun, x0, **kw)
+        if len(tried) == 1:
+            sol.success = False
+        return sol
+
+    sixdof_root = sixdof.root
+    monkeypatch.setattr(sixdof, "root", failing_once)
+    again = ac.trim(128.6, 3000.0)
+    assert tried == [0.5, 0.3]
+    assert again.throttle == pytest.approx(first.throttle, abs=1e-6)
+    assert again.alpha == pytest.approx(first.alpha, abs=1e-7)
+
+
+def test_the_stock_p51d_trims():
+    """JSBSim's p51d as shipped on tests/data/p51d.avl: its engine tables make the thrust
+    fall as the throttle opens at 36..40 inHg (629 hp at 0.5 against 632 at 0.45), where
+    the trim's first guess, 0.5, sits; from there the solver left for a throttle of −47
+    on the truth's lattice and the run ended no_trim (before), and it may (with OpenBLAS
+    on one thread, −1.32 on the filters' lattice). Started again from the next guess it
+    trims (measured on the filters' lattice: throttle 0.1674, α 1.845°, δe −2.27°)."""
+    from conftest import DATA
+
+    from testbed.experiment.performance import scenario_configuration, scenario_damage
+    from testbed.experiment.scenario import load_scenario
+    from testbed.flight.airframe import AirframeAero
+    from testbed.flight.sixdof import SixDofAircraft
+
+    scn = load_scenario(DATA / "p51d-tip.toml")
+    system, _ = scenario_configuration(scn, scenario_damage(scn, None), "filters")
+    aero = AirframeAero(system, scn.profile, held=scn.sixdof.held)
+    trim = SixDofAircraft(scn.sixdof.model.open(), aero).trim(scn.speed, scn.altitude)
+    assert trim.throttle == pytest.approx(0.1674, abs=1e-3)
+    assert math.degrees(trim.alpha) == pytest.approx(1.845, abs=5e-3)
+    assert math.degrees(trim.deflections["elevator"]) == pytest.approx(-2.27, abs=0.02)

@@ -77,6 +77,11 @@ TRIM_ALPHA = (-0.2, 0.35)  # rad: the range in which the attached-flow lattice h
 # :func:`surface_limits` reads them from any aircraft file, a test checks these)
 SURFACE_LIMITS = {"elevator": 0.44, "aileron": 0.35, "rudder": 0.44}
 MAX_BANK = math.radians(80.0)  # a steady turn beyond this is not a meaningful request
+# the trim's first throttle guess, then those it starts from again if the solver does not
+# converge from it (a model whose thrust falls as the throttle opens near the guess sends
+# the solver away: the stock p51d's Merlin at 36..40 inHg; docs/aircraft.md, step 1)
+TRIM_THROTTLE_STARTS = (0.5, 0.3, 0.7, 0.15, 0.9)
+TRIM_RESIDUAL_MAX = 1e-4  # a trim's largest scaled residual (ft/s², 10 × rad/s²)
 # the IC properties a trim evaluation writes (cached nodes, like the host's)
 
 
@@ -198,7 +203,7 @@ class _TrimRequest:
         found = f"alpha {math.degrees(alpha):.2f} deg, " + (
             f"gamma {math.degrees(gam):.2f} deg" if self.fixed_throttle else f"throttle {thr:.3f}"
         )
-        if not sol.success or res > 1e-4:
+        if not sol.success or res > TRIM_RESIDUAL_MAX:
             raise TrimError(f"{where}: the solver did not converge ({sol.message.rstrip('.')};"
                             f" {found}, max residual {res:.2e})")  # fmt: skip
         if not TRIM_ALPHA[0] < alpha < TRIM_ALPHA[1]:
@@ -480,9 +485,15 @@ class SixDofAircraft:
         x0 = self._initial_guess(speed, altitude, load_factor)
         if ask.fixed_throttle:
             x0[1] = gamma
+        # a free throttle: started again from the other guesses while the solver fails
+        starts = TRIM_THROTTLE_STARTS if not ask.fixed_throttle else (gamma,)
         try:
-            sol = root(residual, x0, method="hybr", options={"xtol": tol})
-            res = float(np.max(np.abs(residual(sol.x)))) if sol.success else math.inf
+            for start in starts:
+                x0[1] = start
+                sol = root(residual, x0, method="hybr", options={"xtol": tol})
+                res = float(np.max(np.abs(residual(sol.x)))) if sol.success else math.inf
+                if res <= TRIM_RESIDUAL_MAX:
+                    break
         except EnginesNotSettled as exc:  # at one of the solver's trials, not a trim
             thr = last["throttle"]
             beyond = (f" (the trial's throttle {thr:.2f} is outside 0..1: the condition may "
@@ -548,7 +559,7 @@ class SixDofAircraft:
         c0 = s.coefficients(basis, FlightCondition(alpha=0.0)).CL
         c1 = s.coefficients(basis, FlightCondition(alpha=0.05)).CL
         alpha = (cl_req - c0) / ((c1 - c0) / 0.05)
-        return np.array([alpha, 0.5, 0.0, 0.0, 0.0, 0.0])
+        return np.array([alpha, TRIM_THROTTLE_STARTS[0], 0.0, 0.0, 0.0, 0.0])
 
     def loop_gains(self, trim: Trim, phi_command: Channel | None = None,
                    bandwidths: Bandwidths | None = None) -> LoopGains:  # fmt: skip
