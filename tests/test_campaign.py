@@ -474,6 +474,26 @@ def test_a_row_with_an_infinite_figure_is_done_again(tmp_path):
     assert math.isfinite(pd.read_parquet(again.results)["F2.theta_final"].iloc[0])
 
 
+def test_a_run_with_no_level_flight_writes_a_row_this_code_reads(tmp_path):
+    """A live envelope whose true minimum speeds are +inf (no level trim at any speed of a
+    15..16 m/s map): the run's row holds them as null, as summary.json does, so that it is
+    a row this code reads back (before: +inf in the row, written as JSON's Infinity, the
+    row refused and the campaign's gather an error, the run done again at every call)."""
+    c = load_campaign(write(tmp_path, 'scenario = "c172-tip"\nseeds = 1\nfilters = ["F3"]\n'
+                            '[overrides]\n"simulation.duration_s" = 1\n"damage.onset_s" = 0.5\n'
+                            '"envelope.speeds_mps" = [15.0, 16.0]\n'))  # fmt: skip
+    row = execute_run(c.tasks[0])
+    assert row["status"] == "completed" and row["envelope.true.v_min_limit"] == "no trim"
+    assert row["envelope.true.v_min_mps"] is None
+    assert row_problem(json.loads(json.dumps(row)), row["run_id"]) is None
+    out = tmp_path / "out"
+    done = run_campaign(c, out, workers=1)
+    assert (done.ran, done.failed) == (1, 0)
+    assert pd.read_parquet(done.results)["envelope.true.v_min_mps"].isna().all()
+    again = run_campaign(c, out, workers=1)
+    assert (again.ran, again.skipped) == (0, 1)
+
+
 def test_report_has_the_live_envelope_errors():
     """The live envelope's per-run largest errors become the report's median and 95th
     percentile per case and filter (the larger of the two banks per run)."""

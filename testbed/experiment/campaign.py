@@ -471,7 +471,10 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"
     row["wall_s"] = time.perf_counter() - t0
-    return row
+    # an infinite figure as null, as summary.json holds it (the live envelope's minimum
+    # speeds are +inf with no level flight at any speed of its map): a row holding one is
+    # not a row this code writes (row_problem), its file refused and its run done again
+    return {k: None if _is_number(v) and math.isinf(v) else v for k, v in row.items()}
 
 
 def _record_warnings(caught: list[warnings.WarningMessage], row: dict[str, Any]) -> None:
