@@ -677,6 +677,10 @@ def test_a_label_with_dots_is_reported_whole(tmp_path):
         # before: accepted, and the report's medians and the benchmark's scores inf or NaN
         ("F4.identified.size_panels", math.inf, "expected a finite number"),
         ("F4.t_converge_s", -math.inf, "expected a finite number"),
+        # a text or true/false key holding inf: what it should hold (before: "expected a
+        # finite number", as if a number were wanted)
+        ("damage.surface", math.inf, "expected text"),
+        ("damage.injected", -math.inf, "expected true or false"),
     ],
 )  # fmt: skip
 def test_identification_figures_of_the_wrong_type_name_the_row(tmp_path, key, value, expected):

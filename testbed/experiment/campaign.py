@@ -619,12 +619,12 @@ def row_problem(row: Any, run_id: str | None = None) -> str | None:
             return f"{key!r} is {v!r}: expected a single value"
         if _FIGURES.fullmatch(key) and not (_is_number(v) or _is_bool(v)):
             return f"{key!r} is {v!r}: expected a number"
-        if _is_number(v) and not math.isfinite(v):  # (JSON's 1e999 or Infinity)
-            return f"{key!r} is {v!r}: expected a finite number (none is written as null)"
         if _TEXTS.fullmatch(key) and not isinstance(v, str):
             return f"{key!r} is {v!r}: expected text"
         if _BOOLS.fullmatch(key) and not _is_bool(v):
             return f"{key!r} is {v!r}: expected true or false"
+        if _is_number(v) and not math.isfinite(v):  # (JSON's 1e999 or Infinity)
+            return f"{key!r} is {v!r}: expected a finite number (none is written as null)"
     return None
 
 
