@@ -420,3 +420,17 @@ def test_no_level_flight_names_what_breaks_it(aero, env, transport_system):
                                                                         np.nan)))  # fmt: skip
     pts = envelope_points(TrimModel(aero, clean, dead), 250 * KNOT)
     assert pts.v_min == math.inf and pts.v_min_limit == "no trim"
+
+
+def test_engines_without_thrust_at_the_altitude_are_said_so():
+    """JSBSim's c172p (full-rich mixture) gives no thrust at 3050 m: the envelope has no
+    level trim at any speed ("no trim"), and a warning names the cause (before: none —
+    only the run's scenario check, at the scenario's own altitude, said so)."""
+    from testbed.common.errors import InputWarning
+
+    scn = load_scenario("c172-tip")
+    with pytest.warns(InputWarning, match=r"'c172p': the engines' full-throttle thrust at "
+                                          r"3050 m is not positive at any speed"):  # fmt: skip
+        study = scenario_envelope(scn, altitude=3050.0)
+    pts = study.undamaged.points
+    assert pts.v_min == math.inf and pts.v_min_limit == "no trim"

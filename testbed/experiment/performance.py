@@ -14,6 +14,7 @@ beside them as the model's own error).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from testbed.common.errors import InputError
+from testbed.common.errors import InputError, InputWarning
 from testbed.damage.descriptions import Damage, DamageError, ResolvedDamage
 from testbed.experiment.scenario import EnvelopeSpec, Scenario
 from testbed.flight.airframe import AirframeAero, DamageSizeAirframe, ProfileModel
@@ -62,8 +63,19 @@ def flight_environment(aircraft: str | ModelRef, altitude: float,
     (:func:`~testbed.flight.trim_model.environment_from_host`; a fresh JSBSim instance, so
     a flying one is not disturbed)."""
     ref = aircraft if isinstance(aircraft, ModelRef) else ModelRef(aircraft)
-    return environment_from_host(ref.open(), np.array(ref_point), altitude,
-                                 speeds=thrust_table_speeds(*speeds))  # fmt: skip
+    env = environment_from_host(ref.open(), np.array(ref_point), altitude,
+                                speeds=thrust_table_speeds(*speeds))  # fmt: skip
+    t = env.thrust
+    full = t.thrust[:, int(np.argmax(t.throttles))]
+    if not np.any(full > 0.0):  # (a piston's full-rich mixture high up: JSBSim's c172p)
+        warnings.warn(InputWarning(
+            f"the JSBSim model {ref.name!r}: the engines' full-throttle thrust at {altitude:.0f}"
+            f" m is not positive at any speed of the thrust table ({t.speeds[0]:g} to "
+            f"{t.speeds[-1]:g} m/s TAS; at most {np.nanmax(full, initial=-np.inf):.0f} N):"
+            " no level trim solving for the throttle exists there, the envelope's minimum "
+            "speeds 'no level flight', limited by 'no trim' (docs/aircraft.md, step 1)"),
+            stacklevel=2)  # fmt: skip
+    return env
 
 
 def _environment(aircraft: str | ModelRef, altitude: float, aero: AirframeAero,
