@@ -20,6 +20,7 @@ from testbed.experiment.campaign import (
     load_campaign,
     row_problem,
     run_campaign,
+    run_key,
 )
 from testbed.experiment.campaign_report import wilson, write_report
 
@@ -492,6 +493,18 @@ def test_a_run_with_no_level_flight_writes_a_row_this_code_reads(tmp_path):
     assert pd.read_parquet(done.results)["envelope.true.v_min_mps"].isna().all()
     again = run_campaign(c, out, workers=1)
     assert (again.ran, again.skipped) == (0, 1)
+
+
+def test_a_row_whose_value_table_holds_an_infinity_is_refused():
+    """A table-valued grid entry's numbers are finite (a scenario refuses ``onset_s = inf``):
+    a row whose value table was edited to hold inf is not one this code writes (before:
+    accepted, the table's numbers the only ones left unchecked)."""
+    row = {"run_id": run_key("c", 1), "case_id": "c", "scenario": "s", "seed": 1,
+           "status": "completed", "wall_s": 1.0, "error": None,
+           "value.damage": {"kind": "tip", "strips": 2, "onset_s": 10.0, "x": None}}  # fmt: skip
+    assert row_problem(row, row["run_id"]) is None
+    why = row_problem({**row, "value.damage": {**row["value.damage"], "onset_s": -math.inf}})
+    assert why is not None and "'onset_s' is not a finite number" in why, why
 
 
 def test_report_has_the_live_envelope_errors():

@@ -614,7 +614,12 @@ def row_problem(row: Any, run_id: str | None = None) -> str | None:
         if _missing(v):
             continue
         if isinstance(key, str) and key.startswith("value.") and _is_table(v):
-            continue  # a table-valued grid or override (a whole [damage] table, say)
+            # a table-valued grid or override (a whole [damage] table, say): its numbers
+            # finite, as the scenario's own checks leave them
+            bad = next((k for k, x in v.items() if _is_number(x) and math.isinf(x)), None)
+            if bad is not None:
+                return f"{key!r} is {v!r}: {bad!r} is not a finite number"
+            continue
         if not isinstance(key, str) or not (_is_bool(v) or isinstance(v, str | numbers.Real)):
             return f"{key!r} is {v!r}: expected a single value"
         if _FIGURES.fullmatch(key) and not (_is_number(v) or _is_bool(v)):
