@@ -20,6 +20,7 @@ from testbed.experiment.campaign import (
     load_campaign,
     row_problem,
     run_campaign,
+    run_key,
 )
 from testbed.experiment.campaign_report import wilson, write_report
 
@@ -474,6 +475,38 @@ def test_a_row_with_an_infinite_figure_is_done_again(tmp_path):
     assert math.isfinite(pd.read_parquet(again.results)["F2.theta_final"].iloc[0])
 
 
+def test_a_run_with_no_level_flight_writes_a_row_this_code_reads(tmp_path):
+    """A live envelope whose true minimum speeds are +inf (no level trim at any speed of a
+    15..16 m/s map): the run's row holds them as null, as summary.json does, so that it is
+    a row this code reads back (before: +inf in the row, written as JSON's Infinity, the
+    row refused and the campaign's gather an error, the run done again at every call)."""
+    c = load_campaign(write(tmp_path, 'scenario = "c172-tip"\nseeds = 1\nfilters = ["F3"]\n'
+                            '[overrides]\n"simulation.duration_s" = 1\n"damage.onset_s" = 0.5\n'
+                            '"envelope.speeds_mps" = [15.0, 16.0]\n'))  # fmt: skip
+    row = execute_run(c.tasks[0])
+    assert row["status"] == "completed" and row["envelope.true.v_min_limit"] == "no trim"
+    assert row["envelope.true.v_min_mps"] is None
+    assert row_problem(json.loads(json.dumps(row)), row["run_id"]) is None
+    out = tmp_path / "out"
+    done = run_campaign(c, out, workers=1)
+    assert (done.ran, done.failed) == (1, 0)
+    assert pd.read_parquet(done.results)["envelope.true.v_min_mps"].isna().all()
+    again = run_campaign(c, out, workers=1)
+    assert (again.ran, again.skipped) == (0, 1)
+
+
+def test_a_row_whose_value_table_holds_an_infinity_is_refused():
+    """A table-valued grid entry's numbers are finite (a scenario refuses ``onset_s = inf``):
+    a row whose value table was edited to hold inf is not one this code writes (before:
+    accepted, the table's numbers the only ones left unchecked)."""
+    row = {"run_id": run_key("c", 1), "case_id": "c", "scenario": "s", "seed": 1,
+           "status": "completed", "wall_s": 1.0, "error": None,
+           "value.damage": {"kind": "tip", "strips": 2, "onset_s": 10.0, "x": None}}  # fmt: skip
+    assert row_problem(row, row["run_id"]) is None
+    why = row_problem({**row, "value.damage": {**row["value.damage"], "onset_s": -math.inf}})
+    assert why is not None and "'onset_s' is not a finite number" in why, why
+
+
 def test_report_has_the_live_envelope_errors():
     """The live envelope's per-run largest errors become the report's median and 95th
     percentile per case and filter (the larger of the two banks per run)."""
@@ -657,6 +690,10 @@ def test_a_label_with_dots_is_reported_whole(tmp_path):
         # before: accepted, and the report's medians and the benchmark's scores inf or NaN
         ("F4.identified.size_panels", math.inf, "expected a finite number"),
         ("F4.t_converge_s", -math.inf, "expected a finite number"),
+        # a text or true/false key holding inf: what it should hold (before: "expected a
+        # finite number", as if a number were wanted)
+        ("damage.surface", math.inf, "expected text"),
+        ("damage.injected", -math.inf, "expected true or false"),
     ],
 )  # fmt: skip
 def test_identification_figures_of_the_wrong_type_name_the_row(tmp_path, key, value, expected):

@@ -471,7 +471,10 @@ def execute_run(task: RunTask, logs_dir: str | None = None) -> dict[str, Any]:
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"
     row["wall_s"] = time.perf_counter() - t0
-    return row
+    # an infinite figure as null, as summary.json holds it (the live envelope's minimum
+    # speeds are +inf with no level flight at any speed of its map): a row holding one is
+    # not a row this code writes (row_problem), its file refused and its run done again
+    return {k: None if _is_number(v) and math.isinf(v) else v for k, v in row.items()}
 
 
 def _record_warnings(caught: list[warnings.WarningMessage], row: dict[str, Any]) -> None:
@@ -611,17 +614,22 @@ def row_problem(row: Any, run_id: str | None = None) -> str | None:
         if _missing(v):
             continue
         if isinstance(key, str) and key.startswith("value.") and _is_table(v):
-            continue  # a table-valued grid or override (a whole [damage] table, say)
+            # a table-valued grid or override (a whole [damage] table, say): its numbers
+            # finite, as the scenario's own checks leave them
+            bad = next((k for k, x in v.items() if _is_number(x) and math.isinf(x)), None)
+            if bad is not None:
+                return f"{key!r} is {v!r}: {bad!r} is not a finite number"
+            continue
         if not isinstance(key, str) or not (_is_bool(v) or isinstance(v, str | numbers.Real)):
             return f"{key!r} is {v!r}: expected a single value"
         if _FIGURES.fullmatch(key) and not (_is_number(v) or _is_bool(v)):
             return f"{key!r} is {v!r}: expected a number"
-        if _is_number(v) and not math.isfinite(v):  # (JSON's 1e999 or Infinity)
-            return f"{key!r} is {v!r}: expected a finite number (none is written as null)"
         if _TEXTS.fullmatch(key) and not isinstance(v, str):
             return f"{key!r} is {v!r}: expected text"
         if _BOOLS.fullmatch(key) and not _is_bool(v):
             return f"{key!r} is {v!r}: expected true or false"
+        if _is_number(v) and not math.isfinite(v):  # (JSON's 1e999 or Infinity)
+            return f"{key!r} is {v!r}: expected a finite number (none is written as null)"
     return None
 
 
