@@ -56,8 +56,8 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             Figure(
                 "fresh solve, 200 panels",
                 "| fresh VLM solve",
-                "5.3 ms",
-                5.3e-3,
+                "2.5–5.8 ms",
+                5.8e-3,
                 "s",
                 False,
                 _vlm(200),
@@ -65,8 +65,8 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             Figure(
                 "fresh solve, 3200 panels",
                 "| fresh VLM solve",
-                "2.0 s",
-                2.0,
+                "0.79–0.89 s",
+                0.89,
                 "s",
                 False,
                 _vlm(3200),
@@ -74,8 +74,8 @@ BENCHMARKS: dict[str, tuple[list[str], list[Figure]]] = {
             Figure(
                 "AeroSandbox VortexLatticeMethod / fresh solve, 200 panels",
                 "| fresh VLM solve",
-                "10.5–16×",
-                10.5,
+                "6.1–8.2×",
+                6.1,
                 "x",
                 True,
                 lambda d: d["aerosandbox_200"]["aerosandbox_over_fresh"],
