@@ -4,6 +4,7 @@ of the built-in pairs c172-tip (JSBSim's c172p on a deck written here) and jsb73
 (JSBSim's 737 on the transport lattice)."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -760,3 +761,17 @@ def test_the_stock_p51d_trims():
     assert trim.throttle == pytest.approx(0.1674, abs=1e-3)
     assert math.degrees(trim.alpha) == pytest.approx(1.845, abs=5e-3)
     assert math.degrees(trim.deflections["elevator"]) == pytest.approx(-2.27, abs=0.02)
+
+
+def test_jsbsims_own_messages_name_the_models_folder(capfd):
+    """JSBSim's own messages while a model's variant loads (the stock p51d's systems
+    redefining its tanks' priorities: "already defined") name the user's model folder,
+    not the cached variant's under ~/.cache/testbed/jsbsim (before: the variant's)."""
+    import jsbsim
+
+    ModelRef("p51d", controls=C172).open()
+    out = capfd.readouterr()
+    text = out.out + out.err
+    systems = Path(jsbsim.get_default_root_dir()) / "aircraft" / "p51d" / "Systems"
+    assert f"In file {systems / 'electrical.xml'}: line" in text
+    assert "already defined" in text and ".cache" not in text

@@ -27,6 +27,7 @@ engines keep the state of their last pass with time moving, or of JSBSim's stead
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
@@ -85,12 +86,21 @@ def _undefined_property(exc: Exception) -> str | None:
     return m.group(1) if m else None
 
 
-def _logger_without_undefined(jsbsim, previous):  # noqa: ANN001, ANN202 (JSBSim's types)
-    """A JSBSim logger passing each record on to ``previous`` but those saying a property
-    does not exist (:meth:`JSBSimHost._declare_host_properties` declares it and warns); a
-    class made here because jsbsim is imported only where a host is made."""
+def _relay_logger(
+    jsbsim,
+    previous,
+    *,
+    drop: re.Pattern | None = None,  # noqa: ANN001, ANN202
+    rename: tuple[str, str] | None = None,
+):  # (JSBSim's types)
+    """A JSBSim logger passing each record on to ``previous``, but those whose message
+    matches ``drop``, with ``rename`` = (old, new) replaced in the file it names and in its
+    text; a class made here because jsbsim is imported only where a host is made."""
 
-    class WithoutUndefined(jsbsim.FGLogger):
+    def renamed(text: str) -> str:
+        return text.replace(*rename) if rename is not None else text
+
+    class Relay(jsbsim.FGLogger):
         def __init__(self) -> None:
             super().__init__()
             self.calls: list[tuple[str, tuple]] = []
@@ -99,23 +109,40 @@ def _logger_without_undefined(jsbsim, previous):  # noqa: ANN001, ANN202 (JSBSim
             self.calls = [("set_level", (level,))]
 
         def file_location(self, filename: str, line: int) -> None:
-            self.calls.append(("file_location", (filename, line)))
+            self.calls.append(("file_location", (renamed(filename), line)))
 
         def message(self, message: str) -> None:
-            self.calls.append(("message", (message,)))
+            self.calls.append(("message", (renamed(message),)))
 
         def format(self, format) -> None:  # noqa: ANN001, A002 (JSBSim's name)
             self.calls.append(("format", (format,)))
 
         def flush(self) -> None:
             text = "".join(a[0] for name, a in self.calls if name == "message")
-            if not _UNDEFINED.search(text):
+            if drop is None or not drop.search(text):
                 for name, args in self.calls:
                     getattr(previous, name)(*args)
                 previous.flush()
             self.calls = []
 
-    return WithoutUndefined()
+    return Relay()
+
+
+@contextlib.contextmanager
+def _jsbsim_logger(make: Callable):  # noqa: ANN202 (JSBSim's logger types)
+    """JSBSim's logger replaced by ``make(jsbsim, previous)`` inside the block (JSBSim
+    ≥ 1.3; older ones have none and the block runs as it is)."""
+    import jsbsim  # noqa: PLC0415 (imported where a host is made: start-up)
+
+    previous = getattr(jsbsim, "get_logger", lambda: None)()
+    if previous is None:
+        yield
+        return
+    jsbsim.set_logger(make(jsbsim, previous))
+    try:
+        yield
+    finally:
+        jsbsim.set_logger(previous)
 
 
 class HostError(InputError):
@@ -344,8 +371,14 @@ class ModelRef:
         root = callback_variant(src)
         # errors and warnings named by the user's file, not by the cached variant's
         variant = str((root / "aircraft" / self.name / f"{self.name}.xml").resolve())
+        # JSBSim's own messages too (a stock model's "already defined", say)
+        folders = (str(Path(variant).parent), str(src.xml.parent))
+
+        def renaming(jsb, previous):  # noqa: ANN001, ANN202 (JSBSim's types)
+            return _relay_logger(jsb, previous, rename=folders)
+
         try:
-            with warnings.catch_warnings(record=True) as caught:
+            with warnings.catch_warnings(record=True) as caught, _jsbsim_logger(renaming):
                 warnings.simplefilter("always", InputWarning)
                 host = JSBSimHost(self.name, aircraft_root=root, controls=self.controls,
                                   host_properties=self.host_properties, **kwargs)  # fmt: skip
@@ -477,10 +510,8 @@ class JSBSimHost:
         for name in known:
             pm.get_node(name, True).set_double_value(0.0)
         declared: list[str] = []
-        previous = getattr(jsbsim, "get_logger", lambda: None)()
-        if previous is not None:  # JSBSim >= 1.3: its own report of each one left out
-            jsbsim.set_logger(_logger_without_undefined(jsbsim, previous))
-        try:
+        # JSBSim's own report of each one left out
+        with _jsbsim_logger(lambda jsb, previous: _relay_logger(jsb, previous, drop=_UNDEFINED)):
             while True:
                 try:
                     self._run_ic_engines_held()
@@ -496,9 +527,6 @@ class JSBSimHost:
                                         f"{str(exc).strip()}{more}") from None  # fmt: skip
                     pm.get_node(name, True).set_double_value(0.0)
                     declared.append(name)
-        finally:
-            if previous is not None:
-                jsbsim.set_logger(previous)
         if declared:
             n = len(declared)
             # the pilot throttles of the model's engines (set to the throttle), and of
