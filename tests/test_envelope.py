@@ -378,7 +378,7 @@ def test_thrust_table_brackets_the_speeds_asked(lo, hi, first, last):
 
 
 def test_a_thrust_table_over_fewer_speeds_is_the_whole_tables(transport_system):
-    """Each node is measured on its own (an initial condition, the engines settled): a table
+    """Each node is measured from its own initial condition, the engines settled: a table
     over 45..120 m/s holds exactly the whole 15..300 table's values at those speeds, so the
     envelopes that ask only for those speeds are unchanged."""
     from testbed.flight.jsbsim_host import ModelRef

@@ -131,8 +131,9 @@ def thrust_table_speeds(lo: float, hi: float) -> np.ndarray:
     """The thrust table's speed nodes (m/s TAS) for trims at ``lo``..``hi`` m/s: those of
     :data:`THRUST_SPEEDS` from the last at or below ``lo`` to the first at or above ``hi``,
     and one more each side (a search's trial a hair beyond its range stays interpolated
-    between the same nodes, not held at the table's end). Each node is measured on its
-    own, so a trim inside the range sees the thrust of the whole table."""
+    between the same nodes, not held at the table's end). Each node is measured from its
+    own initial condition, so a trim inside the range sees the whole table's thrust (a
+    governed propeller's to a trace of the march before it: docs/envelope.md)."""
     g = THRUST_SPEEDS
     i = max(int(np.searchsorted(g, lo, side="right")) - 2, 0)
     j = min(int(np.searchsorted(g, hi, side="left")) + 1, g.size - 1)
