@@ -775,3 +775,25 @@ def test_jsbsims_own_messages_name_the_models_folder(capfd):
     systems = Path(jsbsim.get_default_root_dir()) / "aircraft" / "p51d" / "Systems"
     assert f"In file {systems / 'electrical.xml'}: line" in text
     assert "already defined" in text and ".cache" not in text
+
+
+def test_a_stopped_turboprop_is_restarted_as_before():
+    """A host reused across conditions, as a thrust table reuses one across its nodes: the
+    stock fokker50's PW125s stop at 200 kt, throttle 0.5 → 120 m/s, 0.8 and are restarted
+    by propulsion/set-running, 13115 N at 2255 rpm (measured, as before the p51d's piston
+    restart; InitRunning alone, which a piston gets, left them at 0 N)."""
+    import warnings
+
+    from testbed.flight.jsbsim_model import jsbsim_package_root
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # its host-program throttles, its thrust
+        h = JSBSimHost("fokker50", aircraft_root=jsbsim_package_root(), external_loads=False,
+                       controls=())  # fmt: skip
+    for v, eta in [(200 * 0.514444, 1.0), (200 * 0.514444, 0.5), (120.0, 0.8)]:
+        h.set_initial(v, 3000.0, 0.0)
+        h.set_throttle(eta)
+        h.run_ic()
+        h.start_engines()
+    assert h.thrust() == pytest.approx(13115.4, rel=1e-4)
+    assert h.fdm["propulsion/engine/engine-rpm"] == pytest.approx(2255.1, abs=0.5)

@@ -72,8 +72,9 @@ def flight_environment(aircraft: str | ModelRef, altitude: float,
             f"the JSBSim model {ref.name!r}: the engines' full-throttle thrust at {altitude:.0f}"
             f" m is not positive at any speed of the thrust table ({t.speeds[0]:g} to "
             f"{t.speeds[-1]:g} m/s TAS; at most {np.nanmax(full, initial=-np.inf):.0f} N):"
-            " no level trim solving for the throttle exists there, the envelope's minimum "
-            "speeds 'no level flight', limited by 'no trim' (docs/aircraft.md, step 1)"),
+            " level flight there needs more than full throttle, the envelope's minimum "
+            "speed 'no level flight' (limited by 'thrust', or 'no trim' where the thrust "
+            "does not grow with the throttle) (docs/aircraft.md, step 1)"),
             stacklevel=2)  # fmt: skip
     return env
 

@@ -572,11 +572,13 @@ class JSBSimHost:
         self._governed = self._governed_propellers()
 
     def _fcs_sets_throttle(self, pm) -> bool:  # noqa: ANN001 (JSBSim's property manager)
-        """Whether the model's FCS sets an engine's throttle position other than its
-        command (``fcs/throttle-pos-norm[i]`` from a channel: the p51d's manifold-pressure
-        hold, a governor that moves it with time): one ``run_ic`` at every throttle
-        :data:`THROTTLE_PROBE`, the throttles then put back. Such an FCS runs in the
-        propellers' settling march (:meth:`_settle_engines`)."""
+        """Whether the model's FCS makes an engine's throttle position
+        (``fcs/throttle-pos-norm[i]``) differ from the throttle set — a channel between
+        them: the p51d's manifold-pressure hold, the fokker50's 0.825 scaling, the T38's,
+        f16's and others' (none governed) — found by one ``run_ic`` at every throttle
+        :data:`THROTTLE_PROBE`, the throttles then put back (the positions stay at the
+        probe's until the next pass). Such an FCS runs in the propellers' settling march
+        (:meth:`_settle_engines`)."""
         saved = [node.get_double_value() for node in self._throttle]
         for node in self._throttle:
             node.set_double_value(THROTTLE_PROBE)
@@ -1086,16 +1088,23 @@ class JSBSimHost:
         p51d's Merlin at 100 m/s, 2000 m: marched at 0.5 s from its start, 849 propeller rpm
         after the first step, then the governor puts the blades on their 65° stop and the
         engine stalls at 0 rpm, from which JSBSim's propeller, its power Cp ρ n³ D⁵, never
-        windmills, and below 200 rpm the pitch cannot move), the engine is started again by
+        windmills, and below 200 rpm the pitch cannot move), a piston is started again by
         its own ``InitRunning`` alone (twice its idle rpm; ``propulsion/set-running`` would
-        march the same steady state again) and settled here. The FCS is off in the march,
-        unless it sets the throttle position itself (:meth:`_fcs_sets_throttle`: the p51d's
+        march the same steady state again) and settled here; a stopped turbine is restarted
+        by ``propulsion/set-running`` as before (InitRunning alone does not keep JSBSim's
+        turboprop running). The FCS is off in the march, unless it makes the throttle
+        position differ from the throttle (:meth:`_fcs_sets_throttle`: the p51d's
         manifold-pressure hold, which JSBSim's steady state, FGPropulsion alone, leaves
-        where it was). HostError if the thrust has not settled within
-        :data:`SETTLE_MAX_S`."""
+        where it was; the fokker50's scaling, the same with the FCS on or off). HostError
+        if the thrust has not settled within :data:`SETTLE_MAX_S`."""
         r, fdm = self._r, self.fdm
-        for i in self._governed:
-            if fdm[f"propulsion/engine[{i}]/engine-rpm"] <= 0.0:
+        stopped = [i for i in self._governed if fdm[f"propulsion/engine[{i}]/engine-rpm"] <= 0.0]
+        if any(i not in self._pistons for i in stopped):
+            # a turbine's restart as before: InitRunning alone does not keep JSBSim's
+            # turboprop running (the fokker50 from a table's earlier node: 0 N, or 23 MN)
+            fdm["propulsion/set-running"] = -1
+        for i in stopped:
+            if i in self._pistons:
                 fdm.get_propulsion().get_engine(i).init_running()
         if not self._fcs_throttle:
             r["fcs_enabled"].set_double_value(0.0)
