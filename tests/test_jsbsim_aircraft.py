@@ -716,10 +716,11 @@ def test_a_model_reading_too_many_undefined_properties_is_refused(tmp_path, monk
 def test_a_trim_the_first_throttle_guess_misses_starts_again(monkeypatch, transport_system):
     """A solve that fails from the first throttle guess (0.5) starts again from the next
     (0.3, …): the trim found is the one a first solve finds (the transport, its first
-    solve made to fail)."""
+    solve made to fail); with every start failing, the error reports the first start's
+    solution and names the others."""
     import testbed.flight.sixdof as sixdof
     from testbed.flight.airframe import AirframeAero
-    from testbed.flight.sixdof import SixDofAircraft
+    from testbed.flight.sixdof import SixDofAircraft, TrimError
 
     ac = SixDofAircraft(JSBSimHost(), AirframeAero(transport_system))
     first = ac.trim(128.6, 3000.0)
@@ -738,6 +739,17 @@ def test_a_trim_the_first_throttle_guess_misses_starts_again(monkeypatch, transp
     assert tried == [0.5, 0.3]
     assert again.throttle == pytest.approx(first.throttle, abs=1e-6)
     assert again.alpha == pytest.approx(first.alpha, abs=1e-7)
+
+    def failing(fun, x0, **kw):  # noqa: ANN001, ANN202
+        sol = sixdof_root(fun, x0, **kw)
+        sol.success = False
+        return sol
+
+    monkeypatch.setattr(sixdof, "root", failing)  # every start fails: all are named
+    with pytest.raises(TrimError, match=r"did not converge.*\(from the first throttle guess, "
+                                        r"0\.5; started again from 0\.3, 0\.7, 0\.15, 0\.9: "
+                                        r"none converged\)"):  # fmt: skip
+        ac.trim(128.6, 3000.0)
 
 
 def test_the_stock_p51d_trims():

@@ -360,7 +360,7 @@ def envelope_points(
     v_min = known[limit] if known else math.nan
     tied = [k for k, v in known.items() if v == math.inf]
     if len(tied) > 1:  # no level flight at any speed, several limits +inf
-        limit = _broken_everywhere(solver, level) or " and ".join(tied)
+        limit = _broken_everywhere(solver, level) or " and ".join(sorted(tied))
     if limit == "stall" and math.isfinite(v_min):  # the stall criterion or the α range
         out = model.trim(LEVEL, v_min - 1e-3, guess=level[int(np.argmin(np.abs(speeds - v_min)))])
         if out.converged and _worst(model.margins(out), ("stall", "alpha"))[1] == "alpha":

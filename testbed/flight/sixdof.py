@@ -487,12 +487,14 @@ class SixDofAircraft:
             x0[1] = gamma
         # a free throttle: started again from the other guesses while the solver fails
         starts = TRIM_THROTTLE_STARTS if not ask.fixed_throttle else (gamma,)
+        tried = []  # (solution, residual) from each start
         try:
             for start in starts:
                 x0[1] = start
                 sol = root(residual, x0, method="hybr", options={"xtol": tol})
-                res = float(np.max(np.abs(residual(sol.x)))) if sol.success else math.inf
-                if res <= TRIM_RESIDUAL_MAX:
+                tried.append((sol, float(np.max(np.abs(residual(sol.x)))) if sol.success
+                              else math.inf))  # fmt: skip
+                if tried[-1][1] <= TRIM_RESIDUAL_MAX:
                     break
         except EnginesNotSettled as exc:  # at one of the solver's trials, not a trim
             thr = last["throttle"]
@@ -504,8 +506,18 @@ class SixDofAircraft:
         finally:
             self.override = None
             self.onset = saved_onset
+        # none converged: the first start's solution is the one reported (as before)
+        sol, res = tried[-1] if tried[-1][1] <= TRIM_RESIDUAL_MAX else tried[0]
         alpha, gam, thr, phi, bet = ask.unpack(sol.x)
-        ask.check_solution(sol, res, alpha, gam, thr)
+        try:
+            ask.check_solution(sol, res, alpha, gam, thr)
+        except TrimError as exc:
+            if len(tried) == 1 or res <= TRIM_RESIDUAL_MAX:  # (a later start's trim refused)
+                raise
+            raise TrimError(f"{exc.reason} (from the first throttle guess, "
+                            f"{starts[0]:g}; started again from "
+                            f"{', '.join(f'{v:g}' for v in starts[1:])}: none converged)"
+                            ) from None  # fmt: skip
         de, da, dr = (float(v) for v in sol.x[2:5])
         return Trim(speed, altitude, gam, alpha, phi, thr,
                     {**self.aero.held, "elevator": de, "aileron": da, "rudder": dr}, res,
