@@ -86,13 +86,8 @@ def _undefined_property(exc: Exception) -> str | None:
     return m.group(1) if m else None
 
 
-def _relay_logger(
-    jsbsim,
-    previous,
-    *,
-    drop: re.Pattern | None = None,  # noqa: ANN001, ANN202
-    rename: tuple[str, str] | None = None,
-):  # (JSBSim's types)
+def _relay_logger(jsbsim, previous, *, drop: re.Pattern | None = None,
+                  rename: tuple[str, str] | None = None):  # noqa: ANN001, ANN202  # fmt: skip
     """A JSBSim logger passing each record on to ``previous``, but those whose message
     matches ``drop``, with ``rename`` = (old, new) replaced in the file it names and in its
     text; a class made here because jsbsim is imported only where a host is made."""
