@@ -364,10 +364,9 @@ class ModelRef:
         if src.origin == "built-in":
             return JSBSimHost(self.name, controls=self.controls, **kwargs)
         root = callback_variant(src)
-        # errors and warnings named by the user's file, not by the cached variant's
-        variant = str((root / "aircraft" / self.name / f"{self.name}.xml").resolve())
-        # JSBSim's own messages too (a stock model's "already defined", say)
-        folders = (str(Path(variant).parent), str(src.xml.parent))
+        # errors, warnings and JSBSim's own messages (a stock model's "already defined",
+        # say) named by the user's folder, not by the cached variant's
+        folders = (str((root / "aircraft" / self.name).resolve()), str(src.xml.parent))
 
         def renaming(jsb, previous):  # noqa: ANN001, ANN202 (JSBSim's types)
             return _relay_logger(jsb, previous, rename=folders)
@@ -378,8 +377,8 @@ class ModelRef:
                 host = JSBSimHost(self.name, aircraft_root=root, controls=self.controls,
                                   host_properties=self.host_properties, **kwargs)  # fmt: skip
         except HostError as exc:
-            raise HostError(exc.reason.replace(variant, str(src.xml))) from None
-        reissue_warnings(caught, lambda w: InputWarning(str(w).replace(variant, str(src.xml))))
+            raise HostError(exc.reason.replace(*folders)) from None
+        reissue_warnings(caught, lambda w: InputWarning(str(w).replace(*folders)))
         host.source = src.xml  # later errors name the user's file too
         return host
 
@@ -430,7 +429,8 @@ class JSBSimHost:
         # FlightGear's pilot throttles where the model reads them (fokker50, p51d)
         self._throttle += [node for i in range(len(self._thrust))
                            if (node := pm.get_node(PILOT_THROTTLE.format(i), False))]  # fmt: skip
-        self._fcs_throttle = self._fcs_sets_throttle(pm)
+        # (read by the governed propellers' settling march alone)
+        self._fcs_throttle = bool(self._governed) and self._fcs_sets_throttle(pm)
         self._lost_nodes: list | None = None  # point mass 0, resolved on first use
         # body-axis vector AERORP → the point the given moments are about (None: AERORP)
         self._moment_arm: np.ndarray | None = None
@@ -1026,6 +1026,12 @@ class JSBSimHost:
         for source, copy in self._fg_engine_outputs:
             copy.set_double_value(source.get_double_value())
 
+    def _pass(self) -> None:
+        """One JSBSim ``run()``, the model's FlightGear copies of the engines' outputs set
+        first (:meth:`_copy_engine_outputs`), as FlightGear hosts each pass."""
+        self._copy_engine_outputs()
+        self.fdm.run()
+
     def _run_ic_engines_held(self) -> bool:
         """JSBSim's ``run_ic()`` (a pass at dt = 0), turboprops held."""
         self._copy_engine_outputs()
@@ -1047,8 +1053,7 @@ class JSBSimHost:
         fdm.suspend_integration()
         try:
             for _ in range(passes):
-                self._copy_engine_outputs()
-                fdm.run()
+                self._pass()
         finally:
             fdm.resume_integration()
             self._hold_turboprops(False)
@@ -1110,8 +1115,7 @@ class JSBSimHost:
             for _ in range(max(1, round(SETTLE_MAX_S / (self.dt * SETTLE_CHUNK)))):
                 for _ in range(SETTLE_CHUNK):
                     try:
-                        self._copy_engine_outputs()
-                        fdm.run()
+                        self._pass()
                     except RuntimeError as exc:  # e.g. a property read only now
                         raise self._run_failed(exc) from None
                     self._run_ic_engines_held()
@@ -1178,8 +1182,7 @@ class JSBSimHost:
                 raise HostError(f"{self.source}: flies on external loads: step needs a loads "
                                 "callback")  # fmt: skip
             try:
-                self._copy_engine_outputs()
-                self.fdm.run()
+                self._pass()
             except RuntimeError as exc:  # JSBSim's BaseError: e.g. a property read only now
                 raise self._run_failed(exc) from None
             return self.read()
@@ -1213,8 +1216,7 @@ class JSBSimHost:
 
     def _step(self, loads: LoadsCallback) -> HostState:
         """:meth:`step` on external loads."""
-        self._copy_engine_outputs()
-        self.fdm.run()
+        self._pass()
         state = self.read()
         force, moment = loads(state)
         self.set_loads(force, moment)
