@@ -483,9 +483,8 @@ class SixDofAircraft:
         residual = functools.partial(self._trim_residual, ask, last)
         load_factor = 1.0 / math.cos(bank) if ask.turn else 1.0
         x0 = self._initial_guess(speed, altitude, load_factor)
-        if ask.fixed_throttle:
-            x0[1] = gamma
-        # a free throttle: started again from the other guesses while the solver fails
+        # x0[1]: the throttle, or γ with a fixed throttle; a free throttle is started again
+        # from the other guesses while the solver fails
         starts = TRIM_THROTTLE_STARTS if not ask.fixed_throttle else (gamma,)
         tried = []  # (solution, residual) from each start
         try:
