@@ -27,7 +27,6 @@ from testbed.damage.descriptions import Damage, DamageError, ResolvedDamage
 from testbed.experiment.scenario import EnvelopeSpec, Scenario
 from testbed.flight.airframe import AirframeAero, DamageSizeAirframe, ProfileModel
 from testbed.flight.envelope import (
-    SPEED_RANGE,
     Envelope,
     EnvelopeConfig,
     EnvelopePoints,
@@ -36,6 +35,7 @@ from testbed.flight.envelope import (
 )
 from testbed.flight.jsbsim_host import ModelRef
 from testbed.flight.trim_model import (
+    THRUST_SPEEDS,
     FlightEnvironment,
     StallModel,
     TrimModel,
@@ -55,16 +55,17 @@ POINT_KEYS = ("v_min_mps", "v_min_aero_mps", "v_min_control_mps", "bank_max_left
 @lru_cache(maxsize=16)
 def flight_environment(aircraft: str | ModelRef, altitude: float,
                        ref_point: tuple[float, float, float],
-                       speeds: tuple[float, float] = SPEED_RANGE) -> FlightEnvironment:  # fmt: skip
+                       speeds: tuple[float, ...] = tuple(THRUST_SPEEDS.tolist())
+                       ) -> FlightEnvironment:  # fmt: skip
     """The trim's environment of JSBSim model ``aircraft`` (a built-in's name, or a model
-    and its control bindings) at ``altitude`` (m) for trims at ``speeds`` (lowest, highest
-    m/s TAS: the thrust table's nodes that bracket them,
+    and its control bindings) at ``altitude`` (m), its thrust table at the speed nodes
+    ``speeds`` (m/s TAS; those trims at a range of speeds need:
     :func:`~testbed.flight.trim_model.thrust_table_speeds`), measured once per process
     (:func:`~testbed.flight.trim_model.environment_from_host`; a fresh JSBSim instance, so
     a flying one is not disturbed)."""
     ref = aircraft if isinstance(aircraft, ModelRef) else ModelRef(aircraft)
     env = environment_from_host(ref.open(), np.array(ref_point), altitude,
-                                speeds=thrust_table_speeds(*speeds))  # fmt: skip
+                                speeds=np.array(speeds))  # fmt: skip
     t = env.thrust
     full = t.thrust[:, int(np.argmax(t.throttles))]
     if not np.any(full > 0.0):  # (a piston's full-rich mixture high up: JSBSim's c172p)
@@ -83,9 +84,11 @@ def _environment(aircraft: str | ModelRef, altitude: float, aero: AirframeAero,
                  speeds: list[float]) -> FlightEnvironment:  # fmt: skip
     """:func:`flight_environment` for trims at ``speeds`` (m/s TAS): a propeller's table
     costs about 50 ms a node (the governor marched to its steady speed at each throttle),
-    so a table spans only the speeds asked about (docs/envelope.md)."""
+    so a table spans only the nodes the speeds asked about need (docs/envelope.md), and
+    asks that need the same nodes share one."""
+    nodes = thrust_table_speeds(min(speeds), max(speeds))
     return flight_environment(aircraft, float(altitude), tuple(aero.system.ref_point.tolist()),
-                              (float(min(speeds)), float(max(speeds))))  # fmt: skip
+                              tuple(nodes.tolist()))  # fmt: skip
 
 
 def _with_lost_mass(env: FlightEnvironment, aero: AirframeAero, kept: np.ndarray,
